@@ -1,0 +1,49 @@
+//! `mimu`: the command line. Each subcommand parses its arguments, builds a config and
+//! calls the library; no logic lives here.
+
+use clap::{Parser, Subcommand};
+
+// Each group of subcommands lives in its own file: `Args` structs and a `run`.
+// mod calib_cmds; // simulate, calibrate, verify
+// mod pipeline_cmds; // publish, compensate, monitor, run
+// mod bench_cmd; // bench
+
+/// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
+/// real time over iceoryx2 shared memory.
+#[derive(Parser)]
+#[command(name = "mimu", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    // #[command(flatten)]
+    // Calib(calib_cmds::CalibCommand),
+    // #[command(flatten)]
+    // Pipeline(pipeline_cmds::PipelineCommand),
+    // Bench(bench_cmd::BenchArgs),
+    /// Print the build's version and the CPU features the kernels will use.
+    Info,
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {
+        // Command::Calib(c) => calib_cmds::run(c),
+        // Command::Pipeline(c) => pipeline_cmds::run(c),
+        // Command::Bench(c) => bench_cmd::run(c),
+        Command::Info => {
+            println!("mimu {}", env!("CARGO_PKG_VERSION"));
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,8 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+pub mod atomic_file;
+pub mod coeffs;
+pub mod model;
+pub mod simulate;
+pub mod units;

@@ -1,0 +1,228 @@
+//! The two calibration models of one sensor triad, and the conversion between them.
+//!
+//! * **Direct** (the paper's equations (1) and (2)): `x = K N + b`. The true input `x`
+//!   (angular rate in °/s, or specific force in g) is written directly as an affine
+//!   function of the raw outputs `N` (the sensor's own units). Run time is 9 multiply-adds
+//!   and 3 adds per triad, no inverse.
+//! * **Traditional**: `N = S x + c`. The sensor is described forward; run time needs
+//!   `x = S⁻¹ (N − c)`.
+//!
+//! For exact data the two describe the same sensor: `K = S⁻¹`, `b = −S⁻¹ c`.
+//! Everything here is f64 and frame-agnostic: vectors are in the sensor body frame
+//! (x, y, z of the MIMU; z is the projectile's spin axis).
+
+use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
+
+/// Which triad a model describes; used in messages and to pick units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Sensor {
+    /// Gyroscopes: input is angular rate in °/s.
+    Gyro,
+    /// Accelerometers: input is specific force in g.
+    Accel,
+}
+
+impl Sensor {
+    /// Lower-case name used in files and messages (`gyro`, `accel`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::Gyro => "gyro",
+            Sensor::Accel => "accel",
+        }
+    }
+
+    /// Unit of the physical input in the calibration domain.
+    pub fn input_unit(self) -> &'static str {
+        match self {
+            Sensor::Gyro => "deg/s",
+            Sensor::Accel => "g",
+        }
+    }
+}
+
+/// Smallest |det S| accepted as invertible. The models are near identity (det ≈ 1),
+/// so anything this small means a broken coefficient set, not a real sensor.
+pub const MIN_ABS_DET: f64 = 1e-9;
+
+/// Errors converting or applying a model.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModelError {
+    /// The matrix to invert is singular (or numerically so).
+    #[error("{what} is singular (|det| = {det:e} < {MIN_ABS_DET:e}), it cannot be inverted")]
+    Singular {
+        /// Which matrix (e.g. `traditional.gyro.s`).
+        what: String,
+        /// Its determinant.
+        det: f64,
+    },
+}
+
+/// Direct model `x = K N + b` (the paper's form).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectModel {
+    /// 3×3 coefficients, input units per raw unit.
+    pub k: Matrix3<f64>,
+    /// Bias in input units (°/s or g).
+    pub bias: Vector3<f64>,
+}
+
+/// Traditional model `N = S x + c`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraditionalModel {
+    /// 3×3 scale factors (diagonal) and misalignments (off-diagonal), raw units per
+    /// input unit.
+    pub s: Matrix3<f64>,
+    /// Bias in raw units.
+    pub c: Vector3<f64>,
+}
+
+impl DirectModel {
+    /// The ideal sensor: `x = N`.
+    pub fn identity() -> Self {
+        Self {
+            k: Matrix3::identity(),
+            bias: Vector3::zeros(),
+        }
+    }
+
+    /// Compensate one raw triad: `K N + b`.
+    pub fn apply(&self, raw: &Vector3<f64>) -> Vector3<f64> {
+        self.k * raw + self.bias
+    }
+
+    /// The traditional model describing the same sensor: `S = K⁻¹`, `c = −K⁻¹ b`.
+    pub fn to_traditional(&self) -> Result<TraditionalModel, ModelError> {
+        let s = invert(&self.k, "direct k")?;
+        Ok(TraditionalModel {
+            s,
+            c: -(s * self.bias),
+        })
+    }
+}
+
+impl TraditionalModel {
+    /// The ideal sensor: `N = x`.
+    pub fn identity() -> Self {
+        Self {
+            s: Matrix3::identity(),
+            c: Vector3::zeros(),
+        }
+    }
+
+    /// The raw output this sensor gives for the true input `x` (no noise): `S x + c`.
+    pub fn forward(&self, input: &Vector3<f64>) -> Vector3<f64> {
+        self.s * input + self.c
+    }
+
+    /// Compensate one raw triad the traditional way, solving `S x = N − c` (an LU
+    /// solve: what a system pays every sample when it does not cache the inverse).
+    pub fn compensate(&self, raw: &Vector3<f64>) -> Result<Vector3<f64>, ModelError> {
+        check_invertible(&self.s, "traditional s")?;
+        self.s
+            .lu()
+            .solve(&(raw - self.c))
+            .ok_or_else(|| ModelError::Singular {
+                what: "traditional s".into(),
+                det: self.s.determinant(),
+            })
+    }
+
+    /// The direct model describing the same sensor: `K = S⁻¹`, `b = −S⁻¹ c`
+    /// (the "inverse computed once" form of the traditional compensation).
+    pub fn to_direct(&self) -> Result<DirectModel, ModelError> {
+        let k = invert(&self.s, "traditional s")?;
+        Ok(DirectModel {
+            k,
+            bias: -(k * self.c),
+        })
+    }
+}
+
+fn check_invertible(m: &Matrix3<f64>, what: &str) -> Result<(), ModelError> {
+    let det = m.determinant();
+    if !det.is_finite() || det.abs() < MIN_ABS_DET {
+        return Err(ModelError::Singular {
+            what: what.into(),
+            det,
+        });
+    }
+    Ok(())
+}
+
+fn invert(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ModelError> {
+    check_invertible(m, what)?;
+    m.try_inverse().ok_or_else(|| ModelError::Singular {
+        what: what.into(),
+        det: m.determinant(),
+    })
+}
+
+/// Both triads of a MIMU under one model kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Imu<M> {
+    /// Gyro triad (°/s domain).
+    pub gyro: M,
+    /// Accelerometer triad (g domain).
+    pub accel: M,
+}
+
+impl Imu<DirectModel> {
+    /// Traditional models of both triads.
+    pub fn to_traditional(&self) -> Result<Imu<TraditionalModel>, ModelError> {
+        Ok(Imu {
+            gyro: self.gyro.to_traditional()?,
+            accel: self.accel.to_traditional()?,
+        })
+    }
+}
+
+impl Imu<TraditionalModel> {
+    /// Direct models of both triads.
+    pub fn to_direct(&self) -> Result<Imu<DirectModel>, ModelError> {
+        Ok(Imu {
+            gyro: self.gyro.to_direct()?,
+            accel: self.accel.to_direct()?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_sensor() -> TraditionalModel {
+        TraditionalModel {
+            s: Matrix3::new(1.01, 0.002, -0.008, -0.003, 0.99, 0.005, 0.004, -0.006, 1.005),
+            c: Vector3::new(0.5, -0.3, 0.2),
+        }
+    }
+
+    #[test]
+    fn direct_and_traditional_round_trip() {
+        let t = sample_sensor();
+        let d = t.to_direct().unwrap();
+        let back = d.to_traditional().unwrap();
+        assert!((back.s - t.s).norm() < 1e-12);
+        assert!((back.c - t.c).norm() < 1e-12);
+    }
+
+    #[test]
+    fn both_compensations_invert_the_forward_model() {
+        let t = sample_sensor();
+        let d = t.to_direct().unwrap();
+        let x = Vector3::new(250.0, -120.0, 3600.0);
+        let n = t.forward(&x);
+        assert!((d.apply(&n) - x).norm() < 1e-9);
+        assert!((t.compensate(&n).unwrap() - x).norm() < 1e-9);
+    }
+
+    #[test]
+    fn singular_scale_matrix_is_refused() {
+        let t = TraditionalModel {
+            s: Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0),
+            c: Vector3::zeros(),
+        };
+        assert!(matches!(t.to_direct(), Err(ModelError::Singular { .. })));
+    }
+}

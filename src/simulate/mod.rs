@@ -1,0 +1,5 @@
+//! Simulation of the MIMU: its truth (error model) and the inputs it sees.
+
+pub mod truth;
+
+pub use truth::{ImuTruth, TriadTruth};

@@ -1,0 +1,182 @@
+//! The simulated sensor's truth: the traditional forward model of each triad plus the
+//! imperfections a real MIMU has (white noise, output quantization, saturation).
+//!
+//! Raw outputs are in "nominal units": a perfect sensor would read °/s (gyros) and g
+//! (accelerometers) directly, so `S ≈ I` and `c` is the bias in °/s or g.
+
+use crate::coeffs::Coefficients;
+use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Truth of one sensor triad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriadTruth {
+    /// Forward model `N = S x + c` (raw units per input unit; bias in raw units).
+    pub model: TraditionalModel,
+    /// White-noise standard deviation per sample and axis, raw units.
+    pub noise_sigma: Vector3<f64>,
+    /// Output quantum (LSB) per axis, raw units; 0 means no quantization.
+    pub quantum: Vector3<f64>,
+    /// Full-scale range per axis in raw units: outputs clamp at ±range.
+    pub range: Vector3<f64>,
+}
+
+impl TriadTruth {
+    /// A triad without noise, quantization or saturation (for exact-recovery tests).
+    pub fn exact(model: TraditionalModel) -> Self {
+        Self {
+            model,
+            noise_sigma: Vector3::zeros(),
+            quantum: Vector3::zeros(),
+            range: Vector3::repeat(f64::INFINITY),
+        }
+    }
+
+    /// The raw output for the true input `x` (input units), drawing noise from `rng`.
+    pub fn measure<R: Rng + ?Sized>(&self, input: &Vector3<f64>, rng: &mut R) -> Vector3<f64> {
+        let mut n = self.model.forward(input);
+        for i in 0..3 {
+            if self.noise_sigma[i] > 0.0 {
+                let z: f64 = StandardNormal.sample(rng);
+                n[i] += self.noise_sigma[i] * z;
+            }
+            if self.quantum[i] > 0.0 {
+                n[i] = (n[i] / self.quantum[i]).round() * self.quantum[i];
+            }
+            n[i] = n[i].clamp(-self.range[i], self.range[i]);
+        }
+        n
+    }
+
+    /// Whether input `x` saturates any axis of this triad.
+    pub fn saturates(&self, input: &Vector3<f64>) -> bool {
+        let n = self.model.forward(input);
+        (0..3).any(|i| n[i].abs() >= self.range[i])
+    }
+}
+
+/// Truth of the whole MIMU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuTruth {
+    /// Gyro triad; input °/s.
+    pub gyro: TriadTruth,
+    /// Accelerometer triad; input g.
+    pub accel: TriadTruth,
+}
+
+/// Full-scale ranges of the paper's unit: x/y gyros ±300 °/s, z (spin axis) ±3600 °/s.
+pub const GYRO_RANGE_DEG_S: [f64; 3] = [300.0, 300.0, 3600.0];
+/// Full-scale range of the MSA6000D-50 accelerometers, g.
+pub const ACCEL_RANGE_G: f64 = 50.0;
+
+impl ImuTruth {
+    /// The default simulated unit: realistic error magnitudes for this MIMU class.
+    ///
+    /// | error | gyro | accel |
+    /// |---|---|---|
+    /// | scale factor | +0.8 %, −1.1 %, +0.6 % | −0.7 %, +0.9 %, +1.2 % |
+    /// | misalignment (off-diagonal) | 0.2°–0.6° (3–10 mrad) | 0.2°–0.5° |
+    /// | bias | 0.5, −0.4, 0.6 °/s | 20, −15, 25 mg |
+    /// | white noise per sample | 0.05, 0.05, 0.2 °/s | 1 mg |
+    /// | quantum | 0.01, 0.01, 0.1 °/s | 0.1 mg |
+    pub fn default_unit() -> Self {
+        let mrad = 1e-3;
+        let gyro_s = Matrix3::new(
+            1.008,
+            6.0 * mrad,
+            -9.0 * mrad,
+            -5.0 * mrad,
+            0.989,
+            8.0 * mrad,
+            7.0 * mrad,
+            -4.0 * mrad,
+            1.006,
+        );
+        let accel_s = Matrix3::new(
+            0.993,
+            4.0 * mrad,
+            -7.0 * mrad,
+            -6.0 * mrad,
+            1.009,
+            5.0 * mrad,
+            3.5 * mrad,
+            -8.0 * mrad,
+            1.012,
+        );
+        Self {
+            gyro: TriadTruth {
+                model: TraditionalModel {
+                    s: gyro_s,
+                    c: Vector3::new(0.5, -0.4, 0.6),
+                },
+                noise_sigma: Vector3::new(0.05, 0.05, 0.2),
+                quantum: Vector3::new(0.01, 0.01, 0.1),
+                range: Vector3::from(GYRO_RANGE_DEG_S),
+            },
+            accel: TriadTruth {
+                model: TraditionalModel {
+                    s: accel_s,
+                    c: Vector3::new(0.020, -0.015, 0.025),
+                },
+                noise_sigma: Vector3::repeat(0.001),
+                quantum: Vector3::repeat(0.0001),
+                range: Vector3::repeat(ACCEL_RANGE_G),
+            },
+        }
+    }
+
+    /// The same unit without noise, quantization or saturation.
+    pub fn without_imperfections(&self) -> Self {
+        Self {
+            gyro: TriadTruth::exact(self.gyro.model),
+            accel: TriadTruth::exact(self.accel.model),
+        }
+    }
+
+    /// The exact direct models of this unit (`K = S⁻¹`, `b = −S⁻¹ c`).
+    pub fn direct(&self) -> Result<Imu<DirectModel>, ModelError> {
+        Ok(Imu {
+            gyro: self.gyro.model.to_direct()?,
+            accel: self.accel.model.to_direct()?,
+        })
+    }
+
+    /// The exact coefficient file of this unit (what a perfect calibration would give).
+    pub fn exact_coefficients(&self) -> Result<Coefficients, ModelError> {
+        Ok(Coefficients {
+            direct: self.direct()?,
+            traditional: Imu {
+                gyro: self.gyro.model,
+                accel: self.accel.model,
+            },
+            sigma: None,
+            extra: toml::Table::new(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn saturation_clamps_at_the_range() {
+        let t = ImuTruth::default_unit();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        let n = t.gyro.measure(&Vector3::new(1000.0, 0.0, 5000.0), &mut rng);
+        assert_eq!(n[0], 300.0);
+        assert_eq!(n[2], 3600.0);
+        assert!(t.gyro.saturates(&Vector3::new(1000.0, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn exact_triad_is_the_forward_model() {
+        let t = ImuTruth::default_unit().without_imperfections();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        let x = Vector3::new(10.0, -20.0, 3000.0);
+        assert_eq!(t.gyro.measure(&x, &mut rng), t.gyro.model.forward(&x));
+    }
+}
