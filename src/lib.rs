@@ -3,6 +3,7 @@
 
 pub mod atomic_file;
 pub mod coeffs;
+pub mod kernel;
 pub mod model;
 pub mod simulate;
 pub mod units;

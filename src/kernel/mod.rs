@@ -1,0 +1,224 @@
+//! Compensation kernels: the run-time half of the calibration.
+//!
+//! A [`Kernel`] turns a batch of raw triads (structure of arrays, sensor units) into
+//! corrected angular rate (rad/s) and specific force (m/s²), the wire units of ROS
+//! REP 145. The coefficients are converted once, at construction, from the file's
+//! calibration units (°/s, g) so the per-sample work is only the model itself.
+//!
+//! | [`Method`] | per triad |
+//! |---|---|
+//! | `Direct` | `K N + b`: 9 multiply-adds, 3 adds |
+//! | `InverseCached` | the traditional model with `S⁻¹`, `S⁻¹c` computed once: same loop as direct |
+//! | `InversePerSample` | the traditional model re-inverting `S` for every triad, as a system whose `S` changes at run time must |
+//! | `Relay` | copies the input: the memory/IPC baseline, no compensation |
+//!
+//! The batch loops ([`soa`]) are generic over the lane type (f32 on the wire, f64 for
+//! comparison) and over fused or separate multiply-add. [`Kernel::new`] picks, once, an
+//! AVX2+FMA build of the loops when the CPU has them (runtime detection: the binary
+//! does not need `-C target-cpu=native`), or the portable SSE2 build. Without the FMA
+//! feature `mul_add` would be a library call, so the portable build never uses it.
+
+mod aligned;
+mod dispatch;
+mod method;
+pub mod reference;
+pub mod soa;
+pub mod status;
+
+pub use aligned::AlignedVec;
+pub use dispatch::{enable_flush_to_zero, Isa};
+pub use method::{Method, ParseMethodError};
+pub use soa::Lane;
+
+use crate::coeffs::Coefficients;
+use crate::model::{ModelError, TraditionalModel};
+use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
+use nalgebra::{Matrix3, Vector3};
+
+/// Input batch: raw outputs per axis, sensor units. All six slices have the batch's
+/// length.
+#[derive(Debug, Clone, Copy)]
+pub struct TriadsIn<'a, T = f32> {
+    /// Raw gyro outputs x, y, z.
+    pub gyro: [&'a [T]; 3],
+    /// Raw accelerometer outputs x, y, z.
+    pub accel: [&'a [T]; 3],
+}
+
+/// Output batch: corrected angular rate (rad/s) and specific force (m/s²) per body
+/// axis.
+#[derive(Debug)]
+pub struct TriadsOut<'a, T = f32> {
+    /// Angular rate x, y, z, rad/s.
+    pub gyro: [&'a mut [T]; 3],
+    /// Specific force x, y, z, m/s².
+    pub accel: [&'a mut [T]; 3],
+}
+
+impl<T> TriadsIn<'_, T> {
+    /// Number of triads: the shortest of the six slices.
+    pub fn len(&self) -> usize {
+        self.gyro
+            .iter()
+            .chain(self.accel.iter())
+            .map(|s| s.len())
+            .min()
+            .unwrap_or(0)
+    }
+
+    /// Whether the batch is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl<T> TriadsOut<'_, T> {
+    /// Number of triads the output holds: the shortest of the six slices.
+    pub fn len(&self) -> usize {
+        self.gyro
+            .iter()
+            .chain(self.accel.iter())
+            .map(|s| s.len())
+            .min()
+            .unwrap_or(0)
+    }
+
+    /// Whether the output is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// `x = m N + b` for one triad, in the lane type and wire units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Affine<T> {
+    /// Row-major 3×3.
+    pub m: [[T; 3]; 3],
+    /// Offset.
+    pub b: [T; 3],
+}
+
+/// `N = s x + c` for one triad, with `s` pre-divided by the unit conversion so that
+/// `s⁻¹ (N − c)` is already in wire units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Forward<T> {
+    /// Row-major 3×3.
+    pub s: [[T; 3]; 3],
+    /// Raw-unit bias.
+    pub c: [T; 3],
+}
+
+/// The prepared coefficients of one method for both triads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Prepared<T> {
+    /// An affine map per triad (direct, inverse-cached).
+    Affine {
+        /// Gyro: raw → rad/s.
+        gyro: Affine<T>,
+        /// Accel: raw → m/s².
+        accel: Affine<T>,
+    },
+    /// The forward model per triad, inverted per sample.
+    Forward {
+        /// Gyro: rad/s → raw.
+        gyro: Forward<T>,
+        /// Accel: m/s² → raw.
+        accel: Forward<T>,
+    },
+    /// No coefficients: copy.
+    Copy,
+}
+
+/// A compensation kernel for one method, with its coefficients in wire units and the
+/// instruction set chosen for this CPU.
+#[derive(Debug, Clone)]
+pub struct Kernel<T: Lane = f32> {
+    method: Method,
+    isa: Isa,
+    prepared: Prepared<T>,
+}
+
+/// Calibration-domain → wire-units factor of each triad: (°/s → rad/s, g → m/s²).
+pub const WIRE_SCALE: (f64, f64) = (RAD_PER_DEG, STANDARD_GRAVITY_M_S2);
+
+impl<T: Lane> Kernel<T> {
+    /// Prepare `method` with `coeffs` (file units) on the best instruction set here.
+    pub fn new(method: Method, coeffs: &Coefficients) -> Result<Self, ModelError> {
+        Self::with_isa(method, coeffs, Isa::detect())
+    }
+
+    /// Prepare `method` on a given instruction set (for tests and benchmarks). An ISA
+    /// this CPU lacks falls back to the portable build.
+    pub fn with_isa(method: Method, coeffs: &Coefficients, isa: Isa) -> Result<Self, ModelError> {
+        let isa = if isa.is_available() {
+            isa
+        } else {
+            Isa::Portable
+        };
+        Ok(Self {
+            method,
+            isa,
+            prepared: prepare(method, coeffs)?,
+        })
+    }
+
+    /// The method this kernel computes.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The instruction set in use (`"avx2+fma"` or `"portable"`).
+    pub fn isa(&self) -> &'static str {
+        self.isa.as_str()
+    }
+
+    /// The prepared coefficients.
+    pub fn prepared(&self) -> &Prepared<T> {
+        &self.prepared
+    }
+
+    /// Compensate the batch: `min(input.len(), output.len())` triads.
+    pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+        dispatch::run(self.isa, &self.prepared, input, output);
+    }
+}
+
+fn affine_lanes<T: Lane>(m: &Matrix3<f64>, b: &Vector3<f64>, scale: f64) -> Affine<T> {
+    Affine {
+        m: std::array::from_fn(|r| std::array::from_fn(|c| T::from_f64(scale * m[(r, c)]))),
+        b: std::array::from_fn(|r| T::from_f64(scale * b[r])),
+    }
+}
+
+fn forward_lanes<T: Lane>(t: &TraditionalModel, scale: f64) -> Forward<T> {
+    Forward {
+        s: std::array::from_fn(|r| std::array::from_fn(|c| T::from_f64(t.s[(r, c)] / scale))),
+        c: std::array::from_fn(|r| T::from_f64(t.c[r])),
+    }
+}
+
+fn prepare<T: Lane>(method: Method, coeffs: &Coefficients) -> Result<Prepared<T>, ModelError> {
+    let (gs, as_) = WIRE_SCALE;
+    Ok(match method {
+        Method::Direct => Prepared::Affine {
+            gyro: affine_lanes(&coeffs.direct.gyro.k, &coeffs.direct.gyro.bias, gs),
+            accel: affine_lanes(&coeffs.direct.accel.k, &coeffs.direct.accel.bias, as_),
+        },
+        Method::InverseCached => {
+            let inv = coeffs.traditional.to_direct()?;
+            Prepared::Affine {
+                gyro: affine_lanes(&inv.gyro.k, &inv.gyro.bias, gs),
+                accel: affine_lanes(&inv.accel.k, &inv.accel.bias, as_),
+            }
+        }
+        Method::InversePerSample => {
+            // Checked once so that a singular `s` is an error here, not NaN at run time.
+            coeffs.traditional.to_direct()?;
+            Prepared::Forward {
+                gyro: forward_lanes(&coeffs.traditional.gyro, gs),
+                accel: forward_lanes(&coeffs.traditional.accel, as_),
+            }
+        }
+        Method::Relay => Prepared::Copy,
+    })
+}
