@@ -1,0 +1,111 @@
+//! Kernel cost per sample, measured side by side: every variant runs once per trial in
+//! a rotating order, so drift on a shared machine hits all of them alike; the median
+//! over trials is reported.
+
+use super::inputs::{raw_batch, SoaBatch};
+use crate::coeffs::Coefficients;
+use crate::kernel::{Kernel, Method};
+use crate::model::ModelError;
+use serde::Serialize;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// What one variant does per batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variant {
+    /// A compensation kernel (f32 SoA, runtime-dispatched).
+    Kernel(Method),
+    /// Copy the same bytes in and out: the memory baseline.
+    Memcpy,
+}
+
+impl Variant {
+    /// Name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Kernel(m) => m.as_str(),
+            Variant::Memcpy => "memcpy",
+        }
+    }
+}
+
+/// Median and spread of one variant's cost at one batch size.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cost {
+    /// Variant name.
+    pub variant: &'static str,
+    /// Samples per batch.
+    pub batch: usize,
+    /// Median over trials, ns per sample.
+    pub median_ns: f64,
+    /// Fastest trial, ns per sample.
+    pub min_ns: f64,
+    /// Slowest trial, ns per sample.
+    pub max_ns: f64,
+    /// Trials run.
+    pub trials: usize,
+}
+
+/// How long to measure.
+#[derive(Debug, Clone, Copy)]
+pub struct CostPlan {
+    /// Trials per batch size.
+    pub trials: usize,
+    /// Samples processed per variant per trial (at least one whole batch).
+    pub samples_per_trial: usize,
+}
+
+/// Measure every variant at `batch` samples (f32 lanes), side by side.
+pub fn measure(
+    coeffs: &Coefficients,
+    variants: &[Variant],
+    batch: usize,
+    plan: CostPlan,
+) -> Result<Vec<Cost>, ModelError> {
+    let input: SoaBatch<f32> = raw_batch(batch, 7);
+    let mut output = SoaBatch::<f32>::zeroed(batch);
+    let kernels = variants
+        .iter()
+        .map(|v| match v {
+            Variant::Kernel(m) => Kernel::<f32>::new(*m, coeffs).map(Some),
+            Variant::Memcpy => Ok(None),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let reps = (plan.samples_per_trial / batch.max(1)).max(1);
+    let mut ns: Vec<Vec<f64>> = vec![Vec::with_capacity(plan.trials); variants.len()];
+    let run_once = |k: &Option<Kernel<f32>>, output: &mut SoaBatch<f32>| match k {
+        Some(k) => k.run(&black_box(&input).as_in(), &mut output.as_out()),
+        None => output.copy_from(black_box(&input)),
+    };
+    // Warm caches, page in the output, settle the clock.
+    for k in &kernels {
+        run_once(k, &mut output);
+    }
+    for trial in 0..plan.trials {
+        for j in 0..variants.len() {
+            let v = (j + trial) % variants.len();
+            let start = Instant::now();
+            for _ in 0..reps {
+                run_once(&kernels[v], &mut output);
+                black_box(&mut output);
+            }
+            let elapsed = start.elapsed().as_nanos() as f64;
+            ns[v].push(elapsed / (reps * batch) as f64);
+        }
+    }
+    Ok(variants
+        .iter()
+        .zip(ns)
+        .map(|(v, mut t)| {
+            t.sort_by(f64::total_cmp);
+            Cost {
+                variant: v.name(),
+                batch,
+                median_ns: t[t.len() / 2],
+                min_ns: t[0],
+                max_ns: t[t.len() - 1],
+                trials: t.len(),
+            }
+        })
+        .collect())
+}
