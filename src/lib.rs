@@ -6,5 +6,6 @@ pub mod bench;
 pub mod coeffs;
 pub mod kernel;
 pub mod model;
+pub mod plot;
 pub mod simulate;
 pub mod units;

@@ -1,0 +1,189 @@
+//! Shared plotting support: the font compiled into the binary (a fresh machine may have
+//! no fonts at all) and a simple multi-series line chart written as PNG.
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+use thiserror::Error;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// A plot could not be drawn or written.
+#[derive(Debug, Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    /// The PNG being written.
+    pub path: String,
+    /// What the plotting backend reported.
+    pub message: String,
+}
+
+impl PlotError {
+    fn new(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    }
+}
+
+/// Register the embedded DejaVu Sans as plotters' "sans-serif" (once per process).
+pub fn ensure_font() {
+    REGISTER.call_once(|| {
+        // The font is compiled in and known to be valid; a failure would only mean
+        // text is missing from the plots, which `line_chart` reports when drawing.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// One line of a chart.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y); on a log axis non-positive values are skipped.
+    pub points: Vec<(f64, f64)>,
+    /// Draw dashed-looking (points only) instead of a line.
+    pub markers_only: bool,
+}
+
+/// Axes of a chart.
+pub struct Axes {
+    /// Title over the plot.
+    pub title: String,
+    /// x-axis description, with unit.
+    pub x_label: String,
+    /// y-axis description, with unit.
+    pub y_label: String,
+    /// Logarithmic x axis.
+    pub x_log: bool,
+    /// Logarithmic y axis.
+    pub y_log: bool,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(0, 0, 0),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+fn range_of(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite() && (!log || *v > 0.0)) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (1.0, 10.0);
+    }
+    if log {
+        (lo / 1.5, hi * 1.5)
+    } else {
+        let pad = ((hi - lo) * 0.05).max(1e-12);
+        (lo - pad, hi + pad)
+    }
+}
+
+/// Draw `series` on one chart and write it as a PNG at `path` (900×600).
+pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
+    ensure_font();
+    let err = |e: &dyn std::fmt::Display| PlotError::new(path, e);
+    let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let ys = series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+    let (x0, x1) = range_of(xs, axes.x_log);
+    let (y0, y1) = range_of(ys, axes.y_log);
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder
+        .caption(&axes.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70);
+    macro_rules! draw {
+        ($chart:expr) => {{
+            let mut chart = $chart.map_err(|e| err(&e))?;
+            chart
+                .configure_mesh()
+                .x_desc(axes.x_label.as_str())
+                .y_desc(axes.y_label.as_str())
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(|e| err(&e))?;
+            for (i, s) in series.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|(x, y)| {
+                        x.is_finite()
+                            && y.is_finite()
+                            && (!axes.x_log || *x > 0.0)
+                            && (!axes.y_log || *y > 0.0)
+                    })
+                    .collect();
+                let legend = move |(x, y): (i32, i32)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                };
+                if s.markers_only {
+                    chart
+                        .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                        .map_err(|e| err(&e))?
+                        .label(s.label.as_str())
+                        .legend(legend);
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                        .map_err(|e| err(&e))?
+                        .label(s.label.as_str())
+                        .legend(legend);
+                }
+            }
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| err(&e))?;
+        }};
+    }
+    match (axes.x_log, axes.y_log) {
+        (true, true) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())),
+        (true, false) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)),
+        (false, true) => draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())),
+        (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1)),
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_a_png_with_text_on_log_axes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("chart.png");
+        let axes = Axes {
+            title: "ns per sample".into(),
+            x_label: "batch size (samples)".into(),
+            y_label: "ns/sample".into(),
+            x_log: true,
+            y_log: true,
+        };
+        let series = [Series {
+            label: "direct".into(),
+            points: vec![(1.0, 30.0), (1024.0, 0.8), (0.0, 5.0)],
+            markers_only: false,
+        }];
+        line_chart(&path, &axes, &series).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+    }
+}
