@@ -6,6 +6,8 @@ pub mod bench;
 pub mod coeffs;
 pub mod kernel;
 pub mod model;
+pub mod pipeline;
 pub mod plot;
 pub mod simulate;
 pub mod units;
+pub mod wire;

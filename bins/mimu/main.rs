@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
 // mod calib_cmds; // simulate, calibrate, verify
-// mod pipeline_cmds; // publish, compensate, monitor, run
+mod pipeline_cmds; // publish, compensate, monitor, run
 // mod bench_cmd; // bench
 
 /// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
@@ -21,8 +21,8 @@ struct Cli {
 enum Command {
     // #[command(flatten)]
     // Calib(calib_cmds::CalibCommand),
-    // #[command(flatten)]
-    // Pipeline(pipeline_cmds::PipelineCommand),
+    #[command(flatten)]
+    Pipeline(pipeline_cmds::PipelineCommand),
     // Bench(bench_cmd::BenchArgs),
     /// Print the build's version and the CPU features the kernels will use.
     Info,
@@ -32,7 +32,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         // Command::Calib(c) => calib_cmds::run(c),
-        // Command::Pipeline(c) => pipeline_cmds::run(c),
+        Command::Pipeline(c) => pipeline_cmds::run(c),
         // Command::Bench(c) => bench_cmd::run(c),
         Command::Info => {
             println!("mimu {}", env!("CARGO_PKG_VERSION"));

@@ -1,5 +1,6 @@
 //! Simulation of the MIMU: its truth (error model) and the inputs it sees.
 
+pub mod trajectory;
 pub mod truth;
 
 pub use truth::{ImuTruth, TriadTruth};

@@ -1,0 +1,431 @@
+//! The pipeline's subcommands: `publish`, `compensate`, `monitor` (one role each, one
+//! process each) and `run` (all three for each method). Parsing and printing only.
+
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand};
+use mimu::coeffs::Coefficients;
+use mimu::kernel::status::RawLimits;
+use mimu::kernel::Method;
+use mimu::pipeline::compensator::{compensate, CompensatorConfig};
+use mimu::pipeline::histograms::TAGS;
+use mimu::pipeline::monitor::{monitor, MonitorConfig};
+use mimu::pipeline::publisher::{publish, PublisherConfig, Source};
+use mimu::pipeline::run::{run_methods, Cores, RunConfig};
+use mimu::pipeline::summary::{self, MonitorSummary};
+use mimu::pipeline::{report, signals, Pacing, WaitMode};
+use mimu::simulate::ImuTruth;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The pipeline's subcommands.
+#[derive(Subcommand)]
+pub enum PipelineCommand {
+    /// Stream raw MIMU samples (simulated, or replayed from a turntable record) into
+    /// the raw service.
+    Publish(PublishArgs),
+    /// Compensate the raw stream with a coefficient file and publish the corrected one.
+    Compensate(CompensateArgs),
+    /// Receive the corrected stream: latency histograms, sequence gaps, and the
+    /// difference from an f64 recomputation.
+    Monitor(MonitorArgs),
+    /// The main job: publisher, compensator and monitor as three processes, once per
+    /// method on the same input, then a side-by-side table.
+    Run(RunArgs),
+}
+
+/// Options every role has.
+#[derive(Args)]
+pub struct RoleArgs {
+    /// Instance name: services are `mimu/<instance>/raw` and `mimu/<instance>/corrected`.
+    #[arg(long, default_value = "mimu")]
+    instance: String,
+    /// Pin to this core (defaults: publisher 0, compensator 1, monitor 0).
+    #[arg(long)]
+    core: Option<usize>,
+    /// Do not pin.
+    #[arg(long, conflicts_with = "core")]
+    no_pin: bool,
+    /// Write the final report as JSON here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Print nothing (the final report still goes to --summary).
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl RoleArgs {
+    fn core(&self, default: usize) -> Option<usize> {
+        if self.no_pin {
+            None
+        } else {
+            Some(self.core.unwrap_or(default))
+        }
+    }
+}
+
+/// `mimu publish`.
+#[derive(Args)]
+pub struct PublishArgs {
+    #[command(flatten)]
+    role: RoleArgs,
+    /// Samples per second; 0 streams as fast as possible.
+    #[arg(long, default_value_t = 10_000.0)]
+    rate_hz: f64,
+    /// Samples per message (1 ..= 1024).
+    #[arg(long, default_value_t = 1)]
+    batch: usize,
+    /// Stream for this many seconds (default 10 for a simulated source).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Stream this many samples.
+    #[arg(long)]
+    samples: Option<u64>,
+    /// Seed of the simulated sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Replay the raw columns of this turntable record (contracts.md §1) instead.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// How to keep the rate: auto (sleep for periods ≥ 40 µs, spin below), sleep, spin.
+    #[arg(long, default_value = "auto")]
+    pacing: Pacing,
+    /// Wait for this many subscribers on the raw service before streaming.
+    #[arg(long, default_value_t = 2)]
+    wait_subscribers: usize,
+    /// Give up waiting for subscribers after this many seconds (default: wait).
+    #[arg(long)]
+    wait_timeout: Option<f64>,
+}
+
+/// `mimu compensate`.
+#[derive(Args)]
+pub struct CompensateArgs {
+    #[command(flatten)]
+    role: RoleArgs,
+    /// direct, inverse-per-sample, inverse-cached or relay.
+    #[arg(long, default_value = "direct")]
+    method: Method,
+    /// Coefficient file (default: a simulated calibration of the default unit).
+    #[arg(long)]
+    coeffs: Option<PathBuf>,
+    /// spin (busy-poll) or event (block on the raw event).
+    #[arg(long, default_value = "spin")]
+    wait: WaitMode,
+    /// Keep running after the end of a stream (wait for the next one).
+    #[arg(long)]
+    keep_running: bool,
+}
+
+/// `mimu monitor`.
+#[derive(Args)]
+pub struct MonitorArgs {
+    #[command(flatten)]
+    role: RoleArgs,
+    /// Coefficient file of the compensator (default: the same simulated calibration).
+    #[arg(long)]
+    coeffs: Option<PathBuf>,
+    /// spin (busy-poll) or event (block on the corrected event).
+    #[arg(long, default_value = "spin")]
+    wait: WaitMode,
+    /// Compare one batch in this many with the f64 reference (0: none).
+    #[arg(long, default_value_t = 1)]
+    verify_every: u64,
+    /// Write the histograms as an HdrHistogram interval log here.
+    #[arg(long)]
+    hlog: Option<PathBuf>,
+    /// Interval length of the log, s.
+    #[arg(long, default_value_t = 1.0)]
+    interval_s: f64,
+    /// Keep running after the end of a stream.
+    #[arg(long)]
+    keep_running: bool,
+}
+
+/// `mimu run`.
+#[derive(Args)]
+pub struct RunArgs {
+    /// Bound of the whole run, s (split between the methods).
+    #[arg(long, default_value_t = 12.0)]
+    duration: f64,
+    /// Samples per second.
+    #[arg(long, default_value_t = 10_000.0)]
+    rate_hz: f64,
+    /// Samples per message (1 ..= 1024).
+    #[arg(long, default_value_t = 1)]
+    batch: usize,
+    /// Seed of the simulated sensor noise (the same stream for every method).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Coefficient file (default: a simulated calibration of the default unit).
+    #[arg(long)]
+    coeffs: Option<PathBuf>,
+    /// Methods to run, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "direct,inverse-per-sample,inverse-cached"
+    )]
+    methods: Vec<Method>,
+    /// Write the report (contracts.md §4) here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Directory for the children's reports and interval logs (default: a new one
+    /// under the temporary directory).
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+    /// Instance name prefix (default: run-<pid>).
+    #[arg(long)]
+    instance: Option<String>,
+    /// Core of the publisher.
+    #[arg(long, default_value_t = 0)]
+    publisher_core: usize,
+    /// Core of the compensator (default: 1, or 0 on a single core).
+    #[arg(long)]
+    compensator_core: Option<usize>,
+    /// Core of the monitor.
+    #[arg(long, default_value_t = 0)]
+    monitor_core: usize,
+    /// Compensator's wait: spin or event.
+    #[arg(long, default_value = "spin")]
+    compensator_wait: WaitMode,
+    /// Monitor's wait: spin, event, or auto (spin unless the publisher spins).
+    #[arg(long, default_value = "auto")]
+    monitor_wait: String,
+}
+
+/// Run a pipeline subcommand.
+pub fn run(cmd: PipelineCommand) -> anyhow::Result<()> {
+    signals::install();
+    match cmd {
+        PipelineCommand::Publish(a) => run_publish(a),
+        PipelineCommand::Compensate(a) => run_compensate(a),
+        PipelineCommand::Monitor(a) => run_monitor(a),
+        PipelineCommand::Run(a) => run_run(a),
+    }
+}
+
+fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
+    if !s.is_finite() || s < 0.0 {
+        bail!("--{name} must be a number of seconds ≥ 0, got {s}");
+    }
+    Ok(Duration::from_secs_f64(s))
+}
+
+/// The coefficients of a role: the file, or the simulated calibration every role
+/// computes alike (seeded, so compensator and monitor agree without a file).
+fn coefficients(path: Option<&Path>) -> anyhow::Result<(Coefficients, String)> {
+    match path {
+        Some(p) => Ok((
+            Coefficients::read(p).with_context(|| format!("coefficients {}", p.display()))?,
+            p.display().to_string(),
+        )),
+        None => {
+            let truth = ImuTruth::default_unit();
+            let c = truth.exact_coefficients().context("default unit")?;
+            Ok((c, "exact coefficients of the simulated default unit".into()))
+        }
+    }
+}
+
+fn write_summary<T: serde::Serialize>(path: Option<&Path>, value: &T) -> anyhow::Result<()> {
+    if let Some(p) = path {
+        summary::write(p, value)?;
+    }
+    Ok(())
+}
+
+fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
+    let mut cfg = PublisherConfig::new(&a.role.instance);
+    cfg.rate_hz = a.rate_hz;
+    cfg.batch = a.batch;
+    cfg.samples = a.samples;
+    cfg.duration = match (a.duration, a.samples.is_some() || a.replay.is_some()) {
+        (Some(d), _) => Some(seconds("duration", d)?),
+        (None, true) => None,
+        (None, false) => Some(Duration::from_secs(10)),
+    };
+    cfg.source = match a.replay {
+        Some(p) => Source::Replay(p),
+        None => Source::Simulated { seed: a.seed },
+    };
+    cfg.pacing = a.pacing;
+    cfg.wait_subscribers = a.wait_subscribers;
+    cfg.wait_timeout = a
+        .wait_timeout
+        .map(|s| seconds("wait-timeout", s))
+        .transpose()?;
+    cfg.core = a.role.core(0);
+    if !a.role.quiet && cfg.wait_subscribers > 0 {
+        eprintln!(
+            "publish: waiting for {} subscriber(s) on mimu/{}/raw …",
+            cfg.wait_subscribers, cfg.instance
+        );
+    }
+    let s = publish(&cfg)?;
+    write_summary(a.role.summary.as_deref(), &s)?;
+    if !a.role.quiet {
+        println!(
+            "published {} samples in {} messages ({} pacing, {} Hz, batch {}); undelivered \
+             messages {}, send failures {}, late batches {} (max {:.1} µs late){}",
+            s.samples_published,
+            s.messages_published,
+            s.pacing,
+            s.rate_hz,
+            s.batch,
+            s.undelivered_messages,
+            s.send_failures,
+            s.late_batches,
+            s.max_late_ns as f64 / 1e3,
+            if s.stopped_by_signal {
+                "; stopped by signal"
+            } else {
+                ""
+            },
+        );
+    }
+    Ok(())
+}
+
+fn run_compensate(a: CompensateArgs) -> anyhow::Result<()> {
+    let (coeffs, _) = coefficients(a.coeffs.as_deref())?;
+    let cfg = CompensatorConfig {
+        instance: a.role.instance.clone(),
+        method: a.method,
+        coeffs,
+        limits: RawLimits::default_unit(),
+        wait: a.wait,
+        core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
+        exit_on_end: !a.keep_running,
+    };
+    let s = compensate(&cfg)?;
+    write_summary(a.role.summary.as_deref(), &s)?;
+    if !a.role.quiet {
+        println!(
+            "compensated {} samples ({} messages) with {} on {}; raw samples lost before \
+             the compensator {} in {} gaps; undelivered corrected messages {}; flagged \
+             samples {}{}",
+            s.samples_published,
+            s.messages_received,
+            s.method,
+            s.isa,
+            s.raw_samples_lost,
+            s.raw_gaps,
+            s.undelivered_messages,
+            s.flagged_samples,
+            if s.stopped_by_signal {
+                "; stopped by signal"
+            } else {
+                ""
+            },
+        );
+    }
+    Ok(())
+}
+
+fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
+    let (coeffs, _) = coefficients(a.coeffs.as_deref())?;
+    let mut cfg = MonitorConfig::new(&a.role.instance, coeffs);
+    cfg.wait = a.wait;
+    cfg.core = a.role.core(0);
+    cfg.exit_on_end = !a.keep_running;
+    cfg.verify_every = a.verify_every;
+    cfg.hlog = a.hlog;
+    cfg.interval = seconds("interval-s", a.interval_s)?.max(Duration::from_millis(10));
+    let s = monitor(&cfg)?;
+    write_summary(a.role.summary.as_deref(), &s)?;
+    if !a.role.quiet {
+        print!("{}", monitor_table(&s));
+    }
+    Ok(())
+}
+
+fn monitor_table(s: &MonitorSummary) -> String {
+    let mut out = format!(
+        "method {}: received {} samples, lost {} in {} gaps (largest {}), out of order {}\n\
+         verified {} against f64 (mismatched {}, unverified {}): max |err| gyro {:.2e} rad/s, \
+         accel {:.2e} m/s² ({:.1} f32 ε of the terms)\n",
+        s.method.as_deref().unwrap_or("?"),
+        s.samples_received,
+        s.samples_lost,
+        s.gaps,
+        s.largest_gap,
+        s.out_of_order_messages,
+        s.verified_samples,
+        s.mismatched_samples,
+        s.unverified_samples,
+        s.max_abs_error_vs_reference.gyro_rad_s,
+        s.max_abs_error_vs_reference.accel_m_s2,
+        s.max_error_f32_eps,
+    );
+    out.push_str(&format!(
+        "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
+        "histogram", "p50", "p99", "p99.9", "max", "count"
+    ));
+    for tag in TAGS {
+        if let Some(p) = s.histograms.get(tag) {
+            out.push_str(&format!(
+                "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
+                tag, p.p50, p.p99, p.p999, p.max, p.count
+            ));
+        }
+    }
+    out
+}
+
+fn run_run(a: RunArgs) -> anyhow::Result<()> {
+    let duration = seconds("duration", a.duration)?;
+    let monitor_wait = match a.monitor_wait.as_str() {
+        "auto" => None,
+        other => Some(other.parse::<WaitMode>()?),
+    };
+    let (coeffs, origin) = coefficients(a.coeffs.as_deref())?;
+    let pid = std::process::id();
+    let instance = a.instance.unwrap_or_else(|| format!("run-{pid}"));
+    let out_dir = a
+        .out_dir
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("mimu-{instance}")));
+    let cores = Cores {
+        publisher: Some(a.publisher_core),
+        compensator: Some(
+            a.compensator_core
+                .unwrap_or(Cores::default_placement().compensator.unwrap_or(0)),
+        ),
+        monitor: Some(a.monitor_core),
+    };
+    let cfg = RunConfig {
+        exe: std::env::current_exe().context("locating the mimu binary")?,
+        instance,
+        coeffs,
+        coeffs_origin: origin,
+        methods: a.methods,
+        duration,
+        rate_hz: a.rate_hz,
+        batch: a.batch,
+        seed: a.seed,
+        cores,
+        compensator_wait: a.compensator_wait,
+        monitor_wait,
+        out_dir: out_dir.clone(),
+    };
+    eprintln!(
+        "mimu run: {} method(s), {} Hz, batch {}, {:.1} s in all; files in {}",
+        cfg.methods.len(),
+        cfg.rate_hz,
+        cfg.batch,
+        a.duration,
+        out_dir.display()
+    );
+    let outcome = run_methods(&cfg)?;
+    print!("{}", report::run_table(&outcome));
+    if outcome.chains.iter().any(|c| c.interrupted) {
+        println!("(interrupted: the figures cover the part that ran)");
+    }
+    if let Some(path) = a.report {
+        let json = report::run_json(&outcome, a.duration);
+        let text = serde_json::to_vec_pretty(&json)?;
+        mimu::atomic_file::write_atomic(&path, &text)
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("report: {}", path.display());
+    }
+    Ok(())
+}

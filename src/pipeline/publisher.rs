@@ -1,0 +1,390 @@
+//! `mimu publish`: streams raw batches into `mimu/<instance>/raw`.
+//!
+//! The samples come from a [`SampleTable`] prepared before streaming, so the loop only
+//! copies into the loaned shared-memory batch. Paced streams wait for the absolute
+//! deadline of each batch (the sampling time of its last sample) by sleeping
+//! (`clock_nanosleep`, `CLOCK_MONOTONIC`) or spinning ([`Pacing`]); the publish time
+//! is taken right before `send`. A subscriber whose queue is full does not get the
+//! message and the publisher counts it: it never blocks.
+
+use super::clock::{self, PinError};
+use super::service::{IpcError, Services};
+use super::signals;
+use super::source::{SampleTable, SourceError};
+use super::summary::PublisherSummary;
+use super::Pacing;
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use std::path::PathBuf;
+use std::ptr::addr_of_mut;
+use std::time::Duration;
+use thiserror::Error;
+
+/// Where the raw samples come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// The simulated unit on the projectile trajectory, from a seed.
+    Simulated {
+        /// RNG seed of the sensor noise.
+        seed: u64,
+    },
+    /// The raw columns of a turntable record (contracts.md §1), played once in file
+    /// order unless a sample count asks for more (then it loops).
+    Replay(PathBuf),
+}
+
+/// Configuration of a publisher.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PublisherConfig {
+    /// Instance name (services `mimu/<instance>/…`).
+    pub instance: String,
+    /// Sample source.
+    pub source: Source,
+    /// Samples per second; 0 publishes as fast as possible.
+    pub rate_hz: f64,
+    /// Samples per message, 1 ..= [`BATCH_CAPACITY`].
+    pub batch: usize,
+    /// Stop after this many samples.
+    pub samples: Option<u64>,
+    /// Stop after this long (whichever limit comes first; neither: until Ctrl-C, or the
+    /// end of a replayed record).
+    pub duration: Option<Duration>,
+    /// Wait until the raw service has this many subscribers before streaming.
+    pub wait_subscribers: usize,
+    /// Give up waiting for subscribers after this long (`None`: wait forever).
+    pub wait_timeout: Option<Duration>,
+    /// Core to pin to.
+    pub core: Option<usize>,
+    /// How to keep the rate.
+    pub pacing: Pacing,
+}
+
+impl PublisherConfig {
+    /// The defaults: simulated source seed 1, 10 kHz, batch 1, 10 s, waiting for two
+    /// subscribers (compensator and monitor), pinned to core 0.
+    pub fn new(instance: &str) -> Self {
+        Self {
+            instance: instance.to_string(),
+            source: Source::Simulated { seed: 1 },
+            rate_hz: 10_000.0,
+            batch: 1,
+            samples: None,
+            duration: Some(Duration::from_secs(10)),
+            wait_subscribers: 2,
+            wait_timeout: None,
+            core: Some(0),
+            pacing: Pacing::Auto,
+        }
+    }
+}
+
+/// Why a publisher failed.
+#[derive(Debug, Error)]
+pub enum PublishError {
+    /// A setting is out of range.
+    #[error("{0}")]
+    Config(String),
+    /// The replayed record could not be read.
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    /// iceoryx2.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Pinning.
+    #[error(transparent)]
+    Pin(#[from] PinError),
+    /// The subscribers did not come.
+    #[error("waited {waited_s:.1} s for {wanted} subscribers on the raw service, {found} came")]
+    NoSubscribers {
+        /// Subscribers wanted.
+        wanted: usize,
+        /// Subscribers present at the timeout.
+        found: usize,
+        /// Seconds waited.
+        waited_s: f64,
+    },
+}
+
+/// Largest simulated table: 2^18 samples (6 MiB); longer streams loop over it.
+pub const MAX_TABLE: usize = 1 << 18;
+
+/// Check a configuration without touching shared memory.
+pub fn validate(cfg: &PublisherConfig) -> Result<(), PublishError> {
+    crate::wire::validate_instance(&cfg.instance)
+        .map_err(|e| PublishError::Config(e.to_string()))?;
+    if cfg.batch == 0 || cfg.batch > BATCH_CAPACITY {
+        return Err(PublishError::Config(format!(
+            "batch must be 1 ..= {BATCH_CAPACITY}, got {}",
+            cfg.batch
+        )));
+    }
+    if !cfg.rate_hz.is_finite() || cfg.rate_hz < 0.0 {
+        return Err(PublishError::Config(format!(
+            "rate must be a finite number of Hz ≥ 0 (0: unpaced), got {}",
+            cfg.rate_hz
+        )));
+    }
+    if cfg.rate_hz > 0.0 && cfg.rate_hz < 1.0 {
+        return Err(PublishError::Config(format!(
+            "rate below 1 Hz: {}",
+            cfg.rate_hz
+        )));
+    }
+    Ok(())
+}
+
+fn build_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishError> {
+    match &cfg.source {
+        Source::Simulated { seed } => {
+            let by_time = cfg
+                .duration
+                .filter(|_| cfg.rate_hz > 0.0)
+                .map(|d| (d.as_secs_f64() * cfg.rate_hz).ceil() as u64);
+            let total = match (cfg.samples, by_time) {
+                (Some(a), Some(b)) => a.min(b),
+                (Some(a), None) => a,
+                (None, Some(b)) => b,
+                (None, None) => u64::MAX,
+            };
+            let len = total.clamp(BATCH_CAPACITY as u64, MAX_TABLE as u64) as usize;
+            Ok((SampleTable::simulated(len, cfg.rate_hz, *seed), u64::MAX))
+        }
+        Source::Replay(path) => {
+            let table = SampleTable::from_record(path)?;
+            let once = table.len() as u64;
+            Ok((
+                table,
+                if cfg.samples.is_some() {
+                    u64::MAX
+                } else {
+                    once
+                },
+            ))
+        }
+    }
+}
+
+/// Stream until a limit, the end of a replay, or a stop request; then send the
+/// end-of-stream marker and return what was done.
+pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> {
+    validate(cfg)?;
+    if let Some(core) = cfg.core {
+        clock::pin_to_core(core)?;
+    }
+    clock::tighten_timer_slack();
+    let (table, table_limit) = build_table(cfg)?;
+    let services = Services::open(&cfg.instance, "publish")?;
+    let publisher = services.raw_publisher()?;
+    let notifier = services.raw_notifier()?;
+
+    let wait_start = std::time::Instant::now();
+    while services.raw_subscribers() < cfg.wait_subscribers && !signals::stop_requested() {
+        if let Some(t) = cfg.wait_timeout {
+            if wait_start.elapsed() > t {
+                return Err(PublishError::NoSubscribers {
+                    wanted: cfg.wait_subscribers,
+                    found: services.raw_subscribers(),
+                    waited_s: wait_start.elapsed().as_secs_f64(),
+                });
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+
+    let stream_id = stream_id();
+    let spins = cfg.pacing.publisher_spins(cfg.rate_hz, cfg.batch);
+    let pacing = match (cfg.rate_hz > 0.0, spins) {
+        (false, _) => "unpaced",
+        (true, true) => "spin",
+        (true, false) => "sleep",
+    };
+    let limit = cfg.samples.unwrap_or(u64::MAX).min(table_limit);
+    let ns_per_sample = if cfg.rate_hz > 0.0 {
+        1e9 / cfg.rate_hz
+    } else {
+        0.0
+    };
+    let mut summary = PublisherSummary {
+        stream_id,
+        rate_hz: cfg.rate_hz,
+        batch: cfg.batch,
+        pacing: pacing.to_string(),
+        core: cfg.core,
+        ..Default::default()
+    };
+
+    // Lead time so that the first deadline is not already late.
+    let start_ns = clock::now_ns() + 1_000_000;
+    let end_ns = cfg
+        .duration
+        .map(|d| start_ns.saturating_add(d.as_nanos() as u64))
+        .unwrap_or(u64::MAX);
+    let mut seq: u64 = 0;
+    let len = table.len() as u64;
+    while seq < limit && !signals::stop_requested() {
+        let n = (cfg.batch as u64).min(limit - seq) as usize;
+        let deadline = if cfg.rate_hz > 0.0 {
+            start_ns + ((seq + n as u64 - 1) as f64 * ns_per_sample) as u64
+        } else {
+            0
+        };
+        if deadline >= end_ns || (cfg.rate_hz == 0.0 && clock::now_ns() >= end_ns) {
+            break;
+        }
+        if cfg.rate_hz > 0.0 {
+            if spins {
+                clock::spin_until_ns(deadline);
+            } else {
+                clock::sleep_until_ns(deadline);
+                if signals::stop_requested() {
+                    break;
+                }
+            }
+        }
+        let Ok(mut sample) = publisher.loan_uninit() else {
+            summary.send_failures += 1;
+            continue;
+        };
+        let fill_ns = clock::now_ns();
+        let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
+        // SAFETY: `b` points to a loaned, exclusively owned RawBatch in the shared
+        // segment. Writes go through raw pointers to the first `n` elements only.
+        // `assume_init` below is sound because every field is an integer or float
+        // array (valid for any bit pattern) and the segment's bytes are initialised:
+        // the OS zero-fills the shared memory and it is only ever written with such
+        // values.
+        unsafe {
+            let times = addr_of_mut!((*b).sample_ns) as *mut u64;
+            for i in 0..n {
+                let t = if cfg.rate_hz > 0.0 {
+                    start_ns + ((seq + i as u64) as f64 * ns_per_sample) as u64
+                } else {
+                    fill_ns
+                };
+                times.add(i).write(t);
+            }
+            let first = (seq % len) as usize;
+            let head = n.min(table.len() - first);
+            for k in 0..3 {
+                let g = addr_of_mut!((*b).gyro_raw[k]) as *mut f32;
+                let a = addr_of_mut!((*b).accel_raw[k]) as *mut f32;
+                std::ptr::copy_nonoverlapping(table.gyro[k][first..].as_ptr(), g, head);
+                std::ptr::copy_nonoverlapping(table.accel[k][first..].as_ptr(), a, head);
+                let mut done = head;
+                while done < n {
+                    let m = (n - done).min(table.len());
+                    std::ptr::copy_nonoverlapping(table.gyro[k].as_ptr(), g.add(done), m);
+                    std::ptr::copy_nonoverlapping(table.accel[k].as_ptr(), a.add(done), m);
+                    done += m;
+                }
+            }
+            addr_of_mut!((*b).header).write(RawHeader {
+                first_seq: seq,
+                publish_ns: 0,
+                count: n as u32,
+                flags: 0,
+                stream_id,
+                rate_hz: cfg.rate_hz,
+                reserved: [0; 3],
+            });
+        }
+        // SAFETY: see above.
+        let mut sample = unsafe { sample.assume_init() };
+        let subscribers = services.raw_subscribers();
+        let publish_ns = clock::now_ns();
+        sample.payload_mut().header.publish_ns = publish_ns;
+        match sample.send() {
+            Ok(delivered) => {
+                summary.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+                summary.samples_published += n as u64;
+                summary.messages_published += 1;
+                if summary.first_publish_ns == 0 {
+                    summary.first_publish_ns = publish_ns;
+                }
+                summary.last_publish_ns = publish_ns;
+            }
+            Err(_) => summary.send_failures += 1,
+        }
+        let _ = notifier.notify();
+        if cfg.rate_hz > 0.0 {
+            let late = publish_ns.saturating_sub(deadline);
+            summary.max_late_ns = summary.max_late_ns.max(late);
+            if late as f64 > ns_per_sample * cfg.batch as f64 {
+                summary.late_batches += 1;
+            }
+        }
+        seq += n as u64;
+    }
+    summary.stopped_by_signal = signals::stop_requested();
+    summary.end_of_stream_delivered = send_end_of_stream(&services, &publisher, stream_id, seq);
+    let _ = notifier.notify();
+    Ok(summary)
+}
+
+/// Send the end marker until every current subscriber has it (a full queue refuses
+/// it like any message) or 2 s pass.
+fn send_end_of_stream(
+    services: &Services,
+    publisher: &super::service::RawPublisher,
+    stream_id: u64,
+    total: u64,
+) -> bool {
+    let give_up = clock::now_ns() + 2_000_000_000;
+    loop {
+        let wanted = services.raw_subscribers();
+        if let Ok(sample) = publisher.loan_uninit() {
+            let mut sample = sample.write_payload_header_only(stream_id, total);
+            sample.payload_mut().header.publish_ns = clock::now_ns();
+            // A subscriber that already has the marker may get it again; the roles
+            // ignore a repeated end marker.
+            if matches!(sample.send(), Ok(n) if n >= wanted) {
+                return true;
+            }
+        }
+        if clock::now_ns() > give_up {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+trait HeaderOnly {
+    type Init;
+    fn write_payload_header_only(self, stream_id: u64, total: u64) -> Self::Init;
+}
+
+impl HeaderOnly
+    for iceoryx2::sample_mut_uninit::SampleMutUninit<
+        super::service::Ipc,
+        std::mem::MaybeUninit<RawBatch>,
+        (),
+    >
+{
+    type Init = iceoryx2::sample_mut::SampleMut<super::service::Ipc, RawBatch, ()>;
+    fn write_payload_header_only(mut self, stream_id: u64, total: u64) -> Self::Init {
+        let b: *mut RawBatch = self.payload_mut().as_mut_ptr();
+        // SAFETY: as in `publish`: only the header is written; the arrays hold valid
+        // (initialised, any-bit-pattern) values and `count` 0 says none is used.
+        unsafe {
+            addr_of_mut!((*b).header).write(RawHeader {
+                first_seq: total,
+                publish_ns: 0,
+                count: 0,
+                flags: FLAG_END_OF_STREAM,
+                stream_id,
+                rate_hz: 0.0,
+                reserved: [0; 3],
+            });
+            self.assume_init()
+        }
+    }
+}
+
+/// A stream identifier: the monotonic clock mixed with the pid (unique per stream on
+/// this host, never 0).
+fn stream_id() -> u64 {
+    let mut x = clock::now_ns() ^ ((std::process::id() as u64) << 40);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    x.max(1)
+}

@@ -1,0 +1,284 @@
+//! iceoryx2 set-up shared by the three roles: one node per process with the
+//! instance's own configuration prefix, the two publish-subscribe services and their
+//! event services, all opened with the same settings so any role may create them.
+//!
+//! Settings (every role uses these, so `open_or_create` never sees a mismatch):
+//! subscriber buffer [`SUBSCRIBER_BUFFER`] messages, no safe overflow (a full buffer
+//! rejects the new message and the publisher counts it: drops are never silent),
+//! history 0, at most [`MAX_BORROWED`] samples held per subscriber.
+
+use crate::wire::{self, CorrectedBatch, RawBatch};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Messages a subscriber's queue holds before the publisher must drop (256 messages:
+/// 25 ms at 10 kHz and batch 1, far beyond the VM's worst stall of ~2 ms).
+pub const SUBSCRIBER_BUFFER: usize = 256;
+/// Samples one subscriber may hold at once (the monitor holds raw batches until their
+/// corrected twins arrive).
+pub const MAX_BORROWED: usize = 40;
+/// Publishers per service: one, plus a restarted one while the dead one is cleaned up.
+pub const MAX_PUBLISHERS: usize = 3;
+/// Subscribers per service: compensator and monitor, plus restarts and extra clients.
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// Nodes per service.
+pub const MAX_NODES: usize = 16;
+
+/// An iceoryx2 call failed.
+#[derive(Debug, Error)]
+#[error("iceoryx2: {what}: {detail}")]
+pub struct IpcError {
+    /// What was being done.
+    pub what: &'static str,
+    /// iceoryx2's error.
+    pub detail: String,
+}
+
+impl IpcError {
+    /// Wrap an iceoryx2 error.
+    pub fn new(what: &'static str, e: impl std::fmt::Debug) -> Self {
+        Self {
+            what,
+            detail: format!("{e:?}"),
+        }
+    }
+}
+
+/// The iceoryx2 service type of the pipeline (inter-process).
+pub type Ipc = ipc::Service;
+/// The raw publish-subscribe service.
+pub type RawService = PubSubFactory<Ipc, RawBatch, ()>;
+/// The corrected publish-subscribe service.
+pub type CorrectedService = PubSubFactory<Ipc, CorrectedBatch, ()>;
+/// Publisher of raw batches.
+pub type RawPublisher = Publisher<Ipc, RawBatch, ()>;
+/// Subscriber of raw batches.
+pub type RawSubscriber = Subscriber<Ipc, RawBatch, ()>;
+/// Publisher of corrected batches.
+pub type CorrectedPublisher = Publisher<Ipc, CorrectedBatch, ()>;
+/// Subscriber of corrected batches.
+pub type CorrectedSubscriber = Subscriber<Ipc, CorrectedBatch, ()>;
+
+/// One process's view of an instance: its node and the four services.
+pub struct Services {
+    /// The process's node (signal handling is ours, see `pipeline::signals`).
+    pub node: Node<Ipc>,
+    /// `mimu/<instance>/raw`, publish-subscribe.
+    pub raw: RawService,
+    /// `mimu/<instance>/raw`, event.
+    pub raw_event: EventFactory<Ipc>,
+    /// `mimu/<instance>/corrected`, publish-subscribe.
+    pub corrected: CorrectedService,
+    /// `mimu/<instance>/corrected`, event.
+    pub corrected_event: EventFactory<Ipc>,
+}
+
+/// The iceoryx2 configuration of an instance: the default one with the instance's file
+/// prefix, so instances (and parallel tests) never share a file.
+pub fn config(instance: &str) -> Result<Config, IpcError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(wire::file_prefix(instance).as_bytes())
+        .map_err(|e| IpcError::new("instance file prefix", e))?;
+    Ok(config)
+}
+
+impl Services {
+    /// Create this process's node (which removes the files of dead nodes of the
+    /// instance, i.e. a crashed run's shared memory) and open or create the services.
+    pub fn open(instance: &str, role: &str) -> Result<Self, IpcError> {
+        wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
+        let config = config(instance)?;
+        let node_name =
+            NodeName::new(&format!("mimu-{role}")).map_err(|e| IpcError::new("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| IpcError::new("create node", e))?;
+        node.try_cleanup_dead_nodes();
+        let raw_name = service_name(&wire::raw_service_name(instance))?;
+        let corrected_name = service_name(&wire::corrected_service_name(instance))?;
+        let raw = node
+            .service_builder(&raw_name)
+            .publish_subscribe::<RawBatch>()
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .subscriber_max_borrowed_samples(MAX_BORROWED)
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| IpcError::new("open raw service", e))?;
+        let corrected = node
+            .service_builder(&corrected_name)
+            .publish_subscribe::<CorrectedBatch>()
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .subscriber_max_borrowed_samples(MAX_BORROWED)
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| IpcError::new("open corrected service", e))?;
+        let raw_event = event_service(&node, &raw_name)?;
+        let corrected_event = event_service(&node, &corrected_name)?;
+        Ok(Self {
+            node,
+            raw,
+            raw_event,
+            corrected,
+            corrected_event,
+        })
+    }
+
+    /// Subscribers currently registered on the raw service (dead ones included until
+    /// they are cleaned up).
+    pub fn raw_subscribers(&self) -> usize {
+        self.raw.dynamic_config().number_of_subscribers()
+    }
+
+    /// Subscribers currently registered on the corrected service.
+    pub fn corrected_subscribers(&self) -> usize {
+        self.corrected.dynamic_config().number_of_subscribers()
+    }
+
+    /// A raw publisher that discards a message for a subscriber whose queue is full
+    /// (the publisher never blocks on a slow subscriber; it counts the drop).
+    pub fn raw_publisher(&self) -> Result<RawPublisher, IpcError> {
+        self.raw
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| IpcError::new("create raw publisher", e))
+    }
+
+    /// A corrected publisher, discarding like [`Services::raw_publisher`].
+    pub fn corrected_publisher(&self) -> Result<CorrectedPublisher, IpcError> {
+        self.corrected
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| IpcError::new("create corrected publisher", e))
+    }
+
+    /// A raw subscriber with the full queue.
+    pub fn raw_subscriber(&self) -> Result<RawSubscriber, IpcError> {
+        self.raw
+            .subscriber_builder()
+            .buffer_size(SUBSCRIBER_BUFFER)
+            .create()
+            .map_err(|e| IpcError::new("create raw subscriber", e))
+    }
+
+    /// A corrected subscriber with the full queue.
+    pub fn corrected_subscriber(&self) -> Result<CorrectedSubscriber, IpcError> {
+        self.corrected
+            .subscriber_builder()
+            .buffer_size(SUBSCRIBER_BUFFER)
+            .create()
+            .map_err(|e| IpcError::new("create corrected subscriber", e))
+    }
+
+    /// A notifier on the raw event service.
+    pub fn raw_notifier(&self) -> Result<Notifier<Ipc>, IpcError> {
+        self.raw_event
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError::new("create raw notifier", e))
+    }
+
+    /// A notifier on the corrected event service.
+    pub fn corrected_notifier(&self) -> Result<Notifier<Ipc>, IpcError> {
+        self.corrected_event
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError::new("create corrected notifier", e))
+    }
+
+    /// A listener on the raw event service.
+    pub fn raw_listener(&self) -> Result<Listener<Ipc>, IpcError> {
+        self.raw_event
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError::new("create raw listener", e))
+    }
+
+    /// A listener on the corrected event service.
+    pub fn corrected_listener(&self) -> Result<Listener<Ipc>, IpcError> {
+        self.corrected_event
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError::new("create corrected listener", e))
+    }
+}
+
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(name).map_err(|e| IpcError::new("service name", e))
+}
+
+fn event_service(node: &Node<Ipc>, name: &ServiceName) -> Result<EventFactory<Ipc>, IpcError> {
+    node.service_builder(name)
+        .event()
+        .max_notifiers(8)
+        .max_listeners(8)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| IpcError::new("open event service", e))
+}
+
+/// Remove the files of an instance's dead nodes (a crashed run): what node creation
+/// does anyway, callable on its own before a run. Returns whether the cleanup ran.
+pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
+    let config = config(instance)?;
+    let node = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| IpcError::new("create node", e))?;
+    node.try_cleanup_dead_nodes();
+    Ok(())
+}
+
+/// Directories where iceoryx2 keeps an instance's files.
+pub fn file_dirs() -> [PathBuf; 2] {
+    [PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")]
+}
+
+/// Files of an instance still present in `/dev/shm` or under `/tmp/iceoryx2` (after
+/// a clean run: none).
+pub fn leftover_files(instance: &str) -> Vec<PathBuf> {
+    let prefix = wire::file_prefix(instance);
+    let mut found = Vec::new();
+    for dir in file_dirs() {
+        collect_with_prefix(&dir, &prefix, &mut found, 0);
+    }
+    found
+}
+
+fn collect_with_prefix(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>, depth: usize) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name();
+        if name.to_string_lossy().starts_with(prefix) {
+            found.push(path.clone());
+        }
+        if depth < 3 && entry.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+            collect_with_prefix(&path, prefix, found, depth + 1);
+        }
+    }
+}

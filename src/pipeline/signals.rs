@@ -1,0 +1,39 @@
+//! Ctrl-C and `kill`: SIGINT and SIGTERM set a process-wide flag that every loop of the
+//! pipeline checks (one relaxed atomic load, cheap enough for a busy-poll loop). The
+//! loops then stop, and each role writes its final report. iceoryx2's own signal
+//! handling is disabled on our nodes so there is one owner of the handlers.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_sig: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// Install the SIGINT and SIGTERM handlers (idempotent). Without `SA_RESTART`, so a
+/// sleeping call returns early and the loop sees the flag at once.
+pub fn install() {
+    // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid; the
+    // handler only stores to an atomic.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        action.sa_flags = 0;
+        libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
+        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
+    }
+}
+
+/// Whether a stop was requested (by a signal or by [`request_stop`]).
+#[inline]
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// Ask every loop of this process to stop, as a signal would.
+pub fn request_stop() {
+    STOP.store(true, Ordering::Relaxed);
+}

@@ -1,0 +1,203 @@
+//! The final report of each role, written as JSON when it stops (`--summary PATH`) and
+//! read by the orchestrator. Counts are samples unless a name says messages.
+
+use super::histograms::Percentiles;
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// What the publisher did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PublisherSummary {
+    /// Stream identifier in every header.
+    pub stream_id: u64,
+    /// Samples handed to iceoryx2 without error.
+    pub samples_published: u64,
+    /// Messages handed to iceoryx2 without error.
+    pub messages_published: u64,
+    /// Sum over messages of the subscribers (counted when the message was sent) that did
+    /// not get it because their queue was full: the publisher never blocks.
+    pub undelivered_messages: u64,
+    /// Messages that could not be loaned or sent (not published, not counted above).
+    pub send_failures: u64,
+    /// Batches published more than one batch period after their deadline.
+    pub late_batches: u64,
+    /// Largest lateness of a batch against its deadline, ns.
+    pub max_late_ns: u64,
+    /// Nominal rate, Hz (0: unpaced).
+    pub rate_hz: f64,
+    /// Samples per message.
+    pub batch: usize,
+    /// `sleep`, `spin` or `unpaced`.
+    pub pacing: String,
+    /// Core the publisher was pinned to.
+    pub core: Option<usize>,
+    /// First and last publish time, `CLOCK_MONOTONIC` ns.
+    pub first_publish_ns: u64,
+    /// See `first_publish_ns`.
+    pub last_publish_ns: u64,
+    /// Whether the end-of-stream marker reached every subscriber.
+    pub end_of_stream_delivered: bool,
+    /// Whether a signal stopped the stream early.
+    pub stopped_by_signal: bool,
+}
+
+/// What the compensator did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompensatorSummary {
+    /// Method name.
+    pub method: String,
+    /// Instruction set of the kernel.
+    pub isa: String,
+    /// `tsc` or `clock_monotonic`.
+    pub timer_source: String,
+    /// Subtracted timer overhead per timed region, ns.
+    pub timer_overhead_ns: u32,
+    /// Raw samples received.
+    pub samples_received: u64,
+    /// Raw messages received.
+    pub messages_received: u64,
+    /// Corrected samples published.
+    pub samples_published: u64,
+    /// Raw samples missing in the sequence the compensator saw (after its first).
+    pub raw_samples_lost: u64,
+    /// Gaps in that sequence.
+    pub raw_gaps: u64,
+    /// As `PublisherSummary::undelivered_messages`, for the corrected service.
+    pub undelivered_messages: u64,
+    /// Batches that could not be loaned or sent.
+    pub send_failures: u64,
+    /// Samples with a status bit set.
+    pub flagged_samples: u64,
+    /// `spin` or `event`.
+    pub wait: String,
+    /// Core it was pinned to.
+    pub core: Option<usize>,
+    /// Whether it saw the end of the stream.
+    pub end_of_stream_seen: bool,
+    /// Whether a signal stopped it.
+    pub stopped_by_signal: bool,
+}
+
+/// Largest differences of the corrected output from the f64 recomputation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct MaxAbsError {
+    /// Angular rate, rad/s.
+    pub gyro_rad_s: f64,
+    /// Specific force, m/s².
+    pub accel_m_s2: f64,
+}
+
+/// Samples per status bit.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StatusCounts {
+    /// Gyro saturated.
+    pub saturated_gyro: u64,
+    /// Accel saturated.
+    pub saturated_accel: u64,
+    /// Gyro not finite.
+    pub non_finite_gyro: u64,
+    /// Accel not finite.
+    pub non_finite_accel: u64,
+}
+
+/// What the monitor saw.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MonitorSummary {
+    /// Method of the corrected stream (from the headers).
+    pub method: Option<String>,
+    /// Corrected samples received.
+    pub samples_received: u64,
+    /// Corrected messages received.
+    pub messages_received: u64,
+    /// Sequence numbers from 0 to the end of the stream that never arrived: gaps,
+    /// samples before the first received and after the last (when the end of the
+    /// stream was seen).
+    pub samples_lost: u64,
+    /// Separate runs of missing sequence numbers.
+    pub gaps: u64,
+    /// Largest single gap, samples.
+    pub largest_gap: u64,
+    /// Messages whose sequence went backwards (duplicates or reordering).
+    pub out_of_order_messages: u64,
+    /// Samples the stream published, from its end marker.
+    pub stream_samples: Option<u64>,
+    /// Raw samples received (for the reference).
+    pub raw_samples_received: u64,
+    /// Corrected samples compared with the f64 reference.
+    pub verified_samples: u64,
+    /// Corrected samples whose raw twin was not available (not compared).
+    pub unverified_samples: u64,
+    /// Corrected samples whose values differ from their raw twin's recomputation by
+    /// more than f32 precision allows.
+    pub mismatched_samples: u64,
+    /// Largest difference from the reference over good (unflagged) samples.
+    pub max_abs_error_vs_reference: MaxAbsError,
+    /// Largest error divided by f32 ε times the magnitude of the computation
+    /// (`Σ |K_ij N_j| + |b_i|`): the condition-aware f32 rounding bound. Below ~10 is
+    /// f32 rounding; above `monitor::MISMATCH_EPS` a sample counts as mismatched.
+    pub max_error_f32_eps: f64,
+    /// Samples per status bit.
+    pub status: StatusCounts,
+    /// Percentiles per histogram tag (ns; `kernel_ps_per_sample` in ps).
+    pub histograms: std::collections::BTreeMap<String, Percentiles>,
+    /// Timer overhead the compensator subtracted, ns.
+    pub timer_overhead_ns: u32,
+    /// The interval log written.
+    pub hlog: Option<PathBuf>,
+    /// `spin` or `event`.
+    pub wait: String,
+    /// Core it was pinned to.
+    pub core: Option<usize>,
+    /// Times a new stream id appeared (a restarted publisher).
+    pub stream_restarts: u64,
+    /// Whether the corrected end-of-stream marker arrived.
+    pub end_of_stream_seen: bool,
+    /// Whether a signal stopped it.
+    pub stopped_by_signal: bool,
+}
+
+/// Errors writing or reading a summary.
+#[derive(Debug, Error)]
+pub enum SummaryError {
+    /// File I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Not the expected JSON.
+    #[error("{path}: {source}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The parse error.
+        source: serde_json::Error,
+    },
+}
+
+/// Write a summary atomically (a reader never sees half a file).
+pub fn write<T: Serialize>(path: &Path, value: &T) -> Result<(), SummaryError> {
+    let text = serde_json::to_vec_pretty(value).map_err(|source| SummaryError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    crate::atomic_file::write_atomic(path, &text).map_err(|source| SummaryError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Read a summary.
+pub fn read<T: DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
+    let text = std::fs::read(path).map_err(|source| SummaryError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_slice(&text).map_err(|source| SummaryError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
+}
