@@ -4,10 +4,14 @@
 pub mod atomic_file;
 pub mod bench;
 pub mod coeffs;
+pub mod estimate;
 pub mod kernel;
 pub mod model;
 pub mod pipeline;
 pub mod plot;
+pub mod procedure;
+pub mod record;
 pub mod simulate;
 pub mod units;
+pub mod verify;
 pub mod wire;

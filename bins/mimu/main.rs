@@ -4,9 +4,9 @@
 use clap::{Parser, Subcommand};
 
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
-// mod calib_cmds; // simulate, calibrate, verify
+mod calib_cmds; // simulate, calibrate, verify
 mod pipeline_cmds; // publish, compensate, monitor, run
-// mod bench_cmd; // bench
+mod bench_cmd; // bench
 
 /// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
 /// real time over iceoryx2 shared memory.
@@ -19,11 +19,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    // #[command(flatten)]
-    // Calib(calib_cmds::CalibCommand),
+    #[command(flatten)]
+    Calib(calib_cmds::CalibCommand),
     #[command(flatten)]
     Pipeline(pipeline_cmds::PipelineCommand),
-    // Bench(bench_cmd::BenchArgs),
+    /// Measure what compensation costs against memcpy, the relay chain and loss-free throughput.
+    Bench(bench_cmd::BenchArgs),
     /// Print the build's version and the CPU features the kernels will use.
     Info,
 }
@@ -31,9 +32,9 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
-        // Command::Calib(c) => calib_cmds::run(c),
+        Command::Calib(c) => calib_cmds::run(c),
         Command::Pipeline(c) => pipeline_cmds::run(c),
-        // Command::Bench(c) => bench_cmd::run(c),
+        Command::Bench(c) => bench_cmd::run_bench(c),
         Command::Info => {
             println!("mimu {}", env!("CARGO_PKG_VERSION"));
             Ok(())

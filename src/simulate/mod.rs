@@ -2,5 +2,6 @@
 
 pub mod trajectory;
 pub mod truth;
+pub mod turntable;
 
 pub use truth::{ImuTruth, TriadTruth};

@@ -1,0 +1,284 @@
+//! Gyro triad from rate pairs and static points.
+//!
+//! Direct (the paper's way): for a pair (+Ω, −Ω) of the same repeat,
+//! `Δω = K ΔN` (bias and Earth rate cancel); stacking the pairs, `Y = A Kᵀ` with rows
+//! `ΔNᵀ` in A and `Δωᵀ` in Y. Bias from the static points: `b = mean(ω_E − K N_static)`.
+//!
+//! Traditional: `ΔN = S Δω` with the reference rates as regressors;
+//! `c = mean(N_static − S ω_E)`.
+
+use super::lsq::{self, LsqError};
+use super::{
+    dominant, fit_report, EstimateError, EstimateOptions, PointMean, TriadEstimate, AXIS_NAMES,
+};
+use crate::coeffs::TriadSigma;
+use crate::model::{DirectModel, TraditionalModel};
+use crate::procedure::PointKind;
+use crate::units::EARTH_RATE_DEG_S;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+/// A pair of opposite-rate points of one repeat.
+#[derive(Debug, Clone, Copy)]
+pub struct RatePair<'a> {
+    /// The point whose largest rate component is positive.
+    pub plus: &'a PointMean,
+    /// Its opposite.
+    pub minus: &'a PointMean,
+}
+
+/// Whether a point saturates the gyro (any sample at or beyond full scale).
+pub fn saturated(p: &PointMean, options: &EstimateOptions) -> bool {
+    (0..3).any(|i| p.gyro_peak_abs[i] >= options.gyro_full_scale[i])
+}
+
+/// Pair the rate points with nonzero reference: same repeat, reference rates opposite
+/// (to 1e-9 relative). Returns the pairs and the labels left unpaired.
+pub fn pair<'a>(rates: &[&'a PointMean]) -> (Vec<RatePair<'a>>, Vec<String>) {
+    let mut open: Vec<&'a PointMean> = Vec::new();
+    let mut pairs = Vec::new();
+    for &p in rates {
+        let w = p.ref_rate_deg_s;
+        let tol = 1e-9 * w.norm();
+        let found = open
+            .iter()
+            .position(|q| q.repeat == p.repeat && (q.ref_rate_deg_s + w).norm() <= tol);
+        match found {
+            Some(i) => {
+                let q = open.remove(i);
+                let d = dominant(w.as_slice(), 3);
+                let (plus, minus) = if w[d] > 0.0 { (p, q) } else { (q, p) };
+                pairs.push(RatePair { plus, minus });
+            }
+            None => open.push(p),
+        }
+    }
+    (pairs, open.iter().map(|p| p.label.clone()).collect())
+}
+
+/// Earth rate the estimator can know at a static point: the vertical component,
+/// `Ω_E sin φ` along the up direction (the reference force), °/s.
+pub fn known_earth_rate(p: &PointMean, latitude_deg: Option<f64>) -> Vector3<f64> {
+    match latitude_deg {
+        Some(lat) if p.ref_force_g.norm() > 0.5 => {
+            p.ref_force_g.normalize() * (EARTH_RATE_DEG_S * lat.to_radians().sin())
+        }
+        _ => Vector3::zeros(),
+    }
+}
+
+/// 1σ per body axis of the Earth rate at a static point that the estimator cannot
+/// know, °/s: with a latitude, the horizontal component `Ω_E cos φ` in an unknown
+/// heading (variance `(1 − u_j²)/2` of it along axis j, `u` = up); without one, all of
+/// `Ω_E` in an unknown direction (variance 1/3 of it per axis).
+pub fn unknown_earth_rate_sigma(p: &PointMean, latitude_deg: Option<f64>) -> Vector3<f64> {
+    match latitude_deg {
+        Some(lat) if p.ref_force_g.norm() > 0.5 => {
+            let u = p.ref_force_g.normalize();
+            let h = EARTH_RATE_DEG_S * lat.to_radians().cos().abs();
+            u.map(|uj| h * ((1.0 - uj * uj).max(0.0) / 2.0).sqrt())
+        }
+        _ => Vector3::repeat(EARTH_RATE_DEG_S / 3f64.sqrt()),
+    }
+}
+
+fn not_excited(direction: Vec<f64>, pairs: &[RatePair<'_>]) -> EstimateError {
+    let axis = dominant(&direction, 3);
+    let about = pairs
+        .iter()
+        .filter(|p| dominant(p.plus.ref_rate_deg_s.as_slice(), 3) == axis)
+        .count();
+    let hint = if about == 0 {
+        format!(
+            "no rate pairs about {}: add +Ω/−Ω points turning about {}",
+            AXIS_NAMES[axis], AXIS_NAMES[axis]
+        )
+    } else {
+        format!(
+            "the pair rates are linearly dependent; add +Ω/−Ω points turning about {}",
+            AXIS_NAMES[axis]
+        )
+    };
+    EstimateError::NotExcited {
+        sensor: "gyro",
+        what: "rate pairs",
+        axis: AXIS_NAMES[axis],
+        hint,
+        direction,
+    }
+}
+
+fn lsq_error(e: LsqError, have: usize, output: bool) -> EstimateError {
+    match e {
+        LsqError::TooFewRows { need, .. } => EstimateError::TooFewEquations {
+            sensor: "gyro",
+            what: "rate pairs",
+            have,
+            need,
+        },
+        LsqError::RankDeficient { direction, .. } if output => EstimateError::OutputNotExcited {
+            sensor: "gyro",
+            axis: AXIS_NAMES[dominant(&direction, 3)],
+            direction,
+        },
+        LsqError::RankDeficient { direction, .. } => EstimateError::NotExcited {
+            sensor: "gyro",
+            what: "rate pairs",
+            axis: AXIS_NAMES[dominant(&direction, 3)],
+            hint: "rank-deficient reference rates".into(),
+            direction,
+        },
+        LsqError::NonFinite => EstimateError::NonFinite {
+            what: "gyro design".into(),
+        },
+    }
+}
+
+/// Estimate the gyro triad (both models) from the given points.
+pub fn estimate(
+    points: &[&PointMean],
+    options: &EstimateOptions,
+) -> Result<TriadEstimate, EstimateError> {
+    let mut saturated_labels = Vec::new();
+    let mut rates = Vec::new();
+    let mut statics = Vec::new();
+    for &p in points {
+        let at_rest = p.kind == PointKind::Static
+            || (p.kind == PointKind::Rate && p.ref_rate_deg_s == Vector3::zeros());
+        if !(at_rest || p.kind == PointKind::Rate) {
+            continue;
+        }
+        if saturated(p, options) {
+            saturated_labels.push(p.label.clone());
+        } else if at_rest {
+            statics.push(p);
+        } else {
+            rates.push(p);
+        }
+    }
+    let (pairs, unpaired) = pair(&rates);
+    let m = pairs.len();
+    if m < 4 {
+        return Err(EstimateError::TooFewEquations {
+            sensor: "gyro",
+            what: "rate pairs",
+            have: m,
+            need: 4,
+        });
+    }
+    let mut dn = DMatrix::zeros(m, 3);
+    let mut dw = DMatrix::zeros(m, 3);
+    let mut dn_var = Vector3::zeros();
+    let mut labels = Vec::with_capacity(m);
+    for (r, pr) in pairs.iter().enumerate() {
+        let n = pr.plus.gyro_mean - pr.minus.gyro_mean;
+        let w = pr.plus.ref_rate_deg_s - pr.minus.ref_rate_deg_s;
+        dn_var += pr.plus.gyro_var_of_mean + pr.minus.gyro_var_of_mean;
+        for i in 0..3 {
+            dn[(r, i)] = n[i];
+            dw[(r, i)] = w[i];
+        }
+        labels.push(format!("{} / {}", pr.plus.label, pr.minus.label));
+    }
+    // Excitation is a property of the reference rates: check it first, so that a
+    // missing axis is named as such (the raw outputs of an unexcited axis still
+    // carry cross-coupling and noise, which would hide it).
+    let (rank, _, direction) = lsq::rank_and_condition(&dw);
+    if rank < 3 {
+        return Err(not_excited(direction, &pairs));
+    }
+    let direct_fit = lsq::solve(&dn, &dw).map_err(|e| lsq_error(e, m, true))?;
+    let trad_fit = lsq::solve(&dw, &dn).map_err(|e| lsq_error(e, m, false))?;
+    if statics.is_empty() {
+        return Err(EstimateError::NoStaticPoint);
+    }
+
+    let mut k = Matrix3::zeros();
+    let mut k_sigma = Matrix3::zeros();
+    let mut s = Matrix3::zeros();
+    let mut s_sigma = Matrix3::zeros();
+    for j in 0..3 {
+        for i in 0..3 {
+            k[(j, i)] = direct_fit.x[(i, j)];
+            k_sigma[(j, i)] = direct_fit.sigma(i, j);
+            s[(j, i)] = trad_fit.x[(i, j)];
+            s_sigma[(j, i)] = trad_fit.sigma(i, j);
+        }
+    }
+
+    // Biases from the static points.
+    let ns = statics.len() as f64;
+    let truth_rates: Vec<Vector3<f64>> = statics
+        .iter()
+        .map(|p| p.ref_rate_deg_s + known_earth_rate(p, options.latitude_deg))
+        .collect();
+    let per_point_b: Vec<Vector3<f64>> = statics
+        .iter()
+        .zip(&truth_rates)
+        .map(|(p, w)| w - k * p.gyro_mean)
+        .collect();
+    let bias = per_point_b.iter().sum::<Vector3<f64>>() / ns;
+    let c_per_point: Vec<Vector3<f64>> = statics
+        .iter()
+        .zip(&truth_rates)
+        .map(|(p, w)| p.gyro_mean - s * w)
+        .collect();
+    let c = c_per_point.iter().sum::<Vector3<f64>>() / ns;
+    let n_mean = statics.iter().map(|p| p.gyro_mean).sum::<Vector3<f64>>() / ns;
+    let w_mean = truth_rates.iter().sum::<Vector3<f64>>() / ns;
+    // Type-B term for the Earth rate the estimator cannot know, taken as fully
+    // correlated across the static points (conservative).
+    let earth_sigma = statics
+        .iter()
+        .map(|p| unknown_earth_rate_sigma(p, options.latitude_deg))
+        .sum::<Vector3<f64>>()
+        / ns;
+    let mut bias_sigma = Vector3::zeros();
+    let mut c_sigma = Vector3::zeros();
+    for j in 0..3 {
+        let cov_k = &direct_fit.cov_unscaled * direct_fit.sigma2[j];
+        let cov_s = &trad_fit.cov_unscaled * trad_fit.sigma2[j];
+        let nm = nalgebra::DVector::from_column_slice(n_mean.as_slice());
+        let wm = nalgebra::DVector::from_column_slice(w_mean.as_slice());
+        let from_k = nm.dot(&(&cov_k * &nm));
+        let from_s = wm.dot(&(&cov_s * &wm));
+        let noise_b: f64 = statics
+            .iter()
+            .map(|p| {
+                (0..3)
+                    .map(|i| k[(j, i)].powi(2) * p.gyro_var_of_mean[i])
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / (ns * ns);
+        let noise_c: f64 = statics.iter().map(|p| p.gyro_var_of_mean[j]).sum::<f64>() / (ns * ns);
+        let eb = earth_sigma[j] * earth_sigma[j];
+        bias_sigma[j] = (from_k + noise_b + eb).max(0.0).sqrt();
+        c_sigma[j] = (from_s + noise_c + eb).max(0.0).sqrt();
+    }
+    let scatter = per_point_b
+        .iter()
+        .map(|b| (b - bias).component_mul(&(b - bias)))
+        .sum::<Vector3<f64>>()
+        / ns;
+
+    let eiv = (0..3)
+        .map(|i| dn_var[i] / dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
+        .fold(0.0, f64::max);
+    Ok(TriadEstimate {
+        direct: DirectModel { k, bias },
+        traditional: TraditionalModel { s, c },
+        sigma: TriadSigma {
+            k: k_sigma,
+            bias: bias_sigma,
+            s: s_sigma,
+            c: c_sigma,
+        },
+        direct_fit: fit_report(&direct_fit, &labels, "deg/s", Some(eiv)),
+        traditional_fit: fit_report(&trad_fit, &labels, "raw", None),
+        points_used: 2 * m + statics.len(),
+        static_scatter_rms: Some(scatter.map(f64::sqrt)),
+        earth_rate_sigma: Some(earth_sigma),
+        saturated: saturated_labels,
+        unpaired,
+    })
+}

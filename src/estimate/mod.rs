@@ -1,0 +1,362 @@
+//! Estimation of both models of both triads from a turntable record.
+//!
+//! Data flow: rows (streaming, [`points::Accumulator`]) → one average per test point
+//! ([`PointMean`]) → gyro from opposite-rate pairs and static points ([`gyro`]),
+//! accelerometer from positions ([`accel`]), each in the direct form (the paper's) and
+//! the traditional form, by SVD least squares ([`lsq`]) → [`Calibration`] with 1σ of
+//! every coefficient, residuals, rank and condition of every design, and the spread
+//! across repeats ([`repeats`]).
+//!
+//! Uncertainties: `Cov(row j) = σ_j² (AᵀA)⁻¹` with `σ_j²` from the residuals of the
+//! fit; the biases propagate the `K` (or `S`) covariance and the within-point sample
+//! variance of the static points. The direct model's regressors (raw outputs) are
+//! noisy: the errors-in-variables attenuation this causes is reported per fit
+//! ([`FitReport::eiv_relative_bias`]); with averaged points it is far below 1σ.
+
+pub mod accel;
+pub mod gyro;
+pub mod lsq;
+pub mod points;
+pub mod repeats;
+pub mod report;
+
+pub use points::{Accumulator, PointMean};
+pub use repeats::RepeatSpread;
+
+use crate::coeffs::{Coefficients, TriadSigma};
+use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use crate::procedure::{Procedure, ProcedureError};
+use crate::record::{RecordError, RecordReader};
+use crate::simulate::truth::{ImuTruth, ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
+use crate::simulate::turntable::{simulate_rows, TurntableConfig};
+use nalgebra::Vector3;
+use std::io::BufRead;
+use thiserror::Error;
+
+/// Settings of an estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateOptions {
+    /// Latitude of the turntable, degrees north. With it, the vertical component of
+    /// Earth rate (`Ω_E sin φ` along the up axis of each static point) is removed from
+    /// the gyro bias; the horizontal component (`Ω_E cos φ`, heading unknown) stays in
+    /// it. `None` neglects Earth rate, as the paper does (≤ 0.0042 °/s).
+    pub latitude_deg: Option<f64>,
+    /// Gyro full-scale per axis, raw units: a point with any sample at or beyond it is
+    /// saturated and left out of the gyro estimate.
+    pub gyro_full_scale: Vector3<f64>,
+    /// Accelerometer full-scale per axis, raw units (same rule).
+    pub accel_full_scale: Vector3<f64>,
+}
+
+impl Default for EstimateOptions {
+    /// No Earth-rate correction; the paper's unit's ranges (±300, ±300, ±3600 °/s; ±50 g).
+    fn default() -> Self {
+        Self {
+            latitude_deg: None,
+            gyro_full_scale: Vector3::from(GYRO_RANGE_DEG_S),
+            accel_full_scale: Vector3::repeat(ACCEL_RANGE_G),
+        }
+    }
+}
+
+/// Errors of an estimate.
+#[derive(Debug, Error)]
+pub enum EstimateError {
+    /// The record is malformed (names line and column).
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The procedure to simulate is invalid.
+    #[error(transparent)]
+    Procedure(#[from] ProcedureError),
+    /// The reference inputs do not excite an axis, so some coefficients are not
+    /// determined (e.g. no rate pairs about z; all positions in one plane).
+    #[error("{sensor}: the {what} do not excite the {axis} axis ({hint}; weakest reference direction {direction:.3?}); the {axis} coefficients are not determined")]
+    NotExcited {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// `rate pairs` or `positions`.
+        what: &'static str,
+        /// Body axis (`x`, `y`, `z`) closest to the unexcited direction, or `bias`.
+        axis: &'static str,
+        /// What is missing, in words.
+        hint: String,
+        /// Unit vector of the unexcited direction (x, y, z[, constant]).
+        direction: Vec<f64>,
+    },
+    /// A raw output does not vary with the input (dead or stuck sensor axis).
+    #[error("{sensor}: the raw outputs do not vary along {direction:.3?} (largest on output {axis}); a dead or stuck output axis cannot be calibrated")]
+    OutputNotExcited {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// Output axis with the largest component of the null direction.
+        axis: &'static str,
+        /// Null direction of the raw-output design.
+        direction: Vec<f64>,
+    },
+    /// No static point to give the gyro bias.
+    #[error("gyro: no static point (kind `static`, or `rate` with zero reference) that is not saturated: the gyro bias is not determined")]
+    NoStaticPoint,
+    /// Too few equations to estimate the coefficients and their uncertainty.
+    #[error("{sensor}: {have} {what}, at least {need} are needed (the unknowns plus one, for the residual variance)")]
+    TooFewEquations {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// `rate pairs` or `positions`.
+        what: &'static str,
+        /// How many there are.
+        have: usize,
+        /// How many are needed.
+        need: usize,
+    },
+    /// An estimated matrix is singular (cannot happen with a full-rank design; kept so
+    /// that nothing panics).
+    #[error("{sensor}: {source}")]
+    Model {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// The failed inversion.
+        source: ModelError,
+    },
+    /// A computed number is not finite (a guard: no NaN reaches an output).
+    #[error("{what} is not finite")]
+    NonFinite {
+        /// Which quantity.
+        what: String,
+    },
+}
+
+/// Diagnostics of one least-squares fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitReport {
+    /// Number of equations (rows of the design: pairs or positions).
+    pub equations: usize,
+    /// Unknowns per output axis (3 for the gyro `K`/`S`, 4 for accelerometer `K|b`).
+    pub unknowns: usize,
+    /// Numerical rank of the design.
+    pub rank: usize,
+    /// Condition number of the design.
+    pub condition: f64,
+    /// Residual RMS per output axis, in the fit's units (`residual_unit`).
+    pub residual_rms: Vector3<f64>,
+    /// Unit of the residuals (°/s, g, or raw units).
+    pub residual_unit: &'static str,
+    /// Label of the equation with the largest residual (norm over the 3 axes).
+    pub worst_label: String,
+    /// Its residual norm.
+    pub worst_residual: f64,
+    /// Relative errors-in-variables attenuation of the slope estimates,
+    /// `max_i Σ var(regressor_i) / Σ regressor_i²` (direct fits only, whose regressors
+    /// are noisy raw outputs).
+    pub eiv_relative_bias: Option<f64>,
+}
+
+/// Both models of one triad with their uncertainties and diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TriadEstimate {
+    /// Direct model `x = K N + b`.
+    pub direct: DirectModel,
+    /// Traditional model `N = S x + c`.
+    pub traditional: TraditionalModel,
+    /// 1σ of every coefficient of both models.
+    pub sigma: TriadSigma,
+    /// Fit of the direct `K` (gyro) or `K|b` (accelerometer).
+    pub direct_fit: FitReport,
+    /// Fit of the traditional `S` (gyro) or `S|c` (accelerometer).
+    pub traditional_fit: FitReport,
+    /// Points that entered the estimate.
+    pub points_used: usize,
+    /// RMS scatter of the per-point gyro bias across static points, °/s (gyro only).
+    pub static_scatter_rms: Option<Vector3<f64>>,
+    /// The part of the bias 1σ (°/s, per axis) that is the unknown Earth rate at the
+    /// static points (gyro only); included in `sigma.bias` and `sigma.c`.
+    pub earth_rate_sigma: Option<Vector3<f64>>,
+    /// Points left out because a sample reached full scale.
+    pub saturated: Vec<String>,
+    /// Rate points without an opposite partner in the same repeat (gyro only).
+    pub unpaired: Vec<String>,
+}
+
+/// A calibration: both triads, both models, diagnostics, repeat spread.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// Gyro triad (°/s).
+    pub gyro: TriadEstimate,
+    /// Accelerometer triad (g).
+    pub accel: TriadEstimate,
+    /// Spread of the per-repeat estimates (with 2 or more repeats).
+    pub spread: Option<RepeatSpread>,
+    /// Test points in the record (all repeats).
+    pub points: usize,
+    /// Raw samples in the record.
+    pub samples: u64,
+    /// Highest repeat number seen.
+    pub repeats: usize,
+    /// Options used.
+    pub options: EstimateOptions,
+}
+
+pub(crate) const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
+
+/// Index of the largest |component| among the first `n`.
+pub(crate) fn dominant(v: &[f64], n: usize) -> usize {
+    (0..n.min(v.len()))
+        .max_by(|&a, &b| v[a].abs().total_cmp(&v[b].abs()))
+        .unwrap_or(0)
+}
+
+/// Diagnostics of a finished fit; `labels` names its equations.
+pub(crate) fn fit_report(
+    fit: &lsq::Fit,
+    labels: &[String],
+    unit: &'static str,
+    eiv: Option<f64>,
+) -> FitReport {
+    let m = fit.residuals.nrows();
+    let rms = Vector3::from_iterator(
+        fit.residuals
+            .column_iter()
+            .map(|c| (c.norm_squared() / m as f64).sqrt()),
+    );
+    let (worst, worst_residual) = (0..m)
+        .map(|i| (i, fit.residuals.row(i).norm()))
+        .fold((0, -1.0), |a, b| if b.1 > a.1 { b } else { a });
+    FitReport {
+        equations: m,
+        unknowns: fit.x.nrows(),
+        rank: fit.rank,
+        condition: fit.condition,
+        residual_rms: rms,
+        residual_unit: unit,
+        worst_label: labels.get(worst).cloned().unwrap_or_default(),
+        worst_residual: worst_residual.max(0.0),
+        eiv_relative_bias: eiv,
+    }
+}
+
+/// Estimate both triads from point averages (all repeats together).
+pub fn estimate_triads(
+    points: &[&PointMean],
+    options: &EstimateOptions,
+) -> Result<(TriadEstimate, TriadEstimate), EstimateError> {
+    let g = gyro::estimate(points, options)?;
+    let a = accel::estimate(points, options)?;
+    Ok((g, a))
+}
+
+/// Calibrate from point averages: the estimate from all data, and with several
+/// repeats the estimate of each repeat and their spread.
+pub fn calibrate_points(
+    points: &[PointMean],
+    options: &EstimateOptions,
+) -> Result<Calibration, EstimateError> {
+    let refs: Vec<&PointMean> = points.iter().collect();
+    let (gyro, accel) = estimate_triads(&refs, options)?;
+    let repeats = points.iter().map(|p| p.repeat).max().unwrap_or(1);
+    let spread = if repeats >= 2 {
+        repeats::spread(points, repeats, options)
+    } else {
+        None
+    };
+    let cal = Calibration {
+        gyro,
+        accel,
+        spread,
+        points: points.len(),
+        samples: points.iter().map(|p| p.samples).sum(),
+        repeats,
+        options: *options,
+    };
+    cal.check_finite()?;
+    Ok(cal)
+}
+
+/// Calibrate from a record, reading it streaming (memory per point, not per row).
+pub fn calibrate_record<R: BufRead>(
+    reader: R,
+    options: &EstimateOptions,
+) -> Result<Calibration, EstimateError> {
+    let mut rows = RecordReader::new(reader);
+    let mut acc = Accumulator::new();
+    while let Some(row) = rows.next_row()? {
+        acc.add(&row)?;
+    }
+    calibrate_points(&acc.finish(), options)
+}
+
+/// Simulate `procedure` on `truth` in memory (turntable at the default latitude,
+/// 45° N, with Earth rate) and calibrate from it. The estimate removes the vertical
+/// Earth rate and leaves out saturated points (full scale = the truth's ranges).
+pub fn calibrate_simulated(
+    truth: &ImuTruth,
+    procedure: &Procedure,
+    seed: u64,
+) -> Result<Calibration, EstimateError> {
+    procedure.validate()?;
+    let config = TurntableConfig::default();
+    let mut acc = Accumulator::new();
+    simulate_rows(truth, procedure, &config, seed, |row| acc.add(row))?;
+    let options = EstimateOptions {
+        latitude_deg: config.latitude_deg,
+        gyro_full_scale: truth.gyro.range,
+        accel_full_scale: truth.accel.range,
+    };
+    calibrate_points(&acc.finish(), &options)
+}
+
+impl Calibration {
+    /// Both direct models.
+    pub fn direct(&self) -> Imu<DirectModel> {
+        Imu {
+            gyro: self.gyro.direct,
+            accel: self.accel.direct,
+        }
+    }
+
+    /// Both traditional models.
+    pub fn traditional(&self) -> Imu<TraditionalModel> {
+        Imu {
+            gyro: self.gyro.traditional,
+            accel: self.accel.traditional,
+        }
+    }
+
+    /// The coefficient file's content: both models, their 1σ, and a `[diagnostics]`
+    /// table (residuals, rank, condition, repeat spread).
+    pub fn coefficients(&self) -> Coefficients {
+        Coefficients {
+            direct: self.direct(),
+            traditional: self.traditional(),
+            sigma: Some(Imu {
+                gyro: self.gyro.sigma,
+                accel: self.accel.sigma,
+            }),
+            extra: report::diagnostics_table(self),
+        }
+    }
+
+    fn check_finite(&self) -> Result<(), EstimateError> {
+        for (name, t) in [("gyro", &self.gyro), ("accel", &self.accel)] {
+            let conditions = [t.direct_fit.condition, t.traditional_fit.condition];
+            let mut all = t
+                .direct
+                .k
+                .iter()
+                .chain(t.direct.bias.iter())
+                .chain(t.traditional.s.iter())
+                .chain(t.traditional.c.iter())
+                .chain(t.sigma.k.iter())
+                .chain(t.sigma.bias.iter())
+                .chain(t.sigma.s.iter())
+                .chain(t.sigma.c.iter())
+                .chain(t.direct_fit.residual_rms.iter())
+                .chain(t.traditional_fit.residual_rms.iter())
+                .chain(conditions.iter());
+            if all.any(|v| !v.is_finite()) {
+                return Err(EstimateError::NonFinite {
+                    what: format!("{name} estimate"),
+                });
+            }
+        }
+        Ok(())
+    }
+}

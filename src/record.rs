@@ -1,0 +1,468 @@
+//! The turntable record (CSV, contracts.md §1): a streaming reader with line- and
+//! column-numbered errors, and a writer.
+//!
+//! ```text
+//! point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az
+//! ```
+//!
+//! One line per raw sample. `ref_w*` is the table's reference rate in the body frame,
+//! °/s, Earth rate excluded; `ref_f*` the reference specific force in the body frame,
+//! g (+1 g on the axis pointing up); `g*`, `a*` the raw outputs in the sensor's units.
+//! Lines starting with `#` are comments; white-space-only lines are skipped; a trailing
+//! `\r` (CRLF files) and white space around a field are ignored.
+//!
+//! The reader does not allocate per row: [`RecordReader::next_row`] lends a [`Row`]
+//! whose label borrows the reader's line buffer.
+
+use crate::procedure::PointKind;
+use nalgebra::Vector3;
+use std::io::{self, BufRead, Write};
+use thiserror::Error;
+
+/// The column names, in order.
+pub const COLUMNS: [&str; 14] = [
+    "point", "kind", "ref_wx", "ref_wy", "ref_wz", "ref_fx", "ref_fy", "ref_fz", "gx", "gy", "gz",
+    "ax", "ay", "az",
+];
+
+/// The header line, exactly.
+pub const HEADER: &str = "point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az";
+
+/// One raw sample of the record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row<'a> {
+    /// 1-based line number in the file (0 for rows that come from memory).
+    pub line: u64,
+    /// The point's label (`point` column), possibly with a `@k` repeat suffix.
+    pub point: &'a str,
+    /// The point's kind.
+    pub kind: PointKind,
+    /// Reference angular rate, body frame, °/s, Earth rate excluded.
+    pub ref_rate_deg_s: Vector3<f64>,
+    /// Reference specific force, body frame, g.
+    pub ref_force_g: Vector3<f64>,
+    /// Raw gyro outputs, sensor units.
+    pub gyro_raw: Vector3<f64>,
+    /// Raw accelerometer outputs, sensor units.
+    pub accel_raw: Vector3<f64>,
+}
+
+/// Errors reading a record. Every variant names the line, and the column where one is
+/// at fault (1-based, with its name).
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// Reading failed.
+    #[error("line {line}: read error: {source}")]
+    Io {
+        /// Line being read.
+        line: u64,
+        /// The OS error.
+        source: io::Error,
+    },
+    /// The line is not UTF-8 text.
+    #[error("line {line}: not UTF-8 text")]
+    NotUtf8 {
+        /// The line.
+        line: u64,
+    },
+    /// The file ends before a header.
+    #[error("line {line}: no header line (expected `{HEADER}`)")]
+    MissingHeader {
+        /// Last line read.
+        line: u64,
+    },
+    /// The header is not exactly [`HEADER`].
+    #[error("line {line}, column {column}: wrong header: expected `{expected}`, found `{found}` (the header must be exactly `{HEADER}`)")]
+    Header {
+        /// Header's line.
+        line: u64,
+        /// First column that differs, 1-based.
+        column: usize,
+        /// What the column should be called (empty past the end).
+        expected: &'static str,
+        /// What it is called (empty if missing).
+        found: String,
+    },
+    /// A data line does not have 14 fields.
+    #[error("line {line}: expected {expected} fields, found {found}")]
+    FieldCount {
+        /// The line.
+        line: u64,
+        /// Always 14.
+        expected: usize,
+        /// Fields found.
+        found: usize,
+    },
+    /// A numeric field does not parse.
+    #[error("line {line}, column {column} ({name}): `{text}` is not a number")]
+    Number {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Column name.
+        name: &'static str,
+        /// The field's text.
+        text: String,
+    },
+    /// A numeric field is NaN or infinite.
+    #[error("line {line}, column {column} ({name}): `{text}` is not finite")]
+    NonFinite {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Column name.
+        name: &'static str,
+        /// The field's text.
+        text: String,
+    },
+    /// The `kind` field is not `static`, `rate` or `position`.
+    #[error(
+        "line {line}, column 2 (kind): unknown kind `{text}` (expected static, rate or position)"
+    )]
+    Kind {
+        /// The line.
+        line: u64,
+        /// The field's text.
+        text: String,
+    },
+    /// The `point` label is unusable.
+    #[error("line {line}, column 1 (point): {problem}")]
+    Label {
+        /// The line.
+        line: u64,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A point's reference value differs from the one on its first row.
+    #[error("line {line}, column {column} ({name}): point `{point}` changes its reference from {was} (line {first_line}) to {now}")]
+    ReferenceChanged {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Column name.
+        name: &'static str,
+        /// The point's label.
+        point: String,
+        /// Line of the point's first row.
+        first_line: u64,
+        /// Value on the first row.
+        was: f64,
+        /// Value on this row.
+        now: f64,
+    },
+    /// A point's kind differs from the one on its first row.
+    #[error("line {line}, column 2 (kind): point `{point}` changes its kind from {was} (line {first_line}) to {now}")]
+    KindChanged {
+        /// The line.
+        line: u64,
+        /// The point's label.
+        point: String,
+        /// Line of the point's first row.
+        first_line: u64,
+        /// Kind on the first row.
+        was: &'static str,
+        /// Kind on this row.
+        now: &'static str,
+    },
+    /// The header is followed by no data.
+    #[error("line {line}: the record has a header but no samples")]
+    NoSamples {
+        /// Last line read.
+        line: u64,
+    },
+}
+
+impl RecordError {
+    /// The line at fault.
+    pub fn line(&self) -> u64 {
+        match self {
+            RecordError::Io { line, .. }
+            | RecordError::NotUtf8 { line }
+            | RecordError::MissingHeader { line }
+            | RecordError::Header { line, .. }
+            | RecordError::FieldCount { line, .. }
+            | RecordError::Number { line, .. }
+            | RecordError::NonFinite { line, .. }
+            | RecordError::Kind { line, .. }
+            | RecordError::Label { line, .. }
+            | RecordError::ReferenceChanged { line, .. }
+            | RecordError::KindChanged { line, .. }
+            | RecordError::NoSamples { line } => *line,
+        }
+    }
+
+    /// The 1-based column at fault, if the error is about one column.
+    pub fn column(&self) -> Option<usize> {
+        match self {
+            RecordError::Header { column, .. }
+            | RecordError::Number { column, .. }
+            | RecordError::NonFinite { column, .. }
+            | RecordError::ReferenceChanged { column, .. } => Some(*column),
+            RecordError::Kind { .. } | RecordError::KindChanged { .. } => Some(2),
+            RecordError::Label { .. } => Some(1),
+            _ => None,
+        }
+    }
+}
+
+/// Streaming reader of a record.
+pub struct RecordReader<R> {
+    reader: R,
+    buf: Vec<u8>,
+    line: u64,
+    header_seen: bool,
+    rows: u64,
+}
+
+enum Line {
+    Eof,
+    Skip,
+    Text,
+}
+
+impl<R: BufRead> RecordReader<R> {
+    /// Read from `reader` (wrap a file in a `BufReader` with a large buffer, e.g. 256 KiB).
+    pub fn new(reader: R) -> Self {
+        Self {
+            reader,
+            buf: Vec::with_capacity(256),
+            line: 0,
+            header_seen: false,
+            rows: 0,
+        }
+    }
+
+    /// Number of the last line read.
+    pub fn line(&self) -> u64 {
+        self.line
+    }
+
+    /// Data rows returned so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    fn read_line(&mut self) -> Result<Line, RecordError> {
+        self.buf.clear();
+        let n = self
+            .reader
+            .read_until(b'\n', &mut self.buf)
+            .map_err(|source| RecordError::Io {
+                line: self.line + 1,
+                source,
+            })?;
+        if n == 0 {
+            return Ok(Line::Eof);
+        }
+        self.line += 1;
+        while matches!(self.buf.last(), Some(b'\n' | b'\r')) {
+            self.buf.pop();
+        }
+        if self.line == 1 && self.buf.starts_with(b"\xEF\xBB\xBF") {
+            self.buf.drain(..3);
+        }
+        if self.buf.first() == Some(&b'#') || self.buf.iter().all(|b| b.is_ascii_whitespace()) {
+            return Ok(Line::Skip);
+        }
+        if std::str::from_utf8(&self.buf).is_err() {
+            return Err(RecordError::NotUtf8 { line: self.line });
+        }
+        Ok(Line::Text)
+    }
+
+    fn text(&self) -> &str {
+        // Checked in read_line.
+        std::str::from_utf8(&self.buf).unwrap_or("")
+    }
+
+    fn read_header(&mut self) -> Result<(), RecordError> {
+        loop {
+            match self.read_line()? {
+                Line::Eof => return Err(RecordError::MissingHeader { line: self.line }),
+                Line::Skip => continue,
+                Line::Text => break,
+            }
+        }
+        let text = self.text();
+        if text != HEADER {
+            let found: Vec<&str> = text.split(',').collect();
+            let column = (0..COLUMNS.len().max(found.len()))
+                .find(|&i| COLUMNS.get(i) != found.get(i))
+                .unwrap_or(0);
+            return Err(RecordError::Header {
+                line: self.line,
+                column: column + 1,
+                expected: COLUMNS.get(column).copied().unwrap_or(""),
+                found: found.get(column).map(|s| s.to_string()).unwrap_or_default(),
+            });
+        }
+        self.header_seen = true;
+        Ok(())
+    }
+
+    /// The next data row, `None` at the end of the file. A record with a header and no
+    /// rows is an error ([`RecordError::NoSamples`]).
+    pub fn next_row(&mut self) -> Result<Option<Row<'_>>, RecordError> {
+        if !self.header_seen {
+            self.read_header()?;
+        }
+        loop {
+            match self.read_line()? {
+                Line::Eof if self.rows == 0 => {
+                    return Err(RecordError::NoSamples { line: self.line })
+                }
+                Line::Eof => return Ok(None),
+                Line::Skip => continue,
+                Line::Text => break,
+            }
+        }
+        self.rows += 1;
+        let line = self.line;
+        parse_row(std::str::from_utf8(&self.buf).unwrap_or(""), line).map(Some)
+    }
+}
+
+/// Parse one data line (without its line break).
+pub fn parse_row(text: &str, line: u64) -> Result<Row<'_>, RecordError> {
+    let mut fields: [&str; 14] = [""; 14];
+    let mut found = 0;
+    for f in text.split(',') {
+        if found < 14 {
+            fields[found] = f.trim();
+        }
+        found += 1;
+    }
+    if found != 14 {
+        return Err(RecordError::FieldCount {
+            line,
+            expected: 14,
+            found,
+        });
+    }
+    let point = fields[0];
+    if point.is_empty() {
+        return Err(RecordError::Label {
+            line,
+            problem: "empty label".into(),
+        });
+    }
+    let kind = PointKind::parse(fields[1]).ok_or_else(|| RecordError::Kind {
+        line,
+        text: fields[1].to_string(),
+    })?;
+    let mut v = [0.0f64; 12];
+    for (i, slot) in v.iter_mut().enumerate() {
+        let column = i + 2;
+        let text = fields[column];
+        let x: f64 = text.parse().map_err(|_| RecordError::Number {
+            line,
+            column: column + 1,
+            name: COLUMNS[column],
+            text: text.to_string(),
+        })?;
+        if !x.is_finite() {
+            return Err(RecordError::NonFinite {
+                line,
+                column: column + 1,
+                name: COLUMNS[column],
+                text: text.to_string(),
+            });
+        }
+        *slot = x;
+    }
+    Ok(Row {
+        line,
+        point,
+        kind,
+        ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
+        ref_force_g: Vector3::new(v[3], v[4], v[5]),
+        gyro_raw: Vector3::new(v[6], v[7], v[8]),
+        accel_raw: Vector3::new(v[9], v[10], v[11]),
+    })
+}
+
+/// Writes a record: the header on creation, then one line per row. Numbers are written
+/// in Rust's shortest round-trip form, so reading the file back gives the same f64s.
+pub struct RecordWriter<W: Write> {
+    out: W,
+}
+
+impl<W: Write> RecordWriter<W> {
+    /// Write `comments` (each as a `# ` line) and the header.
+    pub fn new(mut out: W, comments: &[String]) -> io::Result<Self> {
+        for c in comments {
+            for l in c.lines() {
+                writeln!(out, "# {l}")?;
+            }
+        }
+        writeln!(out, "{HEADER}")?;
+        Ok(Self { out })
+    }
+
+    /// Write one row. The label must be valid (see [`crate::procedure::label_problem`]).
+    pub fn write_row(&mut self, row: &Row<'_>) -> io::Result<()> {
+        let o = &mut self.out;
+        write!(o, "{},{}", row.point, row.kind.name())?;
+        for v in [
+            &row.ref_rate_deg_s,
+            &row.ref_force_g,
+            &row.gyro_raw,
+            &row.accel_raw,
+        ] {
+            write!(o, ",{},{},{}", v.x, v.y, v.z)?;
+        }
+        o.write_all(b"\n")
+    }
+
+    /// The underlying writer.
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read_all(text: &str) -> Result<Vec<(u64, String)>, RecordError> {
+        let mut r = RecordReader::new(text.as_bytes());
+        let mut out = Vec::new();
+        while let Some(row) = r.next_row()? {
+            out.push((row.line, row.point.to_string()));
+        }
+        Ok(out)
+    }
+
+    #[test]
+    fn comments_anywhere_and_crlf_are_accepted() {
+        let text = format!(
+            "# a comment\r\n{HEADER}\r\n# another\r\np1,static,0,0,0,0,0,1,0.1,0.2,0.3,0,0,1\r\n\r\np1,static,0,0,0,0,0,1,0.1,0.2,0.3,0,0,1\n"
+        );
+        let rows = read_all(&text).unwrap();
+        assert_eq!(rows, vec![(4, "p1".into()), (6, "p1".into())]);
+    }
+
+    #[test]
+    fn writer_output_reads_back_bit_exact() {
+        let row = Row {
+            line: 0,
+            point: "zup/+3600@2",
+            kind: PointKind::Rate,
+            ref_rate_deg_s: Vector3::new(0.0, -0.0, 3600.0),
+            ref_force_g: Vector3::new(0.1 + 0.2, 0.0, 1.0),
+            gyro_raw: Vector3::new(1.0 / 3.0, -2.5e-300, 3621.6),
+            accel_raw: Vector3::new(-0.001, 1e-9, 1.012),
+        };
+        let mut w = RecordWriter::new(Vec::new(), &["test".into()]).unwrap();
+        w.write_row(&row).unwrap();
+        let bytes = w.into_inner();
+        let text = String::from_utf8(bytes).unwrap();
+        let mut r = RecordReader::new(text.as_bytes());
+        let back = r.next_row().unwrap().unwrap();
+        assert_eq!(back.line, 3);
+        assert_eq!(Row { line: 0, ..back }, row);
+    }
+}

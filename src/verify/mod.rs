@@ -1,0 +1,299 @@
+//! Verification: the paper's Table 3 and Figures 4–6.
+//!
+//! A verification record (same CSV format as a calibration record) holds *sweeps*: the
+//! points whose label starts with the same text before `/` (e.g. `gyro_x/+30`,
+//! `gyro_x/-300@2`). A sweep with rate points is a gyro sweep: its input axis is the
+//! axis with the largest reference rates, its input the reference rate about it
+//! (°/s). A sweep of positions only is an accelerometer sweep: its input is the angle
+//! (°) of the reference force from the sweep's first point, about the axis normal to
+//! the sweep's plane.
+//!
+//! For every point and every output axis: the error before compensation (raw output in
+//! nominal units minus the reference), after the direct compensation `K N + b` and after
+//! the traditional one `S⁻¹ (N − c)`. Points with a sample at full scale are flagged
+//! saturated and left out of the summary.
+
+pub mod plot;
+pub mod table;
+
+use crate::coeffs::Coefficients;
+use crate::estimate::{Accumulator, EstimateOptions, PointMean};
+use crate::model::{ModelError, Sensor};
+use crate::procedure::{position_force_g, unit_axis, PointKind, Procedure, TestPoint};
+use crate::record::{RecordError, RecordReader};
+use crate::simulate::truth::ImuTruth;
+use crate::simulate::turntable::{simulate_rows, TurntableConfig};
+use nalgebra::Vector3;
+use std::io::BufRead;
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Errors of a verification.
+#[derive(Debug, Error)]
+pub enum VerifyError {
+    /// The verification record is malformed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// A coefficient set cannot be applied (singular `s`).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The record has no sweep.
+    #[error("the verification record has no points")]
+    Empty,
+    /// An output file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A plot could not be drawn.
+    #[error("cannot draw {path}: {message}")]
+    Plot {
+        /// The PNG.
+        path: PathBuf,
+        /// The backend's message.
+        message: String,
+    },
+}
+
+/// One verification point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerifyPoint {
+    /// Record label.
+    pub label: String,
+    /// Sweep input: rate about the input axis (°/s) or angle (°).
+    pub input: f64,
+    /// Reference rate (°/s) or specific force (g), body frame.
+    pub reference: Vector3<f64>,
+    /// Raw output minus reference (nominal units).
+    pub raw_error: Vector3<f64>,
+    /// Direct compensation minus reference.
+    pub direct_error: Vector3<f64>,
+    /// Traditional compensation minus reference.
+    pub traditional_error: Vector3<f64>,
+    /// 1σ of the point's mean raw output per axis (noise of this point).
+    pub noise_sigma: Vector3<f64>,
+    /// A sample reached full scale.
+    pub saturated: bool,
+}
+
+/// One sweep (one figure of the paper).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// Name (label prefix), used for file names.
+    pub name: String,
+    /// Gyro or accelerometer.
+    pub sensor: Sensor,
+    /// Input axis (gyro) or the axis normal to the plane of the forces (accel).
+    pub axis: usize,
+    /// Points, in record order.
+    pub points: Vec<VerifyPoint>,
+}
+
+impl Sweep {
+    /// Description of the input, with unit.
+    pub fn input_label(&self) -> String {
+        let a = ["x", "y", "z"][self.axis];
+        match self.sensor {
+            Sensor::Gyro => format!("input rate about {a} [deg/s]"),
+            Sensor::Accel => format!("angle about {a} [deg]"),
+        }
+    }
+}
+
+/// The result of a verification.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verification {
+    /// All sweeps, gyro first, in record order.
+    pub sweeps: Vec<Sweep>,
+}
+
+/// Verification rates of the x and y gyros, °/s: −300…300 in steps of 30.
+pub fn xy_rates_deg_s() -> Vec<f64> {
+    (-10..=10).map(|i| 30.0 * i as f64).collect()
+}
+
+/// Verification rates of the z gyro, °/s: −3600…3600 in steps of 360.
+pub fn z_rates_deg_s() -> Vec<f64> {
+    (-10..=10).map(|i| 360.0 * i as f64).collect()
+}
+
+/// The verification schedule: rate sweeps about x, y (x or y up, ±300 °/s) and z (z up,
+/// ±3600 °/s), and for the accelerometers full turns in the three position set-ups
+/// every 15° (off the calibration angles where they can be).
+pub fn verification_procedure(samples_per_point: usize) -> Procedure {
+    let mut points = Vec::new();
+    for axis in 0..3 {
+        let name = ["x", "y", "z"][axis];
+        let rates = if axis == 2 {
+            z_rates_deg_s()
+        } else {
+            xy_rates_deg_s()
+        };
+        for r in rates {
+            points.push(TestPoint {
+                label: format!("gyro_{name}/{r:+}"),
+                kind: PointKind::Rate,
+                rate_deg_s: unit_axis(axis) * r,
+                force_g: unit_axis(axis),
+            });
+        }
+    }
+    for (down, about) in crate::procedure::POSITION_SETUPS {
+        let mut plane_axes = [down, 3 - down - about];
+        plane_axes.sort();
+        let plane: String = plane_axes.iter().map(|&i| ["x", "y", "z"][i]).collect();
+        for step in 0..24 {
+            let angle = 7.5 + 15.0 * step as f64;
+            points.push(TestPoint {
+                label: format!("accel_{plane}/{angle:05.1}"),
+                kind: PointKind::Position,
+                rate_deg_s: Vector3::zeros(),
+                force_g: position_force_g(down, about, angle),
+            });
+        }
+    }
+    Procedure {
+        points,
+        samples_per_point,
+        repeats: 1,
+    }
+}
+
+fn sweep_name(base: &str) -> &str {
+    base.split('/').next().unwrap_or(base)
+}
+
+/// Verify `coeffs` on averaged verification points. `options` gives the full scales.
+pub fn verify_points(
+    points: &[PointMean],
+    coeffs: &Coefficients,
+    options: &EstimateOptions,
+) -> Result<Verification, VerifyError> {
+    if points.is_empty() {
+        return Err(VerifyError::Empty);
+    }
+    let gyro_inv = coeffs.traditional.gyro.to_direct()?;
+    let accel_inv = coeffs.traditional.accel.to_direct()?;
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        let n = sweep_name(&p.base);
+        if !names.contains(&n) {
+            names.push(n);
+        }
+    }
+    let mut sweeps = Vec::new();
+    for name in names {
+        let members: Vec<&PointMean> = points
+            .iter()
+            .filter(|p| sweep_name(&p.base) == name)
+            .collect();
+        let gyro = members.iter().any(|p| p.kind != PointKind::Position);
+        let sensor = if gyro { Sensor::Gyro } else { Sensor::Accel };
+        let refs: Vec<Vector3<f64>> = members
+            .iter()
+            .map(|p| {
+                if gyro {
+                    p.ref_rate_deg_s
+                } else {
+                    p.ref_force_g
+                }
+            })
+            .collect();
+        let energy = refs.iter().fold(Vector3::zeros(), |a: Vector3<f64>, r| {
+            a + r.component_mul(r)
+        });
+        let axis = if gyro { energy.imax() } else { energy.imin() };
+        let f0 = refs[0];
+        let mut out = Vec::with_capacity(members.len());
+        for (p, r) in members.iter().zip(&refs) {
+            let (raw, var, direct, trad, sat) = if gyro {
+                (
+                    p.gyro_mean,
+                    p.gyro_var_of_mean,
+                    coeffs.direct.gyro.apply(&p.gyro_mean),
+                    gyro_inv.apply(&p.gyro_mean),
+                    (0..3).any(|i| p.gyro_peak_abs[i] >= options.gyro_full_scale[i]),
+                )
+            } else {
+                (
+                    p.accel_mean,
+                    p.accel_var_of_mean,
+                    coeffs.direct.accel.apply(&p.accel_mean),
+                    accel_inv.apply(&p.accel_mean),
+                    (0..3).any(|i| p.accel_peak_abs[i] >= options.accel_full_scale[i]),
+                )
+            };
+            let input = if gyro {
+                r[axis]
+            } else {
+                let n = unit_axis(axis);
+                let a = f0.cross(r).dot(&n).atan2(f0.dot(r)).to_degrees();
+                if a < -1e-9 {
+                    a + 360.0
+                } else {
+                    a.max(0.0)
+                }
+            };
+            out.push(VerifyPoint {
+                label: p.label.clone(),
+                input,
+                reference: *r,
+                raw_error: raw - r,
+                direct_error: direct - r,
+                traditional_error: trad - r,
+                noise_sigma: var.map(f64::sqrt),
+                saturated: sat,
+            });
+        }
+        sweeps.push(Sweep {
+            name: name.to_string(),
+            sensor,
+            axis,
+            points: out,
+        });
+    }
+    sweeps.sort_by_key(|s| s.sensor == Sensor::Accel);
+    Ok(Verification { sweeps })
+}
+
+/// Verify `coeffs` on a verification record read streaming.
+pub fn verify_record<R: BufRead>(
+    reader: R,
+    coeffs: &Coefficients,
+    options: &EstimateOptions,
+) -> Result<Verification, VerifyError> {
+    let mut rows = RecordReader::new(reader);
+    let mut acc = Accumulator::new();
+    while let Some(row) = rows.next_row()? {
+        acc.add(&row)?;
+    }
+    verify_points(&acc.finish(), coeffs, options)
+}
+
+/// Simulate the verification schedule on `truth` (default turntable, 45° N) and verify
+/// `coeffs` on it; full scales are the truth's ranges.
+pub fn verify_simulated(
+    truth: &ImuTruth,
+    coeffs: &Coefficients,
+    samples_per_point: usize,
+    seed: u64,
+) -> Result<Verification, VerifyError> {
+    let procedure = verification_procedure(samples_per_point.max(2));
+    let mut acc = Accumulator::new();
+    simulate_rows(
+        truth,
+        &procedure,
+        &TurntableConfig::default(),
+        seed,
+        |row| acc.add(row),
+    )?;
+    let options = EstimateOptions {
+        latitude_deg: None,
+        gyro_full_scale: truth.gyro.range,
+        accel_full_scale: truth.accel.range,
+    };
+    verify_points(&acc.finish(), coeffs, &options)
+}

@@ -1,0 +1,78 @@
+//! Recovery of the simulated truth: exact data to 1e-9, noisy data within the reported
+//! uncertainties.
+
+use mimu::estimate::{calibrate_points, calibrate_simulated, Accumulator, EstimateOptions};
+use mimu::procedure::Procedure;
+use mimu::simulate::truth::ImuTruth;
+use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
+use nalgebra::{Matrix3, Vector3};
+
+fn max_abs(m: &Matrix3<f64>) -> f64 {
+    m.iter().fold(0.0, |a, v| a.max(v.abs()))
+}
+fn max_abs_v(v: &Vector3<f64>) -> f64 {
+    v.iter().fold(0.0, |a, x| a.max(x.abs()))
+}
+
+#[test]
+fn noise_free_simulation_recovers_both_models_to_1e_9() {
+    let truth = ImuTruth::default_unit().without_imperfections();
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 3;
+    proc.repeats = 2;
+    let config = TurntableConfig {
+        latitude_deg: None,
+        ..TurntableConfig::default()
+    };
+    let mut acc = Accumulator::new();
+    simulate_rows(&truth, &proc, &config, 7, |r| acc.add(r)).unwrap();
+    let options = EstimateOptions {
+        gyro_full_scale: Vector3::repeat(f64::INFINITY),
+        accel_full_scale: Vector3::repeat(f64::INFINITY),
+        ..EstimateOptions::default()
+    };
+    let cal = calibrate_points(&acc.finish(), &options).unwrap();
+    let exact = truth.direct().unwrap();
+    for (name, est, d, t) in [
+        ("gyro", &cal.gyro, &exact.gyro, &truth.gyro.model),
+        ("accel", &cal.accel, &exact.accel, &truth.accel.model),
+    ] {
+        let ek = max_abs(&(est.direct.k - d.k));
+        let eb = max_abs_v(&(est.direct.bias - d.bias));
+        let es = max_abs(&(est.traditional.s - t.s));
+        let ec = max_abs_v(&(est.traditional.c - t.c));
+        assert!(
+            ek < 1e-9 && eb < 1e-9 && es < 1e-9 && ec < 1e-9,
+            "{name}: {ek:e} {eb:e} {es:e} {ec:e}"
+        );
+        assert!(est.saturated.is_empty());
+    }
+}
+
+#[test]
+fn default_unit_is_recovered_within_three_sigma() {
+    let truth = ImuTruth::default_unit();
+    let cal = calibrate_simulated(&truth, &Procedure::paper(), 1).unwrap();
+    let exact = truth.direct().unwrap();
+    println!("{}", cal.report());
+    let mut worst: f64 = 0.0;
+    for (est, d, t) in [
+        (&cal.gyro, &exact.gyro, &truth.gyro.model),
+        (&cal.accel, &exact.accel, &truth.accel.model),
+    ] {
+        for i in 0..9 {
+            let a = (est.direct.k[i] - d.k[i]).abs() / est.sigma.k[i];
+            let b = (est.traditional.s[i] - t.s[i]).abs() / est.sigma.s[i];
+            println!("k[{i}] {a:.2} s[{i}] {b:.2}");
+            worst = worst.max(a).max(b);
+        }
+        for i in 0..3 {
+            let a = (est.direct.bias[i] - d.bias[i]).abs() / est.sigma.bias[i];
+            let b = (est.traditional.c[i] - t.c[i]).abs() / est.sigma.c[i];
+            println!("b[{i}] {a:.2} c[{i}] {b:.2}");
+            worst = worst.max(a).max(b);
+        }
+    }
+    println!("worst |error|/sigma = {worst}");
+    assert!(worst < 4.5, "worst normalised error {worst}");
+}

@@ -1,0 +1,441 @@
+//! Every refusal of contracts.md: malformed records (line and column named), malformed
+//! coefficient files (key named), data that cannot determine every coefficient (axis
+//! named) — through the library and through the `mimu` binary, whose failed runs must
+//! leave an existing output file untouched.
+
+use mimu::coeffs::{Coefficients, CoeffsError};
+use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateError, EstimateOptions};
+use mimu::procedure::{PointKind, Procedure};
+use mimu::record::{RecordError, HEADER};
+use mimu::simulate::truth::ImuTruth;
+use std::process::Command;
+
+const GOOD: &str = "p1,static,0,0,0,0,0,1,0.5,-0.4,0.6,0.02,-0.01,1.01";
+
+fn record(lines: &[&str]) -> String {
+    let mut s = String::from("# comment\n");
+    s.push_str(HEADER);
+    s.push('\n');
+    for l in lines {
+        s.push_str(l);
+        s.push('\n');
+    }
+    s
+}
+
+fn refuse(text: &str) -> RecordError {
+    match calibrate_record(text.as_bytes(), &EstimateOptions::default()) {
+        Err(EstimateError::Record(e)) => e,
+        other => panic!("expected a record error, got {other:?}"),
+    }
+}
+
+#[test]
+fn wrong_header_names_line_and_column() {
+    let text = format!("# c\n{}\n{GOOD}\n", HEADER.replace("ref_wy", "ref_w_y"));
+    let e = refuse(&text);
+    assert!(matches!(e, RecordError::Header { .. }), "{e}");
+    assert_eq!((e.line(), e.column()), (2, Some(4)));
+    assert!(e.to_string().contains("line 2, column 4"), "{e}");
+}
+
+#[test]
+fn missing_header_column_is_named() {
+    let short = HEADER.rsplit_once(',').unwrap().0;
+    let e = refuse(&format!("{short}\n{GOOD}\n"));
+    assert_eq!((e.line(), e.column()), (1, Some(14)));
+}
+
+#[test]
+fn empty_file_has_no_header() {
+    let e = refuse("# only a comment\n");
+    assert!(matches!(e, RecordError::MissingHeader { .. }), "{e}");
+}
+
+#[test]
+fn header_without_samples_is_refused() {
+    let e = refuse(&record(&[]));
+    assert!(matches!(e, RecordError::NoSamples { .. }), "{e}");
+}
+
+#[test]
+fn wrong_number_of_fields_names_the_line() {
+    let e = refuse(&record(&[
+        GOOD,
+        "p1,static,0,0,0,0,0,1,0.5,-0.4,0.6,0.02,-0.01",
+    ]));
+    assert!(
+        matches!(e, RecordError::FieldCount { found: 13, .. }),
+        "{e}"
+    );
+    assert_eq!(e.line(), 4);
+    let e = refuse(&record(&[&format!("{GOOD},7")]));
+    assert!(
+        matches!(e, RecordError::FieldCount { found: 15, .. }),
+        "{e}"
+    );
+}
+
+#[test]
+fn unparsable_number_names_line_and_column() {
+    let bad = GOOD.replace("-0.4", "-0.4x");
+    let e = refuse(&record(&[GOOD, GOOD, &bad]));
+    assert!(matches!(e, RecordError::Number { name: "gy", .. }), "{e}");
+    assert_eq!((e.line(), e.column()), (5, Some(10)));
+    assert!(e.to_string().contains("line 5, column 10 (gy)"), "{e}");
+}
+
+#[test]
+fn nan_is_refused_naming_line_and_column() {
+    let bad = GOOD.replace("0.02", "NaN");
+    let e = refuse(&record(&[&bad]));
+    assert!(
+        matches!(e, RecordError::NonFinite { name: "ax", .. }),
+        "{e}"
+    );
+    assert_eq!((e.line(), e.column()), (3, Some(12)));
+}
+
+#[test]
+fn infinity_is_refused_naming_line_and_column() {
+    for inf in ["inf", "-infinity", "1e400"] {
+        let bad = GOOD.replacen("0,0,0,0,0,1", &format!("0,0,{inf},0,0,1"), 1);
+        let e = refuse(&record(&[&bad]));
+        assert!(
+            matches!(e, RecordError::NonFinite { name: "ref_wz", .. }),
+            "{inf}: {e}"
+        );
+        assert_eq!((e.line(), e.column()), (3, Some(5)));
+    }
+}
+
+#[test]
+fn unknown_kind_names_the_line() {
+    let bad = GOOD.replace("static", "spin");
+    let e = refuse(&record(&[GOOD, &bad]));
+    assert!(matches!(e, RecordError::Kind { .. }), "{e}");
+    assert_eq!((e.line(), e.column()), (4, Some(2)));
+    assert!(e.to_string().contains("spin"));
+}
+
+#[test]
+fn reference_change_within_a_point_names_line_and_column() {
+    let moved = GOOD.replace("0,0,0,0,0,1", "0,0,0,0,0.5,1");
+    let e = refuse(&record(&[
+        GOOD,
+        "p2,rate,0,0,10,0,0,1,0,0,10,0,0,1",
+        &moved,
+    ]));
+    match &e {
+        RecordError::ReferenceChanged {
+            point, first_line, ..
+        } => {
+            assert_eq!(point, "p1");
+            assert_eq!(*first_line, 3);
+        }
+        other => panic!("{other}"),
+    }
+    assert_eq!((e.line(), e.column()), (5, Some(7)));
+    assert!(e.to_string().contains("ref_fy"), "{e}");
+}
+
+#[test]
+fn kind_change_within_a_point_names_the_line() {
+    let other = GOOD.replace("static", "position");
+    let e = refuse(&record(&[GOOD, &other]));
+    assert!(matches!(e, RecordError::KindChanged { .. }), "{e}");
+    assert_eq!(e.line(), 4);
+}
+
+#[test]
+fn empty_label_is_refused() {
+    let e = refuse(&record(&[&GOOD.replacen("p1", "", 1)]));
+    assert_eq!((e.line(), e.column()), (3, Some(1)));
+}
+
+fn paper_without(pred: impl Fn(&mimu::procedure::TestPoint) -> bool) -> Procedure {
+    let mut p = Procedure::paper();
+    p.samples_per_point = 20;
+    p.repeats = 1;
+    p.points.retain(|q| !pred(q));
+    p
+}
+
+#[test]
+fn no_z_rate_pairs_is_refused_naming_z() {
+    let p = paper_without(|q| q.kind == PointKind::Rate && q.rate_deg_s.z != 0.0);
+    match calibrate_simulated(&ImuTruth::default_unit(), &p, 3) {
+        Err(
+            e @ EstimateError::NotExcited {
+                sensor: "gyro",
+                axis: "z",
+                ..
+            },
+        ) => {
+            let m = e.to_string();
+            assert!(m.contains("no rate pairs about z"), "{m}");
+        }
+        other => panic!("expected the z axis named, got {other:?}"),
+    }
+}
+
+#[test]
+fn all_positions_in_one_plane_is_refused_naming_the_normal_axis() {
+    // Keep only the y-down set-up (forces in the x–y plane).
+    let p = paper_without(|q| q.kind == PointKind::Position && !q.label.starts_with("ydown"));
+    match calibrate_simulated(&ImuTruth::default_unit(), &p, 3) {
+        Err(
+            e @ EstimateError::NotExcited {
+                sensor: "accel",
+                axis: "z",
+                ..
+            },
+        ) => {
+            assert!(e.to_string().contains("one plane"), "{e}");
+        }
+        other => panic!("expected the z axis named, got {other:?}"),
+    }
+}
+
+#[test]
+fn no_static_point_is_refused() {
+    let p = paper_without(|q| {
+        q.kind == PointKind::Static || (q.kind == PointKind::Rate && q.rate_deg_s.norm() == 0.0)
+    });
+    assert!(matches!(
+        calibrate_simulated(&ImuTruth::default_unit(), &p, 3),
+        Err(EstimateError::NoStaticPoint)
+    ));
+}
+
+#[test]
+fn too_few_positions_is_refused() {
+    let p = paper_without(|q| {
+        q.kind == PointKind::Position
+            && !["xdown/000", "xdown/090", "ydown/090"].contains(&q.label.as_str())
+    });
+    assert!(matches!(
+        calibrate_simulated(&ImuTruth::default_unit(), &p, 3),
+        Err(EstimateError::TooFewEquations {
+            sensor: "accel",
+            have: 3,
+            ..
+        })
+    ));
+}
+
+// ---- coefficient files (contracts.md §2) ----
+
+fn good_toml() -> String {
+    let c = ImuTruth::default_unit().exact_coefficients().unwrap();
+    c.to_toml().unwrap()
+}
+
+fn refuse_toml(text: &str) -> CoeffsError {
+    match Coefficients::parse(text) {
+        Err(e) => e,
+        Ok(_) => panic!("accepted:\n{text}"),
+    }
+}
+
+/// Remove the line of `table` that starts with `key =`.
+fn without_key(text: &str, table: &str, key: &str) -> String {
+    let mut out = String::new();
+    let mut current = String::new();
+    for line in text.lines() {
+        if line.starts_with('[') {
+            current = line.trim_matches(|c| c == '[' || c == ']').to_string();
+        }
+        if current == table && line.starts_with(&format!("{key} =")) {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+fn replace_key(text: &str, table: &str, key: &str, value: &str) -> String {
+    let mut out = String::new();
+    let mut current = String::new();
+    for line in text.lines() {
+        if line.starts_with('[') {
+            current = line.trim_matches(|c| c == '[' || c == ']').to_string();
+        }
+        if current == table && line.starts_with(&format!("{key} =")) {
+            out.push_str(&format!("{key} = {value}\n"));
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+#[test]
+fn good_coefficient_file_is_accepted() {
+    Coefficients::parse(&good_toml()).unwrap();
+}
+
+#[test]
+fn missing_required_key_is_named() {
+    for (table, key, full) in [
+        ("gyro", "k", "gyro.k"),
+        ("gyro", "bias", "gyro.bias"),
+        ("accel", "k", "accel.k"),
+        ("traditional.gyro", "s", "traditional.gyro.s"),
+        ("traditional.accel", "c", "traditional.accel.c"),
+    ] {
+        let e = refuse_toml(&without_key(&good_toml(), table, key));
+        assert!(
+            matches!(&e, CoeffsError::MissingKey(k) if k == full),
+            "{full}: {e}"
+        );
+        assert!(e.to_string().contains(full));
+    }
+    let e = refuse_toml(&good_toml().replace("format = \"mimu-coefficients/1\"", ""));
+    assert!(e.to_string().contains("format"), "{e}");
+}
+
+#[test]
+fn missing_required_table_is_named() {
+    let text = good_toml();
+    let start = text.find("[traditional.accel]").unwrap();
+    let end = text.find("[traditional.gyro]").unwrap();
+    assert!(start < end);
+    let e = refuse_toml(&format!("{}{}", &text[..start], &text[end..]));
+    assert!(e.to_string().contains("traditional.accel"), "{e}");
+}
+
+#[test]
+fn matrix_of_wrong_shape_is_named() {
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "gyro",
+        "k",
+        "[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]",
+    ));
+    assert!(e.to_string().contains("gyro.k"), "{e}");
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "accel",
+        "k",
+        "[[1.0, 0.0, 0.0], [0.0, 1.0], [0.0, 0.0, 1.0]]",
+    ));
+    assert!(e.to_string().contains("accel.k[1]"), "{e}");
+    let e = refuse_toml(&replace_key(&good_toml(), "gyro", "bias", "[0.1, 0.2]"));
+    assert!(e.to_string().contains("gyro.bias"), "{e}");
+}
+
+#[test]
+fn non_finite_number_is_named() {
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "traditional.gyro",
+        "s",
+        "[[1.0, 0.0, 0.0], [0.0, nan, 0.0], [0.0, 0.0, 1.0]]",
+    ));
+    assert!(e.to_string().contains("traditional.gyro.s[1][1]"), "{e}");
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "accel",
+        "bias",
+        "[0.0, inf, 0.0]",
+    ));
+    assert!(e.to_string().contains("accel.bias[1]"), "{e}");
+}
+
+#[test]
+fn singular_s_is_named() {
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "traditional.accel",
+        "s",
+        "[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]",
+    ));
+    assert!(
+        matches!(&e, CoeffsError::Singular { key, .. } if key == "traditional.accel.s"),
+        "{e}"
+    );
+}
+
+// ---- through the binary: non-zero exit, message, old output kept ----
+
+fn mimu() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mimu"))
+}
+
+#[test]
+fn failed_calibrate_exits_nonzero_names_the_line_and_keeps_the_old_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("bad.csv");
+    let out = dir.path().join("coeffs.toml");
+    std::fs::write(&rec, record(&[GOOD, &GOOD.replace("0.6", "zz")])).unwrap();
+    std::fs::write(&out, "precious").unwrap();
+    let o = mimu()
+        .args([
+            "calibrate",
+            rec.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("line 4, column 11 (gz)"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        2,
+        "no temporary left"
+    );
+}
+
+#[test]
+fn rank_deficient_record_exits_nonzero_naming_the_axis() {
+    let dir = tempfile::tempdir().unwrap();
+    let proc_path = dir.path().join("proc.toml");
+    let p = paper_without(|q| q.kind == PointKind::Rate && q.rate_deg_s.z != 0.0);
+    std::fs::write(&proc_path, p.to_toml()).unwrap();
+    let rec = dir.path().join("rec.csv");
+    let out = dir.path().join("c.toml");
+    let o = mimu()
+        .args([
+            "simulate",
+            "-o",
+            rec.to_str().unwrap(),
+            "--procedure",
+            proc_path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mimu()
+        .args([
+            "calibrate",
+            rec.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("do not excite the z axis"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn bad_coefficient_file_exits_nonzero_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = dir.path().join("c.toml");
+    std::fs::write(&c, without_key(&good_toml(), "accel", "bias")).unwrap();
+    let o = mimu()
+        .args(["verify", "--no-files", "--coeffs", c.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("accel.bias"), "{err}");
+}
