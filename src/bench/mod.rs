@@ -9,4 +9,135 @@
 
 pub mod inputs;
 pub mod kernel_cost;
+pub mod kernel_suite;
 pub mod machine;
+pub mod pipeline_suite;
+pub mod plots;
+pub mod report;
+pub mod rss;
+
+use crate::estimate::{calibrate_simulated, EstimateError};
+use crate::pipeline::run::{Cores, RunError};
+use crate::procedure::Procedure;
+use crate::simulate::ImuTruth;
+use pipeline_suite::PipelinePlan;
+use report::BenchReport;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use thiserror::Error;
+
+/// What `mimu bench` runs.
+#[derive(Debug, Clone)]
+pub struct BenchConfig {
+    /// Cut every part short so the whole run takes under a minute.
+    pub quick: bool,
+    /// The `mimu` binary (for the pipeline's child processes).
+    pub exe: PathBuf,
+    /// Prefix of the chains' iceoryx2 instance names.
+    pub instance: String,
+    /// Where coefficients, chain files and plots go.
+    pub out_dir: PathBuf,
+    /// Placement of the three processes.
+    pub cores: Cores,
+    /// Rate of the latency comparison, samples/s.
+    pub latency_rate_hz: f64,
+    /// Batch of the latency comparison.
+    pub latency_batch: usize,
+    /// Seed of the simulated calibration whose coefficients the kernels use.
+    pub seed: u64,
+}
+
+/// Why the benchmark stopped.
+#[derive(Debug, Error)]
+pub enum BenchError {
+    /// The simulated calibration failed.
+    #[error("simulated calibration: {0}")]
+    Calibration(#[from] EstimateError),
+    /// The coefficients could not be prepared or written.
+    #[error("coefficients: {0}")]
+    Coefficients(String),
+    /// A pipeline chain failed.
+    #[error("pipeline: {0}")]
+    Pipeline(#[from] RunError),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    /// An output could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
+    move |source| BenchError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Run the benchmark: kernels, latency, throughput, figures. The caller writes the
+/// report where it wants it ([`BenchReport`] is serialisable).
+pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
+    std::fs::create_dir_all(&cfg.out_dir).map_err(io_err(&cfg.out_dir))?;
+    let cal = calibrate_simulated(&ImuTruth::default_unit(), &Procedure::paper(), cfg.seed)?;
+    let coeffs = cal.coefficients();
+    let coeffs_path = cfg.out_dir.join("coefficients.toml");
+    coeffs
+        .write(&coeffs_path)
+        .map_err(|e| BenchError::Coefficients(e.to_string()))?;
+
+    let kernels = kernel_suite::run(&coeffs, cfg.quick)
+        .map_err(|e| BenchError::Coefficients(e.to_string()))?;
+
+    let plan = PipelinePlan {
+        exe: cfg.exe.clone(),
+        instance: cfg.instance.clone(),
+        coeffs_path,
+        out_dir: cfg.out_dir.join("chains"),
+        cores: cfg.cores,
+        latency_rate_hz: cfg.latency_rate_hz,
+        latency_batch: cfg.latency_batch,
+        latency_duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
+        latency_rounds: if cfg.quick { 1 } else { 3 },
+        throughput_batches: vec![1, 8, 64, 1024],
+        throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.6 } else { 2.0 }),
+        throughput_steps: if cfg.quick { 2 } else { 5 },
+    };
+    let latency = pipeline_suite::latency(&plan)?;
+    let throughput = pipeline_suite::throughput(&plan)?;
+
+    let mut report = BenchReport::new(
+        cfg.quick,
+        pipeline_suite::describe_cores(&cfg.cores),
+        kernels,
+        latency,
+        cfg.latency_rate_hz,
+        cfg.latency_batch,
+        throughput,
+    );
+    let kernel_png = cfg.out_dir.join("kernel_ns_per_sample.png");
+    plots::kernel_sweep(&kernel_png, &report.kernel_sweep)?;
+    let cdf_png = cfg.out_dir.join("latency_cdf.png");
+    let cdfs: Vec<(String, Vec<(f64, f64)>)> = report
+        .latency
+        .iter()
+        .map(|c| (c.chain.to_string(), c.cdf.clone()))
+        .collect();
+    plots::latency_cdfs(
+        &cdf_png,
+        &format!(
+            "End-to-end latency CDF, {} Hz, batch {}",
+            cfg.latency_rate_hz, cfg.latency_batch
+        ),
+        &cdfs,
+    )?;
+    report.plots = vec![
+        kernel_png.display().to_string(),
+        cdf_png.display().to_string(),
+    ];
+    Ok(report)
+}

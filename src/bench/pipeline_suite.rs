@@ -1,0 +1,252 @@
+//! The pipeline half of `mimu bench`: end-to-end latency through the three processes
+//! for every method next to the relay chain (same processes, the middle one only
+//! copying), and the highest sample rate sustained without loss per batch size.
+
+use crate::kernel::Method;
+use crate::pipeline::histograms::Percentiles;
+use crate::pipeline::run::{run_chain, ChainConfig, ChainSummary, Cores, RunError};
+use hdrhistogram::Histogram;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Where and how the chains run.
+#[derive(Debug, Clone)]
+pub struct PipelinePlan {
+    /// The `mimu` binary.
+    pub exe: PathBuf,
+    /// Prefix of the chains' instance names.
+    pub instance: String,
+    /// Coefficient file for the compensators.
+    pub coeffs_path: PathBuf,
+    /// Files of the chains.
+    pub out_dir: PathBuf,
+    /// Placement of the three roles.
+    pub cores: Cores,
+    /// Rate of the latency comparison, samples/s.
+    pub latency_rate_hz: f64,
+    /// Batch of the latency comparison.
+    pub latency_batch: usize,
+    /// Streaming time of each latency chain.
+    pub latency_duration: Duration,
+    /// Rounds of the latency comparison (each round runs every chain once).
+    pub latency_rounds: usize,
+    /// Batch sizes of the throughput search.
+    pub throughput_batches: Vec<usize>,
+    /// Streaming time of each throughput trial.
+    pub throughput_trial: Duration,
+    /// Paced trials after the unpaced one, per batch size.
+    pub throughput_steps: usize,
+}
+
+/// One chain's latency over all rounds.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChainLatency {
+    /// `relay` or a method name.
+    pub chain: &'static str,
+    /// End-to-end latency over all rounds merged, ns.
+    pub latency_ns: Percentiles,
+    /// p50 of each round, ns (the spread between runs).
+    pub p50_by_round_ns: Vec<u64>,
+    /// Compensation time per sample inside the compensator, ns: p50.
+    pub kernel_ns_per_sample_p50: f64,
+    /// Samples published / received / lost over all rounds.
+    pub samples_published: u64,
+    /// Corrected samples received.
+    pub samples_received: u64,
+    /// Samples lost.
+    pub samples_lost: u64,
+    /// The monitor's wait mode.
+    pub monitor_wait: String,
+    /// Points of the CDF: (latency ns, fraction at or below).
+    #[serde(skip)]
+    pub cdf: Vec<(f64, f64)>,
+}
+
+/// One trial of the throughput search.
+#[derive(Debug, Clone, Serialize)]
+pub struct ThroughputTrial {
+    /// Requested rate, samples/s (0: unpaced).
+    pub requested_hz: f64,
+    /// Rate achieved by the publisher, samples/s.
+    pub achieved_hz: f64,
+    /// Samples published.
+    pub published: u64,
+    /// Samples lost (sequence gaps at the monitor, plus those never delivered).
+    pub lost: u64,
+}
+
+/// The throughput of one batch size.
+#[derive(Debug, Clone, Serialize)]
+pub struct Throughput {
+    /// Samples per message.
+    pub batch: usize,
+    /// Highest achieved rate of a trial without loss, samples/s (0 if none).
+    pub sustained_hz: f64,
+    /// Samples lost in that trial.
+    pub lost: u64,
+    /// Every trial, in order.
+    pub trials: Vec<ThroughputTrial>,
+}
+
+fn chain(plan: &PipelinePlan, name: &str, method: Method) -> ChainConfig {
+    let mut cfg = ChainConfig::new(
+        &plan.exe,
+        &format!("{}-{name}", plan.instance),
+        method,
+        &plan.coeffs_path,
+        &plan.out_dir,
+    );
+    cfg.cores = plan.cores;
+    cfg
+}
+
+fn cdf_points(h: &Histogram<u64>) -> Vec<(f64, f64)> {
+    if h.is_empty() {
+        return Vec::new();
+    }
+    (0..=200)
+        .map(|i| {
+            // Denser towards the tail: q = 1 − 10^(−4 i / 200).
+            let q = 1.0 - 10f64.powf(-4.0 * i as f64 / 200.0);
+            (h.value_at_quantile(q) as f64, q)
+        })
+        .chain(std::iter::once((h.max() as f64, 1.0)))
+        .collect()
+}
+
+/// Latency of the relay and of every compensating method at the plan's rate and batch,
+/// the chains interleaved round by round.
+pub fn latency(plan: &PipelinePlan) -> Result<Vec<ChainLatency>, RunError> {
+    let chains: Vec<(&'static str, Method)> = std::iter::once(("relay", Method::Relay))
+        .chain(Method::ALL_COMPENSATING.iter().map(|m| (m.as_str(), *m)))
+        .collect();
+    let mut merged: Vec<Option<Histogram<u64>>> = vec![None; chains.len()];
+    let mut out: Vec<ChainLatency> = chains
+        .iter()
+        .map(|(name, _)| ChainLatency {
+            chain: name,
+            latency_ns: Percentiles::default(),
+            p50_by_round_ns: Vec::new(),
+            kernel_ns_per_sample_p50: 0.0,
+            samples_published: 0,
+            samples_received: 0,
+            samples_lost: 0,
+            monitor_wait: String::new(),
+            cdf: Vec::new(),
+        })
+        .collect();
+    let mut kernel_p50s: Vec<Vec<f64>> = vec![Vec::new(); chains.len()];
+    for round in 0..plan.latency_rounds {
+        for (i, (name, method)) in chains.iter().enumerate() {
+            let mut cfg = chain(plan, &format!("lat-{name}-{round}"), *method);
+            cfg.rate_hz = plan.latency_rate_hz;
+            cfg.batch = plan.latency_batch;
+            cfg.duration = Some(plan.latency_duration);
+            let s = run_chain(&cfg)?;
+            let o = &mut out[i];
+            o.p50_by_round_ns.push(s.latency_ns().p50);
+            o.samples_published += s.samples_published();
+            o.samples_received += s.samples_received();
+            o.samples_lost += s.samples_lost();
+            o.monitor_wait = s.monitor_wait.as_str().to_string();
+            kernel_p50s[i].push(s.kernel_ns_per_sample().0);
+            if let Some(h) = s.histograms.get("e2e_ns") {
+                match &mut merged[i] {
+                    Some(m) => m
+                        .add(h)
+                        .map_err(|e| RunError::Config(format!("merging histograms: {e}")))?,
+                    slot => *slot = Some(h.clone()),
+                }
+            }
+        }
+    }
+    for ((o, h), mut k) in out.iter_mut().zip(merged).zip(kernel_p50s) {
+        if let Some(h) = h {
+            o.latency_ns = Percentiles::of(&h);
+            o.cdf = cdf_points(&h);
+        }
+        k.sort_by(f64::total_cmp);
+        o.kernel_ns_per_sample_p50 = k.get(k.len() / 2).copied().unwrap_or(0.0);
+    }
+    Ok(out)
+}
+
+fn trial(
+    plan: &PipelinePlan,
+    batch: usize,
+    rate_hz: f64,
+    n: usize,
+) -> Result<ThroughputTrial, RunError> {
+    let mut cfg = chain(plan, &format!("tp-{batch}-{n}"), Method::Direct);
+    cfg.rate_hz = rate_hz;
+    cfg.batch = batch;
+    cfg.duration = Some(plan.throughput_trial);
+    // Spot-check the output against the f64 reference without making the monitor the
+    // bottleneck: about 1000 verified messages per second at most.
+    cfg.verify_every = 1000;
+    let s: ChainSummary = run_chain(&cfg)?;
+    let span_ns = s
+        .publisher
+        .last_publish_ns
+        .saturating_sub(s.publisher.first_publish_ns)
+        .max(1);
+    let lost = s.samples_lost()
+        + s.samples_published()
+            .saturating_sub(s.samples_received() + s.samples_lost());
+    Ok(ThroughputTrial {
+        requested_hz: rate_hz,
+        achieved_hz: s.samples_published() as f64 * 1e9 / span_ns as f64,
+        published: s.samples_published(),
+        lost,
+    })
+}
+
+/// The highest rate sustained without loss for each batch size: an unpaced trial
+/// first (the publisher as fast as it can); if it lost samples, paced trials bisect
+/// between the last loss-free rate and the lossy one.
+pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
+    let mut out = Vec::new();
+    for &batch in &plan.throughput_batches {
+        let mut trials = vec![trial(plan, batch, 0.0, 0)?];
+        let mut best: Option<&ThroughputTrial> = None;
+        let first = &trials[0];
+        if first.lost > 0 {
+            let (mut lo, mut hi) = (0.0f64, first.achieved_hz);
+            for step in 0..plan.throughput_steps {
+                let rate = if lo == 0.0 { hi / 2.0 } else { (lo + hi) / 2.0 };
+                let t = trial(plan, batch, rate, step + 1)?;
+                if t.lost == 0 && t.achieved_hz >= 0.97 * rate {
+                    lo = rate;
+                } else {
+                    hi = rate;
+                }
+                trials.push(t);
+            }
+        }
+        for t in &trials {
+            if t.lost == 0 && best.is_none_or(|b| t.achieved_hz > b.achieved_hz) {
+                best = Some(t);
+            }
+        }
+        let (sustained_hz, lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
+        out.push(Throughput {
+            batch,
+            sustained_hz,
+            lost,
+            trials,
+        });
+    }
+    Ok(out)
+}
+
+/// The default placement's description for the report.
+pub fn describe_cores(cores: &Cores) -> String {
+    let c = |x: Option<usize>| x.map_or("unpinned".to_string(), |c| format!("core {c}"));
+    format!(
+        "publisher {}, compensator {}, monitor {}",
+        c(cores.publisher),
+        c(cores.compensator),
+        c(cores.monitor)
+    )
+}

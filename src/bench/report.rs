@@ -1,0 +1,247 @@
+//! The benchmark's report: the JSON of contracts.md §5 (plus the details behind each
+//! figure) and the table `mimu bench` prints.
+
+use super::kernel_suite::{KernelSuite, IN_CACHE_BATCH, LARGE_BATCH};
+use super::machine::Machine;
+use super::pipeline_suite::{ChainLatency, Throughput};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Everything `mimu bench` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// Schema of this report.
+    pub format: &'static str,
+    /// `--quick` or full.
+    pub quick: bool,
+    /// The machine.
+    pub machine: Machine,
+    /// Placement of the three processes.
+    pub pinning: String,
+    /// ns/sample at batch 1024 (in cache): direct, inverse-per-sample, inverse-cached,
+    /// memcpy (medians over trials).
+    pub kernel_ns_per_sample: BTreeMap<String, f64>,
+    /// ns/sample at a batch far beyond the caches: direct, memcpy.
+    pub kernel_ns_per_sample_large: BTreeMap<String, f64>,
+    /// Samples of the out-of-cache batch.
+    pub large_batch_samples: usize,
+    /// End-to-end p50, ns: relay, direct (and the other methods).
+    pub latency_ns_p50: BTreeMap<String, u64>,
+    /// End-to-end p99, ns.
+    pub latency_ns_p99: BTreeMap<String, u64>,
+    /// Rate and batch of the latency comparison.
+    pub latency_rate_hz: f64,
+    /// Samples per message of the latency comparison.
+    pub latency_batch: usize,
+    /// `direct`: the highest rate sustained at batch 1024 with `lost` samples lost.
+    pub throughput_samples_per_s: BTreeMap<String, f64>,
+    /// The ratios mimu claims (absolute times drift on a shared machine).
+    pub ratios: BTreeMap<String, f64>,
+    /// Every kernel measurement.
+    pub kernel_sweep: KernelSuite,
+    /// Every latency chain.
+    pub latency: Vec<ChainLatency>,
+    /// Every throughput search.
+    pub throughput: Vec<Throughput>,
+    /// Figures written.
+    pub plots: Vec<String>,
+}
+
+fn ratio(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+        _ => None,
+    }
+}
+
+impl BenchReport {
+    /// Assemble the report from the measurements.
+    pub fn new(
+        quick: bool,
+        pinning: String,
+        kernels: KernelSuite,
+        latency: Vec<ChainLatency>,
+        latency_rate_hz: f64,
+        latency_batch: usize,
+        throughput: Vec<Throughput>,
+    ) -> Self {
+        let k = |v: &str, b: usize| kernels.median(v, b);
+        let mut in_cache = BTreeMap::new();
+        for v in ["direct", "inverse-per-sample", "inverse-cached", "memcpy"] {
+            if let Some(x) = k(v, IN_CACHE_BATCH) {
+                in_cache.insert(v.to_string(), x);
+            }
+        }
+        let mut large = BTreeMap::new();
+        for v in ["direct", "memcpy"] {
+            if let Some(x) = k(v, LARGE_BATCH) {
+                large.insert(v.to_string(), x);
+            }
+        }
+        let p50: BTreeMap<String, u64> = latency
+            .iter()
+            .map(|c| (c.chain.to_string(), c.latency_ns.p50))
+            .collect();
+        let p99: BTreeMap<String, u64> = latency
+            .iter()
+            .map(|c| (c.chain.to_string(), c.latency_ns.p99))
+            .collect();
+        let mut tp = BTreeMap::new();
+        if let Some(t) = throughput
+            .iter()
+            .find(|t| t.batch == 1024)
+            .or(throughput.last())
+        {
+            tp.insert("direct".to_string(), t.sustained_hz);
+            tp.insert("lost".to_string(), t.lost as f64);
+            tp.insert("batch".to_string(), t.batch as f64);
+        }
+        let mut ratios = BTreeMap::new();
+        let lat = |m: &str| p50.get(m).map(|&v| v as f64);
+        for (name, value) in [
+            (
+                "inverse_per_sample_over_direct",
+                ratio(
+                    k("inverse-per-sample", IN_CACHE_BATCH),
+                    k("direct", IN_CACHE_BATCH),
+                ),
+            ),
+            (
+                "inverse_cached_over_direct",
+                ratio(
+                    k("inverse-cached", IN_CACHE_BATCH),
+                    k("direct", IN_CACHE_BATCH),
+                ),
+            ),
+            (
+                "direct_over_memcpy_in_cache",
+                ratio(k("direct", IN_CACHE_BATCH), k("memcpy", IN_CACHE_BATCH)),
+            ),
+            (
+                "direct_over_memcpy_out_of_cache",
+                ratio(k("direct", LARGE_BATCH), k("memcpy", LARGE_BATCH)),
+            ),
+            (
+                "pipeline_p50_direct_over_relay",
+                ratio(lat("direct"), lat("relay")),
+            ),
+            (
+                "pipeline_p50_inverse_per_sample_over_relay",
+                ratio(lat("inverse-per-sample"), lat("relay")),
+            ),
+        ] {
+            if let Some(v) = value {
+                ratios.insert(name.to_string(), v);
+            }
+        }
+        Self {
+            format: "mimu-bench/1",
+            quick,
+            machine: Machine::detect(),
+            pinning,
+            kernel_ns_per_sample: in_cache,
+            kernel_ns_per_sample_large: large,
+            large_batch_samples: LARGE_BATCH,
+            latency_ns_p50: p50,
+            latency_ns_p99: p99,
+            latency_rate_hz,
+            latency_batch,
+            throughput_samples_per_s: tp,
+            ratios,
+            kernel_sweep: kernels,
+            latency,
+            throughput,
+            plots: Vec::new(),
+        }
+    }
+
+    /// The table printed by `mimu bench`.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let m = &self.machine;
+        let _ = writeln!(
+            s,
+            "machine: {} — {} logical CPUs — features {} — kernels built for {}",
+            m.cpu_model,
+            m.logical_cpus,
+            m.features.join(" "),
+            m.kernel_isa
+        );
+        let _ = writeln!(s, "pinning: {}", self.pinning);
+        let _ = writeln!(
+            s,
+            "\nkernel cost, ns per sample (gyro + accel triad), median of trials"
+        );
+        let _ = writeln!(
+            s,
+            "{:<20} {:>12} {:>12} {:>14}",
+            "variant",
+            "batch 1",
+            "batch 1024",
+            format!("batch {} Mi", LARGE_BATCH >> 20)
+        );
+        for v in ["direct", "inverse-per-sample", "inverse-cached", "memcpy"] {
+            let cell = |b: usize| {
+                self.kernel_sweep
+                    .median(v, b)
+                    .map_or("-".to_string(), |x| format!("{x:.3}"))
+            };
+            let _ = writeln!(
+                s,
+                "{:<20} {:>12} {:>12} {:>14}",
+                v,
+                cell(1),
+                cell(IN_CACHE_BATCH),
+                cell(LARGE_BATCH)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nend-to-end latency through three processes, {} Hz, batch {} (ns)",
+            self.latency_rate_hz, self.latency_batch
+        );
+        let _ = writeln!(
+            s,
+            "{:<20} {:>9} {:>9} {:>9} {:>10} {:>11} {:>10} {:>6} {:>7}",
+            "chain", "p50", "p99", "p99.9", "max", "kernel p50", "received", "lost", "monitor"
+        );
+        for c in &self.latency {
+            let p = &c.latency_ns;
+            let _ = writeln!(
+                s,
+                "{:<20} {:>9} {:>9} {:>9} {:>10} {:>11.2} {:>10} {:>6} {:>7}",
+                c.chain,
+                p.p50,
+                p.p99,
+                p.p999,
+                p.max,
+                c.kernel_ns_per_sample_p50,
+                c.samples_received,
+                c.samples_lost,
+                c.monitor_wait
+            );
+        }
+        let _ = writeln!(s, "\nthroughput, direct, highest rate without loss");
+        let _ = writeln!(
+            s,
+            "{:<8} {:>16} {:>6} {:>8}",
+            "batch", "samples/s", "lost", "trials"
+        );
+        for t in &self.throughput {
+            let _ = writeln!(
+                s,
+                "{:<8} {:>16.0} {:>6} {:>8}",
+                t.batch,
+                t.sustained_hz,
+                t.lost,
+                t.trials.len()
+            );
+        }
+        let _ = writeln!(s, "\nratios");
+        for (k, v) in &self.ratios {
+            let _ = writeln!(s, "  {k:<44} {v:>8.3}");
+        }
+        s
+    }
+}
