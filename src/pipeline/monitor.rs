@@ -179,10 +179,15 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let services = Services::open(&cfg.instance, "monitor")?;
     // Corrected first: when the publisher sees our raw subscription, both exist.
     let corrected = services.corrected_subscriber()?;
-    let raw = if cfg.verify_every > 0 {
-        Some(services.raw_subscriber()?)
-    } else {
-        None
+    let mut feed = RawFeed {
+        sub: if cfg.verify_every > 0 {
+            Some(services.raw_subscriber()?)
+        } else {
+            None
+        },
+        hold: VecDeque::with_capacity(HOLD + 1),
+        end: None,
+        received: 0,
     };
     let listener = match cfg.wait {
         WaitMode::Event => Some(services.corrected_listener()?),
@@ -200,7 +205,6 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut total = HistSet::new();
     let mut interval_start_ns = origin_ns;
     let interval_ns = cfg.interval.as_nanos().max(1) as u64;
-    let mut hold: VecDeque<RawSample> = VecDeque::with_capacity(HOLD + 1);
     let mut checker = Checker {
         coeffs: cfg.coeffs.clone(),
         scale: Scale::new(&cfg.coeffs),
@@ -217,27 +221,10 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     };
     let mut seq = Sequence::default();
     let mut batch_index: u64 = 0;
-    let mut raw_end: Option<(u64, u64)> = None; // (stream id, total)
     let mut last_activity_ns = origin_ns;
 
     'outer: while !signals::stop_requested() {
         let mut busy = false;
-        if let Some(raw) = &raw {
-            while let Ok(Some(r)) = raw.receive() {
-                busy = true;
-                let h = r.payload().header;
-                if h.flags & FLAG_END_OF_STREAM != 0 {
-                    raw_end = Some((h.stream_id, h.first_seq));
-                    last_activity_ns = clock::now_ns();
-                    continue;
-                }
-                s.raw_samples_received += h.count as u64;
-                if hold.len() >= HOLD {
-                    hold.pop_front();
-                }
-                hold.push_back(r);
-            }
-        }
         while let Ok(Some(c)) = corrected.receive() {
             let now = clock::now_ns();
             busy = true;
@@ -296,33 +283,21 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                 s.status.non_finite_gyro += (st & NON_FINITE_GYRO != 0) as u64;
                 s.status.non_finite_accel += (st & NON_FINITE_ACCEL != 0) as u64;
             }
-            if raw.is_some() {
-                // Release raw batches whose corrected twins will not come.
-                while let Some(front) = hold.front() {
-                    let fh = front.payload().header;
-                    if fh.stream_id != h.stream_id || fh.first_seq < h.first_seq {
-                        hold.pop_front();
-                    } else {
-                        break;
-                    }
-                }
-                let twin = hold.front().filter(|f| {
-                    let fh = f.payload().header;
-                    fh.first_seq == h.first_seq && fh.count == h.count
-                });
+            if feed.enabled() {
                 let wanted = batch_index % cfg.verify_every == 0;
-                match (twin, method) {
+                match (feed.twin(&h), method) {
                     (Some(r), Some(m)) if wanted => checker.check(m, r.payload(), b, n),
                     (Some(_), Some(_)) => {}
                     _ => s.unverified_samples += nn,
-                }
-                if twin_is_front(&hold, &h) {
-                    hold.pop_front();
                 }
             }
             batch_index += 1;
         }
         let now = clock::now_ns();
+        if now.saturating_sub(last_activity_ns) > IDLE_DRAIN_NS {
+            // No corrected stream: keep the raw queue moving and watch for its end.
+            busy |= feed.drain();
+        }
         if now.saturating_sub(interval_start_ns) >= interval_ns {
             if let Some(l) = logger.as_mut() {
                 let start = Duration::from_nanos(interval_start_ns - origin_ns);
@@ -336,7 +311,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             }
         }
         if cfg.exit_on_end && !s.end_of_stream_seen {
-            if let Some((stream, total_samples)) = raw_end {
+            if let Some((stream, total_samples)) = feed.end {
                 let grace = cfg.end_grace.as_nanos() as u64;
                 if now.saturating_sub(last_activity_ns) > grace {
                     // The compensator never forwarded the end: account from the raw one.
@@ -362,7 +337,8 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             }
         }
     }
-    drop(hold);
+    s.raw_samples_received = feed.received;
+    drop(feed);
     s.stopped_by_signal = signals::stop_requested();
     s.verified_samples = checker.verified;
     s.mismatched_samples = checker.mismatched;
@@ -382,11 +358,77 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     Ok(s)
 }
 
-fn twin_is_front(hold: &VecDeque<RawSample>, h: &crate::wire::CorrectedHeader) -> bool {
-    hold.front().is_some_and(|f| {
-        let fh = f.payload().header;
-        fh.stream_id == h.stream_id && fh.first_seq == h.first_seq
-    })
+/// Without corrected messages for this long (a stopped compensator, not a stall of a
+/// busy machine), the raw queue is drained anyway, to see its end marker; raw batches
+/// drained then may have to go before their twins arrive.
+const IDLE_DRAIN_NS: u64 = 500_000_000;
+
+/// The raw stream as the monitor reads it: lazily, as far as the next corrected
+/// batch needs, so a backlog never pushes raw batches out before their twins come.
+struct RawFeed {
+    sub: Option<super::service::RawSubscriber>,
+    hold: VecDeque<RawSample>,
+    /// (stream id, samples) of the raw end marker, once seen.
+    end: Option<(u64, u64)>,
+    received: u64,
+}
+
+impl RawFeed {
+    fn enabled(&self) -> bool {
+        self.sub.is_some()
+    }
+
+    /// Receive one raw message; false when none is waiting.
+    fn pull(&mut self) -> bool {
+        let Some(sub) = &self.sub else {
+            return false;
+        };
+        let Ok(Some(r)) = sub.receive() else {
+            return false;
+        };
+        let h = r.payload().header;
+        if h.flags & FLAG_END_OF_STREAM != 0 {
+            self.end = Some((h.stream_id, h.first_seq));
+            return true;
+        }
+        self.received += h.count as u64;
+        if self.hold.len() >= HOLD {
+            self.hold.pop_front();
+        }
+        self.hold.push_back(r);
+        true
+    }
+
+    /// Receive everything waiting; whether anything was.
+    fn drain(&mut self) -> bool {
+        let mut any = false;
+        while self.pull() {
+            any = true;
+        }
+        any
+    }
+
+    /// The raw batch of corrected header `h`, if it arrived: older raw batches are
+    /// released, newer ones kept for the next corrected batches.
+    fn twin(&mut self, h: &crate::wire::CorrectedHeader) -> Option<&RawSample> {
+        loop {
+            while let Some(front) = self.hold.front() {
+                let fh = front.payload().header;
+                if fh.stream_id != h.stream_id || fh.first_seq < h.first_seq {
+                    self.hold.pop_front();
+                } else {
+                    break;
+                }
+            }
+            if !self.hold.is_empty() || !self.pull() {
+                break;
+            }
+        }
+        self.hold.front().filter(|f| {
+            let fh = f.payload().header;
+            fh.first_seq == h.first_seq && fh.count == h.count
+        })
+    }
 }
 
 /// Account for a message starting at `first` with `n` samples (an end marker has

@@ -473,12 +473,11 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
     let compensator: CompensatorSummary = summary::read(&cfg.file("compensator.json"))?;
     let monitor: MonitorSummary = summary::read(&cfg.file("monitor.json"))?;
     let histograms = read_interval_log(&cfg.hlog_path())?;
-    let mut leftover = service::leftover_files(&cfg.instance);
-    if !leftover.is_empty() {
-        // A child that had to be killed leaves its files: remove them as a crash's.
-        let _ = service::cleanup_dead_nodes(&cfg.instance);
-        leftover = service::leftover_files(&cfg.instance);
-    }
+    // A child that had to be killed leaves its files: remove them as a crash's; then
+    // the instance's node counter, which iceoryx2 keeps for good.
+    let _ = service::cleanup_dead_nodes(&cfg.instance);
+    let _ = service::remove_instance_domain(&cfg.instance);
+    let leftover = service::leftover_files(&cfg.instance);
     Ok(ChainSummary {
         config: cfg.clone(),
         monitor_wait: cfg.effective_monitor_wait(),

@@ -18,9 +18,10 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
-/// Messages a subscriber's queue holds before the publisher must drop (256 messages:
-/// 25 ms at 10 kHz and batch 1, far beyond the VM's worst stall of ~2 ms).
-pub const SUBSCRIBER_BUFFER: usize = 256;
+/// Messages a subscriber's queue holds before the publisher must drop (1024 messages:
+/// 100 ms at 10 kHz and batch 1; the VM's own stalls reach ~2 ms, but a busy shared
+/// machine can hold a process off its core for tens of ms).
+pub const SUBSCRIBER_BUFFER: usize = 1024;
 /// Samples one subscriber may hold at once (the monitor holds raw batches until their
 /// corrected twins arrive).
 pub const MAX_BORROWED: usize = 40;
@@ -249,6 +250,19 @@ pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
         .map_err(|e| IpcError::new("create node", e))?;
     node.try_cleanup_dead_nodes();
     Ok(())
+}
+
+/// Remove the instance's global management segment (a 16-byte file iceoryx2 keeps per
+/// configuration prefix for its node counter and never deletes itself). Call it only
+/// when no process of the instance runs any more, as the orchestrator does after a
+/// chain.
+pub fn remove_instance_domain(instance: &str) -> Result<(), IpcError> {
+    let config = config(instance)?;
+    // SAFETY: iceoryx2 requires that no other process uses the domain; every caller
+    // has reaped all processes of the instance, and the prefix is the instance's own.
+    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) }
+        .map(|_| ())
+        .map_err(|e| IpcError::new("remove the instance's management segment", e))
 }
 
 /// Directories where iceoryx2 keeps an instance's files.
