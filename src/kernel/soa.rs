@@ -91,38 +91,89 @@ impl MulAdd for Separate {
     }
 }
 
+/// What a kernel does to one triad. A trait rather than a closure: closures are not
+/// reliably inlined into the `#[target_feature]` function, and a `mul_add` outside it
+/// is a library call.
+trait TriadMap<T> {
+    fn map(&self, x: T, y: T, z: T) -> [T; 3];
+}
+
+struct AffineMap<'a, T, F>(&'a Affine<T>, std::marker::PhantomData<F>);
+
+impl<T: Lane, F: MulAdd> TriadMap<T> for AffineMap<'_, T, F> {
+    #[inline(always)]
+    fn map(&self, x: T, y: T, z: T) -> [T; 3] {
+        let Affine { m, b } = self.0;
+        [0, 1, 2].map(|r| row::<T, F>(m, r, x, y, z, b[r]))
+    }
+}
+
+struct InverseMap<'a, T, F>(&'a Forward<T>, std::marker::PhantomData<F>);
+
+impl<T: Lane, F: MulAdd> TriadMap<T> for InverseMap<'_, T, F> {
+    #[inline(always)]
+    fn map(&self, x: T, y: T, z: T) -> [T; 3] {
+        let Forward { s, c } = self.0;
+        let inv = invert3::<T, F>(std::hint::black_box(s));
+        let (dx, dy, dz) = (x - c[0], y - c[1], z - c[2]);
+        [0, 1, 2].map(|r| row::<T, F>(&inv, r, dx, dy, dz, T::default()))
+    }
+}
+
+/// Apply `f` to every triad of three input columns, writing three output columns.
+///
+/// The six slices are separate parameters on purpose: LLVM keeps their no-alias
+/// guarantee through inlining only for function arguments; without it the vectoriser
+/// adds runtime overlap checks. Everything is cut to the shortest length first, so the
+/// loop has no bounds checks.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn map_triads<T: Lane>(
+    x: &[T],
+    y: &[T],
+    z: &[T],
+    o0: &mut [T],
+    o1: &mut [T],
+    o2: &mut [T],
+    f: &impl TriadMap<T>,
+) {
+    let n = x
+        .len()
+        .min(y.len())
+        .min(z.len())
+        .min(o0.len())
+        .min(o1.len())
+        .min(o2.len());
+    let (x, y, z) = (&x[..n], &y[..n], &z[..n]);
+    let (o0, o1, o2) = (&mut o0[..n], &mut o1[..n], &mut o2[..n]);
+    for i in 0..n {
+        let [a, b, c] = f.map(x[i], y[i], z[i]);
+        o0[i] = a;
+        o1[i] = b;
+        o2[i] = c;
+    }
+}
+
+/// Row `r` of `m · (x, y, z) + offset` with three multiply-adds.
+#[inline(always)]
+fn row<T: Lane, F: MulAdd>(m: &[[T; 3]; 3], r: usize, x: T, y: T, z: T, offset: T) -> T {
+    F::madd(m[r][2], z, F::madd(m[r][1], y, F::madd(m[r][0], x, offset)))
+}
+
 /// `out = m · in + b` over one triad's three axes.
 #[inline(always)]
 pub fn affine_triad<T: Lane, F: MulAdd>(a: &Affine<T>, input: [&[T]; 3], output: [&mut [T]; 3]) {
-    let n = input
-        .iter()
-        .map(|s| s.len())
-        .chain(output.iter().map(|s| s.len()))
-        .min()
-        .unwrap_or(0);
-    let (x, y, z) = (&input[0][..n], &input[1][..n], &input[2][..n]);
+    let [x, y, z] = input;
     let [o0, o1, o2] = output;
-    let (o0, o1, o2) = (&mut o0[..n], &mut o1[..n], &mut o2[..n]);
-    let m = a.m;
-    let b = a.b;
-    for i in 0..n {
-        let (nx, ny, nz) = (x[i], y[i], z[i]);
-        o0[i] = F::madd(
-            m[0][2],
-            nz,
-            F::madd(m[0][1], ny, F::madd(m[0][0], nx, b[0])),
-        );
-        o1[i] = F::madd(
-            m[1][2],
-            nz,
-            F::madd(m[1][1], ny, F::madd(m[1][0], nx, b[1])),
-        );
-        o2[i] = F::madd(
-            m[2][2],
-            nz,
-            F::madd(m[2][1], ny, F::madd(m[2][0], nx, b[2])),
-        );
-    }
+    map_triads(
+        x,
+        y,
+        z,
+        o0,
+        o1,
+        o2,
+        &AffineMap::<T, F>(a, std::marker::PhantomData),
+    );
 }
 
 /// The inverse of a 3×3 matrix by its adjugate, `adj(s) / det(s)`: what a system pays
@@ -165,24 +216,17 @@ pub fn inverse_per_sample_triad<T: Lane, F: MulAdd>(
     input: [&[T]; 3],
     output: [&mut [T]; 3],
 ) {
-    let n = input
-        .iter()
-        .map(|s| s.len())
-        .chain(output.iter().map(|s| s.len()))
-        .min()
-        .unwrap_or(0);
-    let (x, y, z) = (&input[0][..n], &input[1][..n], &input[2][..n]);
+    let [x, y, z] = input;
     let [o0, o1, o2] = output;
-    let (o0, o1, o2) = (&mut o0[..n], &mut o1[..n], &mut o2[..n]);
-    let c = f.c;
-    for i in 0..n {
-        let s = std::hint::black_box(&f.s);
-        let inv = invert3::<T, F>(s);
-        let (dx, dy, dz) = (x[i] - c[0], y[i] - c[1], z[i] - c[2]);
-        for (r, o) in [&mut o0[i], &mut o1[i], &mut o2[i]].into_iter().enumerate() {
-            *o = F::madd(inv[r][2], dz, F::madd(inv[r][1], dy, inv[r][0] * dx));
-        }
-    }
+    map_triads(
+        x,
+        y,
+        z,
+        o0,
+        o1,
+        o2,
+        &InverseMap::<T, F>(f, std::marker::PhantomData),
+    );
 }
 
 /// Copy one triad's three axes (the relay baseline).
