@@ -55,15 +55,14 @@ pub struct TriadsOut<'a, T = f32> {
     pub accel: [&'a mut [T]; 3],
 }
 
+fn shortest(lengths: impl Iterator<Item = usize>) -> usize {
+    lengths.min().unwrap_or(0)
+}
+
 impl<T> TriadsIn<'_, T> {
     /// Number of triads: the shortest of the six slices.
     pub fn len(&self) -> usize {
-        self.gyro
-            .iter()
-            .chain(self.accel.iter())
-            .map(|s| s.len())
-            .min()
-            .unwrap_or(0)
+        shortest(self.gyro.iter().chain(&self.accel).map(|s| s.len()))
     }
 
     /// Whether the batch is empty.
@@ -75,12 +74,7 @@ impl<T> TriadsIn<'_, T> {
 impl<T> TriadsOut<'_, T> {
     /// Number of triads the output holds: the shortest of the six slices.
     pub fn len(&self) -> usize {
-        self.gyro
-            .iter()
-            .chain(self.accel.iter())
-            .map(|s| s.len())
-            .min()
-            .unwrap_or(0)
+        shortest(self.gyro.iter().chain(&self.accel).map(|s| s.len()))
     }
 
     /// Whether the output is empty.
