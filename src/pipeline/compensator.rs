@@ -111,6 +111,12 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             forward_end_of_stream(&services, &publisher, &h);
             let _ = notifier.notify();
             if cfg.exit_on_end {
+                drop(raw);
+                // As the publisher: stay while subscribers may still read our batches.
+                let linger_end = clock::now_ns() + super::publisher::LINGER.as_nanos() as u64;
+                while services.corrected_subscribers() > 0 && clock::now_ns() < linger_end {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
                 break;
             }
             continue;

@@ -104,6 +104,9 @@ pub enum PublishError {
     },
 }
 
+/// How long a publisher waits after its end marker for the subscribers to leave.
+pub const LINGER: Duration = Duration::from_secs(2);
+
 /// Largest simulated table: 2^18 samples (6 MiB); longer streams loop over it.
 pub const MAX_TABLE: usize = 1 << 18;
 
@@ -317,6 +320,12 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     summary.stopped_by_signal = signals::stop_requested();
     summary.end_of_stream_delivered = send_end_of_stream(&services, &publisher, stream_id, seq);
     let _ = notifier.notify();
+    // Queued samples live in this publisher's memory: stay until the subscribers are
+    // done with them (they leave after the end marker), at most `LINGER`.
+    let linger_end = clock::now_ns() + LINGER.as_nanos() as u64;
+    while services.raw_subscribers() > 0 && clock::now_ns() < linger_end {
+        std::thread::sleep(Duration::from_millis(1));
+    }
     Ok(summary)
 }
 

@@ -1,0 +1,174 @@
+//! A compensator killed mid-stream (SIGKILL, no clean-up) is restarted: the stream
+//! resumes, the monitor reports the gap, the counts still add up, and the killed
+//! process's shared memory is cleaned up.
+
+mod pipeline_common;
+
+use mimu::pipeline::service::Services;
+use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
+use mimu::simulate::ImuTruth;
+use pipeline_common::{assert_no_leftovers, instance, Kid};
+use std::time::{Duration, Instant};
+
+/// Receive corrected samples as an extra client until sequence number `upto` has
+/// passed (or the watchdog fires).
+fn wait_for_sequence(services: &Services, upto: u64) {
+    let sub = services.corrected_subscriber().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        while let Ok(Some(s)) = sub.receive() {
+            let h = s.payload().header;
+            if h.first_seq >= upto {
+                return;
+            }
+        }
+        assert!(Instant::now() < deadline, "stream never reached {upto}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+#[test]
+fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports_the_gap() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = instance("restart");
+    let coeffs = d.join("c.toml");
+    ImuTruth::default_unit()
+        .exact_coefficients()
+        .unwrap()
+        .write(&coeffs)
+        .unwrap();
+    let coeffs = coeffs.to_str().unwrap();
+    let file = |n: &str| d.join(n).to_str().unwrap().to_string();
+    let (mon_json, comp1_json, comp2_json, pub_json) = (
+        file("monitor.json"),
+        file("comp1.json"),
+        file("comp2.json"),
+        file("pub.json"),
+    );
+    let common = ["--instance", inst.as_str(), "--no-pin", "--quiet"];
+    let mut monitor = Kid::spawn(
+        d,
+        "monitor",
+        &[
+            &["monitor", "--coeffs", coeffs, "--wait", "event"][..],
+            &common,
+            &["--summary", &mon_json],
+        ]
+        .concat(),
+    );
+    let compensator_args = |summary: &str| {
+        [
+            &["compensate", "--coeffs", coeffs, "--wait", "event"][..],
+            &common,
+            &["--summary", summary],
+        ]
+        .concat()
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+    };
+    let a1 = compensator_args(&comp1_json);
+    let mut comp1 = Kid::spawn(
+        d,
+        "compensator-1",
+        &a1.iter().map(String::as_str).collect::<Vec<_>>(),
+    );
+    // The test watches the corrected stream as one more client.
+    let services = Services::open(&inst, "test").unwrap();
+    let mut publisher = Kid::spawn(
+        d,
+        "publisher",
+        &[
+            &[
+                "publish",
+                "--rate-hz",
+                "4000",
+                "--samples",
+                "16000",
+                "--batch",
+                "4",
+                "--wait-subscribers",
+                "2",
+                "--wait-timeout",
+                "30",
+            ][..],
+            &common,
+            &["--summary", &pub_json],
+        ]
+        .concat(),
+    );
+    wait_for_sequence(&services, 2_000);
+    comp1.kill();
+    // Let the stream run on without a compensator, then restart it.
+    std::thread::sleep(Duration::from_millis(300));
+    let a2 = compensator_args(&comp2_json);
+    let mut comp2 = Kid::spawn(
+        d,
+        "compensator-2",
+        &a2.iter().map(String::as_str).collect::<Vec<_>>(),
+    );
+    publisher.wait_ok(Duration::from_secs(60));
+    comp2.wait_ok(Duration::from_secs(30));
+    monitor.wait_ok(Duration::from_secs(30));
+    drop(services);
+
+    let p: PublisherSummary = summary::read(std::path::Path::new(&pub_json)).unwrap();
+    let c2: CompensatorSummary = summary::read(std::path::Path::new(&comp2_json)).unwrap();
+    let m: MonitorSummary = summary::read(std::path::Path::new(&mon_json)).unwrap();
+    assert_eq!(p.samples_published, 16_000);
+    assert!(
+        c2.samples_published > 0,
+        "the restarted compensator did nothing"
+    );
+    assert!(c2.end_of_stream_seen);
+    assert!(m.end_of_stream_seen, "{m:?}");
+    assert!(m.gaps >= 1, "no gap reported: {m:?}");
+    assert!(m.samples_lost > 0);
+    assert_eq!(m.samples_received + m.samples_lost, p.samples_published);
+    assert_eq!(m.out_of_order_messages, 0);
+    assert_eq!(m.mismatched_samples, 0);
+    assert!(m.verified_samples > 0);
+    assert_no_leftovers(&inst);
+}
+
+#[test]
+fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = instance("stalled");
+    let summary_path = dir.path().join("pub.json");
+    let services = Services::open(&inst, "test").unwrap();
+    // Subscribed, never read: its queue fills after SUBSCRIBER_BUFFER messages.
+    let stalled = services.raw_subscriber().unwrap();
+    let mut publisher = Kid::spawn(
+        dir.path(),
+        "publisher",
+        &[
+            "publish",
+            "--instance",
+            &inst,
+            "--rate-hz",
+            "0",
+            "--samples",
+            "5000",
+            "--wait-subscribers",
+            "1",
+            "--wait-timeout",
+            "30",
+            "--no-pin",
+            "--quiet",
+            "--summary",
+            summary_path.to_str().unwrap(),
+        ],
+    );
+    publisher.wait_ok(Duration::from_secs(60));
+    let p: PublisherSummary = summary::read(&summary_path).unwrap();
+    assert_eq!(p.samples_published, 5000);
+    let queue = mimu::pipeline::service::SUBSCRIBER_BUFFER as u64;
+    // Every message beyond the queue (and the end marker) was refused and counted.
+    assert!(p.undelivered_messages >= 5000 - queue, "{p:?}");
+    assert!(!p.end_of_stream_delivered);
+    drop(stalled);
+    drop(services);
+    assert_no_leftovers(&inst);
+}
