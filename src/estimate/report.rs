@@ -181,12 +181,35 @@ fn write_triad(out: &mut String, title: &str, unit: &str, e: &TriadEstimate) {
         let _ = writeln!(
             out,
             "    left out (a sample at full scale): {}",
-            e.saturated.join(", ")
+            by_base(&e.saturated)
         );
     }
     if !e.unpaired.is_empty() {
-        let _ = writeln!(out, "    unpaired rate points: {}", e.unpaired.join(", "));
+        let _ = writeln!(out, "    unpaired rate points: {}", by_base(&e.unpaired));
     }
+}
+
+/// `a@1, a@2, b@1` → `a (2 repeats), b`: labels grouped by test point.
+fn by_base(labels: &[String]) -> String {
+    let mut groups: Vec<(&str, usize)> = Vec::new();
+    for l in labels {
+        let (base, _) = super::points::split_repeat(l);
+        match groups.iter_mut().find(|(b, _)| *b == base) {
+            Some(g) => g.1 += 1,
+            None => groups.push((base, 1)),
+        }
+    }
+    groups
+        .iter()
+        .map(|(b, n)| {
+            if *n > 1 {
+                format!("{b} (in {n} repeats)")
+            } else {
+                b.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn max_ratio(std: &Matrix3<f64>, sigma: &Matrix3<f64>, scale: f64) -> f64 {

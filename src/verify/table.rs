@@ -31,6 +31,8 @@ pub struct SummaryRow {
     pub direct: ErrorStats,
     /// After the traditional compensation.
     pub traditional: ErrorStats,
+    /// Largest |direct − traditional| compensated output over the sweep.
+    pub max_abs_difference: f64,
     /// Points used (unsaturated).
     pub points: usize,
     /// Points left out as saturated.
@@ -63,6 +65,10 @@ fn summarise(s: &Sweep) -> Vec<SummaryRow> {
                 raw: pick(|p| p.raw_error),
                 direct: pick(|p| p.direct_error),
                 traditional: pick(|p| p.traditional_error),
+                max_abs_difference: ok
+                    .iter()
+                    .map(|p| (p.direct_error[axis] - p.traditional_error[axis]).abs())
+                    .fold(0.0, f64::max),
                 points: ok.len(),
                 saturated: s.points.len() - ok.len(),
             }
@@ -71,6 +77,18 @@ fn summarise(s: &Sweep) -> Vec<SummaryRow> {
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// Scientific notation with a two-digit signed exponent (`2.666e+00`), so columns align.
+fn sci(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$e}");
+    match s.split_once('e') {
+        Some((m, e)) => {
+            let (sign, d) = e.strip_prefix('-').map_or(("+", e), |d| ("-", d));
+            format!("{m}e{sign}{d:0>2}")
+        }
+        None => s,
+    }
+}
 
 impl Verification {
     /// Table 3: per sweep and output axis, max and RMS error before/after.
@@ -87,10 +105,15 @@ impl Verification {
         );
         let _ = writeln!(
             out,
-            "{:<10} {:<6} {:>24} {:>24} {:>24}  points",
-            "sweep", "output", "before compensation", "after direct", "after traditional"
+            "{:<10} {:<8} {:>22} {:>22} {:>22} {:>12}  points",
+            "sweep",
+            "output",
+            "before compensation",
+            "after direct",
+            "after traditional",
+            "|dir - trad|"
         );
-        let cell = |s: &ErrorStats| format!("{:.3e} ({:.2e})", s.max_abs, s.rms);
+        let cell = |s: &ErrorStats| format!("{:>9} ({:>8})", sci(s.max_abs, 3), sci(s.rms, 2));
         for r in self.summary() {
             let unit = match r.sensor {
                 Sensor::Gyro => "deg/s",
@@ -103,7 +126,7 @@ impl Verification {
             };
             let _ = writeln!(
                 out,
-                "{:<10} {:<6} {:>24} {:>24} {:>24}  {}{sat}",
+                "{:<10} {:<8} {:>22} {:>22} {:>22} {:>12}  {}{sat}",
                 if r.output_axis == 0 {
                     r.sweep.as_str()
                 } else {
@@ -113,6 +136,7 @@ impl Verification {
                 cell(&r.raw),
                 cell(&r.direct),
                 cell(&r.traditional),
+                sci(r.max_abs_difference, 2),
                 r.points
             );
         }
@@ -122,12 +146,12 @@ impl Verification {
     /// Table 3 as CSV.
     pub fn summary_csv(&self) -> String {
         let mut out = String::from(
-            "sweep,sensor,output_axis,unit,points,saturated,raw_max_abs,raw_rms,direct_max_abs,direct_rms,traditional_max_abs,traditional_rms\n",
+            "sweep,sensor,output_axis,unit,points,saturated,raw_max_abs,raw_rms,direct_max_abs,direct_rms,traditional_max_abs,traditional_rms,max_abs_direct_minus_traditional\n",
         );
         for r in self.summary() {
             let _ = writeln!(
                 out,
-                "{},{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
+                "{},{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
                 r.sweep,
                 r.sensor.name(),
                 AXES[r.output_axis],
@@ -139,7 +163,8 @@ impl Verification {
                 r.direct.max_abs,
                 r.direct.rms,
                 r.traditional.max_abs,
-                r.traditional.rms
+                r.traditional.rms,
+                r.max_abs_difference
             );
         }
         out
