@@ -201,22 +201,20 @@ impl IntervalLogger {
             return false;
         };
         std::mem::swap(current, &mut spare);
-        match self.to_writer.as_ref().map(|tx| {
-            tx.try_send(Interval {
-                set: spare,
-                start,
-                length,
-            })
-        }) {
-            Some(Ok(())) => true,
-            Some(Err(e)) => {
-                // The writer is behind or gone: put the data back, nothing is lost.
-                let back = e.into_inner().set;
-                *current = back;
-                false
-            }
-            None => false,
+        let Some(tx) = self.to_writer.as_ref() else {
+            return false;
+        };
+        let interval = Interval {
+            set: spare,
+            start,
+            length,
+        };
+        if let Err(e) = tx.try_send(interval) {
+            // The writer is behind or gone: put the data back, nothing is lost.
+            *current = e.into_inner().set;
+            return false;
         }
+        true
     }
 
     /// Write the last interval, close the log and wait for the writer.
@@ -334,7 +332,7 @@ fn base64_decode(text: &str) -> Option<Vec<u8>> {
         } as u32)
     }
     let bytes = text.trim().as_bytes();
-    if bytes.len() % 4 != 0 {
+    if !bytes.len().is_multiple_of(4) {
         return None;
     }
     let mut out = Vec::with_capacity(bytes.len() / 4 * 3);

@@ -284,7 +284,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                 s.status.non_finite_accel += (st & NON_FINITE_ACCEL != 0) as u64;
             }
             if feed.enabled() {
-                let wanted = batch_index % cfg.verify_every == 0;
+                let wanted = batch_index.is_multiple_of(cfg.verify_every);
                 match (feed.twin(&h), method) {
                     (Some(r), Some(m)) if wanted => checker.check(m, r.payload(), b, n),
                     (Some(_), Some(_)) => {}
