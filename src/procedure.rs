@@ -122,6 +122,10 @@ pub const PAPER_Z_RATES_DEG_S: [f64; 11] = [
 pub const PAPER_ANGLES_DEG: [f64; 11] = [
     0.0, 15.0, 30.0, 45.0, 60.0, 90.0, 120.0, 135.0, 150.0, 165.0, 180.0,
 ];
+/// Largest reference rate component a procedure may ask for, °/s.
+pub const MAX_RATE_DEG_S: f64 = 1e5;
+/// Largest reference specific-force component a procedure may ask for, g.
+pub const MAX_FORCE_G: f64 = 1e4;
 /// Default samples per point (5 s at 100 Hz; the paper does not say).
 pub const DEFAULT_SAMPLES_PER_POINT: usize = 500;
 /// Default number of repeats (the paper's five).
@@ -246,9 +250,15 @@ impl Procedure {
             if !seen.insert(p.label.as_str()) {
                 return Err(bad(format!("point[{i}].label"), "duplicate label"));
             }
-            for (key, v) in [("rate_deg_s", &p.rate_deg_s), ("force_g", &p.force_g)] {
-                if v.iter().any(|x| !x.is_finite()) {
-                    return Err(bad(format!("point[{i}].{key}"), "not finite"));
+            for (key, v, limit) in [
+                ("rate_deg_s", &p.rate_deg_s, MAX_RATE_DEG_S),
+                ("force_g", &p.force_g, MAX_FORCE_G),
+            ] {
+                if v.iter().any(|x| !x.is_finite() || x.abs() > limit) {
+                    return Err(ProcedureError::BadValue {
+                        key: format!("point[{i}].{key}"),
+                        problem: format!("each component must be finite and within ±{limit:e}"),
+                    });
                 }
             }
         }

@@ -402,16 +402,24 @@ impl<W: Write> RecordWriter<W> {
         Ok(Self { out })
     }
 
-    /// Write one row. The label must be valid (see [`crate::procedure::label_problem`]).
+    /// Write one row. The label must be valid (see [`crate::procedure::label_problem`]);
+    /// a non-finite number is refused (`InvalidData`): it never reaches a record.
     pub fn write_row(&mut self, row: &Row<'_>) -> io::Result<()> {
-        let o = &mut self.out;
-        write!(o, "{},{}", row.point, row.kind.name())?;
-        for v in [
+        let values = [
             &row.ref_rate_deg_s,
             &row.ref_force_g,
             &row.gyro_raw,
             &row.accel_raw,
-        ] {
+        ];
+        if values.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("point {}: refusing to write a non-finite number", row.point),
+            ));
+        }
+        let o = &mut self.out;
+        write!(o, "{},{}", row.point, row.kind.name())?;
+        for v in values {
             write!(o, ",{},{},{}", v.x, v.y, v.z)?;
         }
         o.write_all(b"\n")

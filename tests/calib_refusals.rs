@@ -153,6 +153,52 @@ fn empty_label_is_refused() {
     assert_eq!((e.line(), e.column()), (3, Some(1)));
 }
 
+#[test]
+fn overflowing_raw_values_give_an_error_or_finite_coefficients_never_a_panic_or_nan() {
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 3;
+    proc.repeats = 1;
+    let cfg = mimu::simulate::turntable::TurntableConfig::default();
+    let bytes = mimu::simulate::turntable::write_record(
+        &ImuTruth::default_unit(),
+        &proc,
+        &cfg,
+        1,
+        Vec::new(),
+        &[],
+    )
+    .unwrap();
+    let text = String::from_utf8(bytes).unwrap();
+    for huge in ["1e300", "-1.7e308", "1e-310"] {
+        let edited: String = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("zup/+10,") {
+                    let mut f: Vec<&str> = l.split(',').collect();
+                    f[8] = huge;
+                    f.join(",")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        // No full scale, so that the value reaches the fits instead of being left out.
+        let options = EstimateOptions {
+            gyro_full_scale: nalgebra::Vector3::repeat(f64::INFINITY),
+            ..EstimateOptions::default()
+        };
+        match calibrate_record(edited.as_bytes(), &options) {
+            Ok(cal) => {
+                let c = cal.coefficients();
+                let toml = c.to_toml().unwrap();
+                assert!(!toml.contains("nan") && !toml.contains("inf"), "{huge}");
+            }
+            Err(e) => eprintln!("{huge}: {e}"),
+        }
+    }
+}
+
 fn paper_without(pred: impl Fn(&mimu::procedure::TestPoint) -> bool) -> Procedure {
     let mut p = Procedure::paper();
     p.samples_per_point = 20;

@@ -92,7 +92,7 @@ pub fn estimate(
         a_f[(r, 3)] = 1.0;
         var_sum += p.accel_var_of_mean;
     }
-    let (rank, _, direction) = lsq::rank_and_condition(&a_f);
+    let (rank, _, direction) = lsq::rank_and_condition(&a_f).map_err(|e| lsq_error(e, m, false))?;
     if rank < 4 {
         let axis = axis_name(&direction);
         let hint = if axis == "bias" {
@@ -142,9 +142,17 @@ pub fn estimate(
             var_sum[i] / spread.max(f64::MIN_POSITIVE)
         })
         .fold(0.0, f64::max);
+    let traditional = TraditionalModel { s, c };
+    // A coefficient file with a singular `s` is refused on reading: never write one.
+    traditional
+        .to_direct()
+        .map_err(|source| EstimateError::Model {
+            sensor: "accel",
+            source,
+        })?;
     Ok(TriadEstimate {
         direct: DirectModel { k, bias },
-        traditional: TraditionalModel { s, c },
+        traditional,
         sigma: TriadSigma {
             k: k_sigma,
             bias: bias_sigma,

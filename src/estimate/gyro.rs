@@ -182,7 +182,7 @@ pub fn estimate(
     // Excitation is a property of the reference rates: check it first, so that a
     // missing axis is named as such (the raw outputs of an unexcited axis still
     // carry cross-coupling and noise, which would hide it).
-    let (rank, _, direction) = lsq::rank_and_condition(&dw);
+    let (rank, _, direction) = lsq::rank_and_condition(&dw).map_err(|e| lsq_error(e, m, false))?;
     if rank < 3 {
         return Err(not_excited(direction, &pairs));
     }
@@ -264,9 +264,17 @@ pub fn estimate(
     let eiv = (0..3)
         .map(|i| dn_var[i] / dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
         .fold(0.0, f64::max);
+    let traditional = TraditionalModel { s, c };
+    // A coefficient file with a singular `s` is refused on reading: never write one.
+    traditional
+        .to_direct()
+        .map_err(|source| EstimateError::Model {
+            sensor: "gyro",
+            source,
+        })?;
     Ok(TriadEstimate {
         direct: DirectModel { k, bias },
-        traditional: TraditionalModel { s, c },
+        traditional,
         sigma: TriadSigma {
             k: k_sigma,
             bias: bias_sigma,

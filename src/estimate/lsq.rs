@@ -2,7 +2,7 @@
 //! rank, condition number, per-column residual variance and the unscaled covariance
 //! `(AᵀA)⁻¹ = V Σ⁻² Vᵀ` (never formed from the normal matrix).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, SVD};
 
 /// Singular values below `RANK_TOL × σ_max` count as zero. The designs here are
 /// well scaled (rates in °/s, forces in g, outputs near identity), so a true loss of
@@ -50,13 +50,29 @@ pub enum LsqError {
         /// Right singular vector of the smallest singular value.
         direction: Vec<f64>,
     },
-    /// A non-finite number in A or Y.
+    /// A non-finite number in A or Y, or the SVD did not converge.
     NonFinite,
 }
 
+/// Iteration cap of the SVD: it converges in a few dozen sweeps on finite data; the cap
+/// turns pathological input (overflowing products) into an error instead of a hang.
+const SVD_MAX_ITERATIONS: usize = 10_000;
+
+fn svd(a: &DMatrix<f64>, u: bool) -> Result<SVD<f64, nalgebra::Dyn, nalgebra::Dyn>, LsqError> {
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(LsqError::NonFinite);
+    }
+    let svd = SVD::try_new(a.clone(), u, true, f64::EPSILON, SVD_MAX_ITERATIONS)
+        .ok_or(LsqError::NonFinite)?;
+    if svd.singular_values.iter().any(|s| !s.is_finite()) {
+        return Err(LsqError::NonFinite);
+    }
+    Ok(svd)
+}
+
 /// Rank, condition number and the weakest direction of `a`.
-pub fn rank_and_condition(a: &DMatrix<f64>) -> (usize, f64, Vec<f64>) {
-    let svd = a.clone().svd(false, true);
+pub fn rank_and_condition(a: &DMatrix<f64>) -> Result<(usize, f64, Vec<f64>), LsqError> {
+    let svd = svd(a, false)?;
     let sv = &svd.singular_values;
     let max = sv.max();
     let (imin, min) =
@@ -71,7 +87,7 @@ pub fn rank_and_condition(a: &DMatrix<f64>) -> (usize, f64, Vec<f64>) {
         .map(|vt| vt.row(imin).iter().copied().collect())
         .unwrap_or_default();
     let condition = if min > 0.0 { max / min } else { f64::INFINITY };
-    (rank, condition, direction)
+    Ok((rank, condition, direction))
 }
 
 /// Solve `Y ≈ A X` in the least-squares sense.
@@ -86,7 +102,7 @@ pub fn solve(a: &DMatrix<f64>, y: &DMatrix<f64>) -> Result<Fit, LsqError> {
     if a.iter().chain(y.iter()).any(|v| !v.is_finite()) {
         return Err(LsqError::NonFinite);
     }
-    let svd = a.clone().svd(true, true);
+    let svd = svd(a, true)?;
     let (Some(u), Some(vt)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
         return Err(LsqError::NonFinite);
     };

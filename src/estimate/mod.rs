@@ -108,8 +108,8 @@ pub enum EstimateError {
         /// How many are needed.
         need: usize,
     },
-    /// An estimated matrix is singular (cannot happen with a full-rank design; kept so
-    /// that nothing panics).
+    /// The estimated traditional `S` is singular (the file would be refused on
+    /// reading), e.g. a sensor whose outputs do not respond to its inputs.
     #[error("{sensor}: {source}")]
     Model {
         /// `gyro` or `accel`.

@@ -64,7 +64,8 @@ pub fn earth_rate_body_deg_s(up: &Vector3<f64>, latitude_deg: f64) -> Vector3<f6
 }
 
 /// Simulate the whole procedure (all repeats), handing each row to `sink` in order.
-/// Labels carry the repeat as `@k` when there are several repeats.
+/// Labels carry the repeat as `@k` when there are several repeats. A sample rate that
+/// is not a positive finite number is taken as no turning between samples.
 pub fn simulate_rows<E>(
     truth: &ImuTruth,
     procedure: &Procedure,
@@ -73,7 +74,11 @@ pub fn simulate_rows<E>(
     mut sink: impl FnMut(&Row<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
     let mut rng = StdRng::seed_from_u64(seed);
-    let dt = 1.0 / config.sample_rate_hz;
+    let dt = if config.sample_rate_hz.is_finite() && config.sample_rate_hz > 0.0 {
+        1.0 / config.sample_rate_hz
+    } else {
+        0.0
+    };
     for repeat in 1..=procedure.repeats {
         for point in &procedure.points {
             let label = procedure.record_label(point, repeat);
