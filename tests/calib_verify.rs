@@ -200,3 +200,60 @@ fn verify_with_no_arguments_prints_table_3_and_writes_csv_and_one_png_per_sweep(
         .collect();
     assert_eq!(entries.len(), 8, "no temporary files left: {entries:?}");
 }
+
+#[test]
+fn a_truth_file_configures_the_simulated_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    mimu(
+        dir.path(),
+        &[
+            "simulate",
+            "-o",
+            "a.csv",
+            "--samples",
+            "2",
+            "--repeats",
+            "1",
+            "--write-truth",
+            "t.toml",
+        ],
+    );
+    let text = std::fs::read_to_string(dir.path().join("t.toml")).unwrap();
+    // A 5 % scale-factor error on the x gyro and a 2 g accelerometer z bias.
+    let edited = text.replacen("s = [[1.008,", "s = [[1.05,", 1).replacen(
+        "c = [0.02, -0.015, 0.025]",
+        "c = [0.02, -0.015, 2.0]",
+        1,
+    );
+    assert_ne!(edited, text);
+    std::fs::write(dir.path().join("t.toml"), edited).unwrap();
+    mimu(
+        dir.path(),
+        &[
+            "simulate",
+            "-o",
+            "b.csv",
+            "--exact",
+            "--samples",
+            "2",
+            "--repeats",
+            "1",
+            "--truth",
+            "t.toml",
+        ],
+    );
+    mimu(
+        dir.path(),
+        &[
+            "calibrate",
+            "b.csv",
+            "-o",
+            "c.toml",
+            "--gyro-full-scale",
+            "inf",
+        ],
+    );
+    let c = Coefficients::read(&dir.path().join("c.toml")).unwrap();
+    assert!((c.traditional.gyro.s[(0, 0)] - 1.05).abs() < 1e-9);
+    assert!((c.traditional.accel.c[2] - 2.0).abs() < 1e-9);
+}

@@ -7,6 +7,7 @@ use mimu::coeffs::Coefficients;
 use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateOptions};
 use mimu::procedure::Procedure;
 use mimu::simulate::truth::ImuTruth;
+use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record, TurntableConfig, DEFAULT_LATITUDE_DEG};
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
@@ -17,7 +18,8 @@ use std::path::PathBuf;
 /// Calibration subcommands.
 #[derive(Subcommand)]
 pub enum CalibCommand {
-    /// Write a simulated turntable record (contracts.md §1) of the default unit.
+    /// Write a simulated turntable record (contracts.md §1) of the default unit or of
+    /// a truth file.
     Simulate(SimulateArgs),
     /// Estimate both models from a turntable record and write the coefficient TOML.
     Calibrate(CalibrateArgs),
@@ -62,6 +64,13 @@ pub struct SimulateArgs {
     /// Also write the procedure used, as an editable TOML file.
     #[arg(long)]
     write_procedure: Option<PathBuf>,
+    /// The simulated unit's truth (TOML: s, c, noise, quantum, range per triad)
+    /// instead of the default unit.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Also write the truth used, as an editable TOML file.
+    #[arg(long)]
+    write_truth: Option<PathBuf>,
 }
 
 /// `mimu calibrate`.
@@ -106,6 +115,10 @@ pub struct VerifyArgs {
     /// Do not write files, only print.
     #[arg(long)]
     no_files: bool,
+    /// Truth of the simulated unit (TOML, see `mimu simulate --write-truth`)
+    /// [default: the default unit].
+    #[arg(long)]
+    truth: Option<PathBuf>,
     /// Gyro full scale for a verification record (saturation flag).
     #[arg(long, value_parser = parse_triple, default_value = "300,300,3600")]
     gyro_full_scale: Vector3<f64>,
@@ -157,7 +170,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     if !a.latitude.is_finite() || a.latitude.abs() > 90.0 {
         bail!("--latitude must be within -90..90 degrees");
     }
-    let mut truth = ImuTruth::default_unit();
+    let mut truth = load_truth(a.truth.as_deref())?;
     let mut config = TurntableConfig {
         latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
         sample_rate_hz: a.sample_rate,
@@ -168,8 +181,12 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     }
     let comments = vec![
         format!(
-            "mimu {} simulated turntable record: default unit{}, seed {}, {} points x {} samples x {} repeats",
+            "mimu {} simulated turntable record: {}{}, seed {}, {} points x {} samples x {} repeats",
             env!("CARGO_PKG_VERSION"),
+            match &a.truth {
+                Some(p) => format!("unit of {}", p.display()),
+                None => "default unit".into(),
+            },
             if a.exact { " (exact: no noise, quantization, saturation)" } else { "" },
             a.seed,
             procedure.points.len(),
@@ -194,6 +211,10 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     .with_context(|| format!("cannot write {}", a.output.display()))?;
     file.commit()
         .with_context(|| format!("cannot write {}", a.output.display()))?;
+    if let Some(p) = &a.write_truth {
+        mimu::atomic_file::write_atomic(p, truth_file::to_toml(&truth).as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
     if let Some(p) = &a.write_procedure {
         mimu::atomic_file::write_atomic(p, procedure.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
@@ -221,8 +242,15 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
     Ok(())
 }
 
+fn load_truth(path: Option<&std::path::Path>) -> Result<ImuTruth> {
+    match path {
+        Some(p) => truth_file::load(p).with_context(|| format!("{}", p.display())),
+        None => Ok(ImuTruth::default_unit()),
+    }
+}
+
 fn verify(a: VerifyArgs) -> Result<()> {
-    let truth = ImuTruth::default_unit();
+    let truth = load_truth(a.truth.as_deref())?;
     let coeffs = match &a.coeffs {
         Some(p) => Coefficients::read(p).with_context(|| format!("{}", p.display()))?,
         None => {

@@ -2,6 +2,7 @@
 
 pub mod trajectory;
 pub mod truth;
+pub mod truth_file;
 pub mod turntable;
 
 pub use truth::{ImuTruth, TriadTruth};
