@@ -21,7 +21,7 @@ use mimu::simulate::truth::{ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
 use mimu::simulate::ImuTruth;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use mimu::wire::FLAG_END_OF_STREAM;
-use pipeline_common::{assert_no_leftovers, golden, instance, Kid};
+use pipeline_common::{assert_no_leftovers, golden, instance, Cleanup, Kid};
 use rand::SeedableRng;
 use std::fmt::Write;
 use std::time::{Duration, Instant};
@@ -129,6 +129,7 @@ fn read_expected(m: Method) -> Vec<Row> {
 fn run_pipeline(m: Method) -> Vec<Row> {
     let dir = tempfile::tempdir().unwrap();
     let inst = instance(&format!("golden-{}", m.code()));
+    let _cleanup = Cleanup(inst.clone());
     let services = Services::open(&inst, "golden-client").unwrap();
     let sub = services.corrected_subscriber().unwrap();
     let coeffs = golden("coefficients.toml");

@@ -7,7 +7,7 @@ mod pipeline_common;
 use mimu::pipeline::service::Services;
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
 use mimu::simulate::ImuTruth;
-use pipeline_common::{assert_no_leftovers, instance, Kid};
+use pipeline_common::{assert_no_leftovers, instance, Cleanup, Kid};
 use std::time::{Duration, Instant};
 
 /// Receive corrected samples as an extra client until sequence number `upto` has
@@ -32,6 +32,7 @@ fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let inst = instance("restart");
+    let _cleanup = Cleanup(inst.clone());
     let coeffs = d.join("c.toml");
     ImuTruth::default_unit()
         .exact_coefficients()
@@ -136,6 +137,7 @@ fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports
 fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_counted() {
     let dir = tempfile::tempdir().unwrap();
     let inst = instance("stalled");
+    let _cleanup = Cleanup(inst.clone());
     let summary_path = dir.path().join("pub.json");
     let services = Services::open(&inst, "test").unwrap();
     // Subscribed, never read: its queue fills after SUBSCRIBER_BUFFER messages.

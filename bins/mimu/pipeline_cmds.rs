@@ -4,6 +4,7 @@
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
+use mimu::estimate::calibrate_simulated;
 use mimu::kernel::status::RawLimits;
 use mimu::kernel::Method;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
@@ -13,6 +14,7 @@ use mimu::pipeline::publisher::{publish, PublisherConfig, Source};
 use mimu::pipeline::run::{run_methods, Cores, RunConfig};
 use mimu::pipeline::summary::{self, MonitorSummary};
 use mimu::pipeline::{report, signals, Pacing, WaitMode};
+use mimu::procedure::Procedure;
 use mimu::simulate::ImuTruth;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -105,7 +107,8 @@ pub struct CompensateArgs {
     /// direct, inverse-per-sample, inverse-cached or relay.
     #[arg(long, default_value = "direct")]
     method: Method,
-    /// Coefficient file (default: a simulated calibration of the default unit).
+    /// Coefficient file (default: a simulated calibration of the default unit, the
+    /// same in every role).
     #[arg(long)]
     coeffs: Option<PathBuf>,
     /// spin (busy-poll) or event (block on the raw event).
@@ -211,8 +214,12 @@ fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
     Ok(Duration::from_secs_f64(s))
 }
 
-/// The coefficients of a role: the file, or the simulated calibration every role
-/// computes alike (seeded, so compensator and monitor agree without a file).
+/// Seed of the simulated calibration that gives the default coefficients.
+const CALIBRATION_SEED: u64 = 1;
+
+/// The coefficients of a role: the file, or a simulated calibration of the default
+/// unit (the paper's procedure, seeded: compensator and monitor started by hand
+/// compute the same coefficients without a file).
 fn coefficients(path: Option<&Path>) -> anyhow::Result<(Coefficients, String)> {
     match path {
         Some(p) => Ok((
@@ -221,8 +228,12 @@ fn coefficients(path: Option<&Path>) -> anyhow::Result<(Coefficients, String)> {
         )),
         None => {
             let truth = ImuTruth::default_unit();
-            let c = truth.exact_coefficients().context("default unit")?;
-            Ok((c, "exact coefficients of the simulated default unit".into()))
+            let cal = calibrate_simulated(&truth, &Procedure::paper(), CALIBRATION_SEED)
+                .context("simulated calibration of the default unit")?;
+            Ok((
+                cal.coefficients(),
+                format!("simulated calibration of the default unit (paper procedure, seed {CALIBRATION_SEED})"),
+            ))
         }
     }
 }

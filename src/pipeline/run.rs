@@ -461,6 +461,10 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
             p.stop(Duration::from_secs(3));
         }
     }
+    // Every child is reaped now. A child that had to be killed leaves its files: remove
+    // them as a crash's; then the instance's node counter, which iceoryx2 keeps.
+    let _ = service::cleanup_dead_nodes(&cfg.instance);
+    let _ = service::remove_instance_domain(&cfg.instance);
     result?;
     for p in &procs {
         if let Some(e) = p.failure() {
@@ -473,10 +477,6 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
     let compensator: CompensatorSummary = summary::read(&cfg.file("compensator.json"))?;
     let monitor: MonitorSummary = summary::read(&cfg.file("monitor.json"))?;
     let histograms = read_interval_log(&cfg.hlog_path())?;
-    // A child that had to be killed leaves its files: remove them as a crash's; then
-    // the instance's node counter, which iceoryx2 keeps for good.
-    let _ = service::cleanup_dead_nodes(&cfg.instance);
-    let _ = service::remove_instance_domain(&cfg.instance);
     let leftover = service::leftover_files(&cfg.instance);
     Ok(ChainSummary {
         config: cfg.clone(),

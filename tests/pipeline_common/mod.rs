@@ -118,3 +118,14 @@ pub fn golden(name: &str) -> PathBuf {
         .join("tests/golden")
         .join(name)
 }
+
+/// Cleans an instance when dropped, so a failing test leaves nothing in shared memory
+/// either. Declare it before the instance's `Kid`s (locals drop in reverse order).
+pub struct Cleanup(pub String);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        let _ = mimu::pipeline::service::cleanup_dead_nodes(&self.0);
+        let _ = mimu::pipeline::service::remove_instance_domain(&self.0);
+    }
+}
