@@ -196,11 +196,9 @@ impl Coefficients {
     /// Write the file atomically (an existing file survives a failed write).
     pub fn write(&self, path: &Path) -> Result<(), CoeffsError> {
         let text = self.to_toml()?;
-        crate::atomic_file::write_atomic(path, text.as_bytes()).map_err(|source| {
-            CoeffsError::Io {
-                path: path.display().to_string(),
-                source,
-            }
+        crate::atomic_file::write_atomic(path, text.as_bytes()).map_err(|source| CoeffsError::Io {
+            path: path.display().to_string(),
+            source,
         })
     }
 }
@@ -286,13 +284,21 @@ fn matrix(t: &Table, prefix: &str, key: &str) -> Result<Matrix3<f64>, CoeffsErro
     parse_matrix(required(t, prefix, key)?, &format!("{prefix}.{key}"))
 }
 
-fn optional_matrix(t: &Table, prefix: &str, key: &str) -> Result<Option<Matrix3<f64>>, CoeffsError> {
+fn optional_matrix(
+    t: &Table,
+    prefix: &str,
+    key: &str,
+) -> Result<Option<Matrix3<f64>>, CoeffsError> {
     t.get(key)
         .map(|v| parse_matrix(v, &format!("{prefix}.{key}")))
         .transpose()
 }
 
-fn optional_vector(t: &Table, prefix: &str, key: &str) -> Result<Option<Vector3<f64>>, CoeffsError> {
+fn optional_vector(
+    t: &Table,
+    prefix: &str,
+    key: &str,
+) -> Result<Option<Vector3<f64>>, CoeffsError> {
     t.get(key)
         .map(|v| parse_vector(v, &format!("{prefix}.{key}")))
         .transpose()
@@ -305,21 +311,22 @@ fn read_sigma(
     tgyro: &Table,
     taccel: &Table,
 ) -> Result<Option<Imu<TriadSigma>>, CoeffsError> {
-    let triad = |d: &Table, t: &Table, dn: &str, tn: &str| -> Result<Option<TriadSigma>, CoeffsError> {
-        let parts = (
-            optional_matrix(d, dn, "k_sigma")?,
-            optional_vector(d, dn, "bias_sigma")?,
-            optional_matrix(t, tn, "s_sigma")?,
-            optional_vector(t, tn, "c_sigma")?,
-        );
-        match parts {
-            (Some(k), Some(bias), Some(s), Some(c)) => Ok(Some(TriadSigma { k, bias, s, c })),
-            (None, None, None, None) => Ok(None),
-            _ => Err(CoeffsError::MissingKey(format!(
-                "{dn}.k_sigma, {dn}.bias_sigma, {tn}.s_sigma and {tn}.c_sigma go together"
-            ))),
-        }
-    };
+    let triad =
+        |d: &Table, t: &Table, dn: &str, tn: &str| -> Result<Option<TriadSigma>, CoeffsError> {
+            let parts = (
+                optional_matrix(d, dn, "k_sigma")?,
+                optional_vector(d, dn, "bias_sigma")?,
+                optional_matrix(t, tn, "s_sigma")?,
+                optional_vector(t, tn, "c_sigma")?,
+            );
+            match parts {
+                (Some(k), Some(bias), Some(s), Some(c)) => Ok(Some(TriadSigma { k, bias, s, c })),
+                (None, None, None, None) => Ok(None),
+                _ => Err(CoeffsError::MissingKey(format!(
+                    "{dn}.k_sigma, {dn}.bias_sigma, {tn}.s_sigma and {tn}.c_sigma go together"
+                ))),
+            }
+        };
     match (
         triad(gyro, tgyro, "gyro", "traditional.gyro")?,
         triad(accel, taccel, "accel", "traditional.accel")?,
@@ -360,7 +367,10 @@ fn matrix_value(m: &Matrix3<f64>, key: &str) -> Result<Value, CoeffsError> {
 fn direct_table(m: &DirectModel, name: &str) -> Result<Table, CoeffsError> {
     let mut t = Table::new();
     t.insert("k".into(), matrix_value(&m.k, &format!("{name}.k"))?);
-    t.insert("bias".into(), vector_value(&m.bias, &format!("{name}.bias"))?);
+    t.insert(
+        "bias".into(),
+        vector_value(&m.bias, &format!("{name}.bias"))?,
+    );
     Ok(t)
 }
 
@@ -372,14 +382,23 @@ fn traditional_table(m: &TraditionalModel, name: &str) -> Result<Table, CoeffsEr
 }
 
 fn add_sigma(d: &mut Table, t: &mut Table, s: &TriadSigma, name: &str) -> Result<(), CoeffsError> {
-    d.insert("k_sigma".into(), matrix_value(&s.k, &format!("{name}.k_sigma"))?);
+    d.insert(
+        "k_sigma".into(),
+        matrix_value(&s.k, &format!("{name}.k_sigma"))?,
+    );
     d.insert(
         "bias_sigma".into(),
         vector_value(&s.bias, &format!("{name}.bias_sigma"))?,
     );
     let tn = format!("traditional.{name}");
-    t.insert("s_sigma".into(), matrix_value(&s.s, &format!("{tn}.s_sigma"))?);
-    t.insert("c_sigma".into(), vector_value(&s.c, &format!("{tn}.c_sigma"))?);
+    t.insert(
+        "s_sigma".into(),
+        matrix_value(&s.s, &format!("{tn}.s_sigma"))?,
+    );
+    t.insert(
+        "c_sigma".into(),
+        vector_value(&s.c, &format!("{tn}.c_sigma"))?,
+    );
     Ok(())
 }
 
