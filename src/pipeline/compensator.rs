@@ -63,6 +63,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     }
     enable_flush_to_zero();
     let timer = IntervalTimer::calibrate();
+    let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "compensate")?;
     // Publisher before subscriber: once the publisher sees our subscription, the
     // corrected side is ready too.

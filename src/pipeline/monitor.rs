@@ -176,6 +176,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     if let Some(core) = cfg.core {
         clock::pin_to_core(core)?;
     }
+    let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "monitor")?;
     // Corrected first: when the publisher sees our raw subscription, both exist.
     let corrected = services.corrected_subscriber()?;

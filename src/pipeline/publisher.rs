@@ -175,6 +175,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     }
     clock::tighten_timer_slack();
     let (table, table_limit) = build_table(cfg)?;
+    let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "publish")?;
     let publisher = services.raw_publisher()?;
     let notifier = services.raw_notifier()?;

@@ -265,6 +265,33 @@ pub fn remove_instance_domain(instance: &str) -> Result<(), IpcError> {
         .map_err(|e| IpcError::new("remove the instance's management segment", e))
 }
 
+/// Remove the instance's management segment if no node of the instance is left (the
+/// last role to leave tidies up, so a pipeline started by hand leaves nothing in
+/// `/dev/shm` either). A role starting at the same instant simply recreates it.
+pub fn close_instance_if_last(instance: &str) {
+    let Ok(config) = config(instance) else {
+        return;
+    };
+    let mut nodes = 0usize;
+    let listed = Node::<Ipc>::list(&config, |_| {
+        nodes += 1;
+        CallbackProgression::Continue
+    });
+    if listed.is_ok() && nodes == 0 {
+        let _ = remove_instance_domain(instance);
+    }
+}
+
+/// Calls [`close_instance_if_last`] when dropped: a role declares it before its node,
+/// so it runs after every port and the node are gone.
+pub struct LastOut(pub String);
+
+impl Drop for LastOut {
+    fn drop(&mut self) {
+        close_instance_if_last(&self.0);
+    }
+}
+
 /// Directories where iceoryx2 keeps an instance's files.
 pub fn file_dirs() -> [PathBuf; 2] {
     [PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")]
