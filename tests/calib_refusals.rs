@@ -485,3 +485,30 @@ fn bad_coefficient_file_exits_nonzero_naming_the_key() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("accel.bias"), "{err}");
 }
+
+#[test]
+fn failed_simulate_names_the_procedure_key_and_keeps_the_old_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec.csv");
+    let proc_path = dir.path().join("p.toml");
+    std::fs::write(&out, "precious").unwrap();
+    std::fs::write(
+        &proc_path,
+        "[[point]]\nlabel = \"a\"\nkind = \"rate\"\nrate_deg_s = [0, 0, \"fast\"]\nforce_g = [0, 0, 1]\n",
+    )
+    .unwrap();
+    let o = mimu()
+        .args([
+            "simulate",
+            "-o",
+            out.to_str().unwrap(),
+            "--procedure",
+            proc_path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("point[0].rate_deg_s"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+}

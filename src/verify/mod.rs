@@ -98,7 +98,7 @@ impl Sweep {
         let a = ["x", "y", "z"][self.axis];
         match self.sensor {
             Sensor::Gyro => format!("input rate about {a} [deg/s]"),
-            Sensor::Accel => format!("angle about {a} [deg]"),
+            Sensor::Accel => format!("angle about {a} from the first position [deg]"),
         }
     }
 }

@@ -67,9 +67,10 @@ fn panel<DB: DrawingBackend>(
         })
         .draw()
         .map_err(|e| e.to_string())?;
-    for (i, &(label, color, pick)) in series.iter().enumerate() {
-        // Later series are drawn thinner on top, so coinciding lines stay visible.
-        let width = 2 + 2 * (series.len() - 1 - i) as u32;
+    for &(label, color, pick) in series {
+        // The direct line is drawn wider under the traditional one, so that the two
+        // stay visible where they coincide.
+        let width = if label.starts_with("direct") { 5 } else { 2 };
         let pts: Vec<(f64, f64)> = points.iter().map(|p| (p.input, pick(p)[axis])).collect();
         chart
             .draw_series(LineSeries::new(pts.clone(), color.stroke_width(width)))
