@@ -253,9 +253,9 @@ impl Calibration {
                 "\nspread across repeats {:?} (std-dev of the per-repeat estimates):",
                 sp.used
             );
-            for (name, std, e) in [
-                ("gyro", &sp.std.gyro, &self.gyro),
-                ("accel", &sp.std.accel, &self.accel),
+            for (name, std, mean, e) in [
+                ("gyro", &sp.std.gyro, &sp.mean_direct.gyro, &self.gyro),
+                ("accel", &sp.std.accel, &sp.mean_direct.accel, &self.accel),
             ] {
                 let _ = writeln!(
                     out,
@@ -265,6 +265,17 @@ impl Calibration {
                     std.bias[1],
                     std.bias[2],
                     max_ratio(&std.k, &e.sigma.k, scale)
+                );
+                // The paper averages the per-repeat estimates; with equal repeats that is
+                // close to the all-data estimate (written to the file).
+                let dk = max_ratio(&(mean.k - e.direct.k).abs(), &e.sigma.k, 1.0);
+                let db = (0..3)
+                    .filter(|&i| e.sigma.bias[i] > 0.0)
+                    .map(|i| (mean.bias[i] - e.direct.bias[i]).abs() / e.sigma.bias[i])
+                    .fold(0.0, f64::max);
+                let _ = writeln!(
+                    out,
+                    "    mean of the per-repeat estimates (the paper's average) vs all data: K within {dk:.1e} σ, b within {db:.1e} σ"
                 );
             }
             for (r, why) in &sp.skipped {
