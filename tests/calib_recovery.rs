@@ -50,7 +50,7 @@ fn noise_free_simulation_recovers_both_models_to_1e_9() {
 }
 
 #[test]
-fn default_unit_is_recovered_within_three_sigma() {
+fn default_unit_is_recovered_within_the_reported_uncertainty() {
     let truth = ImuTruth::default_unit();
     let cal = calibrate_simulated(&truth, &Procedure::paper(), 1).unwrap();
     let exact = truth.direct().unwrap();
@@ -74,5 +74,45 @@ fn default_unit_is_recovered_within_three_sigma() {
         }
     }
     println!("worst |error|/sigma = {worst}");
+    // 48 coefficients: the largest of 48 normal deviates stays below 4.5 σ but for
+    // one case in ~7000.
     assert!(worst < 4.5, "worst normalised error {worst}");
+}
+
+#[test]
+fn rows_from_an_iterator_give_the_same_calibration_as_the_accumulator() {
+    use mimu::estimate::calibrate_rows;
+    use mimu::record::Row;
+    let truth = ImuTruth::default_unit();
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 5;
+    proc.repeats = 2;
+    let config = TurntableConfig::default();
+    let mut owned = Vec::new();
+    let mut acc = Accumulator::new();
+    simulate_rows(&truth, &proc, &config, 11, |r| {
+        let values = (
+            r.kind,
+            r.ref_rate_deg_s,
+            r.ref_force_g,
+            r.gyro_raw,
+            r.accel_raw,
+        );
+        owned.push((r.point.to_string(), values));
+        acc.add(r)
+    })
+    .unwrap();
+    let options = EstimateOptions::default();
+    let rows = owned.iter().map(|(label, v)| Row {
+        line: 0,
+        point: label,
+        kind: v.0,
+        ref_rate_deg_s: v.1,
+        ref_force_g: v.2,
+        gyro_raw: v.3,
+        accel_raw: v.4,
+    });
+    let a = calibrate_rows(rows, &options).unwrap();
+    let b = calibrate_points(&acc.finish(), &options).unwrap();
+    assert_eq!(a, b);
 }

@@ -26,7 +26,7 @@ pub use repeats::RepeatSpread;
 use crate::coeffs::{Coefficients, TriadSigma};
 use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
 use crate::procedure::{Procedure, ProcedureError};
-use crate::record::{RecordError, RecordReader};
+use crate::record::{RecordError, RecordReader, Row};
 use crate::simulate::truth::{ImuTruth, ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
 use crate::simulate::turntable::{simulate_rows, TurntableConfig};
 use nalgebra::Vector3;
@@ -278,6 +278,21 @@ pub fn calibrate_record<R: BufRead>(
     let mut rows = RecordReader::new(reader);
     let mut acc = Accumulator::new();
     while let Some(row) = rows.next_row()? {
+        acc.add(&row)?;
+    }
+    calibrate_points(&acc.finish(), options)
+}
+
+/// Calibrate from an iterator of rows (e.g. rows produced in memory), streaming.
+pub fn calibrate_rows<'a, I>(
+    rows: I,
+    options: &EstimateOptions,
+) -> Result<Calibration, EstimateError>
+where
+    I: IntoIterator<Item = Row<'a>>,
+{
+    let mut acc = Accumulator::new();
+    for row in rows {
         acc.add(&row)?;
     }
     calibrate_points(&acc.finish(), options)
