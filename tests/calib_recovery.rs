@@ -75,7 +75,7 @@ fn default_unit_is_recovered_within_the_reported_uncertainty() {
     }
     println!("worst |error|/sigma = {worst}");
     // 48 coefficients: the largest of 48 normal deviates stays below 4.5 σ but for
-    // one case in ~7000.
+    // one seed in ~3000 (the seed here is fixed, so the test is deterministic).
     assert!(worst < 4.5, "worst normalised error {worst}");
 }
 
