@@ -88,7 +88,7 @@ pub struct PublishArgs {
     /// Replay the raw columns of this turntable record (contracts.md §1) instead.
     #[arg(long)]
     replay: Option<PathBuf>,
-    /// How to keep the rate: auto (sleep for periods ≥ 40 µs, spin below), sleep, spin.
+    /// How to keep the rate: auto (= yield), sleep, spin, yield.
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Wait for this many subscribers on the raw service before streaming.
@@ -111,7 +111,8 @@ pub struct CompensateArgs {
     /// same in every role).
     #[arg(long)]
     coeffs: Option<PathBuf>,
-    /// spin (busy-poll) or event (block on the raw event).
+    /// spin (busy-poll), event (block on the raw event) or yield (poll with
+    /// sched_yield).
     #[arg(long, default_value = "spin")]
     wait: WaitMode,
     /// Keep running after the end of a stream (wait for the next one).
@@ -127,8 +128,9 @@ pub struct MonitorArgs {
     /// Coefficient file of the compensator (default: the same simulated calibration).
     #[arg(long)]
     coeffs: Option<PathBuf>,
-    /// spin (busy-poll) or event (block on the corrected event).
-    #[arg(long, default_value = "spin")]
+    /// spin (busy-poll), event (block on the corrected event) or yield (poll with
+    /// sched_yield).
+    #[arg(long, default_value = "yield")]
     wait: WaitMode,
     /// Compare one batch in this many with the f64 reference (0: none).
     #[arg(long, default_value_t = 1)]
@@ -188,12 +190,16 @@ pub struct RunArgs {
     /// Core of the monitor.
     #[arg(long, default_value_t = 0)]
     monitor_core: usize,
-    /// Compensator's wait: spin or event.
+    /// Compensator's wait: spin, event or yield.
     #[arg(long, default_value = "spin")]
     compensator_wait: WaitMode,
-    /// Monitor's wait: spin, event, or auto (spin unless the publisher spins).
+    /// Monitor's wait: spin, event, yield, or auto (spin unless the publisher spins
+    /// on the monitor's core).
     #[arg(long, default_value = "auto")]
     monitor_wait: String,
+    /// Publisher pacing: auto, sleep, spin or yield.
+    #[arg(long, default_value = "auto")]
+    pacing: Pacing,
 }
 
 /// Run a pipeline subcommand.
@@ -416,6 +422,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<()> {
         cores,
         compensator_wait: a.compensator_wait,
         monitor_wait,
+        pacing: a.pacing,
         out_dir: out_dir.clone(),
     };
     eprintln!(

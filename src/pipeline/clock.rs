@@ -50,6 +50,21 @@ pub fn spin_until_ns(deadline_ns: u64) {
     }
 }
 
+/// Wait until `deadline_ns` calling `sched_yield`: the core goes to any other runnable
+/// task at once, and no timer is armed.
+pub fn yield_until_ns(deadline_ns: u64) {
+    while now_ns() < deadline_ns {
+        yield_now();
+    }
+}
+
+/// `sched_yield(2)`.
+#[inline]
+pub fn yield_now() {
+    // SAFETY: sched_yield has no arguments and no memory effects.
+    unsafe { libc::sched_yield() };
+}
+
 /// Ask the kernel for 1 ns timer slack on this thread (the default 50 µs would make
 /// every paced wake-up late by up to that much).
 pub fn tighten_timer_slack() {

@@ -72,7 +72,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let subscriber = services.raw_subscriber()?;
     let listener = match cfg.wait {
         WaitMode::Event => Some(services.raw_listener()?),
-        WaitMode::Spin => None,
+        WaitMode::Spin | WaitMode::Yield => None,
     };
     let mut summary = CompensatorSummary {
         method: cfg.method.as_str().to_string(),
@@ -95,6 +95,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                     Some(l) => {
                         let _ = l.timed_wait(|_| {}, Duration::from_millis(100));
                     }
+                    None if cfg.wait == WaitMode::Yield => clock::yield_now(),
                     None => std::hint::spin_loop(),
                 }
                 continue;

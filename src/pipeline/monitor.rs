@@ -55,12 +55,13 @@ pub struct MonitorConfig {
 }
 
 impl MonitorConfig {
-    /// Defaults: spin on core 0, exit at the end, verify every batch, 1 s intervals.
+    /// Defaults: poll with `sched_yield` on core 0 (which it shares with the publisher),
+    /// exit at the end, verify every batch, 1 s intervals.
     pub fn new(instance: &str, coeffs: Coefficients) -> Self {
         Self {
             instance: instance.to_string(),
             coeffs,
-            wait: WaitMode::Spin,
+            wait: WaitMode::Yield,
             core: Some(0),
             exit_on_end: true,
             verify_every: 1,
@@ -192,7 +193,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     };
     let listener = match cfg.wait {
         WaitMode::Event => Some(services.corrected_listener()?),
-        WaitMode::Spin => None,
+        WaitMode::Spin | WaitMode::Yield => None,
     };
     let origin_ns = clock::now_ns();
     let mut logger = match &cfg.hlog {
@@ -334,6 +335,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                 Some(l) => {
                     let _ = l.timed_wait(|_| {}, Duration::from_millis(100));
                 }
+                None if cfg.wait == WaitMode::Yield => clock::yield_now(),
                 None => std::hint::spin_loop(),
             }
         }

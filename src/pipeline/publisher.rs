@@ -195,11 +195,11 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     }
 
     let stream_id = stream_id();
-    let spins = cfg.pacing.publisher_spins(cfg.rate_hz, cfg.batch);
-    let pacing = match (cfg.rate_hz > 0.0, spins) {
-        (false, _) => "unpaced",
-        (true, true) => "spin",
-        (true, false) => "sleep",
+    let pacing_mode = cfg.pacing.resolved();
+    let pacing = if cfg.rate_hz > 0.0 {
+        pacing_mode.as_str()
+    } else {
+        "unpaced"
     };
     let limit = cfg.samples.unwrap_or(u64::MAX).min(table_limit);
     let ns_per_sample = if cfg.rate_hz > 0.0 {
@@ -235,13 +235,13 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
             break;
         }
         if cfg.rate_hz > 0.0 {
-            if spins {
-                clock::spin_until_ns(deadline);
-            } else {
-                clock::sleep_until_ns(deadline);
-                if signals::stop_requested() {
-                    break;
-                }
+            match pacing_mode {
+                Pacing::Spin => clock::spin_until_ns(deadline),
+                Pacing::Sleep => clock::sleep_until_ns(deadline),
+                _ => clock::yield_until_ns(deadline),
+            }
+            if signals::stop_requested() {
+                break;
             }
         }
         let Ok(mut sample) = publisher.loan_uninit() else {

@@ -11,11 +11,12 @@
 //! children are asked to stop and their final reports are still collected.
 //!
 //! Core placement (2 vCPUs; two busy-pollers on one core stall for milliseconds):
-//! the compensator busy-polls on core 1; publisher and monitor share core 0. A paced
-//! publisher sleeps to its deadlines, so the monitor spins there; a publisher that
-//! spins (unpaced, or periods under `SLEEP_MIN_PERIOD_NS`) owns core 0, and the
-//! monitor then blocks on the corrected event instead ([`ChainConfig::monitor_wait`]
-//! `None` picks this automatically).
+//! the compensator busy-polls alone on core 1; publisher and monitor share core 0,
+//! both waiting with `sched_yield` (the paced publisher until its deadline, the
+//! monitor between polls), so each gets the core the moment it has work. A publisher
+//! that never waits (unpaced, or `Pacing::Spin`) owns core 0, and the monitor then
+//! blocks on the corrected event instead ([`ChainConfig::monitor_wait`] `None` picks
+//! this automatically).
 
 use super::histograms::{read_interval_log, HistLogError, Percentiles};
 use super::signals;
@@ -125,14 +126,19 @@ impl ChainConfig {
         }
     }
 
-    /// The monitor's wait mode this chain uses.
+    /// The monitor's wait mode this chain uses: with `monitor_wait` `None`, on the
+    /// publisher's core `yield` (or `event` if the publisher never waits), on a core of
+    /// its own `spin`.
     pub fn effective_monitor_wait(&self) -> WaitMode {
         self.monitor_wait.unwrap_or_else(|| {
             let shared = self.cores.monitor.is_some() && self.cores.monitor == self.cores.publisher;
-            if shared && self.pacing.publisher_spins(self.rate_hz, self.batch) {
-                WaitMode::Event
-            } else {
-                WaitMode::Spin
+            match (
+                shared,
+                self.pacing.publisher_spins(self.rate_hz, self.batch),
+            ) {
+                (true, true) => WaitMode::Event,
+                (true, false) => WaitMode::Yield,
+                (false, _) => WaitMode::Spin,
             }
         })
     }
@@ -560,6 +566,8 @@ pub struct RunConfig {
     pub compensator_wait: WaitMode,
     /// Monitor's wait mode (`None`: automatic).
     pub monitor_wait: Option<WaitMode>,
+    /// Publisher pacing.
+    pub pacing: Pacing,
     /// Where files go.
     pub out_dir: PathBuf,
 }
@@ -622,6 +630,7 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         chain.cores = cfg.cores;
         chain.compensator_wait = cfg.compensator_wait;
         chain.monitor_wait = cfg.monitor_wait;
+        chain.pacing = cfg.pacing;
         chains.push(run_chain(&chain)?);
     }
     Ok(RunOutcome {
