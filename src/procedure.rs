@@ -63,7 +63,7 @@ impl PointKind {
 /// One test point of the procedure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TestPoint {
-    /// Label written in the record's `point` column (no `,`, `@` or line break).
+    /// Label written in the record's `point` column (no `,`, `@` or control character).
     pub label: String,
     /// What the point is for.
     pub kind: PointKind,
@@ -388,8 +388,8 @@ impl Default for Procedure {
 pub fn label_problem(label: &str) -> Option<&'static str> {
     if label.trim().is_empty() {
         Some("empty label")
-    } else if label.contains([',', '@', '\n', '\r']) {
-        Some("a label may not contain ',', '@' or a line break")
+    } else if label.contains([',', '@']) || label.chars().any(char::is_control) {
+        Some("a label may not contain ',', '@', a line break or another control character")
     } else if label.starts_with('#') {
         Some("a label may not start with '#' (the line would be a comment)")
     } else if label != label.trim() {

@@ -199,6 +199,32 @@ fn overflowing_raw_values_give_an_error_or_finite_coefficients_never_a_panic_or_
     }
 }
 
+#[test]
+fn a_full_scale_that_leaves_everything_out_says_so() {
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 3;
+    proc.repeats = 1;
+    let bytes = mimu::simulate::turntable::write_record(
+        &ImuTruth::default_unit(),
+        &proc,
+        &mimu::simulate::turntable::TurntableConfig::default(),
+        1,
+        Vec::new(),
+        &[],
+    )
+    .unwrap();
+    let options = EstimateOptions {
+        gyro_full_scale: nalgebra::Vector3::repeat(1.0),
+        ..EstimateOptions::default()
+    };
+    let e = calibrate_record(&bytes[..], &options).unwrap_err();
+    assert!(
+        matches!(e, EstimateError::TooFewEquations { sensor: "gyro", saturated, .. } if saturated > 50),
+        "{e}"
+    );
+    assert!(e.to_string().contains("left out as saturated"), "{e}");
+}
+
 fn paper_without(pred: impl Fn(&mimu::procedure::TestPoint) -> bool) -> Procedure {
     let mut p = Procedure::paper();
     p.samples_per_point = 20;

@@ -34,6 +34,7 @@ fn lsq_error(e: LsqError, have: usize, output: bool) -> EstimateError {
             what: "positions",
             have,
             need,
+            saturated: 0,
         },
         LsqError::RankDeficient { direction, .. } if output => EstimateError::OutputNotExcited {
             sensor: "accel",
@@ -74,6 +75,7 @@ pub fn estimate(
             what: "positions",
             have: m,
             need: 5,
+            saturated: saturated_labels.len(),
         });
     }
     let mut a_n = DMatrix::zeros(m, 4);

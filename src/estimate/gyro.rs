@@ -114,6 +114,7 @@ fn lsq_error(e: LsqError, have: usize, output: bool) -> EstimateError {
             what: "rate pairs",
             have,
             need,
+            saturated: 0,
         },
         LsqError::RankDeficient { direction, .. } if output => EstimateError::OutputNotExcited {
             sensor: "gyro",
@@ -163,6 +164,7 @@ pub fn estimate(
             what: "rate pairs",
             have: m,
             need: 4,
+            saturated: saturated_labels.len(),
         });
     }
     let mut dn = DMatrix::zeros(m, 3);

@@ -97,7 +97,7 @@ pub enum EstimateError {
     #[error("gyro: no static point (kind `static`, or `rate` with zero reference) that is not saturated: the gyro bias is not determined")]
     NoStaticPoint,
     /// Too few equations to estimate the coefficients and their uncertainty.
-    #[error("{sensor}: {have} {what}, at least {need} are needed (the unknowns plus one, for the residual variance)")]
+    #[error("{sensor}: {have} {what}, at least {need} are needed (the unknowns plus one, for the residual variance){}", saturated_note(*.saturated))]
     TooFewEquations {
         /// `gyro` or `accel`.
         sensor: &'static str,
@@ -107,6 +107,9 @@ pub enum EstimateError {
         have: usize,
         /// How many are needed.
         need: usize,
+        /// Points left out as saturated (a full scale that does not fit the raw units
+        /// leaves everything out).
+        saturated: usize,
     },
     /// The estimated traditional `S` is singular (the file would be refused on
     /// reading), e.g. a sensor whose outputs do not respond to its inputs.
@@ -123,6 +126,14 @@ pub enum EstimateError {
         /// Which quantity.
         what: String,
     },
+}
+
+fn saturated_note(n: usize) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!("; {n} points were left out as saturated: check the full scale (--gyro-full-scale, --accel-full-scale) against the raw units")
+    }
 }
 
 /// Diagnostics of one least-squares fit.
