@@ -103,6 +103,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         };
         let receive_ns = clock::now_ns();
         let rb = raw.payload();
+        prefetch_batch_start(rb);
         let h = rb.header;
         if h.flags & FLAG_END_OF_STREAM != 0 {
             if stream == h.stream_id && summary.end_of_stream_seen {
@@ -215,6 +216,32 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     }
     summary.stopped_by_signal = signals::stop_requested();
     Ok(summary)
+}
+
+/// Start fetching the cache lines the batch's first samples live in: at small batches
+/// every axis array is its own line, written moments ago by another core, and the
+/// loads overlap instead of queueing behind each other.
+#[inline(always)]
+fn prefetch_batch_start(rb: &crate::wire::RawBatch) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let lines = [
+            rb.sample_ns.as_ptr() as *const i8,
+            rb.gyro_raw[0].as_ptr() as *const i8,
+            rb.gyro_raw[1].as_ptr() as *const i8,
+            rb.gyro_raw[2].as_ptr() as *const i8,
+            rb.accel_raw[0].as_ptr() as *const i8,
+            rb.accel_raw[1].as_ptr() as *const i8,
+            rb.accel_raw[2].as_ptr() as *const i8,
+        ];
+        for p in lines {
+            // SAFETY: a prefetch is a hint; the addresses are inside the batch.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = rb;
 }
 
 /// Forward the end marker, retrying for up to 2 s while a subscriber's queue is full.
