@@ -78,9 +78,9 @@ pub enum RecordError {
         line: u64,
         /// First column that differs, 1-based.
         column: usize,
-        /// What the column should be called (empty past the end).
+        /// What the column should be called (`<end of line>` past the last column).
         expected: &'static str,
-        /// What it is called (empty if missing).
+        /// What it is called (`<end of line>` if the header is too short).
         found: String,
     },
     /// A data line does not have 14 fields.
@@ -295,8 +295,11 @@ impl<R: BufRead> RecordReader<R> {
             return Err(RecordError::Header {
                 line: self.line,
                 column: column + 1,
-                expected: COLUMNS.get(column).copied().unwrap_or(""),
-                found: found.get(column).map(|s| s.to_string()).unwrap_or_default(),
+                expected: COLUMNS.get(column).copied().unwrap_or("<end of line>"),
+                found: found
+                    .get(column)
+                    .map(|s| s.to_string())
+                    .unwrap_or_else(|| "<end of line>".into()),
             });
         }
         self.header_seen = true;
