@@ -8,11 +8,10 @@ use mimu::estimate::calibrate_simulated;
 use mimu::kernel::status::RawLimits;
 use mimu::kernel::Method;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
-use mimu::pipeline::histograms::TAGS;
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, PublisherConfig, Source};
 use mimu::pipeline::run::{run_methods, Cores, RunConfig};
-use mimu::pipeline::summary::{self, MonitorSummary};
+use mimu::pipeline::summary;
 use mimu::pipeline::{report, signals, Pacing, WaitMode};
 use mimu::procedure::Procedure;
 use mimu::simulate::ImuTruth;
@@ -281,24 +280,7 @@ fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
     let s = publish(&cfg)?;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
-        println!(
-            "published {} samples in {} messages ({} pacing, {} Hz, batch {}); undelivered \
-             messages {}, send failures {}, late batches {} (max {:.1} µs late){}",
-            s.samples_published,
-            s.messages_published,
-            s.pacing,
-            s.rate_hz,
-            s.batch,
-            s.undelivered_messages,
-            s.send_failures,
-            s.late_batches,
-            s.max_late_ns as f64 / 1e3,
-            if s.stopped_by_signal {
-                "; stopped by signal"
-            } else {
-                ""
-            },
-        );
+        println!("{}", report::publisher_line(&s));
     }
     Ok(())
 }
@@ -317,24 +299,7 @@ fn run_compensate(a: CompensateArgs) -> anyhow::Result<()> {
     let s = compensate(&cfg)?;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
-        println!(
-            "compensated {} samples ({} messages) with {} on {}; raw samples lost before \
-             the compensator {} in {} gaps; undelivered corrected messages {}; flagged \
-             samples {}{}",
-            s.samples_published,
-            s.messages_received,
-            s.method,
-            s.isa,
-            s.raw_samples_lost,
-            s.raw_gaps,
-            s.undelivered_messages,
-            s.flagged_samples,
-            if s.stopped_by_signal {
-                "; stopped by signal"
-            } else {
-                ""
-            },
-        );
+        println!("{}", report::compensator_line(&s));
     }
     Ok(())
 }
@@ -351,42 +316,9 @@ fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     let s = monitor(&cfg)?;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
-        print!("{}", monitor_table(&s));
+        print!("{}", report::monitor_table(&s));
     }
     Ok(())
-}
-
-fn monitor_table(s: &MonitorSummary) -> String {
-    let mut out = format!(
-        "method {}: received {} samples, lost {} in {} gaps (largest {}), out of order {}\n\
-         verified {} against f64 (mismatched {}, unverified {}): max |err| gyro {:.2e} rad/s, \
-         accel {:.2e} m/s² ({:.1} f32 ε of the terms)\n",
-        s.method.as_deref().unwrap_or("?"),
-        s.samples_received,
-        s.samples_lost,
-        s.gaps,
-        s.largest_gap,
-        s.out_of_order_messages,
-        s.verified_samples,
-        s.mismatched_samples,
-        s.unverified_samples,
-        s.max_abs_error_vs_reference.gyro_rad_s,
-        s.max_abs_error_vs_reference.accel_m_s2,
-        s.max_error_f32_eps,
-    );
-    out.push_str(&format!(
-        "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
-        "histogram", "p50", "p99", "p99.9", "max", "count"
-    ));
-    for tag in TAGS {
-        if let Some(p) = s.histograms.get(tag) {
-            out.push_str(&format!(
-                "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
-                tag, p.p50, p.p99, p.p999, p.max, p.count
-            ));
-        }
-    }
-    out
 }
 
 fn run_run(a: RunArgs) -> anyhow::Result<()> {

@@ -1,7 +1,9 @@
 //! The run report: the JSON of contracts.md §4 (`mimu run --report PATH`) and the
 //! side-by-side table `mimu run` prints. Formatting only; nothing here prints.
 
+use super::histograms::TAGS;
 use super::run::{ChainSummary, RunOutcome};
+use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
 
@@ -162,6 +164,166 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     out
 }
 
+/// The monitor's final report: counts, the reference check and a percentile table.
+pub fn monitor_table(s: &MonitorSummary) -> String {
+    let mut out = format!(
+        "method {}: received {} samples, lost {} in {} gaps (largest {}), out of order {}\n\
+         verified {} against f64 (mismatched {}, unverified {}): max |err| gyro {:.2e} rad/s, \
+         accel {:.2e} m/s² ({:.1} f32 ε of the terms)\n",
+        s.method.as_deref().unwrap_or("?"),
+        s.samples_received,
+        s.samples_lost,
+        s.gaps,
+        s.largest_gap,
+        s.out_of_order_messages,
+        s.verified_samples,
+        s.mismatched_samples,
+        s.unverified_samples,
+        s.max_abs_error_vs_reference.gyro_rad_s,
+        s.max_abs_error_vs_reference.accel_m_s2,
+        s.max_error_f32_eps,
+    );
+    out.push_str(&format!(
+        "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
+        "histogram", "p50", "p99", "p99.9", "max", "count"
+    ));
+    for tag in TAGS {
+        if let Some(p) = s.histograms.get(tag) {
+            out.push_str(&format!(
+                "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
+                tag, p.p50, p.p99, p.p999, p.max, p.count
+            ));
+        }
+    }
+    out
+}
+
+/// The publisher's final report, one line.
+pub fn publisher_line(s: &PublisherSummary) -> String {
+    format!(
+        "published {} samples in {} messages ({} pacing, {} Hz, batch {}); undelivered \
+         messages {}, send failures {}, late batches {} (max {:.1} µs late){}",
+        s.samples_published,
+        s.messages_published,
+        s.pacing,
+        s.rate_hz,
+        s.batch,
+        s.undelivered_messages,
+        s.send_failures,
+        s.late_batches,
+        s.max_late_ns as f64 / 1e3,
+        if s.stopped_by_signal {
+            "; stopped by signal"
+        } else {
+            ""
+        },
+    )
+}
+
+/// The compensator's final report, one line.
+pub fn compensator_line(s: &CompensatorSummary) -> String {
+    format!(
+        "compensated {} samples ({} messages) with {} on {}; raw samples lost before the \
+         compensator {} in {} gaps; undelivered corrected messages {}; flagged samples {}{}",
+        s.samples_published,
+        s.messages_received,
+        s.method,
+        s.isa,
+        s.raw_samples_lost,
+        s.raw_gaps,
+        s.undelivered_messages,
+        s.flagged_samples,
+        if s.stopped_by_signal {
+            "; stopped by signal"
+        } else {
+            ""
+        },
+    )
+}
+
 fn core_name(c: Option<usize>) -> String {
     c.map(|c| c.to_string()).unwrap_or_else(|| "any".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::Method;
+    use crate::pipeline::histograms::HistSet;
+    use crate::pipeline::run::ChainConfig;
+    use crate::pipeline::summary::MaxAbsError;
+    use crate::pipeline::WaitMode;
+    use std::path::Path;
+
+    fn chain(method: Method) -> ChainSummary {
+        let mut set = HistSet::new();
+        for v in [1_000u64, 2_000, 3_000, 4_000] {
+            set.record(crate::pipeline::histograms::E2E, v, 25);
+        }
+        set.record(crate::pipeline::histograms::KERNEL_PS, 250, 10);
+        let histograms = TAGS
+            .iter()
+            .zip(set.h.iter())
+            .map(|(t, h)| (t.to_string(), h.clone()))
+            .collect();
+        let p = Path::new("/x");
+        ChainSummary {
+            config: ChainConfig::new(p, "i", method, p, p),
+            monitor_wait: WaitMode::Yield,
+            publisher: PublisherSummary {
+                samples_published: 100,
+                ..Default::default()
+            },
+            compensator: CompensatorSummary {
+                isa: "avx2+fma".into(),
+                ..Default::default()
+            },
+            monitor: MonitorSummary {
+                samples_received: 97,
+                samples_lost: 3,
+                max_abs_error_vs_reference: MaxAbsError {
+                    gyro_rad_s: 1e-6,
+                    accel_m_s2: 2e-6,
+                },
+                ..Default::default()
+            },
+            histograms,
+            interrupted: false,
+            leftover_files: 0,
+            wall_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_run_report_has_every_key_of_contract_section_4() {
+        let outcome = RunOutcome {
+            chains: Method::ALL_COMPENSATING.iter().map(|&m| chain(m)).collect(),
+            stream_s: 1.0,
+            coeffs_origin: "test".into(),
+            wall_s: 3.0,
+        };
+        let j = run_json(&outcome, 3.0);
+        for m in ["direct", "inverse-per-sample", "inverse-cached"] {
+            let r = &j["methods"][m];
+            assert_eq!(r["samples_published"], 100);
+            assert_eq!(r["samples_received"], 97);
+            assert_eq!(r["samples_lost"], 3);
+            for k in ["p50", "p99", "max"] {
+                // 250 ps per sample.
+                assert_eq!(r["kernel_ns_per_sample"][k].as_f64(), Some(0.25), "{k}");
+            }
+            let lat = &r["latency_ns"];
+            assert_eq!(lat["p50"].as_u64(), Some(2_000));
+            assert!(lat["p99"].as_u64().unwrap() >= 3_999);
+            assert!(lat["p999"].is_u64() && lat["max"].is_u64());
+            let e = &r["max_abs_error_vs_reference"];
+            assert_eq!(e["gyro_rad_s"].as_f64(), Some(1e-6));
+            assert_eq!(e["accel_m_s2"].as_f64(), Some(2e-6));
+        }
+        let table = run_table(&outcome);
+        assert!(table.contains("inverse-per-sample"));
+        assert!(table
+            .lines()
+            .any(|l| l.starts_with("lost") && l.contains('3')));
+    }
 }
