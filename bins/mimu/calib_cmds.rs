@@ -8,7 +8,7 @@ use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateOptions};
 use mimu::procedure::Procedure;
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::truth_file;
-use mimu::simulate::turntable::{write_record, TurntableConfig, DEFAULT_LATITUDE_DEG};
+use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
 use std::fs::File;
@@ -198,18 +198,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
             None => "no Earth rate".to_string(),
         },
     ];
-    let mut file = mimu::atomic_file::AtomicFile::create(&a.output)
-        .with_context(|| format!("cannot create {}", a.output.display()))?;
-    write_record(
-        &truth,
-        &procedure,
-        &config,
-        a.seed,
-        file.writer(),
-        &comments,
-    )
-    .with_context(|| format!("cannot write {}", a.output.display()))?;
-    file.commit()
+    write_record_file(&a.output, &truth, &procedure, &config, a.seed, &comments)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     if let Some(p) = &a.write_truth {
         mimu::atomic_file::write_atomic(p, truth_file::to_toml(&truth).as_bytes())

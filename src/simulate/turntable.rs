@@ -12,6 +12,7 @@
 //! in the body frame (samples at `sample_rate_hz`, each point starting at angle 0).
 
 use super::truth::ImuTruth;
+use crate::atomic_file::AtomicFile;
 use crate::procedure::Procedure;
 use crate::record::{RecordWriter, Row};
 use crate::units::EARTH_RATE_DEG_S;
@@ -19,6 +20,7 @@ use nalgebra::{Rotation3, Unit, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use std::io::{self, Write};
+use std::path::Path;
 
 /// Where and how fast the turntable records.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -125,6 +127,22 @@ pub fn write_record<W: Write>(
     let mut w = RecordWriter::new(out, comments)?;
     simulate_rows(truth, procedure, config, seed, |row| w.write_row(row))?;
     Ok(w.into_inner())
+}
+
+/// Simulate the procedure into the record file `path`, atomically: the file is written
+/// beside it and renamed over it only when complete, so a failed run leaves an
+/// existing file as it was.
+pub fn write_record_file(
+    path: &Path,
+    truth: &ImuTruth,
+    procedure: &Procedure,
+    config: &TurntableConfig,
+    seed: u64,
+    comments: &[String],
+) -> io::Result<()> {
+    let mut file = AtomicFile::create(path)?;
+    write_record(truth, procedure, config, seed, file.writer(), comments)?;
+    file.commit()
 }
 
 #[cfg(test)]
