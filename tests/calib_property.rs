@@ -217,3 +217,27 @@ fn errors_fall_inside_three_sigma_in_the_large_majority_of_cases() {
         100.0 * fraction
     );
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Arbitrary text after a valid header never panics, and a refusal names a line
+    /// that exists.
+    #[test]
+    fn arbitrary_records_are_refused_with_a_line_never_a_panic(
+        lines in prop::collection::vec("[a-z0-9@#,.eE+\\- ]{0,60}", 0..8),
+    ) {
+        let mut text = format!("{}\n", mimu::record::HEADER);
+        for l in &lines {
+            text.push_str(l);
+            text.push('\n');
+        }
+        match mimu::estimate::calibrate_record(text.as_bytes(), &EstimateOptions::default()) {
+            Ok(cal) => prop_assert!(cal.coefficients().to_toml().is_ok()),
+            Err(mimu::estimate::EstimateError::Record(e)) => {
+                prop_assert!(e.line() >= 1 && e.line() as usize <= lines.len() + 1, "{e}");
+            }
+            Err(_) => {}
+        }
+    }
+}
