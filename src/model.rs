@@ -193,7 +193,9 @@ mod tests {
 
     fn sample_sensor() -> TraditionalModel {
         TraditionalModel {
-            s: Matrix3::new(1.01, 0.002, -0.008, -0.003, 0.99, 0.005, 0.004, -0.006, 1.005),
+            s: Matrix3::new(
+                1.01, 0.002, -0.008, -0.003, 0.99, 0.005, 0.004, -0.006, 1.005,
+            ),
             c: Vector3::new(0.5, -0.3, 0.2),
         }
     }

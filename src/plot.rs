@@ -153,7 +153,9 @@ pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
         }};
     }
     match (axes.x_log, axes.y_log) {
-        (true, true) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())),
+        (true, true) => {
+            draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()))
+        }
         (true, false) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)),
         (false, true) => draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())),
         (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1)),

@@ -4,9 +4,9 @@
 use clap::{Parser, Subcommand};
 
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
+mod bench_cmd;
 mod calib_cmds; // simulate, calibrate, verify
-mod pipeline_cmds; // publish, compensate, monitor, run
-mod bench_cmd; // bench
+mod pipeline_cmds; // publish, compensate, monitor, run // bench
 
 /// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
 /// real time over iceoryx2 shared memory.

@@ -42,7 +42,7 @@ fn triad_bits(v: [f32; 3], limit: &[f32; 3], saturated: u8, non_finite: u8) -> u
         sat |= v[k].abs() >= limit[k] && v[k].is_finite();
         bad |= !v[k].is_finite();
     }
-    (sat as u8) * saturated | (bad as u8) * non_finite
+    ((sat as u8) * saturated) | ((bad as u8) * non_finite)
 }
 
 /// Write the status bits of every sample of the batch into `status`
