@@ -91,10 +91,11 @@ mod tests {
                 SATURATED_GYRO,
                 NON_FINITE_GYRO,
                 NON_FINITE_ACCEL,
-                SATURATED_ACCEL
+                // −3600 on x is far beyond x's ±300 range; −50 g is accel full scale.
+                SATURATED_GYRO | SATURATED_ACCEL
             ]
         );
-        // -3600 on x is beyond x's ±300 range.
+        // 3600 is within z's range only up to full scale: at it, saturated.
         let gz2 = [0.0, 0.0, 0.0, 0.0, 3600.0];
         let input = TriadsIn {
             gyro: [&zeros, &zeros, &gz2],
