@@ -87,7 +87,7 @@ pub struct PublishArgs {
     /// Replay the raw columns of this turntable record (contracts.md §1) instead.
     #[arg(long)]
     replay: Option<PathBuf>,
-    /// How to keep the rate: auto (= yield), sleep, spin, yield.
+    /// How to keep the rate: auto (= sleep), sleep, spin, yield (see docs/pipeline.md).
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Wait for this many subscribers on the raw service before streaming.
@@ -129,7 +129,7 @@ pub struct MonitorArgs {
     coeffs: Option<PathBuf>,
     /// spin (busy-poll), event (block on the corrected event) or yield (poll with
     /// sched_yield).
-    #[arg(long, default_value = "yield")]
+    #[arg(long, default_value = "spin")]
     wait: WaitMode,
     /// Compare one batch in this many with the f64 reference (0: none).
     #[arg(long, default_value_t = 1)]
@@ -192,8 +192,9 @@ pub struct RunArgs {
     /// Compensator's wait: spin, event or yield.
     #[arg(long, default_value = "spin")]
     compensator_wait: WaitMode,
-    /// Monitor's wait: spin, event, yield, or auto (spin unless the publisher spins
-    /// on the monitor's core).
+    /// Monitor's wait: spin, event, yield, or auto (on the publisher's core: spin next
+    /// to a sleeping publisher, yield next to a yielding one, event next to a spinning
+    /// one).
     #[arg(long, default_value = "auto")]
     monitor_wait: String,
     /// Publisher pacing: auto, sleep, spin or yield.

@@ -87,7 +87,8 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let mut stream: u64 = 0;
     let mut expected: u64 = 0;
 
-    while !signals::stop_requested() {
+    let mut drain = signals::Drain::default();
+    while drain.keep_going() {
         let raw = match subscriber.receive() {
             Ok(Some(raw)) => raw,
             Ok(None) | Err(_) => {
@@ -113,7 +114,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             summary.end_of_stream_seen = true;
             forward_end_of_stream(&services, &publisher, &h);
             let _ = notifier.notify();
-            if cfg.exit_on_end {
+            if cfg.exit_on_end || signals::stop_requested() {
                 drop(raw);
                 // As the publisher: stay while subscribers may still read our batches.
                 let linger_end = clock::now_ns() + super::publisher::LINGER.as_nanos() as u64;

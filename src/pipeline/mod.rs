@@ -78,20 +78,22 @@ impl FromStr for WaitMode {
 /// How the publisher keeps its rate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Pacing {
-    /// The default: [`Pacing::Yield`].
+    /// The default: [`Pacing::Sleep`].
     Auto,
-    /// Sleep to each absolute deadline (`clock_nanosleep`, `CLOCK_MONOTONIC`). Leaves
-    /// the core idle, but on this VM handing the core back to the monitor after each
-    /// send costs ~8 µs (arming the timer and switching), which lands in the
-    /// end-to-end latency.
+    /// Sleep to each absolute deadline (`clock_nanosleep`, `CLOCK_MONOTONIC`, 1 ns
+    /// timer slack). A woken sleeper gets its core promptly even on a busy machine,
+    /// but on this VM going back to sleep after each send (arming the timer, switching
+    /// to the monitor) costs ~8 µs, which lands in the end-to-end latency.
     Sleep,
     /// Busy-wait to the deadline: the publisher then owns its core (the monitor on
     /// that core must block on events).
     Spin,
-    /// Wait for the deadline calling `sched_yield`: the yielding monitor on the same
-    /// core runs at once when a corrected batch comes, and the publisher runs at once
-    /// when its deadline comes. Measured here: e2e p50 ~2.3 µs against ~11 µs with
-    /// [`Pacing::Sleep`], and far fewer late batches.
+    /// Wait for the deadline calling `sched_yield`, next to a monitor that yields too:
+    /// each gets the core at once when it has work, and no timer is armed. Measured
+    /// here on a quiet machine: e2e p50 ~2.5 µs against ~10 µs with `Sleep`. On a
+    /// busy machine it is fragile: the scheduler (EEVDF) pushes a yielding task's
+    /// deadline back at every yield, so other CPU-bound work can starve the pair for
+    /// 100 ms and more, and samples are lost. Choose it for latency on a quiet host.
     Yield,
 }
 
@@ -109,7 +111,7 @@ impl Pacing {
     /// What `Auto` resolves to.
     pub fn resolved(self) -> Pacing {
         match self {
-            Pacing::Auto => Pacing::Yield,
+            Pacing::Auto => Pacing::Sleep,
             p => p,
         }
     }

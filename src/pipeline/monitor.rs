@@ -55,13 +55,13 @@ pub struct MonitorConfig {
 }
 
 impl MonitorConfig {
-    /// Defaults: poll with `sched_yield` on core 0 (which it shares with the publisher),
+    /// Defaults: busy-poll on core 0 (which it shares with the sleeping publisher),
     /// exit at the end, verify every batch, 1 s intervals.
     pub fn new(instance: &str, coeffs: Coefficients) -> Self {
         Self {
             instance: instance.to_string(),
             coeffs,
-            wait: WaitMode::Yield,
+            wait: WaitMode::Spin,
             core: Some(0),
             exit_on_end: true,
             verify_every: 1,
@@ -225,7 +225,8 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut batch_index: u64 = 0;
     let mut last_activity_ns = origin_ns;
 
-    'outer: while !signals::stop_requested() {
+    let mut drain = signals::Drain::default();
+    'outer: while drain.keep_going() {
         let mut busy = false;
         while let Ok(Some(c)) = corrected.receive() {
             let now = clock::now_ns();
@@ -250,7 +251,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                     s.stream_samples = Some(h.first_seq);
                     account(&mut s, &mut seq, h.first_seq, 0);
                 }
-                if cfg.exit_on_end {
+                if cfg.exit_on_end || signals::stop_requested() {
                     break 'outer;
                 }
                 continue;
@@ -337,6 +338,15 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                 }
                 None if cfg.wait == WaitMode::Yield => clock::yield_now(),
                 None => std::hint::spin_loop(),
+            }
+        }
+    }
+    if !s.end_of_stream_seen {
+        // Stopped before the corrected end marker came: account from the raw one.
+        if let Some((stream, total_samples)) = feed.end {
+            if stream == seq.stream {
+                s.stream_samples = Some(total_samples);
+                account(&mut s, &mut seq, total_samples, 0);
             }
         }
     }

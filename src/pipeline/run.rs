@@ -11,12 +11,12 @@
 //! children are asked to stop and their final reports are still collected.
 //!
 //! Core placement (2 vCPUs; two busy-pollers on one core stall for milliseconds):
-//! the compensator busy-polls alone on core 1; publisher and monitor share core 0,
-//! both waiting with `sched_yield` (the paced publisher until its deadline, the
-//! monitor between polls), so each gets the core the moment it has work. A publisher
-//! that never waits (unpaced, or `Pacing::Spin`) owns core 0, and the monitor then
-//! blocks on the corrected event instead ([`ChainConfig::monitor_wait`] `None` picks
-//! this automatically).
+//! the compensator busy-polls alone on core 1; publisher and monitor share core 0:
+//! the paced publisher sleeps to its deadlines and the monitor busy-polls (with
+//! `Pacing::Yield` both wait with `sched_yield` instead: lower latency on a quiet
+//! machine, fragile on a busy one). A publisher that never waits (unpaced, or
+//! `Pacing::Spin`) owns core 0, and the monitor then blocks on the corrected event
+//! ([`ChainConfig::monitor_wait`] `None` picks all this automatically).
 
 use super::histograms::{read_interval_log, HistLogError, Percentiles};
 use super::signals;

@@ -37,3 +37,28 @@ pub fn stop_requested() -> bool {
 pub fn request_stop() {
     STOP.store(true, Ordering::Relaxed);
 }
+
+/// How long a role keeps receiving after a stop request, so that the end-of-stream
+/// marker (which the publisher sends when it stops) still arrives and every sample in
+/// flight is accounted for.
+pub const DRAIN: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// The loop condition of a receiving role: true until a stop was requested and
+/// [`DRAIN`] has passed since (the role leaves earlier when it sees the end marker).
+#[derive(Debug, Default)]
+pub struct Drain {
+    since_ns: Option<u64>,
+}
+
+impl Drain {
+    /// Whether to go on.
+    #[inline]
+    pub fn keep_going(&mut self) -> bool {
+        if !stop_requested() {
+            return true;
+        }
+        let now = super::clock::now_ns();
+        let since = *self.since_ns.get_or_insert(now);
+        now.saturating_sub(since) < DRAIN.as_nanos() as u64
+    }
+}
