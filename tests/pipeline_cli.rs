@@ -161,6 +161,27 @@ fn bad_command_lines_are_refused_with_a_clear_message() {
             "--wait-subscribers",
             "0",
         ],
-        "line 1: expected the header",
+        "line 1",
+    );
+    // The contract refuses non-finite raw values unless asked to inject them.
+    let nan = dir.path().join("nan.csv");
+    std::fs::write(
+        &nan,
+        format!(
+            "{}\np,static,0,0,0,0,0,1,NaN,0,0,0,0,1\n",
+            mimu::pipeline::source::RECORD_HEADER
+        ),
+    )
+    .unwrap();
+    refused(
+        &[
+            "publish",
+            "--replay",
+            nan.to_str().unwrap(),
+            "--no-pin",
+            "--wait-subscribers",
+            "0",
+        ],
+        "line 2",
     );
 }

@@ -87,6 +87,10 @@ pub struct PublishArgs {
     /// Replay the raw columns of this turntable record (contracts.md §1) instead.
     #[arg(long)]
     replay: Option<PathBuf>,
+    /// With --replay: stream NaN and infinite values instead of refusing the record
+    /// (fault injection; the compensator flags them).
+    #[arg(long, requires = "replay")]
+    allow_non_finite: bool,
     /// How to keep the rate: auto (= sleep), sleep, spin, yield (see docs/pipeline.md).
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
@@ -262,6 +266,7 @@ fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
         (None, false) => Some(Duration::from_secs(10)),
     };
     cfg.source = match a.replay {
+        Some(p) if a.allow_non_finite => Source::ReplayLenient(p),
         Some(p) => Source::Replay(p),
         None => Source::Simulated { seed: a.seed },
     };

@@ -45,7 +45,7 @@ pub struct CompensatorConfig {
 #[derive(Debug, Error)]
 pub enum CompensateError {
     /// The coefficients do not give a kernel (a singular `s`).
-    #[error("coefficients: {0}")]
+    #[error("coefficients")]
     Model(#[from] ModelError),
     /// iceoryx2.
     #[error(transparent)]

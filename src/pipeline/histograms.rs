@@ -123,7 +123,7 @@ impl Percentiles {
 #[derive(Debug, Error)]
 pub enum HistLogError {
     /// File I/O.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The log.
         path: PathBuf,

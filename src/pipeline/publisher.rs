@@ -30,6 +30,9 @@ pub enum Source {
     /// The raw columns of a turntable record (contracts.md §1), played once in file
     /// order unless a sample count asks for more (then it loops).
     Replay(PathBuf),
+    /// As `Replay`, but NaN and ±inf values are streamed instead of refused (to
+    /// inject faults).
+    ReplayLenient(PathBuf),
 }
 
 /// Configuration of a publisher.
@@ -151,8 +154,12 @@ fn build_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishError
             let len = total.clamp(BATCH_CAPACITY as u64, MAX_TABLE as u64) as usize;
             Ok((SampleTable::simulated(len, cfg.rate_hz, *seed), u64::MAX))
         }
-        Source::Replay(path) => {
-            let table = SampleTable::from_record(path)?;
+        Source::Replay(path) | Source::ReplayLenient(path) => {
+            let table = if matches!(cfg.source, Source::Replay(_)) {
+                SampleTable::from_record(path)?
+            } else {
+                SampleTable::from_record_lenient(path)?
+            };
             let once = table.len() as u64;
             Ok((
                 table,

@@ -225,7 +225,7 @@ pub enum RunError {
     #[error("{0}")]
     Config(String),
     /// A file of the run could not be written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or directory.
         path: PathBuf,
@@ -236,7 +236,7 @@ pub enum RunError {
     #[error(transparent)]
     Coeffs(#[from] CoeffsError),
     /// A child could not be started.
-    #[error("cannot start the {role} ({exe}): {source}")]
+    #[error("cannot start the {role} ({exe})")]
     Spawn {
         /// Role.
         role: &'static str,
@@ -503,7 +503,8 @@ fn supervise(cfg: &ChainConfig, procs: &mut [Proc]) -> Result<(), RunError> {
         .duration
         .unwrap_or(Duration::ZERO)
         .max(Duration::from_secs_f64(
-            cfg.samples.unwrap_or(0) as f64 / cfg.rate_hz.max(1.0),
+            // Unpaced: assume at least 10^6 samples/s for the watchdog.
+            cfg.samples.unwrap_or(0) as f64 / if cfg.rate_hz > 0.0 { cfg.rate_hz } else { 1e6 },
         ));
     let deadline = Instant::now() + stream + cfg.grace;
     loop {

@@ -5,7 +5,11 @@
 //!   spinning-projectile trajectory, with the unit's noise, quantization and
 //!   saturation, from a seed: the same seed gives the same stream, bit for bit.
 //! - [`SampleTable::from_record`]: the raw columns `gx..az` of a turntable record
-//!   (contracts.md §1), for replay.
+//!   (contracts.md §1), for replay, read with [`crate::record::RecordReader`] (every
+//!   refusal of the contract, with its line and column).
+//! - [`SampleTable::parse_record`]: the same columns read leniently — NaN and ±inf
+//!   pass through — so that a replay can inject the faults the compensator must flag
+//!   (`mimu publish --replay FILE --allow-non-finite`).
 
 use crate::simulate::trajectory::ProjectileTrajectory;
 use crate::simulate::ImuTruth;
@@ -26,7 +30,7 @@ pub struct SampleTable {
 #[derive(Debug, Error)]
 pub enum SourceError {
     /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,
@@ -62,6 +66,14 @@ pub enum SourceError {
     /// The record has no samples.
     #[error("the record holds no samples")]
     Empty,
+    /// The record breaks contracts.md §1 (as `mimu calibrate` reads it).
+    #[error("{path}")]
+    Record {
+        /// The file.
+        path: String,
+        /// The reader's error, with line and column.
+        source: crate::record::RecordError,
+    },
 }
 
 /// The header line of a turntable record (contracts.md §1).
@@ -102,8 +114,40 @@ impl SampleTable {
         table
     }
 
-    /// The raw columns of a turntable record, in file order.
+    /// The raw columns of a turntable record, in file order, read as the contract
+    /// says (non-finite values are refused).
     pub fn from_record(path: &Path) -> Result<Self, SourceError> {
+        let file = std::fs::File::open(path).map_err(|source| SourceError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut reader =
+            crate::record::RecordReader::new(std::io::BufReader::with_capacity(1 << 18, file));
+        let mut table = Self {
+            gyro: Default::default(),
+            accel: Default::default(),
+        };
+        loop {
+            let row = reader.next_row().map_err(|source| SourceError::Record {
+                path: path.display().to_string(),
+                source,
+            })?;
+            let Some(row) = row else {
+                break;
+            };
+            for k in 0..3 {
+                table.gyro[k].push(row.gyro_raw[k] as f32);
+                table.accel[k].push(row.accel_raw[k] as f32);
+            }
+        }
+        if table.is_empty() {
+            return Err(SourceError::Empty);
+        }
+        Ok(table)
+    }
+
+    /// The raw columns of a record file read leniently ([`SampleTable::parse_record`]).
+    pub fn from_record_lenient(path: &Path) -> Result<Self, SourceError> {
         let text = std::fs::read_to_string(path).map_err(|source| SourceError::Io {
             path: path.display().to_string(),
             source,
@@ -111,7 +155,8 @@ impl SampleTable {
         Self::parse_record(&text)
     }
 
-    /// [`SampleTable::from_record`] on text.
+    /// The raw columns of a record's text, leniently: header and field count are
+    /// checked, numbers must parse, but NaN and ±inf are kept (fault injection).
     pub fn parse_record(text: &str) -> Result<Self, SourceError> {
         let mut table = Self {
             gyro: Default::default(),

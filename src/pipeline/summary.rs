@@ -161,7 +161,7 @@ pub struct MonitorSummary {
 #[derive(Debug, Error)]
 pub enum SummaryError {
     /// File I/O.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -169,7 +169,7 @@ pub enum SummaryError {
         source: std::io::Error,
     },
     /// Not the expected JSON.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Json {
         /// The file.
         path: PathBuf,
