@@ -129,3 +129,26 @@ fn an_unpaced_stream_may_drop_but_every_sample_is_accounted_for() {
         assert!(s.publisher.undelivered_messages + s.compensator.undelivered_messages > 0);
     }
 }
+
+#[test]
+fn the_monitor_waits_as_documented_for_each_placement() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = ChainConfig::new(
+        &exe(),
+        "x",
+        Method::Direct,
+        &dir.path().join("c.toml"),
+        dir.path(),
+    );
+    // Default: paced publisher sleeping on the monitor's core → the monitor spins.
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Spin);
+    c.pacing = Pacing::Yield;
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Yield);
+    c.pacing = Pacing::Auto;
+    c.rate_hz = 0.0;
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Event);
+    c.cores.monitor = Some(1);
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Spin);
+    c.monitor_wait = Some(WaitMode::Event);
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Event);
+}

@@ -126,19 +126,20 @@ impl ChainConfig {
         }
     }
 
-    /// The monitor's wait mode this chain uses: with `monitor_wait` `None`, on the
-    /// publisher's core `yield` (or `event` if the publisher never waits), on a core of
-    /// its own `spin`.
+    /// The monitor's wait mode this chain uses: with `monitor_wait` `None`, `spin`,
+    /// except on the publisher's core when the publisher never waits (`event`) or
+    /// yields (`yield`).
     pub fn effective_monitor_wait(&self) -> WaitMode {
         self.monitor_wait.unwrap_or_else(|| {
             let shared = self.cores.monitor.is_some() && self.cores.monitor == self.cores.publisher;
-            match (
-                shared,
-                self.pacing.publisher_spins(self.rate_hz, self.batch),
-            ) {
-                (true, true) => WaitMode::Event,
-                (true, false) => WaitMode::Yield,
-                (false, _) => WaitMode::Spin,
+            if !shared {
+                WaitMode::Spin
+            } else if self.pacing.publisher_spins(self.rate_hz, self.batch) {
+                WaitMode::Event
+            } else if self.pacing.resolved() == Pacing::Yield {
+                WaitMode::Yield
+            } else {
+                WaitMode::Spin
             }
         })
     }
