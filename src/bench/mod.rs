@@ -51,19 +51,19 @@ pub struct BenchConfig {
 #[derive(Debug, Error)]
 pub enum BenchError {
     /// The simulated calibration failed.
-    #[error("simulated calibration: {0}")]
+    #[error("simulated calibration")]
     Calibration(#[from] EstimateError),
     /// The coefficients could not be prepared or written.
     #[error("coefficients: {0}")]
     Coefficients(String),
     /// A pipeline chain failed.
-    #[error("pipeline: {0}")]
+    #[error("pipeline chain")]
     Pipeline(#[from] RunError),
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
     /// An output could not be written.
-    #[error("{path}: {source}")]
+    #[error("writing {path}")]
     Io {
         /// The file.
         path: PathBuf,
