@@ -204,6 +204,10 @@ pub struct RunArgs {
     /// Publisher pacing: auto, sleep, spin or yield.
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
+    /// Compare one batch in this many with the f64 reference (0: none); at very high
+    /// rates the monitor's f64 recomputation is the bottleneck.
+    #[arg(long, default_value_t = 1)]
+    verify_every: u64,
 }
 
 /// Run a pipeline subcommand.
@@ -361,6 +365,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<()> {
         compensator_wait: a.compensator_wait,
         monitor_wait,
         pacing: a.pacing,
+        verify_every: a.verify_every,
         out_dir: out_dir.clone(),
     };
     eprintln!(

@@ -78,7 +78,9 @@ impl FromStr for WaitMode {
 /// How the publisher keeps its rate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Pacing {
-    /// The default: [`Pacing::Sleep`].
+    /// The default: [`Pacing::Sleep`] when the batch period is at least
+    /// [`SLEEP_MIN_PERIOD_NS`], [`Pacing::Spin`] below (a sleep on this VM wakes tens
+    /// of µs late, so shorter periods could not be kept).
     Auto,
     /// Sleep to each absolute deadline (`clock_nanosleep`, `CLOCK_MONOTONIC`, 1 ns
     /// timer slack). A woken sleeper gets its core promptly even on a busy machine,
@@ -108,21 +110,28 @@ impl Pacing {
         }
     }
 
-    /// What `Auto` resolves to.
-    pub fn resolved(self) -> Pacing {
+    /// What the publisher does at `rate_hz` (> 0) with `batch` samples per message:
+    /// `Auto` resolved by the batch period.
+    pub fn resolved(self, rate_hz: f64, batch: usize) -> Pacing {
         match self {
+            Pacing::Auto if (batch as f64 * 1e9 / rate_hz) < SLEEP_MIN_PERIOD_NS as f64 => {
+                Pacing::Spin
+            }
             Pacing::Auto => Pacing::Sleep,
             p => p,
         }
     }
 
-    /// Whether a publisher at `rate_hz` (0: unpaced) never gives its core away: then
-    /// a monitor on the same core must block on events instead of polling. The batch
-    /// is not needed for the answer; it is kept for callers' convenience.
-    pub fn publisher_spins(self, rate_hz: f64, _batch: usize) -> bool {
-        rate_hz <= 0.0 || self.resolved() == Pacing::Spin
+    /// Whether a publisher at `rate_hz` (0: unpaced) with `batch` samples per message
+    /// never gives its core away: then a monitor on the same core must block on
+    /// events instead of polling.
+    pub fn publisher_spins(self, rate_hz: f64, batch: usize) -> bool {
+        rate_hz <= 0.0 || self.resolved(rate_hz, batch) == Pacing::Spin
     }
 }
+
+/// Shortest batch period for which [`Pacing::Auto`] sleeps, ns.
+pub const SLEEP_MIN_PERIOD_NS: u64 = 40_000;
 
 /// An unknown pacing mode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

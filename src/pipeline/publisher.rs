@@ -202,7 +202,11 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     }
 
     let stream_id = stream_id();
-    let pacing_mode = cfg.pacing.resolved();
+    let pacing_mode = if cfg.rate_hz > 0.0 {
+        cfg.pacing.resolved(cfg.rate_hz, cfg.batch)
+    } else {
+        Pacing::Spin
+    };
     let pacing = if cfg.rate_hz > 0.0 {
         pacing_mode.as_str()
     } else {
@@ -238,7 +242,9 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         } else {
             0
         };
-        if deadline >= end_ns || (cfg.rate_hz == 0.0 && clock::now_ns() >= end_ns) {
+        // The duration bounds the wall time too: a publisher behind its schedule
+        // stops at the end instead of publishing the rest late.
+        if deadline >= end_ns || clock::now_ns() >= end_ns {
             break;
         }
         if cfg.rate_hz > 0.0 {

@@ -136,7 +136,7 @@ impl ChainConfig {
                 WaitMode::Spin
             } else if self.pacing.publisher_spins(self.rate_hz, self.batch) {
                 WaitMode::Event
-            } else if self.pacing.resolved() == Pacing::Yield {
+            } else if self.pacing.resolved(self.rate_hz, self.batch) == Pacing::Yield {
                 WaitMode::Yield
             } else {
                 WaitMode::Spin
@@ -570,6 +570,8 @@ pub struct RunConfig {
     pub monitor_wait: Option<WaitMode>,
     /// Publisher pacing.
     pub pacing: Pacing,
+    /// Verify one batch in this many against the f64 reference (0: none).
+    pub verify_every: u64,
     /// Where files go.
     pub out_dir: PathBuf,
 }
@@ -633,6 +635,7 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         chain.compensator_wait = cfg.compensator_wait;
         chain.monitor_wait = cfg.monitor_wait;
         chain.pacing = cfg.pacing;
+        chain.verify_every = cfg.verify_every;
         chains.push(run_chain(&chain)?);
     }
     Ok(RunOutcome {
