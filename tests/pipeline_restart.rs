@@ -174,3 +174,78 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
     drop(services);
     assert_no_leftovers(&inst);
 }
+
+#[test]
+fn the_shared_memory_of_a_crashed_run_is_cleaned_up_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = instance("crash");
+    let _cleanup = Cleanup(inst.clone());
+    let coeffs = d.join("c.toml");
+    ImuTruth::default_unit()
+        .exact_coefficients()
+        .unwrap()
+        .write(&coeffs)
+        .unwrap();
+    let c = coeffs.to_str().unwrap();
+    let common = ["--instance", inst.as_str(), "--no-pin", "--quiet"];
+    let mut kids = vec![
+        Kid::spawn(
+            d,
+            "monitor",
+            &[&["monitor", "--coeffs", c, "--wait", "event"][..], &common].concat(),
+        ),
+        Kid::spawn(
+            d,
+            "compensator",
+            &[
+                &["compensate", "--coeffs", c, "--wait", "event"][..],
+                &common,
+            ]
+            .concat(),
+        ),
+    ];
+    let services = Services::open(&inst, "test").unwrap();
+    kids.push(Kid::spawn(
+        d,
+        "publisher",
+        &[
+            &["publish", "--rate-hz", "2000", "--duration", "60"][..],
+            &common,
+        ]
+        .concat(),
+    ));
+    wait_for_sequence(&services, 500);
+    drop(services);
+    // A crash: every process dies at once, nobody cleans up.
+    for k in kids.iter_mut() {
+        k.kill();
+    }
+    assert!(
+        !mimu::pipeline::service::leftover_files(&inst).is_empty(),
+        "a crash should leave files behind"
+    );
+    // The next run on the same instance starts cleanly and leaves nothing.
+    let mut chain = mimu::pipeline::run::ChainConfig::new(
+        &pipeline_common::exe(),
+        &inst,
+        mimu::kernel::Method::Direct,
+        &coeffs,
+        d,
+    );
+    chain.duration = None;
+    chain.samples = Some(1000);
+    chain.rate_hz = 2000.0;
+    chain.cores = mimu::pipeline::run::Cores {
+        publisher: None,
+        compensator: None,
+        monitor: None,
+    };
+    chain.compensator_wait = mimu::pipeline::WaitMode::Event;
+    chain.monitor_wait = Some(mimu::pipeline::WaitMode::Event);
+    let s = mimu::pipeline::run::run_chain(&chain).unwrap();
+    assert_eq!(s.samples_received(), 1000);
+    assert_eq!(s.samples_lost(), 0);
+    assert_eq!(s.leftover_files, 0);
+    assert_no_leftovers(&inst);
+}
