@@ -355,7 +355,7 @@ fn send_end_of_stream(
     loop {
         let wanted = services.raw_subscribers();
         if let Ok(sample) = publisher.loan_uninit() {
-            let mut sample = sample.write_payload_header_only(stream_id, total);
+            let mut sample = end_marker(sample, stream_id, total);
             sample.payload_mut().header.publish_ns = clock::now_ns();
             // A subscriber that already has the marker may get it again; the roles
             // ignore a repeated end marker.
@@ -370,35 +370,29 @@ fn send_end_of_stream(
     }
 }
 
-trait HeaderOnly {
-    type Init;
-    fn write_payload_header_only(self, stream_id: u64, total: u64) -> Self::Init;
-}
+type RawUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<
+    super::service::Ipc,
+    std::mem::MaybeUninit<RawBatch>,
+    (),
+>;
+type RawInit = iceoryx2::sample_mut::SampleMut<super::service::Ipc, RawBatch, ()>;
 
-impl HeaderOnly
-    for iceoryx2::sample_mut_uninit::SampleMutUninit<
-        super::service::Ipc,
-        std::mem::MaybeUninit<RawBatch>,
-        (),
-    >
-{
-    type Init = iceoryx2::sample_mut::SampleMut<super::service::Ipc, RawBatch, ()>;
-    fn write_payload_header_only(mut self, stream_id: u64, total: u64) -> Self::Init {
-        let b: *mut RawBatch = self.payload_mut().as_mut_ptr();
-        // SAFETY: as in `publish`: only the header is written; the arrays hold valid
-        // (initialised, any-bit-pattern) values and `count` 0 says none is used.
-        unsafe {
-            addr_of_mut!((*b).header).write(RawHeader {
-                first_seq: total,
-                publish_ns: 0,
-                count: 0,
-                flags: FLAG_END_OF_STREAM,
-                stream_id,
-                rate_hz: 0.0,
-                reserved: [0; 3],
-            });
-            self.assume_init()
-        }
+/// The end-of-stream marker in a loaned batch: header only, `count` 0.
+fn end_marker(mut sample: RawUninit, stream_id: u64, total: u64) -> RawInit {
+    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
+    // SAFETY: as in `publish`: only the header is written; the arrays hold valid
+    // (initialised, any-bit-pattern) values and `count` 0 says none is used.
+    unsafe {
+        addr_of_mut!((*b).header).write(RawHeader {
+            first_seq: total,
+            publish_ns: 0,
+            count: 0,
+            flags: FLAG_END_OF_STREAM,
+            stream_id,
+            rate_hz: 0.0,
+            reserved: [0; 3],
+        });
+        sample.assume_init()
     }
 }
 
