@@ -42,6 +42,72 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     };
 }
 
+/// A `CLOCK_MONOTONIC` timer file (timerfd) for absolute deadlines. Arming it and
+/// blocking on it are separate calls, so a publisher can arm the next deadline right
+/// after waking, before it publishes, and after the send only block: on this VM arming
+/// a timer costs microseconds (a trap to the hypervisor), and after the send it would
+/// delay the monitor that shares the core.
+#[derive(Debug)]
+pub struct DeadlineTimer {
+    fd: libc::c_int,
+}
+
+impl DeadlineTimer {
+    /// A new, unarmed timer.
+    pub fn new() -> std::io::Result<Self> {
+        // SAFETY: plain syscall; the result is checked.
+        let fd = unsafe { libc::timerfd_create(libc::CLOCK_MONOTONIC, libc::TFD_CLOEXEC) };
+        if fd < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        Ok(Self { fd })
+    }
+
+    /// Arm for the absolute time `deadline_ns` (`CLOCK_MONOTONIC`), replacing any
+    /// earlier deadline.
+    pub fn arm(&self, deadline_ns: u64) {
+        let spec = libc::itimerspec {
+            it_interval: libc::timespec {
+                tv_sec: 0,
+                tv_nsec: 0,
+            },
+            it_value: libc::timespec {
+                tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+                tv_nsec: (deadline_ns % 1_000_000_000).max(1) as libc::c_long,
+            },
+        };
+        // SAFETY: `fd` is our timerfd; `spec` is valid; the old value may be null.
+        unsafe {
+            libc::timerfd_settime(
+                self.fd,
+                libc::TFD_TIMER_ABSTIME,
+                &spec,
+                std::ptr::null_mut(),
+            )
+        };
+    }
+
+    /// Block until the armed deadline (at once if it has passed; early on a signal).
+    pub fn wait(&self) {
+        let mut expirations: u64 = 0;
+        // SAFETY: reads 8 bytes into a u64 from our timerfd.
+        unsafe {
+            libc::read(
+                self.fd,
+                &mut expirations as *mut u64 as *mut libc::c_void,
+                std::mem::size_of::<u64>(),
+            )
+        };
+    }
+}
+
+impl Drop for DeadlineTimer {
+    fn drop(&mut self) {
+        // SAFETY: closing our own descriptor once.
+        unsafe { libc::close(self.fd) };
+    }
+}
+
 /// Busy-wait until `deadline_ns` (`CLOCK_MONOTONIC`): for periods too short to sleep.
 #[inline]
 pub fn spin_until_ns(deadline_ns: u64) {

@@ -235,6 +235,9 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         .unwrap_or(u64::MAX);
     let mut seq: u64 = 0;
     let len = table.len() as u64;
+    let timer = clock::DeadlineTimer::new()
+        .map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
+    let mut armed: Option<u64> = None;
     while seq < limit && !signals::stop_requested() {
         let n = (cfg.batch as u64).min(limit - seq) as usize;
         let deadline = if cfg.rate_hz > 0.0 {
@@ -250,7 +253,23 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         if cfg.rate_hz > 0.0 {
             match pacing_mode {
                 Pacing::Spin => clock::spin_until_ns(deadline),
-                Pacing::Sleep => clock::sleep_until_ns(deadline),
+                Pacing::Sleep => {
+                    if armed != Some(deadline) {
+                        timer.arm(deadline);
+                    }
+                    timer.wait();
+                    if clock::now_ns() < deadline {
+                        clock::sleep_until_ns(deadline); // a signal woke us early
+                    }
+                    // Arm the next deadline now, so that after this batch's send the
+                    // publisher only blocks (see `DeadlineTimer`).
+                    let next = seq + n as u64;
+                    let next_n = (cfg.batch as u64).min(limit.saturating_sub(next)).max(1);
+                    let next_deadline =
+                        start_ns + ((next + next_n - 1) as f64 * ns_per_sample) as u64;
+                    timer.arm(next_deadline);
+                    armed = Some(next_deadline);
+                }
                 _ => clock::yield_until_ns(deadline),
             }
             if signals::stop_requested() {
