@@ -100,6 +100,10 @@ pub struct PublishArgs {
     /// Give up waiting for subscribers after this many seconds (default: wait).
     #[arg(long)]
     wait_timeout: Option<f64>,
+    /// Nice value to run at (negative values need CAP_SYS_NICE; refused silently and
+    /// reported); keeps the publisher on time next to a spinning monitor.
+    #[arg(long, default_value_t = mimu::pipeline::publisher::DEFAULT_NICE, allow_hyphen_values = true)]
+    nice: i32,
 }
 
 /// `mimu compensate`.
@@ -281,6 +285,7 @@ fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
         .map(|s| seconds("wait-timeout", s))
         .transpose()?;
     cfg.core = a.role.core(0);
+    cfg.nice = Some(a.nice);
     if !a.role.quiet && cfg.wait_subscribers > 0 {
         eprintln!(
             "publish: waiting for {} subscriber(s) on mimu/{}/raw …",

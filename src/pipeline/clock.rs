@@ -138,6 +138,18 @@ pub fn tighten_timer_slack() {
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
 }
 
+/// Set this process's nice value (lower = more CPU share and quicker wake-up
+/// preemption of a busy core); returns the value in effect afterwards (unchanged if
+/// the OS refused, e.g. without CAP_SYS_NICE for negative values).
+pub fn set_nice(nice: i32) -> i32 {
+    // SAFETY: setpriority/getpriority on our own process; errors are tolerated.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+        *libc::__errno_location() = 0;
+        libc::getpriority(libc::PRIO_PROCESS, 0)
+    }
+}
+
 /// Pinning to a CPU failed.
 #[derive(Debug, Error)]
 pub enum PinError {

@@ -59,6 +59,9 @@ pub struct PublisherConfig {
     pub core: Option<usize>,
     /// How to keep the rate.
     pub pacing: Pacing,
+    /// Nice value to run at (`None`: leave it). A sleeping publisher with a lower nice
+    /// value preempts the monitor it shares a core with as soon as its deadline comes.
+    pub nice: Option<i32>,
 }
 
 impl PublisherConfig {
@@ -76,6 +79,7 @@ impl PublisherConfig {
             wait_timeout: None,
             core: Some(0),
             pacing: Pacing::Auto,
+            nice: Some(DEFAULT_NICE),
         }
     }
 }
@@ -106,6 +110,10 @@ pub enum PublishError {
         waited_s: f64,
     },
 }
+
+/// The publisher's default nice value: on time at 10 kHz next to a spinning monitor
+/// (late batches here: ~1 000 of 30 000 at nice 0, ~300 at −10).
+pub const DEFAULT_NICE: i32 = -10;
 
 /// How long a publisher waits after its end marker for the subscribers to leave.
 pub const LINGER: Duration = Duration::from_secs(2);
@@ -181,6 +189,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         clock::pin_to_core(core)?;
     }
     clock::tighten_timer_slack();
+    let nice = cfg.nice.map(clock::set_nice);
     let (table, table_limit) = build_table(cfg)?;
     let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "publish")?;
@@ -224,6 +233,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         batch: cfg.batch,
         pacing: pacing.to_string(),
         core: cfg.core,
+        nice,
         ..Default::default()
     };
 

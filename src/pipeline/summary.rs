@@ -32,6 +32,9 @@ pub struct PublisherSummary {
     pub pacing: String,
     /// Core the publisher was pinned to.
     pub core: Option<usize>,
+    /// Nice value it ran at (`None`: not changed).
+    #[serde(default)]
+    pub nice: Option<i32>,
     /// First and last publish time, `CLOCK_MONOTONIC` ns.
     pub first_publish_ns: u64,
     /// See `first_publish_ns`.
