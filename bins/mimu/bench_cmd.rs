@@ -34,6 +34,9 @@ pub struct BenchArgs {
     /// Do not pin the processes to cores.
     #[arg(long)]
     no_pin: bool,
+    /// Measure the kernels only: no processes, no latency or throughput.
+    #[arg(long)]
+    kernels_only: bool,
 }
 
 pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
@@ -63,6 +66,7 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         latency_rate_hz: a.rate_hz,
         latency_batch: a.batch,
         seed: a.seed,
+        kernels_only: a.kernels_only,
     };
     let report = run(&cfg)?;
     print!("{}", report.table());

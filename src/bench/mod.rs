@@ -45,6 +45,8 @@ pub struct BenchConfig {
     pub latency_batch: usize,
     /// Seed of the simulated calibration whose coefficients the kernels use.
     pub seed: u64,
+    /// Measure the kernels only (no processes: no latency, no throughput).
+    pub kernels_only: bool,
 }
 
 /// Why the benchmark stopped.
@@ -107,8 +109,14 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.6 } else { 2.0 }),
         throughput_steps: if cfg.quick { 2 } else { 5 },
     };
-    let latency = pipeline_suite::latency(&plan)?;
-    let throughput = pipeline_suite::throughput(&plan)?;
+    let (latency, throughput) = if cfg.kernels_only {
+        (Vec::new(), Vec::new())
+    } else {
+        (
+            pipeline_suite::latency(&plan)?,
+            pipeline_suite::throughput(&plan)?,
+        )
+    };
 
     let mut report = BenchReport::new(
         cfg.quick,
@@ -121,6 +129,10 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
     );
     let kernel_png = cfg.out_dir.join("kernel_ns_per_sample.png");
     plots::kernel_sweep(&kernel_png, &report.kernel_sweep)?;
+    report.plots = vec![kernel_png.display().to_string()];
+    if cfg.kernels_only {
+        return Ok(report);
+    }
     let cdf_png = cfg.out_dir.join("latency_cdf.png");
     let cdfs: Vec<(String, Vec<(f64, f64)>)> = report
         .latency

@@ -104,7 +104,12 @@ impl<T: Lane, F: MulAdd> TriadMap<T> for AffineMap<'_, T, F> {
     #[inline(always)]
     fn map(&self, x: T, y: T, z: T) -> [T; 3] {
         let Affine { m, b } = self.0;
-        [0, 1, 2].map(|r| row::<T, F>(m, r, x, y, z, b[r]))
+        // Written out, not `[0, 1, 2].map(..)`: see the trait's note on closures.
+        [
+            row::<T, F>(m, 0, x, y, z, b[0]),
+            row::<T, F>(m, 1, x, y, z, b[1]),
+            row::<T, F>(m, 2, x, y, z, b[2]),
+        ]
     }
 }
 
@@ -116,7 +121,12 @@ impl<T: Lane, F: MulAdd> TriadMap<T> for InverseMap<'_, T, F> {
         let Forward { s, c } = self.0;
         let inv = invert3::<T, F>(std::hint::black_box(s));
         let (dx, dy, dz) = (x - c[0], y - c[1], z - c[2]);
-        [0, 1, 2].map(|r| row::<T, F>(&inv, r, dx, dy, dz, T::default()))
+        let zero = T::default();
+        [
+            row::<T, F>(&inv, 0, dx, dy, dz, zero),
+            row::<T, F>(&inv, 1, dx, dy, dz, zero),
+            row::<T, F>(&inv, 2, dx, dy, dz, zero),
+        ]
     }
 }
 
