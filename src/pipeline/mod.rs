@@ -82,20 +82,19 @@ pub enum Pacing {
     /// [`SLEEP_MIN_PERIOD_NS`], [`Pacing::Spin`] below (a sleep on this VM wakes tens
     /// of µs late, so shorter periods could not be kept).
     Auto,
-    /// Sleep to each absolute deadline (`clock_nanosleep`, `CLOCK_MONOTONIC`, 1 ns
-    /// timer slack). A woken sleeper gets its core promptly even on a busy machine,
-    /// but on this VM going back to sleep after each send (arming the timer, switching
-    /// to the monitor) costs ~8 µs, which lands in the end-to-end latency.
+    /// Sleep to each absolute deadline on a `CLOCK_MONOTONIC` timerfd (1 ns timer
+    /// slack), armed for the next deadline right after waking, so that after the send
+    /// the publisher only blocks (arming a timer costs microseconds on this VM). A
+    /// woken sleeper gets its core promptly even on a busy machine.
     Sleep,
     /// Busy-wait to the deadline: the publisher then owns its core (the monitor on
     /// that core must block on events).
     Spin,
     /// Wait for the deadline calling `sched_yield`, next to a monitor that yields too:
-    /// each gets the core at once when it has work, and no timer is armed. Measured
-    /// here on a quiet machine: e2e p50 ~2.5 µs against ~10 µs with `Sleep`. On a
-    /// busy machine it is fragile: the scheduler (EEVDF) pushes a yielding task's
-    /// deadline back at every yield, so other CPU-bound work can starve the pair for
-    /// 100 ms and more, and samples are lost. Choose it for latency on a quiet host.
+    /// each gets the core when it has work, and no timer is armed. Not better than
+    /// `Sleep` here, and fragile on a busy machine: the scheduler (EEVDF) pushes a
+    /// yielding task's deadline back at every yield, so other CPU-bound work can
+    /// starve the pair for 100 ms and more, and samples are lost.
     Yield,
 }
 
