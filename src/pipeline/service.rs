@@ -27,8 +27,10 @@ pub const SUBSCRIBER_BUFFER: usize = 1024;
 pub const MAX_BORROWED: usize = 40;
 /// Publishers per service: one, plus a restarted one while the dead one is cleaned up.
 pub const MAX_PUBLISHERS: usize = 3;
-/// Subscribers per service: compensator and monitor, plus restarts and extra clients.
-pub const MAX_SUBSCRIBERS: usize = 8;
+/// Subscribers per service: compensator and monitor, a restarted one while the dead
+/// one is cleaned up, and one extra client. (iceoryx2 preallocates every publisher's
+/// data segment for this many full queues: 4 × (1024 + 40) batches ≈ 140 MiB.)
+pub const MAX_SUBSCRIBERS: usize = 4;
 /// Nodes per service.
 pub const MAX_NODES: usize = 16;
 
@@ -90,11 +92,49 @@ pub fn config(instance: &str) -> Result<Config, IpcError> {
     Ok(config)
 }
 
+/// Bytes of shared memory one publisher's data segment takes (iceoryx2 preallocates
+/// `subscribers × (queue + borrowed) + loaned` samples).
+pub fn segment_bytes(payload: usize) -> u64 {
+    ((MAX_SUBSCRIBERS * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2) * payload) as u64
+}
+
+/// Shared memory a whole pipeline instance needs: the raw and the corrected segment.
+pub fn instance_shm_bytes() -> u64 {
+    segment_bytes(std::mem::size_of::<RawBatch>())
+        + segment_bytes(std::mem::size_of::<CorrectedBatch>())
+}
+
+/// Refuse to start when `/dev/shm` has less room than a segment needs: iceoryx2
+/// would create it anyway and the first write would die with SIGBUS.
+fn check_shm_room(need: u64) -> Result<(), IpcError> {
+    let path = c"/dev/shm";
+    // SAFETY: statvfs writes into the zeroed struct we own; the path is NUL-terminated.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    if unsafe { libc::statvfs(path.as_ptr(), &mut st) } != 0 {
+        return Ok(()); // no /dev/shm to check (not Linux-like); let iceoryx2 decide
+    }
+    let free = st.f_bavail as u64 * st.f_frsize as u64;
+    if free < need {
+        return Err(IpcError {
+            what: "not enough shared memory",
+            detail: format!(
+                "/dev/shm has {} MiB free, a pipeline instance needs about {} MiB \
+                 (in a container: --shm-size={}m)",
+                free >> 20,
+                need >> 20,
+                (need >> 20) * 2
+            ),
+        });
+    }
+    Ok(())
+}
+
 impl Services {
     /// Create this process's node (which removes the files of dead nodes of the
     /// instance, i.e. a crashed run's shared memory) and open or create the services.
     pub fn open(instance: &str, role: &str) -> Result<Self, IpcError> {
         wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
+        check_shm_room(segment_bytes(std::mem::size_of::<CorrectedBatch>()))?;
         let config = config(instance)?;
         let node_name =
             NodeName::new(&format!("mimu-{role}")).map_err(|e| IpcError::new("node name", e))?;
