@@ -145,10 +145,14 @@ fn the_monitor_waits_as_documented_for_each_placement() {
     c.pacing = Pacing::Yield;
     assert_eq!(c.effective_monitor_wait(), WaitMode::Yield);
     c.pacing = Pacing::Auto;
-    // Batch periods under 40 µs: the publisher spins, the monitor blocks.
+    // Batch periods under 40 µs: the publisher yields between batches, so does the
+    // monitor.
     c.rate_hz = 1e6;
     c.batch = 16;
+    assert_eq!(c.effective_monitor_wait(), WaitMode::Yield);
+    c.pacing = Pacing::Spin;
     assert_eq!(c.effective_monitor_wait(), WaitMode::Event);
+    c.pacing = Pacing::Auto;
     c.batch = 64;
     assert_eq!(c.effective_monitor_wait(), WaitMode::Spin);
     c.rate_hz = 0.0;

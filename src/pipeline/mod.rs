@@ -79,8 +79,10 @@ impl FromStr for WaitMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Pacing {
     /// The default: [`Pacing::Sleep`] when the batch period is at least
-    /// [`SLEEP_MIN_PERIOD_NS`], [`Pacing::Spin`] below (a sleep on this VM wakes tens
-    /// of µs late, so shorter periods could not be kept).
+    /// [`SLEEP_MIN_PERIOD_NS`]; below (a sleep on this VM wakes tens of µs late, so
+    /// such periods could not be kept) [`Pacing::Yield`], which leaves the time between
+    /// batches to the monitor on the same core (at 100 M samples/s in batches of
+    /// 1024 here: 3 % lost against 70 % with a spinning publisher).
     Auto,
     /// Sleep to each absolute deadline on a `CLOCK_MONOTONIC` timerfd (1 ns timer
     /// slack), armed for the next deadline right after waking, so that after the send
@@ -91,10 +93,11 @@ pub enum Pacing {
     /// that core must block on events).
     Spin,
     /// Wait for the deadline calling `sched_yield`, next to a monitor that yields too:
-    /// each gets the core when it has work, and no timer is armed. Not better than
-    /// `Sleep` here, and fragile on a busy machine: the scheduler (EEVDF) pushes a
-    /// yielding task's deadline back at every yield, so other CPU-bound work can
-    /// starve the pair for 100 ms and more, and samples are lost.
+    /// each gets the core when it has work, and no timer is armed. For short batch
+    /// periods (the throughput benchmark); at 10 kHz not better than `Sleep`, and
+    /// fragile on a busy machine: the scheduler (EEVDF) pushes a yielding task's
+    /// deadline back at every yield, so other CPU-bound work can starve the pair for
+    /// 100 ms and more, and samples are lost.
     Yield,
 }
 
@@ -114,7 +117,7 @@ impl Pacing {
     pub fn resolved(self, rate_hz: f64, batch: usize) -> Pacing {
         match self {
             Pacing::Auto if (batch as f64 * 1e9 / rate_hz) < SLEEP_MIN_PERIOD_NS as f64 => {
-                Pacing::Spin
+                Pacing::Yield
             }
             Pacing::Auto => Pacing::Sleep,
             p => p,

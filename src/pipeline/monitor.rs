@@ -279,12 +279,16 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
                     set.record(KERNEL_PS, h.compute_ns * 1000 / nn, 1);
                 }
             }
-            for i in 0..n {
-                let st = b.status[i];
-                s.status.saturated_gyro += (st & SATURATED_GYRO != 0) as u64;
-                s.status.saturated_accel += (st & SATURATED_ACCEL != 0) as u64;
-                s.status.non_finite_gyro += (st & NON_FINITE_GYRO != 0) as u64;
-                s.status.non_finite_accel += (st & NON_FINITE_ACCEL != 0) as u64;
+            // Almost every batch is clean: one OR over the bytes (vectorised), and the
+            // per-bit counts only when something is set.
+            let status = &b.status[..n];
+            if status.iter().fold(0u8, |acc, &x| acc | x) != 0 {
+                for &st in status {
+                    s.status.saturated_gyro += (st & SATURATED_GYRO != 0) as u64;
+                    s.status.saturated_accel += (st & SATURATED_ACCEL != 0) as u64;
+                    s.status.non_finite_gyro += (st & NON_FINITE_GYRO != 0) as u64;
+                    s.status.non_finite_accel += (st & NON_FINITE_ACCEL != 0) as u64;
+                }
             }
             if feed.enabled() {
                 let wanted = batch_index.is_multiple_of(cfg.verify_every);
