@@ -91,7 +91,7 @@ pub struct PublishArgs {
     /// (fault injection; the compensator flags them).
     #[arg(long, requires = "replay")]
     allow_non_finite: bool,
-    /// How to keep the rate: auto (= sleep), sleep, spin, yield (see docs/pipeline.md).
+    /// How to keep the rate: auto (= sleep), sleep, spin, yield, burst (see docs/pipeline.md).
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Wait for this many subscribers on the raw service before streaming.
@@ -205,7 +205,7 @@ pub struct RunArgs {
     /// one).
     #[arg(long, default_value = "auto")]
     monitor_wait: String,
-    /// Publisher pacing: auto, sleep, spin or yield.
+    /// Publisher pacing: auto, sleep, spin, yield or burst.
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Compare one batch in this many with the f64 reference (0: none); at very high

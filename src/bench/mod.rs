@@ -106,8 +106,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         latency_duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
         latency_rounds: if cfg.quick { 1 } else { 3 },
         throughput_batches: vec![1, 8, 64, 1024],
-        throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.6 } else { 2.0 }),
-        throughput_steps: if cfg.quick { 2 } else { 5 },
+        throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.5 } else { 2.0 }),
+        throughput_steps: if cfg.quick { 4 } else { 8 },
     };
     let (latency, throughput) = if cfg.kernels_only {
         (Vec::new(), Vec::new())

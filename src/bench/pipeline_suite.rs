@@ -5,6 +5,7 @@
 use crate::kernel::Method;
 use crate::pipeline::histograms::Percentiles;
 use crate::pipeline::run::{run_chain, ChainConfig, ChainSummary, Cores, RunError};
+use crate::pipeline::Pacing;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -185,6 +186,9 @@ fn trial(
     // Spot-check the output against the f64 reference without making the monitor the
     // bottleneck: about 1000 verified messages per second at most.
     cfg.verify_every = 1000;
+    // Short batch periods: wake at most every 40 µs and send what fell due (see
+    // `Pacing::Burst`); the monitor keeps polling next to the sleeping publisher.
+    cfg.pacing = Pacing::Burst;
     let s: ChainSummary = run_chain(&cfg)?;
     let span_ns = s
         .publisher
@@ -203,32 +207,31 @@ fn trial(
 }
 
 /// The highest rate sustained without loss for each batch size: an unpaced trial
-/// first (the publisher as fast as it can); if it lost samples, paced trials bisect
-/// between the last loss-free rate and the lossy one.
+/// first (the publisher as fast as it can); if it lost samples, paced trials halve the
+/// rate until one is loss-free, then bisect between it and the lowest lossy rate.
+/// A trial passes when nothing is lost and the publisher kept at least 97 % of the
+/// requested rate.
 pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
     let mut out = Vec::new();
     for &batch in &plan.throughput_batches {
         let mut trials = vec![trial(plan, batch, 0.0, 0)?];
-        let mut best: Option<&ThroughputTrial> = None;
-        let first = &trials[0];
-        if first.lost > 0 {
-            let (mut lo, mut hi) = (0.0f64, first.achieved_hz);
+        if trials[0].lost > 0 {
+            let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
             for step in 0..plan.throughput_steps {
-                let rate = if lo == 0.0 { hi / 2.0 } else { (lo + hi) / 2.0 };
+                let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
                 let t = trial(plan, batch, rate, step + 1)?;
                 if t.lost == 0 && t.achieved_hz >= 0.97 * rate {
-                    lo = rate;
+                    good = Some(rate);
                 } else {
-                    hi = rate;
+                    bad = rate;
                 }
                 trials.push(t);
             }
         }
-        for t in &trials {
-            if t.lost == 0 && best.is_none_or(|b| t.achieved_hz > b.achieved_hz) {
-                best = Some(t);
-            }
-        }
+        let best = trials
+            .iter()
+            .filter(|t| t.lost == 0)
+            .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz));
         let (sustained_hz, lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
         out.push(Throughput {
             batch,

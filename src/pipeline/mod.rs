@@ -99,6 +99,13 @@ pub enum Pacing {
     /// deadline back at every yield, so other CPU-bound work can starve the pair for
     /// 100 ms and more, and samples are lost.
     Yield,
+    /// Sleep on the timerfd, but never for less than [`SLEEP_MIN_PERIOD_NS`]: the
+    /// batches that fall due meanwhile go out back to back at the wake-up. No timer is
+    /// armed while behind schedule, so short batch periods are kept on average
+    /// without the publisher spinning or yielding; the monitor next to it keeps
+    /// polling. Latency then includes up to one sleep of queueing, so this is for
+    /// throughput, not for latency measurements.
+    Burst,
 }
 
 impl Pacing {
@@ -109,6 +116,7 @@ impl Pacing {
             Pacing::Sleep => "sleep",
             Pacing::Spin => "spin",
             Pacing::Yield => "yield",
+            Pacing::Burst => "burst",
         }
     }
 
@@ -137,7 +145,7 @@ pub const SLEEP_MIN_PERIOD_NS: u64 = 40_000;
 
 /// An unknown pacing mode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown pacing `{0}` (expected auto, sleep, spin or yield)")]
+#[error("unknown pacing `{0}` (expected auto, sleep, spin, yield or burst)")]
 pub struct ParsePacingError(pub String);
 
 impl FromStr for Pacing {
@@ -148,7 +156,33 @@ impl FromStr for Pacing {
             "sleep" => Ok(Pacing::Sleep),
             "spin" => Ok(Pacing::Spin),
             "yield" => Ok(Pacing::Yield),
+            "burst" => Ok(Pacing::Burst),
             _ => Err(ParsePacingError(s.to_string())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pacing_names_round_trip_and_auto_resolves_by_batch_period() {
+        for p in [
+            Pacing::Auto,
+            Pacing::Sleep,
+            Pacing::Spin,
+            Pacing::Yield,
+            Pacing::Burst,
+        ] {
+            assert_eq!(p.as_str().parse::<Pacing>(), Ok(p));
+        }
+        assert!("fast".parse::<Pacing>().is_err());
+        // 10 kHz, batch 1: a 100 µs period sleeps; 1 MHz, batch 1: 1 µs yields.
+        assert_eq!(Pacing::Auto.resolved(10_000.0, 1), Pacing::Sleep);
+        assert_eq!(Pacing::Auto.resolved(1e6, 1), Pacing::Yield);
+        // A bursting publisher sleeps: the monitor next to it may poll.
+        assert!(!Pacing::Burst.publisher_spins(1e6, 1));
+        assert!(Pacing::Burst.publisher_spins(0.0, 1));
     }
 }

@@ -280,6 +280,14 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
                     timer.arm(next_deadline);
                     armed = Some(next_deadline);
                 }
+                Pacing::Burst => {
+                    let now = clock::now_ns();
+                    if deadline > now {
+                        timer.arm(deadline.max(now + super::SLEEP_MIN_PERIOD_NS));
+                        armed = None;
+                        timer.wait();
+                    }
+                }
                 _ => clock::yield_until_ns(deadline),
             }
             if signals::stop_requested() {
