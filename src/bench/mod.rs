@@ -14,7 +14,6 @@ pub mod machine;
 pub mod pipeline_suite;
 pub mod plots;
 pub mod report;
-pub mod rss;
 
 use crate::estimate::{calibrate_simulated, EstimateError};
 use crate::pipeline::run::{Cores, RunError};

@@ -15,6 +15,7 @@
 pub mod clock;
 pub mod compensator;
 pub mod histograms;
+pub mod memory;
 pub mod monitor;
 pub mod publisher;
 pub mod report;

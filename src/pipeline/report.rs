@@ -2,6 +2,7 @@
 //! side-by-side table `mimu run` prints. Formatting only; nothing here prints.
 
 use super::histograms::TAGS;
+use super::memory::MemoryTrace;
 use super::run::{ChainSummary, RunOutcome};
 use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use serde_json::{json, Map, Value};
@@ -59,8 +60,31 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         },
         "interrupted": c.interrupted,
         "leftover_shm_files": c.leftover_files,
+        "memory_kib": memory_json(c),
         "wall_s": c.wall_s,
     })
+}
+
+/// Resident memory of each role: the warm reading, the last, the growth between them
+/// (total and anonymous) and the largest, KiB.
+fn memory_json(c: &ChainSummary) -> Value {
+    let mut roles = Map::new();
+    for (role, t) in &c.memory {
+        roles.insert(
+            role.clone(),
+            json!({
+                "warm": t.warm,
+                "warm_at_s": t.warm_at_s,
+                "last": t.last,
+                "last_at_s": t.last_at_s,
+                "max_rss_kib": t.max_rss_kib,
+                "rss_growth_kib": t.rss_growth_kib(),
+                "anon_growth_kib": t.anon_growth_kib(),
+                "readings": t.readings,
+            }),
+        );
+    }
+    Value::Object(roles)
 }
 
 /// The report of a run (contracts.md §4).
@@ -81,6 +105,19 @@ pub fn run_json(outcome: &RunOutcome, duration_s: f64) -> Value {
         "isa": first.map(|c| c.compensator.isa.clone()),
         "cpus": super::clock::core_count(),
     })
+}
+
+/// One value per role (publisher/compensator/monitor), `-` where not read.
+fn memory_cell(c: &ChainSummary, f: impl Fn(&MemoryTrace) -> Option<i64>, unit: f64) -> String {
+    ["publisher", "compensator", "monitor"]
+        .iter()
+        .map(|role| match c.memory.get(*role).and_then(&f) {
+            Some(v) if unit > 1.0 => format!("{:.0}", v as f64 / unit),
+            Some(v) => v.to_string(),
+            None => "-".into(),
+        })
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 fn us(ns: u64) -> String {
@@ -116,6 +153,8 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     row("max err / f32 ε·|terms|", &|c| {
         format!("{:.1}", c.monitor.max_error_f32_eps)
     });
+    row("RSS MiB pub/comp/mon", &|c| memory_cell(c, |t| Some(t.last.rss_kib as i64), 1024.0));
+    row("RSS growth KiB p/c/m", &|c| memory_cell(c, MemoryTrace::rss_growth_kib, 1.0));
     let name_w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
     let heads: Vec<&str> = chains.iter().map(|c| c.config.method.as_str()).collect();
     let col_w: Vec<usize> = (0..chains.len())
@@ -291,6 +330,7 @@ mod tests {
             interrupted: false,
             leftover_files: 0,
             wall_s: 1.0,
+            memory: Default::default(),
         }
     }
 

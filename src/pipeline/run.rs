@@ -19,6 +19,7 @@
 //! ([`ChainConfig::monitor_wait`] `None` picks all this automatically).
 
 use super::histograms::{read_interval_log, HistLogError, Percentiles};
+use super::memory::{self, MemoryTrace};
 use super::signals;
 use super::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary, SummaryError};
 use super::{clock, service, Pacing, WaitMode};
@@ -176,6 +177,9 @@ pub struct ChainSummary {
     pub leftover_files: usize,
     /// Wall time of the chain, s.
     pub wall_s: f64,
+    /// Resident memory of each role over the chain, sampled once a second
+    /// (`publisher`, `compensator`, `monitor`).
+    pub memory: BTreeMap<String, MemoryTrace>,
 }
 
 impl ChainSummary {
@@ -456,11 +460,12 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
     let started = Instant::now();
     let [(_, monitor_args), (_, compensator_args), (_, publisher_args)] = chain_commands(cfg);
     let mut procs: Vec<Proc> = Vec::with_capacity(3);
+    let mut memory = BTreeMap::new();
     let result = (|| {
         procs.push(spawn(cfg, "monitor", monitor_args)?);
         procs.push(spawn(cfg, "compensator", compensator_args)?);
         procs.push(spawn(cfg, "publisher", publisher_args)?);
-        supervise(cfg, &mut procs)
+        supervise(cfg, &mut procs, &mut memory)
     })();
     let interrupted = signals::stop_requested();
     if result.is_err() || interrupted {
@@ -495,11 +500,23 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
         interrupted,
         leftover_files: leftover.len(),
         wall_s: started.elapsed().as_secs_f64(),
+        memory,
     })
 }
 
-/// Watch the children until the publisher has finished and the others followed.
-fn supervise(cfg: &ChainConfig, procs: &mut [Proc]) -> Result<(), RunError> {
+/// How often the resident memory of the children is read.
+const MEMORY_PERIOD: Duration = Duration::from_secs(1);
+
+/// Watch the children until the publisher has finished and the others followed,
+/// reading their resident memory once a second.
+fn supervise(
+    cfg: &ChainConfig,
+    procs: &mut [Proc],
+    memory: &mut BTreeMap<String, MemoryTrace>,
+) -> Result<(), RunError> {
+    let started = Instant::now();
+    let warm_up_s = memory::warm_up_s(cfg.duration.map_or(10.0, |d| d.as_secs_f64()));
+    let mut next_reading = started + MEMORY_PERIOD;
     let stream = cfg
         .duration
         .unwrap_or(Duration::ZERO)
@@ -529,6 +546,19 @@ fn supervise(cfg: &ChainConfig, procs: &mut [Proc]) -> Result<(), RunError> {
         }
         if all_done {
             return Ok(());
+        }
+        if Instant::now() >= next_reading {
+            next_reading += MEMORY_PERIOD;
+            let at_s = started.elapsed().as_secs_f64();
+            for p in procs.iter_mut() {
+                if p.poll() {
+                    continue;
+                }
+                if let Some(r) = memory::read(p.child.id()) {
+                    let trace = memory.entry(p.role.to_string()).or_default();
+                    trace.push(at_s, warm_up_s, r);
+                }
+            }
         }
         if Instant::now() >= deadline {
             let role = procs
