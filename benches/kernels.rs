@@ -7,6 +7,7 @@
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mimu::bench::inputs::{raw_batch, SoaBatch};
 use mimu::kernel::reference::compensate_f64;
+use mimu::kernel::status::{flag_batch, RawLimits};
 use mimu::kernel::{Kernel, Lane, Method};
 use mimu::simulate::ImuTruth;
 use std::time::Duration;
@@ -75,7 +76,28 @@ fn bench_reference(c: &mut Criterion) {
     group.finish();
 }
 
+/// The compensator's second pass over each batch: the status bits (saturation,
+/// non-finite) of every sample.
+fn bench_status_flags(c: &mut Criterion) {
+    let limits = RawLimits::default_unit();
+    let mut group = c.benchmark_group("status_flags_f32");
+    group
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1))
+        .sample_size(20);
+    for &n in &SIZES[..4] {
+        let input: SoaBatch<f32> = raw_batch(n, 7);
+        let mut status = vec![0u8; n];
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_with_input(BenchmarkId::new("flag_batch", n), &n, |b, _| {
+            b.iter(|| flag_batch(&limits, &black_box(&input).as_in(), &mut status))
+        });
+    }
+    group.finish();
+}
+
 fn kernels(c: &mut Criterion) {
+    bench_status_flags(c);
     bench_lane::<f32>(c, "f32");
     bench_lane::<f64>(c, "f64");
     bench_reference(c);

@@ -71,7 +71,7 @@ fn check_all_builds(coeffs: &Coefficients, samples: &[[f64; 6]]) -> Result<(), T
     let raw32 = columns::<f32>(samples);
     let raw64 = columns::<f64>(samples);
     for method in ALL {
-        for isa in [Isa::Portable, Isa::Avx2Fma] {
+        for isa in [Isa::Portable, Isa::Avx2Fma, Isa::Avx512] {
             let k32 = Kernel::<f32>::with_isa(method, coeffs, isa).unwrap();
             let e32 = worst_relative_error(method, coeffs, &raw32, &run_kernel(&k32, &raw32));
             // f32 lanes: a few roundings of 2^-24 each, relative to the output size.

@@ -7,6 +7,8 @@ use super::{Prepared, TriadsIn, TriadsOut};
 /// The builds of the batch loops.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
+    /// AVX-512F with fused multiply-add: 16 f32 lanes (x86-64, detected at run time).
+    Avx512,
     /// AVX2 with fused multiply-add (x86-64, detected at run time).
     Avx2Fma,
     /// The target's baseline (SSE2 on x86-64), multiply and add separate.
@@ -16,7 +18,9 @@ pub enum Isa {
 impl Isa {
     /// The best build this CPU runs.
     pub fn detect() -> Isa {
-        if Isa::Avx2Fma.is_available() {
+        if Isa::Avx512.is_available() {
+            Isa::Avx512
+        } else if Isa::Avx2Fma.is_available() {
             Isa::Avx2Fma
         } else {
             Isa::Portable
@@ -29,14 +33,21 @@ impl Isa {
             Isa::Portable => true,
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2Fma => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                Isa::Avx2Fma.is_available()
+                    && is_x86_feature_detected!("avx512f")
+                    && is_x86_feature_detected!("avx512vl")
+            }
             #[cfg(not(target_arch = "x86_64"))]
-            Isa::Avx2Fma => false,
+            Isa::Avx2Fma | Isa::Avx512 => false,
         }
     }
 
     /// Name in reports.
     pub fn as_str(self) -> &'static str {
         match self {
+            Isa::Avx512 => "avx512f+fma",
             Isa::Avx2Fma => "avx2+fma",
             Isa::Portable => "portable",
         }
@@ -46,6 +57,14 @@ impl Isa {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn run_avx2_fma<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+    run_batch::<T, Fused>(p, input, output)
+}
+
+// 512-bit vectors: LLVM's generic tuning does not cap the width at 256 bits, so the
+// same loops use zmm registers here.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+fn run_avx512<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
     run_batch::<T, Fused>(p, input, output)
 }
 
@@ -66,6 +85,9 @@ pub(super) fn run<T: Lane>(
         // SAFETY: `Kernel` only holds `Avx2Fma` after `is_available` confirmed the CPU
         // has both features.
         Isa::Avx2Fma => unsafe { run_avx2_fma(p, input, output) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above, for AVX-512F, AVX-512VL, AVX2 and FMA.
+        Isa::Avx512 => unsafe { run_avx512(p, input, output) },
         _ => run_portable(p, input, output),
     }
 }

@@ -33,42 +33,131 @@ impl RawLimits {
     }
 }
 
-#[inline(always)]
-fn triad_bits(v: [f32; 3], limit: &[f32; 3], saturated: u8, non_finite: u8) -> u8 {
-    let mut sat = false;
-    let mut bad = false;
-    for k in 0..3 {
-        // NaN compares false against everything, so it is caught by !is_finite only.
-        sat |= v[k].abs() >= limit[k] && v[k].is_finite();
-        bad |= !v[k].is_finite();
+/// Bits of an f32 without its sign: ordered like the magnitudes (IEEE 754), and
+/// `>= INF_BITS` exactly for ±inf and NaN.
+const ABS_MASK: u32 = 0x7fff_ffff;
+const INF_BITS: u32 = 0x7f80_0000;
+
+/// A full-scale limit as magnitude bits: a sample saturates when its magnitude bits
+/// reach it. A limit ≤ 0 flags every finite value; a NaN or infinite limit none.
+fn limit_bits(limit: f32) -> u32 {
+    if limit <= 0.0 {
+        0
+    } else {
+        limit.to_bits() & ABS_MASK
     }
-    ((sat as u8) * saturated) | ((bad as u8) * non_finite)
+}
+
+/// `saturated` if a finite axis is at or beyond its limit, `non_finite` if an axis is
+/// NaN or ±inf (both can be set). Integer compares on the bits, so that the loop
+/// vectorises (float compares with NaN do not).
+#[inline(always)]
+fn triad_bits(v: [f32; 3], limit: &[u32; 3], saturated: u8, non_finite: u8) -> u8 {
+    let mut sat = 0u32;
+    let mut bad = 0u32;
+    for k in 0..3 {
+        let abs = v[k].to_bits() & ABS_MASK;
+        sat |= ((abs >= limit[k]) & (abs < INF_BITS)) as u32;
+        bad |= (abs >= INF_BITS) as u32;
+    }
+    (sat as u8) * saturated | (bad as u8) * non_finite
 }
 
 /// Write the status bits of every sample of the batch into `status`
 /// (`min(input.len(), status.len())` samples).
 pub fn flag_batch(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { flag_batch_avx2(limits, input, status) };
+    }
+    flag_batch_portable(limits, input, status)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn flag_batch_avx2(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
+    flag_batch_portable(limits, input, status)
+}
+
+#[inline(always)]
+fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
     let n = input.len().min(status.len());
-    let g = input.gyro.map(|s| &s[..n]);
-    let a = input.accel.map(|s| &s[..n]);
-    for (i, st) in status[..n].iter_mut().enumerate() {
-        *st = triad_bits(
-            [g[0][i], g[1][i], g[2][i]],
-            &limits.gyro,
-            SATURATED_GYRO,
-            NON_FINITE_GYRO,
-        ) | triad_bits(
-            [a[0][i], a[1][i], a[2][i]],
-            &limits.accel,
-            SATURATED_ACCEL,
-            NON_FINITE_ACCEL,
-        );
+    let gl = limits.gyro.map(limit_bits);
+    let al = limits.accel.map(limit_bits);
+    let [g0, g1, g2] = [
+        &input.gyro[0][..n],
+        &input.gyro[1][..n],
+        &input.gyro[2][..n],
+    ];
+    let [a0, a1, a2] = [
+        &input.accel[0][..n],
+        &input.accel[1][..n],
+        &input.accel[2][..n],
+    ];
+    let status = &mut status[..n];
+    for i in 0..n {
+        status[i] = triad_bits([g0[i], g1[i], g2[i]], &gl, SATURATED_GYRO, NON_FINITE_GYRO)
+            | triad_bits(
+                [a0[i], a1[i], a2[i]],
+                &al,
+                SATURATED_ACCEL,
+                NON_FINITE_ACCEL,
+            );
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The definition, in float compares: saturated when a finite axis has
+    /// `|v| >= limit`, non-finite when an axis is NaN or ±inf.
+    fn reference_bits(v: [f32; 3], limit: [f32; 3], saturated: u8, non_finite: u8) -> u8 {
+        let sat = (0..3).any(|k| v[k].is_finite() && v[k].abs() >= limit[k]);
+        let bad = v.iter().any(|x| !x.is_finite());
+        (sat as u8) * saturated | (bad as u8) * non_finite
+    }
+
+    fn special() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            -4000.0f32..4000.0,
+            Just(f32::NAN),
+            Just(-f32::NAN),
+            Just(f32::INFINITY),
+            Just(f32::NEG_INFINITY),
+            Just(300.0),
+            Just(-300.0),
+            Just(3600.0),
+            Just(50.0),
+            Just(-0.0),
+            Just(f32::MIN_POSITIVE / 4.0),
+            Just(f32::MAX),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn the_bit_tests_match_the_float_definition(
+            v in prop::collection::vec(prop::array::uniform6(special()), 1..70)
+        ) {
+            let limits = RawLimits::default_unit();
+            let col = |k: usize| v.iter().map(|s| s[k]).collect::<Vec<f32>>();
+            let cols: Vec<Vec<f32>> = (0..6).map(col).collect();
+            let input = TriadsIn {
+                gyro: [&cols[0], &cols[1], &cols[2]],
+                accel: [&cols[3], &cols[4], &cols[5]],
+            };
+            let mut st = vec![0xffu8; v.len()];
+            flag_batch(&limits, &input, &mut st);
+            for (i, s) in v.iter().enumerate() {
+                let want = reference_bits([s[0], s[1], s[2]], limits.gyro, SATURATED_GYRO, NON_FINITE_GYRO)
+                    | reference_bits([s[3], s[4], s[5]], limits.accel, SATURATED_ACCEL, NON_FINITE_ACCEL);
+                prop_assert_eq!(st[i], want, "sample {} = {:?}", i, s);
+            }
+        }
+    }
 
     #[test]
     fn flags_saturation_and_non_finite_per_triad() {

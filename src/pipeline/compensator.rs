@@ -63,6 +63,11 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     }
     enable_flush_to_zero();
     let timer = IntervalTimer::calibrate();
+    // Before any segment is mapped: every later mapping is faulted in at creation.
+    let memory = super::memory::lock_all();
+    if let Some(w) = memory.warning() {
+        eprintln!("{w}");
+    }
     let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "compensate")?;
     // Publisher before subscriber: once the publisher sees our subscription, the
@@ -75,6 +80,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         WaitMode::Spin | WaitMode::Yield => None,
     };
     let mut summary = CompensatorSummary {
+        memory_locked: memory.is_locked(),
         method: cfg.method.as_str().to_string(),
         isa: kernel.isa().to_string(),
         timer_source: timer.source().to_string(),

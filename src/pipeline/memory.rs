@@ -5,8 +5,85 @@
 //! leak grows here) and `RssShmem` (the iceoryx2 segments: grows while chunks of the
 //! pools are touched for the first time, then stays). "Growth" is measured from the
 //! reading at the end of a warm-up, so the first touches of the pools do not count.
+//!
+//! Each role locks its memory at start ([`lock_all`]) where it may: every page of
+//! every mapping, the iceoryx2 segments included, is faulted in and pinned before the
+//! stream starts. Resident memory is then at its bound from the first second (a long
+//! run shows it flat), and no first touch of a pool chunk costs a page fault on the
+//! hot path.
 
 use serde::Serialize;
+
+/// Whether a role's memory is locked ([`lock_all`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MemoryLock {
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded.
+    Locked,
+    /// Not attempted: the locked-memory limit (`RLIMIT_MEMLOCK`, KiB) is finite and the
+    /// process is not privileged; locking all future mappings under it would make
+    /// iceoryx2's segment mappings fail. `ulimit -l unlimited` (or `CAP_IPC_LOCK`)
+    /// allows it.
+    LimitTooLow(u64),
+    /// The OS refused (errno).
+    Refused(i32),
+    /// Not on this target.
+    Unsupported,
+}
+
+impl MemoryLock {
+    /// Whether memory is locked.
+    pub fn is_locked(self) -> bool {
+        self == MemoryLock::Locked
+    }
+
+    /// A line for a role's stderr when memory is not locked, `None` when it is.
+    pub fn warning(self) -> Option<String> {
+        match self {
+            MemoryLock::Locked => None,
+            MemoryLock::LimitTooLow(kib) => Some(format!(
+                "memory not locked: RLIMIT_MEMLOCK is {kib} KiB (`ulimit -l unlimited` or \
+                 CAP_IPC_LOCK allows it); resident memory grows as pool chunks are first used"
+            )),
+            MemoryLock::Refused(errno) => Some(format!(
+                "memory not locked: mlockall failed (errno {errno})"
+            )),
+            MemoryLock::Unsupported => Some("memory not locked: not supported here".into()),
+        }
+    }
+}
+
+/// Lock every current and future page of this process into memory, when the process
+/// is privileged or its locked-memory limit is unlimited.
+pub fn lock_all() -> MemoryLock {
+    #[cfg(target_os = "linux")]
+    {
+        let mut limit = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit and geteuid only read process state; `limit` is a valid
+        // out-pointer.
+        let (got, euid) = unsafe {
+            (
+                libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit),
+                libc::geteuid(),
+            )
+        };
+        if euid != 0 && !(got == 0 && limit.rlim_cur == libc::RLIM_INFINITY) {
+            return MemoryLock::LimitTooLow(limit.rlim_cur / 1024);
+        }
+        // SAFETY: mlockall changes only this process's paging.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+            MemoryLock::Locked
+        } else {
+            MemoryLock::Refused(std::io::Error::last_os_error().raw_os_error().unwrap_or(0))
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        MemoryLock::Unsupported
+    }
+}
 
 /// One reading of a process, KiB.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]

@@ -61,6 +61,11 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         "interrupted": c.interrupted,
         "leftover_shm_files": c.leftover_files,
         "memory_kib": memory_json(c),
+        "memory_locked": {
+            "publisher": c.publisher.memory_locked,
+            "compensator": c.compensator.memory_locked,
+            "monitor": c.monitor.memory_locked,
+        },
         "wall_s": c.wall_s,
     })
 }
@@ -153,8 +158,12 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     row("max err / f32 ε·|terms|", &|c| {
         format!("{:.1}", c.monitor.max_error_f32_eps)
     });
-    row("RSS MiB pub/comp/mon", &|c| memory_cell(c, |t| Some(t.last.rss_kib as i64), 1024.0));
-    row("RSS growth KiB p/c/m", &|c| memory_cell(c, MemoryTrace::rss_growth_kib, 1.0));
+    row("RSS MiB pub/comp/mon", &|c| {
+        memory_cell(c, |t| Some(t.last.rss_kib as i64), 1024.0)
+    });
+    row("RSS growth KiB p/c/m", &|c| {
+        memory_cell(c, MemoryTrace::rss_growth_kib, 1.0)
+    });
     let name_w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
     let heads: Vec<&str> = chains.iter().map(|c| c.config.method.as_str()).collect();
     let col_w: Vec<usize> = (0..chains.len())
@@ -185,7 +194,7 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             out,
             "{} Hz, batch {}, {:.1} s per method; kernel {} timed by {} (overhead {} ns subtracted); \
              cores: publisher {}, compensator {}, monitor {}; wait: compensator {}, monitor {}; \
-             coefficients: {}",
+             memory locked (p/c/m): {}; coefficients: {}",
             c.config.rate_hz,
             c.config.batch,
             outcome.stream_s,
@@ -197,6 +206,9 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             core_name(c.config.cores.monitor),
             c.compensator.wait,
             c.monitor_wait,
+            [c.publisher.memory_locked, c.compensator.memory_locked, c.monitor.memory_locked]
+                .map(|l| if l { "yes" } else { "no" })
+                .join("/"),
             outcome.coeffs_origin,
         );
     }

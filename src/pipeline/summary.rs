@@ -43,6 +43,9 @@ pub struct PublisherSummary {
     pub end_of_stream_delivered: bool,
     /// Whether a signal stopped the stream early.
     pub stopped_by_signal: bool,
+    /// Whether its memory was locked (see `memory::lock_all`).
+    #[serde(default)]
+    pub memory_locked: bool,
 }
 
 /// What the compensator did.
@@ -80,6 +83,9 @@ pub struct CompensatorSummary {
     pub end_of_stream_seen: bool,
     /// Whether a signal stopped it.
     pub stopped_by_signal: bool,
+    /// Whether its memory was locked (see `memory::lock_all`).
+    #[serde(default)]
+    pub memory_locked: bool,
 }
 
 /// Largest differences of the corrected output from the f64 recomputation.
@@ -158,6 +164,9 @@ pub struct MonitorSummary {
     pub end_of_stream_seen: bool,
     /// Whether a signal stopped it.
     pub stopped_by_signal: bool,
+    /// Whether its memory was locked (see `memory::lock_all`).
+    #[serde(default)]
+    pub memory_locked: bool,
 }
 
 /// Errors writing or reading a summary.
