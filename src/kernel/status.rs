@@ -60,7 +60,7 @@ fn triad_bits(v: [f32; 3], limit: &[u32; 3], saturated: u8, non_finite: u8) -> u
         sat |= ((abs >= limit[k]) & (abs < INF_BITS)) as u32;
         bad |= (abs >= INF_BITS) as u32;
     }
-    (sat as u8) * saturated | (bad as u8) * non_finite
+    ((sat as u8) * saturated) | ((bad as u8) * non_finite)
 }
 
 /// Write the status bits of every sample of the batch into `status`
@@ -117,7 +117,7 @@ mod tests {
     fn reference_bits(v: [f32; 3], limit: [f32; 3], saturated: u8, non_finite: u8) -> u8 {
         let sat = (0..3).any(|k| v[k].is_finite() && v[k].abs() >= limit[k]);
         let bad = v.iter().any(|x| !x.is_finite());
-        (sat as u8) * saturated | (bad as u8) * non_finite
+        ((sat as u8) * saturated) | ((bad as u8) * non_finite)
     }
 
     fn special() -> impl Strategy<Value = f32> {
