@@ -4,7 +4,7 @@
 
 use super::inputs::{raw_batch, SoaBatch};
 use crate::coeffs::Coefficients;
-use crate::kernel::{Kernel, Method};
+use crate::kernel::{Isa, Kernel, Method};
 use crate::model::ModelError;
 use serde::Serialize;
 use std::hint::black_box;
@@ -15,6 +15,9 @@ use std::time::Instant;
 pub enum Variant {
     /// A compensation kernel (f32 SoA, runtime-dispatched).
     Kernel(Method),
+    /// The direct kernel built for AVX2 + FMA, next to the dispatched one when the CPU
+    /// has a wider build (what the wider vectors buy).
+    DirectAvx2,
     /// Copy the same bytes in and out: the memory baseline.
     Memcpy,
 }
@@ -24,6 +27,7 @@ impl Variant {
     pub fn name(self) -> &'static str {
         match self {
             Variant::Kernel(m) => m.as_str(),
+            Variant::DirectAvx2 => "direct (avx2+fma)",
             Variant::Memcpy => "memcpy",
         }
     }
@@ -68,6 +72,9 @@ pub fn measure(
         .iter()
         .map(|v| match v {
             Variant::Kernel(m) => Kernel::<f32>::new(*m, coeffs).map(Some),
+            Variant::DirectAvx2 => {
+                Kernel::<f32>::with_isa(Method::Direct, coeffs, Isa::Avx2Fma).map(Some)
+            }
             Variant::Memcpy => Ok(None),
         })
         .collect::<Result<Vec<_>, _>>()?;

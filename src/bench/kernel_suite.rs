@@ -4,7 +4,7 @@
 
 use super::kernel_cost::{measure, Cost, CostPlan, Variant};
 use crate::coeffs::Coefficients;
-use crate::kernel::Method;
+use crate::kernel::{Isa, Method};
 use crate::model::ModelError;
 use serde::Serialize;
 
@@ -22,6 +22,16 @@ const ALL_VARIANTS: [Variant; 4] = [
     Variant::Kernel(Method::InverseCached),
     Variant::Memcpy,
 ];
+
+/// The variants measured: every method and memcpy, plus the direct kernel's AVX2 build
+/// when the dispatched build is wider.
+fn variants() -> Vec<Variant> {
+    let mut v = ALL_VARIANTS.to_vec();
+    if Isa::detect() == Isa::Avx512 {
+        v.insert(1, Variant::DirectAvx2);
+    }
+    v
+}
 
 /// Results of the kernel half.
 #[derive(Debug, Clone, Serialize)]
@@ -54,7 +64,7 @@ pub fn run(coeffs: &Coefficients, quick: bool) -> Result<KernelSuite, ModelError
             },
             samples_per_trial: if quick { 1 << 20 } else { 1 << 22 },
         };
-        sweep.extend(measure(coeffs, &ALL_VARIANTS, batch, plan)?);
+        sweep.extend(measure(coeffs, &variants(), batch, plan)?);
     }
     Ok(KernelSuite { sweep })
 }

@@ -115,6 +115,13 @@ impl BenchReport {
                 ),
             ),
             (
+                "direct_avx2_over_direct",
+                ratio(
+                    k("direct (avx2+fma)", IN_CACHE_BATCH),
+                    k("direct", IN_CACHE_BATCH),
+                ),
+            ),
+            (
                 "direct_over_memcpy_in_cache",
                 ratio(k("direct", IN_CACHE_BATCH), k("memcpy", IN_CACHE_BATCH)),
             ),
@@ -181,7 +188,13 @@ impl BenchReport {
             "batch 1024",
             format!("batch {} Mi", LARGE_BATCH >> 20)
         );
-        for v in ["direct", "inverse-per-sample", "inverse-cached", "memcpy"] {
+        let mut names: Vec<&str> = Vec::new();
+        for c in &self.kernel_sweep.sweep {
+            if !names.contains(&c.variant) {
+                names.push(c.variant);
+            }
+        }
+        for v in names {
             let cell = |b: usize| {
                 self.kernel_sweep
                     .median(v, b)

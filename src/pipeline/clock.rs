@@ -150,6 +150,18 @@ pub fn set_nice(nice: i32) -> i32 {
     }
 }
 
+/// Set the calling thread's nice value only (Linux: `setpriority` on the thread id);
+/// returns the value in effect afterwards.
+pub fn set_thread_nice(nice: i32) -> i32 {
+    // SAFETY: gettid, setpriority and getpriority on this thread; errors are tolerated.
+    unsafe {
+        let tid = libc::gettid() as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, nice);
+        *libc::__errno_location() = 0;
+        libc::getpriority(libc::PRIO_PROCESS, tid)
+    }
+}
+
 /// Pinning to a CPU failed.
 #[derive(Debug, Error)]
 pub enum PinError {

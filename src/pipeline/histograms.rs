@@ -157,6 +157,9 @@ struct Interval {
     length: Duration,
 }
 
+/// Nice value of the interval-log writer thread.
+pub const WRITER_NICE: i32 = 10;
+
 /// Writes interval histograms from a helper thread, so that serialising and file I/O
 /// stay off the hot path. Histogram sets circulate between the two threads: the hot
 /// path swaps its filled set for an empty one only if one is ready, never allocating.
@@ -250,6 +253,11 @@ fn write_loop(
         path: path.clone(),
         source,
     };
+    // Serialising and compressing an interval takes milliseconds; at the default
+    // weight this thread would take a third of the core from the polling monitor
+    // meanwhile (and at 10^8 samples/s its queue overflows). At nice 10 it gets ~10 %
+    // of what the monitor leaves, still far more than it needs per interval.
+    super::clock::set_thread_nice(WRITER_NICE);
     let mut out = std::io::BufWriter::new(file);
     let mut serializer = V2DeflateSerializer::new();
     let now = std::time::SystemTime::now();
