@@ -183,10 +183,14 @@ fn trial(
     cfg.rate_hz = rate_hz;
     cfg.batch = batch;
     cfg.duration = Some(plan.throughput_trial);
-    // Spot-check the output against the f64 reference without making the monitor the
-    // bottleneck: about 1000 verified messages per second at most.
-    cfg.verify_every = 1000;
-    // Short batch periods: wake at most every 40 µs and send what fell due (see
+    // The monitor counts and times every corrected batch but does not subscribe to the
+    // raw stream: at 10^8 samples/s, receiving it too (even to verify one batch in a
+    // thousand) takes the share of core 0 the monitor needs next to the publisher
+    // (measured here: 70 M samples/s lost 1–2 % with it, nothing without). The
+    // output is checked against the f64 reference in the latency chains of the same
+    // run, every batch.
+    cfg.verify_every = 0;
+    // Short batch periods: wake at most every 250 µs and send what fell due (see
     // `Pacing::Burst`); the monitor keeps polling next to the sleeping publisher.
     cfg.pacing = Pacing::Burst;
     let s: ChainSummary = run_chain(&cfg)?;

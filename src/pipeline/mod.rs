@@ -100,8 +100,10 @@ pub enum Pacing {
     /// deadline back at every yield, so other CPU-bound work can starve the pair for
     /// 100 ms and more, and samples are lost.
     Yield,
-    /// Sleep on the timerfd, but never for less than [`SLEEP_MIN_PERIOD_NS`]: the
-    /// batches that fall due meanwhile go out back to back at the wake-up. No timer is
+    /// Sleep on the timerfd, but never for less than [`BURST_PERIOD_NS`]: the
+    /// batches that fall due meanwhile go out back to back at the wake-up (each
+    /// wake-up preempts the monitor on the same core, and a context switch costs
+    /// microseconds here: fewer, larger bursts leave it more of the core). No timer is
     /// armed while behind schedule, so short batch periods are kept on average
     /// without the publisher spinning or yielding; the monitor next to it keeps
     /// polling. Latency then includes up to one sleep of queueing, so this is for
@@ -143,6 +145,11 @@ impl Pacing {
 
 /// Shortest batch period for which [`Pacing::Auto`] sleeps, ns.
 pub const SLEEP_MIN_PERIOD_NS: u64 = 40_000;
+
+/// Shortest sleep of [`Pacing::Burst`], ns: 250 µs, 25 batches of 1024 at 10⁸
+/// samples/s, well inside a subscriber's queue of
+/// [`service::SUBSCRIBER_BUFFER`] messages.
+pub const BURST_PERIOD_NS: u64 = 250_000;
 
 /// An unknown pacing mode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

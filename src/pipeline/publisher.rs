@@ -249,6 +249,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         .duration
         .map(|d| start_ns.saturating_add(d.as_nanos() as u64))
         .unwrap_or(u64::MAX);
+    let clock_of_samples = SampleClock::new(start_ns, cfg.rate_hz.max(1.0));
     let mut seq: u64 = 0;
     let len = table.len() as u64;
     let timer = clock::DeadlineTimer::new()
@@ -257,7 +258,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     while seq < limit && !signals::stop_requested() {
         let n = (cfg.batch as u64).min(limit - seq) as usize;
         let deadline = if cfg.rate_hz > 0.0 {
-            start_ns + ((seq + n as u64 - 1) as f64 * ns_per_sample) as u64
+            clock_of_samples.at(seq + n as u64 - 1)
         } else {
             0
         };
@@ -281,15 +282,14 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
                     // publisher only blocks (see `DeadlineTimer`).
                     let next = seq + n as u64;
                     let next_n = (cfg.batch as u64).min(limit.saturating_sub(next)).max(1);
-                    let next_deadline =
-                        start_ns + ((next + next_n - 1) as f64 * ns_per_sample) as u64;
+                    let next_deadline = clock_of_samples.at(next + next_n - 1);
                     timer.arm(next_deadline);
                     armed = Some(next_deadline);
                 }
                 Pacing::Burst => {
                     let now = clock::now_ns();
                     if deadline > now {
-                        timer.arm(deadline.max(now + super::SLEEP_MIN_PERIOD_NS));
+                        timer.arm(deadline.max(now + super::BURST_PERIOD_NS));
                         armed = None;
                         timer.wait();
                     }
@@ -313,14 +313,11 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         // the OS zero-fills the shared memory and it is only ever written with such
         // values.
         unsafe {
-            let times = addr_of_mut!((*b).sample_ns) as *mut u64;
-            for i in 0..n {
-                let t = if cfg.rate_hz > 0.0 {
-                    start_ns + ((seq + i as u64) as f64 * ns_per_sample) as u64
-                } else {
-                    fill_ns
-                };
-                times.add(i).write(t);
+            let times = std::slice::from_raw_parts_mut(addr_of_mut!((*b).sample_ns) as *mut u64, n);
+            if cfg.rate_hz > 0.0 {
+                clock_of_samples.fill(seq, times);
+            } else {
+                times.fill(fill_ns);
             }
             let first = (seq % len) as usize;
             let head = n.min(table.len() - first);
@@ -386,6 +383,49 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     Ok(summary)
 }
 
+/// The sampling time of every sample of a paced stream: sample `k` is due at
+/// `start + k · period`, in 32.32 fixed point so that a whole batch is filled with
+/// integer multiplies and adds (a float-to-integer conversion per sample cost as much
+/// as copying the sample).
+#[derive(Debug, Clone, Copy)]
+pub struct SampleClock {
+    start_ns: u64,
+    /// Period, ns × 2³².
+    period_fp: u64,
+}
+
+impl SampleClock {
+    /// Samples at `rate_hz` (≥ 1, as [`validate`] checks) from `start_ns`.
+    pub fn new(start_ns: u64, rate_hz: f64) -> Self {
+        let period_fp = (1e9 / rate_hz * 4_294_967_296.0).round() as u64;
+        Self {
+            start_ns,
+            period_fp,
+        }
+    }
+
+    /// Sampling time of sample `k`, ns.
+    pub fn at(&self, k: u64) -> u64 {
+        self.start_ns + ((k as u128 * self.period_fp as u128) >> 32) as u64
+    }
+
+    /// `out[i] = self.at(k0 + i)`: the integer part of the period times `i` plus the
+    /// carry of the fractional parts.
+    pub fn fill(&self, k0: u64, out: &mut [u64]) {
+        let first = k0 as u128 * self.period_fp as u128;
+        let base = self.start_ns + (first >> 32) as u64;
+        let frac0 = (first as u64) & 0xffff_ffff;
+        // A period of at most 1 s (rate ≥ 1 Hz) and its fraction are 32-bit numbers,
+        // as is a batch index: the products vectorise as 32×32→64-bit multiplies.
+        let step_int = (self.period_fp >> 32) as u32 as u64;
+        let step_frac = (self.period_fp & 0xffff_ffff) as u32 as u64;
+        for (i, t) in out.iter_mut().enumerate() {
+            let i = i as u32 as u64;
+            *t = base + i * step_int + ((frac0 + i * step_frac) >> 32);
+        }
+    }
+}
+
 /// Send the end marker until every current subscriber has it (a full queue refuses
 /// it like any message) or 2 s pass.
 fn send_end_of_stream(
@@ -447,4 +487,47 @@ fn stream_id() -> u64 {
     x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
     x ^= x >> 33;
     x.max(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn sample_clock_fills_what_it_computes_one_by_one(
+            start in 0u64..1 << 50,
+            rate_hz in 1.0f64..1e9,
+            k0 in 0u64..1_000_000_000,
+            len in 1usize..1100,
+        ) {
+            let clock = SampleClock::new(start, rate_hz);
+            let mut out = vec![0u64; len];
+            clock.fill(k0, &mut out);
+            for (i, &t) in out.iter().enumerate() {
+                prop_assert_eq!(t, clock.at(k0 + i as u64));
+            }
+            // The sampling times are the nominal ones to within a nanosecond (plus
+            // the period's rounding to 2^-32 ns, and f64's own in the comparison).
+            let k = k0 + len as u64 - 1;
+            let nominal = start as f64 + k as f64 * 1e9 / rate_hz;
+            let err = (clock.at(k) as f64 - nominal).abs();
+            prop_assert!(err <= 1.0 + nominal * 1e-15 + k as f64 * 2.4e-10,
+                "k {} rate {} err {}", k, rate_hz, err);
+        }
+    }
+
+    #[test]
+    fn sample_clock_keeps_exact_periods() {
+        let c = SampleClock::new(1000, 10_000.0);
+        let mut out = [0u64; 4];
+        c.fill(3, &mut out);
+        assert_eq!(out, [301_000, 401_000, 501_000, 601_000]);
+        // 3 Hz: 333 333 333.33… ns, the fractions carry; the period's rounding
+        // (2^-32 ns) may leave a time 1 ns short.
+        let c = SampleClock::new(0, 3.0);
+        assert_eq!([c.at(1), c.at(2)], [333_333_333, 666_666_666]);
+        assert!((999_999_999..=1_000_000_000).contains(&c.at(3)));
+    }
 }
