@@ -107,6 +107,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         throughput_batches: vec![1, 8, 64, 1024],
         throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.5 } else { 2.0 }),
         throughput_steps: if cfg.quick { 4 } else { 8 },
+        throughput_confirm: (!cfg.quick).then(|| Duration::from_secs(10)),
     };
     let (latency, throughput) = if cfg.kernels_only {
         (Vec::new(), Vec::new())

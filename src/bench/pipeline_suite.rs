@@ -38,6 +38,8 @@ pub struct PipelinePlan {
     pub throughput_trial: Duration,
     /// Paced trials after the unpaced one, per batch size.
     pub throughput_steps: usize,
+    /// Length of the confirmation trial at the rate found (`None`: no confirmation).
+    pub throughput_confirm: Option<Duration>,
 }
 
 /// One chain's latency over all rounds.
@@ -88,6 +90,9 @@ pub struct Throughput {
     pub lost: u64,
     /// Every trial, in order.
     pub trials: Vec<ThroughputTrial>,
+    /// A longer trial at `sustained_hz` after the search (one short loss-free trial
+    /// can be luck on a noisy machine).
+    pub confirmation: Option<ThroughputTrial>,
 }
 
 fn chain(plan: &PipelinePlan, name: &str, method: Method) -> ChainConfig {
@@ -178,11 +183,12 @@ fn trial(
     batch: usize,
     rate_hz: f64,
     n: usize,
+    duration: Duration,
 ) -> Result<ThroughputTrial, RunError> {
     let mut cfg = chain(plan, &format!("tp-{batch}-{n}"), Method::Direct);
     cfg.rate_hz = rate_hz;
     cfg.batch = batch;
-    cfg.duration = Some(plan.throughput_trial);
+    cfg.duration = Some(duration);
     // The monitor counts and times every corrected batch but does not subscribe to the
     // raw stream: at 10^8 samples/s, receiving it too (even to verify one batch in a
     // thousand) takes the share of core 0 the monitor needs next to the publisher
@@ -218,12 +224,13 @@ fn trial(
 pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
     let mut out = Vec::new();
     for &batch in &plan.throughput_batches {
-        let mut trials = vec![trial(plan, batch, 0.0, 0)?];
+        let short = plan.throughput_trial;
+        let mut trials = vec![trial(plan, batch, 0.0, 0, short)?];
         if trials[0].lost > 0 {
             let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
             for step in 0..plan.throughput_steps {
                 let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
-                let t = trial(plan, batch, rate, step + 1)?;
+                let t = trial(plan, batch, rate, step + 1, short)?;
                 if t.lost == 0 && t.achieved_hz >= 0.97 * rate {
                     good = Some(rate);
                 } else {
@@ -237,11 +244,19 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
             .filter(|t| t.lost == 0)
             .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz));
         let (sustained_hz, lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
+        let requested = best.map_or(0.0, |b| b.requested_hz);
+        let confirmation = match plan.throughput_confirm {
+            // Confirm the paced rate that passed (an unpaced pass needs no confirming
+            // rate: it already ran as fast as it could).
+            Some(d) if requested > 0.0 => Some(trial(plan, batch, requested, 99, d)?),
+            _ => None,
+        };
         out.push(Throughput {
             batch,
             sustained_hz,
             lost,
             trials,
+            confirmation,
         });
     }
     Ok(out)

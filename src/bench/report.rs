@@ -238,17 +238,26 @@ impl BenchReport {
         let _ = writeln!(s, "\nthroughput, direct, highest rate without loss");
         let _ = writeln!(
             s,
-            "{:<8} {:>16} {:>6} {:>8}",
-            "batch", "samples/s", "lost", "trials"
+            "{:<8} {:>16} {:>6} {:>8}   {}",
+            "batch", "samples/s", "lost", "trials", "confirmation (same rate, longer)"
         );
         for t in &self.throughput {
+            let confirmation = t.confirmation.as_ref().map_or("-".to_string(), |c| {
+                format!(
+                    "{:.0} samples/s over {:.0} s: lost {}",
+                    c.achieved_hz,
+                    c.published as f64 / c.achieved_hz.max(1.0),
+                    c.lost
+                )
+            });
             let _ = writeln!(
                 s,
-                "{:<8} {:>16.0} {:>6} {:>8}",
+                "{:<8} {:>16.0} {:>6} {:>8}   {}",
                 t.batch,
                 t.sustained_hz,
                 t.lost,
-                t.trials.len()
+                t.trials.len(),
+                confirmation
             );
         }
         let _ = writeln!(s, "\nratios");
