@@ -21,13 +21,23 @@ const METHODS: [Method; 3] = [
     Method::InverseCached,
 ];
 
-fn bench_lane<T: Lane>(c: &mut Criterion, lane: &str) {
-    let coeffs = ImuTruth::default_unit().exact_coefficients().unwrap();
-    let mut group = c.benchmark_group(format!("kernel_{lane}"));
+/// A group with short warm-up and measurement: many sizes × variants, each stable
+/// within a second.
+fn short_group(
+    c: &mut Criterion,
+    name: impl Into<String>,
+) -> criterion::BenchmarkGroup<'_, criterion::measurement::WallTime> {
+    let mut group = c.benchmark_group(name);
     group
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_secs(1))
         .sample_size(20);
+    group
+}
+
+fn bench_lane<T: Lane>(c: &mut Criterion, lane: &str) {
+    let coeffs = ImuTruth::default_unit().exact_coefficients().unwrap();
+    let mut group = short_group(c, format!("kernel_{lane}"));
     for &n in &SIZES {
         let input: SoaBatch<T> = raw_batch(n, 7);
         let mut output = SoaBatch::<T>::zeroed(n);
@@ -51,11 +61,7 @@ fn bench_lane<T: Lane>(c: &mut Criterion, lane: &str) {
 
 fn bench_reference(c: &mut Criterion) {
     let coeffs = ImuTruth::default_unit().exact_coefficients().unwrap();
-    let mut group = c.benchmark_group("kernel_reference_f64");
-    group
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-        .sample_size(20);
+    let mut group = short_group(c, "kernel_reference_f64");
     for &n in &SIZES[..4] {
         let input: SoaBatch<f64> = raw_batch(n, 7);
         let mut output = SoaBatch::<f64>::zeroed(n);
@@ -80,11 +86,7 @@ fn bench_reference(c: &mut Criterion) {
 /// non-finite) of every sample.
 fn bench_status_flags(c: &mut Criterion) {
     let limits = RawLimits::default_unit();
-    let mut group = c.benchmark_group("status_flags_f32");
-    group
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-        .sample_size(20);
+    let mut group = short_group(c, "status_flags_f32");
     for &n in &SIZES[..4] {
         let input: SoaBatch<f32> = raw_batch(n, 7);
         let mut status = vec![0u8; n];

@@ -176,6 +176,69 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
 }
 
 #[test]
+fn a_publisher_held_up_catches_up_in_paced_bursts_and_accounts_for_every_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = instance("held");
+    let _cleanup = Cleanup(inst.clone());
+    let summary_path = dir.path().join("pub.json");
+    let services = Services::open(&inst, "test").unwrap();
+    let reader = services.raw_subscriber().unwrap();
+    let mut publisher = Kid::spawn(
+        dir.path(),
+        "publisher",
+        &[
+            "publish",
+            "--instance",
+            &inst,
+            "--rate-hz",
+            "10000",
+            "--samples",
+            "12000",
+            "--wait-subscribers",
+            "1",
+            "--wait-timeout",
+            "30",
+            "--no-pin",
+            "--quiet",
+            "--summary",
+            summary_path.to_str().unwrap(),
+        ],
+    );
+    let watchdog = Instant::now() + Duration::from_secs(60);
+    let (mut received, mut held) = (0u64, false);
+    'stream: loop {
+        while let Ok(Some(s)) = reader.receive() {
+            let h = s.payload().header;
+            if h.flags & mimu::wire::FLAG_END_OF_STREAM != 0 {
+                break 'stream;
+            }
+            received += h.count as u64;
+            if received >= 2_000 && !held {
+                // Hold the publisher up for 3 000 sample periods (3× a queue).
+                held = true;
+                publisher.signal(libc::SIGSTOP);
+                std::thread::sleep(Duration::from_millis(300));
+                publisher.signal(libc::SIGCONT);
+            }
+        }
+        assert!(Instant::now() < watchdog, "the stream never ended");
+        std::thread::sleep(Duration::from_micros(50));
+    }
+    publisher.wait_ok(Duration::from_secs(30));
+    drop(reader);
+    drop(services);
+    let p: PublisherSummary = summary::read(&summary_path).unwrap();
+    assert_eq!(p.samples_published, 12_000);
+    // The backlog went out in bursts of CATCH_UP_BURST messages with pauses between.
+    let backlog = 3_000 / mimu::pipeline::publisher::CATCH_UP_BURST as u64;
+    assert!(p.catch_up_pauses >= backlog / 2, "{p:?}");
+    assert!(p.max_late_ns >= 250_000_000, "{p:?}");
+    // Every sample is either received or counted as undelivered (batch 1).
+    assert_eq!(received + p.undelivered_messages, 12_000, "{p:?}");
+    assert_no_leftovers(&inst);
+}
+
+#[test]
 fn the_shared_memory_of_a_crashed_run_is_cleaned_up_by_the_next_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

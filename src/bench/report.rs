@@ -238,8 +238,8 @@ impl BenchReport {
         let _ = writeln!(s, "\nthroughput, direct, highest rate without loss");
         let _ = writeln!(
             s,
-            "{:<8} {:>16} {:>6} {:>8}   {}",
-            "batch", "samples/s", "lost", "trials", "confirmation (same rate, longer)"
+            "{:<8} {:>16} {:>6} {:>8}   confirmation (same rate, longer)",
+            "batch", "samples/s", "lost", "trials"
         );
         for t in &self.throughput {
             let confirmation = t.confirmation.as_ref().map_or("-".to_string(), |c| {

@@ -250,6 +250,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         .map(|d| start_ns.saturating_add(d.as_nanos() as u64))
         .unwrap_or(u64::MAX);
     let clock_of_samples = SampleClock::new(start_ns, cfg.rate_hz.max(1.0));
+    let mut catch_up = CatchUp::default();
     let mut seq: u64 = 0;
     let len = table.len() as u64;
     let timer = clock::DeadlineTimer::new()
@@ -267,6 +268,8 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         if deadline >= end_ns || clock::now_ns() >= end_ns {
             break;
         }
+        // Whether this message waited for its deadline (not sent back to back).
+        let waited = cfg.rate_hz > 0.0 && clock::now_ns() < deadline;
         if cfg.rate_hz > 0.0 {
             match pacing_mode {
                 Pacing::Spin => clock::spin_until_ns(deadline),
@@ -365,8 +368,13 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         if cfg.rate_hz > 0.0 {
             let late = publish_ns.saturating_sub(deadline);
             summary.max_late_ns = summary.max_late_ns.max(late);
-            if late as f64 > ns_per_sample * cfg.batch as f64 {
+            let behind = late as f64 > ns_per_sample * cfg.batch as f64;
+            if behind {
                 summary.late_batches += 1;
+            }
+            if catch_up.after_send(behind && !waited) {
+                summary.catch_up_pauses += 1;
+                clock::sleep_until_ns(clock::now_ns() + CATCH_UP_PAUSE_NS);
             }
         }
         seq += n as u64;
@@ -381,6 +389,41 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         std::thread::sleep(Duration::from_millis(1));
     }
     Ok(summary)
+}
+
+/// Messages a publisher behind schedule sends back to back before it pauses.
+pub const CATCH_UP_BURST: u32 = 64;
+
+/// The pause, ns: time for the monitor on the same core to drain what was sent.
+pub const CATCH_UP_PAUSE_NS: u64 = 100_000;
+
+/// Paces the catch-up after a stall. A paced publisher that was held up (by the VM, by
+/// a signal) finds many batches due at once; sent back to back at its higher priority,
+/// they would fill the queues of the monitor that shares its core before the monitor
+/// runs again (a 111 ms stall at 10 kHz, batch 1, is 1 110 messages against queues of
+/// 1 024). So after every [`CATCH_UP_BURST`] messages sent behind schedule it pauses
+/// for [`CATCH_UP_PAUSE_NS`]: still many times the nominal message rate, so the
+/// backlog clears, and every message is delivered.
+#[derive(Debug, Default)]
+pub struct CatchUp {
+    streak: u32,
+}
+
+impl CatchUp {
+    /// Note a sent message (`behind`: sent back to back, later than one batch period
+    /// after its deadline); whether to pause now.
+    pub fn after_send(&mut self, behind: bool) -> bool {
+        if !behind {
+            self.streak = 0;
+            return false;
+        }
+        self.streak += 1;
+        if self.streak >= CATCH_UP_BURST {
+            self.streak = 0;
+            return true;
+        }
+        false
+    }
 }
 
 /// The sampling time of every sample of a paced stream: sample `k` is due at
@@ -516,6 +559,25 @@ mod tests {
             prop_assert!(err <= 1.0 + nominal * 1e-15 + k as f64 * 2.4e-10,
                 "k {} rate {} err {}", k, rate_hz, err);
         }
+    }
+
+    #[test]
+    fn catch_up_pauses_after_every_burst_behind_schedule_only() {
+        let mut c = CatchUp::default();
+        // On time: never.
+        assert!((0..1000).all(|_| !c.after_send(false)));
+        // Behind: once every CATCH_UP_BURST messages.
+        let pauses: Vec<bool> = (0..3 * CATCH_UP_BURST)
+            .map(|_| c.after_send(true))
+            .collect();
+        assert_eq!(pauses.iter().filter(|&&p| p).count(), 3);
+        assert!(pauses[CATCH_UP_BURST as usize - 1]);
+        // Back on time resets the streak.
+        for _ in 0..CATCH_UP_BURST - 1 {
+            assert!(!c.after_send(true));
+        }
+        assert!(!c.after_send(false));
+        assert!(!c.after_send(true));
     }
 
     #[test]

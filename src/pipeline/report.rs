@@ -49,6 +49,8 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         "batch": c.config.batch,
         "pacing": c.publisher.pacing,
         "late_batches": c.publisher.late_batches,
+        "max_late_ns": c.publisher.max_late_ns,
+        "catch_up_pauses": c.publisher.catch_up_pauses,
         "cores": {
             "publisher": c.config.cores.publisher,
             "compensator": c.config.cores.compensator,

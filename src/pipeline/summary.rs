@@ -24,6 +24,9 @@ pub struct PublisherSummary {
     pub late_batches: u64,
     /// Largest lateness of a batch against its deadline, ns.
     pub max_late_ns: u64,
+    /// Pauses taken while catching up after a stall (see `publisher::CatchUp`).
+    #[serde(default)]
+    pub catch_up_pauses: u64,
     /// Nominal rate, Hz (0: unpaced).
     pub rate_hz: f64,
     /// Samples per message.
