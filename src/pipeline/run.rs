@@ -456,7 +456,11 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
     for name in ["publisher.json", "compensator.json", "monitor.json", "hlog"] {
         let _ = std::fs::remove_file(cfg.file(name));
     }
-    service::cleanup_dead_nodes(&cfg.instance).map_err(|e| RunError::Config(e.to_string()))?;
+    if let Err(e) = service::cleanup_dead_nodes(&cfg.instance) {
+        // Nothing started, but opening the node may have left the instance's counter.
+        let _ = service::remove_instance_domain(&cfg.instance);
+        return Err(RunError::Config(e.to_string()));
+    }
     let started = Instant::now();
     let [(_, monitor_args), (_, compensator_args), (_, publisher_args)] = chain_commands(cfg);
     let mut procs: Vec<Proc> = Vec::with_capacity(3);

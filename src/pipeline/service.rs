@@ -44,6 +44,11 @@ pub struct IpcError {
     pub detail: String,
 }
 
+/// What failed when a node cannot be created: most often `/tmp/iceoryx2`, shared by
+/// every user of the host, was created by another user.
+const NODE_HINT: &str = "create node (is /tmp/iceoryx2 and everything in it writable by \
+                         this user? iceoryx2 keeps node and service files there)";
+
 impl IpcError {
     /// Wrap an iceoryx2 error.
     pub fn new(what: &'static str, e: impl std::fmt::Debug) -> Self {
@@ -143,7 +148,7 @@ impl Services {
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(|e| IpcError::new("create node", e))?;
+            .map_err(|e| IpcError::new(NODE_HINT, e))?;
         node.try_cleanup_dead_nodes();
         let raw_name = service_name(&wire::raw_service_name(instance))?;
         let corrected_name = service_name(&wire::corrected_service_name(instance))?;
@@ -287,7 +292,7 @@ pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| IpcError::new("create node", e))?;
+        .map_err(|e| IpcError::new(NODE_HINT, e))?;
     node.try_cleanup_dead_nodes();
     Ok(())
 }
