@@ -79,6 +79,15 @@ pub struct ThroughputTrial {
     pub lost: u64,
 }
 
+impl ThroughputTrial {
+    /// Nothing lost, and (paced) the publisher kept at least 97 % of the requested
+    /// rate: a publisher that fell behind was sending in catch-up bursts, which is not
+    /// the requested stream.
+    pub fn passed(&self) -> bool {
+        self.lost == 0 && (self.requested_hz <= 0.0 || self.achieved_hz >= 0.97 * self.requested_hz)
+    }
+}
+
 /// The throughput of one batch size.
 #[derive(Debug, Clone, Serialize)]
 pub struct Throughput {
@@ -231,7 +240,7 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
             for step in 0..plan.throughput_steps {
                 let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
                 let t = trial(plan, batch, rate, step + 1, short)?;
-                if t.lost == 0 && t.achieved_hz >= 0.97 * rate {
+                if t.passed() {
                     good = Some(rate);
                 } else {
                     bad = rate;
@@ -241,7 +250,7 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
         }
         let best = trials
             .iter()
-            .filter(|t| t.lost == 0)
+            .filter(|t| t.passed())
             .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz));
         let (sustained_hz, lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
         let requested = best.map_or(0.0, |b| b.requested_hz);
@@ -271,4 +280,28 @@ pub fn describe_cores(cores: &Cores) -> String {
         c(cores.compensator),
         c(cores.monitor)
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(requested_hz: f64, achieved_hz: f64, lost: u64) -> ThroughputTrial {
+        ThroughputTrial {
+            requested_hz,
+            achieved_hz,
+            published: 1000,
+            lost,
+        }
+    }
+
+    #[test]
+    fn a_trial_passes_without_loss_at_the_requested_rate_only() {
+        assert!(t(1e6, 0.99e6, 0).passed());
+        assert!(!t(1e6, 0.99e6, 1).passed());
+        // Fell behind: catch-up bursts, not the requested stream.
+        assert!(!t(3.8e6, 2.5e6, 0).passed());
+        // Unpaced: as fast as it went.
+        assert!(t(0.0, 7e6, 0).passed());
+    }
 }
