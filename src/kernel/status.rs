@@ -49,18 +49,34 @@ fn limit_bits(limit: f32) -> u32 {
 }
 
 /// `saturated` if a finite axis is at or beyond its limit, `non_finite` if an axis is
-/// NaN or ±inf (both can be set). Integer compares on the bits, so that the loop
-/// vectorises (float compares with NaN do not).
+/// NaN or ±inf (both can be set), in a 32-bit lane. Integer compares on the bits, and
+/// one narrowing to a byte per sample at the end, so that the loop vectorises (float
+/// compares with NaN do not, and narrowing every condition costs more than the test).
 #[inline(always)]
-fn triad_bits(v: [f32; 3], limit: &[u32; 3], saturated: u8, non_finite: u8) -> u8 {
+fn triad_bits(v: [f32; 3], limit: &[u32; 3], saturated: u8, non_finite: u8) -> u32 {
     let mut sat = 0u32;
     let mut bad = 0u32;
     for k in 0..3 {
-        let abs = v[k].to_bits() & ABS_MASK;
-        sat |= ((abs >= limit[k]) & (abs < INF_BITS)) as u32;
-        bad |= (abs >= INF_BITS) as u32;
+        // Sign cleared, so the bits are non-negative as i32 too: signed compares,
+        // which x86 vectors have (unsigned ones take three instructions each).
+        let abs = (v[k].to_bits() & ABS_MASK) as i32;
+        sat |= ((abs >= limit[k] as i32) & (abs < INF_BITS as i32)) as u32;
+        bad |= (abs >= INF_BITS as i32) as u32;
     }
-    ((sat as u8) * saturated) | ((bad as u8) * non_finite)
+    (sat * saturated as u32) | (bad * non_finite as u32)
+}
+
+/// Batches from this size on are first checked for being clean as a whole.
+const CLEAN_CHECK_MIN: usize = 16;
+
+/// The largest `|v|` of an axis as magnitude bits (NaN sorts above ±inf).
+#[inline(always)]
+fn largest_magnitude_bits(axis: &[f32]) -> u32 {
+    let mut m = 0u32;
+    for &v in axis {
+        m = m.max(v.to_bits() & ABS_MASK);
+    }
+    m
 }
 
 /// Write the status bits of every sample of the batch into `status`
@@ -96,14 +112,29 @@ fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &m
         &input.accel[2][..n],
     ];
     let status = &mut status[..n];
+    // Almost every batch is clean: if no axis reaches its limit anywhere (the largest
+    // magnitude, an unsigned max over the bits, stays below it — and so is finite),
+    // every status is 0 and the per-sample tests are skipped.
+    // (A few samples are tested faster one by one.)
+    let clean = n >= CLEAN_CHECK_MIN
+        && [g0, g1, g2]
+            .iter()
+            .zip(&gl)
+            .chain([a0, a1, a2].iter().zip(&al))
+            .all(|(axis, &limit)| largest_magnitude_bits(axis) < limit);
+    if clean {
+        status.fill(0);
+        return;
+    }
     for i in 0..n {
-        status[i] = triad_bits([g0[i], g1[i], g2[i]], &gl, SATURATED_GYRO, NON_FINITE_GYRO)
+        let bits = triad_bits([g0[i], g1[i], g2[i]], &gl, SATURATED_GYRO, NON_FINITE_GYRO)
             | triad_bits(
                 [a0[i], a1[i], a2[i]],
                 &al,
                 SATURATED_ACCEL,
                 NON_FINITE_ACCEL,
             );
+        status[i] = bits as u8;
     }
 }
 
@@ -135,6 +166,29 @@ mod tests {
             Just(f32::MIN_POSITIVE / 4.0),
             Just(f32::MAX),
         ]
+    }
+
+    #[test]
+    fn a_clean_batch_is_all_zero_and_one_bad_sample_is_found_in_a_long_one() {
+        let limits = RawLimits::default_unit();
+        let mut gx: Vec<f32> = (0..100).map(|i| (i as f32 - 50.0) * 5.9).collect();
+        let zeros = vec![0.0f32; 100];
+        let mut st = vec![0xffu8; 100];
+        let run = |gx: &[f32], st: &mut [u8]| {
+            let input = TriadsIn {
+                gyro: [gx, &zeros, &zeros],
+                accel: [&zeros, &zeros, &zeros],
+            };
+            flag_batch(&limits, &input, st);
+        };
+        run(&gx, &mut st);
+        assert!(st.iter().all(|&s| s == 0));
+        gx[99] = f32::NAN;
+        gx[37] = -300.0;
+        run(&gx, &mut st);
+        assert_eq!(st[99], NON_FINITE_GYRO);
+        assert_eq!(st[37], SATURATED_GYRO);
+        assert_eq!(st.iter().filter(|&&s| s != 0).count(), 2);
     }
 
     proptest! {
