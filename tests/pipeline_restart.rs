@@ -133,6 +133,39 @@ fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports
     assert_no_leftovers(&inst);
 }
 
+/// `mimu publish` of `samples` simulated samples at `rate_hz` (0: unpaced), one sample
+/// a message, to the one subscriber the test opens itself.
+fn single_subscriber_publisher(
+    dir: &std::path::Path,
+    inst: &str,
+    rate_hz: u32,
+    samples: u32,
+    summary: &std::path::Path,
+) -> Kid {
+    let (rate, samples) = (rate_hz.to_string(), samples.to_string());
+    Kid::spawn(
+        dir,
+        "publisher",
+        &[
+            "publish",
+            "--instance",
+            inst,
+            "--rate-hz",
+            &rate,
+            "--samples",
+            &samples,
+            "--wait-subscribers",
+            "1",
+            "--wait-timeout",
+            "30",
+            "--no-pin",
+            "--quiet",
+            "--summary",
+            summary.to_str().unwrap(),
+        ],
+    )
+}
+
 #[test]
 fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_counted() {
     let dir = tempfile::tempdir().unwrap();
@@ -142,27 +175,7 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
     let services = Services::open(&inst, "test").unwrap();
     // Subscribed, never read: its queue fills after SUBSCRIBER_BUFFER messages.
     let stalled = services.raw_subscriber().unwrap();
-    let mut publisher = Kid::spawn(
-        dir.path(),
-        "publisher",
-        &[
-            "publish",
-            "--instance",
-            &inst,
-            "--rate-hz",
-            "0",
-            "--samples",
-            "5000",
-            "--wait-subscribers",
-            "1",
-            "--wait-timeout",
-            "30",
-            "--no-pin",
-            "--quiet",
-            "--summary",
-            summary_path.to_str().unwrap(),
-        ],
-    );
+    let mut publisher = single_subscriber_publisher(dir.path(), &inst, 0, 5000, &summary_path);
     publisher.wait_ok(Duration::from_secs(60));
     let p: PublisherSummary = summary::read(&summary_path).unwrap();
     assert_eq!(p.samples_published, 5000);
@@ -183,27 +196,7 @@ fn a_publisher_held_up_catches_up_in_paced_bursts_and_accounts_for_every_sample(
     let summary_path = dir.path().join("pub.json");
     let services = Services::open(&inst, "test").unwrap();
     let reader = services.raw_subscriber().unwrap();
-    let mut publisher = Kid::spawn(
-        dir.path(),
-        "publisher",
-        &[
-            "publish",
-            "--instance",
-            &inst,
-            "--rate-hz",
-            "10000",
-            "--samples",
-            "12000",
-            "--wait-subscribers",
-            "1",
-            "--wait-timeout",
-            "30",
-            "--no-pin",
-            "--quiet",
-            "--summary",
-            summary_path.to_str().unwrap(),
-        ],
-    );
+    let mut publisher = single_subscriber_publisher(dir.path(), &inst, 10000, 12000, &summary_path);
     let watchdog = Instant::now() + Duration::from_secs(60);
     let (mut received, mut held) = (0u64, false);
     'stream: loop {
