@@ -49,12 +49,22 @@ pub struct RoleArgs {
     /// Write the final report as JSON here.
     #[arg(long)]
     summary: Option<PathBuf>,
-    /// Print nothing (the final report still goes to --summary).
+    /// Print no report (it still goes to --summary); warnings still go to stderr.
     #[arg(long)]
     quiet: bool,
 }
 
 impl RoleArgs {
+    /// Lock this process's memory before the role maps any shared memory (every later
+    /// mapping is then faulted in at creation); says so on stderr when it may not.
+    fn lock_memory(&self) -> bool {
+        let lock = mimu::pipeline::memory::lock_all();
+        if let Some(w) = lock.warning() {
+            eprintln!("{w}");
+        }
+        lock.is_locked()
+    }
+
     fn core(&self, default: usize) -> Option<usize> {
         if self.no_pin {
             None
@@ -292,7 +302,9 @@ fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
             cfg.wait_subscribers, cfg.instance
         );
     }
-    let s = publish(&cfg)?;
+    let memory_locked = a.role.lock_memory();
+    let mut s = publish(&cfg)?;
+    s.memory_locked = memory_locked;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
         println!("{}", report::publisher_line(&s));
@@ -311,7 +323,9 @@ fn run_compensate(a: CompensateArgs) -> anyhow::Result<()> {
         core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
         exit_on_end: !a.keep_running,
     };
-    let s = compensate(&cfg)?;
+    let memory_locked = a.role.lock_memory();
+    let mut s = compensate(&cfg)?;
+    s.memory_locked = memory_locked;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
         println!("{}", report::compensator_line(&s));
@@ -328,7 +342,9 @@ fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     cfg.verify_every = a.verify_every;
     cfg.hlog = a.hlog;
     cfg.interval = seconds("interval-s", a.interval_s)?.max(Duration::from_millis(10));
-    let s = monitor(&cfg)?;
+    let memory_locked = a.role.lock_memory();
+    let mut s = monitor(&cfg)?;
+    s.memory_locked = memory_locked;
     write_summary(a.role.summary.as_deref(), &s)?;
     if !a.role.quiet {
         print!("{}", report::monitor_table(&s));

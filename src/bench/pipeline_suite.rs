@@ -191,10 +191,10 @@ fn trial(
     plan: &PipelinePlan,
     batch: usize,
     rate_hz: f64,
-    n: usize,
+    label: &str,
     duration: Duration,
 ) -> Result<ThroughputTrial, RunError> {
-    let mut cfg = chain(plan, &format!("tp-{batch}-{n}"), Method::Direct);
+    let mut cfg = chain(plan, &format!("tp-{batch}-{label}"), Method::Direct);
     cfg.rate_hz = rate_hz;
     cfg.batch = batch;
     cfg.duration = Some(duration);
@@ -234,12 +234,12 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
     let mut out = Vec::new();
     for &batch in &plan.throughput_batches {
         let short = plan.throughput_trial;
-        let mut trials = vec![trial(plan, batch, 0.0, 0, short)?];
+        let mut trials = vec![trial(plan, batch, 0.0, "0", short)?];
         if trials[0].lost > 0 {
             let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
             for step in 0..plan.throughput_steps {
                 let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
-                let t = trial(plan, batch, rate, step + 1, short)?;
+                let t = trial(plan, batch, rate, &(step + 1).to_string(), short)?;
                 if t.passed() {
                     good = Some(rate);
                 } else {
@@ -257,7 +257,7 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
         let confirmation = match plan.throughput_confirm {
             // Confirm the paced rate that passed (an unpaced pass needs no confirming
             // rate: it already ran as fast as it could).
-            Some(d) if requested > 0.0 => Some(trial(plan, batch, requested, 99, d)?),
+            Some(d) if requested > 0.0 => Some(trial(plan, batch, requested, "confirm", d)?),
             _ => None,
         };
         out.push(Throughput {

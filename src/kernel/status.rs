@@ -80,8 +80,8 @@ fn largest_magnitude_bits(axis: &[f32]) -> u32 {
 }
 
 /// Write the status bits of every sample of the batch into `status`
-/// (`min(input.len(), status.len())` samples).
-pub fn flag_batch(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
+/// (`min(input.len(), status.len())` samples); returns how many samples have a bit set.
+pub fn flag_batch(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) -> usize {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
@@ -92,12 +92,12 @@ pub fn flag_batch(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn flag_batch_avx2(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
+fn flag_batch_avx2(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) -> usize {
     flag_batch_portable(limits, input, status)
 }
 
 #[inline(always)]
-fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) {
+fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &mut [u8]) -> usize {
     let n = input.len().min(status.len());
     let gl = limits.gyro.map(limit_bits);
     let al = limits.accel.map(limit_bits);
@@ -124,8 +124,9 @@ fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &m
             .all(|(axis, &limit)| largest_magnitude_bits(axis) < limit);
     if clean {
         status.fill(0);
-        return;
+        return 0;
     }
+    let mut flagged = 0;
     for i in 0..n {
         let bits = triad_bits([g0[i], g1[i], g2[i]], &gl, SATURATED_GYRO, NON_FINITE_GYRO)
             | triad_bits(
@@ -135,7 +136,9 @@ fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &m
                 NON_FINITE_ACCEL,
             );
         status[i] = bits as u8;
+        flagged += (bits != 0) as usize;
     }
+    flagged
 }
 
 #[cfg(test)]
@@ -179,13 +182,13 @@ mod tests {
                 gyro: [gx, &zeros, &zeros],
                 accel: [&zeros, &zeros, &zeros],
             };
-            flag_batch(&limits, &input, st);
+            flag_batch(&limits, &input, st)
         };
-        run(&gx, &mut st);
+        assert_eq!(run(&gx, &mut st), 0);
         assert!(st.iter().all(|&s| s == 0));
         gx[99] = f32::NAN;
         gx[37] = -300.0;
-        run(&gx, &mut st);
+        assert_eq!(run(&gx, &mut st), 2);
         assert_eq!(st[99], NON_FINITE_GYRO);
         assert_eq!(st[37], SATURATED_GYRO);
         assert_eq!(st.iter().filter(|&&s| s != 0).count(), 2);
@@ -204,7 +207,8 @@ mod tests {
                 accel: [&cols[3], &cols[4], &cols[5]],
             };
             let mut st = vec![0xffu8; v.len()];
-            flag_batch(&limits, &input, &mut st);
+            let flagged = flag_batch(&limits, &input, &mut st);
+            prop_assert_eq!(flagged, st.iter().filter(|&&s| s != 0).count());
             for (i, s) in v.iter().enumerate() {
                 let want = reference_bits([s[0], s[1], s[2]], limits.gyro, SATURATED_GYRO, NON_FINITE_GYRO)
                     | reference_bits([s[3], s[4], s[5]], limits.accel, SATURATED_ACCEL, NON_FINITE_ACCEL);

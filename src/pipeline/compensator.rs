@@ -63,11 +63,6 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     }
     enable_flush_to_zero();
     let timer = IntervalTimer::calibrate();
-    // Before any segment is mapped: every later mapping is faulted in at creation.
-    let memory = super::memory::lock_all();
-    if let Some(w) = memory.warning() {
-        eprintln!("{w}");
-    }
     let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "compensate")?;
     // Publisher before subscriber: once the publisher sees our subscription, the
@@ -80,7 +75,6 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         WaitMode::Spin | WaitMode::Yield => None,
     };
     let mut summary = CompensatorSummary {
-        memory_locked: memory.is_locked(),
         method: cfg.method.as_str().to_string(),
         isa: kernel.isa().to_string(),
         timer_source: timer.source().to_string(),
@@ -185,8 +179,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             kernel.run(&input, &mut output);
             let t1 = timer.ticks();
             let status = std::slice::from_raw_parts_mut(addr_of_mut!((*c).status) as *mut u8, n);
-            flag_batch(&cfg.limits, &input, status);
-            let flagged = status.iter().filter(|&&s| s != 0).count() as u64;
+            let flagged = flag_batch(&cfg.limits, &input, status) as u64;
             std::ptr::copy_nonoverlapping(
                 rb.sample_ns.as_ptr(),
                 addr_of_mut!((*c).sample_ns) as *mut u64,

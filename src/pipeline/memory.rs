@@ -6,9 +6,10 @@
 //! pools are touched for the first time, then stays). "Growth" is measured from the
 //! reading at the end of a warm-up, so the first touches of the pools do not count.
 //!
-//! Each role locks its memory at start ([`lock_all`]) where it may: every page of
-//! every mapping, the iceoryx2 segments included, is faulted in and pinned before the
-//! stream starts. Resident memory is then at its bound from the first second (a long
+//! Each `mimu` role command locks its process's memory at start ([`lock_all`]) where
+//! it may: every page of every mapping, the iceoryx2 segments included, is faulted in
+//! and pinned before the stream starts. (The role functions themselves do not:
+//! `mlockall` is process-wide, a decision for a process that embeds them.) Resident memory is then at its bound from the first second (a long
 //! run shows it flat), and no first touch of a pool chunk costs a page fault on the
 //! hot path.
 
@@ -121,54 +122,44 @@ pub fn parse_status(status: &str) -> Option<MemoryReading> {
 }
 
 /// The readings of one process over a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct MemoryTrace {
     /// Readings taken.
     pub readings: u64,
-    /// Seconds after the chain's start of the warm reading.
-    pub warm_at_s: f64,
-    /// The first reading at or after the warm-up.
-    pub warm: MemoryReading,
+    /// The first reading at or after the warm-up, with its time (s after the chain's
+    /// start); `None` while warming up.
+    pub warm: Option<(f64, MemoryReading)>,
     /// Seconds after the chain's start of the last reading.
     pub last_at_s: f64,
     /// The last reading.
     pub last: MemoryReading,
     /// Largest `VmRSS` seen, KiB.
     pub max_rss_kib: u64,
-    #[serde(skip)]
-    warm_taken: bool,
 }
 
 impl MemoryTrace {
     /// Add a reading taken `at_s` seconds after the start; `warm_up_s` ends the warm-up.
     pub fn push(&mut self, at_s: f64, warm_up_s: f64, r: MemoryReading) {
         self.readings += 1;
-        if !self.warm_taken && at_s >= warm_up_s {
-            self.warm_taken = true;
-            self.warm = r;
-            self.warm_at_s = at_s;
+        if self.warm.is_none() && at_s >= warm_up_s {
+            self.warm = Some((at_s, r));
         }
         self.last = r;
         self.last_at_s = at_s;
         self.max_rss_kib = self.max_rss_kib.max(r.rss_kib);
     }
 
-    /// Whether a reading after the warm-up exists.
-    pub fn is_warm(&self) -> bool {
-        self.warm_taken
-    }
-
     /// `VmRSS` growth from the warm reading to the last, KiB (negative: shrank);
     /// `None` before the warm-up ended.
     pub fn rss_growth_kib(&self) -> Option<i64> {
-        self.warm_taken
-            .then(|| self.last.rss_kib as i64 - self.warm.rss_kib as i64)
+        self.warm
+            .map(|(_, w)| self.last.rss_kib as i64 - w.rss_kib as i64)
     }
 
     /// `RssAnon` growth from the warm reading to the last, KiB.
     pub fn anon_growth_kib(&self) -> Option<i64> {
-        self.warm_taken
-            .then(|| self.last.anon_kib as i64 - self.warm.anon_kib as i64)
+        self.warm
+            .map(|(_, w)| self.last.anon_kib as i64 - w.anon_kib as i64)
     }
 }
 
@@ -220,7 +211,7 @@ mod tests {
         assert_eq!(t.rss_growth_kib(), Some(50));
         assert_eq!(t.anon_growth_kib(), Some(5));
         assert_eq!(t.max_rss_kib, 5100);
-        assert_eq!((t.warm_at_s, t.last_at_s, t.readings), (2.5, 4.5, 4));
+        assert_eq!((t.warm.unwrap().0, t.last_at_s, t.readings), (2.5, 4.5, 4));
         assert_eq!(warm_up_s(600.0), 10.0);
         assert_eq!(warm_up_s(4.0), 1.0);
     }

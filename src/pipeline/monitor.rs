@@ -178,11 +178,6 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         clock::pin_to_core(core)?;
     }
     let _last_out = super::service::LastOut(cfg.instance.clone());
-    // Before any segment is mapped: every later mapping is faulted in at creation.
-    let memory = super::memory::lock_all();
-    if let Some(w) = memory.warning() {
-        eprintln!("{w}");
-    }
     let services = Services::open(&cfg.instance, "monitor")?;
     // Corrected first: when the publisher sees our raw subscription, both exist.
     let corrected = services.corrected_subscriber()?;
@@ -221,7 +216,6 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         mismatched: 0,
     };
     let mut s = MonitorSummary {
-        memory_locked: memory.is_locked(),
         wait: cfg.wait.as_str().to_string(),
         core: cfg.core,
         hlog: cfg.hlog.clone(),

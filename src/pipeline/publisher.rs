@@ -190,11 +190,6 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     }
     clock::tighten_timer_slack();
     let nice = cfg.nice.map(clock::set_nice);
-    // Before any segment is mapped: every later mapping is faulted in at creation.
-    let memory = super::memory::lock_all();
-    if let Some(w) = memory.warning() {
-        eprintln!("{w}");
-    }
     let (table, table_limit) = build_table(cfg)?;
     let _last_out = super::service::LastOut(cfg.instance.clone());
     let services = Services::open(&cfg.instance, "publish")?;
@@ -233,7 +228,6 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         0.0
     };
     let mut summary = PublisherSummary {
-        memory_locked: memory.is_locked(),
         stream_id,
         rate_hz: cfg.rate_hz,
         batch: cfg.batch,

@@ -80,8 +80,8 @@ fn memory_json(c: &ChainSummary) -> Value {
         roles.insert(
             role.clone(),
             json!({
-                "warm": t.warm,
-                "warm_at_s": t.warm_at_s,
+                "warm": t.warm.map(|(_, r)| r),
+                "warm_at_s": t.warm.map(|(at, _)| at),
                 "last": t.last,
                 "last_at_s": t.last_at_s,
                 "max_rss_kib": t.max_rss_kib,

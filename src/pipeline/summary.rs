@@ -46,7 +46,8 @@ pub struct PublisherSummary {
     pub end_of_stream_delivered: bool,
     /// Whether a signal stopped the stream early.
     pub stopped_by_signal: bool,
-    /// Whether its memory was locked (see `memory::lock_all`).
+    /// Whether its process locked its memory (`memory::lock_all`; set by the `mimu`
+    /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
 }
@@ -86,7 +87,8 @@ pub struct CompensatorSummary {
     pub end_of_stream_seen: bool,
     /// Whether a signal stopped it.
     pub stopped_by_signal: bool,
-    /// Whether its memory was locked (see `memory::lock_all`).
+    /// Whether its process locked its memory (`memory::lock_all`; set by the `mimu`
+    /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
 }
@@ -167,7 +169,8 @@ pub struct MonitorSummary {
     pub end_of_stream_seen: bool,
     /// Whether a signal stopped it.
     pub stopped_by_signal: bool,
-    /// Whether its memory was locked (see `memory::lock_all`).
+    /// Whether its process locked its memory (`memory::lock_all`; set by the `mimu`
+    /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
 }
