@@ -259,11 +259,12 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         };
         // The duration bounds the wall time too: a publisher behind its schedule
         // stops at the end instead of publishing the rest late.
-        if deadline >= end_ns || clock::now_ns() >= end_ns {
+        let now = clock::now_ns();
+        if deadline >= end_ns || now >= end_ns {
             break;
         }
         // Whether this message waited for its deadline (not sent back to back).
-        let waited = cfg.rate_hz > 0.0 && clock::now_ns() < deadline;
+        let waited = cfg.rate_hz > 0.0 && now < deadline;
         if cfg.rate_hz > 0.0 {
             match pacing_mode {
                 Pacing::Spin => clock::spin_until_ns(deadline),
@@ -284,7 +285,6 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
                     armed = Some(next_deadline);
                 }
                 Pacing::Burst => {
-                    let now = clock::now_ns();
                     if deadline > now {
                         timer.arm(deadline.max(now + super::BURST_PERIOD_NS));
                         armed = None;
