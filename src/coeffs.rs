@@ -6,6 +6,7 @@
 //! Matrices are row-major `[[r1], [r2], [r3]]`.
 
 use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use crate::sensor::FullScale;
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 use thiserror::Error;
@@ -73,6 +74,9 @@ pub struct Coefficients {
     /// 1σ uncertainties, written as `k_sigma`, `bias_sigma`, `s_sigma`, `c_sigma` next
     /// to the values; optional on reading.
     pub sigma: Option<Imu<TriadSigma>>,
+    /// Full-scale range of the unit the coefficients belong to (`[sensor]`, raw
+    /// units): the compensator flags saturation against it. Optional on reading.
+    pub full_scale: Option<FullScale>,
     /// Further top-level tables (diagnostics, provenance), kept as they are.
     pub extra: Table,
 }
@@ -85,8 +89,14 @@ impl Coefficients {
             traditional: direct.to_traditional()?,
             direct,
             sigma: None,
+            full_scale: None,
             extra: Table::new(),
         })
+    }
+
+    /// The full scale of the unit: the file's `[sensor]` table, or the paper's unit.
+    pub fn full_scale_or_default(&self) -> FullScale {
+        self.full_scale.unwrap_or_default()
     }
 
     /// Read and validate a file.
@@ -149,13 +159,24 @@ impl Coefficients {
             })?;
         }
         let sigma = read_sigma(gyro, accel, tgyro, taccel)?;
-        for key in ["format", "gyro", "accel", "traditional"] {
+        let full_scale = match root.get("sensor") {
+            None => None,
+            Some(_) => {
+                let sensor = table(&root, "sensor")?;
+                Some(FullScale {
+                    gyro: vector(sensor, "sensor", "gyro_full_scale")?,
+                    accel: vector(sensor, "sensor", "accel_full_scale")?,
+                })
+            }
+        };
+        for key in ["format", "gyro", "accel", "traditional", "sensor"] {
             root.remove(key);
         }
         Ok(Self {
             direct,
             traditional,
             sigma,
+            full_scale,
             extra: root,
         })
     }
@@ -179,6 +200,18 @@ impl Coefficients {
         trad.insert("gyro".into(), Value::Table(tgyro));
         trad.insert("accel".into(), Value::Table(taccel));
         root.insert("traditional".into(), Value::Table(trad));
+        if let Some(fs) = &self.full_scale {
+            let mut sensor = Table::new();
+            sensor.insert(
+                "gyro_full_scale".into(),
+                vector_value(&fs.gyro, "sensor.gyro_full_scale")?,
+            );
+            sensor.insert(
+                "accel_full_scale".into(),
+                vector_value(&fs.accel, "sensor.accel_full_scale")?,
+            );
+            root.insert("sensor".into(), Value::Table(sensor));
+        }
         for (k, v) in &self.extra {
             check_finite_value(v, k)?;
             root.insert(k.clone(), v.clone());

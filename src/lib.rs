@@ -11,6 +11,7 @@ pub mod pipeline;
 pub mod plot;
 pub mod procedure;
 pub mod record;
+pub mod sensor;
 pub mod simulate;
 pub mod units;
 pub mod verify;

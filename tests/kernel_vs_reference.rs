@@ -22,6 +22,7 @@ fn coefficients_from(gyro: TraditionalModel, accel: TraditionalModel) -> Coeffic
         direct: traditional.to_direct().unwrap(),
         traditional,
         sigma: None,
+        full_scale: None,
         extra: Default::default(),
     }
 }

@@ -356,6 +356,7 @@ impl Calibration {
                 gyro: self.gyro.sigma,
                 accel: self.accel.sigma,
             }),
+            full_scale: None,
             extra: report::diagnostics_table(self),
         }
     }

@@ -143,6 +143,15 @@ impl ImuTruth {
         })
     }
 
+    /// The unit's full scale, when every axis saturates somewhere (finite ranges).
+    pub fn full_scale(&self) -> Option<crate::sensor::FullScale> {
+        let fs = crate::sensor::FullScale {
+            gyro: self.gyro.range,
+            accel: self.accel.range,
+        };
+        (fs.gyro.iter().chain(fs.accel.iter()).all(|r| r.is_finite())).then_some(fs)
+    }
+
     /// The exact coefficient file of this unit (what a perfect calibration would give).
     pub fn exact_coefficients(&self) -> Result<Coefficients, ModelError> {
         Ok(Coefficients {
@@ -152,6 +161,7 @@ impl ImuTruth {
                 accel: self.accel.model,
             },
             sigma: None,
+            full_scale: self.full_scale(),
             extra: toml::Table::new(),
         })
     }
