@@ -223,7 +223,7 @@ fn a_publisher_held_up_catches_up_in_paced_bursts_and_accounts_for_every_sample(
     let p: PublisherSummary = summary::read(&summary_path).unwrap();
     assert_eq!(p.samples_published, 12_000);
     // The backlog went out in bursts of CATCH_UP_BURST messages with pauses between.
-    let backlog = 3_000 / mimu::pipeline::publisher::CATCH_UP_BURST as u64;
+    let backlog = 3_000 / mimu::pipeline::pacing::CATCH_UP_BURST as u64;
     assert!(p.catch_up_pauses >= backlog / 2, "{p:?}");
     assert!(p.max_late_ns >= 250_000_000, "{p:?}");
     // Every sample is either received or counted as undelivered (batch 1).

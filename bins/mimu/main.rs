@@ -6,7 +6,8 @@ use clap::{Parser, Subcommand};
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
 mod bench_cmd;
 mod calib_cmds; // simulate, calibrate, verify
-mod pipeline_cmds; // publish, compensate, monitor, run // bench
+mod parse; // value parsers of quantity flags
+mod pipeline_cmds; // publish, compensate, monitor, run
 
 /// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
 /// real time over iceoryx2 shared memory.
@@ -31,17 +32,17 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {
-        Command::Calib(c) => calib_cmds::run(c),
+    let result: anyhow::Result<std::process::ExitCode> = match cli.command {
+        Command::Calib(c) => calib_cmds::run(c).map(|_| std::process::ExitCode::SUCCESS),
         Command::Pipeline(c) => pipeline_cmds::run(c),
-        Command::Bench(c) => bench_cmd::run_bench(c),
+        Command::Bench(c) => bench_cmd::run_bench(c).map(|_| std::process::ExitCode::SUCCESS),
         Command::Info => {
             println!("mimu {}", env!("CARGO_PKG_VERSION"));
-            Ok(())
+            Ok(std::process::ExitCode::SUCCESS)
         }
     };
     match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE

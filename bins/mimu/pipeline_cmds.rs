@@ -1,47 +1,93 @@
 //! The pipeline's subcommands: `publish`, `compensate`, `monitor` (one role each, one
-//! process each) and `run` (all three for each method). Parsing and printing only.
+//! process each) and `run` (all three for each method). Parsing and printing only:
+//! each role command fills the library's role configuration (or reads it whole with
+//! `--config`, as `mimu run` starts its children) and calls the role.
 
-use anyhow::{bail, Context};
+use crate::parse;
+use anyhow::Context;
 use clap::{Args, Subcommand};
-use mimu::coeffs::Coefficients;
-use mimu::estimate::calibrate_simulated;
-use mimu::kernel::status::RawLimits;
 use mimu::kernel::Method;
+use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
-use mimu::pipeline::publisher::{publish, PublisherConfig, Source};
+use mimu::pipeline::publisher::{publish, PublisherConfig, Source, DEFAULT_NICE};
 use mimu::pipeline::run::{run_methods, Cores, RunConfig};
-use mimu::pipeline::summary;
-use mimu::pipeline::{report, signals, Pacing, WaitMode};
-use mimu::procedure::Procedure;
-use mimu::simulate::ImuTruth;
+use mimu::pipeline::summary::{self, StreamFaults};
+use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Duration;
+
+/// Exit code of a command whose stream ran but lost, mismatched or reordered samples.
+pub const EXIT_STREAM_FAULT: u8 = 3;
 
 /// The pipeline's subcommands.
 #[derive(Subcommand)]
 pub enum PipelineCommand {
     /// Stream raw MIMU samples (simulated, or replayed from a turntable record) into
-    /// the raw service.
+    /// mimu/<instance>/raw.
+    #[command(after_help = PUBLISH_EXAMPLES)]
     Publish(PublishArgs),
-    /// Compensate the raw stream with a coefficient file and publish the corrected one.
+    /// Compensate mimu/<instance>/raw with a coefficient file and publish
+    /// mimu/<instance>/corrected.
+    #[command(after_help = COMPENSATE_EXAMPLES)]
     Compensate(CompensateArgs),
-    /// Receive the corrected stream: latency histograms, sequence gaps, and the
+    /// Receive mimu/<instance>/corrected: latency histograms, sequence gaps, and the
     /// difference from an f64 recomputation.
+    #[command(after_help = MONITOR_EXAMPLES)]
     Monitor(MonitorArgs),
     /// The main job: publisher, compensator and monitor as three processes, once per
     /// method on the same input, then a side-by-side table.
+    #[command(after_help = RUN_EXAMPLES)]
     Run(RunArgs),
 }
+
+const PUBLISH_EXAMPLES: &str = "Examples:
+  mimu publish                                     # simulated unit, 10 kHz, batch 1, 10 s
+  mimu publish --rate-hz 100000 --batch 64 --duration 5
+  mimu publish --replay record.csv --rate-hz 1000  # the raw columns of a turntable record
+  mimu publish --replay faults.csv --allow-non-finite
+  mimu publish --config job.json                   # a whole job as JSON (what `mimu run` uses; - for stdin)
+
+The publisher waits until the compensator and the monitor listen (--wait-subscribers).
+Exit codes: 0 clean; 1 error; 2 bad command line; 3 messages not delivered (see --allow-loss).";
+
+const COMPENSATE_EXAMPLES: &str = "Examples:
+  mimu compensate                                  # direct method, default coefficients, core 1
+  mimu compensate --coeffs coeffs.toml --method inverse-per-sample
+  mimu compensate --wait event --no-pin --keep-running
+
+Give the monitor the same --coeffs. One compensator per instance: a second one is refused.
+Exit codes: 0 clean; 1 error; 2 bad command line; 3 raw samples lost (see --allow-loss).";
+
+const MONITOR_EXAMPLES: &str = "Examples:
+  mimu monitor --hlog latency.hlog                 # core 0, busy-polls, checks every batch
+  mimu monitor --coeffs coeffs.toml --wait event --verify-every 10
+  mimu monitor --summary monitor.json --quiet
+
+Exit codes: 0 every sample received and matching; 1 error; 2 bad command line;
+3 samples lost, out of order or mismatched (see --allow-loss).";
+
+const RUN_EXAMPLES: &str = "Examples:
+  mimu run                                         # 12 s: direct, inverse-per-sample, inverse-cached
+  mimu run --duration 30 --report run.json
+  mimu run --methods direct,relay --rate-hz 100000 --batch 64
+  mimu run --coeffs coeffs.toml --out-dir out/run
+
+Exit codes: 0 every chain clean; 1 error; 2 bad command line; 3 a chain lost, reordered or
+mismatched samples (see --allow-loss).";
 
 /// Options every role has.
 #[derive(Args)]
 pub struct RoleArgs {
-    /// Instance name: services are `mimu/<instance>/raw` and `mimu/<instance>/corrected`.
+    /// Instance name: services are mimu/<instance>/raw and mimu/<instance>/corrected.
     #[arg(long, default_value = "mimu")]
     instance: String,
     /// Pin to this core (defaults: publisher 0, compensator 1, monitor 0).
-    #[arg(long)]
+    #[arg(long, value_parser = parse::core)]
     core: Option<usize>,
     /// Do not pin.
     #[arg(long, conflicts_with = "core")]
@@ -52,19 +98,16 @@ pub struct RoleArgs {
     /// Print no report (it still goes to --summary); warnings still go to stderr.
     #[arg(long)]
     quiet: bool,
+    /// Exit 0 even when samples were lost or mismatched (they are still reported).
+    #[arg(long)]
+    allow_loss: bool,
+    /// Read the whole job (configuration, summary path, quiet) as JSON from this file
+    /// (`-`: stdin) instead of the other flags.
+    #[arg(long, exclusive = true)]
+    config: Option<PathBuf>,
 }
 
 impl RoleArgs {
-    /// Lock this process's memory before the role maps any shared memory (every later
-    /// mapping is then faulted in at creation); says so on stderr when it may not.
-    fn lock_memory(&self) -> bool {
-        let lock = mimu::pipeline::memory::lock_all();
-        if let Some(w) = lock.warning() {
-            eprintln!("{w}");
-        }
-        lock.is_locked()
-    }
-
     fn core(&self, default: usize) -> Option<usize> {
         if self.no_pin {
             None
@@ -72,6 +115,32 @@ impl RoleArgs {
             Some(self.core.unwrap_or(default))
         }
     }
+
+    /// The job: read from `--config`, or `config` wrapped with these flags.
+    fn job<C: DeserializeOwned>(&self, config: impl FnOnce() -> C) -> anyhow::Result<RoleJob<C>> {
+        match &self.config {
+            Some(path) => read_job(path),
+            None => Ok(RoleJob {
+                config: config(),
+                summary: self.summary.clone(),
+                quiet: self.quiet,
+                allow_loss: self.allow_loss,
+            }),
+        }
+    }
+}
+
+fn read_job<C: DeserializeOwned>(path: &Path) -> anyhow::Result<RoleJob<C>> {
+    let mut text = String::new();
+    if path == Path::new("-") {
+        std::io::stdin()
+            .read_to_string(&mut text)
+            .context("reading the job from stdin")?;
+    } else {
+        text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the job {}", path.display()))?;
+    }
+    serde_json::from_str(&text).with_context(|| format!("the job in {}", path.display()))
 }
 
 /// `mimu publish`.
@@ -79,41 +148,68 @@ impl RoleArgs {
 pub struct PublishArgs {
     #[command(flatten)]
     role: RoleArgs,
-    /// Samples per second; 0 streams as fast as possible.
-    #[arg(long, default_value_t = 10_000.0)]
+    /// Samples per second, Hz; 0 streams as fast as possible.
+    #[arg(long, default_value = "10000", value_parser = parse::rate_hz, allow_negative_numbers = true)]
     rate_hz: f64,
     /// Samples per message (1 ..= 1024).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::batch, allow_negative_numbers = true)]
     batch: usize,
-    /// Stream for this many seconds (default 10 for a simulated source).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// Stream this many samples.
-    #[arg(long)]
+    /// Stream for this many seconds (default: 10 for a simulated source, the whole
+    /// record for a replay).
+    #[arg(long, value_parser = parse::seconds, allow_negative_numbers = true)]
+    duration: Option<Duration>,
+    /// Stream this many samples in all (the first limit reached ends the stream).
+    #[arg(long, value_parser = parse::count, allow_negative_numbers = true)]
     samples: Option<u64>,
     /// Seed of the simulated sensor noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
     seed: u64,
-    /// Replay the raw columns of this turntable record (contracts.md §1) instead.
+    /// Replay the raw columns of this turntable record (docs/formats.md §1) instead.
     #[arg(long)]
     replay: Option<PathBuf>,
     /// With --replay: stream NaN and infinite values instead of refusing the record
     /// (fault injection; the compensator flags them).
     #[arg(long, requires = "replay")]
     allow_non_finite: bool,
-    /// How to keep the rate: auto (= sleep), sleep, spin, yield, burst (see docs/pipeline.md).
+    /// How to keep the rate: auto (sleep if a batch period is ≥ 40 µs, else yield),
+    /// sleep, spin, yield or burst (see docs/pipeline.md).
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Wait for this many subscribers on the raw service before streaming.
-    #[arg(long, default_value_t = 2)]
-    wait_subscribers: usize,
+    #[arg(long, default_value = "2", value_parser = parse::count, allow_negative_numbers = true)]
+    wait_subscribers: u64,
     /// Give up waiting for subscribers after this many seconds (default: wait).
-    #[arg(long)]
-    wait_timeout: Option<f64>,
+    #[arg(long, value_parser = parse::seconds, allow_negative_numbers = true)]
+    wait_timeout: Option<Duration>,
     /// Nice value to run at (negative values need CAP_SYS_NICE; refused silently and
     /// reported); keeps the publisher on time next to a spinning monitor.
-    #[arg(long, default_value_t = mimu::pipeline::publisher::DEFAULT_NICE, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DEFAULT_NICE, allow_negative_numbers = true)]
     nice: i32,
+}
+
+impl PublishArgs {
+    fn config(&self) -> PublisherConfig {
+        let bounded = self.samples.is_some() || self.replay.is_some();
+        PublisherConfig {
+            instance: self.role.instance.clone(),
+            source: match &self.replay {
+                Some(p) if self.allow_non_finite => Source::ReplayLenient(p.clone()),
+                Some(p) => Source::Replay(p.clone()),
+                None => Source::Simulated { seed: self.seed },
+            },
+            rate_hz: self.rate_hz,
+            batch: self.batch,
+            samples: self.samples,
+            duration: self
+                .duration
+                .or((!bounded).then_some(Duration::from_secs(10))),
+            wait_subscribers: self.wait_subscribers as usize,
+            wait_timeout: self.wait_timeout,
+            core: self.role.core(0),
+            pacing: self.pacing,
+            nice: Some(self.nice),
+        }
+    }
 }
 
 /// `mimu compensate`.
@@ -150,14 +246,14 @@ pub struct MonitorArgs {
     #[arg(long, default_value = "spin")]
     wait: WaitMode,
     /// Compare one batch in this many with the f64 reference (0: none).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
     verify_every: u64,
     /// Write the histograms as an HdrHistogram interval log here.
     #[arg(long)]
     hlog: Option<PathBuf>,
-    /// Interval length of the log, s.
-    #[arg(long, default_value_t = 1.0)]
-    interval_s: f64,
+    /// Interval length of the log, seconds (at least 0.01).
+    #[arg(long, default_value = "1", value_parser = parse::seconds, allow_negative_numbers = true)]
+    interval_s: Duration,
     /// Keep running after the end of a stream.
     #[arg(long)]
     keep_running: bool,
@@ -166,17 +262,17 @@ pub struct MonitorArgs {
 /// `mimu run`.
 #[derive(Args)]
 pub struct RunArgs {
-    /// Bound of the whole run, s (split between the methods).
-    #[arg(long, default_value_t = 12.0)]
-    duration: f64,
-    /// Samples per second.
-    #[arg(long, default_value_t = 10_000.0)]
+    /// Bound of the whole run, seconds (split between the methods).
+    #[arg(long, default_value = "12", value_parser = parse::seconds, allow_negative_numbers = true)]
+    duration: Duration,
+    /// Samples per second, Hz; 0 streams as fast as possible.
+    #[arg(long, default_value = "10000", value_parser = parse::rate_hz, allow_negative_numbers = true)]
     rate_hz: f64,
     /// Samples per message (1 ..= 1024).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::batch, allow_negative_numbers = true)]
     batch: usize,
     /// Seed of the simulated sensor noise (the same stream for every method).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
     seed: u64,
     /// Coefficient file (default: a simulated calibration of the default unit).
     #[arg(long)]
@@ -188,7 +284,7 @@ pub struct RunArgs {
         default_value = "direct,inverse-per-sample,inverse-cached"
     )]
     methods: Vec<Method>,
-    /// Write the report (contracts.md §4) here.
+    /// Write the report (docs/formats.md §4) here.
     #[arg(long)]
     report: Option<PathBuf>,
     /// Directory for the children's reports and interval logs (default: a new one
@@ -199,13 +295,13 @@ pub struct RunArgs {
     #[arg(long)]
     instance: Option<String>,
     /// Core of the publisher.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value = "0", value_parser = parse::core)]
     publisher_core: usize,
     /// Core of the compensator (default: 1, or 0 on a single core).
-    #[arg(long)]
+    #[arg(long, value_parser = parse::core)]
     compensator_core: Option<usize>,
     /// Core of the monitor.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value = "0", value_parser = parse::core)]
     monitor_core: usize,
     /// Compensator's wait: spin, event or yield.
     #[arg(long, default_value = "spin")]
@@ -213,152 +309,139 @@ pub struct RunArgs {
     /// Monitor's wait: spin, event, yield, or auto (on the publisher's core: spin next
     /// to a sleeping publisher, yield next to a yielding one, event next to a spinning
     /// one).
-    #[arg(long, default_value = "auto")]
-    monitor_wait: String,
-    /// Publisher pacing: auto, sleep, spin, yield or burst.
+    #[arg(long, default_value = "auto", value_parser = monitor_wait)]
+    monitor_wait: AutoWait,
+    /// Publisher pacing: auto (sleep if a batch period is ≥ 40 µs, else yield), sleep,
+    /// spin, yield or burst.
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Compare one batch in this many with the f64 reference (0: none); at very high
     /// rates the monitor's f64 recomputation is the bottleneck.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
     verify_every: u64,
+    /// Exit 0 even when a chain lost or mismatched samples (they are still reported).
+    #[arg(long)]
+    allow_loss: bool,
+}
+
+/// A wait mode, or `auto` (`None`).
+#[derive(Debug, Clone, Copy)]
+pub struct AutoWait(Option<WaitMode>);
+
+fn monitor_wait(s: &str) -> Result<AutoWait, String> {
+    match s {
+        "auto" => Ok(AutoWait(None)),
+        other => other
+            .parse()
+            .map(|m| AutoWait(Some(m)))
+            .map_err(|e: mimu::pipeline::wait::ParseWaitModeError| format!("{e} or auto")),
+    }
 }
 
 /// Run a pipeline subcommand.
-pub fn run(cmd: PipelineCommand) -> anyhow::Result<()> {
+pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
     signals::install();
     match cmd {
-        PipelineCommand::Publish(a) => run_publish(a),
-        PipelineCommand::Compensate(a) => run_compensate(a),
-        PipelineCommand::Monitor(a) => run_monitor(a),
+        PipelineCommand::Publish(a) => {
+            let job = a.role.job(|| a.config())?;
+            run_role(job, publish, report::publisher_line)
+        }
+        PipelineCommand::Compensate(a) => {
+            let job = a.role.job(|| CompensatorConfig {
+                instance: a.role.instance.clone(),
+                method: a.method,
+                coeffs: CoeffsSource::from_path(a.coeffs.clone()),
+                wait: a.wait,
+                core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
+                exit_on_end: !a.keep_running,
+            })?;
+            run_role(job, compensate, report::compensator_line)
+        }
+        PipelineCommand::Monitor(a) => {
+            let job = a.role.job(|| {
+                let mut cfg =
+                    MonitorConfig::new(&a.role.instance, CoeffsSource::from_path(a.coeffs.clone()));
+                cfg.wait = a.wait;
+                cfg.core = a.role.core(0);
+                cfg.exit_on_end = !a.keep_running;
+                cfg.verify_every = a.verify_every;
+                cfg.hlog = a.hlog.clone();
+                cfg.interval = a.interval_s.max(Duration::from_millis(10));
+                cfg
+            })?;
+            run_role(job, monitor, report::monitor_table)
+        }
         PipelineCommand::Run(a) => run_run(a),
     }
 }
 
-fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
-    if !s.is_finite() || s < 0.0 {
-        bail!("--{name} must be a number of seconds ≥ 0, got {s}");
-    }
-    Ok(Duration::from_secs_f64(s))
+/// A summary that records whether its process locked its memory.
+trait LockedMemory {
+    fn set_memory_locked(&mut self, locked: bool);
 }
 
-/// Seed of the simulated calibration that gives the default coefficients.
-const CALIBRATION_SEED: u64 = 1;
+macro_rules! locked_memory {
+    ($($t:ty),*) => {$(
+        impl LockedMemory for $t {
+            fn set_memory_locked(&mut self, locked: bool) {
+                self.memory_locked = locked;
+            }
+        }
+    )*};
+}
+locked_memory!(
+    summary::PublisherSummary,
+    summary::CompensatorSummary,
+    summary::MonitorSummary
+);
 
-/// The coefficients of a role: the file, or a simulated calibration of the default
-/// unit (the paper's procedure, seeded: compensator and monitor started by hand
-/// compute the same coefficients without a file).
-fn coefficients(path: Option<&Path>) -> anyhow::Result<(Coefficients, String)> {
-    match path {
-        Some(p) => Ok((
-            Coefficients::read(p).with_context(|| format!("coefficients {}", p.display()))?,
-            p.display().to_string(),
-        )),
-        None => {
-            let truth = ImuTruth::default_unit();
-            let cal = calibrate_simulated(&truth, &Procedure::paper(), CALIBRATION_SEED)
-                .context("simulated calibration of the default unit")?;
-            Ok((
-                cal.coefficients(),
-                format!("simulated calibration of the default unit (paper procedure, seed {CALIBRATION_SEED})"),
-            ))
+/// Lock memory, run the role, write and print its report; exit code 3 when the stream
+/// had faults and the job does not allow loss.
+fn run_role<C, S, E>(
+    job: RoleJob<C>,
+    role: impl FnOnce(&C) -> Result<S, E>,
+    report_text: impl FnOnce(&S) -> String,
+) -> anyhow::Result<ExitCode>
+where
+    S: Serialize + StreamFaults + LockedMemory,
+    E: std::error::Error + Send + Sync + 'static,
+{
+    // Before the role maps any shared memory: every later mapping is then faulted in
+    // at creation.
+    let lock = mimu::pipeline::memory::lock_all();
+    if let Some(w) = lock.warning() {
+        tracing::warn!("{w}");
+    }
+    let mut s = role(&job.config)?;
+    s.set_memory_locked(lock.is_locked());
+    if let Some(p) = &job.summary {
+        summary::write(p, &s)?;
+    }
+    if !job.quiet {
+        let text = report_text(&s);
+        print!("{text}");
+        if !text.ends_with('\n') {
+            println!();
         }
     }
+    Ok(verdict(&s.faults(), job.allow_loss))
 }
 
-fn write_summary<T: serde::Serialize>(path: Option<&Path>, value: &T) -> anyhow::Result<()> {
-    if let Some(p) = path {
-        summary::write(p, value)?;
+/// Warn about each fault; the exit code they give.
+fn verdict(faults: &[String], allow_loss: bool) -> ExitCode {
+    for f in faults {
+        tracing::warn!("{f}");
     }
-    Ok(())
+    if faults.is_empty() || allow_loss {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_STREAM_FAULT)
+    }
 }
 
-fn run_publish(a: PublishArgs) -> anyhow::Result<()> {
-    let mut cfg = PublisherConfig::new(&a.role.instance);
-    cfg.rate_hz = a.rate_hz;
-    cfg.batch = a.batch;
-    cfg.samples = a.samples;
-    cfg.duration = match (a.duration, a.samples.is_some() || a.replay.is_some()) {
-        (Some(d), _) => Some(seconds("duration", d)?),
-        (None, true) => None,
-        (None, false) => Some(Duration::from_secs(10)),
-    };
-    cfg.source = match a.replay {
-        Some(p) if a.allow_non_finite => Source::ReplayLenient(p),
-        Some(p) => Source::Replay(p),
-        None => Source::Simulated { seed: a.seed },
-    };
-    cfg.pacing = a.pacing;
-    cfg.wait_subscribers = a.wait_subscribers;
-    cfg.wait_timeout = a
-        .wait_timeout
-        .map(|s| seconds("wait-timeout", s))
-        .transpose()?;
-    cfg.core = a.role.core(0);
-    cfg.nice = Some(a.nice);
-    if !a.role.quiet && cfg.wait_subscribers > 0 {
-        eprintln!(
-            "publish: waiting for {} subscriber(s) on mimu/{}/raw …",
-            cfg.wait_subscribers, cfg.instance
-        );
-    }
-    let memory_locked = a.role.lock_memory();
-    let mut s = publish(&cfg)?;
-    s.memory_locked = memory_locked;
-    write_summary(a.role.summary.as_deref(), &s)?;
-    if !a.role.quiet {
-        println!("{}", report::publisher_line(&s));
-    }
-    Ok(())
-}
-
-fn run_compensate(a: CompensateArgs) -> anyhow::Result<()> {
-    let (coeffs, _) = coefficients(a.coeffs.as_deref())?;
-    let cfg = CompensatorConfig {
-        instance: a.role.instance.clone(),
-        method: a.method,
-        coeffs,
-        limits: RawLimits::default_unit(),
-        wait: a.wait,
-        core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
-        exit_on_end: !a.keep_running,
-    };
-    let memory_locked = a.role.lock_memory();
-    let mut s = compensate(&cfg)?;
-    s.memory_locked = memory_locked;
-    write_summary(a.role.summary.as_deref(), &s)?;
-    if !a.role.quiet {
-        println!("{}", report::compensator_line(&s));
-    }
-    Ok(())
-}
-
-fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
-    let (coeffs, _) = coefficients(a.coeffs.as_deref())?;
-    let mut cfg = MonitorConfig::new(&a.role.instance, coeffs);
-    cfg.wait = a.wait;
-    cfg.core = a.role.core(0);
-    cfg.exit_on_end = !a.keep_running;
-    cfg.verify_every = a.verify_every;
-    cfg.hlog = a.hlog;
-    cfg.interval = seconds("interval-s", a.interval_s)?.max(Duration::from_millis(10));
-    let memory_locked = a.role.lock_memory();
-    let mut s = monitor(&cfg)?;
-    s.memory_locked = memory_locked;
-    write_summary(a.role.summary.as_deref(), &s)?;
-    if !a.role.quiet {
-        print!("{}", report::monitor_table(&s));
-    }
-    Ok(())
-}
-
-fn run_run(a: RunArgs) -> anyhow::Result<()> {
-    let duration = seconds("duration", a.duration)?;
-    let monitor_wait = match a.monitor_wait.as_str() {
-        "auto" => None,
-        other => Some(other.parse::<WaitMode>()?),
-    };
-    let (coeffs, origin) = coefficients(a.coeffs.as_deref())?;
+fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    let source = CoeffsSource::from_path(a.coeffs.clone());
+    let coeffs = source.load()?;
     let pid = std::process::id();
     let instance = a.instance.unwrap_or_else(|| format!("run-{pid}"));
     let out_dir = a
@@ -376,25 +459,25 @@ fn run_run(a: RunArgs) -> anyhow::Result<()> {
         exe: std::env::current_exe().context("locating the mimu binary")?,
         instance,
         coeffs,
-        coeffs_origin: origin,
+        coeffs_origin: source.describe(),
         methods: a.methods,
-        duration,
+        duration: a.duration,
         rate_hz: a.rate_hz,
         batch: a.batch,
         seed: a.seed,
         cores,
         compensator_wait: a.compensator_wait,
-        monitor_wait,
+        monitor_wait: a.monitor_wait.0,
         pacing: a.pacing,
         verify_every: a.verify_every,
         out_dir: out_dir.clone(),
     };
-    eprintln!(
+    tracing::info!(
         "mimu run: {} method(s), {} Hz, batch {}, {:.1} s in all; files in {}",
         cfg.methods.len(),
         cfg.rate_hz,
         cfg.batch,
-        a.duration,
+        a.duration.as_secs_f64(),
         out_dir.display()
     );
     let outcome = run_methods(&cfg)?;
@@ -403,11 +486,22 @@ fn run_run(a: RunArgs) -> anyhow::Result<()> {
         println!("(interrupted: the figures cover the part that ran)");
     }
     if let Some(path) = a.report {
-        let json = report::run_json(&outcome, a.duration);
+        let json = report::run_json(&outcome, a.duration.as_secs_f64());
         let text = serde_json::to_vec_pretty(&json)?;
         mimu::atomic_file::write_atomic(&path, &text)
             .with_context(|| format!("writing {}", path.display()))?;
         println!("report: {}", path.display());
     }
-    Ok(())
+    let faults: Vec<String> = outcome
+        .chains
+        .iter()
+        .flat_map(|c| {
+            let method = c.config.method.as_str();
+            c.monitor
+                .faults()
+                .into_iter()
+                .map(move |f| format!("{method}: {f}"))
+        })
+        .collect();
+    Ok(verdict(&faults, a.allow_loss))
 }

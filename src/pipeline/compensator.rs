@@ -2,37 +2,43 @@
 //!
 //! Each raw batch is read in place from shared memory, the kernel writes its output
 //! straight into the loaned corrected batch (no copy on either side), the per-sample
-//! status flags saturated and non-finite inputs, and the header carries the receipt,
-//! send and kernel times. The kernel time is measured around the kernel call alone
-//! with the TSC ([`IntervalTimer`]); flush-to-zero is set on this thread. Batch
-//! boundaries are kept: corrected batch `i` holds the samples of raw batch `i`.
+//! status flags saturated and non-finite inputs (against the full scale of the unit
+//! the coefficients belong to), and the header carries the receipt, send and kernel
+//! times. The kernel time is measured around the kernel call alone with the TSC
+//! ([`IntervalTimer`]); flush-to-zero is set on this thread. Batch boundaries are
+//! kept: corrected batch `i` holds the samples of raw batch `i`.
 
-use super::clock::{self, IntervalTimer, PinError};
-use super::service::{CorrectedPublisher, IpcError, Services};
+use super::clock::{self, IntervalTimer};
+use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
+use super::role::{self, SetupError};
+use super::service::{CorrectedPublisher, Services};
 use super::signals;
 use super::summary::CompensatorSummary;
-use super::WaitMode;
-use crate::coeffs::Coefficients;
+use super::wait::{WaitMode, Waiter};
 use crate::kernel::status::{flag_batch, RawLimits};
 use crate::kernel::{enable_flush_to_zero, Kernel, Method, TriadsIn, TriadsOut};
 use crate::model::ModelError;
-use crate::wire::{CorrectedBatch, CorrectedHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use crate::wire::{
+    CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM,
+};
+use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
-use std::time::Duration;
 use thiserror::Error;
 
-/// Configuration of a compensator.
-#[derive(Debug, Clone)]
+/// Configuration of a compensator: what `mimu compensate` fills from its flags, and
+/// what `mimu run` hands to its compensator child (as JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CompensatorConfig {
     /// Instance name.
     pub instance: String,
     /// Compensation method.
+    #[serde(with = "super::method_name")]
     pub method: Method,
-    /// Coefficients (file units).
-    pub coeffs: Coefficients,
-    /// Saturation limits of the raw values.
-    pub limits: RawLimits,
-    /// Busy-poll or block on the raw event.
+    /// Coefficients (file units); their `[sensor]` full scale (or the paper unit's)
+    /// sets the saturation flags.
+    pub coeffs: CoeffsSource,
+    /// Busy-poll, yield, or block on the raw event.
     pub wait: WaitMode,
     /// Core to pin to.
     pub core: Option<usize>,
@@ -44,108 +50,145 @@ pub struct CompensatorConfig {
 /// Why a compensator failed.
 #[derive(Debug, Error)]
 pub enum CompensateError {
+    /// The coefficients could not be read.
+    #[error(transparent)]
+    Coeffs(#[from] CoeffsSourceError),
     /// The coefficients do not give a kernel (a singular `s`).
-    #[error("coefficients")]
+    #[error("the coefficients give no kernel")]
     Model(#[from] ModelError),
-    /// iceoryx2.
+    /// Pinning or iceoryx2.
     #[error(transparent)]
-    Ipc(#[from] IpcError),
-    /// Pinning.
-    #[error(transparent)]
-    Pin(#[from] PinError),
+    Setup(#[from] SetupError),
+    /// Another compensator publishes on the instance already.
+    #[error(
+        "another compensator already publishes on {service}: every sample would reach the \
+         monitor twice; stop it, or use another --instance"
+    )]
+    AlreadyRunning {
+        /// The corrected service.
+        service: String,
+    },
 }
 
 /// Run until the end of the stream (with `exit_on_end`) or a stop request.
 pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, CompensateError> {
-    let kernel: Kernel<f32> = Kernel::new(cfg.method, &cfg.coeffs)?;
-    if let Some(core) = cfg.core {
-        clock::pin_to_core(core)?;
-    }
+    let coeffs = cfg.coeffs.load()?;
+    let stage = Stage::new(Kernel::new(cfg.method, &coeffs)?, &coeffs, cfg.method);
+    let instance = role::open(&cfg.instance, "compensate", cfg.core)?;
+    let services = &instance.services;
     enable_flush_to_zero();
-    let timer = IntervalTimer::calibrate();
-    let _last_out = super::service::LastOut(cfg.instance.clone());
-    let services = Services::open(&cfg.instance, "compensate")?;
+    if services.corrected_publishers() > 0 {
+        return Err(CompensateError::AlreadyRunning {
+            service: crate::wire::corrected_service_name(&cfg.instance),
+        });
+    }
     // Publisher before subscriber: once the publisher sees our subscription, the
     // corrected side is ready too.
-    let publisher = services.corrected_publisher()?;
-    let notifier = services.corrected_notifier()?;
-    let subscriber = services.raw_subscriber()?;
-    let listener = match cfg.wait {
-        WaitMode::Event => Some(services.raw_listener()?),
-        WaitMode::Spin | WaitMode::Yield => None,
-    };
-    let mut summary = CompensatorSummary {
-        method: cfg.method.as_str().to_string(),
-        isa: kernel.isa().to_string(),
-        timer_source: timer.source().to_string(),
-        timer_overhead_ns: timer.overhead_ns(),
-        wait: cfg.wait.as_str().to_string(),
-        core: cfg.core,
-        ..Default::default()
-    };
-    let method_code = cfg.method.code();
-    let prefetchw = has_prefetchw();
-    let mut stream: u64 = 0;
-    let mut expected: u64 = 0;
-
+    let publisher = services.corrected_publisher().map_err(SetupError::from)?;
+    let notifier = services.corrected_notifier().map_err(SetupError::from)?;
+    let subscriber = services.raw_subscriber().map_err(SetupError::from)?;
+    let waiter = Waiter::new(cfg.wait, || services.raw_listener()).map_err(SetupError::from)?;
+    if services.raw_publishers() == 0 {
+        tracing::info!(
+            "waiting for the raw stream on {}",
+            crate::wire::raw_service_name(&cfg.instance)
+        );
+    }
+    let mut summary = stage.summary(cfg);
+    let mut track = RawTrack::default();
     let mut drain = signals::Drain::default();
     while drain.keep_going() {
-        let raw = match subscriber.receive() {
-            Ok(Some(raw)) => raw,
-            Ok(None) | Err(_) => {
-                match &listener {
-                    Some(l) => {
-                        let _ = l.timed_wait(|_| {}, Duration::from_millis(100));
-                    }
-                    None if cfg.wait == WaitMode::Yield => clock::yield_now(),
-                    None => std::hint::spin_loop(),
-                }
-                continue;
-            }
+        let Ok(Some(raw)) = subscriber.receive() else {
+            waiter.idle();
+            continue;
         };
         let receive_ns = clock::now_ns();
         let rb = raw.payload();
         prefetch_batch_start(rb);
         let h = rb.header;
         if h.flags & FLAG_END_OF_STREAM != 0 {
-            if stream == h.stream_id && summary.end_of_stream_seen {
+            if !track.end_marker(&h, &mut summary) {
                 continue; // a repeated marker
             }
-            stream = h.stream_id;
-            summary.end_of_stream_seen = true;
-            forward_end_of_stream(&services, &publisher, &h);
+            role::deliver_to_all(
+                || services.corrected_subscribers(),
+                || forward_end_marker(&publisher, &h),
+            );
             let _ = notifier.notify();
             if cfg.exit_on_end || signals::stop_requested() {
                 drop(raw);
-                // As the publisher: stay while subscribers may still read our batches.
-                let linger_end = clock::now_ns() + super::publisher::LINGER.as_nanos() as u64;
-                while services.corrected_subscribers() > 0 && clock::now_ns() < linger_end {
-                    std::thread::sleep(Duration::from_millis(1));
-                }
+                role::linger(|| services.corrected_subscribers());
                 break;
             }
             continue;
         }
-        if h.stream_id != stream {
-            stream = h.stream_id;
-            expected = h.first_seq;
-            summary.end_of_stream_seen = false;
-        }
-        if h.first_seq > expected {
-            summary.raw_gaps += 1;
-            summary.raw_samples_lost += h.first_seq - expected;
-        }
-        expected = expected.max(h.first_seq + h.count as u64);
-        let n = (h.count as usize).min(BATCH_CAPACITY);
-        summary.messages_received += 1;
-        summary.samples_received += n as u64;
-
-        let Ok(mut out) = publisher.loan_uninit() else {
+        let n = track.batch(&h, &mut summary);
+        let Ok(out) = publisher.loan_uninit() else {
             summary.send_failures += 1;
             continue;
         };
+        let (out, flagged) = stage.correct(out, rb, n, receive_ns);
+        summary.flagged_samples += flagged;
+        drop(raw);
+        send_corrected(services, &mut summary, out, n);
+        let _ = notifier.notify();
+    }
+    summary.stopped_by_signal = signals::stop_requested();
+    Ok(summary)
+}
+/// The compensation of one batch: the kernel, the saturation limits, the kernel
+/// timer and what the header says about them.
+struct Stage {
+    kernel: Kernel<f32>,
+    limits: RawLimits,
+    timer: IntervalTimer,
+    method_code: u32,
+    prefetchw: bool,
+}
+
+type CorrectedUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<
+    super::service::Ipc,
+    std::mem::MaybeUninit<CorrectedBatch>,
+    (),
+>;
+type CorrectedInit = iceoryx2::sample_mut::SampleMut<super::service::Ipc, CorrectedBatch, ()>;
+
+impl Stage {
+    fn new(kernel: Kernel<f32>, coeffs: &crate::coeffs::Coefficients, method: Method) -> Self {
+        Self {
+            kernel,
+            limits: limits_of(&coeffs.full_scale_or_default()),
+            timer: IntervalTimer::calibrate(),
+            method_code: method.code(),
+            prefetchw: has_prefetchw(),
+        }
+    }
+
+    fn summary(&self, cfg: &CompensatorConfig) -> CompensatorSummary {
+        CompensatorSummary {
+            method: cfg.method.as_str().to_string(),
+            isa: self.kernel.isa().to_string(),
+            timer_source: self.timer.source().to_string(),
+            timer_overhead_ns: self.timer.overhead_ns(),
+            wait: cfg.wait.as_str().to_string(),
+            core: cfg.core,
+            ..Default::default()
+        }
+    }
+
+    /// Correct the first `n` samples of `rb` into the loaned batch `out`; the number
+    /// of flagged samples.
+    #[inline]
+    fn correct(
+        &self,
+        mut out: CorrectedUninit,
+        rb: &RawBatch,
+        n: usize,
+        receive_ns: u64,
+    ) -> (CorrectedInit, u64) {
         let c: *mut CorrectedBatch = out.payload_mut().as_mut_ptr();
-        prefetch_output_start(c, prefetchw);
+        prefetch_output_start(c, self.prefetchw);
+        let h = rb.header;
         let input = TriadsIn {
             gyro: [
                 &rb.gyro_raw[0][..n],
@@ -164,7 +207,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         // initialised (OS zero-filled shared memory, only ever written with
         // integers and floats, valid for any bit pattern), which also makes the
         // `assume_init` below sound.
-        let (compute_ns, flagged) = unsafe {
+        unsafe {
             let g = |k: usize| {
                 std::slice::from_raw_parts_mut(addr_of_mut!((*c).gyro_rad_s[k]) as *mut f32, n)
             };
@@ -175,21 +218,16 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 gyro: [g(0), g(1), g(2)],
                 accel: [a(0), a(1), a(2)],
             };
-            let t0 = timer.ticks();
-            kernel.run(&input, &mut output);
-            let t1 = timer.ticks();
+            let t0 = self.timer.ticks();
+            self.kernel.run(&input, &mut output);
+            let t1 = self.timer.ticks();
             let status = std::slice::from_raw_parts_mut(addr_of_mut!((*c).status) as *mut u8, n);
-            let flagged = flag_batch(&cfg.limits, &input, status) as u64;
+            let flagged = flag_batch(&self.limits, &input, status) as u64;
             std::ptr::copy_nonoverlapping(
                 rb.sample_ns.as_ptr(),
                 addr_of_mut!((*c).sample_ns) as *mut u64,
                 n,
             );
-            (timer.elapsed_ns(t0, t1), flagged)
-        };
-        summary.flagged_samples += flagged;
-        // SAFETY: the header is written whole; see above for the arrays.
-        let mut out = unsafe {
             addr_of_mut!((*c).header).write(CorrectedHeader {
                 first_seq: h.first_seq,
                 raw_publish_ns: h.publish_ns,
@@ -197,27 +235,79 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 flags: h.flags,
                 receive_ns,
                 done_ns: 0,
-                compute_ns,
-                method: method_code,
-                timer_overhead_ns: timer.overhead_ns(),
+                compute_ns: self.timer.elapsed_ns(t0, t1),
+                method: self.method_code,
+                timer_overhead_ns: self.timer.overhead_ns(),
                 stream_id: h.stream_id,
             });
-            out.assume_init()
-        };
-        drop(raw);
-        let subscribers = services.corrected_subscribers();
-        out.payload_mut().header.done_ns = clock::now_ns();
-        match out.send() {
-            Ok(delivered) => {
-                summary.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
-                summary.samples_published += n as u64;
-            }
-            Err(_) => summary.send_failures += 1,
+            (out.assume_init(), flagged)
         }
-        let _ = notifier.notify();
     }
-    summary.stopped_by_signal = signals::stop_requested();
-    Ok(summary)
+}
+
+/// The saturation limits of a unit, in the kernel's f32.
+fn limits_of(fs: &crate::sensor::FullScale) -> RawLimits {
+    RawLimits {
+        gyro: std::array::from_fn(|k| fs.gyro[k] as f32),
+        accel: std::array::from_fn(|k| fs.accel[k] as f32),
+    }
+}
+
+/// Stamp and send a corrected batch of `n` samples, counting who missed it.
+#[inline]
+fn send_corrected(
+    services: &Services,
+    summary: &mut CompensatorSummary,
+    mut out: CorrectedInit,
+    n: usize,
+) {
+    let subscribers = services.corrected_subscribers();
+    out.payload_mut().header.done_ns = clock::now_ns();
+    match out.send() {
+        Ok(delivered) => {
+            summary.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+            summary.samples_published += n as u64;
+        }
+        Err(_) => summary.send_failures += 1,
+    }
+}
+
+/// The raw stream's sequence as the compensator sees it: gaps are raw loss.
+#[derive(Debug, Default)]
+struct RawTrack {
+    stream: u64,
+    expected: u64,
+}
+
+impl RawTrack {
+    /// Account for a raw batch; the number of samples to compensate.
+    #[inline]
+    fn batch(&mut self, h: &RawHeader, s: &mut CompensatorSummary) -> usize {
+        if h.stream_id != self.stream {
+            self.stream = h.stream_id;
+            self.expected = h.first_seq;
+            s.end_of_stream_seen = false;
+        }
+        if h.first_seq > self.expected {
+            s.raw_gaps += 1;
+            s.raw_samples_lost += h.first_seq - self.expected;
+        }
+        self.expected = self.expected.max(h.first_seq + h.count as u64);
+        let n = (h.count as usize).min(BATCH_CAPACITY);
+        s.messages_received += 1;
+        s.samples_received += n as u64;
+        n
+    }
+
+    /// Note an end marker; false for a repeat of the one already seen.
+    fn end_marker(&mut self, h: &RawHeader, s: &mut CompensatorSummary) -> bool {
+        if self.stream == h.stream_id && s.end_of_stream_seen {
+            return false;
+        }
+        self.stream = h.stream_id;
+        s.end_of_stream_seen = true;
+        true
+    }
 }
 
 /// Start fetching the cache lines the batch's first samples live in: at small batches
@@ -290,42 +380,28 @@ fn prefetch_output_start(c: *mut CorrectedBatch, prefetchw: bool) {
     let _ = (c, prefetchw);
 }
 
-/// Forward the end marker, retrying for up to 2 s while a subscriber's queue is full.
-fn forward_end_of_stream(
-    services: &Services,
-    publisher: &CorrectedPublisher,
-    h: &crate::wire::RawHeader,
-) {
-    let give_up = clock::now_ns() + 2_000_000_000;
-    loop {
-        let wanted = services.corrected_subscribers();
-        if let Ok(mut out) = publisher.loan_uninit() {
-            let c: *mut CorrectedBatch = out.payload_mut().as_mut_ptr();
-            // SAFETY: header only, `count` 0; the arrays are initialised bytes (see
-            // `compensate`).
-            let mut out = unsafe {
-                addr_of_mut!((*c).header).write(CorrectedHeader {
-                    first_seq: h.first_seq,
-                    raw_publish_ns: h.publish_ns,
-                    count: 0,
-                    flags: h.flags,
-                    receive_ns: clock::now_ns(),
-                    done_ns: 0,
-                    compute_ns: 0,
-                    method: 0,
-                    timer_overhead_ns: 0,
-                    stream_id: h.stream_id,
-                });
-                out.assume_init()
-            };
-            out.payload_mut().header.done_ns = clock::now_ns();
-            if matches!(out.send(), Ok(n) if n >= wanted) {
-                return;
-            }
-        }
-        if clock::now_ns() > give_up {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
+/// Loan, write and send one copy of the end marker of raw header `h` (header only,
+/// `count` 0); to how many subscribers it went.
+fn forward_end_marker(publisher: &CorrectedPublisher, h: &RawHeader) -> Option<usize> {
+    let mut out = publisher.loan_uninit().ok()?;
+    let c: *mut CorrectedBatch = out.payload_mut().as_mut_ptr();
+    // SAFETY: header only, `count` 0; the arrays are initialised bytes (see
+    // `Stage::correct`).
+    let mut out = unsafe {
+        addr_of_mut!((*c).header).write(CorrectedHeader {
+            first_seq: h.first_seq,
+            raw_publish_ns: h.publish_ns,
+            count: 0,
+            flags: h.flags,
+            receive_ns: clock::now_ns(),
+            done_ns: 0,
+            compute_ns: 0,
+            method: 0,
+            timer_overhead_ns: 0,
+            stream_id: h.stream_id,
+        });
+        out.assume_init()
+    };
+    out.payload_mut().header.done_ns = clock::now_ns();
+    out.send().ok()
 }

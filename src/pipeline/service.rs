@@ -74,18 +74,17 @@ pub type CorrectedPublisher = Publisher<Ipc, CorrectedBatch, ()>;
 /// Subscriber of corrected batches.
 pub type CorrectedSubscriber = Subscriber<Ipc, CorrectedBatch, ()>;
 
-/// One process's view of an instance: its node and the four services.
+/// One process's view of an instance: its node and the four services (publish-subscribe
+/// and event for `mimu/<instance>/raw` and `mimu/<instance>/corrected`). Ports are
+/// created through its methods, so every role uses the same settings.
 pub struct Services {
-    /// The process's node (signal handling is ours, see `pipeline::signals`).
-    pub node: Node<Ipc>,
-    /// `mimu/<instance>/raw`, publish-subscribe.
-    pub raw: RawService,
-    /// `mimu/<instance>/raw`, event.
-    pub raw_event: EventFactory<Ipc>,
-    /// `mimu/<instance>/corrected`, publish-subscribe.
-    pub corrected: CorrectedService,
-    /// `mimu/<instance>/corrected`, event.
-    pub corrected_event: EventFactory<Ipc>,
+    // Declared first so that it drops last: the node goes after the services and any
+    // port made from them (ports are created by the caller and dropped before this).
+    node: Node<Ipc>,
+    raw: RawService,
+    raw_event: EventFactory<Ipc>,
+    corrected: CorrectedService,
+    corrected_event: EventFactory<Ipc>,
 }
 
 /// The iceoryx2 configuration of an instance: the default one with the instance's file
@@ -109,8 +108,9 @@ pub fn instance_shm_bytes() -> u64 {
         + segment_bytes(std::mem::size_of::<CorrectedBatch>())
 }
 
-/// Refuse to start when `/dev/shm` has less room than a segment needs: iceoryx2
-/// would create it anyway and the first write would die with SIGBUS.
+/// Refuse to start when `/dev/shm` has less room than a whole instance needs (both
+/// data segments): iceoryx2 would create them anyway and the first write would die
+/// with SIGBUS.
 fn check_shm_room(need: u64) -> Result<(), IpcError> {
     let path = c"/dev/shm";
     // SAFETY: statvfs writes into the zeroed struct we own; the path is NUL-terminated.
@@ -139,7 +139,7 @@ impl Services {
     /// instance, i.e. a crashed run's shared memory) and open or create the services.
     pub fn open(instance: &str, role: &str) -> Result<Self, IpcError> {
         wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
-        check_shm_room(segment_bytes(std::mem::size_of::<CorrectedBatch>()))?;
+        check_shm_room(instance_shm_bytes())?;
         let config = config(instance)?;
         let node_name =
             NodeName::new(&format!("mimu-{role}")).map_err(|e| IpcError::new("node name", e))?;
@@ -196,6 +196,21 @@ impl Services {
     /// Subscribers currently registered on the corrected service.
     pub fn corrected_subscribers(&self) -> usize {
         self.corrected.dynamic_config().number_of_subscribers()
+    }
+
+    /// Publishers currently registered on the raw service.
+    pub fn raw_publishers(&self) -> usize {
+        self.raw.dynamic_config().number_of_publishers()
+    }
+
+    /// Publishers currently registered on the corrected service.
+    pub fn corrected_publishers(&self) -> usize {
+        self.corrected.dynamic_config().number_of_publishers()
+    }
+
+    /// The process's node.
+    pub fn node(&self) -> &Node<Ipc> {
+        &self.node
     }
 
     /// A raw publisher that discards a message for a subscriber whose queue is full
@@ -297,22 +312,29 @@ pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
     Ok(())
 }
 
-/// Remove the instance's global management segment (a 16-byte file iceoryx2 keeps per
-/// configuration prefix for its node counter and never deletes itself). Call it only
-/// when no process of the instance runs any more, as the orchestrator does after a
-/// chain.
+/// Remove the instance's node counter: a 16-byte file iceoryx2 keeps in `/dev/shm`
+/// per configuration prefix (`<prefix>node.global_mgmt`) and never deletes itself;
+/// iceoryx2 0.10 has no public call for it outside its test helpers, so it is removed
+/// as a file. Call it only when no process of the instance runs any more (a node
+/// created meanwhile would recreate it at once, and only its node numbering restarts).
 pub fn remove_instance_domain(instance: &str) -> Result<(), IpcError> {
     let config = config(instance)?;
-    // SAFETY: iceoryx2 requires that no other process uses the domain; every caller
-    // has reaped all processes of the instance, and the prefix is the instance's own.
-    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) }
-        .map(|_| ())
-        .map_err(|e| IpcError::new("remove the instance's management segment", e))
+    let name = format!(
+        "{}node{}",
+        wire::file_prefix(instance),
+        config.global.node.global_mgmt_suffix
+    );
+    match std::fs::remove_file(Path::new("/dev/shm").join(name)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(IpcError::new("remove the instance's node counter", e))
+        }
+        _ => Ok(()),
+    }
 }
 
-/// Remove the instance's management segment if no node of the instance is left (the
-/// last role to leave tidies up, so a pipeline started by hand leaves nothing in
-/// `/dev/shm` either). A role starting at the same instant simply recreates it.
+/// Remove the instance's node counter if no node of the instance is left (the last
+/// role to leave tidies up, so a pipeline started by hand leaves nothing in `/dev/shm`
+/// either).
 pub fn close_instance_if_last(instance: &str) {
     let Ok(config) = config(instance) else {
         return;
@@ -327,9 +349,15 @@ pub fn close_instance_if_last(instance: &str) {
     }
 }
 
-/// Calls [`close_instance_if_last`] when dropped: a role declares it before its node,
-/// so it runs after every port and the node are gone.
-pub struct LastOut(pub String);
+/// Calls [`close_instance_if_last`] when dropped: kept next to a role's [`Services`]
+/// and dropped after it, so it runs after every port and the node are gone.
+pub(crate) struct LastOut(String);
+
+impl LastOut {
+    pub(crate) fn new(instance: &str) -> Self {
+        Self(instance.to_string())
+    }
+}
 
 impl Drop for LastOut {
     fn drop(&mut self) {

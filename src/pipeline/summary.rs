@@ -52,6 +52,33 @@ pub struct PublisherSummary {
     pub memory_locked: bool,
 }
 
+impl PublisherSummary {
+    /// Count a message of `samples` handed to iceoryx2 at `publish_ns` while
+    /// `subscribers` were connected, of whom `delivered` got it.
+    pub(crate) fn count_sent(
+        &mut self,
+        samples: u64,
+        subscribers: usize,
+        delivered: usize,
+        publish_ns: u64,
+    ) {
+        self.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+        self.samples_published += samples;
+        self.messages_published += 1;
+        if self.first_publish_ns == 0 {
+            self.first_publish_ns = publish_ns;
+        }
+        self.last_publish_ns = publish_ns;
+    }
+
+    /// Count how late a message went out.
+    pub(crate) fn count_lateness(&mut self, l: super::pacing::Lateness) {
+        self.max_late_ns = self.max_late_ns.max(l.late_ns);
+        self.late_batches += l.behind as u64;
+        self.catch_up_pauses += l.paused as u64;
+    }
+}
+
 /// What the compensator did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CompensatorSummary {
@@ -218,4 +245,129 @@ pub fn read<T: DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// What went wrong in a stream, in words a user can act on; empty for a clean stream.
+/// The command line exits non-zero when a role's list is not empty (unless told to
+/// allow loss).
+pub trait StreamFaults {
+    /// One sentence per fault.
+    fn faults(&self) -> Vec<String>;
+}
+
+impl StreamFaults for PublisherSummary {
+    fn faults(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if self.undelivered_messages > 0 {
+            f.push(format!(
+                "{} message(s) not delivered to a subscriber whose queue was full",
+                self.undelivered_messages
+            ));
+        }
+        if self.send_failures > 0 {
+            f.push(format!(
+                "{} message(s) could not be sent",
+                self.send_failures
+            ));
+        }
+        f
+    }
+}
+
+impl StreamFaults for CompensatorSummary {
+    fn faults(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if self.raw_samples_lost > 0 {
+            f.push(format!(
+                "{} raw sample(s) lost in {} gap(s) before the compensator",
+                self.raw_samples_lost, self.raw_gaps
+            ));
+        }
+        if self.undelivered_messages > 0 {
+            f.push(format!(
+                "{} corrected message(s) not delivered to a subscriber whose queue was full",
+                self.undelivered_messages
+            ));
+        }
+        if self.send_failures > 0 {
+            f.push(format!(
+                "{} message(s) could not be sent",
+                self.send_failures
+            ));
+        }
+        f
+    }
+}
+
+/// Share of verified samples above which a mismatch means different coefficients,
+/// not a numerical fault.
+const SYSTEMATIC_MISMATCH: f64 = 0.9;
+
+impl StreamFaults for MonitorSummary {
+    fn faults(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if self.samples_lost > 0 {
+            f.push(format!(
+                "{} sample(s) lost in {} gap(s) (largest {})",
+                self.samples_lost, self.gaps, self.largest_gap
+            ));
+        }
+        if self.out_of_order_messages > 0 {
+            f.push(format!(
+                "{} message(s) out of order (two compensators on one instance?)",
+                self.out_of_order_messages
+            ));
+        }
+        if self.mismatched_samples > 0 {
+            let share = self.mismatched_samples as f64 / self.verified_samples.max(1) as f64;
+            f.push(if share >= SYSTEMATIC_MISMATCH {
+                format!(
+                    "{} of {} verified samples differ from the f64 reference: the \
+                     compensator and the monitor use different coefficients; give both \
+                     the same --coeffs",
+                    self.mismatched_samples, self.verified_samples
+                )
+            } else {
+                format!(
+                    "{} of {} verified samples differ from the f64 reference by more than \
+                     {} f32 ε",
+                    self.mismatched_samples,
+                    self.verified_samples,
+                    super::monitor::MISMATCH_EPS
+                )
+            });
+        }
+        f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clean_stream_has_no_faults_and_a_coefficient_mismatch_says_what_to_do() {
+        assert!(MonitorSummary::default().faults().is_empty());
+        let s = MonitorSummary {
+            verified_samples: 1000,
+            mismatched_samples: 1000,
+            ..Default::default()
+        };
+        let f = s.faults();
+        assert_eq!(f.len(), 1);
+        assert!(f[0].contains("give both the same --coeffs"), "{f:?}");
+        let lost = MonitorSummary {
+            samples_lost: 5,
+            gaps: 1,
+            largest_gap: 5,
+            ..Default::default()
+        };
+        assert!(lost.faults()[0].contains("5 sample(s) lost"));
+        let raw = CompensatorSummary {
+            raw_samples_lost: 3,
+            raw_gaps: 1,
+            ..Default::default()
+        };
+        assert_eq!(raw.faults().len(), 1);
+    }
 }

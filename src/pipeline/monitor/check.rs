@@ -1,0 +1,96 @@
+//! The monitor's correctness check: each corrected sample against an f64
+//! recomputation of its raw twin, with an error bound proportional to the magnitude
+//! of the sums the kernel computes.
+
+use super::super::summary::MaxAbsError;
+use crate::coeffs::Coefficients;
+use crate::kernel::reference::compensate_f64;
+use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO};
+use crate::kernel::Method;
+use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
+use crate::wire::{CorrectedBatch, RawBatch};
+
+/// Wire-unit direct coefficients, for the error bound of each output.
+struct Scale {
+    gyro: [[f64; 3]; 3],
+    accel: [[f64; 3]; 3],
+    gyro_b: [f64; 3],
+    accel_b: [f64; 3],
+}
+
+impl Scale {
+    fn new(coeffs: &Coefficients) -> Self {
+        let m = |k: &nalgebra::Matrix3<f64>, s: f64| {
+            std::array::from_fn(|r| std::array::from_fn(|c| (k[(r, c)] * s).abs()))
+        };
+        let b = |v: &nalgebra::Vector3<f64>, s: f64| std::array::from_fn(|r| (v[r] * s).abs());
+        Self {
+            gyro: m(&coeffs.direct.gyro.k, RAD_PER_DEG),
+            accel: m(&coeffs.direct.accel.k, STANDARD_GRAVITY_M_S2),
+            gyro_b: b(&coeffs.direct.gyro.bias, RAD_PER_DEG),
+            accel_b: b(&coeffs.direct.accel.bias, STANDARD_GRAVITY_M_S2),
+        }
+    }
+}
+
+/// Magnitude of the sum a kernel computes for one output: `Σ |K_ij N_j| + |b_i|`
+/// (relay: `|N_i|`). f32 rounding errors are proportional to it.
+fn magnitude(method: Method, k: &[[f64; 3]; 3], b: &[f64; 3], n: &[f64; 3], i: usize) -> f64 {
+    if method == Method::Relay {
+        return n[i].abs();
+    }
+    k[i][0] * n[0].abs() + k[i][1] * n[1].abs() + k[i][2] * n[2].abs() + b[i]
+}
+
+/// Errors larger than this many f32 ε of the computation's magnitude are mismatches.
+pub const MISMATCH_EPS: f64 = 32.0;
+
+pub(crate) struct Checker {
+    coeffs: Coefficients,
+    scale: Scale,
+    pub max: MaxAbsError,
+    pub max_eps: f64,
+    pub verified: u64,
+    pub mismatched: u64,
+}
+
+impl Checker {
+    pub fn new(coeffs: &Coefficients) -> Self {
+        Self {
+            coeffs: coeffs.clone(),
+            scale: Scale::new(coeffs),
+            max: MaxAbsError::default(),
+            max_eps: 0.0,
+            verified: 0,
+            mismatched: 0,
+        }
+    }
+
+    pub fn check(&mut self, method: Method, raw: &RawBatch, out: &CorrectedBatch, n: usize) {
+        let eps = f32::EPSILON as f64;
+        for i in 0..n {
+            if out.status[i] & (NON_FINITE_GYRO | NON_FINITE_ACCEL) != 0 {
+                continue;
+            }
+            let g: [f64; 3] = std::array::from_fn(|k| raw.gyro_raw[k][i] as f64);
+            let a: [f64; 3] = std::array::from_fn(|k| raw.accel_raw[k][i] as f64);
+            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a);
+            let mut bad = false;
+            for k in 0..3 {
+                let eg = (out.gyro_rad_s[k][i] as f64 - rg[k]).abs();
+                let ea = (out.accel_m_s2[k][i] as f64 - ra[k]).abs();
+                let mg = magnitude(method, &self.scale.gyro, &self.scale.gyro_b, &g, k);
+                let ma = magnitude(method, &self.scale.accel, &self.scale.accel_b, &a, k);
+                let rel_g = eg / (eps * mg.max(f32::MIN_POSITIVE as f64));
+                let rel_a = ea / (eps * ma.max(f32::MIN_POSITIVE as f64));
+                self.max.gyro_rad_s = self.max.gyro_rad_s.max(eg);
+                self.max.accel_m_s2 = self.max.accel_m_s2.max(ea);
+                self.max_eps = self.max_eps.max(rel_g).max(rel_a);
+                // NaN compares false: a NaN output is a mismatch too.
+                bad |= !(rel_g <= MISMATCH_EPS && rel_a <= MISMATCH_EPS);
+            }
+            self.verified += 1;
+            self.mismatched += bad as u64;
+        }
+    }
+}

@@ -1,0 +1,149 @@
+//! `mimu monitor`: receives the corrected stream, measures it and checks it.
+//!
+//! - Latency histograms (hdrhistogram): end to end (raw publish → corrected receipt
+//!   here), each stage, and the kernel time per sample; written once a second as an
+//!   HdrHistogram interval log by a helper thread ([`intervals`]).
+//! - Every sequence number from 0 to the end of the stream is accounted for: received,
+//!   or lost (counted per gap) ([`tally`]).
+//! - Correctness: the monitor also subscribes to the raw stream, holds each raw batch
+//!   (zero-copy, borrowed) until its corrected twin arrives ([`raw_feed`]), recomputes
+//!   it in f64 and records the largest difference ([`check`]).
+
+mod check;
+mod intervals;
+mod raw_feed;
+mod tally;
+
+pub use check::MISMATCH_EPS;
+
+use super::clock;
+use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
+use super::histograms::HistLogError;
+use super::role::{self, SetupError};
+use super::signals;
+use super::summary::MonitorSummary;
+use super::wait::{WaitMode, Waiter};
+use check::Checker;
+use intervals::Intervals;
+use raw_feed::{RawFeed, IDLE_DRAIN_NS};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::Duration;
+use tally::Tally;
+use thiserror::Error;
+
+/// Configuration of a monitor: what `mimu monitor` fills from its flags, and what
+/// `mimu run` hands to its monitor child (as JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorConfig {
+    /// Instance name.
+    pub instance: String,
+    /// Coefficients of the f64 reference (the compensator's).
+    pub coeffs: CoeffsSource,
+    /// Busy-poll, yield, or block on the corrected event.
+    pub wait: WaitMode,
+    /// Core to pin to (the log writer thread shares it).
+    pub core: Option<usize>,
+    /// Stop at the end of the stream.
+    pub exit_on_end: bool,
+    /// Compare one corrected batch in this many with the f64 reference (1: all; 0:
+    /// none, and the raw stream is not subscribed).
+    pub verify_every: u64,
+    /// Interval log to write.
+    pub hlog: Option<PathBuf>,
+    /// Length of one logged interval.
+    pub interval: Duration,
+    /// With `exit_on_end`: when the raw end marker was seen but no corrected one, stop
+    /// after this long without corrected messages (a dead compensator).
+    pub end_grace: Duration,
+}
+
+impl MonitorConfig {
+    /// Defaults: busy-poll on core 0 (which it shares with the sleeping publisher),
+    /// exit at the end, verify every batch, 1 s intervals.
+    pub fn new(instance: &str, coeffs: CoeffsSource) -> Self {
+        Self {
+            instance: instance.to_string(),
+            coeffs,
+            wait: WaitMode::Spin,
+            core: Some(0),
+            exit_on_end: true,
+            verify_every: 1,
+            hlog: None,
+            interval: Duration::from_secs(1),
+            end_grace: Duration::from_secs(2),
+        }
+    }
+}
+
+/// Why a monitor failed.
+#[derive(Debug, Error)]
+pub enum MonitorError {
+    /// The coefficients could not be read.
+    #[error(transparent)]
+    Coeffs(#[from] CoeffsSourceError),
+    /// Pinning or iceoryx2.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// The interval log.
+    #[error(transparent)]
+    Log(#[from] HistLogError),
+}
+
+/// Run until the end of the stream (with `exit_on_end`) or a stop request.
+pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
+    let coeffs = cfg.coeffs.load()?;
+    let instance = role::open(&cfg.instance, "monitor", cfg.core)?;
+    let services = &instance.services;
+    // Corrected first: when the publisher sees our raw subscription, both exist.
+    let corrected = services.corrected_subscriber().map_err(SetupError::from)?;
+    let raw = match cfg.verify_every {
+        0 => None,
+        _ => Some(services.raw_subscriber().map_err(SetupError::from)?),
+    };
+    let mut feed = RawFeed::new(raw);
+    let waiter =
+        Waiter::new(cfg.wait, || services.corrected_listener()).map_err(SetupError::from)?;
+    if services.corrected_publishers() == 0 {
+        tracing::info!(
+            "waiting for the corrected stream on {}",
+            crate::wire::corrected_service_name(&cfg.instance)
+        );
+    }
+    let mut intervals = Intervals::start(cfg)?;
+    let mut checker = Checker::new(&coeffs);
+    let mut tally = Tally::new(cfg);
+    let mut drain = signals::Drain::default();
+    'outer: while drain.keep_going() {
+        let mut busy = false;
+        while let Ok(Some(c)) = corrected.receive() {
+            busy = true;
+            let ended = tally.batch(
+                c.payload(),
+                clock::now_ns(),
+                &mut intervals,
+                &mut feed,
+                &mut checker,
+            );
+            if ended && (cfg.exit_on_end || signals::stop_requested()) {
+                break 'outer;
+            }
+        }
+        let now = clock::now_ns();
+        if tally.idle_for(now) > IDLE_DRAIN_NS {
+            // No corrected stream: keep the raw queue moving and watch for its end.
+            busy |= feed.drain();
+        }
+        intervals.rotate_if_due(now);
+        if cfg.exit_on_end && tally.raw_end_overdue(&feed, cfg.end_grace, now) {
+            break; // the compensator never forwarded the end: accounted from the raw one
+        }
+        if !busy {
+            waiter.idle();
+        }
+    }
+    let summary = tally.finish(&mut feed, &checker);
+    drop(feed);
+    Ok(intervals.finish(summary)?)
+}

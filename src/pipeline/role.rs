@@ -1,0 +1,96 @@
+//! What the three roles share, so that each role's body is only its loop: opening the
+//! instance (pinning, the services, the tidy-up of the last one out), delivering a
+//! header-only message (the end-of-stream marker) to every subscriber, and lingering
+//! until the subscribers have left.
+
+use super::clock::{self, PinError};
+use super::service::{IpcError, LastOut, Services};
+use std::time::Duration;
+use thiserror::Error;
+
+/// How long a sending role waits after its end marker for the subscribers to leave:
+/// the samples queued for them live in the sender's memory.
+pub const LINGER: Duration = Duration::from_secs(2);
+
+/// How long an end marker is retried while a subscriber's queue is full.
+pub const END_RETRY: Duration = Duration::from_secs(2);
+
+/// Why a role could not start.
+#[derive(Debug, Error)]
+pub enum SetupError {
+    /// iceoryx2 (node, services, ports).
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Pinning to the requested core.
+    #[error(transparent)]
+    Pin(#[from] PinError),
+}
+
+/// A role's hold on its instance: the services, and the guard that removes the
+/// instance's last file when this process is the last one out. Ports made from
+/// `services` must be dropped before it (declare them after it).
+pub(crate) struct Instance {
+    pub services: Services,
+    _last_out: LastOut,
+}
+
+/// Pin to `core` (if any) and open the instance's services as node `mimu-<role>`.
+pub(crate) fn open(
+    instance: &str,
+    role: &str,
+    core: Option<usize>,
+) -> Result<Instance, SetupError> {
+    if let Some(core) = core {
+        clock::pin_to_core(core)?;
+    }
+    let last_out = LastOut::new(instance);
+    Ok(Instance {
+        services: Services::open(instance, role)?,
+        _last_out: last_out,
+    })
+}
+
+/// Send a message until every subscriber present has it (a full queue refuses it
+/// like any message) or [`END_RETRY`] passes; whether all got it. `send` loans, fills
+/// and sends one copy and returns to how many subscribers it was delivered.
+pub(crate) fn deliver_to_all(
+    subscribers: impl Fn() -> usize,
+    mut send: impl FnMut() -> Option<usize>,
+) -> bool {
+    let give_up = clock::now_ns() + END_RETRY.as_nanos() as u64;
+    loop {
+        let wanted = subscribers();
+        // A subscriber that already has the message may get it again; the roles
+        // ignore a repeated end marker.
+        if matches!(send(), Some(n) if n >= wanted) {
+            return true;
+        }
+        if clock::now_ns() > give_up {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Stay while `subscribers()` is not 0, at most [`LINGER`].
+pub(crate) fn linger(subscribers: impl Fn() -> usize) {
+    let end = clock::now_ns() + LINGER.as_nanos() as u64;
+    while subscribers() > 0 && clock::now_ns() < end {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Whether `f` became true within `timeout` (`None`: wait until a stop request),
+/// checking every millisecond.
+pub(crate) fn wait_for(timeout: Option<Duration>, mut f: impl FnMut() -> bool) -> bool {
+    let end = timeout.map(|t| clock::now_ns() + t.as_nanos() as u64);
+    loop {
+        if f() {
+            return true;
+        }
+        if super::signals::stop_requested() || end.is_some_and(|e| clock::now_ns() >= e) {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}

@@ -1,0 +1,262 @@
+//! The orchestration: one chain publisher → compensator → monitor as three child
+//! processes of the `mimu` binary ([`run_chain`]), and `mimu run`'s sequence of chains,
+//! one per method on the same seeded input ([`run_methods`]).
+//!
+//! [`run_chain`] is the benchmark's entry point too (any [`Method`] including
+//! `Relay`, any rate including unpaced, any batch). One file per job: [`chain`] (the
+//! chain's configuration, its children's jobs, what it measured), `supervise` (the
+//! child processes, the watchdog, memory sampling) and this file (the sequencing).
+//! The children report through summary files in [`ChainConfig::out_dir`]; the
+//! monitor's interval log is read back into full histograms. Start order: monitor,
+//! compensator, then the publisher, which waits until both have subscribed, so no
+//! sample is published before everyone listens. Every child has a watchdog
+//! deadline; on Ctrl-C (or [`signals`]) the children are asked to stop and their
+//! final reports are still collected.
+//!
+//! Core placement (2 vCPUs; two busy-pollers on one core stall for milliseconds):
+//! the compensator busy-polls alone on core 1; publisher and monitor share core 0:
+//! the paced publisher sleeps to its deadlines and the monitor busy-polls (with
+//! `Pacing::Yield` both wait with `sched_yield` instead: lower latency on a quiet
+//! machine, fragile on a busy one). A publisher that never waits (unpaced, or
+//! `Pacing::Spin`) owns core 0, and the monitor then blocks on the corrected event
+//! ([`ChainConfig::monitor_wait`] `None` picks all this automatically).
+
+pub mod chain;
+mod supervise;
+
+pub use chain::{ChainConfig, ChainSummary, Cores};
+
+use super::histograms::{read_interval_log, HistLogError};
+use super::signals;
+use super::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary, SummaryError};
+use super::{service, Pacing, WaitMode};
+use crate::coeffs::{Coefficients, CoeffsError};
+use crate::kernel::Method;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use supervise::{spawn, supervise, Proc};
+use thiserror::Error;
+
+/// Why a chain failed.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// A setting is out of range.
+    #[error("{0}")]
+    Config(String),
+    /// A file of the run could not be written.
+    #[error("{path}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The coefficient file.
+    #[error(transparent)]
+    Coeffs(#[from] CoeffsError),
+    /// A child could not be started.
+    #[error("cannot start the {role} ({exe})")]
+    Spawn {
+        /// Role.
+        role: &'static str,
+        /// The binary.
+        exe: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A child exited with an error.
+    #[error("the {role} failed ({status}): {stderr}")]
+    ChildFailed {
+        /// Role.
+        role: &'static str,
+        /// Its exit status.
+        status: String,
+        /// The end of its stderr.
+        stderr: String,
+    },
+    /// A child had to be stopped by the watchdog.
+    #[error("the {role} did not finish within the watchdog time; stopped it")]
+    Timeout {
+        /// Role.
+        role: &'static str,
+    },
+    /// A child's report.
+    #[error(transparent)]
+    Summary(#[from] SummaryError),
+    /// The monitor's interval log.
+    #[error(transparent)]
+    Log(#[from] HistLogError),
+}
+
+/// Run one chain to its end and collect the three reports.
+pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
+    crate::wire::validate_instance(&cfg.instance).map_err(|e| RunError::Config(e.to_string()))?;
+    if cfg.duration.is_none() && cfg.samples.is_none() && cfg.replay.is_none() {
+        return Err(RunError::Config(
+            "a chain needs a duration or a sample count".into(),
+        ));
+    }
+    std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
+        path: cfg.out_dir.clone(),
+        source,
+    })?;
+    for name in ["publisher.json", "compensator.json", "monitor.json", "hlog"] {
+        let _ = std::fs::remove_file(cfg.file(name));
+    }
+    if let Err(e) = service::cleanup_dead_nodes(&cfg.instance) {
+        // Nothing started, but opening the node may have left the instance's counter.
+        let _ = service::remove_instance_domain(&cfg.instance);
+        return Err(RunError::Config(e.to_string()));
+    }
+    let started = Instant::now();
+    let (monitor_job, compensator_job, publisher_job) = chain::chain_jobs(cfg);
+    let mut procs: Vec<Proc> = Vec::with_capacity(3);
+    let mut memory = BTreeMap::new();
+    let result = (|| {
+        procs.push(spawn(cfg, "monitor", &monitor_job)?);
+        procs.push(spawn(cfg, "compensator", &compensator_job)?);
+        procs.push(spawn(cfg, "publisher", &publisher_job)?);
+        supervise(cfg, &mut procs, &mut memory)
+    })();
+    let interrupted = signals::stop_requested();
+    if result.is_err() || interrupted {
+        for p in procs.iter_mut().rev() {
+            p.stop(Duration::from_secs(3));
+        }
+    }
+    // Every child is reaped now. A child that had to be killed leaves its files: remove
+    // them as a crash's; then the instance's node counter, which iceoryx2 keeps.
+    let _ = service::cleanup_dead_nodes(&cfg.instance);
+    let _ = service::remove_instance_domain(&cfg.instance);
+    result?;
+    for p in &procs {
+        if let Some(e) = p.failure() {
+            if !interrupted {
+                return Err(e);
+            }
+        }
+    }
+    let publisher: PublisherSummary = summary::read(&cfg.file("publisher.json"))?;
+    let compensator: CompensatorSummary = summary::read(&cfg.file("compensator.json"))?;
+    let monitor: MonitorSummary = summary::read(&cfg.file("monitor.json"))?;
+    let histograms = read_interval_log(&cfg.hlog_path())?;
+    let leftover = service::leftover_files(&cfg.instance);
+    Ok(ChainSummary {
+        config: cfg.clone(),
+        monitor_wait: cfg.effective_monitor_wait(),
+        publisher,
+        compensator,
+        monitor,
+        histograms,
+        interrupted,
+        leftover_files: leftover.len(),
+        wall_s: started.elapsed().as_secs_f64(),
+        memory,
+    })
+}
+
+/// `mimu run`: the chains of several methods on the same input.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// The `mimu` binary.
+    pub exe: PathBuf,
+    /// Instance names are `<instance>-<method>`.
+    pub instance: String,
+    /// Coefficients (written to `out_dir/coefficients.toml` for the children).
+    pub coeffs: Coefficients,
+    /// Where the coefficients came from (for the report).
+    pub coeffs_origin: String,
+    /// Methods, run one after the other.
+    pub methods: Vec<Method>,
+    /// Bound of the whole run.
+    pub duration: Duration,
+    /// Samples per second.
+    pub rate_hz: f64,
+    /// Samples per message.
+    pub batch: usize,
+    /// Seed of the simulated source (the same stream for every method).
+    pub seed: u64,
+    /// Placement.
+    pub cores: Cores,
+    /// Compensator's wait mode.
+    pub compensator_wait: WaitMode,
+    /// Monitor's wait mode (`None`: automatic).
+    pub monitor_wait: Option<WaitMode>,
+    /// Publisher pacing.
+    pub pacing: Pacing,
+    /// Verify one batch in this many against the f64 reference (0: none).
+    pub verify_every: u64,
+    /// Where files go.
+    pub out_dir: PathBuf,
+}
+
+/// Start-up and shutdown time of one chain on this machine, s (process start, table,
+/// timer calibration, end-of-stream hand-over), kept out of the streaming time so
+/// that the whole run fits its duration.
+pub const CHAIN_OVERHEAD_S: f64 = 0.6;
+
+/// What `mimu run` measured.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// One chain per method, in order (fewer if interrupted).
+    pub chains: Vec<ChainSummary>,
+    /// Streaming time of each chain, s.
+    pub stream_s: f64,
+    /// Where the coefficients came from.
+    pub coeffs_origin: String,
+    /// Wall time of the whole run, s.
+    pub wall_s: f64,
+}
+
+/// Run every method's chain within `cfg.duration`.
+pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
+    if cfg.methods.is_empty() {
+        return Err(RunError::Config("no method to run".into()));
+    }
+    let per_chain = cfg.duration.as_secs_f64() / cfg.methods.len() as f64 - CHAIN_OVERHEAD_S;
+    if per_chain < 0.2 {
+        return Err(RunError::Config(format!(
+            "--duration {:.1} s is too short for {} methods (at least {:.1} s)",
+            cfg.duration.as_secs_f64(),
+            cfg.methods.len(),
+            (0.2 + CHAIN_OVERHEAD_S) * cfg.methods.len() as f64
+        )));
+    }
+    std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
+        path: cfg.out_dir.clone(),
+        source,
+    })?;
+    let coeffs_path = cfg.out_dir.join("coefficients.toml");
+    cfg.coeffs.write(&coeffs_path)?;
+    let started = Instant::now();
+    let mut chains = Vec::new();
+    for &method in &cfg.methods {
+        if signals::stop_requested() {
+            break;
+        }
+        let mut chain = ChainConfig::new(
+            &cfg.exe,
+            &format!("{}-{}", cfg.instance, method.as_str()),
+            method,
+            &coeffs_path,
+            &cfg.out_dir,
+        );
+        chain.rate_hz = cfg.rate_hz;
+        chain.batch = cfg.batch;
+        chain.duration = Some(Duration::from_secs_f64(per_chain));
+        chain.seed = cfg.seed;
+        chain.cores = cfg.cores;
+        chain.compensator_wait = cfg.compensator_wait;
+        chain.monitor_wait = cfg.monitor_wait;
+        chain.pacing = cfg.pacing;
+        chain.verify_every = cfg.verify_every;
+        chains.push(run_chain(&chain)?);
+    }
+    Ok(RunOutcome {
+        chains,
+        stream_s: per_chain,
+        coeffs_origin: cfg.coeffs_origin.clone(),
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
