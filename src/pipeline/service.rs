@@ -313,23 +313,43 @@ pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
 }
 
 /// Remove the instance's node counter: a 16-byte file iceoryx2 keeps in `/dev/shm`
-/// per configuration prefix (`<prefix>node.global_mgmt`) and never deletes itself;
-/// iceoryx2 0.10 has no public call for it outside its test helpers, so it is removed
-/// as a file. Call it only when no process of the instance runs any more (a node
-/// created meanwhile would recreate it at once, and only its node numbering restarts).
+/// per configuration prefix (`<prefix><40 hex digits>_node.<version>.global_mgmt`)
+/// and never deletes itself; iceoryx2 0.10 has no public call for it outside its test
+/// helpers, so it is removed as a file. Call it only when no process of the instance
+/// runs any more (a node created meanwhile would recreate it at once, and only its
+/// node numbering restarts).
 pub fn remove_instance_domain(instance: &str) -> Result<(), IpcError> {
     let config = config(instance)?;
-    let name = format!(
-        "{}node{}",
-        wire::file_prefix(instance),
-        config.global.node.global_mgmt_suffix
-    );
-    match std::fs::remove_file(Path::new("/dev/shm").join(name)) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(IpcError::new("remove the instance's node counter", e))
+    let suffix = config.global.node.global_mgmt_suffix.to_string();
+    let prefix = wire::file_prefix(instance);
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if is_node_counter(&name, &prefix, &suffix) {
+            match std::fs::remove_file(entry.path()) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(IpcError::new("remove the instance's node counter", e));
+                }
+                _ => {}
+            }
         }
-        _ => Ok(()),
     }
+    Ok(())
+}
+
+/// Whether `name` is the node counter of the instance with file prefix `prefix` (and
+/// not of another instance whose name merely starts the same).
+fn is_node_counter(name: &str, prefix: &str, suffix: &str) -> bool {
+    let Some(rest) = name.strip_prefix(prefix) else {
+        return false;
+    };
+    let (hash, tail) = rest.split_at(rest.len().min(40));
+    hash.len() == 40
+        && hash.bytes().all(|b| b.is_ascii_hexdigit())
+        && tail.starts_with("_node")
+        && tail.ends_with(suffix)
 }
 
 /// Remove the instance's node counter if no node of the instance is left (the last
@@ -394,5 +414,25 @@ fn collect_with_prefix(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>, depth
         if depth < 3 && entry.file_type().map(|t| t.is_dir()).unwrap_or(false) {
             collect_with_prefix(&path, prefix, found, depth + 1);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_node_counter_is_recognised_for_its_instance_only() {
+        let name = "mimu_a_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt";
+        assert!(is_node_counter(name, "mimu_a_", ".global_mgmt"));
+        // Instance `a_b` has prefix `mimu_a_b_`; instance `a`'s prefix must not take it.
+        let other = "mimu_a_b_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt";
+        assert!(!is_node_counter(other, "mimu_a_", ".global_mgmt"));
+        assert!(is_node_counter(other, "mimu_a_b_", ".global_mgmt"));
+        assert!(!is_node_counter(
+            "mimu_a_short_node.global_mgmt",
+            "mimu_a_",
+            ".global_mgmt"
+        ));
     }
 }

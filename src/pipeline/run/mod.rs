@@ -89,14 +89,22 @@ pub enum RunError {
     Log(#[from] HistLogError),
 }
 
-/// Run one chain to its end and collect the three reports.
-pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
+/// Check a chain's settings (those of its publisher included) without touching
+/// shared memory or files.
+pub fn validate_chain(cfg: &ChainConfig) -> Result<(), RunError> {
     crate::wire::validate_instance(&cfg.instance).map_err(|e| RunError::Config(e.to_string()))?;
     if cfg.duration.is_none() && cfg.samples.is_none() && cfg.replay.is_none() {
         return Err(RunError::Config(
             "a chain needs a duration or a sample count".into(),
         ));
     }
+    let (_, _, publisher) = chain::chain_jobs(cfg);
+    super::publisher::validate(&publisher.config).map_err(|e| RunError::Config(e.to_string()))
+}
+
+/// Run one chain to its end and collect the three reports.
+pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
+    validate_chain(cfg)?;
     std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
         path: cfg.out_dir.clone(),
         source,
@@ -223,18 +231,8 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
             (0.2 + CHAIN_OVERHEAD_S) * cfg.methods.len() as f64
         )));
     }
-    std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
-        path: cfg.out_dir.clone(),
-        source,
-    })?;
     let coeffs_path = cfg.out_dir.join("coefficients.toml");
-    cfg.coeffs.write(&coeffs_path)?;
-    let started = Instant::now();
-    let mut chains = Vec::new();
-    for &method in &cfg.methods {
-        if signals::stop_requested() {
-            break;
-        }
+    let chain_of = |method: Method| {
         let mut chain = ChainConfig::new(
             &cfg.exe,
             &format!("{}-{}", cfg.instance, method.as_str()),
@@ -251,7 +249,24 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         chain.monitor_wait = cfg.monitor_wait;
         chain.pacing = cfg.pacing;
         chain.verify_every = cfg.verify_every;
-        chains.push(run_chain(&chain)?);
+        chain
+    };
+    // Every setting is checked before a file is written or a child started.
+    for &method in &cfg.methods {
+        validate_chain(&chain_of(method))?;
+    }
+    std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
+        path: cfg.out_dir.clone(),
+        source,
+    })?;
+    cfg.coeffs.write(&coeffs_path)?;
+    let started = Instant::now();
+    let mut chains = Vec::new();
+    for &method in &cfg.methods {
+        if signals::stop_requested() {
+            break;
+        }
+        chains.push(run_chain(&chain_of(method))?);
     }
     Ok(RunOutcome {
         chains,
