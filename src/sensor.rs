@@ -29,6 +29,24 @@ impl FullScale {
             accel: Vector3::from(PAPER_ACCEL_FULL_SCALE),
         }
     }
+
+    /// No range at all (every axis infinite): nothing is ever saturated. For exact,
+    /// noise-free units and records whose full scale is unknown.
+    pub fn unlimited() -> Self {
+        Self {
+            gyro: Vector3::repeat(f64::INFINITY),
+            accel: Vector3::repeat(f64::INFINITY),
+        }
+    }
+
+    /// Whether every axis has a finite range (only such a full scale can be written to
+    /// a coefficient file, which holds finite numbers only).
+    pub fn is_finite(&self) -> bool {
+        self.gyro
+            .iter()
+            .chain(self.accel.iter())
+            .all(|r| r.is_finite())
+    }
 }
 
 impl Default for FullScale {

@@ -14,6 +14,7 @@
 use mimu::estimate::{calibrate_points, Accumulator, Calibration, EstimateOptions};
 use mimu::model::TraditionalModel;
 use mimu::procedure::{PointKind, Procedure};
+use mimu::sensor::FullScale;
 use mimu::simulate::truth::{ImuTruth, TriadTruth};
 use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -76,8 +77,7 @@ fn calibrate(truth: &ImuTruth, seed: u64) -> (Procedure, Calibration) {
     simulate_rows(truth, &proc, &config, seed, |r| acc.add(r)).unwrap();
     let options = EstimateOptions {
         latitude_deg: None,
-        gyro_full_scale: Vector3::repeat(f64::INFINITY),
-        accel_full_scale: Vector3::repeat(f64::INFINITY),
+        full_scale: FullScale::unlimited(),
     };
     let cal = calibrate_points(&acc.finish(), &options).unwrap();
     (proc, cal)

@@ -1,10 +1,12 @@
 //! Recovery of the simulated truth: exact data to 1e-9, noisy data within the reported
 //! uncertainties.
 
-use mimu::estimate::{calibrate_points, calibrate_simulated, Accumulator, EstimateOptions};
+use mimu::estimate::{calibrate_points, Accumulator, EstimateOptions};
 use mimu::procedure::Procedure;
+use mimu::sensor::FullScale;
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
+use mimu::verify::calibrate_simulated;
 use nalgebra::{Matrix3, Vector3};
 
 fn max_abs(m: &Matrix3<f64>) -> f64 {
@@ -27,8 +29,7 @@ fn noise_free_simulation_recovers_both_models_to_1e_9() {
     let mut acc = Accumulator::new();
     simulate_rows(&truth, &proc, &config, 7, |r| acc.add(r)).unwrap();
     let options = EstimateOptions {
-        gyro_full_scale: Vector3::repeat(f64::INFINITY),
-        accel_full_scale: Vector3::repeat(f64::INFINITY),
+        full_scale: FullScale::unlimited(),
         ..EstimateOptions::default()
     };
     let cal = calibrate_points(&acc.finish(), &options).unwrap();

@@ -4,10 +4,12 @@
 //! leave an existing output file untouched.
 
 use mimu::coeffs::{Coefficients, CoeffsError};
-use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateError, EstimateOptions};
+use mimu::estimate::{calibrate_record, EstimateError, EstimateOptions};
 use mimu::procedure::{PointKind, Procedure};
 use mimu::record::{RecordError, HEADER};
+use mimu::sensor::FullScale;
 use mimu::simulate::truth::ImuTruth;
+use mimu::verify::calibrate_simulated;
 use std::process::Command;
 
 const GOOD: &str = "p1,static,0,0,0,0,0,1,0.5,-0.4,0.6,0.02,-0.01,1.01";
@@ -185,7 +187,10 @@ fn overflowing_raw_values_give_an_error_or_finite_coefficients_never_a_panic_or_
             .join("\n");
         // No full scale, so that the value reaches the fits instead of being left out.
         let options = EstimateOptions {
-            gyro_full_scale: nalgebra::Vector3::repeat(f64::INFINITY),
+            full_scale: FullScale {
+                gyro: nalgebra::Vector3::repeat(f64::INFINITY),
+                ..FullScale::paper_unit()
+            },
             ..EstimateOptions::default()
         };
         match calibrate_record(edited.as_bytes(), &options) {
@@ -214,7 +219,10 @@ fn a_full_scale_that_leaves_everything_out_says_so() {
     )
     .unwrap();
     let options = EstimateOptions {
-        gyro_full_scale: nalgebra::Vector3::repeat(1.0),
+        full_scale: FullScale {
+            gyro: nalgebra::Vector3::repeat(1.0),
+            ..FullScale::paper_unit()
+        },
         ..EstimateOptions::default()
     };
     let e = calibrate_record(&bytes[..], &options).unwrap_err();

@@ -2,10 +2,12 @@
 //! (Table 3): both compensations agree within the noise, the files and plots exist.
 
 use mimu::coeffs::Coefficients;
-use mimu::estimate::calibrate_simulated;
+use mimu::kernel::status::RawLimits;
 use mimu::procedure::Procedure;
+use mimu::sensor::FullScale;
 use mimu::simulate::truth::ImuTruth;
-use mimu::verify::{verify_record, verify_simulated};
+use mimu::verify::{calibrate_simulated, verify_record, verify_simulated};
+use nalgebra::Vector3;
 use std::path::Path;
 use std::process::Command;
 
@@ -256,4 +258,82 @@ fn a_truth_file_configures_the_simulated_unit() {
     let c = Coefficients::read(&dir.path().join("c.toml")).unwrap();
     assert!((c.traditional.gyro.s[(0, 0)] - 1.05).abs() < 1e-9);
     assert!((c.traditional.accel.c[2] - 2.0).abs() < 1e-9);
+}
+
+/// The unit's full scale goes from the calibration to the coefficient file's
+/// `[sensor]` table, so that a compensator flags saturation against that unit's range.
+#[test]
+fn the_coefficient_file_carries_the_full_scale_the_calibration_used() {
+    let dir = tempfile::tempdir().unwrap();
+    mimu(
+        dir.path(),
+        &[
+            "simulate",
+            "-o",
+            "rec.csv",
+            "--samples",
+            "20",
+            "--repeats",
+            "1",
+        ],
+    );
+    mimu(
+        dir.path(),
+        &[
+            "calibrate",
+            "rec.csv",
+            "-o",
+            "c.toml",
+            "--gyro-full-scale",
+            "450,500,4000",
+            "--accel-full-scale",
+            "60",
+        ],
+    );
+    let text = std::fs::read_to_string(dir.path().join("c.toml")).unwrap();
+    assert!(text.contains("[sensor]"), "{text}");
+    let c = Coefficients::parse(&text).unwrap();
+    let want = FullScale {
+        gyro: Vector3::new(450.0, 500.0, 4000.0),
+        accel: Vector3::repeat(60.0),
+    };
+    assert_eq!(c.full_scale, Some(want));
+    assert_eq!(
+        RawLimits::from_full_scale(&c.full_scale_or_default()),
+        RawLimits {
+            gyro: [450.0, 500.0, 4000.0],
+            accel: [60.0; 3],
+        }
+    );
+    // The default is the paper's unit, written as such.
+    mimu(dir.path(), &["calibrate", "rec.csv", "-o", "d.toml"]);
+    let d = Coefficients::read(&dir.path().join("d.toml")).unwrap();
+    assert_eq!(d.full_scale, Some(FullScale::paper_unit()));
+}
+
+#[test]
+fn a_simulated_calibration_carries_the_units_ranges_and_an_unlimited_one_none() {
+    let mut truth = ImuTruth::default_unit();
+    truth.gyro.range = Vector3::new(350.0, 320.0, 3700.0);
+    truth.accel.range = Vector3::new(40.0, 45.0, 30.0);
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 20;
+    proc.repeats = 1;
+    let cal = calibrate_simulated(&truth, &proc, 3).unwrap();
+    let c = Coefficients::parse(&cal.coefficients().to_toml().unwrap()).unwrap();
+    assert_eq!(
+        c.full_scale,
+        Some(FullScale {
+            gyro: truth.gyro.range,
+            accel: truth.accel.range,
+        })
+    );
+    // An exact unit has no range: the file has no `[sensor]` table (it holds finite
+    // numbers only), and a compensator falls back to the default unit.
+    let exact = ImuTruth::default_unit().without_imperfections();
+    let cal = calibrate_simulated(&exact, &proc, 3).unwrap();
+    assert_eq!(cal.options.full_scale, FullScale::unlimited());
+    let text = cal.coefficients().to_toml().unwrap();
+    assert!(!text.contains("[sensor]"), "{text}");
+    assert_eq!(Coefficients::parse(&text).unwrap().full_scale, None);
 }

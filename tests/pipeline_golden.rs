@@ -16,8 +16,8 @@ use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::Method;
 use mimu::pipeline::service::Services;
 use mimu::pipeline::source::{SampleTable, RECORD_HEADER};
+use mimu::sensor::{PAPER_ACCEL_FULL_SCALE, PAPER_GYRO_FULL_SCALE};
 use mimu::simulate::trajectory::ProjectileTrajectory;
-use mimu::simulate::truth::{ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
 use mimu::simulate::ImuTruth;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use mimu::wire::FLAG_END_OF_STREAM;
@@ -92,10 +92,10 @@ fn regenerate() {
 fn status_rule(g: &[f64; 3], a: &[f64; 3]) -> u8 {
     let mut s = 0;
     for k in 0..3 {
-        if g[k].is_finite() && g[k].abs() >= GYRO_RANGE_DEG_S[k] {
+        if g[k].is_finite() && g[k].abs() >= PAPER_GYRO_FULL_SCALE[k] {
             s |= 1;
         }
-        if a[k].is_finite() && a[k].abs() >= ACCEL_RANGE_G {
+        if a[k].is_finite() && a[k].abs() >= PAPER_ACCEL_FULL_SCALE[k] {
             s |= 2;
         }
         if !g[k].is_finite() {

@@ -4,12 +4,13 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
-use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateOptions};
+use mimu::estimate::{calibrate_record, EstimateOptions};
 use mimu::procedure::Procedure;
+use mimu::sensor::FullScale;
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
-use mimu::verify::{verification_procedure, verify_record, verify_simulated};
+use mimu::verify::{calibrate_simulated, verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
 use std::fs::File;
 use std::io::BufReader;
@@ -215,8 +216,10 @@ fn simulate(a: SimulateArgs) -> Result<()> {
 fn calibrate(a: CalibrateArgs) -> Result<()> {
     let options = EstimateOptions {
         latitude_deg: a.latitude,
-        gyro_full_scale: a.gyro_full_scale,
-        accel_full_scale: a.accel_full_scale,
+        full_scale: FullScale {
+            gyro: a.gyro_full_scale,
+            accel: a.accel_full_scale,
+        },
     };
     let file =
         File::open(&a.record).with_context(|| format!("cannot open {}", a.record.display()))?;
@@ -258,8 +261,10 @@ fn verify(a: VerifyArgs) -> Result<()> {
             let file = File::open(p).with_context(|| format!("cannot open {}", p.display()))?;
             let options = EstimateOptions {
                 latitude_deg: None,
-                gyro_full_scale: a.gyro_full_scale,
-                accel_full_scale: a.accel_full_scale,
+                full_scale: FullScale {
+                    gyro: a.gyro_full_scale,
+                    accel: a.accel_full_scale,
+                },
             };
             verify_record(BufReader::with_capacity(1 << 18, file), &coeffs, &options)
                 .with_context(|| format!("{}", p.display()))?

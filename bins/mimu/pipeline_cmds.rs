@@ -4,7 +4,6 @@
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
-use mimu::estimate::calibrate_simulated;
 use mimu::kernel::status::RawLimits;
 use mimu::kernel::Method;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
@@ -15,6 +14,7 @@ use mimu::pipeline::summary;
 use mimu::pipeline::{report, signals, Pacing, WaitMode};
 use mimu::procedure::Procedure;
 use mimu::simulate::ImuTruth;
+use mimu::verify::calibrate_simulated;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

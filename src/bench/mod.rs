@@ -15,10 +15,11 @@ pub mod pipeline_suite;
 pub mod plots;
 pub mod report;
 
-use crate::estimate::{calibrate_simulated, EstimateError};
+use crate::estimate::EstimateError;
 use crate::pipeline::run::{Cores, RunError};
 use crate::procedure::Procedure;
 use crate::simulate::ImuTruth;
+use crate::verify::calibrate_simulated;
 use pipeline_suite::PipelinePlan;
 use report::BenchReport;
 use std::path::{Path, PathBuf};

@@ -3,55 +3,23 @@
 //! Direct (the paper's equation (2)): `fᵀ = [Nᵀ 1] Θ`, `Θ = [Kᵀ; bᵀ]` (4×3), one row per
 //! position. Traditional: `Nᵀ = [fᵀ 1] [Sᵀ; cᵀ]`.
 
-use super::lsq::{self, LsqError};
-use super::{
-    dominant, fit_report as report_of, EstimateError, EstimateOptions, PointMean, TriadEstimate,
-    AXIS_NAMES,
-};
+use super::fits::{self, axis_name, Equations};
+use super::lsq;
+use super::{fit_report as report_of, EstimateError, EstimateOptions, PointMean, TriadEstimate};
 use crate::coeffs::TriadSigma;
-use crate::model::{DirectModel, TraditionalModel};
+use crate::model::DirectModel;
 use crate::procedure::PointKind;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Vector3};
+
+const EQUATIONS: Equations = Equations {
+    sensor: "accel",
+    what: "positions",
+    reference: "reference forces",
+};
 
 /// Whether a point saturates the accelerometers.
 pub fn saturated(p: &PointMean, options: &EstimateOptions) -> bool {
-    (0..3).any(|i| p.accel_peak_abs[i] >= options.accel_full_scale[i])
-}
-
-fn axis_name(direction: &[f64]) -> &'static str {
-    let d = dominant(direction, 4);
-    if d == 3 {
-        "bias"
-    } else {
-        AXIS_NAMES[d]
-    }
-}
-
-fn lsq_error(e: LsqError, have: usize, output: bool) -> EstimateError {
-    match e {
-        LsqError::TooFewRows { need, .. } => EstimateError::TooFewEquations {
-            sensor: "accel",
-            what: "positions",
-            have,
-            need,
-            saturated: 0,
-        },
-        LsqError::RankDeficient { direction, .. } if output => EstimateError::OutputNotExcited {
-            sensor: "accel",
-            axis: axis_name(&direction),
-            direction,
-        },
-        LsqError::RankDeficient { direction, .. } => EstimateError::NotExcited {
-            sensor: "accel",
-            what: "positions",
-            axis: axis_name(&direction),
-            hint: "rank-deficient reference forces".into(),
-            direction,
-        },
-        LsqError::NonFinite => EstimateError::NonFinite {
-            what: "accel design".into(),
-        },
-    }
+    (0..3).any(|i| p.accel_peak_abs[i] >= options.full_scale.accel[i])
 }
 
 /// Estimate the accelerometer triad (both models) from the given points' positions.
@@ -70,13 +38,7 @@ pub fn estimate(
     }
     let m = used.len();
     if m < 5 {
-        return Err(EstimateError::TooFewEquations {
-            sensor: "accel",
-            what: "positions",
-            have: m,
-            need: 5,
-            saturated: saturated_labels.len(),
-        });
+        return Err(EQUATIONS.too_few(m, 5, saturated_labels.len()));
     }
     let mut a_n = DMatrix::zeros(m, 4);
     let mut a_f = DMatrix::zeros(m, 4);
@@ -94,7 +56,8 @@ pub fn estimate(
         a_f[(r, 3)] = 1.0;
         var_sum += p.accel_var_of_mean;
     }
-    let (rank, _, direction) = lsq::rank_and_condition(&a_f).map_err(|e| lsq_error(e, m, false))?;
+    let (rank, _, direction) =
+        lsq::rank_and_condition(&a_f).map_err(|e| EQUATIONS.refused(e, m, false))?;
     if rank < 4 {
         let axis = axis_name(&direction);
         let hint = if axis == "bias" {
@@ -103,36 +66,21 @@ pub fn estimate(
             format!("all positions lie in one plane: add positions with a {axis} component")
         };
         return Err(EstimateError::NotExcited {
-            sensor: "accel",
-            what: "positions",
+            sensor: EQUATIONS.sensor,
+            what: EQUATIONS.what,
             axis,
             hint,
             direction,
         });
     }
-    let direct_fit = lsq::solve(&a_n, &y_f).map_err(|e| lsq_error(e, m, true))?;
-    let trad_fit = lsq::solve(&a_f, &y_n).map_err(|e| lsq_error(e, m, false))?;
+    let direct_fit = lsq::solve(&a_n, &y_f).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let trad_fit = lsq::solve(&a_f, &y_n).map_err(|e| EQUATIONS.refused(e, m, false))?;
 
-    let mut k = Matrix3::zeros();
-    let mut k_sigma = Matrix3::zeros();
-    let mut s = Matrix3::zeros();
-    let mut s_sigma = Matrix3::zeros();
-    let mut bias = Vector3::zeros();
-    let mut bias_sigma = Vector3::zeros();
-    let mut c = Vector3::zeros();
-    let mut c_sigma = Vector3::zeros();
-    for j in 0..3 {
-        for i in 0..3 {
-            k[(j, i)] = direct_fit.x[(i, j)];
-            k_sigma[(j, i)] = direct_fit.sigma(i, j);
-            s[(j, i)] = trad_fit.x[(i, j)];
-            s_sigma[(j, i)] = trad_fit.sigma(i, j);
-        }
-        bias[j] = direct_fit.x[(3, j)];
-        bias_sigma[j] = direct_fit.sigma(3, j);
-        c[j] = trad_fit.x[(3, j)];
-        c_sigma[j] = trad_fit.sigma(3, j);
-    }
+    let (k, k_sigma) = fits::model_matrix(&direct_fit);
+    let (s, s_sigma) = fits::model_matrix(&trad_fit);
+    // The constant column (index 3) gives the biases.
+    let (bias, bias_sigma) = fits::model_vector(&direct_fit, 3);
+    let (c, c_sigma) = fits::model_vector(&trad_fit, 3);
     let labels: Vec<String> = used.iter().map(|p| p.label.clone()).collect();
     // Errors-in-variables: noise variance of each raw regressor against its spread
     // about the mean (the constant column takes the mean).
@@ -144,14 +92,7 @@ pub fn estimate(
             var_sum[i] / spread.max(f64::MIN_POSITIVE)
         })
         .fold(0.0, f64::max);
-    let traditional = TraditionalModel { s, c };
-    // A coefficient file with a singular `s` is refused on reading: never write one.
-    traditional
-        .to_direct()
-        .map_err(|source| EstimateError::Model {
-            sensor: "accel",
-            source,
-        })?;
+    let traditional = EQUATIONS.traditional(s, c)?;
     Ok(TriadEstimate {
         direct: DirectModel { k, bias },
         traditional,

@@ -7,15 +7,22 @@
 //! Traditional: `ΔN = S Δω` with the reference rates as regressors;
 //! `c = mean(N_static − S ω_E)`.
 
-use super::lsq::{self, LsqError};
+use super::fits::{self, Equations};
+use super::lsq;
 use super::{
     dominant, fit_report, EstimateError, EstimateOptions, PointMean, TriadEstimate, AXIS_NAMES,
 };
 use crate::coeffs::TriadSigma;
-use crate::model::{DirectModel, TraditionalModel};
+use crate::model::DirectModel;
 use crate::procedure::PointKind;
 use crate::units::EARTH_RATE_DEG_S;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Vector3};
+
+const EQUATIONS: Equations = Equations {
+    sensor: "gyro",
+    what: "rate pairs",
+    reference: "reference rates",
+};
 
 /// A pair of opposite-rate points of one repeat.
 #[derive(Debug, Clone, Copy)]
@@ -28,7 +35,7 @@ pub struct RatePair<'a> {
 
 /// Whether a point saturates the gyro (any sample at or beyond full scale).
 pub fn saturated(p: &PointMean, options: &EstimateOptions) -> bool {
-    (0..3).any(|i| p.gyro_peak_abs[i] >= options.gyro_full_scale[i])
+    (0..3).any(|i| p.gyro_peak_abs[i] >= options.full_scale.gyro[i])
 }
 
 /// Pair the rate points with nonzero reference: same repeat, reference rates opposite
@@ -99,38 +106,11 @@ fn not_excited(direction: Vec<f64>, pairs: &[RatePair<'_>]) -> EstimateError {
         )
     };
     EstimateError::NotExcited {
-        sensor: "gyro",
-        what: "rate pairs",
+        sensor: EQUATIONS.sensor,
+        what: EQUATIONS.what,
         axis: AXIS_NAMES[axis],
         hint,
         direction,
-    }
-}
-
-fn lsq_error(e: LsqError, have: usize, output: bool) -> EstimateError {
-    match e {
-        LsqError::TooFewRows { need, .. } => EstimateError::TooFewEquations {
-            sensor: "gyro",
-            what: "rate pairs",
-            have,
-            need,
-            saturated: 0,
-        },
-        LsqError::RankDeficient { direction, .. } if output => EstimateError::OutputNotExcited {
-            sensor: "gyro",
-            axis: AXIS_NAMES[dominant(&direction, 3)],
-            direction,
-        },
-        LsqError::RankDeficient { direction, .. } => EstimateError::NotExcited {
-            sensor: "gyro",
-            what: "rate pairs",
-            axis: AXIS_NAMES[dominant(&direction, 3)],
-            hint: "rank-deficient reference rates".into(),
-            direction,
-        },
-        LsqError::NonFinite => EstimateError::NonFinite {
-            what: "gyro design".into(),
-        },
     }
 }
 
@@ -159,13 +139,7 @@ pub fn estimate(
     let (pairs, unpaired) = pair(&rates);
     let m = pairs.len();
     if m < 4 {
-        return Err(EstimateError::TooFewEquations {
-            sensor: "gyro",
-            what: "rate pairs",
-            have: m,
-            need: 4,
-            saturated: saturated_labels.len(),
-        });
+        return Err(EQUATIONS.too_few(m, 4, saturated_labels.len()));
     }
     let mut dn = DMatrix::zeros(m, 3);
     let mut dw = DMatrix::zeros(m, 3);
@@ -184,28 +158,19 @@ pub fn estimate(
     // Excitation is a property of the reference rates: check it first, so that a
     // missing axis is named as such (the raw outputs of an unexcited axis still
     // carry cross-coupling and noise, which would hide it).
-    let (rank, _, direction) = lsq::rank_and_condition(&dw).map_err(|e| lsq_error(e, m, false))?;
+    let (rank, _, direction) =
+        lsq::rank_and_condition(&dw).map_err(|e| EQUATIONS.refused(e, m, false))?;
     if rank < 3 {
         return Err(not_excited(direction, &pairs));
     }
-    let direct_fit = lsq::solve(&dn, &dw).map_err(|e| lsq_error(e, m, true))?;
-    let trad_fit = lsq::solve(&dw, &dn).map_err(|e| lsq_error(e, m, false))?;
+    let direct_fit = lsq::solve(&dn, &dw).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let trad_fit = lsq::solve(&dw, &dn).map_err(|e| EQUATIONS.refused(e, m, false))?;
     if statics.is_empty() {
         return Err(EstimateError::NoStaticPoint);
     }
 
-    let mut k = Matrix3::zeros();
-    let mut k_sigma = Matrix3::zeros();
-    let mut s = Matrix3::zeros();
-    let mut s_sigma = Matrix3::zeros();
-    for j in 0..3 {
-        for i in 0..3 {
-            k[(j, i)] = direct_fit.x[(i, j)];
-            k_sigma[(j, i)] = direct_fit.sigma(i, j);
-            s[(j, i)] = trad_fit.x[(i, j)];
-            s_sigma[(j, i)] = trad_fit.sigma(i, j);
-        }
-    }
+    let (k, k_sigma) = fits::model_matrix(&direct_fit);
+    let (s, s_sigma) = fits::model_matrix(&trad_fit);
 
     // Biases from the static points.
     let ns = statics.len() as f64;
@@ -266,14 +231,7 @@ pub fn estimate(
     let eiv = (0..3)
         .map(|i| dn_var[i] / dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
         .fold(0.0, f64::max);
-    let traditional = TraditionalModel { s, c };
-    // A coefficient file with a singular `s` is refused on reading: never write one.
-    traditional
-        .to_direct()
-        .map_err(|source| EstimateError::Model {
-            sensor: "gyro",
-            source,
-        })?;
+    let traditional = EQUATIONS.traditional(s, c)?;
     Ok(TriadEstimate {
         direct: DirectModel { k, bias },
         traditional,

@@ -14,6 +14,7 @@
 //! ([`FitReport::eiv_relative_bias`]); with averaged points it is far below 1σ.
 
 pub mod accel;
+mod fits;
 pub mod gyro;
 pub mod lsq;
 pub mod points;
@@ -25,10 +26,9 @@ pub use repeats::RepeatSpread;
 
 use crate::coeffs::{Coefficients, TriadSigma};
 use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
-use crate::procedure::{Procedure, ProcedureError};
+use crate::procedure::ProcedureError;
 use crate::record::{RecordError, RecordReader, Row};
-use crate::simulate::truth::{ImuTruth, ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
-use crate::simulate::turntable::{simulate_rows, TurntableConfig};
+use crate::sensor::FullScale;
 use nalgebra::Vector3;
 use std::io::BufRead;
 use thiserror::Error;
@@ -41,11 +41,11 @@ pub struct EstimateOptions {
     /// the gyro bias; the horizontal component (`Ω_E cos φ`, heading unknown) stays in
     /// it. `None` neglects Earth rate, as the paper does (≤ 0.0042 °/s).
     pub latitude_deg: Option<f64>,
-    /// Gyro full-scale per axis, raw units: a point with any sample at or beyond it is
-    /// saturated and left out of the gyro estimate.
-    pub gyro_full_scale: Vector3<f64>,
-    /// Accelerometer full-scale per axis, raw units (same rule).
-    pub accel_full_scale: Vector3<f64>,
+    /// Full scale of the unit, raw units per axis: a point with any sample at or beyond
+    /// it is saturated and left out of that triad's estimate. Written to the
+    /// coefficient file ([`Calibration::coefficients`]) when finite, so that the
+    /// compensator flags saturation against the calibrated unit's range.
+    pub full_scale: FullScale,
 }
 
 impl Default for EstimateOptions {
@@ -53,8 +53,7 @@ impl Default for EstimateOptions {
     fn default() -> Self {
         Self {
             latitude_deg: None,
-            gyro_full_scale: Vector3::from(GYRO_RANGE_DEG_S),
-            accel_full_scale: Vector3::repeat(ACCEL_RANGE_G),
+            full_scale: FullScale::paper_unit(),
         }
     }
 }
@@ -65,7 +64,8 @@ pub enum EstimateError {
     /// The record is malformed (names line and column).
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// The procedure to simulate is invalid.
+    /// The procedure is invalid (a calibration that runs a procedure on a model unit,
+    /// in `verify`).
     #[error(transparent)]
     Procedure(#[from] ProcedureError),
     /// The reference inputs do not excite an axis, so some coefficients are not
@@ -309,26 +309,6 @@ where
     calibrate_points(&acc.finish(), options)
 }
 
-/// Simulate `procedure` on `truth` in memory (turntable at the default latitude,
-/// 45° N, with Earth rate) and calibrate from it. The estimate removes the vertical
-/// Earth rate and leaves out saturated points (full scale = the truth's ranges).
-pub fn calibrate_simulated(
-    truth: &ImuTruth,
-    procedure: &Procedure,
-    seed: u64,
-) -> Result<Calibration, EstimateError> {
-    procedure.validate()?;
-    let config = TurntableConfig::default();
-    let mut acc = Accumulator::new();
-    simulate_rows(truth, procedure, &config, seed, |row| acc.add(row))?;
-    let options = EstimateOptions {
-        latitude_deg: config.latitude_deg,
-        gyro_full_scale: truth.gyro.range,
-        accel_full_scale: truth.accel.range,
-    };
-    calibrate_points(&acc.finish(), &options)
-}
-
 impl Calibration {
     /// Both direct models.
     pub fn direct(&self) -> Imu<DirectModel> {
@@ -346,8 +326,10 @@ impl Calibration {
         }
     }
 
-    /// The coefficient file's content: both models, their 1σ, and a `[diagnostics]`
-    /// table (residuals, rank, condition, repeat spread).
+    /// The coefficient file's content: both models, their 1σ, the unit's full scale
+    /// used for the saturation checks (`[sensor]`; left out when a range is infinite,
+    /// i.e. unknown) and a `[diagnostics]` table (residuals, rank, condition, repeat
+    /// spread).
     pub fn coefficients(&self) -> Coefficients {
         Coefficients {
             direct: self.direct(),
@@ -356,7 +338,7 @@ impl Calibration {
                 gyro: self.gyro.sigma,
                 accel: self.accel.sigma,
             }),
-            full_scale: None,
+            full_scale: Some(self.options.full_scale).filter(FullScale::is_finite),
             extra: report::diagnostics_table(self),
         }
     }

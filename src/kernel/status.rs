@@ -2,6 +2,7 @@
 //! finite is flagged, never passed on as silent garbage.
 
 use super::TriadsIn;
+use crate::sensor::FullScale;
 
 /// A gyro axis read at or beyond its full-scale range.
 pub const SATURATED_GYRO: u8 = 1 << 0;
@@ -22,14 +23,18 @@ pub struct RawLimits {
 }
 
 impl RawLimits {
+    /// The limits of a unit with full scale `fs` (rounded to f32, the lane type of the
+    /// stream; a range beyond f32 becomes infinite, which flags nothing).
+    pub fn from_full_scale(fs: &FullScale) -> Self {
+        Self {
+            gyro: [0, 1, 2].map(|i| fs.gyro[i] as f32),
+            accel: [0, 1, 2].map(|i| fs.accel[i] as f32),
+        }
+    }
+
     /// The paper's unit in nominal raw units: gyros ±300, ±300, ±3600 (°/s), accels ±50 (g).
     pub fn default_unit() -> Self {
-        let g = crate::simulate::truth::GYRO_RANGE_DEG_S;
-        let a = crate::simulate::truth::ACCEL_RANGE_G as f32;
-        Self {
-            gyro: [g[0] as f32, g[1] as f32, g[2] as f32],
-            accel: [a; 3],
-        }
+        Self::from_full_scale(&FullScale::paper_unit())
     }
 }
 
@@ -215,6 +220,34 @@ mod tests {
                 prop_assert_eq!(st[i], want, "sample {} = {:?}", i, s);
             }
         }
+    }
+
+    #[test]
+    fn the_limits_are_the_given_units_full_scale() {
+        let fs = FullScale {
+            gyro: nalgebra::Vector3::new(125.0, 250.0, 2000.0),
+            accel: nalgebra::Vector3::new(8.0, 16.0, f64::INFINITY),
+        };
+        let limits = RawLimits::from_full_scale(&fs);
+        assert_eq!(limits.gyro, [125.0, 250.0, 2000.0]);
+        assert_eq!(limits.accel, [8.0, 16.0, f32::INFINITY]);
+        // 200 °/s on x saturates this unit, not the paper's (±300); an infinite range
+        // flags nothing.
+        let gx = [200.0f32, 124.0];
+        let az = [1e30f32, 0.0];
+        let zeros = [0.0f32; 2];
+        let input = TriadsIn {
+            gyro: [&gx, &zeros, &zeros],
+            accel: [&zeros, &zeros, &az],
+        };
+        let mut st = [0xffu8; 2];
+        assert_eq!(flag_batch(&limits, &input, &mut st), 1);
+        assert_eq!(st, [SATURATED_GYRO, 0]);
+        assert_eq!(flag_batch(&RawLimits::default_unit(), &input, &mut st), 0);
+        assert_eq!(
+            RawLimits::default_unit(),
+            RawLimits::from_full_scale(&FullScale::paper_unit())
+        );
     }
 
     #[test]

@@ -95,7 +95,7 @@ impl ProjectileTrajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulate::truth::{ACCEL_RANGE_G, GYRO_RANGE_DEG_S};
+    use crate::sensor::{PAPER_ACCEL_FULL_SCALE, PAPER_GYRO_FULL_SCALE};
 
     fn sweep() -> impl Iterator<Item = (Vector3<f64>, Vector3<f64>)> {
         let t = ProjectileTrajectory::default();
@@ -106,8 +106,11 @@ mod tests {
     fn default_trajectory_stays_inside_the_sensor_ranges() {
         for (w, f) in sweep() {
             for i in 0..3 {
-                assert!(w[i].abs() < 0.97 * GYRO_RANGE_DEG_S[i], "axis {i}: {w:?}");
-                assert!(f[i].abs() < ACCEL_RANGE_G);
+                assert!(
+                    w[i].abs() < 0.97 * PAPER_GYRO_FULL_SCALE[i],
+                    "axis {i}: {w:?}"
+                );
+                assert!(f[i].abs() < PAPER_ACCEL_FULL_SCALE[i]);
             }
         }
     }

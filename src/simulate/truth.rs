@@ -6,6 +6,7 @@
 
 use crate::coeffs::Coefficients;
 use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use crate::sensor::{FullScale, PAPER_ACCEL_FULL_SCALE, PAPER_GYRO_FULL_SCALE};
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -66,11 +67,6 @@ pub struct ImuTruth {
     pub accel: TriadTruth,
 }
 
-/// Full-scale ranges of the paper's unit: x/y gyros ±300 °/s, z (spin axis) ±3600 °/s.
-pub const GYRO_RANGE_DEG_S: [f64; 3] = [300.0, 300.0, 3600.0];
-/// Full-scale range of the MSA6000D-50 accelerometers, g.
-pub const ACCEL_RANGE_G: f64 = 50.0;
-
 impl ImuTruth {
     /// The default simulated unit: realistic error magnitudes for this MIMU class.
     ///
@@ -113,7 +109,7 @@ impl ImuTruth {
                 },
                 noise_sigma: Vector3::new(0.05, 0.05, 0.2),
                 quantum: Vector3::new(0.01, 0.01, 0.1),
-                range: Vector3::from(GYRO_RANGE_DEG_S),
+                range: Vector3::from(PAPER_GYRO_FULL_SCALE),
             },
             accel: TriadTruth {
                 model: TraditionalModel {
@@ -122,7 +118,7 @@ impl ImuTruth {
                 },
                 noise_sigma: Vector3::repeat(0.001),
                 quantum: Vector3::repeat(0.0001),
-                range: Vector3::repeat(ACCEL_RANGE_G),
+                range: Vector3::from(PAPER_ACCEL_FULL_SCALE),
             },
         }
     }
@@ -144,12 +140,12 @@ impl ImuTruth {
     }
 
     /// The unit's full scale, when every axis saturates somewhere (finite ranges).
-    pub fn full_scale(&self) -> Option<crate::sensor::FullScale> {
-        let fs = crate::sensor::FullScale {
+    pub fn full_scale(&self) -> Option<FullScale> {
+        let fs = FullScale {
             gyro: self.gyro.range,
             accel: self.accel.range,
         };
-        (fs.gyro.iter().chain(fs.accel.iter()).all(|r| r.is_finite())).then_some(fs)
+        fs.is_finite().then_some(fs)
     }
 
     /// The exact coefficient file of this unit (what a perfect calibration would give).

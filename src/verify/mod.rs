@@ -12,15 +12,23 @@
 //! nominal units minus the reference), after the direct compensation `K N + b` and after
 //! the traditional one `S⁻¹ (N − c)`. Points with a sample at full scale are flagged
 //! saturated and left out of the summary.
+//!
+//! This is where the simulator and the estimator meet, so the simulate-then-estimate
+//! conveniences live here too ([`calibrate_simulated`], [`verify_simulated`]): `estimate`
+//! and `kernel` never import `simulate`.
 
 pub mod plot;
 pub mod table;
 
 use crate::coeffs::Coefficients;
-use crate::estimate::{Accumulator, EstimateOptions, PointMean};
+use crate::estimate::{
+    accel, calibrate_points, gyro, Accumulator, Calibration, EstimateError, EstimateOptions,
+    PointMean,
+};
 use crate::model::{ModelError, Sensor};
 use crate::procedure::{position_force_g, unit_axis, PointKind, Procedure, TestPoint};
 use crate::record::{RecordError, RecordReader};
+use crate::sensor::FullScale;
 use crate::simulate::truth::ImuTruth;
 use crate::simulate::turntable::{simulate_rows, TurntableConfig};
 use nalgebra::Vector3;
@@ -215,7 +223,7 @@ pub fn verify_points(
                     p.gyro_var_of_mean,
                     coeffs.direct.gyro.apply(&p.gyro_mean),
                     gyro_inv.apply(&p.gyro_mean),
-                    (0..3).any(|i| p.gyro_peak_abs[i] >= options.gyro_full_scale[i]),
+                    gyro::saturated(p, options),
                 )
             } else {
                 (
@@ -223,7 +231,7 @@ pub fn verify_points(
                     p.accel_var_of_mean,
                     coeffs.direct.accel.apply(&p.accel_mean),
                     accel_inv.apply(&p.accel_mean),
-                    (0..3).any(|i| p.accel_peak_abs[i] >= options.accel_full_scale[i]),
+                    accel::saturated(p, options),
                 )
             };
             let input = if gyro {
@@ -292,8 +300,35 @@ pub fn verify_simulated(
     )?;
     let options = EstimateOptions {
         latitude_deg: None,
-        gyro_full_scale: truth.gyro.range,
-        accel_full_scale: truth.accel.range,
+        full_scale: ranges(truth),
     };
     verify_points(&acc.finish(), coeffs, &options)
+}
+
+/// The simulated unit's full scale: its clamping ranges (infinite for an exact unit).
+fn ranges(truth: &ImuTruth) -> FullScale {
+    FullScale {
+        gyro: truth.gyro.range,
+        accel: truth.accel.range,
+    }
+}
+
+/// Simulate `procedure` on `truth` in memory (turntable at the default latitude,
+/// 45° N, with Earth rate) and calibrate from it. The estimate removes the vertical
+/// Earth rate and leaves out saturated points (full scale = the truth's ranges, which
+/// the coefficient file then carries when they are finite).
+pub fn calibrate_simulated(
+    truth: &ImuTruth,
+    procedure: &Procedure,
+    seed: u64,
+) -> Result<Calibration, EstimateError> {
+    procedure.validate()?;
+    let config = TurntableConfig::default();
+    let mut acc = Accumulator::new();
+    simulate_rows(truth, procedure, &config, seed, |row| acc.add(row))?;
+    let options = EstimateOptions {
+        latitude_deg: config.latitude_deg,
+        full_scale: ranges(truth),
+    };
+    calibrate_points(&acc.finish(), &options)
 }
