@@ -265,18 +265,13 @@ fn a_truth_file_configures_the_simulated_unit() {
 #[test]
 fn the_coefficient_file_carries_the_full_scale_the_calibration_used() {
     let dir = tempfile::tempdir().unwrap();
-    mimu(
-        dir.path(),
-        &[
-            "simulate",
-            "-o",
-            "rec.csv",
-            "--samples",
-            "20",
-            "--repeats",
-            "1",
-        ],
-    );
+    let mut proc = Procedure::paper();
+    proc.samples_per_point = 20;
+    proc.repeats = 1;
+    let cfg = mimu::simulate::turntable::TurntableConfig::default();
+    let truth = ImuTruth::default_unit();
+    let rec = mimu::simulate::turntable::write_record(&truth, &proc, &cfg, 4, Vec::new(), &[]);
+    std::fs::write(dir.path().join("rec.csv"), rec.unwrap()).unwrap();
     mimu(
         dir.path(),
         &[

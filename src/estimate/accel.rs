@@ -5,9 +5,7 @@
 
 use super::fits::{self, axis_name, Equations};
 use super::lsq;
-use super::{fit_report as report_of, EstimateError, EstimateOptions, PointMean, TriadEstimate};
-use crate::coeffs::TriadSigma;
-use crate::model::DirectModel;
+use super::{EstimateError, EstimateOptions, PointMean, TriadEstimate};
 use crate::procedure::PointKind;
 use nalgebra::{DMatrix, Vector3};
 
@@ -76,11 +74,6 @@ pub fn estimate(
     let direct_fit = lsq::solve(&a_n, &y_f).map_err(|e| EQUATIONS.refused(e, m, true))?;
     let trad_fit = lsq::solve(&a_f, &y_n).map_err(|e| EQUATIONS.refused(e, m, false))?;
 
-    let (k, k_sigma) = fits::model_matrix(&direct_fit);
-    let (s, s_sigma) = fits::model_matrix(&trad_fit);
-    // The constant column (index 3) gives the biases.
-    let (bias, bias_sigma) = fits::model_vector(&direct_fit, 3);
-    let (c, c_sigma) = fits::model_vector(&trad_fit, 3);
     let labels: Vec<String> = used.iter().map(|p| p.label.clone()).collect();
     // Errors-in-variables: noise variance of each raw regressor against its spread
     // about the mean (the constant column takes the mean).
@@ -92,22 +85,16 @@ pub fn estimate(
             var_sum[i] / spread.max(f64::MIN_POSITIVE)
         })
         .fold(0.0, f64::max);
-    let traditional = EQUATIONS.traditional(s, c)?;
-    Ok(TriadEstimate {
-        direct: DirectModel { k, bias },
-        traditional,
-        sigma: TriadSigma {
-            k: k_sigma,
-            bias: bias_sigma,
-            s: s_sigma,
-            c: c_sigma,
-        },
-        direct_fit: report_of(&direct_fit, &labels, "g", Some(eiv)),
-        traditional_fit: report_of(&trad_fit, &labels, "raw", None),
-        points_used: m,
-        static_scatter_rms: None,
-        earth_rate_sigma: None,
-        saturated: saturated_labels,
-        unpaired: Vec::new(),
-    })
+    EQUATIONS.estimate(
+        [&direct_fit, &trad_fit],
+        // The constant column (unknown 3) gives the biases.
+        [
+            fits::model_vector(&direct_fit, 3),
+            fits::model_vector(&trad_fit, 3),
+        ],
+        &labels,
+        "g",
+        eiv,
+        saturated_labels,
+    )
 }

@@ -1,10 +1,12 @@
 //! What the gyro and accelerometer estimates share: a refused fit turned into an
-//! [`EstimateError`] that names the sensor and its equations, the 3×3 part of a fit
-//! read out as a model matrix, and the check that the traditional model is invertible.
+//! [`EstimateError`] that names the sensor and its equations, the models read out of
+//! the fits (transposed: a fit solves one output axis per column), the check that the
+//! traditional model is invertible, and the [`TriadEstimate`] they make.
 
 use super::lsq::{Fit, LsqError};
-use super::{dominant, EstimateError, AXIS_NAMES};
-use crate::model::TraditionalModel;
+use super::{dominant, fit_report, EstimateError, TriadEstimate, AXIS_NAMES};
+use crate::coeffs::TriadSigma;
+use crate::model::{DirectModel, TraditionalModel};
 use nalgebra::{Matrix3, Vector3};
 
 /// The equations of one triad's fits, as the error messages name them.
@@ -61,19 +63,52 @@ impl Equations {
         }
     }
 
-    /// The traditional model `N = S x + c`, refused if `S` is singular: a coefficient
-    /// file with a singular `s` is refused on reading, so none is ever written.
-    pub fn traditional(
+    /// The triad estimate from its direct and traditional fits (`fits`, whose first
+    /// three unknowns are `Kᵀ` and `Sᵀ`) and the biases `[b, c]` as (value, 1σ).
+    /// `labels` names the equations, `unit` is that of the direct residuals, `eiv` the
+    /// direct fit's errors-in-variables attenuation, `saturated` the points left out.
+    /// One point per equation is counted as used; the gyro's own diagnostics (static
+    /// scatter, Earth rate, unpaired points) are left empty for the caller to fill.
+    ///
+    /// Refused if `S` is singular: a coefficient file with a singular `s` is refused on
+    /// reading, so none is ever written.
+    pub fn estimate(
         &self,
-        s: Matrix3<f64>,
-        c: Vector3<f64>,
-    ) -> Result<TraditionalModel, EstimateError> {
-        let model = TraditionalModel { s, c };
-        model.to_direct().map_err(|source| EstimateError::Model {
-            sensor: self.sensor,
-            source,
-        })?;
-        Ok(model)
+        fits: [&Fit; 2],
+        biases: [(Vector3<f64>, Vector3<f64>); 2],
+        labels: &[String],
+        unit: &'static str,
+        eiv: f64,
+        saturated: Vec<String>,
+    ) -> Result<TriadEstimate, EstimateError> {
+        let [direct_fit, trad_fit] = fits;
+        let [(bias, bias_sigma), (c, c_sigma)] = biases;
+        let (k, k_sigma) = model_matrix(direct_fit);
+        let (s, s_sigma) = model_matrix(trad_fit);
+        let traditional = TraditionalModel { s, c };
+        traditional
+            .to_direct()
+            .map_err(|source| EstimateError::Model {
+                sensor: self.sensor,
+                source,
+            })?;
+        Ok(TriadEstimate {
+            direct: DirectModel { k, bias },
+            traditional,
+            sigma: TriadSigma {
+                k: k_sigma,
+                bias: bias_sigma,
+                s: s_sigma,
+                c: c_sigma,
+            },
+            direct_fit: fit_report(direct_fit, labels, unit, Some(eiv)),
+            traditional_fit: fit_report(trad_fit, labels, "raw", None),
+            points_used: labels.len(),
+            static_scatter_rms: None,
+            earth_rate_sigma: None,
+            saturated,
+            unpaired: Vec::new(),
+        })
     }
 }
 

@@ -9,11 +9,7 @@
 
 use super::fits::{self, Equations};
 use super::lsq;
-use super::{
-    dominant, fit_report, EstimateError, EstimateOptions, PointMean, TriadEstimate, AXIS_NAMES,
-};
-use crate::coeffs::TriadSigma;
-use crate::model::DirectModel;
+use super::{dominant, EstimateError, EstimateOptions, PointMean, TriadEstimate, AXIS_NAMES};
 use crate::procedure::PointKind;
 use crate::units::EARTH_RATE_DEG_S;
 use nalgebra::{DMatrix, Vector3};
@@ -169,8 +165,8 @@ pub fn estimate(
         return Err(EstimateError::NoStaticPoint);
     }
 
-    let (k, k_sigma) = fits::model_matrix(&direct_fit);
-    let (s, s_sigma) = fits::model_matrix(&trad_fit);
+    let (k, _) = fits::model_matrix(&direct_fit);
+    let (s, _) = fits::model_matrix(&trad_fit);
 
     // Biases from the static points.
     let ns = statics.len() as f64;
@@ -231,22 +227,19 @@ pub fn estimate(
     let eiv = (0..3)
         .map(|i| dn_var[i] / dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
         .fold(0.0, f64::max);
-    let traditional = EQUATIONS.traditional(s, c)?;
+    let estimate = EQUATIONS.estimate(
+        [&direct_fit, &trad_fit],
+        [(bias, bias_sigma), (c, c_sigma)],
+        &labels,
+        "deg/s",
+        eiv,
+        saturated_labels,
+    )?;
     Ok(TriadEstimate {
-        direct: DirectModel { k, bias },
-        traditional,
-        sigma: TriadSigma {
-            k: k_sigma,
-            bias: bias_sigma,
-            s: s_sigma,
-            c: c_sigma,
-        },
-        direct_fit: fit_report(&direct_fit, &labels, "deg/s", Some(eiv)),
-        traditional_fit: fit_report(&trad_fit, &labels, "raw", None),
         points_used: 2 * m + statics.len(),
         static_scatter_rms: Some(scatter.map(f64::sqrt)),
         earth_rate_sigma: Some(earth_sigma),
-        saturated: saturated_labels,
         unpaired,
+        ..estimate
     })
 }

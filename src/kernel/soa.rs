@@ -170,18 +170,20 @@ fn row<T: Lane, F: MulAdd>(m: &[[T; 3]; 3], r: usize, x: T, y: T, z: T, offset: 
     F::madd(m[r][2], z, F::madd(m[r][1], y, F::madd(m[r][0], x, offset)))
 }
 
+/// [`map_triads`] over one triad's three input and three output axes.
+#[inline(always)]
+fn map_triad<T: Lane>(input: [&[T]; 3], output: [&mut [T]; 3], f: &impl TriadMap<T>) {
+    let [x, y, z] = input;
+    let [o0, o1, o2] = output;
+    map_triads(x, y, z, o0, o1, o2, f);
+}
+
 /// `out = m · in + b` over one triad's three axes.
 #[inline(always)]
 pub fn affine_triad<T: Lane, F: MulAdd>(a: &Affine<T>, input: [&[T]; 3], output: [&mut [T]; 3]) {
-    let [x, y, z] = input;
-    let [o0, o1, o2] = output;
-    map_triads(
-        x,
-        y,
-        z,
-        o0,
-        o1,
-        o2,
+    map_triad(
+        input,
+        output,
         &AffineMap::<T, F>(a, std::marker::PhantomData),
     );
 }
@@ -226,15 +228,9 @@ pub fn inverse_per_sample_triad<T: Lane, F: MulAdd>(
     input: [&[T]; 3],
     output: [&mut [T]; 3],
 ) {
-    let [x, y, z] = input;
-    let [o0, o1, o2] = output;
-    map_triads(
-        x,
-        y,
-        z,
-        o0,
-        o1,
-        o2,
+    map_triad(
+        input,
+        output,
         &InverseMap::<T, F>(f, std::marker::PhantomData),
     );
 }

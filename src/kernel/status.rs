@@ -243,7 +243,9 @@ mod tests {
         let mut st = [0xffu8; 2];
         assert_eq!(flag_batch(&limits, &input, &mut st), 1);
         assert_eq!(st, [SATURATED_GYRO, 0]);
-        assert_eq!(flag_batch(&RawLimits::default_unit(), &input, &mut st), 0);
+        // The paper's unit: 200 °/s is inside x's ±300, 1e30 g far beyond ±50.
+        assert_eq!(flag_batch(&RawLimits::default_unit(), &input, &mut st), 1);
+        assert_eq!(st, [SATURATED_ACCEL, 0]);
         assert_eq!(
             RawLimits::default_unit(),
             RawLimits::from_full_scale(&FullScale::paper_unit())
