@@ -3,7 +3,8 @@
 //! hand without a file compute the same coefficients).
 
 use crate::coeffs::{Coefficients, CoeffsError};
-use crate::estimate::{calibrate_simulated, EstimateError};
+use crate::estimate::EstimateError;
+use crate::verify::calibrate_simulated;
 use crate::procedure::Procedure;
 use crate::simulate::ImuTruth;
 use serde::{Deserialize, Serialize};

@@ -157,7 +157,7 @@ impl Stage {
     fn new(kernel: Kernel<f32>, coeffs: &crate::coeffs::Coefficients, method: Method) -> Self {
         Self {
             kernel,
-            limits: limits_of(&coeffs.full_scale_or_default()),
+            limits: RawLimits::from_full_scale(&coeffs.full_scale_or_default()),
             timer: IntervalTimer::calibrate(),
             method_code: method.code(),
             prefetchw: has_prefetchw(),
@@ -242,14 +242,6 @@ impl Stage {
             });
             (out.assume_init(), flagged)
         }
-    }
-}
-
-/// The saturation limits of a unit, in the kernel's f32.
-fn limits_of(fs: &crate::sensor::FullScale) -> RawLimits {
-    RawLimits {
-        gyro: std::array::from_fn(|k| fs.gyro[k] as f32),
-        accel: std::array::from_fn(|k| fs.accel[k] as f32),
     }
 }
 
