@@ -427,10 +427,10 @@ where
     Ok(verdict(&s.faults(), job.allow_loss))
 }
 
-/// Warn about each fault; the exit code they give.
+/// Say each fault on stderr; the exit code they give.
 fn verdict(faults: &[String], allow_loss: bool) -> ExitCode {
     for f in faults {
-        tracing::warn!("{f}");
+        eprintln!("warning: {f}");
     }
     if faults.is_empty() || allow_loss {
         ExitCode::SUCCESS
