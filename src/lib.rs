@@ -13,6 +13,7 @@ pub mod procedure;
 pub mod record;
 pub mod sensor;
 pub mod simulate;
+pub mod toml_file;
 pub mod units;
 pub mod verify;
 pub mod wire;

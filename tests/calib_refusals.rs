@@ -360,7 +360,7 @@ fn missing_required_key_is_named() {
     ] {
         let e = refuse_toml(&without_key(&good_toml(), table, key));
         assert!(
-            matches!(&e, CoeffsError::MissingKey(k) if k == full),
+            matches!(&e, CoeffsError::MissingKey { key, .. } if key == full),
             "{full}: {e}"
         );
         assert!(e.to_string().contains(full));
