@@ -23,13 +23,14 @@
 //! force_g = [1, 0, 0]      # body-frame reference specific force, g
 //! ```
 
+use crate::toml_file::{self, vector, TomlError, Vec3};
 use nalgebra::{Rotation3, Unit, Vector3};
+use serde::Deserialize;
 use std::path::Path;
-use thiserror::Error;
-use toml::{Table, Value};
 
 /// What a test point is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PointKind {
     /// The table at rest: gives the gyro bias.
     Static,
@@ -84,31 +85,38 @@ pub struct Procedure {
     pub repeats: usize,
 }
 
-/// Errors loading or validating a procedure. Each names the key at fault.
-#[derive(Debug, Error)]
-pub enum ProcedureError {
-    /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// Not valid TOML.
-    #[error("procedure file is not valid TOML: {0}")]
-    Syntax(String),
-    /// A required key is absent.
-    #[error("procedure: missing key `{0}`")]
-    MissingKey(String),
-    /// A key has a wrong type or value.
-    #[error("procedure: key `{key}`: {problem}")]
-    BadValue {
-        /// Key path, e.g. `point[3].kind`.
-        key: String,
-        /// What is wrong.
-        problem: String,
-    },
+/// The file's kind, as error messages name it.
+const FILE: &str = "procedure file";
+
+/// Errors loading or validating a procedure: the TOML files' shared error, which names
+/// the key (`point[3].kind`) and the line where known.
+pub type ProcedureError = TomlError;
+
+/// A procedure file as written (module docs).
+#[derive(Deserialize)]
+struct File {
+    #[serde(default = "default_samples_per_point")]
+    samples_per_point: usize,
+    #[serde(default = "default_repeats")]
+    repeats: usize,
+    point: Vec<PointTable>,
+}
+
+/// One `[[point]]` table.
+#[derive(Deserialize)]
+struct PointTable {
+    label: String,
+    kind: PointKind,
+    rate_deg_s: Vec3,
+    force_g: Vec3,
+}
+
+fn default_samples_per_point() -> usize {
+    DEFAULT_SAMPLES_PER_POINT
+}
+
+fn default_repeats() -> usize {
+    DEFAULT_REPEATS
 }
 
 /// Rates of the x-up and y-up multirate tests, °/s (each run as +Ω and −Ω).
@@ -229,10 +237,7 @@ impl Procedure {
 
     /// Check labels, numbers and counts.
     pub fn validate(&self) -> Result<(), ProcedureError> {
-        let bad = |key: String, problem: &str| ProcedureError::BadValue {
-            key,
-            problem: problem.into(),
-        };
+        let bad = |key: String, problem: &str| TomlError::bad(FILE, key, problem);
         if self.samples_per_point < 2 {
             return Err(bad("samples_per_point".into(), "must be at least 2"));
         }
@@ -240,7 +245,11 @@ impl Procedure {
             return Err(bad("repeats".into(), "must be at least 1"));
         }
         if self.points.is_empty() {
-            return Err(ProcedureError::MissingKey("point".into()));
+            return Err(TomlError::MissingKey {
+                file: FILE,
+                key: "point".into(),
+                line: None,
+            });
         }
         let mut seen = std::collections::HashSet::new();
         for (i, p) in self.points.iter().enumerate() {
@@ -255,10 +264,11 @@ impl Procedure {
                 ("force_g", &p.force_g, MAX_FORCE_G),
             ] {
                 if v.iter().any(|x| !x.is_finite() || x.abs() > limit) {
-                    return Err(ProcedureError::BadValue {
-                        key: format!("point[{i}].{key}"),
-                        problem: format!("each component must be finite and within ±{limit:e}"),
-                    });
+                    return Err(TomlError::bad(
+                        FILE,
+                        format!("point[{i}].{key}"),
+                        format!("each component must be finite and within ±{limit:e}"),
+                    ));
                 }
             }
         }
@@ -267,78 +277,20 @@ impl Procedure {
 
     /// Parse a procedure file's text (format in the module docs).
     pub fn parse(text: &str) -> Result<Self, ProcedureError> {
-        let root: Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| ProcedureError::Syntax(e.to_string()))?;
-        let count = |key: &str, default: usize| -> Result<usize, ProcedureError> {
-            match root.get(key) {
-                None => Ok(default),
-                Some(Value::Integer(n)) if *n >= 0 => Ok(*n as usize),
-                Some(v) => Err(ProcedureError::BadValue {
-                    key: key.into(),
-                    problem: format!("expected a non-negative integer, found {v}"),
-                }),
-            }
-        };
-        let samples_per_point = count("samples_per_point", DEFAULT_SAMPLES_PER_POINT)?;
-        let repeats = count("repeats", DEFAULT_REPEATS)?;
-        let list = match root.get("point") {
-            None => return Err(ProcedureError::MissingKey("point".into())),
-            Some(Value::Array(a)) => a,
-            Some(_) => {
-                return Err(ProcedureError::BadValue {
-                    key: "point".into(),
-                    problem: "expected an array of tables ([[point]])".into(),
-                })
-            }
-        };
-        let mut points = Vec::with_capacity(list.len());
-        for (i, item) in list.iter().enumerate() {
-            let key = |k: &str| format!("point[{i}].{k}");
-            let Value::Table(t) = item else {
-                return Err(ProcedureError::BadValue {
-                    key: format!("point[{i}]"),
-                    problem: "expected a table".into(),
-                });
-            };
-            let label = match t.get("label") {
-                Some(Value::String(s)) => s.clone(),
-                Some(v) => {
-                    return Err(ProcedureError::BadValue {
-                        key: key("label"),
-                        problem: format!("expected a string, found {v}"),
-                    })
-                }
-                None => return Err(ProcedureError::MissingKey(key("label"))),
-            };
-            let kind = match t.get("kind") {
-                Some(Value::String(s)) => {
-                    PointKind::parse(s).ok_or_else(|| ProcedureError::BadValue {
-                        key: key("kind"),
-                        problem: format!("unknown kind {s:?} (static, rate or position)"),
-                    })?
-                }
-                Some(v) => {
-                    return Err(ProcedureError::BadValue {
-                        key: key("kind"),
-                        problem: format!("expected a string, found {v}"),
-                    })
-                }
-                None => return Err(ProcedureError::MissingKey(key("kind"))),
-            };
-            let rate_deg_s = vector3(t.get("rate_deg_s"), &key("rate_deg_s"))?;
-            let force_g = vector3(t.get("force_g"), &key("force_g"))?;
-            points.push(TestPoint {
-                label,
-                kind,
-                rate_deg_s,
-                force_g,
-            });
-        }
+        let file: File = toml_file::parse(FILE, text)?;
         let p = Self {
-            points,
-            samples_per_point,
-            repeats,
+            points: file
+                .point
+                .into_iter()
+                .map(|t| TestPoint {
+                    label: t.label,
+                    kind: t.kind,
+                    rate_deg_s: vector(&t.rate_deg_s),
+                    force_g: vector(&t.force_g),
+                })
+                .collect(),
+            samples_per_point: file.samples_per_point,
+            repeats: file.repeats,
         };
         p.validate()?;
         Ok(p)
@@ -346,11 +298,7 @@ impl Procedure {
 
     /// Read a procedure file.
     pub fn load(path: &Path) -> Result<Self, ProcedureError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ProcedureError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::parse(&text)
+        Self::parse(&toml_file::read_text(path)?)
     }
 
     /// The procedure as a file's text (so the paper's schedule can be dumped and edited).
@@ -397,35 +345,6 @@ pub fn label_problem(label: &str) -> Option<&'static str> {
     } else {
         None
     }
-}
-
-fn vector3(v: Option<&Value>, key: &str) -> Result<Vector3<f64>, ProcedureError> {
-    let bad = |problem: String| ProcedureError::BadValue {
-        key: key.into(),
-        problem,
-    };
-    let a = match v {
-        None => return Err(ProcedureError::MissingKey(key.into())),
-        Some(Value::Array(a)) if a.len() == 3 => a,
-        Some(other) => {
-            return Err(bad(format!(
-                "expected an array of 3 numbers, found {other}"
-            )))
-        }
-    };
-    let mut out = Vector3::zeros();
-    for (i, e) in a.iter().enumerate() {
-        out[i] = match e {
-            Value::Float(f) if f.is_finite() => *f,
-            Value::Integer(n) => *n as f64,
-            other => {
-                return Err(bad(format!(
-                    "element {i}: expected a finite number, found {other}"
-                )))
-            }
-        };
-    }
-    Ok(out)
 }
 
 #[cfg(test)]

@@ -17,145 +17,80 @@
 //! no saturation. `mimu simulate --write-truth FILE` writes the default unit.
 
 use super::truth::{ImuTruth, TriadTruth};
-use crate::model::TraditionalModel;
-use nalgebra::{Matrix3, Vector3};
+use crate::toml_file::{self, vector, Mat3, TomlError, Vec3};
+use nalgebra::Vector3;
+use serde::Deserialize;
 use std::fmt::Write;
 use std::path::Path;
-use thiserror::Error;
-use toml::{Table, Value};
+use toml::Spanned;
 
-/// Errors reading a truth file; each names the key.
-#[derive(Debug, Error)]
-pub enum TruthFileError {
-    /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// Not valid TOML.
-    #[error("truth file is not valid TOML: {0}")]
-    Syntax(String),
-    /// A required key is missing.
-    #[error("truth file: missing key `{0}`")]
-    MissingKey(String),
-    /// A key has a wrong value.
-    #[error("truth file: key `{key}`: {problem}")]
-    BadValue {
-        /// The key, e.g. `gyro.s[1][2]`.
-        key: String,
-        /// What is wrong.
-        problem: String,
-    },
+/// The file's kind, as error messages name it.
+const FILE: &str = "truth file";
+
+/// Errors reading a truth file: the TOML files' shared error, which names the key and
+/// the line where known.
+pub type TruthFileError = TomlError;
+
+/// A truth file as written (module docs).
+#[derive(Deserialize)]
+struct File {
+    gyro: TriadTable,
+    accel: TriadTable,
 }
 
-fn bad(key: &str, problem: impl Into<String>) -> TruthFileError {
-    TruthFileError::BadValue {
-        key: key.into(),
-        problem: problem.into(),
-    }
+/// `[gyro]` or `[accel]`.
+#[derive(Deserialize)]
+struct TriadTable {
+    s: Spanned<Mat3>,
+    c: Vec3,
+    noise_sigma: Option<Vec3>,
+    quantum: Option<Vec3>,
+    /// Not [`Vec3`]: `inf` is a valid range (no saturation).
+    range: Option<Spanned<Vec<f64>>>,
 }
 
-fn number(v: &Value, key: &str) -> Result<f64, TruthFileError> {
-    let x = match v {
-        Value::Float(f) => *f,
-        Value::Integer(i) => *i as f64,
-        other => return Err(bad(key, format!("expected a number, found {other}"))),
-    };
-    if x.is_nan() {
-        return Err(bad(key, "NaN"));
-    }
-    Ok(x)
-}
-
-fn vector(v: &Value, key: &str) -> Result<Vector3<f64>, TruthFileError> {
-    match v {
-        Value::Array(a) if a.len() == 3 => {
-            let mut out = Vector3::zeros();
-            for (i, e) in a.iter().enumerate() {
-                out[i] = number(e, &format!("{key}[{i}]"))?;
-            }
-            Ok(out)
-        }
-        _ => Err(bad(key, "expected an array of 3 numbers")),
-    }
-}
-
-fn matrix(v: &Value, key: &str) -> Result<Matrix3<f64>, TruthFileError> {
-    match v {
-        Value::Array(rows) if rows.len() == 3 => {
-            let mut out = Matrix3::zeros();
-            for (r, row) in rows.iter().enumerate() {
-                let row = vector(row, &format!("{key}[{r}]"))?;
-                out.set_row(r, &row.transpose());
-            }
-            Ok(out)
-        }
-        _ => Err(bad(key, "expected 3 rows of 3 numbers")),
-    }
-}
-
-fn triad(root: &Table, name: &str) -> Result<TriadTruth, TruthFileError> {
-    let t = match root.get(name) {
-        Some(Value::Table(t)) => t,
-        Some(_) => return Err(bad(name, "expected a table")),
-        None => return Err(TruthFileError::MissingKey(name.into())),
-    };
+fn triad(text: &str, name: &str, t: &TriadTable) -> Result<TriadTruth, TruthFileError> {
     let key = |k: &str| format!("{name}.{k}");
-    let get = |k: &str| t.get(k).ok_or_else(|| TruthFileError::MissingKey(key(k)));
-    let s = matrix(get("s")?, &key("s"))?;
-    let c = vector(get("c")?, &key("c"))?;
-    if s.iter().chain(c.iter()).any(|x| !x.is_finite()) {
-        return Err(bad(&key("s"), "s and c must be finite"));
-    }
-    let model = TraditionalModel { s, c };
-    model
-        .to_direct()
-        .map_err(|e| bad(&key("s"), e.to_string()))?;
-    let optional = |k: &str, default: f64| -> Result<Vector3<f64>, TruthFileError> {
-        let v = match t.get(k) {
-            Some(v) => vector(v, &key(k))?,
-            None => Vector3::repeat(default),
-        };
-        if v.iter()
-            .any(|x| *x < 0.0 || (k != "range" && !x.is_finite()))
-        {
-            return Err(bad(&key(k), "must be finite and not negative"));
+    let model = toml_file::traditional(FILE, text, &key("s"), &t.s, &t.c)?;
+    let not_negative = |k: &str, v: &Option<Vec3>| match v.as_ref().map(vector) {
+        Some(v) if v.iter().any(|x| *x < 0.0) => {
+            Err(TomlError::bad(FILE, key(k), "must be finite and not negative"))
         }
-        Ok(v)
+        v => Ok(v.unwrap_or_else(Vector3::zeros)),
     };
-    let truth = TriadTruth {
+    let range = match &t.range {
+        None => Vector3::repeat(f64::INFINITY),
+        // `!(x > 0)` also refuses NaN.
+        Some(r) if r.get_ref().len() != 3 || r.get_ref().iter().any(|x| !(*x > 0.0)) => {
+            return Err(TomlError::BadValue {
+                file: FILE,
+                key: key("range"),
+                line: Some(toml_file::line_of(text, r.span().start)),
+                problem: "expected 3 positive numbers (inf: no saturation)".into(),
+            })
+        }
+        Some(r) => Vector3::from_column_slice(r.get_ref()),
+    };
+    Ok(TriadTruth {
         model,
-        noise_sigma: optional("noise_sigma", 0.0)?,
-        quantum: optional("quantum", 0.0)?,
-        range: optional("range", f64::INFINITY)?,
-    };
-    if truth.range.iter().any(|r| *r <= 0.0) {
-        return Err(bad(&key("range"), "must be positive"));
-    }
-    Ok(truth)
+        noise_sigma: not_negative("noise_sigma", &t.noise_sigma)?,
+        quantum: not_negative("quantum", &t.quantum)?,
+        range,
+    })
 }
 
 /// Parse a truth file's text.
 pub fn parse(text: &str) -> Result<ImuTruth, TruthFileError> {
-    let root: Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| TruthFileError::Syntax(e.to_string()))?;
+    let file: File = toml_file::parse(FILE, text)?;
     Ok(ImuTruth {
-        gyro: triad(&root, "gyro")?,
-        accel: triad(&root, "accel")?,
+        gyro: triad(text, "gyro", &file.gyro)?,
+        accel: triad(text, "accel", &file.accel)?,
     })
 }
 
 /// Read a truth file.
 pub fn load(path: &Path) -> Result<ImuTruth, TruthFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TruthFileError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    parse(&text)
+    parse(&toml_file::read_text(path)?)
 }
 
 /// The truth as a file's text (`range` is left out when every axis is unlimited).
