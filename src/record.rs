@@ -11,6 +11,9 @@
 //! Lines starting with `#` are comments; white-space-only lines are skipped; a trailing
 //! `\r` (CRLF files) and white space around a field are ignored.
 //!
+//! NaN and ±inf are refused unless [`ReadOptions::allow_non_finite`] asks to keep them
+//! (a replay that injects faults).
+//!
 //! The reader does not allocate per row: [`RecordReader::next_row`] lends a [`Row`]
 //! whose label borrows the reader's line buffer.
 
@@ -208,9 +211,19 @@ impl RecordError {
     }
 }
 
+/// How a [`RecordReader`] reads; the default is the contract (contracts.md §1).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// Keep NaN and ±inf in numeric columns instead of refusing them
+    /// ([`RecordError::NonFinite`]), so that a replay can inject the faults the
+    /// compensator must flag. Everything else is still checked.
+    pub allow_non_finite: bool,
+}
+
 /// Streaming reader of a record.
 pub struct RecordReader<R> {
     reader: R,
+    options: ReadOptions,
     buf: Vec<u8>,
     line: u64,
     header_seen: bool,
@@ -226,8 +239,14 @@ enum Line {
 impl<R: BufRead> RecordReader<R> {
     /// Read from `reader` (wrap a file in a `BufReader` with a large buffer, e.g. 256 KiB).
     pub fn new(reader: R) -> Self {
+        Self::with_options(reader, ReadOptions::default())
+    }
+
+    /// Read from `reader` as `options` say.
+    pub fn with_options(reader: R, options: ReadOptions) -> Self {
         Self {
             reader,
+            options,
             buf: Vec::with_capacity(256),
             line: 0,
             header_seen: false,
@@ -324,12 +343,17 @@ impl<R: BufRead> RecordReader<R> {
         }
         self.rows += 1;
         let line = self.line;
-        parse_row(std::str::from_utf8(&self.buf).unwrap_or(""), line).map(Some)
+        parse_row_with(self.text(), line, self.options).map(Some)
     }
 }
 
-/// Parse one data line (without its line break).
+/// Parse one data line (without its line break) as the contract says.
 pub fn parse_row(text: &str, line: u64) -> Result<Row<'_>, RecordError> {
+    parse_row_with(text, line, ReadOptions::default())
+}
+
+/// Parse one data line (without its line break) as `options` say.
+pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row<'_>, RecordError> {
     let mut fields: [&str; 14] = [""; 14];
     let mut found = 0;
     for f in text.split(',') {
@@ -366,7 +390,7 @@ pub fn parse_row(text: &str, line: u64) -> Result<Row<'_>, RecordError> {
             name: COLUMNS[column],
             text: text.to_string(),
         })?;
-        if !x.is_finite() {
+        if !x.is_finite() && !options.allow_non_finite {
             return Err(RecordError::NonFinite {
                 line,
                 column: column + 1,

@@ -7,13 +7,16 @@
 //! - [`SampleTable::from_record`]: the raw columns `gx..az` of a turntable record
 //!   (contracts.md §1), for replay, read with [`crate::record::RecordReader`] (every
 //!   refusal of the contract, with its line and column).
-//! - [`SampleTable::parse_record`]: the same columns read leniently — NaN and ±inf
-//!   pass through — so that a replay can inject the faults the compensator must flag
-//!   (`mimu publish --replay FILE --allow-non-finite`).
+//! - [`SampleTable::from_record_lenient`], [`SampleTable::parse_record`]: the same
+//!   reader with [`ReadOptions::allow_non_finite`] — NaN and ±inf pass through, every
+//!   other refusal stays — so that a replay can inject the faults the compensator must
+//!   flag (`mimu publish --replay FILE --allow-non-finite`).
 
+use crate::record::{ReadOptions, RecordError, RecordReader};
 use crate::simulate::trajectory::ProjectileTrajectory;
 use crate::simulate::ImuTruth;
 use rand::SeedableRng;
+use std::io::BufRead;
 use std::path::Path;
 use thiserror::Error;
 
@@ -29,56 +32,28 @@ pub struct SampleTable {
 /// Errors reading a record for replay.
 #[derive(Debug, Error)]
 pub enum SourceError {
-    /// The file could not be read.
+    /// The file could not be opened.
     #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,
         /// The OS error.
+        #[source]
         source: std::io::Error,
     },
-    /// The first non-comment line is not the contract's header.
-    #[error("line {line}: expected the header `{expected}`")]
-    Header {
-        /// 1-based line.
-        line: usize,
-        /// The header of contracts.md §1.
-        expected: &'static str,
-    },
-    /// A row with the wrong number of fields.
-    #[error("line {line}: expected 14 fields, found {found}")]
-    Fields {
-        /// 1-based line.
-        line: usize,
-        /// Fields found.
-        found: usize,
-    },
-    /// A raw value that is not a number.
-    #[error("line {line}, column {column}: `{text}` is not a number")]
-    Number {
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// The field.
-        text: String,
-    },
-    /// The record has no samples.
-    #[error("the record holds no samples")]
-    Empty,
-    /// The record breaks contracts.md §1 (as `mimu calibrate` reads it).
-    #[error("{path}")]
+    /// The record breaks contracts.md §1 (the reader's error names line and column).
+    #[error("{origin}")]
     Record {
-        /// The file.
-        path: String,
-        /// The reader's error, with line and column.
-        source: crate::record::RecordError,
+        /// The file, or `<text>` for a record given as text.
+        origin: String,
+        /// The reader's error.
+        #[source]
+        source: RecordError,
     },
 }
 
 /// The header line of a turntable record (contracts.md §1).
-pub const RECORD_HEADER: &str =
-    "point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az";
+pub use crate::record::HEADER as RECORD_HEADER;
 
 impl SampleTable {
     /// Number of samples.
@@ -117,102 +92,54 @@ impl SampleTable {
     /// The raw columns of a turntable record, in file order, read as the contract
     /// says (non-finite values are refused).
     pub fn from_record(path: &Path) -> Result<Self, SourceError> {
+        Self::from_file(path, ReadOptions::default())
+    }
+
+    /// The raw columns of a record file, NaN and ±inf kept (fault injection).
+    pub fn from_record_lenient(path: &Path) -> Result<Self, SourceError> {
+        Self::from_file(path, LENIENT)
+    }
+
+    /// The raw columns of a record's text, NaN and ±inf kept (fault injection).
+    pub fn parse_record(text: &str) -> Result<Self, SourceError> {
+        Self::read(text.as_bytes(), LENIENT, "<text>")
+    }
+
+    fn from_file(path: &Path, options: ReadOptions) -> Result<Self, SourceError> {
+        let origin = path.display().to_string();
         let file = std::fs::File::open(path).map_err(|source| SourceError::Io {
-            path: path.display().to_string(),
+            path: origin.clone(),
             source,
         })?;
-        let mut reader =
-            crate::record::RecordReader::new(std::io::BufReader::with_capacity(1 << 18, file));
+        let reader = std::io::BufReader::with_capacity(1 << 18, file);
+        Self::read(reader, options, &origin)
+    }
+
+    /// The reader refuses a record without samples, so the table is never empty.
+    fn read(reader: impl BufRead, options: ReadOptions, origin: &str) -> Result<Self, SourceError> {
+        let mut reader = RecordReader::with_options(reader, options);
         let mut table = Self {
             gyro: Default::default(),
             accel: Default::default(),
         };
-        loop {
-            let row = reader.next_row().map_err(|source| SourceError::Record {
-                path: path.display().to_string(),
-                source,
-            })?;
-            let Some(row) = row else {
-                break;
-            };
+        let refused = |source| SourceError::Record {
+            origin: origin.into(),
+            source,
+        };
+        while let Some(row) = reader.next_row().map_err(refused)? {
             for k in 0..3 {
                 table.gyro[k].push(row.gyro_raw[k] as f32);
                 table.accel[k].push(row.accel_raw[k] as f32);
             }
         }
-        if table.is_empty() {
-            return Err(SourceError::Empty);
-        }
-        Ok(table)
-    }
-
-    /// The raw columns of a record file read leniently ([`SampleTable::parse_record`]).
-    pub fn from_record_lenient(path: &Path) -> Result<Self, SourceError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SourceError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::parse_record(&text)
-    }
-
-    /// The raw columns of a record's text, leniently: header and field count are
-    /// checked, numbers must parse, but NaN and ±inf are kept (fault injection).
-    pub fn parse_record(text: &str) -> Result<Self, SourceError> {
-        let mut table = Self {
-            gyro: Default::default(),
-            accel: Default::default(),
-        };
-        let mut header_seen = false;
-        for (i, line) in text.lines().enumerate() {
-            let line_no = i + 1;
-            let line = line.trim_end_matches('\r');
-            if line.starts_with('#') || line.trim().is_empty() {
-                continue;
-            }
-            if !header_seen {
-                if line.trim() != RECORD_HEADER {
-                    return Err(SourceError::Header {
-                        line: line_no,
-                        expected: RECORD_HEADER,
-                    });
-                }
-                header_seen = true;
-                continue;
-            }
-            let fields: Vec<&str> = line.split(',').collect();
-            if fields.len() != 14 {
-                return Err(SourceError::Fields {
-                    line: line_no,
-                    found: fields.len(),
-                });
-            }
-            for (k, field) in fields[8..].iter().enumerate() {
-                let v: f64 = field.trim().parse().map_err(|_| SourceError::Number {
-                    line: line_no,
-                    column: 9 + k,
-                    text: field.to_string(),
-                })?;
-                // Replay passes non-finite values on: the compensator flags them.
-                let v = v as f32;
-                if k < 3 {
-                    table.gyro[k].push(v);
-                } else {
-                    table.accel[k - 3].push(v);
-                }
-            }
-        }
-        if !header_seen {
-            return Err(SourceError::Header {
-                line: text.lines().count() + 1,
-                expected: RECORD_HEADER,
-            });
-        }
-        if table.is_empty() {
-            return Err(SourceError::Empty);
-        }
         Ok(table)
     }
 }
+
+/// Replay keeps non-finite values: the compensator flags them.
+const LENIENT: ReadOptions = ReadOptions {
+    allow_non_finite: true,
+};
 
 #[cfg(test)]
 mod tests {
@@ -240,12 +167,17 @@ mod tests {
         assert_eq!(t.accel[2], vec![1.01, 1.02]);
         let bad = format!("{RECORD_HEADER}\np1,static,0,0,0,0,0,1,0.5,x,0.6,0.02,-0.01,1.01\n");
         match SampleTable::parse_record(&bad) {
-            Err(SourceError::Number { line, column, .. }) => assert_eq!((line, column), (2, 10)),
+            Err(SourceError::Record { source, .. }) => {
+                assert_eq!((source.line(), source.column()), (2, Some(10)))
+            }
             other => panic!("{other:?}"),
         }
         assert!(matches!(
             SampleTable::parse_record("a,b\n"),
-            Err(SourceError::Header { line: 1, .. })
+            Err(SourceError::Record {
+                source: RecordError::Header { line: 1, .. },
+                ..
+            })
         ));
     }
 }
