@@ -112,6 +112,10 @@ mod tests {
         });
         let back = fs::read(&path).unwrap();
         assert!(contents.contains(&back), "the file mixes both writes");
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary left");
+        assert_eq!(
+            fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "no temporary left"
+        );
     }
 }

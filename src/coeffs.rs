@@ -140,9 +140,8 @@ impl Coefficients {
             k: matrix(&d.k),
             bias: vector(&d.bias),
         };
-        let traditional = |key: &str, t: &TraditionalTable| {
-            toml_file::traditional(FILE, text, key, &t.s, &t.c)
-        };
+        let traditional =
+            |key: &str, t: &TraditionalTable| toml_file::traditional(FILE, text, key, &t.s, &t.c);
         let mut extra: Table = text
             .parse()
             .map_err(|e: toml::de::Error| TomlError::bad(FILE, "<root>", e.message()))?;
@@ -206,35 +205,36 @@ impl Coefficients {
     /// Write the file atomically (an existing file survives a failed write).
     pub fn write(&self, path: &Path) -> Result<(), CoeffsError> {
         let text = self.to_toml()?;
-        crate::atomic_file::write_atomic(path, text.as_bytes()).map_err(|source| {
-            TomlError::Write {
-                path: path.display().to_string(),
-                source,
-            }
+        crate::atomic_file::write_atomic(path, text.as_bytes()).map_err(|source| TomlError::Write {
+            path: path.display().to_string(),
+            source,
         })
     }
 }
 
 /// Uncertainties are all-or-nothing: a file either has all eight arrays or none.
 fn read_sigma(file: &File) -> Result<Option<Imu<TriadSigma>>, CoeffsError> {
-    let triad = |name: &str, d: &DirectTable, t: &TraditionalTable| {
-        match (&d.k_sigma, &d.bias_sigma, &t.s_sigma, &t.c_sigma) {
-            (Some(k), Some(bias), Some(s), Some(c)) => Ok(Some(TriadSigma {
-                k: matrix(k),
-                bias: vector(bias),
-                s: matrix(s),
-                c: vector(c),
-            })),
-            (None, None, None, None) => Ok(None),
-            _ => Err(TomlError::bad(
-                FILE,
-                format!("{name}.k_sigma"),
-                format!(
-                    "{name}.k_sigma, {name}.bias_sigma, traditional.{name}.s_sigma and \
+    let triad = |name: &str, d: &DirectTable, t: &TraditionalTable| match (
+        &d.k_sigma,
+        &d.bias_sigma,
+        &t.s_sigma,
+        &t.c_sigma,
+    ) {
+        (Some(k), Some(bias), Some(s), Some(c)) => Ok(Some(TriadSigma {
+            k: matrix(k),
+            bias: vector(bias),
+            s: matrix(s),
+            c: vector(c),
+        })),
+        (None, None, None, None) => Ok(None),
+        _ => Err(TomlError::bad(
+            FILE,
+            format!("{name}.k_sigma"),
+            format!(
+                "{name}.k_sigma, {name}.bias_sigma, traditional.{name}.s_sigma and \
                      traditional.{name}.c_sigma go together: give all four or none"
-                ),
-            )),
-        }
+            ),
+        )),
     };
     let t = &file.traditional;
     match (

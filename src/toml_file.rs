@@ -121,7 +121,11 @@ fn at_line(line: Option<usize>) -> String {
 /// 1-based line of byte `offset` of `text`.
 pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// The file's text.
@@ -175,7 +179,8 @@ pub(crate) fn parse<T: DeserializeOwned>(file: &'static str, text: &str) -> Resu
 
 /// `value` as a file's text, refusing any non-finite number (it never reaches a file).
 pub(crate) fn to_text<T: Serialize>(file: &'static str, value: &T) -> Result<String, TomlError> {
-    let table = Table::try_from(value).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))?;
+    let table =
+        Table::try_from(value).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))?;
     check_finite(file, &table)?;
     toml::to_string(&table).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))
 }

@@ -431,6 +431,247 @@ fn singular_s_is_named() {
     );
 }
 
+/// 1-based line of the first line of `text` that starts with `prefix`.
+fn line_starting(text: &str, prefix: &str) -> usize {
+    text.lines().position(|l| l.starts_with(prefix)).unwrap() + 1
+}
+
+#[test]
+fn toml_errors_name_the_line() {
+    let text = replace_key(&good_toml(), "accel", "bias", "[0.0, 0.5]");
+    let e = refuse_toml(&text);
+    assert_eq!(
+        e.line(),
+        Some(line_starting(&text, "bias = [0.0, 0.5]")),
+        "{e}"
+    );
+    assert!(
+        e.to_string()
+            .contains(&format!("(line {})", e.line().unwrap())),
+        "{e}"
+    );
+    let text = replace_key(
+        &good_toml(),
+        "gyro",
+        "k",
+        "[[1, 0, 0], [0, \"x\", 0], [0, 0, 1]]",
+    );
+    let e = refuse_toml(&text);
+    assert_eq!(e.key(), Some("gyro.k[1][1]"), "{e}");
+    assert_eq!(
+        e.line(),
+        Some(line_starting(&text, "k = [[1, 0, 0]")),
+        "{e}"
+    );
+    // Not TOML at all: the line of the syntax error.
+    let text = good_toml().replace("[traditional.gyro]", "[traditional.gyro");
+    let e = refuse_toml(&text);
+    assert!(matches!(e, CoeffsError::Syntax { .. }), "{e}");
+    assert_eq!(
+        e.line(),
+        Some(line_starting(&text, "[traditional.gyro")),
+        "{e}"
+    );
+    // A check after parsing still finds the line of its key.
+    let text = replace_key(
+        &good_toml(),
+        "traditional.gyro",
+        "s",
+        "[[1, 2, 3], [2, 4, 6], [0, 0, 1]]",
+    );
+    let e = refuse_toml(&text);
+    assert_eq!(
+        e.line(),
+        Some(line_starting(&text, "s = [[1, 2, 3]")),
+        "{e}"
+    );
+    let text = good_toml().replace("mimu-coefficients/1", "mimu-coefficients/9");
+    let e = refuse_toml(&text);
+    assert_eq!(e.key(), Some("format"), "{e}");
+    assert_eq!(e.line(), Some(line_starting(&text, "format =")), "{e}");
+}
+
+#[test]
+fn vector_with_too_many_elements_is_named() {
+    let e = refuse_toml(&replace_key(
+        &good_toml(),
+        "gyro",
+        "bias",
+        "[0.1, 0.2, 0.3, 0.4]",
+    ));
+    assert_eq!(e.key(), Some("gyro.bias"), "{e}");
+    assert!(e.to_string().contains("found 4"), "{e}");
+}
+
+fn calibrated_toml() -> String {
+    let p = paper_without(|_| false);
+    let mut c = calibrate_simulated(&ImuTruth::default_unit(), &p, 5)
+        .unwrap()
+        .coefficients();
+    c.full_scale = Some(mimu::sensor::FullScale::paper_unit());
+    c.to_toml().unwrap()
+}
+
+#[test]
+fn coefficient_file_with_uncertainties_sensor_and_diagnostics_round_trips() {
+    let text = calibrated_toml();
+    let c = Coefficients::parse(&text).unwrap();
+    assert!(c.sigma.is_some() && c.full_scale.is_some());
+    assert!(c.extra.contains_key("diagnostics"), "{text}");
+    assert_eq!(Coefficients::parse(&c.to_toml().unwrap()).unwrap(), c);
+    assert_eq!(c.to_toml().unwrap(), text);
+}
+
+#[test]
+fn hand_written_file_in_the_contract_layout_reads() {
+    let text = "format = \"mimu-coefficients/1\"\n\
+        \n[gyro]  # direct\nk = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\nbias = [0.5, -0.25, 0]\n\
+        \n[accel]\nk = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\nbias = [0, 0, 0]\n\
+        \n[traditional.gyro]\ns = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\nc = [-0.5, 0.25, 0]\n\
+        \n[traditional.accel]\ns = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\nc = [0, 0, 0]\n\
+        \n[provenance]\ntool = \"other\"\n";
+    let c = Coefficients::parse(text).unwrap();
+    assert_eq!(c.direct.gyro.bias.y, -0.25);
+    assert!(c.sigma.is_none() && c.full_scale.is_none());
+    assert_eq!(c.extra["provenance"]["tool"].as_str(), Some("other"));
+    assert_eq!(Coefficients::parse(&c.to_toml().unwrap()).unwrap(), c);
+}
+
+#[test]
+fn partial_uncertainties_are_refused_naming_the_key() {
+    let e = refuse_toml(&without_key(
+        &calibrated_toml(),
+        "traditional.accel",
+        "c_sigma",
+    ));
+    assert_eq!(e.key(), Some("accel.k_sigma"), "{e}");
+    assert!(e.to_string().contains("traditional.accel.c_sigma"), "{e}");
+}
+
+#[test]
+fn incomplete_sensor_table_is_named() {
+    let e = refuse_toml(&without_key(
+        &calibrated_toml(),
+        "sensor",
+        "accel_full_scale",
+    ));
+    assert!(
+        matches!(&e, CoeffsError::MissingKey { key, .. } if key == "sensor.accel_full_scale"),
+        "{e}"
+    );
+    let e = refuse_toml(&replace_key(
+        &calibrated_toml(),
+        "sensor",
+        "gyro_full_scale",
+        "[1, nan, 1]",
+    ));
+    assert_eq!(e.key(), Some("sensor.gyro_full_scale[1]"), "{e}");
+}
+
+#[test]
+fn non_finite_number_is_refused_on_writing_naming_the_key() {
+    let mut c = Coefficients::parse(&good_toml()).unwrap();
+    c.direct.accel.k[(2, 1)] = f64::NAN;
+    let e = c.to_toml().unwrap_err();
+    assert_eq!(e.key(), Some("accel.k[2][1]"), "{e}");
+}
+
+#[test]
+fn procedure_errors_name_the_key_and_line() {
+    let text = "samples_per_point = 10\n\n[[point]]\nlabel = \"a\"\nkind = \"static\"\n\
+        rate_deg_s = [0, 0, 0]\nforce_g = [0, 0, 1]\n\n[[point]]\nlabel = \"b\"\n\
+        kind = \"spin\"\nrate_deg_s = [0, 0, 0]\nforce_g = [0, 0, 1]\n";
+    let e = Procedure::parse(text).unwrap_err();
+    assert_eq!(e.key(), Some("point[1].kind"), "{e}");
+    assert_eq!(e.line(), Some(11), "{e}");
+    let e = Procedure::parse(&text.replace("samples_per_point = 10", "samples_per_point = -1"))
+        .unwrap_err();
+    assert_eq!(
+        (e.key(), e.line()),
+        (Some("samples_per_point"), Some(1)),
+        "{e}"
+    );
+    let e = Procedure::parse("repeats = 2\n").unwrap_err();
+    assert!(
+        matches!(&e, CoeffsError::MissingKey { key, .. } if key == "point"),
+        "{e}"
+    );
+}
+
+#[test]
+fn truth_file_errors_name_the_key_and_line() {
+    use mimu::simulate::truth_file;
+    let text = truth_file::to_toml(&ImuTruth::default_unit());
+    let bad = text.replacen("quantum = [", "quantum = [inf, ", 1);
+    let e = truth_file::parse(&bad).unwrap_err();
+    assert_eq!(e.key(), Some("gyro.quantum[0]"), "{e}");
+    assert_eq!(e.line(), Some(line_starting(&bad, "quantum = [inf")), "{e}");
+    let bad = text.replacen("range = [", "range = [0, ", 1);
+    let e = truth_file::parse(&bad).unwrap_err();
+    assert_eq!(e.key(), Some("gyro.range"), "{e}");
+}
+
+// ---- the replay reader: the same CSV reader with non-finite values let through ----
+
+#[test]
+fn non_finite_values_pass_only_when_allowed() {
+    use mimu::record::{ReadOptions, RecordReader};
+    let text = record(&[
+        GOOD,
+        &GOOD.replace("0.6", "NaN"),
+        &GOOD.replace("1.01", "-inf"),
+    ]);
+    let mut strict = RecordReader::new(text.as_bytes());
+    strict.next_row().unwrap();
+    let e = strict.next_row().unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RecordError::NonFinite {
+                line: 4,
+                column: 11,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let options = ReadOptions {
+        allow_non_finite: true,
+    };
+    let mut lenient = RecordReader::with_options(text.as_bytes(), options);
+    lenient.next_row().unwrap();
+    assert!(lenient.next_row().unwrap().unwrap().gyro_raw.z.is_nan());
+    assert_eq!(
+        lenient.next_row().unwrap().unwrap().accel_raw.z,
+        f64::NEG_INFINITY
+    );
+    // Everything else is still refused, with its line and column.
+    let bad = record(&[GOOD, &GOOD.replace("static", "spin")]);
+    let mut lenient = RecordReader::with_options(bad.as_bytes(), options);
+    lenient.next_row().unwrap();
+    let e = lenient.next_row().unwrap_err();
+    assert!(matches!(e, RecordError::Kind { line: 4, .. }), "{e}");
+}
+
+#[test]
+fn replay_tables_keep_non_finite_values_only_when_lenient() {
+    use mimu::pipeline::source::{SampleTable, SourceError};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("r.csv");
+    std::fs::write(&path, record(&[GOOD, &GOOD.replace("-0.4", "inf")])).unwrap();
+    let t = SampleTable::from_record_lenient(&path).unwrap();
+    assert_eq!(t.len(), 2);
+    assert_eq!(t.gyro[1][1], f32::INFINITY);
+    match SampleTable::from_record(&path) {
+        Err(SourceError::Record { source, .. }) => {
+            assert_eq!((source.line(), source.column()), (4, Some(10)))
+        }
+        other => panic!("{other:?}"),
+    }
+    let e = SampleTable::from_record_lenient(&dir.path().join("absent.csv")).unwrap_err();
+    assert!(matches!(e, SourceError::Io { .. }), "{e}");
+}
+
 // ---- through the binary: non-zero exit, message, old output kept ----
 
 fn mimu() -> Command {

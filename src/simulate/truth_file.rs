@@ -53,15 +53,19 @@ fn triad(text: &str, name: &str, t: &TriadTable) -> Result<TriadTruth, TruthFile
     let key = |k: &str| format!("{name}.{k}");
     let model = toml_file::traditional(FILE, text, &key("s"), &t.s, &t.c)?;
     let not_negative = |k: &str, v: &Option<Vec3>| match v.as_ref().map(vector) {
-        Some(v) if v.iter().any(|x| *x < 0.0) => {
-            Err(TomlError::bad(FILE, key(k), "must be finite and not negative"))
-        }
+        Some(v) if v.iter().any(|x| *x < 0.0) => Err(TomlError::bad(
+            FILE,
+            key(k),
+            "must be finite and not negative",
+        )),
         v => Ok(v.unwrap_or_else(Vector3::zeros)),
     };
     let range = match &t.range {
         None => Vector3::repeat(f64::INFINITY),
-        // `!(x > 0)` also refuses NaN.
-        Some(r) if r.get_ref().len() != 3 || r.get_ref().iter().any(|x| !(*x > 0.0)) => {
+        // NaN is not positive either.
+        Some(r)
+            if r.get_ref().len() != 3 || r.get_ref().iter().any(|x| x.is_nan() || *x <= 0.0) =>
+        {
             return Err(TomlError::BadValue {
                 file: FILE,
                 key: key("range"),
