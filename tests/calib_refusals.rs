@@ -436,59 +436,36 @@ fn line_starting(text: &str, prefix: &str) -> usize {
     text.lines().position(|l| l.starts_with(prefix)).unwrap() + 1
 }
 
+/// Refuse `text` and check that the error names the line that starts with `prefix`.
+fn refused_at_line(text: &str, prefix: &str) -> CoeffsError {
+    let e = refuse_toml(text);
+    assert_eq!(e.line(), Some(line_starting(text, prefix)), "{e}");
+    e
+}
+
 #[test]
 fn toml_errors_name_the_line() {
     let text = replace_key(&good_toml(), "accel", "bias", "[0.0, 0.5]");
-    let e = refuse_toml(&text);
-    assert_eq!(
-        e.line(),
-        Some(line_starting(&text, "bias = [0.0, 0.5]")),
-        "{e}"
-    );
+    let e = refused_at_line(&text, "bias = [0.0, 0.5]");
     assert!(
         e.to_string()
             .contains(&format!("(line {})", e.line().unwrap())),
         "{e}"
     );
-    let text = replace_key(
-        &good_toml(),
-        "gyro",
-        "k",
-        "[[1, 0, 0], [0, \"x\", 0], [0, 0, 1]]",
-    );
-    let e = refuse_toml(&text);
+    let k = "[[1, 0, 0], [0, \"x\", 0], [0, 0, 1]]";
+    let e = refused_at_line(&replace_key(&good_toml(), "gyro", "k", k), "k = [[1, 0, 0]");
     assert_eq!(e.key(), Some("gyro.k[1][1]"), "{e}");
-    assert_eq!(
-        e.line(),
-        Some(line_starting(&text, "k = [[1, 0, 0]")),
-        "{e}"
-    );
     // Not TOML at all: the line of the syntax error.
     let text = good_toml().replace("[traditional.gyro]", "[traditional.gyro");
-    let e = refuse_toml(&text);
+    let e = refused_at_line(&text, "[traditional.gyro");
     assert!(matches!(e, CoeffsError::Syntax { .. }), "{e}");
-    assert_eq!(
-        e.line(),
-        Some(line_starting(&text, "[traditional.gyro")),
-        "{e}"
-    );
-    // A check after parsing still finds the line of its key.
-    let text = replace_key(
-        &good_toml(),
-        "traditional.gyro",
-        "s",
-        "[[1, 2, 3], [2, 4, 6], [0, 0, 1]]",
-    );
-    let e = refuse_toml(&text);
-    assert_eq!(
-        e.line(),
-        Some(line_starting(&text, "s = [[1, 2, 3]")),
-        "{e}"
-    );
+    // Checks after parsing still find the line of their key.
+    let s = "[[1, 2, 3], [2, 4, 6], [0, 0, 1]]";
+    let text = replace_key(&good_toml(), "traditional.gyro", "s", s);
+    refused_at_line(&text, "s = [[1, 2, 3]");
     let text = good_toml().replace("mimu-coefficients/1", "mimu-coefficients/9");
-    let e = refuse_toml(&text);
+    let e = refused_at_line(&text, "format =");
     assert_eq!(e.key(), Some("format"), "{e}");
-    assert_eq!(e.line(), Some(line_starting(&text, "format =")), "{e}");
 }
 
 #[test]
@@ -539,32 +516,21 @@ fn hand_written_file_in_the_contract_layout_reads() {
 
 #[test]
 fn partial_uncertainties_are_refused_naming_the_key() {
-    let e = refuse_toml(&without_key(
-        &calibrated_toml(),
-        "traditional.accel",
-        "c_sigma",
-    ));
+    let c = calibrated_toml();
+    let e = refuse_toml(&without_key(&c, "traditional.accel", "c_sigma"));
     assert_eq!(e.key(), Some("accel.k_sigma"), "{e}");
     assert!(e.to_string().contains("traditional.accel.c_sigma"), "{e}");
 }
 
 #[test]
 fn incomplete_sensor_table_is_named() {
-    let e = refuse_toml(&without_key(
-        &calibrated_toml(),
-        "sensor",
-        "accel_full_scale",
-    ));
+    let c = calibrated_toml();
+    let e = refuse_toml(&without_key(&c, "sensor", "accel_full_scale"));
     assert!(
         matches!(&e, CoeffsError::MissingKey { key, .. } if key == "sensor.accel_full_scale"),
         "{e}"
     );
-    let e = refuse_toml(&replace_key(
-        &calibrated_toml(),
-        "sensor",
-        "gyro_full_scale",
-        "[1, nan, 1]",
-    ));
+    let e = refuse_toml(&replace_key(&c, "sensor", "gyro_full_scale", "[1, nan, 1]"));
     assert_eq!(e.key(), Some("sensor.gyro_full_scale[1]"), "{e}");
 }
 
