@@ -70,6 +70,7 @@ struct File {
 const KNOWN: [&str; 5] = ["format", "gyro", "accel", "traditional", "sensor"];
 
 #[derive(Serialize, Deserialize)]
+#[serde(expecting = "a table with `k` and `bias`")]
 struct DirectTable {
     k: Mat3,
     bias: Vec3,
@@ -80,12 +81,14 @@ struct DirectTable {
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(expecting = "the tables `gyro` and `accel`")]
 struct TraditionalTables {
     gyro: TraditionalTable,
     accel: TraditionalTable,
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(expecting = "a table with `s` and `c`")]
 struct TraditionalTable {
     s: Spanned<Mat3>,
     c: Vec3,
@@ -96,6 +99,7 @@ struct TraditionalTable {
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(expecting = "a table with `gyro_full_scale` and `accel_full_scale`")]
 struct SensorTable {
     gyro_full_scale: Vec3,
     accel_full_scale: Vec3,

@@ -104,6 +104,7 @@ struct File {
 
 /// One `[[point]]` table.
 #[derive(Deserialize)]
+#[serde(expecting = "a table with `label`, `kind`, `rate_deg_s` and `force_g`")]
 struct PointTable {
     label: String,
     kind: PointKind,

@@ -83,7 +83,11 @@ pub enum TomlError {
 
 impl TomlError {
     /// A value refused by a check after parsing.
-    pub fn bad(file: &'static str, key: impl Into<String>, problem: impl Into<String>) -> Self {
+    pub(crate) fn bad(
+        file: &'static str,
+        key: impl Into<String>,
+        problem: impl Into<String>,
+    ) -> Self {
         TomlError::BadValue {
             file,
             key: key.into(),

@@ -40,6 +40,7 @@ struct File {
 
 /// `[gyro]` or `[accel]`.
 #[derive(Deserialize)]
+#[serde(expecting = "a table with `s` and `c`")]
 struct TriadTable {
     s: Spanned<Mat3>,
     c: Vec3,
