@@ -156,14 +156,12 @@ pub(crate) fn parse<T: DeserializeOwned>(file: &'static str, text: &str) -> Resu
             .strip_prefix("missing field `")
             .and_then(|m| m.strip_suffix('`'));
         match (missing, path.as_str()) {
-            (Some(field), ".") => TomlError::MissingKey {
-                file,
-                key: field.into(),
-                line,
-            },
             (Some(field), table) => TomlError::MissingKey {
                 file,
-                key: format!("{table}.{field}"),
+                key: match table {
+                    "." => field.into(),
+                    _ => format!("{table}.{field}"),
+                },
                 line,
             },
             (None, ".") => TomlError::Syntax {
@@ -181,16 +179,14 @@ pub(crate) fn parse<T: DeserializeOwned>(file: &'static str, text: &str) -> Resu
     })
 }
 
-/// `value` as a file's text, refusing any non-finite number (it never reaches a file).
-pub(crate) fn to_text<T: Serialize>(file: &'static str, value: &T) -> Result<String, TomlError> {
-    let table =
-        Table::try_from(value).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))?;
-    check_finite(file, &table)?;
-    toml::to_string(&table).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))
+/// `table` as a file's text, refusing any non-finite number (it never reaches a file).
+pub(crate) fn to_text(file: &'static str, table: &Table) -> Result<String, TomlError> {
+    check_finite(file, table)?;
+    toml::to_string(table).map_err(|e| TomlError::bad(file, "<root>", e.to_string()))
 }
 
 /// Refuse a table holding NaN or an infinity anywhere, naming its key path.
-pub(crate) fn check_finite(file: &'static str, table: &Table) -> Result<(), TomlError> {
+fn check_finite(file: &'static str, table: &Table) -> Result<(), TomlError> {
     fn walk(file: &'static str, v: &Value, key: &str) -> Result<(), TomlError> {
         match v {
             Value::Float(f) if !f.is_finite() => Err(TomlError::bad(
