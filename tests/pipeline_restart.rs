@@ -111,7 +111,8 @@ fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports
     );
     publisher.wait_ok(Duration::from_secs(60));
     comp2.wait_ok(Duration::from_secs(30));
-    monitor.wait_ok(Duration::from_secs(30));
+    // It reports the gap and exits 3 (samples lost).
+    monitor.wait_exit(Duration::from_secs(30), 3);
     drop(services);
 
     let p: PublisherSummary = summary::read(std::path::Path::new(&pub_json)).unwrap();
@@ -176,7 +177,8 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
     // Subscribed, never read: its queue fills after SUBSCRIBER_BUFFER messages.
     let stalled = services.raw_subscriber().unwrap();
     let mut publisher = single_subscriber_publisher(dir.path(), &inst, 0, 5000, &summary_path);
-    publisher.wait_ok(Duration::from_secs(60));
+    // Undelivered messages are a fault of the stream: exit 3.
+    publisher.wait_exit(Duration::from_secs(60), 3);
     let p: PublisherSummary = summary::read(&summary_path).unwrap();
     assert_eq!(p.samples_published, 5000);
     let queue = mimu::pipeline::service::SUBSCRIBER_BUFFER as u64;

@@ -55,6 +55,12 @@ impl Kid {
     /// Wait for the exit, at most `limit` (a watchdog against hangs, not a speed
     /// check); panics with the child's stderr on a timeout or a failure.
     pub fn wait_ok(&mut self, limit: Duration) {
+        self.wait_exit(limit, 0);
+    }
+
+    /// As [`Kid::wait_ok`], but the exit code must be `code` (3: the stream had
+    /// faults, which the role reported).
+    pub fn wait_exit(&mut self, limit: Duration, code: i32) {
         let deadline = Instant::now() + limit;
         loop {
             if let Some(s) = self.child.try_wait().unwrap() {
@@ -73,8 +79,8 @@ impl Kid {
             std::thread::sleep(Duration::from_millis(10));
         }
         assert!(
-            self.status.unwrap().success(),
-            "{} failed ({:?}); stderr:\n{}",
+            self.status.unwrap().code() == Some(code),
+            "{} did not exit with {code} ({:?}); stderr:\n{}",
             self.name,
             self.status,
             std::fs::read_to_string(&self.stderr).unwrap_or_default()
