@@ -5,12 +5,16 @@
 //! divide to get ns/sample. `mimu bench` reports the same ratios in one table.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mimu::bench::inputs::{raw_batch, SoaBatch};
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{flag_batch, RawLimits};
 use mimu::kernel::{Kernel, Lane, Method};
 use mimu::simulate::ImuTruth;
 use std::time::Duration;
+
+// The seeded inputs of `mimu bench`, shared with it (a module of the binary).
+#[path = "../bins/mimu/bench/inputs.rs"]
+mod inputs;
+use inputs::{raw_batch, SoaBatch};
 
 /// 4 Mi samples: 96 MiB of f32 input and as much output, far beyond any cache here.
 const LARGE: usize = 4 << 20;

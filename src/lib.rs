@@ -2,9 +2,9 @@
 #![deny(missing_docs)]
 
 pub mod atomic_file;
-pub mod bench;
 pub mod coeffs;
 pub mod estimate;
+pub mod host;
 pub mod kernel;
 pub mod model;
 pub mod pipeline;

@@ -1,34 +1,46 @@
-//! `mimu bench`: the pipeline's benchmark program.
+//! `mimu bench`: the pipeline's benchmark program (its body is `bench/`).
 
+use crate::bench::{run, BenchConfig};
+use crate::progress::Progress;
+use crate::values;
 use anyhow::Context;
 use clap::Args;
-use mimu::bench::{run, BenchConfig};
 use mimu::pipeline::run::Cores;
 use std::path::PathBuf;
 
 /// Measure, side by side in one run, what compensation costs: kernels against memcpy,
 /// the three-process chain against the relay chain, and the loss-free throughput.
 #[derive(Args)]
+#[command(after_help = "\
+Examples:
+  mimu bench --quick                                   # everything, cut short: under a minute
+  mimu bench --report out/bench/report.json --out-dir out/bench   # the full run, minutes
+  mimu bench --kernels-only --quick                    # kernels against memcpy, no processes
+  mimu bench --quick --rate-hz 20000 --batch 8 --no-pin
+
+A full run prints one progress line per stage and trial on stderr when it is a terminal.")]
 pub struct BenchArgs {
     /// Cut every part short: the whole run takes under a minute.
     #[arg(long)]
     quick: bool,
     /// Write the JSON report (contracts.md §5) here.
-    #[arg(long, default_value = "out/bench/report.json")]
+    #[arg(long, value_name = "JSON", default_value = "out/bench/report.json")]
     report: PathBuf,
     /// Directory of coefficients, chain files and PNG figures.
-    #[arg(long, default_value = "out/bench")]
+    #[arg(long, value_name = "DIR", default_value = "out/bench")]
     out_dir: PathBuf,
-    /// Prefix of the iceoryx2 instance names (default: bench-<pid>).
+    /// Prefix of the iceoryx2 instance names [default: bench-<pid>].
     #[arg(long)]
     instance: Option<String>,
-    /// Sample rate of the latency comparison, samples/s.
-    #[arg(long, default_value_t = 10_000.0)]
+    /// Sample rate of the latency comparison, samples/s (> 0).
+    #[arg(long, value_name = "HZ", default_value_t = 10_000.0,
+          value_parser = values::positive_f64, allow_negative_numbers = true)]
     rate_hz: f64,
-    /// Samples per message of the latency comparison.
-    #[arg(long, default_value_t = 1)]
+    /// Samples per message of the latency comparison (≥ 1).
+    #[arg(long, value_name = "N", default_value_t = 1,
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
     batch: usize,
-    /// Seed of the simulated calibration.
+    /// Seed of the simulated calibration whose coefficients the kernels use.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Do not pin the processes to cores.
@@ -40,11 +52,6 @@ pub struct BenchArgs {
 }
 
 pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        a.rate_hz.is_finite() && a.rate_hz > 0.0,
-        "--rate-hz must be a positive number of samples per second"
-    );
-    anyhow::ensure!(a.batch >= 1, "--batch must be at least 1");
     mimu::pipeline::signals::install();
     let cores = if a.no_pin {
         Cores {
@@ -68,7 +75,8 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         seed: a.seed,
         kernels_only: a.kernels_only,
     };
-    let report = run(&cfg)?;
+    let progress = Progress::on_terminal();
+    let report = run(&cfg, &progress)?;
     print!("{}", report.table());
     let json = serde_json::to_string_pretty(&report)?;
     if let Some(dir) = a.report.parent().filter(|d| !d.as_os_str().is_empty()) {

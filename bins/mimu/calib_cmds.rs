@@ -1,11 +1,16 @@
 //! The calibration half of the command line: `simulate`, `calibrate`, `verify`.
 //! Each parses its arguments and calls the library.
 
-use anyhow::{bail, Context, Result};
+use crate::progress::Progress;
+use crate::values;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
-use mimu::estimate::{calibrate_record, calibrate_simulated, EstimateOptions};
+use mimu::estimate::{
+    calibrate_points, calibrate_simulated, Accumulator, EstimateOptions, PointMean,
+};
 use mimu::procedure::Procedure;
+use mimu::record::RecordReader;
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
@@ -20,25 +25,51 @@ use std::path::PathBuf;
 pub enum CalibCommand {
     /// Write a simulated turntable record (contracts.md §1) of the default unit or of
     /// a truth file.
+    #[command(after_help = SIMULATE_EXAMPLES)]
     Simulate(SimulateArgs),
     /// Estimate both models from a turntable record and write the coefficient TOML.
+    #[command(after_help = CALIBRATE_EXAMPLES)]
     Calibrate(CalibrateArgs),
     /// The paper's Table 3 and Figures 4–6: errors before/after both compensations.
     /// With no arguments: simulate the default unit, calibrate it, verify, print.
+    #[command(after_help = VERIFY_EXAMPLES)]
     Verify(VerifyArgs),
 }
+
+const SIMULATE_EXAMPLES: &str = "\
+Examples:
+  mimu simulate -o cal.csv                               # the paper's procedure, default unit
+  mimu simulate -o quick.csv --samples-per-point 50 --repeats 1 --seed 7
+  mimu simulate -o ver.csv --verification                # the verification schedule
+  mimu simulate -o cal.csv --write-truth truth.toml --write-procedure proc.toml
+  mimu simulate -o mine.csv --truth truth.toml --procedure proc.toml --rate-hz 200";
+
+const CALIBRATE_EXAMPLES: &str = "\
+Examples:
+  mimu calibrate cal.csv -o coeffs.toml
+  mimu calibrate cal.csv -o coeffs.toml --latitude 45.5   # remove the vertical Earth rate
+  mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50";
+
+const VERIFY_EXAMPLES: &str = "\
+Examples:
+  mimu verify                                            # simulate, calibrate, verify, print
+  mimu verify --coeffs coeffs.toml --out-dir out/verify  # the simulated unit against a file
+  mimu verify --coeffs coeffs.toml --record ver.csv      # a recorded verification run
+  mimu verify --no-files --samples-per-point 100 --seed 3";
 
 /// `mimu simulate`.
 #[derive(Args)]
 pub struct SimulateArgs {
     /// Output record (CSV); replaced only if the whole simulation succeeds.
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "RECORD")]
     output: PathBuf,
-    /// Raw samples per test point [default: the procedure's, 500 for the paper's].
-    #[arg(long)]
-    samples: Option<usize>,
-    /// Repeats of the whole procedure [default: the procedure's, 5 for the paper's].
-    #[arg(long)]
+    /// Raw samples per test point (≥ 1) [default: the procedure's, 500 for the paper's].
+    #[arg(long, value_name = "N", value_parser = values::count_at_least_1,
+          allow_negative_numbers = true)]
+    samples_per_point: Option<usize>,
+    /// Repeats of the whole procedure (≥ 1) [default: the procedure's, 5 for the paper's].
+    #[arg(long, value_name = "N", value_parser = values::count_at_least_1,
+          allow_negative_numbers = true)]
     repeats: Option<usize>,
     /// Seed of the noise; the same seed gives the same file.
     #[arg(long, default_value_t = 1)]
@@ -47,29 +78,31 @@ pub struct SimulateArgs {
     #[arg(long)]
     exact: bool,
     /// Procedure file (TOML) instead of the paper's schedule.
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     procedure: Option<PathBuf>,
     /// Write the verification schedule (rate sweeps, positions) instead.
     #[arg(long, conflicts_with = "procedure")]
     verification: bool,
-    /// Latitude of the turntable, degrees north (Earth rate).
-    #[arg(long, default_value_t = DEFAULT_LATITUDE_DEG, allow_hyphen_values = true)]
+    /// Latitude of the turntable, degrees north, -90 ..= 90 (Earth rate).
+    #[arg(long, value_name = "DEG", default_value_t = DEFAULT_LATITUDE_DEG,
+          value_parser = values::latitude_deg, allow_negative_numbers = true)]
     latitude: f64,
     /// Leave Earth rate out.
     #[arg(long)]
     no_earth_rate: bool,
-    /// Sample rate, Hz (how far the table turns between samples).
-    #[arg(long, default_value_t = 100.0)]
-    sample_rate: f64,
+    /// Sample rate, Hz (> 0): how far the table turns between samples.
+    #[arg(long, value_name = "HZ", default_value_t = 100.0,
+          value_parser = values::positive_f64, allow_negative_numbers = true)]
+    rate_hz: f64,
     /// Also write the procedure used, as an editable TOML file.
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     write_procedure: Option<PathBuf>,
     /// The simulated unit's truth (TOML: s, c, noise, quantum, range per triad)
     /// instead of the default unit.
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     truth: Option<PathBuf>,
     /// Also write the truth used, as an editable TOML file.
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     write_truth: Option<PathBuf>,
 }
 
@@ -79,18 +112,21 @@ pub struct CalibrateArgs {
     /// Turntable record (CSV, contracts.md §1).
     record: PathBuf,
     /// Coefficient file to write (TOML, contracts.md §2); replaced only on success.
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "COEFFS")]
     output: PathBuf,
-    /// Latitude, degrees north: remove the vertical Earth rate from the gyro bias
-    /// [default: Earth rate neglected].
-    #[arg(long, allow_hyphen_values = true)]
+    /// Latitude, degrees north, -90 ..= 90: remove the vertical Earth rate from the
+    /// gyro bias [default: Earth rate neglected].
+    #[arg(long, value_name = "DEG", value_parser = values::latitude_deg,
+          allow_negative_numbers = true)]
     latitude: Option<f64>,
-    /// Gyro full scale in raw units, `x,y,z` or one value: points with a sample at or
-    /// beyond it are left out as saturated.
-    #[arg(long, value_parser = parse_triple, default_value = "300,300,3600")]
+    /// Gyro full scale in raw units (> 0), `x,y,z` or one value: points with a sample
+    /// at or beyond it are left out as saturated.
+    #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
+          default_value = "300,300,3600", allow_negative_numbers = true)]
     gyro_full_scale: Vector3<f64>,
-    /// Accelerometer full scale in raw units, `x,y,z` or one value.
-    #[arg(long, value_parser = parse_triple, default_value = "50")]
+    /// Accelerometer full scale in raw units (> 0), `x,y,z` or one value.
+    #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
+          default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
 }
 
@@ -98,48 +134,36 @@ pub struct CalibrateArgs {
 #[derive(Args)]
 pub struct VerifyArgs {
     /// Coefficients to verify [default: calibrate the simulated default unit first].
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     coeffs: Option<PathBuf>,
     /// Verification record (CSV, same format) [default: simulate the default unit].
-    #[arg(long, requires = "coeffs")]
+    #[arg(long, requires = "coeffs", value_name = "CSV")]
     record: Option<PathBuf>,
     /// Directory for table3.csv, points.csv and one PNG per sweep.
-    #[arg(long, default_value = "out/verify")]
+    #[arg(long, default_value = "out/verify", value_name = "DIR")]
     out_dir: PathBuf,
     /// Seed of the simulated calibration (the verification uses seed + 1).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Samples per verification point when simulating.
-    #[arg(long, default_value_t = 500)]
-    samples: usize,
+    /// Raw samples per verification point when simulating (≥ 1).
+    #[arg(long, value_name = "N", default_value_t = 500,
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+    samples_per_point: usize,
     /// Do not write files, only print.
     #[arg(long)]
     no_files: bool,
     /// Truth of the simulated unit (TOML, see `mimu simulate --write-truth`)
     /// [default: the default unit].
-    #[arg(long)]
+    #[arg(long, value_name = "TOML")]
     truth: Option<PathBuf>,
-    /// Gyro full scale for a verification record (saturation flag).
-    #[arg(long, value_parser = parse_triple, default_value = "300,300,3600")]
+    /// Gyro full scale for a verification record (saturation flag), raw units (> 0).
+    #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
+          default_value = "300,300,3600", allow_negative_numbers = true)]
     gyro_full_scale: Vector3<f64>,
-    /// Accelerometer full scale for a verification record.
-    #[arg(long, value_parser = parse_triple, default_value = "50")]
+    /// Accelerometer full scale for a verification record, raw units (> 0).
+    #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
+          default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
-}
-
-fn parse_triple(s: &str) -> Result<Vector3<f64>, String> {
-    let parts: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}`: {e}")))
-        .collect::<Result<_, _>>()?;
-    if parts.iter().any(|v| v.is_nan() || *v <= 0.0) {
-        return Err("full scales must be positive".into());
-    }
-    match parts.as_slice() {
-        [v] => Ok(Vector3::repeat(*v)),
-        [x, y, z] => Ok(Vector3::new(*x, *y, *z)),
-        _ => Err("expected one value or three, comma-separated".into()),
-    }
 }
 
 /// Run a calibration subcommand.
@@ -157,23 +181,17 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         (None, true) => verification_procedure(500),
         (None, false) => Procedure::paper(),
     };
-    if let Some(n) = a.samples {
+    if let Some(n) = a.samples_per_point {
         procedure.samples_per_point = n;
     }
     if let Some(r) = a.repeats {
         procedure.repeats = r;
     }
     procedure.validate()?;
-    if !(a.sample_rate.is_finite() && a.sample_rate > 0.0) {
-        bail!("--sample-rate must be a positive number of Hz");
-    }
-    if !a.latitude.is_finite() || a.latitude.abs() > 90.0 {
-        bail!("--latitude must be within -90..90 degrees");
-    }
     let mut truth = load_truth(a.truth.as_deref())?;
     let mut config = TurntableConfig {
         latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
-        sample_rate_hz: a.sample_rate,
+        sample_rate_hz: a.rate_hz,
     };
     if a.exact {
         truth = truth.without_imperfections();
@@ -213,6 +231,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
 }
 
 fn calibrate(a: CalibrateArgs) -> Result<()> {
+    let progress = Progress::on_terminal();
     let options = EstimateOptions {
         latitude_deg: a.latitude,
         gyro_full_scale: a.gyro_full_scale,
@@ -220,15 +239,41 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
     };
     let file =
         File::open(&a.record).with_context(|| format!("cannot open {}", a.record.display()))?;
-    let cal = calibrate_record(BufReader::with_capacity(1 << 18, file), &options)
+    progress.stage(format_args!("reading {}", a.record.display()));
+    let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
         .with_context(|| format!("{}", a.record.display()))?;
+    let cal = calibrate_points(&points, &options)
+        .with_context(|| format!("{}", a.record.display()))?;
+    progress.stage("estimated both models");
     print!("{}", cal.report());
     let coeffs = cal.coefficients();
     coeffs
         .write(&a.output)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
+    progress.stage(format_args!("wrote {}", a.output.display()));
     println!("\nwrote {}", a.output.display());
     Ok(())
+}
+
+/// The rows of a record reduced to the means of its points, with a progress line per
+/// million rows (a large record takes seconds to read).
+fn read_points<R: std::io::BufRead>(reader: R, progress: &Progress) -> Result<Vec<PointMean>> {
+    const ROWS_PER_LINE: u64 = 1_000_000;
+    let mut rows = RecordReader::new(reader);
+    let mut acc = Accumulator::new();
+    while let Some(row) = rows.next_row()? {
+        acc.add(&row)?;
+        if rows.rows() % ROWS_PER_LINE == 0 {
+            progress.stage(format_args!("read {} rows", rows.rows()));
+        }
+    }
+    let points = acc.finish();
+    progress.stage(format_args!(
+        "read {} rows: {} points",
+        rows.rows(),
+        points.len()
+    ));
+    Ok(points)
 }
 
 fn load_truth(path: Option<&std::path::Path>) -> Result<ImuTruth> {
@@ -264,7 +309,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
             verify_record(BufReader::with_capacity(1 << 18, file), &coeffs, &options)
                 .with_context(|| format!("{}", p.display()))?
         }
-        None => verify_simulated(&truth, &coeffs, a.samples, a.seed.wrapping_add(1))?,
+        None => verify_simulated(&truth, &coeffs, a.samples_per_point, a.seed.wrapping_add(1))?,
     };
     print!("{}", verification.table_text());
     if !a.no_files {

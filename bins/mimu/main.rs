@@ -1,18 +1,47 @@
 //! `mimu`: the command line. Each subcommand parses its arguments, builds a config and
-//! calls the library; no logic lives here.
+//! calls the library; no estimation or streaming logic lives here (the benchmark
+//! program, `bench/`, is part of the binary: it only drives the library's public API).
 
-use clap::{Parser, Subcommand};
+use clap::{ArgAction, Parser, Subcommand};
+use std::process::ExitCode;
 
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
+mod bench;
 mod bench_cmd;
 mod calib_cmds; // simulate, calibrate, verify
-mod pipeline_cmds; // publish, compensate, monitor, run // bench
+mod error_chain;
+mod info_cmd;
+mod logging;
+mod pipeline_cmds; // publish, compensate, monitor, run
+mod progress;
+mod values;
+
+const AFTER_HELP: &str = "\
+Examples:
+  mimu verify                                   # simulate, calibrate and verify the default unit
+  mimu simulate -o cal.csv && mimu calibrate cal.csv -o coeffs.toml
+  mimu run --duration 6 --rate-hz 10000         # the three-process pipeline, every method
+  mimu bench --quick                            # kernels, latency and throughput in under a minute
+  mimu info                                     # CPU features, kernel build, memory limits
+
+Exit codes:
+  0  success
+  1  error: bad input, or the work failed (the message says why)
+  2  command-line usage: unknown flag, missing or out-of-range value
+  3  the stream ran but samples were lost, mismatched or out of order
+     (publish/compensate/monitor/run; `--allow-loss` makes that 0)
+
+Logging goes to stderr: -v for more, -vv for everything; RUST_LOG (e.g.
+RUST_LOG=mimu=debug,iceoryx2=error) replaces the default `warn,mimu=info`.";
 
 /// Calibrate a MIMU with the direct model x = K N + b and compensate its output in
 /// real time over iceoryx2 shared memory.
 #[derive(Parser)]
-#[command(name = "mimu", version, about)]
+#[command(name = "mimu", version, about, after_help = AFTER_HELP)]
 struct Cli {
+    /// More log output on stderr (-v: debug for mimu, -vv: trace for everything).
+    #[arg(short, long, global = true, action = ArgAction::Count)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -25,26 +54,39 @@ enum Command {
     Pipeline(pipeline_cmds::PipelineCommand),
     /// Measure what compensation costs against memcpy, the relay chain and loss-free throughput.
     Bench(bench_cmd::BenchArgs),
-    /// Print the build's version and the CPU features the kernels will use.
-    Info,
+    /// Print the version, the CPU and its SIMD features, the kernel build it dispatches
+    /// to, the memory-lock limit and the room in /dev/shm.
+    Info(info_cmd::InfoArgs),
 }
 
-fn main() -> std::process::ExitCode {
+/// Exit code of an error (bad input or failed work); clap exits with 2 on its own.
+const EXIT_ERROR: u8 = 1;
+
+fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {
-        Command::Calib(c) => calib_cmds::run(c),
+    logging::init(cli.verbose);
+    let result: anyhow::Result<ExitCode> = match cli.command {
+        Command::Calib(c) => calib_cmds::run(c).map(|()| ExitCode::SUCCESS),
         Command::Pipeline(c) => pipeline_cmds::run(c),
-        Command::Bench(c) => bench_cmd::run_bench(c),
-        Command::Info => {
-            println!("mimu {}", env!("CARGO_PKG_VERSION"));
-            Ok(())
-        }
+        Command::Bench(c) => bench_cmd::run_bench(c).map(|()| ExitCode::SUCCESS),
+        Command::Info(c) => info_cmd::run(c).map(|()| ExitCode::SUCCESS),
     };
     match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            eprintln!("error: {}", error_chain::render(&e));
+            ExitCode::from(EXIT_ERROR)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        Cli::command().debug_assert();
     }
 }

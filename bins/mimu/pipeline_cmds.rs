@@ -225,14 +225,15 @@ pub struct RunArgs {
 }
 
 /// Run a pipeline subcommand.
-pub fn run(cmd: PipelineCommand) -> anyhow::Result<()> {
+pub fn run(cmd: PipelineCommand) -> anyhow::Result<std::process::ExitCode> {
     signals::install();
     match cmd {
         PipelineCommand::Publish(a) => run_publish(a),
         PipelineCommand::Compensate(a) => run_compensate(a),
         PipelineCommand::Monitor(a) => run_monitor(a),
         PipelineCommand::Run(a) => run_run(a),
-    }
+    }?;
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {

@@ -1,6 +1,8 @@
-//! Seeded benchmark inputs: batches of raw triads in 64-byte-aligned columns.
+//! Seeded benchmark inputs: batches of raw triads in 64-byte-aligned columns. Shared
+//! by `mimu bench` and the criterion bench `benches/kernels.rs` (which includes this
+//! file as a module), so it uses only the library's public API.
 
-use crate::kernel::{AlignedVec, Lane, TriadsIn, TriadsOut};
+use mimu::kernel::{AlignedVec, Lane, TriadsIn, TriadsOut};
 use rand::{Rng, SeedableRng};
 
 /// Six aligned columns: gyro x, y, z then accel x, y, z.
@@ -14,21 +16,6 @@ impl<T: Lane> SoaBatch<T> {
         Self {
             columns: std::array::from_fn(|_| AlignedVec::new(n)),
         }
-    }
-
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.columns[0].len()
-    }
-
-    /// Whether there are no samples.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Bytes of one direction (input or output) of the batch.
-    pub fn bytes(&self) -> usize {
-        6 * self.len() * std::mem::size_of::<T>()
     }
 
     /// The batch as kernel input.
@@ -58,16 +45,19 @@ impl<T: Lane> SoaBatch<T> {
     }
 
     /// Gyro triad `i` widened to f64.
+    #[allow(dead_code)] // the f64 reference of `benches/kernels.rs`, which shares this file
     pub fn gyro_at(&self, i: usize) -> [f64; 3] {
         [0, 1, 2].map(|k| self.columns[k][i].to_f64())
     }
 
     /// Accel triad `i` widened to f64.
+    #[allow(dead_code)] // as `gyro_at`
     pub fn accel_at(&self, i: usize) -> [f64; 3] {
         [3, 4, 5].map(|k| self.columns[k][i].to_f64())
     }
 
     /// Store sample `i`.
+    #[allow(dead_code)] // as `gyro_at`
     pub fn set(&mut self, i: usize, gyro: [f64; 3], accel: [f64; 3]) {
         for k in 0..3 {
             self.columns[k][i] = T::from_f64(gyro[k]);

@@ -2,10 +2,11 @@
 //! for every method next to the relay chain (same processes, the middle one only
 //! copying), and the highest sample rate sustained without loss per batch size.
 
-use crate::kernel::Method;
-use crate::pipeline::histograms::Percentiles;
-use crate::pipeline::run::{run_chain, ChainConfig, ChainSummary, Cores, RunError};
-use crate::pipeline::Pacing;
+use mimu::kernel::Method;
+use mimu::pipeline::histograms::Percentiles;
+use mimu::pipeline::run::{run_chain, ChainConfig, ChainSummary, Cores, RunError};
+use mimu::pipeline::Pacing;
+use crate::progress::Progress;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -132,7 +133,7 @@ fn cdf_points(h: &Histogram<u64>) -> Vec<(f64, f64)> {
 
 /// Latency of the relay and of every compensating method at the plan's rate and batch,
 /// the chains interleaved round by round.
-pub fn latency(plan: &PipelinePlan) -> Result<Vec<ChainLatency>, RunError> {
+pub fn latency(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<ChainLatency>, RunError> {
     let chains: Vec<(&'static str, Method)> = std::iter::once(("relay", Method::Relay))
         .chain(Method::ALL_COMPENSATING.iter().map(|m| (m.as_str(), *m)))
         .collect();
@@ -159,6 +160,13 @@ pub fn latency(plan: &PipelinePlan) -> Result<Vec<ChainLatency>, RunError> {
             cfg.batch = plan.latency_batch;
             cfg.duration = Some(plan.latency_duration);
             let s = run_chain(&cfg)?;
+            progress.stage(format_args!(
+                "latency round {}/{}, {name}: p50 {} ns, lost {}",
+                round + 1,
+                plan.latency_rounds,
+                s.latency_ns().p50,
+                s.samples_lost()
+            ));
             let o = &mut out[i];
             o.p50_by_round_ns.push(s.latency_ns().p50);
             o.samples_published += s.samples_published();
@@ -189,6 +197,7 @@ pub fn latency(plan: &PipelinePlan) -> Result<Vec<ChainLatency>, RunError> {
 
 fn trial(
     plan: &PipelinePlan,
+    progress: &Progress,
     batch: usize,
     rate_hz: f64,
     label: &str,
@@ -217,12 +226,17 @@ fn trial(
     let lost = s.samples_lost()
         + s.samples_published()
             .saturating_sub(s.samples_received() + s.samples_lost());
-    Ok(ThroughputTrial {
+    let t = ThroughputTrial {
         requested_hz: rate_hz,
         achieved_hz: s.samples_published() as f64 * 1e9 / span_ns as f64,
         published: s.samples_published(),
         lost,
-    })
+    };
+    progress.stage(format_args!(
+        "throughput batch {batch}, trial {label}: requested {:.0}, achieved {:.0} samples/s, lost {}",
+        t.requested_hz, t.achieved_hz, t.lost
+    ));
+    Ok(t)
 }
 
 /// The highest rate sustained without loss for each batch size: an unpaced trial
@@ -230,16 +244,26 @@ fn trial(
 /// rate until one is loss-free, then bisect between it and the lowest lossy rate.
 /// A trial passes when nothing is lost and the publisher kept at least 97 % of the
 /// requested rate.
-pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
+pub fn throughput(
+    plan: &PipelinePlan,
+    progress: &Progress,
+) -> Result<Vec<Throughput>, RunError> {
     let mut out = Vec::new();
     for &batch in &plan.throughput_batches {
         let short = plan.throughput_trial;
-        let mut trials = vec![trial(plan, batch, 0.0, "0", short)?];
+        let mut trials = vec![trial(plan, progress, batch, 0.0, "0", short)?];
         if trials[0].lost > 0 {
             let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
             for step in 0..plan.throughput_steps {
                 let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
-                let t = trial(plan, batch, rate, &(step + 1).to_string(), short)?;
+                let t = trial(
+                    plan,
+                    progress,
+                    batch,
+                    rate,
+                    &(step + 1).to_string(),
+                    short,
+                )?;
                 if t.passed() {
                     good = Some(rate);
                 } else {
@@ -257,7 +281,7 @@ pub fn throughput(plan: &PipelinePlan) -> Result<Vec<Throughput>, RunError> {
         let confirmation = match plan.throughput_confirm {
             // Confirm the paced rate that passed (an unpaced pass needs no confirming
             // rate: it already ran as fast as it could).
-            Some(d) if requested > 0.0 => Some(trial(plan, batch, requested, "confirm", d)?),
+            Some(d) if requested > 0.0 => Some(trial(plan, progress, batch, requested, "confirm", d)?),
             _ => None,
         };
         out.push(Throughput {

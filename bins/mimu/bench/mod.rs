@@ -7,18 +7,19 @@
 //!   processes with the middle one only copying);
 //! * the highest sample rate the three processes sustain without loss.
 
-pub mod inputs;
-pub mod kernel_cost;
-pub mod kernel_suite;
-pub mod machine;
-pub mod pipeline_suite;
-pub mod plots;
-pub mod report;
+mod inputs;
+mod kernel_cost;
+mod kernel_suite;
+mod machine;
+mod pipeline_suite;
+mod plots;
+mod report;
 
-use crate::estimate::{calibrate_simulated, EstimateError};
-use crate::pipeline::run::{Cores, RunError};
-use crate::procedure::Procedure;
-use crate::simulate::ImuTruth;
+use mimu::estimate::{calibrate_simulated, EstimateError};
+use mimu::pipeline::run::{Cores, RunError};
+use mimu::procedure::Procedure;
+use mimu::simulate::ImuTruth;
+use crate::progress::Progress;
 use pipeline_suite::PipelinePlan;
 use report::BenchReport;
 use std::path::{Path, PathBuf};
@@ -62,7 +63,7 @@ pub enum BenchError {
     Pipeline(#[from] RunError),
     /// A figure could not be drawn.
     #[error(transparent)]
-    Plot(#[from] crate::plot::PlotError),
+    Plot(#[from] mimu::plot::PlotError),
     /// An output could not be written.
     #[error("writing {path}")]
     Io {
@@ -82,8 +83,9 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
 
 /// Run the benchmark: kernels, latency, throughput, figures. The caller writes the
 /// report where it wants it ([`BenchReport`] is serialisable).
-pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
+pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchError> {
     std::fs::create_dir_all(&cfg.out_dir).map_err(io_err(&cfg.out_dir))?;
+    progress.stage("calibrating the simulated default unit");
     let cal = calibrate_simulated(&ImuTruth::default_unit(), &Procedure::paper(), cfg.seed)?;
     let coeffs = cal.coefficients();
     let coeffs_path = cfg.out_dir.join("coefficients.toml");
@@ -91,7 +93,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         .write(&coeffs_path)
         .map_err(|e| BenchError::Coefficients(e.to_string()))?;
 
-    let kernels = kernel_suite::run(&coeffs, cfg.quick)
+    let kernels = kernel_suite::run(&coeffs, cfg.quick, progress)
         .map_err(|e| BenchError::Coefficients(e.to_string()))?;
 
     let plan = PipelinePlan {
@@ -113,8 +115,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         (Vec::new(), Vec::new())
     } else {
         (
-            pipeline_suite::latency(&plan)?,
-            pipeline_suite::throughput(&plan)?,
+            pipeline_suite::latency(&plan, progress)?,
+            pipeline_suite::throughput(&plan, progress)?,
         )
     };
 

@@ -3,9 +3,9 @@
 //! over trials is reported.
 
 use super::inputs::{raw_batch, SoaBatch};
-use crate::coeffs::Coefficients;
-use crate::kernel::{Isa, Kernel, Method};
-use crate::model::ModelError;
+use mimu::coeffs::Coefficients;
+use mimu::kernel::{Isa, Kernel, Method};
+use mimu::model::ModelError;
 use serde::Serialize;
 use std::hint::black_box;
 use std::time::Instant;

@@ -2,7 +2,7 @@
 //! and the latency CDFs of every chain on one chart.
 
 use super::kernel_suite::KernelSuite;
-use crate::plot::{line_chart, Axes, PlotError, Series};
+use mimu::plot::{line_chart, Axes, PlotError, Series};
 use std::path::Path;
 
 /// Kernel cost per sample against batch size, one line per variant.

@@ -3,9 +3,10 @@
 //! batch sizes that the ns-per-sample plot draws.
 
 use super::kernel_cost::{measure, Cost, CostPlan, Variant};
-use crate::coeffs::Coefficients;
-use crate::kernel::{Isa, Method};
-use crate::model::ModelError;
+use mimu::coeffs::Coefficients;
+use mimu::kernel::{Isa, Method};
+use mimu::model::ModelError;
+use crate::progress::Progress;
 use serde::Serialize;
 
 /// Samples per batch of the in-cache comparison (contracts.md §5).
@@ -51,7 +52,11 @@ impl KernelSuite {
 }
 
 /// Measure the sweep. `quick` cuts trials and samples so the suite takes a few seconds.
-pub fn run(coeffs: &Coefficients, quick: bool) -> Result<KernelSuite, ModelError> {
+pub fn run(
+    coeffs: &Coefficients,
+    quick: bool,
+    progress: &Progress,
+) -> Result<KernelSuite, ModelError> {
     let mut sweep = Vec::new();
     for &batch in &SWEEP_BATCHES {
         let large = batch >= LARGE_BATCH;
@@ -64,7 +69,16 @@ pub fn run(coeffs: &Coefficients, quick: bool) -> Result<KernelSuite, ModelError
             },
             samples_per_trial: if quick { 1 << 20 } else { 1 << 22 },
         };
-        sweep.extend(measure(coeffs, &variants(), batch, plan)?);
+        let costs = measure(coeffs, &variants(), batch, plan)?;
+        progress.stage(format_args!(
+            "kernels at batch {batch}: {}",
+            costs
+                .iter()
+                .map(|c| format!("{} {:.3} ns", c.variant, c.median_ns))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        sweep.extend(costs);
     }
     Ok(KernelSuite { sweep })
 }

@@ -1,0 +1,59 @@
+//! How `main` prints an error: the chain of messages joined with ": ", each cause
+//! once. A library error may print its cause in its message and also declare it as
+//! its source; then the source's text would follow the message that already ends with
+//! it. A context that the next message repeats whole adds nothing either.
+
+/// The error and its causes, outermost first, without repeats.
+pub fn render(e: &anyhow::Error) -> String {
+    join(e.chain().map(|c| c.to_string()).collect())
+}
+
+fn join(messages: Vec<String>) -> String {
+    let mut kept: Vec<&str> = Vec::new();
+    for (i, m) in messages.iter().enumerate() {
+        let m = m.trim();
+        if m.is_empty() {
+            continue;
+        }
+        // The previous message already ends with this cause.
+        if messages[..i]
+            .last()
+            .is_some_and(|prev| prev.trim_end().ends_with(m))
+        {
+            continue;
+        }
+        // A context (e.g. the bare path) that the next message states in full.
+        if messages.get(i + 1).is_some_and(|next| next.contains(m)) {
+            continue;
+        }
+        kept.push(m);
+    }
+    kept.join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chain(parts: &[&str]) -> String {
+        join(parts.iter().map(|s| s.to_string()).collect())
+    }
+
+    #[test]
+    fn each_cause_is_printed_once() {
+        let enoent = "No such file or directory (os error 2)";
+        assert_eq!(
+            chain(&["nope.toml", &format!("cannot read nope.toml: {enoent}"), enoent]),
+            format!("cannot read nope.toml: {enoent}")
+        );
+        assert_eq!(
+            chain(&["cannot open x.csv", enoent]),
+            format!("cannot open x.csv: {enoent}")
+        );
+        assert_eq!(
+            chain(&["x.csv", "line 3, column 2: not a number"]),
+            "x.csv: line 3, column 2: not a number"
+        );
+        assert_eq!(chain(&["simulated calibration", ""]), "simulated calibration");
+    }
+}

@@ -1,0 +1,115 @@
+//! Value parsers that check ranges while the command line is parsed, before any work
+//! starts: a bad number is a usage error (exit code 2) naming the flag and the range.
+//! Arguments that take numbers also set `allow_negative_numbers`, so `-5` reaches
+//! these parsers instead of being read as a flag.
+
+/// A finite number > 0 (rates, full scales).
+pub fn positive_f64(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be > 0, got {v}"))
+    }
+}
+
+/// A finite number ≥ 0 (durations, rates where 0 means "unpaced").
+#[allow(dead_code)] // used by the pipeline commands once they take these parsers
+pub fn non_negative_f64(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be ≥ 0, got {v}"))
+    }
+}
+
+/// A latitude, degrees north: -90 ..= 90.
+pub fn latitude_deg(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if (-90.0..=90.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be within -90 ..= 90 degrees, got {v}"))
+    }
+}
+
+/// A whole count ≥ 1 (samples per point, repeats, batch sizes).
+pub fn count_at_least_1(s: &str) -> Result<usize, String> {
+    let v = integer(s)?;
+    usize::try_from(v)
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| format!("must be a whole number ≥ 1, got {v}"))
+}
+
+/// A full scale in raw units: one positive value for all three axes, or `x,y,z`.
+pub fn full_scale_triple(s: &str) -> Result<nalgebra::Vector3<f64>, String> {
+    let parts: Vec<f64> = s
+        .split(',')
+        .map(|p| positive_f64(p.trim()).map_err(|e| format!("`{}`: {e}", p.trim())))
+        .collect::<Result<_, _>>()?;
+    match parts.as_slice() {
+        [v] => Ok(nalgebra::Vector3::repeat(*v)),
+        [x, y, z] => Ok(nalgebra::Vector3::new(*x, *y, *z)),
+        _ => Err(format!(
+            "expected one value or three, comma-separated; got {}",
+            parts.len()
+        )),
+    }
+}
+
+fn finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("must be a finite number, got {s}"))
+    }
+}
+
+fn integer(s: &str) -> Result<i128, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_are_checked_with_the_bound_named() {
+        assert_eq!(positive_f64("2.5"), Ok(2.5));
+        assert!(positive_f64("0").unwrap_err().contains("> 0"));
+        assert!(positive_f64("-5").unwrap_err().contains("> 0"));
+        assert!(positive_f64("inf").unwrap_err().contains("finite"));
+        assert!(positive_f64("NaN").unwrap_err().contains("finite"));
+        assert!(positive_f64("x").unwrap_err().contains("not a number"));
+        assert_eq!(non_negative_f64("0"), Ok(0.0));
+        assert!(non_negative_f64("-0.1").unwrap_err().contains("≥ 0"));
+        assert_eq!(latitude_deg("-90"), Ok(-90.0));
+        assert!(latitude_deg("90.5").unwrap_err().contains("-90 ..= 90"));
+        assert_eq!(count_at_least_1("3"), Ok(3));
+        assert!(count_at_least_1("0").unwrap_err().contains("≥ 1"));
+        assert!(count_at_least_1("-5").unwrap_err().contains("≥ 1, got -5"));
+        assert!(count_at_least_1("1.5").unwrap_err().contains("whole"));
+    }
+
+    #[test]
+    fn full_scales_take_one_or_three_positive_values() {
+        assert_eq!(
+            full_scale_triple("50"),
+            Ok(nalgebra::Vector3::repeat(50.0))
+        );
+        assert_eq!(
+            full_scale_triple("300, 300,3600"),
+            Ok(nalgebra::Vector3::new(300.0, 300.0, 3600.0))
+        );
+        assert!(full_scale_triple("1,2").unwrap_err().contains("got 2"));
+        assert!(full_scale_triple("1,-2,3").unwrap_err().contains("`-2`"));
+    }
+}
