@@ -91,6 +91,8 @@ pub fn memlock_limit() -> Option<(Limit, Limit)> {
         if unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit) } != 0 {
             return None;
         }
+        // `rlim_t` is u64 on Linux, not on every Unix.
+        #[allow(clippy::unnecessary_cast)]
         let to_limit = |v: libc::rlim_t| {
             if v == libc::RLIM_INFINITY {
                 Limit::Unlimited
@@ -128,7 +130,10 @@ pub fn fs_room(path: &Path) -> Option<FsRoom> {
         if unsafe { libc::statvfs(c_path.as_ptr(), &mut st) } != 0 {
             return None;
         }
+        // The field types differ between Unix systems.
+        #[allow(clippy::unnecessary_cast)]
         let block = st.f_frsize as u64;
+        #[allow(clippy::unnecessary_cast)]
         Some(FsRoom {
             free_bytes: st.f_bavail as u64 * block,
             total_bytes: st.f_blocks as u64 * block,

@@ -242,8 +242,8 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
     progress.stage(format_args!("reading {}", a.record.display()));
     let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
         .with_context(|| format!("{}", a.record.display()))?;
-    let cal = calibrate_points(&points, &options)
-        .with_context(|| format!("{}", a.record.display()))?;
+    let cal =
+        calibrate_points(&points, &options).with_context(|| format!("{}", a.record.display()))?;
     progress.stage("estimated both models");
     print!("{}", cal.report());
     let coeffs = cal.coefficients();
@@ -263,7 +263,7 @@ fn read_points<R: std::io::BufRead>(reader: R, progress: &Progress) -> Result<Ve
     let mut acc = Accumulator::new();
     while let Some(row) = rows.next_row()? {
         acc.add(&row)?;
-        if rows.rows() % ROWS_PER_LINE == 0 {
+        if rows.rows().is_multiple_of(ROWS_PER_LINE) {
             progress.stage(format_args!("read {} rows", rows.rows()));
         }
     }

@@ -43,7 +43,11 @@ mod tests {
     fn each_cause_is_printed_once() {
         let enoent = "No such file or directory (os error 2)";
         assert_eq!(
-            chain(&["nope.toml", &format!("cannot read nope.toml: {enoent}"), enoent]),
+            chain(&[
+                "nope.toml",
+                &format!("cannot read nope.toml: {enoent}"),
+                enoent
+            ]),
             format!("cannot read nope.toml: {enoent}")
         );
         assert_eq!(
@@ -54,6 +58,9 @@ mod tests {
             chain(&["x.csv", "line 3, column 2: not a number"]),
             "x.csv: line 3, column 2: not a number"
         );
-        assert_eq!(chain(&["simulated calibration", ""]), "simulated calibration");
+        assert_eq!(
+            chain(&["simulated calibration", ""]),
+            "simulated calibration"
+        );
     }
 }

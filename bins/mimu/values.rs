@@ -101,10 +101,7 @@ mod tests {
 
     #[test]
     fn full_scales_take_one_or_three_positive_values() {
-        assert_eq!(
-            full_scale_triple("50"),
-            Ok(nalgebra::Vector3::repeat(50.0))
-        );
+        assert_eq!(full_scale_triple("50"), Ok(nalgebra::Vector3::repeat(50.0)));
         assert_eq!(
             full_scale_triple("300, 300,3600"),
             Ok(nalgebra::Vector3::new(300.0, 300.0, 3600.0))

@@ -3,10 +3,10 @@
 //! batch sizes that the ns-per-sample plot draws.
 
 use super::kernel_cost::{measure, Cost, CostPlan, Variant};
+use crate::progress::Progress;
 use mimu::coeffs::Coefficients;
 use mimu::kernel::{Isa, Method};
 use mimu::model::ModelError;
-use crate::progress::Progress;
 use serde::Serialize;
 
 /// Samples per batch of the in-cache comparison (contracts.md §5).

@@ -15,11 +15,11 @@ mod pipeline_suite;
 mod plots;
 mod report;
 
+use crate::progress::Progress;
 use mimu::estimate::{calibrate_simulated, EstimateError};
 use mimu::pipeline::run::{Cores, RunError};
 use mimu::procedure::Procedure;
 use mimu::simulate::ImuTruth;
-use crate::progress::Progress;
 use pipeline_suite::PipelinePlan;
 use report::BenchReport;
 use std::path::{Path, PathBuf};

@@ -2,12 +2,12 @@
 //! for every method next to the relay chain (same processes, the middle one only
 //! copying), and the highest sample rate sustained without loss per batch size.
 
+use crate::progress::Progress;
+use hdrhistogram::Histogram;
 use mimu::kernel::Method;
 use mimu::pipeline::histograms::Percentiles;
 use mimu::pipeline::run::{run_chain, ChainConfig, ChainSummary, Cores, RunError};
 use mimu::pipeline::Pacing;
-use crate::progress::Progress;
-use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -244,10 +244,7 @@ fn trial(
 /// rate until one is loss-free, then bisect between it and the lowest lossy rate.
 /// A trial passes when nothing is lost and the publisher kept at least 97 % of the
 /// requested rate.
-pub fn throughput(
-    plan: &PipelinePlan,
-    progress: &Progress,
-) -> Result<Vec<Throughput>, RunError> {
+pub fn throughput(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<Throughput>, RunError> {
     let mut out = Vec::new();
     for &batch in &plan.throughput_batches {
         let short = plan.throughput_trial;
@@ -256,14 +253,7 @@ pub fn throughput(
             let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
             for step in 0..plan.throughput_steps {
                 let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
-                let t = trial(
-                    plan,
-                    progress,
-                    batch,
-                    rate,
-                    &(step + 1).to_string(),
-                    short,
-                )?;
+                let t = trial(plan, progress, batch, rate, &(step + 1).to_string(), short)?;
                 if t.passed() {
                     good = Some(rate);
                 } else {
@@ -281,7 +271,9 @@ pub fn throughput(
         let confirmation = match plan.throughput_confirm {
             // Confirm the paced rate that passed (an unpaced pass needs no confirming
             // rate: it already ran as fast as it could).
-            Some(d) if requested > 0.0 => Some(trial(plan, progress, batch, requested, "confirm", d)?),
+            Some(d) if requested > 0.0 => {
+                Some(trial(plan, progress, batch, requested, "confirm", d)?)
+            }
             _ => None,
         };
         out.push(Throughput {
