@@ -75,6 +75,7 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         seed: a.seed,
         kernels_only: a.kernels_only,
     };
+    tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();
     let report = run(&cfg, &progress)?;
     print!("{}", report.table());

@@ -188,6 +188,13 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         procedure.repeats = r;
     }
     procedure.validate()?;
+    tracing::debug!(
+        points = procedure.points.len(),
+        samples_per_point = procedure.samples_per_point,
+        repeats = procedure.repeats,
+        rate_hz = a.rate_hz,
+        "simulating"
+    );
     let mut truth = load_truth(a.truth.as_deref())?;
     let mut config = TurntableConfig {
         latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
@@ -237,6 +244,7 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
         gyro_full_scale: a.gyro_full_scale,
         accel_full_scale: a.accel_full_scale,
     };
+    tracing::debug!(record = %a.record.display(), ?options, "calibrating");
     let file =
         File::open(&a.record).with_context(|| format!("cannot open {}", a.record.display()))?;
     progress.stage(format_args!("reading {}", a.record.display()));
