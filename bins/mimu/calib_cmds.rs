@@ -119,12 +119,12 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "DEG", value_parser = values::latitude_deg,
           allow_negative_numbers = true)]
     latitude: Option<f64>,
-    /// Gyro full scale in raw units (> 0), `x,y,z` or one value: points with a sample
-    /// at or beyond it are left out as saturated.
+    /// Gyro full scale in raw units (> 0, `inf`: none), `x,y,z` or one value: points
+    /// with a sample at or beyond it are left out as saturated.
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "300,300,3600", allow_negative_numbers = true)]
     gyro_full_scale: Vector3<f64>,
-    /// Accelerometer full scale in raw units (> 0), `x,y,z` or one value.
+    /// Accelerometer full scale in raw units (> 0, `inf`: none), `x,y,z` or one value.
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
@@ -156,11 +156,13 @@ pub struct VerifyArgs {
     /// [default: the default unit].
     #[arg(long, value_name = "TOML")]
     truth: Option<PathBuf>,
-    /// Gyro full scale for a verification record (saturation flag), raw units (> 0).
+    /// Gyro full scale for a verification record (saturation flag), raw units (> 0,
+    /// `inf`: none), `x,y,z` or one value.
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "300,300,3600", allow_negative_numbers = true)]
     gyro_full_scale: Vector3<f64>,
-    /// Accelerometer full scale for a verification record, raw units (> 0).
+    /// Accelerometer full scale for a verification record, raw units (> 0, `inf`:
+    /// none), `x,y,z` or one value.
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,

@@ -43,11 +43,16 @@ pub fn count_at_least_1(s: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("must be a whole number ≥ 1, got {v}"))
 }
 
-/// A full scale in raw units: one positive value for all three axes, or `x,y,z`.
+/// A full scale in raw units: one positive value for all three axes, or `x,y,z`;
+/// `inf` leaves an axis without a saturation check.
 pub fn full_scale_triple(s: &str) -> Result<nalgebra::Vector3<f64>, String> {
+    let one = |p: &str| match p.parse::<f64>() {
+        Ok(v) if v == f64::INFINITY => Ok(v),
+        _ => positive_f64(p),
+    };
     let parts: Vec<f64> = s
         .split(',')
-        .map(|p| positive_f64(p.trim()).map_err(|e| format!("`{}`: {e}", p.trim())))
+        .map(|p| one(p.trim()).map_err(|e| format!("`{}`: {e}", p.trim())))
         .collect::<Result<_, _>>()?;
     match parts.as_slice() {
         [v] => Ok(nalgebra::Vector3::repeat(*v)),
@@ -106,6 +111,12 @@ mod tests {
             full_scale_triple("300, 300,3600"),
             Ok(nalgebra::Vector3::new(300.0, 300.0, 3600.0))
         );
+        assert_eq!(
+            full_scale_triple("inf"),
+            Ok(nalgebra::Vector3::repeat(f64::INFINITY))
+        );
+        assert!(full_scale_triple("-inf").unwrap_err().contains("finite"));
+        assert!(full_scale_triple("nan").unwrap_err().contains("finite"));
         assert!(full_scale_triple("1,2").unwrap_err().contains("got 2"));
         assert!(full_scale_triple("1,-2,3").unwrap_err().contains("`-2`"));
     }
