@@ -180,6 +180,13 @@ fn bad_numbers_are_refused_at_parse_time_naming_the_range() {
         err(&["bench", "--rate-hz", "0"], USAGE, "must be > 0"),
         err(&["bench", "--batch", "0"], USAGE, "≥ 1"),
         err(&["bench", "--batch", "-3"], USAGE, "≥ 1, got -3"),
+        err(&["bench", "--seed", "-1"], USAGE, "got -1"),
+        err(
+            &["simulate", "-o", "r.csv", "--seed", "-1"],
+            USAGE,
+            "got -1",
+        ),
+        err(&["verify", "--seed", "1.5"], USAGE, "not a whole number"),
     ]);
 }
 

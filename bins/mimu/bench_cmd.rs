@@ -41,7 +41,7 @@ pub struct BenchArgs {
           value_parser = values::count_at_least_1, allow_negative_numbers = true)]
     batch: usize,
     /// Seed of the simulated calibration whose coefficients the kernels use.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Do not pin the processes to cores.
     #[arg(long)]

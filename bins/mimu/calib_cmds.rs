@@ -72,7 +72,7 @@ pub struct SimulateArgs {
           allow_negative_numbers = true)]
     repeats: Option<usize>,
     /// Seed of the noise; the same seed gives the same file.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Noise-free: no noise, quantization, saturation or Earth rate.
     #[arg(long)]
@@ -143,7 +143,7 @@ pub struct VerifyArgs {
     #[arg(long, default_value = "out/verify", value_name = "DIR")]
     out_dir: PathBuf,
     /// Seed of the simulated calibration (the verification uses seed + 1).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Raw samples per verification point when simulating (≥ 1).
     #[arg(long, value_name = "N", default_value_t = 500,

@@ -1,7 +1,8 @@
 //! How `main` prints an error: the chain of messages joined with ": ", each cause
 //! once. A library error may print its cause in its message and also declare it as
-//! its source; then the source's text would follow the message that already ends with
-//! it. A context that the next message repeats whole adds nothing either.
+//! its source; then the source's text would follow a message that already states it,
+//! so a cause whose text is already printed is skipped. A context that the next
+//! message repeats whole (a bare path) adds nothing either.
 
 /// The error and its causes, outermost first, without repeats.
 pub fn render(e: &anyhow::Error) -> String {
@@ -9,26 +10,23 @@ pub fn render(e: &anyhow::Error) -> String {
 }
 
 fn join(messages: Vec<String>) -> String {
-    let mut kept: Vec<&str> = Vec::new();
+    let mut out = String::new();
     for (i, m) in messages.iter().enumerate() {
         let m = m.trim();
-        if m.is_empty() {
-            continue;
-        }
-        // The previous message already ends with this cause.
-        if messages[..i]
-            .last()
-            .is_some_and(|prev| prev.trim_end().ends_with(m))
-        {
+        // Empty, or a cause already printed (the message before states its text).
+        if m.is_empty() || out.contains(m) {
             continue;
         }
         // A context (e.g. the bare path) that the next message states in full.
         if messages.get(i + 1).is_some_and(|next| next.contains(m)) {
             continue;
         }
-        kept.push(m);
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(m);
     }
-    kept.join(": ")
+    out
 }
 
 #[cfg(test)]

@@ -43,6 +43,12 @@ pub fn count_at_least_1(s: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("must be a whole number ≥ 1, got {v}"))
 }
 
+/// A seed: a whole number 0 ..= 2^64 - 1.
+pub fn seed(s: &str) -> Result<u64, String> {
+    let v = integer(s)?;
+    u64::try_from(v).map_err(|_| format!("must be a whole number in 0 ..= {}, got {v}", u64::MAX))
+}
+
 /// A full scale in raw units: one positive value for all three axes, or `x,y,z`;
 /// `inf` leaves an axis without a saturation check.
 pub fn full_scale_triple(s: &str) -> Result<nalgebra::Vector3<f64>, String> {
@@ -102,6 +108,11 @@ mod tests {
         assert!(count_at_least_1("0").unwrap_err().contains("≥ 1"));
         assert!(count_at_least_1("-5").unwrap_err().contains("≥ 1, got -5"));
         assert!(count_at_least_1("1.5").unwrap_err().contains("whole"));
+        assert_eq!(seed("0"), Ok(0));
+        assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
+        assert!(seed("-1")
+            .unwrap_err()
+            .contains("0 ..= 18446744073709551615, got -1"));
     }
 
     #[test]
