@@ -334,3 +334,65 @@ fn help_states_the_units_of_quantities() {
         out(&["bench", "--help"], "samples/s"),
     ]);
 }
+
+#[test]
+fn logging_follows_v_and_rust_log_and_progress_stays_off_a_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str], rust_log: Option<&str>| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_mimu"));
+        c.current_dir(dir.path()).args(args).env_remove("RUST_LOG");
+        if let Some(v) = rust_log {
+            c.env("RUST_LOG", v);
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let sim = [
+        "simulate",
+        "-o",
+        "r.csv",
+        "--samples-per-point",
+        "3",
+        "--repeats",
+        "1",
+    ];
+    // Default: info for mimu, so no debug line; stderr not a terminal, so no progress.
+    assert_eq!(run(&sim, None), "");
+    assert_eq!(run(&["calibrate", "r.csv", "-o", "c.toml"], None), "");
+    let verbose: Vec<&str> = std::iter::once("-v").chain(sim).collect();
+    assert!(run(&verbose, None).contains("simulating"));
+    assert!(run(&sim, Some("mimu=debug")).contains("simulating"));
+    // RUST_LOG replaces the -v default.
+    assert_eq!(run(&verbose, Some("off")), "");
+}
+
+#[test]
+fn a_quick_kernel_bench_writes_its_report_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = mimu(
+        dir.path(),
+        &[
+            "bench",
+            "--quick",
+            "--kernels-only",
+            "--out-dir",
+            "b",
+            "--report",
+            "b/r.json",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stderr),
+        "",
+        "no progress on a pipe"
+    );
+    assert!(stdout.contains("kernel cost, ns per sample"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("b/r.json")).unwrap()).unwrap();
+    assert_eq!(json["format"], "mimu-bench/1");
+    assert!(json["kernel_ns_per_sample"]["direct"].as_f64().unwrap() > 0.0);
+    assert!(dir.path().join("b/kernel_ns_per_sample.png").exists());
+}

@@ -10,6 +10,7 @@ mod bench;
 mod bench_cmd;
 mod calib_cmds; // simulate, calibrate, verify
 mod error_chain;
+mod exit;
 mod info_cmd;
 mod logging;
 mod pipeline_cmds; // publish, compensate, monitor, run
@@ -59,9 +60,6 @@ enum Command {
     Info(info_cmd::InfoArgs),
 }
 
-/// Exit code of an error (bad input or failed work); clap exits with 2 on its own.
-const EXIT_ERROR: u8 = 1;
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     logging::init(cli.verbose);
@@ -75,7 +73,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {}", error_chain::render(&e));
-            ExitCode::from(EXIT_ERROR)
+            ExitCode::from(exit::ERROR)
         }
     }
 }

@@ -1,0 +1,21 @@
+//! The exit codes `mimu --help` documents. clap exits with 2 on a usage error itself.
+
+use std::process::ExitCode;
+
+/// Bad input, or the work failed (the error message says why).
+pub const ERROR: u8 = 1;
+/// The stream ran but samples were lost, mismatched or out of order (the pipeline
+/// commands; `--allow-loss` opts out).
+#[allow(dead_code)] // returned by the pipeline commands (pipeline_cmds.rs)
+pub const LOSS: u8 = 3;
+
+/// The code of a finished stream: [`LOSS`] if samples went missing or wrong, unless
+/// the user allowed it.
+#[allow(dead_code)] // as LOSS
+pub fn of_stream(lost_or_wrong: bool, allow_loss: bool) -> ExitCode {
+    if lost_or_wrong && !allow_loss {
+        ExitCode::from(LOSS)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
