@@ -178,8 +178,14 @@ fn bad_numbers_are_refused_at_parse_time_naming_the_range() {
         ),
         err(&["bench", "--rate-hz", "-5"], USAGE, "must be > 0, got -5"),
         err(&["bench", "--rate-hz", "0"], USAGE, "must be > 0"),
-        err(&["bench", "--batch", "0"], USAGE, "≥ 1"),
-        err(&["bench", "--batch", "-3"], USAGE, "≥ 1, got -3"),
+        err(&["bench", "--batch", "0"], USAGE, "1 ..= 1024, got 0"),
+        err(&["bench", "--batch", "-3"], USAGE, "1 ..= 1024, got -3"),
+        // Refused before the calibration and the kernel sweep, not after them.
+        err(
+            &["bench", "--batch", "100000"],
+            USAGE,
+            "1 ..= 1024, got 100000",
+        ),
         err(&["bench", "--seed", "-1"], USAGE, "got -1"),
         err(
             &["simulate", "-o", "r.csv", "--seed", "-1"],

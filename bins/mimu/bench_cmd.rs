@@ -36,9 +36,9 @@ pub struct BenchArgs {
     #[arg(long, value_name = "HZ", default_value_t = 10_000.0,
           value_parser = values::positive_f64, allow_negative_numbers = true)]
     rate_hz: f64,
-    /// Samples per message of the latency comparison (≥ 1).
+    /// Samples per message of the latency comparison, 1 ..= 1024.
     #[arg(long, value_name = "N", default_value_t = 1,
-          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+          value_parser = values::batch_size, allow_negative_numbers = true)]
     batch: usize,
     /// Seed of the simulated calibration whose coefficients the kernels use.
     #[arg(long, default_value_t = 1, value_parser = values::seed, allow_negative_numbers = true)]

@@ -43,6 +43,16 @@ pub fn count_at_least_1(s: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("must be a whole number ≥ 1, got {v}"))
 }
 
+/// Samples per message: 1 ..= [`mimu::wire::BATCH_CAPACITY`].
+pub fn batch_size(s: &str) -> Result<usize, String> {
+    let cap = mimu::wire::BATCH_CAPACITY;
+    let v = integer(s)?;
+    usize::try_from(v)
+        .ok()
+        .filter(|n| (1..=cap).contains(n))
+        .ok_or_else(|| format!("must be a whole number in 1 ..= {cap}, got {v}"))
+}
+
 /// A seed: a whole number 0 ..= 2^64 - 1.
 pub fn seed(s: &str) -> Result<u64, String> {
     let v = integer(s)?;
@@ -108,6 +118,11 @@ mod tests {
         assert!(count_at_least_1("0").unwrap_err().contains("≥ 1"));
         assert!(count_at_least_1("-5").unwrap_err().contains("≥ 1, got -5"));
         assert!(count_at_least_1("1.5").unwrap_err().contains("whole"));
+        assert_eq!(batch_size("1024"), Ok(1024));
+        assert!(batch_size("1025")
+            .unwrap_err()
+            .contains("1 ..= 1024, got 1025"));
+        assert!(batch_size("0").unwrap_err().contains("got 0"));
         assert_eq!(seed("0"), Ok(0));
         assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
         assert!(seed("-1")
