@@ -3,7 +3,7 @@
 //! each role command fills the library's role configuration (or reads it whole with
 //! `--config`, as `mimu run` starts its children) and calls the role.
 
-use crate::parse;
+use crate::{exit, values};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use mimu::kernel::Method;
@@ -20,9 +20,6 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
-
-/// Exit code of a command whose stream ran but lost, mismatched or reordered samples.
-pub const EXIT_STREAM_FAULT: u8 = 3;
 
 /// The pipeline's subcommands.
 #[derive(Subcommand)]
@@ -87,7 +84,7 @@ pub struct RoleArgs {
     #[arg(long, default_value = "mimu")]
     instance: String,
     /// Pin to this core (defaults: publisher 0, compensator 1, monitor 0).
-    #[arg(long, value_parser = parse::core)]
+    #[arg(long, value_parser = values::core)]
     core: Option<usize>,
     /// Do not pin.
     #[arg(long, conflicts_with = "core")]
@@ -149,20 +146,20 @@ pub struct PublishArgs {
     #[command(flatten)]
     role: RoleArgs,
     /// Samples per second, Hz; 0 streams as fast as possible.
-    #[arg(long, default_value = "10000", value_parser = parse::rate_hz, allow_negative_numbers = true)]
+    #[arg(long, default_value = "10000", value_parser = values::rate_hz, allow_negative_numbers = true)]
     rate_hz: f64,
     /// Samples per message (1 ..= 1024).
-    #[arg(long, default_value = "1", value_parser = parse::batch, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
     batch: usize,
     /// Stream for this many seconds (default: 10 for a simulated source, the whole
     /// record for a replay).
-    #[arg(long, value_parser = parse::seconds, allow_negative_numbers = true)]
+    #[arg(long, value_parser = values::seconds, allow_negative_numbers = true)]
     duration: Option<Duration>,
     /// Stream this many samples in all (the first limit reached ends the stream).
-    #[arg(long, value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, value_parser = values::count, allow_negative_numbers = true)]
     samples: Option<u64>,
     /// Seed of the simulated sensor noise.
-    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Replay the raw columns of this turntable record (docs/formats.md §1) instead.
     #[arg(long)]
@@ -176,10 +173,10 @@ pub struct PublishArgs {
     #[arg(long, default_value = "auto")]
     pacing: Pacing,
     /// Wait for this many subscribers on the raw service before streaming.
-    #[arg(long, default_value = "2", value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, default_value = "2", value_parser = values::count, allow_negative_numbers = true)]
     wait_subscribers: u64,
     /// Give up waiting for subscribers after this many seconds (default: wait).
-    #[arg(long, value_parser = parse::seconds, allow_negative_numbers = true)]
+    #[arg(long, value_parser = values::seconds, allow_negative_numbers = true)]
     wait_timeout: Option<Duration>,
     /// Nice value to run at (negative values need CAP_SYS_NICE; refused silently and
     /// reported); keeps the publisher on time next to a spinning monitor.
@@ -246,13 +243,13 @@ pub struct MonitorArgs {
     #[arg(long, default_value = "spin")]
     wait: WaitMode,
     /// Compare one batch in this many with the f64 reference (0: none).
-    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::count, allow_negative_numbers = true)]
     verify_every: u64,
     /// Write the histograms as an HdrHistogram interval log here.
     #[arg(long)]
     hlog: Option<PathBuf>,
     /// Interval length of the log, seconds (at least 0.01).
-    #[arg(long, default_value = "1", value_parser = parse::seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::seconds, allow_negative_numbers = true)]
     interval_s: Duration,
     /// Keep running after the end of a stream.
     #[arg(long)]
@@ -263,16 +260,16 @@ pub struct MonitorArgs {
 #[derive(Args)]
 pub struct RunArgs {
     /// Bound of the whole run, seconds (split between the methods).
-    #[arg(long, default_value = "12", value_parser = parse::seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value = "12", value_parser = values::seconds, allow_negative_numbers = true)]
     duration: Duration,
     /// Samples per second, Hz; 0 streams as fast as possible.
-    #[arg(long, default_value = "10000", value_parser = parse::rate_hz, allow_negative_numbers = true)]
+    #[arg(long, default_value = "10000", value_parser = values::rate_hz, allow_negative_numbers = true)]
     rate_hz: f64,
     /// Samples per message (1 ..= 1024).
-    #[arg(long, default_value = "1", value_parser = parse::batch, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
     batch: usize,
     /// Seed of the simulated sensor noise (the same stream for every method).
-    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Coefficient file (default: a simulated calibration of the default unit).
     #[arg(long)]
@@ -295,13 +292,13 @@ pub struct RunArgs {
     #[arg(long)]
     instance: Option<String>,
     /// Core of the publisher.
-    #[arg(long, default_value = "0", value_parser = parse::core)]
+    #[arg(long, default_value = "0", value_parser = values::core)]
     publisher_core: usize,
     /// Core of the compensator (default: 1, or 0 on a single core).
-    #[arg(long, value_parser = parse::core)]
+    #[arg(long, value_parser = values::core)]
     compensator_core: Option<usize>,
     /// Core of the monitor.
-    #[arg(long, default_value = "0", value_parser = parse::core)]
+    #[arg(long, default_value = "0", value_parser = values::core)]
     monitor_core: usize,
     /// Compensator's wait: spin, event or yield.
     #[arg(long, default_value = "spin")]
@@ -317,7 +314,7 @@ pub struct RunArgs {
     pacing: Pacing,
     /// Compare one batch in this many with the f64 reference (0: none); at very high
     /// rates the monitor's f64 recomputation is the bottleneck.
-    #[arg(long, default_value = "1", value_parser = parse::count, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = values::count, allow_negative_numbers = true)]
     verify_every: u64,
     /// Exit 0 even when a chain lost or mismatched samples (they are still reported).
     #[arg(long)]
@@ -432,11 +429,7 @@ fn verdict(faults: &[String], allow_loss: bool) -> ExitCode {
     for f in faults {
         eprintln!("warning: {f}");
     }
-    if faults.is_empty() || allow_loss {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(EXIT_STREAM_FAULT)
-    }
+    exit::of_stream(!faults.is_empty(), allow_loss)
 }
 
 fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {

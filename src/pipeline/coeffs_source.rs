@@ -4,9 +4,9 @@
 
 use crate::coeffs::{Coefficients, CoeffsError};
 use crate::estimate::EstimateError;
-use crate::verify::calibrate_simulated;
 use crate::procedure::Procedure;
 use crate::simulate::ImuTruth;
+use crate::verify::calibrate_simulated;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use thiserror::Error;
