@@ -1,4 +1,4 @@
-//! The coefficient file (TOML, `mimu-coefficients/1`, contracts.md §2): read, validate,
+//! The coefficient file (TOML, `mimu-coefficients/1`, docs/formats.md §2): read, validate,
 //! write.
 //!
 //! Units are those of the calibration domain: the direct gyro model gives °/s, the
@@ -54,7 +54,7 @@ pub struct Coefficients {
     pub extra: Table,
 }
 
-/// The file as written (contracts.md §2); unknown keys are ignored by serde and the
+/// The file as written (docs/formats.md §2); unknown keys are ignored by serde and the
 /// unknown top-level tables kept from a second, untyped parse.
 #[derive(Serialize, Deserialize)]
 struct File {

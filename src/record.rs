@@ -1,4 +1,4 @@
-//! The turntable record (CSV, contracts.md §1): a streaming reader with line- and
+//! The turntable record (CSV, docs/formats.md §1): a streaming reader with line- and
 //! column-numbered errors, and a writer.
 //!
 //! ```text
@@ -211,7 +211,7 @@ impl RecordError {
     }
 }
 
-/// How a [`RecordReader`] reads; the default is the contract (contracts.md §1).
+/// How a [`RecordReader`] reads; the default is the contract (docs/formats.md §1).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ReadOptions {
     /// Keep NaN and ±inf in numeric columns instead of refusing them

@@ -23,7 +23,7 @@ pub struct BenchArgs {
     /// Cut every part short: the whole run takes under a minute.
     #[arg(long)]
     quick: bool,
-    /// Write the JSON report (contracts.md §5) here.
+    /// Write the JSON report (docs/formats.md §5) here.
     #[arg(long, value_name = "JSON", default_value = "out/bench/report.json")]
     report: PathBuf,
     /// Directory of coefficients, chain files and PNG figures.

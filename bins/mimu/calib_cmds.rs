@@ -23,7 +23,7 @@ use std::path::PathBuf;
 /// Calibration subcommands.
 #[derive(Subcommand)]
 pub enum CalibCommand {
-    /// Write a simulated turntable record (contracts.md §1) of the default unit or of
+    /// Write a simulated turntable record (docs/formats.md §1) of the default unit or of
     /// a truth file.
     #[command(after_help = SIMULATE_EXAMPLES)]
     Simulate(SimulateArgs),
@@ -109,9 +109,9 @@ pub struct SimulateArgs {
 /// `mimu calibrate`.
 #[derive(Args)]
 pub struct CalibrateArgs {
-    /// Turntable record (CSV, contracts.md §1).
+    /// Turntable record (CSV, docs/formats.md §1).
     record: PathBuf,
-    /// Coefficient file to write (TOML, contracts.md §2); replaced only on success.
+    /// Coefficient file to write (TOML, docs/formats.md §2); replaced only on success.
     #[arg(short, long, value_name = "COEFFS")]
     output: PathBuf,
     /// Latitude, degrees north, -90 ..= 90: remove the vertical Earth rate from the

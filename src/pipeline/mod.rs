@@ -14,7 +14,7 @@
 //! coefficients come from). The roles: [`publisher`], [`compensator`], [`monitor`].
 //! Around them: [`histograms`] (hdrhistogram and interval logs), [`summary`] (each
 //! role's final report), [`run`] (child processes, one chain per method) and
-//! [`report`] (the run report of contracts.md §4 and its table). The wire types are in
+//! [`report`] (the run report of docs/formats.md §4 and its table). The wire types are in
 //! [`crate::wire`].
 //!
 //! Every role's configuration derives serde: `mimu run` starts each child with its

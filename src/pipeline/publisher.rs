@@ -30,7 +30,7 @@ pub enum Source {
         /// RNG seed of the sensor noise.
         seed: u64,
     },
-    /// The raw columns of a turntable record (contracts.md §1), played once in file
+    /// The raw columns of a turntable record (docs/formats.md §1), played once in file
     /// order unless a sample count asks for more (then it loops).
     Replay(PathBuf),
     /// As `Replay`, but NaN and ±inf values are streamed instead of refused (to

@@ -1,4 +1,4 @@
-//! The run report: the JSON of contracts.md §4 (`mimu run --report PATH`) and the
+//! The run report: the JSON of docs/formats.md §4 (`mimu run --report PATH`) and the
 //! side-by-side table `mimu run` prints. Formatting only; nothing here prints.
 
 use super::histograms::TAGS;
@@ -8,7 +8,7 @@ use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
 
-/// The JSON of one chain: the keys of contracts.md §4 and further detail.
+/// The JSON of one chain: the keys of docs/formats.md §4 and further detail.
 pub fn chain_json(c: &ChainSummary) -> Value {
     let lat = c.latency_ns();
     let (k50, k99, kmax) = c.kernel_ns_per_sample();
@@ -94,7 +94,7 @@ fn memory_json(c: &ChainSummary) -> Value {
     Value::Object(roles)
 }
 
-/// The report of a run (contracts.md §4).
+/// The report of a run (docs/formats.md §4).
 pub fn run_json(outcome: &RunOutcome, duration_s: f64) -> Value {
     let mut methods = Map::new();
     for c in &outcome.chains {

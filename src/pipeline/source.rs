@@ -5,7 +5,7 @@
 //!   spinning-projectile trajectory, with the unit's noise, quantization and
 //!   saturation, from a seed: the same seed gives the same stream, bit for bit.
 //! - [`SampleTable::from_record`]: the raw columns `gx..az` of a turntable record
-//!   (contracts.md §1), for replay, read with [`crate::record::RecordReader`] (every
+//!   (docs/formats.md §1), for replay, read with [`crate::record::RecordReader`] (every
 //!   refusal of the contract, with its line and column).
 //! - [`SampleTable::from_record_lenient`], [`SampleTable::parse_record`]: the same
 //!   reader with [`ReadOptions::allow_non_finite`] — NaN and ±inf pass through, every
@@ -41,7 +41,7 @@ pub enum SourceError {
         #[source]
         source: std::io::Error,
     },
-    /// The record breaks contracts.md §1 (the reader's error names line and column).
+    /// The record breaks docs/formats.md §1 (the reader's error names line and column).
     #[error("{origin}")]
     Record {
         /// The file, or `<text>` for a record given as text.
@@ -52,7 +52,7 @@ pub enum SourceError {
     },
 }
 
-/// The header line of a turntable record (contracts.md §1).
+/// The header line of a turntable record (docs/formats.md §1).
 pub use crate::record::HEADER as RECORD_HEADER;
 
 impl SampleTable {

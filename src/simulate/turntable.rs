@@ -3,7 +3,7 @@
 //! For each repeat, point and sample, the true input is the reference rate plus Earth
 //! rate in the body frame, and the reference specific force; the raw outputs come from
 //! [`TriadTruth::measure`](super::truth::TriadTruth::measure) (noise, quantization,
-//! saturation). The record's `ref_w*` excludes Earth rate (contracts.md).
+//! saturation). The record's `ref_w*` excludes Earth rate (docs/formats.md).
 //!
 //! Earth rate at latitude φ is `Ω_E (cos φ · north + sin φ · up)`. Up is the direction
 //! of the reference force; the set-up's heading is fixed by convention: north is the

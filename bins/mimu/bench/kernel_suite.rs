@@ -9,10 +9,10 @@ use mimu::kernel::{Isa, Method};
 use mimu::model::ModelError;
 use serde::Serialize;
 
-/// Samples per batch of the in-cache comparison (contracts.md §5).
+/// Samples per batch of the in-cache comparison (docs/formats.md §5).
 pub const IN_CACHE_BATCH: usize = 1024;
 /// Samples of the out-of-cache comparison: 4 Mi samples = 96 MiB of f32 input (and as
-/// much output), beyond the 64 MiB contracts.md §5 asks for and any cache here.
+/// much output), beyond the 64 MiB docs/formats.md §5 asks for and any cache here.
 pub const LARGE_BATCH: usize = 4 << 20;
 /// Batch sizes of the sweep.
 pub const SWEEP_BATCHES: [usize; 6] = [1, 8, 64, 1024, 65536, LARGE_BATCH];

@@ -1,5 +1,5 @@
 //! `mimu bench`: what compensation costs, measured in one run side by side with the
-//! baselines that mark the limits (contracts.md §5).
+//! baselines that mark the limits (docs/formats.md §5).
 //!
 //! * kernel cost per sample of each method next to a copy of the same bytes (memcpy),
 //!   in cache (batch 1024) and far beyond the caches;

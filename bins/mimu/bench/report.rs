@@ -1,4 +1,4 @@
-//! The benchmark's report: the JSON of contracts.md §5 (plus the details behind each
+//! The benchmark's report: the JSON of docs/formats.md §5 (plus the details behind each
 //! figure) and the table `mimu bench` prints.
 
 use super::kernel_suite::{KernelSuite, IN_CACHE_BATCH, LARGE_BATCH};
