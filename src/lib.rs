@@ -80,14 +80,11 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod atomic_file;
 pub mod coeffs;
 pub mod estimate;
-pub mod host;
 pub mod kernel;
 pub mod model;
 pub mod pipeline;
-pub mod plot;
 pub mod procedure;
 pub mod record;
 pub mod sensor;
@@ -96,3 +93,12 @@ pub mod toml_file;
 pub mod units;
 pub mod verify;
 pub mod wire;
+
+// Support of the `mimu` binary (atomic report files, `mimu info`'s machine facts, the
+// benchmark's charts): public so the binary can use them, not part of the API.
+#[doc(hidden)]
+pub mod atomic_file;
+#[doc(hidden)]
+pub mod host;
+#[doc(hidden)]
+pub mod plot;

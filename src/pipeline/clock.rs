@@ -25,7 +25,7 @@ pub fn now_ns() -> u64 {
 /// Sleep until `deadline_ns` (`CLOCK_MONOTONIC`), an absolute deadline so that the
 /// period does not drift with the time the loop body takes. Returns at once if the
 /// deadline has passed; returns early if a signal arrives.
-pub fn sleep_until_ns(deadline_ns: u64) {
+pub(crate) fn sleep_until_ns(deadline_ns: u64) {
     let ts = libc::timespec {
         tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
         tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
@@ -48,7 +48,7 @@ pub fn sleep_until_ns(deadline_ns: u64) {
 /// a timer costs microseconds (a trap to the hypervisor), and after the send it would
 /// delay the monitor that shares the core.
 #[derive(Debug)]
-pub struct DeadlineTimer {
+pub(crate) struct DeadlineTimer {
     fd: libc::c_int,
 }
 
@@ -110,7 +110,7 @@ impl Drop for DeadlineTimer {
 
 /// Busy-wait until `deadline_ns` (`CLOCK_MONOTONIC`): for periods too short to sleep.
 #[inline]
-pub fn spin_until_ns(deadline_ns: u64) {
+pub(crate) fn spin_until_ns(deadline_ns: u64) {
     while now_ns() < deadline_ns {
         std::hint::spin_loop();
     }
@@ -118,7 +118,7 @@ pub fn spin_until_ns(deadline_ns: u64) {
 
 /// Wait until `deadline_ns` calling `sched_yield`: the core goes to any other runnable
 /// task at once, and no timer is armed.
-pub fn yield_until_ns(deadline_ns: u64) {
+pub(crate) fn yield_until_ns(deadline_ns: u64) {
     while now_ns() < deadline_ns {
         yield_now();
     }
@@ -126,14 +126,14 @@ pub fn yield_until_ns(deadline_ns: u64) {
 
 /// `sched_yield(2)`.
 #[inline]
-pub fn yield_now() {
+pub(crate) fn yield_now() {
     // SAFETY: sched_yield has no arguments and no memory effects.
     unsafe { libc::sched_yield() };
 }
 
 /// Ask the kernel for 1 ns timer slack on this thread (the default 50 µs would make
 /// every paced wake-up late by up to that much).
-pub fn tighten_timer_slack() {
+pub(crate) fn tighten_timer_slack() {
     // SAFETY: PR_SET_TIMERSLACK takes an unsigned long and touches only this thread.
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
 }
@@ -152,7 +152,7 @@ pub fn set_nice(nice: i32) -> i32 {
 
 /// Set the calling thread's nice value only (Linux: `setpriority` on the thread id);
 /// returns the value in effect afterwards.
-pub fn set_thread_nice(nice: i32) -> i32 {
+pub(crate) fn set_thread_nice(nice: i32) -> i32 {
     // SAFETY: gettid, setpriority and getpriority on this thread; errors are tolerated.
     unsafe {
         let tid = libc::gettid() as libc::id_t;
@@ -202,7 +202,7 @@ pub fn core_count() -> usize {
 /// An interval timer: TSC ticks on x86-64 (calibrated against `CLOCK_MONOTONIC` at
 /// construction), `CLOCK_MONOTONIC` elsewhere.
 #[derive(Debug, Clone, Copy)]
-pub struct IntervalTimer {
+pub(crate) struct IntervalTimer {
     ns_per_tick: f64,
     overhead_ns: u32,
     source: &'static str,
@@ -259,6 +259,7 @@ impl IntervalTimer {
     }
 
     /// Nanoseconds per tick.
+    #[cfg(test)]
     pub fn ns_per_tick(&self) -> f64 {
         self.ns_per_tick
     }

@@ -41,7 +41,7 @@ pub const MAX_VALUE: u64 = 60_000_000_000;
 
 /// One histogram per tag.
 #[derive(Debug, Clone)]
-pub struct HistSet {
+pub(crate) struct HistSet {
     /// Indexed by [`E2E`], [`TO_COMPENSATOR`], … .
     pub h: [Histogram<u64>; 5],
 }
@@ -74,6 +74,7 @@ impl HistSet {
     }
 
     /// Whether nothing was recorded.
+    #[cfg(test)]
     pub fn is_empty(&self) -> bool {
         self.h.iter().all(|h| h.is_empty())
     }
@@ -163,7 +164,7 @@ pub const WRITER_NICE: i32 = 10;
 /// Writes interval histograms from a helper thread, so that serialising and file I/O
 /// stay off the hot path. Histogram sets circulate between the two threads: the hot
 /// path swaps its filled set for an empty one only if one is ready, never allocating.
-pub struct IntervalLogger {
+pub(crate) struct IntervalLogger {
     to_writer: Option<Sender<Interval>>,
     spares: Receiver<HistSet>,
     handle: Option<std::thread::JoinHandle<Result<(), HistLogError>>>,
@@ -289,7 +290,7 @@ fn write_loop(
 }
 
 /// Read an interval log back: the sum of its intervals per tag.
-pub fn read_interval_log(path: &Path) -> Result<BTreeMap<String, Histogram<u64>>, HistLogError> {
+pub(crate) fn read_interval_log(path: &Path) -> Result<BTreeMap<String, Histogram<u64>>, HistLogError> {
     let bytes = std::fs::read(path).map_err(|source| HistLogError::Io {
         path: path.to_path_buf(),
         source,

@@ -104,7 +104,7 @@ pub fn read(pid: u32) -> Option<MemoryReading> {
 }
 
 /// The three fields of a `/proc/PID/status` text (`None` without `VmRSS`).
-pub fn parse_status(status: &str) -> Option<MemoryReading> {
+pub(crate) fn parse_status(status: &str) -> Option<MemoryReading> {
     let field = |name: &str| -> Option<u64> {
         status
             .lines()
@@ -164,7 +164,7 @@ impl MemoryTrace {
 }
 
 /// The warm-up of a chain streaming for `stream_s`: a quarter of it, at most 10 s.
-pub fn warm_up_s(stream_s: f64) -> f64 {
+pub(crate) fn warm_up_s(stream_s: f64) -> f64 {
     (stream_s / 4.0).min(10.0)
 }
 

@@ -109,7 +109,7 @@ impl FromStr for Pacing {
 /// integer multiplies and adds (a float-to-integer conversion per sample cost as much
 /// as copying the sample).
 #[derive(Debug, Clone, Copy)]
-pub struct SampleClock {
+pub(crate) struct SampleClock {
     start_ns: u64,
     /// Period, ns × 2³².
     period_fp: u64,
@@ -162,7 +162,7 @@ pub const CATCH_UP_PAUSE_NS: u64 = 100_000;
 /// for [`CATCH_UP_PAUSE_NS`]: still many times the nominal message rate, so the
 /// backlog clears, and every message is delivered.
 #[derive(Debug, Default)]
-pub struct CatchUp {
+pub(crate) struct CatchUp {
     streak: u32,
 }
 

@@ -89,7 +89,7 @@ pub struct Services {
 
 /// The iceoryx2 configuration of an instance: the default one with the instance's file
 /// prefix, so instances (and parallel tests) never share a file.
-pub fn config(instance: &str) -> Result<Config, IpcError> {
+pub(crate) fn config(instance: &str) -> Result<Config, IpcError> {
     let mut config = Config::default();
     config.global.prefix = FileName::new(wire::file_prefix(instance).as_bytes())
         .map_err(|e| IpcError::new("instance file prefix", e))?;
@@ -98,7 +98,7 @@ pub fn config(instance: &str) -> Result<Config, IpcError> {
 
 /// Bytes of shared memory one publisher's data segment takes (iceoryx2 preallocates
 /// `subscribers × (queue + borrowed) + loaned` samples).
-pub fn segment_bytes(payload: usize) -> u64 {
+pub(crate) fn segment_bytes(payload: usize) -> u64 {
     ((MAX_SUBSCRIBERS * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2) * payload) as u64
 }
 
@@ -386,7 +386,7 @@ impl Drop for LastOut {
 }
 
 /// Directories where iceoryx2 keeps an instance's files.
-pub fn file_dirs() -> [PathBuf; 2] {
+pub(crate) fn file_dirs() -> [PathBuf; 2] {
     [PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")]
 }
 
