@@ -28,6 +28,9 @@ pub enum CoeffsSource {
 /// Why the coefficients could not be had.
 #[derive(Debug, Error)]
 pub enum CoeffsSourceError {
+    /// The file could not be read (the message names it).
+    #[error(transparent)]
+    Read(CoeffsError),
     /// The file was refused.
     #[error("coefficients {path}")]
     File {
@@ -51,12 +54,13 @@ impl CoeffsSource {
     /// Read or compute the coefficients.
     pub fn load(&self) -> Result<Coefficients, CoeffsSourceError> {
         match self {
-            CoeffsSource::File(path) => {
-                Coefficients::read(path).map_err(|source| CoeffsSourceError::File {
+            CoeffsSource::File(path) => Coefficients::read(path).map_err(|source| match source {
+                CoeffsError::Read { .. } => CoeffsSourceError::Read(source),
+                _ => CoeffsSourceError::File {
                     path: path.clone(),
                     source,
-                })
-            }
+                },
+            }),
             CoeffsSource::SimulatedDefault => calibrate_simulated(
                 &ImuTruth::default_unit(),
                 &Procedure::paper(),
