@@ -290,7 +290,9 @@ fn write_loop(
 }
 
 /// Read an interval log back: the sum of its intervals per tag.
-pub(crate) fn read_interval_log(path: &Path) -> Result<BTreeMap<String, Histogram<u64>>, HistLogError> {
+pub(crate) fn read_interval_log(
+    path: &Path,
+) -> Result<BTreeMap<String, Histogram<u64>>, HistLogError> {
     let bytes = std::fs::read(path).map_err(|source| HistLogError::Io {
         path: path.to_path_buf(),
         source,

@@ -152,30 +152,9 @@ impl Services {
         node.try_cleanup_dead_nodes();
         let raw_name = service_name(&wire::raw_service_name(instance))?;
         let corrected_name = service_name(&wire::corrected_service_name(instance))?;
-        let raw = node
-            .service_builder(&raw_name)
-            .publish_subscribe::<RawBatch>()
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .subscriber_max_borrowed_samples(MAX_BORROWED)
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .max_publishers(MAX_PUBLISHERS)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| IpcError::new("open raw service", e))?;
-        let corrected = node
-            .service_builder(&corrected_name)
-            .publish_subscribe::<CorrectedBatch>()
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .subscriber_max_borrowed_samples(MAX_BORROWED)
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .max_publishers(MAX_PUBLISHERS)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| IpcError::new("open corrected service", e))?;
+        let raw = batch_service::<RawBatch>(&node, &raw_name, "open raw service")?;
+        let corrected =
+            batch_service::<CorrectedBatch>(&node, &corrected_name, "open corrected service")?;
         let raw_event = event_service(&node, &raw_name)?;
         let corrected_event = event_service(&node, &corrected_name)?;
         Ok(Self {
@@ -216,40 +195,22 @@ impl Services {
     /// A raw publisher that discards a message for a subscriber whose queue is full
     /// (the publisher never blocks on a slow subscriber; it counts the drop).
     pub fn raw_publisher(&self) -> Result<RawPublisher, IpcError> {
-        self.raw
-            .publisher_builder()
-            .max_loaned_samples(2)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| IpcError::new("create raw publisher", e))
+        publisher(&self.raw, "create raw publisher")
     }
 
     /// A corrected publisher, discarding like [`Services::raw_publisher`].
     pub fn corrected_publisher(&self) -> Result<CorrectedPublisher, IpcError> {
-        self.corrected
-            .publisher_builder()
-            .max_loaned_samples(2)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| IpcError::new("create corrected publisher", e))
+        publisher(&self.corrected, "create corrected publisher")
     }
 
     /// A raw subscriber with the full queue.
     pub fn raw_subscriber(&self) -> Result<RawSubscriber, IpcError> {
-        self.raw
-            .subscriber_builder()
-            .buffer_size(SUBSCRIBER_BUFFER)
-            .create()
-            .map_err(|e| IpcError::new("create raw subscriber", e))
+        subscriber(&self.raw, "create raw subscriber")
     }
 
     /// A corrected subscriber with the full queue.
     pub fn corrected_subscriber(&self) -> Result<CorrectedSubscriber, IpcError> {
-        self.corrected
-            .subscriber_builder()
-            .buffer_size(SUBSCRIBER_BUFFER)
-            .create()
-            .map_err(|e| IpcError::new("create corrected subscriber", e))
+        subscriber(&self.corrected, "create corrected subscriber")
     }
 
     /// A notifier on the raw event service.
@@ -283,6 +244,49 @@ impl Services {
             .create()
             .map_err(|e| IpcError::new("create corrected listener", e))
     }
+}
+
+/// A batch service with the pipeline's settings (the same in every role, so
+/// `open_or_create` never sees a mismatch).
+fn batch_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+    what: &'static str,
+) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+        .subscriber_max_borrowed_samples(MAX_BORROWED)
+        .enable_safe_overflow(false)
+        .history_size(0)
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| IpcError::new(what, e))
+}
+
+fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+    what: &'static str,
+) -> Result<Publisher<Ipc, T, ()>, IpcError> {
+    service
+        .publisher_builder()
+        .max_loaned_samples(2)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(|e| IpcError::new(what, e))
+}
+
+fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+    what: &'static str,
+) -> Result<Subscriber<Ipc, T, ()>, IpcError> {
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new(what, e))
 }
 
 fn service_name(name: &str) -> Result<ServiceName, IpcError> {
