@@ -31,7 +31,7 @@ pub struct PublisherSummary {
     pub rate_hz: f64,
     /// Samples per message.
     pub batch: usize,
-    /// `sleep`, `spin` or `unpaced`.
+    /// The resolved pacing (`sleep`, `spin`, `yield`, `burst`) or `unpaced`.
     pub pacing: String,
     /// Core the publisher was pinned to.
     pub core: Option<usize>,
@@ -106,7 +106,7 @@ pub struct CompensatorSummary {
     pub send_failures: u64,
     /// Samples with a status bit set.
     pub flagged_samples: u64,
-    /// `spin` or `event`.
+    /// `spin`, `event` or `yield`.
     pub wait: String,
     /// Core it was pinned to.
     pub core: Option<usize>,
@@ -186,7 +186,7 @@ pub struct MonitorSummary {
     pub timer_overhead_ns: u32,
     /// The interval log written.
     pub hlog: Option<PathBuf>,
-    /// `spin` or `event`.
+    /// `spin`, `event` or `yield`.
     pub wait: String,
     /// Core it was pinned to.
     pub core: Option<usize>,
