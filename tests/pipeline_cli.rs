@@ -1,10 +1,24 @@
 //! The pipeline's command line: `mimu run` writes the report of contracts.md §4 with
-//! consistent counts, Ctrl-C stops every process with a final report, and bad input
-//! is refused with a message, never a panic.
+//! consistent counts, Ctrl-C stops every process with a final report, bad input is
+//! refused with the documented exit code and a message (never a panic, never after
+//! opening a service), the roles say what they wait for and what went wrong (a second
+//! compensator, different coefficients, lost samples), and a role runs from its JSON
+//! job.
+//!
+//! Roles started here never spin (`--wait event`, sleeping publishers, `--no-pin`):
+//! the machine may have two cores.
 
 mod pipeline_common;
 
-use pipeline_common::{exe, instance, Kid};
+use mimu::pipeline::coeffs_source::CoeffsSource;
+use mimu::pipeline::publisher::{PublisherConfig, Source};
+use mimu::pipeline::service::Services;
+use mimu::pipeline::summary::{self, MonitorSummary, PublisherSummary};
+use mimu::pipeline::{Pacing, RoleJob};
+use pipeline_common::{
+    check_refusals, exe, instance, refusal, strs, wait_until, Cleanup, Kid, ERROR, LOSS, USAGE,
+};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -111,60 +125,42 @@ fn ctrl_c_stops_every_process_and_still_prints_the_final_report() {
     }
 }
 
-fn refused(args: &[&str], needle: &str) {
-    let out = Command::new(exe()).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} was accepted");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    assert!(
-        err.contains(needle),
-        "{args:?}: expected `{needle}` in: {err}"
-    );
+/// A publisher job as `mimu run` hands it to its child: the library's own
+/// serialisation of [`RoleJob`].
+fn publisher_job(inst: &str, samples: u64, summary: Option<&Path>) -> serde_json::Value {
+    let job = RoleJob {
+        config: PublisherConfig {
+            source: Source::Simulated { seed: 3 },
+            rate_hz: 2000.0,
+            batch: 4,
+            samples: Some(samples),
+            duration: None,
+            wait_subscribers: 0,
+            wait_timeout: None,
+            core: None,
+            pacing: Pacing::Auto,
+            nice: None,
+            ..PublisherConfig::new(inst)
+        },
+        summary: summary.map(Path::to_path_buf),
+        quiet: true,
+        allow_loss: false,
+    };
+    serde_json::from_str(&serde_json::to_string(&job).unwrap()).unwrap()
 }
 
 #[test]
-fn bad_command_lines_are_refused_with_a_clear_message() {
-    refused(
-        &["publish", "--batch", "0", "--no-pin"],
-        "batch must be 1 ..= 1024",
-    );
-    refused(&["publish", "--batch", "2000", "--no-pin"], "batch must be");
-    refused(&["publish", "--rate-hz=-5", "--no-pin"], "rate");
-    refused(
-        &["publish", "--instance", "a/b", "--no-pin"],
-        "instance name",
-    );
-    refused(&["publish", "--core", "999"], "core 999 does not exist");
-    refused(
-        &["compensate", "--method", "inverse"],
-        "unknown method `inverse`",
-    );
-    refused(&["monitor", "--wait", "sleep"], "unknown wait mode");
-    refused(&["run", "--duration", "1"], "too short");
-    refused(
-        &["run", "--methods", "direct,fast"],
-        "unknown method `fast`",
-    );
-    refused(
-        &["compensate", "--coeffs", "/nonexistent/c.toml"],
-        "/nonexistent/c.toml",
-    );
+fn bad_command_lines_are_refused_with_the_documented_code_and_a_clear_message() {
     let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("bad.csv");
-    std::fs::write(&bad, "point,kind\n").unwrap();
-    refused(
-        &[
-            "publish",
-            "--replay",
-            bad.to_str().unwrap(),
-            "--no-pin",
-            "--wait-subscribers",
-            "0",
-        ],
-        "line 1",
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let (bad, nan, typo, job) = (
+        path("bad.csv"),
+        path("nan.csv"),
+        path("typo.json"),
+        path("job.json"),
     );
+    std::fs::write(&bad, "point,kind\n").unwrap();
     // The contract refuses non-finite raw values unless asked to inject them.
-    let nan = dir.path().join("nan.csv");
     std::fs::write(
         &nan,
         format!(
@@ -173,15 +169,146 @@ fn bad_command_lines_are_refused_with_a_clear_message() {
         ),
     )
     .unwrap();
-    refused(
-        &[
+    let mut v = publisher_job("typo", 10, None);
+    v["config"]["rate"] = 5.into();
+    std::fs::write(&typo, v.to_string()).unwrap();
+    std::fs::write(&job, publisher_job("job", 10, None).to_string()).unwrap();
+    let replay = |file: &str| {
+        [
             "publish",
             "--replay",
-            nan.to_str().unwrap(),
+            file,
             "--no-pin",
             "--wait-subscribers",
             "0",
-        ],
-        "line 2",
-    );
+        ]
+        .map(String::from)
+    };
+    check_refusals(&[
+        // Negative numbers reach the value parser instead of reading as a flag.
+        refusal(
+            &["publish", "--rate-hz", "-5"],
+            USAGE,
+            "rate must be 0 (as fast as possible) or ≥ 1 Hz, got -5",
+        ),
+        refusal(&["publish", "--rate-hz=-5", "--no-pin"], USAGE, "≥ 1 Hz"),
+        refusal(&["run", "--rate-hz", "0.5"], USAGE, "≥ 1 Hz, got 0.5"),
+        refusal(
+            &["publish", "--batch", "0", "--no-pin"],
+            USAGE,
+            "1 ..= 1024, got 0",
+        ),
+        // Refused before "waiting for 2 subscriber(s)" (the checker refuses any wait).
+        refusal(
+            &["publish", "--batch", "100000"],
+            USAGE,
+            "1 ..= 1024, got 100000",
+        ),
+        // … and before a `mimu-run-*` directory appears in TMPDIR.
+        refusal(
+            &["run", "--batch", "100000"],
+            USAGE,
+            "1 ..= 1024, got 100000",
+        ),
+        refusal(&["run", "--duration", "-3"], USAGE, "≥ 0, got -3"),
+        refusal(&["publish", "--samples", "-1"], USAGE, "≥ 0, got -1"),
+        refusal(
+            &["publish", "--core", "999"],
+            USAGE,
+            "core 999 does not exist",
+        ),
+        refusal(
+            &["run", "--compensator-core", "999"],
+            USAGE,
+            "core 999 does not exist",
+        ),
+        refusal(
+            &["publish", "--core", "0", "--no-pin"],
+            USAGE,
+            "cannot be used with",
+        ),
+        refusal(
+            &["compensate", "--method", "inverse"],
+            USAGE,
+            "unknown method `inverse`",
+        ),
+        refusal(
+            &["run", "--methods", "direct,fast"],
+            USAGE,
+            "unknown method `fast`",
+        ),
+        refusal(
+            &["monitor", "--wait", "sleep"],
+            USAGE,
+            "unknown wait mode `sleep`",
+        ),
+        refusal(
+            &["run", "--monitor-wait", "bogus"],
+            USAGE,
+            "unknown wait mode `bogus`",
+        ),
+        refusal(&["publish", "--pacing", "fast"], USAGE, "fast"),
+        refusal(&["publish", "--allow-non-finite"], USAGE, "--replay"),
+        refusal(
+            &["publish", "--sample-rate", "5"],
+            USAGE,
+            "unexpected argument",
+        ),
+        refusal(&["run", "--duration", "1"], ERROR, "too short"),
+        refusal(
+            &["publish", "--instance", "a/b", "--no-pin"],
+            ERROR,
+            "instance name",
+        ),
+        // The OS cause once, not once per layer of the error chain.
+        refusal(
+            &["compensate", "--coeffs", "/nonexistent/c.toml", "--no-pin"],
+            ERROR,
+            "No such file or directory",
+        )
+        .once(),
+        refusal(
+            &["monitor", "--coeffs", "/nonexistent/c.toml", "--no-pin"],
+            ERROR,
+            "No such file or directory",
+        )
+        .once(),
+        refusal(
+            &["run", "--coeffs", "/nonexistent/c.toml"],
+            ERROR,
+            "No such file or directory",
+        )
+        .once(),
+        refusal(
+            &["compensate", "--coeffs", "/nonexistent/c.toml", "--no-pin"],
+            ERROR,
+            "/nonexistent/c.toml",
+        ),
+        refusal(&strs(&replay(&bad)), ERROR, "line 1"),
+        refusal(&strs(&replay(&nan)), ERROR, "line 2"),
+        refusal(
+            &["publish", "--config", &typo],
+            ERROR,
+            "unknown field `rate`",
+        ),
+        refusal(
+            &["publish", "--config", "/nonexistent/job.json"],
+            ERROR,
+            "No such file or directory",
+        )
+        .once(),
+        // A job is the whole configuration: no flag goes with it.
+        refusal(
+            &["publish", "--config", &job, "--rate-hz", "5"],
+            USAGE,
+            "'--config <CONFIG>' cannot be used with",
+        ),
+        refusal(
+            &["monitor", "--config", &job, "--quiet"],
+            USAGE,
+            "cannot be used with",
+        ),
+        // A publisher's job is not a monitor's.
+        refusal(&["monitor", "--config", &job], ERROR, "unknown field"),
+    ]);
 }

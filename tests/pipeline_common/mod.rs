@@ -29,25 +29,28 @@ pub struct Kid {
     pub name: String,
     pub child: Child,
     pub stderr: PathBuf,
+    pub stdout: PathBuf,
     pub status: Option<ExitStatus>,
 }
 
 impl Kid {
-    /// Start `mimu <args>` with stderr to a file in `dir`.
+    /// Start `mimu <args>` with stdout and stderr to files in `dir`.
     pub fn spawn(dir: &Path, name: &str, args: &[&str]) -> Kid {
         let stderr = dir.join(format!("{name}.stderr"));
-        let file = std::fs::File::create(&stderr).unwrap();
+        let stdout = dir.join(format!("{name}.stdout"));
         let child = Command::new(exe())
             .args(args)
+            .env_remove("RUST_LOG")
             .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(file)
+            .stdout(std::fs::File::create(&stdout).unwrap())
+            .stderr(std::fs::File::create(&stderr).unwrap())
             .spawn()
             .unwrap();
         Kid {
             name: name.to_string(),
             child,
             stderr,
+            stdout,
             status: None,
         }
     }
@@ -134,4 +137,122 @@ impl Drop for Cleanup {
         let _ = mimu::pipeline::service::cleanup_dead_nodes(&self.0);
         let _ = mimu::pipeline::service::remove_instance_domain(&self.0);
     }
+}
+
+/// Exit codes documented in `mimu --help`.
+pub const ERROR: i32 = 1;
+/// clap's usage error: unknown flag, out-of-range value.
+pub const USAGE: i32 = 2;
+/// The stream ran with faults (lost, out-of-order or mismatched samples).
+pub const LOSS: i32 = 3;
+
+/// One refused command line: the arguments, the exit code and a fragment of stderr.
+pub struct Refusal {
+    pub args: Vec<String>,
+    pub code: i32,
+    pub fragment: String,
+    /// The fragment must appear exactly once (a cause printed once, not twice).
+    pub once: bool,
+}
+
+/// A row: `mimu <args>` exits with `code` and says `fragment` on stderr.
+pub fn refusal(args: &[&str], code: i32, fragment: &str) -> Refusal {
+    Refusal {
+        args: args.iter().map(|s| s.to_string()).collect(),
+        code,
+        fragment: fragment.to_string(),
+        once: false,
+    }
+}
+
+impl Refusal {
+    /// The fragment must appear exactly once.
+    pub fn once(self) -> Self {
+        Self { once: true, ..self }
+    }
+}
+
+/// Run each row in a fresh, empty directory that is also its TMPDIR, and collect every
+/// failing row: a wrong exit code, the fragment missing (or repeated), a panic, a
+/// "waiting for" line (a refusal comes before any service is opened), or anything
+/// left in the directory (such as a `mimu-run-*` directory).
+pub fn check_refusals(rows: &[Refusal]) {
+    let mut failures = Vec::new();
+    for row in rows {
+        let dir = tempfile::tempdir().unwrap();
+        let o = Command::new(exe())
+            .args(&row.args)
+            .current_dir(dir.path())
+            .env("TMPDIR", dir.path())
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        let count = err.matches(row.fragment.as_str()).count();
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
+        let mut wrong = Vec::new();
+        if o.status.code() != Some(row.code) {
+            wrong.push(format!("exit {:?}, want {}", o.status.code(), row.code));
+        }
+        if count == 0 || (row.once && count > 1) {
+            wrong.push(format!("`{}` found {count} time(s)", row.fragment));
+        }
+        if err.contains("panicked") {
+            wrong.push("panicked".into());
+        }
+        if err.contains("waiting for") {
+            wrong.push("waited before refusing".into());
+        }
+        if !left.is_empty() {
+            wrong.push(format!("left {left:?} behind"));
+        }
+        if !wrong.is_empty() {
+            failures.push(format!(
+                "mimu {:?}: {}\n--- stderr\n{err}",
+                row.args,
+                wrong.join("; ")
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+/// Poll `f` every 10 ms until it is true; panics after `limit` (a watchdog against
+/// hangs, not a speed check), naming `what` it waited for.
+pub fn wait_until(limit: Duration, what: &str, mut f: impl FnMut() -> bool) {
+    let deadline = Instant::now() + limit;
+    while !f() {
+        assert!(
+            Instant::now() < deadline,
+            "never: {what} (watchdog {limit:?})"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+impl Kid {
+    /// What the child wrote to stderr so far.
+    pub fn stderr_text(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+
+    /// What the child wrote to stdout so far.
+    pub fn stdout_text(&self) -> String {
+        std::fs::read_to_string(&self.stdout).unwrap_or_default()
+    }
+
+    /// Whether the child has not exited yet.
+    pub fn running(&mut self) -> bool {
+        self.status.is_none() && self.child.try_wait().unwrap().is_none()
+    }
+}
+
+/// The `mimu` arguments as `&str`s.
+pub fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
 }
