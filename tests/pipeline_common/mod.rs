@@ -256,3 +256,26 @@ impl Kid {
 pub fn strs(args: &[String]) -> Vec<&str> {
     args.iter().map(String::as_str).collect()
 }
+
+/// Hold this while a test runs role processes: the tests of one binary run on
+/// parallel threads, and two chains at once on a loaded 2-core machine lose samples.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// `mimu <role> --instance <instance> --no-pin [--wait event] <extra>`: the roles of
+/// these tests never pin and never spin.
+pub fn role_args(role: &str, instance: &str, extra: &[&str]) -> Vec<String> {
+    let mut a = vec![role, "--instance", instance, "--no-pin"];
+    if role != "publish" {
+        a.extend(["--wait", "event"]);
+    }
+    a.extend(extra);
+    a.into_iter().map(String::from).collect()
+}
+
+/// Start a role (see [`role_args`]).
+pub fn spawn_role(dir: &Path, name: &str, role: &str, instance: &str, extra: &[&str]) -> Kid {
+    Kid::spawn(dir, name, &strs(&role_args(role, instance, extra)))
+}
