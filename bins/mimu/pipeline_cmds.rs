@@ -11,7 +11,7 @@ use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, PublisherConfig, Source, DEFAULT_NICE};
-use mimu::pipeline::run::{run_methods, Cores, RunConfig};
+use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
 use serde::de::DeserializeOwned;
@@ -465,6 +465,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         verify_every: a.verify_every,
         out_dir: out_dir.clone(),
     };
+    validate_run(&cfg)?;
     tracing::info!(
         "mimu run: {} method(s), {} Hz, batch {}, {:.1} s in all; files in {}",
         cfg.methods.len(),

@@ -217,13 +217,18 @@ pub struct RunOutcome {
     pub wall_s: f64,
 }
 
-/// Run every method's chain within `cfg.duration`.
-pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
+/// Streaming time of each chain of a run, s.
+fn stream_s(cfg: &RunConfig) -> f64 {
+    cfg.duration.as_secs_f64() / cfg.methods.len().max(1) as f64 - CHAIN_OVERHEAD_S
+}
+
+/// Check a run's settings (every chain's included) without touching files or
+/// shared memory.
+pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     if cfg.methods.is_empty() {
         return Err(RunError::Config("no method to run".into()));
     }
-    let per_chain = cfg.duration.as_secs_f64() / cfg.methods.len() as f64 - CHAIN_OVERHEAD_S;
-    if per_chain < 0.2 {
+    if stream_s(cfg) < 0.2 {
         return Err(RunError::Config(format!(
             "--duration {:.1} s is too short for {} methods (at least {:.1} s)",
             cfg.duration.as_secs_f64(),
@@ -231,30 +236,39 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
             (0.2 + CHAIN_OVERHEAD_S) * cfg.methods.len() as f64
         )));
     }
-    let coeffs_path = cfg.out_dir.join("coefficients.toml");
-    let chain_of = |method: Method| {
-        let mut chain = ChainConfig::new(
-            &cfg.exe,
-            &format!("{}-{}", cfg.instance, method.as_str()),
-            method,
-            &coeffs_path,
-            &cfg.out_dir,
-        );
-        chain.rate_hz = cfg.rate_hz;
-        chain.batch = cfg.batch;
-        chain.duration = Some(Duration::from_secs_f64(per_chain));
-        chain.seed = cfg.seed;
-        chain.cores = cfg.cores;
-        chain.compensator_wait = cfg.compensator_wait;
-        chain.monitor_wait = cfg.monitor_wait;
-        chain.pacing = cfg.pacing;
-        chain.verify_every = cfg.verify_every;
-        chain
-    };
-    // Every setting is checked before a file is written or a child started.
-    for &method in &cfg.methods {
-        validate_chain(&chain_of(method))?;
-    }
+    cfg.methods
+        .iter()
+        .try_for_each(|&method| validate_chain(&method_chain(cfg, method)))
+}
+
+/// The chain of one method of a run.
+fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
+    let mut chain = ChainConfig::new(
+        &cfg.exe,
+        &format!("{}-{}", cfg.instance, method.as_str()),
+        method,
+        &cfg.out_dir.join(COEFFS_FILE),
+        &cfg.out_dir,
+    );
+    chain.rate_hz = cfg.rate_hz;
+    chain.batch = cfg.batch;
+    chain.duration = Some(Duration::from_secs_f64(stream_s(cfg)));
+    chain.seed = cfg.seed;
+    chain.cores = cfg.cores;
+    chain.compensator_wait = cfg.compensator_wait;
+    chain.monitor_wait = cfg.monitor_wait;
+    chain.pacing = cfg.pacing;
+    chain.verify_every = cfg.verify_every;
+    chain
+}
+
+/// The coefficient file a run writes for its children, in its `out_dir`.
+const COEFFS_FILE: &str = "coefficients.toml";
+
+/// Run every method's chain within `cfg.duration`.
+pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
+    validate_run(cfg)?;
+    let coeffs_path = cfg.out_dir.join(COEFFS_FILE);
     std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
         path: cfg.out_dir.clone(),
         source,
@@ -266,11 +280,11 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         if signals::stop_requested() {
             break;
         }
-        chains.push(run_chain(&chain_of(method))?);
+        chains.push(run_chain(&method_chain(cfg, method))?);
     }
     Ok(RunOutcome {
         chains,
-        stream_s: per_chain,
+        stream_s: stream_s(cfg),
         coeffs_origin: cfg.coeffs_origin.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })
