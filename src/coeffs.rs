@@ -106,6 +106,32 @@ struct SensorTable {
 }
 
 impl Coefficients {
+    /// An identifier of the coefficient values (64-bit FNV-1a over the bits of every
+    /// `k`, `bias`, `s` and `c`, in file order): the same values give the same id
+    /// whatever the file's formatting, uncertainties or comments. Never 0 (0 on the
+    /// wire means "no coefficients", a relay).
+    pub fn id(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |x: f64| {
+            for b in x.to_bits().to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        for d in [&self.direct.gyro, &self.direct.accel] {
+            d.k.transpose()
+                .iter()
+                .chain(d.bias.iter())
+                .for_each(|&x| eat(x));
+        }
+        for t in [&self.traditional.gyro, &self.traditional.accel] {
+            t.s.transpose()
+                .iter()
+                .chain(t.c.iter())
+                .for_each(|&x| eat(x));
+        }
+        h.max(1)
+    }
+
     /// Coefficients whose traditional part is derived from the direct part (for exact,
     /// simulated units).
     pub fn from_direct(direct: Imu<DirectModel>) -> Result<Self, ModelError> {

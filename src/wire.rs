@@ -8,7 +8,7 @@
 //! | service | payload | type name | sent by |
 //! |---|---|---|---|
 //! | `mimu/<instance>/raw` | [`RawBatch`] | `mimu::RawBatch/1` | `mimu publish` |
-//! | `mimu/<instance>/corrected` | [`CorrectedBatch`] | `mimu::CorrectedBatch/1` | `mimu compensate` |
+//! | `mimu/<instance>/corrected` | [`CorrectedBatch`] | `mimu::CorrectedBatch/2` | `mimu compensate` |
 //!
 //! Every message is a batch of up to [`BATCH_CAPACITY`] samples in structure-of-arrays
 //! form: one array per axis, element `i` of every array belongs to sample `i`, only the
@@ -23,6 +23,11 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Samples a batch can hold. Fixed, so the payload has one layout for every client.
 pub const BATCH_CAPACITY: usize = 1024;
+
+/// Corrected-header flag: the values are the raw sensor outputs copied unchanged
+/// (`--method relay`, the benchmark's baseline), in the sensor's own units — not rad/s
+/// and m/s² as the field names say. A client must not take them for SI values.
+pub const FLAG_RAW_UNITS: u32 = 1 << 1;
 
 /// Header flag: the last message of a stream. `count` is 0 and `first_seq` is the
 /// number of samples the stream published (the sequence number the next sample would
@@ -53,10 +58,10 @@ pub struct RawHeader {
     pub reserved: [u64; 3],
 }
 
-/// Header of a corrected batch (64 bytes).
+/// Header of a corrected batch (128 bytes; version 2 added `coeffs_id`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("mimu::CorrectedHeader/1")]
+#[type_name("mimu::CorrectedHeader/2")]
 pub struct CorrectedHeader {
     /// Sequence number of the first sample, copied from the raw batch. Offset 0.
     pub first_seq: u64,
@@ -64,7 +69,8 @@ pub struct CorrectedHeader {
     pub raw_publish_ns: u64,
     /// Valid samples, copied from the raw batch. Offset 16.
     pub count: u32,
-    /// Bit set of `FLAG_*`, copied from the raw batch. Offset 20.
+    /// Bit set of `FLAG_*`: the raw batch's, plus [`FLAG_RAW_UNITS`] from a relay.
+    /// Offset 20.
     pub flags: u32,
     /// When the compensator received the raw batch, `CLOCK_MONOTONIC` ns. Offset 24.
     pub receive_ns: u64,
@@ -82,6 +88,12 @@ pub struct CorrectedHeader {
     pub timer_overhead_ns: u32,
     /// `stream_id` of the raw batch. Offset 56.
     pub stream_id: u64,
+    /// Identifier of the coefficients that produced this batch
+    /// (`mimu::coeffs::Coefficients::id`, a hash of their values); it changes when the
+    /// compensator reloads its coefficient file. 0 from a relay. Offset 64.
+    pub coeffs_id: u64,
+    /// Zero. Offset 72, 56 bytes, so the arrays start on a cache line.
+    pub reserved: [u64; 7],
 }
 
 /// A batch of raw samples, sensor units (this MIMU: nominal °/s and nominal g, i.e. what
@@ -109,19 +121,19 @@ pub struct RawBatch {
 }
 
 /// A batch of corrected samples: body-frame angular rate in rad/s and specific force
-/// in m/s² (ROS REP 145 units). 33 856 bytes, 64-byte aligned.
+/// in m/s² (ROS REP 145 units). 33 920 bytes, 64-byte aligned.
 ///
 /// | offset | field | type |
 /// |---|---|---|
-/// | 0 | `header` | [`CorrectedHeader`], 64 bytes |
-/// | 64 | `sample_ns` | `u64[1024]` |
-/// | 8256 | `gyro_rad_s` | `f32[3][1024]` (x, y, z) |
-/// | 20544 | `accel_m_s2` | `f32[3][1024]` (x, y, z) |
-/// | 32832 | `status` | `u8[1024]` |
+/// | 0 | `header` | [`CorrectedHeader`], 128 bytes |
+/// | 128 | `sample_ns` | `u64[1024]` |
+/// | 8320 | `gyro_rad_s` | `f32[3][1024]` (x, y, z) |
+/// | 20608 | `accel_m_s2` | `f32[3][1024]` (x, y, z) |
+/// | 32896 | `status` | `u8[1024]` |
 #[derive(Debug, Clone, ZeroCopySend)]
 #[repr(C)]
 #[repr(align(64))]
-#[type_name("mimu::CorrectedBatch/1")]
+#[type_name("mimu::CorrectedBatch/2")]
 pub struct CorrectedBatch {
     /// Sequence, count, the raw and compensator timestamps, compute time, method.
     pub header: CorrectedHeader,
@@ -205,7 +217,7 @@ mod tests {
 
     #[test]
     fn corrected_layout_is_as_documented() {
-        assert_eq!(size_of::<CorrectedHeader>(), 64);
+        assert_eq!(size_of::<CorrectedHeader>(), 128);
         assert_eq!(offset_of!(CorrectedHeader, raw_publish_ns), 8);
         assert_eq!(offset_of!(CorrectedHeader, count), 16);
         assert_eq!(offset_of!(CorrectedHeader, flags), 20);
@@ -215,11 +227,13 @@ mod tests {
         assert_eq!(offset_of!(CorrectedHeader, method), 48);
         assert_eq!(offset_of!(CorrectedHeader, timer_overhead_ns), 52);
         assert_eq!(offset_of!(CorrectedHeader, stream_id), 56);
-        assert_eq!(offset_of!(CorrectedBatch, sample_ns), 64);
-        assert_eq!(offset_of!(CorrectedBatch, gyro_rad_s), 8256);
-        assert_eq!(offset_of!(CorrectedBatch, accel_m_s2), 20544);
-        assert_eq!(offset_of!(CorrectedBatch, status), 32832);
-        assert_eq!(size_of::<CorrectedBatch>(), 33856);
+        assert_eq!(offset_of!(CorrectedHeader, coeffs_id), 64);
+        assert_eq!(offset_of!(CorrectedHeader, reserved), 72);
+        assert_eq!(offset_of!(CorrectedBatch, sample_ns), 128);
+        assert_eq!(offset_of!(CorrectedBatch, gyro_rad_s), 8320);
+        assert_eq!(offset_of!(CorrectedBatch, accel_m_s2), 20608);
+        assert_eq!(offset_of!(CorrectedBatch, status), 32896);
+        assert_eq!(size_of::<CorrectedBatch>(), 33920);
         assert_eq!(align_of::<CorrectedBatch>(), 64);
     }
 
@@ -233,7 +247,7 @@ mod tests {
             );
             assert_eq!(
                 <CorrectedBatch as iceoryx2::prelude::ZeroCopySend>::type_name(),
-                "mimu::CorrectedBatch/1"
+                "mimu::CorrectedBatch/2"
             );
         }
     }

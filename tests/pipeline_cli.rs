@@ -485,8 +485,10 @@ fn a_monitor_and_a_compensator_with_different_coefficients_say_so_and_exit_3_unl
         let m: MonitorSummary = summary::read(&json).unwrap();
         assert_eq!(m.samples_lost, 0);
         assert_eq!(m.samples_received, 2000);
-        assert_eq!(m.mismatched_samples, m.verified_samples);
-        assert!(m.verified_samples > 0);
+        // The corrected headers carry the compensator's coefficient id: the monitor
+        // knows the batches were made with other coefficients and does not check them.
+        assert_eq!(m.foreign_coeffs_samples, 2000);
+        assert_eq!(m.mismatched_samples, 0);
         pipeline_common::assert_no_leftovers(&inst);
     }
     // The same file on both sides: clean.

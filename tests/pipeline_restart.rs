@@ -7,25 +7,8 @@ mod pipeline_common;
 use mimu::pipeline::service::Services;
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
 use mimu::simulate::ImuTruth;
-use pipeline_common::{assert_no_leftovers, instance, Cleanup, Kid};
+use pipeline_common::{assert_no_leftovers, instance, wait_for_sequence, Cleanup, Kid};
 use std::time::{Duration, Instant};
-
-/// Receive corrected samples as an extra client until sequence number `upto` has
-/// passed (or the watchdog fires).
-fn wait_for_sequence(services: &Services, upto: u64) {
-    let sub = services.corrected_subscriber().unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        while let Ok(Some(s)) = sub.receive() {
-            let h = s.payload().header;
-            if h.first_seq >= upto {
-                return;
-            }
-        }
-        assert!(Instant::now() < deadline, "stream never reached {upto}");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
 
 #[test]
 fn a_killed_and_restarted_compensator_resumes_the_stream_and_the_monitor_reports_the_gap() {

@@ -344,6 +344,7 @@ pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
             run_role(job, publish, report::publisher_line)
         }
         PipelineCommand::Compensate(a) => {
+            signals::install_reload();
             let job = a.role.job(|| CompensatorConfig {
                 instance: a.role.instance.clone(),
                 method: a.method,
@@ -355,6 +356,7 @@ pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
             run_role(job, compensate, report::compensator_line)
         }
         PipelineCommand::Monitor(a) => {
+            signals::install_reload();
             let job = a.role.job(|| {
                 let mut cfg =
                     MonitorConfig::new(&a.role.instance, CoeffsSource::from_path(a.coeffs.clone()));

@@ -28,6 +28,8 @@ class CorrectedBatch(ctypes.Structure):
         ("method", ctypes.c_uint32),
         ("timer_overhead_ns", ctypes.c_uint32),
         ("stream_id", ctypes.c_uint64),
+        ("coeffs_id", ctypes.c_uint64),
+        ("reserved", ctypes.c_uint64 * 7),
         ("sample_ns", ctypes.c_uint64 * N),
         ("gyro_rad_s", (ctypes.c_float * N) * 3),
         ("accel_m_s2", (ctypes.c_float * N) * 3),
@@ -36,12 +38,12 @@ class CorrectedBatch(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "mimu::CorrectedBatch/1"
+        return "mimu::CorrectedBatch/2"
 
 
 def main() -> None:
     instance = sys.argv[1]
-    assert ctypes.sizeof(CorrectedBatch) == 33856, ctypes.sizeof(CorrectedBatch)
+    assert ctypes.sizeof(CorrectedBatch) == 33920, ctypes.sizeof(CorrectedBatch)
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(f"mimu_{instance}_")
     node = iox2.NodeBuilder.new().config(cfg).create(iox2.ServiceType.Ipc)

@@ -20,6 +20,7 @@ use crate::kernel::{enable_flush_to_zero, Kernel, Method, TriadsIn, TriadsOut};
 use crate::model::ModelError;
 use crate::wire::{
     CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM,
+    FLAG_RAW_UNITS,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
@@ -72,8 +73,7 @@ pub enum CompensateError {
 
 /// Run until the end of the stream (with `exit_on_end`) or a stop request.
 pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, CompensateError> {
-    let coeffs = cfg.coeffs.load()?;
-    let stage = Stage::new(Kernel::new(cfg.method, &coeffs)?, &coeffs, cfg.method);
+    let mut stage = Stage::new(cfg)?;
     let instance = role::open(&cfg.instance, "compensate", cfg.core)?;
     let services = &instance.services;
     enable_flush_to_zero();
@@ -98,6 +98,9 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let mut track = RawTrack::default();
     let mut drain = signals::Drain::default();
     while drain.keep_going() {
+        if signals::take_reload_request() {
+            stage.reload(cfg, &mut summary);
+        }
         let Ok(Some(raw)) = subscriber.receive() else {
             waiter.idle();
             continue;
@@ -141,8 +144,12 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
 struct Stage {
     kernel: Kernel<f32>,
     limits: RawLimits,
+    /// Written into every header: which coefficients (0 for a relay).
+    coeffs_id: u64,
+    /// Header flags added to the raw batch's ([`FLAG_RAW_UNITS`] for a relay).
+    flags: u32,
     timer: IntervalTimer,
-    method_code: u32,
+    method: Method,
     prefetchw: bool,
 }
 
@@ -154,19 +161,61 @@ type CorrectedUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<
 type CorrectedInit = iceoryx2::sample_mut::SampleMut<super::service::Ipc, CorrectedBatch, ()>;
 
 impl Stage {
-    fn new(kernel: Kernel<f32>, coeffs: &crate::coeffs::Coefficients, method: Method) -> Self {
-        Self {
-            kernel,
+    fn new(cfg: &CompensatorConfig) -> Result<Self, CompensateError> {
+        let coeffs = cfg.coeffs.load()?;
+        let relay = cfg.method == Method::Relay;
+        Ok(Self {
+            kernel: Kernel::new(cfg.method, &coeffs)?,
             limits: RawLimits::from_full_scale(&coeffs.full_scale_or_default()),
+            coeffs_id: if relay { 0 } else { coeffs.id() },
+            flags: if relay { FLAG_RAW_UNITS } else { 0 },
             timer: IntervalTimer::calibrate(),
-            method_code: method.code(),
+            method: cfg.method,
             prefetchw: has_prefetchw(),
+        })
+    }
+
+    /// Read the coefficients again and switch to them (between two batches); a file
+    /// that does not give a kernel is refused and the current coefficients kept.
+    fn reload(&mut self, cfg: &CompensatorConfig, s: &mut CompensatorSummary) {
+        let next = cfg
+            .coeffs
+            .load()
+            .map_err(CompensateError::from)
+            .and_then(|c| {
+                let kernel = Kernel::new(cfg.method, &c)?;
+                Ok((c, kernel))
+            });
+        match next {
+            Ok((coeffs, kernel)) => {
+                self.kernel = kernel;
+                self.limits = RawLimits::from_full_scale(&coeffs.full_scale_or_default());
+                if self.method != Method::Relay {
+                    self.coeffs_id = coeffs.id();
+                }
+                s.reloads += 1;
+                s.coeffs_id = format!("{:016x}", self.coeffs_id);
+                tracing::info!(
+                    "coefficients reloaded from {}: id {:016x}",
+                    cfg.coeffs.describe(),
+                    self.coeffs_id
+                );
+            }
+            Err(e) => {
+                s.reloads_refused += 1;
+                tracing::warn!(
+                    "coefficient reload refused, keeping id {:016x}: {}",
+                    self.coeffs_id,
+                    role::error_text(&e)
+                );
+            }
         }
     }
 
     fn summary(&self, cfg: &CompensatorConfig) -> CompensatorSummary {
         CompensatorSummary {
             method: cfg.method.as_str().to_string(),
+            coeffs_id: format!("{:016x}", self.coeffs_id),
             isa: self.kernel.isa().to_string(),
             timer_source: self.timer.source().to_string(),
             timer_overhead_ns: self.timer.overhead_ns(),
@@ -232,13 +281,15 @@ impl Stage {
                 first_seq: h.first_seq,
                 raw_publish_ns: h.publish_ns,
                 count: n as u32,
-                flags: h.flags,
+                flags: h.flags | self.flags,
                 receive_ns,
                 done_ns: 0,
                 compute_ns: self.timer.elapsed_ns(t0, t1),
-                method: self.method_code,
+                method: self.method.code(),
                 timer_overhead_ns: self.timer.overhead_ns(),
                 stream_id: h.stream_id,
+                coeffs_id: self.coeffs_id,
+                reserved: [0; 7],
             });
             (out.assume_init(), flagged)
         }
@@ -391,6 +442,8 @@ fn forward_end_marker(publisher: &CorrectedPublisher, h: &RawHeader) -> Option<u
             method: 0,
             timer_overhead_ns: 0,
             stream_id: h.stream_id,
+            coeffs_id: 0,
+            reserved: [0; 7],
         });
         out.assume_init()
     };

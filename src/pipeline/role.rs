@@ -94,3 +94,17 @@ pub(crate) fn wait_for(timeout: Option<Duration>, mut f: impl FnMut() -> bool) -
         std::thread::sleep(Duration::from_millis(1));
     }
 }
+
+/// An error and its causes on one line, for a log message.
+pub(crate) fn error_text(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let more = c.to_string();
+        if !text.ends_with(&more) {
+            text = format!("{text}: {more}");
+        }
+        cause = c.source();
+    }
+    text
+}

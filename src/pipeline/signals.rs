@@ -1,15 +1,21 @@
 //! Ctrl-C and `kill`: SIGINT and SIGTERM set a process-wide flag that every loop of the
 //! pipeline checks (one relaxed atomic load, cheap enough for a busy-poll loop). The
 //! loops then stop, and each role writes its final report. iceoryx2's own signal
-//! handling is disabled on our nodes so there is one owner of the handlers.
+//! handling is disabled on our nodes so there is one owner of the handlers. SIGHUP asks
+//! the compensator and the monitor to reload their coefficients.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static STOP: AtomicBool = AtomicBool::new(false);
+static RELOAD: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_sig: libc::c_int) {
     // Only an atomic store: async-signal-safe.
     STOP.store(true, Ordering::Relaxed);
+}
+
+extern "C" fn on_reload(_sig: libc::c_int) {
+    RELOAD.store(true, Ordering::Relaxed);
 }
 
 /// Install the SIGINT and SIGTERM handlers (idempotent). Without `SA_RESTART`, so a
@@ -25,6 +31,31 @@ pub fn install() {
         libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
         libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
     }
+}
+
+/// Install the SIGHUP handler that asks for a reload of the coefficients (the
+/// compensator and the monitor): SIGHUP then no longer ends the process.
+pub fn install_reload() {
+    // SAFETY: as in `install`; the handler only stores to an atomic.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_reload as extern "C" fn(libc::c_int) as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        action.sa_flags = libc::SA_RESTART;
+        libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut());
+    }
+}
+
+/// Whether a reload was requested since the last call (SIGHUP or
+/// [`request_reload`]); clears the request.
+#[inline]
+pub fn take_reload_request() -> bool {
+    RELOAD.load(Ordering::Relaxed) && RELOAD.swap(false, Ordering::Relaxed)
+}
+
+/// Ask for a reload of the coefficients, as SIGHUP does.
+pub fn request_reload() {
+    RELOAD.store(true, Ordering::Relaxed);
 }
 
 /// Whether a stop was requested (by a signal or by [`request_stop`]).

@@ -79,11 +79,34 @@ impl PublisherSummary {
     }
 }
 
+/// A run of corrected samples made with one set of coefficients.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CoeffsSpan {
+    /// `Coefficients::id`, hex (0: a relay).
+    pub id: String,
+    /// The same, as a number (for comparisons; not written).
+    #[serde(skip)]
+    pub id_value: u64,
+    /// Sequence number of the span's first sample.
+    pub first_seq: u64,
+    /// Samples in the span.
+    pub samples: u64,
+}
+
 /// What the compensator did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CompensatorSummary {
     /// Method name.
     pub method: String,
+    /// Id of the coefficients in use at the end (hex; `Coefficients::id`).
+    #[serde(default)]
+    pub coeffs_id: String,
+    /// Coefficient reloads done (SIGHUP).
+    #[serde(default)]
+    pub reloads: u64,
+    /// Coefficient reloads refused (the file was bad; the old coefficients kept).
+    #[serde(default)]
+    pub reloads_refused: u64,
     /// Instruction set of the kernel.
     pub isa: String,
     /// `tsc` or `clock_monotonic`.
@@ -192,6 +215,22 @@ pub struct MonitorSummary {
     pub core: Option<usize>,
     /// Times a new stream id appeared (a restarted publisher).
     pub stream_restarts: u64,
+    /// The coefficients that made the stream, in order: one span per id (at most 16).
+    #[serde(default)]
+    pub coeffs: Vec<CoeffsSpan>,
+    /// Changes of coefficients in the stream (a compensator reloading its file).
+    #[serde(default)]
+    pub coeffs_switches: u64,
+    /// Samples made with coefficients the monitor's own source does not give (not
+    /// checked; a fault: the two were given different coefficient files).
+    #[serde(default)]
+    pub foreign_coeffs_samples: u64,
+    /// With `foreign_coeffs_samples`: the last such id, hex.
+    #[serde(default)]
+    pub foreign_coeffs_id: String,
+    /// With `foreign_coeffs_samples`: the id of the monitor's coefficients, hex.
+    #[serde(default)]
+    pub monitor_coeffs_id: String,
     /// Whether the corrected end-of-stream marker arrived.
     pub end_of_stream_seen: bool,
     /// Whether a signal stopped it.
@@ -316,6 +355,14 @@ impl StreamFaults for MonitorSummary {
             f.push(format!(
                 "{} message(s) out of order (two compensators on one instance?)",
                 self.out_of_order_messages
+            ));
+        }
+        if self.foreign_coeffs_samples > 0 {
+            f.push(format!(
+                "{} sample(s) were made with coefficients {} but the monitor's are {}: \
+                 the compensator and the monitor use different coefficients; give both \
+                 the same --coeffs",
+                self.foreign_coeffs_samples, self.foreign_coeffs_id, self.monitor_coeffs_id
             ));
         }
         if self.mismatched_samples > 0 {

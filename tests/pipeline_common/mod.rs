@@ -279,3 +279,20 @@ pub fn role_args(role: &str, instance: &str, extra: &[&str]) -> Vec<String> {
 pub fn spawn_role(dir: &Path, name: &str, role: &str, instance: &str, extra: &[&str]) -> Kid {
     Kid::spawn(dir, name, &strs(&role_args(role, instance, extra)))
 }
+
+/// Receive corrected samples as an extra client until sequence number `upto` has
+/// passed (or the watchdog fires).
+pub fn wait_for_sequence(services: &mimu::pipeline::service::Services, upto: u64) {
+    let sub = services.corrected_subscriber().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        while let Ok(Some(s)) = sub.receive() {
+            let h = s.payload().header;
+            if h.first_seq >= upto {
+                return;
+            }
+        }
+        assert!(Instant::now() < deadline, "stream never reached {upto}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}

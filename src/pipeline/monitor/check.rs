@@ -7,6 +7,7 @@ use crate::coeffs::Coefficients;
 use crate::kernel::reference::compensate_f64;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO};
 use crate::kernel::Method;
+use crate::pipeline::coeffs_source::CoeffsSource;
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use crate::wire::{CorrectedBatch, RawBatch};
 
@@ -47,6 +48,10 @@ pub const MISMATCH_EPS: f64 = 32.0;
 
 pub(crate) struct Checker {
     coeffs: Coefficients,
+    /// `coeffs.id()`: batches with another id were made with other coefficients.
+    id: u64,
+    /// An id the coefficient source was re-read for and did not give (not retried).
+    unknown: u64,
     scale: Scale,
     pub max: MaxAbsError,
     pub max_eps: f64,
@@ -58,12 +63,49 @@ impl Checker {
     pub fn new(coeffs: &Coefficients) -> Self {
         Self {
             coeffs: coeffs.clone(),
+            id: coeffs.id(),
+            unknown: 0,
             scale: Scale::new(coeffs),
             max: MaxAbsError::default(),
             max_eps: 0.0,
             verified: 0,
             mismatched: 0,
         }
+    }
+
+    /// Whether a batch made with coefficients `id` can be checked: they are ours, or
+    /// the source (re-read once per new id: the compensator may have reloaded the same
+    /// file) now gives them.
+    pub fn follows(&mut self, id: u64, source: &CoeffsSource) -> bool {
+        if id == self.id {
+            return true;
+        }
+        if id != self.unknown {
+            self.unknown = id;
+            self.reload(source);
+        }
+        id == self.id
+    }
+
+    /// Read the coefficient source again (SIGHUP, or a batch with an unknown id); a
+    /// source that cannot be read keeps the current coefficients.
+    pub fn reload(&mut self, source: &CoeffsSource) {
+        match source.load() {
+            Ok(c) => {
+                self.scale = Scale::new(&c);
+                self.id = c.id();
+                self.coeffs = c;
+            }
+            Err(e) => tracing::warn!(
+                "monitor: cannot re-read its coefficients: {}",
+                crate::pipeline::role::error_text(&e)
+            ),
+        }
+    }
+
+    /// Id of the coefficients the check uses.
+    pub fn id(&self) -> u64 {
+        self.id
     }
 
     pub fn check(&mut self, method: Method, raw: &RawBatch, out: &CorrectedBatch, n: usize) {

@@ -116,6 +116,9 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut tally = Tally::new(cfg);
     let mut drain = signals::Drain::default();
     'outer: while drain.keep_going() {
+        if signals::take_reload_request() {
+            checker.reload(&cfg.coeffs);
+        }
         let mut busy = false;
         while let Ok(Some(c)) = corrected.receive() {
             busy = true;

@@ -8,10 +8,11 @@ use super::MonitorConfig;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::kernel::Method;
 use crate::pipeline::clock;
+use crate::pipeline::coeffs_source::CoeffsSource;
 use crate::pipeline::histograms::{E2E, IN_COMPENSATOR, KERNEL_PS, TO_COMPENSATOR, TO_MONITOR};
 use crate::pipeline::signals;
-use crate::pipeline::summary::MonitorSummary;
-use crate::wire::{CorrectedBatch, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use crate::pipeline::summary::{CoeffsSpan, MonitorSummary};
+use crate::wire::{CorrectedBatch, CorrectedHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
 use std::time::Duration;
 
 /// The expected next sequence number of the stream being followed.
@@ -34,6 +35,7 @@ impl Sequence {
 
 pub(crate) struct Tally {
     s: MonitorSummary,
+    source: CoeffsSource,
     seq: Sequence,
     batch_index: u64,
     last_activity_ns: u64,
@@ -43,6 +45,7 @@ pub(crate) struct Tally {
 impl Tally {
     pub fn new(cfg: &MonitorConfig) -> Self {
         Self {
+            source: cfg.coeffs.clone(),
             s: MonitorSummary {
                 wait: cfg.wait.as_str().to_string(),
                 core: cfg.core,
@@ -111,9 +114,17 @@ impl Tally {
             hist.record(KERNEL_PS, h.compute_ns * 1000 / nn, 1);
         }
         count_status(s, &b.status[..n]);
+        note_coeffs(s, &h);
         if feed.enabled() {
             let wanted = self.batch_index.is_multiple_of(self.verify_every);
+            let ours = method == Some(Method::Relay) || checker.follows(h.coeffs_id, &self.source);
+            if !ours {
+                s.foreign_coeffs_samples += nn;
+                s.foreign_coeffs_id = format!("{:016x}", h.coeffs_id);
+                s.monitor_coeffs_id = format!("{:016x}", checker.id());
+            }
             match (feed.twin(&h), method) {
+                (Some(_), Some(_)) if !ours => s.unverified_samples += nn,
                 (Some(r), Some(m)) if wanted => checker.check(m, r.payload(), b, n),
                 (Some(_), Some(_)) => {}
                 _ => s.unverified_samples += nn,
@@ -159,6 +170,32 @@ impl Tally {
         s.max_abs_error_vs_reference = checker.max;
         s.max_error_f32_eps = checker.max_eps;
         self.s
+    }
+}
+
+/// Most coefficient spans a summary lists (a stream switching more often is counted
+/// in `coeffs_switches` only).
+const MAX_SPANS: usize = 16;
+
+/// Follow which coefficients made the stream: a new span at each change of id.
+#[inline]
+fn note_coeffs(s: &mut MonitorSummary, h: &CorrectedHeader) {
+    if s.coeffs.last().is_some_and(|c| c.id_value == h.coeffs_id) {
+        if let Some(c) = s.coeffs.last_mut() {
+            c.samples += h.count as u64;
+        }
+        return;
+    }
+    if !s.coeffs.is_empty() {
+        s.coeffs_switches += 1;
+    }
+    if s.coeffs.len() < MAX_SPANS {
+        s.coeffs.push(CoeffsSpan {
+            id: format!("{:016x}", h.coeffs_id),
+            id_value: h.coeffs_id,
+            first_seq: h.first_seq,
+            samples: h.count as u64,
+        });
     }
 }
 
