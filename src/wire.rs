@@ -29,6 +29,11 @@ pub const BATCH_CAPACITY: usize = 1024;
 /// and m/s² as the field names say. A client must not take them for SI values.
 pub const FLAG_RAW_UNITS: u32 = 1 << 1;
 
+/// Raw- and corrected-header flag: `sample_ns` holds the sample times of a replayed
+/// recording (its own time base, e.g. a log's `t_ns`), not `CLOCK_MONOTONIC` times of
+/// this host. `publish_ns` and the other header times are always `CLOCK_MONOTONIC`.
+pub const FLAG_FILE_TIME: u32 = 1 << 2;
+
 /// Header flag: the last message of a stream. `count` is 0 and `first_seq` is the
 /// number of samples the stream published (the sequence number the next sample would
 /// have had).
