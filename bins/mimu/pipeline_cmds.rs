@@ -488,15 +488,23 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("writing {}", path.display()))?;
         println!("report: {}", path.display());
     }
+    // Every role's faults: a slow or stalled client's undelivered messages show in the
+    // compensator's, raw loss in the compensator's, delivery failures in the publisher's.
     let faults: Vec<String> = outcome
         .chains
         .iter()
         .flat_map(|c| {
             let method = c.config.method.as_str();
-            c.monitor
-                .faults()
-                .into_iter()
-                .map(move |f| format!("{method}: {f}"))
+            let roles = [
+                ("publisher", c.publisher.faults()),
+                ("compensator", c.compensator.faults()),
+                ("monitor", c.monitor.faults()),
+            ];
+            roles.into_iter().flat_map(move |(role, faults)| {
+                faults
+                    .into_iter()
+                    .map(move |f| format!("{method}, {role}: {f}"))
+            })
         })
         .collect();
     Ok(verdict(&faults, a.allow_loss))
