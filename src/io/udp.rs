@@ -1,0 +1,523 @@
+//! The UDP datagram a sensor board or a HIL simulator sends to `mimu publish --udp`:
+//! one or more raw samples per datagram, with a datagram sequence number (loss is
+//! counted from it) and the index of the first sample (so the raw stream keeps the
+//! sender's sample numbering, and the monitor sees a lost datagram as a gap).
+//!
+//! Layout, little-endian, 24-byte header then `count` samples of 32 bytes:
+//!
+//! | offset | field | type | meaning |
+//! |---|---|---|---|
+//! | 0 | magic | `[u8; 4]` | `b"MIMU"` |
+//! | 4 | version | u8 | 1 |
+//! | 5 | flags | u8 | bit 0: end of stream (`count` may be 0) |
+//! | 6 | count | u16 | samples in this datagram, 0 ..= [`MAX_SAMPLES`] |
+//! | 8 | datagram_seq | u64 | 0, 1, 2, … per datagram of a stream |
+//! | 16 | first_sample | u64 | index of the first sample in the stream |
+//! | 24 + 32 i | t_ns | u64 | sample time, ns (the sender's clock) |
+//! | 32 + 32 i | gyro | f32 × 3 | raw gyro x, y, z, sensor units |
+//! | 44 + 32 i | accel | f32 × 3 | raw accelerometer x, y, z, sensor units |
+//!
+//! 45 samples fit an Ethernet MTU of 1500 bytes (1 464 bytes of UDP payload).
+
+use thiserror::Error;
+
+/// The datagram's first four bytes.
+pub const MAGIC: [u8; 4] = *b"MIMU";
+/// The version this code writes and reads.
+pub const VERSION: u8 = 1;
+/// Header flag: the last datagram of a stream.
+pub const FLAG_END: u8 = 1 << 0;
+/// Bytes before the first sample.
+pub const HEADER_BYTES: usize = 24;
+/// Bytes per sample.
+pub const SAMPLE_BYTES: usize = 32;
+/// Samples that fit the largest UDP payload (65 507 bytes).
+pub const MAX_SAMPLES: usize = (65_507 - HEADER_BYTES) / SAMPLE_BYTES;
+/// Samples that fit one Ethernet frame (MTU 1500: 1 472 bytes of UDP payload).
+pub const MTU_SAMPLES: usize = (1_472 - HEADER_BYTES) / SAMPLE_BYTES;
+
+/// One raw sample of a datagram.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UdpSample {
+    /// Sample time, ns.
+    pub t_ns: u64,
+    /// Raw gyro x, y, z, sensor units.
+    pub gyro: [f32; 3],
+    /// Raw accelerometer x, y, z, sensor units.
+    pub accel: [f32; 3],
+}
+
+/// A decoded datagram's header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DatagramHeader {
+    /// `FLAG_*` bits.
+    pub flags: u8,
+    /// Samples that follow.
+    pub count: usize,
+    /// Datagram sequence number.
+    pub datagram_seq: u64,
+    /// Stream index of the first sample.
+    pub first_sample: u64,
+}
+
+impl DatagramHeader {
+    /// Whether this is the stream's last datagram.
+    pub fn is_end(&self) -> bool {
+        self.flags & FLAG_END != 0
+    }
+}
+
+/// Why a datagram was refused (it is counted as malformed, never published).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum DatagramError {
+    /// Shorter than the header.
+    #[error("datagram of {0} bytes is shorter than the {HEADER_BYTES}-byte header")]
+    Short(usize),
+    /// Not `MIMU`.
+    #[error("datagram does not start with MIMU")]
+    Magic,
+    /// Another version.
+    #[error("datagram version {0}, expected {VERSION}")]
+    Version(u8),
+    /// The length does not match the count.
+    #[error("datagram of {len} bytes announces {count} samples ({expected} bytes)")]
+    Length {
+        /// Bytes received.
+        len: usize,
+        /// Samples announced.
+        count: usize,
+        /// Bytes `count` samples take.
+        expected: usize,
+    },
+}
+
+/// Decode a datagram into its header and samples (`out` is cleared first).
+pub fn decode(bytes: &[u8], out: &mut Vec<UdpSample>) -> Result<DatagramHeader, DatagramError> {
+    out.clear();
+    if bytes.len() < HEADER_BYTES {
+        return Err(DatagramError::Short(bytes.len()));
+    }
+    if bytes[0..4] != MAGIC {
+        return Err(DatagramError::Magic);
+    }
+    if bytes[4] != VERSION {
+        return Err(DatagramError::Version(bytes[4]));
+    }
+    let count = u16::from_le_bytes([bytes[6], bytes[7]]) as usize;
+    let expected = HEADER_BYTES + count * SAMPLE_BYTES;
+    if bytes.len() != expected {
+        return Err(DatagramError::Length {
+            len: bytes.len(),
+            count,
+            expected,
+        });
+    }
+    let header = DatagramHeader {
+        flags: bytes[5],
+        count,
+        datagram_seq: u64_at(bytes, 8),
+        first_sample: u64_at(bytes, 16),
+    };
+    out.extend(
+        bytes[HEADER_BYTES..]
+            .chunks_exact(SAMPLE_BYTES)
+            .map(|s| UdpSample {
+                t_ns: u64_at(s, 0),
+                gyro: [f32_at(s, 8), f32_at(s, 12), f32_at(s, 16)],
+                accel: [f32_at(s, 20), f32_at(s, 24), f32_at(s, 28)],
+            }),
+    );
+    Ok(header)
+}
+
+/// Encode a datagram (`out` is cleared first). At most [`MAX_SAMPLES`] samples.
+pub fn encode(header: &DatagramHeader, samples: &[UdpSample], out: &mut Vec<u8>) {
+    debug_assert!(samples.len() <= MAX_SAMPLES);
+    out.clear();
+    out.extend_from_slice(&MAGIC);
+    out.push(VERSION);
+    out.push(header.flags);
+    out.extend_from_slice(&(samples.len() as u16).to_le_bytes());
+    out.extend_from_slice(&header.datagram_seq.to_le_bytes());
+    out.extend_from_slice(&header.first_sample.to_le_bytes());
+    for s in samples {
+        out.extend_from_slice(&s.t_ns.to_le_bytes());
+        for v in s.gyro.iter().chain(s.accel.iter()) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+}
+
+fn u64_at(b: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(b[at..at + 8].try_into().expect("8 bytes"))
+}
+
+fn f32_at(b: &[u8], at: usize) -> f32 {
+    f32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
+}
+
+/// Datagram accounting of a receiver: what arrived, what the sequence numbers say was
+/// lost, and what was refused.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct DatagramCounts {
+    /// Datagrams accepted.
+    pub received: u64,
+    /// Datagrams missing in the sequence numbers.
+    pub lost: u64,
+    /// Gaps (runs of missing datagrams).
+    pub gaps: u64,
+    /// Datagrams older than one already accepted (reordered or repeated): dropped.
+    pub late: u64,
+    /// Datagrams refused by [`decode`].
+    pub malformed: u64,
+    /// Samples accepted.
+    pub samples: u64,
+}
+
+/// Follows the datagram sequence of one stream.
+#[derive(Debug, Default)]
+pub struct DatagramTrack {
+    next: Option<u64>,
+    /// The counts so far.
+    pub counts: DatagramCounts,
+}
+
+impl DatagramTrack {
+    /// Account for a decoded datagram; whether to publish it (false for a late one).
+    pub fn accept(&mut self, h: &DatagramHeader) -> bool {
+        match self.next {
+            Some(next) if h.datagram_seq < next => {
+                self.counts.late += 1;
+                return false;
+            }
+            Some(next) if h.datagram_seq > next => {
+                self.counts.gaps += 1;
+                self.counts.lost += h.datagram_seq - next;
+            }
+            // The first datagram of a receiver: what came before is not counted
+            // (a receiver started late), unless the sender numbered from 0.
+            None if h.datagram_seq > 0 => {
+                self.counts.gaps += 1;
+                self.counts.lost += h.datagram_seq;
+            }
+            _ => {}
+        }
+        self.next = Some(h.datagram_seq.saturating_add(1));
+        self.counts.received += 1;
+        self.counts.samples += h.count as u64;
+        true
+    }
+
+    /// Count a datagram [`decode`] refused.
+    pub fn malformed(&mut self) {
+        self.counts.malformed += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn samples(n: usize) -> Vec<UdpSample> {
+        (0..n)
+            .map(|i| UdpSample {
+                t_ns: 1_000_000 * i as u64,
+                gyro: [i as f32, -0.5, 300.0],
+                accel: [0.01, f32::NAN, 1.0],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_datagram_round_trips_bit_for_bit_with_the_documented_layout() {
+        let h = DatagramHeader {
+            flags: 0,
+            count: 3,
+            datagram_seq: 7,
+            first_sample: 21,
+        };
+        let s = samples(3);
+        let mut bytes = Vec::new();
+        encode(&h, &s, &mut bytes);
+        assert_eq!(bytes.len(), HEADER_BYTES + 3 * SAMPLE_BYTES);
+        assert_eq!(&bytes[0..4], b"MIMU");
+        assert_eq!(u64_at(&bytes, 8), 7);
+        assert_eq!(u64_at(&bytes, 16), 21);
+        assert_eq!(u64_at(&bytes, 24 + 32), 1_000_000);
+        assert_eq!(f32_at(&bytes, 24 + 32 + 8), 1.0);
+        let mut back = Vec::new();
+        assert_eq!(decode(&bytes, &mut back), Ok(h));
+        for (a, b) in back.iter().zip(&s) {
+            assert_eq!(a.t_ns, b.t_ns);
+            assert_eq!(a.gyro, b.gyro);
+            // NaN passes through (the compensator flags it).
+            assert_eq!(a.accel.map(f32::to_bits), b.accel.map(f32::to_bits));
+        }
+        assert_eq!(MTU_SAMPLES, 45);
+    }
+
+    #[test]
+    fn malformed_datagrams_are_refused_with_the_reason() {
+        let mut out = Vec::new();
+        assert_eq!(decode(&[0; 10], &mut out), Err(DatagramError::Short(10)));
+        let mut bytes = Vec::new();
+        let h = DatagramHeader {
+            flags: 0,
+            count: 2,
+            datagram_seq: 0,
+            first_sample: 0,
+        };
+        encode(&h, &samples(2), &mut bytes);
+        let mut bad = bytes.clone();
+        bad[0] = b'X';
+        assert_eq!(decode(&bad, &mut out), Err(DatagramError::Magic));
+        let mut bad = bytes.clone();
+        bad[4] = 9;
+        assert_eq!(decode(&bad, &mut out), Err(DatagramError::Version(9)));
+        assert!(matches!(
+            decode(&bytes[..bytes.len() - 1], &mut out),
+            Err(DatagramError::Length { count: 2, .. })
+        ));
+        // A count that claims more than was sent.
+        let mut bad = bytes.clone();
+        bad[6] = 200;
+        assert!(matches!(
+            decode(&bad, &mut out),
+            Err(DatagramError::Length { .. })
+        ));
+    }
+
+    #[test]
+    fn loss_is_counted_from_the_datagram_sequence_and_late_ones_dropped() {
+        let mut t = DatagramTrack::default();
+        let h = |seq| DatagramHeader {
+            flags: 0,
+            count: 4,
+            datagram_seq: seq,
+            first_sample: seq * 4,
+        };
+        for seq in [0, 1, 2, 5, 6, 4, 6, 9] {
+            t.accept(&h(seq));
+        }
+        // 3, 4 missing (4 arrives late and is dropped), 7, 8 missing.
+        assert_eq!(t.counts.lost, 4);
+        assert_eq!(t.counts.gaps, 2);
+        assert_eq!(t.counts.late, 2);
+        assert_eq!(t.counts.received, 6);
+        assert_eq!(t.counts.samples, 24);
+        t.malformed();
+        assert_eq!(t.counts.malformed, 1);
+    }
+}
+
+/// Receives datagrams on a UDP socket and accounts for them.
+pub struct UdpReceiver {
+    socket: std::net::UdpSocket,
+    buf: Vec<u8>,
+    samples: Vec<UdpSample>,
+    /// The datagram accounting.
+    pub track: DatagramTrack,
+}
+
+/// A UDP socket could not be set up or read.
+#[derive(Debug, Error)]
+#[error("UDP {what} {addr}")]
+pub struct UdpError {
+    /// What was being done.
+    pub what: &'static str,
+    /// The address.
+    pub addr: String,
+    /// The OS error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl UdpReceiver {
+    /// Bind to `addr` (`ADDR:PORT`); a read waits at most `timeout` (so the caller can
+    /// check for a stop request).
+    pub fn bind(addr: &str, timeout: std::time::Duration) -> Result<Self, UdpError> {
+        let err = |what| {
+            move |source| UdpError {
+                what,
+                addr: addr.to_string(),
+                source,
+            }
+        };
+        let socket = std::net::UdpSocket::bind(addr).map_err(err("bind"))?;
+        socket
+            .set_read_timeout(Some(timeout))
+            .map_err(err("set the read timeout of"))?;
+        Ok(Self {
+            socket,
+            buf: vec![0; 65_536],
+            samples: Vec::with_capacity(MAX_SAMPLES),
+            track: DatagramTrack::default(),
+        })
+    }
+
+    /// The bound address (the port, when bound to port 0).
+    pub fn local_addr(&self) -> std::io::Result<std::net::SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// The next accepted datagram, or `None` after the timeout (malformed and late
+    /// datagrams are counted and skipped).
+    pub fn recv(&mut self) -> Result<Option<(DatagramHeader, &[UdpSample])>, UdpError> {
+        loop {
+            let len = match self.socket.recv(&mut self.buf) {
+                Ok(len) => len,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(None)
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => return Ok(None),
+                Err(source) => {
+                    return Err(UdpError {
+                        what: "receive on",
+                        addr: self
+                            .socket
+                            .local_addr()
+                            .map(|a| a.to_string())
+                            .unwrap_or_default(),
+                        source,
+                    })
+                }
+            };
+            match decode(&self.buf[..len], &mut self.samples) {
+                Ok(h) if self.track.accept(&h) => return Ok(Some((h, &self.samples))),
+                Ok(_) => {}
+                Err(_) => self.track.malformed(),
+            }
+        }
+    }
+}
+
+/// Sends a stream of samples as datagrams, numbering datagrams and samples.
+pub struct UdpSender {
+    socket: std::net::UdpSocket,
+    buf: Vec<u8>,
+    datagram_seq: u64,
+    next_sample: u64,
+    /// Datagrams sent.
+    pub sent: u64,
+    /// Datagrams left out on purpose (`skip`), to test loss accounting.
+    pub skipped: u64,
+}
+
+impl UdpSender {
+    /// A sender to `to` (`ADDR:PORT`) from an ephemeral local port.
+    pub fn connect(to: &str) -> Result<Self, UdpError> {
+        let err = |what| {
+            move |source| UdpError {
+                what,
+                addr: to.to_string(),
+                source,
+            }
+        };
+        let any = if to.starts_with('[') {
+            "[::]:0"
+        } else {
+            "0.0.0.0:0"
+        };
+        let socket = std::net::UdpSocket::bind(any).map_err(err("bind a sender for"))?;
+        socket.connect(to).map_err(err("connect to"))?;
+        Ok(Self {
+            socket,
+            buf: Vec::with_capacity(65_536),
+            datagram_seq: 0,
+            next_sample: 0,
+            sent: 0,
+            skipped: 0,
+        })
+    }
+
+    /// Send `samples` as one datagram (at most [`MAX_SAMPLES`]); with `skip`, number it
+    /// but do not send it (a datagram lost on the way).
+    pub fn send(&mut self, samples: &[UdpSample], skip: bool) -> Result<(), UdpError> {
+        let h = DatagramHeader {
+            flags: 0,
+            count: samples.len(),
+            datagram_seq: self.datagram_seq,
+            first_sample: self.next_sample,
+        };
+        self.datagram_seq += 1;
+        self.next_sample += samples.len() as u64;
+        if skip {
+            self.skipped += 1;
+            return Ok(());
+        }
+        encode(&h, samples, &mut self.buf);
+        self.transmit()
+    }
+
+    /// Send the end-of-stream datagram (no samples).
+    pub fn finish(&mut self) -> Result<(), UdpError> {
+        let h = DatagramHeader {
+            flags: FLAG_END,
+            count: 0,
+            datagram_seq: self.datagram_seq,
+            first_sample: self.next_sample,
+        };
+        self.datagram_seq += 1;
+        encode(&h, &[], &mut self.buf);
+        self.transmit()
+    }
+
+    fn transmit(&mut self) -> Result<(), UdpError> {
+        self.socket.send(&self.buf).map_err(|source| UdpError {
+            what: "send to",
+            addr: self
+                .socket
+                .peer_addr()
+                .map(|a| a.to_string())
+                .unwrap_or_default(),
+            source,
+        })?;
+        self.sent += 1;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod loopback {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_sender_and_a_receiver_on_loopback_count_exactly_the_skipped_datagrams() {
+        let mut rx = UdpReceiver::bind("127.0.0.1:0", Duration::from_millis(200)).unwrap();
+        let to = rx.local_addr().unwrap().to_string();
+        let mut tx = UdpSender::connect(&to).unwrap();
+        let batch: Vec<UdpSample> = (0..10)
+            .map(|i| UdpSample {
+                t_ns: i,
+                ..Default::default()
+            })
+            .collect();
+        for d in 0..50u64 {
+            tx.send(&batch, d % 7 == 3).unwrap();
+        }
+        tx.finish().unwrap();
+        let mut firsts = Vec::new();
+        let mut ended = false;
+        while let Some((h, samples)) = rx.recv().unwrap() {
+            assert_eq!(samples.len(), h.count);
+            if h.is_end() {
+                ended = true;
+                break;
+            }
+            firsts.push(h.first_sample);
+        }
+        assert!(ended);
+        // Datagrams 3, 10, 17, 24, 31, 38, 45 were skipped: 7 lost in 7 gaps.
+        assert_eq!(tx.skipped, 7);
+        assert_eq!(rx.track.counts.lost, 7);
+        assert_eq!(rx.track.counts.gaps, 7);
+        assert_eq!(rx.track.counts.received, 44);
+        assert!(firsts.iter().all(|f| f % 10 == 0 && (f / 10) % 7 != 3));
+    }
+}
