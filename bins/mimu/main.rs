@@ -15,6 +15,7 @@ mod info_cmd;
 mod logging;
 mod pipeline_cmds; // publish, compensate, monitor, run
 mod progress;
+mod udp_cmd; // send-udp
 mod values;
 
 const AFTER_HELP: &str = "\
@@ -55,6 +56,10 @@ enum Command {
     Pipeline(pipeline_cmds::PipelineCommand),
     /// Measure what compensation costs against memcpy, the relay chain and loss-free throughput.
     Bench(bench_cmd::BenchArgs),
+    /// Send the simulated unit's raw samples as UDP datagrams (a stand-in for a sensor
+    /// board feeding `mimu publish --udp`).
+    #[command(after_help = udp_cmd::EXAMPLES)]
+    SendUdp(udp_cmd::SendUdpArgs),
     /// Print the version, the CPU and its SIMD features, the kernel build it dispatches
     /// to, the memory-lock limit and the room in /dev/shm.
     Info(info_cmd::InfoArgs),
@@ -67,6 +72,7 @@ fn main() -> ExitCode {
         Command::Calib(c) => calib_cmds::run(c).map(|()| ExitCode::SUCCESS),
         Command::Pipeline(c) => pipeline_cmds::run(c),
         Command::Bench(c) => bench_cmd::run_bench(c).map(|()| ExitCode::SUCCESS),
+        Command::SendUdp(c) => udp_cmd::run(c).map(|()| ExitCode::SUCCESS),
         Command::Info(c) => info_cmd::run(c).map(|()| ExitCode::SUCCESS),
     };
     match result {

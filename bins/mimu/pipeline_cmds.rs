@@ -13,6 +13,7 @@ use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, PublisherConfig, Source, DEFAULT_NICE};
 use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig};
 use mimu::pipeline::summary::{self, StreamFaults};
+use mimu::pipeline::udp_ingest::{self, UdpIngestConfig, UdpIngestSummary};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -182,9 +183,28 @@ pub struct PublishArgs {
     /// reported); keeps the publisher on time next to a spinning monitor.
     #[arg(long, default_value_t = DEFAULT_NICE, allow_negative_numbers = true)]
     nice: i32,
+    /// Receive a live sensor's UDP datagrams on ADDR:PORT instead (docs/pipeline.md
+    /// "UDP input"); the stream ends with the sender's end datagram, after
+    /// --idle-timeout, or on Ctrl-C.
+    #[arg(long, value_name = "ADDR:PORT", conflicts_with_all = ["replay", "rate_hz", "samples", "duration", "seed", "pacing"])]
+    udp: Option<String>,
+    /// With --udp: end the stream after this many seconds without a datagram.
+    #[arg(long, requires = "udp", value_parser = values::seconds, allow_negative_numbers = true)]
+    idle_timeout: Option<Duration>,
 }
 
 impl PublishArgs {
+    fn udp_config(&self) -> UdpIngestConfig {
+        UdpIngestConfig {
+            instance: self.role.instance.clone(),
+            listen: self.udp.clone().unwrap_or_default(),
+            wait_subscribers: self.wait_subscribers as usize,
+            wait_timeout: self.wait_timeout,
+            idle_timeout: self.idle_timeout,
+            core: self.role.core(0),
+        }
+    }
+
     fn config(&self) -> PublisherConfig {
         let bounded = self.samples.is_some() || self.replay.is_some();
         PublisherConfig {
@@ -339,6 +359,10 @@ fn monitor_wait(s: &str) -> Result<AutoWait, String> {
 pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
     signals::install();
     match cmd {
+        PipelineCommand::Publish(a) if a.udp.is_some() => {
+            let job = a.role.job(|| a.udp_config())?;
+            run_role(job, udp_ingest::ingest, report_udp)
+        }
         PipelineCommand::Publish(a) => {
             let job = a.role.job(|| a.config())?;
             run_role(job, publish, report::publisher_line)
@@ -389,10 +413,32 @@ macro_rules! locked_memory {
     )*};
 }
 locked_memory!(
+    UdpIngestSummary,
     summary::PublisherSummary,
     summary::CompensatorSummary,
     summary::MonitorSummary
 );
+
+fn report_udp(s: &UdpIngestSummary) -> String {
+    let d = &s.datagrams;
+    format!(
+        "published {} samples ({} messages) from {} datagrams; lost {} in {} gaps, late {}, \
+         malformed {}; sender numbered {} samples; end {}",
+        s.samples_published,
+        s.messages_published,
+        d.received,
+        d.lost,
+        d.gaps,
+        d.late,
+        d.malformed,
+        s.stream_samples,
+        if s.end_received {
+            "received"
+        } else {
+            "not received"
+        }
+    )
+}
 
 /// Lock memory, run the role, write and print its report; exit code 3 when the stream
 /// had faults and the job does not allow loss.

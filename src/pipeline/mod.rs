@@ -35,6 +35,7 @@ pub mod service;
 pub mod signals;
 pub mod source;
 pub mod summary;
+pub mod udp_ingest;
 pub mod wait;
 
 pub use pacing::Pacing;

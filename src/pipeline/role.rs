@@ -108,3 +108,13 @@ pub(crate) fn error_text(e: &dyn std::error::Error) -> String {
     }
     text
 }
+
+/// A stream identifier: the monotonic clock mixed with the pid (unique per stream on
+/// this host, never 0).
+pub(crate) fn new_stream_id() -> u64 {
+    let mut x = clock::now_ns() ^ ((std::process::id() as u64) << 40);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    x.max(1)
+}

@@ -1,0 +1,243 @@
+//! `mimu publish --udp ADDR:PORT`: a live sensor's datagrams ([`crate::io::udp`]) into
+//! `mimu/<instance>/raw`.
+//!
+//! Each datagram becomes one raw batch (or several, beyond 1024 samples) that keeps the
+//! sender's sample numbering (`first_seq` = the datagram's `first_sample`) and sample
+//! times (`sample_ns` = its `t_ns`, flagged [`FLAG_FILE_TIME`]: the sender's clock, not
+//! this host's). A lost datagram is therefore a gap the compensator and the monitor
+//! see, and the datagram sequence numbers count it here too. The stream ends with the
+//! sender's end datagram, after `idle_timeout` without datagrams, or on Ctrl-C.
+
+use super::clock;
+use super::role::{self, SetupError};
+use super::service::{RawPublisher, Services};
+use super::signals;
+use crate::io::udp::{DatagramCounts, UdpError, UdpReceiver, UdpSample};
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME};
+use serde::{Deserialize, Serialize};
+use std::ptr::addr_of_mut;
+use std::time::Duration;
+use thiserror::Error;
+
+/// Configuration of a UDP ingest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UdpIngestConfig {
+    /// Instance name.
+    pub instance: String,
+    /// `ADDR:PORT` to receive on.
+    pub listen: String,
+    /// Wait until the raw service has this many subscribers before receiving.
+    pub wait_subscribers: usize,
+    /// Give up waiting for subscribers after this long (`None`: wait).
+    pub wait_timeout: Option<Duration>,
+    /// End the stream after this long without a datagram, once one came (`None`: only
+    /// the sender's end datagram or Ctrl-C ends it).
+    pub idle_timeout: Option<Duration>,
+    /// Core to pin to.
+    pub core: Option<usize>,
+}
+
+/// What a UDP ingest did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct UdpIngestSummary {
+    /// Stream identifier in every header.
+    pub stream_id: u64,
+    /// The datagrams: received, lost (from their sequence numbers), late, malformed.
+    pub datagrams: DatagramCounts,
+    /// Samples handed to iceoryx2.
+    pub samples_published: u64,
+    /// Raw messages handed to iceoryx2.
+    pub messages_published: u64,
+    /// Sum over messages of the subscribers that did not get them (full queue).
+    pub undelivered_messages: u64,
+    /// Messages that could not be loaned or sent.
+    pub send_failures: u64,
+    /// Samples the sender numbered in all (from its end datagram, or the last seen).
+    pub stream_samples: u64,
+    /// Whether the sender's end datagram arrived.
+    pub end_received: bool,
+    /// Whether the end-of-stream marker reached every subscriber.
+    pub end_of_stream_delivered: bool,
+    /// Whether a signal stopped the stream.
+    pub stopped_by_signal: bool,
+    /// Whether its process locked its memory (set by the `mimu` command).
+    #[serde(default)]
+    pub memory_locked: bool,
+}
+
+impl super::summary::StreamFaults for UdpIngestSummary {
+    fn faults(&self) -> Vec<String> {
+        let d = &self.datagrams;
+        let mut f = Vec::new();
+        if d.lost > 0 {
+            f.push(format!(
+                "{} UDP datagram(s) lost in {} gap(s)",
+                d.lost, d.gaps
+            ));
+        }
+        if d.late + d.malformed > 0 {
+            f.push(format!(
+                "{} late and {} malformed UDP datagram(s) dropped",
+                d.late, d.malformed
+            ));
+        }
+        if self.undelivered_messages + self.send_failures > 0 {
+            f.push(format!(
+                "{} message(s) not delivered, {} not sent",
+                self.undelivered_messages, self.send_failures
+            ));
+        }
+        f
+    }
+}
+
+/// Why an ingest failed.
+#[derive(Debug, Error)]
+pub enum UdpIngestError {
+    /// The socket.
+    #[error(transparent)]
+    Udp(#[from] UdpError),
+    /// Pinning or iceoryx2.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// Another publisher streams on the instance already.
+    #[error("another publisher already streams on {0}: stop it, or use another --instance")]
+    AlreadyPublishing(String),
+    /// The subscribers did not come.
+    #[error("waited for {wanted} subscribers on the raw service, {found} came")]
+    NoSubscribers {
+        /// Subscribers wanted.
+        wanted: usize,
+        /// Subscribers present at the timeout.
+        found: usize,
+    },
+}
+
+/// Receive and publish until the sender's end, the idle timeout or a stop request.
+pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError> {
+    let mut rx = UdpReceiver::bind(&cfg.listen, Duration::from_millis(100))?;
+    let instance = role::open(&cfg.instance, "publish-udp", cfg.core)?;
+    let services = &instance.services;
+    if services.raw_publishers() > 0 {
+        return Err(UdpIngestError::AlreadyPublishing(
+            crate::wire::raw_service_name(&cfg.instance),
+        ));
+    }
+    let publisher = services.raw_publisher().map_err(SetupError::from)?;
+    let notifier = services.raw_notifier().map_err(SetupError::from)?;
+    let came = role::wait_for(cfg.wait_timeout, || {
+        services.raw_subscribers() >= cfg.wait_subscribers
+    });
+    if !came && !signals::stop_requested() {
+        return Err(UdpIngestError::NoSubscribers {
+            wanted: cfg.wait_subscribers,
+            found: services.raw_subscribers(),
+        });
+    }
+    tracing::info!("receiving datagrams on {}", cfg.listen);
+    let header = RawHeader {
+        stream_id: role::new_stream_id(),
+        flags: FLAG_FILE_TIME,
+        ..RawHeader::default()
+    };
+    let mut s = UdpIngestSummary {
+        stream_id: header.stream_id,
+        ..Default::default()
+    };
+    let mut last_ns: Option<u64> = None;
+    while !signals::stop_requested() {
+        let Some((h, samples)) = rx.recv()? else {
+            let idle = cfg.idle_timeout.map(|t| t.as_nanos() as u64);
+            if let (Some(last), Some(idle)) = (last_ns, idle) {
+                if clock::now_ns().saturating_sub(last) > idle {
+                    break;
+                }
+            }
+            continue;
+        };
+        last_ns = Some(clock::now_ns());
+        s.stream_samples = s.stream_samples.max(h.first_sample + h.count as u64);
+        if h.is_end() {
+            s.end_received = true;
+            break;
+        }
+        for (i, chunk) in samples.chunks(BATCH_CAPACITY).enumerate() {
+            let first = h.first_sample + (i * BATCH_CAPACITY) as u64;
+            publish_chunk(&publisher, services, header, first, chunk, &mut s);
+        }
+        let _ = notifier.notify();
+    }
+    s.datagrams = rx.track.counts;
+    s.stopped_by_signal = signals::stop_requested();
+    s.end_of_stream_delivered = role::deliver_to_all(
+        || services.raw_subscribers(),
+        || send_end(&publisher, header, s.stream_samples),
+    );
+    let _ = notifier.notify();
+    role::linger(|| services.raw_subscribers());
+    Ok(s)
+}
+
+fn publish_chunk(
+    publisher: &RawPublisher,
+    services: &Services,
+    header: RawHeader,
+    first: u64,
+    chunk: &[UdpSample],
+    s: &mut UdpIngestSummary,
+) {
+    let Ok(mut sample) = publisher.loan_uninit() else {
+        s.send_failures += 1;
+        return;
+    };
+    let n = chunk.len();
+    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
+    // SAFETY: `b` points to a loaned, exclusively owned RawBatch; only the first `n`
+    // (≤ BATCH_CAPACITY) elements of each array and the header are written, through
+    // raw pointers. The segment's bytes are initialised (zero-filled shared memory,
+    // only ever written with integers and floats, valid for any bit pattern), which
+    // makes `assume_init` sound.
+    let mut sample = unsafe {
+        for (i, x) in chunk.iter().enumerate() {
+            addr_of_mut!((*b).sample_ns[i]).write(x.t_ns);
+            for k in 0..3 {
+                addr_of_mut!((*b).gyro_raw[k][i]).write(x.gyro[k]);
+                addr_of_mut!((*b).accel_raw[k][i]).write(x.accel[k]);
+            }
+        }
+        addr_of_mut!((*b).header).write(RawHeader {
+            first_seq: first,
+            count: n as u32,
+            ..header
+        });
+        sample.assume_init()
+    };
+    let subscribers = services.raw_subscribers();
+    sample.payload_mut().header.publish_ns = clock::now_ns();
+    match sample.send() {
+        Ok(delivered) => {
+            s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+            s.samples_published += n as u64;
+            s.messages_published += 1;
+        }
+        Err(_) => s.send_failures += 1,
+    }
+}
+
+fn send_end(publisher: &RawPublisher, header: RawHeader, total: u64) -> Option<usize> {
+    let mut sample = publisher.loan_uninit().ok()?;
+    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
+    // SAFETY: header only, `count` 0 (see `publish_chunk`).
+    let mut sample = unsafe {
+        addr_of_mut!((*b).header).write(RawHeader {
+            first_seq: total,
+            count: 0,
+            flags: header.flags | FLAG_END_OF_STREAM,
+            ..header
+        });
+        sample.assume_init()
+    };
+    sample.payload_mut().header.publish_ns = clock::now_ns();
+    sample.send().ok()
+}
