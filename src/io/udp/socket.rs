@@ -39,6 +39,7 @@ impl UdpReceiver {
             }
         };
         let socket = std::net::UdpSocket::bind(addr).map_err(err("bind"))?;
+        enlarge_receive_buffer(&socket);
         socket
             .set_read_timeout(Some(timeout))
             .map_err(err("set the read timeout of"))?;
@@ -87,6 +88,34 @@ impl UdpReceiver {
                 Ok(_) => {}
                 Err(_) => self.track.malformed(),
             }
+        }
+    }
+}
+
+/// Bytes of datagrams the kernel may queue for a receiver that is off its core: the
+/// default (~208 KiB, about 4 ms at 10⁶ samples/s) is shorter than the stalls of a
+/// busy machine. The kernel caps it at `net.core.rmem_max` unless the process may
+/// force it (root).
+pub const RECEIVE_BUFFER_BYTES: usize = 16 << 20;
+
+/// Ask for [`RECEIVE_BUFFER_BYTES`] (forced where permitted); the default stays if
+/// both are refused.
+fn enlarge_receive_buffer(socket: &std::net::UdpSocket) {
+    use std::os::fd::AsRawFd;
+    let size = RECEIVE_BUFFER_BYTES as libc::c_int;
+    for option in [libc::SO_RCVBUFFORCE, libc::SO_RCVBUF] {
+        // SAFETY: setsockopt on our own socket with a valid int and its size.
+        let done = unsafe {
+            libc::setsockopt(
+                socket.as_raw_fd(),
+                libc::SOL_SOCKET,
+                option,
+                &size as *const libc::c_int as *const libc::c_void,
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        } == 0;
+        if done {
+            return;
         }
     }
 }
