@@ -8,6 +8,7 @@
 mod pipeline_common;
 
 use iceoryx2::prelude::*;
+use iceoryx2::service::static_config::publish_subscribe::StaticConfig as PubSubConfig;
 use mimu::kernel::{status, Method};
 use mimu::pipeline::service::{self as svc, Services};
 use mimu::wire::{self, CorrectedBatch, CorrectedHeader, RawBatch, RawHeader};
@@ -234,20 +235,32 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         want.push((format!("{name}.align"), align.to_string()));
         let mut end = 0;
         for (field, offset, fsize) in fields {
-            assert_eq!(*offset, end, "{name}.{field}: not where the previous field ends");
+            assert_eq!(
+                *offset, end,
+                "{name}.{field}: not where the previous field ends"
+            );
             end = offset + fsize;
             want.push((format!("{name}.{field}.offset"), offset.to_string()));
             want.push((format!("{name}.{field}.size"), fsize.to_string()));
         }
-        assert_eq!(end, *size, "{name}: the listed fields do not fill the struct");
+        assert_eq!(
+            end, *size,
+            "{name}: the listed fields do not fill the struct"
+        );
     }
     // SAFETY: `type_name` only returns the string given in the `#[type_name]` attribute.
     let names = unsafe {
         [
             ("RAW_HEADER", <RawHeader as ZeroCopySend>::type_name()),
             ("RAW_BATCH", <RawBatch as ZeroCopySend>::type_name()),
-            ("CORRECTED_HEADER", <CorrectedHeader as ZeroCopySend>::type_name()),
-            ("CORRECTED_BATCH", <CorrectedBatch as ZeroCopySend>::type_name()),
+            (
+                "CORRECTED_HEADER",
+                <CorrectedHeader as ZeroCopySend>::type_name(),
+            ),
+            (
+                "CORRECTED_BATCH",
+                <CorrectedBatch as ZeroCopySend>::type_name(),
+            ),
         ]
     };
     for (c, rust) in names {
@@ -260,9 +273,18 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         ("MIMU_FLAG_RAW_UNITS", wire::FLAG_RAW_UNITS.into()),
         ("MIMU_FLAG_FILE_TIME", wire::FLAG_FILE_TIME.into()),
         ("MIMU_STATUS_SATURATED_GYRO", status::SATURATED_GYRO.into()),
-        ("MIMU_STATUS_SATURATED_ACCEL", status::SATURATED_ACCEL.into()),
-        ("MIMU_STATUS_NON_FINITE_GYRO", status::NON_FINITE_GYRO.into()),
-        ("MIMU_STATUS_NON_FINITE_ACCEL", status::NON_FINITE_ACCEL.into()),
+        (
+            "MIMU_STATUS_SATURATED_ACCEL",
+            status::SATURATED_ACCEL.into(),
+        ),
+        (
+            "MIMU_STATUS_NON_FINITE_GYRO",
+            status::NON_FINITE_GYRO.into(),
+        ),
+        (
+            "MIMU_STATUS_NON_FINITE_ACCEL",
+            status::NON_FINITE_ACCEL.into(),
+        ),
         ("MIMU_METHOD_DIRECT", Method::Direct.code().into()),
         (
             "MIMU_METHOD_INVERSE_PER_SAMPLE",
@@ -275,8 +297,14 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         ("MIMU_METHOD_RELAY", Method::Relay.code().into()),
         ("MIMU_RAW_HEADER_SIZE", size_of::<RawHeader>() as u64),
         ("MIMU_RAW_BATCH_SIZE", size_of::<RawBatch>() as u64),
-        ("MIMU_CORRECTED_HEADER_SIZE", size_of::<CorrectedHeader>() as u64),
-        ("MIMU_CORRECTED_BATCH_SIZE", size_of::<CorrectedBatch>() as u64),
+        (
+            "MIMU_CORRECTED_HEADER_SIZE",
+            size_of::<CorrectedHeader>() as u64,
+        ),
+        (
+            "MIMU_CORRECTED_BATCH_SIZE",
+            size_of::<CorrectedBatch>() as u64,
+        ),
         ("MIMU_MAX_INSTANCE_LEN", wire::MAX_INSTANCE_LEN as u64),
         (
             "MIMU_SUBSCRIBER_MAX_BUFFER_SIZE",
@@ -305,7 +333,10 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         want.push((c.to_string(), v.to_string()));
     }
     for (c, v) in [
-        ("MIMU_RAW_SERVICE_NAME(\"lab\")", wire::raw_service_name("lab")),
+        (
+            "MIMU_RAW_SERVICE_NAME(\"lab\")",
+            wire::raw_service_name("lab"),
+        ),
         (
             "MIMU_CORRECTED_SERVICE_NAME(\"lab\")",
             wire::corrected_service_name("lab"),
@@ -338,7 +369,9 @@ fn assert_matches_rust(got: &BTreeMap<String, String>, instance: &str, language:
         }
     }
     for k in got.keys().filter(|k| !want.contains_key(*k)) {
-        drift.push(format!("{k}: printed by the probe, no Rust value to compare"));
+        drift.push(format!(
+            "{k}: printed by the probe, no Rust value to compare"
+        ));
     }
     assert!(
         drift.is_empty(),
@@ -429,6 +462,30 @@ fn the_header_refuses_to_compile_when_its_layout_drifts() {
     );
 }
 
+/// The settings iceoryx2 recorded for the publish-subscribe service `name` of payload
+/// `T`, opened without asking for any.
+fn pubsub_settings<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+) -> PubSubConfig {
+    let service = node
+        .service_builder(name)
+        .publish_subscribe::<T>()
+        .open()
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    *service.static_config()
+}
+
+/// Removes an instance's files when dropped (also when an assertion failed).
+struct Cleanup(String);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        let _ = svc::cleanup_dead_nodes(&self.0);
+        let _ = svc::remove_instance_domain(&self.0);
+    }
+}
+
 #[test]
 fn the_header_settings_open_the_services_a_role_creates() {
     // A role (here: this process) creates the services; a client that knows only the
@@ -436,9 +493,18 @@ fn the_header_settings_open_the_services_a_role_creates() {
     // record of their settings is what the header says.
     let cc = c_compiler();
     let dir = tempfile::tempdir().unwrap();
-    let exe = compile(&cc, &["-std=c11"], &header_dir(), dir.path(), "probe.c", PROBE)
-        .unwrap_or_else(|e| panic!("{cc} refused the probe:\n{e}"));
+    let exe = compile(
+        &cc,
+        &["-std=c11"],
+        &header_dir(),
+        dir.path(),
+        "probe.c",
+        PROBE,
+    )
+    .unwrap_or_else(|e| panic!("{cc} refused the probe:\n{e}"));
     let instance = pipeline_common::instance("ch");
+    // Declared before the ports, so it runs after they are gone, failed test or not.
+    let _cleanup = Cleanup(instance.clone());
     let c = run_probe(&exe, &instance);
     let num = |k: &str| -> usize { c[k].parse().unwrap_or_else(|e| panic!("{k}: {e}")) };
     {
@@ -464,19 +530,9 @@ fn the_header_settings_open_the_services_a_role_creates() {
         ] {
             let name = ServiceName::new(&c[key]).unwrap();
             let ps = if key == "raw_service" {
-                let s = node
-                    .service_builder(&name)
-                    .publish_subscribe::<RawBatch>()
-                    .open()
-                    .unwrap_or_else(|e| panic!("{}: {e:?}", c[key]));
-                s.static_config().clone()
+                pubsub_settings::<RawBatch>(&node, &name)
             } else {
-                let s = node
-                    .service_builder(&name)
-                    .publish_subscribe::<CorrectedBatch>()
-                    .open()
-                    .unwrap_or_else(|e| panic!("{}: {e:?}", c[key]));
-                s.static_config().clone()
+                pubsub_settings::<CorrectedBatch>(&node, &name)
             };
             let what = &c[key];
             let payload = ps.message_type_details().payload;
@@ -509,8 +565,16 @@ fn the_header_settings_open_the_services_a_role_creates() {
 
             let ev = node.service_builder(&name).event().open().unwrap();
             let ev = ev.static_config();
-            assert_eq!(ev.max_notifiers(), num("MIMU_EVENT_MAX_NOTIFIERS"), "{what}");
-            assert_eq!(ev.max_listeners(), num("MIMU_EVENT_MAX_LISTENERS"), "{what}");
+            assert_eq!(
+                ev.max_notifiers(),
+                num("MIMU_EVENT_MAX_NOTIFIERS"),
+                "{what}"
+            );
+            assert_eq!(
+                ev.max_listeners(),
+                num("MIMU_EVENT_MAX_LISTENERS"),
+                "{what}"
+            );
             assert_eq!(ev.max_nodes(), num("MIMU_EVENT_MAX_NODES"), "{what}");
         }
     }
