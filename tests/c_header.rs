@@ -387,16 +387,21 @@ fn c_compiler() -> String {
     )
 }
 
+/// Compile the probe as `file` with `compiler` under each of `standards`, run it and
+/// compare every line with Rust.
+fn probe_matches_rust(language: &str, compiler: &str, standards: &[&str], file: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    for std in standards {
+        let exe = compile(compiler, &[std], &header_dir(), dir.path(), file, PROBE)
+            .unwrap_or_else(|e| panic!("{compiler} {std} refused the probe:\n{e}"));
+        let got = run_probe(&exe, "bench-1");
+        assert_matches_rust(&got, "bench-1", &format!("{language}, {compiler} {std}"));
+    }
+}
+
 #[test]
 fn c_header_layout_and_constants_match_rust() {
-    let cc = c_compiler();
-    let dir = tempfile::tempdir().unwrap();
-    for std in ["-std=c11", "-std=c17"] {
-        let exe = compile(&cc, &[std], &header_dir(), dir.path(), "probe.c", PROBE)
-            .unwrap_or_else(|e| panic!("{cc} {std} refused the probe:\n{e}"));
-        let got = run_probe(&exe, "bench-1");
-        assert_matches_rust(&got, "bench-1", &format!("C, {cc} {std}"));
-    }
+    probe_matches_rust("C", &c_compiler(), &["-std=c11", "-std=c17"], "probe.c");
 }
 
 #[test]
@@ -405,13 +410,7 @@ fn cpp_header_layout_and_constants_match_rust() {
         eprintln!("note: no C++ compiler (CXX, c++, g++, clang++): C++ check skipped");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    for std in ["-std=c++11", "-std=c++17"] {
-        let exe = compile(&cxx, &[std], &header_dir(), dir.path(), "probe.cpp", PROBE)
-            .unwrap_or_else(|e| panic!("{cxx} {std} refused the probe:\n{e}"));
-        let got = run_probe(&exe, "bench-1");
-        assert_matches_rust(&got, "bench-1", &format!("C++, {cxx} {std}"));
-    }
+    probe_matches_rust("C++", &cxx, &["-std=c++11", "-std=c++17"], "probe.cpp");
 }
 
 #[test]
