@@ -188,6 +188,29 @@ fn bad_command_lines_are_refused_with_the_documented_code_and_a_clear_message() 
         .map(String::from)
     };
     check_refusals(&[
+        // The UDP input and its sender.
+        refusal(
+            &["publish", "--udp", "127.0.0.1:1", "--rate-hz", "5"],
+            USAGE,
+            "cannot be used with",
+        ),
+        refusal(&["publish", "--idle-timeout", "3"], USAGE, "--udp"),
+        refusal(
+            &["publish", "--udp", "no-such-host:x", "--no-pin"],
+            ERROR,
+            "UDP bind no-such-host:x",
+        )
+        .once(),
+        refusal(
+            &["send-udp", "--to", "127.0.0.1:9", "--per-datagram", "0"],
+            USAGE,
+            "must be 1 ..= 2046",
+        ),
+        refusal(
+            &["send-udp", "--to", "127.0.0.1:9", "--rate-hz", "0"],
+            ERROR,
+            "at least 1 Hz",
+        ),
         // Negative numbers reach the value parser instead of reading as a flag.
         refusal(
             &["publish", "--rate-hz", "-5"],
