@@ -6,8 +6,9 @@
 //! ([`sensor`]), the coefficient file ([`coeffs`]), turntable records ([`record`]) and
 //! procedures ([`procedure`]), the estimators ([`estimate`]), the simulator
 //! ([`simulate`]) and the verification ([`verify`]), the batch kernels ([`kernel`]),
-//! the shared-memory payloads ([`wire`]) and the pipeline's roles, services and
-//! orchestration ([`pipeline`]).
+//! the shared-memory payloads ([`wire`]), the pipeline's roles, services and
+//! orchestration ([`pipeline`]), and the clients a user's own processes use to feed
+//! the pipeline or read it ([`client`]).
 //!
 //! Calibrate a turntable record (here simulated into memory) and read the direct
 //! model `x = K N + b`:
@@ -80,6 +81,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod client;
 pub mod coeffs;
 pub mod estimate;
 pub mod kernel;

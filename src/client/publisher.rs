@@ -1,0 +1,365 @@
+//! [`RawPublisher`]: a user's sensor driver as the publisher of `mimu/<instance>/raw`.
+
+use super::LastOut;
+use crate::pipeline::clock;
+use crate::pipeline::service::{self, Ipc, IpcError, Services};
+use crate::pipeline::LINGER;
+use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::sample_mut::SampleMut;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+use thiserror::Error;
+
+/// How long the end marker is retried while a subscriber's queue is full (as the
+/// pipeline's roles do).
+pub const END_RETRY: Duration = Duration::from_secs(2);
+
+/// Why a [`RawPublisher`] could not be opened.
+#[derive(Debug, Error)]
+pub enum OpenPublisherError {
+    /// The instance name, the node, the services or the ports (iceoryx2); the
+    /// message says which.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Another publisher (a `mimu publish` or another client) streams on the
+    /// instance: two streams would interleave.
+    #[error("another publisher already streams on {service}: stop it, or use another instance")]
+    AlreadyPublishing {
+        /// The raw service.
+        service: String,
+    },
+    /// The nominal rate is negative, not finite, or below 1 Hz (0 means unpaced).
+    #[error("rate must be 0 (unpaced) or a finite number of Hz ≥ 1, got {0}")]
+    Rate(f64),
+}
+
+/// Why a batch was not published. The sequence numbers advance only for a batch
+/// that was sent, so a caller may retry the same samples.
+#[derive(Debug, Error)]
+pub enum PublishError {
+    /// A batch holds 1 to [`BATCH_CAPACITY`] samples.
+    #[error("a batch holds 1 to {BATCH_CAPACITY} samples, got {0}")]
+    Count(usize),
+    /// The columns of [`RawSamples`] differ in length.
+    #[error("column {column} has {len} values, sample_ns has {expected}")]
+    Length {
+        /// The column: `gyro_raw[0]` … `accel_raw[2]`.
+        column: &'static str,
+        /// Its length.
+        len: usize,
+        /// The length of `sample_ns`.
+        expected: usize,
+    },
+    /// No shared-memory batch could be loaned.
+    #[error("cannot loan a raw batch")]
+    Loan(#[source] IpcError),
+    /// iceoryx2 refused to send the batch.
+    #[error("cannot send a raw batch")]
+    Send(#[source] IpcError),
+}
+
+/// Raw samples to publish as one batch: column `k` element `i` belongs to sample `i`.
+/// Sensor units (this MIMU: nominal °/s and g).
+#[derive(Debug, Clone, Copy)]
+pub struct RawSamples<'a> {
+    /// Sample times, `CLOCK_MONOTONIC` ns ([`crate::pipeline::clock::now_ns`]).
+    pub sample_ns: &'a [u64],
+    /// Raw gyro outputs per axis (x, y, z).
+    pub gyro_raw: [&'a [f32]; 3],
+    /// Raw accelerometer outputs per axis (x, y, z).
+    pub accel_raw: [&'a [f32]; 3],
+}
+
+/// What a [`RawPublisher`] has sent.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PublisherStats {
+    /// The stream's identifier (random, never 0).
+    pub stream_id: u64,
+    /// Batches sent.
+    pub batches_sent: u64,
+    /// Samples sent; the `first_seq` of the next batch.
+    pub samples_sent: u64,
+    /// Messages a subscriber present at the send did not get (its queue was full).
+    pub undelivered_messages: u64,
+    /// Whether every subscriber got the end marker ([`RawPublisher::finish`]).
+    pub end_of_stream_delivered: bool,
+}
+
+/// The publisher of an instance's raw stream, for a user's own sensor driver: it
+/// opens `mimu/<instance>/raw` with the pipeline's settings, numbers the samples
+/// 0, 1, 2, … over the stream, stamps each batch's publish time, stream id and rate,
+/// notifies the raw event (so a `--wait event` compensator wakes), and never blocks
+/// on a slow subscriber (the message is dropped for it and counted).
+///
+/// [`RawPublisher::finish`] (or dropping it) sends the end-of-stream marker and stays
+/// until the subscribers have left, at most [`LINGER`].
+pub struct RawPublisher {
+    // Ports before the services, the services before the tidy-up (drop order).
+    notifier: Notifier<Ipc>,
+    publisher: service::RawPublisher,
+    services: Services,
+    rate_hz: f64,
+    stats: PublisherStats,
+    finished: bool,
+    _last_out: LastOut,
+}
+
+impl RawPublisher {
+    /// Open the raw stream of `instance` as its only publisher; `rate_hz` is the
+    /// stream's nominal sample rate (0: unpaced), written into every header.
+    pub fn open(instance: &str, rate_hz: f64) -> Result<Self, OpenPublisherError> {
+        if !(rate_hz == 0.0 || (rate_hz.is_finite() && rate_hz >= 1.0)) {
+            return Err(OpenPublisherError::Rate(rate_hz));
+        }
+        let last_out = LastOut::new(instance);
+        let services = Services::open(instance, "client-publisher")?;
+        if services.raw_publishers() > 0 {
+            return Err(OpenPublisherError::AlreadyPublishing {
+                service: wire::raw_service_name(instance),
+            });
+        }
+        Ok(Self {
+            publisher: services.raw_publisher()?,
+            notifier: services.raw_notifier()?,
+            services,
+            rate_hz,
+            stats: PublisherStats {
+                stream_id: stream_id(),
+                ..Default::default()
+            },
+            finished: false,
+            _last_out: last_out,
+        })
+    }
+
+    /// Subscribers on the raw service now (a compensator, a monitor).
+    pub fn subscribers(&self) -> usize {
+        self.services.raw_subscribers()
+    }
+
+    /// Wait until at least `n` subscribers are there, at most `timeout` (checking
+    /// every millisecond, sleeping in between); whether they came. Samples sent
+    /// before the compensator subscribes reach no one.
+    pub fn wait_for_subscribers(&self, n: usize, timeout: Duration) -> bool {
+        let end = clock::now_ns().saturating_add(timeout.as_nanos() as u64);
+        loop {
+            if self.subscribers() >= n {
+                return true;
+            }
+            if clock::now_ns() >= end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Loan an empty batch to fill in place with [`RawLoan::push`] and send with
+    /// [`RawLoan::send`] (no copy beyond the pushes).
+    pub fn loan(&mut self) -> Result<RawLoan<'_>, PublishError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| PublishError::Loan(IpcError::new("loan", e)))?;
+        // SAFETY: as in the pipeline's publisher (`fill_batch`): every field of a
+        // RawBatch is an integer or a float array, valid for any bit pattern, and the
+        // loaned bytes are initialised (the OS zero-fills the shared segment and it is
+        // only ever written with such values), so the batch may be taken as
+        // initialised before it is written; only `count` values are read by anyone.
+        let batch = unsafe { sample.assume_init() };
+        Ok(RawLoan {
+            batch,
+            len: 0,
+            owner: self,
+        })
+    }
+
+    /// Publish `samples` as one batch (1 to [`BATCH_CAPACITY`] samples, all columns
+    /// of one length); to how many subscribers it went.
+    pub fn publish(&mut self, samples: &RawSamples<'_>) -> Result<usize, PublishError> {
+        let n = samples.sample_ns.len();
+        if n == 0 || n > BATCH_CAPACITY {
+            return Err(PublishError::Count(n));
+        }
+        check_lengths(samples)?;
+        let mut loan = self.loan()?;
+        let b = loan.batch.payload_mut();
+        b.sample_ns[..n].copy_from_slice(samples.sample_ns);
+        for k in 0..3 {
+            b.gyro_raw[k][..n].copy_from_slice(samples.gyro_raw[k]);
+            b.accel_raw[k][..n].copy_from_slice(samples.accel_raw[k]);
+        }
+        loan.len = n;
+        loan.send()
+    }
+
+    /// What was sent so far.
+    pub fn stats(&self) -> &PublisherStats {
+        &self.stats
+    }
+
+    /// Send the end-of-stream marker until every subscriber has it (at most
+    /// [`END_RETRY`]), then stay until the subscribers have left (at most [`LINGER`]):
+    /// the samples queued for them live in this process's memory.
+    pub fn finish(mut self) -> PublisherStats {
+        self.end_stream();
+        self.stats.clone()
+    }
+
+    fn end_stream(&mut self) {
+        if self.finished {
+            return;
+        }
+        self.finished = true;
+        let give_up = clock::now_ns() + END_RETRY.as_nanos() as u64;
+        self.stats.end_of_stream_delivered = loop {
+            let wanted = self.subscribers();
+            // A subscriber that has the marker already may get it twice; the roles
+            // and the client skip a repeated marker.
+            if matches!(self.send_end_marker(), Some(n) if n >= wanted) {
+                break true;
+            }
+            if clock::now_ns() > give_up {
+                break false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        };
+        let _ = self.notifier.notify();
+        let end = clock::now_ns() + LINGER.as_nanos() as u64;
+        while self.subscribers() > 0 && clock::now_ns() < end {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// One copy of the end marker (header only, `count` 0, `first_seq` the samples
+    /// sent); to how many subscribers it went.
+    fn send_end_marker(&self) -> Option<usize> {
+        let sample = self.publisher.loan_uninit().ok()?;
+        // SAFETY: as in `loan`.
+        let mut sample = unsafe { sample.assume_init() };
+        sample.payload_mut().header = RawHeader {
+            first_seq: self.stats.samples_sent,
+            publish_ns: clock::now_ns(),
+            count: 0,
+            flags: FLAG_END_OF_STREAM,
+            stream_id: self.stats.stream_id,
+            ..RawHeader::default()
+        };
+        sample.send().ok()
+    }
+}
+
+impl Drop for RawPublisher {
+    /// Ends the stream as [`RawPublisher::finish`] does, if that was not called.
+    fn drop(&mut self) {
+        self.end_stream();
+    }
+}
+
+fn check_lengths(samples: &RawSamples<'_>) -> Result<(), PublishError> {
+    const NAMES: [&str; 6] = [
+        "gyro_raw[0]",
+        "gyro_raw[1]",
+        "gyro_raw[2]",
+        "accel_raw[0]",
+        "accel_raw[1]",
+        "accel_raw[2]",
+    ];
+    let expected = samples.sample_ns.len();
+    let columns = samples.gyro_raw.iter().chain(samples.accel_raw.iter());
+    for (column, values) in NAMES.into_iter().zip(columns) {
+        if values.len() != expected {
+            return Err(PublishError::Length {
+                column,
+                len: values.len(),
+                expected,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A loaned raw batch being filled in shared memory; [`RawLoan::send`] publishes it,
+/// dropping it unsent returns it unpublished (no sequence number is used).
+pub struct RawLoan<'a> {
+    batch: SampleMut<Ipc, RawBatch, ()>,
+    len: usize,
+    owner: &'a mut RawPublisher,
+}
+
+impl RawLoan<'_> {
+    /// Append one sample (time ns, raw gyro and accel triads x, y, z); false when the
+    /// batch is full ([`BATCH_CAPACITY`] samples) and the sample was not taken.
+    pub fn push(&mut self, sample_ns: u64, gyro_raw: [f32; 3], accel_raw: [f32; 3]) -> bool {
+        let i = self.len;
+        if i == BATCH_CAPACITY {
+            return false;
+        }
+        let b = self.batch.payload_mut();
+        b.sample_ns[i] = sample_ns;
+        for k in 0..3 {
+            b.gyro_raw[k][i] = gyro_raw[k];
+            b.accel_raw[k][i] = accel_raw[k];
+        }
+        self.len += 1;
+        true
+    }
+
+    /// Samples pushed so far.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no sample was pushed.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether the batch holds [`BATCH_CAPACITY`] samples.
+    pub fn is_full(&self) -> bool {
+        self.len == BATCH_CAPACITY
+    }
+
+    /// Number the samples, stamp the header (publish time right before the send) and
+    /// publish; to how many subscribers it went. An empty batch is refused.
+    pub fn send(mut self) -> Result<usize, PublishError> {
+        let n = self.len;
+        if n == 0 {
+            return Err(PublishError::Count(0));
+        }
+        let owner = self.owner;
+        let subscribers = owner.subscribers();
+        self.batch.payload_mut().header = RawHeader {
+            first_seq: owner.stats.samples_sent,
+            publish_ns: clock::now_ns(),
+            count: n as u32,
+            flags: 0,
+            stream_id: owner.stats.stream_id,
+            rate_hz: owner.rate_hz,
+            reserved: [0; 3],
+        };
+        let delivered = self
+            .batch
+            .send()
+            .map_err(|e| PublishError::Send(IpcError::new("send", e)))?;
+        let _ = owner.notifier.notify();
+        let s = &mut owner.stats;
+        s.batches_sent += 1;
+        s.samples_sent += n as u64;
+        s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+        Ok(delivered)
+    }
+}
+
+/// A stream identifier unique on this host: the monotonic clock, the pid and a
+/// per-process counter, mixed (never 0).
+fn stream_id() -> u64 {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let mut x = clock::now_ns()
+        ^ ((std::process::id() as u64) << 40)
+        ^ COUNTER.fetch_add(1, Ordering::Relaxed).rotate_right(8);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    x.max(1)
+}
