@@ -1,0 +1,397 @@
+//! The Rust client against real processes: a `RawPublisher` in the test process feeds
+//! a spawned `mimu compensate`, whose corrected stream a `CorrectedSubscriber` in the
+//! test reads back: every sample once, in order, equal to the f64 reference; a late
+//! joiner says what it missed; a second publisher on an instance is refused.
+
+mod pipeline_common;
+
+use mimu::client::{
+    CorrectedSubscriber, OpenPublisherError, PublishError, RawPublisher, RawSamples,
+    SubscriberStats,
+};
+use mimu::coeffs::Coefficients;
+use mimu::kernel::reference::compensate_f64;
+use mimu::kernel::{Method, WIRE_SCALE};
+use mimu::pipeline::clock::now_ns;
+use mimu::pipeline::coeffs_source::CoeffsSource;
+use pipeline_common::{serial, spawn_role, Cleanup, Kid, ERROR};
+use std::path::Path;
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Against hangs only; nothing here checks a speed.
+const WATCHDOG: Duration = Duration::from_secs(90);
+
+/// Raw value of channel `c` (0..3 gyro, 3..6 accel) of sample `seq`, sensor units
+/// (°/s, g): distinct for every sample, inside the default unit's full scale.
+fn raw(seq: u64, c: usize) -> f32 {
+    let phase = seq as f64 * 0.013 + c as f64;
+    let amplitude = if c < 3 { 150.0 } else { 1.5 };
+    (amplitude * phase.sin()) as f32
+}
+
+/// One batch of samples `first .. first + n` as a driver would hold them.
+struct Columns {
+    t: Vec<u64>,
+    v: [Vec<f32>; 6],
+}
+
+impl Columns {
+    fn new(first: u64, n: usize) -> Self {
+        let t0 = now_ns();
+        let seqs = first..first + n as u64;
+        Self {
+            t: seqs.clone().map(|s| t0 + s * 1000).collect(),
+            v: std::array::from_fn(|c| seqs.clone().map(|s| raw(s, c)).collect()),
+        }
+    }
+
+    fn samples(&self) -> RawSamples<'_> {
+        RawSamples {
+            sample_ns: &self.t,
+            gyro_raw: [&self.v[0], &self.v[1], &self.v[2]],
+            accel_raw: [&self.v[3], &self.v[4], &self.v[5]],
+        }
+    }
+}
+
+/// Publish batches of `sizes` from sequence `first` on (slices, or pushed into a
+/// loan for odd batches so both paths are exercised); the next sequence number.
+fn publish_all(p: &mut RawPublisher, first: u64, sizes: &[usize]) -> u64 {
+    let mut seq = first;
+    for (b, &n) in sizes.iter().enumerate() {
+        let cols = Columns::new(seq, n);
+        if b % 2 == 0 {
+            p.publish(&cols.samples()).unwrap();
+        } else {
+            let mut loan = p.loan().unwrap();
+            for i in 0..n {
+                let v = |c: usize| cols.v[c][i];
+                assert!(loan.push(cols.t[i], [v(0), v(1), v(2)], [v(3), v(4), v(5)]));
+            }
+            loan.send().unwrap();
+        }
+        seq += n as u64;
+    }
+    seq
+}
+
+/// A publisher thread (iceoryx2's ports stay in the thread that made them): waits
+/// for the compensator, publishes `phases` one after the other (each after a message
+/// on `go`, the first at once), reports the sequence after each phase on `done`, then
+/// finishes the stream.
+fn publisher(
+    instance: &str,
+    phases: Vec<Vec<usize>>,
+    go: mpsc::Receiver<()>,
+    done: mpsc::Sender<u64>,
+) -> JoinHandle<mimu::client::PublisherStats> {
+    let instance = instance.to_string();
+    std::thread::spawn(move || {
+        let mut p = RawPublisher::open(&instance, 1000.0).unwrap();
+        assert!(p.wait_for_subscribers(1, WATCHDOG), "no compensator came");
+        let mut seq = 0;
+        for (i, sizes) in phases.iter().enumerate() {
+            if i > 0 {
+                go.recv().unwrap();
+            }
+            seq = publish_all(&mut p, seq, sizes);
+            let _ = done.send(seq);
+        }
+        p.finish()
+    })
+}
+
+/// One received sample: its sequence number, raw-equivalent outputs and status.
+struct Got {
+    seq: u64,
+    gyro: [f32; 3],
+    accel: [f32; 3],
+}
+
+/// What a subscriber saw of each batch besides the samples.
+#[derive(Default)]
+struct Seen {
+    samples: Vec<Got>,
+    methods: Vec<Option<Method>>,
+    coeffs_ids: Vec<u64>,
+    raw_units: Vec<bool>,
+}
+
+/// Take every batch that has arrived.
+fn drain(sub: &mut CorrectedSubscriber, seen: &mut Seen) {
+    while let Some(b) = sub.receive().unwrap() {
+        if b.is_end_of_stream() {
+            continue;
+        }
+        seen.methods.push(b.method());
+        seen.coeffs_ids.push(b.coeffs_id());
+        seen.raw_units.push(b.raw_units());
+        let (g, a) = (b.gyro_rad_s(), b.accel_m_s2());
+        for i in 0..b.len() {
+            seen.samples.push(Got {
+                seq: b.first_seq() + i as u64,
+                gyro: std::array::from_fn(|k| g[k][i]),
+                accel: std::array::from_fn(|k| a[k][i]),
+            });
+        }
+    }
+}
+
+/// Receive until `until` holds, blocking on the event between batches.
+fn receive_until(
+    sub: &mut CorrectedSubscriber,
+    seen: &mut Seen,
+    mut until: impl FnMut(&SubscriberStats) -> bool,
+) {
+    let deadline = Instant::now() + WATCHDOG;
+    loop {
+        drain(sub, seen);
+        if until(sub.stats()) {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: stream stuck at {:?}",
+            sub.stats()
+        );
+        sub.wait(Duration::from_millis(20)).unwrap();
+    }
+}
+
+fn coefficients(dir: &Path) -> (Coefficients, String) {
+    let coeffs = CoeffsSource::SimulatedDefault.load().unwrap();
+    let file = dir.join("coeffs.toml");
+    coeffs.write(&file).unwrap();
+    (coeffs, file.to_str().unwrap().to_string())
+}
+
+fn compensator(dir: &Path, instance: &str, coeffs: &str, method: &str) -> Kid {
+    spawn_role(
+        dir,
+        "compensator",
+        "compensate",
+        instance,
+        &["--coeffs", coeffs, "--method", method],
+    )
+}
+
+/// Every value equals the f64 reference of its raw sample within 32 f32 ε of the
+/// computation's magnitude (`Σ|K||N| + |b|`, the monitor's rule).
+fn assert_reference(method: Method, coeffs: &Coefficients, samples: &[Got]) {
+    let eps = f32::EPSILON as f64;
+    let (gs, as_) = WIRE_SCALE;
+    for s in samples {
+        let n: [f64; 6] = std::array::from_fn(|c| raw(s.seq, c) as f64);
+        let (rg, ra) = compensate_f64(method, coeffs, [n[0], n[1], n[2]], [n[3], n[4], n[5]]);
+        let d = &coeffs.direct;
+        for k in 0..3 {
+            let mag = |m: &mimu::model::DirectModel, off: usize, scale: f64| {
+                let sum: f64 = (0..3).map(|j| m.k[(k, j)].abs() * n[off + j].abs()).sum();
+                (sum + m.bias[k].abs()) * scale
+            };
+            let (mg, ma) = (mag(&d.gyro, 0, gs), mag(&d.accel, 3, as_));
+            let (eg, ea) = (
+                (s.gyro[k] as f64 - rg[k]).abs(),
+                (s.accel[k] as f64 - ra[k]).abs(),
+            );
+            assert!(
+                eg <= 32.0 * eps * mg && ea <= 32.0 * eps * ma,
+                "sample {} axis {k}: gyro {} vs {}, accel {} vs {}",
+                s.seq,
+                s.gyro[k],
+                rg[k],
+                s.accel[k],
+                ra[k]
+            );
+        }
+    }
+}
+
+fn assert_once_in_order(samples: &[Got], from: u64, to: u64) {
+    let seqs: Vec<u64> = samples.iter().map(|s| s.seq).collect();
+    let want: Vec<u64> = (from..to).collect();
+    assert!(seqs == want, "sequence {from}..{to} not received once in order");
+}
+
+#[test]
+fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = pipeline_common::instance("client");
+    let _cleanup = Cleanup(inst.clone());
+    let (coeffs, file) = coefficients(dir.path());
+    let mut sub = CorrectedSubscriber::open(&inst).unwrap();
+    let mut comp = compensator(dir.path(), &inst, &file, "direct");
+    let sizes = vec![1, 7, 1024, 100, 3, 512, 1, 1000, 64, 2];
+    let total: u64 = sizes.iter().map(|&n| n as u64).sum();
+    let (_go, go_rx) = mpsc::channel();
+    let (done, _done_rx) = mpsc::channel();
+    let thread = publisher(&inst, vec![sizes.clone()], go_rx, done);
+
+    let mut seen = Seen::default();
+    receive_until(&mut sub, &mut seen, |s| s.end_of_stream_seen);
+    let stats = sub.stats().clone();
+    drop(sub); // the compensator lingers while its subscribers stay
+    let sent = thread.join().unwrap();
+    comp.wait_ok(WATCHDOG);
+
+    assert_once_in_order(&seen.samples, 0, total);
+    assert_reference(Method::Direct, &coeffs, &seen.samples);
+    assert_eq!(seen.methods.len(), sizes.len(), "batch boundaries are kept");
+    assert!(seen.methods.iter().all(|m| *m == Some(Method::Direct)));
+    assert!(seen.coeffs_ids.iter().all(|&id| id == coeffs.id()));
+    assert!(seen.raw_units.iter().all(|r| !r));
+    assert_eq!(stats.samples_received, total);
+    assert_eq!(stats.messages_received, sizes.len() as u64);
+    assert_eq!((stats.samples_lost, stats.gaps), (0, 0));
+    assert_eq!(stats.out_of_order_messages, 0);
+    assert_eq!(stats.first_seq_seen, Some(0));
+    assert_eq!(stats.stream_samples, Some(total));
+    assert_eq!(stats.stream_id, sent.stream_id);
+    assert_eq!(stats.stream_restarts, 0);
+    assert_eq!((sent.samples_sent, sent.batches_sent), (total, sizes.len() as u64));
+    assert_eq!(sent.undelivered_messages, 0);
+    assert!(sent.end_of_stream_delivered);
+    pipeline_common::assert_no_leftovers(&inst);
+}
+
+#[test]
+fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = pipeline_common::instance("relay");
+    let _cleanup = Cleanup(inst.clone());
+    let (_, file) = coefficients(dir.path());
+    let mut sub = CorrectedSubscriber::open(&inst).unwrap();
+    let mut comp = compensator(dir.path(), &inst, &file, "relay");
+    let (_go, go_rx) = mpsc::channel();
+    let (done, _done_rx) = mpsc::channel();
+    let thread = publisher(&inst, vec![vec![10, 20]], go_rx, done);
+
+    let mut seen = Seen::default();
+    receive_until(&mut sub, &mut seen, |s| s.end_of_stream_seen);
+    drop(sub);
+    thread.join().unwrap();
+    comp.wait_ok(WATCHDOG);
+
+    assert_once_in_order(&seen.samples, 0, 30);
+    assert!(seen.raw_units.iter().all(|&r| r), "relay output not flagged");
+    assert!(seen.methods.iter().all(|m| *m == Some(Method::Relay)));
+    assert!(seen.coeffs_ids.iter().all(|&id| id == 0));
+    for s in &seen.samples {
+        let want: [f32; 6] = std::array::from_fn(|c| raw(s.seq, c));
+        assert_eq!([s.gyro, s.accel].concat(), want, "sample {}", s.seq);
+    }
+}
+
+#[test]
+fn a_client_that_joins_late_reports_the_first_sequence_it_saw_and_no_loss() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = pipeline_common::instance("late");
+    let _cleanup = Cleanup(inst.clone());
+    let (_, file) = coefficients(dir.path());
+    let mut early = CorrectedSubscriber::open(&inst).unwrap();
+    let mut comp = compensator(dir.path(), &inst, &file, "direct");
+    let (go, go_rx) = mpsc::channel();
+    let (done, done_rx) = mpsc::channel();
+    let thread = publisher(&inst, vec![vec![50; 10], vec![30; 10]], go_rx, done);
+
+    // Phase 1 has passed the compensator once the early client has all of it.
+    let phase1 = done_rx.recv_timeout(WATCHDOG).unwrap();
+    let mut early_seen = Seen::default();
+    receive_until(&mut early, &mut early_seen, |s| s.next_seq >= phase1);
+    let mut late = CorrectedSubscriber::open(&inst).unwrap();
+    go.send(()).unwrap();
+    let total = done_rx.recv_timeout(WATCHDOG).unwrap();
+    let mut late_seen = Seen::default();
+    receive_until(&mut late, &mut late_seen, |s| s.end_of_stream_seen);
+    receive_until(&mut early, &mut early_seen, |s| s.end_of_stream_seen);
+    let (e, l) = (early.stats().clone(), late.stats().clone());
+    drop((early, late));
+    thread.join().unwrap();
+    comp.wait_ok(WATCHDOG);
+
+    assert_eq!((phase1, total), (500, 800));
+    assert_eq!(l.first_seq_seen, Some(phase1), "the late client missed phase 1");
+    assert_eq!(l.samples_received, total - phase1);
+    assert_eq!((l.samples_lost, l.gaps), (0, 0), "loss counts from the first seen");
+    assert_eq!(l.stream_samples, Some(total));
+    assert_once_in_order(&late_seen.samples, phase1, total);
+    assert_eq!(e.first_seq_seen, Some(0));
+    assert_eq!((e.samples_received, e.samples_lost), (total, 0));
+    assert_once_in_order(&early_seen.samples, 0, total);
+    pipeline_common::assert_no_leftovers(&inst);
+}
+
+#[test]
+fn a_second_publisher_on_an_instance_is_refused() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = pipeline_common::instance("second");
+    let _cleanup = Cleanup(inst.clone());
+    let first = RawPublisher::open(&inst, 100.0).unwrap();
+    match RawPublisher::open(&inst, 100.0) {
+        Err(OpenPublisherError::AlreadyPublishing { service }) => {
+            assert_eq!(service, mimu::wire::raw_service_name(&inst))
+        }
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(_) => panic!("a second publisher was let in"),
+    }
+    // `mimu publish` sees the client as the instance's publisher too.
+    let mut cli = spawn_role(
+        dir.path(),
+        "publisher",
+        "publish",
+        &inst,
+        &["--samples", "10", "--wait-subscribers", "0"],
+    );
+    cli.wait_exit(WATCHDOG, ERROR);
+    assert!(cli.stderr_text().contains("another publisher already streams"));
+    assert!(first.finish().end_of_stream_delivered);
+}
+
+#[test]
+fn a_bad_batch_or_rate_is_refused_and_uses_no_sequence_number() {
+    let _serial = serial();
+    let inst = pipeline_common::instance("bad");
+    let _cleanup = Cleanup(inst.clone());
+    assert!(matches!(
+        RawPublisher::open(&inst, -5.0),
+        Err(OpenPublisherError::Rate(_))
+    ));
+    assert!(matches!(
+        RawPublisher::open(&inst, f64::NAN),
+        Err(OpenPublisherError::Rate(_))
+    ));
+    let mut p = RawPublisher::open(&inst, 0.0).unwrap();
+    let big = Columns::new(0, 1025);
+    assert!(matches!(
+        p.publish(&big.samples()),
+        Err(PublishError::Count(1025))
+    ));
+    let empty = Columns::new(0, 0);
+    assert!(matches!(
+        p.publish(&empty.samples()),
+        Err(PublishError::Count(0))
+    ));
+    let ok = Columns::new(0, 4);
+    let mut short = ok.samples();
+    short.accel_raw[1] = &ok.v[4][..3];
+    match p.publish(&short) {
+        Err(e @ PublishError::Length { .. }) => {
+            assert_eq!(e.to_string(), "column accel_raw[1] has 3 values, sample_ns has 4")
+        }
+        other => panic!("not refused for its length: {other:?}"),
+    }
+    assert!(matches!(p.loan().unwrap().send(), Err(PublishError::Count(0))));
+    let mut full = p.loan().unwrap();
+    while full.push(0, [0.0; 3], [0.0; 3]) {}
+    assert!(full.is_full());
+    drop(full); // unsent: no number used
+    assert_eq!(p.stats().samples_sent, 0);
+    p.publish(&ok.samples()).unwrap();
+    assert_eq!((p.stats().samples_sent, p.stats().batches_sent), (4, 1));
+}
