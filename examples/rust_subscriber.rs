@@ -16,7 +16,9 @@ use mimu::pipeline::signals;
 use std::time::{Duration, Instant};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let instance = std::env::args().nth(1).unwrap_or_else(|| "mimu".to_string());
+    let instance = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "mimu".to_string());
     signals::install();
     let mut subscriber = CorrectedSubscriber::open(&instance)?;
     println!("listening on mimu/{instance}/corrected (Ctrl-C ends)");

@@ -212,7 +212,10 @@ fn assert_reference(method: Method, coeffs: &Coefficients, samples: &[Got]) {
 fn assert_once_in_order(samples: &[Got], from: u64, to: u64) {
     let seqs: Vec<u64> = samples.iter().map(|s| s.seq).collect();
     let want: Vec<u64> = (from..to).collect();
-    assert!(seqs == want, "sequence {from}..{to} not received once in order");
+    assert!(
+        seqs == want,
+        "sequence {from}..{to} not received once in order"
+    );
 }
 
 #[test]
@@ -251,7 +254,10 @@ fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() 
     assert_eq!(stats.stream_samples, Some(total));
     assert_eq!(stats.stream_id, sent.stream_id);
     assert_eq!(stats.stream_restarts, 0);
-    assert_eq!((sent.samples_sent, sent.batches_sent), (total, sizes.len() as u64));
+    assert_eq!(
+        (sent.samples_sent, sent.batches_sent),
+        (total, sizes.len() as u64)
+    );
     assert_eq!(sent.undelivered_messages, 0);
     assert!(sent.end_of_stream_delivered);
     pipeline_common::assert_no_leftovers(&inst);
@@ -277,7 +283,10 @@ fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
     comp.wait_ok(WATCHDOG);
 
     assert_once_in_order(&seen.samples, 0, 30);
-    assert!(seen.raw_units.iter().all(|&r| r), "relay output not flagged");
+    assert!(
+        seen.raw_units.iter().all(|&r| r),
+        "relay output not flagged"
+    );
     assert!(seen.methods.iter().all(|m| *m == Some(Method::Relay)));
     assert!(seen.coeffs_ids.iter().all(|&id| id == 0));
     for s in &seen.samples {
@@ -315,9 +324,17 @@ fn a_client_that_joins_late_reports_the_first_sequence_it_saw_and_no_loss() {
     comp.wait_ok(WATCHDOG);
 
     assert_eq!((phase1, total), (500, 800));
-    assert_eq!(l.first_seq_seen, Some(phase1), "the late client missed phase 1");
+    assert_eq!(
+        l.first_seq_seen,
+        Some(phase1),
+        "the late client missed phase 1"
+    );
     assert_eq!(l.samples_received, total - phase1);
-    assert_eq!((l.samples_lost, l.gaps), (0, 0), "loss counts from the first seen");
+    assert_eq!(
+        (l.samples_lost, l.gaps),
+        (0, 0),
+        "loss counts from the first seen"
+    );
     assert_eq!(l.stream_samples, Some(total));
     assert_once_in_order(&late_seen.samples, phase1, total);
     assert_eq!(e.first_seq_seen, Some(0));
@@ -349,7 +366,9 @@ fn a_second_publisher_on_an_instance_is_refused() {
         &["--samples", "10", "--wait-subscribers", "0"],
     );
     cli.wait_exit(WATCHDOG, ERROR);
-    assert!(cli.stderr_text().contains("another publisher already streams"));
+    assert!(cli
+        .stderr_text()
+        .contains("another publisher already streams"));
     assert!(first.finish().end_of_stream_delivered);
 }
 
@@ -382,11 +401,17 @@ fn a_bad_batch_or_rate_is_refused_and_uses_no_sequence_number() {
     short.accel_raw[1] = &ok.v[4][..3];
     match p.publish(&short) {
         Err(e @ PublishError::Length { .. }) => {
-            assert_eq!(e.to_string(), "column accel_raw[1] has 3 values, sample_ns has 4")
+            assert_eq!(
+                e.to_string(),
+                "column accel_raw[1] has 3 values, sample_ns has 4"
+            )
         }
         other => panic!("not refused for its length: {other:?}"),
     }
-    assert!(matches!(p.loan().unwrap().send(), Err(PublishError::Count(0))));
+    assert!(matches!(
+        p.loan().unwrap().send(),
+        Err(PublishError::Count(0))
+    ));
     let mut full = p.loan().unwrap();
     while full.push(0, [0.0; 3], [0.0; 3]) {}
     assert!(full.is_full());

@@ -102,8 +102,7 @@ mod subscriber;
 
 pub use accounting::SubscriberStats;
 pub use publisher::{
-    OpenPublisherError, PublishError, PublisherStats, RawLoan, RawPublisher, RawSamples,
-    END_RETRY,
+    OpenPublisherError, PublishError, PublisherStats, RawLoan, RawPublisher, RawSamples, END_RETRY,
 };
 pub use subscriber::{CorrectedBatchRef, CorrectedSubscriber, OpenSubscriberError, ReceiveError};
 
