@@ -6,8 +6,8 @@
 mod pipeline_common;
 
 use mimu::client::{
-    CorrectedSubscriber, OpenPublisherError, PublishError, RawPublisher, RawSamples,
-    SubscriberStats,
+    CorrectedSubscriber, OpenPublisherError, PublishError, PublisherStats, RawPublisher,
+    RawSamples, SubscriberStats,
 };
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
@@ -15,7 +15,6 @@ use mimu::kernel::{Method, WIRE_SCALE};
 use mimu::pipeline::clock::now_ns;
 use mimu::pipeline::coeffs_source::CoeffsSource;
 use pipeline_common::{serial, spawn_role, Cleanup, Kid, ERROR};
-use std::path::Path;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -86,7 +85,7 @@ fn publisher(
     phases: Vec<Vec<usize>>,
     go: mpsc::Receiver<()>,
     done: mpsc::Sender<u64>,
-) -> JoinHandle<mimu::client::PublisherStats> {
+) -> JoinHandle<PublisherStats> {
     let instance = instance.to_string();
     std::thread::spawn(move || {
         let mut p = RawPublisher::open(&instance, 1000.0).unwrap();
@@ -160,21 +159,64 @@ fn receive_until(
     }
 }
 
-fn coefficients(dir: &Path) -> (Coefficients, String) {
-    let coeffs = CoeffsSource::SimulatedDefault.load().unwrap();
-    let file = dir.join("coeffs.toml");
-    coeffs.write(&file).unwrap();
-    (coeffs, file.to_str().unwrap().to_string())
+/// A running chain: `mimu compensate` with `method` and a publisher thread
+/// streaming `phases`. Fields drop in order: the processes before the instance's
+/// cleanup.
+struct Chain {
+    comp: Kid,
+    thread: Option<JoinHandle<PublisherStats>>,
+    go: mpsc::Sender<()>,
+    done: mpsc::Receiver<u64>,
+    coeffs: Coefficients,
+    inst: String,
+    _cleanup: Cleanup,
+    _dir: tempfile::TempDir,
 }
 
-fn compensator(dir: &Path, instance: &str, coeffs: &str, method: &str) -> Kid {
-    spawn_role(
-        dir,
-        "compensator",
-        "compensate",
-        instance,
-        &["--coeffs", coeffs, "--method", method],
-    )
+impl Chain {
+    /// Start the chain behind a subscriber opened first (so it misses nothing); the
+    /// caller keeps the subscriber.
+    fn start(tag: &str, method: &str, phases: Vec<Vec<usize>>) -> (Chain, CorrectedSubscriber) {
+        let dir = tempfile::tempdir().unwrap();
+        let inst = pipeline_common::instance(tag);
+        let cleanup = Cleanup(inst.clone());
+        let coeffs = CoeffsSource::SimulatedDefault.load().unwrap();
+        let file = dir.path().join("coeffs.toml");
+        coeffs.write(&file).unwrap();
+        let sub = CorrectedSubscriber::open(&inst).unwrap();
+        let args = ["--coeffs", file.to_str().unwrap(), "--method", method];
+        let comp = spawn_role(dir.path(), "compensator", "compensate", &inst, &args);
+        let (go, go_rx) = mpsc::channel();
+        let (done_tx, done) = mpsc::channel();
+        let thread = Some(publisher(&inst, phases, go_rx, done_tx));
+        let chain = Chain {
+            comp,
+            thread,
+            go,
+            done,
+            coeffs,
+            inst,
+            _cleanup: cleanup,
+            _dir: dir,
+        };
+        (chain, sub)
+    }
+
+    /// Drop the subscribers first (the compensator lingers while they stay), then
+    /// join the publisher and wait for the compensator.
+    fn finish(&mut self, subscribers: Vec<CorrectedSubscriber>) -> PublisherStats {
+        drop(subscribers);
+        let sent = self.thread.take().unwrap().join().unwrap();
+        self.comp.wait_ok(WATCHDOG);
+        sent
+    }
+}
+
+/// Everything a subscriber receives until the end marker.
+fn read_to_end(sub: &mut CorrectedSubscriber) -> (Seen, SubscriberStats) {
+    let mut seen = Seen::default();
+    receive_until(sub, &mut seen, |s| s.end_of_stream_seen);
+    (seen, sub.stats().clone())
 }
 
 /// Every value equals the f64 reference of its raw sample within 32 f32 ε of the
@@ -221,27 +263,15 @@ fn assert_once_in_order(samples: &[Got], from: u64, to: u64) {
 #[test]
 fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let inst = pipeline_common::instance("client");
-    let _cleanup = Cleanup(inst.clone());
-    let (coeffs, file) = coefficients(dir.path());
-    let mut sub = CorrectedSubscriber::open(&inst).unwrap();
-    let mut comp = compensator(dir.path(), &inst, &file, "direct");
     let sizes = vec![1, 7, 1024, 100, 3, 512, 1, 1000, 64, 2];
     let total: u64 = sizes.iter().map(|&n| n as u64).sum();
-    let (_go, go_rx) = mpsc::channel();
-    let (done, _done_rx) = mpsc::channel();
-    let thread = publisher(&inst, vec![sizes.clone()], go_rx, done);
-
-    let mut seen = Seen::default();
-    receive_until(&mut sub, &mut seen, |s| s.end_of_stream_seen);
-    let stats = sub.stats().clone();
-    drop(sub); // the compensator lingers while its subscribers stay
-    let sent = thread.join().unwrap();
-    comp.wait_ok(WATCHDOG);
+    let (mut chain, mut sub) = Chain::start("client", "direct", vec![sizes.clone()]);
+    let (seen, stats) = read_to_end(&mut sub);
+    let sent = chain.finish(vec![sub]);
+    let coeffs = &chain.coeffs;
 
     assert_once_in_order(&seen.samples, 0, total);
-    assert_reference(Method::Direct, &coeffs, &seen.samples);
+    assert_reference(Method::Direct, coeffs, &seen.samples);
     assert_eq!(seen.methods.len(), sizes.len(), "batch boundaries are kept");
     assert!(seen.methods.iter().all(|m| *m == Some(Method::Direct)));
     assert!(seen.coeffs_ids.iter().all(|&id| id == coeffs.id()));
@@ -260,27 +290,15 @@ fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() 
     );
     assert_eq!(sent.undelivered_messages, 0);
     assert!(sent.end_of_stream_delivered);
-    pipeline_common::assert_no_leftovers(&inst);
+    pipeline_common::assert_no_leftovers(&chain.inst);
 }
 
 #[test]
 fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let inst = pipeline_common::instance("relay");
-    let _cleanup = Cleanup(inst.clone());
-    let (_, file) = coefficients(dir.path());
-    let mut sub = CorrectedSubscriber::open(&inst).unwrap();
-    let mut comp = compensator(dir.path(), &inst, &file, "relay");
-    let (_go, go_rx) = mpsc::channel();
-    let (done, _done_rx) = mpsc::channel();
-    let thread = publisher(&inst, vec![vec![10, 20]], go_rx, done);
-
-    let mut seen = Seen::default();
-    receive_until(&mut sub, &mut seen, |s| s.end_of_stream_seen);
-    drop(sub);
-    thread.join().unwrap();
-    comp.wait_ok(WATCHDOG);
+    let (mut chain, mut sub) = Chain::start("relay", "relay", vec![vec![10, 20]]);
+    let (seen, _) = read_to_end(&mut sub);
+    chain.finish(vec![sub]);
 
     assert_once_in_order(&seen.samples, 0, 30);
     assert!(
@@ -298,30 +316,19 @@ fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
 #[test]
 fn a_client_that_joins_late_reports_the_first_sequence_it_saw_and_no_loss() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let inst = pipeline_common::instance("late");
-    let _cleanup = Cleanup(inst.clone());
-    let (_, file) = coefficients(dir.path());
-    let mut early = CorrectedSubscriber::open(&inst).unwrap();
-    let mut comp = compensator(dir.path(), &inst, &file, "direct");
-    let (go, go_rx) = mpsc::channel();
-    let (done, done_rx) = mpsc::channel();
-    let thread = publisher(&inst, vec![vec![50; 10], vec![30; 10]], go_rx, done);
-
+    let phases = vec![vec![50; 10], vec![30; 10]];
+    let (mut chain, mut early) = Chain::start("late", "direct", phases);
     // Phase 1 has passed the compensator once the early client has all of it.
-    let phase1 = done_rx.recv_timeout(WATCHDOG).unwrap();
+    let phase1 = chain.done.recv_timeout(WATCHDOG).unwrap();
     let mut early_seen = Seen::default();
     receive_until(&mut early, &mut early_seen, |s| s.next_seq >= phase1);
-    let mut late = CorrectedSubscriber::open(&inst).unwrap();
-    go.send(()).unwrap();
-    let total = done_rx.recv_timeout(WATCHDOG).unwrap();
-    let mut late_seen = Seen::default();
-    receive_until(&mut late, &mut late_seen, |s| s.end_of_stream_seen);
+    let mut late = CorrectedSubscriber::open(&chain.inst).unwrap();
+    chain.go.send(()).unwrap();
+    let total = chain.done.recv_timeout(WATCHDOG).unwrap();
+    let (late_seen, l) = read_to_end(&mut late);
     receive_until(&mut early, &mut early_seen, |s| s.end_of_stream_seen);
-    let (e, l) = (early.stats().clone(), late.stats().clone());
-    drop((early, late));
-    thread.join().unwrap();
-    comp.wait_ok(WATCHDOG);
+    let e = early.stats().clone();
+    chain.finish(vec![early, late]);
 
     assert_eq!((phase1, total), (500, 800));
     assert_eq!(
@@ -340,7 +347,7 @@ fn a_client_that_joins_late_reports_the_first_sequence_it_saw_and_no_loss() {
     assert_eq!(e.first_seq_seen, Some(0));
     assert_eq!((e.samples_received, e.samples_lost), (total, 0));
     assert_once_in_order(&early_seen.samples, 0, total);
-    pipeline_common::assert_no_leftovers(&inst);
+    pipeline_common::assert_no_leftovers(&chain.inst);
 }
 
 #[test]
