@@ -6,8 +6,8 @@
 mod pipeline_common;
 
 use mimu::client::{
-    CorrectedSubscriber, OpenPublisherError, PublishError, PublisherStats, RawPublisher,
-    RawSamples, SubscriberStats,
+    CorrectedSubscriber, OpenPublisherError, OpenSubscriberError, PublishError, PublisherStats,
+    RawPublisher, RawSamples, SubscriberStats,
 };
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
@@ -79,9 +79,10 @@ fn publish_all(p: &mut RawPublisher, first: u64, sizes: &[usize]) -> u64 {
 /// A publisher thread (iceoryx2's ports stay in the thread that made them): waits
 /// for the compensator, publishes `phases` one after the other (each after a message
 /// on `go`, the first at once), reports the sequence after each phase on `done`, then
-/// finishes the stream.
+/// finishes the stream. `file_time` marks the sample times as a recording's.
 fn publisher(
     instance: &str,
+    file_time: bool,
     phases: Vec<Vec<usize>>,
     go: mpsc::Receiver<()>,
     done: mpsc::Sender<u64>,
@@ -89,6 +90,7 @@ fn publisher(
     let instance = instance.to_string();
     std::thread::spawn(move || {
         let mut p = RawPublisher::open(&instance, 1000.0).unwrap();
+        p.set_file_time(file_time);
         assert!(p.wait_for_subscribers(1, WATCHDOG), "no compensator came");
         let mut seq = 0;
         for (i, sizes) in phases.iter().enumerate() {
@@ -116,6 +118,7 @@ struct Seen {
     methods: Vec<Option<Method>>,
     coeffs_ids: Vec<u64>,
     raw_units: Vec<bool>,
+    file_time: Vec<bool>,
 }
 
 /// Take every batch that has arrived.
@@ -127,6 +130,7 @@ fn drain(sub: &mut CorrectedSubscriber, seen: &mut Seen) {
         seen.methods.push(b.method());
         seen.coeffs_ids.push(b.coeffs_id());
         seen.raw_units.push(b.raw_units());
+        seen.file_time.push(b.file_time());
         let (g, a) = (b.gyro_rad_s(), b.accel_m_s2());
         for i in 0..b.len() {
             seen.samples.push(Got {
@@ -175,7 +179,7 @@ struct Chain {
 
 impl Chain {
     /// Start the chain behind a subscriber opened first (so it misses nothing); the
-    /// caller keeps the subscriber.
+    /// caller keeps the subscriber. The relay chain also marks its times as a file's.
     fn start(tag: &str, method: &str, phases: Vec<Vec<usize>>) -> (Chain, CorrectedSubscriber) {
         let dir = tempfile::tempdir().unwrap();
         let inst = pipeline_common::instance(tag);
@@ -188,7 +192,8 @@ impl Chain {
         let comp = spawn_role(dir.path(), "compensator", "compensate", &inst, &args);
         let (go, go_rx) = mpsc::channel();
         let (done_tx, done) = mpsc::channel();
-        let thread = Some(publisher(&inst, phases, go_rx, done_tx));
+        let file_time = method == "relay";
+        let thread = Some(publisher(&inst, file_time, phases, go_rx, done_tx));
         let chain = Chain {
             comp,
             thread,
@@ -276,6 +281,7 @@ fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() 
     assert!(seen.methods.iter().all(|m| *m == Some(Method::Direct)));
     assert!(seen.coeffs_ids.iter().all(|&id| id == coeffs.id()));
     assert!(seen.raw_units.iter().all(|r| !r));
+    assert!(seen.file_time.iter().all(|f| !f));
     assert_eq!(stats.samples_received, total);
     assert_eq!(stats.messages_received, sizes.len() as u64);
     assert_eq!((stats.samples_lost, stats.gaps), (0, 0));
@@ -294,7 +300,7 @@ fn every_sample_reaches_a_rust_client_once_in_order_with_the_reference_values() 
 }
 
 #[test]
-fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
+fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values_and_file_times() {
     let _serial = serial();
     let (mut chain, mut sub) = Chain::start("relay", "relay", vec![vec![10, 20]]);
     let (seen, _) = read_to_end(&mut sub);
@@ -307,6 +313,10 @@ fn a_relay_stream_is_flagged_as_raw_units_and_carries_the_raw_values() {
     );
     assert!(seen.methods.iter().all(|m| *m == Some(Method::Relay)));
     assert!(seen.coeffs_ids.iter().all(|&id| id == 0));
+    assert!(
+        seen.file_time.iter().all(|&f| f),
+        "file-time flag not carried"
+    );
     for s in &seen.samples {
         let want: [f32; 6] = std::array::from_fn(|c| raw(s.seq, c));
         assert_eq!([s.gyro, s.accel].concat(), want, "sample {}", s.seq);
@@ -426,4 +436,28 @@ fn a_bad_batch_or_rate_is_refused_and_uses_no_sequence_number() {
     assert_eq!(p.stats().samples_sent, 0);
     p.publish(&ok.samples()).unwrap();
     assert_eq!((p.stats().samples_sent, p.stats().batches_sent), (4, 1));
+}
+
+#[test]
+fn a_client_beyond_the_services_room_is_refused_by_name() {
+    let _serial = serial();
+    let inst = pipeline_common::instance("room");
+    let _cleanup = Cleanup(inst.clone());
+    let max = mimu::pipeline::service::MAX_SUBSCRIBERS;
+    let clients: Vec<_> = (0..max)
+        .map(|_| CorrectedSubscriber::open(&inst).unwrap())
+        .collect();
+    match CorrectedSubscriber::open(&inst) {
+        Err(OpenSubscriberError::NoRoom { service, max: m }) => {
+            assert_eq!(service, mimu::wire::corrected_service_name(&inst));
+            assert_eq!(m, max);
+        }
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(_) => panic!("a client beyond the room was let in"),
+    }
+    drop(clients);
+    assert!(
+        CorrectedSubscriber::open(&inst).is_ok(),
+        "room again once they left"
+    );
 }

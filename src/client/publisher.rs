@@ -100,6 +100,8 @@ pub struct RawPublisher {
     publisher: service::RawPublisher,
     services: Services,
     rate_hz: f64,
+    /// Header flags of every batch ([`crate::wire::FLAG_FILE_TIME`] or none).
+    flags: u32,
     stats: PublisherStats,
     finished: bool,
     _last_out: LastOut,
@@ -124,6 +126,7 @@ impl RawPublisher {
             notifier: services.raw_notifier()?,
             services,
             rate_hz,
+            flags: 0,
             stats: PublisherStats {
                 stream_id: stream_id(),
                 ..Default::default()
@@ -131,6 +134,13 @@ impl RawPublisher {
             finished: false,
             _last_out: last_out,
         })
+    }
+
+    /// Say on every following batch whether its sample times are a recording's own
+    /// time base ([`crate::wire::FLAG_FILE_TIME`], a replay) rather than this host's
+    /// `CLOCK_MONOTONIC` (the default).
+    pub fn set_file_time(&mut self, file_time: bool) {
+        self.flags = if file_time { wire::FLAG_FILE_TIME } else { 0 };
     }
 
     /// Subscribers on the raw service now (a compensator, a monitor).
@@ -333,7 +343,7 @@ impl RawLoan<'_> {
             first_seq: owner.stats.samples_sent,
             publish_ns: clock::now_ns(),
             count: n as u32,
-            flags: 0,
+            flags: owner.flags,
             stream_id: owner.stats.stream_id,
             rate_hz: owner.rate_hz,
             reserved: [0; 3],

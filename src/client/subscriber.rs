@@ -21,6 +21,18 @@ pub enum OpenSubscriberError {
     /// message says which.
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The corrected service has its [`service::MAX_SUBSCRIBERS`] subscribers already
+    /// (the monitor, other clients, or dead ones not yet cleaned up).
+    #[error(
+        "{service} has its {max} subscribers already (monitor and clients); stop one, \
+         or wait until a dead one is cleaned up"
+    )]
+    NoRoom {
+        /// The corrected service.
+        service: String,
+        /// Subscribers the service admits.
+        max: usize,
+    },
 }
 
 /// Why receiving or waiting failed.
@@ -58,6 +70,12 @@ impl CorrectedSubscriber {
     pub fn open(instance: &str) -> Result<Self, OpenSubscriberError> {
         let last_out = LastOut::new(instance);
         let services = Services::open(instance, "client")?;
+        if services.corrected_subscribers() >= service::MAX_SUBSCRIBERS {
+            return Err(OpenSubscriberError::NoRoom {
+                service: crate::wire::corrected_service_name(instance),
+                max: service::MAX_SUBSCRIBERS,
+            });
+        }
         Ok(Self {
             subscriber: services.corrected_subscriber()?,
             listener: services.corrected_listener()?,
