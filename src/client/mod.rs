@@ -106,18 +106,6 @@ pub use publisher::{
 };
 pub use subscriber::{CorrectedBatchRef, CorrectedSubscriber, OpenSubscriberError, ReceiveError};
 
-/// Calls [`crate::pipeline::service::close_instance_if_last`] when dropped: the last
-/// field of a client, so it runs after its ports and node are gone.
-struct LastOut(String);
-
-impl LastOut {
-    fn new(instance: &str) -> Self {
-        Self(instance.to_string())
-    }
-}
-
-impl Drop for LastOut {
-    fn drop(&mut self) {
-        crate::pipeline::service::close_instance_if_last(&self.0);
-    }
-}
+/// The pipeline's tidy-up guard: the last field of a client, so it runs after its
+/// ports and node are gone.
+use crate::pipeline::service::LastOut;

@@ -2,18 +2,17 @@
 
 use super::LastOut;
 use crate::pipeline::clock;
+use crate::pipeline::role;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
-use crate::pipeline::LINGER;
 use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::sample_mut::SampleMut;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 use thiserror::Error;
 
 /// How long the end marker is retried while a subscriber's queue is full (as the
 /// pipeline's roles do).
-pub const END_RETRY: Duration = Duration::from_secs(2);
+pub use crate::pipeline::role::END_RETRY;
 
 /// Why a [`RawPublisher`] could not be opened.
 #[derive(Debug, Error)]
@@ -93,7 +92,7 @@ pub struct PublisherStats {
 /// on a slow subscriber (the message is dropped for it and counted).
 ///
 /// [`RawPublisher::finish`] (or dropping it) sends the end-of-stream marker and stays
-/// until the subscribers have left, at most [`LINGER`].
+/// until the subscribers have left, at most [`LINGER`](crate::pipeline::LINGER).
 pub struct RawPublisher {
     // Ports before the services, the services before the tidy-up (drop order).
     notifier: Notifier<Ipc>,
@@ -128,7 +127,7 @@ impl RawPublisher {
             rate_hz,
             flags: 0,
             stats: PublisherStats {
-                stream_id: stream_id(),
+                stream_id: role::new_stream_id(),
                 ..Default::default()
             },
             finished: false,
@@ -209,7 +208,7 @@ impl RawPublisher {
     }
 
     /// Send the end-of-stream marker until every subscriber has it (at most
-    /// [`END_RETRY`]), then stay until the subscribers have left (at most [`LINGER`]):
+    /// [`END_RETRY`]), then stay until the subscribers have left (at most [`LINGER`](crate::pipeline::LINGER)):
     /// the samples queued for them live in this process's memory.
     pub fn finish(mut self) -> PublisherStats {
         self.end_stream();
@@ -221,24 +220,10 @@ impl RawPublisher {
             return;
         }
         self.finished = true;
-        let give_up = clock::now_ns() + END_RETRY.as_nanos() as u64;
-        self.stats.end_of_stream_delivered = loop {
-            let wanted = self.subscribers();
-            // A subscriber that has the marker already may get it twice; the roles
-            // and the client skip a repeated marker.
-            if matches!(self.send_end_marker(), Some(n) if n >= wanted) {
-                break true;
-            }
-            if clock::now_ns() > give_up {
-                break false;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        };
+        self.stats.end_of_stream_delivered =
+            role::deliver_to_all(|| self.subscribers(), || self.send_end_marker());
         let _ = self.notifier.notify();
-        let end = clock::now_ns() + LINGER.as_nanos() as u64;
-        while self.subscribers() > 0 && clock::now_ns() < end {
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        role::linger(|| self.subscribers());
     }
 
     /// One copy of the end marker (header only, `count` 0, `first_seq` the samples
@@ -359,17 +344,4 @@ impl RawLoan<'_> {
         s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
         Ok(delivered)
     }
-}
-
-/// A stream identifier unique on this host: the monotonic clock, the pid and a
-/// per-process counter, mixed (never 0).
-fn stream_id() -> u64 {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let mut x = clock::now_ns()
-        ^ ((std::process::id() as u64) << 40)
-        ^ COUNTER.fetch_add(1, Ordering::Relaxed).rotate_right(8);
-    x ^= x >> 33;
-    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    x ^= x >> 33;
-    x.max(1)
 }
