@@ -86,6 +86,7 @@ pub mod kernel;
 pub mod model;
 pub mod pipeline;
 pub mod procedure;
+pub mod raw_log;
 pub mod record;
 pub mod sensor;
 pub mod simulate;

@@ -265,23 +265,14 @@ impl<R: BufRead> RecordReader<R> {
     }
 
     fn read_line(&mut self) -> Result<Line, RecordError> {
-        self.buf.clear();
-        let n = self
-            .reader
-            .read_until(b'\n', &mut self.buf)
-            .map_err(|source| RecordError::Io {
+        let more = read_bare_line(&mut self.reader, &mut self.buf, &mut self.line).map_err(
+            |source| RecordError::Io {
                 line: self.line + 1,
                 source,
-            })?;
-        if n == 0 {
+            },
+        )?;
+        if !more {
             return Ok(Line::Eof);
-        }
-        self.line += 1;
-        while matches!(self.buf.last(), Some(b'\n' | b'\r')) {
-            self.buf.pop();
-        }
-        if self.line == 1 && self.buf.starts_with(b"\xEF\xBB\xBF") {
-            self.buf.drain(..3);
         }
         if self.buf.first() == Some(&b'#') || self.buf.iter().all(|b| b.is_ascii_whitespace()) {
             return Ok(Line::Skip);
@@ -355,13 +346,7 @@ pub fn parse_row(text: &str, line: u64) -> Result<Row<'_>, RecordError> {
 /// Parse one data line (without its line break) as `options` say.
 pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row<'_>, RecordError> {
     let mut fields: [&str; 14] = [""; 14];
-    let mut found = 0;
-    for f in text.split(',') {
-        if found < 14 {
-            fields[found] = f.trim();
-        }
-        found += 1;
-    }
+    let found = split_fields(text, &mut fields);
     if found != 14 {
         return Err(RecordError::FieldCount {
             line,
@@ -384,21 +369,23 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
     for (i, slot) in v.iter_mut().enumerate() {
         let column = i + 2;
         let text = fields[column];
-        let x: f64 = text.parse().map_err(|_| RecordError::Number {
-            line,
-            column: column + 1,
-            name: COLUMNS[column],
-            text: text.to_string(),
+        *slot = parse_number(text, options.allow_non_finite).map_err(|problem| {
+            let (column, name, text) = (column + 1, COLUMNS[column], text.to_string());
+            match problem {
+                NumberProblem::NotANumber => RecordError::Number {
+                    line,
+                    column,
+                    name,
+                    text,
+                },
+                NumberProblem::NotFinite => RecordError::NonFinite {
+                    line,
+                    column,
+                    name,
+                    text,
+                },
+            }
         })?;
-        if !x.is_finite() && !options.allow_non_finite {
-            return Err(RecordError::NonFinite {
-                line,
-                column: column + 1,
-                name: COLUMNS[column],
-                text: text.to_string(),
-            });
-        }
-        *slot = x;
     }
     Ok(Row {
         line,
@@ -409,6 +396,60 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
         gyro_raw: Vector3::new(v[6], v[7], v[8]),
         accel_raw: Vector3::new(v[9], v[10], v[11]),
     })
+}
+
+/// Read the next line into `buf` without its line break (LF or CRLF) and, on line 1,
+/// without a UTF-8 byte-order mark; `line` counts the lines read. `false` at the end
+/// of the input.
+pub(crate) fn read_bare_line(
+    reader: &mut impl BufRead,
+    buf: &mut Vec<u8>,
+    line: &mut u64,
+) -> io::Result<bool> {
+    buf.clear();
+    if reader.read_until(b'\n', buf)? == 0 {
+        return Ok(false);
+    }
+    *line += 1;
+    while matches!(buf.last(), Some(b'\n' | b'\r')) {
+        buf.pop();
+    }
+    if *line == 1 && buf.starts_with(b"\xEF\xBB\xBF") {
+        buf.drain(..3);
+    }
+    Ok(true)
+}
+
+/// Split a data line at its commas into `fields` (each trimmed of white space); the
+/// number of fields found, which may be more than `fields` holds (the extra ones are
+/// counted, not kept).
+pub(crate) fn split_fields<'a, const N: usize>(text: &'a str, fields: &mut [&'a str; N]) -> usize {
+    let mut found = 0;
+    for f in text.split(',') {
+        if found < N {
+            fields[found] = f.trim();
+        }
+        found += 1;
+    }
+    found
+}
+
+/// Why a numeric field was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NumberProblem {
+    /// It does not parse as a number.
+    NotANumber,
+    /// It is NaN or infinite (and those were not allowed).
+    NotFinite,
+}
+
+/// A numeric field's value; NaN and ±inf refused unless `allow_non_finite`.
+pub(crate) fn parse_number(text: &str, allow_non_finite: bool) -> Result<f64, NumberProblem> {
+    let x: f64 = text.parse().map_err(|_| NumberProblem::NotANumber)?;
+    if !x.is_finite() && !allow_non_finite {
+        return Err(NumberProblem::NotFinite);
+    }
+    Ok(x)
 }
 
 /// Writes a record: the header on creation, then one line per row. Numbers are written

@@ -1,0 +1,709 @@
+//! The continuous raw log (CSV, contracts.md §6): a streaming reader with line- and
+//! column-numbered errors, the sniffing of a recorded file's kind by its header, and
+//! the gap report of a log's time stamps.
+//!
+//! ```text
+//! t_ns,gx,gy,gz,ax,ay,az[,temp_c]
+//! ```
+//!
+//! One line per raw sample: `t_ns` the sample time, ns (integer, strictly
+//! increasing), `g*`, `a*` the raw outputs in the sensor's units, `temp_c` the
+//! sensor's temperature, °C. The EuRoC / Kalibr IMU CSV ([`EUROC_COLUMNS`]) is read as
+//! well, its rad/s and m/s² values taken as the raw outputs. Its header starts with
+//! `#`: before the header, a line whose first field is `#timestamp [ns]` is that
+//! header, every other `#` line is a comment; after the header every `#` line is a
+//! comment. White-space-only lines are skipped; a trailing `\r` and white space
+//! around a field are ignored.
+
+use crate::record::{
+    parse_number, read_bare_line, split_fields, NumberProblem, ReadOptions, HEADER as RECORD_HEADER,
+};
+use serde::{Deserialize, Serialize};
+use std::io::{self, BufRead};
+use thiserror::Error;
+
+/// The columns of a raw log, `temp_c` optional.
+pub const COLUMNS: [&str; 8] = ["t_ns", "gx", "gy", "gz", "ax", "ay", "az", "temp_c"];
+
+/// The raw-log header without the optional temperature.
+pub const HEADER: &str = "t_ns,gx,gy,gz,ax,ay,az";
+
+/// The raw-log header with the temperature.
+pub const HEADER_TEMP: &str = "t_ns,gx,gy,gz,ax,ay,az,temp_c";
+
+/// The EuRoC / Kalibr IMU CSV columns (the first one with its `#`).
+pub const EUROC_COLUMNS: [&str; 7] = [
+    "#timestamp [ns]",
+    "w_RS_S_x [rad s^-1]",
+    "w_RS_S_y [rad s^-1]",
+    "w_RS_S_z [rad s^-1]",
+    "a_RS_S_x [m s^-2]",
+    "a_RS_S_y [m s^-2]",
+    "a_RS_S_z [m s^-2]",
+];
+
+/// An interval longer than this many median periods is a gap.
+pub const GAP_FACTOR: f64 = 1.5;
+
+/// Gaps listed one by one in a [`GapReport`] (the rest only counted).
+pub const GAPS_LISTED: usize = 8;
+
+/// What a recorded file is, by its header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FileKind {
+    /// A turntable record (contracts.md §1).
+    TurntableRecord,
+    /// A raw log without temperature (§6).
+    RawLog,
+    /// A raw log with `temp_c` (§6).
+    RawLogTemp,
+    /// The EuRoC / Kalibr IMU CSV (§6).
+    Euroc,
+}
+
+impl FileKind {
+    /// Whether the file is a raw log (of either header), read by [`RawLogReader`].
+    pub fn is_raw_log(self) -> bool {
+        self != FileKind::TurntableRecord
+    }
+
+    fn columns(self) -> usize {
+        match self {
+            FileKind::RawLogTemp => 8,
+            FileKind::TurntableRecord => 14,
+            FileKind::RawLog | FileKind::Euroc => 7,
+        }
+    }
+
+    fn column_name(self, i: usize) -> &'static str {
+        match self {
+            FileKind::Euroc => EUROC_COLUMNS[i],
+            _ => COLUMNS[i],
+        }
+    }
+}
+
+/// One raw sample of a log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawSample {
+    /// 1-based line number in the file.
+    pub line: u64,
+    /// Sample time, ns (the file's time base).
+    pub t_ns: u64,
+    /// Raw gyro outputs x, y, z, sensor units (EuRoC: rad/s).
+    pub gyro_raw: [f64; 3],
+    /// Raw accelerometer outputs x, y, z, sensor units (EuRoC: m/s²).
+    pub accel_raw: [f64; 3],
+    /// The sensor's temperature, °C, if the log has the column.
+    pub temp_c: Option<f64>,
+}
+
+/// Errors reading a raw log. Every variant names the line, and the column where one is
+/// at fault (1-based, with its name).
+#[derive(Debug, Error)]
+pub enum RawLogError {
+    /// Reading failed.
+    #[error("line {line}: read error")]
+    Io {
+        /// Line being read.
+        line: u64,
+        /// The OS error.
+        #[source]
+        source: io::Error,
+    },
+    /// The line is not UTF-8 text.
+    #[error("line {line}: not UTF-8 text")]
+    NotUtf8 {
+        /// The line.
+        line: u64,
+    },
+    /// The file ends before a header.
+    #[error("line {line}: no header line (expected `{HEADER}[,temp_c]` or the EuRoC IMU header)")]
+    MissingHeader {
+        /// Last line read.
+        line: u64,
+    },
+    /// The header is neither a raw log's nor the EuRoC one.
+    #[error("line {line}, column {column}: wrong header: expected `{expected}`, found `{found}` (a raw log's header is `{HEADER}[,temp_c]` or the EuRoC IMU header `{}`)", EUROC_COLUMNS.join(","))]
+    Header {
+        /// Header's line.
+        line: u64,
+        /// First column that differs, 1-based.
+        column: usize,
+        /// What the column should be called (`<end of line>` past the last column).
+        expected: &'static str,
+        /// What it is called (`<end of line>` if the header is too short).
+        found: String,
+    },
+    /// A data line does not have as many fields as the header.
+    #[error("line {line}: expected {expected} fields, found {found}")]
+    FieldCount {
+        /// The line.
+        line: u64,
+        /// The header's column count.
+        expected: usize,
+        /// Fields found.
+        found: usize,
+    },
+    /// The time field is not a non-negative integer.
+    #[error("line {line}, column 1 ({name}): `{text}` is not an integer number of ns")]
+    Time {
+        /// The line.
+        line: u64,
+        /// Column name.
+        name: &'static str,
+        /// The field's text.
+        text: String,
+    },
+    /// A numeric field does not parse.
+    #[error("line {line}, column {column} ({name}): `{text}` is not a number")]
+    Number {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Column name.
+        name: &'static str,
+        /// The field's text.
+        text: String,
+    },
+    /// A numeric field is NaN or infinite.
+    #[error("line {line}, column {column} ({name}): `{text}` is not finite")]
+    NonFinite {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Column name.
+        name: &'static str,
+        /// The field's text.
+        text: String,
+    },
+    /// A sample time is not after the previous sample's.
+    #[error("line {line}, column 1: t_ns {t_ns} is not after {previous_ns} (line {previous_line}): sample times must increase strictly")]
+    NotIncreasing {
+        /// The line.
+        line: u64,
+        /// Its sample time, ns.
+        t_ns: u64,
+        /// The previous sample's time, ns.
+        previous_ns: u64,
+        /// The previous sample's line.
+        previous_line: u64,
+    },
+    /// The header is followed by no data.
+    #[error("line {line}: the log has a header but no samples")]
+    NoSamples {
+        /// Last line read.
+        line: u64,
+    },
+}
+
+impl RawLogError {
+    /// The line at fault.
+    pub fn line(&self) -> u64 {
+        match self {
+            RawLogError::Io { line, .. }
+            | RawLogError::NotUtf8 { line }
+            | RawLogError::MissingHeader { line }
+            | RawLogError::Header { line, .. }
+            | RawLogError::FieldCount { line, .. }
+            | RawLogError::Time { line, .. }
+            | RawLogError::Number { line, .. }
+            | RawLogError::NonFinite { line, .. }
+            | RawLogError::NotIncreasing { line, .. }
+            | RawLogError::NoSamples { line } => *line,
+        }
+    }
+
+    /// The 1-based column at fault, if the error is about one column.
+    pub fn column(&self) -> Option<usize> {
+        match self {
+            RawLogError::Header { column, .. }
+            | RawLogError::Number { column, .. }
+            | RawLogError::NonFinite { column, .. } => Some(*column),
+            RawLogError::Time { .. } | RawLogError::NotIncreasing { .. } => Some(1),
+            _ => None,
+        }
+    }
+}
+
+/// A recorded file's kind by its first header line: a turntable record, a raw log or
+/// the EuRoC IMU CSV. Reads up to and including the header (comments and blank lines
+/// before it skipped); a header of none of these kinds is refused as a raw log's.
+pub fn sniff(mut reader: impl BufRead) -> Result<FileKind, RawLogError> {
+    let mut buf = Vec::with_capacity(256);
+    let mut line = 0;
+    let (kind, _) = read_header(&mut reader, &mut buf, &mut line)?;
+    Ok(kind)
+}
+
+/// [`sniff`] a file.
+pub fn sniff_path(path: &std::path::Path) -> Result<FileKind, RawLogError> {
+    let file = std::fs::File::open(path).map_err(|source| RawLogError::Io { line: 0, source })?;
+    sniff(io::BufReader::new(file))
+}
+
+/// Whether a line is blank.
+fn blank(buf: &[u8]) -> bool {
+    buf.iter().all(|b| b.is_ascii_whitespace())
+}
+
+/// Whether a line is the EuRoC header (before the header only): its first field.
+fn euroc_like(buf: &[u8]) -> bool {
+    let first = buf.split(|&b| b == b',').next().unwrap_or(&[]);
+    first.trim_ascii() == EUROC_COLUMNS[0].as_bytes()
+}
+
+/// Read to the header and check it: the file's kind and the header's line.
+fn read_header(
+    reader: &mut impl BufRead,
+    buf: &mut Vec<u8>,
+    line: &mut u64,
+) -> Result<(FileKind, u64), RawLogError> {
+    loop {
+        let more = read_bare_line(reader, buf, line).map_err(|source| RawLogError::Io {
+            line: *line + 1,
+            source,
+        })?;
+        if !more {
+            return Err(RawLogError::MissingHeader { line: *line });
+        }
+        if blank(buf) || (buf.first() == Some(&b'#') && !euroc_like(buf)) {
+            continue;
+        }
+        break;
+    }
+    let text = std::str::from_utf8(buf).map_err(|_| RawLogError::NotUtf8 { line: *line })?;
+    let mut fields: [&str; 14] = [""; 14];
+    let found = split_fields(text, &mut fields);
+    let fields = &fields[..found.min(14)];
+    let kind = if text == RECORD_HEADER {
+        FileKind::TurntableRecord
+    } else if euroc_like(buf) {
+        check_columns(fields, found, &EUROC_COLUMNS, *line)?;
+        FileKind::Euroc
+    } else if found == 8 {
+        check_columns(fields, found, &COLUMNS, *line)?;
+        FileKind::RawLogTemp
+    } else {
+        check_columns(fields, found, &COLUMNS[..7], *line)?;
+        FileKind::RawLog
+    };
+    Ok((kind, *line))
+}
+
+/// Refuse a header whose fields are not `expected`, naming the first that differs.
+fn check_columns(
+    fields: &[&str],
+    found: usize,
+    expected: &[&'static str],
+    line: u64,
+) -> Result<(), RawLogError> {
+    if found == expected.len() && fields.iter().zip(expected).all(|(f, e)| f == e) {
+        return Ok(());
+    }
+    let column = (0..expected.len().max(found))
+        .find(|&i| expected.get(i) != fields.get(i))
+        .unwrap_or(0);
+    Err(RawLogError::Header {
+        line,
+        column: column + 1,
+        expected: expected.get(column).copied().unwrap_or("<end of line>"),
+        found: fields
+            .get(column)
+            .map(|s| s.to_string())
+            .unwrap_or_else(|| "<end of line>".into()),
+    })
+}
+
+/// Streaming reader of a raw log (either header). The time stamps are checked as the
+/// rows come; [`RawLogReader::gaps`] says afterwards where the stream had gaps.
+pub struct RawLogReader<R> {
+    reader: R,
+    options: ReadOptions,
+    buf: Vec<u8>,
+    line: u64,
+    kind: Option<FileKind>,
+    rows: u64,
+    previous: Option<(u64, u64)>,
+    intervals: GapFinder,
+}
+
+impl<R: BufRead> RawLogReader<R> {
+    /// Read from `reader` (wrap a file in a `BufReader` with a large buffer).
+    pub fn new(reader: R) -> Self {
+        Self::with_options(reader, ReadOptions::default())
+    }
+
+    /// Read as `options` say (NaN and ±inf kept if they allow it; everything else,
+    /// the time stamps included, still checked).
+    pub fn with_options(reader: R, options: ReadOptions) -> Self {
+        Self {
+            reader,
+            options,
+            buf: Vec::with_capacity(256),
+            line: 0,
+            kind: None,
+            rows: 0,
+            previous: None,
+            intervals: GapFinder::default(),
+        }
+    }
+
+    /// The file's kind, once the header has been read (after the first
+    /// [`RawLogReader::next_sample`]). A turntable record's header is refused.
+    pub fn kind(&self) -> Option<FileKind> {
+        self.kind
+    }
+
+    /// Data rows returned so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The next sample, `None` at the end of the file. A log with a header and no rows
+    /// is an error ([`RawLogError::NoSamples`]).
+    pub fn next_sample(&mut self) -> Result<Option<RawSample>, RawLogError> {
+        let kind = match self.kind {
+            Some(k) => k,
+            None => self.header()?,
+        };
+        loop {
+            let more = read_bare_line(&mut self.reader, &mut self.buf, &mut self.line).map_err(
+                |source| RawLogError::Io {
+                    line: self.line + 1,
+                    source,
+                },
+            )?;
+            if !more {
+                if self.rows == 0 {
+                    return Err(RawLogError::NoSamples { line: self.line });
+                }
+                return Ok(None);
+            }
+            if !(blank(&self.buf) || self.buf.first() == Some(&b'#')) {
+                break;
+            }
+        }
+        let line = self.line;
+        let text =
+            std::str::from_utf8(&self.buf).map_err(|_| RawLogError::NotUtf8 { line })?;
+        let sample = parse_sample(text, line, kind, self.options)?;
+        if let Some((previous_ns, previous_line)) = self.previous {
+            if sample.t_ns <= previous_ns {
+                return Err(RawLogError::NotIncreasing {
+                    line,
+                    t_ns: sample.t_ns,
+                    previous_ns,
+                    previous_line,
+                });
+            }
+            self.intervals.push(sample.t_ns - previous_ns, line);
+        }
+        self.previous = Some((sample.t_ns, line));
+        self.rows += 1;
+        Ok(Some(sample))
+    }
+
+    fn header(&mut self) -> Result<FileKind, RawLogError> {
+        let (kind, line) = read_header(&mut self.reader, &mut self.buf, &mut self.line)?;
+        if kind == FileKind::TurntableRecord {
+            return Err(RawLogError::Header {
+                line,
+                column: 1,
+                expected: COLUMNS[0],
+                found: "point".into(),
+            });
+        }
+        self.kind = Some(kind);
+        Ok(kind)
+    }
+
+    /// The gaps among the rows read so far.
+    pub fn gaps(&self) -> GapReport {
+        self.intervals.report()
+    }
+}
+
+/// Parse one data line of a log of `kind` (without its line break).
+pub fn parse_sample(
+    text: &str,
+    line: u64,
+    kind: FileKind,
+    options: ReadOptions,
+) -> Result<RawSample, RawLogError> {
+    let mut fields: [&str; 8] = [""; 8];
+    let found = split_fields(text, &mut fields);
+    let expected = kind.columns();
+    if found != expected || !kind.is_raw_log() {
+        return Err(RawLogError::FieldCount {
+            line,
+            expected,
+            found,
+        });
+    }
+    let t_ns: u64 = fields[0].parse().map_err(|_| RawLogError::Time {
+        line,
+        name: kind.column_name(0),
+        text: fields[0].to_string(),
+    })?;
+    let mut v = [0.0f64; 7];
+    for (i, slot) in v.iter_mut().enumerate().take(expected - 1) {
+        let column = i + 1;
+        let text = fields[column];
+        *slot = parse_number(text, options.allow_non_finite).map_err(|problem| {
+            let (column, name, text) = (column + 1, kind.column_name(column), text.to_string());
+            match problem {
+                NumberProblem::NotANumber => RawLogError::Number {
+                    line,
+                    column,
+                    name,
+                    text,
+                },
+                NumberProblem::NotFinite => RawLogError::NonFinite {
+                    line,
+                    column,
+                    name,
+                    text,
+                },
+            }
+        })?;
+    }
+    Ok(RawSample {
+        line,
+        t_ns,
+        gyro_raw: [v[0], v[1], v[2]],
+        accel_raw: [v[3], v[4], v[5]],
+        temp_c: (expected == 8).then_some(v[6]),
+    })
+}
+
+/// One gap of a log: an interval longer than [`GAP_FACTOR`] median periods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Gap {
+    /// Line of the sample after the gap.
+    pub line: u64,
+    /// The interval, ns.
+    pub interval_ns: u64,
+}
+
+/// The gaps of a log's time stamps.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GapReport {
+    /// The median interval between two samples, ns (0 with fewer than two samples).
+    pub median_period_ns: u64,
+    /// Intervals longer than [`GAP_FACTOR`] × the median.
+    pub gaps: u64,
+    /// The first [`GAPS_LISTED`] of them, in file order.
+    pub first: Vec<Gap>,
+}
+
+/// Collects a log's intervals (with the line that ends each) for the gap report,
+/// which needs their median, so only at the end.
+#[derive(Debug, Clone, Default)]
+pub struct GapFinder {
+    intervals_ns: Vec<u64>,
+    lines: Vec<u64>,
+}
+
+impl GapFinder {
+    /// Note the interval `interval_ns` that ends at `line`.
+    pub fn push(&mut self, interval_ns: u64, line: u64) {
+        self.intervals_ns.push(interval_ns);
+        self.lines.push(line);
+    }
+
+    /// The median and the gaps of the intervals noted.
+    pub fn report(&self) -> GapReport {
+        if self.intervals_ns.is_empty() {
+            return GapReport::default();
+        }
+        let mut sorted = self.intervals_ns.clone();
+        let mid = sorted.len() / 2;
+        let median = *sorted.select_nth_unstable(mid).1;
+        let limit = median as f64 * GAP_FACTOR;
+        let mut report = GapReport {
+            median_period_ns: median,
+            ..GapReport::default()
+        };
+        for (&interval_ns, &line) in self.intervals_ns.iter().zip(&self.lines) {
+            if interval_ns as f64 > limit {
+                report.gaps += 1;
+                if report.first.len() < GAPS_LISTED {
+                    report.first.push(Gap { line, interval_ns });
+                }
+            }
+        }
+        report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<Vec<RawSample>, RawLogError> {
+        let mut r = RawLogReader::new(text.as_bytes());
+        let mut out = Vec::new();
+        while let Some(s) = r.next_sample()? {
+            out.push(s);
+        }
+        Ok(out)
+    }
+
+    fn refused(text: &str) -> RawLogError {
+        read(text).expect_err("the log should be refused")
+    }
+
+    const EUROC: &str = "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]";
+
+    #[test]
+    fn comments_anywhere_crlf_and_temperature_are_read() {
+        let text = "# a log\r\n\r\nt_ns,gx,gy,gz,ax,ay,az,temp_c\r\n# mid\r\n\
+                    10, 0.5,-0.4,0.6,0.02,-0.01,1.01,25.5\r\n20,1,2,3,4,5,6,26\r\n";
+        let s = read(text).unwrap();
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].line, s[0].t_ns, s[0].temp_c), (5, 10, Some(25.5)));
+        assert_eq!(s[1].gyro_raw, [1.0, 2.0, 3.0]);
+        assert_eq!(s[1].accel_raw, [4.0, 5.0, 6.0]);
+        let s = read("t_ns,gx,gy,gz,ax,ay,az\n7,1,2,3,4,5,6\n").unwrap();
+        assert_eq!(s[0].temp_c, None);
+    }
+
+    #[test]
+    fn the_euroc_header_is_a_header_and_other_hash_lines_are_comments() {
+        let text = format!(
+            "# exported by a tool\n{EUROC}\n# a comment after the header\n\
+             1403636579758555392,-0.099,0.142,0.026,8.1,-1.9,-2.1\n\
+             1403636579763555584,-0.1,0.14,0.03,8.2,-1.8,-2.0\n"
+        );
+        let mut r = RawLogReader::new(text.as_bytes());
+        let first = r.next_sample().unwrap().unwrap();
+        assert_eq!(r.kind(), Some(FileKind::Euroc));
+        assert_eq!(first.t_ns, 1_403_636_579_758_555_392);
+        assert_eq!(first.line, 4);
+        assert_eq!(first.accel_raw, [8.1, -1.9, -2.1]);
+        assert!(r.next_sample().unwrap().is_some());
+        assert!(r.next_sample().unwrap().is_none());
+        assert_eq!(sniff(text.as_bytes()).unwrap(), FileKind::Euroc);
+        // An EuRoC header with a wrong unit names its column.
+        let bad = EUROC.replace("w_RS_S_y [rad s^-1]", "w_RS_S_y [deg s^-1]");
+        let e = refused(&format!("{bad}\n1,0,0,0,0,0,0\n"));
+        assert_eq!((e.line(), e.column()), (1, Some(3)), "{e}");
+    }
+
+    #[test]
+    fn sniff_tells_the_three_kinds_apart() {
+        let rec = format!("# c\n{RECORD_HEADER}\n");
+        assert_eq!(sniff(rec.as_bytes()).unwrap(), FileKind::TurntableRecord);
+        assert_eq!(sniff(&b"t_ns,gx,gy,gz,ax,ay,az\n"[..]).unwrap(), FileKind::RawLog);
+        assert_eq!(
+            sniff(&b"\xEF\xBB\xBFt_ns,gx,gy,gz,ax,ay,az,temp_c\n"[..]).unwrap(),
+            FileKind::RawLogTemp
+        );
+        // The reader refuses a turntable record.
+        let e = refused(&format!("{RECORD_HEADER}\n"));
+        assert!(matches!(e, RawLogError::Header { line: 1, column: 1, .. }), "{e}");
+    }
+
+    #[test]
+    fn wrong_headers_name_line_and_column() {
+        let e = refused("# c\nt_ns,gx,gy,gq,ax,ay,az\n");
+        assert_eq!((e.line(), e.column()), (2, Some(4)), "{e}");
+        assert!(e.to_string().contains("`gz`"), "{e}");
+        let e = refused("t_ns,gx,gy,gz,ax,ay\n");
+        assert_eq!(e.column(), Some(7), "{e}");
+        let e = refused("t_ns,gx,gy,gz,ax,ay,az,temp_c,extra\n");
+        assert_eq!(e.column(), Some(8), "{e}");
+        assert!(matches!(refused("# only\n\n"), RawLogError::MissingHeader { line: 2 }));
+        assert!(matches!(
+            refused("t_ns,gx,gy,gz,ax,ay,az\n# c\n"),
+            RawLogError::NoSamples { line: 2 }
+        ));
+        let mut r = RawLogReader::new(&b"t_ns,gx,gy,gz,ax,ay,az\n1,\xff,0,0,0,0,0\n"[..]);
+        assert!(matches!(r.next_sample(), Err(RawLogError::NotUtf8 { line: 2 })));
+    }
+
+    #[test]
+    fn bad_rows_name_line_and_column() {
+        let h = "t_ns,gx,gy,gz,ax,ay,az,temp_c\n";
+        let e = refused(&format!("{h}1,0,0,0,0,0,0\n"));
+        assert!(
+            matches!(e, RawLogError::FieldCount { line: 2, expected: 8, found: 7 }),
+            "{e}"
+        );
+        let e = refused(&format!("{h}1,0,0,0,0,0,0,20\n2,0,0,x,0,0,0,20\n"));
+        assert!(matches!(e, RawLogError::Number { line: 3, column: 4, name: "gz", .. }), "{e}");
+        let e = refused(&format!("{h}1,0,0,0,0,0,inf,20\n"));
+        assert!(matches!(e, RawLogError::NonFinite { column: 7, .. }), "{e}");
+        let e = refused(&format!("{h}1,0,0,0,0,0,0,NaN\n"));
+        assert!(matches!(e, RawLogError::NonFinite { column: 8, name: "temp_c", .. }), "{e}");
+        for t in ["1.5", "-3", "", "1e9"] {
+            let e = refused(&format!("{h}{t},0,0,0,0,0,0,20\n"));
+            assert!(matches!(e, RawLogError::Time { line: 2, .. }), "{t}: {e}");
+            assert_eq!(e.column(), Some(1));
+        }
+        // Lenient reading keeps NaN but still refuses the rest.
+        let lenient = ReadOptions {
+            allow_non_finite: true,
+        };
+        let text = format!("{h}1,NaN,0,0,0,0,0,20\n");
+        let mut r = RawLogReader::with_options(text.as_bytes(), lenient);
+        assert!(r.next_sample().unwrap().unwrap().gyro_raw[0].is_nan());
+    }
+
+    #[test]
+    fn non_increasing_times_are_refused_naming_both_lines() {
+        let h = "t_ns,gx,gy,gz,ax,ay,az\n";
+        for t in ["20", "15"] {
+            let e = refused(&format!("{h}10,0,0,0,0,0,0\n# c\n20,0,0,0,0,0,0\n{t},0,0,0,0,0,0\n"));
+            match e {
+                RawLogError::NotIncreasing {
+                    line: 5,
+                    previous_line: 4,
+                    previous_ns: 20,
+                    ..
+                } => {}
+                e => panic!("{t}: {e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn gaps_are_intervals_beyond_one_and_a_half_median_periods() {
+        let mut text = String::from("t_ns,gx,gy,gz,ax,ay,az\n");
+        let mut t = 0u64;
+        for i in 0..100u64 {
+            t += match i {
+                30 => 1_600_000, // 1.6 periods: a gap
+                60 => 1_500_000, // 1.5 periods: not one
+                70 => 5_000_000,
+                _ => 1_000_000,
+            };
+            text.push_str(&format!("{t},0,0,0,0,0,0\n"));
+        }
+        let mut r = RawLogReader::new(text.as_bytes());
+        while r.next_sample().unwrap().is_some() {}
+        let g = r.gaps();
+        assert_eq!(g.median_period_ns, 1_000_000);
+        assert_eq!(g.gaps, 2);
+        assert_eq!(
+            g.first,
+            vec![
+                Gap {
+                    line: 32,
+                    interval_ns: 1_600_000
+                },
+                Gap {
+                    line: 72,
+                    interval_ns: 5_000_000
+                }
+            ]
+        );
+        let mut one = RawLogReader::new(&b"t_ns,gx,gy,gz,ax,ay,az\n5,0,0,0,0,0,0\n"[..]);
+        while one.next_sample().unwrap().is_some() {}
+        assert_eq!(one.gaps(), GapReport::default());
+    }
+}
