@@ -328,6 +328,7 @@ pub struct RawLogReader<R> {
     kind: Option<FileKind>,
     rows: u64,
     previous: Option<(u64, u64)>,
+    first_ns: u64,
     intervals: GapFinder,
 }
 
@@ -348,6 +349,7 @@ impl<R: BufRead> RawLogReader<R> {
             kind: None,
             rows: 0,
             previous: None,
+            first_ns: 0,
             intervals: GapFinder::default(),
         }
     }
@@ -401,6 +403,8 @@ impl<R: BufRead> RawLogReader<R> {
                 });
             }
             self.intervals.push(sample.t_ns - previous_ns, line);
+        } else {
+            self.first_ns = sample.t_ns;
         }
         self.previous = Some((sample.t_ns, line));
         self.rows += 1;
@@ -424,6 +428,42 @@ impl<R: BufRead> RawLogReader<R> {
     /// The gaps among the rows read so far.
     pub fn gaps(&self) -> GapReport {
         self.intervals.report()
+    }
+
+    /// What was read so far: kind, samples, time span and gaps.
+    pub fn report(&self) -> LogReport {
+        LogReport {
+            kind: self.kind.unwrap_or(FileKind::RawLog),
+            samples: self.rows,
+            first_t_ns: self.first_ns,
+            last_t_ns: self.previous.map_or(0, |(t, _)| t),
+            gaps: self.gaps(),
+        }
+    }
+}
+
+/// What a log held: kind, samples, time span and gaps (a replay's summary).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogReport {
+    /// The header's kind.
+    pub kind: FileKind,
+    /// Data rows.
+    pub samples: u64,
+    /// First and last sample time, ns (the file's time base).
+    pub first_t_ns: u64,
+    /// See `first_t_ns`.
+    pub last_t_ns: u64,
+    /// The gaps of the time stamps.
+    pub gaps: GapReport,
+}
+
+impl LogReport {
+    /// The log's rate from its median period, Hz (0 for a single sample).
+    pub fn rate_hz(&self) -> f64 {
+        match self.gaps.median_period_ns {
+            0 => 0.0,
+            p => 1e9 / p as f64,
+        }
     }
 }
 
@@ -688,6 +728,10 @@ mod tests {
         while r.next_sample().unwrap().is_some() {}
         let g = r.gaps();
         assert_eq!(g.median_period_ns, 1_000_000);
+        let report = r.report();
+        assert_eq!((report.samples, report.first_t_ns), (100, 1_000_000));
+        assert_eq!(report.last_t_ns, 105_100_000);
+        assert_eq!(report.rate_hz(), 1000.0);
         assert_eq!(g.gaps, 2);
         assert_eq!(
             g.first,

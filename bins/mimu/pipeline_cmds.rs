@@ -10,7 +10,7 @@ use mimu::kernel::Method;
 use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
-use mimu::pipeline::publisher::{publish, PublisherConfig, Source, DEFAULT_NICE};
+use mimu::pipeline::publisher::{publish, replay_kind, PublisherConfig, Source, DEFAULT_NICE};
 use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
@@ -47,8 +47,14 @@ const PUBLISH_EXAMPLES: &str = "Examples:
   mimu publish --rate-hz 100000 --batch 64 --duration 5
   mimu publish --replay record.csv --rate-hz 1000  # the raw columns of a turntable record
   mimu publish --replay faults.csv --allow-non-finite
+  mimu publish --replay imu.csv                    # a raw log (t_ns,gx,..,az) or EuRoC imu0/data.csv, in its own time
+  mimu publish --replay imu.csv --speed 10         # ten times faster than recorded
+  mimu publish --replay imu.csv --as-fast-as-possible --batch 256
   mimu publish --config job.json                   # a whole job as JSON (what `mimu run` uses; - for stdin)
 
+--replay tells a turntable record from a raw log by its header. A raw log keeps its sample
+times on the wire (sample_ns = the file's t_ns, flag FILE_TIME) and its rate is the file's:
+--rate-hz is refused with it; gaps in its time stamps are reported.
 The publisher waits until the compensator and the monitor listen (--wait-subscribers).
 Exit codes: 0 clean; 1 error; 2 bad command line; 3 messages not delivered (see --allow-loss).";
 
@@ -145,9 +151,17 @@ fn read_job<C: DeserializeOwned>(path: &Path) -> anyhow::Result<RoleJob<C>> {
 pub struct PublishArgs {
     #[command(flatten)]
     role: RoleArgs,
-    /// Samples per second, Hz; 0 streams as fast as possible.
-    #[arg(long, default_value = "10000", value_parser = values::rate_hz, allow_negative_numbers = true)]
-    rate_hz: f64,
+    /// Samples per second, Hz; 0 streams as fast as possible [default: 10000; a raw
+    /// log's rate is its own and this is refused with it].
+    #[arg(long, value_parser = values::rate_hz, allow_negative_numbers = true)]
+    rate_hz: Option<f64>,
+    /// Replay a raw log this many times faster than recorded (1: real time; 0: as
+    /// fast as possible).
+    #[arg(long, default_value = "1", allow_negative_numbers = true, requires = "replay")]
+    speed: f64,
+    /// Replay a raw log unpaced (the same as --speed 0).
+    #[arg(long, conflicts_with = "speed", requires = "replay")]
+    as_fast_as_possible: bool,
     /// Samples per message (1 ..= 1024).
     #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
     batch: usize,
@@ -161,7 +175,8 @@ pub struct PublishArgs {
     /// Seed of the simulated sensor noise.
     #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
-    /// Replay the raw columns of this turntable record (docs/formats.md §1) instead.
+    /// Replay this file instead: the raw columns of a turntable record
+    /// (docs/formats.md §1), or a raw log or EuRoC IMU CSV (§6) with its own timing.
     #[arg(long)]
     replay: Option<PathBuf>,
     /// With --replay: stream NaN and infinite values instead of refusing the record
@@ -187,14 +202,29 @@ pub struct PublishArgs {
 impl PublishArgs {
     fn config(&self) -> PublisherConfig {
         let bounded = self.samples.is_some() || self.replay.is_some();
+        let log = self
+            .replay
+            .as_deref()
+            .and_then(replay_kind)
+            .is_some_and(|k| k.is_raw_log());
         PublisherConfig {
             instance: self.role.instance.clone(),
             source: match &self.replay {
+                Some(p) if log => Source::ReplayLog {
+                    path: p.clone(),
+                    allow_non_finite: self.allow_non_finite,
+                },
                 Some(p) if self.allow_non_finite => Source::ReplayLenient(p.clone()),
                 Some(p) => Source::Replay(p.clone()),
                 None => Source::Simulated { seed: self.seed },
             },
-            rate_hz: self.rate_hz,
+            // A log's rate is its own; one given anyway is refused by the publisher.
+            rate_hz: self.rate_hz.unwrap_or(if log { 0.0 } else { 10_000.0 }),
+            speed: if self.as_fast_as_possible {
+                0.0
+            } else {
+                self.speed
+            },
             batch: self.batch,
             samples: self.samples,
             duration: self

@@ -209,6 +209,10 @@ pub(crate) struct Pacer {
     /// `None`: unpaced.
     mode: Option<Pacing>,
     clock: SampleClock,
+    /// A replayed log's schedule: each sample's due time after the start, ns (file
+    /// time since the first sample over the speed), computed before streaming so
+    /// that the loop only indexes. Empty: the rate's [`SampleClock`].
+    file_offsets_ns: Vec<u64>,
     timer: DeadlineTimer,
     armed: Option<u64>,
     batch_period_ns: f64,
@@ -223,6 +227,7 @@ impl Pacer {
         Ok(Self {
             mode: paced.then(|| pacing.resolved(rate_hz, batch)),
             clock: SampleClock::new(start_ns, rate_hz.max(1.0)),
+            file_offsets_ns: Vec::new(),
             timer: DeadlineTimer::new()?,
             armed: None,
             batch_period_ns: if paced {
@@ -234,6 +239,40 @@ impl Pacer {
         })
     }
 
+    /// A pacer for a replayed log whose samples were taken at `times_ns` (strictly
+    /// increasing, not empty), played `speed` times faster than recorded (0:
+    /// unpaced); `rate_hz` is the log's nominal rate (resolves [`Pacing::Auto`] and
+    /// the lateness threshold at the replay's rate); the first sample due at
+    /// `start_ns`.
+    pub fn for_times(
+        pacing: Pacing,
+        times_ns: &[u64],
+        speed: f64,
+        rate_hz: f64,
+        batch: usize,
+        start_ns: u64,
+    ) -> std::io::Result<Self> {
+        let paced = speed > 0.0 && !times_ns.is_empty();
+        let replay_rate_hz = if paced { (rate_hz * speed).max(1.0) } else { 0.0 };
+        let mut pacer = Self::new(pacing, replay_rate_hz, batch, start_ns)?;
+        if paced {
+            let t0 = times_ns[0];
+            pacer.file_offsets_ns = times_ns
+                .iter()
+                .map(|&t| ((t - t0) as f64 / speed).round() as u64)
+                .collect();
+        }
+        Ok(pacer)
+    }
+
+    /// The due time of sample `k`, ns.
+    fn due(&self, k: u64) -> u64 {
+        match self.file_offsets_ns.len() {
+            0 => self.clock.at(k),
+            len => self.clock.start_ns + self.file_offsets_ns[(k as usize).min(len - 1)],
+        }
+    }
+
     /// The resolved mode's name, or `unpaced`.
     pub fn name(&self) -> &'static str {
         self.mode.map_or("unpaced", Pacing::as_str)
@@ -242,7 +281,7 @@ impl Pacer {
     /// Deadline of the batch of samples `first .. first + n` (0 unpaced).
     pub fn deadline(&self, first: u64, n: u64) -> u64 {
         match self.mode {
-            Some(_) => self.clock.at(first + n.max(1) - 1),
+            Some(_) => self.due(first + n.max(1) - 1),
             None => 0,
         }
     }
@@ -392,6 +431,19 @@ mod tests {
         let c = SampleClock::new(0, 3.0);
         assert_eq!([c.at(1), c.at(2)], [333_333_333, 666_666_666]);
         assert!((999_999_999..=1_000_000_000).contains(&c.at(3)));
+    }
+
+    #[test]
+    fn a_log_pacer_keeps_the_file_times_scaled_by_the_speed() {
+        let times = [5_000, 6_000, 7_000, 20_000, 21_000];
+        let p = Pacer::for_times(Pacing::Sleep, &times, 2.0, 1e6, 2, 100).unwrap();
+        // Batches of two: the deadline is the last sample's (scaled) file time.
+        assert_eq!(p.deadline(0, 2), 100 + 500);
+        assert_eq!(p.deadline(2, 2), 100 + 7_500);
+        assert_eq!(p.deadline(4, 1), 100 + 8_000);
+        assert_eq!(p.name(), "sleep");
+        let fast = Pacer::for_times(Pacing::Sleep, &times, 0.0, 1e6, 2, 100).unwrap();
+        assert_eq!((fast.name(), fast.deadline(2, 2)), ("unpaced", 0));
     }
 
     #[test]

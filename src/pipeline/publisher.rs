@@ -6,6 +6,14 @@
 //! (`clock_nanosleep`, `CLOCK_MONOTONIC`) or spinning ([`Pacing`]); the publish time
 //! is taken right before `send`. A subscriber whose queue is full does not get the
 //! message and the publisher counts it: it never blocks.
+//!
+//! A replayed raw log (contracts.md §6, or the EuRoC IMU CSV) brings its own sample
+//! times: they go on the wire unchanged (`sample_ns` = the file's `t_ns`, with
+//! [`FLAG_FILE_TIME`]), and the stream is paced by them — real time, `speed` times
+//! faster, or unpaced (`speed` 0). A batch's deadline is then its last sample's file
+//! time after the first sample's, over the speed, from the start on
+//! `CLOCK_MONOTONIC`. The rate comes from the file (its median period): a configured
+//! `rate_hz` other than 0 is refused for a log.
 
 use super::clock;
 use super::pacing::{Pacer, Pacing};
@@ -14,7 +22,8 @@ use super::service::Services;
 use super::signals;
 use super::source::{SampleTable, SourceError};
 use super::summary::PublisherSummary;
-use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use crate::raw_log::{sniff_path, FileKind, LogReport};
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::ptr::addr_of_mut;
@@ -30,12 +39,23 @@ pub enum Source {
         /// RNG seed of the sensor noise.
         seed: u64,
     },
-    /// The raw columns of a turntable record (docs/formats.md §1), played once in file
-    /// order unless a sample count asks for more (then it loops).
+    /// A recorded file, its kind told by its header: the raw columns of a turntable
+    /// record (docs/formats.md §1), played once in file order unless a sample count
+    /// asks for more (then it loops) at `rate_hz`; or a raw log (§6), played as
+    /// [`Source::ReplayLog`].
     Replay(PathBuf),
     /// As `Replay`, but NaN and ±inf values are streamed instead of refused (to
     /// inject faults).
     ReplayLenient(PathBuf),
+    /// A continuous raw log or EuRoC IMU CSV (contracts.md §6), played once with its
+    /// own sample times, paced by them at `speed`.
+    ReplayLog {
+        /// The log.
+        path: PathBuf,
+        /// Stream NaN and ±inf values instead of refusing the log.
+        #[serde(default)]
+        allow_non_finite: bool,
+    },
 }
 
 /// Configuration of a publisher: what `mimu publish` fills from its flags, and what
@@ -47,8 +67,13 @@ pub struct PublisherConfig {
     pub instance: String,
     /// Sample source.
     pub source: Source,
-    /// Samples per second; 0 publishes as fast as possible.
+    /// Samples per second; 0 publishes as fast as possible. Must be 0 for a raw log
+    /// (its rate is the file's).
     pub rate_hz: f64,
+    /// Replay speed of a raw log: 1 real time, 10 ten times faster, 0 as fast as
+    /// possible. Must be 1 for the other sources.
+    #[serde(default = "real_time")]
+    pub speed: f64,
     /// Samples per message, 1 ..= [`BATCH_CAPACITY`].
     pub batch: usize,
     /// Stop after this many samples.
@@ -77,6 +102,7 @@ impl PublisherConfig {
             instance: instance.to_string(),
             source: Source::Simulated { seed: 1 },
             rate_hz: 10_000.0,
+            speed: 1.0,
             batch: 1,
             samples: None,
             duration: Some(Duration::from_secs(10)),
@@ -87,6 +113,11 @@ impl PublisherConfig {
             nice: Some(DEFAULT_NICE),
         }
     }
+}
+
+/// The default replay speed: the file's own timing.
+fn real_time() -> f64 {
+    1.0
 }
 
 /// Why a publisher failed.
@@ -142,6 +173,12 @@ pub fn validate(cfg: &PublisherConfig) -> Result<(), PublishError> {
             cfg.rate_hz
         )));
     }
+    if !cfg.speed.is_finite() || cfg.speed < 0.0 {
+        return Err(PublishError::Config(format!(
+            "speed must be a finite number ≥ 0 (0: as fast as possible), got {}",
+            cfg.speed
+        )));
+    }
     if cfg.rate_hz > 0.0 && cfg.rate_hz < 1.0 {
         return Err(PublishError::Config(format!(
             "rate below 1 Hz: {}",
@@ -152,10 +189,56 @@ pub fn validate(cfg: &PublisherConfig) -> Result<(), PublishError> {
 }
 
 /// The samples to stream and how many: the configured count, or a replayed record
-/// once (`u64::MAX`: until the duration or a stop request).
-fn build_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishError> {
+/// once (`u64::MAX`: until the duration or a stop request); and a replayed log's
+/// report.
+fn build_table(
+    cfg: &PublisherConfig,
+) -> Result<(SampleTable, u64, Option<LogReport>), PublishError> {
+    if let Some((path, lenient)) = raw_log_source(&cfg.source) {
+        if cfg.rate_hz != 0.0 {
+            return Err(PublishError::Config(format!(
+                "{} is a raw log: it is paced by its own sample times, so a rate \
+                 ({} Hz) does not apply (use --speed)",
+                path.display(),
+                cfg.rate_hz
+            )));
+        }
+        let (table, report) = SampleTable::from_raw_log(path, lenient)?;
+        let limit = cfg.samples.unwrap_or(u64::MAX).min(table.len() as u64);
+        return Ok((table, limit, Some(report)));
+    }
+    if cfg.speed != 1.0 {
+        return Err(PublishError::Config(format!(
+            "a speed ({}) applies to the replay of a raw log only; set the rate instead",
+            cfg.speed
+        )));
+    }
     let (table, table_limit) = source_table(cfg)?;
-    Ok((table, cfg.samples.unwrap_or(u64::MAX).min(table_limit)))
+    Ok((table, cfg.samples.unwrap_or(u64::MAX).min(table_limit), None))
+}
+
+/// The log and whether it is read leniently, if the source is a raw log: a
+/// [`Source::ReplayLog`], or a [`Source::Replay`] whose header is a raw log's (a file
+/// that cannot be sniffed is left to the record reader, which names its fault).
+fn raw_log_source(source: &Source) -> Option<(&std::path::Path, bool)> {
+    match source {
+        Source::ReplayLog {
+            path,
+            allow_non_finite,
+        } => Some((path, *allow_non_finite)),
+        Source::Replay(path) | Source::ReplayLenient(path) => {
+            let kind = sniff_path(path).ok()?;
+            kind.is_raw_log()
+                .then_some((path.as_path(), matches!(source, Source::ReplayLenient(_))))
+        }
+        Source::Simulated { .. } => None,
+    }
+}
+
+/// A file's kind by its header (`None`: it cannot be read or its header is none of
+/// the known ones), for a command line that must know before it configures.
+pub fn replay_kind(path: &std::path::Path) -> Option<FileKind> {
+    sniff_path(path).ok()
 }
 
 fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishError> {
@@ -174,7 +257,7 @@ fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishErro
             let len = total.clamp(BATCH_CAPACITY as u64, MAX_TABLE as u64) as usize;
             Ok((SampleTable::simulated(len, cfg.rate_hz, *seed), u64::MAX))
         }
-        Source::Replay(path) | Source::ReplayLenient(path) => {
+        Source::ReplayLog { path, .. } | Source::Replay(path) | Source::ReplayLenient(path) => {
             let table = if matches!(cfg.source, Source::Replay(_)) {
                 SampleTable::from_record(path)?
             } else {
@@ -197,7 +280,22 @@ fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishErro
 /// end-of-stream marker and return what was done.
 pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> {
     validate(cfg)?;
-    let (table, limit) = build_table(cfg)?;
+    let (table, limit, log) = build_table(cfg)?;
+    if let Some(report) = log.as_ref().filter(|r| r.gaps.gaps > 0) {
+        tracing::warn!(
+            "the log has {} gap(s) longer than {} median periods of {} ns; the first at {}",
+            report.gaps.gaps,
+            crate::raw_log::GAP_FACTOR,
+            report.gaps.median_period_ns,
+            report
+                .gaps
+                .first
+                .iter()
+                .map(|g| format!("line {} ({} ns)", g.line, g.interval_ns))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let instance = role::open(&cfg.instance, "publish", cfg.core)?;
     let services = &instance.services;
     clock::tighten_timer_slack();
@@ -212,16 +310,36 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     let end_ns = cfg
         .duration
         .map_or(u64::MAX, |d| start_ns.saturating_add(d.as_nanos() as u64));
-    let mut pacer = Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start_ns)
-        .map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
+    let (pacer, rate_hz, flags) = match &log {
+        Some(report) => (
+            Pacer::for_times(
+                cfg.pacing,
+                &table.time_ns,
+                cfg.speed,
+                report.rate_hz(),
+                cfg.batch,
+                start_ns,
+            ),
+            report.rate_hz() * cfg.speed,
+            FLAG_FILE_TIME,
+        ),
+        None => (
+            Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start_ns),
+            cfg.rate_hz,
+            0,
+        ),
+    };
+    let mut pacer = pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
     let header = RawHeader {
         stream_id: stream_id(),
-        rate_hz: cfg.rate_hz,
+        rate_hz,
+        flags,
         ..RawHeader::default()
     };
     let mut summary = PublisherSummary {
         stream_id: header.stream_id,
-        rate_hz: cfg.rate_hz,
+        rate_hz,
+        replay_log: log,
         batch: cfg.batch,
         pacing: pacer.name().to_string(),
         core: cfg.core,
@@ -328,9 +446,13 @@ fn fill_batch(
     // the OS zero-fills the shared memory and it is only ever written with such
     // values.
     unsafe {
-        let times = std::slice::from_raw_parts_mut(addr_of_mut!((*b).sample_ns) as *mut u64, n);
-        pacer.fill_times(seq, times, fill_ns);
+        let times = addr_of_mut!((*b).sample_ns) as *mut u64;
         let first = (seq % table.len() as u64) as usize;
+        if table.time_ns.is_empty() {
+            pacer.fill_times(seq, std::slice::from_raw_parts_mut(times, n), fill_ns);
+        } else {
+            copy_looped(&table.time_ns, first, times, n);
+        }
         for k in 0..3 {
             copy_looped(
                 &table.gyro[k],
@@ -358,7 +480,7 @@ fn fill_batch(
 ///
 /// # Safety
 /// `out` must be valid for `n` writes and not overlap `column`.
-unsafe fn copy_looped(column: &[f32], first: usize, out: *mut f32, n: usize) {
+unsafe fn copy_looped<T: Copy>(column: &[T], first: usize, out: *mut T, n: usize) {
     let head = n.min(column.len() - first);
     // SAFETY: the caller's contract; the reads stay inside `column`.
     unsafe {

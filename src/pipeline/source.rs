@@ -11,7 +11,12 @@
 //!   reader with [`ReadOptions::allow_non_finite`] — NaN and ±inf pass through, every
 //!   other refusal stays — so that a replay can inject the faults the compensator must
 //!   flag (`mimu publish --replay FILE --allow-non-finite`).
+//! - [`SampleTable::from_raw_log`], [`SampleTable::parse_raw_log`]: a continuous raw
+//!   log or an EuRoC IMU CSV (contracts.md §6) with its sample times
+//!   ([`SampleTable::time_ns`]) and its [`LogReport`] (gaps), read with
+//!   [`crate::raw_log::RawLogReader`].
 
+use crate::raw_log::{LogReport, RawLogError, RawLogReader};
 use crate::record::{ReadOptions, RecordError, RecordReader};
 use crate::simulate::trajectory::ProjectileTrajectory;
 use crate::simulate::ImuTruth;
@@ -27,6 +32,10 @@ pub struct SampleTable {
     pub gyro: [Vec<f32>; 3],
     /// Raw accel x, y, z.
     pub accel: [Vec<f32>; 3],
+    /// Each sample's time in the file's time base, ns, strictly increasing (a raw
+    /// log); empty when the samples have no times of their own (then the publisher's
+    /// schedule gives them theirs).
+    pub time_ns: Vec<u64>,
 }
 
 /// Errors reading a record for replay.
@@ -49,6 +58,15 @@ pub enum SourceError {
         /// The reader's error.
         #[source]
         source: RecordError,
+    },
+    /// The raw log breaks contracts.md §6 (the reader's error names line and column).
+    #[error("{origin}")]
+    RawLog {
+        /// The file, or `<text>` for a log given as text.
+        origin: String,
+        /// The reader's error.
+        #[source]
+        source: RawLogError,
     },
 }
 
@@ -76,6 +94,7 @@ impl SampleTable {
         let mut table = Self {
             gyro: std::array::from_fn(|_| Vec::with_capacity(len)),
             accel: std::array::from_fn(|_| Vec::with_capacity(len)),
+            time_ns: Vec::new(),
         };
         for i in 0..len {
             let (rate, force) = trajectory.at(i as f64 * dt);
@@ -118,10 +137,7 @@ impl SampleTable {
     /// The reader refuses a record without samples, so the table is never empty.
     fn read(reader: impl BufRead, options: ReadOptions, origin: &str) -> Result<Self, SourceError> {
         let mut reader = RecordReader::with_options(reader, options);
-        let mut table = Self {
-            gyro: Default::default(),
-            accel: Default::default(),
-        };
+        let mut table = Self::empty();
         let refused = |source| SourceError::Record {
             origin: origin.into(),
             source,
@@ -133,6 +149,57 @@ impl SampleTable {
             }
         }
         Ok(table)
+    }
+
+    fn empty() -> Self {
+        Self {
+            gyro: Default::default(),
+            accel: Default::default(),
+            time_ns: Vec::new(),
+        }
+    }
+
+    /// The samples of a raw log (or EuRoC IMU CSV) with their times, and what the log
+    /// held; `lenient` keeps NaN and ±inf (fault injection).
+    pub fn from_raw_log(path: &Path, lenient: bool) -> Result<(Self, LogReport), SourceError> {
+        let origin = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|source| SourceError::Io {
+            path: origin.clone(),
+            source,
+        })?;
+        let reader = std::io::BufReader::with_capacity(1 << 18, file);
+        let options = if lenient {
+            LENIENT
+        } else {
+            ReadOptions::default()
+        };
+        Self::read_log(reader, options, &origin)
+    }
+
+    /// The samples of a raw log's text with their times (read as the contract says).
+    pub fn parse_raw_log(text: &str) -> Result<(Self, LogReport), SourceError> {
+        Self::read_log(text.as_bytes(), ReadOptions::default(), "<text>")
+    }
+
+    fn read_log(
+        reader: impl BufRead,
+        options: ReadOptions,
+        origin: &str,
+    ) -> Result<(Self, LogReport), SourceError> {
+        let mut reader = RawLogReader::with_options(reader, options);
+        let mut table = Self::empty();
+        let refused = |source| SourceError::RawLog {
+            origin: origin.into(),
+            source,
+        };
+        while let Some(s) = reader.next_sample().map_err(refused)? {
+            table.time_ns.push(s.t_ns);
+            for k in 0..3 {
+                table.gyro[k].push(s.gyro_raw[k] as f32);
+                table.accel[k].push(s.accel_raw[k] as f32);
+            }
+        }
+        Ok((table, reader.report()))
     }
 }
 
@@ -172,6 +239,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        assert!(t.time_ns.is_empty());
         assert!(matches!(
             SampleTable::parse_record("a,b\n"),
             Err(SourceError::Record {
@@ -179,5 +247,20 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn raw_log_rows_become_samples_with_their_times() {
+        let text = "t_ns,gx,gy,gz,ax,ay,az\n100,0.5,-0.4,0.6,0.02,-0.01,1.01\n\
+                    # c\n200,0.6,-0.5,0.7,0.03,-0.02,1.02\n";
+        let (t, report) = SampleTable::parse_raw_log(text).unwrap();
+        assert_eq!(t.time_ns, vec![100, 200]);
+        assert_eq!(t.gyro[0], vec![0.5, 0.6]);
+        assert_eq!(report.samples, 2);
+        let bad = "t_ns,gx,gy,gz,ax,ay,az\n100,0,0,0,0,0,0\n100,0,0,0,0,0,0\n";
+        match SampleTable::parse_raw_log(bad) {
+            Err(SourceError::RawLog { source, .. }) => assert_eq!(source.line(), 3),
+            other => panic!("{other:?}"),
+        }
     }
 }

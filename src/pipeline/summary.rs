@@ -46,6 +46,9 @@ pub struct PublisherSummary {
     pub end_of_stream_delivered: bool,
     /// Whether a signal stopped the stream early.
     pub stopped_by_signal: bool,
+    /// A replayed raw log: its kind, samples, time span and gaps.
+    #[serde(default)]
+    pub replay_log: Option<crate::raw_log::LogReport>,
     /// Whether its process locked its memory (`memory::lock_all`; set by the `mimu`
     /// command, since locking is a decision for the whole process).
     #[serde(default)]

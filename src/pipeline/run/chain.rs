@@ -240,6 +240,7 @@ pub(crate) fn chain_jobs(
             None => Source::Simulated { seed: cfg.seed },
         },
         rate_hz: cfg.rate_hz,
+        speed: 1.0,
         batch: cfg.batch,
         samples: cfg.samples,
         duration: cfg.duration,
