@@ -390,8 +390,7 @@ impl<R: BufRead> RawLogReader<R> {
             }
         }
         let line = self.line;
-        let text =
-            std::str::from_utf8(&self.buf).map_err(|_| RawLogError::NotUtf8 { line })?;
+        let text = std::str::from_utf8(&self.buf).map_err(|_| RawLogError::NotUtf8 { line })?;
         let sample = parse_sample(text, line, kind, self.options)?;
         if let Some((previous_ns, previous_line)) = self.previous {
             if sample.t_ns <= previous_ns {
@@ -638,14 +637,27 @@ mod tests {
     fn sniff_tells_the_three_kinds_apart() {
         let rec = format!("# c\n{RECORD_HEADER}\n");
         assert_eq!(sniff(rec.as_bytes()).unwrap(), FileKind::TurntableRecord);
-        assert_eq!(sniff(&b"t_ns,gx,gy,gz,ax,ay,az\n"[..]).unwrap(), FileKind::RawLog);
+        assert_eq!(
+            sniff(&b"t_ns,gx,gy,gz,ax,ay,az\n"[..]).unwrap(),
+            FileKind::RawLog
+        );
         assert_eq!(
             sniff(&b"\xEF\xBB\xBFt_ns,gx,gy,gz,ax,ay,az,temp_c\n"[..]).unwrap(),
             FileKind::RawLogTemp
         );
         // The reader refuses a turntable record.
         let e = refused(&format!("{RECORD_HEADER}\n"));
-        assert!(matches!(e, RawLogError::Header { line: 1, column: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                RawLogError::Header {
+                    line: 1,
+                    column: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -657,13 +669,19 @@ mod tests {
         assert_eq!(e.column(), Some(7), "{e}");
         let e = refused("t_ns,gx,gy,gz,ax,ay,az,temp_c,extra\n");
         assert_eq!(e.column(), Some(8), "{e}");
-        assert!(matches!(refused("# only\n\n"), RawLogError::MissingHeader { line: 2 }));
+        assert!(matches!(
+            refused("# only\n\n"),
+            RawLogError::MissingHeader { line: 2 }
+        ));
         assert!(matches!(
             refused("t_ns,gx,gy,gz,ax,ay,az\n# c\n"),
             RawLogError::NoSamples { line: 2 }
         ));
         let mut r = RawLogReader::new(&b"t_ns,gx,gy,gz,ax,ay,az\n1,\xff,0,0,0,0,0\n"[..]);
-        assert!(matches!(r.next_sample(), Err(RawLogError::NotUtf8 { line: 2 })));
+        assert!(matches!(
+            r.next_sample(),
+            Err(RawLogError::NotUtf8 { line: 2 })
+        ));
     }
 
     #[test]
@@ -671,15 +689,43 @@ mod tests {
         let h = "t_ns,gx,gy,gz,ax,ay,az,temp_c\n";
         let e = refused(&format!("{h}1,0,0,0,0,0,0\n"));
         assert!(
-            matches!(e, RawLogError::FieldCount { line: 2, expected: 8, found: 7 }),
+            matches!(
+                e,
+                RawLogError::FieldCount {
+                    line: 2,
+                    expected: 8,
+                    found: 7
+                }
+            ),
             "{e}"
         );
         let e = refused(&format!("{h}1,0,0,0,0,0,0,20\n2,0,0,x,0,0,0,20\n"));
-        assert!(matches!(e, RawLogError::Number { line: 3, column: 4, name: "gz", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                RawLogError::Number {
+                    line: 3,
+                    column: 4,
+                    name: "gz",
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = refused(&format!("{h}1,0,0,0,0,0,inf,20\n"));
         assert!(matches!(e, RawLogError::NonFinite { column: 7, .. }), "{e}");
         let e = refused(&format!("{h}1,0,0,0,0,0,0,NaN\n"));
-        assert!(matches!(e, RawLogError::NonFinite { column: 8, name: "temp_c", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                RawLogError::NonFinite {
+                    column: 8,
+                    name: "temp_c",
+                    ..
+                }
+            ),
+            "{e}"
+        );
         for t in ["1.5", "-3", "", "1e9"] {
             let e = refused(&format!("{h}{t},0,0,0,0,0,0,20\n"));
             assert!(matches!(e, RawLogError::Time { line: 2, .. }), "{t}: {e}");
@@ -698,7 +744,9 @@ mod tests {
     fn non_increasing_times_are_refused_naming_both_lines() {
         let h = "t_ns,gx,gy,gz,ax,ay,az\n";
         for t in ["20", "15"] {
-            let e = refused(&format!("{h}10,0,0,0,0,0,0\n# c\n20,0,0,0,0,0,0\n{t},0,0,0,0,0,0\n"));
+            let e = refused(&format!(
+                "{h}10,0,0,0,0,0,0\n# c\n20,0,0,0,0,0,0\n{t},0,0,0,0,0,0\n"
+            ));
             match e {
                 RawLogError::NotIncreasing {
                     line: 5,

@@ -265,12 +265,13 @@ impl<R: BufRead> RecordReader<R> {
     }
 
     fn read_line(&mut self) -> Result<Line, RecordError> {
-        let more = read_bare_line(&mut self.reader, &mut self.buf, &mut self.line).map_err(
-            |source| RecordError::Io {
-                line: self.line + 1,
-                source,
-            },
-        )?;
+        let more =
+            read_bare_line(&mut self.reader, &mut self.buf, &mut self.line).map_err(|source| {
+                RecordError::Io {
+                    line: self.line + 1,
+                    source,
+                }
+            })?;
         if !more {
             return Ok(Line::Eof);
         }

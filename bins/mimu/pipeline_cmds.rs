@@ -157,7 +157,12 @@ pub struct PublishArgs {
     rate_hz: Option<f64>,
     /// Replay a raw log this many times faster than recorded (1: real time; 0: as
     /// fast as possible).
-    #[arg(long, default_value = "1", allow_negative_numbers = true, requires = "replay")]
+    #[arg(
+        long,
+        default_value = "1",
+        allow_negative_numbers = true,
+        requires = "replay"
+    )]
     speed: f64,
     /// Replay a raw log unpaced (the same as --speed 0).
     #[arg(long, conflicts_with = "speed", requires = "replay")]

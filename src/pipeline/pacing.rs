@@ -253,7 +253,11 @@ impl Pacer {
         start_ns: u64,
     ) -> std::io::Result<Self> {
         let paced = speed > 0.0 && !times_ns.is_empty();
-        let replay_rate_hz = if paced { (rate_hz * speed).max(1.0) } else { 0.0 };
+        let replay_rate_hz = if paced {
+            (rate_hz * speed).max(1.0)
+        } else {
+            0.0
+        };
         let mut pacer = Self::new(pacing, replay_rate_hz, batch, start_ns)?;
         if paced {
             let t0 = times_ns[0];

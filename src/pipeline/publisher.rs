@@ -214,7 +214,11 @@ fn build_table(
         )));
     }
     let (table, table_limit) = source_table(cfg)?;
-    Ok((table, cfg.samples.unwrap_or(u64::MAX).min(table_limit), None))
+    Ok((
+        table,
+        cfg.samples.unwrap_or(u64::MAX).min(table_limit),
+        None,
+    ))
 }
 
 /// The log and whether it is read leniently, if the source is a raw log: a
@@ -329,7 +333,8 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
             0,
         ),
     };
-    let mut pacer = pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
+    let mut pacer =
+        pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
     let header = RawHeader {
         stream_id: stream_id(),
         rate_hz,

@@ -296,3 +296,47 @@ pub fn wait_for_sequence(services: &mimu::pipeline::service::Services, upto: u64
         std::thread::sleep(Duration::from_millis(1));
     }
 }
+
+/// One corrected sample as a client received it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received {
+    pub seq: u64,
+    pub sample_ns: u64,
+    pub flags: u32,
+    pub gyro: [f32; 3],
+    pub accel: [f32; 3],
+}
+
+/// Receive every corrected sample until the end-of-stream marker (whose `first_seq`
+/// must equal the samples received), or panic after `limit`.
+pub fn receive_until_end(
+    sub: &mimu::pipeline::service::CorrectedSubscriber,
+    limit: Duration,
+) -> Vec<Received> {
+    let mut rows = Vec::new();
+    let deadline = Instant::now() + limit;
+    loop {
+        while let Ok(Some(s)) = sub.receive() {
+            let b = s.payload();
+            let h = b.header;
+            if h.flags & mimu::wire::FLAG_END_OF_STREAM != 0 {
+                assert_eq!(h.first_seq, rows.len() as u64, "end marker's count");
+                return rows;
+            }
+            for i in 0..h.count as usize {
+                rows.push(Received {
+                    seq: h.first_seq + i as u64,
+                    sample_ns: b.sample_ns[i],
+                    flags: h.flags,
+                    gyro: std::array::from_fn(|k| b.gyro_rad_s[k][i]),
+                    accel: std::array::from_fn(|k| b.accel_m_s2[k][i]),
+                });
+            }
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no end of stream (watchdog {limit:?})"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
