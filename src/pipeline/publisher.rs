@@ -534,3 +534,48 @@ fn stream_id() -> u64 {
     x ^= x >> 33;
     x.max(1)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jobs_without_a_speed_keep_working_and_a_log_job_round_trips() {
+        // A job as `mimu run` wrote it before the speed existed: real time.
+        let mut old = serde_json::to_value(PublisherConfig::new("a")).unwrap();
+        old.as_object_mut().unwrap().remove("speed");
+        let back: PublisherConfig = serde_json::from_value(old).unwrap();
+        assert_eq!(back, PublisherConfig::new("a"));
+        let log = PublisherConfig {
+            source: Source::ReplayLog {
+                path: "imu.csv".into(),
+                allow_non_finite: false,
+            },
+            rate_hz: 0.0,
+            speed: 10.0,
+            ..PublisherConfig::new("a")
+        };
+        let text = serde_json::to_string(&log).unwrap();
+        assert!(text.contains(r#""replay-log":{"path":"imu.csv""#), "{text}");
+        assert_eq!(serde_json::from_str::<PublisherConfig>(&text).unwrap(), log);
+    }
+
+    #[test]
+    fn a_speed_must_be_finite_and_not_negative() {
+        for speed in [-1.0, f64::NAN, f64::INFINITY] {
+            let cfg = PublisherConfig {
+                speed,
+                ..PublisherConfig::new("a")
+            };
+            assert!(
+                matches!(validate(&cfg), Err(PublishError::Config(_))),
+                "{speed}"
+            );
+        }
+        let unpaced = PublisherConfig {
+            speed: 0.0,
+            ..PublisherConfig::new("a")
+        };
+        assert!(validate(&unpaced).is_ok());
+    }
+}

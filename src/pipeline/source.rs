@@ -125,12 +125,7 @@ impl SampleTable {
     }
 
     fn from_file(path: &Path, options: ReadOptions) -> Result<Self, SourceError> {
-        let origin = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|source| SourceError::Io {
-            path: origin.clone(),
-            source,
-        })?;
-        let reader = std::io::BufReader::with_capacity(1 << 18, file);
+        let (reader, origin) = open(path)?;
         Self::read(reader, options, &origin)
     }
 
@@ -162,12 +157,7 @@ impl SampleTable {
     /// The samples of a raw log (or EuRoC IMU CSV) with their times, and what the log
     /// held; `lenient` keeps NaN and ±inf (fault injection).
     pub fn from_raw_log(path: &Path, lenient: bool) -> Result<(Self, LogReport), SourceError> {
-        let origin = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|source| SourceError::Io {
-            path: origin.clone(),
-            source,
-        })?;
-        let reader = std::io::BufReader::with_capacity(1 << 18, file);
+        let (reader, origin) = open(path)?;
         let options = if lenient {
             LENIENT
         } else {
@@ -200,6 +190,18 @@ impl SampleTable {
             }
         }
         Ok((table, reader.report()))
+    }
+}
+
+/// A file with a large read buffer, and its name for errors.
+fn open(path: &Path) -> Result<(impl BufRead, String), SourceError> {
+    let origin = path.display().to_string();
+    match std::fs::File::open(path) {
+        Ok(file) => Ok((std::io::BufReader::with_capacity(1 << 18, file), origin)),
+        Err(source) => Err(SourceError::Io {
+            path: origin,
+            source,
+        }),
     }
 }
 
