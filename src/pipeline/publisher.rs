@@ -285,20 +285,8 @@ fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishErro
 pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> {
     validate(cfg)?;
     let (table, limit, log) = build_table(cfg)?;
-    if let Some(report) = log.as_ref().filter(|r| r.gaps.gaps > 0) {
-        tracing::warn!(
-            "the log has {} gap(s) longer than {} median periods of {} ns; the first at {}",
-            report.gaps.gaps,
-            crate::raw_log::GAP_FACTOR,
-            report.gaps.median_period_ns,
-            report
-                .gaps
-                .first
-                .iter()
-                .map(|g| format!("line {} ({} ns)", g.line, g.interval_ns))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+    if let Some(report) = &log {
+        warn_of_gaps(report);
     }
     let instance = role::open(&cfg.instance, "publish", cfg.core)?;
     let services = &instance.services;
@@ -314,33 +302,8 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     let end_ns = cfg
         .duration
         .map_or(u64::MAX, |d| start_ns.saturating_add(d.as_nanos() as u64));
-    let (pacer, rate_hz, flags) = match &log {
-        Some(report) => (
-            Pacer::for_times(
-                cfg.pacing,
-                &table.time_ns,
-                cfg.speed,
-                report.rate_hz(),
-                cfg.batch,
-                start_ns,
-            ),
-            report.rate_hz() * cfg.speed,
-            FLAG_FILE_TIME,
-        ),
-        None => (
-            Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start_ns),
-            cfg.rate_hz,
-            0,
-        ),
-    };
-    let mut pacer =
-        pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
-    let header = RawHeader {
-        stream_id: stream_id(),
-        rate_hz,
-        flags,
-        ..RawHeader::default()
-    };
+    let (mut pacer, header) = schedule(cfg, &table, log.as_ref(), start_ns)?;
+    let rate_hz = header.rate_hz;
     let mut summary = PublisherSummary {
         stream_id: header.stream_id,
         rate_hz,
@@ -390,6 +353,64 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     let _ = notifier.notify();
     role::linger(|| services.raw_subscribers());
     Ok(summary)
+}
+
+/// The pacer of the stream (the file's times for a raw log, the rate otherwise) and
+/// the header every batch starts from.
+fn schedule(
+    cfg: &PublisherConfig,
+    table: &SampleTable,
+    log: Option<&LogReport>,
+    start_ns: u64,
+) -> Result<(Pacer, RawHeader), PublishError> {
+    let (pacer, rate_hz, flags) = match log {
+        Some(report) => (
+            Pacer::for_times(
+                cfg.pacing,
+                &table.time_ns,
+                cfg.speed,
+                report.rate_hz(),
+                cfg.batch,
+                start_ns,
+            ),
+            report.rate_hz() * cfg.speed,
+            FLAG_FILE_TIME,
+        ),
+        None => (
+            Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start_ns),
+            cfg.rate_hz,
+            0,
+        ),
+    };
+    let pacer =
+        pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
+    let header = RawHeader {
+        stream_id: role::new_stream_id(),
+        rate_hz,
+        flags,
+        ..RawHeader::default()
+    };
+    Ok((pacer, header))
+}
+
+/// Say where a replayed log has gaps (the summary lists them too).
+fn warn_of_gaps(report: &LogReport) {
+    let gaps = &report.gaps;
+    if gaps.gaps == 0 {
+        return;
+    }
+    let first: Vec<String> = gaps
+        .first
+        .iter()
+        .map(|g| format!("line {} ({} ns)", g.line, g.interval_ns))
+        .collect();
+    tracing::warn!(
+        "the log has {} gap(s) longer than {} median periods of {} ns; the first at {}",
+        gaps.gaps,
+        crate::raw_log::GAP_FACTOR,
+        gaps.median_period_ns,
+        first.join(", ")
+    );
 }
 
 /// One publisher per instance: a second one would interleave two streams.
@@ -523,16 +544,6 @@ fn send_end_marker(
     };
     sample.payload_mut().header.publish_ns = clock::now_ns();
     sample.send().ok()
-}
-
-/// A stream identifier: the monotonic clock mixed with the pid (unique per stream on
-/// this host, never 0).
-fn stream_id() -> u64 {
-    let mut x = clock::now_ns() ^ ((std::process::id() as u64) << 40);
-    x ^= x >> 33;
-    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    x ^= x >> 33;
-    x.max(1)
 }
 
 #[cfg(test)]
