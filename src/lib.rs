@@ -82,6 +82,7 @@
 
 pub mod coeffs;
 pub mod estimate;
+pub mod io;
 pub mod kernel;
 pub mod model;
 pub mod pipeline;

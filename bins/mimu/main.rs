@@ -15,6 +15,7 @@ mod info_cmd;
 mod logging;
 mod pipeline_cmds; // publish, compensate, monitor, run
 mod progress;
+mod record_cmd; // record
 mod values;
 
 const AFTER_HELP: &str = "\
@@ -22,6 +23,7 @@ Examples:
   mimu verify                                   # simulate, calibrate and verify the default unit
   mimu simulate -o cal.csv && mimu calibrate cal.csv -o coeffs.toml
   mimu run --duration 6 --rate-hz 10000         # the three-process pipeline, every method
+  mimu record -o run.mcap                       # the corrected stream as sensor_msgs/msg/Imu in MCAP
   mimu bench --quick                            # kernels, latency and throughput in under a minute
   mimu info                                     # CPU features, kernel build, memory limits
 
@@ -30,7 +32,7 @@ Exit codes:
   1  error: bad input, or the work failed (the message says why)
   2  command-line usage: unknown flag, missing or out-of-range value
   3  the stream ran but samples were lost, mismatched or out of order
-     (publish/compensate/monitor/run; `--allow-loss` makes that 0)
+     (publish/compensate/monitor/run/record; `--allow-loss` makes that 0)
 
 Logging goes to stderr: -v for more, -vv for everything; RUST_LOG (e.g.
 RUST_LOG=mimu=debug,iceoryx2=error) replaces the default `warn,mimu=info`.";
@@ -53,6 +55,10 @@ enum Command {
     Calib(calib_cmds::CalibCommand),
     #[command(flatten)]
     Pipeline(pipeline_cmds::PipelineCommand),
+    /// Record mimu/<instance>/corrected into an MCAP file (sensor_msgs/msg/Imu, CDR)
+    /// that the MCAP tools and ROS 2 tooling read.
+    #[command(after_help = record_cmd::RECORD_EXAMPLES)]
+    Record(record_cmd::RecordArgs),
     /// Measure what compensation costs against memcpy, the relay chain and loss-free throughput.
     Bench(bench_cmd::BenchArgs),
     /// Print the version, the CPU and its SIMD features, the kernel build it dispatches
@@ -66,6 +72,7 @@ fn main() -> ExitCode {
     let result: anyhow::Result<ExitCode> = match cli.command {
         Command::Calib(c) => calib_cmds::run(c).map(|()| ExitCode::SUCCESS),
         Command::Pipeline(c) => pipeline_cmds::run(c),
+        Command::Record(c) => record_cmd::run(c),
         Command::Bench(c) => bench_cmd::run_bench(c).map(|()| ExitCode::SUCCESS),
         Command::Info(c) => info_cmd::run(c).map(|()| ExitCode::SUCCESS),
     };

@@ -1,0 +1,86 @@
+//! `mimu record`: the corrected stream of an instance into an MCAP file
+//! (`sensor_msgs/msg/Imu`, CDR; docs/formats.md §7). Parsing and printing only; the
+//! recording is `mimu::io::mcap_record::record`.
+
+use crate::exit;
+use clap::Args;
+use mimu::io::mcap_record::{record, RecordConfig, RecordProgress, DEFAULT_FRAME_ID};
+use mimu::pipeline::summary::{self, StreamFaults};
+use mimu::pipeline::{signals, WaitMode};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+pub const RECORD_EXAMPLES: &str = "Examples:
+  mimu record -o run.mcap                          # instance mimu, until the end of the stream or Ctrl-C
+  mimu record --instance rig -o rig.mcap --summary record.json
+  mimu record -o run.mcap --frame-id imu_link --allow-loss
+
+Start it before the publisher: samples sent before it subscribes are not in the file
+(its summary says the first sequence number it saw). Each sample is one
+sensor_msgs/msg/Imu message on /mimu/<instance>/imu; a flagged sample has -1 in element 0
+of its gyro or accel covariance (docs/formats.md §7).
+Exit codes: 0 every sample recorded; 1 error; 2 bad command line; 3 samples lost before
+they reached the recorder (see --allow-loss).";
+
+/// `mimu record`.
+#[derive(Args)]
+pub struct RecordArgs {
+    /// Instance name: records mimu/<instance>/corrected.
+    #[arg(long, default_value = "mimu")]
+    instance: String,
+    /// The MCAP file to write (created or truncated).
+    #[arg(short, long, value_name = "FILE.mcap")]
+    output: PathBuf,
+    /// header.frame_id of every message.
+    #[arg(long, default_value = DEFAULT_FRAME_ID)]
+    frame_id: String,
+    /// event (block on the corrected event), spin (busy-poll) or yield (poll with
+    /// sched_yield).
+    #[arg(long, default_value = "event")]
+    wait: WaitMode,
+    /// Write the final report as JSON here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Exit 0 even when samples were lost (they are still reported).
+    #[arg(long)]
+    allow_loss: bool,
+}
+
+/// Run `mimu record`.
+pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
+    signals::install();
+    let cfg = RecordConfig {
+        instance: a.instance,
+        output: a.output,
+        frame_id: a.frame_id,
+        wait: a.wait,
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let s = record(&cfg, |p: &RecordProgress| {
+        if terminal {
+            eprintln!("[{:>7.1} s] {} messages", p.elapsed_s, p.messages);
+        }
+    })?;
+    if let Some(p) = &a.summary {
+        summary::write(p, &s)?;
+    }
+    println!(
+        "recorded {} messages on {} into {} ({} bytes, {:.0} samples/s){}",
+        s.messages_written,
+        s.topic,
+        s.output.display(),
+        s.file_bytes,
+        s.samples_per_s,
+        if s.end_of_stream_seen {
+            ""
+        } else {
+            "; stopped before the end of the stream"
+        }
+    );
+    let faults = s.faults();
+    for f in &faults {
+        eprintln!("warning: {f}");
+    }
+    Ok(exit::of_stream(!faults.is_empty(), a.allow_loss))
+}

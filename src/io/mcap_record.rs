@@ -1,0 +1,429 @@
+//! `mimu record`'s work: subscribe to an instance's corrected stream and write every
+//! sample as one `sensor_msgs/msg/Imu` message (CDR) on `/mimu/<instance>/imu` of an
+//! MCAP file, until the end-of-stream marker or a stop request; the file is always
+//! finished (summary and footer written), so it is valid after Ctrl-C too.
+//!
+//! A flagged sample (status ≠ 0, `crate::kernel::status`) is recorded, never dropped:
+//! `angular_velocity_covariance[0] = -1` when a gyro bit is set (saturated or not
+//! finite), `linear_acceleration_covariance[0] = -1` when an accel bit is set; a
+//! non-finite value stays non-finite in the message.
+
+use super::cdr::{self, ImuMessage};
+use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
+use crate::pipeline::clock;
+use crate::pipeline::service::{IpcError, Services};
+use crate::pipeline::signals::Drain;
+use crate::pipeline::summary::StreamFaults;
+use crate::pipeline::wait::{WaitMode, Waiter};
+use crate::wire::{self, CorrectedBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Default `header.frame_id`: the MIMU's body frame (REP 145).
+pub const DEFAULT_FRAME_ID: &str = "mimu_body";
+
+/// The channel topic of an instance's corrected stream.
+pub fn imu_topic(instance: &str) -> String {
+    format!("/mimu/{instance}/imu")
+}
+
+/// What to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordConfig {
+    /// Instance whose `mimu/<instance>/corrected` is recorded.
+    pub instance: String,
+    /// The MCAP file written (created or truncated).
+    pub output: PathBuf,
+    /// `header.frame_id` of every message.
+    pub frame_id: String,
+    /// How to wait for the next batch (default: block on the event).
+    pub wait: WaitMode,
+}
+
+impl RecordConfig {
+    /// Record `instance` into `output` with the defaults: frame `mimu_body`, event wait.
+    pub fn new(instance: &str, output: &Path) -> Self {
+        Self {
+            instance: instance.to_string(),
+            output: output.to_path_buf(),
+            frame_id: DEFAULT_FRAME_ID.to_string(),
+            wait: WaitMode::Event,
+        }
+    }
+}
+
+/// Why a recording failed.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The instance name is not valid.
+    #[error("instance")]
+    Instance(#[from] wire::InstanceNameError),
+    /// Opening the instance's services failed.
+    #[error("opening the instance")]
+    Ipc(#[from] IpcError),
+    /// The output file could not be created.
+    #[error("creating {}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing the MCAP file failed (a full disk, an I/O error).
+    #[error("writing {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The MCAP writer's error.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// Receiving from the corrected service failed.
+    #[error("iceoryx2: receive corrected batch: {0}")]
+    Receive(String),
+}
+
+/// Progress of a recording, handed to the caller about once a second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordProgress {
+    /// Messages (samples) written so far.
+    pub messages: u64,
+    /// Seconds since the first batch.
+    pub elapsed_s: f64,
+}
+
+/// The final report of a recording (`mimu record --summary`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RecordSummary {
+    /// Instance recorded.
+    pub instance: String,
+    /// The MCAP file.
+    pub output: PathBuf,
+    /// Its channel topic.
+    pub topic: String,
+    /// `header.frame_id` of the messages.
+    pub frame_id: String,
+    /// Messages written, one per sample received.
+    pub messages_written: u64,
+    /// Corrected batches received (the end marker not counted).
+    pub batches_received: u64,
+    /// Sequence number of the first sample received (a recorder that joins late
+    /// misses the samples before it); none if nothing arrived.
+    pub first_seq: Option<u64>,
+    /// Sequence numbers from 0 to the end of the stream that never arrived: before the
+    /// first received, gaps, and after the last (when the end marker was seen).
+    pub samples_lost: u64,
+    /// Separate runs of missing sequence numbers.
+    pub gaps: u64,
+    /// Batches whose sequence went backwards (two compensators on one instance).
+    pub out_of_order_messages: u64,
+    /// Samples the stream published, from its end marker.
+    pub stream_samples: Option<u64>,
+    /// Whether the end marker arrived (else the recording was stopped).
+    pub end_of_stream_seen: bool,
+    /// Samples recorded with a gyro status bit (`angular_velocity_covariance[0] = -1`).
+    pub gyro_flagged_samples: u64,
+    /// Samples recorded with an accel status bit (`linear_acceleration_covariance[0] = -1`).
+    pub accel_flagged_samples: u64,
+    /// Samples of a relay stream: raw sensor units in fields that say rad/s and m/s².
+    pub raw_units_samples: u64,
+    /// Times a new stream id appeared (a restarted publisher).
+    pub stream_restarts: u64,
+    /// Size of the finished file, bytes.
+    pub file_bytes: u64,
+    /// From the first batch to the last, seconds.
+    pub elapsed_s: f64,
+    /// `messages_written / elapsed_s` (0 when nothing or one batch arrived).
+    pub samples_per_s: f64,
+    /// `spin`, `event` or `yield`.
+    pub wait: String,
+}
+
+impl StreamFaults for RecordSummary {
+    fn faults(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if self.samples_lost > 0 {
+            f.push(format!(
+                "{} sample(s) lost in {} gap(s) before they reached the recorder",
+                self.samples_lost, self.gaps
+            ));
+        }
+        if self.out_of_order_messages > 0 {
+            f.push(format!(
+                "{} message(s) out of order (two compensators on one instance?)",
+                self.out_of_order_messages
+            ));
+        }
+        if self.raw_units_samples > 0 {
+            f.push(format!(
+                "{} sample(s) came from a relay in raw sensor units; the file calls them \
+                 rad/s and m/s²",
+                self.raw_units_samples
+            ));
+        }
+        f
+    }
+}
+
+/// Sequence accounting of one stream, as the monitor does it.
+#[derive(Debug, Default)]
+struct Sequence {
+    stream_id: Option<u64>,
+    next: u64,
+}
+
+impl Sequence {
+    /// Account for a batch of `count` samples from `first`.
+    fn batch(&mut self, s: &mut RecordSummary, stream_id: u64, first: u64, count: u64) {
+        if self.stream_id != Some(stream_id) {
+            if self.stream_id.is_some() {
+                s.stream_restarts += 1;
+            }
+            self.stream_id = Some(stream_id);
+            self.next = 0;
+        }
+        if first > self.next {
+            s.samples_lost += first - self.next;
+            s.gaps += 1;
+        } else if first < self.next {
+            s.out_of_order_messages += 1;
+        }
+        self.next = self.next.max(first + count);
+    }
+
+    /// The end marker: `published` samples in all.
+    fn end(&mut self, s: &mut RecordSummary, published: u64) {
+        if published > self.next {
+            s.samples_lost += published - self.next;
+            s.gaps += 1;
+        }
+        s.stream_samples = Some(published);
+    }
+}
+
+/// The MCAP file being written and its one channel.
+struct ImuFile {
+    writer: mcap::Writer<BufWriter<File>>,
+    channel: u16,
+    path: PathBuf,
+    frame_id: String,
+    buf: Vec<u8>,
+}
+
+impl ImuFile {
+    fn create(cfg: &RecordConfig) -> Result<Self, RecordError> {
+        let path = cfg.output.clone();
+        let file = File::create(&path).map_err(|source| RecordError::Create {
+            path: path.clone(),
+            source,
+        })?;
+        let write_err = |source| RecordError::Write {
+            path: path.clone(),
+            source,
+        };
+        let options = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("ros2")
+            .library(concat!("mimu ", env!("CARGO_PKG_VERSION")));
+        let mut writer = options
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(write_err)?;
+        let schema = writer
+            .add_schema(
+                cdr::IMU_SCHEMA_NAME,
+                cdr::IMU_SCHEMA_ENCODING,
+                cdr::IMU_SCHEMA_TEXT.as_bytes(),
+            )
+            .map_err(write_err)?;
+        let channel = writer
+            .add_channel(
+                schema,
+                &imu_topic(&cfg.instance),
+                cdr::MESSAGE_ENCODING,
+                &BTreeMap::new(),
+            )
+            .map_err(write_err)?;
+        Ok(Self {
+            writer,
+            channel,
+            path: path.clone(),
+            frame_id: cfg.frame_id.clone(),
+            buf: Vec::new(),
+        })
+    }
+
+    fn err(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Write {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// One message per sample of the batch; counts the flagged ones.
+    fn write_batch(
+        &mut self,
+        b: &CorrectedBatch,
+        s: &mut RecordSummary,
+    ) -> Result<(), RecordError> {
+        let h = &b.header;
+        for i in 0..(h.count as usize).min(wire::BATCH_CAPACITY) {
+            let status = b.status[i];
+            let gyro_bad = status & (SATURATED_GYRO | NON_FINITE_GYRO) != 0;
+            let accel_bad = status & (SATURATED_ACCEL | NON_FINITE_ACCEL) != 0;
+            s.gyro_flagged_samples += gyro_bad as u64;
+            s.accel_flagged_samples += accel_bad as u64;
+            let t_ns = b.sample_ns[i];
+            let msg = ImuMessage {
+                stamp_ns: t_ns,
+                frame_id: &self.frame_id,
+                angular_velocity_rad_s: [0, 1, 2].map(|k| b.gyro_rad_s[k][i] as f64),
+                linear_acceleration_m_s2: [0, 1, 2].map(|k| b.accel_m_s2[k][i] as f64),
+                angular_velocity_invalid: gyro_bad,
+                linear_acceleration_invalid: accel_bad,
+            };
+            cdr::encode_imu(&msg, &mut self.buf);
+            let header = mcap::records::MessageHeader {
+                channel_id: self.channel,
+                // MCAP's sequence is 32 bits: the sample's number modulo 2³².
+                sequence: (h.first_seq + i as u64) as u32,
+                log_time: t_ns,
+                publish_time: h.done_ns,
+            };
+            self.writer
+                .write_to_known_channel(&header, &self.buf)
+                .map_err(|e| self.err(e))?;
+        }
+        s.messages_written += h.count as u64;
+        if h.flags & FLAG_RAW_UNITS != 0 {
+            s.raw_units_samples += h.count as u64;
+        }
+        Ok(())
+    }
+
+    /// Write the summary section and the footer; the file's size.
+    fn finish(mut self) -> Result<u64, RecordError> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        let file = self
+            .writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| RecordError::Write {
+                path: self.path.clone(),
+                source: mcap::McapError::Io(e.into_error()),
+            })?;
+        file.sync_all().map_err(|e| RecordError::Write {
+            path: self.path.clone(),
+            source: mcap::McapError::Io(e),
+        })?;
+        Ok(file.metadata().map(|m| m.len()).unwrap_or(0))
+    }
+}
+
+/// Record the corrected stream of `cfg.instance` into `cfg.output` until its end
+/// marker or a stop request (`crate::pipeline::signals`, then a drain of
+/// `signals::DRAIN`); `progress` is called about once a second while batches arrive.
+/// The file is finished in every case but an I/O error.
+pub fn record(
+    cfg: &RecordConfig,
+    mut progress: impl FnMut(&RecordProgress),
+) -> Result<RecordSummary, RecordError> {
+    wire::validate_instance(&cfg.instance)?;
+    let services = Services::open(&cfg.instance, "record")?;
+    let subscriber = services.corrected_subscriber()?;
+    let waiter = Waiter::new(cfg.wait, || services.corrected_listener())?;
+    let mut file = ImuFile::create(cfg)?;
+    let mut s = RecordSummary {
+        instance: cfg.instance.clone(),
+        output: cfg.output.clone(),
+        topic: imu_topic(&cfg.instance),
+        frame_id: cfg.frame_id.clone(),
+        wait: cfg.wait.as_str().to_string(),
+        ..RecordSummary::default()
+    };
+    tracing::info!(
+        "recording mimu/{}/corrected into {} ({})",
+        cfg.instance,
+        cfg.output.display(),
+        s.topic
+    );
+    let mut seq = Sequence::default();
+    let mut drain = Drain::default();
+    let (mut first_ns, mut last_ns, mut next_progress_ns) = (None::<u64>, 0u64, 0u64);
+    let result = (|| -> Result<(), RecordError> {
+        while drain.keep_going() {
+            let sample = subscriber
+                .receive()
+                .map_err(|e| RecordError::Receive(format!("{e:?}")))?;
+            let Some(sample) = sample else {
+                waiter.idle();
+                continue;
+            };
+            let b = sample.payload();
+            let h = b.header;
+            if h.flags & FLAG_END_OF_STREAM != 0 {
+                seq.end(&mut s, h.first_seq);
+                s.end_of_stream_seen = true;
+                break;
+            }
+            let now = clock::now_ns();
+            let start = *first_ns.get_or_insert(now);
+            last_ns = now;
+            s.first_seq.get_or_insert(h.first_seq);
+            s.batches_received += 1;
+            seq.batch(&mut s, h.stream_id, h.first_seq, h.count as u64);
+            file.write_batch(b, &mut s)?;
+            if now >= next_progress_ns {
+                next_progress_ns = now + 1_000_000_000;
+                progress(&RecordProgress {
+                    messages: s.messages_written,
+                    elapsed_s: (now - start) as f64 * 1e-9,
+                });
+            }
+        }
+        Ok(())
+    })();
+    // Finish the file even after a receive error, so what was written stays readable.
+    let finished = file.finish();
+    result?;
+    s.file_bytes = finished?;
+    if let Some(start) = first_ns {
+        s.elapsed_s = (last_ns - start) as f64 * 1e-9;
+        if s.elapsed_s > 0.0 {
+            s.samples_per_s = s.messages_written as f64 / s.elapsed_s;
+        }
+    }
+    drop(subscriber);
+    drop(waiter);
+    drop(services);
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequence_accounting_counts_gaps_late_joins_and_the_tail() {
+        let mut s = RecordSummary::default();
+        let mut q = Sequence::default();
+        q.batch(&mut s, 7, 10, 10); // joined late: 0..10 missed
+        q.batch(&mut s, 7, 20, 10);
+        q.batch(&mut s, 7, 35, 5); // 30..35 missed
+        q.batch(&mut s, 7, 30, 5); // backwards
+        q.end(&mut s, 50); // 40..50 never came
+        assert_eq!(
+            (s.samples_lost, s.gaps, s.out_of_order_messages),
+            (25, 3, 1)
+        );
+        assert_eq!(s.stream_samples, Some(50));
+        assert_eq!(s.faults().len(), 2);
+        // A new stream id starts again at 0 without a gap.
+        q.batch(&mut s, 8, 0, 5);
+        assert_eq!((s.samples_lost, s.stream_restarts), (25, 1));
+    }
+}

@@ -1,0 +1,233 @@
+//! `mimu record` in a real chain (monitor, recorder, compensator, publisher as four
+//! processes over iceoryx2): the MCAP file it writes is read back with the `mcap`
+//! crate's reader and an independent CDR decoder, and holds one `sensor_msgs/msg/Imu`
+//! message per sample the monitor received.
+
+mod pipeline_common;
+
+use mimu::pipeline::service::Services;
+use pipeline_common::{serial, spawn_role, strs, wait_until, Cleanup, Kid};
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+const SAMPLES: u64 = 5000;
+
+/// The fields of a decoded `sensor_msgs/msg/Imu` that mimu fills.
+#[derive(Debug)]
+struct Imu {
+    sec: i32,
+    nanosec: u32,
+    frame_id: String,
+    orientation_covariance0: f64,
+    angular_velocity: [f64; 3],
+    angular_velocity_covariance: [f64; 9],
+    linear_acceleration: [f64; 3],
+    linear_acceleration_covariance: [f64; 9],
+}
+
+/// A CDR reader written from the OMG rules, independent of the encoder under test.
+struct Cdr<'a> {
+    body: &'a [u8],
+    pos: usize,
+}
+
+impl Cdr<'_> {
+    fn take(&mut self, n: usize) -> &[u8] {
+        // Primitives align to their size from the end of the encapsulation header.
+        self.pos = self.pos.div_ceil(n.min(8)) * n.min(8);
+        let s = &self.body[self.pos..self.pos + n];
+        self.pos += n;
+        s
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take(4).try_into().unwrap())
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take(8).try_into().unwrap())
+    }
+    fn f64s<const N: usize>(&mut self) -> [f64; N] {
+        std::array::from_fn(|_| self.f64())
+    }
+}
+
+fn decode(data: &[u8]) -> Imu {
+    assert_eq!(data[..4], [0, 1, 0, 0], "CDR little-endian encapsulation");
+    let mut r = Cdr {
+        body: &data[4..],
+        pos: 0,
+    };
+    let sec = r.u32() as i32;
+    let nanosec = r.u32();
+    let len = r.u32() as usize;
+    let start = r.pos;
+    let bytes = &r.body[start..start + len];
+    r.pos += len;
+    assert_eq!(bytes.last(), Some(&0), "frame_id NUL-terminated");
+    let frame_id = String::from_utf8(bytes[..len - 1].to_vec()).unwrap();
+    let _orientation: [f64; 4] = r.f64s();
+    let oc: [f64; 9] = r.f64s();
+    let imu = Imu {
+        sec,
+        nanosec,
+        frame_id,
+        orientation_covariance0: oc[0],
+        angular_velocity: r.f64s(),
+        angular_velocity_covariance: r.f64s(),
+        linear_acceleration: r.f64s(),
+        linear_acceleration_covariance: r.f64s(),
+    };
+    assert_eq!(r.pos, r.body.len(), "no trailing bytes");
+    imu
+}
+
+#[test]
+fn record_writes_one_imu_message_per_sample_the_monitor_received() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = pipeline_common::instance("record");
+    let _cleanup = Cleanup(inst.clone());
+    let (mj, rj, out) = (d.join("m.json"), d.join("r.json"), d.join("run.mcap"));
+    let mut monitor = spawn_role(
+        d,
+        "monitor",
+        "monitor",
+        &inst,
+        &["--summary", mj.to_str().unwrap()],
+    );
+    let record_args = [
+        "record",
+        "--instance",
+        &inst,
+        "--wait",
+        "event",
+        "-o",
+        out.to_str().unwrap(),
+        "--summary",
+        rj.to_str().unwrap(),
+    ];
+    let mut recorder = Kid::spawn(d, "record", &record_args);
+    // Both corrected subscribers must be there before the compensator sends.
+    let services = Services::open(&inst, "test").unwrap();
+    wait_until(WATCHDOG, "monitor and recorder subscribed", || {
+        services.corrected_subscribers() >= 2
+    });
+    drop(services);
+    let mut compensator = spawn_role(d, "compensator", "compensate", &inst, &[]);
+    let samples = SAMPLES.to_string();
+    let publish = pipeline_common::role_args(
+        "publish",
+        &inst,
+        &[
+            "--samples",
+            &samples,
+            "--rate-hz",
+            "5000",
+            "--batch",
+            "10",
+            "--wait-subscribers",
+            "2",
+        ],
+    );
+    let mut publisher = Kid::spawn(d, "publisher", &strs(&publish));
+    publisher.wait_ok(WATCHDOG);
+    compensator.wait_ok(WATCHDOG);
+    monitor.wait_ok(WATCHDOG);
+    recorder.wait_ok(WATCHDOG);
+
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mj).unwrap()).unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rj).unwrap()).unwrap();
+    let received = m["samples_received"].as_u64().unwrap();
+    assert_eq!(received, SAMPLES, "the chain lost samples: {m}");
+    assert_eq!(r["messages_written"].as_u64(), Some(received), "{r}");
+    assert_eq!(r["samples_lost"].as_u64(), Some(0), "{r}");
+    assert_eq!(r["end_of_stream_seen"].as_bool(), Some(true), "{r}");
+    assert!(recorder
+        .stdout_text()
+        .contains(&format!("recorded {received} messages")));
+
+    // The file, read back with the mcap crate.
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(r["file_bytes"].as_u64(), Some(bytes.len() as u64));
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    assert_eq!(summary.channels.len(), 1);
+    let channel = summary.channels.values().next().unwrap();
+    assert_eq!(channel.topic, format!("/mimu/{inst}/imu"));
+    assert_eq!(channel.message_encoding, "cdr");
+    let schema = channel.schema.as_ref().expect("a schema");
+    assert_eq!(schema.name, "sensor_msgs/msg/Imu");
+    assert_eq!(schema.encoding, "ros2msg");
+    assert!(std::str::from_utf8(&schema.data)
+        .unwrap()
+        .contains("MSG: std_msgs/msg/Header"));
+    let stats = summary.stats.as_ref().expect("statistics");
+    assert_eq!(stats.message_count, received);
+
+    let mut count = 0u64;
+    let mut last_ns = 0u64;
+    for (i, message) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
+        let message = message.unwrap();
+        let imu = decode(&message.data);
+        let stamp_ns = imu.sec as u64 * 1_000_000_000 + imu.nanosec as u64;
+        assert_eq!(message.log_time, stamp_ns, "log time = header.stamp");
+        assert_eq!(
+            message.sequence, i as u32,
+            "one message per sample, in order"
+        );
+        assert!(i == 0 || stamp_ns > last_ns, "stamps increase: message {i}");
+        last_ns = stamp_ns;
+        assert_eq!(imu.frame_id, "mimu_body");
+        assert_eq!(imu.orientation_covariance0, -1.0);
+        // A clean simulated stream: no sample flagged, covariances "unknown".
+        assert_eq!(imu.angular_velocity_covariance, [0.0; 9]);
+        assert_eq!(imu.linear_acceleration_covariance, [0.0; 9]);
+        let values = imu.angular_velocity.iter().chain(&imu.linear_acceleration);
+        assert!(values.clone().all(|v| v.is_finite()), "{imu:?}");
+        // f32 on the wire, widened exactly.
+        assert!(values.clone().all(|&v| v as f32 as f64 == v), "{imu:?}");
+        // Specific force magnitude: ~1 g at rest, a few g at most on the simulated
+        // turntable trajectory.
+        let f = imu
+            .linear_acceleration
+            .iter()
+            .map(|a| a * a)
+            .sum::<f64>()
+            .sqrt();
+        assert!((0.5..100.0).contains(&f), "|f| = {f} m/s²: {imu:?}");
+        count += 1;
+    }
+    assert_eq!(count, received);
+}
+
+#[test]
+fn a_stopped_recording_is_a_valid_empty_file() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = pipeline_common::instance("record-stop");
+    let _cleanup = Cleanup(inst.clone());
+    let out = dir.path().join("empty.mcap");
+    let mut recorder = Kid::spawn(
+        dir.path(),
+        "record",
+        &["record", "--instance", &inst, "-o", out.to_str().unwrap()],
+    );
+    let services = Services::open(&inst, "test").unwrap();
+    wait_until(WATCHDOG, "recorder subscribed", || {
+        services.corrected_subscribers() >= 1
+    });
+    drop(services);
+    recorder.signal(libc::SIGINT);
+    // Nothing arrived: nothing lost, exit 0, and the file is finished.
+    recorder.wait_ok(WATCHDOG);
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    assert_eq!(summary.stats.unwrap().message_count, 0);
+    assert_eq!(summary.channels.len(), 1);
+    assert!(recorder
+        .stdout_text()
+        .contains("stopped before the end of the stream"));
+}
