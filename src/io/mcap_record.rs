@@ -136,7 +136,7 @@ pub struct RecordSummary {
     pub stream_restarts: u64,
     /// Size of the finished file, bytes.
     pub file_bytes: u64,
-    /// From the first batch to the last, seconds.
+    /// From the arrival of the first batch to the end of writing the last, seconds.
     pub elapsed_s: f64,
     /// `messages_written / elapsed_s` (0 when nothing or one batch arrived).
     pub samples_per_s: f64,
@@ -370,13 +370,14 @@ pub fn record(
                 s.end_of_stream_seen = true;
                 break;
             }
-            let now = clock::now_ns();
-            let start = *first_ns.get_or_insert(now);
-            last_ns = now;
+            let start = *first_ns.get_or_insert_with(clock::now_ns);
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
             seq.batch(&mut s, h.stream_id, h.first_seq, h.count as u64);
             file.write_batch(b, &mut s)?;
+            // After the write: the rate covers the recorder's whole work.
+            let now = clock::now_ns();
+            last_ns = now;
             if now >= next_progress_ns {
                 next_progress_ns = now + 1_000_000_000;
                 progress(&RecordProgress {
