@@ -11,10 +11,12 @@
 use super::cdr::{self, ImuMessage};
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::pipeline::clock;
-use crate::pipeline::service::{IpcError, Services};
+use crate::pipeline::role;
+use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
 use crate::pipeline::summary::StreamFaults;
 use crate::pipeline::wait::{WaitMode, Waiter};
+use crate::pipeline::SetupError;
 use crate::wire::{self, CorrectedBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -64,6 +66,9 @@ pub enum RecordError {
     Instance(#[from] wire::InstanceNameError),
     /// Opening the instance's services failed.
     #[error("opening the instance")]
+    Setup(#[from] SetupError),
+    /// Creating the corrected subscriber or its event listener failed.
+    #[error("subscribing to the corrected stream")]
     Ipc(#[from] IpcError),
     /// The output file could not be created.
     #[error("creating {}", path.display())]
@@ -333,7 +338,10 @@ pub fn record(
     mut progress: impl FnMut(&RecordProgress),
 ) -> Result<RecordSummary, RecordError> {
     wire::validate_instance(&cfg.instance)?;
-    let services = Services::open(&cfg.instance, "record")?;
+    // Holds the services and, dropped last, removes the instance's last file if this
+    // process is the last one out.
+    let instance = role::open(&cfg.instance, "record", None)?;
+    let services = &instance.services;
     let subscriber = services.corrected_subscriber()?;
     let waiter = Waiter::new(cfg.wait, || services.corrected_listener())?;
     let mut file = ImuFile::create(cfg)?;
@@ -400,7 +408,7 @@ pub fn record(
     }
     drop(subscriber);
     drop(waiter);
-    drop(services);
+    drop(instance);
     Ok(s)
 }
 
