@@ -231,3 +231,86 @@ fn a_stopped_recording_is_a_valid_empty_file() {
         .stdout_text()
         .contains("stopped before the end of the stream"));
 }
+
+#[test]
+fn a_recorder_that_joins_late_counts_what_it_missed_and_exits_3_unless_allowed() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = pipeline_common::instance("record-late");
+    let _cleanup = Cleanup(inst.clone());
+    let mut monitor = spawn_role(d, "monitor", "monitor", &inst, &[]);
+    let mut compensator = spawn_role(d, "compensator", "compensate", &inst, &[]);
+    let mut publisher = spawn_role(
+        d,
+        "publisher",
+        "publish",
+        &inst,
+        &["--rate-hz", "2000", "--batch", "10", "--duration", "3"],
+    );
+    let services = Services::open(&inst, "test").unwrap();
+    pipeline_common::wait_for_sequence(&services, 1000);
+    drop(services);
+    let (strict_json, lenient_json) = (d.join("strict.json"), d.join("lenient.json"));
+    let (strict_out, lenient_out) = (d.join("strict.mcap"), d.join("lenient.mcap"));
+    let mut strict = Kid::spawn(
+        d,
+        "strict",
+        &[
+            "record",
+            "--instance",
+            &inst,
+            "-o",
+            strict_out.to_str().unwrap(),
+            "--summary",
+            strict_json.to_str().unwrap(),
+        ],
+    );
+    let mut lenient = Kid::spawn(
+        d,
+        "lenient",
+        &[
+            "record",
+            "--instance",
+            &inst,
+            "-o",
+            lenient_out.to_str().unwrap(),
+            "--summary",
+            lenient_json.to_str().unwrap(),
+            "--allow-loss",
+        ],
+    );
+    publisher.wait_ok(WATCHDOG);
+    compensator.wait_ok(WATCHDOG);
+    monitor.wait_ok(WATCHDOG);
+    strict.wait_exit(WATCHDOG, pipeline_common::LOSS);
+    lenient.wait_ok(WATCHDOG);
+    assert!(
+        strict.stderr_text().contains("sample(s) lost"),
+        "{}",
+        strict.stderr_text()
+    );
+    for (json, out) in [(&strict_json, &strict_out), (&lenient_json, &lenient_out)] {
+        let r: serde_json::Value = serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap();
+        let first = r["first_seq"].as_u64().expect("something recorded");
+        let written = r["messages_written"].as_u64().unwrap();
+        assert!(first >= 1000, "{r}");
+        // Everything before the first sample seen is counted lost, the rest is in the
+        // file: together, the whole stream.
+        assert_eq!(r["samples_lost"].as_u64(), Some(first), "{r}");
+        assert_eq!(r["stream_samples"].as_u64(), Some(first + written), "{r}");
+        let bytes = std::fs::read(out).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.stats.unwrap().message_count, written);
+        let seq0 = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .sequence;
+        assert_eq!(
+            seq0 as u64, first,
+            "the first message is the first sample seen"
+        );
+    }
+}
