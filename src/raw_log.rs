@@ -1,4 +1,4 @@
-//! The continuous raw log (CSV, contracts.md §6): a streaming reader with line- and
+//! The continuous raw log (CSV, docs/formats.md §6): a streaming reader with line- and
 //! column-numbered errors, the sniffing of a recorded file's kind by its header, and
 //! the gap report of a log's time stamps.
 //!
@@ -52,7 +52,7 @@ pub const GAPS_LISTED: usize = 8;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FileKind {
-    /// A turntable record (contracts.md §1).
+    /// A turntable record (docs/formats.md §1).
     TurntableRecord,
     /// A raw log without temperature (§6).
     RawLog,

@@ -1,4 +1,4 @@
-//! Every refusal of contracts.md: malformed records (line and column named), malformed
+//! Every refusal of docs/formats.md: malformed records (line and column named), malformed
 //! coefficient files (key named), data that cannot determine every coefficient (axis
 //! named) — through the library and through the `mimu` binary, whose failed runs must
 //! leave an existing output file untouched.
@@ -304,7 +304,7 @@ fn too_few_positions_is_refused() {
     ));
 }
 
-// ---- coefficient files (contracts.md §2) ----
+// ---- coefficient files (docs/formats.md §2) ----
 
 fn good_toml() -> String {
     let c = ImuTruth::default_unit().exact_coefficients().unwrap();

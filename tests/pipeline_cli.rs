@@ -1,4 +1,4 @@
-//! The pipeline's command line: `mimu run` writes the report of contracts.md §4 with
+//! The pipeline's command line: `mimu run` writes the report of docs/formats.md §4 with
 //! consistent counts, Ctrl-C stops every process with a final report, bad input is
 //! refused with the documented exit code and a message (never a panic, never after
 //! opening a service), the roles say what they wait for and what went wrong (a second

@@ -1,5 +1,5 @@
 //! `mimu publish --replay LOG` of a continuous raw log and of an EuRoC IMU CSV
-//! (contracts.md §6) through a real `mimu compensate` process to a client: every
+//! (docs/formats.md §6) through a real `mimu compensate` process to a client: every
 //! sample arrives with the file's own sample time, flagged as file time, its values
 //! the f64 reference of the file's; a log with a non-increasing time is refused
 //! naming the line.

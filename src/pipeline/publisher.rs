@@ -7,7 +7,7 @@
 //! is taken right before `send`. A subscriber whose queue is full does not get the
 //! message and the publisher counts it: it never blocks.
 //!
-//! A replayed raw log (contracts.md §6, or the EuRoC IMU CSV) brings its own sample
+//! A replayed raw log (docs/formats.md §6, or the EuRoC IMU CSV) brings its own sample
 //! times: they go on the wire unchanged (`sample_ns` = the file's `t_ns`, with
 //! [`FLAG_FILE_TIME`]), and the stream is paced by them — real time, `speed` times
 //! faster, or unpaced (`speed` 0). A batch's deadline is then its last sample's file
@@ -47,7 +47,7 @@ pub enum Source {
     /// As `Replay`, but NaN and ±inf values are streamed instead of refused (to
     /// inject faults).
     ReplayLenient(PathBuf),
-    /// A continuous raw log or EuRoC IMU CSV (contracts.md §6), played once with its
+    /// A continuous raw log or EuRoC IMU CSV (docs/formats.md §6), played once with its
     /// own sample times, paced by them at `speed`.
     ReplayLog {
         /// The log.

@@ -12,7 +12,7 @@
 //!   other refusal stays — so that a replay can inject the faults the compensator must
 //!   flag (`mimu publish --replay FILE --allow-non-finite`).
 //! - [`SampleTable::from_raw_log`], [`SampleTable::parse_raw_log`]: a continuous raw
-//!   log or an EuRoC IMU CSV (contracts.md §6) with its sample times
+//!   log or an EuRoC IMU CSV (docs/formats.md §6) with its sample times
 //!   ([`SampleTable::time_ns`]) and its [`LogReport`] (gaps), read with
 //!   [`crate::raw_log::RawLogReader`].
 
@@ -59,7 +59,7 @@ pub enum SourceError {
         #[source]
         source: RecordError,
     },
-    /// The raw log breaks contracts.md §6 (the reader's error names line and column).
+    /// The raw log breaks docs/formats.md §6 (the reader's error names line and column).
     #[error("{origin}")]
     RawLog {
         /// The file, or `<text>` for a log given as text.
