@@ -21,7 +21,7 @@ pub enum OpenSubscriberError {
     /// message says which.
     #[error(transparent)]
     Ipc(#[from] IpcError),
-    /// The corrected service has its [`service::MAX_SUBSCRIBERS`] subscribers already
+    /// The corrected service has as many subscribers as it has room for already
     /// (the monitor, other clients, or dead ones not yet cleaned up).
     #[error(
         "{service} has its {max} subscribers already (monitor and clients); stop one, \
@@ -53,7 +53,8 @@ pub enum ReceiveError {
 ///
 /// Its queue holds [`service::SUBSCRIBER_BUFFER`] messages; a client that falls
 /// further behind loses messages (the compensator counts them, and this client sees
-/// them as gaps). The instance has room for [`service::MAX_SUBSCRIBERS`]
+/// them as gaps). The instance has room for [`service::MAX_SUBSCRIBERS`] (or what
+/// [`service::CLIENTS_ENV`] gave its creator)
 /// subscribers in all (the monitor takes one).
 pub struct CorrectedSubscriber {
     // Ports before the services, the services before the tidy-up (drop order).
@@ -70,10 +71,10 @@ impl CorrectedSubscriber {
     pub fn open(instance: &str) -> Result<Self, OpenSubscriberError> {
         let last_out = LastOut::new(instance);
         let services = Services::open(instance, "client")?;
-        if services.corrected_subscribers() >= service::MAX_SUBSCRIBERS {
+        if services.corrected_subscribers() >= services.corrected_room() {
             return Err(OpenSubscriberError::NoRoom {
                 service: crate::wire::corrected_service_name(instance),
-                max: service::MAX_SUBSCRIBERS,
+                max: services.corrected_room(),
             });
         }
         Ok(Self {

@@ -27,10 +27,38 @@ pub const SUBSCRIBER_BUFFER: usize = 1024;
 pub const MAX_BORROWED: usize = 40;
 /// Publishers per service: one, plus a restarted one while the dead one is cleaned up.
 pub const MAX_PUBLISHERS: usize = 3;
-/// Subscribers per service: compensator and monitor, a restarted one while the dead
-/// one is cleaned up, and one extra client. (iceoryx2 preallocates every publisher's
-/// data segment for this many full queues: 4 × (1024 + 40) batches ≈ 140 MiB.)
+/// Subscribers per service by default: compensator and monitor, a restarted one while
+/// the dead one is cleaned up, and one extra client. (iceoryx2 preallocates every
+/// publisher's data segment for this many full queues: 4 × (1024 + 40) batches ≈
+/// 140 MiB.) [`CLIENTS_ENV`] gives an instance room for more.
 pub const MAX_SUBSCRIBERS: usize = 4;
+/// Environment variable with the number of extra clients an instance has room for
+/// (default 1, at most [`MAX_CLIENTS`]): each service then takes `3 + N` subscribers,
+/// each costing ~36 MiB of shared memory per publisher. The role that creates the
+/// instance (the first one started) decides; a later role asking for more is refused.
+pub const CLIENTS_ENV: &str = "MIMU_CLIENTS";
+/// Most extra clients [`CLIENTS_ENV`] may ask for.
+pub const MAX_CLIENTS: usize = 12;
+
+/// Subscribers per service this process asks for: `3 +` the clients of
+/// [`CLIENTS_ENV`] (1 if it is not set).
+pub fn requested_subscribers() -> Result<usize, IpcError> {
+    let clients = match std::env::var(CLIENTS_ENV) {
+        Err(_) => 1,
+        Ok(v) => match v.trim().parse::<usize>() {
+            Ok(n) if n <= MAX_CLIENTS => n,
+            _ => {
+                return Err(IpcError {
+                    what: "room for clients",
+                    detail: format!(
+                        "{CLIENTS_ENV} must be a whole number 0 ..= {MAX_CLIENTS}, got {v:?}"
+                    ),
+                })
+            }
+        },
+    };
+    Ok(MAX_SUBSCRIBERS - 1 + clients)
+}
 /// Nodes per service.
 pub const MAX_NODES: usize = 16;
 
@@ -98,14 +126,16 @@ pub(crate) fn config(instance: &str) -> Result<Config, IpcError> {
 
 /// Bytes of shared memory one publisher's data segment takes (iceoryx2 preallocates
 /// `subscribers × (queue + borrowed) + loaned` samples).
-pub(crate) fn segment_bytes(payload: usize) -> u64 {
-    ((MAX_SUBSCRIBERS * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2) * payload) as u64
+pub(crate) fn segment_bytes(payload: usize, subscribers: usize) -> u64 {
+    ((subscribers * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2) * payload) as u64
 }
 
-/// Shared memory a whole pipeline instance needs: the raw and the corrected segment.
+/// Shared memory a whole pipeline instance needs (the raw and the corrected segment)
+/// with the room for clients this process asks for.
 pub fn instance_shm_bytes() -> u64 {
-    segment_bytes(std::mem::size_of::<RawBatch>())
-        + segment_bytes(std::mem::size_of::<CorrectedBatch>())
+    let subscribers = requested_subscribers().unwrap_or(MAX_SUBSCRIBERS);
+    segment_bytes(std::mem::size_of::<RawBatch>(), subscribers)
+        + segment_bytes(std::mem::size_of::<CorrectedBatch>(), subscribers)
 }
 
 /// Refuse to start when `/dev/shm` has less room than a whole instance needs (both
@@ -139,6 +169,7 @@ impl Services {
     /// instance, i.e. a crashed run's shared memory) and open or create the services.
     pub fn open(instance: &str, role: &str) -> Result<Self, IpcError> {
         wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
+        let subscribers = requested_subscribers()?;
         check_shm_room(instance_shm_bytes())?;
         let config = config(instance)?;
         let node_name =
@@ -152,9 +183,13 @@ impl Services {
         node.try_cleanup_dead_nodes();
         let raw_name = service_name(&wire::raw_service_name(instance))?;
         let corrected_name = service_name(&wire::corrected_service_name(instance))?;
-        let raw = batch_service::<RawBatch>(&node, &raw_name, "open raw service")?;
-        let corrected =
-            batch_service::<CorrectedBatch>(&node, &corrected_name, "open corrected service")?;
+        let raw = batch_service::<RawBatch>(&node, &raw_name, subscribers, "open raw service")?;
+        let corrected = batch_service::<CorrectedBatch>(
+            &node,
+            &corrected_name,
+            subscribers,
+            "open corrected service",
+        )?;
         let raw_event = event_service(&node, &raw_name)?;
         let corrected_event = event_service(&node, &corrected_name)?;
         Ok(Self {
@@ -175,6 +210,12 @@ impl Services {
     /// Subscribers currently registered on the corrected service.
     pub fn corrected_subscribers(&self) -> usize {
         self.corrected.dynamic_config().number_of_subscribers()
+    }
+
+    /// Subscribers the corrected service has room for (set by the role that created
+    /// the instance; see [`CLIENTS_ENV`]).
+    pub fn corrected_room(&self) -> usize {
+        self.corrected.static_config().max_subscribers()
     }
 
     /// Publishers currently registered on the raw service.
@@ -251,6 +292,7 @@ impl Services {
 fn batch_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     name: &ServiceName,
+    subscribers: usize,
     what: &'static str,
 ) -> Result<PubSubFactory<Ipc, T, ()>, IpcError> {
     node.service_builder(name)
@@ -260,10 +302,20 @@ fn batch_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .enable_safe_overflow(false)
         .history_size(0)
         .max_publishers(MAX_PUBLISHERS)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(subscribers)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| IpcError::new(what, e))
+        .map_err(|e| match format!("{e:?}") {
+            d if d.contains("Subscribers") => IpcError {
+                what,
+                detail: format!(
+                    "{d}: the instance was created with room for fewer clients than \
+                     {CLIENTS_ENV} asks for here; start every role with the same \
+                     {CLIENTS_ENV}, the first one decides"
+                ),
+            },
+            _ => IpcError::new(what, e),
+        })
 }
 
 fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
