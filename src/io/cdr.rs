@@ -1,4 +1,4 @@
-//! `sensor_msgs/msg/Imu` in CDR, encoded by hand: the message is fixed but for its
+//! `sensor_msgs/msg/Imu` in CDR, encoded and decoded by hand: the message is fixed but for its
 //! `frame_id`, so a general serializer would only add a dependency.
 //!
 //! Layout (OMG CDR, little-endian, as ROS 2's middlewares write it): a 4-byte
@@ -13,6 +13,8 @@
 //! | 4 | `header.stamp.nanosec` uint32 |
 //! | 8 | `header.frame_id` length (uint32), then its bytes and a NUL |
 //! | next multiple of 8 | `orientation` x, y, z, w, then `orientation_covariance[9]`, `angular_velocity` x, y, z, `angular_velocity_covariance[9]`, `linear_acceleration` x, y, z, `linear_acceleration_covariance[9]`: 37 float64 |
+
+use thiserror::Error;
 
 /// Schema name of the channel (MCAP `Schema.name`).
 pub const IMU_SCHEMA_NAME: &str = "sensor_msgs/msg/Imu";
@@ -165,9 +167,289 @@ pub fn encode_imu(msg: &ImuMessage<'_>, out: &mut Vec<u8>) {
     w.f64s(&covariance(msg.linear_acceleration_invalid));
 }
 
+/// CDR encapsulation header: representation CDR_BE, options 0.
+pub const ENCAPSULATION_BE: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
+
+/// Why bytes are not a `sensor_msgs/msg/Imu` in CDR. Offsets count from the start of
+/// the message (encapsulation header included).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum CdrError {
+    /// The message ends before a field.
+    #[error("the message ends at byte {len}, before `{field}` ({need} bytes from byte {at})")]
+    TooShort {
+        /// The field being read.
+        field: &'static str,
+        /// Where it starts.
+        at: usize,
+        /// Bytes it needs.
+        need: usize,
+        /// Bytes in the message.
+        len: usize,
+    },
+    /// The encapsulation header is not plain CDR (little- or big-endian).
+    #[error(
+        "encapsulation {found:02x?} is not plain CDR (00 01 little-endian or 00 00 big-endian)"
+    )]
+    Encapsulation {
+        /// The first two bytes.
+        found: [u8; 2],
+    },
+    /// `header.frame_id` has length 0 (a CDR string counts its NUL) or does not end
+    /// with a NUL.
+    #[error("header.frame_id at byte {at} is not NUL-terminated")]
+    FrameIdNotTerminated {
+        /// Where the string's bytes start.
+        at: usize,
+    },
+    /// `header.frame_id` is not UTF-8.
+    #[error("header.frame_id at byte {at} is not UTF-8")]
+    FrameIdNotUtf8 {
+        /// Where the string's bytes start.
+        at: usize,
+    },
+    /// `header.stamp.sec` is negative (before the time base's epoch).
+    #[error("header.stamp.sec {sec} is negative")]
+    NegativeStamp {
+        /// The seconds.
+        sec: i32,
+    },
+    /// `header.stamp.nanosec` is not below 10⁹.
+    #[error("header.stamp.nanosec {nanosec} is not below 1000000000")]
+    Nanosec {
+        /// The nanoseconds.
+        nanosec: u32,
+    },
+}
+
+/// Reads CDR fields, aligning each relative to the end of the encapsulation header.
+struct CdrReader<'a> {
+    data: &'a [u8],
+    pos: usize,
+    big_endian: bool,
+}
+
+impl<'a> CdrReader<'a> {
+    fn take(&mut self, n: usize, align: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
+        let body = self.pos - ENCAPSULATION_LE.len();
+        let at = self.pos + (body.next_multiple_of(align) - body);
+        let data = self.data;
+        let bytes =
+            at.checked_add(n)
+                .and_then(|end| data.get(at..end))
+                .ok_or(CdrError::TooShort {
+                    field,
+                    at,
+                    need: n,
+                    len: data.len(),
+                })?;
+        self.pos = at + n;
+        Ok(bytes)
+    }
+
+    fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
+        let b: [u8; 4] = self.take(4, 4, field)?.try_into().expect("4 bytes");
+        Ok(if self.big_endian {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        })
+    }
+
+    fn f64s<const N: usize>(&mut self, field: &'static str) -> Result<[f64; N], CdrError> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            let b: [u8; 8] = self.take(8, 8, field)?.try_into().expect("8 bytes");
+            *v = if self.big_endian {
+                f64::from_be_bytes(b)
+            } else {
+                f64::from_le_bytes(b)
+            };
+        }
+        Ok(out)
+    }
+
+    fn string(&mut self, field: &'static str) -> Result<&'a str, CdrError> {
+        let len = self.u32(field)? as usize;
+        let at = self.pos;
+        let bytes = self.take(len, 1, field)?;
+        let Some((0, text)) = bytes.split_last() else {
+            return Err(CdrError::FrameIdNotTerminated { at });
+        };
+        std::str::from_utf8(text).map_err(|_| CdrError::FrameIdNotUtf8 { at })
+    }
+}
+
+/// Decode a `sensor_msgs/msg/Imu` in CDR (little- or big-endian), encapsulation
+/// header included, as ROS 2 and [`encode_imu`] write it. The orientation is skipped
+/// (a MIMU has none); a covariance with -1 in element 0 marks its vector invalid;
+/// bytes after the last field (alignment padding) are ignored. Never panics.
+pub fn decode_imu(data: &[u8]) -> Result<ImuMessage<'_>, CdrError> {
+    let Some(head) = data.get(..ENCAPSULATION_LE.len()) else {
+        return Err(CdrError::TooShort {
+            field: "encapsulation header",
+            at: 0,
+            need: ENCAPSULATION_LE.len(),
+            len: data.len(),
+        });
+    };
+    let big_endian = match [head[0], head[1]] {
+        [0x00, 0x01] => false,
+        [0x00, 0x00] => true,
+        found => return Err(CdrError::Encapsulation { found }),
+    };
+    let mut r = CdrReader {
+        data,
+        pos: ENCAPSULATION_LE.len(),
+        big_endian,
+    };
+    let sec = r.u32("header.stamp.sec")? as i32;
+    let nanosec = r.u32("header.stamp.nanosec")?;
+    let frame_id = r.string("header.frame_id")?;
+    let _orientation: [f64; 4] = r.f64s("orientation")?;
+    let _orientation_covariance: [f64; 9] = r.f64s("orientation_covariance")?;
+    let angular_velocity_rad_s = r.f64s("angular_velocity")?;
+    let gyro_cov: [f64; 9] = r.f64s("angular_velocity_covariance")?;
+    let linear_acceleration_m_s2 = r.f64s("linear_acceleration")?;
+    let accel_cov: [f64; 9] = r.f64s("linear_acceleration_covariance")?;
+    if sec < 0 {
+        return Err(CdrError::NegativeStamp { sec });
+    }
+    if nanosec >= 1_000_000_000 {
+        return Err(CdrError::Nanosec { nanosec });
+    }
+    Ok(ImuMessage {
+        stamp_ns: sec as u64 * 1_000_000_000 + nanosec as u64,
+        frame_id,
+        angular_velocity_rad_s,
+        linear_acceleration_m_s2,
+        angular_velocity_invalid: gyro_cov[0] == -1.0,
+        linear_acceleration_invalid: accel_cov[0] == -1.0,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn sample(frame_id: &str, i: u64) -> ImuMessage<'_> {
+        let x = i as f64;
+        ImuMessage {
+            stamp_ns: 1_700_000_000_000_000_000 + i * 999,
+            frame_id,
+            angular_velocity_rad_s: [x * 0.5, -x, 1e-3 * x],
+            linear_acceleration_m_s2: [9.81 + x, f64::MIN_POSITIVE, -x * 7.25],
+            angular_velocity_invalid: i % 2 == 0,
+            linear_acceleration_invalid: i % 3 == 0,
+        }
+    }
+
+    #[test]
+    fn decode_inverts_encode_for_every_frame_id_length() {
+        let mut out = Vec::new();
+        for len in 0..20 {
+            let id = "é".repeat(len / 2) + &"f".repeat(len % 2);
+            let msg = sample(&id, len as u64);
+            encode_imu(&msg, &mut out);
+            assert_eq!(decode_imu(&out), Ok(msg), "frame id of {len} bytes");
+        }
+    }
+
+    #[test]
+    fn big_endian_messages_decode_too() {
+        // Hand-swapped: sec 2, nanosec 5, frame "", then 37 float64 big-endian.
+        let mut data = vec![0, 0, 0, 0];
+        data.extend(2u32.to_be_bytes());
+        data.extend(5u32.to_be_bytes());
+        data.extend(1u32.to_be_bytes());
+        data.extend([0u8; 4]); // NUL, pad to 16
+        let mut floats = [0.0f64; 37];
+        floats[4 + 9] = 1.5; // angular_velocity.x
+        floats[4 + 9 + 3] = -1.0; // angular_velocity_covariance[0]
+        floats[4 + 9 + 3 + 9 + 2] = 9.75; // linear_acceleration.z
+        for f in floats {
+            data.extend(f.to_be_bytes());
+        }
+        let msg = decode_imu(&data).unwrap();
+        assert_eq!(msg.stamp_ns, 2_000_000_005);
+        assert_eq!(msg.angular_velocity_rad_s, [1.5, 0.0, 0.0]);
+        assert_eq!(msg.linear_acceleration_m_s2, [0.0, 0.0, 9.75]);
+        assert!(msg.angular_velocity_invalid && !msg.linear_acceleration_invalid);
+    }
+
+    #[test]
+    fn malformed_messages_are_refused_with_their_fault() {
+        let mut good = Vec::new();
+        encode_imu(&sample("ab", 1), &mut good);
+        assert!(matches!(
+            decode_imu(&good[..3]),
+            Err(CdrError::TooShort { at: 0, .. })
+        ));
+        for cut in [4, 8, 12, 15, 20, good.len() - 1] {
+            assert!(
+                matches!(decode_imu(&good[..cut]), Err(CdrError::TooShort { .. })),
+                "cut at {cut}"
+            );
+        }
+        let mut bad = good.clone();
+        bad[1] = 2;
+        assert_eq!(
+            decode_imu(&bad),
+            Err(CdrError::Encapsulation { found: [0, 2] })
+        );
+        let mut bad = good.clone();
+        bad[18] = b'c'; // the NUL after "ab"
+        assert_eq!(
+            decode_imu(&bad),
+            Err(CdrError::FrameIdNotTerminated { at: 16 })
+        );
+        let mut bad = good.clone();
+        bad[12..16].copy_from_slice(&0u32.to_le_bytes());
+        assert_eq!(
+            decode_imu(&bad),
+            Err(CdrError::FrameIdNotTerminated { at: 16 })
+        );
+        let mut bad = good.clone();
+        bad[16] = 0xff;
+        assert_eq!(decode_imu(&bad), Err(CdrError::FrameIdNotUtf8 { at: 16 }));
+        let mut bad = good.clone();
+        bad[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(matches!(decode_imu(&bad), Err(CdrError::TooShort { .. })));
+        let mut bad = good.clone();
+        bad[4..8].copy_from_slice(&(-1i32).to_le_bytes());
+        assert_eq!(decode_imu(&bad), Err(CdrError::NegativeStamp { sec: -1 }));
+        let mut bad = good;
+        bad[8..12].copy_from_slice(&1_000_000_000u32.to_le_bytes());
+        assert_eq!(
+            decode_imu(&bad),
+            Err(CdrError::Nanosec {
+                nanosec: 1_000_000_000
+            })
+        );
+    }
+
+    #[test]
+    fn random_bytes_never_panic() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+        let mut good = Vec::new();
+        encode_imu(&sample("imu_link", 3), &mut good);
+        for round in 0..20_000 {
+            let data: Vec<u8> = if round % 2 == 0 {
+                let len = rng.random_range(0..400);
+                (0..len).map(|_| rng.random()).collect()
+            } else {
+                // A valid message with a few bytes flipped and a random cut.
+                let mut d = good.clone();
+                for _ in 0..rng.random_range(1..4) {
+                    let at = rng.random_range(0..d.len());
+                    d[at] = rng.random();
+                }
+                d.truncate(rng.random_range(0..=d.len()));
+                d
+            };
+            let _ = decode_imu(&data);
+        }
+    }
 
     fn f64_le(v: f64) -> [u8; 8] {
         v.to_le_bytes()
