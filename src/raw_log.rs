@@ -60,10 +60,18 @@ pub enum FileKind {
     RawLogTemp,
     /// The EuRoC / Kalibr IMU CSV (§6).
     Euroc,
+    /// An MCAP file (told by its magic bytes, [`MCAP_MAGIC`]), replayed from its
+    /// `sensor_msgs/msg/Imu` messages (`crate::io::mcap_replay`).
+    Mcap,
 }
 
+/// The first bytes of an MCAP file.
+pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
 impl FileKind {
-    /// Whether the file is a raw log (of either header), read by [`RawLogReader`].
+    /// Whether the file is a log of timed samples, played with its own sample times:
+    /// a raw log (of either header, or the EuRoC CSV, read by [`RawLogReader`]) or an
+    /// MCAP file of IMU messages.
     pub fn is_raw_log(self) -> bool {
         self != FileKind::TurntableRecord
     }
@@ -72,7 +80,7 @@ impl FileKind {
         match self {
             FileKind::RawLogTemp => 8,
             FileKind::TurntableRecord => 14,
-            FileKind::RawLog | FileKind::Euroc => 7,
+            FileKind::RawLog | FileKind::Euroc | FileKind::Mcap => 7,
         }
     }
 
@@ -230,9 +238,16 @@ impl RawLogError {
 }
 
 /// A recorded file's kind by its first header line: a turntable record, a raw log or
-/// the EuRoC IMU CSV. Reads up to and including the header (comments and blank lines
-/// before it skipped); a header of none of these kinds is refused as a raw log's.
+/// the EuRoC IMU CSV; or an MCAP file by its magic bytes. Reads up to and including
+/// the header (comments and blank lines before it skipped); a header of none of these
+/// kinds is refused as a raw log's.
 pub fn sniff(mut reader: impl BufRead) -> Result<FileKind, RawLogError> {
+    let start = reader
+        .fill_buf()
+        .map_err(|source| RawLogError::Io { line: 1, source })?;
+    if start.starts_with(MCAP_MAGIC) {
+        return Ok(FileKind::Mcap);
+    }
     let mut buf = Vec::with_capacity(256);
     let mut line = 0;
     let (kind, _) = read_header(&mut reader, &mut buf, &mut line)?;
@@ -645,6 +660,11 @@ mod tests {
             sniff(&b"\xEF\xBB\xBFt_ns,gx,gy,gz,ax,ay,az,temp_c\n"[..]).unwrap(),
             FileKind::RawLogTemp
         );
+        assert_eq!(
+            sniff(&b"\x89MCAP0\r\n\x01\x00"[..]).unwrap(),
+            FileKind::Mcap
+        );
+        assert!(sniff(&b"\x89MCAP1\r\n"[..]).is_err());
         // The reader refuses a turntable record.
         let e = refused(&format!("{RECORD_HEADER}\n"));
         assert!(

@@ -7,8 +7,9 @@
 //! is taken right before `send`. A subscriber whose queue is full does not get the
 //! message and the publisher counts it: it never blocks.
 //!
-//! A replayed raw log (docs/formats.md §6, or the EuRoC IMU CSV) brings its own sample
-//! times: they go on the wire unchanged (`sample_ns` = the file's `t_ns`, with
+//! A replayed raw log (docs/formats.md §6, the EuRoC IMU CSV, or an MCAP file's
+//! `sensor_msgs/msg/Imu` messages, timed by their `header.stamp`) brings its own
+//! sample times: they go on the wire unchanged (`sample_ns` = the file's `t_ns`, with
 //! [`FLAG_FILE_TIME`]), and the stream is paced by them — real time, `speed` times
 //! faster, or unpaced (`speed` 0). A batch's deadline is then its last sample's file
 //! time after the first sample's, over the speed, from the start on
@@ -203,7 +204,10 @@ fn build_table(
                 cfg.rate_hz
             )));
         }
-        let (table, report) = SampleTable::from_raw_log(path, lenient)?;
+        let (table, report) = match sniff_path(path) {
+            Ok(FileKind::Mcap) => SampleTable::from_mcap(path, None, lenient)?,
+            _ => SampleTable::from_raw_log(path, lenient)?,
+        };
         let limit = cfg.samples.unwrap_or(u64::MAX).min(table.len() as u64);
         return Ok((table, limit, Some(report)));
     }
@@ -399,10 +403,15 @@ fn warn_of_gaps(report: &LogReport) {
     if gaps.gaps == 0 {
         return;
     }
+    // An MCAP gap is placed by its message's index, a CSV one by its line.
+    let place = match report.kind {
+        FileKind::Mcap => "message",
+        _ => "line",
+    };
     let first: Vec<String> = gaps
         .first
         .iter()
-        .map(|g| format!("line {} ({} ns)", g.line, g.interval_ns))
+        .map(|g| format!("{place} {} ({} ns)", g.line, g.interval_ns))
         .collect();
     tracing::warn!(
         "the log has {} gap(s) longer than {} median periods of {} ns; the first at {}",

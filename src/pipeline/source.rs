@@ -15,7 +15,10 @@
 //!   log or an EuRoC IMU CSV (docs/formats.md §6) with its sample times
 //!   ([`SampleTable::time_ns`]) and its [`LogReport`] (gaps), read with
 //!   [`crate::raw_log::RawLogReader`].
+//! - [`SampleTable::from_mcap`]: the `sensor_msgs/msg/Imu` messages of an MCAP file
+//!   with their stamps as sample times, read with [`crate::io::mcap_replay`].
 
+use crate::io::mcap_replay::{self, McapReplayError};
 use crate::raw_log::{LogReport, RawLogError, RawLogReader};
 use crate::record::{ReadOptions, RecordError, RecordReader};
 use crate::simulate::trajectory::ProjectileTrajectory;
@@ -67,6 +70,15 @@ pub enum SourceError {
         /// The reader's error.
         #[source]
         source: RawLogError,
+    },
+    /// The MCAP file cannot be replayed (the reader's error names the message).
+    #[error("{origin}")]
+    Mcap {
+        /// The file.
+        origin: String,
+        /// The reader's error.
+        #[source]
+        source: McapReplayError,
     },
 }
 
@@ -190,6 +202,34 @@ impl SampleTable {
             }
         }
         Ok((table, reader.report()))
+    }
+}
+
+impl SampleTable {
+    /// The IMU messages of an MCAP file (the only `sensor_msgs/msg/Imu` channel, or
+    /// the one on `topic`) with their stamps, and what the file held; `lenient` keeps
+    /// NaN and ±inf (fault injection). rad/s and m/s² are taken as the raw outputs.
+    pub fn from_mcap(
+        path: &Path,
+        topic: Option<&str>,
+        lenient: bool,
+    ) -> Result<(Self, LogReport), SourceError> {
+        let log = mcap_replay::read_imu_file(path, topic, lenient).map_err(|source| {
+            SourceError::Mcap {
+                origin: path.display().to_string(),
+                source,
+            }
+        })?;
+        let table = Self {
+            gyro: log
+                .gyro_rad_s
+                .map(|v| v.iter().map(|&x| x as f32).collect()),
+            accel: log
+                .accel_m_s2
+                .map(|v| v.iter().map(|&x| x as f32).collect()),
+            time_ns: log.time_ns,
+        };
+        Ok((table, log.report))
     }
 }
 
