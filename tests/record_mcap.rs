@@ -1,84 +1,18 @@
 //! `mimu record` in a real chain (monitor, recorder, compensator, publisher as four
 //! processes over iceoryx2): the MCAP file it writes is read back with the `mcap`
-//! crate's reader and an independent CDR decoder, and holds one `sensor_msgs/msg/Imu`
+//! crate's reader and the library's CDR decoder (`mimu::io::cdr::decode_imu`, tested
+//! against the hand-computed layout in its unit tests), and holds one `sensor_msgs/msg/Imu`
 //! message per sample the monitor received.
 
 mod pipeline_common;
 
+use mimu::io::cdr::{decode_imu, imu_encoded_len};
 use mimu::pipeline::service::Services;
 use pipeline_common::{serial, spawn_role, strs, wait_until, Cleanup, Kid};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
 const SAMPLES: u64 = 5000;
-
-/// The fields of a decoded `sensor_msgs/msg/Imu` that mimu fills.
-#[derive(Debug)]
-struct Imu {
-    sec: i32,
-    nanosec: u32,
-    frame_id: String,
-    orientation_covariance0: f64,
-    angular_velocity: [f64; 3],
-    angular_velocity_covariance: [f64; 9],
-    linear_acceleration: [f64; 3],
-    linear_acceleration_covariance: [f64; 9],
-}
-
-/// A CDR reader written from the OMG rules, independent of the encoder under test.
-struct Cdr<'a> {
-    body: &'a [u8],
-    pos: usize,
-}
-
-impl Cdr<'_> {
-    fn take(&mut self, n: usize) -> &[u8] {
-        // Primitives align to their size from the end of the encapsulation header.
-        self.pos = self.pos.div_ceil(n.min(8)) * n.min(8);
-        let s = &self.body[self.pos..self.pos + n];
-        self.pos += n;
-        s
-    }
-    fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.take(4).try_into().unwrap())
-    }
-    fn f64(&mut self) -> f64 {
-        f64::from_le_bytes(self.take(8).try_into().unwrap())
-    }
-    fn f64s<const N: usize>(&mut self) -> [f64; N] {
-        std::array::from_fn(|_| self.f64())
-    }
-}
-
-fn decode(data: &[u8]) -> Imu {
-    assert_eq!(data[..4], [0, 1, 0, 0], "CDR little-endian encapsulation");
-    let mut r = Cdr {
-        body: &data[4..],
-        pos: 0,
-    };
-    let sec = r.u32() as i32;
-    let nanosec = r.u32();
-    let len = r.u32() as usize;
-    let start = r.pos;
-    let bytes = &r.body[start..start + len];
-    r.pos += len;
-    assert_eq!(bytes.last(), Some(&0), "frame_id NUL-terminated");
-    let frame_id = String::from_utf8(bytes[..len - 1].to_vec()).unwrap();
-    let _orientation: [f64; 4] = r.f64s();
-    let oc: [f64; 9] = r.f64s();
-    let imu = Imu {
-        sec,
-        nanosec,
-        frame_id,
-        orientation_covariance0: oc[0],
-        angular_velocity: r.f64s(),
-        angular_velocity_covariance: r.f64s(),
-        linear_acceleration: r.f64s(),
-        linear_acceleration_covariance: r.f64s(),
-    };
-    assert_eq!(r.pos, r.body.len(), "no trailing bytes");
-    imu
-}
 
 #[test]
 fn record_writes_one_imu_message_per_sample_the_monitor_received() {
@@ -169,8 +103,8 @@ fn record_writes_one_imu_message_per_sample_the_monitor_received() {
     let mut last_ns = 0u64;
     for (i, message) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
         let message = message.unwrap();
-        let imu = decode(&message.data);
-        let stamp_ns = imu.sec as u64 * 1_000_000_000 + imu.nanosec as u64;
+        let imu = decode_imu(&message.data).unwrap();
+        let stamp_ns = imu.stamp_ns;
         assert_eq!(message.log_time, stamp_ns, "log time = header.stamp");
         assert_eq!(
             message.sequence, i as u32,
@@ -179,18 +113,27 @@ fn record_writes_one_imu_message_per_sample_the_monitor_received() {
         assert!(i == 0 || stamp_ns > last_ns, "stamps increase: message {i}");
         last_ns = stamp_ns;
         assert_eq!(imu.frame_id, "mimu_body");
-        assert_eq!(imu.orientation_covariance0, -1.0);
-        // A clean simulated stream: no sample flagged, covariances "unknown".
-        assert_eq!(imu.angular_velocity_covariance, [0.0; 9]);
-        assert_eq!(imu.linear_acceleration_covariance, [0.0; 9]);
-        let values = imu.angular_velocity.iter().chain(&imu.linear_acceleration);
+        // A clean simulated stream: no sample flagged.
+        assert!(!imu.angular_velocity_invalid && !imu.linear_acceleration_invalid);
+        // No trailing bytes, and the orientation marked unavailable: -1 right after
+        // the quaternion, 33 float64 before the end.
+        let len = message.data.len();
+        assert_eq!(len, imu_encoded_len(imu.frame_id.len()));
+        assert_eq!(
+            message.data[len - 33 * 8..len - 32 * 8],
+            (-1.0f64).to_le_bytes()
+        );
+        let values = imu
+            .angular_velocity_rad_s
+            .iter()
+            .chain(&imu.linear_acceleration_m_s2);
         assert!(values.clone().all(|v| v.is_finite()), "{imu:?}");
         // f32 on the wire, widened exactly.
         assert!(values.clone().all(|&v| v as f32 as f64 == v), "{imu:?}");
         // Specific force magnitude: ~1 g at rest, a few g at most on the simulated
         // turntable trajectory.
         let f = imu
-            .linear_acceleration
+            .linear_acceleration_m_s2
             .iter()
             .map(|a| a * a)
             .sum::<f64>()
