@@ -338,8 +338,8 @@ mod tests {
             frame_id,
             angular_velocity_rad_s: [x * 0.5, -x, 1e-3 * x],
             linear_acceleration_m_s2: [9.81 + x, f64::MIN_POSITIVE, -x * 7.25],
-            angular_velocity_invalid: i % 2 == 0,
-            linear_acceleration_invalid: i % 3 == 0,
+            angular_velocity_invalid: i.is_multiple_of(2),
+            linear_acceleration_invalid: i.is_multiple_of(3),
         }
     }
 

@@ -275,9 +275,11 @@ mod tests {
     use crate::io::cdr::{encode_imu, ImuMessage};
     use std::io::Cursor;
 
-    /// An MCAP file with one channel per `(topic, schema, encoding)` and, on each,
-    /// the messages `(stamp_ns, gyro x)` given.
-    fn file(channels: &[(&str, &str, &str, &[(u64, f64)])]) -> Vec<u8> {
+    /// A channel: topic, schema name, message encoding, messages `(stamp_ns, gyro x)`.
+    type Channel<'a> = (&'a str, &'a str, &'a str, &'a [(u64, f64)]);
+
+    /// An MCAP file with the channels given.
+    fn file(channels: &[Channel<'_>]) -> Vec<u8> {
         let mut w = mcap::WriteOptions::new()
             .compression(None)
             .create(Cursor::new(Vec::new()))
