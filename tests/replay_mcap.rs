@@ -274,6 +274,12 @@ fn mcap_files_without_one_imu_channel_or_with_a_stamp_going_back_are_refused() {
     let mut back = sent.clone();
     back[12].stamp_ns = back[11].stamp_ns;
     write_mcap(Path::new(&p("back.mcap")), &["/imu"], &back);
+    let csv = p("log.csv");
+    std::fs::write(
+        &csv,
+        "t_ns,gx,gy,gz,ax,ay,az\n1,0,0,0,0,0,0\n2,0,0,0,0,0,0\n",
+    )
+    .unwrap();
     std::fs::write(p("cut.mcap"), b"\x89MCAP0\r\n\x01\x00").unwrap();
     let (none, two, back, cut) = (p("none.mcap"), p("two.mcap"), p("back.mcap"), p("cut.mcap"));
     check_refusals(&[
@@ -299,6 +305,16 @@ fn mcap_files_without_one_imu_channel_or_with_a_stamp_going_back_are_refused() {
             &["publish", "--replay", &cut, "--no-pin"],
             ERROR,
             "not a readable MCAP file",
+        ),
+        refusal(
+            &["publish", "--replay", &two, "--topic", "/imu/c", "--no-pin"],
+            ERROR,
+            "no sensor_msgs/msg/Imu channel on topic `/imu/c`; the IMU topics are: /imu/a, /imu/b",
+        ),
+        refusal(
+            &["publish", "--replay", &csv, "--topic", "/imu", "--no-pin"],
+            ERROR,
+            "a topic (`/imu`) chooses an MCAP file's IMU channel only",
         ),
         refusal(
             &["publish", "--replay", &back, "--rate-hz", "100", "--no-pin"],

@@ -182,13 +182,18 @@ pub struct PublishArgs {
     #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
     /// Replay this file instead: the raw columns of a turntable record
-    /// (docs/formats.md §1), or a raw log or EuRoC IMU CSV (§6) with its own timing.
+    /// (docs/formats.md §1), or a raw log or EuRoC IMU CSV (§6), or an MCAP file's
+    /// sensor_msgs/msg/Imu messages (§7), with its own timing.
     #[arg(long)]
     replay: Option<PathBuf>,
     /// With --replay: stream NaN and infinite values instead of refusing the record
     /// (fault injection; the compensator flags them).
     #[arg(long, requires = "replay")]
     allow_non_finite: bool,
+    /// With --replay of an MCAP file with several sensor_msgs/msg/Imu channels: the
+    /// topic of the one to play.
+    #[arg(long, requires = "replay")]
+    topic: Option<String>,
     /// How to keep the rate: auto (sleep if a batch period is ≥ 40 µs, else yield),
     /// sleep, spin, yield or burst (see docs/pipeline.md).
     #[arg(long, default_value = "auto")]
@@ -238,6 +243,7 @@ impl PublishArgs {
                 Some(p) if log => Source::ReplayLog {
                     path: p.clone(),
                     allow_non_finite: self.allow_non_finite,
+                    topic: self.topic.clone(),
                 },
                 Some(p) if self.allow_non_finite => Source::ReplayLenient(p.clone()),
                 Some(p) => Source::Replay(p.clone()),

@@ -48,14 +48,19 @@ pub enum Source {
     /// As `Replay`, but NaN and ±inf values are streamed instead of refused (to
     /// inject faults).
     ReplayLenient(PathBuf),
-    /// A continuous raw log or EuRoC IMU CSV (docs/formats.md §6), played once with its
-    /// own sample times, paced by them at `speed`.
+    /// A continuous raw log or EuRoC IMU CSV (docs/formats.md §6), or an MCAP file's
+    /// `sensor_msgs/msg/Imu` messages (§7), played once with its own sample times,
+    /// paced by them at `speed`.
     ReplayLog {
         /// The log.
         path: PathBuf,
         /// Stream NaN and ±inf values instead of refusing the log.
         #[serde(default)]
         allow_non_finite: bool,
+        /// The IMU channel's topic in an MCAP file with several (`None`: the only
+        /// one); refused for a CSV log.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        topic: Option<String>,
     },
 }
 
@@ -195,7 +200,7 @@ pub fn validate(cfg: &PublisherConfig) -> Result<(), PublishError> {
 fn build_table(
     cfg: &PublisherConfig,
 ) -> Result<(SampleTable, u64, Option<LogReport>), PublishError> {
-    if let Some((path, lenient)) = raw_log_source(&cfg.source) {
+    if let Some((path, lenient, topic)) = raw_log_source(&cfg.source) {
         if cfg.rate_hz != 0.0 {
             return Err(PublishError::Config(format!(
                 "{} is a raw log: it is paced by its own sample times, so a rate \
@@ -204,9 +209,16 @@ fn build_table(
                 cfg.rate_hz
             )));
         }
-        let (table, report) = match sniff_path(path) {
-            Ok(FileKind::Mcap) => SampleTable::from_mcap(path, None, lenient)?,
-            _ => SampleTable::from_raw_log(path, lenient)?,
+        let (table, report) = match (sniff_path(path), topic) {
+            (Ok(FileKind::Mcap), topic) => SampleTable::from_mcap(path, topic, lenient)?,
+            (_, Some(topic)) => {
+                return Err(PublishError::Config(format!(
+                    "{} is not an MCAP file: a topic (`{topic}`) chooses an MCAP file's \
+                     IMU channel only",
+                    path.display()
+                )))
+            }
+            (_, None) => SampleTable::from_raw_log(path, lenient)?,
         };
         let limit = cfg.samples.unwrap_or(u64::MAX).min(table.len() as u64);
         return Ok((table, limit, Some(report)));
@@ -225,19 +237,21 @@ fn build_table(
     ))
 }
 
-/// The log and whether it is read leniently, if the source is a raw log: a
-/// [`Source::ReplayLog`], or a [`Source::Replay`] whose header is a raw log's (a file
-/// that cannot be sniffed is left to the record reader, which names its fault).
-fn raw_log_source(source: &Source) -> Option<(&std::path::Path, bool)> {
+/// The log, whether it is read leniently and the MCAP topic asked for, if the source
+/// is a raw log: a [`Source::ReplayLog`], or a [`Source::Replay`] whose header is a raw
+/// log's (a file that cannot be sniffed is left to the record reader, which names its
+/// fault).
+fn raw_log_source(source: &Source) -> Option<(&std::path::Path, bool, Option<&str>)> {
     match source {
         Source::ReplayLog {
             path,
             allow_non_finite,
-        } => Some((path, *allow_non_finite)),
+            topic,
+        } => Some((path, *allow_non_finite, topic.as_deref())),
         Source::Replay(path) | Source::ReplayLenient(path) => {
             let kind = sniff_path(path).ok()?;
-            kind.is_raw_log()
-                .then_some((path.as_path(), matches!(source, Source::ReplayLenient(_))))
+            let lenient = matches!(source, Source::ReplayLenient(_));
+            kind.is_raw_log().then_some((path.as_path(), lenient, None))
         }
         Source::Simulated { .. } => None,
     }
@@ -570,6 +584,7 @@ mod tests {
             source: Source::ReplayLog {
                 path: "imu.csv".into(),
                 allow_non_finite: false,
+                topic: None,
             },
             rate_hz: 0.0,
             speed: 10.0,
