@@ -10,18 +10,13 @@ use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::Method;
 use mimu::model::DirectModel;
-use mimu::pipeline::service::Services;
-use mimu::pipeline::summary::PublisherSummary;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use mimu::wire::FLAG_FILE_TIME;
 use nalgebra::Vector3;
-use pipeline_common::{
-    check_refusals, golden, instance, receive_until_end, refusal, serial, spawn_role, Cleanup,
-    Received, ERROR,
-};
+use pipeline_common::{check_refusals, golden, refusal, Received, ERROR};
 use std::fmt::Write;
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// One row of a log: time, gyro and accel raw values (exact in f32, so the wire's f32
 /// carries the file's values unchanged).
@@ -76,49 +71,6 @@ fn write_log(path: &Path, header: &str, rows: &[LogRow]) {
 
 const EUROC_HEADER: &str = "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]";
 
-/// Replay `log` with `publish_extra` through `mimu compensate` (the golden
-/// coefficients, direct method) to a client; the corrected samples, the publisher's
-/// summary and the publisher's wall time.
-fn replay(log: &Path, publish_extra: &[&str]) -> (Vec<Received>, PublisherSummary, Duration) {
-    let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let inst = instance("replay");
-    let _cleanup = Cleanup(inst.clone());
-    let services = Services::open(&inst, "replay-client").unwrap();
-    let sub = services.corrected_subscriber().unwrap();
-    let coeffs = golden("coefficients.toml");
-    let mut compensator = spawn_role(
-        dir.path(),
-        "compensator",
-        "compensate",
-        &inst,
-        &["--coeffs", coeffs.to_str().unwrap(), "--quiet"],
-    );
-    let summary = dir.path().join("publisher.json");
-    let mut extra = vec![
-        "--replay",
-        log.to_str().unwrap(),
-        "--wait-subscribers",
-        "1",
-        "--wait-timeout",
-        "30",
-        "--summary",
-        summary.to_str().unwrap(),
-        "--quiet",
-    ];
-    extra.extend(publish_extra);
-    let started = Instant::now();
-    let mut publisher = spawn_role(dir.path(), "publisher", "publish", &inst, &extra);
-    let rows = receive_until_end(&sub, Duration::from_secs(120));
-    publisher.wait_ok(Duration::from_secs(60));
-    let wall = started.elapsed();
-    compensator.wait_ok(Duration::from_secs(30));
-    drop(sub);
-    let summary: PublisherSummary =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-    (rows, summary, wall)
-}
-
 /// Every row arrived once, in order, with the file's time, the file-time flag and the
 /// f64 reference of the file's values (to f32 rounding).
 fn check_against_file(got: &[Received], rows: &[LogRow]) {
@@ -160,7 +112,8 @@ fn a_raw_log_replays_at_20x_with_its_own_sample_times_and_values() {
     let log = dir.path().join("imu.csv");
     let rows = log_rows(3000, 1_000_000_000, 1_000_000, 1234);
     write_log(&log, "t_ns,gx,gy,gz,ax,ay,az", &rows);
-    let (got, summary, wall) = replay(&log, &["--speed", "20", "--batch", "4"]);
+    let (got, summary, wall) =
+        pipeline_common::replay_through_compensator(&log, &["--speed", "20", "--batch", "4"]);
     check_against_file(&got, &rows);
     // 3.007 s of file time at 20×: about 150 ms of streaming, never much faster.
     let span_ns = summary.last_publish_ns - summary.first_publish_ns;
@@ -185,7 +138,10 @@ fn an_euroc_csv_replays_as_fast_as_possible() {
     let log = dir.path().join("data.csv");
     let rows = log_rows(2000, 1_403_636_579_758_555_392, 5_000_000, 0);
     write_log(&log, EUROC_HEADER, &rows);
-    let (got, summary, _) = replay(&log, &["--as-fast-as-possible", "--batch", "64"]);
+    let (got, summary, _) = pipeline_common::replay_through_compensator(
+        &log,
+        &["--as-fast-as-possible", "--batch", "64"],
+    );
     check_against_file(&got, &rows);
     assert_eq!(summary.pacing, "unpaced");
     let report = summary.replay_log.unwrap();

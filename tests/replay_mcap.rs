@@ -16,8 +16,7 @@ use mimu::raw_log::FileKind;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use mimu::wire::FLAG_FILE_TIME;
 use pipeline_common::{
-    check_refusals, golden, instance, receive_until_end, refusal, serial, spawn_role, Cleanup,
-    Received, ERROR,
+    check_refusals, golden, instance, refusal, serial, spawn_role, Cleanup, Received, ERROR,
 };
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -109,44 +108,12 @@ fn write_mcap(path: &Path, imu_topics: &[&str], imu: &[Msg]) {
     w.finish().unwrap();
 }
 
-/// Replay `file` as fast as possible in batches of 64 through `mimu compensate` (the
-/// golden coefficients, direct method) to a client.
+/// Replay `file` as fast as possible into a compensator and a test-side client.
 fn replay(file: &Path) -> (Vec<Received>, PublisherSummary) {
-    let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let inst = instance("replay-mcap");
-    let _cleanup = Cleanup(inst.clone());
-    let services = Services::open(&inst, "replay-client").unwrap();
-    let sub = services.corrected_subscriber().unwrap();
-    let coeffs = golden("coefficients.toml");
-    let mut compensator = spawn_role(
-        dir.path(),
-        "compensator",
-        "compensate",
-        &inst,
-        &["--coeffs", coeffs.to_str().unwrap(), "--quiet"],
+    let (got, summary, _) = pipeline_common::replay_through_compensator(
+        file,
+        &["--as-fast-as-possible", "--batch", "64"],
     );
-    let summary = dir.path().join("publisher.json");
-    let args = [
-        "--replay",
-        file.to_str().unwrap(),
-        "--as-fast-as-possible",
-        "--batch",
-        "64",
-        "--wait-subscribers",
-        "1",
-        "--wait-timeout",
-        "30",
-        "--summary",
-        summary.to_str().unwrap(),
-        "--quiet",
-    ];
-    let mut publisher = spawn_role(dir.path(), "publisher", "publish", &inst, &args);
-    let got = receive_until_end(&sub, Duration::from_secs(120));
-    publisher.wait_ok(Duration::from_secs(60));
-    compensator.wait_ok(Duration::from_secs(30));
-    drop(sub);
-    let summary = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
     (got, summary)
 }
 

@@ -340,3 +340,53 @@ pub fn receive_until_end(
         std::thread::sleep(Duration::from_millis(1));
     }
 }
+
+/// Replay `log` with `publish_extra` through `mimu compensate` (the golden
+/// coefficients, direct method) to a client; the corrected samples, the publisher's
+/// summary and the publisher's wall time.
+pub fn replay_through_compensator(
+    log: &Path,
+    publish_extra: &[&str],
+) -> (
+    Vec<Received>,
+    mimu::pipeline::summary::PublisherSummary,
+    Duration,
+) {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let inst = instance("replay");
+    let _cleanup = Cleanup(inst.clone());
+    let services = mimu::pipeline::service::Services::open(&inst, "replay-client").unwrap();
+    let sub = services.corrected_subscriber().unwrap();
+    let coeffs = golden("coefficients.toml");
+    let mut compensator = spawn_role(
+        dir.path(),
+        "compensator",
+        "compensate",
+        &inst,
+        &["--coeffs", coeffs.to_str().unwrap(), "--quiet"],
+    );
+    let summary = dir.path().join("publisher.json");
+    let mut extra = vec![
+        "--replay",
+        log.to_str().unwrap(),
+        "--wait-subscribers",
+        "1",
+        "--wait-timeout",
+        "30",
+        "--summary",
+        summary.to_str().unwrap(),
+        "--quiet",
+    ];
+    extra.extend(publish_extra);
+    let started = std::time::Instant::now();
+    let mut publisher = spawn_role(dir.path(), "publisher", "publish", &inst, &extra);
+    let rows = receive_until_end(&sub, Duration::from_secs(120));
+    publisher.wait_ok(Duration::from_secs(60));
+    let wall = started.elapsed();
+    compensator.wait_ok(Duration::from_secs(30));
+    drop(sub);
+    let summary: mimu::pipeline::summary::PublisherSummary =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    (rows, summary, wall)
+}
