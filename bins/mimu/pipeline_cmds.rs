@@ -262,6 +262,7 @@ impl PublishArgs {
                 .duration
                 .or((!bounded).then_some(Duration::from_secs(10))),
             wait_subscribers: self.wait_subscribers as usize,
+            wait_corrected_subscribers: 0,
             wait_timeout: self.wait_timeout,
             core: self.role.core(0),
             pacing: self.pacing,

@@ -89,6 +89,11 @@ pub struct PublisherConfig {
     pub duration: Option<Duration>,
     /// Wait until the raw service has this many subscribers before streaming.
     pub wait_subscribers: usize,
+    /// Wait also until the corrected service has this many subscribers (a monitor that
+    /// verifies nothing subscribes to the corrected stream only; without this wait its
+    /// late subscription would show as a gap at the start).
+    #[serde(default)]
+    pub wait_corrected_subscribers: usize,
     /// Give up waiting for subscribers after this long (`None`: wait forever).
     pub wait_timeout: Option<Duration>,
     /// Core to pin to.
@@ -113,6 +118,7 @@ impl PublisherConfig {
             samples: None,
             duration: Some(Duration::from_secs(10)),
             wait_subscribers: 2,
+            wait_corrected_subscribers: 0,
             wait_timeout: None,
             core: Some(0),
             pacing: Pacing::Auto,
@@ -447,7 +453,11 @@ fn refuse_second_publisher(cfg: &PublisherConfig, services: &Services) -> Result
 }
 
 fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<(), PublishError> {
-    if services.raw_subscribers() >= cfg.wait_subscribers {
+    let ready = || {
+        services.raw_subscribers() >= cfg.wait_subscribers
+            && services.corrected_subscribers() >= cfg.wait_corrected_subscribers
+    };
+    if ready() {
         return Ok(());
     }
     tracing::info!(
@@ -456,10 +466,7 @@ fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<()
         crate::wire::raw_service_name(&cfg.instance)
     );
     let started = std::time::Instant::now();
-    let came = role::wait_for(cfg.wait_timeout, || {
-        services.raw_subscribers() >= cfg.wait_subscribers
-    });
-    if came || signals::stop_requested() {
+    if role::wait_for(cfg.wait_timeout, ready) || signals::stop_requested() {
         return Ok(());
     }
     Err(PublishError::NoSubscribers {

@@ -245,6 +245,8 @@ pub(crate) fn chain_jobs(
         samples: cfg.samples,
         duration: cfg.duration,
         wait_subscribers: if cfg.verify_every > 0 { 2 } else { 1 },
+        // The monitor: without its raw subscription nothing else says it listens.
+        wait_corrected_subscribers: 1,
         wait_timeout: Some(SUBSCRIBER_WAIT),
         core: cfg.cores.publisher,
         pacing: cfg.pacing,
