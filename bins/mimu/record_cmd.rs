@@ -21,7 +21,8 @@ Start it before the publisher: samples sent before it subscribes are not in the 
 sensor_msgs/msg/Imu message on /mimu/<instance>/imu; a flagged sample has -1 in element 0
 of its gyro or accel covariance (docs/formats.md §7).
 Exit codes: 0 every sample recorded; 1 error; 2 bad command line; 3 samples lost before
-they reached the recorder (see --allow-loss).";
+they reached the recorder, messages out of order, or a relay stream in raw units
+(see --allow-loss).";
 
 /// `mimu record`.
 #[derive(Args)]

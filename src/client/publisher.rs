@@ -4,7 +4,7 @@ use super::LastOut;
 use crate::pipeline::clock;
 use crate::pipeline::role;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
-use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::sample_mut::SampleMut;
 use std::time::Duration;
@@ -151,16 +151,7 @@ impl RawPublisher {
     /// every millisecond, sleeping in between); whether they came. Samples sent
     /// before the compensator subscribes reach no one.
     pub fn wait_for_subscribers(&self, n: usize, timeout: Duration) -> bool {
-        let end = clock::now_ns().saturating_add(timeout.as_nanos() as u64);
-        loop {
-            if self.subscribers() >= n {
-                return true;
-            }
-            if clock::now_ns() >= end {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        role::wait_for(Some(timeout), || self.subscribers() >= n)
     }
 
     /// Loan an empty batch to fill in place with [`RawLoan::push`] and send with
@@ -220,27 +211,18 @@ impl RawPublisher {
             return;
         }
         self.finished = true;
-        self.stats.end_of_stream_delivered =
-            role::deliver_to_all(|| self.subscribers(), || self.send_end_marker());
+        self.stats.end_of_stream_delivered = role::deliver_to_all(
+            || self.subscribers(),
+            || {
+                let header = RawHeader {
+                    stream_id: self.stats.stream_id,
+                    ..RawHeader::default()
+                };
+                role::send_raw_end_marker(&self.publisher, header, self.stats.samples_sent)
+            },
+        );
         let _ = self.notifier.notify();
         role::linger(|| self.subscribers());
-    }
-
-    /// One copy of the end marker (header only, `count` 0, `first_seq` the samples
-    /// sent); to how many subscribers it went.
-    fn send_end_marker(&self) -> Option<usize> {
-        let sample = self.publisher.loan_uninit().ok()?;
-        // SAFETY: as in `loan`.
-        let mut sample = unsafe { sample.assume_init() };
-        sample.payload_mut().header = RawHeader {
-            first_seq: self.stats.samples_sent,
-            publish_ns: clock::now_ns(),
-            count: 0,
-            flags: FLAG_END_OF_STREAM,
-            stream_id: self.stats.stream_id,
-            ..RawHeader::default()
-        };
-        sample.send().ok()
     }
 }
 

@@ -293,8 +293,8 @@ pub fn decode_imu(data: &[u8]) -> Result<ImuMessage<'_>, CdrError> {
         });
     };
     let big_endian = match [head[0], head[1]] {
-        [0x00, 0x01] => false,
-        [0x00, 0x00] => true,
+        le if le == ENCAPSULATION_LE[..2] => false,
+        be if be == ENCAPSULATION_BE[..2] => true,
         found => return Err(CdrError::Encapsulation { found }),
     };
     let mut r = CdrReader {

@@ -175,6 +175,22 @@ impl StreamFaults for RecordSummary {
     }
 }
 
+/// Which triads of a sample are recorded as not to be used (covariance[0] = -1): a
+/// gyro status bit marks the angular velocity, an accel bit the acceleration.
+fn invalid_triads(status: u8) -> (bool, bool) {
+    (
+        status & (SATURATED_GYRO | NON_FINITE_GYRO) != 0,
+        status & (SATURATED_ACCEL | NON_FINITE_ACCEL) != 0,
+    )
+}
+
+/// The samples of a batch the recorder can hold: `count`, at most the batch's
+/// capacity (a header claiming more is not believed), so what is counted is what is
+/// written.
+fn batch_len(h: &wire::CorrectedHeader) -> usize {
+    (h.count as usize).min(wire::BATCH_CAPACITY)
+}
+
 /// Sequence accounting of one stream, as the monitor does it.
 #[derive(Debug, Default)]
 struct Sequence {
@@ -276,10 +292,9 @@ impl ImuFile {
         s: &mut RecordSummary,
     ) -> Result<(), RecordError> {
         let h = &b.header;
-        for i in 0..(h.count as usize).min(wire::BATCH_CAPACITY) {
-            let status = b.status[i];
-            let gyro_bad = status & (SATURATED_GYRO | NON_FINITE_GYRO) != 0;
-            let accel_bad = status & (SATURATED_ACCEL | NON_FINITE_ACCEL) != 0;
+        let n = batch_len(h);
+        for i in 0..n {
+            let (gyro_bad, accel_bad) = invalid_triads(b.status[i]);
             s.gyro_flagged_samples += gyro_bad as u64;
             s.accel_flagged_samples += accel_bad as u64;
             let t_ns = b.sample_ns[i];
@@ -303,9 +318,9 @@ impl ImuFile {
                 .write_to_known_channel(&header, &self.buf)
                 .map_err(|e| self.err(e))?;
         }
-        s.messages_written += h.count as u64;
+        s.messages_written += n as u64;
         if h.flags & FLAG_RAW_UNITS != 0 {
-            s.raw_units_samples += h.count as u64;
+            s.raw_units_samples += n as u64;
         }
         Ok(())
     }
@@ -381,7 +396,7 @@ pub fn record(
             let start = *first_ns.get_or_insert_with(clock::now_ns);
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
-            seq.batch(&mut s, h.stream_id, h.first_seq, h.count as u64);
+            seq.batch(&mut s, h.stream_id, h.first_seq, batch_len(&h) as u64);
             file.write_batch(b, &mut s)?;
             // After the write: the rate covers the recorder's whole work.
             let now = clock::now_ns();
@@ -415,6 +430,19 @@ pub fn record(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_status_bit_marks_its_own_triad_and_a_good_sample_neither() {
+        assert_eq!(invalid_triads(0), (false, false));
+        assert_eq!(invalid_triads(SATURATED_GYRO), (true, false));
+        assert_eq!(invalid_triads(NON_FINITE_GYRO), (true, false));
+        assert_eq!(invalid_triads(SATURATED_ACCEL), (false, true));
+        assert_eq!(invalid_triads(NON_FINITE_ACCEL), (false, true));
+        assert_eq!(
+            invalid_triads(SATURATED_GYRO | NON_FINITE_ACCEL),
+            (true, true)
+        );
+    }
 
     #[test]
     fn sequence_accounting_counts_gaps_late_joins_and_the_tail() {

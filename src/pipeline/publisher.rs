@@ -24,7 +24,7 @@ use super::signals;
 use super::source::{SampleTable, SourceError};
 use super::summary::PublisherSummary;
 use crate::raw_log::{sniff_path, FileKind, LogReport};
-use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME};
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::ptr::addr_of_mut;
@@ -372,7 +372,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     summary.stopped_by_signal = signals::stop_requested();
     summary.end_of_stream_delivered = role::deliver_to_all(
         || services.raw_subscribers(),
-        || send_end_marker(&publisher, header, seq),
+        || role::send_raw_end_marker(&publisher, header, seq),
     );
     let _ = notifier.notify();
     role::linger(|| services.raw_subscribers());
@@ -493,7 +493,6 @@ fn fill_batch(
     n: usize,
     header: RawHeader,
 ) -> RawInit {
-    let fill_ns = clock::now_ns();
     let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
     // SAFETY: `b` points to a loaned, exclusively owned RawBatch in the shared
     // segment. Writes go through raw pointers to the first `n` elements only.
@@ -505,7 +504,12 @@ fn fill_batch(
         let times = addr_of_mut!((*b).sample_ns) as *mut u64;
         let first = (seq % table.len() as u64) as usize;
         if table.time_ns.is_empty() {
-            pacer.fill_times(seq, std::slice::from_raw_parts_mut(times, n), fill_ns);
+            // Read only here: an unpaced stream stamps its samples with the fill time.
+            pacer.fill_times(
+                seq,
+                std::slice::from_raw_parts_mut(times, n),
+                clock::now_ns(),
+            );
         } else {
             copy_looped(&table.time_ns, first, times, n);
         }
@@ -548,32 +552,6 @@ unsafe fn copy_looped<T: Copy>(column: &[T], first: usize, out: *mut T, n: usize
             done += m;
         }
     }
-}
-
-/// Loan, write and send one end-of-stream marker (header only, `count` 0,
-/// `first_seq` = samples published); to how many subscribers it went.
-fn send_end_marker(
-    publisher: &super::service::RawPublisher,
-    header: RawHeader,
-    total: u64,
-) -> Option<usize> {
-    let mut sample = publisher.loan_uninit().ok()?;
-    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
-    // SAFETY: as in `fill_batch`: only the header is written; the arrays hold valid
-    // (initialised, any-bit-pattern) values and `count` 0 says none is used.
-    let mut sample = unsafe {
-        addr_of_mut!((*b).header).write(RawHeader {
-            first_seq: total,
-            publish_ns: clock::now_ns(),
-            count: 0,
-            flags: FLAG_END_OF_STREAM,
-            rate_hz: 0.0,
-            ..header
-        });
-        sample.assume_init()
-    };
-    sample.payload_mut().header.publish_ns = clock::now_ns();
-    sample.send().ok()
 }
 
 #[cfg(test)]

@@ -4,7 +4,9 @@
 //! until the subscribers have left.
 
 use super::clock::{self, PinError};
-use super::service::{IpcError, LastOut, Services};
+use super::service::{IpcError, LastOut, RawPublisher, Services};
+use crate::wire::{RawBatch, RawHeader, FLAG_END_OF_STREAM};
+use std::ptr::addr_of_mut;
 use std::time::Duration;
 use thiserror::Error;
 
@@ -117,4 +119,33 @@ pub(crate) fn new_stream_id() -> u64 {
     x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
     x ^= x >> 33;
     x.max(1)
+}
+
+/// Loan, write and send one end-of-stream marker of a raw stream: `header`'s stream id
+/// and flags, `count` 0, `first_seq` = `total` (the samples the stream published); to
+/// how many subscribers it went. The one writer of raw end markers (the publisher, the
+/// UDP ingest and the client's `RawPublisher` call it through [`deliver_to_all`]).
+pub(crate) fn send_raw_end_marker(
+    publisher: &RawPublisher,
+    header: RawHeader,
+    total: u64,
+) -> Option<usize> {
+    let mut sample = publisher.loan_uninit().ok()?;
+    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
+    // SAFETY: `b` points to a loaned, exclusively owned RawBatch; only the header is
+    // written. The arrays hold initialised bytes (zero-filled shared memory, only ever
+    // written with integers and floats, valid for any bit pattern) and `count` 0 says
+    // none is used, so `assume_init` is sound.
+    let sample = unsafe {
+        addr_of_mut!((*b).header).write(RawHeader {
+            first_seq: total,
+            publish_ns: clock::now_ns(),
+            count: 0,
+            flags: header.flags | FLAG_END_OF_STREAM,
+            rate_hz: 0.0,
+            ..header
+        });
+        sample.assume_init()
+    };
+    sample.send().ok()
 }

@@ -13,7 +13,7 @@ use super::role::{self, SetupError};
 use super::service::{RawPublisher, Services};
 use super::signals;
 use crate::io::udp::{DatagramCounts, UdpError, UdpReceiver, UdpSample};
-use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME};
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME};
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
 use std::time::Duration;
@@ -146,8 +146,18 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
         ..Default::default()
     };
     let mut last_ns: Option<u64> = None;
+    // A socket error ends the stream too, but only after the end marker went out, so
+    // the compensator and the monitor still finish with the loss accounted.
+    let mut failure = None;
     while !signals::stop_requested() {
-        let Some((h, samples)) = rx.recv()? else {
+        let received = match rx.recv() {
+            Ok(r) => r,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
+        let Some((h, samples)) = received else {
             let idle = cfg.idle_timeout.map(|t| t.as_nanos() as u64);
             if let (Some(last), Some(idle)) = (last_ns, idle) {
                 if clock::now_ns().saturating_sub(last) > idle {
@@ -172,11 +182,14 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     s.stopped_by_signal = signals::stop_requested();
     s.end_of_stream_delivered = role::deliver_to_all(
         || services.raw_subscribers(),
-        || send_end(&publisher, header, s.stream_samples),
+        || role::send_raw_end_marker(&publisher, header, s.stream_samples),
     );
     let _ = notifier.notify();
     role::linger(|| services.raw_subscribers());
-    Ok(s)
+    match failure {
+        Some(e) => Err(e.into()),
+        None => Ok(s),
+    }
 }
 
 fn publish_chunk(
@@ -223,21 +236,4 @@ fn publish_chunk(
         }
         Err(_) => s.send_failures += 1,
     }
-}
-
-fn send_end(publisher: &RawPublisher, header: RawHeader, total: u64) -> Option<usize> {
-    let mut sample = publisher.loan_uninit().ok()?;
-    let b: *mut RawBatch = sample.payload_mut().as_mut_ptr();
-    // SAFETY: header only, `count` 0 (see `publish_chunk`).
-    let mut sample = unsafe {
-        addr_of_mut!((*b).header).write(RawHeader {
-            first_seq: total,
-            count: 0,
-            flags: header.flags | FLAG_END_OF_STREAM,
-            ..header
-        });
-        sample.assume_init()
-    };
-    sample.payload_mut().header.publish_ns = clock::now_ns();
-    sample.send().ok()
 }

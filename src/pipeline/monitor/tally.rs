@@ -35,6 +35,9 @@ impl Sequence {
 
 pub(crate) struct Tally {
     s: MonitorSummary,
+    /// The last foreign coefficient id seen and the monitor's own then (formatted into
+    /// the summary at the end, not per batch).
+    foreign_ids: Option<(u64, u64)>,
     source: CoeffsSource,
     seq: Sequence,
     batch_index: u64,
@@ -45,6 +48,7 @@ pub(crate) struct Tally {
 impl Tally {
     pub fn new(cfg: &MonitorConfig) -> Self {
         Self {
+            foreign_ids: None,
             source: cfg.coeffs.clone(),
             s: MonitorSummary {
                 wait: cfg.wait.as_str().to_string(),
@@ -120,8 +124,7 @@ impl Tally {
             let ours = method == Some(Method::Relay) || checker.follows(h.coeffs_id, &self.source);
             if !ours {
                 s.foreign_coeffs_samples += nn;
-                s.foreign_coeffs_id = format!("{:016x}", h.coeffs_id);
-                s.monitor_coeffs_id = format!("{:016x}", checker.id());
+                self.foreign_ids = Some((h.coeffs_id, checker.id()));
             }
             match (feed.twin(&h), method) {
                 (Some(_), Some(_)) if !ours => s.unverified_samples += nn,
@@ -162,6 +165,10 @@ impl Tally {
                     account(s, &mut self.seq, total, 0);
                 }
             }
+        }
+        if let Some((foreign, own)) = self.foreign_ids {
+            s.foreign_coeffs_id = format!("{foreign:016x}");
+            s.monitor_coeffs_id = format!("{own:016x}");
         }
         s.raw_samples_received = feed.received;
         s.stopped_by_signal = signals::stop_requested();
