@@ -14,6 +14,8 @@ use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::{Method, WIRE_SCALE};
 use mimu::pipeline::clock::now_ns;
 use mimu::pipeline::coeffs_source::CoeffsSource;
+use mimu::pipeline::delivery::SubscriberDelivery;
+use mimu::pipeline::summary::{self, CompensatorSummary, StreamFaults};
 use pipeline_common::{serial, spawn_role, Cleanup, Kid, ERROR};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
@@ -56,10 +58,12 @@ impl Columns {
 }
 
 /// Publish batches of `sizes` from sequence `first` on (slices, or pushed into a
-/// loan for odd batches so both paths are exercised); the next sequence number.
-fn publish_all(p: &mut RawPublisher, first: u64, sizes: &[usize]) -> u64 {
+/// loan for odd batches so both paths are exercised), `gap` apart; the next
+/// sequence number.
+fn publish_all(p: &mut RawPublisher, first: u64, sizes: &[usize], gap: Duration) -> u64 {
     let mut seq = first;
     for (b, &n) in sizes.iter().enumerate() {
+        std::thread::sleep(gap);
         let cols = Columns::new(seq, n);
         if b % 2 == 0 {
             p.publish(&cols.samples()).unwrap();
@@ -79,10 +83,12 @@ fn publish_all(p: &mut RawPublisher, first: u64, sizes: &[usize]) -> u64 {
 /// A publisher thread (iceoryx2's ports stay in the thread that made them): waits
 /// for the compensator, publishes `phases` one after the other (each after a message
 /// on `go`, the first at once), reports the sequence after each phase on `done`, then
-/// finishes the stream. `file_time` marks the sample times as a recording's.
+/// finishes the stream. `file_time` marks the sample times as a recording's; `gap`
+/// is the pause before each batch.
 fn publisher(
     instance: &str,
     file_time: bool,
+    gap: Duration,
     phases: Vec<Vec<usize>>,
     go: mpsc::Receiver<()>,
     done: mpsc::Sender<u64>,
@@ -97,7 +103,7 @@ fn publisher(
             if i > 0 {
                 go.recv().unwrap();
             }
-            seq = publish_all(&mut p, seq, sizes);
+            seq = publish_all(&mut p, seq, sizes, gap);
             let _ = done.send(seq);
         }
         p.finish()
@@ -159,7 +165,7 @@ fn receive_until(
             "watchdog: stream stuck at {:?}",
             sub.stats()
         );
-        sub.wait(Duration::from_millis(20)).unwrap();
+        sub.wait(Duration::from_millis(2)).unwrap();
     }
 }
 
@@ -181,6 +187,16 @@ impl Chain {
     /// Start the chain behind a subscriber opened first (so it misses nothing); the
     /// caller keeps the subscriber. The relay chain also marks its times as a file's.
     fn start(tag: &str, method: &str, phases: Vec<Vec<usize>>) -> (Chain, CorrectedSubscriber) {
+        Self::start_paced(tag, method, phases, Duration::ZERO)
+    }
+
+    /// As [`Chain::start`], the publisher pausing `gap` before each batch.
+    fn start_paced(
+        tag: &str,
+        method: &str,
+        phases: Vec<Vec<usize>>,
+        gap: Duration,
+    ) -> (Chain, CorrectedSubscriber) {
         let dir = tempfile::tempdir().unwrap();
         let inst = pipeline_common::instance(tag);
         let cleanup = Cleanup(inst.clone());
@@ -188,12 +204,20 @@ impl Chain {
         let file = dir.path().join("coeffs.toml");
         coeffs.write(&file).unwrap();
         let sub = CorrectedSubscriber::open(&inst).unwrap();
-        let args = ["--coeffs", file.to_str().unwrap(), "--method", method];
+        let summary = dir.path().join("compensator.json");
+        let args = [
+            "--coeffs",
+            file.to_str().unwrap(),
+            "--method",
+            method,
+            "--summary",
+            summary.to_str().unwrap(),
+        ];
         let comp = spawn_role(dir.path(), "compensator", "compensate", &inst, &args);
         let (go, go_rx) = mpsc::channel();
         let (done_tx, done) = mpsc::channel();
         let file_time = method == "relay";
-        let thread = Some(publisher(&inst, file_time, phases, go_rx, done_tx));
+        let thread = Some(publisher(&inst, file_time, gap, phases, go_rx, done_tx));
         let chain = Chain {
             comp,
             thread,
@@ -210,10 +234,24 @@ impl Chain {
     /// Drop the subscribers first (the compensator lingers while they stay), then
     /// join the publisher and wait for the compensator.
     fn finish(&mut self, subscribers: Vec<CorrectedSubscriber>) -> PublisherStats {
+        self.finish_with_exit(subscribers, 0)
+    }
+
+    /// As [`Chain::finish`], the compensator exiting with `code`.
+    fn finish_with_exit(
+        &mut self,
+        subscribers: Vec<CorrectedSubscriber>,
+        code: i32,
+    ) -> PublisherStats {
         drop(subscribers);
         let sent = self.thread.take().unwrap().join().unwrap();
-        self.comp.wait_ok(WATCHDOG);
+        self.comp.wait_exit(WATCHDOG, code);
         sent
+    }
+
+    /// The compensator's final report (after `finish`).
+    fn compensator_summary(&self) -> CompensatorSummary {
+        summary::read(&self._dir.path().join("compensator.json")).unwrap()
     }
 }
 
@@ -357,6 +395,63 @@ fn a_client_that_joins_late_reports_the_first_sequence_it_saw_and_no_loss() {
     assert_eq!(e.first_seq_seen, Some(0));
     assert_eq!((e.samples_received, e.samples_lost), (total, 0));
     assert_once_in_order(&early_seen.samples, 0, total);
+    pipeline_common::assert_no_leftovers(&chain.inst);
+}
+
+#[test]
+fn a_slow_clients_losses_are_counted_for_it_by_name_in_the_compensators_summary() {
+    let _serial = serial();
+    // Phase 2 is three queues of one-sample batches, more than a client that does
+    // not read can hold.
+    let queue = mimu::pipeline::service::SUBSCRIBER_BUFFER;
+    let phases = vec![vec![1; 10], vec![1; 3 * queue]];
+    // Paced (10 kHz at most) so that the fast client keeps up.
+    let gap = Duration::from_micros(100);
+    let (mut chain, mut fast) = Chain::start_paced("slow", "direct", phases, gap);
+    let phase1 = chain.done.recv_timeout(WATCHDOG).unwrap();
+    let mut fast_seen = Seen::default();
+    receive_until(&mut fast, &mut fast_seen, |s| s.next_seq >= phase1);
+    let mut slow = CorrectedSubscriber::open(&chain.inst).unwrap();
+    chain.go.send(()).unwrap();
+    // The fast client reads while phase 2 goes out; the slow one once it is through.
+    let mut total = None;
+    receive_until(&mut fast, &mut fast_seen, |s| {
+        total = total.or_else(|| chain.done.try_recv().ok());
+        total.is_some_and(|t| s.next_seq >= t)
+    });
+    let total = total.unwrap();
+    let (_, slow_stats) = read_to_end(&mut slow);
+    receive_until(&mut fast, &mut fast_seen, |s| s.end_of_stream_seen);
+    let fast_stats = fast.stats().clone();
+    // Undelivered messages are a fault of the stream: the compensator exits 3.
+    chain.finish_with_exit(vec![fast, slow], 3);
+    let c = chain.compensator_summary();
+
+    assert_eq!(
+        (fast_stats.samples_received, fast_stats.samples_lost),
+        (total, 0)
+    );
+    let missed = total - phase1 - queue as u64;
+    assert_eq!(slow_stats.first_seq_seen, Some(phase1));
+    assert_eq!(slow_stats.samples_lost, missed, "{slow_stats:?}");
+    // What the client counted from its sequence numbers is what the compensator
+    // counted against its name (one-sample batches: messages = samples).
+    let name = format!("client (pid {})", std::process::id());
+    assert_eq!(c.undelivered_messages, missed, "{c:?}");
+    assert_eq!(
+        c.undelivered_by_subscriber,
+        vec![SubscriberDelivery {
+            subscriber: name.clone(),
+            undelivered_messages: missed,
+        }],
+    );
+    let faults = c.faults();
+    assert!(
+        faults.iter().any(|f| f.starts_with(&format!(
+            "{missed} corrected message(s) not delivered to {name}"
+        ))),
+        "{faults:?}"
+    );
     pipeline_common::assert_no_leftovers(&chain.inst);
 }
 

@@ -5,6 +5,7 @@
 mod pipeline_common;
 
 use mimu::pipeline::service::Services;
+use mimu::pipeline::summary::StreamFaults;
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
 use mimu::simulate::ImuTruth;
 use pipeline_common::{assert_no_leftovers, instance, wait_for_sequence, Cleanup, Kid};
@@ -167,6 +168,14 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
     let queue = mimu::pipeline::service::SUBSCRIBER_BUFFER as u64;
     // Every message beyond the queue (and the end marker) was refused and counted.
     assert!(p.undelivered_messages >= 5000 - queue, "{p:?}");
+    // A subscriber that never read has not taken its side of the connection, so
+    // iceoryx2 cannot name it: the total counts it as unattributed.
+    assert!(p.undelivered_by_subscriber.is_empty(), "{p:?}");
+    assert!(
+        p.faults().iter().any(|f| f.contains("never read")),
+        "{:?}",
+        p.faults()
+    );
     assert!(!p.end_of_stream_delivered);
     drop(stalled);
     drop(services);

@@ -2,6 +2,7 @@
 
 use super::LastOut;
 use crate::pipeline::clock;
+use crate::pipeline::delivery::SubscriberDelivery;
 use crate::pipeline::role;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
 use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY};
@@ -81,6 +82,8 @@ pub struct PublisherStats {
     pub samples_sent: u64,
     /// Messages a subscriber present at the send did not get (its queue was full).
     pub undelivered_messages: u64,
+    /// The same per subscriber, up to the end marker (set by [`RawPublisher::finish`]).
+    pub undelivered_by_subscriber: Vec<SubscriberDelivery>,
     /// Whether every subscriber got the end marker ([`RawPublisher::finish`]).
     pub end_of_stream_delivered: bool,
 }
@@ -211,7 +214,9 @@ impl RawPublisher {
             return;
         }
         self.finished = true;
+        self.stats.undelivered_by_subscriber = self.services.raw_undelivered_by_subscriber();
         self.stats.end_of_stream_delivered = role::deliver_to_all(
+            &self.services,
             || self.subscribers(),
             || {
                 let header = RawHeader {
@@ -324,6 +329,7 @@ impl RawLoan<'_> {
         s.batches_sent += 1;
         s.samples_sent += n as u64;
         s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+        owner.services.name_missed_subscribers();
         Ok(delivered)
     }
 }

@@ -114,6 +114,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 continue; // a repeated marker
             }
             role::deliver_to_all(
+                services,
                 || services.corrected_subscribers(),
                 || forward_end_marker(&publisher, &h),
             );
@@ -137,6 +138,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         let _ = notifier.notify();
     }
     summary.stopped_by_signal = signals::stop_requested();
+    summary.undelivered_by_subscriber = services.corrected_undelivered_by_subscriber();
     Ok(summary)
 }
 /// The compensation of one batch: the kernel, the saturation limits, the kernel
@@ -313,6 +315,7 @@ fn send_corrected(
         }
         Err(_) => summary.send_failures += 1,
     }
+    services.name_missed_subscribers();
 }
 
 /// The raw stream's sequence as the compensator sees it: gaps are raw loss.

@@ -23,6 +23,7 @@
 pub mod clock;
 pub mod coeffs_source;
 pub mod compensator;
+pub mod delivery;
 pub mod histograms;
 pub mod memory;
 pub mod monitor;

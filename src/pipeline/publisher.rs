@@ -365,12 +365,15 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
             Ok(delivered) => summary.count_sent(n, subscribers, delivered, publish_ns),
             Err(_) => summary.send_failures += 1,
         }
+        services.name_missed_subscribers();
         let _ = notifier.notify();
         summary.count_lateness(pacer.after_send(slot, publish_ns));
         seq += n;
     }
     summary.stopped_by_signal = signals::stop_requested();
+    summary.undelivered_by_subscriber = services.raw_undelivered_by_subscriber();
     summary.end_of_stream_delivered = role::deliver_to_all(
+        services,
         || services.raw_subscribers(),
         || role::send_raw_end_marker(&publisher, header, seq),
     );

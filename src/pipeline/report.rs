@@ -1,6 +1,7 @@
 //! The run report: the JSON of docs/formats.md §4 (`mimu run --report PATH`) and the
 //! side-by-side table `mimu run` prints. Formatting only; nothing here prints.
 
+use super::delivery::SubscriberDelivery;
 use super::histograms::TAGS;
 use super::memory::MemoryTrace;
 use super::run::{ChainSummary, RunOutcome};
@@ -35,6 +36,10 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         "undelivered_messages": {
             "raw": c.publisher.undelivered_messages,
             "corrected": c.compensator.undelivered_messages,
+        },
+        "undelivered_by_subscriber": {
+            "raw": c.publisher.undelivered_by_subscriber,
+            "corrected": c.compensator.undelivered_by_subscriber,
         },
         "flagged_samples": c.compensator.flagged_samples,
         "stages_ns": {
@@ -251,6 +256,18 @@ pub fn monitor_table(s: &MonitorSummary) -> String {
     out
 }
 
+/// `total`, and who missed how many when anyone did: `1200 (record (pid 7): 1200)`.
+fn with_subscribers(total: u64, by: &[SubscriberDelivery]) -> String {
+    if by.is_empty() {
+        return total.to_string();
+    }
+    let each: Vec<String> = by
+        .iter()
+        .map(|s| format!("{}: {}", s.subscriber, s.undelivered_messages))
+        .collect();
+    format!("{total} ({})", each.join(", "))
+}
+
 /// The publisher's final report, one line.
 pub fn publisher_line(s: &PublisherSummary) -> String {
     format!(
@@ -261,7 +278,7 @@ pub fn publisher_line(s: &PublisherSummary) -> String {
         s.pacing,
         s.rate_hz,
         s.batch,
-        s.undelivered_messages,
+        with_subscribers(s.undelivered_messages, &s.undelivered_by_subscriber),
         s.send_failures,
         s.late_batches,
         s.max_late_ns as f64 / 1e3,
@@ -284,7 +301,7 @@ pub fn compensator_line(s: &CompensatorSummary) -> String {
         s.isa,
         s.raw_samples_lost,
         s.raw_gaps,
-        s.undelivered_messages,
+        with_subscribers(s.undelivered_messages, &s.undelivered_by_subscriber),
         s.flagged_samples,
         if s.stopped_by_signal {
             "; stopped by signal"

@@ -55,12 +55,14 @@ pub(crate) fn open(
 /// Send a message until every subscriber present has it (a full queue refuses it
 /// like any message) or [`END_RETRY`] passes; whether all got it. `send` loans, fills
 /// and sends one copy and returns to how many subscribers it was delivered.
+/// The retries are not counted as messages a subscriber missed.
 pub(crate) fn deliver_to_all(
+    services: &Services,
     subscribers: impl Fn() -> usize,
     mut send: impl FnMut() -> Option<usize>,
 ) -> bool {
     let give_up = clock::now_ns() + END_RETRY.as_nanos() as u64;
-    loop {
+    services.uncounted(|| loop {
         let wanted = subscribers();
         // A subscriber that already has the message may get it again; the roles
         // ignore a repeated end marker.
@@ -71,7 +73,7 @@ pub(crate) fn deliver_to_all(
             return false;
         }
         std::thread::sleep(Duration::from_millis(1));
-    }
+    })
 }
 
 /// Stay while `subscribers()` is not 0, at most [`LINGER`].

@@ -7,6 +7,7 @@
 //! rejects the new message and the publisher counts it: drops are never silent),
 //! history 0, at most [`MAX_BORROWED`] samples held per subscriber.
 
+use super::delivery::{self, DeliveryLedger, SubscriberDelivery};
 use crate::wire::{self, CorrectedBatch, RawBatch};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -113,6 +114,10 @@ pub struct Services {
     raw_event: EventFactory<Ipc>,
     corrected: CorrectedService,
     corrected_event: EventFactory<Ipc>,
+    /// `<role> (pid N)`: the name of this process's subscriber ports.
+    port_name: String,
+    raw_misses: DeliveryLedger,
+    corrected_misses: DeliveryLedger,
 }
 
 /// The iceoryx2 configuration of an instance: the default one with the instance's file
@@ -198,6 +203,9 @@ impl Services {
             raw_event,
             corrected,
             corrected_event,
+            port_name: delivery::subscriber_port_name(role),
+            raw_misses: DeliveryLedger::default(),
+            corrected_misses: DeliveryLedger::default(),
         })
     }
 
@@ -235,23 +243,70 @@ impl Services {
 
     /// A raw publisher that discards a message for a subscriber whose queue is full
     /// (the publisher never blocks on a slow subscriber; it counts the drop).
+    /// Its drops are counted per subscriber ([`Services::raw_undelivered_by_subscriber`]).
     pub fn raw_publisher(&self) -> Result<RawPublisher, IpcError> {
-        publisher(&self.raw, "create raw publisher")
+        publisher(&self.raw, &self.raw_misses, "create raw publisher")
     }
 
-    /// A corrected publisher, discarding like [`Services::raw_publisher`].
+    /// A corrected publisher, discarding and counting like [`Services::raw_publisher`].
     pub fn corrected_publisher(&self) -> Result<CorrectedPublisher, IpcError> {
-        publisher(&self.corrected, "create corrected publisher")
+        publisher(
+            &self.corrected,
+            &self.corrected_misses,
+            "create corrected publisher",
+        )
     }
 
-    /// A raw subscriber with the full queue.
+    /// A raw subscriber with the full queue, its port named `<role> (pid N)`.
     pub fn raw_subscriber(&self) -> Result<RawSubscriber, IpcError> {
-        subscriber(&self.raw, "create raw subscriber")
+        subscriber(&self.raw, &self.port_name, "create raw subscriber")
     }
 
-    /// A corrected subscriber with the full queue.
+    /// A corrected subscriber with the full queue, named like
+    /// [`Services::raw_subscriber`].
     pub fn corrected_subscriber(&self) -> Result<CorrectedSubscriber, IpcError> {
-        subscriber(&self.corrected, "create corrected subscriber")
+        subscriber(
+            &self.corrected,
+            &self.port_name,
+            "create corrected subscriber",
+        )
+    }
+
+    /// Look up the names of subscribers that just missed a message while they are
+    /// still connected (one atomic load per call when nobody missed one). Senders call
+    /// it after each send, so a slow client that leaves keeps its name in the count.
+    #[inline]
+    pub fn name_missed_subscribers(&self) {
+        if self.raw_misses.needs_names() {
+            self.raw_misses.name_from(&subscriber_names(&self.raw));
+        }
+        if self.corrected_misses.needs_names() {
+            self.corrected_misses
+                .name_from(&subscriber_names(&self.corrected));
+        }
+    }
+
+    /// Run `f` without counting misses: for resending an end marker until every
+    /// subscriber has one (a retry is not a message missed).
+    pub(crate) fn uncounted<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.raw_misses.pause(true);
+        self.corrected_misses.pause(true);
+        let r = f();
+        self.raw_misses.pause(false);
+        self.corrected_misses.pause(false);
+        r
+    }
+
+    /// Messages this process's raw publisher could not deliver, per subscriber.
+    pub fn raw_undelivered_by_subscriber(&self) -> Vec<SubscriberDelivery> {
+        self.name_missed_subscribers();
+        self.raw_misses.by_subscriber()
+    }
+
+    /// Messages this process's corrected publisher could not deliver, per subscriber.
+    pub fn corrected_undelivered_by_subscriber(&self) -> Vec<SubscriberDelivery> {
+        self.name_missed_subscribers();
+        self.corrected_misses.by_subscriber()
     }
 
     /// A notifier on the raw event service.
@@ -320,25 +375,42 @@ fn batch_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
 
 fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &PubSubFactory<Ipc, T, ()>,
+    misses: &DeliveryLedger,
     what: &'static str,
 ) -> Result<Publisher<Ipc, T, ()>, IpcError> {
     service
         .publisher_builder()
         .max_loaned_samples(2)
         .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .set_backpressure_handler(misses.handler())
         .create()
         .map_err(|e| IpcError::new(what, e))
 }
 
 fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &PubSubFactory<Ipc, T, ()>,
+    port_name: &str,
     what: &'static str,
 ) -> Result<Subscriber<Ipc, T, ()>, IpcError> {
+    let name = PortName::new(port_name).map_err(|e| IpcError::new("subscriber name", e))?;
     service
         .subscriber_builder()
+        .name(&name)
         .buffer_size(SUBSCRIBER_BUFFER)
         .create()
         .map_err(|e| IpcError::new(what, e))
+}
+
+/// `(port id, port name)` of every subscriber of `service` now.
+fn subscriber_names<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+) -> Vec<(u128, String)> {
+    let mut names = Vec::new();
+    service.dynamic_config().list_subscribers(|s| {
+        names.push((s.subscriber_id.value(), s.subscriber_name.to_string()));
+        CallbackProgression::Continue
+    });
+    names
 }
 
 fn service_name(name: &str) -> Result<ServiceName, IpcError> {

@@ -1,6 +1,7 @@
 //! The final report of each role, written as JSON when it stops (`--summary PATH`) and
 //! read by the orchestrator. Counts are samples unless a name says messages.
 
+use super::delivery::SubscriberDelivery;
 use super::histograms::Percentiles;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -18,6 +19,9 @@ pub struct PublisherSummary {
     /// Sum over messages of the subscribers (counted when the message was sent) that did
     /// not get it because their queue was full: the publisher never blocks.
     pub undelivered_messages: u64,
+    /// The same, per subscriber that missed a message (see [`super::delivery`]).
+    #[serde(default)]
+    pub undelivered_by_subscriber: Vec<SubscriberDelivery>,
     /// Messages that could not be loaned or sent (not published, not counted above).
     pub send_failures: u64,
     /// Batches published more than one batch period after their deadline.
@@ -128,6 +132,9 @@ pub struct CompensatorSummary {
     pub raw_gaps: u64,
     /// As `PublisherSummary::undelivered_messages`, for the corrected service.
     pub undelivered_messages: u64,
+    /// The same, per subscriber that missed a message (see [`super::delivery`]).
+    #[serde(default)]
+    pub undelivered_by_subscriber: Vec<SubscriberDelivery>,
     /// Batches that could not be loaned or sent.
     pub send_failures: u64,
     /// Samples with a status bit set.
@@ -297,15 +304,39 @@ pub trait StreamFaults {
     fn faults(&self) -> Vec<String>;
 }
 
+/// One fault per subscriber that missed `what` messages (its queue was full), and one
+/// for the misses iceoryx2 could not attribute.
+pub(crate) fn undelivered_faults(
+    what: &str,
+    total: u64,
+    by_subscriber: &[SubscriberDelivery],
+    f: &mut Vec<String>,
+) {
+    for s in by_subscriber {
+        f.push(format!(
+            "{} {what} message(s) not delivered to {}: its queue was full (it reads too \
+             slowly or stopped reading)",
+            s.undelivered_messages, s.subscriber
+        ));
+    }
+    let rest = super::delivery::unattributed(total, by_subscriber);
+    if rest > 0 {
+        f.push(format!(
+            "{rest} {what} message(s) not delivered to a subscriber whose queue was full \
+             (one that joined before the publisher and never read)"
+        ));
+    }
+}
+
 impl StreamFaults for PublisherSummary {
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
-        if self.undelivered_messages > 0 {
-            f.push(format!(
-                "{} message(s) not delivered to a subscriber whose queue was full",
-                self.undelivered_messages
-            ));
-        }
+        undelivered_faults(
+            "raw",
+            self.undelivered_messages,
+            &self.undelivered_by_subscriber,
+            &mut f,
+        );
         if self.send_failures > 0 {
             f.push(format!(
                 "{} message(s) could not be sent",
@@ -325,12 +356,12 @@ impl StreamFaults for CompensatorSummary {
                 self.raw_samples_lost, self.raw_gaps
             ));
         }
-        if self.undelivered_messages > 0 {
-            f.push(format!(
-                "{} corrected message(s) not delivered to a subscriber whose queue was full",
-                self.undelivered_messages
-            ));
-        }
+        undelivered_faults(
+            "corrected",
+            self.undelivered_messages,
+            &self.undelivered_by_subscriber,
+            &mut f,
+        );
         if self.send_failures > 0 {
             f.push(format!(
                 "{} message(s) could not be sent",

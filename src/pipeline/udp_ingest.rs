@@ -51,6 +51,9 @@ pub struct UdpIngestSummary {
     pub messages_published: u64,
     /// Sum over messages of the subscribers that did not get them (full queue).
     pub undelivered_messages: u64,
+    /// The same, per subscriber that missed a message.
+    #[serde(default)]
+    pub undelivered_by_subscriber: Vec<super::delivery::SubscriberDelivery>,
     /// Messages that could not be loaned or sent.
     pub send_failures: u64,
     /// Samples the sender numbered in all (from its end datagram, or the last seen).
@@ -82,11 +85,14 @@ impl super::summary::StreamFaults for UdpIngestSummary {
                 d.late, d.malformed
             ));
         }
-        if self.undelivered_messages + self.send_failures > 0 {
-            f.push(format!(
-                "{} message(s) not delivered, {} not sent",
-                self.undelivered_messages, self.send_failures
-            ));
+        super::summary::undelivered_faults(
+            "raw",
+            self.undelivered_messages,
+            &self.undelivered_by_subscriber,
+            &mut f,
+        );
+        if self.send_failures > 0 {
+            f.push(format!("{} message(s) not sent", self.send_failures));
         }
         f
     }
@@ -180,7 +186,9 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     }
     s.datagrams = rx.track.counts;
     s.stopped_by_signal = signals::stop_requested();
+    s.undelivered_by_subscriber = services.raw_undelivered_by_subscriber();
     s.end_of_stream_delivered = role::deliver_to_all(
+        services,
         || services.raw_subscribers(),
         || role::send_raw_end_marker(&publisher, header, s.stream_samples),
     );
@@ -232,6 +240,7 @@ fn publish_chunk(
         Ok(delivered) => {
             s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
             s.samples_published += n as u64;
+            services.name_missed_subscribers();
             s.messages_published += 1;
         }
         Err(_) => s.send_failures += 1,
