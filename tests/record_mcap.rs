@@ -257,3 +257,100 @@ fn a_recorder_that_joins_late_counts_what_it_missed_and_exits_3_unless_allowed()
         );
     }
 }
+
+#[test]
+fn record_raw_writes_the_raw_stream_beside_the_corrected_one_sample_for_sample() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = pipeline_common::instance("record-raw");
+    let _cleanup = Cleanup(inst.clone());
+    let (rj, out) = (d.join("r.json"), d.join("raw.mcap"));
+    let (o, r) = (out.to_str().unwrap(), rj.to_str().unwrap());
+    let record_args = [
+        "record",
+        "--instance",
+        &inst,
+        "--raw",
+        "-o",
+        o,
+        "--summary",
+        r,
+    ];
+    let mut recorder = Kid::spawn(d, "record", &record_args);
+    let services = Services::open(&inst, "test").unwrap();
+    wait_until(WATCHDOG, "recorder subscribed to both streams", || {
+        services.corrected_subscribers() >= 1 && services.raw_subscribers() >= 1
+    });
+    drop(services);
+    let mut compensator = spawn_role(d, "compensator", "compensate", &inst, &[]);
+    let args = [
+        "--samples",
+        "3000",
+        "--rate-hz",
+        "5000",
+        "--batch",
+        "10",
+        "--wait-subscribers",
+        "2",
+    ];
+    let mut publisher = spawn_role(d, "publisher", "publish", &inst, &args);
+    publisher.wait_ok(WATCHDOG);
+    compensator.wait_ok(WATCHDOG);
+    recorder.wait_ok(WATCHDOG);
+
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rj).unwrap()).unwrap();
+    assert_eq!(r["messages_written"].as_u64(), Some(3000), "{r}");
+    assert_eq!(r["raw"]["messages_written"].as_u64(), Some(3000), "{r}");
+    assert_eq!(r["raw"]["samples_lost"].as_u64(), Some(0), "{r}");
+    assert_eq!(r["raw"]["end_of_stream_seen"].as_bool(), Some(true), "{r}");
+
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let topic_of = |id: u16| summary.channels[&id].topic.clone();
+    let raw_topic = format!("/mimu/{inst}/imu_raw");
+    let raw_channel = summary.channels.values().find(|c| c.topic == raw_topic);
+    let scale = &raw_channel.expect("a raw channel").metadata;
+    assert!(
+        scale.contains_key("mimu.gyro_scale_rad_s_per_raw"),
+        "{scale:?}"
+    );
+    // Sample by sample: the corrected value is the f64 compensation of the raw one
+    // (raw outputs = recorded raw / nominal scale), to f32 precision.
+    let coeffs = mimu::pipeline::coeffs_source::CoeffsSource::SimulatedDefault
+        .load()
+        .unwrap();
+    let (gs, as_) = mimu::kernel::WIRE_SCALE;
+    let (mut raw, mut corrected) = (Vec::new(), Vec::new());
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let imu = decode_imu(&message.data).unwrap();
+        let values = (
+            imu.stamp_ns,
+            imu.angular_velocity_rad_s,
+            imu.linear_acceleration_m_s2,
+        );
+        if topic_of(message.channel.id) == raw_topic {
+            raw.push(values);
+        } else {
+            corrected.push(values);
+        }
+    }
+    assert_eq!((raw.len(), corrected.len()), (3000, 3000));
+    for (i, (n, x)) in raw.iter().zip(&corrected).enumerate() {
+        assert_eq!(n.0, x.0, "sample {i}: same sample time");
+        let g = n.1.map(|v| v / gs);
+        let a = n.2.map(|v| v / as_);
+        let (rg, ra) =
+            mimu::kernel::reference::compensate_f64(mimu::kernel::Method::Direct, &coeffs, g, a);
+        for k in 0..3 {
+            // compensate_f64 answers in rad/s and m/s² already.
+            let (eg, ea) = ((x.1[k] - rg[k]).abs(), (x.2[k] - ra[k]).abs());
+            let tol = |v: f64| 1e-5 * (1.0 + v.abs());
+            assert!(
+                eg <= tol(rg[k]) && ea <= tol(ra[k]),
+                "sample {i} axis {k}: {eg} {ea}"
+            );
+        }
+    }
+}

@@ -15,11 +15,13 @@ pub const RECORD_EXAMPLES: &str = "Examples:
   mimu record -o run.mcap                          # instance mimu, until the end of the stream or Ctrl-C
   mimu record --instance rig -o rig.mcap --summary record.json
   mimu record -o run.mcap --frame-id imu_link --allow-loss
+  mimu record -o run.mcap --raw                    # the raw stream too, on /mimu/<instance>/imu_raw
 
 Start it before the publisher: samples sent before it subscribes are not in the file
 (its summary says the first sequence number it saw). Each sample is one
 sensor_msgs/msg/Imu message on /mimu/<instance>/imu; a flagged sample has -1 in element 0
-of its gyro or accel covariance (docs/formats.md §7).
+of its gyro or accel covariance (docs/formats.md §7). With --raw the uncompensated outputs
+go on /mimu/<instance>/imu_raw, scaled nominally (°/s × π/180, g × 9.80665).
 Exit codes: 0 every sample recorded; 1 error; 2 bad command line; 3 samples lost before
 they reached the recorder, messages out of order, or a relay stream in raw units
 (see --allow-loss).";
@@ -43,6 +45,10 @@ pub struct RecordArgs {
     /// Write the final report as JSON here.
     #[arg(long)]
     summary: Option<PathBuf>,
+    /// Record the raw stream too (uncompensated, scaled nominally to rad/s and m/s²),
+    /// on /mimu/<instance>/imu_raw.
+    #[arg(long)]
+    raw: bool,
     /// Exit 0 even when samples were lost (they are still reported).
     #[arg(long)]
     allow_loss: bool,
@@ -56,6 +62,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
         output: a.output,
         frame_id: a.frame_id,
         wait: a.wait,
+        raw: a.raw,
     };
     let terminal = std::io::stderr().is_terminal();
     let s = record(&cfg, |p: &RecordProgress| {
@@ -79,6 +86,12 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
             "; stopped before the end of the stream"
         }
     );
+    if let Some(r) = &s.raw {
+        println!(
+            "recorded {} raw messages on {}",
+            r.messages_written, r.topic
+        );
+    }
     let faults = s.faults();
     for f in &faults {
         eprintln!("warning: {f}");

@@ -3,6 +3,11 @@
 //! MCAP file, until the end-of-stream marker or a stop request; the file is always
 //! finished (summary and footer written), so it is valid after Ctrl-C too.
 //!
+//! With `raw` set, the raw stream goes into the same file too, on
+//! `/mimu/<instance>/imu_raw`: the uncompensated outputs scaled nominally to SI
+//! (°/s × π/180, g × 9.80665, [`crate::kernel::WIRE_SCALE`]), as ROS's `imu/data_raw`
+//! topics carry them, with the scale in the channel's metadata.
+//!
 //! A flagged sample (status ≠ 0, `crate::kernel::status`) is recorded, never dropped:
 //! `angular_velocity_covariance[0] = -1` when a gyro bit is set (saturated or not
 //! finite), `linear_acceleration_covariance[0] = -1` when an accel bit is set; a
@@ -17,7 +22,7 @@ use crate::pipeline::signals::Drain;
 use crate::pipeline::summary::StreamFaults;
 use crate::pipeline::wait::{WaitMode, Waiter};
 use crate::pipeline::SetupError;
-use crate::wire::{self, CorrectedBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
+use crate::wire::{self, CorrectedBatch, RawBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -33,6 +38,11 @@ pub fn imu_topic(instance: &str) -> String {
     format!("/mimu/{instance}/imu")
 }
 
+/// The channel topic of an instance's raw stream (`--raw`).
+pub fn raw_topic(instance: &str) -> String {
+    format!("/mimu/{instance}/imu_raw")
+}
+
 /// What to record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordConfig {
@@ -44,6 +54,8 @@ pub struct RecordConfig {
     pub frame_id: String,
     /// How to wait for the next batch (default: block on the event).
     pub wait: WaitMode,
+    /// Record the raw stream too, on [`raw_topic`].
+    pub raw: bool,
 }
 
 impl RecordConfig {
@@ -54,6 +66,7 @@ impl RecordConfig {
             output: output.to_path_buf(),
             frame_id: DEFAULT_FRAME_ID.to_string(),
             wait: WaitMode::Event,
+            raw: false,
         }
     }
 }
@@ -147,11 +160,44 @@ pub struct RecordSummary {
     pub samples_per_s: f64,
     /// `spin`, `event` or `yield`.
     pub wait: String,
+    /// The raw channel, when recorded.
+    pub raw: Option<RawChannelSummary>,
+}
+
+/// What the raw channel (`--raw`) holds.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RawChannelSummary {
+    /// Its topic.
+    pub topic: String,
+    /// Messages written, one per raw sample received.
+    pub messages_written: u64,
+    /// Raw batches received (the end marker not counted).
+    pub batches_received: u64,
+    /// Sequence number of the first raw sample received.
+    pub first_seq: Option<u64>,
+    /// Raw sequence numbers that never arrived (as [`RecordSummary::samples_lost`]).
+    pub samples_lost: u64,
+    /// Separate runs of them.
+    pub gaps: u64,
+    /// Raw batches whose sequence went backwards.
+    pub out_of_order_messages: u64,
+    /// Samples the raw stream published, from its end marker.
+    pub stream_samples: Option<u64>,
+    /// Whether the raw end marker arrived.
+    pub end_of_stream_seen: bool,
+    /// Times a new raw stream id appeared.
+    pub stream_restarts: u64,
 }
 
 impl StreamFaults for RecordSummary {
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
+        if let Some(r) = self.raw.as_ref().filter(|r| r.samples_lost > 0) {
+            f.push(format!(
+                "{} raw sample(s) lost in {} gap(s) before they reached the recorder",
+                r.samples_lost, r.gaps
+            ));
+        }
         if self.samples_lost > 0 {
             f.push(format!(
                 "{} sample(s) lost in {} gap(s) before they reached the recorder",
@@ -187,8 +233,8 @@ fn invalid_triads(status: u8) -> (bool, bool) {
 /// The samples of a batch the recorder can hold: `count`, at most the batch's
 /// capacity (a header claiming more is not believed), so what is counted is what is
 /// written.
-fn batch_len(h: &wire::CorrectedHeader) -> usize {
-    (h.count as usize).min(wire::BATCH_CAPACITY)
+fn batch_len(count: u32) -> usize {
+    (count as usize).min(wire::BATCH_CAPACITY)
 }
 
 /// Sequence accounting of one stream, as the monitor does it.
@@ -198,39 +244,73 @@ struct Sequence {
     next: u64,
 }
 
+/// The counters a [`Sequence`] keeps, in a corrected or a raw channel's summary.
+struct Counts<'a> {
+    samples_lost: &'a mut u64,
+    gaps: &'a mut u64,
+    out_of_order_messages: &'a mut u64,
+    stream_restarts: &'a mut u64,
+    stream_samples: &'a mut Option<u64>,
+}
+
+impl RecordSummary {
+    fn counts(&mut self) -> Counts<'_> {
+        Counts {
+            samples_lost: &mut self.samples_lost,
+            gaps: &mut self.gaps,
+            out_of_order_messages: &mut self.out_of_order_messages,
+            stream_restarts: &mut self.stream_restarts,
+            stream_samples: &mut self.stream_samples,
+        }
+    }
+}
+
+impl RawChannelSummary {
+    fn counts(&mut self) -> Counts<'_> {
+        Counts {
+            samples_lost: &mut self.samples_lost,
+            gaps: &mut self.gaps,
+            out_of_order_messages: &mut self.out_of_order_messages,
+            stream_restarts: &mut self.stream_restarts,
+            stream_samples: &mut self.stream_samples,
+        }
+    }
+}
+
 impl Sequence {
     /// Account for a batch of `count` samples from `first`.
-    fn batch(&mut self, s: &mut RecordSummary, stream_id: u64, first: u64, count: u64) {
+    fn batch(&mut self, s: Counts<'_>, stream_id: u64, first: u64, count: u64) {
         if self.stream_id != Some(stream_id) {
             if self.stream_id.is_some() {
-                s.stream_restarts += 1;
+                *s.stream_restarts += 1;
             }
             self.stream_id = Some(stream_id);
             self.next = 0;
         }
         if first > self.next {
-            s.samples_lost += first - self.next;
-            s.gaps += 1;
+            *s.samples_lost += first - self.next;
+            *s.gaps += 1;
         } else if first < self.next {
-            s.out_of_order_messages += 1;
+            *s.out_of_order_messages += 1;
         }
-        self.next = self.next.max(first + count);
+        self.next = self.next.max(first.saturating_add(count));
     }
 
     /// The end marker: `published` samples in all.
-    fn end(&mut self, s: &mut RecordSummary, published: u64) {
+    fn end(&mut self, s: Counts<'_>, published: u64) {
         if published > self.next {
-            s.samples_lost += published - self.next;
-            s.gaps += 1;
+            *s.samples_lost += published - self.next;
+            *s.gaps += 1;
         }
-        s.stream_samples = Some(published);
+        *s.stream_samples = Some(published);
     }
 }
 
-/// The MCAP file being written and its one channel.
+/// The MCAP file being written, its corrected channel and (`--raw`) its raw one.
 struct ImuFile {
     writer: mcap::Writer<BufWriter<File>>,
     channel: u16,
+    raw_channel: Option<u16>,
     path: PathBuf,
     frame_id: String,
     buf: Vec<u8>,
@@ -269,9 +349,28 @@ impl ImuFile {
                 &BTreeMap::new(),
             )
             .map_err(write_err)?;
+        let raw_channel = if cfg.raw {
+            let (g, a) = crate::kernel::WIRE_SCALE;
+            let metadata = BTreeMap::from([
+                (
+                    "mimu.values".to_string(),
+                    "uncompensated raw outputs, scaled nominally to SI".to_string(),
+                ),
+                ("mimu.gyro_scale_rad_s_per_raw".to_string(), g.to_string()),
+                ("mimu.accel_scale_m_s2_per_raw".to_string(), a.to_string()),
+            ]);
+            let topic = raw_topic(&cfg.instance);
+            let id = writer
+                .add_channel(schema, &topic, cdr::MESSAGE_ENCODING, &metadata)
+                .map_err(write_err)?;
+            Some(id)
+        } else {
+            None
+        };
         Ok(Self {
             writer,
             channel,
+            raw_channel,
             path: path.clone(),
             frame_id: cfg.frame_id.clone(),
             buf: Vec::new(),
@@ -292,37 +391,84 @@ impl ImuFile {
         s: &mut RecordSummary,
     ) -> Result<(), RecordError> {
         let h = &b.header;
-        let n = batch_len(h);
+        let n = batch_len(h.count);
         for i in 0..n {
             let (gyro_bad, accel_bad) = invalid_triads(b.status[i]);
             s.gyro_flagged_samples += gyro_bad as u64;
             s.accel_flagged_samples += accel_bad as u64;
-            let t_ns = b.sample_ns[i];
             let msg = ImuMessage {
-                stamp_ns: t_ns,
+                stamp_ns: b.sample_ns[i],
                 frame_id: &self.frame_id,
                 angular_velocity_rad_s: [0, 1, 2].map(|k| b.gyro_rad_s[k][i] as f64),
                 linear_acceleration_m_s2: [0, 1, 2].map(|k| b.accel_m_s2[k][i] as f64),
                 angular_velocity_invalid: gyro_bad,
                 linear_acceleration_invalid: accel_bad,
             };
-            cdr::encode_imu(&msg, &mut self.buf);
-            let header = mcap::records::MessageHeader {
-                channel_id: self.channel,
-                // MCAP's sequence is 32 bits: the sample's number modulo 2³².
-                sequence: (h.first_seq + i as u64) as u32,
-                log_time: t_ns,
-                publish_time: h.done_ns,
-            };
-            self.writer
-                .write_to_known_channel(&header, &self.buf)
-                .map_err(|e| self.err(e))?;
+            let seq = h.first_seq + i as u64;
+            let (w, b, p) = (&mut self.writer, &mut self.buf, &self.path);
+            Self::write_message(w, b, p, self.channel, &msg, seq, h.done_ns)?;
         }
         s.messages_written += n as u64;
         if h.flags & FLAG_RAW_UNITS != 0 {
             s.raw_units_samples += n as u64;
         }
         Ok(())
+    }
+
+    /// One message per raw sample, scaled nominally (the raw channel must exist).
+    fn write_raw_batch(
+        &mut self,
+        b: &RawBatch,
+        s: &mut RawChannelSummary,
+    ) -> Result<(), RecordError> {
+        let Some(channel) = self.raw_channel else {
+            return Ok(());
+        };
+        let (gs, as_) = crate::kernel::WIRE_SCALE;
+        let h = &b.header;
+        let n = batch_len(h.count);
+        for i in 0..n {
+            let msg = ImuMessage {
+                stamp_ns: b.sample_ns[i],
+                frame_id: &self.frame_id,
+                angular_velocity_rad_s: [0, 1, 2].map(|k| b.gyro_raw[k][i] as f64 * gs),
+                linear_acceleration_m_s2: [0, 1, 2].map(|k| b.accel_raw[k][i] as f64 * as_),
+                angular_velocity_invalid: false,
+                linear_acceleration_invalid: false,
+            };
+            let seq = h.first_seq + i as u64;
+            let (w, b, p) = (&mut self.writer, &mut self.buf, &self.path);
+            Self::write_message(w, b, p, channel, &msg, seq, h.publish_ns)?;
+        }
+        s.messages_written += n as u64;
+        Ok(())
+    }
+
+    /// Encode and write one message; `seq` is the sample's number (MCAP keeps it
+    /// modulo 2³²), its sample time the log time. (Over the fields, not `self`, so
+    /// that a message may borrow the frame id.)
+    fn write_message(
+        writer: &mut mcap::Writer<BufWriter<File>>,
+        buf: &mut Vec<u8>,
+        path: &Path,
+        channel: u16,
+        msg: &ImuMessage<'_>,
+        seq: u64,
+        publish_ns: u64,
+    ) -> Result<(), RecordError> {
+        cdr::encode_imu(msg, buf);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: seq as u32,
+            log_time: msg.stamp_ns,
+            publish_time: publish_ns,
+        };
+        writer
+            .write_to_known_channel(&header, buf)
+            .map_err(|source| RecordError::Write {
+                path: path.to_path_buf(),
+                source,
+            })
     }
 
     /// Write the summary section and the footer; the file's size.
@@ -374,11 +520,18 @@ pub fn record(
         cfg.output.display(),
         s.topic
     );
+    let mut raw = cfg
+        .raw
+        .then(|| RawSide::open(services, &cfg.instance))
+        .transpose()?;
     let mut seq = Sequence::default();
     let mut drain = Drain::default();
     let (mut first_ns, mut last_ns, mut next_progress_ns) = (None::<u64>, 0u64, 0u64);
     let result = (|| -> Result<(), RecordError> {
         while drain.keep_going() {
+            if let Some(raw) = raw.as_mut() {
+                raw.drain(&mut file)?;
+            }
             let sample = subscriber
                 .receive()
                 .map_err(|e| RecordError::Receive(format!("{e:?}")))?;
@@ -389,14 +542,19 @@ pub fn record(
             let b = sample.payload();
             let h = b.header;
             if h.flags & FLAG_END_OF_STREAM != 0 {
-                seq.end(&mut s, h.first_seq);
+                seq.end(s.counts(), h.first_seq);
                 s.end_of_stream_seen = true;
                 break;
             }
             let start = *first_ns.get_or_insert_with(clock::now_ns);
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
-            seq.batch(&mut s, h.stream_id, h.first_seq, batch_len(&h) as u64);
+            seq.batch(
+                s.counts(),
+                h.stream_id,
+                h.first_seq,
+                batch_len(h.count) as u64,
+            );
             file.write_batch(b, &mut s)?;
             // After the write: the rate covers the recorder's whole work.
             let now = clock::now_ns();
@@ -409,8 +567,14 @@ pub fn record(
                 });
             }
         }
+        // The raw end marker went out before the corrected one: what is left of the
+        // raw stream is in the queue already (a grace period for a slow reader).
+        if let Some(raw) = raw.as_mut() {
+            raw.finish(&mut file, s.end_of_stream_seen)?;
+        }
         Ok(())
     })();
+    s.raw = raw.map(|r| r.summary);
     // Finish the file even after a receive error, so what was written stays readable.
     let finished = file.finish();
     result?;
@@ -426,6 +590,73 @@ pub fn record(
     drop(instance);
     Ok(s)
 }
+
+/// The raw stream's subscriber and accounting (`--raw`).
+struct RawSide {
+    subscriber: crate::pipeline::service::RawSubscriber,
+    seq: Sequence,
+    summary: RawChannelSummary,
+}
+
+impl RawSide {
+    fn open(
+        services: &crate::pipeline::service::Services,
+        instance: &str,
+    ) -> Result<Self, RecordError> {
+        Ok(Self {
+            subscriber: services.raw_subscriber()?,
+            seq: Sequence::default(),
+            summary: RawChannelSummary {
+                topic: raw_topic(instance),
+                ..Default::default()
+            },
+        })
+    }
+
+    /// Write every raw batch that has arrived; whether the end marker came.
+    fn drain(&mut self, file: &mut ImuFile) -> Result<bool, RecordError> {
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| RecordError::Receive(format!("{e:?}")))?
+        {
+            let b = sample.payload();
+            let h = b.header;
+            let s = &mut self.summary;
+            if h.flags & FLAG_END_OF_STREAM != 0 {
+                self.seq.end(s.counts(), h.first_seq);
+                s.end_of_stream_seen = true;
+                return Ok(true);
+            }
+            s.first_seq.get_or_insert(h.first_seq);
+            s.batches_received += 1;
+            self.seq.batch(
+                s.counts(),
+                h.stream_id,
+                h.first_seq,
+                batch_len(h.count) as u64,
+            );
+            file.write_raw_batch(b, s)?;
+        }
+        Ok(false)
+    }
+
+    /// After the corrected stream: drain the rest of the raw one, until its end
+    /// marker (waiting up to [`RAW_GRACE`] for it when the corrected stream ended).
+    fn finish(&mut self, file: &mut ImuFile, corrected_ended: bool) -> Result<(), RecordError> {
+        let give_up = clock::now_ns() + RAW_GRACE.as_nanos() as u64;
+        while !self.summary.end_of_stream_seen {
+            if self.drain(file)? || !corrected_ended || clock::now_ns() > give_up {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        Ok(())
+    }
+}
+
+/// How long the recorder waits for the raw end marker after the corrected one.
+const RAW_GRACE: std::time::Duration = std::time::Duration::from_secs(1);
 
 #[cfg(test)]
 mod tests {
@@ -448,11 +679,11 @@ mod tests {
     fn sequence_accounting_counts_gaps_late_joins_and_the_tail() {
         let mut s = RecordSummary::default();
         let mut q = Sequence::default();
-        q.batch(&mut s, 7, 10, 10); // joined late: 0..10 missed
-        q.batch(&mut s, 7, 20, 10);
-        q.batch(&mut s, 7, 35, 5); // 30..35 missed
-        q.batch(&mut s, 7, 30, 5); // backwards
-        q.end(&mut s, 50); // 40..50 never came
+        q.batch(s.counts(), 7, 10, 10); // joined late: 0..10 missed
+        q.batch(s.counts(), 7, 20, 10);
+        q.batch(s.counts(), 7, 35, 5); // 30..35 missed
+        q.batch(s.counts(), 7, 30, 5); // backwards
+        q.end(s.counts(), 50); // 40..50 never came
         assert_eq!(
             (s.samples_lost, s.gaps, s.out_of_order_messages),
             (25, 3, 1)
@@ -460,7 +691,7 @@ mod tests {
         assert_eq!(s.stream_samples, Some(50));
         assert_eq!(s.faults().len(), 2);
         // A new stream id starts again at 0 without a gap.
-        q.batch(&mut s, 8, 0, 5);
+        q.batch(s.counts(), 8, 0, 5);
         assert_eq!((s.samples_lost, s.stream_restarts), (25, 1));
     }
 }
