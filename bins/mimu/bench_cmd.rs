@@ -16,6 +16,7 @@ Examples:
   mimu bench --quick                                   # everything, cut short: under a minute
   mimu bench --report out/bench/report.json --out-dir out/bench   # the full run, minutes
   mimu bench --kernels-only --quick                    # kernels against memcpy, no processes
+  mimu bench --throughput-only --throughput-batches 1024   # the loss-free rate at batch 1024, confirmed
   mimu bench --quick --rate-hz 20000 --batch 8 --no-pin
 
 A full run prints one progress line per stage and trial on stderr when it is a terminal.")]
@@ -47,8 +48,15 @@ pub struct BenchArgs {
     #[arg(long)]
     no_pin: bool,
     /// Measure the kernels only: no processes, no latency or throughput.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "throughput_only")]
     kernels_only: bool,
+    /// Measure the kernels and the throughput only (no latency comparison).
+    #[arg(long)]
+    throughput_only: bool,
+    /// Batch sizes of the throughput search, comma-separated, each 1 ..= 1024.
+    #[arg(long, value_name = "N,N,…", value_delimiter = ',', default_value = "1,8,64,1024",
+          value_parser = values::batch_size)]
+    throughput_batches: Vec<usize>,
 }
 
 pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
@@ -74,6 +82,8 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         latency_batch: a.batch,
         seed: a.seed,
         kernels_only: a.kernels_only,
+        throughput_only: a.throughput_only,
+        throughput_batches: a.throughput_batches,
     };
     tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();

@@ -48,6 +48,10 @@ pub struct BenchConfig {
     pub seed: u64,
     /// Measure the kernels only (no processes: no latency, no throughput).
     pub kernels_only: bool,
+    /// Kernels and throughput only: no latency comparison.
+    pub throughput_only: bool,
+    /// Batch sizes of the throughput search.
+    pub throughput_batches: Vec<usize>,
 }
 
 /// Why the benchmark stopped.
@@ -107,7 +111,7 @@ pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchE
         latency_batch: cfg.latency_batch,
         latency_duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
         latency_rounds: if cfg.quick { 1 } else { 3 },
-        throughput_batches: vec![1, 8, 64, 1024],
+        throughput_batches: cfg.throughput_batches.clone(),
         throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.5 } else { 2.0 }),
         throughput_steps: if cfg.quick { 4 } else { 8 },
         throughput_confirm: (!cfg.quick).then(|| Duration::from_secs(10)),
@@ -115,10 +119,12 @@ pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchE
     let (latency, throughput) = if cfg.kernels_only {
         (Vec::new(), Vec::new())
     } else {
-        (
-            pipeline_suite::latency(&plan, progress)?,
-            pipeline_suite::throughput(&plan, progress)?,
-        )
+        let latency = if cfg.throughput_only {
+            Vec::new()
+        } else {
+            pipeline_suite::latency(&plan, progress)?
+        };
+        (latency, pipeline_suite::throughput(&plan, progress)?)
     };
 
     let mut report = BenchReport::new(
@@ -133,7 +139,7 @@ pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchE
     let kernel_png = cfg.out_dir.join("kernel_ns_per_sample.png");
     plots::kernel_sweep(&kernel_png, &report.kernel_sweep)?;
     report.plots = vec![kernel_png.display().to_string()];
-    if cfg.kernels_only {
+    if report.latency.is_empty() {
         return Ok(report);
     }
     let cdf_png = cfg.out_dir.join("latency_cdf.png");

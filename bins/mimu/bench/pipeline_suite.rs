@@ -39,7 +39,7 @@ pub struct PipelinePlan {
     pub throughput_trial: Duration,
     /// Paced trials after the unpaced one, per batch size.
     pub throughput_steps: usize,
-    /// Length of the confirmation trial at the rate found (`None`: no confirmation).
+    /// Length of each confirmation trial (`None`: no confirmation, `--quick`).
     pub throughput_confirm: Option<Duration>,
 }
 
@@ -94,16 +94,26 @@ impl ThroughputTrial {
 pub struct Throughput {
     /// Samples per message.
     pub batch: usize,
-    /// Highest achieved rate of a trial without loss, samples/s (0 if none).
+    /// The headline: the achieved rate of the confirmation trial that held (nothing
+    /// lost over its whole length), samples/s; 0 if none held. Without confirmation
+    /// (`--quick`) the best short trial's rate, and `confirmed` is false.
     pub sustained_hz: f64,
-    /// Samples lost in that trial.
+    /// Samples lost in the trial behind `sustained_hz` (0 unless none held: then the
+    /// last confirmation's loss).
     pub lost: u64,
-    /// Every trial, in order.
+    /// Whether `sustained_hz` held for a whole confirmation trial.
+    pub confirmed: bool,
+    /// The best short trial's achieved rate, samples/s (where the confirmations start).
+    pub search_hz: f64,
+    /// Every search trial, in order.
     pub trials: Vec<ThroughputTrial>,
-    /// A longer trial at `sustained_hz` after the search (one short loss-free trial
-    /// can be luck on a noisy machine).
-    pub confirmation: Option<ThroughputTrial>,
+    /// The confirmation trials, in order: at the search's rate, then each 25 % lower
+    /// after a failure, at most [`CONFIRM_ATTEMPTS`].
+    pub confirmations: Vec<ThroughputTrial>,
 }
+
+/// Confirmation trials per batch size before the search gives up.
+pub const CONFIRM_ATTEMPTS: usize = 3;
 
 fn chain(plan: &PipelinePlan, name: &str, method: Method) -> ChainConfig {
     let mut cfg = ChainConfig::new(
@@ -266,25 +276,53 @@ pub fn throughput(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<Throug
             .iter()
             .filter(|t| t.passed())
             .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz));
-        let (sustained_hz, lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
-        let requested = best.map_or(0.0, |b| b.requested_hz);
-        let confirmation = match plan.throughput_confirm {
-            // Confirm the paced rate that passed (an unpaced pass needs no confirming
-            // rate: it already ran as fast as it could).
-            Some(d) if requested > 0.0 => {
-                Some(trial(plan, progress, batch, requested, "confirm", d)?)
+        let (search_hz, search_lost) = best.map_or((0.0, 0), |b| (b.achieved_hz, b.lost));
+        // A passing unpaced trial is confirmed unpaced; a paced one at its rate.
+        let requested = best.map(|b| b.requested_hz);
+        let mut confirmations = Vec::new();
+        if let (Some(d), Some(mut rate)) = (plan.throughput_confirm, requested) {
+            for attempt in 1..=CONFIRM_ATTEMPTS {
+                let label = format!("confirm-{attempt}");
+                let t = trial(plan, progress, batch, rate, &label, d)?;
+                let (passed, achieved) = (t.passed(), t.achieved_hz);
+                confirmations.push(t);
+                if passed {
+                    break;
+                }
+                rate = 0.75 * if rate > 0.0 { rate } else { achieved };
             }
-            _ => None,
-        };
+        }
+        let confirming = plan.throughput_confirm.is_some();
+        let (sustained_hz, lost, confirmed) =
+            headline(confirming, search_hz, search_lost, &confirmations);
         out.push(Throughput {
             batch,
             sustained_hz,
             lost,
+            confirmed,
+            search_hz,
             trials,
-            confirmation,
+            confirmations,
         });
     }
     Ok(out)
+}
+
+/// The headline rate, its loss and whether it was confirmed: the confirmation that
+/// held, never a shorter trial's rate — unless no confirmation was asked for.
+fn headline(
+    confirming: bool,
+    search_hz: f64,
+    search_lost: u64,
+    confirmations: &[ThroughputTrial],
+) -> (f64, u64, bool) {
+    if !confirming {
+        return (search_hz, search_lost, false);
+    }
+    match confirmations.iter().find(|t| t.passed()) {
+        Some(held) => (held.achieved_hz, 0, true),
+        None => (0.0, confirmations.last().map_or(0, |t| t.lost), false),
+    }
 }
 
 /// The default placement's description for the report.
@@ -309,6 +347,17 @@ mod tests {
             published: 1000,
             lost,
         }
+    }
+
+    #[test]
+    fn the_headline_is_the_rate_that_held_a_whole_confirmation() {
+        // The short trial found 1.7e8, its 10 s confirmation lost, the next held.
+        let c = [t(1.7e8, 1.7e8, 2_882_560), t(1.275e8, 1.27e8, 0)];
+        assert_eq!(headline(true, 1.7e8, 0, &c), (1.27e8, 0, true));
+        // None held: no headline rate, the last loss shown.
+        assert_eq!(headline(true, 1.7e8, 0, &c[..1]), (0.0, 2_882_560, false));
+        // A quick run confirms nothing: the search's rate, marked unconfirmed.
+        assert_eq!(headline(false, 1.7e8, 0, &[]), (1.7e8, 0, false));
     }
 
     #[test]

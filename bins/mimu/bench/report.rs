@@ -34,7 +34,9 @@ pub struct BenchReport {
     pub latency_rate_hz: f64,
     /// Samples per message of the latency comparison.
     pub latency_batch: usize,
-    /// `direct`: the highest rate sustained at batch 1024 with `lost` samples lost.
+    /// `direct`: the highest rate that held a whole confirmation trial at batch 1024
+    /// (`lost` samples lost; `confirmed` 1 if it held, 0 in a quick run or if none
+    /// held).
     pub throughput_samples_per_s: BTreeMap<String, f64>,
     /// The ratios mimu claims (absolute times drift on a shared machine).
     pub ratios: BTreeMap<String, f64>,
@@ -95,6 +97,7 @@ impl BenchReport {
         {
             tp.insert("direct".to_string(), t.sustained_hz);
             tp.insert("lost".to_string(), t.lost as f64);
+            tp.insert("confirmed".to_string(), f64::from(u8::from(t.confirmed)));
             tp.insert("batch".to_string(), t.batch as f64);
         }
         let mut ratios = BTreeMap::new();
@@ -235,29 +238,42 @@ impl BenchReport {
                 c.monitor_wait
             );
         }
-        let _ = writeln!(s, "\nthroughput, direct, highest rate without loss");
         let _ = writeln!(
             s,
-            "{:<8} {:>16} {:>6} {:>8}   confirmation (same rate, longer)",
-            "batch", "samples/s", "lost", "trials"
+            "\nthroughput, direct: the highest rate that held a whole confirmation trial"
+        );
+        let _ = writeln!(
+            s,
+            "{:<8} {:>16} {:>6} {:>16}   confirmations (rate over length: lost)",
+            "batch", "held samples/s", "lost", "search samples/s"
         );
         for t in &self.throughput {
-            let confirmation = t.confirmation.as_ref().map_or("-".to_string(), |c| {
-                format!(
-                    "{:.0} samples/s over {:.0} s: lost {}",
-                    c.achieved_hz,
-                    c.published as f64 / c.achieved_hz.max(1.0),
-                    c.lost
-                )
-            });
+            let held = match (t.confirmed, t.confirmations.is_empty()) {
+                (true, _) => format!("{:.0}", t.sustained_hz),
+                (false, true) => format!("{:.0}?", t.sustained_hz),
+                (false, false) => "none held".to_string(),
+            };
+            let confirmations: Vec<String> = t
+                .confirmations
+                .iter()
+                .map(|c| {
+                    format!(
+                        "{:.3e} over {:.0} s: {}",
+                        c.achieved_hz,
+                        c.published as f64 / c.achieved_hz.max(1.0),
+                        c.lost
+                    )
+                })
+                .collect();
+            let confirmations = if confirmations.is_empty() {
+                "- (--quick: unconfirmed, marked ?)".to_string()
+            } else {
+                confirmations.join("; ")
+            };
             let _ = writeln!(
                 s,
-                "{:<8} {:>16.0} {:>6} {:>8}   {}",
-                t.batch,
-                t.sustained_hz,
-                t.lost,
-                t.trials.len(),
-                confirmation
+                "{:<8} {:>16} {:>6} {:>16.0}   {}",
+                t.batch, held, t.lost, t.search_hz, confirmations
             );
         }
         let _ = writeln!(s, "\nratios");
