@@ -129,44 +129,149 @@ pub(crate) fn config(instance: &str) -> Result<Config, IpcError> {
     Ok(config)
 }
 
-/// Bytes of shared memory one publisher's data segment takes (iceoryx2 preallocates
-/// `subscribers × (queue + borrowed) + loaned` samples).
-pub(crate) fn segment_bytes(payload: usize, subscribers: usize) -> u64 {
-    ((subscribers * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2) * payload) as u64
+/// iceoryx2's bookkeeping per sample of a data segment, bytes (measured on 0.10: a
+/// segment's file is `samples × (payload + 68) + 206` bytes).
+const SEGMENT_BYTES_PER_SAMPLE: usize = 68;
+/// iceoryx2's fixed part of a data segment, bytes (206 measured, rounded up to a page).
+const SEGMENT_FIXED_BYTES: usize = 4096;
+
+/// Bytes of shared memory one publisher's data segment takes: iceoryx2 preallocates
+/// `subscribers × (queue + borrowed) + loaned` samples, and writes every page of it
+/// when it creates the segment (so a segment that does not fit dies of SIGBUS).
+pub fn segment_bytes(payload: usize, subscribers: usize) -> u64 {
+    let samples = subscribers * (SUBSCRIBER_BUFFER + MAX_BORROWED) + 2;
+    (samples * (payload + SEGMENT_BYTES_PER_SAMPLE) + SEGMENT_FIXED_BYTES) as u64
 }
 
-/// Shared memory a whole pipeline instance needs (the raw and the corrected segment)
-/// with the room for clients this process asks for.
+/// Bytes of an instance's management files (service and event configurations, one
+/// connection file per publisher–subscriber pair, ~21 KiB each): a fair upper estimate,
+/// 32 KiB per possible pair of both services plus 64 KiB.
+fn management_bytes(subscribers: usize) -> u64 {
+    (2 * MAX_PUBLISHERS * subscribers * 32 * 1024 + 64 * 1024) as u64
+}
+
+/// Shared memory a whole new pipeline instance takes (the raw and the corrected data
+/// segment and the management files) with the room for clients this process asks for
+/// ([`CLIENTS_ENV`]).
 pub fn instance_shm_bytes() -> u64 {
-    let subscribers = requested_subscribers().unwrap_or(MAX_SUBSCRIBERS);
-    segment_bytes(std::mem::size_of::<RawBatch>(), subscribers)
-        + segment_bytes(std::mem::size_of::<CorrectedBatch>(), subscribers)
+    ShmNeed::whole(requested_subscribers().unwrap_or(MAX_SUBSCRIBERS)).total_bytes()
 }
 
-/// Refuse to start when `/dev/shm` has less room than a whole instance needs (both
-/// data segments): iceoryx2 would create them anyway and the first write would die
-/// with SIGBUS.
-fn check_shm_room(need: u64) -> Result<(), IpcError> {
+/// What of an instance is still to be created in `/dev/shm`, bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct ShmNeed {
+    /// The raw data segment, when no raw publisher exists yet.
+    raw_bytes: u64,
+    /// The corrected data segment, when no corrected publisher exists yet.
+    corrected_bytes: u64,
+    /// Management files.
+    management_bytes: u64,
+    /// Subscribers per service the segments are sized for.
+    subscribers: usize,
+}
+
+impl ShmNeed {
+    /// A new instance with room for `subscribers` per service.
+    fn whole(subscribers: usize) -> Self {
+        Self {
+            raw_bytes: segment_bytes(std::mem::size_of::<RawBatch>(), subscribers),
+            corrected_bytes: segment_bytes(std::mem::size_of::<CorrectedBatch>(), subscribers),
+            management_bytes: management_bytes(subscribers),
+            subscribers,
+        }
+    }
+
+    /// What is left to create of an opened instance: the segment of each service that
+    /// has no publisher yet, sized by the service's own room for subscribers (set by
+    /// the role that created it, whatever this process asks for).
+    fn remaining(raw: &RawService, corrected: &CorrectedService) -> Self {
+        let subscribers = raw
+            .static_config()
+            .max_subscribers()
+            .max(corrected.static_config().max_subscribers());
+        let whole = Self::whole(subscribers);
+        let unmade = |publishers: usize, bytes: u64| if publishers == 0 { bytes } else { 0 };
+        Self {
+            raw_bytes: unmade(raw.dynamic_config().number_of_publishers(), whole.raw_bytes),
+            corrected_bytes: unmade(
+                corrected.dynamic_config().number_of_publishers(),
+                whole.corrected_bytes,
+            ),
+            ..whole
+        }
+    }
+
+    fn total_bytes(&self) -> u64 {
+        self.raw_bytes + self.corrected_bytes + self.management_bytes
+    }
+}
+
+/// Bytes free in `/dev/shm` (`None`: there is none to check; iceoryx2 decides).
+fn shm_free_bytes() -> Option<u64> {
     let path = c"/dev/shm";
     // SAFETY: statvfs writes into the zeroed struct we own; the path is NUL-terminated.
     let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
     if unsafe { libc::statvfs(path.as_ptr(), &mut st) } != 0 {
-        return Ok(()); // no /dev/shm to check (not Linux-like); let iceoryx2 decide
+        return None;
     }
-    let free = st.f_bavail as u64 * st.f_frsize as u64;
-    if free < need {
-        return Err(IpcError {
-            what: "not enough shared memory",
-            detail: format!(
-                "/dev/shm has {} MiB free, a pipeline instance needs about {} MiB \
-                 (in a container: --shm-size={}m)",
-                free >> 20,
-                need >> 20,
-                (need >> 20) * 2
-            ),
-        });
+    Some(st.f_bavail as u64 * st.f_frsize as u64)
+}
+
+/// Whole MiB, rounded up (a need is never understated by rounding).
+fn mib_up(bytes: u64) -> u64 {
+    bytes.div_ceil(1 << 20)
+}
+
+/// Refuse to start when `/dev/shm` has less room than what is still to be created of
+/// the instance: iceoryx2 would create a segment anyway and writing it would die with
+/// SIGBUS. The message names the figure still needed, its parts, and what a whole
+/// instance takes.
+fn check_shm_room(need: &ShmNeed) -> Result<(), IpcError> {
+    let Some(free) = shm_free_bytes() else {
+        return Ok(());
+    };
+    if free >= need.total_bytes() {
+        return Ok(());
     }
-    Ok(())
+    let mut parts = Vec::new();
+    if need.raw_bytes > 0 {
+        parts.push(format!("raw data segment {} MiB", mib_up(need.raw_bytes)));
+    }
+    if need.corrected_bytes > 0 {
+        parts.push(format!(
+            "corrected data segment {} MiB",
+            mib_up(need.corrected_bytes)
+        ));
+    }
+    parts.push(format!(
+        "management files {} MiB",
+        mib_up(need.management_bytes)
+    ));
+    let whole = mib_up(ShmNeed::whole(need.subscribers).total_bytes());
+    Err(IpcError {
+        what: "not enough shared memory",
+        detail: format!(
+            "/dev/shm has {} MiB free, the instance still needs {} MiB ({}; room for {} \
+             subscribers per service); a whole instance takes {whole} MiB: free /dev/shm \
+             or enlarge it (in a container: --shm-size={whole}m or more; fewer clients \
+             with {CLIENTS_ENV})",
+            free >> 20,
+            mib_up(need.total_bytes()),
+            parts.join(", "),
+            need.subscribers,
+        ),
+    })
+}
+
+/// Refuse to create a publisher whose data segment would not fit in `/dev/shm` (a
+/// restarted role's segment is new even when the dead one's is still there).
+fn check_segment_room(raw: bool, subscribers: usize) -> Result<(), IpcError> {
+    let whole = ShmNeed::whole(subscribers);
+    check_shm_room(&ShmNeed {
+        raw_bytes: if raw { whole.raw_bytes } else { 0 },
+        corrected_bytes: if raw { 0 } else { whole.corrected_bytes },
+        ..whole
+    })
 }
 
 impl Services {
@@ -175,7 +280,6 @@ impl Services {
     pub fn open(instance: &str, role: &str) -> Result<Self, IpcError> {
         wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
         let subscribers = requested_subscribers()?;
-        check_shm_room(instance_shm_bytes())?;
         let config = config(instance)?;
         let node_name =
             NodeName::new(&format!("mimu-{role}")).map_err(|e| IpcError::new("node name", e))?;
@@ -197,6 +301,7 @@ impl Services {
         )?;
         let raw_event = event_service(&node, &raw_name)?;
         let corrected_event = event_service(&node, &corrected_name)?;
+        check_shm_room(&ShmNeed::remaining(&raw, &corrected))?;
         Ok(Self {
             node,
             raw,
@@ -245,11 +350,13 @@ impl Services {
     /// (the publisher never blocks on a slow subscriber; it counts the drop).
     /// Its drops are counted per subscriber ([`Services::raw_undelivered_by_subscriber`]).
     pub fn raw_publisher(&self) -> Result<RawPublisher, IpcError> {
+        check_segment_room(true, self.raw.static_config().max_subscribers())?;
         publisher(&self.raw, &self.raw_misses, "create raw publisher")
     }
 
     /// A corrected publisher, discarding and counting like [`Services::raw_publisher`].
     pub fn corrected_publisher(&self) -> Result<CorrectedPublisher, IpcError> {
+        check_segment_room(false, self.corrected.static_config().max_subscribers())?;
         publisher(
             &self.corrected,
             &self.corrected_misses,
