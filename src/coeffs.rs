@@ -5,7 +5,7 @@
 //! direct accelerometer model gives g; raw outputs `N` are the sensor's own units.
 //! Matrices are row-major `[[r1], [r2], [r3]]`.
 
-use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use crate::model::{DirectModel, Imu, ModelError, Sensor, TraditionalModel};
 use crate::sensor::FullScale;
 use crate::toml_file::{self, mat3, matrix, vec3, vector, Mat3, TomlError, Vec3};
 use nalgebra::{Matrix3, Vector3};
@@ -72,7 +72,7 @@ const KNOWN: [&str; 5] = ["format", "gyro", "accel", "traditional", "sensor"];
 #[derive(Serialize, Deserialize)]
 #[serde(expecting = "a table with `k` and `bias`")]
 struct DirectTable {
-    k: Mat3,
+    k: Spanned<Mat3>,
     bias: Vec3,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     k_sigma: Option<Mat3>,
@@ -167,7 +167,7 @@ impl Coefficients {
         }
         let t = &file.traditional;
         let direct_model = |d: &DirectTable| DirectModel {
-            k: matrix(&d.k),
+            k: matrix(d.k.get_ref()),
             bias: vector(&d.bias),
         };
         let traditional =
@@ -176,7 +176,7 @@ impl Coefficients {
             .parse()
             .map_err(|e: toml::de::Error| TomlError::bad(FILE, "<root>", e.message()))?;
         extra.retain(|k, _| !KNOWN.contains(&k));
-        Ok(Self {
+        let coeffs = Self {
             direct: Imu {
                 gyro: direct_model(&file.gyro),
                 accel: direct_model(&file.accel),
@@ -191,14 +191,51 @@ impl Coefficients {
                 accel: vector(&s.accel_full_scale),
             }),
             extra,
-        })
+        };
+        coeffs.check_direct(Sensor::Gyro, text, &file.gyro)?;
+        coeffs.check_direct(Sensor::Accel, text, &file.accel)?;
+        Ok(coeffs)
+    }
+
+    /// Refuse a direct `k` no sensor has (ill-conditioned, mapping the full scale
+    /// beyond any sensor's range) or one that disagrees with the triad's traditional
+    /// `s`, naming the key and its line.
+    fn check_direct(
+        &self,
+        sensor: Sensor,
+        text: &str,
+        table: &DirectTable,
+    ) -> Result<(), CoeffsError> {
+        let (direct, traditional, full_scale) = match sensor {
+            Sensor::Gyro => (
+                &self.direct.gyro,
+                &self.traditional.gyro,
+                self.full_scale_or_default().gyro,
+            ),
+            Sensor::Accel => (
+                &self.direct.accel,
+                &self.traditional.accel,
+                self.full_scale_or_default().accel,
+            ),
+        };
+        let key = format!("{}.k", sensor.name());
+        let other = format!("traditional.{}.s", sensor.name());
+        direct
+            .check_plausible(sensor, &full_scale, "k")
+            .and_then(|()| direct.check_consistent(traditional, "k", &other))
+            .map_err(|e| TomlError::BadValue {
+                file: FILE,
+                line: Some(toml_file::line_of(text, table.k.span().start)),
+                key,
+                problem: e.to_string(),
+            })
     }
 
     /// The file's text. Non-finite numbers are refused: they never reach a file.
     pub fn to_toml(&self) -> Result<String, CoeffsError> {
         let sigma = |f: fn(&Imu<TriadSigma>) -> &TriadSigma| self.sigma.as_ref().map(f);
         let direct = |m: &DirectModel, s: Option<&TriadSigma>| DirectTable {
-            k: mat3(&m.k),
+            k: Spanned::new(0..0, mat3(&m.k)),
             bias: vec3(&m.bias),
             k_sigma: s.map(|s| mat3(&s.k)),
             bias_sigma: s.map(|s| vec3(&s.bias)),

@@ -85,6 +85,7 @@ pub mod client;
 pub mod coeffs;
 pub mod estimate;
 pub mod io;
+pub mod json_float;
 pub mod kernel;
 pub mod model;
 pub mod pipeline;

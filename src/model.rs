@@ -45,6 +45,20 @@ impl Sensor {
 /// so anything this small means a broken coefficient set, not a real sensor.
 pub const MIN_ABS_DET: f64 = 1e-9;
 
+/// Largest condition number (σ_max / σ_min) of a direct `K` accepted: a real triad's
+/// scale factors and misalignments keep it near 1; beyond this `K` is rank-deficient
+/// relative to its own scale and amplifies any noise by as much.
+pub const MAX_CONDITION: f64 = 1e6;
+
+/// Largest input, in input units (°/s or g), a direct model may give at the raw full
+/// scale: orders of magnitude beyond any gyro (a fast-spinning projectile stays below
+/// 10⁵ °/s) or accelerometer (gun launch: ~10⁵ g).
+pub const MAX_PLAUSIBLE_INPUT: f64 = 1e7;
+
+/// Largest element of `K S − I` accepted between a triad's direct and traditional
+/// models (each estimated on its own, they agree to ~10⁻⁴ for a real calibration).
+pub const MAX_MODEL_DISAGREEMENT: f64 = 0.05;
+
 /// Errors converting or applying a model.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ModelError {
@@ -55,6 +69,44 @@ pub enum ModelError {
         what: String,
         /// Its determinant.
         det: f64,
+    },
+    /// A direct `K` is rank-deficient or ill-conditioned relative to its scale.
+    #[error(
+        "{what} is ill-conditioned (condition number {condition:e} > {MAX_CONDITION:e}): \
+         rank-deficient relative to its scale, not a sensor's coefficients"
+    )]
+    IllConditioned {
+        /// Which matrix (e.g. `gyro.k`).
+        what: String,
+        /// σ_max / σ_min (∞ when singular).
+        condition: f64,
+    },
+    /// A direct model maps the raw full scale far beyond any sensor's range.
+    #[error(
+        "{what} maps the raw full scale to {reach:e} {unit}, beyond any sensor's range \
+         ({MAX_PLAUSIBLE_INPUT:e} {unit}); check the units of the coefficients"
+    )]
+    Implausible {
+        /// Which model (e.g. `gyro.k`).
+        what: String,
+        /// Largest `Σ_j |K_ij| fs_j + |b_i|` over the rows, input units.
+        reach: f64,
+        /// Input unit (`deg/s`, `g`).
+        unit: &'static str,
+    },
+    /// A triad's direct and traditional models describe different sensors.
+    #[error(
+        "{what} disagrees with {other}: K S differs from the identity by {deviation:e} \
+         (at most {MAX_MODEL_DISAGREEMENT} for one sensor); both must come from the same \
+         calibration"
+    )]
+    Inconsistent {
+        /// The direct matrix (e.g. `gyro.k`).
+        what: String,
+        /// The traditional matrix (e.g. `traditional.gyro.s`).
+        other: String,
+        /// Largest |element| of `K S − I`.
+        deviation: f64,
     },
 }
 
@@ -89,6 +141,60 @@ impl DirectModel {
     /// Compensate one raw triad: `K N + b`.
     pub fn apply(&self, raw: &Vector3<f64>) -> Vector3<f64> {
         self.k * raw + self.bias
+    }
+
+    /// Refuse a `K` (named `what`) that no sensor has: ill-conditioned relative to its
+    /// scale ([`MAX_CONDITION`]), or mapping the raw full scale `full_scale` (raw
+    /// units per axis) beyond [`MAX_PLAUSIBLE_INPUT`].
+    pub fn check_plausible(
+        &self,
+        sensor: Sensor,
+        full_scale: &Vector3<f64>,
+        what: &str,
+    ) -> Result<(), ModelError> {
+        let condition = condition_number(&self.k);
+        if !(condition <= MAX_CONDITION) {
+            return Err(ModelError::IllConditioned {
+                what: what.into(),
+                condition,
+            });
+        }
+        let reach = (0..3)
+            .map(|i| {
+                (0..3)
+                    .map(|j| self.k[(i, j)].abs() * full_scale[j])
+                    .sum::<f64>()
+                    + self.bias[i].abs()
+            })
+            .fold(0.0, f64::max);
+        if !(reach <= MAX_PLAUSIBLE_INPUT) {
+            return Err(ModelError::Implausible {
+                what: what.into(),
+                reach,
+                unit: sensor.input_unit(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Refuse a direct model (named `what`) and a traditional one (named `other`) of
+    /// the same triad that describe different sensors: `K S` far from the identity
+    /// ([`MAX_MODEL_DISAGREEMENT`]).
+    pub fn check_consistent(
+        &self,
+        traditional: &TraditionalModel,
+        what: &str,
+        other: &str,
+    ) -> Result<(), ModelError> {
+        let deviation = (self.k * traditional.s - Matrix3::identity()).abs().max();
+        if !(deviation <= MAX_MODEL_DISAGREEMENT) {
+            return Err(ModelError::Inconsistent {
+                what: what.into(),
+                other: other.into(),
+                deviation,
+            });
+        }
+        Ok(())
     }
 
     /// The traditional model describing the same sensor: `S = K⁻¹`, `c = −K⁻¹ b`.
@@ -137,6 +243,16 @@ impl TraditionalModel {
             bias: -(k * self.c),
         })
     }
+}
+
+/// σ_max / σ_min of `m` (∞ when it is singular or its SVD is not finite).
+fn condition_number(m: &Matrix3<f64>) -> f64 {
+    let sv = m.svd(false, false).singular_values;
+    let (max, min) = (sv.max(), sv.min());
+    if !max.is_finite() || !(min > 0.0) {
+        return f64::INFINITY;
+    }
+    max / min
 }
 
 fn check_invertible(m: &Matrix3<f64>, what: &str) -> Result<(), ModelError> {
@@ -217,6 +333,47 @@ mod tests {
         let n = t.forward(&x);
         assert!((d.apply(&n) - x).norm() < 1e-9);
         assert!((t.compensate(&n).unwrap() - x).norm() < 1e-9);
+    }
+
+    // Defect of issue 11: a direct k with k33 = 1e38 (or a singular one) was accepted.
+    #[test]
+    fn absurd_direct_k_is_refused() {
+        let fs = Vector3::new(300.0, 300.0, 3600.0);
+        let good = sample_sensor().to_direct().unwrap();
+        good.check_plausible(Sensor::Gyro, &fs, "gyro.k").unwrap();
+        let mut huge = good;
+        huge.k[(2, 2)] = 1e38;
+        assert!(matches!(
+            huge.check_plausible(Sensor::Gyro, &fs, "gyro.k"),
+            Err(ModelError::IllConditioned { .. })
+        ));
+        let mut big = good;
+        big.k *= 1e6; // well conditioned, but 3.6e9 deg/s at full scale
+        let e = big
+            .check_plausible(Sensor::Gyro, &fs, "gyro.k")
+            .unwrap_err();
+        assert!(matches!(e, ModelError::Implausible { .. }), "{e}");
+        assert!(e.to_string().contains("deg/s"), "{e}");
+        let mut flat = good;
+        flat.k.set_row(2, &(flat.k.row(0) * 2.0));
+        assert!(matches!(
+            flat.check_plausible(Sensor::Gyro, &fs, "gyro.k"),
+            Err(ModelError::IllConditioned { .. })
+        ));
+    }
+
+    #[test]
+    fn direct_k_must_agree_with_traditional_s() {
+        let t = sample_sensor();
+        let d = t.to_direct().unwrap();
+        d.check_consistent(&t, "gyro.k", "traditional.gyro.s")
+            .unwrap();
+        let mut other = d;
+        other.k[(0, 1)] += 0.2;
+        let e = other
+            .check_consistent(&t, "gyro.k", "traditional.gyro.s")
+            .unwrap_err();
+        assert!(e.to_string().contains("traditional.gyro.s"), "{e}");
     }
 
     #[test]

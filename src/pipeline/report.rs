@@ -6,6 +6,7 @@ use super::histograms::TAGS;
 use super::memory::MemoryTrace;
 use super::run::{ChainSummary, RunOutcome};
 use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
+use crate::json_float;
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
 
@@ -25,10 +26,10 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         "kernel_ns_per_sample": { "p50": k50, "p99": k99, "max": kmax },
         "latency_ns": { "p50": lat.p50, "p99": lat.p99, "p999": lat.p999, "max": lat.max },
         "max_abs_error_vs_reference": {
-            "gyro_rad_s": m.max_abs_error_vs_reference.gyro_rad_s,
-            "accel_m_s2": m.max_abs_error_vs_reference.accel_m_s2,
+            "gyro_rad_s": json_float::value(m.max_abs_error_vs_reference.gyro_rad_s),
+            "accel_m_s2": json_float::value(m.max_abs_error_vs_reference.accel_m_s2),
         },
-        "max_error_f32_eps": m.max_error_f32_eps,
+        "max_error_f32_eps": json_float::value(m.max_error_f32_eps),
         "verified_samples": m.verified_samples,
         "mismatched_samples": m.mismatched_samples,
         "unverified_samples": m.unverified_samples,
@@ -396,5 +397,20 @@ mod tests {
         assert!(table
             .lines()
             .any(|l| l.starts_with("lost") && l.contains('3')));
+    }
+
+    // Defect of issue 11: an infinite error was written as `null` in the run report.
+    #[test]
+    fn infinite_figures_are_written_as_strings_in_the_run_report() {
+        let mut c = chain(Method::Direct);
+        c.monitor.max_error_f32_eps = f64::INFINITY;
+        c.monitor.max_abs_error_vs_reference.gyro_rad_s = f64::NAN;
+        let r = chain_json(&c);
+        assert_eq!(r["max_error_f32_eps"], "inf");
+        assert_eq!(r["max_abs_error_vs_reference"]["gyro_rad_s"], "nan");
+        assert_eq!(
+            r["max_abs_error_vs_reference"]["accel_m_s2"].as_f64(),
+            Some(2e-6)
+        );
     }
 }

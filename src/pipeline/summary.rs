@@ -32,6 +32,7 @@ pub struct PublisherSummary {
     #[serde(default)]
     pub catch_up_pauses: u64,
     /// Nominal rate, Hz (0: unpaced).
+    #[serde(with = "crate::json_float")]
     pub rate_hz: f64,
     /// Samples per message.
     pub batch: usize,
@@ -157,8 +158,10 @@ pub struct CompensatorSummary {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct MaxAbsError {
     /// Angular rate, rad/s.
+    #[serde(with = "crate::json_float")]
     pub gyro_rad_s: f64,
     /// Specific force, m/s².
+    #[serde(with = "crate::json_float")]
     pub accel_m_s2: f64,
 }
 
@@ -210,6 +213,7 @@ pub struct MonitorSummary {
     /// Largest error divided by f32 ε times the magnitude of the computation
     /// (`Σ |K_ij N_j| + |b_i|`): the condition-aware f32 rounding bound. Below ~10 is
     /// f32 rounding; above `monitor::MISMATCH_EPS` a sample counts as mismatched.
+    #[serde(with = "crate::json_float")]
     pub max_error_f32_eps: f64,
     /// Samples per status bit.
     pub status: StatusCounts,
