@@ -1,6 +1,7 @@
 //! The children of a chain: each started as `mimu <role> --config -` with its job as
 //! JSON on stdin, watched until the stream ends (with a watchdog), stopped on Ctrl-C,
-//! and their resident memory read once a second.
+//! and their resident memory read once a second. A child dies with the orchestrator
+//! (`PR_SET_PDEATHSIG`), so a killed `mimu run` leaves no role streaming.
 
 use super::super::memory::{self, MemoryTrace};
 use super::super::signals;
@@ -9,6 +10,7 @@ use super::RunError;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
+use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -89,17 +91,21 @@ pub(crate) fn spawn<J: Serialize>(
         "publisher" => "publish",
         other => other,
     };
-    let mut child = Command::new(&cfg.exe)
+    let parent = std::process::id();
+    let mut builder = Command::new(&cfg.exe);
+    builder
         .args([command, "--config", "-"])
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
-        .stderr(stderr)
-        .spawn()
-        .map_err(|source| RunError::Spawn {
-            role,
-            exe: cfg.exe.clone(),
-            source,
-        })?;
+        .stderr(stderr);
+    // SAFETY: the closure runs between fork and exec and makes only async-signal-safe
+    // calls (prctl, getppid), allocating nothing.
+    unsafe { builder.pre_exec(move || die_with_parent(parent)) };
+    let mut child = builder.spawn().map_err(|source| RunError::Spawn {
+        role,
+        exe: cfg.exe.clone(),
+        source,
+    })?;
     let text = serde_json::to_vec(job).expect("role jobs serialise (plain data)");
     let written = child.stdin.take().map(|mut stdin| stdin.write_all(&text));
     let mut proc = Proc {
@@ -117,6 +123,26 @@ pub(crate) fn spawn<J: Serialize>(
         });
     }
     Ok(proc)
+}
+
+/// The signal a child gets when the `mimu run` that started it dies (even by SIGKILL):
+/// SIGTERM, on which a role stops as on Ctrl-C and removes its shared memory.
+const PARENT_DEATH_SIGNAL: libc::c_int = libc::SIGTERM;
+
+/// In the child before exec: ask the kernel for [`PARENT_DEATH_SIGNAL`] when the
+/// parent dies, and give up if it died already (between fork and prctl, when the
+/// request would never fire: the child then has another parent).
+fn die_with_parent(parent: u32) -> std::io::Result<()> {
+    // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number and changes only this
+    // process's own setting.
+    if unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, PARENT_DEATH_SIGNAL as libc::c_ulong) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: getppid has no preconditions.
+    if unsafe { libc::getppid() } as u32 != parent {
+        return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+    }
+    Ok(())
 }
 
 /// How often the resident memory of the children is read.
