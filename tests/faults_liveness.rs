@@ -4,7 +4,7 @@
 
 mod pipeline_common;
 
-use pipeline_common::{assert_no_leftovers, exe, instance, wait_until, Cleanup, Kid};
+use pipeline_common::{assert_no_leftovers, instance, wait_until, Cleanup, Kid};
 use std::time::{Duration, Instant};
 
 const WATCHDOG: Duration = Duration::from_secs(60);
@@ -90,5 +90,47 @@ fn the_children_of_a_killed_run_die_with_it() {
         || kids.iter().all(|&k| !alive(k)),
     );
     eprintln!("children gone {:?} after the SIGKILL", killed.elapsed());
+    assert_no_leftovers(&inst);
+}
+
+/// Defect: a publisher waiting for subscribers that never come said so once and then
+/// nothing (and its error counted the raw service only). Now it says every few seconds
+/// what it waits for and how many are there, and with `--wait-timeout` exits 1 naming
+/// them.
+#[test]
+fn a_publisher_without_its_subscribers_says_so_and_gives_up_non_zero() {
+    let inst = instance("lonely");
+    let _cleanup = Cleanup(inst.clone());
+    let dir = tempfile::tempdir().unwrap();
+    // One of the two subscribers it waits for.
+    let services = mimu::pipeline::service::Services::open(&inst, "test").unwrap();
+    let subscriber = services.raw_subscriber().unwrap();
+    let mut publisher = Kid::spawn(
+        dir.path(),
+        "publisher",
+        &[
+            "publish",
+            "--instance",
+            &inst,
+            "--no-pin",
+            "--wait-timeout",
+            "6",
+        ],
+    );
+    publisher.wait_exit(WATCHDOG, pipeline_common::ERROR);
+    let err = publisher.stderr_text();
+    let raw = mimu::wire::raw_service_name(&inst);
+    let waiting = format!("2 subscriber(s) on {raw} (1 present)");
+    assert!(
+        err.contains(&format!("still waiting for {waiting}")),
+        "{err}"
+    );
+    assert!(err.contains("giving up after 6 s"), "{err}");
+    assert!(
+        err.contains(&format!("error: no stream: waited")) && err.contains(&waiting),
+        "{err}"
+    );
+    drop(subscriber);
+    drop(services);
     assert_no_leftovers(&inst);
 }

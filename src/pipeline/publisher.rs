@@ -150,13 +150,14 @@ pub enum PublishError {
         /// The raw service.
         service: String,
     },
-    /// The subscribers did not come.
-    #[error("waited {waited_s:.1} s for {wanted} subscribers on the raw service, {found} came")]
+    /// The subscribers did not come before `--wait-timeout`.
+    #[error(
+        "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
+         the monitor on this --instance, or lower --wait-subscribers"
+    )]
     NoSubscribers {
-        /// Subscribers wanted.
-        wanted: usize,
-        /// Subscribers present at the timeout.
-        found: usize,
+        /// What it waited for and how many were present at the timeout.
+        waiting_for: String,
         /// Seconds waited.
         waited_s: f64,
     },
@@ -455,6 +456,33 @@ fn refuse_second_publisher(cfg: &PublisherConfig, services: &Services) -> Result
     }
 }
 
+/// How often a publisher waiting for its subscribers says so.
+pub const WAIT_REPORT_PERIOD: Duration = Duration::from_secs(5);
+
+/// What a waiting publisher waits for and how many are there, for its log lines and
+/// its error.
+fn waiting_for(cfg: &PublisherConfig, services: &Services) -> String {
+    let mut text = format!(
+        "{} subscriber(s) on {} ({} present)",
+        cfg.wait_subscribers,
+        crate::wire::raw_service_name(&cfg.instance),
+        services.raw_subscribers()
+    );
+    if cfg.wait_corrected_subscribers > 0 {
+        text += &format!(
+            " and {} on {} ({} present)",
+            cfg.wait_corrected_subscribers,
+            crate::wire::corrected_service_name(&cfg.instance),
+            services.corrected_subscribers()
+        );
+    }
+    text
+}
+
+/// Wait until the subscribers `cfg` asks for are there, saying every
+/// [`WAIT_REPORT_PERIOD`] what it waits for and how many came; give up after
+/// `cfg.wait_timeout` with [`PublishError::NoSubscribers`]. A stop request ends the
+/// wait (the stream then ends at once).
 fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<(), PublishError> {
     let ready = || {
         services.raw_subscribers() >= cfg.wait_subscribers
@@ -463,18 +491,31 @@ fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<()
     if ready() {
         return Ok(());
     }
-    tracing::info!(
-        "waiting for {} subscriber(s) on {}",
-        cfg.wait_subscribers,
-        crate::wire::raw_service_name(&cfg.instance)
-    );
+    tracing::info!("waiting for {}", waiting_for(cfg, services));
     let started = std::time::Instant::now();
-    if role::wait_for(cfg.wait_timeout, ready) || signals::stop_requested() {
-        return Ok(());
+    loop {
+        let left = cfg
+            .wait_timeout
+            .map(|t| t.saturating_sub(started.elapsed()));
+        let slice = left.map_or(WAIT_REPORT_PERIOD, |l| l.min(WAIT_REPORT_PERIOD));
+        if role::wait_for(Some(slice), ready) || signals::stop_requested() {
+            return Ok(());
+        }
+        if left.is_some_and(|l| l <= slice) {
+            break;
+        }
+        tracing::info!(
+            "still waiting for {} after {:.0} s{}",
+            waiting_for(cfg, services),
+            started.elapsed().as_secs_f64(),
+            match cfg.wait_timeout {
+                Some(t) => format!(" (giving up after {:.0} s)", t.as_secs_f64()),
+                None => " (no --wait-timeout: waiting until stopped)".into(),
+            }
+        );
     }
     Err(PublishError::NoSubscribers {
-        wanted: cfg.wait_subscribers,
-        found: services.raw_subscribers(),
+        waiting_for: waiting_for(cfg, services),
         waited_s: started.elapsed().as_secs_f64(),
     })
 }
