@@ -201,7 +201,8 @@ pub struct PublishArgs {
     /// Wait for this many subscribers on the raw service before streaming.
     #[arg(long, default_value = "2", value_parser = values::count, allow_negative_numbers = true)]
     wait_subscribers: u64,
-    /// Give up waiting for subscribers after this many seconds and exit 1 (default: wait until stopped, saying every 5 s what it waits for)
+    /// Give up waiting for subscribers after this many seconds and exit 1 (default:
+    /// wait until stopped, saying every 5 s what it waits for)
     #[arg(long, value_parser = values::seconds, allow_negative_numbers = true)]
     wait_timeout: Option<Duration>,
     /// Nice value to run at (negative values need CAP_SYS_NICE; refused silently and
