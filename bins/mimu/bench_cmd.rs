@@ -52,6 +52,20 @@ pub struct BenchArgs {
 }
 
 pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
+    // Both outputs are checked before minutes of measurement, not after (the
+    // report's directory is created if needed, like --out-dir).
+    let report_dir = a.report.parent().filter(|d| !d.as_os_str().is_empty());
+    values::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
+        .and_then(|()| match a.report.is_dir() {
+            true => Err(format!(
+                "{} is a directory: give a file name",
+                a.report.display()
+            )),
+            false => Ok(()),
+        })
+        .map_err(|e| anyhow::anyhow!("--report {}: {e}", a.report.display()))?;
+    values::check_output_dir(&a.out_dir)
+        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
     mimu::pipeline::signals::install();
     let cores = if a.no_pin {
         Cores {

@@ -3,6 +3,7 @@
 //! recording is `mimu::io::mcap_record::record`.
 
 use crate::exit;
+use crate::values;
 use clap::Args;
 use mimu::io::mcap_record::{record, RecordConfig, RecordProgress, DEFAULT_FRAME_ID};
 use mimu::pipeline::summary::{self, StreamFaults};
@@ -31,7 +32,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "mimu")]
     instance: String,
     /// The MCAP file to write (created or truncated).
-    #[arg(short, long, value_name = "FILE.mcap")]
+    #[arg(short, long, value_name = "FILE.mcap", value_parser = values::output_file)]
     output: PathBuf,
     /// header.frame_id of every message.
     #[arg(long, default_value = DEFAULT_FRAME_ID)]
@@ -41,7 +42,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "event")]
     wait: WaitMode,
     /// Write the final report as JSON here.
-    #[arg(long)]
+    #[arg(long, value_parser = values::output_file)]
     summary: Option<PathBuf>,
     /// Exit 0 even when samples were lost (they are still reported).
     #[arg(long)]
