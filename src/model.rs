@@ -84,27 +84,25 @@ pub enum ModelError {
     /// A direct model maps the raw full scale far beyond any sensor's range.
     #[error(
         "{what} maps the raw full scale to {reach:e} {unit}, beyond any sensor's range \
-         ({MAX_PLAUSIBLE_INPUT:e} {unit}); check the units of the coefficients"
+         ({MAX_PLAUSIBLE_INPUT:e} {unit}); check the units of the coefficients",
+        unit = sensor.input_unit()
     )]
     Implausible {
         /// Which model (e.g. `gyro.k`).
         what: String,
         /// Largest `Σ_j |K_ij| fs_j + |b_i|` over the rows, input units.
         reach: f64,
-        /// Input unit (`deg/s`, `g`).
-        unit: &'static str,
+        /// The triad (its input unit).
+        sensor: Sensor,
     },
     /// A triad's direct and traditional models describe different sensors.
     #[error(
-        "{what} disagrees with {other}: K S differs from the identity by {deviation:e} \
-         (at most {MAX_MODEL_DISAGREEMENT} for one sensor); both must come from the same \
-         calibration"
+        "{what} disagree: K S differs from the identity by {deviation:e} (at most \
+         {MAX_MODEL_DISAGREEMENT} for one sensor); both must come from the same calibration"
     )]
     Inconsistent {
-        /// The direct matrix (e.g. `gyro.k`).
+        /// Both matrices (e.g. `k and traditional.gyro.s`).
         what: String,
-        /// The traditional matrix (e.g. `traditional.gyro.s`).
-        other: String,
         /// Largest |element| of `K S − I`.
         deviation: f64,
     },
@@ -153,7 +151,7 @@ impl DirectModel {
         what: &str,
     ) -> Result<(), ModelError> {
         let condition = condition_number(&self.k);
-        if !(condition <= MAX_CONDITION) {
+        if condition.is_nan() || condition > MAX_CONDITION {
             return Err(ModelError::IllConditioned {
                 what: what.into(),
                 condition,
@@ -167,11 +165,11 @@ impl DirectModel {
                     + self.bias[i].abs()
             })
             .fold(0.0, f64::max);
-        if !(reach <= MAX_PLAUSIBLE_INPUT) {
+        if reach.is_nan() || reach > MAX_PLAUSIBLE_INPUT {
             return Err(ModelError::Implausible {
                 what: what.into(),
                 reach,
-                unit: sensor.input_unit(),
+                sensor,
             });
         }
         Ok(())
@@ -187,10 +185,9 @@ impl DirectModel {
         other: &str,
     ) -> Result<(), ModelError> {
         let deviation = (self.k * traditional.s - Matrix3::identity()).abs().max();
-        if !(deviation <= MAX_MODEL_DISAGREEMENT) {
+        if deviation.is_nan() || deviation > MAX_MODEL_DISAGREEMENT {
             return Err(ModelError::Inconsistent {
-                what: what.into(),
-                other: other.into(),
+                what: format!("{what} and {other}"),
                 deviation,
             });
         }
@@ -249,7 +246,7 @@ impl TraditionalModel {
 fn condition_number(m: &Matrix3<f64>) -> f64 {
     let sv = m.svd(false, false).singular_values;
     let (max, min) = (sv.max(), sv.min());
-    if !max.is_finite() || !(min > 0.0) {
+    if !max.is_finite() || min.is_nan() || min <= 0.0 {
         return f64::INFINITY;
     }
     max / min

@@ -127,7 +127,7 @@ fn a_publisher_without_its_subscribers_says_so_and_gives_up_non_zero() {
     );
     assert!(err.contains("giving up after 6 s"), "{err}");
     assert!(
-        err.contains(&format!("error: no stream: waited")) && err.contains(&waiting),
+        err.contains("error: no stream: waited") && err.contains(&waiting),
         "{err}"
     );
     drop(subscriber);

@@ -95,10 +95,14 @@ fn real_coefficients_still_read() {
 fn a_monitor_summary_with_infinities_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("monitor.json");
-    let mut s = MonitorSummary::default();
-    s.max_error_f32_eps = f64::INFINITY;
-    s.max_abs_error_vs_reference.gyro_rad_s = f64::NEG_INFINITY;
-    s.max_abs_error_vs_reference.accel_m_s2 = f64::NAN;
+    let s = MonitorSummary {
+        max_error_f32_eps: f64::INFINITY,
+        max_abs_error_vs_reference: mimu::pipeline::summary::MaxAbsError {
+            gyro_rad_s: f64::NEG_INFINITY,
+            accel_m_s2: f64::NAN,
+        },
+        ..Default::default()
+    };
     summary::write(&path, &s).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains(r#""max_error_f32_eps": "inf""#), "{text}");

@@ -2,7 +2,7 @@
 
 use crate::bench::{run, BenchConfig};
 use crate::progress::Progress;
-use crate::values;
+use crate::{outputs, values};
 use anyhow::Context;
 use clap::Args;
 use mimu::pipeline::run::Cores;
@@ -55,7 +55,7 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
     // Both outputs are checked before minutes of measurement, not after (the
     // report's directory is created if needed, like --out-dir).
     let report_dir = a.report.parent().filter(|d| !d.as_os_str().is_empty());
-    values::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
+    outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
         .and_then(|()| match a.report.is_dir() {
             true => Err(format!(
                 "{} is a directory: give a file name",
@@ -64,7 +64,7 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
             false => Ok(()),
         })
         .map_err(|e| anyhow::anyhow!("--report {}: {e}", a.report.display()))?;
-    values::check_output_dir(&a.out_dir)
+    outputs::check_output_dir(&a.out_dir)
         .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
     mimu::pipeline::signals::install();
     let cores = if a.no_pin {

@@ -2,7 +2,7 @@
 //! Each parses its arguments and calls the library.
 
 use crate::progress::Progress;
-use crate::values;
+use crate::{outputs, values};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
@@ -61,7 +61,7 @@ Examples:
 #[derive(Args)]
 pub struct SimulateArgs {
     /// Output record (CSV); replaced only if the whole simulation succeeds.
-    #[arg(short, long, value_name = "RECORD", value_parser = values::output_file)]
+    #[arg(short, long, value_name = "RECORD", value_parser = outputs::output_file)]
     output: PathBuf,
     /// Raw samples per test point (≥ 1) [default: the procedure's, 500 for the paper's].
     #[arg(long, value_name = "N", value_parser = values::count_at_least_1,
@@ -95,14 +95,14 @@ pub struct SimulateArgs {
           value_parser = values::positive_f64, allow_negative_numbers = true)]
     rate_hz: f64,
     /// Also write the procedure used, as an editable TOML file.
-    #[arg(long, value_name = "TOML", value_parser = values::output_file)]
+    #[arg(long, value_name = "TOML", value_parser = outputs::output_file)]
     write_procedure: Option<PathBuf>,
     /// The simulated unit's truth (TOML: s, c, noise, quantum, range per triad)
     /// instead of the default unit.
     #[arg(long, value_name = "TOML")]
     truth: Option<PathBuf>,
     /// Also write the truth used, as an editable TOML file.
-    #[arg(long, value_name = "TOML", value_parser = values::output_file)]
+    #[arg(long, value_name = "TOML", value_parser = outputs::output_file)]
     write_truth: Option<PathBuf>,
 }
 
@@ -112,7 +112,7 @@ pub struct CalibrateArgs {
     /// Turntable record (CSV, docs/formats.md §1).
     record: PathBuf,
     /// Coefficient file to write (TOML, docs/formats.md §2); replaced only on success.
-    #[arg(short, long, value_name = "COEFFS", value_parser = values::output_file)]
+    #[arg(short, long, value_name = "COEFFS", value_parser = outputs::output_file)]
     output: PathBuf,
     /// Latitude, degrees north, -90 ..= 90: remove the vertical Earth rate from the
     /// gyro bias [default: Earth rate neglected].
@@ -298,7 +298,7 @@ fn load_truth(path: Option<&std::path::Path>) -> Result<ImuTruth> {
 fn verify(a: VerifyArgs) -> Result<()> {
     if !a.no_files {
         // Checked before the calibration and verification, not after them.
-        values::check_output_dir(&a.out_dir)
+        outputs::check_output_dir(&a.out_dir)
             .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
     }
     let truth = load_truth(a.truth.as_deref())?;

@@ -13,6 +13,7 @@ mod error_chain;
 mod exit;
 mod info_cmd;
 mod logging;
+mod outputs; // output paths checked before work
 mod pipeline_cmds; // publish, compensate, monitor, run
 mod progress;
 mod record_cmd; // record

@@ -3,7 +3,7 @@
 //! each role command fills the library's role configuration (or reads it whole with
 //! `--config`, as `mimu run` starts its children) and calls the role.
 
-use crate::{exit, values};
+use crate::{exit, outputs, values};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use mimu::kernel::Method;
@@ -97,7 +97,7 @@ pub struct RoleArgs {
     #[arg(long, conflicts_with = "core")]
     no_pin: bool,
     /// Write the final report as JSON here.
-    #[arg(long, value_parser = values::output_file)]
+    #[arg(long, value_parser = outputs::output_file)]
     summary: Option<PathBuf>,
     /// Print no report (it still goes to --summary); warnings still go to stderr.
     #[arg(long)]
@@ -148,7 +148,7 @@ fn read_job<C: DeserializeOwned>(path: &Path) -> anyhow::Result<RoleJob<C>> {
         serde_json::from_str(&text).with_context(|| format!("the job in {}", path.display()))?;
     // The job's summary path is checked before the role starts, as --summary is.
     if let Some(summary) = &job.summary {
-        values::check_output_file(summary)
+        outputs::check_output_file(summary)
             .map_err(|e| anyhow::anyhow!("the job in {}: summary {e}", path.display()))?;
     }
     Ok(job)
@@ -316,7 +316,7 @@ pub struct MonitorArgs {
     #[arg(long, default_value = "1", value_parser = values::count, allow_negative_numbers = true)]
     verify_every: u64,
     /// Write the histograms as an HdrHistogram interval log here.
-    #[arg(long, value_parser = values::output_file)]
+    #[arg(long, value_parser = outputs::output_file)]
     hlog: Option<PathBuf>,
     /// Interval length of the log, seconds (at least 0.01).
     #[arg(long, default_value = "1", value_parser = values::seconds, allow_negative_numbers = true)]
@@ -352,11 +352,11 @@ pub struct RunArgs {
     )]
     methods: Vec<Method>,
     /// Write the report (docs/formats.md §4) here.
-    #[arg(long, value_parser = values::output_file)]
+    #[arg(long, value_parser = outputs::output_file)]
     report: Option<PathBuf>,
     /// Directory for the children's reports and interval logs (default: a new one
     /// under the temporary directory).
-    #[arg(long, value_parser = values::output_dir)]
+    #[arg(long, value_parser = outputs::output_dir)]
     out_dir: Option<PathBuf>,
     /// Instance name prefix (default: run-<pid>).
     #[arg(long)]

@@ -3,7 +3,7 @@
 //! recording is `mimu::io::mcap_record::record`.
 
 use crate::exit;
-use crate::values;
+use crate::outputs;
 use clap::Args;
 use mimu::io::mcap_record::{record, RecordConfig, RecordProgress, DEFAULT_FRAME_ID};
 use mimu::pipeline::summary::{self, StreamFaults};
@@ -32,7 +32,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "mimu")]
     instance: String,
     /// The MCAP file to write (created or truncated).
-    #[arg(short, long, value_name = "FILE.mcap", value_parser = values::output_file)]
+    #[arg(short, long, value_name = "FILE.mcap", value_parser = outputs::output_file)]
     output: PathBuf,
     /// header.frame_id of every message.
     #[arg(long, default_value = DEFAULT_FRAME_ID)]
@@ -42,7 +42,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "event")]
     wait: WaitMode,
     /// Write the final report as JSON here.
-    #[arg(long, value_parser = values::output_file)]
+    #[arg(long, value_parser = outputs::output_file)]
     summary: Option<PathBuf>,
     /// Exit 0 even when samples were lost (they are still reported).
     #[arg(long)]
