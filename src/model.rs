@@ -72,7 +72,7 @@ pub enum ModelError {
     },
     /// A direct `K` is rank-deficient or ill-conditioned relative to its scale.
     #[error(
-        "{what} is ill-conditioned (condition number {condition:e} > {MAX_CONDITION:e}): \
+        "{what} is ill-conditioned (condition number {condition:.2e} > {MAX_CONDITION:e}): \
          rank-deficient relative to its scale, not a sensor's coefficients"
     )]
     IllConditioned {
@@ -83,7 +83,7 @@ pub enum ModelError {
     },
     /// A direct model maps the raw full scale far beyond any sensor's range.
     #[error(
-        "{what} maps the raw full scale to {reach:e} {unit}, beyond any sensor's range \
+        "{what} maps the raw full scale to {reach:.3e} {unit}, beyond any sensor's range \
          ({MAX_PLAUSIBLE_INPUT:e} {unit}); check the units of the coefficients",
         unit = sensor.input_unit()
     )]
@@ -97,7 +97,7 @@ pub enum ModelError {
     },
     /// A triad's direct and traditional models describe different sensors.
     #[error(
-        "{what} disagree: K S differs from the identity by {deviation:e} (at most \
+        "{what} disagree: K S differs from the identity by {deviation:.2e} (at most \
          {MAX_MODEL_DISAGREEMENT} for one sensor); both must come from the same calibration"
     )]
     Inconsistent {
