@@ -3,6 +3,7 @@
 //! recording is `mimu::io::mcap_record::record`.
 
 use crate::exit;
+use crate::outputs;
 use clap::Args;
 use mimu::io::mcap_record::{record, RecordConfig, RecordProgress, DEFAULT_FRAME_ID};
 use mimu::pipeline::summary::{self, StreamFaults};
@@ -33,7 +34,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "mimu")]
     instance: String,
     /// The MCAP file to write (created or truncated).
-    #[arg(short, long, value_name = "FILE.mcap")]
+    #[arg(short, long, value_name = "FILE.mcap", value_parser = outputs::output_file)]
     output: PathBuf,
     /// header.frame_id of every message.
     #[arg(long, default_value = DEFAULT_FRAME_ID)]
@@ -43,7 +44,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "event")]
     wait: WaitMode,
     /// Write the final report as JSON here.
-    #[arg(long)]
+    #[arg(long, value_parser = outputs::output_file)]
     summary: Option<PathBuf>,
     /// Record the raw stream too (uncompensated, scaled nominally to rad/s and m/s²),
     /// on /mimu/<instance>/imu_raw.
