@@ -1,6 +1,7 @@
 //! Facts about the machine a pipeline runs on, read once at start-up (never on a hot
 //! path): the CPU, its SIMD features, the locked-memory limit and the shared-memory
-//! room. `mimu info` and `mimu bench` print them; nothing here prints.
+//! room, the iceoryx2 root directory. `mimu info` and `mimu bench` print them; nothing
+//! here prints.
 
 use std::path::Path;
 
@@ -151,6 +152,42 @@ pub fn shm_room() -> Option<FsRoom> {
     fs_room(Path::new(SHM_DIR))
 }
 
+/// The iceoryx2 root directory this process would use (see
+/// [`crate::pipeline::ipc_root`]) with its mode and owner, as one line: `/run/mimu
+/// (mode 0700, owner uid 0 (root), group 0; private to this user)`, or what is wrong
+/// with it. Nothing is created.
+pub fn ipc_root_line() -> String {
+    use crate::pipeline::ipc_root::{self, Access};
+    let root = match ipc_root::choose() {
+        Ok(r) => r,
+        Err(e) => return format!("not usable: {e}"),
+    };
+    let who = match root.access {
+        Access::Private => "private to this user".to_string(),
+        Access::Group(gid) => format!("shared with group {gid}"),
+    };
+    let path = root.path.display();
+    match ipc_root::dir_facts(&root.path) {
+        None => format!("{path} (not created yet; {who}, made when a role starts)"),
+        Some(f) if f.symlink => {
+            format!("{path} is a symbolic link: refused (remove it, or set {})", ipc_root::IPC_DIR_ENV)
+        }
+        Some(f) => format!(
+            "{path} (mode {:04o}, owner {}, group {}; {who}){}",
+            f.mode,
+            ipc_root::describe_user(f.uid),
+            f.gid,
+            match root.access {
+                Access::Private if f.uid != ipc_root::euid() => {
+                    " — refused: another user's directory"
+                }
+                Access::Group(gid) if f.gid != gid => " — refused: not of that group",
+                _ => "",
+            }
+        ),
+    }
+}
+
 /// Bytes in binary units, one decimal: `512 B`, `1.5 KiB`, `64.0 MiB`, `2.0 GiB`.
 pub fn human_bytes(bytes: u64) -> String {
     const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
@@ -206,6 +243,15 @@ mod tests {
             if let (Limit::Bytes(s), Limit::Bytes(h)) = (soft, hard) {
                 assert!(s <= h, "the soft limit never exceeds the hard one");
             }
+        }
+    }
+
+    #[test]
+    fn the_ipc_root_line_names_the_directory_in_use() {
+        let line = ipc_root_line();
+        match crate::pipeline::ipc_root::choose() {
+            Ok(root) => assert!(line.starts_with(&root.path.display().to_string()), "{line}"),
+            Err(_) => assert!(line.starts_with("not usable: "), "{line}"),
         }
     }
 

@@ -508,7 +508,7 @@ fn the_header_settings_open_the_services_a_role_creates() {
     let num = |k: &str| -> usize { c[k].parse().unwrap_or_else(|e| panic!("{k}: {e}")) };
     {
         let _role = Services::open(&instance, "cheader").expect("open the instance");
-        let mut config = Config::default();
+        let mut config = svc::config(&instance).unwrap(); // this user's iceoryx2 root
         config.global.prefix = FileName::new(c["config_prefix"].as_bytes()).unwrap();
         let node = NodeBuilder::new()
             .config(&config)

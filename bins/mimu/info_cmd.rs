@@ -40,6 +40,7 @@ fn text() -> String {
         mimu::kernel::Isa::detect().as_str()
     );
     let _ = writeln!(s, "memory lock limit: {}", memlock_line());
+    let _ = writeln!(s, "iceoryx2 root: {}", host::ipc_root_line());
     let need = mimu::pipeline::service::instance_shm_bytes();
     let _ = match host::shm_room() {
         Some(room) => writeln!(

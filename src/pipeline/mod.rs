@@ -25,6 +25,7 @@ pub mod coeffs_source;
 pub mod compensator;
 pub mod delivery;
 pub mod histograms;
+pub mod ipc_root;
 pub mod memory;
 pub mod monitor;
 pub mod pacing;

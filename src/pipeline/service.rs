@@ -8,6 +8,7 @@
 //! history 0, at most [`MAX_BORROWED`] samples held per subscriber.
 
 use super::delivery::{self, DeliveryLedger, SubscriberDelivery};
+use super::ipc_root::{self, IpcRoot, IpcRootError};
 use crate::wire::{self, CorrectedBatch, RawBatch};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -16,6 +17,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::node::NodeCreationFailure;
+use std::os::unix::ffi::OsStrExt;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -73,10 +76,9 @@ pub struct IpcError {
     pub detail: String,
 }
 
-/// What failed when a node cannot be created: most often `/tmp/iceoryx2`, shared by
-/// every user of the host, was created by another user.
-const NODE_HINT: &str = "create node (is /tmp/iceoryx2 and everything in it writable by \
-                         this user? iceoryx2 keeps node and service files there)";
+/// Name of a failed node creation (its detail names the directory or file at fault:
+/// see [`node_error`]).
+const NODE_HINT: &str = "create node";
 
 impl IpcError {
     /// Wrap an iceoryx2 error.
@@ -121,12 +123,87 @@ pub struct Services {
 }
 
 /// The iceoryx2 configuration of an instance: the default one with the instance's file
-/// prefix, so instances (and parallel tests) never share a file.
-pub(crate) fn config(instance: &str) -> Result<Config, IpcError> {
+/// prefix, so instances (and parallel tests) never share a file, and this user's
+/// private root directory ([`ipc_root`]: created 0700 if missing, refused if it is a
+/// symlink or another user's), so no other user can read, plant or redirect its node
+/// and service files. Foreign clients must set both (docs/pipeline.md).
+pub fn config(instance: &str) -> Result<Config, IpcError> {
+    config_and_root(instance).map(|(config, _)| config)
+}
+
+fn config_and_root(instance: &str) -> Result<(Config, IpcRoot), IpcError> {
+    let root = ipc_root::choose().map_err(root_error)?;
+    ipc_root::ensure(&root).map_err(root_error)?;
     let mut config = Config::default();
     config.global.prefix = FileName::new(wire::file_prefix(instance).as_bytes())
         .map_err(|e| IpcError::new("instance file prefix", e))?;
-    Ok(config)
+    let path = iceoryx2::prelude::Path::new(root.path.as_os_str().as_bytes())
+        .map_err(|e| IpcError::new("iceoryx2 root directory", e))?;
+    config.global.set_root_path(&path);
+    Ok((config, root))
+}
+
+/// An [`IpcRootError`] with its whole chain in the detail.
+fn root_error(e: IpcRootError) -> IpcError {
+    let mut detail = e.to_string();
+    let mut cause = std::error::Error::source(&e);
+    while let Some(c) = cause {
+        detail.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    IpcError {
+        what: "iceoryx2 root directory",
+        detail,
+    }
+}
+
+/// Create a node of the instance safely against other users: first remove (as root)
+/// or refuse the files in `/dev/shm` that carry the instance's name but are not
+/// ours, then create the node, then close its node counter (0666 from iceoryx2) to
+/// everyone else.
+fn create_node(instance: &str, name: Option<&NodeName>) -> Result<Node<Ipc>, IpcError> {
+    let (config, root) = config_and_root(instance)?;
+    let prefix = wire::file_prefix(instance);
+    ipc_root::reclaim_shm_names(&prefix, root.access).map_err(root_error)?;
+    let mut builder = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled);
+    if let Some(name) = name {
+        builder = builder.name(name);
+    }
+    let node = builder
+        .create::<Ipc>()
+        .map_err(|e| node_error(e, &root, &prefix))?;
+    let suffix = config.global.node.global_mgmt_suffix.to_string();
+    for counter in node_counters(&prefix, &suffix) {
+        ipc_root::tighten_shm_file(&counter, root.access).map_err(root_error)?;
+    }
+    Ok(node)
+}
+
+/// A node creation error that names where to look: the node counter in `/dev/shm`
+/// when iceoryx2 could not number the node (it is missing, truncated or another
+/// user's), else the instance's root directory.
+fn node_error(e: NodeCreationFailure, root: &IpcRoot, prefix: &str) -> IpcError {
+    let detail = match e {
+        NodeCreationFailure::UnableToGenerateUniqueNodeId => format!(
+            "{e:?}: the instance's node counter {}/{prefix}<hash>_node.*.global_mgmt cannot \
+             be used (truncated, or created by another user or another iceoryx2 version: \
+             `ls -l {}/{prefix}*`); remove it when no role of the instance runs",
+            ipc_root::SHM_DIR,
+            ipc_root::SHM_DIR
+        ),
+        _ => format!(
+            "{e:?}: iceoryx2 keeps this instance's node and service files under {} and its \
+             segments in {}/{prefix}*: are they all this user's?",
+            root.path.display(),
+            ipc_root::SHM_DIR
+        ),
+    };
+    IpcError {
+        what: NODE_HINT,
+        detail,
+    }
 }
 
 /// Bytes of shared memory one publisher's data segment takes (iceoryx2 preallocates
@@ -176,15 +253,9 @@ impl Services {
         wire::validate_instance(instance).map_err(|e| IpcError::new("instance name", e))?;
         let subscribers = requested_subscribers()?;
         check_shm_room(instance_shm_bytes())?;
-        let config = config(instance)?;
         let node_name =
             NodeName::new(&format!("mimu-{role}")).map_err(|e| IpcError::new("node name", e))?;
-        let node = NodeBuilder::new()
-            .name(&node_name)
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .map_err(|e| IpcError::new(NODE_HINT, e))?;
+        let node = create_node(instance, Some(&node_name))?;
         node.try_cleanup_dead_nodes();
         let raw_name = service_name(&wire::raw_service_name(instance))?;
         let corrected_name = service_name(&wire::corrected_service_name(instance))?;
@@ -430,12 +501,7 @@ fn event_service(node: &Node<Ipc>, name: &ServiceName) -> Result<EventFactory<Ip
 /// Remove the files of an instance's dead nodes (a crashed run): what node creation
 /// does anyway, callable on its own before a run. Returns whether the cleanup ran.
 pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
-    let config = config(instance)?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Ipc>()
-        .map_err(|e| IpcError::new(NODE_HINT, e))?;
+    let node = create_node(instance, None)?;
     node.try_cleanup_dead_nodes();
     Ok(())
 }
@@ -449,22 +515,28 @@ pub fn cleanup_dead_nodes(instance: &str) -> Result<(), IpcError> {
 pub fn remove_instance_domain(instance: &str) -> Result<(), IpcError> {
     let config = config(instance)?;
     let suffix = config.global.node.global_mgmt_suffix.to_string();
-    let prefix = wire::file_prefix(instance);
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-        return Ok(());
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if is_node_counter(&name, &prefix, &suffix) {
-            match std::fs::remove_file(entry.path()) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(IpcError::new("remove the instance's node counter", e));
-                }
-                _ => {}
+    for counter in node_counters(&wire::file_prefix(instance), &suffix) {
+        match std::fs::remove_file(&counter) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(IpcError::new("remove the instance's node counter", e));
             }
+            _ => {}
         }
     }
     Ok(())
+}
+
+/// The node counters in `/dev/shm` of the instance with file prefix `prefix` (one,
+/// or none when no node of it was ever made).
+fn node_counters(prefix: &str, suffix: &str) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(ipc_root::SHM_DIR) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter(|e| is_node_counter(&e.file_name().to_string_lossy(), prefix, suffix))
+        .map(|e| e.path())
+        .collect()
 }
 
 /// Whether `name` is the node counter of the instance with file prefix `prefix` (and
@@ -513,13 +585,16 @@ impl Drop for LastOut {
     }
 }
 
-/// Directories where iceoryx2 keeps an instance's files.
-pub(crate) fn file_dirs() -> [PathBuf; 2] {
-    [PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")]
+/// Directories where iceoryx2 keeps an instance's files: `/dev/shm` and this user's
+/// iceoryx2 root ([`ipc_root::choose`]; left out if it cannot be chosen).
+pub(crate) fn file_dirs() -> Vec<PathBuf> {
+    let mut dirs = vec![PathBuf::from(ipc_root::SHM_DIR)];
+    dirs.extend(ipc_root::choose().ok().map(|r| r.path));
+    dirs
 }
 
-/// Files of an instance still present in `/dev/shm` or under `/tmp/iceoryx2` (after
-/// a clean run: none).
+/// Files of an instance still present in `/dev/shm` or under this user's iceoryx2
+/// root (after a clean run: none).
 pub fn leftover_files(instance: &str) -> Vec<PathBuf> {
     let prefix = wire::file_prefix(instance);
     let mut found = Vec::new();
