@@ -316,20 +316,37 @@ fn a_planted_root_directory_is_refused_by_name() {
     assert!(shm_files(&inst).is_empty());
 }
 
+/// An empty node counter (truncated): iceoryx2 0.10 waited on it forever, so every
+/// new role of the instance hung. Now it is removed and the role starts. (Runs as
+/// any user: the counter is this user's own.)
+#[test]
+fn an_empty_node_counter_no_longer_hangs_a_role() {
+    let inst = instance("secempty");
+    let _cleanup = Cleanup(inst.clone());
+    let counter = Path::new(ipc_root::SHM_DIR).join(node_counter_name(&inst));
+    std::fs::write(&counter, b"").unwrap();
+    let role = Services::open(&inst, "victim").expect("the empty counter is replaced");
+    assert_eq!(std::fs::metadata(&counter).unwrap().len(), 16);
+    drop(role);
+}
+
 /// The hint of a node that cannot be numbered: it named `/tmp/iceoryx2`, while the
-/// node counter at fault is in /dev/shm. (Runs as any user: the broken counter is
-/// this user's own, so it is not reclaimed as another user's.)
+/// node counter at fault is in /dev/shm. (A counter of another iceoryx2 version, or
+/// garbage; runs as any user: it is this user's own, so it is not reclaimed.)
 #[test]
 fn a_broken_node_counter_is_named_where_it_is() {
     let inst = instance("seccounter");
     let _cleanup = Cleanup(inst.clone());
     let counter = Path::new(ipc_root::SHM_DIR).join(node_counter_name(&inst));
-    std::fs::write(&counter, b"").unwrap();
-    let e = Services::open(&inst, "victim").err().expect("an empty counter fails");
+    std::fs::write(&counter, [0xff; 16]).unwrap();
+    let e = Services::open(&inst, "victim")
+        .err()
+        .expect("a garbage counter fails");
     let _ = std::fs::remove_file(&counter);
     let msg = e.to_string();
     assert!(
-        msg.contains(&format!("/dev/shm/{}", mimu::wire::file_prefix(&inst)))
+        msg.contains("UnableToGenerateUniqueNodeId")
+            && msg.contains(&format!("/dev/shm/{}", mimu::wire::file_prefix(&inst)))
             && msg.contains("global_mgmt")
             && !msg.contains("/tmp/iceoryx2"),
         "{msg}"

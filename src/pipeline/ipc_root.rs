@@ -388,6 +388,33 @@ pub fn tighten_shm_file(path: &Path, access: Access) -> Result<(), IpcRootError>
     Ok(())
 }
 
+/// Remove a node counter of ours that is empty although initialised (readable: a
+/// counter still being made is write-only): iceoryx2 0.10 waits forever on an empty
+/// one (its open loop has no time limit for a zero-size mapping), so a counter
+/// truncated before [`tighten_shm_file`] closed it would hang every new role.
+/// Returns whether it was removed.
+pub fn remove_empty_counter(path: &Path) -> Result<bool, IpcRootError> {
+    let Ok(meta) = std::fs::symlink_metadata(path) else {
+        return Ok(false);
+    };
+    if !meta.file_type().is_file()
+        || meta.uid() != euid()
+        || meta.len() != 0
+        || meta.mode() & 0o444 == 0
+    {
+        return Ok(false);
+    }
+    match std::fs::remove_file(path) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(source) => Err(IpcRootError::Io {
+            what: "remove the empty node counter",
+            path: path.to_path_buf(),
+            source,
+        }),
+    }
+}
+
 /// Mode, owner and group of a directory (not following a symlink), for `mimu info`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DirFacts {

@@ -159,12 +159,17 @@ fn root_error(e: IpcRootError) -> IpcError {
 
 /// Create a node of the instance safely against other users: first remove (as root)
 /// or refuse the files in `/dev/shm` that carry the instance's name but are not
-/// ours, then create the node, then close its node counter (0666 from iceoryx2) to
-/// everyone else.
+/// ours, and an empty node counter (on which iceoryx2 would wait forever), then
+/// create the node, then close its node counter (0666 from iceoryx2) to everyone
+/// else.
 fn create_node(instance: &str, name: Option<&NodeName>) -> Result<Node<Ipc>, IpcError> {
     let (config, root) = config_and_root(instance)?;
     let prefix = wire::file_prefix(instance);
     ipc_root::reclaim_shm_names(&prefix, root.access).map_err(root_error)?;
+    let suffix = config.global.node.global_mgmt_suffix.to_string();
+    for counter in node_counters(&prefix, &suffix) {
+        ipc_root::remove_empty_counter(&counter).map_err(root_error)?;
+    }
     let mut builder = NodeBuilder::new()
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled);
@@ -174,7 +179,6 @@ fn create_node(instance: &str, name: Option<&NodeName>) -> Result<Node<Ipc>, Ipc
     let node = builder
         .create::<Ipc>()
         .map_err(|e| node_error(e, &root, &prefix))?;
-    let suffix = config.global.node.global_mgmt_suffix.to_string();
     for counter in node_counters(&prefix, &suffix) {
         ipc_root::tighten_shm_file(&counter, root.access).map_err(root_error)?;
     }
