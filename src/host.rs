@@ -170,7 +170,10 @@ pub fn ipc_root_line() -> String {
     match ipc_root::dir_facts(&root.path) {
         None => format!("{path} (not created yet; {who}, made when a role starts)"),
         Some(f) if f.symlink => {
-            format!("{path} is a symbolic link: refused (remove it, or set {})", ipc_root::IPC_DIR_ENV)
+            format!(
+                "{path} is a symbolic link: refused (remove it, or set {})",
+                ipc_root::IPC_DIR_ENV
+            )
         }
         Some(f) => format!(
             "{path} (mode {:04o}, owner {}, group {}; {who}){}",

@@ -166,13 +166,23 @@ fn another_user_cannot_read_the_instance() {
         // The defect: the node counter was 0666.
         assert_eq!(mode, 0o600, "{} has mode {mode:o}", f.display());
         let out = user.sh(&format!("cat '{}' > /dev/null", f.display()));
-        assert!(!out.status.success(), "read {}: {}", f.display(), text(&out));
+        assert!(
+            !out.status.success(),
+            "read {}: {}",
+            f.display(),
+            text(&out)
+        );
     }
     let root = ipc_root::choose().unwrap().path;
     let facts = ipc_root::dir_facts(&root).unwrap();
     assert_eq!((facts.mode, facts.uid), (0o700, 0), "{}", root.display());
     let out = user.sh(&format!("ls '{}'", root.display()));
-    assert!(!out.status.success(), "listed {}: {}", root.display(), text(&out));
+    assert!(
+        !out.status.success(),
+        "listed {}: {}",
+        root.display(),
+        text(&out)
+    );
     let out = user.mimu(
         &["monitor", "--instance", &inst, "--quiet", "--no-pin"],
         &[],
@@ -223,7 +233,12 @@ fn another_user_cannot_inject_into_the_instance() {
     assert!(!out.status.success(), "{}", text(&out));
     for f in shm_files(&inst) {
         let out = user.sh(&format!("printf x >> '{}'", f.display()));
-        assert!(!out.status.success(), "wrote {}: {}", f.display(), text(&out));
+        assert!(
+            !out.status.success(),
+            "wrote {}: {}",
+            f.display(),
+            text(&out)
+        );
     }
     assert!(
         subscriber.receive().unwrap().is_none(),
@@ -253,12 +268,9 @@ fn another_user_cannot_block_the_instance() {
     ] {
         let out = user.sh(&plant);
         assert!(out.status.success(), "{plant}: {}", text(&out));
-        assert_eq!(
-            std::fs::symlink_metadata(&counter).unwrap().uid(),
-            user.uid
-        );
-        let first = Services::open(&inst, "victim")
-            .unwrap_or_else(|e| panic!("after `{plant}`: {e}"));
+        assert_eq!(std::fs::symlink_metadata(&counter).unwrap().uid(), user.uid);
+        let first =
+            Services::open(&inst, "victim").unwrap_or_else(|e| panic!("after `{plant}`: {e}"));
         let meta = std::fs::symlink_metadata(&counter).unwrap();
         assert_eq!((meta.uid(), meta.mode() & 0o777), (0, 0o600), "{c}");
         let out = user.sh(&format!(": > '{c}'"));

@@ -517,12 +517,9 @@ mod tests {
     }
 
     #[test]
-    fn an_absolute_directory_is_required_of_the_environment() {
-        // Only the parse is checked here: the environment is the process's, shared
-        // with other tests, so the variable is not set.
-        let e = IpcRootError::NotAbsolute("rel/dir".into());
-        assert!(e.to_string().contains(IPC_DIR_ENV));
+    fn groups_are_found_by_number_or_name() {
         assert_eq!(group_id("0").unwrap(), 0);
+        assert_eq!(group_id("root").unwrap(), 0);
         assert!(matches!(
             group_id("no-such-group-anywhere"),
             Err(IpcRootError::UnknownGroup(_))

@@ -10,6 +10,7 @@
 use super::delivery::{self, DeliveryLedger, SubscriberDelivery};
 use super::ipc_root::{self, IpcRoot, IpcRootError};
 use crate::wire::{self, CorrectedBatch, RawBatch};
+use iceoryx2::node::NodeCreationFailure;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -17,7 +18,6 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use iceoryx2::node::NodeCreationFailure;
 use std::os::unix::ffi::OsStrExt;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
