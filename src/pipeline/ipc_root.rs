@@ -125,6 +125,20 @@ pub enum IpcRootError {
         /// Its owner, `uid N (name)`.
         owner: String,
     },
+    /// With [`SHARE_GROUP_ENV`]: the instance was made by another user, whose
+    /// segments iceoryx2 0.10 creates owner-only.
+    #[error(
+        "{path} belongs to {owner}: the instance was started by another user, and \
+         iceoryx2 0.10 creates its segments for their owner only ({SHARE_GROUP_ENV} \
+         shares the directory, not the segments); run every role of a shared instance \
+         as one user"
+    )]
+    NotShareable {
+        /// The file.
+        path: PathBuf,
+        /// Its owner, `uid N (name)`.
+        owner: String,
+    },
 }
 
 /// This process's effective user id.
@@ -335,9 +349,12 @@ pub fn reclaim_shm_names(prefix: &str, access: Access) -> Result<Vec<PathBuf>, I
             continue;
         }
         if euid() != 0 {
-            return Err(IpcRootError::ForeignFile {
-                owner: describe_user(meta.uid()),
-                path,
+            let owner = describe_user(meta.uid());
+            return Err(match access {
+                Access::Group(_) if meta.file_type().is_file() => {
+                    IpcRootError::NotShareable { path, owner }
+                }
+                _ => IpcRootError::ForeignFile { path, owner },
             });
         }
         match std::fs::remove_file(&path) {

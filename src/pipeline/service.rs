@@ -132,8 +132,8 @@ pub fn config(instance: &str) -> Result<Config, IpcError> {
 }
 
 fn config_and_root(instance: &str) -> Result<(Config, IpcRoot), IpcError> {
-    let root = ipc_root::choose().map_err(root_error)?;
-    ipc_root::ensure(&root).map_err(root_error)?;
+    let root = ipc_root::choose().map_err(|e| root_error("iceoryx2 root directory", e))?;
+    ipc_root::ensure(&root).map_err(|e| root_error("iceoryx2 root directory", e))?;
     let mut config = Config::default();
     config.global.prefix = FileName::new(wire::file_prefix(instance).as_bytes())
         .map_err(|e| IpcError::new("instance file prefix", e))?;
@@ -144,17 +144,14 @@ fn config_and_root(instance: &str) -> Result<(Config, IpcRoot), IpcError> {
 }
 
 /// An [`IpcRootError`] with its whole chain in the detail.
-fn root_error(e: IpcRootError) -> IpcError {
+fn root_error(what: &'static str, e: IpcRootError) -> IpcError {
     let mut detail = e.to_string();
     let mut cause = std::error::Error::source(&e);
     while let Some(c) = cause {
         detail.push_str(&format!(": {c}"));
         cause = c.source();
     }
-    IpcError {
-        what: "iceoryx2 root directory",
-        detail,
-    }
+    IpcError { what, detail }
 }
 
 /// Create a node of the instance safely against other users: first remove (as root)
@@ -165,10 +162,11 @@ fn root_error(e: IpcRootError) -> IpcError {
 fn create_node(instance: &str, name: Option<&NodeName>) -> Result<Node<Ipc>, IpcError> {
     let (config, root) = config_and_root(instance)?;
     let prefix = wire::file_prefix(instance);
-    ipc_root::reclaim_shm_names(&prefix, root.access).map_err(root_error)?;
+    let shm_error = |e| root_error("the instance's files in /dev/shm", e);
+    ipc_root::reclaim_shm_names(&prefix, root.access).map_err(shm_error)?;
     let suffix = config.global.node.global_mgmt_suffix.to_string();
     for counter in node_counters(&prefix, &suffix) {
-        ipc_root::remove_empty_counter(&counter).map_err(root_error)?;
+        ipc_root::remove_empty_counter(&counter).map_err(shm_error)?;
     }
     let mut builder = NodeBuilder::new()
         .config(&config)
@@ -180,7 +178,7 @@ fn create_node(instance: &str, name: Option<&NodeName>) -> Result<Node<Ipc>, Ipc
         .create::<Ipc>()
         .map_err(|e| node_error(e, &root, &prefix))?;
     for counter in node_counters(&prefix, &suffix) {
-        ipc_root::tighten_shm_file(&counter, root.access).map_err(root_error)?;
+        ipc_root::tighten_shm_file(&counter, root.access).map_err(shm_error)?;
     }
     Ok(node)
 }
