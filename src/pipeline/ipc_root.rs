@@ -4,8 +4,8 @@
 //! - The iceoryx2 root (node and service files) is a directory private to the user:
 //!   [`IPC_DIR_ENV`] if set, else `/run/mimu` for root, `$XDG_RUNTIME_DIR/mimu` for a
 //!   user with a runtime directory, else `/tmp/mimu-<uid>`. It is created 0700; an
-//!   existing one must be a real directory (never a symlink) owned by this user, and
-//!   is tightened to 0700 if it is open to others.
+//!   existing one must be a real directory (never a symlink) owned by this user and
+//!   closed to others (it is never changed in place).
 //! - `/dev/shm` is flat and shared by every user, and iceoryx2 0.10 names its
 //!   segments from the instance's prefix alone: before a node is created, a file there
 //!   under the instance's name that is not this user's (another owner, a symlink, not
@@ -93,13 +93,20 @@ pub enum IpcRootError {
         /// The group asked for.
         wanted: u32,
     },
-    /// A group directory is open to everyone and not ours to tighten.
-    #[error("{path} is open to every user (mode {mode:04o}): its owner must `chmod 2770 {path}`")]
+    /// The directory is open to more users than it is for. It is never changed in
+    /// place (it may be a directory like `/tmp` given by mistake).
+    #[error(
+        "{path} is open to other users (mode {mode:04o}, wanted {wanted:04o}): if it is a \
+         directory for mimu alone, `chmod {wanted:o} {path}`; else set {IPC_DIR_ENV} to a \
+         new directory"
+    )]
     OpenToOthers {
         /// The directory.
         path: PathBuf,
         /// Its mode bits.
         mode: u32,
+        /// The mode it must have.
+        wanted: u32,
     },
     /// A file system call on the directory failed.
     #[error("cannot {what} {path}")]
@@ -237,7 +244,7 @@ fn trusted_parent(dir: &Path, uid: u32) -> bool {
 
 /// Create the root directory if it is missing and check that it can be trusted: not
 /// a symlink, a directory, ours (private) or of the group (shared), closed to
-/// everyone else. A private directory of ours that is open to others is tightened.
+/// everyone else (refused, never changed in place, if it is not).
 pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
     let path = &root.path;
     let io = |what, source| IpcRootError::Io {
@@ -247,12 +254,21 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
     };
     // mkdir never follows a symlink in the last component: one planted there makes it
     // fail with EEXIST and the lstat below refuses it.
-    if let Err(e) = std::fs::create_dir(path) {
-        if e.kind() != std::io::ErrorKind::AlreadyExists {
-            return Err(io("create the iceoryx2 root directory", e));
+    let wanted = match root.access {
+        Access::Private => 0o700,
+        Access::Group(_) => 0o2770,
+    };
+    match std::fs::create_dir(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(io("create the iceoryx2 root directory", e)),
+        Ok(()) => {
+            // Ours, just made: give it its group and mode (mkdir applied the umask).
+            if let Access::Group(gid) = root.access {
+                chown_group(path, gid).map_err(|e| io("give the group of", e))?;
+            }
+            std::fs::set_permissions(path, std::fs::Permissions::from_mode(wanted))
+                .map_err(|e| io("set the mode of", e))?;
         }
-    } else if let Access::Group(gid) = root.access {
-        chown_group(path, gid).map_err(|e| io("give the group of", e))?;
     }
     let meta = std::fs::symlink_metadata(path).map_err(|e| io("inspect", e))?;
     if meta.file_type().is_symlink() {
@@ -263,7 +279,7 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
     }
     let me = euid();
     let mode = meta.mode() & 0o7777;
-    let (wanted, closed) = match root.access {
+    let closed = match root.access {
         Access::Private => {
             if meta.uid() != me {
                 return Err(IpcRootError::NotOurs {
@@ -272,7 +288,7 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
                     me,
                 });
             }
-            (0o700, mode & 0o077 == 0)
+            mode & 0o077 == 0
         }
         Access::Group(gid) => {
             // Only root or a member of the group can give a directory this group, so
@@ -284,18 +300,15 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
                     wanted: gid,
                 });
             }
-            (0o2770, mode == 0o2770)
+            mode & 0o007 == 0
         }
     };
     if !closed {
-        if meta.uid() != me {
-            return Err(IpcRootError::OpenToOthers {
-                path: path.clone(),
-                mode,
-            });
-        }
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(wanted))
-            .map_err(|e| io("restrict the mode of", e))?;
+        return Err(IpcRootError::OpenToOthers {
+            path: path.clone(),
+            mode,
+            wanted,
+        });
     }
     Ok(())
 }
@@ -479,14 +492,17 @@ mod tests {
         ensure(&private(&dir)).unwrap();
     }
 
+    /// Never changed in place: `MIMU_IPC_DIR=/tmp` by mistake must not close /tmp.
     #[test]
-    fn an_open_directory_of_ours_is_tightened() {
+    fn an_open_directory_of_ours_is_refused_not_changed() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("root");
         std::fs::create_dir(&dir).unwrap();
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-        ensure(&private(&dir)).unwrap();
-        assert_eq!(dir_facts(&dir).unwrap().mode, 0o700);
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o1777)).unwrap();
+        let e = ensure(&private(&dir)).unwrap_err();
+        assert!(matches!(e, IpcRootError::OpenToOthers { .. }), "{e}");
+        assert!(e.to_string().contains("chmod 700"), "{e}");
+        assert_eq!(dir_facts(&dir).unwrap().mode, 0o1777);
     }
 
     /// The defect: `/tmp/iceoryx2` planted as a symlink was followed.

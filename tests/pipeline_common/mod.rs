@@ -113,7 +113,8 @@ impl Drop for Kid {
 }
 
 /// Clean an instance as the orchestrator does after a chain, and check that none of
-/// its files is left in /dev/shm or /tmp/iceoryx2.
+/// its files is left in /dev/shm or in this user's iceoryx2 root
+/// (`mimu::pipeline::ipc_root`, e.g. /run/mimu for root).
 pub fn assert_no_leftovers(instance: &str) {
     mimu::pipeline::service::cleanup_dead_nodes(instance).unwrap();
     mimu::pipeline::service::remove_instance_domain(instance).unwrap();
