@@ -100,10 +100,13 @@ fn ctrl_c_stops_every_process_and_still_prints_the_final_report() {
             report.to_str().unwrap(),
         ],
     );
-    // Wait until the first chain streams (its monitor's interval log exists).
+    // Wait until the first chain streams: its monitor's interval log holds an
+    // interval with latencies (the file alone exists before the publisher starts,
+    // which on a loaded machine may be seconds later).
     let hlog = out_dir.join(format!("{inst}-direct.hlog"));
     let deadline = Instant::now() + Duration::from_secs(60);
-    while !hlog.exists() {
+    let streaming = || std::fs::read_to_string(&hlog).is_ok_and(|t| t.contains("Tag=e2e_ns"));
+    while !streaming() {
         assert!(Instant::now() < deadline, "the run never started");
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -1,13 +1,17 @@
 """A client of mimu's corrected stream in Python, written from docs/pipeline.md's wire
 section alone: iceoryx2's Python bindings (`pip install iceoryx2==0.10.0`) and ctypes.
 
-    python3 corrected_subscriber.py INSTANCE
+    python3 corrected_subscriber.py INSTANCE [IOX2_ROOT]
+
+IOX2_ROOT is the instance's private iceoryx2 directory, as `mimu info` prints it
+("iceoryx2 root"); without it the script guesses mimu's default.
 
 Start it after `mimu compensate --instance INSTANCE` (which creates the service) and
 before the publisher; it prints how many samples arrived, the gaps in the sequence
 numbers, and the first batch's header and first corrected sample (rad/s, m/s²).
 Not part of the test suite (it needs the Python package)."""
 import ctypes
+import os
 import sys
 import time
 
@@ -41,11 +45,25 @@ class CorrectedBatch(ctypes.Structure):
         return "mimu::CorrectedBatch/2"
 
 
+def default_root() -> str:
+    """mimu's default root directory for this user (docs/pipeline.md, "Who can open an
+    instance"); MIMU_IPC_DIR overrides it."""
+    if os.environ.get("MIMU_IPC_DIR"):
+        return os.environ["MIMU_IPC_DIR"]
+    if os.geteuid() == 0:
+        return "/run/mimu"
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    return f"{runtime}/mimu" if runtime else f"/tmp/mimu-{os.geteuid()}"
+
+
 def main() -> None:
     instance = sys.argv[1]
     assert ctypes.sizeof(CorrectedBatch) == 33920, ctypes.sizeof(CorrectedBatch)
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(f"mimu_{instance}_")
+    # The instance's private iceoryx2 root: what `mimu info` prints as "iceoryx2 root".
+    root = sys.argv[2] if len(sys.argv) > 2 else default_root()
+    cfg.global_cfg.root_path = iox2.Path.new(root)
     node = iox2.NodeBuilder.new().config(cfg).create(iox2.ServiceType.Ipc)
     service = (
         node.service_builder(iox2.ServiceName.new(f"mimu/{instance}/corrected"))

@@ -16,7 +16,10 @@
  *
  * To open a service a client must match mimu exactly, or iceoryx2 refuses it:
  *   - iceoryx2 configuration: the default one with global.prefix = "mimu_<instance>_"
- *     (MIMU_CONFIG_PREFIX); without it the services are not found;
+ *     (MIMU_CONFIG_PREFIX) and global.root_path = the user's private directory that
+ *     `mimu info` prints ("iceoryx2 root": /run/mimu for root, $XDG_RUNTIME_DIR/mimu or
+ *     /tmp/mimu-<uid> otherwise, or $MIMU_IPC_DIR); without both the services are not
+ *     found;
  *   - payload type details: fixed size, type name MIMU_*_BATCH_TYPE_NAME, size
  *     sizeof(mimu_*_batch), alignment 64; no user header;
  *   - publish-subscribe settings: MIMU_SUBSCRIBER_MAX_BUFFER_SIZE,
