@@ -39,6 +39,79 @@ pub const FLAG_FILE_TIME: u32 = 1 << 2;
 /// have had).
 pub const FLAG_END_OF_STREAM: u32 = 1 << 0;
 
+/// Corrected-header flag, only with [`FLAG_END_OF_STREAM`]: the compensator ended the
+/// stream itself because the raw publisher died without an end marker (iceoryx2 found
+/// its node dead). `first_seq` is the number of raw samples the compensator had seen
+/// (what came after them is unknown); a reader reports the stream as cut short.
+pub const FLAG_SOURCE_LOST: u32 = 1 << 3;
+
+/// Every flag a raw header may carry.
+pub const RAW_FLAGS: u32 = FLAG_END_OF_STREAM | FLAG_FILE_TIME;
+
+/// Every flag a corrected header may carry.
+pub const CORRECTED_FLAGS: u32 =
+    FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_RAW_UNITS | FLAG_SOURCE_LOST;
+
+/// What is wrong with a header received (the message is malformed: not used, counted
+/// in `malformed_messages`, never as loss).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum HeaderFault {
+    /// A data message's `count` outside `1..=BATCH_CAPACITY`.
+    #[error("count {0} outside 1..={BATCH_CAPACITY}")]
+    Count(u32),
+    /// An end marker whose `count` is not 0.
+    #[error("end marker with count {0}, must be 0")]
+    EndCount(u32),
+    /// Flag bits this version does not define.
+    #[error("unknown flag bits {0:#x}")]
+    Flags(u32),
+    /// `first_seq + count` does not fit in 64 bits.
+    #[error("first_seq {0} + count overflows 64 bits")]
+    SeqOverflow(u64),
+    /// A raw header's `rate_hz` negative or not finite.
+    #[error("rate_hz {0} is negative or not finite")]
+    Rate(f64),
+    /// [`FLAG_SOURCE_LOST`] on a message that is not an end marker.
+    #[error("source-lost flag on a data message")]
+    SourceLostOnData,
+}
+
+/// Check the fields every header has: `count` (1..=[`BATCH_CAPACITY`] for data, 0 for
+/// an end marker), only the `known` flag bits, and `first_seq + count` in range.
+fn validate_common(first_seq: u64, count: u32, flags: u32, known: u32) -> Result<(), HeaderFault> {
+    if flags & !known != 0 {
+        return Err(HeaderFault::Flags(flags & !known));
+    }
+    let end = flags & FLAG_END_OF_STREAM != 0;
+    if end && count != 0 {
+        return Err(HeaderFault::EndCount(count));
+    }
+    if !end && (count == 0 || count as usize > BATCH_CAPACITY) {
+        return Err(HeaderFault::Count(count));
+    }
+    if !end && flags & FLAG_SOURCE_LOST != 0 {
+        return Err(HeaderFault::SourceLostOnData);
+    }
+    first_seq
+        .checked_add(count as u64)
+        .map(|_| ())
+        .ok_or(HeaderFault::SeqOverflow(first_seq))
+}
+
+/// Check a raw header on receipt (see [`HeaderFault`]).
+pub fn validate_raw(h: &RawHeader) -> Result<(), HeaderFault> {
+    validate_common(h.first_seq, h.count, h.flags, RAW_FLAGS)?;
+    if !(h.rate_hz.is_finite() && h.rate_hz >= 0.0) {
+        return Err(HeaderFault::Rate(h.rate_hz));
+    }
+    Ok(())
+}
+
+/// Check a corrected header on receipt (see [`HeaderFault`]).
+pub fn validate_corrected(h: &CorrectedHeader) -> Result<(), HeaderFault> {
+    validate_common(h.first_seq, h.count, h.flags, CORRECTED_FLAGS)
+}
+
 /// Header of a raw batch (64 bytes).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -50,7 +123,8 @@ pub struct RawHeader {
     /// When the publisher handed the batch to iceoryx2 (taken right before `send`),
     /// `CLOCK_MONOTONIC` ns. Offset 8.
     pub publish_ns: u64,
-    /// Valid samples in this batch, `0..=BATCH_CAPACITY`. Offset 16.
+    /// Valid samples in this batch: `1..=BATCH_CAPACITY`, 0 in an end marker (a
+    /// receiver refuses anything else as malformed, [`validate_raw`]). Offset 16.
     pub count: u32,
     /// Bit set of `FLAG_*`. Offset 20.
     pub flags: u32,

@@ -35,6 +35,7 @@ pub mod run;
 pub mod service;
 pub mod signals;
 pub mod source;
+pub mod stream_check;
 pub mod summary;
 pub mod udp_ingest;
 pub mod wait;
