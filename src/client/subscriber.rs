@@ -6,7 +6,7 @@ use crate::kernel::Method;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
 use crate::wire::{
     CorrectedBatch, CorrectedHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME,
-    FLAG_RAW_UNITS,
+    FLAG_RAW_UNITS, FLAG_SOURCE_LOST,
 };
 use iceoryx2::port::listener::Listener;
 use iceoryx2::sample::Sample;
@@ -86,9 +86,12 @@ impl CorrectedSubscriber {
         })
     }
 
-    /// The next batch if one has arrived, without blocking. Each batch (and the end
-    /// marker, once) is accounted in [`CorrectedSubscriber::stats`] as it is handed
-    /// out; a repeated end marker is skipped.
+    /// The next batch if one has arrived, without blocking. Every message is
+    /// accounted in [`CorrectedSubscriber::stats`]; only batches in sequence and the
+    /// end marker (once) are handed out: a repeated end marker, a batch behind the
+    /// sequence (a duplicate), a malformed header, another stream's batch and an
+    /// implausible sequence jump are counted and skipped, so what is handed out is
+    /// always valid (`len() ≤ BATCH_CAPACITY`) and in order.
     pub fn receive(&mut self) -> Result<Option<CorrectedBatchRef<'_>>, ReceiveError> {
         loop {
             let received = self
@@ -204,6 +207,13 @@ impl CorrectedBatchRef<'_> {
     /// number of samples the stream published).
     pub fn is_end_of_stream(&self) -> bool {
         self.header().flags & FLAG_END_OF_STREAM != 0
+    }
+
+    /// Whether this end marker was written by the compensator because the raw
+    /// publisher died without one ([`crate::wire::FLAG_SOURCE_LOST`]): the stream was
+    /// cut short, what it sent after `first_seq` is unknown.
+    pub fn source_lost(&self) -> bool {
+        self.header().flags & FLAG_SOURCE_LOST != 0
     }
 
     /// Sample times, ns (`CLOCK_MONOTONIC` unless [`CorrectedBatchRef::file_time`]).

@@ -14,10 +14,11 @@ use crate::pipeline::clock;
 use crate::pipeline::role;
 use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
+use crate::pipeline::stream_check::{StreamCheck, StreamCounts, StreamFaultCounts, Verdict};
 use crate::pipeline::summary::StreamFaults;
 use crate::pipeline::wait::{WaitMode, Waiter};
 use crate::pipeline::SetupError;
-use crate::wire::{self, CorrectedBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
+use crate::wire::{self, CorrectedBatch, FLAG_RAW_UNITS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -137,8 +138,13 @@ pub struct RecordSummary {
     pub accel_flagged_samples: u64,
     /// Samples of a relay stream: raw sensor units in fields that say rad/s and m/s².
     pub raw_units_samples: u64,
-    /// Times a new stream id appeared (a restarted publisher).
+    /// Times a new stream id followed the end of the last one (a restarted
+    /// publisher).
     pub stream_restarts: u64,
+    /// Messages refused (malformed, another stream's, implausible; never written)
+    /// and streams cut short by a dead publisher (`pipeline::stream_check`).
+    #[serde(flatten)]
+    pub stream_faults: StreamFaultCounts,
     /// Size of the finished file, bytes.
     pub file_bytes: u64,
     /// From the arrival of the first batch to the end of writing the last, seconds.
@@ -164,6 +170,7 @@ impl StreamFaults for RecordSummary {
                 self.out_of_order_messages
             ));
         }
+        f.extend(self.stream_faults.fault_sentences("recorder"));
         if self.raw_units_samples > 0 {
             f.push(format!(
                 "{} sample(s) came from a relay in raw sensor units; the file calls them \
@@ -191,40 +198,18 @@ fn batch_len(h: &wire::CorrectedHeader) -> usize {
     (h.count as usize).min(wire::BATCH_CAPACITY)
 }
 
-/// Sequence accounting of one stream, as the monitor does it.
-#[derive(Debug, Default)]
-struct Sequence {
-    stream_id: Option<u64>,
-    next: u64,
-}
-
-impl Sequence {
-    /// Account for a batch of `count` samples from `first`.
-    fn batch(&mut self, s: &mut RecordSummary, stream_id: u64, first: u64, count: u64) {
-        if self.stream_id != Some(stream_id) {
-            if self.stream_id.is_some() {
-                s.stream_restarts += 1;
-            }
-            self.stream_id = Some(stream_id);
-            self.next = 0;
-        }
-        if first > self.next {
-            s.samples_lost += first - self.next;
-            s.gaps += 1;
-        } else if first < self.next {
-            s.out_of_order_messages += 1;
-        }
-        self.next = self.next.max(first + count);
-    }
-
-    /// The end marker: `published` samples in all.
-    fn end(&mut self, s: &mut RecordSummary, published: u64) {
-        if published > self.next {
-            s.samples_lost += published - self.next;
-            s.gaps += 1;
-        }
-        s.stream_samples = Some(published);
-    }
+/// The stream's accounting ([`crate::pipeline::stream_check`]) into the summary. The
+/// recorder counts from sequence 0: the samples before the first it received are
+/// lost too (one more gap), since the file should have held them.
+fn fill_summary(s: &mut RecordSummary, c: &StreamCounts) {
+    let before = c.first_seq_seen.unwrap_or(0);
+    s.samples_lost = c.samples_lost.saturating_add(before);
+    s.gaps = c.gaps.saturating_add((before > 0) as u64);
+    s.out_of_order_messages = c.out_of_order_messages;
+    s.stream_samples = c.stream_samples;
+    s.end_of_stream_seen = c.end_of_stream_seen;
+    s.stream_restarts = c.stream_restarts;
+    s.stream_faults = c.faults.clone();
 }
 
 /// The MCAP file being written and its one channel.
@@ -374,7 +359,7 @@ pub fn record(
         cfg.output.display(),
         s.topic
     );
-    let mut seq = Sequence::default();
+    let mut check = StreamCheck::default();
     let mut drain = Drain::default();
     let (mut first_ns, mut last_ns, mut next_progress_ns) = (None::<u64>, 0u64, 0u64);
     let result = (|| -> Result<(), RecordError> {
@@ -388,15 +373,15 @@ pub fn record(
             };
             let b = sample.payload();
             let h = b.header;
-            if h.flags & FLAG_END_OF_STREAM != 0 {
-                seq.end(&mut s, h.first_seq);
-                s.end_of_stream_seen = true;
-                break;
+            match check.corrected(&h, clock::now_ns()) {
+                Verdict::InOrder(_) => {}
+                Verdict::End => break,
+                // Counted (behind the sequence, refused, a repeat), never written.
+                Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
             }
             let start = *first_ns.get_or_insert_with(clock::now_ns);
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
-            seq.batch(&mut s, h.stream_id, h.first_seq, batch_len(&h) as u64);
             file.write_batch(b, &mut s)?;
             // After the write: the rate covers the recorder's whole work.
             let now = clock::now_ns();
@@ -411,6 +396,7 @@ pub fn record(
         }
         Ok(())
     })();
+    fill_summary(&mut s, check.counts());
     // Finish the file even after a receive error, so what was written stays readable.
     let finished = file.finish();
     result?;
@@ -446,21 +432,40 @@ mod tests {
 
     #[test]
     fn sequence_accounting_counts_gaps_late_joins_and_the_tail() {
+        let h = |first_seq, count, flags| wire::CorrectedHeader {
+            stream_id: 7,
+            first_seq,
+            count,
+            flags,
+            ..Default::default()
+        };
+        let mut c = StreamCheck::default();
+        for x in [
+            h(10, 10, 0), // joined late: 0..10 missed
+            h(20, 10, 0),
+            h(35, 5, 0),                        // 30..35 missed
+            h(30, 5, 0),                        // backwards
+            h(50, 0, wire::FLAG_END_OF_STREAM), // 40..50 never came
+        ] {
+            c.corrected(&x, 0);
+        }
         let mut s = RecordSummary::default();
-        let mut q = Sequence::default();
-        q.batch(&mut s, 7, 10, 10); // joined late: 0..10 missed
-        q.batch(&mut s, 7, 20, 10);
-        q.batch(&mut s, 7, 35, 5); // 30..35 missed
-        q.batch(&mut s, 7, 30, 5); // backwards
-        q.end(&mut s, 50); // 40..50 never came
+        fill_summary(&mut s, c.counts());
         assert_eq!(
             (s.samples_lost, s.gaps, s.out_of_order_messages),
             (25, 3, 1)
         );
         assert_eq!(s.stream_samples, Some(50));
         assert_eq!(s.faults().len(), 2);
-        // A new stream id starts again at 0 without a gap.
-        q.batch(&mut s, 8, 0, 5);
+        // A new stream id after the end starts again at 0 without a gap.
+        c.corrected(
+            &wire::CorrectedHeader {
+                stream_id: 8,
+                ..h(0, 5, 0)
+            },
+            0,
+        );
+        fill_summary(&mut s, c.counts());
         assert_eq!((s.samples_lost, s.stream_restarts), (25, 1));
     }
 }

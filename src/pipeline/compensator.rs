@@ -13,14 +13,15 @@ use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::role::{self, SetupError};
 use super::service::{CorrectedPublisher, Services};
 use super::signals;
+use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
 use super::summary::CompensatorSummary;
 use super::wait::{WaitMode, Waiter};
 use crate::kernel::status::{flag_batch, RawLimits};
 use crate::kernel::{enable_flush_to_zero, Kernel, Method, TriadsIn, TriadsOut};
 use crate::model::ModelError;
 use crate::wire::{
-    CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM,
-    FLAG_RAW_UNITS,
+    CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM, FLAG_RAW_UNITS,
+    FLAG_SOURCE_LOST,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
@@ -95,13 +96,24 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         );
     }
     let mut summary = stage.summary(cfg);
-    let mut track = RawTrack::default();
+    let mut check = StreamCheck::default();
+    let mut liveness = role::Liveness::default();
     let mut drain = signals::Drain::default();
     while drain.keep_going() {
         if signals::take_reload_request() {
             stage.reload(cfg, &mut summary);
         }
         let Ok(Some(raw)) = subscriber.receive() else {
+            if check.is_open()
+                && liveness.at_most(services, clock::now_ns(), 0, Services::raw_publishers)
+            {
+                // SIGKILLed: no end marker will come. End the stream for the readers.
+                end_lost_stream(services, &publisher, &notifier, &mut check);
+                if cfg.exit_on_end || signals::stop_requested() {
+                    role::linger(|| services.corrected_subscribers());
+                    break;
+                }
+            }
             waiter.idle();
             continue;
         };
@@ -109,24 +121,41 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         let rb = raw.payload();
         prefetch_batch_start(rb);
         let h = rb.header;
-        if h.flags & FLAG_END_OF_STREAM != 0 {
-            if !track.end_marker(&h, &mut summary) {
-                continue; // a repeated marker
-            }
-            role::deliver_to_all(
-                services,
-                || services.corrected_subscribers(),
-                || forward_end_marker(&publisher, &h),
-            );
-            let _ = notifier.notify();
+        if check.is_open()
+            && h.stream_id != check.counts().stream_id
+            && check.silent_ns(receive_ns) > SUCCESSOR_SILENCE_NS
+            && liveness.at_most(services, receive_ns, 1, Services::raw_publishers)
+        {
+            // A new publisher took the place of one that died without its marker.
+            end_lost_stream(services, &publisher, &notifier, &mut check);
             if cfg.exit_on_end || signals::stop_requested() {
                 drop(raw);
                 role::linger(|| services.corrected_subscribers());
                 break;
             }
-            continue;
         }
-        let n = track.batch(&h, &mut summary);
+        let n = match check.raw(&h, receive_ns) {
+            Verdict::InOrder(n) | Verdict::Late(n) => n,
+            Verdict::End => {
+                role::deliver_to_all(
+                    services,
+                    || services.corrected_subscribers(),
+                    || forward_end_marker(&publisher, &h),
+                );
+                let _ = notifier.notify();
+                if cfg.exit_on_end || signals::stop_requested() {
+                    drop(raw);
+                    role::linger(|| services.corrected_subscribers());
+                    break;
+                }
+                continue;
+            }
+            Verdict::RepeatedEnd => continue,
+            Verdict::Refused(why) => {
+                warn_refused(&why, &h);
+                continue;
+            }
+        };
         let Ok(out) = publisher.loan_uninit() else {
             summary.send_failures += 1;
             continue;
@@ -137,10 +166,69 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         send_corrected(services, &mut summary, out, n);
         let _ = notifier.notify();
     }
+    fill_summary(&mut summary, check.counts());
     summary.stopped_by_signal = signals::stop_requested();
     summary.undelivered_by_subscriber = services.corrected_undelivered_by_subscriber();
     Ok(summary)
 }
+
+/// Silence of the followed stream after which another stream's messages may come
+/// from its successor (checked against the publishers alive), ns.
+const SUCCESSOR_SILENCE_NS: u64 = 1_000_000_000;
+
+/// End the followed stream whose publisher died: every corrected subscriber gets an
+/// end marker flagged [`FLAG_SOURCE_LOST`] with the samples accounted so far.
+fn end_lost_stream(
+    services: &Services,
+    publisher: &CorrectedPublisher,
+    notifier: &iceoryx2::port::notifier::Notifier<super::service::Ipc>,
+    check: &mut StreamCheck,
+) {
+    let total = check.end_without_marker();
+    let stream_id = check.counts().stream_id;
+    tracing::warn!(
+        "the raw publisher of stream {stream_id:016x} died without an end marker; \
+         ending the stream at sequence {total}"
+    );
+    let h = RawHeader {
+        first_seq: total,
+        publish_ns: clock::now_ns(),
+        flags: FLAG_END_OF_STREAM | FLAG_SOURCE_LOST,
+        stream_id,
+        ..Default::default()
+    };
+    role::deliver_to_all(
+        services,
+        || services.corrected_subscribers(),
+        || forward_end_marker(publisher, &h),
+    );
+    let _ = notifier.notify();
+}
+
+/// Log a refused raw message (at debug level after the first of its kind would
+/// flood; the summary counts them all).
+fn warn_refused(why: &Refusal, h: &RawHeader) {
+    tracing::debug!(
+        "raw message refused ({why:?}): stream {:016x}, first_seq {}, count {}, flags {:#x}",
+        h.stream_id,
+        h.first_seq,
+        h.count,
+        h.flags
+    );
+}
+
+/// The raw stream's accounting into the summary.
+fn fill_summary(s: &mut CompensatorSummary, c: &StreamCounts) {
+    s.samples_received = c.samples_received;
+    s.messages_received = c.messages_received;
+    s.raw_samples_lost = c.samples_lost;
+    s.raw_gaps = c.gaps;
+    s.out_of_order_messages = c.out_of_order_messages;
+    s.stream_restarts = c.stream_restarts;
+    s.end_of_stream_seen = c.end_of_stream_seen;
+    s.stream_faults = c.faults.clone();
+}
+
 /// The compensation of one batch: the kernel, the saturation limits, the kernel
 /// timer and what the header says about them.
 struct Stage {
@@ -316,44 +404,6 @@ fn send_corrected(
         Err(_) => summary.send_failures += 1,
     }
     services.name_missed_subscribers();
-}
-
-/// The raw stream's sequence as the compensator sees it: gaps are raw loss.
-#[derive(Debug, Default)]
-struct RawTrack {
-    stream: u64,
-    expected: u64,
-}
-
-impl RawTrack {
-    /// Account for a raw batch; the number of samples to compensate.
-    #[inline]
-    fn batch(&mut self, h: &RawHeader, s: &mut CompensatorSummary) -> usize {
-        if h.stream_id != self.stream {
-            self.stream = h.stream_id;
-            self.expected = h.first_seq;
-            s.end_of_stream_seen = false;
-        }
-        if h.first_seq > self.expected {
-            s.raw_gaps += 1;
-            s.raw_samples_lost += h.first_seq - self.expected;
-        }
-        self.expected = self.expected.max(h.first_seq + h.count as u64);
-        let n = (h.count as usize).min(BATCH_CAPACITY);
-        s.messages_received += 1;
-        s.samples_received += n as u64;
-        n
-    }
-
-    /// Note an end marker; false for a repeat of the one already seen.
-    fn end_marker(&mut self, h: &RawHeader, s: &mut CompensatorSummary) -> bool {
-        if self.stream == h.stream_id && s.end_of_stream_seen {
-            return false;
-        }
-        self.stream = h.stream_id;
-        s.end_of_stream_seen = true;
-        true
-    }
 }
 
 /// Start fetching the cache lines the batch's first samples live in: at small batches

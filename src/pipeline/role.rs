@@ -151,3 +151,33 @@ pub(crate) fn send_raw_end_marker(
     };
     sample.send().ok()
 }
+
+/// How often a reader whose stream is open and silent looks for dead publishers, ns.
+pub const LIVENESS_PERIOD_NS: u64 = 200_000_000;
+
+/// A rate-limited look at the publishers alive, through iceoryx2's dead-node
+/// detection: the node of a process that died (SIGKILL) is cleaned up, and its ports
+/// with it, so the service's publisher count no longer includes it.
+#[derive(Debug, Default)]
+pub(crate) struct Liveness {
+    next_ns: u64,
+}
+
+impl Liveness {
+    /// Whether `publishers(services)` is at most `left` after dead nodes are cleaned
+    /// up; looked at once per [`LIVENESS_PERIOD_NS`] (false in between).
+    pub fn at_most(
+        &mut self,
+        services: &Services,
+        now_ns: u64,
+        left: usize,
+        publishers: impl Fn(&Services) -> usize,
+    ) -> bool {
+        if now_ns < self.next_ns {
+            return false;
+        }
+        self.next_ns = now_ns.saturating_add(LIVENESS_PERIOD_NS);
+        services.node().try_cleanup_dead_nodes();
+        publishers(services) <= left
+    }
+}

@@ -71,6 +71,31 @@ pub struct StreamCounts {
     pub out_of_order_messages: u64,
     /// Samples of those messages.
     pub out_of_order_samples: u64,
+    /// Messages refused and streams cut short: the faults other than loss.
+    pub faults: StreamFaultCounts,
+    /// Sequence number of the first sample (or end marker) this reader received:
+    /// `Some(0)` for a reader there from the start, larger for a late joiner (it
+    /// missed that many samples before it joined); `None` before the first message.
+    pub first_seq_seen: Option<u64>,
+    /// `stream_id` of the stream followed now (0 before the first message).
+    pub stream_id: u64,
+    /// Times a new `stream_id` replaced the one followed after its end (a restarted
+    /// publisher).
+    pub stream_restarts: u64,
+    /// Whether the end marker of the current stream arrived.
+    pub end_of_stream_seen: bool,
+    /// Samples the current stream published in all, from its end marker.
+    pub stream_samples: Option<u64>,
+    /// The sequence number the next sample should have.
+    pub next_seq: u64,
+}
+
+/// The faults of a stream other than loss and reordering, as every reader counts
+/// them (a part of [`StreamCounts`] and of the role summaries, whose JSON has these
+/// fields at the top level).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StreamFaultCounts {
     /// Messages whose header broke the wire contract (count, flags, sequence range,
     /// rate): not used, not loss.
     pub malformed_messages: u64,
@@ -91,24 +116,9 @@ pub struct StreamCounts {
     /// (the compensator's end marker with [`FLAG_SOURCE_LOST`], or found by the
     /// reader itself).
     pub publishers_lost: u64,
-    /// Sequence number of the first sample (or end marker) this reader received:
-    /// `Some(0)` for a reader there from the start, larger for a late joiner (it
-    /// missed that many samples before it joined); `None` before the first message.
-    pub first_seq_seen: Option<u64>,
-    /// `stream_id` of the stream followed now (0 before the first message).
-    pub stream_id: u64,
-    /// Times a new `stream_id` replaced the one followed after its end (a restarted
-    /// publisher).
-    pub stream_restarts: u64,
-    /// Whether the end marker of the current stream arrived.
-    pub end_of_stream_seen: bool,
-    /// Samples the current stream published in all, from its end marker.
-    pub stream_samples: Option<u64>,
-    /// The sequence number the next sample should have.
-    pub next_seq: u64,
 }
 
-impl StreamCounts {
+impl StreamFaultCounts {
     /// Messages refused as faults of the stream (malformed, interleaved, implausible).
     pub fn refused_messages(&self) -> u64 {
         self.malformed_messages
@@ -117,8 +127,8 @@ impl StreamCounts {
             .saturating_add(self.implausible_end_markers)
     }
 
-    /// One sentence per fault other than loss and reordering (which each reader words
-    /// itself), naming the `who` that saw it.
+    /// One sentence per fault (loss and reordering each reader words itself), naming
+    /// the `who` that saw it.
     pub fn fault_sentences(&self, who: &str) -> Vec<String> {
         let mut f = Vec::new();
         if self.malformed_messages > 0 {
@@ -131,8 +141,8 @@ impl StreamCounts {
         if let Some(id) = self.interleaved_stream_id {
             f.push(format!(
                 "{} message(s) ({} samples) of a second stream {id:016x} interleaved with \
-                 stream {:016x} at the {who}: two publishers on one instance; refused",
-                self.interleaved_messages, self.interleaved_samples, self.stream_id
+                 the stream followed at the {who}: two publishers on one instance; refused",
+                self.interleaved_messages, self.interleaved_samples
             ));
         }
         if self.implausible_jumps > 0 {
@@ -151,9 +161,9 @@ impl StreamCounts {
         }
         if self.publishers_lost > 0 {
             f.push(format!(
-                "{} stream(s) ended without an end marker: the publisher died; the {who} \
-                 accounted up to sequence {}, what it sent after is unknown",
-                self.publishers_lost, self.next_seq
+                "{} stream(s) ended without an end marker: the publisher died; what it \
+                 sent after the last sample the {who} accounted for is unknown",
+                self.publishers_lost
             ));
         }
         f
@@ -268,7 +278,7 @@ impl StreamCheck {
     /// samples it is accounted up to (its `next_seq`).
     pub fn end_without_marker(&mut self) -> u64 {
         self.c.end_of_stream_seen = true;
-        self.c.publishers_lost = self.c.publishers_lost.saturating_add(1);
+        self.c.faults.publishers_lost = self.c.faults.publishers_lost.saturating_add(1);
         self.c.next_seq
     }
 
@@ -290,7 +300,7 @@ impl StreamCheck {
     fn note(&mut self, h: Fields, valid: Result<(), HeaderFault>, now_ns: u64) -> Verdict {
         let c = &mut self.c;
         if let Err(fault) = valid {
-            c.malformed_messages = c.malformed_messages.saturating_add(1);
+            c.faults.malformed_messages = c.faults.malformed_messages.saturating_add(1);
             return Verdict::Refused(Refusal::Malformed(fault));
         }
         let end = h.flags & FLAG_END_OF_STREAM != 0;
@@ -304,9 +314,9 @@ impl StreamCheck {
             self.rate_hz = h.rate_hz;
         } else if h.stream_id != c.stream_id {
             if !c.end_of_stream_seen {
-                c.interleaved_messages = c.interleaved_messages.saturating_add(1);
-                c.interleaved_samples = c.interleaved_samples.saturating_add(n);
-                c.interleaved_stream_id = Some(h.stream_id);
+                c.faults.interleaved_messages = c.faults.interleaved_messages.saturating_add(1);
+                c.faults.interleaved_samples = c.faults.interleaved_samples.saturating_add(n);
+                c.faults.interleaved_stream_id = Some(h.stream_id);
                 return Verdict::Refused(Refusal::Interleaved);
             }
             c.stream_restarts = c.stream_restarts.saturating_add(1);
@@ -323,14 +333,15 @@ impl StreamCheck {
                 return Verdict::RepeatedEnd;
             }
             if h.first_seq < c.next_seq || h.first_seq > reach {
-                c.implausible_end_markers = c.implausible_end_markers.saturating_add(1);
+                c.faults.implausible_end_markers =
+                    c.faults.implausible_end_markers.saturating_add(1);
                 return Verdict::Refused(Refusal::ImplausibleEnd);
             }
             advance(c, h.first_seq, 0);
             c.end_of_stream_seen = true;
             c.stream_samples = Some(h.first_seq);
             if h.flags & FLAG_SOURCE_LOST != 0 {
-                c.publishers_lost = c.publishers_lost.saturating_add(1);
+                c.faults.publishers_lost = c.faults.publishers_lost.saturating_add(1);
             }
             self.last_ns = now_ns;
             return Verdict::End;
@@ -341,7 +352,7 @@ impl StreamCheck {
             return Verdict::Late(h.count as usize);
         }
         if h.first_seq > reach {
-            c.implausible_jumps = c.implausible_jumps.saturating_add(1);
+            c.faults.implausible_jumps = c.faults.implausible_jumps.saturating_add(1);
             return Verdict::Refused(Refusal::ImplausibleJump);
         }
         advance(c, h.first_seq, n);

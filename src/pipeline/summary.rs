@@ -3,6 +3,7 @@
 
 use super::delivery::SubscriberDelivery;
 use super::histograms::Percentiles;
+use super::stream_check::StreamFaultCounts;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -130,6 +131,17 @@ pub struct CompensatorSummary {
     pub raw_samples_lost: u64,
     /// Gaps in that sequence.
     pub raw_gaps: u64,
+    /// Raw messages behind the sequence already received (not compensated twice).
+    #[serde(default)]
+    pub out_of_order_messages: u64,
+    /// Times a new raw stream followed the end of the last one (a restarted
+    /// publisher).
+    #[serde(default)]
+    pub stream_restarts: u64,
+    /// Raw messages refused (malformed, interleaved, implausible) and raw streams cut
+    /// short by a dead publisher (`pipeline::stream_check`); none was compensated.
+    #[serde(flatten)]
+    pub stream_faults: StreamFaultCounts,
     /// As `PublisherSummary::undelivered_messages`, for the corrected service.
     pub undelivered_messages: u64,
     /// The same, per subscriber that missed a message (see [`super::delivery`]).
@@ -223,8 +235,17 @@ pub struct MonitorSummary {
     pub wait: String,
     /// Core it was pinned to.
     pub core: Option<usize>,
-    /// Times a new stream id appeared (a restarted publisher).
+    /// Times a new stream id followed the end of the last one (a restarted
+    /// publisher).
     pub stream_restarts: u64,
+    /// Corrected messages refused (malformed, interleaved, implausible) and streams
+    /// cut short by a dead publisher (`pipeline::stream_check`).
+    #[serde(flatten)]
+    pub stream_faults: StreamFaultCounts,
+    /// The same faults of the raw stream the monitor reads for its reference (its
+    /// malformed raw messages are not counted in `raw_samples_received`).
+    #[serde(default)]
+    pub raw_stream_faults: StreamFaultCounts,
     /// The coefficients that made the stream, in order: one span per id (at most 16).
     #[serde(default)]
     pub coeffs: Vec<CoeffsSpan>,
@@ -356,6 +377,13 @@ impl StreamFaults for CompensatorSummary {
                 self.raw_samples_lost, self.raw_gaps
             ));
         }
+        if self.out_of_order_messages > 0 {
+            f.push(format!(
+                "{} raw message(s) out of order (behind the sequence received)",
+                self.out_of_order_messages
+            ));
+        }
+        f.extend(self.stream_faults.fault_sentences("compensator"));
         undelivered_faults(
             "corrected",
             self.undelivered_messages,
@@ -391,6 +419,11 @@ impl StreamFaults for MonitorSummary {
                 self.out_of_order_messages
             ));
         }
+        f.extend(self.stream_faults.fault_sentences("monitor"));
+        f.extend(
+            self.raw_stream_faults
+                .fault_sentences("monitor's raw reference"),
+        );
         if self.foreign_coeffs_samples > 0 {
             f.push(format!(
                 "{} sample(s) were made with coefficients {} but the monitor's are {}: \

@@ -4,7 +4,11 @@
 //!   here), each stage, and the kernel time per sample; written once a second as an
 //!   HdrHistogram interval log by a helper thread ([`intervals`]).
 //! - Every sequence number from 0 to the end of the stream is accounted for: received,
-//!   or lost (counted per gap) ([`tally`]).
+//!   or lost (counted per gap), and every message refused as malformed, interleaved or
+//!   implausible is counted apart ([`tally`], [`crate::pipeline::stream_check`]). A
+//!   stream whose compensator forwarded an end marker flagged
+//!   [`crate::wire::FLAG_SOURCE_LOST`] (its publisher died) or whose compensator and
+//!   publisher both died ends with `publishers_lost` counted.
 //! - Correctness: the monitor also subscribes to the raw stream, holds each raw batch
 //!   (zero-copy, borrowed) until its corrected twin arrives ([`raw_feed`]), recomputes
 //!   it in f64 and records the largest difference ([`check`]).
@@ -114,6 +118,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut intervals = Intervals::start(cfg)?;
     let mut checker = Checker::new(&coeffs);
     let mut tally = Tally::new(cfg);
+    let mut liveness = role::Liveness::default();
     let mut drain = signals::Drain::default();
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
@@ -141,6 +146,18 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         intervals.rotate_if_due(now);
         if cfg.exit_on_end && tally.raw_end_overdue(&feed, cfg.end_grace, now) {
             break; // the compensator never forwarded the end: accounted from the raw one
+        }
+        if cfg.exit_on_end
+            && tally.open()
+            && tally.idle_for(now) > cfg.end_grace.as_nanos() as u64
+            && liveness.at_most(services, now, 0, |s| {
+                s.corrected_publishers() + s.raw_publishers()
+            })
+        {
+            // Compensator and publisher both dead (SIGKILL): no marker will come.
+            tracing::warn!("the compensator and the publisher died without an end marker");
+            tally.end_without_marker();
+            break;
         }
         if !busy {
             waiter.idle();

@@ -1,8 +1,10 @@
 //! The raw stream as the monitor reads it, for the f64 check: raw batches are held
 //! (zero-copy, borrowed) until their corrected twins arrive.
 
+use crate::pipeline::clock;
 use crate::pipeline::service::{Ipc, RawSubscriber, MAX_BORROWED};
-use crate::wire::{CorrectedHeader, RawBatch, FLAG_END_OF_STREAM};
+use crate::pipeline::stream_check::{StreamCheck, Verdict};
+use crate::wire::{CorrectedHeader, RawBatch};
 use std::collections::VecDeque;
 
 pub(crate) type RawSample = iceoryx2::sample::Sample<Ipc, RawBatch, ()>;
@@ -22,7 +24,8 @@ pub(crate) struct RawFeed {
     hold: VecDeque<RawSample>,
     /// (stream id, samples) of the raw end marker, once seen.
     pub end: Option<(u64, u64)>,
-    pub received: u64,
+    /// The raw stream's accounting: only valid raw batches are held and counted.
+    pub check: StreamCheck,
 }
 
 impl RawFeed {
@@ -32,7 +35,7 @@ impl RawFeed {
             sub,
             hold: VecDeque::with_capacity(HOLD + 1),
             end: None,
-            received: 0,
+            check: StreamCheck::default(),
         }
     }
 
@@ -49,11 +52,14 @@ impl RawFeed {
             return false;
         };
         let h = r.payload().header;
-        if h.flags & FLAG_END_OF_STREAM != 0 {
-            self.end = Some((h.stream_id, h.first_seq));
-            return true;
+        match self.check.raw(&h, clock::now_ns()) {
+            Verdict::End => {
+                self.end = Some((h.stream_id, h.first_seq));
+                return true;
+            }
+            Verdict::InOrder(_) | Verdict::Late(_) => {}
+            Verdict::RepeatedEnd | Verdict::Refused(_) => return true,
         }
-        self.received += h.count as u64;
         if self.hold.len() >= HOLD {
             self.hold.pop_front();
         }

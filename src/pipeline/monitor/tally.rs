@@ -11,27 +11,10 @@ use crate::pipeline::clock;
 use crate::pipeline::coeffs_source::CoeffsSource;
 use crate::pipeline::histograms::{E2E, IN_COMPENSATOR, KERNEL_PS, TO_COMPENSATOR, TO_MONITOR};
 use crate::pipeline::signals;
+use crate::pipeline::stream_check::{StreamCheck, StreamCounts, Verdict};
 use crate::pipeline::summary::{CoeffsSpan, MonitorSummary};
-use crate::wire::{CorrectedBatch, CorrectedHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM};
+use crate::wire::{CorrectedBatch, CorrectedHeader, FLAG_END_OF_STREAM};
 use std::time::Duration;
-
-/// The expected next sequence number of the stream being followed.
-#[derive(Default)]
-struct Sequence {
-    stream: u64,
-    expected: u64,
-    started: bool,
-}
-
-impl Sequence {
-    fn restart(stream: u64) -> Self {
-        Self {
-            stream,
-            expected: 0,
-            started: true,
-        }
-    }
-}
 
 pub(crate) struct Tally {
     s: MonitorSummary,
@@ -39,7 +22,7 @@ pub(crate) struct Tally {
     /// the summary at the end, not per batch).
     foreign_ids: Option<(u64, u64)>,
     source: CoeffsSource,
-    seq: Sequence,
+    check: StreamCheck,
     batch_index: u64,
     last_activity_ns: u64,
     verify_every: u64,
@@ -56,7 +39,7 @@ impl Tally {
                 hlog: cfg.hlog.clone(),
                 ..Default::default()
             },
-            seq: Sequence::default(),
+            check: StreamCheck::default(),
             batch_index: 0,
             last_activity_ns: clock::now_ns(),
             verify_every: cfg.verify_every.max(1),
@@ -80,27 +63,15 @@ impl Tally {
     ) -> bool {
         self.last_activity_ns = now;
         let h = b.header;
-        let s = &mut self.s;
-        if h.stream_id != self.seq.stream {
-            if self.seq.started {
-                s.stream_restarts += 1;
-            }
-            self.seq = Sequence::restart(h.stream_id);
-            s.end_of_stream_seen = false;
-        }
-        if h.flags & FLAG_END_OF_STREAM != 0 {
-            if !s.end_of_stream_seen {
-                s.end_of_stream_seen = true;
-                s.stream_samples = Some(h.first_seq);
-                account(s, &mut self.seq, h.first_seq, 0);
-            }
-            return true;
-        }
-        let n = (h.count as usize).min(BATCH_CAPACITY);
+        let n = match self.check.corrected(&h, now) {
+            Verdict::InOrder(n) => n,
+            Verdict::End | Verdict::RepeatedEnd => return true,
+            // Counted (out of order, refused), not measured: a duplicate or a foreign
+            // batch says nothing about this stream's latency or correctness.
+            Verdict::Late(_) | Verdict::Refused(_) => return false,
+        };
         let nn = n as u64;
-        account(s, &mut self.seq, h.first_seq, nn);
-        s.samples_received += nn;
-        s.messages_received += 1;
+        let s = &mut self.s;
         s.timer_overhead_ns = h.timer_overhead_ns;
         let method = Method::from_code(h.method);
         if s.method.is_none() {
@@ -115,7 +86,7 @@ impl Tally {
         hist.record(IN_COMPENSATOR, h.done_ns.saturating_sub(h.receive_ns), nn);
         hist.record(TO_MONITOR, now.saturating_sub(h.done_ns), nn);
         if n > 0 {
-            hist.record(KERNEL_PS, h.compute_ns * 1000 / nn, 1);
+            hist.record(KERNEL_PS, h.compute_ns.saturating_mul(1000) / nn, 1);
         }
         count_status(s, &b.status[..n]);
         note_coeffs(s, &h);
@@ -140,37 +111,60 @@ impl Tally {
     /// Whether the raw end marker came `grace` ago without a corrected one (a dead
     /// compensator); if so the stream is accounted from the raw marker.
     pub fn raw_end_overdue(&mut self, feed: &RawFeed, grace: Duration, now: u64) -> bool {
-        if self.s.end_of_stream_seen || self.idle_for(now) <= grace.as_nanos() as u64 {
+        if self.check.counts().end_of_stream_seen || self.idle_for(now) <= grace.as_nanos() as u64 {
             return false;
         }
         let Some((stream, total)) = feed.end else {
             return false;
         };
-        if stream != self.seq.stream {
-            self.seq = Sequence::restart(stream);
-        }
-        self.s.stream_samples = Some(total);
-        account(&mut self.s, &mut self.seq, total, 0);
+        self.end_from_raw(stream, total, now);
         true
+    }
+
+    /// Whether the corrected stream is open (started, no end marker yet).
+    pub fn open(&self) -> bool {
+        self.check.is_open()
+    }
+
+    /// End the open stream without a marker: the compensator and the publisher are
+    /// both gone (dead), nothing will come.
+    pub fn end_without_marker(&mut self) {
+        self.check.end_without_marker();
+    }
+
+    /// Account the end of `stream` from the raw end marker's `total` (checked like a
+    /// corrected one).
+    fn end_from_raw(&mut self, stream: u64, total: u64, now: u64) {
+        if self.check.is_open() && stream != self.check.counts().stream_id {
+            return; // the raw feed followed another stream: nothing to say about ours
+        }
+        let marker = CorrectedHeader {
+            first_seq: total,
+            flags: FLAG_END_OF_STREAM,
+            stream_id: stream,
+            ..Default::default()
+        };
+        self.check.corrected(&marker, now);
     }
 
     /// The final report.
     pub fn finish(mut self, feed: &mut RawFeed, checker: &Checker) -> MonitorSummary {
-        let s = &mut self.s;
-        if !s.end_of_stream_seen {
+        if !self.check.counts().end_of_stream_seen {
             // Stopped before the corrected end marker came: account from the raw one.
             if let Some((stream, total)) = feed.end {
-                if stream == self.seq.stream && s.stream_samples.is_none() {
-                    s.stream_samples = Some(total);
-                    account(s, &mut self.seq, total, 0);
+                if stream == self.check.counts().stream_id {
+                    self.end_from_raw(stream, total, clock::now_ns());
                 }
             }
         }
+        fill_summary(&mut self.s, self.check.counts());
+        let s = &mut self.s;
         if let Some((foreign, own)) = self.foreign_ids {
             s.foreign_coeffs_id = format!("{foreign:016x}");
             s.monitor_coeffs_id = format!("{own:016x}");
         }
-        s.raw_samples_received = feed.received;
+        s.raw_samples_received = feed.check.counts().samples_received;
+        s.raw_stream_faults = feed.check.counts().faults.clone();
         s.stopped_by_signal = signals::stop_requested();
         s.verified_samples = checker.verified;
         s.mismatched_samples = checker.mismatched;
@@ -221,16 +215,16 @@ fn count_status(s: &mut MonitorSummary, status: &[u8]) {
     }
 }
 
-/// Account for a message starting at `first` with `n` samples (an end marker has
-/// `n` 0 and `first` = the stream's total).
-fn account(s: &mut MonitorSummary, seq: &mut Sequence, first: u64, n: u64) {
-    if first > seq.expected {
-        let gap = first - seq.expected;
-        s.gaps += 1;
-        s.samples_lost += gap;
-        s.largest_gap = s.largest_gap.max(gap);
-    } else if first < seq.expected && n > 0 {
-        s.out_of_order_messages += 1;
-    }
-    seq.expected = seq.expected.max(first + n);
+/// The corrected stream's accounting into the summary.
+fn fill_summary(s: &mut MonitorSummary, c: &StreamCounts) {
+    s.samples_received = c.samples_received;
+    s.messages_received = c.messages_received;
+    s.samples_lost = c.samples_lost;
+    s.gaps = c.gaps;
+    s.largest_gap = c.largest_gap;
+    s.out_of_order_messages = c.out_of_order_messages;
+    s.stream_samples = c.stream_samples;
+    s.stream_restarts = c.stream_restarts;
+    s.end_of_stream_seen = c.end_of_stream_seen;
+    s.stream_faults = c.faults.clone();
 }

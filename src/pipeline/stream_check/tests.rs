@@ -33,10 +33,13 @@ fn a_whole_stream_has_no_loss_and_a_late_joiner_counts_from_its_first_sample() {
     let k = c.counts();
     assert_eq!((k.samples_received, k.samples_lost, k.gaps), (8, 0, 0));
     assert_eq!((k.first_seq_seen, k.stream_samples), (Some(0), Some(8)));
-    assert!(k.fault_sentences("test").is_empty());
+    assert!(k.faults.fault_sentences("test").is_empty());
 
     let mut late = StreamCheck::default();
-    feed(&mut late, &[raw(S, 100, 4), raw(S, 106, 4), raw_end(S, 112)]);
+    feed(
+        &mut late,
+        &[raw(S, 100, 4), raw(S, 106, 4), raw_end(S, 112)],
+    );
     let k = late.counts();
     assert_eq!(k.first_seq_seen, Some(100));
     assert_eq!((k.samples_lost, k.gaps, k.largest_gap), (4, 2, 2));
@@ -72,9 +75,9 @@ fn malformed_headers_are_refused_and_counted_apart_from_loss() {
         .iter()
         .all(|v| matches!(v, Verdict::Refused(Refusal::Malformed(_)))));
     let k = c.counts();
-    assert_eq!(k.malformed_messages, 7);
+    assert_eq!(k.faults.malformed_messages, 7);
     assert_eq!((k.samples_received, k.samples_lost), (8, 0));
-    assert_eq!(k.fault_sentences("compensator").len(), 1);
+    assert_eq!(k.faults.fault_sentences("compensator").len(), 1);
 }
 
 // Defect: two 2^63 gaps wrapped the loss counter to 0.
@@ -96,7 +99,7 @@ fn an_implausible_jump_is_a_fault_not_loss_and_nothing_wraps() {
     assert_eq!(v[3], Verdict::Refused(Refusal::ImplausibleJump));
     let k = c.counts();
     assert_eq!((k.samples_received, k.samples_lost, k.gaps), (12, 0, 0));
-    assert_eq!(k.implausible_jumps, 2);
+    assert_eq!(k.faults.implausible_jumps, 2);
     // A gap the rate allows is loss.
     let mut ok = StreamCheck::default();
     feed(&mut ok, &[raw(S, 0, 4), raw(S, 5000, 4)]);
@@ -127,10 +130,19 @@ fn a_foreign_stream_and_a_garbage_end_marker_leave_the_stream_intact() {
     assert_eq!(v[6], Verdict::End);
     assert_eq!(v[7], Verdict::RepeatedEnd);
     let k = c.counts();
-    assert_eq!((k.samples_received, k.samples_lost, k.stream_restarts), (30, 0, 0));
-    assert_eq!(k.interleaved_stream_id, Some(99));
-    assert_eq!((k.interleaved_messages, k.implausible_end_markers), (1, 2));
-    assert_eq!(k.fault_sentences("monitor").len(), 2);
+    assert_eq!(
+        (k.samples_received, k.samples_lost, k.stream_restarts),
+        (30, 0, 0)
+    );
+    assert_eq!(k.faults.interleaved_stream_id, Some(99));
+    assert_eq!(
+        (
+            k.faults.interleaved_messages,
+            k.faults.implausible_end_markers
+        ),
+        (1, 2)
+    );
+    assert_eq!(k.faults.fault_sentences("monitor").len(), 2);
 }
 
 #[test]
@@ -146,7 +158,10 @@ fn a_new_stream_after_the_end_is_a_restart_from_zero() {
 #[test]
 fn a_late_message_is_out_of_order_and_not_received_twice() {
     let mut c = StreamCheck::default();
-    let v = feed(&mut c, &[raw(S, 0, 4), raw(S, 8, 4), raw(S, 4, 4), raw(S, 4, 4)]);
+    let v = feed(
+        &mut c,
+        &[raw(S, 0, 4), raw(S, 8, 4), raw(S, 4, 4), raw(S, 4, 4)],
+    );
     assert_eq!(v[2], Verdict::Late(4));
     let k = c.counts();
     assert_eq!((k.samples_received, k.samples_lost), (8, 4));
@@ -160,7 +175,7 @@ fn a_lost_source_ends_the_stream_and_is_a_fault() {
     assert!(c.is_open());
     assert_eq!(c.end_without_marker(), 4);
     assert!(!c.is_open());
-    assert_eq!(c.counts().publishers_lost, 1);
+    assert_eq!(c.counts().faults.publishers_lost, 1);
     let mut m = StreamCheck::default();
     let end = CorrectedHeader {
         stream_id: S,
@@ -169,7 +184,7 @@ fn a_lost_source_ends_the_stream_and_is_a_fault() {
         ..Default::default()
     };
     assert_eq!(m.corrected(&end, 0), Verdict::End);
-    assert_eq!(m.counts().publishers_lost, 1);
+    assert_eq!(m.counts().faults.publishers_lost, 1);
     let data = CorrectedHeader {
         flags: FLAG_SOURCE_LOST,
         count: 1,
@@ -187,8 +202,17 @@ fn the_bound_follows_the_declared_rate_and_time() {
     assert_eq!(c.max_gap(2_000_000_000), at_once + 8000);
     // Unpaced: the stated bound.
     let mut u = StreamCheck::default();
-    u.raw(&RawHeader { rate_hz: 0.0, ..raw(S, 0, 1) }, 0);
-    assert_eq!(u.max_gap(0), (MAX_RATE_HZ * CATCH_UP_S) as u64 + SLACK_SAMPLES);
+    u.raw(
+        &RawHeader {
+            rate_hz: 0.0,
+            ..raw(S, 0, 1)
+        },
+        0,
+    );
+    assert_eq!(
+        u.max_gap(0),
+        (MAX_RATE_HZ * CATCH_UP_S) as u64 + SLACK_SAMPLES
+    );
 }
 
 /// A header of any content.
@@ -247,7 +271,7 @@ proptest! {
         }
         let k = c.counts();
         prop_assert_eq!(
-            k.messages_received + k.out_of_order_messages + k.refused_messages() + ends,
+            k.messages_received + k.out_of_order_messages + k.faults.refused_messages() + ends,
             hs.len() as u64
         );
         if k.stream_restarts == 0 {
@@ -287,7 +311,7 @@ proptest! {
         prop_assert_eq!(c.raw(&raw_end(S, next), 0), Verdict::End);
         let k = c.counts();
         prop_assert_eq!((k.samples_received, k.samples_lost), (received, lost));
-        prop_assert_eq!(k.refused_messages(), hostile);
+        prop_assert_eq!(k.faults.refused_messages(), hostile);
         prop_assert_eq!(k.stream_samples, Some(next));
     }
 }
