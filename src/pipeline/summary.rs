@@ -242,6 +242,15 @@ pub struct MonitorSummary {
     /// cut short by a dead publisher (`pipeline::stream_check`).
     #[serde(flatten)]
     pub stream_faults: StreamFaultCounts,
+    /// Most raw publishers alive at once while the monitor ran (looked at every
+    /// 200 ms, dead ones cleaned up first): more than 1 is two publishers on one
+    /// instance, a fault even when their streams did not reach the monitor
+    /// interleaved.
+    #[serde(default)]
+    pub concurrent_raw_publishers: u64,
+    /// The same for the corrected service (two compensators).
+    #[serde(default)]
+    pub concurrent_corrected_publishers: u64,
     /// The same faults of the raw stream the monitor reads for its reference (its
     /// malformed raw messages are not counted in `raw_samples_received`).
     #[serde(default)]
@@ -424,6 +433,17 @@ impl StreamFaults for MonitorSummary {
             self.raw_stream_faults
                 .fault_sentences("monitor's raw reference"),
         );
+        for (n, what) in [
+            (self.concurrent_raw_publishers, "raw publishers"),
+            (self.concurrent_corrected_publishers, "compensators"),
+        ] {
+            if n > 1 {
+                f.push(format!(
+                    "{n} {what} were alive on the instance at once: two streams were \
+                     published into one; stop the extra one"
+                ));
+            }
+        }
         if self.foreign_coeffs_samples > 0 {
             f.push(format!(
                 "{} sample(s) were made with coefficients {} but the monitor's are {}: \

@@ -119,6 +119,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut checker = Checker::new(&coeffs);
     let mut tally = Tally::new(cfg);
     let mut liveness = role::Liveness::default();
+    let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
@@ -147,6 +148,11 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         if cfg.exit_on_end && tally.raw_end_overdue(&feed, cfg.end_grace, now) {
             break; // the compensator never forwarded the end: accounted from the raw one
         }
+        if now >= next_publisher_count_ns {
+            next_publisher_count_ns = now + role::LIVENESS_PERIOD_NS;
+            let (raw, corrected) = publishers_alive(services);
+            tally.note_publishers(raw, corrected);
+        }
         if cfg.exit_on_end
             && tally.open()
             && tally.idle_for(now) > cfg.end_grace.as_nanos() as u64
@@ -163,7 +169,23 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             waiter.idle();
         }
     }
+    // Once more at the end: a second publisher of a short stream lives past it.
+    let (raw, corrected) = publishers_alive(services);
+    tally.note_publishers(raw, corrected);
     let summary = tally.finish(&mut feed, &checker);
     drop(feed);
     Ok(intervals.finish(summary)?)
+}
+
+/// Raw and corrected publishers alive: counted cheaply, and when one service has more
+/// than one, counted again after dead nodes are cleaned up (a killed role not yet
+/// cleaned up is not a second publisher).
+fn publishers_alive(services: &super::service::Services) -> (usize, usize) {
+    let count = || (services.raw_publishers(), services.corrected_publishers());
+    let (raw, corrected) = count();
+    if raw <= 1 && corrected <= 1 {
+        return (raw, corrected);
+    }
+    services.node().try_cleanup_dead_nodes();
+    count()
 }

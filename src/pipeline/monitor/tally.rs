@@ -121,6 +121,14 @@ impl Tally {
         true
     }
 
+    /// Note the raw and corrected publishers alive now (see
+    /// `MonitorSummary::concurrent_raw_publishers`).
+    pub fn note_publishers(&mut self, raw: usize, corrected: usize) {
+        let s = &mut self.s;
+        s.concurrent_raw_publishers = s.concurrent_raw_publishers.max(raw as u64);
+        s.concurrent_corrected_publishers = s.concurrent_corrected_publishers.max(corrected as u64);
+    }
+
     /// Whether the corrected stream is open (started, no end marker yet).
     pub fn open(&self) -> bool {
         self.check.is_open()
