@@ -126,3 +126,40 @@ fn a_killed_publisher_and_compensator_end_the_monitor_with_the_loss_reported() {
     );
     assert_no_leftovers(&inst);
 }
+
+// Defect (the same, with a successor): a new publisher started right after the old
+// one was killed must not be mistaken for an interleaving second publisher forever:
+// the old stream is ended as cut short and reported.
+#[test]
+fn a_killed_publisher_replaced_at_once_still_ends_its_stream() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let inst = instance("successor");
+    let _cleanup = Cleanup(inst.clone());
+    let (mut monitor, mut compensator, mut publisher) = running_chain(d, &inst);
+    publisher.kill();
+    let _successor = spawn_role(
+        d,
+        "successor",
+        "publish",
+        &inst,
+        &[
+            "--rate-hz",
+            "2000",
+            "--samples",
+            "4000",
+            "--batch",
+            "4",
+            "--quiet",
+        ],
+    );
+    compensator.wait_exit(Duration::from_secs(30), LOSS);
+    monitor.wait_exit(Duration::from_secs(30), LOSS);
+    let c: CompensatorSummary = summary::read(&d.join("comp.json")).unwrap();
+    let m: MonitorSummary = summary::read(&d.join("mon.json")).unwrap();
+    assert_eq!(c.stream_faults.publishers_lost, 1, "{c:?}");
+    assert_eq!(m.stream_faults.publishers_lost, 1, "{m:?}");
+    let total = c.samples_received + c.raw_samples_lost;
+    assert_eq!(m.samples_received + m.samples_lost, total, "{m:?}");
+}

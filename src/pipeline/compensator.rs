@@ -7,6 +7,17 @@
 //! times. The kernel time is measured around the kernel call alone with the TSC
 //! ([`IntervalTimer`]); flush-to-zero is set on this thread. Batch boundaries are
 //! kept: corrected batch `i` holds the samples of raw batch `i`.
+//!
+//! Every raw header goes through [`StreamCheck`] first: malformed, interleaved (a
+//! second publisher's stream) and implausible messages are counted and never
+//! compensated. While the raw stream is open and nothing arrives, the compensator
+//! looks every 200 ms (`role::LIVENESS_PERIOD_NS`) for its publisher: iceoryx2's
+//! dead-node clean-up, then the raw service's publisher count. A publisher gone without
+//! its end marker (SIGKILL) ends the stream: the compensator forwards an end marker
+//! flagged [`FLAG_SOURCE_LOST`] with the samples it accounted, so the monitor and the
+//! clients finish too, and both report the stream as cut short (exit 3). The same
+//! happens when another stream's messages arrive after 250 ms of silence and at most
+//! one raw publisher is alive: a new publisher took the dead one's place.
 
 use super::clock::{self, IntervalTimer};
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
@@ -97,7 +108,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     }
     let mut summary = stage.summary(cfg);
     let mut check = StreamCheck::default();
-    let mut liveness = role::Liveness::default();
+    let (mut liveness, mut successor) = (role::Liveness::default(), role::Liveness::default());
     let mut drain = signals::Drain::default();
     while drain.keep_going() {
         if signals::take_reload_request() {
@@ -124,7 +135,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         if check.is_open()
             && h.stream_id != check.counts().stream_id
             && check.silent_ns(receive_ns) > SUCCESSOR_SILENCE_NS
-            && liveness.at_most(services, receive_ns, 1, Services::raw_publishers)
+            && successor.at_most(services, receive_ns, 1, Services::raw_publishers)
         {
             // A new publisher took the place of one that died without its marker.
             end_lost_stream(services, &publisher, &notifier, &mut check);
@@ -174,7 +185,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
 
 /// Silence of the followed stream after which another stream's messages may come
 /// from its successor (checked against the publishers alive), ns.
-const SUCCESSOR_SILENCE_NS: u64 = 1_000_000_000;
+const SUCCESSOR_SILENCE_NS: u64 = 250_000_000;
 
 /// End the followed stream whose publisher died: every corrected subscriber gets an
 /// end marker flagged [`FLAG_SOURCE_LOST`] with the samples accounted so far.
