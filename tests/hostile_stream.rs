@@ -8,7 +8,6 @@ mod pipeline_common;
 
 use mimu::pipeline::service::{CorrectedPublisher, RawPublisher, Services};
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, StreamFaults};
-use mimu::simulate::ImuTruth;
 use mimu::wire::{CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM};
 use pipeline_common::{assert_no_leftovers, instance, serial, spawn_role, Cleanup, Kid, LOSS};
 use std::path::PathBuf;
@@ -38,13 +37,8 @@ impl Chain {
         let d = dir.path();
         let inst = instance(tag);
         let cleanup = Cleanup(inst.clone());
-        let coeffs = d.join("c.toml");
-        ImuTruth::default_unit()
-            .exact_coefficients()
-            .unwrap()
-            .write(&coeffs)
-            .unwrap();
-        let c = coeffs.to_str().unwrap().to_string();
+        let c = pipeline_common::golden("coefficients.toml");
+        let c = c.to_str().unwrap().to_string();
         let (comp_json, mon_json) = (d.join("comp.json"), d.join("mon.json"));
         let monitor = spawn_role(
             d,
