@@ -88,6 +88,7 @@ int main(int argc, char **argv) {
     INT(MIMU_FLAG_END_OF_STREAM);
     INT(MIMU_FLAG_RAW_UNITS);
     INT(MIMU_FLAG_FILE_TIME);
+    INT(MIMU_FLAG_SOURCE_LOST);
     INT(MIMU_STATUS_SATURATED_GYRO);
     INT(MIMU_STATUS_SATURATED_ACCEL);
     INT(MIMU_STATUS_NON_FINITE_GYRO);
@@ -272,6 +273,7 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         ("MIMU_FLAG_END_OF_STREAM", wire::FLAG_END_OF_STREAM.into()),
         ("MIMU_FLAG_RAW_UNITS", wire::FLAG_RAW_UNITS.into()),
         ("MIMU_FLAG_FILE_TIME", wire::FLAG_FILE_TIME.into()),
+        ("MIMU_FLAG_SOURCE_LOST", wire::FLAG_SOURCE_LOST.into()),
         ("MIMU_STATUS_SATURATED_GYRO", status::SATURATED_GYRO.into()),
         (
             "MIMU_STATUS_SATURATED_ACCEL",

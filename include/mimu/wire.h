@@ -71,6 +71,10 @@ extern "C" {
  *  a log's t_ns), not CLOCK_MONOTONIC times of this host. `publish_ns` and the other
  *  header times are always CLOCK_MONOTONIC. */
 #define MIMU_FLAG_FILE_TIME (UINT32_C(1) << 2)
+/** Corrected header only, with MIMU_FLAG_END_OF_STREAM: the compensator ended the
+ *  stream itself because the raw publisher died without an end marker; `first_seq` is
+ *  the samples it had accounted, what came after is unknown (the stream was cut short). */
+#define MIMU_FLAG_SOURCE_LOST (UINT32_C(1) << 3)
 
 /* ---- Per-sample status bits (`status` of the corrected batch; 0 = good) ------- */
 
