@@ -202,9 +202,7 @@ fn batch_len(h: &wire::CorrectedHeader) -> usize {
 /// recorder counts from sequence 0: the samples before the first it received are
 /// lost too (one more gap), since the file should have held them.
 fn fill_summary(s: &mut RecordSummary, c: &StreamCounts) {
-    let before = c.first_seq_seen.unwrap_or(0);
-    s.samples_lost = c.samples_lost.saturating_add(before);
-    s.gaps = c.gaps.saturating_add((before > 0) as u64);
+    (s.samples_lost, s.gaps) = c.loss_from_zero();
     s.out_of_order_messages = c.out_of_order_messages;
     s.stream_samples = c.stream_samples;
     s.end_of_stream_seen = c.end_of_stream_seen;

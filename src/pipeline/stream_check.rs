@@ -90,6 +90,20 @@ pub struct StreamCounts {
     pub next_seq: u64,
 }
 
+impl StreamCounts {
+    /// `(samples_lost, gaps)` counted from sequence 0 rather than from the first
+    /// sample seen: the samples before it are one more gap. For a reader that must
+    /// account for the whole stream (the monitor, the recorder); after a restart the
+    /// new stream is counted from 0 anyway.
+    pub fn loss_from_zero(&self) -> (u64, u64) {
+        let before = self.first_seq_seen.unwrap_or(0);
+        (
+            self.samples_lost.saturating_add(before),
+            self.gaps.saturating_add((before > 0) as u64),
+        )
+    }
+}
+
 /// The faults of a stream other than loss and reordering, as every reader counts
 /// them (a part of [`StreamCounts`] and of the role summaries, whose JSON has these
 /// fields at the top level).

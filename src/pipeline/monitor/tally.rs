@@ -227,9 +227,9 @@ fn count_status(s: &mut MonitorSummary, status: &[u8]) {
 fn fill_summary(s: &mut MonitorSummary, c: &StreamCounts) {
     s.samples_received = c.samples_received;
     s.messages_received = c.messages_received;
-    s.samples_lost = c.samples_lost;
-    s.gaps = c.gaps;
-    s.largest_gap = c.largest_gap;
+    // Every sequence number from 0: a monitor that joined late lost the start.
+    (s.samples_lost, s.gaps) = c.loss_from_zero();
+    s.largest_gap = c.largest_gap.max(c.first_seq_seen.unwrap_or(0));
     s.out_of_order_messages = c.out_of_order_messages;
     s.stream_samples = c.stream_samples;
     s.stream_restarts = c.stream_restarts;

@@ -335,3 +335,13 @@ fn corrected_headers_accept_their_own_flags() {
         Verdict::Refused(Refusal::Malformed(HeaderFault::Flags(_)))
     ));
 }
+
+#[test]
+fn loss_from_zero_adds_what_a_late_joiner_missed_as_one_gap() {
+    let mut c = StreamCheck::default();
+    feed(&mut c, &[raw(S, 100, 4), raw(S, 106, 4)]);
+    assert_eq!(c.counts().loss_from_zero(), (102, 2));
+    let mut on_time = StreamCheck::default();
+    feed(&mut on_time, &[raw(S, 0, 4), raw(S, 6, 4)]);
+    assert_eq!(on_time.counts().loss_from_zero(), (2, 1));
+}
