@@ -148,5 +148,8 @@ fn a_killed_publisher_and_compensator_end_the_monitor_with_the_loss_reported() {
 fn a_killed_publisher_replaced_at_once_still_ends_its_stream() {
     let (c, m) = crash_chain("successor", Crash::PublisherReplaced);
     assert_cut_short(&m);
-    assert_compensator_cut_short(&c.unwrap(), &m);
+    let c = c.unwrap();
+    assert_compensator_cut_short(&c, &m);
+    // The successor was a restart, not a second publisher.
+    assert_eq!(c.stream_faults.interleaved_messages, 0, "{c:?}");
 }

@@ -119,7 +119,8 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 && liveness.at_most(services, clock::now_ns(), 0, Services::raw_publishers)
             {
                 // SIGKILLed: no end marker will come. End the stream for the readers.
-                end_lost_stream(services, &publisher, &notifier, &mut check);
+                check.end_without_marker();
+                end_lost_stream(services, &publisher, &notifier, &check);
                 if cfg.exit_on_end || signals::stop_requested() {
                     role::linger(|| services.corrected_subscribers());
                     break;
@@ -138,7 +139,8 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             && successor.at_most(services, receive_ns, 1, Services::raw_publishers)
         {
             // A new publisher took the place of one that died without its marker.
-            end_lost_stream(services, &publisher, &notifier, &mut check);
+            check.end_for_successor(h.stream_id);
+            end_lost_stream(services, &publisher, &notifier, &check);
             if cfg.exit_on_end || signals::stop_requested() {
                 drop(raw);
                 role::linger(|| services.corrected_subscribers());
@@ -187,15 +189,16 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
 /// from its successor (checked against the publishers alive), ns.
 const SUCCESSOR_SILENCE_NS: u64 = 250_000_000;
 
-/// End the followed stream whose publisher died: every corrected subscriber gets an
-/// end marker flagged [`FLAG_SOURCE_LOST`] with the samples accounted so far.
+/// Tell the readers that the followed stream (ended by `check` already) lost its
+/// publisher: every corrected subscriber gets an end marker flagged
+/// [`FLAG_SOURCE_LOST`] with the samples accounted.
 fn end_lost_stream(
     services: &Services,
     publisher: &CorrectedPublisher,
     notifier: &iceoryx2::port::notifier::Notifier<super::service::Ipc>,
-    check: &mut StreamCheck,
+    check: &StreamCheck,
 ) {
-    let total = check.end_without_marker();
+    let total = check.counts().next_seq;
     let stream_id = check.counts().stream_id;
     tracing::warn!(
         "the raw publisher of stream {stream_id:016x} died without an end marker; \

@@ -242,6 +242,11 @@ pub struct StreamCheck {
     last_ns: u64,
     /// Declared rate of the followed stream, Hz (0: unknown).
     rate_hz: f64,
+    /// The foreign stream refused last and its (messages, samples) in its latest
+    /// run of refusals.
+    last_foreign: (u64, u64, u64),
+    /// The foreign stream refused before that run.
+    prev_foreign: Option<u64>,
 }
 
 impl StreamCheck {
@@ -296,6 +301,26 @@ impl StreamCheck {
         self.c.next_seq
     }
 
+    /// End the open stream without its end marker because `successor` took its
+    /// place (its publisher died and a new one started): the messages of `successor`
+    /// refused as interleaved in a row just before are taken out of the interleaving
+    /// count (they were a restart; they show as the new stream's loss). The number of samples the
+    /// old stream is accounted up to.
+    pub fn end_for_successor(&mut self, successor: u64) -> u64 {
+        let (id, messages, samples) = self.last_foreign;
+        let f = &mut self.c.faults;
+        if id == successor && f.interleaved_stream_id == Some(id) {
+            f.interleaved_messages = f.interleaved_messages.saturating_sub(messages);
+            f.interleaved_samples = f.interleaved_samples.saturating_sub(samples);
+            f.interleaved_stream_id = match f.interleaved_messages {
+                0 => None,
+                _ => self.prev_foreign,
+            };
+        }
+        self.last_foreign = (0, 0, 0);
+        self.end_without_marker()
+    }
+
     /// The largest forward jump believed at `now_ns`, samples: what the stream can
     /// have sent since the last accepted message at [`RATE_MARGIN`] times its declared
     /// rate (or [`MAX_RATE_HZ`]), plus [`CATCH_UP_S`] of backlog and
@@ -331,6 +356,13 @@ impl StreamCheck {
                 c.faults.interleaved_messages = c.faults.interleaved_messages.saturating_add(1);
                 c.faults.interleaved_samples = c.faults.interleaved_samples.saturating_add(n);
                 c.faults.interleaved_stream_id = Some(h.stream_id);
+                let (id, m, k) = self.last_foreign;
+                self.last_foreign = if id == h.stream_id && m > 0 {
+                    (id, m + 1, k.saturating_add(n))
+                } else {
+                    self.prev_foreign = (m > 0).then_some(id);
+                    (h.stream_id, 1, n)
+                };
                 return Verdict::Refused(Refusal::Interleaved);
             }
             c.stream_restarts = c.stream_restarts.saturating_add(1);

@@ -345,3 +345,29 @@ fn loss_from_zero_adds_what_a_late_joiner_missed_as_one_gap() {
     feed(&mut on_time, &[raw(S, 0, 4), raw(S, 6, 4)]);
     assert_eq!(on_time.counts().loss_from_zero(), (2, 1));
 }
+
+#[test]
+fn a_successor_refused_meanwhile_is_not_counted_as_interleaved() {
+    let mut c = StreamCheck::default();
+    let v = feed(
+        &mut c,
+        &[
+            raw(S, 0, 4),
+            raw(98, 0, 4),
+            raw(99, 0, 4),
+            raw(99, 4, 4),
+            raw(99, 8, 4),
+        ],
+    );
+    assert!(v[1..]
+        .iter()
+        .all(|v| *v == Verdict::Refused(Refusal::Interleaved)));
+    assert_eq!(c.end_for_successor(99), 4);
+    let f = &c.counts().faults;
+    // Stream 98 stays an interleaving fault; 99 was the successor.
+    assert_eq!((f.interleaved_messages, f.interleaved_samples), (1, 4));
+    assert_eq!(f.interleaved_stream_id, Some(98));
+    assert_eq!(f.publishers_lost, 1);
+    assert_eq!(c.raw(&raw(99, 12, 4), 0), Verdict::InOrder(4));
+    assert_eq!(c.counts().stream_restarts, 1);
+}
