@@ -142,6 +142,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         let now = clock::now_ns();
         if tally.idle_for(now) > IDLE_DRAIN_NS {
             // No corrected stream: keep the raw queue moving and watch for its end.
+            feed.now_ns = now;
             busy |= feed.drain();
         }
         intervals.rotate_if_due(now);

@@ -26,6 +26,9 @@ pub(crate) struct RawFeed {
     pub end: Option<(u64, u64)>,
     /// The raw stream's accounting: only valid raw batches are held and counted.
     pub check: StreamCheck,
+    /// The time its receipts are accounted at, `CLOCK_MONOTONIC` ns: set by the
+    /// monitor's loop (a clock read per corrected batch, not per raw one).
+    pub now_ns: u64,
 }
 
 impl RawFeed {
@@ -36,6 +39,7 @@ impl RawFeed {
             hold: VecDeque::with_capacity(HOLD + 1),
             end: None,
             check: StreamCheck::default(),
+            now_ns: clock::now_ns(),
         }
     }
 
@@ -52,7 +56,7 @@ impl RawFeed {
             return false;
         };
         let h = r.payload().header;
-        match self.check.raw(&h, clock::now_ns()) {
+        match self.check.raw(&h, self.now_ns) {
             Verdict::End => {
                 self.end = Some((h.stream_id, h.first_seq));
                 return true;

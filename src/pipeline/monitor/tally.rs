@@ -62,6 +62,7 @@ impl Tally {
         checker: &mut Checker,
     ) -> bool {
         self.last_activity_ns = now;
+        feed.now_ns = now;
         let h = b.header;
         let n = match self.check.corrected(&h, now) {
             Verdict::InOrder(n) => n,
