@@ -5,9 +5,10 @@
 //!
 //! What it guarantees, for any sequence of headers whatever their content:
 //! - nothing overflows (checked and saturating arithmetic) and nothing panics;
-//! - every message is counted exactly once: in order (its samples in
-//!   `samples_received`), out of order, a repeated end marker, malformed, of a foreign
-//!   stream, an implausible jump or an implausible end marker;
+//! - every message falls in exactly one class, each counted but the repeated end
+//!   marker: in order (its samples in `samples_received`), out of order, the end
+//!   marker, a repeated end marker, malformed, of a foreign stream, an implausible
+//!   jump or an implausible end marker;
 //! - for the stream followed, `samples_received + samples_lost` equals the sequence
 //!   span from the first sample seen to the next expected one (to the end marker's
 //!   total once it came): a rejected message never changes the legitimate stream's
@@ -304,8 +305,8 @@ impl StreamCheck {
     /// End the open stream without its end marker because `successor` took its
     /// place (its publisher died and a new one started): the messages of `successor`
     /// refused as interleaved in a row just before are taken out of the interleaving
-    /// count (they were a restart; they show as the new stream's loss). The number of samples the
-    /// old stream is accounted up to.
+    /// count (they were a restart; they show as the new stream's loss). The number
+    /// of samples the old stream is accounted up to.
     pub fn end_for_successor(&mut self, successor: u64) -> u64 {
         let (id, messages, samples) = self.last_foreign;
         let f = &mut self.c.faults;
