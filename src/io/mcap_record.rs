@@ -19,10 +19,11 @@ use crate::pipeline::clock;
 use crate::pipeline::role;
 use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
+use crate::pipeline::stream_check::{StreamCheck, StreamCounts, StreamFaultCounts, Verdict};
 use crate::pipeline::summary::StreamFaults;
 use crate::pipeline::wait::{WaitMode, Waiter};
 use crate::pipeline::SetupError;
-use crate::wire::{self, CorrectedBatch, RawBatch, FLAG_END_OF_STREAM, FLAG_RAW_UNITS};
+use crate::wire::{self, CorrectedBatch, RawBatch, FLAG_RAW_UNITS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -150,8 +151,13 @@ pub struct RecordSummary {
     pub accel_flagged_samples: u64,
     /// Samples of a relay stream: raw sensor units in fields that say rad/s and m/s².
     pub raw_units_samples: u64,
-    /// Times a new stream id appeared (a restarted publisher).
+    /// Times a new stream id followed the end of the last one (a restarted
+    /// publisher).
     pub stream_restarts: u64,
+    /// Messages refused (malformed, another stream's, implausible; never written)
+    /// and streams cut short by a dead publisher (`pipeline::stream_check`).
+    #[serde(flatten)]
+    pub stream_faults: StreamFaultCounts,
     /// Size of the finished file, bytes.
     pub file_bytes: u64,
     /// From the arrival of the first batch to the end of writing the last, seconds.
@@ -171,7 +177,7 @@ pub struct RawChannelSummary {
     pub topic: String,
     /// Messages written, one per raw sample received.
     pub messages_written: u64,
-    /// Raw batches received (the end marker not counted).
+    /// Raw batches received in order (the end marker not counted).
     pub batches_received: u64,
     /// Sequence number of the first raw sample received.
     pub first_seq: Option<u64>,
@@ -179,24 +185,27 @@ pub struct RawChannelSummary {
     pub samples_lost: u64,
     /// Separate runs of them.
     pub gaps: u64,
-    /// Raw batches whose sequence went backwards.
+    /// Raw batches behind the sequence (not written).
     pub out_of_order_messages: u64,
     /// Samples the raw stream published, from its end marker.
     pub stream_samples: Option<u64>,
     /// Whether the raw end marker arrived.
     pub end_of_stream_seen: bool,
-    /// Times a new raw stream id appeared.
-    pub stream_restarts: u64,
+    /// Raw messages refused (malformed, another stream's, implausible; not written).
+    pub stream_faults: StreamFaultCounts,
 }
 
 impl StreamFaults for RecordSummary {
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
-        if let Some(r) = self.raw.as_ref().filter(|r| r.samples_lost > 0) {
-            f.push(format!(
-                "{} raw sample(s) lost in {} gap(s) before they reached the recorder",
-                r.samples_lost, r.gaps
-            ));
+        if let Some(r) = &self.raw {
+            if r.samples_lost > 0 {
+                f.push(format!(
+                    "{} raw sample(s) lost in {} gap(s) before they reached the recorder",
+                    r.samples_lost, r.gaps
+                ));
+            }
+            f.extend(r.stream_faults.fault_sentences("recorder (raw stream)"));
         }
         if self.samples_lost > 0 {
             f.push(format!(
@@ -210,6 +219,7 @@ impl StreamFaults for RecordSummary {
                 self.out_of_order_messages
             ));
         }
+        f.extend(self.stream_faults.fault_sentences("recorder"));
         if self.raw_units_samples > 0 {
             f.push(format!(
                 "{} sample(s) came from a relay in raw sensor units; the file calls them \
@@ -237,73 +247,16 @@ fn batch_len(count: u32) -> usize {
     (count as usize).min(wire::BATCH_CAPACITY)
 }
 
-/// Sequence accounting of one stream, as the monitor does it.
-#[derive(Debug, Default)]
-struct Sequence {
-    stream_id: Option<u64>,
-    next: u64,
-}
-
-/// The counters a [`Sequence`] keeps, in a corrected or a raw channel's summary.
-struct Counts<'a> {
-    samples_lost: &'a mut u64,
-    gaps: &'a mut u64,
-    out_of_order_messages: &'a mut u64,
-    stream_restarts: &'a mut u64,
-    stream_samples: &'a mut Option<u64>,
-}
-
-impl RecordSummary {
-    fn counts(&mut self) -> Counts<'_> {
-        Counts {
-            samples_lost: &mut self.samples_lost,
-            gaps: &mut self.gaps,
-            out_of_order_messages: &mut self.out_of_order_messages,
-            stream_restarts: &mut self.stream_restarts,
-            stream_samples: &mut self.stream_samples,
-        }
-    }
-}
-
-impl RawChannelSummary {
-    fn counts(&mut self) -> Counts<'_> {
-        Counts {
-            samples_lost: &mut self.samples_lost,
-            gaps: &mut self.gaps,
-            out_of_order_messages: &mut self.out_of_order_messages,
-            stream_restarts: &mut self.stream_restarts,
-            stream_samples: &mut self.stream_samples,
-        }
-    }
-}
-
-impl Sequence {
-    /// Account for a batch of `count` samples from `first`.
-    fn batch(&mut self, s: Counts<'_>, stream_id: u64, first: u64, count: u64) {
-        if self.stream_id != Some(stream_id) {
-            if self.stream_id.is_some() {
-                *s.stream_restarts += 1;
-            }
-            self.stream_id = Some(stream_id);
-            self.next = 0;
-        }
-        if first > self.next {
-            *s.samples_lost += first - self.next;
-            *s.gaps += 1;
-        } else if first < self.next {
-            *s.out_of_order_messages += 1;
-        }
-        self.next = self.next.max(first.saturating_add(count));
-    }
-
-    /// The end marker: `published` samples in all.
-    fn end(&mut self, s: Counts<'_>, published: u64) {
-        if published > self.next {
-            *s.samples_lost += published - self.next;
-            *s.gaps += 1;
-        }
-        *s.stream_samples = Some(published);
-    }
+/// The stream's accounting ([`crate::pipeline::stream_check`]) into the summary. The
+/// recorder counts from sequence 0: the samples before the first it received are
+/// lost too (one more gap), since the file should have held them.
+fn fill_summary(s: &mut RecordSummary, c: &StreamCounts) {
+    (s.samples_lost, s.gaps) = c.loss_from_zero();
+    s.out_of_order_messages = c.out_of_order_messages;
+    s.stream_samples = c.stream_samples;
+    s.end_of_stream_seen = c.end_of_stream_seen;
+    s.stream_restarts = c.stream_restarts;
+    s.stream_faults = c.faults.clone();
 }
 
 /// The MCAP file being written, its corrected channel and (`--raw`) its raw one.
@@ -524,7 +477,7 @@ pub fn record(
         .raw
         .then(|| RawSide::open(services, &cfg.instance))
         .transpose()?;
-    let mut seq = Sequence::default();
+    let mut check = StreamCheck::default();
     let mut drain = Drain::default();
     let (mut first_ns, mut last_ns, mut next_progress_ns) = (None::<u64>, 0u64, 0u64);
     let result = (|| -> Result<(), RecordError> {
@@ -541,20 +494,15 @@ pub fn record(
             };
             let b = sample.payload();
             let h = b.header;
-            if h.flags & FLAG_END_OF_STREAM != 0 {
-                seq.end(s.counts(), h.first_seq);
-                s.end_of_stream_seen = true;
-                break;
+            match check.corrected(&h, clock::now_ns()) {
+                Verdict::InOrder(_) => {}
+                Verdict::End => break,
+                // Counted (behind the sequence, refused, a repeat), never written.
+                Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
             }
             let start = *first_ns.get_or_insert_with(clock::now_ns);
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
-            seq.batch(
-                s.counts(),
-                h.stream_id,
-                h.first_seq,
-                batch_len(h.count) as u64,
-            );
             file.write_batch(b, &mut s)?;
             // After the write: the rate covers the recorder's whole work.
             let now = clock::now_ns();
@@ -570,11 +518,12 @@ pub fn record(
         // The raw end marker went out before the corrected one: what is left of the
         // raw stream is in the queue already (a grace period for a slow reader).
         if let Some(raw) = raw.as_mut() {
-            raw.finish(&mut file, s.end_of_stream_seen)?;
+            raw.finish(&mut file, check.counts().end_of_stream_seen)?;
         }
         Ok(())
     })();
-    s.raw = raw.map(|r| r.summary);
+    fill_summary(&mut s, check.counts());
+    s.raw = raw.map(RawSide::into_summary);
     // Finish the file even after a receive error, so what was written stays readable.
     let finished = file.finish();
     result?;
@@ -594,7 +543,7 @@ pub fn record(
 /// The raw stream's subscriber and accounting (`--raw`).
 struct RawSide {
     subscriber: crate::pipeline::service::RawSubscriber,
-    seq: Sequence,
+    check: StreamCheck,
     summary: RawChannelSummary,
 }
 
@@ -605,7 +554,7 @@ impl RawSide {
     ) -> Result<Self, RecordError> {
         Ok(Self {
             subscriber: services.raw_subscriber()?,
-            seq: Sequence::default(),
+            check: StreamCheck::default(),
             summary: RawChannelSummary {
                 topic: raw_topic(instance),
                 ..Default::default()
@@ -613,7 +562,7 @@ impl RawSide {
         })
     }
 
-    /// Write every raw batch that has arrived; whether the end marker came.
+    /// Write every raw batch that has arrived in order; whether the end marker came.
     fn drain(&mut self, file: &mut ImuFile) -> Result<bool, RecordError> {
         while let Some(sample) = self
             .subscriber
@@ -622,20 +571,14 @@ impl RawSide {
         {
             let b = sample.payload();
             let h = b.header;
-            let s = &mut self.summary;
-            if h.flags & FLAG_END_OF_STREAM != 0 {
-                self.seq.end(s.counts(), h.first_seq);
-                s.end_of_stream_seen = true;
-                return Ok(true);
+            match self.check.raw(&h, clock::now_ns()) {
+                Verdict::InOrder(_) => {}
+                Verdict::End => return Ok(true),
+                Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
             }
+            let s = &mut self.summary;
             s.first_seq.get_or_insert(h.first_seq);
             s.batches_received += 1;
-            self.seq.batch(
-                s.counts(),
-                h.stream_id,
-                h.first_seq,
-                batch_len(h.count) as u64,
-            );
             file.write_raw_batch(b, s)?;
         }
         Ok(false)
@@ -645,13 +588,25 @@ impl RawSide {
     /// marker (waiting up to [`RAW_GRACE`] for it when the corrected stream ended).
     fn finish(&mut self, file: &mut ImuFile, corrected_ended: bool) -> Result<(), RecordError> {
         let give_up = clock::now_ns() + RAW_GRACE.as_nanos() as u64;
-        while !self.summary.end_of_stream_seen {
+        while !self.check.counts().end_of_stream_seen {
             if self.drain(file)? || !corrected_ended || clock::now_ns() > give_up {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(1));
         }
         Ok(())
+    }
+
+    /// The raw channel's figures, counted from sequence 0 as the corrected ones.
+    fn into_summary(self) -> RawChannelSummary {
+        let c = self.check.counts();
+        let mut s = self.summary;
+        (s.samples_lost, s.gaps) = c.loss_from_zero();
+        s.out_of_order_messages = c.out_of_order_messages;
+        s.stream_samples = c.stream_samples;
+        s.end_of_stream_seen = c.end_of_stream_seen;
+        s.stream_faults = c.faults.clone();
+        s
     }
 }
 
@@ -677,21 +632,40 @@ mod tests {
 
     #[test]
     fn sequence_accounting_counts_gaps_late_joins_and_the_tail() {
+        let h = |first_seq, count, flags| wire::CorrectedHeader {
+            stream_id: 7,
+            first_seq,
+            count,
+            flags,
+            ..Default::default()
+        };
+        let mut c = StreamCheck::default();
+        for x in [
+            h(10, 10, 0), // joined late: 0..10 missed
+            h(20, 10, 0),
+            h(35, 5, 0),                        // 30..35 missed
+            h(30, 5, 0),                        // backwards
+            h(50, 0, wire::FLAG_END_OF_STREAM), // 40..50 never came
+        ] {
+            c.corrected(&x, 0);
+        }
         let mut s = RecordSummary::default();
-        let mut q = Sequence::default();
-        q.batch(s.counts(), 7, 10, 10); // joined late: 0..10 missed
-        q.batch(s.counts(), 7, 20, 10);
-        q.batch(s.counts(), 7, 35, 5); // 30..35 missed
-        q.batch(s.counts(), 7, 30, 5); // backwards
-        q.end(s.counts(), 50); // 40..50 never came
+        fill_summary(&mut s, c.counts());
         assert_eq!(
             (s.samples_lost, s.gaps, s.out_of_order_messages),
             (25, 3, 1)
         );
         assert_eq!(s.stream_samples, Some(50));
         assert_eq!(s.faults().len(), 2);
-        // A new stream id starts again at 0 without a gap.
-        q.batch(s.counts(), 8, 0, 5);
+        // A new stream id after the end starts again at 0 without a gap.
+        c.corrected(
+            &wire::CorrectedHeader {
+                stream_id: 8,
+                ..h(0, 5, 0)
+            },
+            0,
+        );
+        fill_summary(&mut s, c.counts());
         assert_eq!((s.samples_lost, s.stream_restarts), (25, 1));
     }
 }

@@ -4,7 +4,11 @@
 //!   here), each stage, and the kernel time per sample; written once a second as an
 //!   HdrHistogram interval log by a helper thread ([`intervals`]).
 //! - Every sequence number from 0 to the end of the stream is accounted for: received,
-//!   or lost (counted per gap) ([`tally`]).
+//!   or lost (counted per gap), and every message refused as malformed, interleaved or
+//!   implausible is counted apart ([`tally`], [`crate::pipeline::stream_check`]). A
+//!   stream whose compensator forwarded an end marker flagged
+//!   [`crate::wire::FLAG_SOURCE_LOST`] (its publisher died) or whose compensator and
+//!   publisher both died ends with `publishers_lost` counted.
 //! - Correctness: the monitor also subscribes to the raw stream, holds each raw batch
 //!   (zero-copy, borrowed) until its corrected twin arrives ([`raw_feed`]), recomputes
 //!   it in f64 and records the largest difference ([`check`]).
@@ -114,6 +118,8 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut intervals = Intervals::start(cfg)?;
     let mut checker = Checker::new(&coeffs);
     let mut tally = Tally::new(cfg);
+    let mut liveness = role::Liveness::default();
+    let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
@@ -136,17 +142,51 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         let now = clock::now_ns();
         if tally.idle_for(now) > IDLE_DRAIN_NS {
             // No corrected stream: keep the raw queue moving and watch for its end.
+            feed.now_ns = now;
             busy |= feed.drain();
         }
         intervals.rotate_if_due(now);
         if cfg.exit_on_end && tally.raw_end_overdue(&feed, cfg.end_grace, now) {
             break; // the compensator never forwarded the end: accounted from the raw one
         }
+        if now >= next_publisher_count_ns {
+            next_publisher_count_ns = now + role::LIVENESS_PERIOD_NS;
+            let (raw, corrected) = publishers_alive(services);
+            tally.note_publishers(raw, corrected);
+        }
+        if cfg.exit_on_end
+            && tally.open()
+            && tally.idle_for(now) > cfg.end_grace.as_nanos() as u64
+            && liveness.at_most(services, now, 0, |s| {
+                s.corrected_publishers() + s.raw_publishers()
+            })
+        {
+            // Compensator and publisher both dead (SIGKILL): no marker will come.
+            tracing::warn!("the compensator and the publisher died without an end marker");
+            tally.end_without_marker();
+            break;
+        }
         if !busy {
             waiter.idle();
         }
     }
+    // Once more at the end: a second publisher of a short stream lives past it.
+    let (raw, corrected) = publishers_alive(services);
+    tally.note_publishers(raw, corrected);
     let summary = tally.finish(&mut feed, &checker);
     drop(feed);
     Ok(intervals.finish(summary)?)
+}
+
+/// Raw and corrected publishers alive: counted cheaply, and when one service has more
+/// than one, counted again after dead nodes are cleaned up (a killed role not yet
+/// cleaned up is not a second publisher).
+fn publishers_alive(services: &super::service::Services) -> (usize, usize) {
+    let count = || (services.raw_publishers(), services.corrected_publishers());
+    let (raw, corrected) = count();
+    if raw <= 1 && corrected <= 1 {
+        return (raw, corrected);
+    }
+    services.node().try_cleanup_dead_nodes();
+    count()
 }
