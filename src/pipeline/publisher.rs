@@ -457,7 +457,7 @@ fn refuse_second_publisher(cfg: &PublisherConfig, services: &Services) -> Result
 }
 
 /// How often a publisher waiting for its subscribers says so.
-pub const WAIT_REPORT_PERIOD: Duration = Duration::from_secs(5);
+pub use super::role::WAIT_REPORT_PERIOD;
 
 /// What a waiting publisher waits for and how many are there, for its log lines and
 /// its error.
@@ -488,36 +488,12 @@ fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<()
         services.raw_subscribers() >= cfg.wait_subscribers
             && services.corrected_subscribers() >= cfg.wait_corrected_subscribers
     };
-    if ready() {
-        return Ok(());
-    }
-    tracing::info!("waiting for {}", waiting_for(cfg, services));
-    let started = std::time::Instant::now();
-    loop {
-        let left = cfg
-            .wait_timeout
-            .map(|t| t.saturating_sub(started.elapsed()));
-        let slice = left.map_or(WAIT_REPORT_PERIOD, |l| l.min(WAIT_REPORT_PERIOD));
-        if role::wait_for(Some(slice), ready) || signals::stop_requested() {
-            return Ok(());
-        }
-        if left.is_some_and(|l| l <= slice) {
-            break;
-        }
-        tracing::info!(
-            "still waiting for {} after {:.0} s{}",
-            waiting_for(cfg, services),
-            started.elapsed().as_secs_f64(),
-            match cfg.wait_timeout {
-                Some(t) => format!(" (giving up after {:.0} s)", t.as_secs_f64()),
-                None => " (no --wait-timeout: waiting until stopped)".into(),
-            }
-        );
-    }
-    Err(PublishError::NoSubscribers {
-        waiting_for: waiting_for(cfg, services),
-        waited_s: started.elapsed().as_secs_f64(),
-    })
+    role::wait_reporting(cfg.wait_timeout, ready, || waiting_for(cfg, services)).map_err(
+        |waited_s| PublishError::NoSubscribers {
+            waiting_for: waiting_for(cfg, services),
+            waited_s,
+        },
+    )
 }
 
 type RawUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<

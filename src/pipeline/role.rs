@@ -99,6 +99,43 @@ pub(crate) fn wait_for(timeout: Option<Duration>, mut f: impl FnMut() -> bool) -
     }
 }
 
+/// How often a role waiting for its subscribers says so.
+pub const WAIT_REPORT_PERIOD: Duration = Duration::from_secs(5);
+
+/// Wait until `ready()`, saying every [`WAIT_REPORT_PERIOD`] what it waits for
+/// (`describe()`: what and how many are present); `Err(seconds waited)` after
+/// `timeout`. A stop request ends the wait as if ready (the stream then ends at once).
+pub(crate) fn wait_reporting(
+    timeout: Option<Duration>,
+    ready: impl Fn() -> bool,
+    describe: impl Fn() -> String,
+) -> Result<(), f64> {
+    if ready() {
+        return Ok(());
+    }
+    tracing::info!("waiting for {}", describe());
+    let started = std::time::Instant::now();
+    loop {
+        let left = timeout.map(|t| t.saturating_sub(started.elapsed()));
+        let slice = left.map_or(WAIT_REPORT_PERIOD, |l| l.min(WAIT_REPORT_PERIOD));
+        if wait_for(Some(slice), &ready) || super::signals::stop_requested() {
+            return Ok(());
+        }
+        if left.is_some_and(|l| l <= slice) {
+            return Err(started.elapsed().as_secs_f64());
+        }
+        tracing::info!(
+            "still waiting for {} after {:.0} s{}",
+            describe(),
+            started.elapsed().as_secs_f64(),
+            match timeout {
+                Some(t) => format!(" (giving up after {:.0} s)", t.as_secs_f64()),
+                None => " (no --wait-timeout: waiting until stopped)".into(),
+            }
+        );
+    }
+}
+
 /// An error and its causes on one line, for a log message.
 pub(crate) fn error_text(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();

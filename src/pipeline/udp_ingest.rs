@@ -111,12 +111,15 @@ pub enum UdpIngestError {
     #[error("another publisher already streams on {0}: stop it, or use another --instance")]
     AlreadyPublishing(String),
     /// The subscribers did not come.
-    #[error("waited for {wanted} subscribers on the raw service, {found} came")]
+    #[error(
+        "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
+         the monitor on this --instance, or lower --wait-subscribers"
+    )]
     NoSubscribers {
-        /// Subscribers wanted.
-        wanted: usize,
-        /// Subscribers present at the timeout.
-        found: usize,
+        /// What it waited for and how many were present at the timeout.
+        waiting_for: String,
+        /// Seconds waited.
+        waited_s: f64,
     },
 }
 
@@ -132,15 +135,21 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     }
     let publisher = services.raw_publisher().map_err(SetupError::from)?;
     let notifier = services.raw_notifier().map_err(SetupError::from)?;
-    let came = role::wait_for(cfg.wait_timeout, || {
-        services.raw_subscribers() >= cfg.wait_subscribers
-    });
-    if !came && !signals::stop_requested() {
-        return Err(UdpIngestError::NoSubscribers {
-            wanted: cfg.wait_subscribers,
-            found: services.raw_subscribers(),
-        });
-    }
+    let waiting_for = || {
+        format!(
+            "{} subscriber(s) on {} ({} present)",
+            cfg.wait_subscribers,
+            crate::wire::raw_service_name(&cfg.instance),
+            services.raw_subscribers()
+        )
+    };
+    let ready = || services.raw_subscribers() >= cfg.wait_subscribers;
+    role::wait_reporting(cfg.wait_timeout, ready, waiting_for).map_err(|waited_s| {
+        UdpIngestError::NoSubscribers {
+            waiting_for: waiting_for(),
+            waited_s,
+        }
+    })?;
     tracing::info!("receiving datagrams on {}", cfg.listen);
     let header = RawHeader {
         stream_id: role::new_stream_id(),
