@@ -12,11 +12,14 @@
 //! well, its rad/s and m/s² values taken as the raw outputs. Its header starts with
 //! `#`: before the header, a line whose first field is `#timestamp [ns]` is that
 //! header, every other `#` line is a comment; after the header every `#` line is a
-//! comment. White-space-only lines are skipped; a trailing `\r` and white space
-//! around a field are ignored.
+//! comment. White-space-only lines are skipped; a trailing `\r` and spaces and tabs
+//! around a field are ignored (no other white space: a number ending in a non-breaking
+//! space is refused). A NUL byte is refused on any line, comments included; an empty
+//! file is refused as such ([`RawLogError::Empty`]).
 
 use crate::record::{
-    parse_number, read_bare_line, split_fields, NumberProblem, ReadOptions, HEADER as RECORD_HEADER,
+    nul_column, parse_number, read_bare_line, split_fields, trim_blank, NumberProblem, ReadOptions,
+    HEADER as RECORD_HEADER,
 };
 use serde::{Deserialize, Serialize};
 use std::io::{self, BufRead};
@@ -126,11 +129,22 @@ pub enum RawLogError {
         /// The line.
         line: u64,
     },
-    /// The file ends before a header.
-    #[error("line {line}: no header line (expected `{HEADER}[,temp_c]` or the EuRoC IMU header)")]
+    /// The file has no bytes at all.
+    #[error("the file is empty: a raw log starts with the header `{HEADER}[,temp_c]` or the EuRoC IMU header")]
+    Empty,
+    /// The file ends before a header (it holds only comments and blank lines).
+    #[error("line {line}: the file ends without a header line (only comments and blank lines; expected `{HEADER}[,temp_c]` or the EuRoC IMU header)")]
     MissingHeader {
         /// Last line read.
         line: u64,
+    },
+    /// A line holds a NUL byte: the file is not text (binary, or UTF-16).
+    #[error("line {line}, column {column}: a NUL byte (a raw log is UTF-8 text; is the file binary or UTF-16?)")]
+    Nul {
+        /// The line.
+        line: u64,
+        /// 1-based column (comma-separated field) of the first NUL byte.
+        column: usize,
     },
     /// The header is neither a raw log's nor the EuRoC one.
     #[error("line {line}, column {column}: wrong header: expected `{expected}`, found `{found}` (a raw log's header is `{HEADER}[,temp_c]` or the EuRoC IMU header `{}`)", EUROC_COLUMNS.join(","))]
@@ -155,7 +169,7 @@ pub enum RawLogError {
         found: usize,
     },
     /// The time field is not a non-negative integer.
-    #[error("line {line}, column 1 ({name}): `{text}` is not an integer number of ns")]
+    #[error("line {line}, column 1 ({name}): `{}` is not an integer number of ns", text.escape_debug())]
     Time {
         /// The line.
         line: u64,
@@ -165,7 +179,7 @@ pub enum RawLogError {
         text: String,
     },
     /// A numeric field does not parse.
-    #[error("line {line}, column {column} ({name}): `{text}` is not a number")]
+    #[error("line {line}, column {column} ({name}): `{}` is not a number", text.escape_debug())]
     Number {
         /// The line.
         line: u64,
@@ -209,12 +223,14 @@ pub enum RawLogError {
 }
 
 impl RawLogError {
-    /// The line at fault.
+    /// The line at fault (0 for [`RawLogError::Empty`]).
     pub fn line(&self) -> u64 {
         match self {
+            RawLogError::Empty => 0,
             RawLogError::Io { line, .. }
             | RawLogError::NotUtf8 { line }
             | RawLogError::MissingHeader { line }
+            | RawLogError::Nul { line, .. }
             | RawLogError::Header { line, .. }
             | RawLogError::FieldCount { line, .. }
             | RawLogError::Time { line, .. }
@@ -230,7 +246,8 @@ impl RawLogError {
         match self {
             RawLogError::Header { column, .. }
             | RawLogError::Number { column, .. }
-            | RawLogError::NonFinite { column, .. } => Some(*column),
+            | RawLogError::NonFinite { column, .. }
+            | RawLogError::Nul { column, .. } => Some(*column),
             RawLogError::Time { .. } | RawLogError::NotIncreasing { .. } => Some(1),
             _ => None,
         }
@@ -260,6 +277,14 @@ pub fn sniff_path(path: &std::path::Path) -> Result<FileKind, RawLogError> {
     sniff(io::BufReader::new(file))
 }
 
+/// Refuse a line holding a NUL byte, naming its column.
+fn refuse_nul(buf: &[u8], line: u64) -> Result<(), RawLogError> {
+    match nul_column(buf) {
+        Some(column) => Err(RawLogError::Nul { line, column }),
+        None => Ok(()),
+    }
+}
+
 /// Whether a line is blank.
 fn blank(buf: &[u8]) -> bool {
     buf.iter().all(|b| b.is_ascii_whitespace())
@@ -282,9 +307,13 @@ fn read_header(
             line: *line + 1,
             source,
         })?;
+        if !more && *line == 0 {
+            return Err(RawLogError::Empty);
+        }
         if !more {
             return Err(RawLogError::MissingHeader { line: *line });
         }
+        refuse_nul(buf, *line)?;
         if blank(buf) || (buf.first() == Some(&b'#') && !euroc_like(buf)) {
             continue;
         }
@@ -293,7 +322,7 @@ fn read_header(
     let text = std::str::from_utf8(buf).map_err(|_| RawLogError::NotUtf8 { line: *line })?;
     let mut fields: [&str; 14] = [""; 14];
     let found = split_fields(text, &mut fields);
-    let fields = &fields[..found.min(14)];
+    let fields = &fields.map(trim_blank)[..found.min(14)];
     let kind = if text == RECORD_HEADER {
         FileKind::TurntableRecord
     } else if euroc_like(buf) {
@@ -400,6 +429,7 @@ impl<R: BufRead> RawLogReader<R> {
                 }
                 return Ok(None);
             }
+            refuse_nul(&self.buf, self.line)?;
             if !(blank(&self.buf) || self.buf.first() == Some(&b'#')) {
                 break;
             }
@@ -498,11 +528,13 @@ pub fn parse_sample(
             found,
         });
     }
-    let t_ns: u64 = fields[0].parse().map_err(|_| RawLogError::Time {
-        line,
-        name: kind.column_name(0),
-        text: fields[0].to_string(),
-    })?;
+    let t_ns: u64 = trim_blank(fields[0])
+        .parse()
+        .map_err(|_| RawLogError::Time {
+            line,
+            name: kind.column_name(0),
+            text: fields[0].to_string(),
+        })?;
     let mut v = [0.0f64; 7];
     for (i, slot) in v.iter_mut().enumerate().take(expected - 1) {
         let column = i + 1;

@@ -9,7 +9,11 @@
 //! °/s, Earth rate excluded; `ref_f*` the reference specific force in the body frame,
 //! g (+1 g on the axis pointing up); `g*`, `a*` the raw outputs in the sensor's units.
 //! Lines starting with `#` are comments; white-space-only lines are skipped; a trailing
-//! `\r` (CRLF files) and white space around a field are ignored.
+//! `\r` (CRLF files) and spaces and tabs around a number are ignored. The `point` and
+//! `kind` fields are taken exactly as written: `static ` is an unknown kind, and a label
+//! may not start or end with white space or hold a control character. A NUL byte is
+//! refused on any line, comments included (the file is not text). An empty file is
+//! refused as such ([`RecordError::Empty`]).
 //!
 //! NaN and ±inf are refused unless [`ReadOptions::allow_non_finite`] asks to keep them
 //! (a replay that injects faults).
@@ -68,11 +72,22 @@ pub enum RecordError {
         /// The line.
         line: u64,
     },
-    /// The file ends before a header.
-    #[error("line {line}: no header line (expected `{HEADER}`)")]
+    /// The file has no bytes at all.
+    #[error("the file is empty: a record starts with the header `{HEADER}`")]
+    Empty,
+    /// The file ends before a header (it holds only comments and blank lines).
+    #[error("line {line}: the file ends without a header line (only comments and blank lines; expected `{HEADER}`)")]
     MissingHeader {
         /// Last line read.
         line: u64,
+    },
+    /// A line holds a NUL byte: the file is not text (binary, or UTF-16).
+    #[error("line {line}, column {column}: a NUL byte (a record is UTF-8 text; is the file binary or UTF-16?)")]
+    Nul {
+        /// The line.
+        line: u64,
+        /// 1-based column (comma-separated field) of the first NUL byte.
+        column: usize,
     },
     /// The header is not exactly [`HEADER`].
     #[error("line {line}, column {column}: wrong header: expected `{expected}`, found `{found}` (the header must be exactly `{HEADER}`)")]
@@ -97,7 +112,7 @@ pub enum RecordError {
         found: usize,
     },
     /// A numeric field does not parse.
-    #[error("line {line}, column {column} ({name}): `{text}` is not a number")]
+    #[error("line {line}, column {column} ({name}): `{}` is not a number", text.escape_debug())]
     Number {
         /// The line.
         line: u64,
@@ -122,7 +137,7 @@ pub enum RecordError {
     },
     /// The `kind` field is not `static`, `rate` or `position`.
     #[error(
-        "line {line}, column 2 (kind): unknown kind `{text}` (expected static, rate or position)"
+        "line {line}, column 2 (kind): unknown kind `{}` (expected exactly static, rate or position, without white space)", text.escape_debug()
     )]
     Kind {
         /// The line.
@@ -179,12 +194,14 @@ pub enum RecordError {
 }
 
 impl RecordError {
-    /// The line at fault.
+    /// The line at fault (0 for [`RecordError::Empty`]).
     pub fn line(&self) -> u64 {
         match self {
+            RecordError::Empty => 0,
             RecordError::Io { line, .. }
             | RecordError::NotUtf8 { line }
             | RecordError::MissingHeader { line }
+            | RecordError::Nul { line, .. }
             | RecordError::Header { line, .. }
             | RecordError::FieldCount { line, .. }
             | RecordError::Number { line, .. }
@@ -203,7 +220,8 @@ impl RecordError {
             RecordError::Header { column, .. }
             | RecordError::Number { column, .. }
             | RecordError::NonFinite { column, .. }
-            | RecordError::ReferenceChanged { column, .. } => Some(*column),
+            | RecordError::ReferenceChanged { column, .. }
+            | RecordError::Nul { column, .. } => Some(*column),
             RecordError::Kind { .. } | RecordError::KindChanged { .. } => Some(2),
             RecordError::Label { .. } => Some(1),
             _ => None,
@@ -275,6 +293,12 @@ impl<R: BufRead> RecordReader<R> {
         if !more {
             return Ok(Line::Eof);
         }
+        if let Some(column) = nul_column(&self.buf) {
+            return Err(RecordError::Nul {
+                line: self.line,
+                column,
+            });
+        }
         if self.buf.first() == Some(&b'#') || self.buf.iter().all(|b| b.is_ascii_whitespace()) {
             return Ok(Line::Skip);
         }
@@ -292,6 +316,7 @@ impl<R: BufRead> RecordReader<R> {
     fn read_header(&mut self) -> Result<(), RecordError> {
         loop {
             match self.read_line()? {
+                Line::Eof if self.line == 0 => return Err(RecordError::Empty),
                 Line::Eof => return Err(RecordError::MissingHeader { line: self.line }),
                 Line::Skip => continue,
                 Line::Text => break,
@@ -356,10 +381,10 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
         });
     }
     let point = fields[0];
-    if point.is_empty() {
+    if let Some(problem) = record_label_problem(point) {
         return Err(RecordError::Label {
             line,
-            problem: "empty label".into(),
+            problem: problem.into(),
         });
     }
     let kind = PointKind::parse(fields[1]).ok_or_else(|| RecordError::Kind {
@@ -399,6 +424,33 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
     })
 }
 
+/// Why a record's `point` label is refused, if it is. Unlike a procedure's label
+/// ([`crate::procedure::label_problem`]) it may carry a `@k` repeat suffix; it cannot
+/// hold `,` or start with `#` (the line would split or be a comment).
+fn record_label_problem(label: &str) -> Option<&'static str> {
+    if label.is_empty() {
+        Some("empty label")
+    } else if label.chars().any(char::is_control) {
+        Some("a label may not hold a control character (NUL, tab, …)")
+    } else if label != label.trim() {
+        Some("a label may not start or end with white space")
+    } else {
+        None
+    }
+}
+
+/// The 1-based comma-separated column of the line's first NUL byte, if it has one.
+pub(crate) fn nul_column(buf: &[u8]) -> Option<usize> {
+    let at = buf.iter().position(|&b| b == 0)?;
+    Some(1 + buf[..at].iter().filter(|&&b| b == b',').count())
+}
+
+/// A field without the spaces and tabs around it (the only white space a number may
+/// have around it: a non-breaking space, for one, is refused).
+pub(crate) fn trim_blank(field: &str) -> &str {
+    field.trim_matches([' ', '\t'])
+}
+
 /// Read the next line into `buf` without its line break (LF or CRLF) and, on line 1,
 /// without a UTF-8 byte-order mark; `line` counts the lines read. `false` at the end
 /// of the input.
@@ -421,14 +473,14 @@ pub(crate) fn read_bare_line(
     Ok(true)
 }
 
-/// Split a data line at its commas into `fields` (each trimmed of white space); the
+/// Split a data line at its commas into `fields` (as written, not trimmed); the
 /// number of fields found, which may be more than `fields` holds (the extra ones are
 /// counted, not kept).
 pub(crate) fn split_fields<'a, const N: usize>(text: &'a str, fields: &mut [&'a str; N]) -> usize {
     let mut found = 0;
     for f in text.split(',') {
         if found < N {
-            fields[found] = f.trim();
+            fields[found] = f;
         }
         found += 1;
     }
@@ -444,9 +496,12 @@ pub(crate) enum NumberProblem {
     NotFinite,
 }
 
-/// A numeric field's value; NaN and ±inf refused unless `allow_non_finite`.
+/// A numeric field's value (spaces and tabs around it ignored); NaN and ±inf refused
+/// unless `allow_non_finite`.
 pub(crate) fn parse_number(text: &str, allow_non_finite: bool) -> Result<f64, NumberProblem> {
-    let x: f64 = text.parse().map_err(|_| NumberProblem::NotANumber)?;
+    let x: f64 = trim_blank(text)
+        .parse()
+        .map_err(|_| NumberProblem::NotANumber)?;
     if !x.is_finite() && !allow_non_finite {
         return Err(NumberProblem::NotFinite);
     }

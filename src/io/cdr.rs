@@ -201,6 +201,13 @@ pub enum CdrError {
         /// Where the string's bytes start.
         at: usize,
     },
+    /// `header.frame_id` holds a NUL before its terminating one (ROS would read a
+    /// shorter name than the bytes carry).
+    #[error("header.frame_id at byte {at} holds a NUL before its end")]
+    FrameIdInteriorNul {
+        /// Where the string's bytes start.
+        at: usize,
+    },
     /// `header.frame_id` is not UTF-8.
     #[error("header.frame_id at byte {at} is not UTF-8")]
     FrameIdNotUtf8 {
@@ -275,6 +282,9 @@ impl<'a> CdrReader<'a> {
         let Some((0, text)) = bytes.split_last() else {
             return Err(CdrError::FrameIdNotTerminated { at });
         };
+        if text.contains(&0) {
+            return Err(CdrError::FrameIdInteriorNul { at });
+        }
         std::str::from_utf8(text).map_err(|_| CdrError::FrameIdNotUtf8 { at })
     }
 }

@@ -60,6 +60,18 @@ pub enum DatagramError {
     /// Another version.
     #[error("datagram version {0}, expected {VERSION}")]
     Version(u8),
+    /// The count is beyond [`MAX_SAMPLES`] (no UDP payload holds that many).
+    #[error("datagram announces {0} samples, more than the {MAX_SAMPLES} a UDP payload holds")]
+    Count(usize),
+    /// A flag bit this version does not define is set.
+    #[error("datagram flags {0:#04x} set a bit version {VERSION} does not define (only bit 0, end of stream)")]
+    Flags(u8),
+    /// `first_sample + count` is beyond the largest sample index (u64).
+    #[error("datagram samples from index {first_sample} run past the largest sample index")]
+    SampleIndex {
+        /// The header's first sample index.
+        first_sample: u64,
+    },
     /// The length does not match the count.
     #[error("datagram of {len} bytes announces {count} samples ({expected} bytes)")]
     Length {
@@ -84,7 +96,13 @@ pub fn decode(bytes: &[u8], out: &mut Vec<UdpSample>) -> Result<DatagramHeader, 
     if bytes[4] != VERSION {
         return Err(DatagramError::Version(bytes[4]));
     }
+    if bytes[5] & !FLAG_END != 0 {
+        return Err(DatagramError::Flags(bytes[5]));
+    }
     let count = u16::from_le_bytes([bytes[6], bytes[7]]) as usize;
+    if count > MAX_SAMPLES {
+        return Err(DatagramError::Count(count));
+    }
     let expected = HEADER_BYTES + count * SAMPLE_BYTES;
     if bytes.len() != expected {
         return Err(DatagramError::Length {
@@ -99,6 +117,12 @@ pub fn decode(bytes: &[u8], out: &mut Vec<UdpSample>) -> Result<DatagramHeader, 
         datagram_seq: u64_at(bytes, 8),
         first_sample: u64_at(bytes, 16),
     };
+    // The stream's sample numbers must not wrap: the last index is first + count - 1.
+    if header.first_sample.checked_add(count as u64).is_none() {
+        return Err(DatagramError::SampleIndex {
+            first_sample: header.first_sample,
+        });
+    }
     out.extend(
         bytes[HEADER_BYTES..]
             .chunks_exact(SAMPLE_BYTES)
@@ -158,7 +182,9 @@ pub struct DatagramCounts {
 /// Follows the datagram sequence of one stream.
 #[derive(Debug, Default)]
 pub struct DatagramTrack {
-    next: Option<u64>,
+    /// The highest sequence number accepted (not "the next expected", which could not
+    /// be represented after `u64::MAX`).
+    last: Option<u64>,
     /// The counts so far.
     pub counts: DatagramCounts,
 }
@@ -166,14 +192,14 @@ pub struct DatagramTrack {
 impl DatagramTrack {
     /// Account for a decoded datagram; whether to publish it (false for a late one).
     pub fn accept(&mut self, h: &DatagramHeader) -> bool {
-        match self.next {
-            Some(next) if h.datagram_seq < next => {
+        match self.last {
+            Some(last) if h.datagram_seq <= last => {
                 self.counts.late += 1;
                 return false;
             }
-            Some(next) if h.datagram_seq > next => {
+            Some(last) if h.datagram_seq - last > 1 => {
                 self.counts.gaps += 1;
-                self.counts.lost += h.datagram_seq - next;
+                self.counts.lost += h.datagram_seq - last - 1;
             }
             // The first datagram of a receiver: what came before is not counted
             // (a receiver started late), unless the sender numbered from 0.
@@ -183,7 +209,7 @@ impl DatagramTrack {
             }
             _ => {}
         }
-        self.next = Some(h.datagram_seq.saturating_add(1));
+        self.last = Some(h.datagram_seq);
         self.counts.received += 1;
         self.counts.samples += h.count as u64;
         true
