@@ -314,10 +314,11 @@ impl Procedure {
         let _ = writeln!(s, "repeats = {}", self.repeats);
         for p in &self.points {
             let v = |v: &Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
+            // A TOML string, not Rust's `{:?}`: that writes `\u{301}`, which TOML refuses.
+            let label = toml::Value::String(p.label.clone());
             let _ = write!(
                 s,
-                "\n[[point]]\nlabel = {:?}\nkind = \"{}\"\nrate_deg_s = {}\nforce_g = {}\n",
-                p.label,
+                "\n[[point]]\nlabel = {label}\nkind = \"{}\"\nrate_deg_s = {}\nforce_g = {}\n",
                 p.kind.name(),
                 v(&p.rate_deg_s),
                 v(&p.force_g)

@@ -7,6 +7,7 @@ use mimu::io::cdr::{decode_imu, encode_imu, CdrError, ImuMessage};
 use mimu::io::udp::{
     decode, encode, DatagramError, DatagramHeader, DatagramTrack, UdpSample, MAX_SAMPLES,
 };
+use mimu::procedure::Procedure;
 use mimu::raw_log::{RawLogError, RawLogReader};
 use mimu::record::{RecordError, RecordReader, HEADER};
 
@@ -278,4 +279,26 @@ fn a_cdr_frame_id_with_an_inner_nul_is_refused() {
         &mut bytes,
     );
     assert_eq!(decode_imu(&bytes).unwrap().frame_id, "ab");
+}
+
+// Found by the `procedure` fuzz target (a shorter equivalent): a label starting with a
+// combining accent, or holding a soft hyphen or zero-width space, was written with
+// Rust's `{:?}` escapes (`"\u{301}x"`), which TOML refuses, so `to_toml` wrote a
+// procedure that `parse` could not read back.
+#[test]
+fn a_procedure_with_any_valid_label_reads_back_from_its_own_text() {
+    for label in [
+        "\u{301}x",
+        "a\u{ad}b",
+        "a\u{200b}b",
+        "quote\"and\\backslash",
+        "ü/30",
+    ] {
+        let mut p = Procedure::paper();
+        p.points[0].label = label.into();
+        p.validate().unwrap();
+        let text = p.to_toml();
+        let back = Procedure::parse(&text).unwrap_or_else(|e| panic!("{label:?}: {e}\n{text}"));
+        assert_eq!(back, p);
+    }
 }
