@@ -281,10 +281,11 @@ fn a_cdr_frame_id_with_an_inner_nul_is_refused() {
     assert_eq!(decode_imu(&bytes).unwrap().frame_id, "ab");
 }
 
-// Found by the `procedure` fuzz target (a shorter equivalent): a label starting with a
-// combining accent, or holding a soft hyphen or zero-width space, was written with
-// Rust's `{:?}` escapes (`"\u{301}x"`), which TOML refuses, so `to_toml` wrote a
-// procedure that `parse` could not read back.
+// Found while writing the `procedure` fuzz target and confirmed through it (its
+// round-trip assertion fails on this input; 10 min of fuzzing from ASCII seeds did not
+// reach it): a label starting with a combining accent, or holding a soft hyphen or a
+// zero-width space, was written with Rust's `{:?}` escapes (`"\u{301}x"`), which TOML
+// refuses, so `to_toml` wrote a procedure that `parse` could not read back.
 #[test]
 fn a_procedure_with_any_valid_label_reads_back_from_its_own_text() {
     for label in [
