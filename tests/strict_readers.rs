@@ -86,7 +86,7 @@ fn a_number_ending_in_a_non_breaking_space_is_refused_in_a_record() {
 // Defect: a NUL byte in a label was taken as part of the label.
 #[test]
 fn a_nul_byte_in_a_record_label_is_refused_naming_line_and_column() {
-    let row = GOOD.replacen("p1", "p\01", 1);
+    let row = GOOD.replacen("p1", "p\u{0}1", 1);
     let e = refuse_record(&record(&[GOOD, &row]));
     assert!(matches!(e, RecordError::Nul { line: 4, column: 1 }), "{e}");
     assert!(e.to_string().starts_with("line 4, column 1"), "{e}");
