@@ -3,6 +3,9 @@
 //! increase strictly and the gap report stays within the samples read.
 #![no_main]
 
+#[path = "common.rs"]
+mod common;
+
 use libfuzzer_sys::fuzz_target;
 use mimu::raw_log::{sniff, RawLogReader};
 
@@ -19,12 +22,7 @@ fuzz_target!(|data: &[u8]| {
             }
             Ok(None) => break,
             Err(e) => {
-                let message = e.to_string();
-                assert!(
-                    message.starts_with(&format!("line {}", e.line())) && e.line() > 0
-                        || message.contains("empty"),
-                    "a refusal names its line: {message}"
-                );
+                common::assert_names_line(e.line(), &e.to_string());
                 return;
             }
         }

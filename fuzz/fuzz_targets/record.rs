@@ -3,6 +3,9 @@
 //! `RecordWriter`, reads back to the same rows.
 #![no_main]
 
+#[path = "common.rs"]
+mod common;
+
 use libfuzzer_sys::fuzz_target;
 use mimu::record::{RecordError, RecordReader, RecordWriter, Row};
 
@@ -28,12 +31,7 @@ fuzz_target!(|data: &[u8]| {
     let rows = match read_all(data) {
         Ok(rows) => rows,
         Err(e) => {
-            let message = e.to_string();
-            assert!(
-                message.starts_with(&format!("line {}", e.line())) && e.line() > 0
-                    || message.contains("empty"),
-                "a refusal names its line: {message}"
-            );
+            common::assert_names_line(e.line(), &e.to_string());
             return;
         }
     };
