@@ -76,12 +76,12 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     println!(
         "recorded {} messages on {} into {} ({} bytes, {:.0} samples/s){}",
-        s.messages_written,
+        s.channel.messages_written,
         s.topic,
         s.output.display(),
         s.file_bytes,
         s.samples_per_s,
-        if s.end_of_stream_seen {
+        if s.channel.end_of_stream_seen {
             ""
         } else {
             "; stopped before the end of the stream"
@@ -90,7 +90,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
     if let Some(r) = &s.raw {
         println!(
             "recorded {} raw messages on {}",
-            r.messages_written, r.topic
+            r.channel.messages_written, r.topic
         );
     }
     let faults = s.faults();

@@ -127,9 +127,36 @@ pub struct RecordSummary {
     pub topic: String,
     /// `header.frame_id` of the messages.
     pub frame_id: String,
+    /// The corrected channel's counts (at the top level of the JSON).
+    #[serde(flatten)]
+    pub channel: ChannelCounts,
+    /// Samples recorded with a gyro status bit (`angular_velocity_covariance[0] = -1`).
+    pub gyro_flagged_samples: u64,
+    /// Samples recorded with an accel status bit (`linear_acceleration_covariance[0] = -1`).
+    pub accel_flagged_samples: u64,
+    /// Samples of a relay stream: raw sensor units in fields that say rad/s and m/s².
+    pub raw_units_samples: u64,
+    /// Size of the finished file, bytes.
+    pub file_bytes: u64,
+    /// From the arrival of the first batch to the end of writing the last, seconds.
+    pub elapsed_s: f64,
+    /// `messages_written / elapsed_s` (0 when nothing or one batch arrived).
+    pub samples_per_s: f64,
+    /// `spin`, `event` or `yield`.
+    pub wait: String,
+    /// The raw channel, when recorded.
+    pub raw: Option<RawChannelSummary>,
+}
+
+/// What one channel of the file holds, from the stream's accounting
+/// ([`crate::pipeline::stream_check`]), counted from sequence 0: the samples before
+/// the first the recorder received are lost too (one more gap), since the file should
+/// have held them.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ChannelCounts {
     /// Messages written, one per sample received.
     pub messages_written: u64,
-    /// Corrected batches received (the end marker not counted).
+    /// Batches received in order (the end marker not counted).
     pub batches_received: u64,
     /// Sequence number of the first sample received (a recorder that joins late
     /// misses the samples before it); none if nothing arrived.
@@ -145,29 +172,46 @@ pub struct RecordSummary {
     pub stream_samples: Option<u64>,
     /// Whether the end marker arrived (else the recording was stopped).
     pub end_of_stream_seen: bool,
-    /// Samples recorded with a gyro status bit (`angular_velocity_covariance[0] = -1`).
-    pub gyro_flagged_samples: u64,
-    /// Samples recorded with an accel status bit (`linear_acceleration_covariance[0] = -1`).
-    pub accel_flagged_samples: u64,
-    /// Samples of a relay stream: raw sensor units in fields that say rad/s and m/s².
-    pub raw_units_samples: u64,
     /// Times a new stream id followed the end of the last one (a restarted
     /// publisher).
     pub stream_restarts: u64,
     /// Messages refused (malformed, another stream's, implausible; never written)
-    /// and streams cut short by a dead publisher (`pipeline::stream_check`).
+    /// and streams cut short by a dead publisher.
     #[serde(flatten)]
     pub stream_faults: StreamFaultCounts,
-    /// Size of the finished file, bytes.
-    pub file_bytes: u64,
-    /// From the arrival of the first batch to the end of writing the last, seconds.
-    pub elapsed_s: f64,
-    /// `messages_written / elapsed_s` (0 when nothing or one batch arrived).
-    pub samples_per_s: f64,
-    /// `spin`, `event` or `yield`.
-    pub wait: String,
-    /// The raw channel, when recorded.
-    pub raw: Option<RawChannelSummary>,
+}
+
+impl ChannelCounts {
+    /// Take the stream's figures from its accounting.
+    fn fill(&mut self, c: &StreamCounts) {
+        (self.samples_lost, self.gaps) = c.loss_from_zero();
+        self.out_of_order_messages = c.out_of_order_messages;
+        self.stream_samples = c.stream_samples;
+        self.end_of_stream_seen = c.end_of_stream_seen;
+        self.stream_restarts = c.stream_restarts;
+        self.stream_faults = c.faults.clone();
+    }
+
+    /// The channel's faults, `what` naming its stream ("", "raw ").
+    fn faults(&self, what: &str, f: &mut Vec<String>) {
+        if self.samples_lost > 0 {
+            f.push(format!(
+                "{} {what}sample(s) lost in {} gap(s) before they reached the recorder",
+                self.samples_lost, self.gaps
+            ));
+        }
+        if self.out_of_order_messages > 0 {
+            f.push(format!(
+                "{} {what}message(s) out of order (two compensators on one instance?)",
+                self.out_of_order_messages
+            ));
+        }
+        let who = match what {
+            "" => "recorder".to_string(),
+            _ => format!("recorder ({what}stream)"),
+        };
+        f.extend(self.stream_faults.fault_sentences(&who));
+    }
 }
 
 /// What the raw channel (`--raw`) holds.
@@ -175,51 +219,18 @@ pub struct RecordSummary {
 pub struct RawChannelSummary {
     /// Its topic.
     pub topic: String,
-    /// Messages written, one per raw sample received.
-    pub messages_written: u64,
-    /// Raw batches received in order (the end marker not counted).
-    pub batches_received: u64,
-    /// Sequence number of the first raw sample received.
-    pub first_seq: Option<u64>,
-    /// Raw sequence numbers that never arrived (as [`RecordSummary::samples_lost`]).
-    pub samples_lost: u64,
-    /// Separate runs of them.
-    pub gaps: u64,
-    /// Raw batches behind the sequence (not written).
-    pub out_of_order_messages: u64,
-    /// Samples the raw stream published, from its end marker.
-    pub stream_samples: Option<u64>,
-    /// Whether the raw end marker arrived.
-    pub end_of_stream_seen: bool,
-    /// Raw messages refused (malformed, another stream's, implausible; not written).
-    pub stream_faults: StreamFaultCounts,
+    /// Its counts, as the corrected channel's.
+    #[serde(flatten)]
+    pub channel: ChannelCounts,
 }
 
 impl StreamFaults for RecordSummary {
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
+        self.channel.faults("", &mut f);
         if let Some(r) = &self.raw {
-            if r.samples_lost > 0 {
-                f.push(format!(
-                    "{} raw sample(s) lost in {} gap(s) before they reached the recorder",
-                    r.samples_lost, r.gaps
-                ));
-            }
-            f.extend(r.stream_faults.fault_sentences("recorder (raw stream)"));
+            r.channel.faults("raw ", &mut f);
         }
-        if self.samples_lost > 0 {
-            f.push(format!(
-                "{} sample(s) lost in {} gap(s) before they reached the recorder",
-                self.samples_lost, self.gaps
-            ));
-        }
-        if self.out_of_order_messages > 0 {
-            f.push(format!(
-                "{} message(s) out of order (two compensators on one instance?)",
-                self.out_of_order_messages
-            ));
-        }
-        f.extend(self.stream_faults.fault_sentences("recorder"));
         if self.raw_units_samples > 0 {
             f.push(format!(
                 "{} sample(s) came from a relay in raw sensor units; the file calls them \
@@ -245,18 +256,6 @@ fn invalid_triads(status: u8) -> (bool, bool) {
 /// written.
 fn batch_len(count: u32) -> usize {
     (count as usize).min(wire::BATCH_CAPACITY)
-}
-
-/// The stream's accounting ([`crate::pipeline::stream_check`]) into the summary. The
-/// recorder counts from sequence 0: the samples before the first it received are
-/// lost too (one more gap), since the file should have held them.
-fn fill_summary(s: &mut RecordSummary, c: &StreamCounts) {
-    (s.samples_lost, s.gaps) = c.loss_from_zero();
-    s.out_of_order_messages = c.out_of_order_messages;
-    s.stream_samples = c.stream_samples;
-    s.end_of_stream_seen = c.end_of_stream_seen;
-    s.stream_restarts = c.stream_restarts;
-    s.stream_faults = c.faults.clone();
 }
 
 /// The MCAP file being written, its corrected channel and (`--raw`) its raw one.
@@ -361,7 +360,7 @@ impl ImuFile {
             let (w, b, p) = (&mut self.writer, &mut self.buf, &self.path);
             Self::write_message(w, b, p, self.channel, &msg, seq, h.done_ns)?;
         }
-        s.messages_written += n as u64;
+        s.channel.messages_written += n as u64;
         if h.flags & FLAG_RAW_UNITS != 0 {
             s.raw_units_samples += n as u64;
         }
@@ -393,7 +392,7 @@ impl ImuFile {
             let (w, b, p) = (&mut self.writer, &mut self.buf, &self.path);
             Self::write_message(w, b, p, channel, &msg, seq, h.publish_ns)?;
         }
-        s.messages_written += n as u64;
+        s.channel.messages_written += n as u64;
         Ok(())
     }
 
@@ -501,8 +500,8 @@ pub fn record(
                 Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
             }
             let start = *first_ns.get_or_insert_with(clock::now_ns);
-            s.first_seq.get_or_insert(h.first_seq);
-            s.batches_received += 1;
+            s.channel.first_seq.get_or_insert(h.first_seq);
+            s.channel.batches_received += 1;
             file.write_batch(b, &mut s)?;
             // After the write: the rate covers the recorder's whole work.
             let now = clock::now_ns();
@@ -510,7 +509,7 @@ pub fn record(
             if now >= next_progress_ns {
                 next_progress_ns = now + 1_000_000_000;
                 progress(&RecordProgress {
-                    messages: s.messages_written,
+                    messages: s.channel.messages_written,
                     elapsed_s: (now - start) as f64 * 1e-9,
                 });
             }
@@ -522,7 +521,7 @@ pub fn record(
         }
         Ok(())
     })();
-    fill_summary(&mut s, check.counts());
+    s.channel.fill(check.counts());
     s.raw = raw.map(RawSide::into_summary);
     // Finish the file even after a receive error, so what was written stays readable.
     let finished = file.finish();
@@ -531,7 +530,7 @@ pub fn record(
     if let Some(start) = first_ns {
         s.elapsed_s = (last_ns - start) as f64 * 1e-9;
         if s.elapsed_s > 0.0 {
-            s.samples_per_s = s.messages_written as f64 / s.elapsed_s;
+            s.samples_per_s = s.channel.messages_written as f64 / s.elapsed_s;
         }
     }
     drop(subscriber);
@@ -577,8 +576,8 @@ impl RawSide {
                 Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
             }
             let s = &mut self.summary;
-            s.first_seq.get_or_insert(h.first_seq);
-            s.batches_received += 1;
+            s.channel.first_seq.get_or_insert(h.first_seq);
+            s.channel.batches_received += 1;
             file.write_raw_batch(b, s)?;
         }
         Ok(false)
@@ -599,13 +598,8 @@ impl RawSide {
 
     /// The raw channel's figures, counted from sequence 0 as the corrected ones.
     fn into_summary(self) -> RawChannelSummary {
-        let c = self.check.counts();
         let mut s = self.summary;
-        (s.samples_lost, s.gaps) = c.loss_from_zero();
-        s.out_of_order_messages = c.out_of_order_messages;
-        s.stream_samples = c.stream_samples;
-        s.end_of_stream_seen = c.end_of_stream_seen;
-        s.stream_faults = c.faults.clone();
+        s.channel.fill(self.check.counts());
         s
     }
 }
@@ -650,12 +644,16 @@ mod tests {
             c.corrected(&x, 0);
         }
         let mut s = RecordSummary::default();
-        fill_summary(&mut s, c.counts());
+        s.channel.fill(c.counts());
         assert_eq!(
-            (s.samples_lost, s.gaps, s.out_of_order_messages),
+            (
+                s.channel.samples_lost,
+                s.channel.gaps,
+                s.channel.out_of_order_messages
+            ),
             (25, 3, 1)
         );
-        assert_eq!(s.stream_samples, Some(50));
+        assert_eq!(s.channel.stream_samples, Some(50));
         assert_eq!(s.faults().len(), 2);
         // A new stream id after the end starts again at 0 without a gap.
         c.corrected(
@@ -665,7 +663,7 @@ mod tests {
             },
             0,
         );
-        fill_summary(&mut s, c.counts());
-        assert_eq!((s.samples_lost, s.stream_restarts), (25, 1));
+        s.channel.fill(c.counts());
+        assert_eq!((s.channel.samples_lost, s.channel.stream_restarts), (25, 1));
     }
 }
