@@ -40,6 +40,8 @@ impl Chain {
         let c = pipeline_common::golden("coefficients.toml");
         let c = c.to_str().unwrap().to_string();
         let (comp_json, mon_json) = (d.join("comp.json"), d.join("mon.json"));
+        // `--allow-loss` excuses loss, never a stream that was not what its publisher
+        // sent: every hostile case below still exits 3.
         let monitor = spawn_role(
             d,
             "monitor",
@@ -49,6 +51,7 @@ impl Chain {
                 "--coeffs",
                 &c,
                 "--quiet",
+                "--allow-loss",
                 "--summary",
                 mon_json.to_str().unwrap(),
             ],
@@ -62,6 +65,7 @@ impl Chain {
                 "--coeffs",
                 &c,
                 "--quiet",
+                "--allow-loss",
                 "--summary",
                 comp_json.to_str().unwrap(),
             ],

@@ -9,9 +9,10 @@ pub const ERROR: u8 = 1;
 pub const LOSS: u8 = 3;
 
 /// The code of a finished stream: [`LOSS`] if samples went missing or wrong, unless
-/// the user allowed it.
-pub fn of_stream(lost_or_wrong: bool, allow_loss: bool) -> ExitCode {
-    if lost_or_wrong && !allow_loss {
+/// the user allowed it; always [`LOSS`] for an untrusted stream (messages refused, a
+/// publisher lost, two publishers at once), which `--allow-loss` does not excuse.
+pub fn of_stream(lost_or_wrong: bool, untrusted: bool, allow_loss: bool) -> ExitCode {
+    if untrusted || (lost_or_wrong && !allow_loss) {
         ExitCode::from(LOSS)
     } else {
         ExitCode::SUCCESS

@@ -34,7 +34,9 @@ Exit codes:
   1  error: bad input, or the work failed (the message says why)
   2  command-line usage: unknown flag, missing or out-of-range value
   3  the stream ran but samples were lost, mismatched or out of order
-     (publish/compensate/monitor/run/record; `--allow-loss` makes that 0)
+     (publish/compensate/monitor/run/record; `--allow-loss` makes that 0), or the
+     stream was not what its publisher sent (refused messages, a publisher lost,
+     two publishers at once: 3 even with `--allow-loss`)
 
 Logging goes to stderr: -v for more, -vv for everything; RUST_LOG (e.g.
 RUST_LOG=mimu=debug,iceoryx2=error) replaces the default `warn,mimu=info`.";

@@ -102,7 +102,8 @@ pub struct RoleArgs {
     /// Print no report (it still goes to --summary); warnings still go to stderr.
     #[arg(long)]
     quiet: bool,
-    /// Exit 0 even when samples were lost or mismatched (they are still reported).
+    /// Exit 0 even when samples were lost or mismatched (they are still reported); a stream with
+    /// refused messages, a lost publisher or two publishers still exits 3.
     #[arg(long)]
     allow_loss: bool,
     /// Read the whole job (configuration, summary path, quiet) as JSON from this file
@@ -386,7 +387,8 @@ pub struct RunArgs {
     /// rates the monitor's f64 recomputation is the bottleneck.
     #[arg(long, default_value = "1", value_parser = values::count, allow_negative_numbers = true)]
     verify_every: u64,
-    /// Exit 0 even when a chain lost or mismatched samples (they are still reported).
+    /// Exit 0 even when a chain lost or mismatched samples (they are still reported); a stream with
+    /// refused messages, a lost publisher or two publishers still exits 3.
     #[arg(long)]
     allow_loss: bool,
 }
@@ -519,15 +521,15 @@ where
             println!();
         }
     }
-    Ok(verdict(&s.faults(), job.allow_loss))
+    Ok(verdict(&s.faults(), s.untrusted(), job.allow_loss))
 }
 
 /// Say each fault on stderr; the exit code they give.
-fn verdict(faults: &[String], allow_loss: bool) -> ExitCode {
+fn verdict(faults: &[String], untrusted: bool, allow_loss: bool) -> ExitCode {
     for f in faults {
         eprintln!("warning: {f}");
     }
-    exit::of_stream(!faults.is_empty(), allow_loss)
+    exit::of_stream(!faults.is_empty(), untrusted, allow_loss)
 }
 
 fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
@@ -603,5 +605,9 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
             })
         })
         .collect();
-    Ok(verdict(&faults, a.allow_loss))
+    let untrusted = outcome
+        .chains
+        .iter()
+        .any(|c| c.compensator.untrusted() || c.monitor.untrusted());
+    Ok(verdict(&faults, untrusted, a.allow_loss))
 }

@@ -50,7 +50,8 @@ pub struct RecordArgs {
     /// on /mimu/<instance>/imu_raw.
     #[arg(long)]
     raw: bool,
-    /// Exit 0 even when samples were lost (they are still reported).
+    /// Exit 0 even when samples were lost (they are still reported); a stream with
+    /// refused messages, a lost publisher or two publishers still exits 3.
     #[arg(long)]
     allow_loss: bool,
 }
@@ -97,5 +98,9 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
     for f in &faults {
         eprintln!("warning: {f}");
     }
-    Ok(exit::of_stream(!faults.is_empty(), a.allow_loss))
+    Ok(exit::of_stream(
+        !faults.is_empty(),
+        s.untrusted(),
+        a.allow_loss,
+    ))
 }

@@ -225,6 +225,14 @@ pub struct RawChannelSummary {
 }
 
 impl StreamFaults for RecordSummary {
+    fn untrusted(&self) -> bool {
+        self.channel.stream_faults.any()
+            || self
+                .raw
+                .as_ref()
+                .is_some_and(|r| r.channel.stream_faults.any())
+    }
+
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
         self.channel.faults("", &mut f);

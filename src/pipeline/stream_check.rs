@@ -142,6 +142,12 @@ impl StreamFaultCounts {
             .saturating_add(self.implausible_end_markers)
     }
 
+    /// Whether the stream was not what its publisher sent: a message refused or a
+    /// publisher lost. `--allow-loss` does not excuse these.
+    pub fn any(&self) -> bool {
+        self.refused_messages() > 0 || self.publishers_lost > 0
+    }
+
     /// One sentence per fault (loss and reordering each reader words itself), naming
     /// the `who` that saw it.
     pub fn fault_sentences(&self, who: &str) -> Vec<String> {

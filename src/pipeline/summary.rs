@@ -332,10 +332,17 @@ pub fn read<T: DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
 
 /// What went wrong in a stream, in words a user can act on; empty for a clean stream.
 /// The command line exits non-zero when a role's list is not empty (unless told to
-/// allow loss).
+/// allow loss, which does not excuse [`StreamFaults::untrusted`] streams).
 pub trait StreamFaults {
     /// One sentence per fault.
     fn faults(&self) -> Vec<String>;
+
+    /// Whether the stream was not what its publisher sent (messages refused as
+    /// malformed, interleaved or implausible; a publisher lost; two publishers at
+    /// once): a fault `--allow-loss` does not excuse.
+    fn untrusted(&self) -> bool {
+        false
+    }
 }
 
 /// One fault per subscriber that missed `what` messages (its queue was full), and one
@@ -382,6 +389,10 @@ impl StreamFaults for PublisherSummary {
 }
 
 impl StreamFaults for CompensatorSummary {
+    fn untrusted(&self) -> bool {
+        self.stream_faults.any()
+    }
+
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
         if self.raw_samples_lost > 0 {
@@ -418,6 +429,13 @@ impl StreamFaults for CompensatorSummary {
 const SYSTEMATIC_MISMATCH: f64 = 0.9;
 
 impl StreamFaults for MonitorSummary {
+    fn untrusted(&self) -> bool {
+        self.stream_faults.any()
+            || self.raw_stream_faults.any()
+            || self.concurrent_raw_publishers > 1
+            || self.concurrent_corrected_publishers > 1
+    }
+
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
         if self.samples_lost > 0 {
