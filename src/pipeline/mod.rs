@@ -42,7 +42,7 @@ pub mod udp_ingest;
 pub mod wait;
 
 pub use pacing::Pacing;
-pub use role::{SetupError, LINGER};
+pub use role::{NoSubscribers, SetupError, LINGER};
 pub use wait::WaitMode;
 
 use serde::{Deserialize, Serialize};

@@ -151,16 +151,8 @@ pub enum PublishError {
         service: String,
     },
     /// The subscribers did not come before `--wait-timeout`.
-    #[error(
-        "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
-         the monitor on this --instance, or lower --wait-subscribers"
-    )]
-    NoSubscribers {
-        /// What it waited for and how many were present at the timeout.
-        waiting_for: String,
-        /// Seconds waited.
-        waited_s: f64,
-    },
+    #[error(transparent)]
+    NoSubscribers(#[from] super::role::NoSubscribers),
 }
 
 /// The publisher's default nice value: on time at 10 kHz next to a spinning monitor
@@ -459,41 +451,15 @@ fn refuse_second_publisher(cfg: &PublisherConfig, services: &Services) -> Result
 /// How often a publisher waiting for its subscribers says so.
 pub use super::role::WAIT_REPORT_PERIOD;
 
-/// What a waiting publisher waits for and how many are there, for its log lines and
-/// its error.
-fn waiting_for(cfg: &PublisherConfig, services: &Services) -> String {
-    let mut text = format!(
-        "{} subscriber(s) on {} ({} present)",
-        cfg.wait_subscribers,
-        crate::wire::raw_service_name(&cfg.instance),
-        services.raw_subscribers()
-    );
-    if cfg.wait_corrected_subscribers > 0 {
-        text += &format!(
-            " and {} on {} ({} present)",
-            cfg.wait_corrected_subscribers,
-            crate::wire::corrected_service_name(&cfg.instance),
-            services.corrected_subscribers()
-        );
-    }
-    text
-}
-
-/// Wait until the subscribers `cfg` asks for are there, saying every
-/// [`WAIT_REPORT_PERIOD`] what it waits for and how many came; give up after
-/// `cfg.wait_timeout` with [`PublishError::NoSubscribers`]. A stop request ends the
-/// wait (the stream then ends at once).
+/// Wait until the subscribers `cfg` asks for are there ([`role::wait_for_subscribers`]).
 fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<(), PublishError> {
-    let ready = || {
-        services.raw_subscribers() >= cfg.wait_subscribers
-            && services.corrected_subscribers() >= cfg.wait_corrected_subscribers
-    };
-    role::wait_reporting(cfg.wait_timeout, ready, || waiting_for(cfg, services)).map_err(
-        |waited_s| PublishError::NoSubscribers {
-            waiting_for: waiting_for(cfg, services),
-            waited_s,
-        },
-    )
+    Ok(role::wait_for_subscribers(
+        services,
+        &cfg.instance,
+        cfg.wait_subscribers,
+        cfg.wait_corrected_subscribers,
+        cfg.wait_timeout,
+    )?)
 }
 
 type RawUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<

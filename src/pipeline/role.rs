@@ -102,10 +102,57 @@ pub(crate) fn wait_for(timeout: Option<Duration>, mut f: impl FnMut() -> bool) -
 /// How often a role waiting for its subscribers says so.
 pub const WAIT_REPORT_PERIOD: Duration = Duration::from_secs(5);
 
+/// A raw publisher's subscribers did not come before its `--wait-timeout`.
+#[derive(Debug, Error)]
+#[error(
+    "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
+     the monitor on this --instance, or lower --wait-subscribers"
+)]
+pub struct NoSubscribers {
+    /// What it waited for and how many were present at the timeout.
+    pub waiting_for: String,
+    /// Seconds waited.
+    pub waited_s: f64,
+}
+
+/// Wait until `raw` subscribers of the raw service and `corrected` of the corrected
+/// one are there, saying every [`WAIT_REPORT_PERIOD`] what it waits for and how many
+/// came; give up after `timeout`. A stop request ends the wait (the stream then ends at
+/// once). The wait of every raw publisher (`mimu publish`, `publish --udp`).
+pub(crate) fn wait_for_subscribers(
+    services: &Services,
+    instance: &str,
+    raw: usize,
+    corrected: usize,
+    timeout: Option<Duration>,
+) -> Result<(), NoSubscribers> {
+    let ready =
+        || services.raw_subscribers() >= raw && services.corrected_subscribers() >= corrected;
+    let waiting_for = || {
+        let mut text = format!(
+            "{raw} subscriber(s) on {} ({} present)",
+            crate::wire::raw_service_name(instance),
+            services.raw_subscribers()
+        );
+        if corrected > 0 {
+            text += &format!(
+                " and {corrected} on {} ({} present)",
+                crate::wire::corrected_service_name(instance),
+                services.corrected_subscribers()
+            );
+        }
+        text
+    };
+    wait_reporting(timeout, ready, waiting_for).map_err(|waited_s| NoSubscribers {
+        waiting_for: waiting_for(),
+        waited_s,
+    })
+}
+
 /// Wait until `ready()`, saying every [`WAIT_REPORT_PERIOD`] what it waits for
 /// (`describe()`: what and how many are present); `Err(seconds waited)` after
 /// `timeout`. A stop request ends the wait as if ready (the stream then ends at once).
-pub(crate) fn wait_reporting(
+fn wait_reporting(
     timeout: Option<Duration>,
     ready: impl Fn() -> bool,
     describe: impl Fn() -> String,

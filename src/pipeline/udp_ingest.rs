@@ -110,17 +110,9 @@ pub enum UdpIngestError {
     /// Another publisher streams on the instance already.
     #[error("another publisher already streams on {0}: stop it, or use another --instance")]
     AlreadyPublishing(String),
-    /// The subscribers did not come.
-    #[error(
-        "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
-         the monitor on this --instance, or lower --wait-subscribers"
-    )]
-    NoSubscribers {
-        /// What it waited for and how many were present at the timeout.
-        waiting_for: String,
-        /// Seconds waited.
-        waited_s: f64,
-    },
+    /// The subscribers did not come before `--wait-timeout`.
+    #[error(transparent)]
+    NoSubscribers(#[from] super::role::NoSubscribers),
 }
 
 /// Receive and publish until the sender's end, the idle timeout or a stop request.
@@ -135,21 +127,8 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     }
     let publisher = services.raw_publisher().map_err(SetupError::from)?;
     let notifier = services.raw_notifier().map_err(SetupError::from)?;
-    let waiting_for = || {
-        format!(
-            "{} subscriber(s) on {} ({} present)",
-            cfg.wait_subscribers,
-            crate::wire::raw_service_name(&cfg.instance),
-            services.raw_subscribers()
-        )
-    };
-    let ready = || services.raw_subscribers() >= cfg.wait_subscribers;
-    role::wait_reporting(cfg.wait_timeout, ready, waiting_for).map_err(|waited_s| {
-        UdpIngestError::NoSubscribers {
-            waiting_for: waiting_for(),
-            waited_s,
-        }
-    })?;
+    let wanted = cfg.wait_subscribers;
+    role::wait_for_subscribers(services, &cfg.instance, wanted, 0, cfg.wait_timeout)?;
     tracing::info!("receiving datagrams on {}", cfg.listen);
     let header = RawHeader {
         stream_id: role::new_stream_id(),
