@@ -1,5 +1,6 @@
-//! The coefficient file (TOML, `mimu-coefficients/1`, docs/formats.md §2): read, validate,
-//! write.
+//! The coefficient file (TOML, `mimu-coefficients/1` and `/2`, docs/formats.md §2):
+//! read, validate, write. Format /2 adds temperature terms (`[gyro.thermal]`, …); a file
+//! without them is written as /1, so tools that know only /1 keep reading it.
 //!
 //! Units are those of the calibration domain: the direct gyro model gives °/s, the
 //! direct accelerometer model gives g; raw outputs `N` are the sensor's own units.
@@ -7,14 +8,23 @@
 
 use crate::model::{DirectModel, Imu, ModelError, Sensor, TraditionalModel};
 use crate::sensor::FullScale;
-use crate::toml_file::{self, mat3, matrix, vec3, vector, Mat3, TomlError, Vec3};
+use crate::thermal::{TemperatureTerms, TermsSigma, TriadThermal, MAX_DEGREE};
+use crate::toml_file::{self, mat3, matrix, vec3, vector, Finite, Mat3, TomlError, Vec3};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::{Spanned, Table};
 
-/// The value of the `format` key this version writes and reads.
-pub const FORMAT: &str = "mimu-coefficients/1";
+/// The `format` of a file without temperature terms.
+pub const FORMAT_1: &str = "mimu-coefficients/1";
+
+/// The `format` of a file with temperature terms (`thermal` sub-tables).
+pub const FORMAT_2: &str = "mimu-coefficients/2";
+
+/// Smallest `det S(T) / det S(t_ref)` accepted inside the calibrated range: a real
+/// unit's scale factors move by well under 1 % over it, so a determinant that shrinks a
+/// thousandfold (or changes sign) means terms no sensor has.
+const MIN_DET_RATIO: f64 = 1e-3;
 
 /// The file's kind, as error messages name it.
 const FILE: &str = "coefficient file";
@@ -50,6 +60,9 @@ pub struct Coefficients {
     /// Full-scale range of the unit the coefficients belong to (`[sensor]`, raw
     /// units): the compensator flags saturation against it. Optional on reading.
     pub full_scale: Option<FullScale>,
+    /// Temperature terms of each triad's models (format /2); empty for coefficients
+    /// that do not depend on temperature.
+    pub thermal: Imu<TriadThermal>,
     /// Further top-level tables (diagnostics, provenance), kept as they are.
     pub extra: Table,
 }
@@ -78,6 +91,38 @@ struct DirectTable {
     k_sigma: Option<Mat3>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     bias_sigma: Option<Vec3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    thermal: Option<Spanned<DirectThermal>>,
+}
+
+/// `[gyro.thermal]`, `[accel.thermal]`: `k = [K1, …]`, `bias = [b1, …]`.
+#[derive(Serialize, Deserialize)]
+#[serde(expecting = "a table with `t_ref_c`, `k` and `bias`")]
+struct DirectThermal {
+    t_ref_c: Finite,
+    k: Vec<Mat3>,
+    bias: Vec<Vec3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    k_sigma: Option<Vec<Mat3>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    bias_sigma: Option<Vec<Vec3>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    t_range_c: Option<Vec<Finite>>,
+}
+
+/// `[traditional.gyro.thermal]`, …: `s = [S1, …]`, `c = [c1, …]`.
+#[derive(Serialize, Deserialize)]
+#[serde(expecting = "a table with `t_ref_c`, `s` and `c`")]
+struct TraditionalThermal {
+    t_ref_c: Finite,
+    s: Vec<Mat3>,
+    c: Vec<Vec3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    s_sigma: Option<Vec<Mat3>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    c_sigma: Option<Vec<Vec3>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    t_range_c: Option<Vec<Finite>>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -96,6 +141,8 @@ struct TraditionalTable {
     s_sigma: Option<Mat3>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     c_sigma: Option<Vec3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    thermal: Option<Spanned<TraditionalThermal>>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -129,6 +176,18 @@ impl Coefficients {
                 .chain(t.c.iter())
                 .for_each(|&x| eat(x));
         }
+        // Only present terms are hashed, so a /1 file keeps its id.
+        let th = &self.thermal;
+        for terms in [&th.gyro, &th.accel]
+            .into_iter()
+            .flat_map(|t| [&t.direct, &t.traditional])
+            .flatten()
+        {
+            eat(terms.t_ref_c);
+            for (m, v) in terms.matrix.iter().zip(&terms.vector) {
+                m.transpose().iter().chain(v.iter()).for_each(|&x| eat(x));
+            }
+        }
         h.max(1)
     }
 
@@ -140,8 +199,49 @@ impl Coefficients {
             direct,
             sigma: None,
             full_scale: None,
+            thermal: Imu::default(),
             extra: Table::new(),
         })
+    }
+
+    /// Whether any model depends on temperature (the file is format /2).
+    pub fn is_thermal(&self) -> bool {
+        self.thermal.gyro.is_thermal() || self.thermal.accel.is_thermal()
+    }
+
+    /// The direct models at `temp_c` (°C): `K(T)`, `b(T)`; the models as they are
+    /// for coefficients without temperature terms.
+    pub fn direct_at(&self, temp_c: f64) -> Imu<DirectModel> {
+        Imu {
+            gyro: self.thermal.gyro.direct_at(&self.direct.gyro, temp_c),
+            accel: self.thermal.accel.direct_at(&self.direct.accel, temp_c),
+        }
+    }
+
+    /// The traditional models at `temp_c` (°C): `S(T)`, `c(T)`.
+    pub fn traditional_at(&self, temp_c: f64) -> Imu<TraditionalModel> {
+        Imu {
+            gyro: self
+                .thermal
+                .gyro
+                .traditional_at(&self.traditional.gyro, temp_c),
+            accel: self
+                .thermal
+                .accel
+                .traditional_at(&self.traditional.accel, temp_c),
+        }
+    }
+
+    /// The temperature range every present set of terms was calibrated over, °C (the
+    /// intersection), if the file states one.
+    pub fn calibrated_range_c(&self) -> Option<[f64; 2]> {
+        let th = &self.thermal;
+        [&th.gyro, &th.accel]
+            .into_iter()
+            .flat_map(|t| [&t.direct, &t.traditional])
+            .flatten()
+            .filter_map(|t| t.t_range_c)
+            .reduce(|[a, b], [c, d]| [a.max(c), b.min(d)])
     }
 
     /// The full scale of the unit: the file's `[sensor]` table, or the paper's unit.
@@ -157,12 +257,26 @@ impl Coefficients {
     /// Parse and validate the text of a file.
     pub fn parse(text: &str) -> Result<Self, CoeffsError> {
         let file: File = toml_file::parse(FILE, text)?;
-        if file.format.get_ref() != FORMAT {
+        let format_line = Some(toml_file::line_of(text, file.format.span().start));
+        let version_2 = match file.format.get_ref().as_str() {
+            FORMAT_1 => false,
+            FORMAT_2 => true,
+            other => {
+                return Err(TomlError::BadValue {
+                    file: FILE,
+                    key: "format".into(),
+                    line: format_line,
+                    problem: format!("expected \"{FORMAT_1}\" or \"{FORMAT_2}\", found {other:?}"),
+                })
+            }
+        };
+        let thermal = read_thermal(text, &file)?;
+        if !version_2 && (thermal.gyro.is_thermal() || thermal.accel.is_thermal()) {
             return Err(TomlError::BadValue {
                 file: FILE,
                 key: "format".into(),
-                line: Some(toml_file::line_of(text, file.format.span().start)),
-                problem: format!("expected \"{FORMAT}\", found {:?}", file.format.get_ref()),
+                line: format_line,
+                problem: format!("the file has `thermal` tables, which need format \"{FORMAT_2}\""),
             });
         }
         let t = &file.traditional;
@@ -190,10 +304,12 @@ impl Coefficients {
                 gyro: vector(&s.gyro_full_scale),
                 accel: vector(&s.accel_full_scale),
             }),
+            thermal,
             extra,
         };
         coeffs.check_direct(Sensor::Gyro, text, &file.gyro)?;
         coeffs.check_direct(Sensor::Accel, text, &file.accel)?;
+        coeffs.check_thermal_range(text, &file)?;
         Ok(coeffs)
     }
 
@@ -231,28 +347,119 @@ impl Coefficients {
             })
     }
 
+    /// Refuse temperature terms that make a model unusable inside their own calibrated
+    /// range: a direct `K(T)` no sensor has, or a traditional `S(T)` that cannot be
+    /// inverted, checked at 17 temperatures spanning `t_range_c` (terms without a range
+    /// are checked at their ends of −40 and 85 °C, the industrial range).
+    fn check_thermal_range(&self, text: &str, file: &File) -> Result<(), CoeffsError> {
+        const STEPS: usize = 16;
+        let line =
+            |span: Option<std::ops::Range<usize>>| span.map(|s| toml_file::line_of(text, s.start));
+        let fs = self.full_scale_or_default();
+        let t = &file.traditional;
+        for (sensor, th, full_scale, d_span, t_span) in [
+            (
+                Sensor::Gyro,
+                &self.thermal.gyro,
+                fs.gyro,
+                file.gyro.thermal.as_ref().map(|x| x.span()),
+                t.gyro.thermal.as_ref().map(|x| x.span()),
+            ),
+            (
+                Sensor::Accel,
+                &self.thermal.accel,
+                fs.accel,
+                file.accel.thermal.as_ref().map(|x| x.span()),
+                t.accel.thermal.as_ref().map(|x| x.span()),
+            ),
+        ] {
+            let (direct, traditional) = match sensor {
+                Sensor::Gyro => (&self.direct.gyro, &self.traditional.gyro),
+                Sensor::Accel => (&self.direct.accel, &self.traditional.accel),
+            };
+            let temps = |terms: &TemperatureTerms| {
+                let [lo, hi] = terms.t_range_c.unwrap_or([-40.0, 85.0]);
+                (0..=STEPS).map(move |i| lo + (hi - lo) * i as f64 / STEPS as f64)
+            };
+            if let Some(terms) = &th.direct {
+                for temp in temps(terms) {
+                    th.direct_at(direct, temp)
+                        .check_plausible(sensor, &full_scale, "k")
+                        .map_err(|e| TomlError::BadValue {
+                            file: FILE,
+                            key: format!("{}.thermal.k", sensor.name()),
+                            line: line(d_span.clone()),
+                            problem: format!("at {temp:.1} °C: {e}"),
+                        })?;
+                }
+            }
+            if let Some(terms) = &th.traditional {
+                let det_ref = traditional.s.determinant();
+                for temp in temps(terms) {
+                    let at = th.traditional_at(traditional, temp);
+                    let det = at.s.determinant();
+                    let problem = match at.to_direct() {
+                        Err(e) => Some(e.to_string()),
+                        // A sign change means S(T) passed through a singular matrix
+                        // between two checked temperatures.
+                        Ok(_) if det / det_ref < MIN_DET_RATIO => Some(format!(
+                            "det s(T) = {det:.3e} against {det_ref:.3e} at t_ref_c: the \
+                             terms make s(T) (nearly) singular, no sensor's scale \
+                             factors change so much"
+                        )),
+                        Ok(_) => None,
+                    };
+                    if let Some(problem) = problem {
+                        return Err(TomlError::BadValue {
+                            file: FILE,
+                            key: format!("traditional.{}.thermal.s", sensor.name()),
+                            line: line(t_span.clone()),
+                            problem: format!("at {temp:.1} °C: {problem}"),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The file's text. Non-finite numbers are refused: they never reach a file.
     pub fn to_toml(&self) -> Result<String, CoeffsError> {
         let sigma = |f: fn(&Imu<TriadSigma>) -> &TriadSigma| self.sigma.as_ref().map(f);
-        let direct = |m: &DirectModel, s: Option<&TriadSigma>| DirectTable {
+        let direct = |m: &DirectModel, s: Option<&TriadSigma>, th: &TriadThermal| DirectTable {
             k: Spanned::new(0..0, mat3(&m.k)),
             bias: vec3(&m.bias),
             k_sigma: s.map(|s| mat3(&s.k)),
             bias_sigma: s.map(|s| vec3(&s.bias)),
+            thermal: th
+                .direct
+                .as_ref()
+                .map(|t| Spanned::new(0..0, direct_thermal(t))),
         };
-        let traditional = |m: &TraditionalModel, s: Option<&TriadSigma>| TraditionalTable {
-            s: Spanned::new(0..0, mat3(&m.s)),
-            c: vec3(&m.c),
-            s_sigma: s.map(|s| mat3(&s.s)),
-            c_sigma: s.map(|s| vec3(&s.c)),
+        let traditional =
+            |m: &TraditionalModel, s: Option<&TriadSigma>, th: &TriadThermal| TraditionalTable {
+                s: Spanned::new(0..0, mat3(&m.s)),
+                c: vec3(&m.c),
+                s_sigma: s.map(|s| mat3(&s.s)),
+                c_sigma: s.map(|s| vec3(&s.c)),
+                thermal: th
+                    .traditional
+                    .as_ref()
+                    .map(|t| Spanned::new(0..0, traditional_thermal(t))),
+            };
+        let format = if self.is_thermal() {
+            FORMAT_2
+        } else {
+            FORMAT_1
         };
+        let th = &self.thermal;
         let file = File {
-            format: Spanned::new(0..0, FORMAT.into()),
-            gyro: direct(&self.direct.gyro, sigma(|s| &s.gyro)),
-            accel: direct(&self.direct.accel, sigma(|s| &s.accel)),
+            format: Spanned::new(0..0, format.into()),
+            gyro: direct(&self.direct.gyro, sigma(|s| &s.gyro), &th.gyro),
+            accel: direct(&self.direct.accel, sigma(|s| &s.accel), &th.accel),
             traditional: TraditionalTables {
-                gyro: traditional(&self.traditional.gyro, sigma(|s| &s.gyro)),
-                accel: traditional(&self.traditional.accel, sigma(|s| &s.accel)),
+                gyro: traditional(&self.traditional.gyro, sigma(|s| &s.gyro), &th.gyro),
+                accel: traditional(&self.traditional.accel, sigma(|s| &s.accel), &th.accel),
             },
             sensor: self.full_scale.map(|fs| SensorTable {
                 gyro_full_scale: vec3(&fs.gyro),
@@ -264,7 +471,13 @@ impl Coefficients {
         root.extend(self.extra.iter().map(|(k, v)| (k.clone(), v.clone())));
         Ok(format!(
             "# mimu coefficient file. Direct model: omega[deg/s] = gyro.k * N + gyro.bias,\n\
-             # f[g] = accel.k * N + accel.bias. Traditional: N = s * x + c. Row-major.\n{}",
+             # f[g] = accel.k * N + accel.bias. Traditional: N = s * x + c. Row-major.\n{}{}",
+            if self.is_thermal() {
+                "# Thermal tables: k(T) = k + sum_j k[j-1] dT^j, dT = T - t_ref_c (deg C);\n\
+                 # the same for bias, s and c.\n"
+            } else {
+                ""
+            },
             toml_file::to_text(FILE, &root)?
         ))
     }
@@ -276,6 +489,164 @@ impl Coefficients {
             path: path.display().to_string(),
             source,
         })
+    }
+}
+
+/// One `thermal` sub-table as read, before its checks.
+struct TermsText<'a> {
+    /// Key path of the table (`gyro.thermal`, `traditional.accel.thermal`).
+    key: String,
+    /// Its line.
+    line: usize,
+    t_ref_c: f64,
+    /// (key, terms) of the matrix list (`k` or `s`) and the vector list (`bias`, `c`).
+    matrix: (&'static str, &'a [Mat3]),
+    vector: (&'static str, &'a [Vec3]),
+    sigma: (Option<&'a [Mat3]>, Option<&'a [Vec3]>),
+    t_range_c: Option<&'a [Finite]>,
+}
+
+impl TermsText<'_> {
+    fn bad(&self, key: &str, problem: String) -> CoeffsError {
+        TomlError::BadValue {
+            file: FILE,
+            key: format!("{}.{key}", self.key),
+            line: Some(self.line),
+            problem,
+        }
+    }
+
+    /// Check the lengths (the degree), the uncertainties and the range.
+    fn check(self) -> Result<TemperatureTerms, CoeffsError> {
+        let ((mk, m), (vk, v)) = (self.matrix, self.vector);
+        let degree = m.len();
+        if !(1..=MAX_DEGREE).contains(&degree) {
+            return Err(self.bad(
+                mk,
+                format!(
+                    "has {degree} terms; the degree (the number of terms) must be 1 to {MAX_DEGREE} — remove the `thermal` table for coefficients that do not depend on temperature"
+                ),
+            ));
+        }
+        if v.len() != degree {
+            return Err(self.bad(
+                vk,
+                format!(
+                    "has {} terms but `{mk}` has {degree}: both lists hold the terms of degree 1 ..= {degree}",
+                    v.len()
+                ),
+            ));
+        }
+        let sigma = match self.sigma {
+            (None, None) => None,
+            (Some(ms), Some(vs)) if ms.len() == degree && vs.len() == degree => {
+                Some(TermsSigma {
+                    matrix: ms.iter().map(matrix).collect(),
+                    vector: vs.iter().map(vector).collect(),
+                })
+            }
+            _ => {
+                return Err(self.bad(
+                    &format!("{mk}_sigma"),
+                    format!(
+                        "`{mk}_sigma` and `{vk}_sigma` go together, each with {degree} terms like `{mk}`: give both or neither"
+                    ),
+                ))
+            }
+        };
+        let t_range_c = match self.t_range_c {
+            None => None,
+            Some([lo, hi]) if lo.0 < hi.0 => Some([lo.0, hi.0]),
+            Some(r) => {
+                return Err(self.bad(
+                    "t_range_c",
+                    format!(
+                        "must be [lowest, highest] °C with lowest < highest, found {:?}",
+                        r.iter().map(|x| x.0).collect::<Vec<_>>()
+                    ),
+                ))
+            }
+        };
+        Ok(TemperatureTerms {
+            t_ref_c: self.t_ref_c,
+            matrix: m.iter().map(matrix).collect(),
+            vector: v.iter().map(vector).collect(),
+            sigma,
+            t_range_c,
+        })
+    }
+}
+
+/// The `thermal` sub-tables of the four model tables.
+fn read_thermal(text: &str, file: &File) -> Result<Imu<TriadThermal>, CoeffsError> {
+    let line = |span: std::ops::Range<usize>| toml_file::line_of(text, span.start);
+    let triad = |name: &str, d: &DirectTable, t: &TraditionalTable| {
+        let direct = d.thermal.as_ref().map(|th| {
+            let v = th.get_ref();
+            TermsText {
+                key: format!("{name}.thermal"),
+                line: line(th.span()),
+                t_ref_c: v.t_ref_c.0,
+                matrix: ("k", &v.k),
+                vector: ("bias", &v.bias),
+                sigma: (v.k_sigma.as_deref(), v.bias_sigma.as_deref()),
+                t_range_c: v.t_range_c.as_deref(),
+            }
+            .check()
+        });
+        let traditional = t.thermal.as_ref().map(|th| {
+            let v = th.get_ref();
+            TermsText {
+                key: format!("traditional.{name}.thermal"),
+                line: line(th.span()),
+                t_ref_c: v.t_ref_c.0,
+                matrix: ("s", &v.s),
+                vector: ("c", &v.c),
+                sigma: (v.s_sigma.as_deref(), v.c_sigma.as_deref()),
+                t_range_c: v.t_range_c.as_deref(),
+            }
+            .check()
+        });
+        Ok::<_, CoeffsError>(TriadThermal {
+            direct: direct.transpose()?,
+            traditional: traditional.transpose()?,
+        })
+    };
+    let t = &file.traditional;
+    Ok(Imu {
+        gyro: triad("gyro", &file.gyro, &t.gyro)?,
+        accel: triad("accel", &file.accel, &t.accel)?,
+    })
+}
+
+/// The temperature terms as the file writes them.
+fn direct_thermal(t: &TemperatureTerms) -> DirectThermal {
+    DirectThermal {
+        t_ref_c: Finite(t.t_ref_c),
+        k: t.matrix.iter().map(mat3).collect(),
+        bias: t.vector.iter().map(vec3).collect(),
+        k_sigma: t
+            .sigma
+            .as_ref()
+            .map(|s| s.matrix.iter().map(mat3).collect()),
+        bias_sigma: t
+            .sigma
+            .as_ref()
+            .map(|s| s.vector.iter().map(vec3).collect()),
+        t_range_c: t.t_range_c.map(|r| r.map(Finite).to_vec()),
+    }
+}
+
+/// See [`direct_thermal`].
+fn traditional_thermal(t: &TemperatureTerms) -> TraditionalThermal {
+    let d = direct_thermal(t);
+    TraditionalThermal {
+        t_ref_c: d.t_ref_c,
+        s: d.k,
+        c: d.bias,
+        s_sigma: d.k_sigma,
+        c_sigma: d.bias_sigma,
+        t_range_c: d.t_range_c,
     }
 }
 

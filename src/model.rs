@@ -272,7 +272,7 @@ fn invert(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ModelError> {
 }
 
 /// Both triads of a MIMU under one model kind.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Imu<M> {
     /// Gyro triad (°/s domain).
     pub gyro: M,

@@ -23,6 +23,7 @@ fn coefficients_from(gyro: TraditionalModel, accel: TraditionalModel) -> Coeffic
         traditional,
         sigma: None,
         full_scale: None,
+        thermal: Default::default(),
         extra: Default::default(),
     }
 }

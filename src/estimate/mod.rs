@@ -339,6 +339,7 @@ impl Calibration {
                 accel: self.accel.sigma,
             }),
             full_scale: Some(self.options.full_scale).filter(FullScale::is_finite),
+            thermal: Imu::default(),
             extra: report::diagnostics_table(self),
         }
     }

@@ -158,6 +158,7 @@ impl ImuTruth {
             },
             sigma: None,
             full_scale: self.full_scale(),
+            thermal: Imu::default(),
             extra: toml::Table::new(),
         })
     }
