@@ -47,7 +47,7 @@
 //! let [wx, wy, wz] = &mut w;
 //! let [fx, fy, fz] = &mut f;
 //! kernel.run(
-//!     &TriadsIn { gyro: [&gx, &gy, &gz], accel: [&ax, &ay, &az] },
+//!     &TriadsIn { gyro: [&gx, &gy, &gz], accel: [&ax, &ay, &az], temp_c: &[] },
 //!     &mut TriadsOut { gyro: [wx, wy, wz], accel: [fx, fy, fz] },
 //! );
 //! assert!(w.iter().flatten().all(|r| r.abs() < 0.01)); // rad/s: at rest

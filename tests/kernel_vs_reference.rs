@@ -36,6 +36,7 @@ fn run_kernel<T: Lane>(kernel: &Kernel<T>, raw: &[Vec<T>; 6]) -> [Vec<T>; 6] {
     let input = TriadsIn {
         gyro: [&raw[0], &raw[1], &raw[2]],
         accel: [&raw[3], &raw[4], &raw[5]],
+        temp_c: &[],
     };
     let mut output = TriadsOut {
         gyro: [o0, o1, o2],

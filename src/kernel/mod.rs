@@ -43,6 +43,10 @@ pub struct TriadsIn<'a, T = f32> {
     pub gyro: [&'a [T]; 3],
     /// Raw accelerometer outputs x, y, z.
     pub accel: [&'a [T]; 3],
+    /// The sensor's temperature at each sample, °C, for coefficients with temperature
+    /// terms; empty when the source has no temperature (thermal coefficients are then
+    /// applied at their reference temperature). Ignored by constant coefficients.
+    pub temp_c: &'a [T],
 }
 
 /// Output batch: corrected angular rate (rad/s) and specific force (m/s²) per body

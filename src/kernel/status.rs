@@ -186,6 +186,7 @@ mod tests {
             let input = TriadsIn {
                 gyro: [gx, &zeros, &zeros],
                 accel: [&zeros, &zeros, &zeros],
+                temp_c: &[],
             };
             flag_batch(&limits, &input, st)
         };
@@ -210,6 +211,7 @@ mod tests {
             let input = TriadsIn {
                 gyro: [&cols[0], &cols[1], &cols[2]],
                 accel: [&cols[3], &cols[4], &cols[5]],
+                temp_c: &[],
             };
             let mut st = vec![0xffu8; v.len()];
             let flagged = flag_batch(&limits, &input, &mut st);
@@ -239,6 +241,7 @@ mod tests {
         let input = TriadsIn {
             gyro: [&gx, &zeros, &zeros],
             accel: [&zeros, &zeros, &az],
+            temp_c: &[],
         };
         let mut st = [0xffu8; 2];
         assert_eq!(flag_batch(&limits, &input, &mut st), 1);
@@ -263,6 +266,7 @@ mod tests {
         let input = TriadsIn {
             gyro: [&gx, &gy, &gz],
             accel: [&ax, &zeros, &zeros],
+            temp_c: &[],
         };
         let mut st = [0xffu8; 5];
         flag_batch(&limits, &input, &mut st);
@@ -282,6 +286,7 @@ mod tests {
         let input = TriadsIn {
             gyro: [&zeros, &zeros, &gz2],
             accel: [&zeros, &zeros, &zeros],
+            temp_c: &[],
         };
         flag_batch(&limits, &input, &mut st);
         assert_eq!(st[4], SATURATED_GYRO);

@@ -353,6 +353,7 @@ impl Stage {
                 &rb.accel_raw[1][..n],
                 &rb.accel_raw[2][..n],
             ],
+            temp_c: &[],
         };
         // SAFETY: `c` points to a loaned, exclusively owned CorrectedBatch in the shared
         // segment; the slices cover its first `n` elements per array and do not

@@ -24,6 +24,7 @@ impl<T: Lane> SoaBatch<T> {
         TriadsIn {
             gyro: [&c[0], &c[1], &c[2]],
             accel: [&c[3], &c[4], &c[5]],
+            temp_c: &[],
         }
     }
 
