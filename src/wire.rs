@@ -7,7 +7,7 @@
 //!
 //! | service | payload | type name | sent by |
 //! |---|---|---|---|
-//! | `mimu/<instance>/raw` | [`RawBatch`] | `mimu::RawBatch/1` | `mimu publish` |
+//! | `mimu/<instance>/raw` | [`RawBatch`] | `mimu::RawBatch/2` | `mimu publish` |
 //! | `mimu/<instance>/corrected` | [`CorrectedBatch`] | `mimu::CorrectedBatch/2` | `mimu compensate` |
 //!
 //! Every message is a batch of up to [`BATCH_CAPACITY`] samples in structure-of-arrays
@@ -45,8 +45,14 @@ pub const FLAG_END_OF_STREAM: u32 = 1 << 0;
 /// (what came after them is unknown); a reader reports the stream as cut short.
 pub const FLAG_SOURCE_LOST: u32 = 1 << 3;
 
+/// Raw-header flag: `temp_c` holds the sensor's temperature at each sample (°C).
+/// Without it the array's content is unspecified: the source has no temperature, and a
+/// compensator with temperature-dependent coefficients applies them at their reference
+/// temperature and flags the samples.
+pub const FLAG_TEMPERATURE: u32 = 1 << 4;
+
 /// Every flag a raw header may carry.
-pub const RAW_FLAGS: u32 = FLAG_END_OF_STREAM | FLAG_FILE_TIME;
+pub const RAW_FLAGS: u32 = FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_TEMPERATURE;
 
 /// Every flag a corrected header may carry.
 pub const CORRECTED_FLAGS: u32 =
@@ -176,7 +182,8 @@ pub struct CorrectedHeader {
 }
 
 /// A batch of raw samples, sensor units (this MIMU: nominal °/s and nominal g, i.e. what
-/// a perfect sensor would read). 32 832 bytes, 64-byte aligned.
+/// a perfect sensor would read). 36 928 bytes, 64-byte aligned. Version 2 added
+/// `temp_c` at the end; the first 32 832 bytes are laid out as in version 1.
 ///
 /// | offset | field | type |
 /// |---|---|---|
@@ -184,10 +191,11 @@ pub struct CorrectedHeader {
 /// | 64 | `sample_ns` | `u64[1024]` |
 /// | 8256 | `gyro_raw` | `f32[3][1024]` (x, y, z) |
 /// | 20544 | `accel_raw` | `f32[3][1024]` (x, y, z) |
+/// | 32832 | `temp_c` | `f32[1024]`, valid with [`FLAG_TEMPERATURE`] |
 #[derive(Debug, Clone, ZeroCopySend)]
 #[repr(C)]
 #[repr(align(64))]
-#[type_name("mimu::RawBatch/1")]
+#[type_name("mimu::RawBatch/2")]
 pub struct RawBatch {
     /// Sequence, count, publish time.
     pub header: RawHeader,
@@ -197,6 +205,9 @@ pub struct RawBatch {
     pub gyro_raw: [[f32; BATCH_CAPACITY]; 3],
     /// Raw accelerometer outputs per axis (x, y, z), sensor units.
     pub accel_raw: [[f32; BATCH_CAPACITY]; 3],
+    /// The sensor's temperature at each sample, °C, when the header carries
+    /// [`FLAG_TEMPERATURE`]; unspecified otherwise.
+    pub temp_c: [f32; BATCH_CAPACITY],
 }
 
 /// A batch of corrected samples: body-frame angular rate in rad/s and specific force
@@ -290,7 +301,8 @@ mod tests {
         assert_eq!(offset_of!(RawBatch, sample_ns), 64);
         assert_eq!(offset_of!(RawBatch, gyro_raw), 8256);
         assert_eq!(offset_of!(RawBatch, accel_raw), 20544);
-        assert_eq!(size_of::<RawBatch>(), 32832);
+        assert_eq!(offset_of!(RawBatch, temp_c), 32832);
+        assert_eq!(size_of::<RawBatch>(), 36928);
         assert_eq!(align_of::<RawBatch>(), 64);
     }
 
@@ -322,7 +334,7 @@ mod tests {
         unsafe {
             assert_eq!(
                 <RawBatch as iceoryx2::prelude::ZeroCopySend>::type_name(),
-                "mimu::RawBatch/1"
+                "mimu::RawBatch/2"
             );
             assert_eq!(
                 <CorrectedBatch as iceoryx2::prelude::ZeroCopySend>::type_name(),

@@ -75,6 +75,7 @@ int main(int argc, char **argv) {
     FIELD(mimu_raw_batch, sample_ns);
     FIELD(mimu_raw_batch, gyro_raw);
     FIELD(mimu_raw_batch, accel_raw);
+    FIELD(mimu_raw_batch, temp_c);
 
     STRUCT(mimu_corrected_batch);
     FIELD(mimu_corrected_batch, header);
@@ -89,6 +90,7 @@ int main(int argc, char **argv) {
     INT(MIMU_FLAG_RAW_UNITS);
     INT(MIMU_FLAG_FILE_TIME);
     INT(MIMU_FLAG_SOURCE_LOST);
+    INT(MIMU_FLAG_TEMPERATURE);
     INT(MIMU_STATUS_SATURATED_GYRO);
     INT(MIMU_STATUS_SATURATED_ACCEL);
     INT(MIMU_STATUS_NON_FINITE_GYRO);
@@ -222,7 +224,7 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
             "mimu_raw_batch",
             size_of::<RawBatch>(),
             align_of::<RawBatch>(),
-            fields!(RawBatch; header, sample_ns, gyro_raw, accel_raw),
+            fields!(RawBatch; header, sample_ns, gyro_raw, accel_raw, temp_c),
         ),
         (
             "mimu_corrected_batch",
@@ -274,6 +276,7 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         ("MIMU_FLAG_RAW_UNITS", wire::FLAG_RAW_UNITS.into()),
         ("MIMU_FLAG_FILE_TIME", wire::FLAG_FILE_TIME.into()),
         ("MIMU_FLAG_SOURCE_LOST", wire::FLAG_SOURCE_LOST.into()),
+        ("MIMU_FLAG_TEMPERATURE", wire::FLAG_TEMPERATURE.into()),
         ("MIMU_STATUS_SATURATED_GYRO", status::SATURATED_GYRO.into()),
         (
             "MIMU_STATUS_SATURATED_ACCEL",
@@ -421,9 +424,11 @@ fn the_flags_are_single_distinct_bits_and_the_method_codes_distinct() {
         wire::FLAG_END_OF_STREAM,
         wire::FLAG_RAW_UNITS,
         wire::FLAG_FILE_TIME,
+        wire::FLAG_SOURCE_LOST,
+        wire::FLAG_TEMPERATURE,
     ];
     assert!(flags.iter().all(|f| f.count_ones() == 1));
-    assert_eq!(flags.iter().fold(0, |a, f| a | f).count_ones(), 3);
+    assert_eq!(flags.iter().fold(0, |a, f| a | f).count_ones(), 5);
     let bits = [
         status::SATURATED_GYRO,
         status::SATURATED_ACCEL,

@@ -53,6 +53,7 @@ impl Columns {
             sample_ns: &self.t,
             gyro_raw: [&self.v[0], &self.v[1], &self.v[2]],
             accel_raw: [&self.v[3], &self.v[4], &self.v[5]],
+            temp_c: &[],
         }
     }
 }

@@ -11,7 +11,7 @@
  * (default event id) for blocking waits:
  *
  *   service                       payload               type name                 sent by
- *   mimu/<instance>/raw           mimu_raw_batch        "mimu::RawBatch/1"        mimu publish
+ *   mimu/<instance>/raw           mimu_raw_batch        "mimu::RawBatch/2"        mimu publish
  *   mimu/<instance>/corrected     mimu_corrected_batch  "mimu::CorrectedBatch/2"  mimu compensate
  *
  * To open a service a client must match mimu exactly, or iceoryx2 refuses it:
@@ -78,6 +78,9 @@ extern "C" {
  *  stream itself because the raw publisher died without an end marker; `first_seq` is
  *  the samples it had accounted, what came after is unknown (the stream was cut short). */
 #define MIMU_FLAG_SOURCE_LOST (UINT32_C(1) << 3)
+/** Raw header only: `temp_c` holds the sensor's temperature at each sample, deg C.
+ *  Without it the array's content is unspecified (the source has no temperature). */
+#define MIMU_FLAG_TEMPERATURE (UINT32_C(1) << 4)
 
 /* ---- Per-sample status bits (`status` of the corrected batch; 0 = good) ------- */
 
@@ -104,14 +107,14 @@ extern "C" {
 /* ---- Type names (iceoryx2 type details; the number is the layout version) ----- */
 
 #define MIMU_RAW_HEADER_TYPE_NAME "mimu::RawHeader/1"
-#define MIMU_RAW_BATCH_TYPE_NAME "mimu::RawBatch/1"
+#define MIMU_RAW_BATCH_TYPE_NAME "mimu::RawBatch/2"
 #define MIMU_CORRECTED_HEADER_TYPE_NAME "mimu::CorrectedHeader/2"
 #define MIMU_CORRECTED_BATCH_TYPE_NAME "mimu::CorrectedBatch/2"
 
 /* ---- Sizes, bytes ------------------------------------------------------------- */
 
 #define MIMU_RAW_HEADER_SIZE 64
-#define MIMU_RAW_BATCH_SIZE 32832
+#define MIMU_RAW_BATCH_SIZE 36928
 #define MIMU_CORRECTED_HEADER_SIZE 128
 #define MIMU_CORRECTED_BATCH_SIZE 33920
 
@@ -210,7 +213,7 @@ typedef struct mimu_corrected_header {
 } mimu_corrected_header;
 
 /** A batch of raw samples in sensor units (this MIMU: nominal deg/s and nominal g).
- *  32 832 bytes, 64-byte aligned. */
+ *  36 928 bytes, 64-byte aligned (version 2 added temp_c at the end). */
 typedef struct mimu_raw_batch {
     /** Sequence, count, publish time. Offset 0. */
     MIMU_ALIGN64 mimu_raw_header header;
@@ -220,6 +223,9 @@ typedef struct mimu_raw_batch {
     float gyro_raw[3][MIMU_BATCH_CAPACITY];
     /** Raw accelerometer outputs per axis (x, y, z), sensor units. Offset 20544. */
     float accel_raw[3][MIMU_BATCH_CAPACITY];
+    /** The sensor's temperature at each sample, deg C, valid with MIMU_FLAG_TEMPERATURE.
+     *  Offset 32832. */
+    float temp_c[MIMU_BATCH_CAPACITY];
 } mimu_raw_batch;
 
 /** A batch of corrected samples: body-frame angular rate in rad/s and specific force
@@ -256,6 +262,7 @@ MIMU_STATIC_ASSERT(offsetof(mimu_raw_batch, header) == 0, "raw header");
 MIMU_STATIC_ASSERT(offsetof(mimu_raw_batch, sample_ns) == 64, "raw sample_ns");
 MIMU_STATIC_ASSERT(offsetof(mimu_raw_batch, gyro_raw) == 8256, "raw gyro_raw");
 MIMU_STATIC_ASSERT(offsetof(mimu_raw_batch, accel_raw) == 20544, "raw accel_raw");
+MIMU_STATIC_ASSERT(offsetof(mimu_raw_batch, temp_c) == 32832, "raw temp_c");
 
 MIMU_STATIC_ASSERT(sizeof(mimu_corrected_header) == MIMU_CORRECTED_HEADER_SIZE,
                    "corrected header size");

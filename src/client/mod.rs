@@ -77,6 +77,7 @@
 //!     sample_ns: &t,
 //!     gyro_raw: [&zero, &zero, &gz],
 //!     accel_raw: [&zero, &zero, &az],
+//!     temp_c: &[31.5, 31.5], // °C, or &[] for a sensor without a thermometer
 //! })?;
 //!
 //! let first = reader.receive()?.expect("batch 1");

@@ -5,7 +5,7 @@ use crate::pipeline::clock;
 use crate::pipeline::delivery::SubscriberDelivery;
 use crate::pipeline::role;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
-use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY};
+use crate::wire::{self, RawBatch, RawHeader, BATCH_CAPACITY, FLAG_TEMPERATURE};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::sample_mut::SampleMut;
 use std::time::Duration;
@@ -44,7 +44,7 @@ pub enum PublishError {
     /// The columns of [`RawSamples`] differ in length.
     #[error("column {column} has {len} values, sample_ns has {expected}")]
     Length {
-        /// The column: `gyro_raw[0]` … `accel_raw[2]`.
+        /// The column: `gyro_raw[0]` … `accel_raw[2]`, `temp_c`.
         column: &'static str,
         /// Its length.
         len: usize,
@@ -69,6 +69,9 @@ pub struct RawSamples<'a> {
     pub gyro_raw: [&'a [f32]; 3],
     /// Raw accelerometer outputs per axis (x, y, z).
     pub accel_raw: [&'a [f32]; 3],
+    /// The sensor's temperature at each sample, °C, or empty when the sensor gives
+    /// none (the batch then goes out without [`crate::wire::FLAG_TEMPERATURE`]).
+    pub temp_c: &'a [f32],
 }
 
 /// What a [`RawPublisher`] has sent.
@@ -173,6 +176,7 @@ impl RawPublisher {
         Ok(RawLoan {
             batch,
             len: 0,
+            with_temp: 0,
             owner: self,
         })
     }
@@ -191,6 +195,10 @@ impl RawPublisher {
         for k in 0..3 {
             b.gyro_raw[k][..n].copy_from_slice(samples.gyro_raw[k]);
             b.accel_raw[k][..n].copy_from_slice(samples.accel_raw[k]);
+        }
+        if !samples.temp_c.is_empty() {
+            b.temp_c[..n].copy_from_slice(samples.temp_c);
+            loan.with_temp = n;
         }
         loan.len = n;
         loan.send()
@@ -248,6 +256,13 @@ fn check_lengths(samples: &RawSamples<'_>) -> Result<(), PublishError> {
         "accel_raw[2]",
     ];
     let expected = samples.sample_ns.len();
+    if !samples.temp_c.is_empty() && samples.temp_c.len() != expected {
+        return Err(PublishError::Length {
+            column: "temp_c",
+            len: samples.temp_c.len(),
+            expected,
+        });
+    }
     let columns = samples.gyro_raw.iter().chain(samples.accel_raw.iter());
     for (column, values) in NAMES.into_iter().zip(columns) {
         if values.len() != expected {
@@ -266,6 +281,8 @@ fn check_lengths(samples: &RawSamples<'_>) -> Result<(), PublishError> {
 pub struct RawLoan<'a> {
     batch: SampleMut<Ipc, RawBatch, ()>,
     len: usize,
+    /// Samples pushed with a temperature.
+    with_temp: usize,
     owner: &'a mut RawPublisher,
 }
 
@@ -283,7 +300,27 @@ impl RawLoan<'_> {
             b.gyro_raw[k][i] = gyro_raw[k];
             b.accel_raw[k][i] = accel_raw[k];
         }
+        b.temp_c[i] = f32::NAN;
         self.len += 1;
+        true
+    }
+
+    /// [`RawLoan::push`] with the sensor's temperature at the sample, °C. A batch
+    /// carries temperatures (and [`crate::wire::FLAG_TEMPERATURE`]) as soon as one
+    /// sample has one; samples pushed without read NaN there, which a compensator with
+    /// temperature-dependent coefficients flags.
+    pub fn push_with_temp(
+        &mut self,
+        sample_ns: u64,
+        gyro_raw: [f32; 3],
+        accel_raw: [f32; 3],
+        temp_c: f32,
+    ) -> bool {
+        if !self.push(sample_ns, gyro_raw, accel_raw) {
+            return false;
+        }
+        self.batch.payload_mut().temp_c[self.len - 1] = temp_c;
+        self.with_temp += 1;
         true
     }
 
@@ -315,7 +352,11 @@ impl RawLoan<'_> {
             first_seq: owner.stats.samples_sent,
             publish_ns: clock::now_ns(),
             count: n as u32,
-            flags: owner.flags,
+            flags: if self.with_temp > 0 {
+                owner.flags | FLAG_TEMPERATURE
+            } else {
+                owner.flags
+            },
             stream_id: owner.stats.stream_id,
             rate_hz: owner.rate_hz,
             reserved: [0; 3],

@@ -32,7 +32,7 @@ use crate::kernel::{enable_flush_to_zero, Kernel, Method, TriadsIn, TriadsOut};
 use crate::model::ModelError;
 use crate::wire::{
     CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM, FLAG_RAW_UNITS,
-    FLAG_SOURCE_LOST,
+    FLAG_SOURCE_LOST, FLAG_TEMPERATURE,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
@@ -353,7 +353,11 @@ impl Stage {
                 &rb.accel_raw[1][..n],
                 &rb.accel_raw[2][..n],
             ],
-            temp_c: &[],
+            temp_c: if h.flags & FLAG_TEMPERATURE != 0 {
+                &rb.temp_c[..n]
+            } else {
+                &[]
+            },
         };
         // SAFETY: `c` points to a loaned, exclusively owned CorrectedBatch in the shared
         // segment; the slices cover its first `n` elements per array and do not
@@ -386,7 +390,9 @@ impl Stage {
                 first_seq: h.first_seq,
                 raw_publish_ns: h.publish_ns,
                 count: n as u32,
-                flags: h.flags | self.flags,
+                // The temperature stays on the raw side; the kernel's status bits say
+                // where it was missing.
+                flags: (h.flags & !FLAG_TEMPERATURE) | self.flags,
                 receive_ns,
                 done_ns: 0,
                 compute_ns: self.timer.elapsed_ns(t0, t1),
@@ -437,6 +443,7 @@ fn prefetch_batch_start(rb: &crate::wire::RawBatch) {
             rb.accel_raw[0].as_ptr() as *const i8,
             rb.accel_raw[1].as_ptr() as *const i8,
             rb.accel_raw[2].as_ptr() as *const i8,
+            rb.temp_c.as_ptr() as *const i8,
         ];
         for p in lines {
             // SAFETY: a prefetch is a hint; the addresses are inside the batch.

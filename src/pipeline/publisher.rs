@@ -24,7 +24,7 @@ use super::signals;
 use super::source::{SampleTable, SourceError};
 use super::summary::PublisherSummary;
 use crate::raw_log::{sniff_path, FileKind, LogReport};
-use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME};
+use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME, FLAG_TEMPERATURE};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::ptr::addr_of_mut;
@@ -513,9 +513,20 @@ fn fill_batch(
                 n,
             );
         }
+        let mut flags = header.flags;
+        if !table.temp_c.is_empty() {
+            copy_looped(
+                &table.temp_c,
+                first,
+                addr_of_mut!((*b).temp_c) as *mut f32,
+                n,
+            );
+            flags |= FLAG_TEMPERATURE;
+        }
         addr_of_mut!((*b).header).write(RawHeader {
             first_seq: seq,
             count: n as u32,
+            flags,
             ..header
         });
         sample.assume_init()

@@ -39,6 +39,9 @@ pub struct SampleTable {
     /// log); empty when the samples have no times of their own (then the publisher's
     /// schedule gives them theirs).
     pub time_ns: Vec<u64>,
+    /// Each sample's sensor temperature, °C; empty when the source has none (then the
+    /// batches go out without [`crate::wire::FLAG_TEMPERATURE`]).
+    pub temp_c: Vec<f32>,
 }
 
 /// Errors reading a record for replay.
@@ -107,6 +110,7 @@ impl SampleTable {
             gyro: std::array::from_fn(|_| Vec::with_capacity(len)),
             accel: std::array::from_fn(|_| Vec::with_capacity(len)),
             time_ns: Vec::new(),
+            temp_c: Vec::new(),
         };
         for i in 0..len {
             let (rate, force) = trajectory.at(i as f64 * dt);
@@ -163,6 +167,7 @@ impl SampleTable {
             gyro: Default::default(),
             accel: Default::default(),
             time_ns: Vec::new(),
+            temp_c: Vec::new(),
         }
     }
 
@@ -196,6 +201,10 @@ impl SampleTable {
         };
         while let Some(s) = reader.next_sample().map_err(refused)? {
             table.time_ns.push(s.t_ns);
+            // The header decides whether every sample has a temperature or none has.
+            if let Some(t) = s.temp_c {
+                table.temp_c.push(t as f32);
+            }
             for k in 0..3 {
                 table.gyro[k].push(s.gyro_raw[k] as f32);
                 table.accel[k].push(s.accel_raw[k] as f32);
@@ -228,6 +237,7 @@ impl SampleTable {
                 .accel_m_s2
                 .map(|v| v.iter().map(|&x| x as f32).collect()),
             time_ns: log.time_ns,
+            temp_c: Vec::new(),
         };
         Ok((table, log.report))
     }
