@@ -24,6 +24,7 @@ use crate::record::{ReadOptions, RecordError, RecordReader};
 use crate::simulate::trajectory::ProjectileTrajectory;
 use crate::simulate::ImuTruth;
 use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
 use std::io::BufRead;
 use std::path::Path;
 use thiserror::Error;
@@ -42,6 +43,28 @@ pub struct SampleTable {
     /// Each sample's sensor temperature, °C; empty when the source has none (then the
     /// batches go out without [`crate::wire::FLAG_TEMPERATURE`]).
     pub temp_c: Vec<f32>,
+}
+
+/// The temperature of a simulated unit over one pass of its table: from `start_c` to
+/// `peak_c` and back (a warm-up and a cool-down, so a looped table has no jump), read by
+/// a sensor with white noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TemperatureRamp {
+    /// Temperature at the start (and end) of the table, °C.
+    pub start_c: f64,
+    /// Temperature in the middle of the table, °C.
+    pub peak_c: f64,
+    /// Standard deviation of the temperature sensor's noise, °C.
+    pub noise_sigma_c: f64,
+}
+
+impl TemperatureRamp {
+    /// The die temperature at fraction `x` (0 ..= 1) of the table, °C: a smooth
+    /// (raised-cosine) rise to the peak and fall back.
+    pub fn die_c(&self, x: f64) -> f64 {
+        let rise = 0.5 - 0.5 * (std::f64::consts::TAU * x).cos();
+        self.start_c + (self.peak_c - self.start_c) * rise
+    }
 }
 
 /// Errors reading a record for replay.
@@ -103,6 +126,37 @@ impl SampleTable {
     /// `rate_hz` (the trajectory's time base; 10 kHz when 0 is given), from `seed`.
     pub fn simulated(len: usize, rate_hz: f64, seed: u64) -> Self {
         let truth = ImuTruth::default_unit();
+        Self::simulate(len, rate_hz, seed, |_, _| (truth, None))
+    }
+
+    /// `len` samples of a unit whose temperature follows `ramp` (°C, one cycle over
+    /// the table, so a looped table stays continuous), on the default trajectory:
+    /// `truth_at(T)` is the unit at temperature `T`; each sample carries the
+    /// temperature its sensor reads (`ramp`'s noise added).
+    pub fn simulated_thermal(
+        len: usize,
+        rate_hz: f64,
+        seed: u64,
+        ramp: &TemperatureRamp,
+        truth_at: impl Fn(f64) -> ImuTruth,
+    ) -> Self {
+        let mut noise = rand::rngs::StdRng::seed_from_u64(seed ^ 0x7e39_ab1c);
+        Self::simulate(len, rate_hz, seed, |i, _| {
+            let t = ramp.die_c(i as f64 / len.max(1) as f64);
+            let read = t + ramp.noise_sigma_c
+                * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut noise);
+            (truth_at(t), Some(read as f32))
+        })
+    }
+
+    /// The table of `len` samples whose unit (and temperature reading) at sample `i`,
+    /// time `t_s`, `unit_at` gives.
+    fn simulate(
+        len: usize,
+        rate_hz: f64,
+        seed: u64,
+        mut unit_at: impl FnMut(usize, f64) -> (ImuTruth, Option<f32>),
+    ) -> Self {
         let trajectory = ProjectileTrajectory::default();
         let dt = 1.0 / if rate_hz > 0.0 { rate_hz } else { 10_000.0 };
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
@@ -113,13 +167,16 @@ impl SampleTable {
             temp_c: Vec::new(),
         };
         for i in 0..len {
-            let (rate, force) = trajectory.at(i as f64 * dt);
+            let t_s = i as f64 * dt;
+            let (truth, temp_c) = unit_at(i, t_s);
+            let (rate, force) = trajectory.at(t_s);
             let g = truth.gyro.measure(&rate, &mut rng);
             let a = truth.accel.measure(&force, &mut rng);
             for k in 0..3 {
                 table.gyro[k].push(g[k] as f32);
                 table.accel[k].push(a[k] as f32);
             }
+            table.temp_c.extend(temp_c);
         }
         table
     }
@@ -272,6 +329,32 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_eq!(a.len(), 500);
+        assert!(a.temp_c.is_empty());
+    }
+
+    #[test]
+    fn a_thermal_table_carries_the_ramp_and_the_unit_at_each_temperature() {
+        let ramp = TemperatureRamp {
+            start_c: 20.0,
+            peak_c: 60.0,
+            noise_sigma_c: 0.0,
+        };
+        let base = ImuTruth::default_unit().without_imperfections();
+        // A unit whose gyro bias is the temperature: the raw output shows the ramp.
+        let table = SampleTable::simulated_thermal(1000, 10_000.0, 3, &ramp, |t| {
+            let mut u = base;
+            u.gyro.model.c = nalgebra::Vector3::repeat(t);
+            u
+        });
+        assert_eq!(table.temp_c.len(), 1000);
+        assert_eq!(table.temp_c[0], 20.0);
+        assert!((table.temp_c[500] - 60.0).abs() < 1e-3);
+        let constant = SampleTable::simulate(1000, 10_000.0, 3, |_, _| (base, None));
+        for i in [0, 250, 500, 999] {
+            let d = table.gyro[0][i] - constant.gyro[0][i];
+            let expected = table.temp_c[i] - base.gyro.model.c[0] as f32;
+            assert!((d - expected).abs() < 1e-3, "sample {i}: {d}");
+        }
     }
 
     #[test]
