@@ -2,12 +2,18 @@
 //! column-numbered errors, and a writer.
 //!
 //! ```text
-//! point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az
+//! point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az[,t_ns][,temp_c]
 //! ```
 //!
 //! One line per raw sample. `ref_w*` is the table's reference rate in the body frame,
 //! °/s, Earth rate excluded; `ref_f*` the reference specific force in the body frame,
 //! g (+1 g on the axis pointing up); `g*`, `a*` the raw outputs in the sensor's units.
+//! After `az` the header may name the optional columns ([`OPTIONAL_COLUMNS`], in any
+//! order, each at most once): `t_ns`, the sample time in ns (a non-negative integer,
+//! non-decreasing within a point), and `temp_c`, the sensor's temperature in °C. A
+//! record without them is format 1 ([`HEADER`]). The rotation columns `ref_rot_x..z`
+//! and the kind `rotation` of the contract are refused as not supported yet
+//! ([`RecordError::NotSupported`]).
 //! Lines starting with `#` are comments; white-space-only lines are skipped; a trailing
 //! `\r` (CRLF files) and spaces and tabs around a number are ignored. The `point` and
 //! `kind` fields are taken exactly as written: `static ` is an unknown kind, and a label
@@ -32,8 +38,66 @@ pub const COLUMNS: [&str; 14] = [
     "ax", "ay", "az",
 ];
 
-/// The header line, exactly.
+/// The header line of format 1 (no optional columns), exactly.
 pub const HEADER: &str = "point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,gx,gy,gz,ax,ay,az";
+
+/// The optional columns a header may add after `az`, in any order.
+pub const OPTIONAL_COLUMNS: [&str; 2] = ["t_ns", "temp_c"];
+
+/// Columns of the contract this version refuses as not supported yet.
+pub const UNSUPPORTED_COLUMNS: [&str; 3] = ["ref_rot_x", "ref_rot_y", "ref_rot_z"];
+
+/// Most fields a data line can have (the fixed columns and every optional one).
+const MAX_FIELDS: usize = COLUMNS.len() + OPTIONAL_COLUMNS.len();
+
+/// Which optional columns a record has.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RecordColumns {
+    /// `t_ns`: sample time, ns.
+    pub t_ns: bool,
+    /// `temp_c`: sensor temperature, °C.
+    pub temp_c: bool,
+}
+
+impl RecordColumns {
+    /// Format 1: no optional columns.
+    pub const NONE: Self = Self {
+        t_ns: false,
+        temp_c: false,
+    };
+
+    /// The header line of a record with these columns (`t_ns` before `temp_c`).
+    pub fn header(&self) -> String {
+        let mut h = String::from(HEADER);
+        if self.t_ns {
+            h.push_str(",t_ns");
+        }
+        if self.temp_c {
+            h.push_str(",temp_c");
+        }
+        h
+    }
+}
+
+/// Where a record's optional columns are on its lines (0-based field index).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Layout {
+    t_ns: Option<usize>,
+    temp_c: Option<usize>,
+}
+
+impl Layout {
+    fn fields(&self) -> usize {
+        COLUMNS.len() + self.t_ns.is_some() as usize + self.temp_c.is_some() as usize
+    }
+
+    fn columns(&self) -> RecordColumns {
+        RecordColumns {
+            t_ns: self.t_ns.is_some(),
+            temp_c: self.temp_c.is_some(),
+        }
+    }
+}
 
 /// One raw sample of the record.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,6 +116,10 @@ pub struct Row<'a> {
     pub gyro_raw: Vector3<f64>,
     /// Raw accelerometer outputs, sensor units.
     pub accel_raw: Vector3<f64>,
+    /// Sample time, ns (`t_ns` column; `None` when the record has none).
+    pub t_ns: Option<u64>,
+    /// Sensor temperature, °C (`temp_c` column; `None` when the record has none).
+    pub temp_c: Option<f64>,
 }
 
 /// Errors reading a record. Every variant names the line, and the column where one is
@@ -101,12 +169,70 @@ pub enum RecordError {
         /// What it is called (`<end of line>` if the header is too short).
         found: String,
     },
-    /// A data line does not have 14 fields.
+    /// A header column after `az` is not one of [`OPTIONAL_COLUMNS`].
+    #[error("line {line}, column {column}: unknown column `{}` (after `az` a record may add t_ns and temp_c, in any order)", found.escape_debug())]
+    UnknownColumn {
+        /// Header's line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// Its name.
+        found: String,
+    },
+    /// A header names an optional column twice.
+    #[error("line {line}, column {column}: column `{name}` appears twice in the header (first in column {first})")]
+    DuplicateColumn {
+        /// Header's line.
+        line: u64,
+        /// 1-based column of the second one.
+        column: usize,
+        /// Its name.
+        name: &'static str,
+        /// 1-based column of the first one.
+        first: usize,
+    },
+    /// A column or kind of the contract that this version cannot use yet.
+    #[error("line {line}, column {column}: {what} is not supported yet (rotation points and the ref_rot_x,ref_rot_y,ref_rot_z columns come in a later version; remove them)")]
+    NotSupported {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// What (`column ref_rot_x`, `kind rotation`).
+        what: String,
+    },
+    /// A `t_ns` field is not a non-negative integer.
+    #[error("line {line}, column {column} (t_ns): `{}` is not a time in ns (a non-negative integer)", text.escape_debug())]
+    Time {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The field's text.
+        text: String,
+    },
+    /// A point's `t_ns` is smaller than on its previous row.
+    #[error("line {line}, column {column} (t_ns): point `{point}` goes back in time from {was} ns (line {was_line}) to {now} ns; t_ns must not decrease within a point")]
+    TimeBackwards {
+        /// The line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The point's label.
+        point: String,
+        /// Line of the point's previous row.
+        was_line: u64,
+        /// Time on that row, ns.
+        was: u64,
+        /// Time on this row, ns.
+        now: u64,
+    },
+    /// A data line does not have as many fields as the header.
     #[error("line {line}: expected {expected} fields, found {found}")]
     FieldCount {
         /// The line.
         line: u64,
-        /// Always 14.
+        /// 14 and one per optional column of the header.
         expected: usize,
         /// Fields found.
         found: usize,
@@ -210,6 +336,11 @@ impl RecordError {
             | RecordError::Label { line, .. }
             | RecordError::ReferenceChanged { line, .. }
             | RecordError::KindChanged { line, .. }
+            | RecordError::UnknownColumn { line, .. }
+            | RecordError::DuplicateColumn { line, .. }
+            | RecordError::NotSupported { line, .. }
+            | RecordError::Time { line, .. }
+            | RecordError::TimeBackwards { line, .. }
             | RecordError::NoSamples { line } => *line,
         }
     }
@@ -221,6 +352,11 @@ impl RecordError {
             | RecordError::Number { column, .. }
             | RecordError::NonFinite { column, .. }
             | RecordError::ReferenceChanged { column, .. }
+            | RecordError::UnknownColumn { column, .. }
+            | RecordError::DuplicateColumn { column, .. }
+            | RecordError::NotSupported { column, .. }
+            | RecordError::Time { column, .. }
+            | RecordError::TimeBackwards { column, .. }
             | RecordError::Nul { column, .. } => Some(*column),
             RecordError::Kind { .. } | RecordError::KindChanged { .. } => Some(2),
             RecordError::Label { .. } => Some(1),
@@ -246,6 +382,44 @@ pub struct RecordReader<R> {
     line: u64,
     header_seen: bool,
     rows: u64,
+    layout: Layout,
+    times: TimeCheck,
+}
+
+/// The last `t_ns` of each point, to refuse a time going backwards within a point.
+/// The current point is kept apart so that contiguous rows cost no hashing.
+#[derive(Default)]
+struct TimeCheck {
+    /// (label, last t_ns, its line) of the point of the previous row.
+    current: Option<(String, u64, u64)>,
+    /// The same for every other point seen.
+    others: std::collections::HashMap<String, (u64, u64)>,
+}
+
+impl TimeCheck {
+    /// Record `t_ns` of `point` on `line`; the previous (time, line) if it was later.
+    fn check(&mut self, point: &str, t_ns: u64, line: u64) -> Result<(), (u64, u64)> {
+        if let Some((label, t, l)) = &mut self.current {
+            if label == point {
+                if t_ns < *t {
+                    return Err((*t, *l));
+                }
+                (*t, *l) = (t_ns, line);
+                return Ok(());
+            }
+        }
+        if let Some(&(t, l)) = self.others.get(point) {
+            if t_ns < t {
+                return Err((t, l));
+            }
+        }
+        if let Some((label, t, l)) = self.current.take() {
+            self.others.insert(label, (t, l));
+        }
+        self.others.remove(point);
+        self.current = Some((point.to_string(), t_ns, line));
+        Ok(())
+    }
 }
 
 enum Line {
@@ -269,7 +443,17 @@ impl<R: BufRead> RecordReader<R> {
             line: 0,
             header_seen: false,
             rows: 0,
+            layout: Layout::default(),
+            times: TimeCheck::default(),
         }
+    }
+
+    /// The optional columns of the record (reads the header if it has not been read).
+    pub fn columns(&mut self) -> Result<RecordColumns, RecordError> {
+        if !self.header_seen {
+            self.read_header()?;
+        }
+        Ok(self.layout.columns())
     }
 
     /// Number of the last line read.
@@ -322,22 +506,8 @@ impl<R: BufRead> RecordReader<R> {
                 Line::Text => break,
             }
         }
-        let text = self.text();
-        if text != HEADER {
-            let found: Vec<&str> = text.split(',').collect();
-            let column = (0..COLUMNS.len().max(found.len()))
-                .find(|&i| COLUMNS.get(i) != found.get(i))
-                .unwrap_or(0);
-            return Err(RecordError::Header {
-                line: self.line,
-                column: column + 1,
-                expected: COLUMNS.get(column).copied().unwrap_or("<end of line>"),
-                found: found
-                    .get(column)
-                    .map(|s| s.to_string())
-                    .unwrap_or_else(|| "<end of line>".into()),
-            });
-        }
+        let line = self.line;
+        self.layout = parse_header(self.text(), line)?;
         self.header_seen = true;
         Ok(())
     }
@@ -360,8 +530,72 @@ impl<R: BufRead> RecordReader<R> {
         }
         self.rows += 1;
         let line = self.line;
-        parse_row_with(self.text(), line, self.options).map(Some)
+        let text = std::str::from_utf8(&self.buf).unwrap_or("");
+        let row = parse_row_layout(text, line, self.options, self.layout)?;
+        if let (Some(t), Some(i)) = (row.t_ns, self.layout.t_ns) {
+            self.times
+                .check(row.point, t, line)
+                .map_err(|(was, was_line)| RecordError::TimeBackwards {
+                    line,
+                    column: i + 1,
+                    point: row.point.to_string(),
+                    was_line,
+                    was,
+                    now: t,
+                })?;
+        }
+        Ok(Some(row))
     }
+}
+
+/// The layout of a header line: the fixed columns exactly, then optional ones.
+fn parse_header(text: &str, line: u64) -> Result<Layout, RecordError> {
+    if text == HEADER {
+        return Ok(Layout::default());
+    }
+    let found: Vec<&str> = text.split(',').collect();
+    if let Some(column) = (0..COLUMNS.len()).find(|&i| COLUMNS.get(i) != found.get(i)) {
+        return Err(RecordError::Header {
+            line,
+            column: column + 1,
+            expected: COLUMNS[column],
+            found: found
+                .get(column)
+                .map(|s| s.to_string())
+                .unwrap_or_else(|| "<end of line>".into()),
+        });
+    }
+    let mut layout = Layout::default();
+    for (i, &name) in found.iter().enumerate().skip(COLUMNS.len()) {
+        let slot = match name {
+            "t_ns" => &mut layout.t_ns,
+            "temp_c" => &mut layout.temp_c,
+            _ if UNSUPPORTED_COLUMNS.contains(&name) => {
+                return Err(RecordError::NotSupported {
+                    line,
+                    column: i + 1,
+                    what: format!("column {name}"),
+                })
+            }
+            _ => {
+                return Err(RecordError::UnknownColumn {
+                    line,
+                    column: i + 1,
+                    found: name.to_string(),
+                })
+            }
+        };
+        if let Some(first) = *slot {
+            return Err(RecordError::DuplicateColumn {
+                line,
+                column: i + 1,
+                name: if name == "t_ns" { "t_ns" } else { "temp_c" },
+                first: first + 1,
+            });
+        }
+        *slot = Some(i);
+    }
+    Ok(layout)
 }
 
 /// Parse one data line (without its line break) as the contract says.
@@ -369,14 +603,25 @@ pub fn parse_row(text: &str, line: u64) -> Result<Row<'_>, RecordError> {
     parse_row_with(text, line, ReadOptions::default())
 }
 
-/// Parse one data line (without its line break) as `options` say.
+/// Parse one data line (without its line break) of a format-1 record as `options` say.
 pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row<'_>, RecordError> {
-    let mut fields: [&str; 14] = [""; 14];
+    parse_row_layout(text, line, options, Layout::default())
+}
+
+/// Parse one data line of a record whose optional columns are at `layout`.
+fn parse_row_layout(
+    text: &str,
+    line: u64,
+    options: ReadOptions,
+    layout: Layout,
+) -> Result<Row<'_>, RecordError> {
+    let mut fields: [&str; MAX_FIELDS] = [""; MAX_FIELDS];
     let found = split_fields(text, &mut fields);
-    if found != 14 {
+    let expected = layout.fields();
+    if found != expected {
         return Err(RecordError::FieldCount {
             line,
-            expected: 14,
+            expected,
             found,
         });
     }
@@ -387,16 +632,24 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
             problem: problem.into(),
         });
     }
-    let kind = PointKind::parse(fields[1]).ok_or_else(|| RecordError::Kind {
-        line,
-        text: fields[1].to_string(),
+    let kind = PointKind::parse(fields[1]).ok_or_else(|| {
+        if fields[1] == "rotation" {
+            RecordError::NotSupported {
+                line,
+                column: 2,
+                what: "kind rotation".into(),
+            }
+        } else {
+            RecordError::Kind {
+                line,
+                text: fields[1].to_string(),
+            }
+        }
     })?;
-    let mut v = [0.0f64; 12];
-    for (i, slot) in v.iter_mut().enumerate() {
-        let column = i + 2;
-        let text = fields[column];
-        *slot = parse_number(text, options.allow_non_finite).map_err(|problem| {
-            let (column, name, text) = (column + 1, COLUMNS[column], text.to_string());
+    let number = |index: usize, name: &'static str| {
+        let text = fields[index];
+        parse_number(text, options.allow_non_finite).map_err(|problem| {
+            let (column, text) = (index + 1, text.to_string());
             match problem {
                 NumberProblem::NotANumber => RecordError::Number {
                     line,
@@ -411,8 +664,28 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
                     text,
                 },
             }
-        })?;
+        })
+    };
+    let mut v = [0.0f64; 12];
+    for (i, slot) in v.iter_mut().enumerate() {
+        *slot = number(i + 2, COLUMNS[i + 2])?;
     }
+    let t_ns = match layout.t_ns {
+        None => None,
+        Some(i) => Some(
+            trim_blank(fields[i])
+                .parse::<u64>()
+                .map_err(|_| RecordError::Time {
+                    line,
+                    column: i + 1,
+                    text: fields[i].to_string(),
+                })?,
+        ),
+    };
+    let temp_c = match layout.temp_c {
+        None => None,
+        Some(i) => Some(number(i, "temp_c")?),
+    };
     Ok(Row {
         line,
         point,
@@ -421,6 +694,8 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
         ref_force_g: Vector3::new(v[3], v[4], v[5]),
         gyro_raw: Vector3::new(v[6], v[7], v[8]),
         accel_raw: Vector3::new(v[9], v[10], v[11]),
+        t_ns,
+        temp_c,
     })
 }
 
@@ -512,22 +787,40 @@ pub(crate) fn parse_number(text: &str, allow_non_finite: bool) -> Result<f64, Nu
 /// in Rust's shortest round-trip form, so reading the file back gives the same f64s.
 pub struct RecordWriter<W: Write> {
     out: W,
+    columns: RecordColumns,
 }
 
 impl<W: Write> RecordWriter<W> {
-    /// Write `comments` (each as a `# ` line) and the header.
-    pub fn new(mut out: W, comments: &[String]) -> io::Result<Self> {
+    /// Write `comments` (each as a `# ` line) and the format-1 header.
+    pub fn new(out: W, comments: &[String]) -> io::Result<Self> {
+        Self::with_columns(out, comments, RecordColumns::NONE)
+    }
+
+    /// Write `comments` and the header with the optional `columns` (`t_ns` then
+    /// `temp_c`).
+    pub fn with_columns(
+        mut out: W,
+        comments: &[String],
+        columns: RecordColumns,
+    ) -> io::Result<Self> {
         for c in comments {
             for l in c.lines() {
                 writeln!(out, "# {l}")?;
             }
         }
-        writeln!(out, "{HEADER}")?;
-        Ok(Self { out })
+        writeln!(out, "{}", columns.header())?;
+        Ok(Self { out, columns })
+    }
+
+    /// The optional columns this writer writes.
+    pub fn columns(&self) -> RecordColumns {
+        self.columns
     }
 
     /// Write one row. The label must be valid (see [`crate::procedure::label_problem`]);
-    /// a non-finite number is refused (`InvalidData`): it never reaches a record.
+    /// a non-finite number is refused (`InvalidData`): it never reaches a record. A row
+    /// must carry the optional values the record has columns for (`InvalidData`
+    /// otherwise); values it has no column for are not written.
     pub fn write_row(&mut self, row: &Row<'_>) -> io::Result<()> {
         let values = [
             &row.ref_rate_deg_s,
@@ -535,16 +828,39 @@ impl<W: Write> RecordWriter<W> {
             &row.gyro_raw,
             &row.accel_raw,
         ];
-        if values.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
-            return Err(io::Error::new(
+        let invalid = |what: &str| {
+            Err(io::Error::new(
                 io::ErrorKind::InvalidData,
-                format!("point {}: refusing to write a non-finite number", row.point),
-            ));
+                format!("point {}: {what}", row.point),
+            ))
+        };
+        if values.iter().any(|v| v.iter().any(|x| !x.is_finite()))
+            || row.temp_c.is_some_and(|t| !t.is_finite())
+        {
+            return invalid("refusing to write a non-finite number");
         }
+        let t_ns = match (self.columns.t_ns, row.t_ns) {
+            (true, None) => return invalid("the record has a t_ns column but the row no time"),
+            (true, t) => t,
+            (false, _) => None,
+        };
+        let temp_c = match (self.columns.temp_c, row.temp_c) {
+            (true, None) => {
+                return invalid("the record has a temp_c column but the row no temperature")
+            }
+            (true, t) => t,
+            (false, _) => None,
+        };
         let o = &mut self.out;
         write!(o, "{},{}", row.point, row.kind.name())?;
         for v in values {
             write!(o, ",{},{},{}", v.x, v.y, v.z)?;
+        }
+        if let Some(t) = t_ns {
+            write!(o, ",{t}")?;
+        }
+        if let Some(t) = temp_c {
+            write!(o, ",{t}")?;
         }
         o.write_all(b"\n")
     }
@@ -587,6 +903,8 @@ mod tests {
             ref_force_g: Vector3::new(0.1 + 0.2, 0.0, 1.0),
             gyro_raw: Vector3::new(1.0 / 3.0, -2.5e-300, 3621.6),
             accel_raw: Vector3::new(-0.001, 1e-9, 1.012),
+            t_ns: None,
+            temp_c: None,
         };
         let mut w = RecordWriter::new(Vec::new(), &["test".into()]).unwrap();
         w.write_row(&row).unwrap();

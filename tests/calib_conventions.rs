@@ -161,6 +161,8 @@ fn opposite_rates_pair_only_within_a_repeat() {
                 ref_force_g: Vector3::z(),
                 gyro_raw: Vector3::new(0.0, 0.0, w),
                 accel_raw: Vector3::z(),
+                t_ns: None,
+                temp_c: None,
             })
             .unwrap();
         }

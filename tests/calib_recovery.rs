@@ -112,6 +112,8 @@ fn rows_from_an_iterator_give_the_same_calibration_as_the_accumulator() {
         ref_force_g: v.2,
         gyro_raw: v.3,
         accel_raw: v.4,
+        t_ns: None,
+        temp_c: None,
     });
     let a = calibrate_rows(rows, &options).unwrap();
     let b = calibrate_points(&acc.finish(), &options).unwrap();

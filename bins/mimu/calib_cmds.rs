@@ -10,9 +10,11 @@ use mimu::estimate::{calibrate_points, Accumulator, EstimateOptions, PointMean};
 use mimu::procedure::Procedure;
 use mimu::record::RecordReader;
 use mimu::sensor::FullScale;
+use mimu::simulate::chamber::{write_thermal_record_file, Chamber};
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
+use mimu::simulate::{TemperatureSensor, ThermalTruth};
 use mimu::verify::calibrate_simulated;
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
@@ -42,7 +44,9 @@ Examples:
   mimu simulate -o quick.csv --samples-per-point 50 --repeats 1 --seed 7
   mimu simulate -o ver.csv --verification                # the verification schedule
   mimu simulate -o cal.csv --write-truth truth.toml --write-procedure proc.toml
-  mimu simulate -o mine.csv --truth truth.toml --procedure proc.toml --rate-hz 200";
+  mimu simulate -o mine.csv --truth truth.toml --procedure proc.toml --rate-hz 200
+  mimu simulate -o thermal.csv --thermal --plateaus-c -20,5,30,55 --write-truth thermal.toml
+  mimu simulate -o thermal3.csv --thermal --truth-degree 3 --soak-s 1800";
 
 const CALIBRATE_EXAMPLES: &str = "\
 Examples:
@@ -104,6 +108,44 @@ pub struct SimulateArgs {
     /// Also write the truth used, as an editable TOML file.
     #[arg(long, value_name = "TOML", value_parser = outputs::output_file)]
     write_truth: Option<PathBuf>,
+    /// A thermal record: the procedure at each chamber plateau, with t_ns and temp_c
+    /// columns; the unit's coefficients move with temperature (--truth may hold
+    /// [gyro.thermal] tables, see --write-truth).
+    #[arg(long, conflicts_with = "verification")]
+    thermal: bool,
+    /// Chamber plateaus, °C, in the order run (with --thermal).
+    #[arg(
+        long,
+        value_name = "C,C,..",
+        value_delimiter = ',',
+        requires = "thermal",
+        default_value = "-20,5,30,55",
+        allow_negative_numbers = true
+    )]
+    plateaus_c: Vec<f64>,
+    /// Soak at each plateau before its procedure starts, s (with --thermal).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 3600.0,
+        requires = "thermal",
+        allow_negative_numbers = true
+    )]
+    soak_s: f64,
+    /// Time constant of the die temperature behind the chamber's, s (with --thermal).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 300.0,
+        requires = "thermal",
+        allow_negative_numbers = true
+    )]
+    die_time_constant_s: f64,
+    /// Degree (1 to 3) of the default thermal unit's temperature terms (with
+    /// --thermal, without --truth).
+    #[arg(long, value_name = "D", default_value_t = 2, requires = "thermal",
+          conflicts_with = "truth", value_parser = clap::value_parser!(u8).range(1..=3))]
+    truth_degree: u8,
 }
 
 /// `mimu calibrate`.
@@ -195,9 +237,19 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         samples_per_point = procedure.samples_per_point,
         repeats = procedure.repeats,
         rate_hz = a.rate_hz,
+        thermal = a.thermal,
         "simulating"
     );
-    let mut truth = load_truth(a.truth.as_deref())?;
+    let mut truth = if a.thermal {
+        load_thermal_truth(a.truth.as_deref(), a.truth_degree)?
+    } else {
+        ThermalTruth {
+            base: load_truth(a.truth.as_deref())?,
+            gyro: None,
+            accel: None,
+            sensor: TemperatureSensor::exact(),
+        }
+    };
     let mut config = TurntableConfig {
         latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
         sample_rate_hz: a.rate_hz,
@@ -206,12 +258,22 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         truth = truth.without_imperfections();
         config.latitude_deg = None;
     }
-    let comments = vec![
+    let chamber = Chamber {
+        plateaus_c: a.plateaus_c.clone(),
+        soak_s: a.soak_s,
+        die_time_constant_s: a.die_time_constant_s,
+        ..Chamber::default()
+    };
+    if a.thermal {
+        chamber.validate()?;
+    }
+    let mut comments = vec![
         format!(
             "mimu {} simulated turntable record: {}{}, seed {}, {} points x {} samples x {} repeats",
             env!("CARGO_PKG_VERSION"),
             match &a.truth {
                 Some(p) => format!("unit of {}", p.display()),
+                None if a.thermal => format!("default thermal unit of degree {}", a.truth_degree),
                 None => "default unit".into(),
             },
             if a.exact { " (exact: no noise, quantization, saturation)" } else { "" },
@@ -225,17 +287,47 @@ fn simulate(a: SimulateArgs) -> Result<()> {
             None => "no Earth rate".to_string(),
         },
     ];
-    write_record_file(&a.output, &truth, &procedure, &config, a.seed, &comments)
+    let rows = if a.thermal {
+        comments.push(format!(
+            "thermal chamber: plateaus {:?} degC, soak {} s each, die time constant {} s, from {} degC; labels p<k><T>C/<point>@<repeat>",
+            chamber.plateaus_c, chamber.soak_s, chamber.die_time_constant_s, chamber.start_c
+        ));
+        let s = truth.sensor;
+        comments.push(format!(
+            "temp_c: sensor with {} degC noise, {} s lag, {} degC quantum",
+            s.noise_sigma_c, s.lag_s, s.quantum_c
+        ));
+        write_thermal_record_file(
+            &a.output, &truth, &procedure, &chamber, &config, a.seed, &comments,
+        )
         .with_context(|| format!("cannot write {}", a.output.display()))?;
+        procedure.rows() * chamber.plateaus_c.len()
+    } else {
+        write_record_file(
+            &a.output,
+            &truth.base,
+            &procedure,
+            &config,
+            a.seed,
+            &comments,
+        )
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+        procedure.rows()
+    };
     if let Some(p) = &a.write_truth {
-        mimu::atomic_file::write_atomic(p, truth_file::to_toml(&truth).as_bytes())
+        let text = if a.thermal {
+            truth_file::thermal_to_toml(&truth)
+        } else {
+            truth_file::to_toml(&truth.base)
+        };
+        mimu::atomic_file::write_atomic(p, text.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.write_procedure {
         mimu::atomic_file::write_atomic(p, procedure.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    println!("wrote {} ({} rows)", a.output.display(), procedure.rows());
+    println!("wrote {} ({rows} rows)", a.output.display());
     Ok(())
 }
 
@@ -292,6 +384,15 @@ fn load_truth(path: Option<&std::path::Path>) -> Result<ImuTruth> {
     match path {
         Some(p) => truth_file::load(p).with_context(|| format!("{}", p.display())),
         None => Ok(ImuTruth::default_unit()),
+    }
+}
+
+/// The thermal truth of a file, or the default thermal unit of `degree` (1 to 3).
+fn load_thermal_truth(path: Option<&std::path::Path>, degree: u8) -> Result<ThermalTruth> {
+    match path {
+        Some(p) => truth_file::load_thermal(p).with_context(|| format!("{}", p.display())),
+        None => ThermalTruth::with_degree(degree.into())
+            .ok_or_else(|| anyhow::anyhow!("--truth-degree {degree}: must be 1 to 3")),
     }
 }
 

@@ -248,6 +248,8 @@ mod tests {
                 ref_force_g: Vector3::z(),
                 gyro_raw: Vector3::new(*g, 1e6 + g, -g),
                 accel_raw: Vector3::new(0.0, 0.0, 1.0),
+                t_ns: None,
+                temp_c: None,
             };
             acc.add(&row).unwrap();
         }

@@ -1,8 +1,11 @@
 //! Simulation of the MIMU: its truth (error model) and the inputs it sees.
 
+pub mod chamber;
+pub mod thermal;
 pub mod trajectory;
 pub mod truth;
 pub mod truth_file;
 pub mod turntable;
 
+pub use thermal::{TemperatureSensor, ThermalTruth};
 pub use truth::{ImuTruth, TriadTruth};

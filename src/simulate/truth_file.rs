@@ -15,9 +15,30 @@
 //!
 //! `s` and `c` are required; the other keys default to no noise, no quantization and
 //! no saturation. `mimu simulate --write-truth FILE` writes the default unit.
+//!
+//! A thermal unit ([`ThermalTruth`], `mimu simulate --thermal`) adds, optionally, the
+//! temperature terms of each triad's traditional model and its temperature sensor:
+//!
+//! ```toml
+//! [gyro.thermal]            # N = (s + sum_j s_j dT^j) x + (c + sum_j c_j dT^j)
+//! t_ref_c = 25.0            # dT = T - t_ref_c, °C; [gyro] s and c hold at t_ref_c
+//! s = [S1, S2]              # 3x3 row-major per °C^j, j = 1 ..= degree (1 to 3)
+//! c = [c1, c2]              # 3-vectors, raw units per °C^j
+//!
+//! [temperature_sensor]      # what the record's temp_c reads
+//! noise_sigma_c = 0.02      # white noise, °C
+//! lag_s = 2.0               # first-order lag behind the die temperature, s
+//! quantum_c = 0.01          # LSB, °C (0 = none)
+//! ```
+//!
+//! [`parse`] (the unit at one temperature) ignores these tables and reads the unit at
+//! `t_ref_c`; [`parse_thermal`] reads them (a file without them is a unit independent
+//! of temperature with the default sensor's keys at 0: a perfect sensor).
 
+use super::thermal::{TemperatureSensor, ThermalTruth};
 use super::truth::{ImuTruth, TriadTruth};
-use crate::toml_file::{self, vector, Mat3, TomlError, Vec3};
+use crate::thermal::{TemperatureTerms, MAX_DEGREE};
+use crate::toml_file::{self, matrix, vector, Finite, Mat3, TomlError, Vec3};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::fmt::Write;
@@ -36,6 +57,25 @@ pub type TruthFileError = TomlError;
 struct File {
     gyro: TriadTable,
     accel: TriadTable,
+    temperature_sensor: Option<SensorTable>,
+}
+
+/// `[gyro.thermal]` or `[accel.thermal]`.
+#[derive(Deserialize)]
+#[serde(expecting = "a table with `t_ref_c`, `s` and `c`")]
+struct ThermalTable {
+    t_ref_c: Finite,
+    s: Spanned<Vec<Mat3>>,
+    c: Spanned<Vec<Vec3>>,
+}
+
+/// `[temperature_sensor]`.
+#[derive(Deserialize)]
+#[serde(expecting = "a table with `noise_sigma_c`, `lag_s` and `quantum_c`")]
+struct SensorTable {
+    noise_sigma_c: Option<Finite>,
+    lag_s: Option<Finite>,
+    quantum_c: Option<Finite>,
 }
 
 /// `[gyro]` or `[accel]`.
@@ -48,6 +88,68 @@ struct TriadTable {
     quantum: Option<Vec3>,
     /// Not [`Vec3`]: `inf` is a valid range (no saturation).
     range: Option<Spanned<Vec<f64>>>,
+    thermal: Option<ThermalTable>,
+}
+
+/// The checked terms of `[name.thermal]`, if the file has the table.
+fn thermal_terms(
+    text: &str,
+    name: &str,
+    t: &Option<ThermalTable>,
+) -> Result<Option<TemperatureTerms>, TruthFileError> {
+    let Some(t) = t else { return Ok(None) };
+    let bad = |k: &str, span: std::ops::Range<usize>, problem: String| TomlError::BadValue {
+        file: FILE,
+        key: format!("{name}.thermal.{k}"),
+        line: Some(toml_file::line_of(text, span.start)),
+        problem,
+    };
+    let degree = t.s.get_ref().len();
+    if !(1..=MAX_DEGREE).contains(&degree) {
+        return Err(bad(
+            "s",
+            t.s.span(),
+            format!(
+                "has {degree} terms; the degree (the number of terms) must be 1 to {MAX_DEGREE}"
+            ),
+        ));
+    }
+    if t.c.get_ref().len() != degree {
+        return Err(bad(
+            "c",
+            t.c.span(),
+            format!(
+                "has {} terms but `s` has {degree}: both hold the terms of degree 1 ..= {degree}",
+                t.c.get_ref().len()
+            ),
+        ));
+    }
+    Ok(Some(TemperatureTerms {
+        t_ref_c: t.t_ref_c.0,
+        matrix: t.s.get_ref().iter().map(matrix).collect(),
+        vector: t.c.get_ref().iter().map(vector).collect(),
+        sigma: None,
+        t_range_c: None,
+    }))
+}
+
+fn sensor(t: &Option<SensorTable>) -> Result<TemperatureSensor, TruthFileError> {
+    let Some(t) = t else {
+        return Ok(TemperatureSensor::exact());
+    };
+    let get = |k: &str, v: &Option<Finite>| match v {
+        Some(x) if x.0 < 0.0 => Err(TomlError::bad(
+            FILE,
+            format!("temperature_sensor.{k}"),
+            "must be finite and not negative",
+        )),
+        v => Ok(v.as_ref().map_or(0.0, |x| x.0)),
+    };
+    Ok(TemperatureSensor {
+        noise_sigma_c: get("noise_sigma_c", &t.noise_sigma_c)?,
+        lag_s: get("lag_s", &t.lag_s)?,
+        quantum_c: get("quantum_c", &t.quantum_c)?,
+    })
 }
 
 fn triad(text: &str, name: &str, t: &TriadTable) -> Result<TriadTruth, TruthFileError> {
@@ -98,6 +200,59 @@ pub fn load(path: &Path) -> Result<ImuTruth, TruthFileError> {
     parse(&toml_file::read_text(path)?)
 }
 
+/// Parse a truth file's text with its temperature terms and sensor (module docs).
+pub fn parse_thermal(text: &str) -> Result<ThermalTruth, TruthFileError> {
+    let file: File = toml_file::parse(FILE, text)?;
+    Ok(ThermalTruth {
+        base: ImuTruth {
+            gyro: triad(text, "gyro", &file.gyro)?,
+            accel: triad(text, "accel", &file.accel)?,
+        },
+        gyro: thermal_terms(text, "gyro", &file.gyro.thermal)?,
+        accel: thermal_terms(text, "accel", &file.accel.thermal)?,
+        sensor: sensor(&file.temperature_sensor)?,
+    })
+}
+
+/// Read a thermal truth file.
+pub fn load_thermal(path: &Path) -> Result<ThermalTruth, TruthFileError> {
+    parse_thermal(&toml_file::read_text(path)?)
+}
+
+/// The thermal truth as a file's text: [`to_toml`] of the base, then the thermal
+/// tables and the sensor.
+pub fn thermal_to_toml(truth: &ThermalTruth) -> String {
+    let mut out = to_toml(&truth.base);
+    let v = |v: &Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
+    for (name, terms) in [("gyro", &truth.gyro), ("accel", &truth.accel)] {
+        let Some(t) = terms else { continue };
+        let s: Vec<String> = t
+            .matrix
+            .iter()
+            .map(|m| {
+                let rows: Vec<String> = (0..3)
+                    .map(|r| v(&m.row(r).transpose().into_owned()))
+                    .collect();
+                format!("[{}]", rows.join(", "))
+            })
+            .collect();
+        let c: Vec<String> = t.vector.iter().map(v).collect();
+        let _ = writeln!(
+            out,
+            "\n[{name}.thermal]   # N = (s + sum_j s_j dT^j) x + (c + sum_j c_j dT^j), dT = T - t_ref_c"
+        );
+        let _ = writeln!(out, "t_ref_c = {:?}", t.t_ref_c);
+        let _ = writeln!(out, "s = [{}]", s.join(", "));
+        let _ = writeln!(out, "c = [{}]", c.join(", "));
+    }
+    let sn = &truth.sensor;
+    let _ = writeln!(out, "\n[temperature_sensor]   # what temp_c reads, °C");
+    let _ = writeln!(out, "noise_sigma_c = {:?}", sn.noise_sigma_c);
+    let _ = writeln!(out, "lag_s = {:?}", sn.lag_s);
+    let _ = writeln!(out, "quantum_c = {:?}", sn.quantum_c);
+    out
+}
+
 /// The truth as a file's text (`range` is left out when every axis is unlimited).
 pub fn to_toml(truth: &ImuTruth) -> String {
     let mut out =
@@ -130,6 +285,34 @@ mod tests {
         assert_eq!(parse(&to_toml(&t)).unwrap(), t);
         let exact = t.without_imperfections();
         assert_eq!(parse(&to_toml(&exact)).unwrap(), exact);
+    }
+
+    #[test]
+    fn thermal_unit_round_trips_and_the_plain_reader_takes_its_base() {
+        for d in 1..=3 {
+            let t = ThermalTruth::with_degree(d).unwrap();
+            let text = thermal_to_toml(&t);
+            assert_eq!(parse_thermal(&text).unwrap(), t);
+            assert_eq!(parse(&text).unwrap(), t.base);
+        }
+        let plain = to_toml(&ImuTruth::default_unit());
+        let t = parse_thermal(&plain).unwrap();
+        assert_eq!((t.gyro, t.accel), (None, None));
+        assert_eq!(t.sensor, TemperatureSensor::exact());
+    }
+
+    #[test]
+    fn bad_thermal_tables_name_the_key() {
+        let text = thermal_to_toml(&ThermalTruth::default_unit());
+        let cut = text.find("c = [[").unwrap();
+        let end = cut + text[cut..].find('\n').unwrap();
+        let one = text[..end].rsplit_once(", [").unwrap().0.to_string() + "]" + &text[end..];
+        let e = parse_thermal(&one).unwrap_err().to_string();
+        assert!(e.contains("gyro.thermal.c"), "{e}");
+        let e = parse_thermal(&text.replace("lag_s = 2.0", "lag_s = -2.0"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("temperature_sensor.lag_s"), "{e}");
     }
 
     #[test]

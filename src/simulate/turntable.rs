@@ -13,7 +13,7 @@
 
 use super::truth::ImuTruth;
 use crate::atomic_file::AtomicFile;
-use crate::procedure::Procedure;
+use crate::procedure::{Procedure, TestPoint};
 use crate::record::{RecordWriter, Row};
 use crate::units::EARTH_RATE_DEG_S;
 use nalgebra::{Rotation3, Unit, Vector3};
@@ -73,17 +73,54 @@ pub fn simulate_rows<E>(
     procedure: &Procedure,
     config: &TurntableConfig,
     seed: u64,
-    mut sink: impl FnMut(&Row<'_>) -> Result<(), E>,
+    sink: impl FnMut(&Row<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
     let mut rng = StdRng::seed_from_u64(seed);
-    let dt = if config.sample_rate_hz.is_finite() && config.sample_rate_hz > 0.0 {
-        1.0 / config.sample_rate_hz
-    } else {
-        0.0
-    };
+    run_procedure(
+        procedure,
+        config,
+        &mut rng,
+        |point, repeat| procedure.record_label(point, repeat),
+        |rng, rate, force| Measured {
+            gyro_raw: truth.gyro.measure(rate, rng),
+            accel_raw: truth.accel.measure(force, rng),
+            t_ns: None,
+            temp_c: None,
+        },
+        sink,
+    )
+}
+
+/// One sample's outputs, as a [`run_procedure`] caller's sensor gives them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Measured {
+    /// Raw gyro outputs.
+    pub gyro_raw: Vector3<f64>,
+    /// Raw accelerometer outputs.
+    pub accel_raw: Vector3<f64>,
+    /// The `t_ns` column, if written.
+    pub t_ns: Option<u64>,
+    /// The `temp_c` column, if written.
+    pub temp_c: Option<f64>,
+}
+
+/// The turntable loop shared by the constant and the thermal simulations: for each
+/// repeat, point and sample, the true input (reference rate plus Earth rate turned by
+/// the table, °/s; reference force, g) goes to `measure` — called once per sample, in
+/// record order, so it can keep time — and the row to `sink`. `label` names a point
+/// in a repeat.
+pub(crate) fn run_procedure<E>(
+    procedure: &Procedure,
+    config: &TurntableConfig,
+    rng: &mut StdRng,
+    label: impl Fn(&TestPoint, usize) -> String,
+    mut measure: impl FnMut(&mut StdRng, &Vector3<f64>, &Vector3<f64>) -> Measured,
+    mut sink: impl FnMut(&Row<'_>) -> Result<(), E>,
+) -> Result<(), E> {
+    let dt = sample_period_s(config);
     for repeat in 1..=procedure.repeats {
         for point in &procedure.points {
-            let label = procedure.record_label(point, repeat);
+            let label = label(point, repeat);
             let earth0 = config
                 .latitude_deg
                 .map(|lat| earth_rate_body_deg_s(&point.force_g, lat))
@@ -99,20 +136,32 @@ pub fn simulate_rows<E>(
                     None => earth0,
                 };
                 let rate = w + earth;
+                let m = measure(rng, &rate, &point.force_g);
                 let row = Row {
                     line: 0,
                     point: &label,
                     kind: point.kind,
                     ref_rate_deg_s: w,
                     ref_force_g: point.force_g,
-                    gyro_raw: truth.gyro.measure(&rate, &mut rng),
-                    accel_raw: truth.accel.measure(&point.force_g, &mut rng),
+                    gyro_raw: m.gyro_raw,
+                    accel_raw: m.accel_raw,
+                    t_ns: m.t_ns,
+                    temp_c: m.temp_c,
                 };
                 sink(&row)?;
             }
         }
     }
     Ok(())
+}
+
+/// Time between samples, s; 0 when the sample rate is not a positive finite number.
+pub(crate) fn sample_period_s(config: &TurntableConfig) -> f64 {
+    if config.sample_rate_hz.is_finite() && config.sample_rate_hz > 0.0 {
+        1.0 / config.sample_rate_hz
+    } else {
+        0.0
+    }
 }
 
 /// Simulate the procedure and write it as a record (header, `comments` as `#` lines).
