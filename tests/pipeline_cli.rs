@@ -136,7 +136,10 @@ fn ctrl_c_stops_every_process_and_still_prints_the_final_report() {
 fn publisher_job(inst: &str, samples: u64, summary: Option<&Path>) -> serde_json::Value {
     let job = RoleJob {
         config: PublisherConfig {
-            source: Source::Simulated { seed: 3 },
+            source: Source::Simulated {
+                seed: 3,
+                thermal: None,
+            },
             rate_hz: 2000.0,
             batch: 4,
             samples: Some(samples),

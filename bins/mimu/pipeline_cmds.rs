@@ -256,7 +256,10 @@ impl PublishArgs {
                 },
                 Some(p) if self.allow_non_finite => Source::ReplayLenient(p.clone()),
                 Some(p) => Source::Replay(p.clone()),
-                None => Source::Simulated { seed: self.seed },
+                None => Source::Simulated {
+                    seed: self.seed,
+                    thermal: None,
+                },
             },
             // A log's rate is its own; one given anyway is refused by the publisher.
             rate_hz: self.rate_hz.unwrap_or(if log { 0.0 } else { 10_000.0 }),

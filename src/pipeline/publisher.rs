@@ -21,9 +21,10 @@ use super::pacing::{Pacer, Pacing};
 use super::role::{self, SetupError};
 use super::service::Services;
 use super::signals;
-use super::source::{SampleTable, SourceError};
+use super::source::{SampleTable, SourceError, TemperatureRamp};
 use super::summary::PublisherSummary;
 use crate::raw_log::{sniff_path, FileKind, LogReport};
+use crate::simulate::thermal::ThermalTruth;
 use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME, FLAG_TEMPERATURE};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -39,6 +40,11 @@ pub enum Source {
     Simulated {
         /// RNG seed of the sensor noise.
         seed: u64,
+        /// The default thermal unit ([`ThermalTruth::default_unit`]) following this
+        /// temperature ramp, its batches carrying each sample's temperature; `None`:
+        /// the default unit at a constant temperature, no temperature on the wire.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        thermal: Option<TemperatureRamp>,
     },
     /// A recorded file, its kind told by its header: the raw columns of a turntable
     /// record (docs/formats.md §1), played once in file order unless a sample count
@@ -111,7 +117,10 @@ impl PublisherConfig {
     pub fn new(instance: &str) -> Self {
         Self {
             instance: instance.to_string(),
-            source: Source::Simulated { seed: 1 },
+            source: Source::Simulated {
+                seed: 1,
+                thermal: None,
+            },
             rate_hz: 10_000.0,
             speed: 1.0,
             batch: 1,
@@ -264,7 +273,7 @@ pub fn replay_kind(path: &std::path::Path) -> Option<FileKind> {
 
 fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishError> {
     match &cfg.source {
-        Source::Simulated { seed } => {
+        Source::Simulated { seed, thermal } => {
             let by_time = cfg
                 .duration
                 .filter(|_| cfg.rate_hz > 0.0)
@@ -276,7 +285,14 @@ fn source_table(cfg: &PublisherConfig) -> Result<(SampleTable, u64), PublishErro
                 (None, None) => u64::MAX,
             };
             let len = total.clamp(BATCH_CAPACITY as u64, MAX_TABLE as u64) as usize;
-            Ok((SampleTable::simulated(len, cfg.rate_hz, *seed), u64::MAX))
+            let table = match thermal {
+                None => SampleTable::simulated(len, cfg.rate_hz, *seed),
+                Some(ramp) => {
+                    let unit = ThermalTruth::default_unit();
+                    SampleTable::simulated_thermal(len, cfg.rate_hz, *seed, ramp, |t| unit.at(t))
+                }
+            };
+            Ok((table, u64::MAX))
         }
         Source::ReplayLog { path, .. } | Source::Replay(path) | Source::ReplayLenient(path) => {
             let table = if matches!(cfg.source, Source::Replay(_)) {

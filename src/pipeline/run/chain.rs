@@ -237,7 +237,10 @@ pub(crate) fn chain_jobs(
         instance: cfg.instance.clone(),
         source: match &cfg.replay {
             Some(path) => Source::Replay(path.clone()),
-            None => Source::Simulated { seed: cfg.seed },
+            None => Source::Simulated {
+                seed: cfg.seed,
+                thermal: None,
+            },
         },
         rate_hz: cfg.rate_hz,
         speed: 1.0,
