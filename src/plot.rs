@@ -89,6 +89,45 @@ fn range_of(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 
 /// Draw `series` on one chart and write it as a PNG at `path` (900×600).
 pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
+    chart(
+        path,
+        axes,
+        series,
+        &|v: &f64| format!("{v}"),
+        SeriesLabelPosition::MiddleRight,
+    )
+}
+
+/// A tail chart: as [`line_chart`], with each y value a fraction of samples above x
+/// and labelled as the percentile it marks (0.01 → `p99`, 10⁻⁴ → `p99.99`); meant for
+/// a logarithmic y axis, where the tail spreads out downwards.
+pub fn tail_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
+    // The tails run from the upper left to the lower right: the legend goes where they
+    // are not.
+    chart(
+        path,
+        axes,
+        series,
+        &percentile_label,
+        SeriesLabelPosition::UpperRight,
+    )
+}
+
+/// `p` and the percentile below which `1 − above` of the samples lie, without
+/// trailing zeros.
+fn percentile_label(above: &f64) -> String {
+    let p = format!("{:.4}", 100.0 * (1.0 - above));
+    let p = p.trim_end_matches('0').trim_end_matches('.');
+    format!("p{p}")
+}
+
+fn chart(
+    path: &Path,
+    axes: &Axes,
+    series: &[Series],
+    y_format: &dyn Fn(&f64) -> String,
+    legend_at: SeriesLabelPosition,
+) -> Result<(), PlotError> {
     ensure_font();
     let err = |e: &dyn std::fmt::Display| PlotError::new(path, e);
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
@@ -110,6 +149,7 @@ pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
                 .configure_mesh()
                 .x_desc(axes.x_label.as_str())
                 .y_desc(axes.y_label.as_str())
+                .y_label_formatter(&y_format)
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(|e| err(&e))?;
@@ -145,6 +185,7 @@ pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
             }
             chart
                 .configure_series_labels()
+                .position(legend_at.clone())
                 .label_font(("sans-serif", 14))
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
@@ -187,5 +228,15 @@ mod tests {
         line_chart(&path, &axes, &series).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
+        tail_chart(&path, &axes, &series).unwrap();
+        assert_eq!(&std::fs::read(&path).unwrap()[1..4], b"PNG");
+    }
+
+    #[test]
+    fn tail_fractions_are_labelled_as_percentiles() {
+        assert_eq!(percentile_label(&0.5), "p50");
+        assert_eq!(percentile_label(&0.01), "p99");
+        assert_eq!(percentile_label(&1e-4), "p99.99");
+        assert_eq!(percentile_label(&1.0), "p0");
     }
 }

@@ -36,6 +36,9 @@ fn mimu_run_writes_the_contract_report_with_consistent_counts() {
             "3",
             "--rate-hz",
             "2000",
+            "--batch",
+            "1",
+            "--no-baseline",
             "--instance",
             &inst,
         ])
@@ -92,6 +95,8 @@ fn ctrl_c_stops_every_process_and_still_prints_the_final_report() {
             "60",
             "--rate-hz",
             "2000",
+            "--batch",
+            "1",
             "--instance",
             &inst,
             "--out-dir",

@@ -11,7 +11,8 @@ use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, replay_kind, PublisherConfig, Source, DEFAULT_NICE};
-use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig};
+use mimu::pipeline::run::chart::latency_chart;
+use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig, Scenario};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::udp_ingest::{self, UdpIngestConfig, UdpIngestSummary};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
@@ -76,10 +77,17 @@ Exit codes: 0 every sample received and matching; 1 error; 2 bad command line;
 3 samples lost, out of order or mismatched (see --allow-loss).";
 
 const RUN_EXAMPLES: &str = "Examples:
-  mimu run                                         # 12 s: direct, inverse-per-sample, inverse-cached
-  mimu run --duration 30 --report run.json
+  mimu run                                         # 12 s: the three methods and the relay baseline, 10^6 samples/s in 1024-sample messages
+  mimu run --scenario classic                      # 10^4 samples/s, one sample a message (= --rate-hz 10000 --batch 1)
+  mimu run --duration 30 --report run.json --plot latency.png
   mimu run --methods direct,relay --rate-hz 100000 --batch 64
-  mimu run --coeffs coeffs.toml --out-dir out/run
+  mimu run --coeffs coeffs.toml --out-dir out/run --no-baseline
+
+Every chain streams the same seeded input for duration / chains − 0.6 s. The relay baseline
+(copies, no compensation) at the same rate and batch shows the machine's share: what a
+method adds to the relay's p50 is the method's, a p99 within 2× the relay's the machine's.
+The latency chart (PNG, percentile against µs, both log) goes to --plot, by default
+latency.png in --out-dir.
 
 Exit codes: 0 every chain clean; 1 error; 2 bad command line; 3 a chain lost, reordered or
 mismatched samples (see --allow-loss).";
@@ -330,15 +338,29 @@ pub struct MonitorArgs {
 /// `mimu run`.
 #[derive(Args)]
 pub struct RunArgs {
-    /// Bound of the whole run, seconds (split between the methods).
+    /// Bound of the whole run, seconds (split between the methods and the baseline).
     #[arg(long, default_value = "12", value_parser = values::seconds, allow_negative_numbers = true)]
     duration: Duration,
-    /// Samples per second, Hz; 0 streams as fast as possible.
-    #[arg(long, default_value = "10000", value_parser = values::rate_hz, allow_negative_numbers = true)]
-    rate_hz: f64,
-    /// Samples per message (1 ..= 1024).
-    #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
-    batch: usize,
+    /// Rate and batch: batched (10^6 samples/s in 1024-sample messages, where the kernel
+    /// is a visible part of the latency) or classic (10^4 samples/s, one sample a
+    /// message: the IPC's floor); --rate-hz and --batch override either.
+    #[arg(long, default_value = "batched")]
+    scenario: Scenario,
+    /// Samples per second, Hz; 0 streams as fast as possible [default: the scenario's].
+    #[arg(long, value_parser = values::rate_hz, allow_negative_numbers = true)]
+    rate_hz: Option<f64>,
+    /// Samples per message (1 ..= 1024) [default: the scenario's].
+    #[arg(long, value_parser = values::batch_size, allow_negative_numbers = true)]
+    batch: Option<usize>,
+    /// Do not run the relay baseline chain after the methods.
+    #[arg(long)]
+    no_baseline: bool,
+    /// Write the latency chart (PNG) here [default: latency.png in --out-dir].
+    #[arg(long, value_name = "PNG", value_parser = outputs::output_file)]
+    plot: Option<PathBuf>,
+    /// Draw no latency chart.
+    #[arg(long, conflicts_with = "plot")]
+    no_plot: bool,
     /// Seed of the simulated sensor noise (the same stream for every method).
     #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
@@ -554,9 +576,10 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         coeffs,
         coeffs_origin: source.describe(),
         methods: a.methods,
+        baseline: !a.no_baseline,
         duration: a.duration,
-        rate_hz: a.rate_hz,
-        batch: a.batch,
+        rate_hz: a.rate_hz.unwrap_or(a.scenario.rate_hz()),
+        batch: a.batch.unwrap_or(a.scenario.batch()),
         seed: a.seed,
         cores,
         compensator_wait: a.compensator_wait,
@@ -576,11 +599,21 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     );
     let outcome = run_methods(&cfg)?;
     print!("{}", report::run_table(&outcome));
-    if outcome.chains.iter().any(|c| c.interrupted) {
+    if outcome
+        .chains
+        .iter()
+        .chain(&outcome.baseline)
+        .any(|c| c.interrupted)
+    {
         println!("(interrupted: the figures cover the part that ran)");
     }
+    let plot = (!a.no_plot).then(|| a.plot.unwrap_or_else(|| out_dir.join("latency.png")));
+    if let Some(path) = &plot {
+        latency_chart(path, &outcome)?;
+        println!("latency chart: {}", path.display());
+    }
     if let Some(path) = a.report {
-        let json = report::run_json(&outcome, a.duration.as_secs_f64());
+        let json = report::run_json(&outcome, a.duration.as_secs_f64(), plot.as_deref());
         let text = serde_json::to_vec_pretty(&json)?;
         mimu::atomic_file::write_atomic(&path, &text)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -591,6 +624,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let faults: Vec<String> = outcome
         .chains
         .iter()
+        .chain(&outcome.baseline)
         .flat_map(|c| {
             let method = c.config.method.as_str();
             let roles = [
@@ -608,6 +642,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let untrusted = outcome
         .chains
         .iter()
+        .chain(&outcome.baseline)
         .any(|c| c.compensator.untrusted() || c.monitor.untrusted());
     Ok(verdict(&faults, untrusted, a.allow_loss))
 }

@@ -120,6 +120,26 @@ impl Percentiles {
     }
 }
 
+/// The tail distribution of `h`: (value, fraction of the recorded values above it),
+/// from the smallest value down to a fraction of `min_tail` (e.g. 10⁻⁴: p99.99),
+/// HdrHistogram's percentile iteration (five steps per halving of the distance to
+/// 100 %). Empty for an empty histogram; the fraction is never 0 (the last value
+/// has none above it and is left out), so the points suit a log axis.
+pub fn tail_points(h: &Histogram<u64>, min_tail: f64) -> Vec<(u64, f64)> {
+    if h.is_empty() {
+        return Vec::new();
+    }
+    let mut out: Vec<(u64, f64)> = Vec::new();
+    for v in h.iter_quantiles(5) {
+        let above = 1.0 - v.quantile_iterated_to();
+        if above < min_tail || above <= 0.0 {
+            break;
+        }
+        out.push((v.value_iterated_to(), above));
+    }
+    out
+}
+
 /// Errors writing or reading an interval log.
 #[derive(Debug, Error)]
 pub enum HistLogError {
@@ -397,5 +417,25 @@ mod tests {
         assert!(e2e.max() >= 4_990_000);
         assert_eq!(sums["kernel_ps_per_sample"].len(), 3);
         assert!(!sums.contains_key("compensator_ns"));
+    }
+
+    #[test]
+    fn the_tail_falls_from_one_to_the_floor_as_the_values_grow() {
+        let mut set = HistSet::new();
+        for v in 1..=100_000u64 {
+            set.record(E2E, v, 1);
+        }
+        let tail = tail_points(&set.h[E2E], 1e-4);
+        assert!(tail.len() > 20);
+        assert!(tail
+            .windows(2)
+            .all(|w| w[0].0 <= w[1].0 && w[0].1 >= w[1].1));
+        assert!(tail.first().unwrap().1 > 0.99);
+        let last = tail.last().unwrap();
+        // Near 10⁵ one bucket of the 3-digit histogram holds 64 values (6.4·10⁻⁴ of
+        // them): the tail ends within that of the floor.
+        assert!(last.1 >= 1e-4 && last.1 < 1e-4 + 6.4e-4, "{last:?}");
+        assert!(last.0 >= 99_000, "{last:?}");
+        assert!(tail_points(&HistSet::new().h[E2E], 1e-4).is_empty());
     }
 }

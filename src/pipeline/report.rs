@@ -4,11 +4,13 @@
 use super::delivery::SubscriberDelivery;
 use super::histograms::TAGS;
 use super::memory::MemoryTrace;
+use super::run::reading::{self, MACHINE_P99_FACTOR};
 use super::run::{ChainSummary, RunOutcome};
 use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use crate::json_float;
 use serde_json::{json, Map, Value};
 use std::fmt::Write;
+use std::path::Path;
 
 /// The JSON of one chain: the keys of docs/formats.md §4 and further detail.
 pub fn chain_json(c: &ChainSummary) -> Value {
@@ -75,7 +77,31 @@ pub fn chain_json(c: &ChainSummary) -> Value {
             "monitor": c.monitor.memory_locked,
         },
         "wall_s": c.wall_s,
+        "compensator_busy_fraction": c.compensator_busy_fraction(),
+        "kernel_busy_fraction": c.kernel_busy_fraction(),
+        "compensator_load_ns": {
+            "busy": c.monitor.compensator_load.busy_ns,
+            "kernel": c.monitor.compensator_load.kernel_ns,
+            "streaming": c.monitor.compensator_load.span_ns(),
+            "batches": c.monitor.compensator_load.batches,
+        },
+        "kernel_us_per_batch_p50": reading::share(c, None).kernel_us_per_batch,
     })
+}
+
+/// A method's chain with its figures against the relay baseline (`vs_relay`).
+fn method_json(c: &ChainSummary, relay: Option<&ChainSummary>) -> Value {
+    let mut j = chain_json(c);
+    if relay.is_some() {
+        let s = reading::share(c, relay);
+        j["vs_relay"] = json!({
+            "latency_p50_over_relay_ns": s.p50_over_relay_ns,
+            "latency_p99_over_relay_ratio": s.p99_over_relay,
+            "p99_within_machine_noise": s.p99_is_machine(),
+            "machine_noise_factor": MACHINE_P99_FACTOR,
+        });
+    }
+    j
 }
 
 /// Resident memory of each role: the warm reading, the last, the growth between them
@@ -100,15 +126,24 @@ fn memory_json(c: &ChainSummary) -> Value {
     Value::Object(roles)
 }
 
-/// The report of a run (docs/formats.md §4).
-pub fn run_json(outcome: &RunOutcome, duration_s: f64) -> Value {
+/// The report of a run (docs/formats.md §4), with the relay baseline under
+/// `baseline.relay`, the reading line and the latency chart's path (`plot`).
+pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> Value {
+    let relay = outcome.baseline.as_ref();
     let mut methods = Map::new();
     for c in &outcome.chains {
-        methods.insert(c.config.method.as_str().to_string(), chain_json(c));
+        methods.insert(c.config.method.as_str().to_string(), method_json(c, relay));
+    }
+    let mut baseline = Map::new();
+    if let Some(b) = relay {
+        baseline.insert("relay".into(), chain_json(b));
     }
     let first = outcome.chains.first();
     json!({
         "methods": methods,
+        "baseline": baseline,
+        "reading": reading::reading(outcome),
+        "plot": plot.map(|p| p.display().to_string()),
         "duration_s": duration_s,
         "stream_s_per_method": outcome.stream_s,
         "wall_s": outcome.wall_s,
@@ -137,12 +172,22 @@ fn us(ns: u64) -> String {
     format!("{:.2}", ns as f64 / 1e3)
 }
 
-/// The side-by-side table of a run: one column per method.
+/// Heading of the relay baseline's column.
+pub const BASELINE_HEADING: &str = "relay baseline";
+
+fn percent(f: Option<f64>) -> String {
+    f.map_or("-".into(), |f| format!("{:.1}", 100.0 * f))
+}
+
+/// The side-by-side table of a run: one column per method, then the relay baseline's,
+/// the reading under it.
 pub fn run_table(outcome: &RunOutcome) -> String {
-    let chains = &outcome.chains;
+    let relay = outcome.baseline.as_ref();
+    let chains: Vec<&ChainSummary> = outcome.chains.iter().chain(relay).collect();
+    let is_baseline = |c: &ChainSummary| relay.is_some_and(|b| std::ptr::eq(b, c));
     let mut rows: Vec<(String, Vec<String>)> = Vec::new();
     let mut row = |name: &str, f: &dyn Fn(&ChainSummary) -> String| {
-        rows.push((name.to_string(), chains.iter().map(f).collect()));
+        rows.push((name.to_string(), chains.iter().map(|c| f(c)).collect()));
     };
     row("kernel ns/sample p50", &|c| {
         format!("{:.2}", c.kernel_ns_per_sample().0)
@@ -150,10 +195,31 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     row("kernel ns/sample p99", &|c| {
         format!("{:.2}", c.kernel_ns_per_sample().1)
     });
+    row("kernel µs/message p50", &|c| {
+        format!("{:.2}", reading::share(c, None).kernel_us_per_batch)
+    });
+    row("compensator busy %", &|c| {
+        percent(c.compensator_busy_fraction())
+    });
+    row("kernel busy %", &|c| percent(c.kernel_busy_fraction()));
     row("latency p50 µs", &|c| us(c.latency_ns().p50));
     row("latency p99 µs", &|c| us(c.latency_ns().p99));
     row("latency p99.9 µs", &|c| us(c.latency_ns().p999));
     row("latency max µs", &|c| us(c.latency_ns().max));
+    if relay.is_some() {
+        row("p50 over relay µs", &|c| match is_baseline(c) {
+            true => "-".into(),
+            false => reading::share(c, relay)
+                .p50_over_relay_ns
+                .map_or("-".into(), |d| format!("{:+.2}", d as f64 / 1e3)),
+        });
+        row("p99 ÷ relay p99", &|c| match is_baseline(c) {
+            true => "-".into(),
+            false => reading::share(c, relay)
+                .p99_over_relay
+                .map_or("-".into(), |r| format!("{r:.2}")),
+        });
+    }
     row("published", &|c| c.samples_published().to_string());
     row("received", &|c| c.samples_received().to_string());
     row("lost", &|c| c.samples_lost().to_string());
@@ -173,12 +239,18 @@ pub fn run_table(outcome: &RunOutcome) -> String {
         memory_cell(c, MemoryTrace::rss_growth_kib, 1.0)
     });
     let name_w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
-    let heads: Vec<&str> = chains.iter().map(|c| c.config.method.as_str()).collect();
+    let heads: Vec<&str> = chains
+        .iter()
+        .map(|c| match is_baseline(c) {
+            true => BASELINE_HEADING,
+            false => c.config.method.as_str(),
+        })
+        .collect();
     let col_w: Vec<usize> = (0..chains.len())
         .map(|i| {
             rows.iter()
                 .map(|r| r.1[i].chars().count())
-                .chain([heads[i].len()])
+                .chain([heads[i].chars().count()])
                 .max()
                 .unwrap_or(0)
         })
@@ -200,7 +272,7 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     if let Some(c) = chains.first() {
         let _ = writeln!(
             out,
-            "{} Hz, batch {}, {:.1} s per method; kernel {} timed by {} (overhead {} ns subtracted); \
+            "{} Hz, batch {}, {:.1} s per chain; kernel {} timed by {} (overhead {} ns subtracted); \
              cores: publisher {}, compensator {}, monitor {}; wait: compensator {}, monitor {}; \
              memory locked (p/c/m): {}; coefficients: {}",
             c.config.rate_hz,
@@ -220,6 +292,15 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             outcome.coeffs_origin,
         );
     }
+    if relay.is_some() {
+        out.push_str(
+            "relay baseline: the same stream copied, not compensated (IPC and scheduling \
+             only); compensator busy: receipt of a raw message to the send of its corrected \
+             one, summed over the streaming time\n",
+        );
+    }
+    out.push_str(&reading::reading(outcome));
+    out.push('\n');
     out
 }
 
@@ -327,11 +408,26 @@ mod tests {
     use std::path::Path;
 
     fn chain(method: Method) -> ChainSummary {
+        chain_with(method, 1_000, 250)
+    }
+
+    /// A chain whose latencies are `step`, 2 `step`, 3 `step`, 4 `step` ns (25 samples
+    /// each) and whose kernel takes `kernel_ps` per sample.
+    fn chain_with(method: Method, step: u64, kernel_ps: u64) -> ChainSummary {
         let mut set = HistSet::new();
-        for v in [1_000u64, 2_000, 3_000, 4_000] {
+        for v in [step, 2 * step, 3 * step, 4 * step] {
             set.record(crate::pipeline::histograms::E2E, v, 25);
         }
-        set.record(crate::pipeline::histograms::KERNEL_PS, 250, 10);
+        set.record(crate::pipeline::histograms::KERNEL_PS, kernel_ps, 10);
+        let mut load = crate::pipeline::monitor::CompensatorLoad::default();
+        for t in [0u64, 1_000] {
+            load.note(&crate::wire::CorrectedHeader {
+                receive_ns: 10_000 + t,
+                done_ns: 10_000 + t + 250,
+                compute_ns: 100,
+                ..Default::default()
+            });
+        }
         let histograms = TAGS
             .iter()
             .zip(set.h.iter())
@@ -356,6 +452,7 @@ mod tests {
                     gyro_rad_s: 1e-6,
                     accel_m_s2: 2e-6,
                 },
+                compensator_load: load,
                 ..Default::default()
             },
             histograms,
@@ -370,11 +467,12 @@ mod tests {
     fn the_run_report_has_every_key_of_contract_section_4() {
         let outcome = RunOutcome {
             chains: Method::ALL_COMPENSATING.iter().map(|&m| chain(m)).collect(),
+            baseline: None,
             stream_s: 1.0,
             coeffs_origin: "test".into(),
             wall_s: 3.0,
         };
-        let j = run_json(&outcome, 3.0);
+        let j = run_json(&outcome, 3.0, None);
         for m in ["direct", "inverse-per-sample", "inverse-cached"] {
             let r = &j["methods"][m];
             assert_eq!(r["samples_published"], 100);
@@ -397,6 +495,70 @@ mod tests {
         assert!(table
             .lines()
             .any(|l| l.starts_with("lost") && l.contains('3')));
+    }
+
+    // Issue 9, "the main job shows the cost": the table and the report showed no
+    // baseline, no busy fraction and no reading telling the method's share from the
+    // machine's.
+    #[test]
+    fn the_relay_baseline_and_the_methods_share_are_in_the_table_and_the_report() {
+        let outcome = RunOutcome {
+            chains: vec![
+                chain_with(Method::Direct, 1_000, 1_000),
+                // 4 ns/sample against 1 and a p99 3 × the relay's: beyond the machine.
+                chain_with(Method::InversePerSample, 3_000, 4_000),
+            ],
+            baseline: Some(chain_with(Method::Relay, 1_000, 500)),
+            stream_s: 1.0,
+            coeffs_origin: "test".into(),
+            wall_s: 3.0,
+        };
+        let j = run_json(&outcome, 3.0, Some(Path::new("/out/latency.png")));
+        let relay = &j["baseline"]["relay"];
+        assert_eq!(relay["latency_ns"]["p50"].as_u64(), Some(2_000));
+        assert_eq!(j["plot"], "/out/latency.png");
+        let direct = &j["methods"]["direct"];
+        // Two batches, 250 ns busy each, over 1 250 ns from the first receipt to the
+        // last send.
+        assert_eq!(direct["compensator_busy_fraction"].as_f64(), Some(0.4));
+        assert_eq!(direct["kernel_busy_fraction"].as_f64(), Some(0.16));
+        assert_eq!(direct["vs_relay"]["latency_p50_over_relay_ns"], 0);
+        assert_eq!(direct["vs_relay"]["p99_within_machine_noise"], true);
+        let inverse = &j["methods"]["inverse-per-sample"];
+        // 6 000 ns is 6 003 at the histogram's three digits.
+        let over = inverse["vs_relay"]["latency_p50_over_relay_ns"]
+            .as_i64()
+            .unwrap();
+        assert!((4_000..4_010).contains(&over), "{over}");
+        assert_eq!(inverse["vs_relay"]["p99_within_machine_noise"], false);
+        // Batch 1 (the chain's default): 4 ns per sample is 0.004 µs per message.
+        let per_batch = inverse["kernel_us_per_batch_p50"].as_f64().unwrap();
+        assert!((per_batch - 0.004).abs() < 1e-5, "{per_batch}");
+        let reading = j["reading"].as_str().unwrap();
+        assert!(
+            reading.contains("direct 1.00 ns/sample vs inverse-per-sample 4.00 ns/sample (×4.0"),
+            "{reading}"
+        );
+        assert!(reading.contains("inverse-per-sample +4.0 µs"), "{reading}");
+        assert!(reading.contains("beyond the machine's"), "{reading}");
+        let table = run_table(&outcome);
+        let head = table.lines().next().unwrap();
+        assert!(head.trim_end().ends_with(BASELINE_HEADING), "{table}");
+        let busy = table
+            .lines()
+            .find(|l| l.starts_with("compensator busy %"))
+            .unwrap();
+        assert_eq!(
+            busy.split_whitespace().filter(|w| *w == "40.0").count(),
+            3,
+            "{table}"
+        );
+        let over = table
+            .lines()
+            .find(|l| l.starts_with("p50 over relay µs"))
+            .unwrap();
+        assert!(over.contains("+0.00") && over.contains("+4.00") && over.trim_end().ends_with('-'));
+        assert!(table.lines().last().unwrap().starts_with("reading: "));
     }
 
     // Defect of issue 11: an infinite error was written as `null` in the run report.

@@ -231,6 +231,9 @@ pub struct MonitorSummary {
     pub status: StatusCounts,
     /// Percentiles per histogram tag (ns; `kernel_ps_per_sample` in ps).
     pub histograms: std::collections::BTreeMap<String, Percentiles>,
+    /// The compensator's busy and kernel time from the corrected headers.
+    #[serde(default)]
+    pub compensator_load: super::monitor::CompensatorLoad,
     /// Timer overhead the compensator subtracted, ns.
     pub timer_overhead_ns: u32,
     /// The interval log written.

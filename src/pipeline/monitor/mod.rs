@@ -12,13 +12,17 @@
 //! - Correctness: the monitor also subscribes to the raw stream, holds each raw batch
 //!   (zero-copy, borrowed) until its corrected twin arrives ([`raw_feed`]), recomputes
 //!   it in f64 and records the largest difference ([`check`]).
+//! - The compensator's load: its busy and kernel time summed from the corrected
+//!   headers over the streaming time ([`CompensatorLoad`]).
 
 mod check;
 mod intervals;
+mod load;
 mod raw_feed;
 mod tally;
 
 pub use check::MISMATCH_EPS;
+pub use load::CompensatorLoad;
 
 use super::clock;
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};

@@ -89,6 +89,7 @@ impl Tally {
         if n > 0 {
             hist.record(KERNEL_PS, h.compute_ns.saturating_mul(1000) / nn, 1);
         }
+        s.compensator_load.note(&h);
         count_status(s, &b.status[..n]);
         note_coeffs(s, &h);
         if feed.enabled() {

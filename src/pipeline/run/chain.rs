@@ -3,7 +3,7 @@
 
 use super::super::coeffs_source::CoeffsSource;
 use super::super::compensator::CompensatorConfig;
-use super::super::histograms::Percentiles;
+use super::super::histograms::{tail_points, Percentiles};
 use super::super::memory::MemoryTrace;
 use super::super::monitor::MonitorConfig;
 use super::super::publisher::{PublisherConfig, Source, DEFAULT_NICE};
@@ -203,6 +203,28 @@ impl ChainSummary {
     pub fn kernel_ns_per_sample(&self) -> (f64, f64, f64) {
         let p = self.percentiles("kernel_ps_per_sample");
         (p.p50 as f64 / 1e3, p.p99 as f64 / 1e3, p.max as f64 / 1e3)
+    }
+
+    /// The compensator's busy fraction: its time from receipt of a raw batch to the
+    /// send of the corrected one, summed, over the streaming time
+    /// ([`crate::pipeline::monitor::CompensatorLoad`]); `None` without batches.
+    pub fn compensator_busy_fraction(&self) -> Option<f64> {
+        self.monitor.compensator_load.busy_fraction()
+    }
+
+    /// The kernel's share of the streaming time (Σ `compute_ns` over it).
+    pub fn kernel_busy_fraction(&self) -> Option<f64> {
+        self.monitor.compensator_load.kernel_fraction()
+    }
+
+    /// The end-to-end latency tail: (latency ns, fraction of samples slower), down to
+    /// `min_tail` ([`crate::pipeline::histograms::tail_points`]); empty without the
+    /// monitor's interval log.
+    pub fn latency_tail(&self, min_tail: f64) -> Vec<(u64, f64)> {
+        self.histograms
+            .get("e2e_ns")
+            .map(|h| tail_points(h, min_tail))
+            .unwrap_or_default()
     }
 }
 

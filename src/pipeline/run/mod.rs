@@ -1,6 +1,10 @@
 //! The orchestration: one chain publisher → compensator → monitor as three child
 //! processes of the `mimu` binary ([`run_chain`]), and `mimu run`'s sequence of chains,
-//! one per method on the same seeded input ([`run_methods`]).
+//! one per method on the same seeded input ([`run_methods`]), followed by the relay
+//! chain at the same rate and batch as the machine's baseline ([`RunConfig::baseline`]):
+//! what the relay shows is IPC and scheduling, what a method adds beyond it is the
+//! method's. The figures and their reading are in [`reading`], the latency chart in
+//! [`chart`].
 //!
 //! [`run_chain`] is the benchmark's entry point too (any [`Method`] including
 //! `Relay`, any rate including unpaced, any batch). One file per job: [`chain`] (the
@@ -22,9 +26,13 @@
 //! ([`ChainConfig::monitor_wait`] `None` picks all this automatically).
 
 pub mod chain;
+pub mod chart;
+pub mod reading;
+mod scenario;
 mod supervise;
 
 pub use chain::{ChainConfig, ChainSummary, Cores};
+pub use scenario::{ParseScenarioError, Scenario};
 
 use super::histograms::{read_interval_log, HistLogError};
 use super::signals;
@@ -177,6 +185,10 @@ pub struct RunConfig {
     pub coeffs_origin: String,
     /// Methods, run one after the other.
     pub methods: Vec<Method>,
+    /// Also run the relay chain (copies, no compensation) at the same rate and batch
+    /// after the methods, as the machine's baseline (skipped when `methods` has the
+    /// relay already).
+    pub baseline: bool,
     /// Bound of the whole run.
     pub duration: Duration,
     /// Samples per second.
@@ -209,6 +221,9 @@ pub const CHAIN_OVERHEAD_S: f64 = 0.6;
 pub struct RunOutcome {
     /// One chain per method, in order (fewer if interrupted).
     pub chains: Vec<ChainSummary>,
+    /// The relay chain run as the machine's baseline (`None`: not asked for, or
+    /// interrupted before it).
+    pub baseline: Option<ChainSummary>,
     /// Streaming time of each chain, s.
     pub stream_s: f64,
     /// Where the coefficients came from.
@@ -217,9 +232,19 @@ pub struct RunOutcome {
     pub wall_s: f64,
 }
 
+/// Whether a run adds the relay baseline chain.
+fn runs_baseline(cfg: &RunConfig) -> bool {
+    cfg.baseline && !cfg.methods.contains(&Method::Relay)
+}
+
+/// Chains of a run: the methods and the baseline.
+fn chain_count(cfg: &RunConfig) -> usize {
+    cfg.methods.len() + usize::from(runs_baseline(cfg))
+}
+
 /// Streaming time of each chain of a run, s.
 fn stream_s(cfg: &RunConfig) -> f64 {
-    cfg.duration.as_secs_f64() / cfg.methods.len().max(1) as f64 - CHAIN_OVERHEAD_S
+    cfg.duration.as_secs_f64() / chain_count(cfg).max(1) as f64 - CHAIN_OVERHEAD_S
 }
 
 /// Check a run's settings (every chain's included) without touching files or
@@ -230,14 +255,22 @@ pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     }
     if stream_s(cfg) < 0.2 {
         return Err(RunError::Config(format!(
-            "--duration {:.1} s is too short for {} methods (at least {:.1} s)",
+            "--duration {:.1} s is too short for {} chains ({} methods{}): give at least \
+             {:.1} s",
             cfg.duration.as_secs_f64(),
+            chain_count(cfg),
             cfg.methods.len(),
-            (0.2 + CHAIN_OVERHEAD_S) * cfg.methods.len() as f64
+            if runs_baseline(cfg) {
+                " and the relay baseline"
+            } else {
+                ""
+            },
+            (0.2 + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64
         )));
     }
     cfg.methods
         .iter()
+        .chain(runs_baseline(cfg).then_some(&Method::Relay))
         .try_for_each(|&method| validate_chain(&method_chain(cfg, method)))
 }
 
@@ -282,8 +315,13 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         }
         chains.push(run_chain(&method_chain(cfg, method))?);
     }
+    let baseline = match runs_baseline(cfg) && !signals::stop_requested() {
+        true => Some(run_chain(&method_chain(cfg, Method::Relay))?),
+        false => None,
+    };
     Ok(RunOutcome {
         chains,
+        baseline,
         stream_s: stream_s(cfg),
         coeffs_origin: cfg.coeffs_origin.clone(),
         wall_s: started.elapsed().as_secs_f64(),

@@ -1,0 +1,217 @@
+//! `mimu run` shows the cost (issue 9, "the main job shows the cost"): the default
+//! scenario streams 10⁶ samples/s in 1024-sample messages, runs the relay baseline
+//! after the methods, prints it as a column with a computed reading under the table,
+//! reports it under `baseline.relay` with each method's share against it and the
+//! compensator's busy fraction, and draws the latency tails as a PNG in its output
+//! directory. `--scenario classic` is the old 10 kHz, batch-1 run.
+//!
+//! Short runs (`--duration` just above the minimum) with `--allow-loss`: a loaded test
+//! machine may lose samples, which these tests do not judge (the counts must add up).
+
+mod pipeline_common;
+
+use pipeline_common::{check_refusals, exe, instance, refusal, USAGE};
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn run(inst: &str, out_dir: &Path, report: &Path, extra: &[&str]) -> Output {
+    let out = Command::new(exe())
+        .args(["run", "--instance", inst, "--allow-loss"])
+        .args(["--out-dir", out_dir.to_str().unwrap()])
+        .args(["--report", report.to_str().unwrap()])
+        .args(extra)
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// Width and height from a PNG's signature and IHDR chunk; panics if it is not one.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert!(
+        bytes.len() > 1000,
+        "{} is {} bytes",
+        path.display(),
+        bytes.len()
+    );
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+/// The figures of one chain that must agree with each other.
+fn check_chain(name: &str, r: &Value, batch: u64) {
+    let n = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("{name}.{k}: {r}"));
+    assert!(n("samples_published") > 0, "{name}");
+    assert_eq!(
+        n("samples_received") + n("samples_lost"),
+        n("samples_published"),
+        "{name}"
+    );
+    assert_eq!(n("leftover_shm_files"), 0, "{name}");
+    let busy = r["compensator_busy_fraction"].as_f64().unwrap();
+    let kernel = r["kernel_busy_fraction"].as_f64().unwrap();
+    assert!(busy > 0.0 && busy <= 1.0, "{name}: busy {busy}");
+    assert!(
+        kernel > 0.0 && kernel <= busy,
+        "{name}: kernel {kernel} busy {busy}"
+    );
+    let load = &r["compensator_load_ns"];
+    let l = |k: &str| load[k].as_u64().unwrap();
+    assert!(
+        l("kernel") <= l("busy") && l("busy") <= l("streaming"),
+        "{name}: {load}"
+    );
+    assert!(
+        (busy - l("busy") as f64 / l("streaming") as f64).abs() < 1e-9,
+        "{name}: {load}"
+    );
+    // Every received message counted once: whole messages, the last one maybe short.
+    let received = n("samples_received");
+    assert!(l("batches") * batch >= received, "{name}: {load}");
+    assert!((l("batches") - 1) * batch < received, "{name}: {load}");
+    let k50 = r["kernel_ns_per_sample"]["p50"].as_f64().unwrap();
+    let per_batch = r["kernel_us_per_batch_p50"].as_f64().unwrap();
+    assert!(
+        (per_batch - k50 * batch as f64 / 1e3).abs() < 1e-9,
+        "{name}"
+    );
+}
+
+// Issue 9: the default run (10 kHz, batch 1) hid the kernel in the IPC, had no relay
+// baseline to tell the machine's share from the method's, no busy fraction and no
+// latency chart.
+#[test]
+fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_chart() {
+    let _serial = pipeline_common::serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("files");
+    std::fs::create_dir(&out_dir).unwrap();
+    let report = dir.path().join("report.json");
+    let inst = instance("cost");
+    // 4 chains (three methods and the relay) of 0.4 s streaming each.
+    let out = run(&inst, &out_dir, &report, &["--duration", "4"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let json = read_json(&report);
+    assert_eq!(json["rate_hz"].as_f64(), Some(1e6), "the batched scenario");
+    assert_eq!(json["batch"].as_u64(), Some(1024));
+    let relay = &json["baseline"]["relay"];
+    check_chain("relay", relay, 1024);
+    let relay_p50 = relay["latency_ns"]["p50"].as_i64().unwrap();
+    let relay_p99 = relay["latency_ns"]["p99"].as_f64().unwrap();
+    for m in ["direct", "inverse-per-sample", "inverse-cached"] {
+        let r = &json["methods"][m];
+        check_chain(m, r, 1024);
+        let vs = &r["vs_relay"];
+        let p50 = r["latency_ns"]["p50"].as_i64().unwrap();
+        assert_eq!(
+            vs["latency_p50_over_relay_ns"].as_i64(),
+            Some(p50 - relay_p50),
+            "{m}"
+        );
+        let ratio = r["latency_ns"]["p99"].as_f64().unwrap() / relay_p99;
+        assert!((vs["latency_p99_over_relay_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
+        let factor = vs["machine_noise_factor"].as_f64().unwrap();
+        assert_eq!(
+            vs["p99_within_machine_noise"].as_bool(),
+            Some(ratio <= factor),
+            "{m}"
+        );
+        let err = &r["max_abs_error_vs_reference"];
+        assert!(err["gyro_rad_s"].as_f64().unwrap() < 1e-4, "{m}");
+    }
+    // The table: the relay's column, the new rows, the reading computed from the report.
+    let head = stdout.lines().next().unwrap();
+    assert!(head.trim_end().ends_with("relay baseline"), "{stdout}");
+    for row in [
+        "compensator busy %",
+        "kernel µs/message p50",
+        "p50 over relay µs",
+        "max |err| gyro rad/s",
+    ] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(row)),
+            "no {row}:\n{stdout}"
+        );
+    }
+    let reading = json["reading"].as_str().unwrap();
+    assert!(reading.starts_with("reading: kernel "), "{reading}");
+    assert!(reading.contains("relay p99"), "{reading}");
+    assert!(stdout.lines().any(|l| l == reading), "{stdout}");
+    // The chart, by default in the output directory, said in the output and the report.
+    let png = out_dir.join("latency.png");
+    assert_eq!(png_size(&png), (900, 600));
+    assert!(
+        stdout.contains(&format!("latency chart: {}", png.display())),
+        "{stdout}"
+    );
+    assert_eq!(json["plot"].as_str(), Some(png.to_str().unwrap()));
+}
+
+#[test]
+fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
+    let _serial = pipeline_common::serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("files");
+    std::fs::create_dir(&out_dir).unwrap();
+    let report = dir.path().join("report.json");
+    let inst = instance("classic");
+    let extra = [
+        "--scenario",
+        "classic",
+        "--methods",
+        "direct",
+        "--duration",
+        "1.5",
+        "--no-baseline",
+        "--no-plot",
+    ];
+    let out = run(&inst, &out_dir, &report, &extra);
+    let json = read_json(&report);
+    assert_eq!(json["rate_hz"].as_f64(), Some(10_000.0));
+    assert_eq!(json["batch"].as_u64(), Some(1));
+    assert_eq!(json["baseline"], serde_json::json!({}));
+    assert!(json["plot"].is_null());
+    check_chain("direct", &json["methods"]["direct"], 1);
+    assert!(json["methods"]["direct"].get("vs_relay").is_none());
+    assert!(!out_dir.join("latency.png").exists());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let head = stdout.lines().next().unwrap();
+    assert!(head.trim_end().ends_with("direct"), "{stdout}");
+    assert!(!stdout.contains("p50 over relay"), "{stdout}");
+    assert!(stdout.contains("; no relay baseline"), "{stdout}");
+}
+
+#[test]
+fn a_bad_scenario_or_a_run_too_short_for_the_baseline_is_refused() {
+    check_refusals(&[
+        refusal(
+            &["run", "--scenario", "fast"],
+            USAGE,
+            "expected batched or classic",
+        ),
+        refusal(
+            &["run", "--plot", "x.png", "--no-plot"],
+            USAGE,
+            "cannot be used with",
+        ),
+        // Three methods and the relay need 4 × 0.8 s.
+        refusal(
+            &["run", "--duration", "3"],
+            pipeline_common::ERROR,
+            "and the relay baseline): give at least 3.2 s",
+        ),
+    ]);
+}
