@@ -12,7 +12,7 @@ mod pipeline_common;
 
 use pipeline_common::{check_refusals, exe, instance, refusal, USAGE};
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn run(inst: &str, out_dir: &Path, report: &Path, extra: &[&str]) -> Output {
@@ -30,6 +30,15 @@ fn run(inst: &str, out_dir: &Path, report: &Path, extra: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+/// A temporary directory with an output directory `files` and a report path in it.
+fn files() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("files");
+    std::fs::create_dir(&out_dir).unwrap();
+    let report = dir.path().join("report.json");
+    (dir, out_dir, report)
 }
 
 fn read_json(path: &Path) -> Value {
@@ -96,10 +105,7 @@ fn check_chain(name: &str, r: &Value, batch: u64) {
 #[test]
 fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_chart() {
     let _serial = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out_dir = dir.path().join("files");
-    std::fs::create_dir(&out_dir).unwrap();
-    let report = dir.path().join("report.json");
+    let (_dir, out_dir, report) = files();
     let inst = instance("cost");
     // 4 chains (three methods and the relay) of 0.4 s streaming each.
     let out = run(&inst, &out_dir, &report, &["--duration", "4"]);
@@ -163,10 +169,7 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
 #[test]
 fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
     let _serial = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out_dir = dir.path().join("files");
-    std::fs::create_dir(&out_dir).unwrap();
-    let report = dir.path().join("report.json");
+    let (_dir, out_dir, report) = files();
     let inst = instance("classic");
     let extra = [
         "--scenario",
@@ -196,22 +199,27 @@ fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
 
 #[test]
 fn a_bad_scenario_or_a_run_too_short_for_the_baseline_is_refused() {
-    check_refusals(&[
-        refusal(
-            &["run", "--scenario", "fast"],
+    let rows: [(&[&str], i32, &str); 3] = [
+        (
+            &["--scenario", "fast"],
             USAGE,
             "expected batched or classic",
         ),
-        refusal(
-            &["run", "--plot", "x.png", "--no-plot"],
+        (
+            &["--plot", "x.png", "--no-plot"],
             USAGE,
             "cannot be used with",
         ),
         // Three methods and the relay need 4 × 0.8 s.
-        refusal(
-            &["run", "--duration", "3"],
+        (
+            &["--duration", "3"],
             pipeline_common::ERROR,
             "and the relay baseline): give at least 3.2 s",
         ),
-    ]);
+    ];
+    let refusals: Vec<_> = rows
+        .iter()
+        .map(|(args, code, fragment)| refusal(&[&["run"], *args].concat(), *code, fragment))
+        .collect();
+    check_refusals(&refusals);
 }

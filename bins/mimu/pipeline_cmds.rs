@@ -590,8 +590,13 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     };
     validate_run(&cfg)?;
     tracing::info!(
-        "mimu run: {} method(s), {} Hz, batch {}, {:.1} s in all; files in {}",
+        "mimu run: {} method(s){}, {} Hz, batch {}, {:.1} s in all; files in {}",
         cfg.methods.len(),
+        if cfg.baseline {
+            " and the relay baseline"
+        } else {
+            ""
+        },
         cfg.rate_hz,
         cfg.batch,
         a.duration.as_secs_f64(),

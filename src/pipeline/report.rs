@@ -323,6 +323,16 @@ pub fn monitor_table(s: &MonitorSummary) -> String {
         s.max_abs_error_vs_reference.accel_m_s2,
         s.max_error_f32_eps,
     );
+    let load = &s.compensator_load;
+    if let (Some(busy), Some(kernel)) = (load.busy_fraction(), load.kernel_fraction()) {
+        out.push_str(&format!(
+            "compensator busy {:.2} % of {:.3} s streaming (kernel {:.2} %), from {} headers\n",
+            100.0 * busy,
+            load.span_ns() as f64 / 1e9,
+            100.0 * kernel,
+            load.batches
+        ));
+    }
     out.push_str(&format!(
         "{:<28} {:>10} {:>10} {:>10} {:>10} {:>12}\n",
         "histogram", "p50", "p99", "p99.9", "max", "count"
@@ -559,6 +569,24 @@ mod tests {
             .unwrap();
         assert!(over.contains("+0.00") && over.contains("+4.00") && over.trim_end().ends_with('-'));
         assert!(table.lines().last().unwrap().starts_with("reading: "));
+    }
+
+    // A relay slower than a method at the median says the machine was busy, not that
+    // the method is faster than copying: the reading says so instead of crediting it.
+    #[test]
+    fn a_relay_slower_than_the_methods_is_read_as_a_busy_machine() {
+        let mut outcome = RunOutcome {
+            chains: vec![chain_with(Method::Direct, 1_000, 1_000)],
+            baseline: Some(chain_with(Method::Relay, 3_000, 500)),
+            stream_s: 1.0,
+            coeffs_origin: "test".into(),
+            wall_s: 3.0,
+        };
+        let text = reading::reading(&outcome);
+        assert!(text.contains("direct -4.0 µs"), "{text}");
+        assert!(text.contains("the machine was busy"), "{text}");
+        outcome.baseline = Some(chain_with(Method::Relay, 1_000, 500));
+        assert!(!reading::reading(&outcome).contains("busy"));
     }
 
     // Defect of issue 11: an infinite error was written as `null` in the run report.

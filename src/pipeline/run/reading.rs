@@ -114,6 +114,20 @@ pub fn reading(outcome: &RunOutcome) -> String {
         "; latency p50 over the relay's: {} (the method's)",
         over.join(", ")
     );
+    let fastest_p50 = outcome
+        .chains
+        .iter()
+        .map(|c| c.latency_ns().p50)
+        .min()
+        .unwrap_or(0);
+    if relay.latency_ns().p50 as f64 > MACHINE_P99_FACTOR * fastest_p50 as f64 {
+        // The relay does less than any method: a median above theirs is a busy machine.
+        let _ = write!(
+            out,
+            " — but the relay's p50 is over ×{MACHINE_P99_FACTOR} a method's: the machine was \
+             busy, rerun it idle"
+        );
+    }
     let p99s: Vec<u64> = outcome.chains.iter().map(|c| c.latency_ns().p99).collect();
     let spread = p99s.iter().max().unwrap_or(&0) - p99s.iter().min().unwrap_or(&0);
     let relay_p99 = relay.latency_ns().p99;
