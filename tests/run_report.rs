@@ -16,19 +16,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn run(inst: &str, out_dir: &Path, report: &Path, extra: &[&str]) -> Output {
+    let files = ["--out-dir", out_dir.to_str().unwrap()];
     let out = Command::new(exe())
         .args(["run", "--instance", inst, "--allow-loss"])
-        .args(["--out-dir", out_dir.to_str().unwrap()])
-        .args(["--report", report.to_str().unwrap()])
+        .args(files.iter().chain(&["--report", report.to_str().unwrap()]))
         .args(extra)
         .env_remove("RUST_LOG")
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "mimu run failed: {stderr}");
     out
 }
 
