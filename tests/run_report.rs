@@ -112,6 +112,18 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
     assert_eq!(json["batch"].as_u64(), Some(1024));
     let relay = &json["baseline"]["relay"];
     check_chain("relay", relay, 1024);
+    // No chain streams longer than its share of the duration (later ones may stream
+    // less after slow start-ups, to keep the run within it).
+    let share_s = json["stream_s_per_method"].as_f64().unwrap();
+    let mut chains: Vec<&Value> = json["methods"].as_object().unwrap().values().collect();
+    chains.push(relay);
+    for r in chains {
+        let stream_s = r["stream_s"].as_f64().unwrap();
+        assert!(
+            stream_s > 0.0 && stream_s <= share_s + 1e-9,
+            "{stream_s} of {share_s}"
+        );
+    }
     let relay_p50 = relay["latency_ns"]["p50"].as_i64().unwrap();
     let relay_p99 = relay["latency_ns"]["p99"].as_f64().unwrap();
     for m in ["direct", "inverse-per-sample", "inverse-cached"] {
@@ -122,6 +134,17 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
         assert_eq!(
             vs["latency_p50_over_relay_ns"].as_i64(),
             Some(p50 - relay_p50),
+            "{m}"
+        );
+        let kernel_ns = 1e3 * vs["kernel_us_per_message_over_relay"].as_f64().unwrap();
+        let excess_ns = (p50 - relay_p50) as f64;
+        let tolerance_ns = kernel_ns
+            .abs()
+            .max(mimu::pipeline::run::reading::P50_NOISE_NS);
+        let explained = (excess_ns - kernel_ns).abs() <= tolerance_ns;
+        assert_eq!(
+            vs["p50_explained_by_kernel"].as_bool(),
+            Some(explained),
             "{m}"
         );
         let ratio = r["latency_ns"]["p99"].as_f64().unwrap() / relay_p99;

@@ -86,6 +86,7 @@ pub fn chain_json(c: &ChainSummary) -> Value {
             "batches": c.monitor.compensator_load.batches,
         },
         "kernel_us_per_batch_p50": reading::share(c, None).kernel_us_per_batch,
+        "stream_s": c.config.duration.map(|d| d.as_secs_f64()),
     })
 }
 
@@ -96,6 +97,8 @@ fn method_json(c: &ChainSummary, relay: Option<&ChainSummary>) -> Value {
         let s = reading::share(c, relay);
         j["vs_relay"] = json!({
             "latency_p50_over_relay_ns": s.p50_over_relay_ns,
+            "kernel_us_per_message_over_relay": s.kernel_us_over_relay,
+            "p50_explained_by_kernel": s.p50_explained_by_kernel(),
             "latency_p99_over_relay_ratio": s.p99_over_relay,
             "p99_within_machine_noise": s.p99_is_machine(),
             "machine_noise_factor": MACHINE_P99_FACTOR,
@@ -270,14 +273,15 @@ pub fn run_table(outcome: &RunOutcome) -> String {
         out.push('\n');
     }
     if let Some(c) = chains.first() {
-        let _ = writeln!(
+        let _ =
+            writeln!(
             out,
-            "{} Hz, batch {}, {:.1} s per chain; kernel {} timed by {} (overhead {} ns subtracted); \
+            "{} Hz, batch {}, {} s per chain; kernel {} timed by {} (overhead {} ns subtracted); \
              cores: publisher {}, compensator {}, monitor {}; wait: compensator {}, monitor {}; \
              memory locked (p/c/m): {}; coefficients: {}",
             c.config.rate_hz,
             c.config.batch,
-            outcome.stream_s,
+            stream_range(&chains),
             c.compensator.isa,
             c.compensator.timer_source,
             c.compensator.timer_overhead_ns,
@@ -401,6 +405,21 @@ pub fn compensator_line(s: &CompensatorSummary) -> String {
             ""
         },
     )
+}
+
+/// The chains' streaming times, s: `2.4`, or `2.1–2.4` when later chains streamed
+/// less after slow start-ups.
+fn stream_range(chains: &[&ChainSummary]) -> String {
+    let secs = chains
+        .iter()
+        .filter_map(|c| c.config.duration.map(|d| d.as_secs_f64()));
+    let (lo, hi) = secs.fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
+        (lo.min(s), hi.max(s))
+    });
+    match format!("{lo:.1}") == format!("{hi:.1}") || !lo.is_finite() {
+        true => format!("{hi:.1}"),
+        false => format!("{lo:.1}–{hi:.1}"),
+    }
 }
 
 fn core_name(c: Option<usize>) -> String {
@@ -534,6 +553,7 @@ mod tests {
         assert_eq!(direct["kernel_busy_fraction"].as_f64(), Some(0.16));
         assert_eq!(direct["vs_relay"]["latency_p50_over_relay_ns"], 0);
         assert_eq!(direct["vs_relay"]["p99_within_machine_noise"], true);
+        assert_eq!(direct["vs_relay"]["p50_explained_by_kernel"], true);
         let inverse = &j["methods"]["inverse-per-sample"];
         // 6 000 ns is 6 003 at the histogram's three digits.
         let over = inverse["vs_relay"]["latency_p50_over_relay_ns"]
@@ -541,6 +561,8 @@ mod tests {
             .unwrap();
         assert!((4_000..4_010).contains(&over), "{over}");
         assert_eq!(inverse["vs_relay"]["p99_within_machine_noise"], false);
+        // +4 µs at the median for 3.5 ns more kernel per message: not the kernel's.
+        assert_eq!(inverse["vs_relay"]["p50_explained_by_kernel"], false);
         // Batch 1 (the chain's default): 4 ns per sample is 0.004 µs per message.
         let per_batch = inverse["kernel_us_per_batch_p50"].as_f64().unwrap();
         assert!((per_batch - 0.004).abs() < 1e-5, "{per_batch}");
@@ -571,10 +593,10 @@ mod tests {
         assert!(table.lines().last().unwrap().starts_with("reading: "));
     }
 
-    // A relay slower than a method at the median says the machine was busy, not that
-    // the method is faster than copying: the reading says so instead of crediting it.
+    // A median difference the kernel does not explain (here a relay slower than a
+    // method) is the machine's: the reading says so instead of crediting the method.
     #[test]
-    fn a_relay_slower_than_the_methods_is_read_as_a_busy_machine() {
+    fn a_median_difference_the_kernel_does_not_explain_is_read_as_the_machines() {
         let mut outcome = RunOutcome {
             chains: vec![chain_with(Method::Direct, 1_000, 1_000)],
             baseline: Some(chain_with(Method::Relay, 3_000, 500)),
@@ -583,10 +605,11 @@ mod tests {
             wall_s: 3.0,
         };
         let text = reading::reading(&outcome);
-        assert!(text.contains("direct -4.0 µs"), "{text}");
-        assert!(text.contains("the machine was busy"), "{text}");
+        assert!(text.contains("direct -4.0 µs (kernel +0.0 µs)"), "{text}");
+        assert!(text.contains("not the kernel's for direct"), "{text}");
         outcome.baseline = Some(chain_with(Method::Relay, 1_000, 500));
-        assert!(!reading::reading(&outcome).contains("busy"));
+        let text = reading::reading(&outcome);
+        assert!(text.contains("the kernel's, the method's"), "{text}");
     }
 
     // Defect of issue 11: an infinite error was written as `null` in the run report.

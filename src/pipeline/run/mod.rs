@@ -224,7 +224,8 @@ pub struct RunOutcome {
     /// The relay chain run as the machine's baseline (`None`: not asked for, or
     /// interrupted before it).
     pub baseline: Option<ChainSummary>,
-    /// Streaming time of each chain, s.
+    /// Planned streaming time of each chain, s (the duration's share; a chain after
+    /// slow start-ups streams less, its `config.duration`).
     pub stream_s: f64,
     /// Where the coefficients came from.
     pub coeffs_origin: String,
@@ -298,7 +299,14 @@ fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
 /// The coefficient file a run writes for its children, in its `out_dir`.
 const COEFFS_FILE: &str = "coefficients.toml";
 
-/// Run every method's chain within `cfg.duration`.
+/// Shortest streaming time of a chain, s.
+const MIN_STREAM_S: f64 = 0.2;
+
+/// Run every method's chain, then the baseline's, within `cfg.duration`: each chain
+/// streams for its share of the time left less the largest start-up and shutdown
+/// time seen so far (at least [`CHAIN_OVERHEAD_S`]), at most the planned share
+/// ([`RunOutcome::stream_s`]), so that slow starts on a busy machine shorten the later
+/// chains instead of overrunning the duration.
 pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     validate_run(cfg)?;
     let coeffs_path = cfg.out_dir.join(COEFFS_FILE);
@@ -308,15 +316,29 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     })?;
     cfg.coeffs.write(&coeffs_path)?;
     let started = Instant::now();
+    let plan: Vec<Method> = cfg
+        .methods
+        .iter()
+        .copied()
+        .chain(runs_baseline(cfg).then_some(Method::Relay))
+        .collect();
+    let mut overhead_s = CHAIN_OVERHEAD_S;
     let mut chains = Vec::new();
-    for &method in &cfg.methods {
+    for (i, &method) in plan.iter().enumerate() {
         if signals::stop_requested() {
             break;
         }
-        chains.push(run_chain(&method_chain(cfg, method))?);
+        let left_s = cfg.duration.as_secs_f64() - started.elapsed().as_secs_f64();
+        let share_s = left_s / (plan.len() - i) as f64 - overhead_s;
+        let stream = share_s.clamp(MIN_STREAM_S, stream_s(cfg).max(MIN_STREAM_S));
+        let mut chain = method_chain(cfg, method);
+        chain.duration = Some(Duration::from_secs_f64(stream));
+        let summary = run_chain(&chain)?;
+        overhead_s = overhead_s.max(summary.wall_s - stream);
+        chains.push(summary);
     }
-    let baseline = match runs_baseline(cfg) && !signals::stop_requested() {
-        true => Some(run_chain(&method_chain(cfg, Method::Relay))?),
+    let baseline = match runs_baseline(cfg) && chains.len() == plan.len() {
+        true => chains.pop(),
         false => None,
     };
     Ok(RunOutcome {
