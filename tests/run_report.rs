@@ -230,11 +230,11 @@ fn a_bad_scenario_or_a_run_too_short_for_the_baseline_is_refused() {
             USAGE,
             "cannot be used with",
         ),
-        // Three methods and the relay need 4 × 0.8 s.
+        // Three methods and the relay need 4 × 0.8 s and 0.3 s for the chart and report.
         (
             &["--duration", "3"],
             pipeline_common::ERROR,
-            "and the relay baseline): give at least 3.2 s",
+            "and the relay baseline): give at least 3.5 s",
         ),
     ];
     let refusals: Vec<_> = rows

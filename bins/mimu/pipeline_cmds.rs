@@ -555,6 +555,7 @@ fn verdict(faults: &[String], untrusted: bool, allow_loss: bool) -> ExitCode {
 }
 
 fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    let started = std::time::Instant::now();
     let source = CoeffsSource::from_path(a.coeffs.clone());
     let coeffs = source.load()?;
     let pid = std::process::id();
@@ -578,6 +579,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         methods: a.methods,
         baseline: !a.no_baseline,
         duration: a.duration,
+        started,
         rate_hz: a.rate_hz.unwrap_or(a.scenario.rate_hz()),
         batch: a.batch.unwrap_or(a.scenario.batch()),
         seed: a.seed,

@@ -189,8 +189,11 @@ pub struct RunConfig {
     /// after the methods, as the machine's baseline (skipped when `methods` has the
     /// relay already).
     pub baseline: bool,
-    /// Bound of the whole run.
+    /// Bound of the whole run, from `started`.
     pub duration: Duration,
+    /// When the run's time began: the command's start, so that loading the
+    /// coefficients counts against `duration` too.
+    pub started: Instant,
     /// Samples per second.
     pub rate_hz: f64,
     /// Samples per message.
@@ -243,9 +246,18 @@ fn chain_count(cfg: &RunConfig) -> usize {
     cfg.methods.len() + usize::from(runs_baseline(cfg))
 }
 
-/// Streaming time of each chain of a run, s.
+/// Planned streaming time of each chain of a run, s: equal shares of the duration
+/// less the time kept for the chart and the report, each less a chain's start-up and
+/// shutdown.
 fn stream_s(cfg: &RunConfig) -> f64 {
-    cfg.duration.as_secs_f64() / chain_count(cfg).max(1) as f64 - CHAIN_OVERHEAD_S
+    (cfg.duration.as_secs_f64() - FINISH_S) / chain_count(cfg).max(1) as f64 - CHAIN_OVERHEAD_S
+}
+
+/// The time left in the run (the chart and report's time kept) for each of the chains
+/// from the `done`th on, s.
+fn left_share_s(cfg: &RunConfig, done: usize) -> f64 {
+    let left_s = cfg.duration.as_secs_f64() - FINISH_S - cfg.started.elapsed().as_secs_f64();
+    left_s / chain_count(cfg).saturating_sub(done).max(1) as f64
 }
 
 /// Check a run's settings (every chain's included) without touching files or
@@ -254,7 +266,7 @@ pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     if cfg.methods.is_empty() {
         return Err(RunError::Config("no method to run".into()));
     }
-    if stream_s(cfg) < 0.2 {
+    if stream_s(cfg) < MIN_STREAM_S {
         return Err(RunError::Config(format!(
             "--duration {:.1} s is too short for {} chains ({} methods{}): give at least \
              {:.1} s",
@@ -266,7 +278,7 @@ pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
             } else {
                 ""
             },
-            (0.2 + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64
+            (MIN_STREAM_S + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64 + FINISH_S
         )));
     }
     cfg.methods
@@ -302,6 +314,9 @@ const COEFFS_FILE: &str = "coefficients.toml";
 /// Shortest streaming time of a chain, s.
 const MIN_STREAM_S: f64 = 0.2;
 
+/// Time kept after the last chain for the chart and the report, s.
+const FINISH_S: f64 = 0.3;
+
 /// Run every method's chain, then the baseline's, within `cfg.duration`: each chain
 /// streams for its share of the time left less the largest start-up and shutdown
 /// time seen so far (at least [`CHAIN_OVERHEAD_S`]), at most the planned share
@@ -322,15 +337,16 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         .copied()
         .chain(runs_baseline(cfg).then_some(Method::Relay))
         .collect();
+    // The plan: equal shares of what is left now (the coefficients took some).
+    let planned_s = (left_share_s(cfg, 0) - CHAIN_OVERHEAD_S).clamp(MIN_STREAM_S, stream_s(cfg));
     let mut overhead_s = CHAIN_OVERHEAD_S;
     let mut chains = Vec::new();
     for (i, &method) in plan.iter().enumerate() {
         if signals::stop_requested() {
             break;
         }
-        let left_s = cfg.duration.as_secs_f64() - started.elapsed().as_secs_f64();
-        let share_s = left_s / (plan.len() - i) as f64 - overhead_s;
-        let stream = share_s.clamp(MIN_STREAM_S, stream_s(cfg).max(MIN_STREAM_S));
+        let share_s = left_share_s(cfg, i) - overhead_s;
+        let stream = share_s.clamp(MIN_STREAM_S, planned_s);
         let mut chain = method_chain(cfg, method);
         chain.duration = Some(Duration::from_secs_f64(stream));
         let summary = run_chain(&chain)?;
@@ -344,7 +360,7 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     Ok(RunOutcome {
         chains,
         baseline,
-        stream_s: stream_s(cfg),
+        stream_s: planned_s,
         coeffs_origin: cfg.coeffs_origin.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })
