@@ -102,14 +102,14 @@ pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
 /// and labelled as the percentile it marks (0.01 → `p99`, 10⁻⁴ → `p99.99`); meant for
 /// a logarithmic y axis, where the tail spreads out downwards.
 pub fn tail_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
-    // The tails run from the upper left to the lower right: the legend goes where they
-    // are not.
+    // A tail falls from p0 at its smallest latency to the right: nothing is ever
+    // below and left of it, where the legend goes.
     chart(
         path,
         axes,
         series,
         &percentile_label,
-        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::LowerLeft,
     )
 }
 
