@@ -83,11 +83,12 @@ const RUN_EXAMPLES: &str = "Examples:
   mimu run --methods direct,relay --rate-hz 100000 --batch 64
   mimu run --coeffs coeffs.toml --out-dir out/run --no-baseline
 
-Every chain streams the same seeded input for duration / chains − 0.6 s. The relay baseline
-(copies, no compensation) at the same rate and batch shows the machine's share: what a
-method adds to the relay's p50 is the method's, a p99 within 2× the relay's the machine's.
-The latency chart (PNG, percentile against µs, both log) goes to --plot, by default
-latency.png in --out-dir.
+Every chain streams the same seeded input for (duration − 0.3 s) / chains − 0.6 s (later
+chains less after slow start-ups, so the run keeps --duration). The relay baseline (copies,
+no compensation) at the same rate and batch shows the machine's share: what a method adds to
+the relay's p50 is the method's when its kernel's extra time per message explains it, a p99
+within 2× the relay's is the machine's. The latency chart (PNG, percentile against µs, both
+log) goes to --plot, by default latency.png in --out-dir.
 
 Exit codes: 0 every chain clean; 1 error; 2 bad command line; 3 a chain lost, reordered or
 mismatched samples (see --allow-loss).";
