@@ -1,6 +1,10 @@
 //! The orchestration: one chain publisher → compensator → monitor as three child
 //! processes of the `mimu` binary ([`run_chain`]), and `mimu run`'s sequence of chains,
-//! one per method on the same seeded input ([`run_methods`]).
+//! one per method on the same seeded input ([`run_methods`]), followed by the relay
+//! chain at the same rate and batch as the machine's baseline ([`RunConfig::baseline`]):
+//! what the relay shows is IPC and scheduling, what a method adds beyond it is the
+//! method's. The figures and their reading are in [`reading`], the latency chart in
+//! [`chart`].
 //!
 //! [`run_chain`] is the benchmark's entry point too (any [`Method`] including
 //! `Relay`, any rate including unpaced, any batch). One file per job: [`chain`] (the
@@ -22,9 +26,13 @@
 //! ([`ChainConfig::monitor_wait`] `None` picks all this automatically).
 
 pub mod chain;
+pub mod chart;
+pub mod reading;
+mod scenario;
 mod supervise;
 
 pub use chain::{ChainConfig, ChainSummary, Cores};
+pub use scenario::{ParseScenarioError, Scenario};
 
 use super::histograms::{read_interval_log, HistLogError};
 use super::signals;
@@ -177,8 +185,15 @@ pub struct RunConfig {
     pub coeffs_origin: String,
     /// Methods, run one after the other.
     pub methods: Vec<Method>,
-    /// Bound of the whole run.
+    /// Also run the relay chain (copies, no compensation) at the same rate and batch
+    /// after the methods, as the machine's baseline (skipped when `methods` has the
+    /// relay already).
+    pub baseline: bool,
+    /// Bound of the whole run, from `started`.
     pub duration: Duration,
+    /// When the run's time began: the command's start, so that loading the
+    /// coefficients counts against `duration` too.
+    pub started: Instant,
     /// Samples per second.
     pub rate_hz: f64,
     /// Samples per message.
@@ -209,7 +224,11 @@ pub const CHAIN_OVERHEAD_S: f64 = 0.6;
 pub struct RunOutcome {
     /// One chain per method, in order (fewer if interrupted).
     pub chains: Vec<ChainSummary>,
-    /// Streaming time of each chain, s.
+    /// The relay chain run as the machine's baseline (`None`: not asked for, or
+    /// interrupted before it).
+    pub baseline: Option<ChainSummary>,
+    /// Planned streaming time of each chain, s (the duration's share; a chain after
+    /// slow start-ups streams less, its `config.duration`).
     pub stream_s: f64,
     /// Where the coefficients came from.
     pub coeffs_origin: String,
@@ -217,9 +236,28 @@ pub struct RunOutcome {
     pub wall_s: f64,
 }
 
-/// Streaming time of each chain of a run, s.
+/// Whether a run adds the relay baseline chain.
+fn runs_baseline(cfg: &RunConfig) -> bool {
+    cfg.baseline && !cfg.methods.contains(&Method::Relay)
+}
+
+/// Chains of a run: the methods and the baseline.
+fn chain_count(cfg: &RunConfig) -> usize {
+    cfg.methods.len() + usize::from(runs_baseline(cfg))
+}
+
+/// Planned streaming time of each chain of a run, s: equal shares of the duration
+/// less the time kept for the chart and the report, each less a chain's start-up and
+/// shutdown.
 fn stream_s(cfg: &RunConfig) -> f64 {
-    cfg.duration.as_secs_f64() / cfg.methods.len().max(1) as f64 - CHAIN_OVERHEAD_S
+    (cfg.duration.as_secs_f64() - FINISH_S) / chain_count(cfg).max(1) as f64 - CHAIN_OVERHEAD_S
+}
+
+/// The time left in the run (the chart and report's time kept) for each of the chains
+/// from the `done`th on, s.
+fn left_share_s(cfg: &RunConfig, done: usize) -> f64 {
+    let left_s = cfg.duration.as_secs_f64() - FINISH_S - cfg.started.elapsed().as_secs_f64();
+    left_s / chain_count(cfg).saturating_sub(done).max(1) as f64
 }
 
 /// Check a run's settings (every chain's included) without touching files or
@@ -228,16 +266,24 @@ pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     if cfg.methods.is_empty() {
         return Err(RunError::Config("no method to run".into()));
     }
-    if stream_s(cfg) < 0.2 {
+    if stream_s(cfg) < MIN_STREAM_S {
         return Err(RunError::Config(format!(
-            "--duration {:.1} s is too short for {} methods (at least {:.1} s)",
+            "--duration {:.1} s is too short for {} chains ({} methods{}): give at least \
+             {:.1} s",
             cfg.duration.as_secs_f64(),
+            chain_count(cfg),
             cfg.methods.len(),
-            (0.2 + CHAIN_OVERHEAD_S) * cfg.methods.len() as f64
+            if runs_baseline(cfg) {
+                " and the relay baseline"
+            } else {
+                ""
+            },
+            (MIN_STREAM_S + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64 + FINISH_S
         )));
     }
     cfg.methods
         .iter()
+        .chain(runs_baseline(cfg).then_some(&Method::Relay))
         .try_for_each(|&method| validate_chain(&method_chain(cfg, method)))
 }
 
@@ -265,7 +311,17 @@ fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
 /// The coefficient file a run writes for its children, in its `out_dir`.
 const COEFFS_FILE: &str = "coefficients.toml";
 
-/// Run every method's chain within `cfg.duration`.
+/// Shortest streaming time of a chain, s.
+const MIN_STREAM_S: f64 = 0.2;
+
+/// Time kept after the last chain for the chart and the report, s.
+const FINISH_S: f64 = 0.3;
+
+/// Run every method's chain, then the baseline's, within `cfg.duration`: each chain
+/// streams for its share of the time left less the largest start-up and shutdown
+/// time seen so far (at least [`CHAIN_OVERHEAD_S`]), at most the planned share
+/// ([`RunOutcome::stream_s`]), so that slow starts on a busy machine shorten the later
+/// chains instead of overrunning the duration.
 pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     validate_run(cfg)?;
     let coeffs_path = cfg.out_dir.join(COEFFS_FILE);
@@ -275,16 +331,36 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     })?;
     cfg.coeffs.write(&coeffs_path)?;
     let started = Instant::now();
+    let plan: Vec<Method> = cfg
+        .methods
+        .iter()
+        .copied()
+        .chain(runs_baseline(cfg).then_some(Method::Relay))
+        .collect();
+    // The plan: equal shares of what is left now (the coefficients took some).
+    let planned_s = (left_share_s(cfg, 0) - CHAIN_OVERHEAD_S).clamp(MIN_STREAM_S, stream_s(cfg));
+    let mut overhead_s = CHAIN_OVERHEAD_S;
     let mut chains = Vec::new();
-    for &method in &cfg.methods {
+    for (i, &method) in plan.iter().enumerate() {
         if signals::stop_requested() {
             break;
         }
-        chains.push(run_chain(&method_chain(cfg, method))?);
+        let share_s = left_share_s(cfg, i) - overhead_s;
+        let stream = share_s.clamp(MIN_STREAM_S, planned_s);
+        let mut chain = method_chain(cfg, method);
+        chain.duration = Some(Duration::from_secs_f64(stream));
+        let summary = run_chain(&chain)?;
+        overhead_s = overhead_s.max(summary.wall_s - stream);
+        chains.push(summary);
     }
+    let baseline = match runs_baseline(cfg) && chains.len() == plan.len() {
+        true => chains.pop(),
+        false => None,
+    };
     Ok(RunOutcome {
         chains,
-        stream_s: stream_s(cfg),
+        baseline,
+        stream_s: planned_s,
         coeffs_origin: cfg.coeffs_origin.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })
