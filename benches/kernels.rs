@@ -3,11 +3,20 @@
 //!
 //! `cargo bench --bench kernels` — criterion reports time per batch and samples/s;
 //! divide to get ns/sample. `mimu bench` reports the same ratios in one table.
+//!
+//! `kernel_thermal_f32` runs the kernels of a thermal unit
+//! (`mimu::kernel::thermal_example`) next to memcpy and the constant direct kernel, on
+//! three temperature inputs per batch of 1024: `fast` ramps 20 → 60 °C across the
+//! batch (0.039 °C per sample, every sample a different temperature: the worst case of
+//! any per-run evaluation), `slow` moves 0.068 °C across it (a 40 °C warm-up over 10
+//! minutes at 1 kHz) unquantised, `sensor` is the same read at 1/256 °C as a sensor's
+//! temperature register gives it (runs of equal readings); `inverse-cached` at quanta
+//! 0.01, 0.1, 1 °C.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{flag_batch, RawLimits};
-use mimu::kernel::{Kernel, Lane, Method};
+use mimu::kernel::{thermal_example, Kernel, Lane, Method};
 use mimu::simulate::ImuTruth;
 use std::time::Duration;
 
@@ -75,7 +84,7 @@ fn bench_reference(c: &mut Criterion) {
                 b.iter(|| {
                     for i in 0..n {
                         let (g, a) =
-                            compensate_f64(method, &coeffs, input.gyro_at(i), input.accel_at(i));
+                            compensate_f64(method, &coeffs, input.gyro_at(i), input.accel_at(i), None);
                         output.set(i, g, a);
                     }
                     black_box(&output);
@@ -102,7 +111,55 @@ fn bench_status_flags(c: &mut Criterion) {
     group.finish();
 }
 
+/// Quanta of `inverse-cached` measured, °C.
+const QUANTA_C: [f64; 3] = [0.01, 0.1, 1.0];
+/// Temperature inputs of the thermal group: name, first and last °C of the batch,
+/// resolution °C.
+const RAMPS: [(&str, f64, f64, f64); 3] = [
+    ("fast", 20.0, 60.0, 0.0),
+    ("slow", 40.0, 40.068, 0.0),
+    ("sensor", 40.0, 40.068, 1.0 / 256.0),
+];
+
+/// The thermal kernels at batch 1024 (in cache), with memcpy and the constant direct
+/// kernel measured in the same group as the baselines of their ratios.
+fn bench_thermal(c: &mut Criterion) {
+    let constant = ImuTruth::default_unit().exact_coefficients().unwrap();
+    let thermal = thermal_example().unwrap();
+    let n = 1024;
+    let mut group = short_group(c, "kernel_thermal_f32");
+    group.throughput(Throughput::Elements(n as u64));
+    let mut output = SoaBatch::<f32>::zeroed(n);
+    let plain: SoaBatch<f32> = raw_batch(n, 7);
+    group.bench_function("memcpy", |b| b.iter(|| output.copy_from(black_box(&plain))));
+    let direct = Kernel::<f32>::new(Method::Direct, &constant).unwrap();
+    group.bench_function("direct-constant", |b| {
+        b.iter(|| direct.run(&black_box(&plain).as_in(), &mut output.as_out()))
+    });
+    for (ramp, from, to, resolution) in RAMPS {
+        let input = raw_batch::<f32>(n, 7).with_temp_ramp(from, to, resolution);
+        let mut kernels: Vec<(String, Kernel<f32>)> = [Method::Direct, Method::InversePerSample]
+            .into_iter()
+            .map(|m| (m.as_str().to_string(), Kernel::new(m, &thermal).unwrap()))
+            .collect();
+        for q in QUANTA_C {
+            let k = Kernel::new(Method::InverseCached, &thermal).unwrap();
+            kernels.push((
+                format!("inverse-cached-q{q}"),
+                k.with_temp_quantum_c(q).unwrap(),
+            ));
+        }
+        for (name, kernel) in &kernels {
+            group.bench_function(format!("{name}/{ramp}"), |b| {
+                b.iter(|| kernel.run(&black_box(&input).as_in(), &mut output.as_out()))
+            });
+        }
+    }
+    group.finish();
+}
+
 fn kernels(c: &mut Criterion) {
+    bench_thermal(c);
     bench_status_flags(c);
     bench_lane::<f32>(c, "f32");
     bench_lane::<f64>(c, "f64");

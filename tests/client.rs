@@ -269,7 +269,7 @@ fn assert_reference(method: Method, coeffs: &Coefficients, samples: &[Got]) {
     let (gs, as_) = WIRE_SCALE;
     for s in samples {
         let n: [f64; 6] = std::array::from_fn(|c| raw(s.seq, c) as f64);
-        let (rg, ra) = compensate_f64(method, coeffs, [n[0], n[1], n[2]], [n[3], n[4], n[5]]);
+        let (rg, ra) = compensate_f64(method, coeffs, [n[0], n[1], n[2]], [n[3], n[4], n[5]], None);
         let d = &coeffs.direct;
         for k in 0..3 {
             let mag = |m: &mimu::model::DirectModel, off: usize, scale: f64| {

@@ -57,7 +57,7 @@ fn worst_relative_error<T: Lane>(
     for i in 0..raw[0].len() {
         let g = [0, 1, 2].map(|k| raw[k][i].to_f64());
         let a = [3, 4, 5].map(|k| raw[k][i].to_f64());
-        let (rg, ra) = compensate_f64(method, coeffs, g, a);
+        let (rg, ra) = compensate_f64(method, coeffs, g, a, None);
         for k in 0..3 {
             worst = worst.max((out[k][i].to_f64() - rg[k]).abs() / (1.0 + rg[k].abs()));
             worst = worst.max((out[k + 3][i].to_f64() - ra[k]).abs() / (1.0 + ra[k].abs()));

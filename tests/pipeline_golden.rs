@@ -76,7 +76,7 @@ fn regenerate() {
         for i in 0..table.len() {
             let g: [f64; 3] = std::array::from_fn(|k| table.gyro[k][i] as f64);
             let a: [f64; 3] = std::array::from_fn(|k| table.accel[k][i] as f64);
-            let (rg, ra) = compensate_f64(m, &coeffs, g, a);
+            let (rg, ra) = compensate_f64(m, &coeffs, g, a, None);
             let _ = write!(out, "{i},{}", status_rule(&g, &a));
             for v in rg.iter().chain(ra.iter()) {
                 let _ = write!(out, ",{}", *v as f32);

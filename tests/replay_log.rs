@@ -81,7 +81,7 @@ fn check_against_file(got: &[Received], rows: &[LogRow]) {
         assert_eq!(g.seq, i as u64);
         assert_eq!(g.sample_ns, r.t_ns, "sample {i}: sample_ns");
         assert_ne!(g.flags & FLAG_FILE_TIME, 0, "sample {i}: FLAG_FILE_TIME");
-        let (wg, wa) = compensate_f64(Method::Direct, &coeffs, r.gyro, r.accel);
+        let (wg, wa) = compensate_f64(Method::Direct, &coeffs, r.gyro, r.accel, None);
         let (mg, ma) = (
             term_sizes(&coeffs.direct.gyro, &r.gyro, RAD_PER_DEG),
             term_sizes(&coeffs.direct.accel, &r.accel, STANDARD_GRAVITY_M_S2),

@@ -135,7 +135,7 @@ fn check(got: &[Received], sent: &[Msg]) {
     for (i, (g, m)) in got.iter().zip(sent).enumerate() {
         assert_eq!((g.seq, g.sample_ns), (i as u64, m.stamp_ns), "message {i}");
         assert_ne!(g.flags & FLAG_FILE_TIME, 0, "message {i}: FLAG_FILE_TIME");
-        let (wg, wa) = compensate_f64(Method::Direct, &coeffs, m.gyro, m.accel);
+        let (wg, wa) = compensate_f64(Method::Direct, &coeffs, m.gyro, m.accel, None);
         let tol_g = bound(&d.gyro.k, &d.gyro.bias, &m.gyro, RAD_PER_DEG);
         let tol_a = bound(&d.accel.k, &d.accel.bias, &m.accel, STANDARD_GRAVITY_M_S2);
         for k in 0..3 {

@@ -2,6 +2,7 @@
 //! compensator thread.
 
 use super::soa::{run_batch, Fused, Lane, Separate};
+use super::thermal::{run_batch_thermal, Thermal};
 use super::{Prepared, TriadsIn, TriadsOut};
 
 /// The builds of the batch loops.
@@ -89,6 +90,58 @@ pub(super) fn run<T: Lane>(
         // SAFETY: as above, for AVX-512F, AVX-512VL, AVX2 and FMA.
         Isa::Avx512 => unsafe { run_avx512(p, input, output) },
         _ => run_portable(p, input, output),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_thermal_avx2_fma<T: Lane>(
+    p: &Prepared<T>,
+    th: &Thermal<T>,
+    input: &TriadsIn<'_, T>,
+    output: &mut TriadsOut<'_, T>,
+) {
+    run_batch_thermal::<T, Fused>(p, th, input, output)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+fn run_thermal_avx512<T: Lane>(
+    p: &Prepared<T>,
+    th: &Thermal<T>,
+    input: &TriadsIn<'_, T>,
+    output: &mut TriadsOut<'_, T>,
+) {
+    run_batch_thermal::<T, Fused>(p, th, input, output)
+}
+
+fn run_thermal_portable<T: Lane>(
+    p: &Prepared<T>,
+    th: &Thermal<T>,
+    input: &TriadsIn<'_, T>,
+    output: &mut TriadsOut<'_, T>,
+) {
+    run_batch_thermal::<T, Separate>(p, th, input, output)
+}
+
+/// Run the thermal batch loops of `isa` (`p`: the coefficients at the reference
+/// temperature, for triads without terms and samples without a temperature).
+#[inline]
+pub(super) fn run_thermal<T: Lane>(
+    isa: Isa,
+    p: &Prepared<T>,
+    th: &Thermal<T>,
+    input: &TriadsIn<'_, T>,
+    output: &mut TriadsOut<'_, T>,
+) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as in `run`: `Kernel` holds this ISA only if the CPU has it.
+        Isa::Avx2Fma => unsafe { run_thermal_avx2_fma(p, th, input, output) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx512 => unsafe { run_thermal_avx512(p, th, input, output) },
+        _ => run_thermal_portable(p, th, input, output),
     }
 }
 

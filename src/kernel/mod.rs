@@ -12,6 +12,12 @@
 //! | `InversePerSample` | the traditional model re-inverting `S` for every triad, as a system whose `S` changes at run time must |
 //! | `Relay` | copies the input: the memory/IPC baseline, no compensation |
 //!
+//! Coefficients with temperature terms (format /2) run the kernels of [`thermal`]
+//! (`K(T)`, `b(T)` per sample for `direct`; `S(T)⁻¹` per sample, or cached within a
+//! temperature quantum, for the traditional methods) on batches that carry each
+//! sample's temperature, and the constant loops at the reference temperature on
+//! batches that do not. Constant coefficients run exactly the loops they always did.
+//!
 //! The batch loops ([`soa`]) are generic over the lane type (f32 on the wire, f64 for
 //! comparison) and over fused or separate multiply-add. [`Kernel::new`] picks, once, an
 //! AVX2+FMA build of the loops when the CPU has them (runtime detection: the binary
@@ -24,16 +30,19 @@ mod method;
 pub mod reference;
 pub mod soa;
 pub mod status;
+pub mod thermal;
 
 pub use aligned::AlignedVec;
 pub use dispatch::{enable_flush_to_zero, Isa};
 pub use method::{Method, ParseMethodError};
 pub use soa::Lane;
+pub use thermal::{example_coefficients as thermal_example, DEFAULT_TEMP_QUANTUM_C};
 
 use crate::coeffs::Coefficients;
 use crate::model::{ModelError, TraditionalModel};
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
 
 /// Input batch: raw outputs per axis, sensor units. All six slices have the batch's
 /// length.
@@ -129,12 +138,27 @@ pub enum Prepared<T> {
 
 /// A compensation kernel for one method, with its coefficients in wire units and the
 /// instruction set chosen for this CPU.
+///
+/// With temperature terms, `inverse-cached` keeps its last inverse between batches (in
+/// a `Cell`: a kernel belongs to one thread; clone it for another).
 #[derive(Debug, Clone)]
 pub struct Kernel<T: Lane = f32> {
     method: Method,
     isa: Isa,
+    /// The coefficients at the reference temperature (all of them when constant).
     prepared: Prepared<T>,
+    /// The temperature-dependent kernels, when the method's models have terms.
+    thermal: Option<thermal::Thermal<T>>,
+    temp_quantum_c: f64,
 }
+
+/// A temperature quantum that is negative or not finite.
+#[derive(Debug, Error, Clone, Copy, PartialEq)]
+#[error(
+    "temperature quantum {0} °C: it must be finite and at least 0 (0 recomputes the \
+     inverse whenever the temperature changes; the default is {DEFAULT_TEMP_QUANTUM_C} °C)"
+)]
+pub struct BadTempQuantum(pub f64);
 
 /// Calibration-domain → wire-units factor of each triad: (°/s → rad/s, g → m/s²).
 pub const WIRE_SCALE: (f64, f64) = (RAD_PER_DEG, STANDARD_GRAVITY_M_S2);
@@ -157,7 +181,59 @@ impl<T: Lane> Kernel<T> {
             method,
             isa,
             prepared: prepare(method, coeffs)?,
+            thermal: thermal::prepare(method, coeffs, DEFAULT_TEMP_QUANTUM_C),
+            temp_quantum_c: DEFAULT_TEMP_QUANTUM_C,
         })
+    }
+
+    /// The same kernel with `inverse-cached` recomputing its inverse when the
+    /// temperature moves more than `quantum_c` (°C, default
+    /// [`DEFAULT_TEMP_QUANTUM_C`]) from the temperature it was computed at; the
+    /// output's error against the exact model grows with it (`mimu bench` measures
+    /// it). The cache starts empty. No effect on other methods or constant
+    /// coefficients.
+    pub fn with_temp_quantum_c(mut self, quantum_c: f64) -> Result<Self, BadTempQuantum> {
+        if !(quantum_c.is_finite() && quantum_c >= 0.0) {
+            return Err(BadTempQuantum(quantum_c));
+        }
+        self.temp_quantum_c = quantum_c;
+        for t in self.thermal.iter_mut().flat_map(|th| th.triads_mut()) {
+            if let thermal::ThermalTriad::InverseCached(c) = t {
+                c.set_quantum_c(quantum_c);
+            }
+        }
+        Ok(self)
+    }
+
+    /// The temperature quantum of `inverse-cached`, °C.
+    pub fn temp_quantum_c(&self) -> f64 {
+        self.temp_quantum_c
+    }
+
+    /// Whether the output depends on each sample's temperature (the method's models
+    /// have temperature terms): then a batch without `temp_c` is compensated at the
+    /// reference temperature and its samples are flagged
+    /// [`status::TEMPERATURE_UNKNOWN`].
+    pub fn uses_temperature(&self) -> bool {
+        self.thermal.is_some()
+    }
+
+    /// How many times `inverse-cached` computed an inverse for a new temperature so
+    /// far (both triads; 0 for other methods and constant coefficients).
+    pub fn inverse_recomputations(&self) -> u64 {
+        self.thermal
+            .iter()
+            .flat_map(|th| th.triads())
+            .map(|t| match t {
+                thermal::ThermalTriad::InverseCached(c) => c.recomputations(),
+                _ => 0,
+            })
+            .sum()
+    }
+
+    /// The temperature-dependent kernels, if any.
+    pub fn thermal(&self) -> Option<&thermal::Thermal<T>> {
+        self.thermal.as_ref()
     }
 
     /// The method this kernel computes.
@@ -176,8 +252,33 @@ impl<T: Lane> Kernel<T> {
     }
 
     /// Compensate the batch: `min(input.len(), output.len())` triads.
+    /// Temperature terms are applied at `input.temp_c` (see [`thermal`]).
     pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
-        dispatch::run(self.isa, &self.prepared, input, output);
+        match &self.thermal {
+            Some(th) if !input.temp_c.is_empty() => {
+                dispatch::run_thermal(self.isa, &self.prepared, th, input, output)
+            }
+            _ => dispatch::run(self.isa, &self.prepared, input, output),
+        }
+    }
+}
+
+impl Kernel<f32> {
+    /// The status bits of every sample of a batch this kernel compensated
+    /// ([`status::flag_batch`], then [`status::flag_temperature`] when the kernel
+    /// uses temperature); returns how many samples have a bit set.
+    pub fn flag(
+        &self,
+        limits: &status::RawLimits,
+        input: &TriadsIn<'_, f32>,
+        status: &mut [u8],
+    ) -> usize {
+        let flagged = status::flag_batch(limits, input, status);
+        if self.uses_temperature() {
+            flagged + status::flag_temperature(input, status)
+        } else {
+            flagged
+        }
     }
 }
 

@@ -281,3 +281,185 @@ pub fn run_batch<T: Lane, F: MulAdd>(
         }
     }
 }
+
+/// Coefficients that are polynomials in the temperature offset, in the lane type and
+/// wire units: `p(T) = Σ_{j=0..=degree} coef[j] ΔT^j` with `ΔT = T − t_ref_c`, for the
+/// twelve numbers of one triad's model — a row-major 3×3 matrix (indices 0..9) and a
+/// 3-vector (9..12).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Poly<T> {
+    /// Reference temperature, °C.
+    pub t_ref_c: T,
+    /// Highest power of `ΔT` (1 to [`crate::thermal::MAX_DEGREE`]).
+    pub degree: usize,
+    /// `coef[0]`: the values at `t_ref_c`; `coef[j]`: the terms per °C^j (zero beyond
+    /// `degree`).
+    pub coef: [[T; 12]; crate::thermal::MAX_DEGREE + 1],
+}
+
+/// Horner's rule for all twelve polynomials at once: `D` is the degree, a constant so
+/// that the loop over powers unrolls and each of the twelve stays in a vector register
+/// (one lane per sample).
+#[inline(always)]
+fn horner12<T: Lane, F: MulAdd, const D: usize>(p: &Poly<T>, dt: T) -> [T; 12] {
+    let mut acc = p.coef[D];
+    for j in (0..D).rev() {
+        for k in 0..12 {
+            acc[k] = F::madd(acc[k], dt, p.coef[j][k]);
+        }
+    }
+    acc
+}
+
+/// The matrix (first nine) of twelve polynomial values, row-major.
+#[inline(always)]
+fn matrix_of<T: Copy>(v: &[T; 12]) -> [[T; 3]; 3] {
+    [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]
+}
+
+/// What a thermal kernel does to one triad at one temperature.
+trait TriadMapT<T> {
+    fn map(&self, x: T, y: T, z: T, temp_c: T) -> [T; 3];
+}
+
+/// `K(T) N + b(T)` with `K(T)`, `b(T)` evaluated for this sample: the direct model over
+/// temperature, no inverse.
+struct ThermalAffineMap<'a, T, F, const D: usize>(&'a Poly<T>, std::marker::PhantomData<F>);
+
+impl<T: Lane, F: MulAdd, const D: usize> TriadMapT<T> for ThermalAffineMap<'_, T, F, D> {
+    #[inline(always)]
+    fn map(&self, x: T, y: T, z: T, temp_c: T) -> [T; 3] {
+        let v = horner12::<T, F, D>(self.0, temp_c - self.0.t_ref_c);
+        let m = matrix_of(&v);
+        [
+            row::<T, F>(&m, 0, x, y, z, v[9]),
+            row::<T, F>(&m, 1, x, y, z, v[10]),
+            row::<T, F>(&m, 2, x, y, z, v[11]),
+        ]
+    }
+}
+
+/// `S(T)⁻¹ (N − c(T))` with `S(T)`, `c(T)` evaluated and `S(T)` inverted for this
+/// sample: the traditional model over temperature, exact. No `black_box` is needed
+/// (unlike [`inverse_per_sample_triad`]): `S(T)` differs from sample to sample, so
+/// nothing can be hoisted, and the inverse vectorises across samples like the rest.
+struct ThermalInverseMap<'a, T, F, const D: usize>(&'a Poly<T>, std::marker::PhantomData<F>);
+
+impl<T: Lane, F: MulAdd, const D: usize> TriadMapT<T> for ThermalInverseMap<'_, T, F, D> {
+    #[inline(always)]
+    fn map(&self, x: T, y: T, z: T, temp_c: T) -> [T; 3] {
+        let v = horner12::<T, F, D>(self.0, temp_c - self.0.t_ref_c);
+        let inv = invert3::<T, F>(&matrix_of(&v));
+        let (dx, dy, dz) = (x - v[9], y - v[10], z - v[11]);
+        let zero = T::default();
+        [
+            row::<T, F>(&inv, 0, dx, dy, dz, zero),
+            row::<T, F>(&inv, 1, dx, dy, dz, zero),
+            row::<T, F>(&inv, 2, dx, dy, dz, zero),
+        ]
+    }
+}
+
+/// [`map_triads`] with a fourth input column, the temperature (separate arguments for
+/// the same no-alias reason).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn map_triads_t<T: Lane>(
+    x: &[T],
+    y: &[T],
+    z: &[T],
+    t: &[T],
+    o0: &mut [T],
+    o1: &mut [T],
+    o2: &mut [T],
+    f: &impl TriadMapT<T>,
+) {
+    let n = x
+        .len()
+        .min(y.len())
+        .min(z.len())
+        .min(t.len())
+        .min(o0.len())
+        .min(o1.len())
+        .min(o2.len());
+    let (x, y, z, t) = (&x[..n], &y[..n], &z[..n], &t[..n]);
+    let (o0, o1, o2) = (&mut o0[..n], &mut o1[..n], &mut o2[..n]);
+    for i in 0..n {
+        let [a, b, c] = f.map(x[i], y[i], z[i], t[i]);
+        o0[i] = a;
+        o1[i] = b;
+        o2[i] = c;
+    }
+}
+
+#[inline(always)]
+fn map_triad_t<T: Lane>(
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+    f: &impl TriadMapT<T>,
+) {
+    let [x, y, z] = input;
+    let [o0, o1, o2] = output;
+    map_triads_t(x, y, z, temp_c, o0, o1, o2, f);
+}
+
+/// `out = K(T) in + b(T)` over one triad, `T` per sample (°C).
+#[inline(always)]
+pub fn thermal_affine_triad<T: Lane, F: MulAdd>(
+    p: &Poly<T>,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+) {
+    use std::marker::PhantomData as P;
+    match p.degree {
+        1 => map_triad_t(input, temp_c, output, &ThermalAffineMap::<T, F, 1>(p, P)),
+        2 => map_triad_t(input, temp_c, output, &ThermalAffineMap::<T, F, 2>(p, P)),
+        _ => map_triad_t(input, temp_c, output, &ThermalAffineMap::<T, F, 3>(p, P)),
+    }
+}
+
+/// `out = S(T)⁻¹ (in − c(T))` over one triad, `S(T)` inverted for every sample.
+#[inline(always)]
+pub fn thermal_inverse_triad<T: Lane, F: MulAdd>(
+    p: &Poly<T>,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+) {
+    use std::marker::PhantomData as P;
+    match p.degree {
+        1 => map_triad_t(input, temp_c, output, &ThermalInverseMap::<T, F, 1>(p, P)),
+        2 => map_triad_t(input, temp_c, output, &ThermalInverseMap::<T, F, 2>(p, P)),
+        _ => map_triad_t(input, temp_c, output, &ThermalInverseMap::<T, F, 3>(p, P)),
+    }
+}
+
+/// `K(T)`, `b(T)` of one triad at one temperature, with exactly the operations (and so
+/// the roundings) of [`thermal_affine_triad`]'s per-sample evaluation: a run of samples
+/// at this temperature gives the same bits either way.
+#[inline(always)]
+pub fn poly_affine_at<T: Lane, F: MulAdd>(p: &Poly<T>, temp_c: T) -> Affine<T> {
+    let dt = temp_c - p.t_ref_c;
+    let v = match p.degree {
+        1 => horner12::<T, F, 1>(p, dt),
+        2 => horner12::<T, F, 2>(p, dt),
+        _ => horner12::<T, F, 3>(p, dt),
+    };
+    Affine {
+        m: matrix_of(&v),
+        b: [v[9], v[10], v[11]],
+    }
+}
+
+/// How many samples differ in temperature from the one before (`==`, so NaN always
+/// differs): vectorised, to decide between per-run and per-sample evaluation.
+#[inline(always)]
+pub fn temperature_changes<T: Lane>(temp_c: &[T]) -> usize {
+    let (a, b) = (
+        &temp_c[..temp_c.len().saturating_sub(1)],
+        temp_c.get(1..).unwrap_or(&[]),
+    );
+    a.iter().zip(b).map(|(x, y)| (x != y) as usize).sum()
+}

@@ -12,6 +12,11 @@ pub const SATURATED_ACCEL: u8 = 1 << 1;
 pub const NON_FINITE_GYRO: u8 = 1 << 2;
 /// An accelerometer axis was NaN or infinite.
 pub const NON_FINITE_ACCEL: u8 = 1 << 3;
+/// The coefficients depend on temperature and this sample's temperature is unknown:
+/// missing (the batch carries none: the sample was compensated at the coefficients'
+/// reference temperature, `t_ref_c`) or NaN/infinite (its outputs are not finite, and
+/// [`NON_FINITE_GYRO`] and [`NON_FINITE_ACCEL`] are set too).
+pub const TEMPERATURE_UNKNOWN: u8 = 1 << 4;
 
 /// Full-scale ranges in raw units: `|N| >= limit` is saturation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,6 +149,30 @@ fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &m
         flagged += (bits != 0) as usize;
     }
     flagged
+}
+
+/// Add the temperature bits of a batch compensated by a kernel that uses temperature
+/// to `status` (`min(input.len(), status.len())` samples, after [`flag_batch`]): every
+/// sample past the end of `input.temp_c` (all of them when it is empty) gets
+/// [`TEMPERATURE_UNKNOWN`], a sample whose temperature is NaN or infinite gets it and
+/// both non-finite bits. Returns how many samples had no bit set before and have one
+/// now.
+pub fn flag_temperature(input: &TriadsIn<'_, f32>, status: &mut [u8]) -> usize {
+    let n = input.len().min(status.len());
+    let nt = n.min(input.temp_c.len());
+    let (with, without) = status[..n].split_at_mut(nt);
+    let mut newly = 0;
+    for (s, t) in with.iter_mut().zip(input.temp_c) {
+        // The magnitude bits, as in `triad_bits`: ≥ INF_BITS exactly for NaN and ±inf.
+        let bad = (t.to_bits() & ABS_MASK) >= INF_BITS;
+        newly += (bad && *s == 0) as usize;
+        *s |= (bad as u8) * (TEMPERATURE_UNKNOWN | NON_FINITE_GYRO | NON_FINITE_ACCEL);
+    }
+    for s in without {
+        newly += (*s == 0) as usize;
+        *s |= TEMPERATURE_UNKNOWN;
+    }
+    newly
 }
 
 #[cfg(test)]

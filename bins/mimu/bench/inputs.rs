@@ -5,9 +5,11 @@
 use mimu::kernel::{AlignedVec, Lane, TriadsIn, TriadsOut};
 use rand::{Rng, SeedableRng};
 
-/// Six aligned columns: gyro x, y, z then accel x, y, z.
+/// Six aligned columns: gyro x, y, z then accel x, y, z; and the temperature of each
+/// sample, or none.
 pub struct SoaBatch<T: Lane> {
     columns: [AlignedVec<T>; 6],
+    temp_c: AlignedVec<T>,
 }
 
 impl<T: Lane> SoaBatch<T> {
@@ -15,7 +17,39 @@ impl<T: Lane> SoaBatch<T> {
     pub fn zeroed(n: usize) -> Self {
         Self {
             columns: std::array::from_fn(|_| AlignedVec::new(n)),
+            temp_c: AlignedVec::new(0),
         }
+    }
+
+    /// The batch with a temperature for every sample: a linear ramp from `from_c` to
+    /// `to_c` (°C) over the batch (both ends included), read with a resolution of
+    /// `resolution_c` (°C; 0 for none), as a temperature sensor reads it.
+    pub fn with_temp_ramp(mut self, from_c: f64, to_c: f64, resolution_c: f64) -> Self {
+        let n = self.columns[0].len();
+        let step = (to_c - from_c) / (n.max(2) - 1) as f64;
+        self.temp_c = AlignedVec::new(n);
+        for (i, t) in self.temp_c.iter_mut().enumerate() {
+            let exact = from_c + step * i as f64;
+            let read = if resolution_c > 0.0 {
+                (exact / resolution_c).round() * resolution_c
+            } else {
+                exact
+            };
+            *t = T::from_f64(read);
+        }
+        self
+    }
+
+    /// Samples in the batch.
+    #[allow(dead_code)] // used by `mimu bench` only, not by `benches/kernels.rs`
+    pub fn len(&self) -> usize {
+        self.columns[0].len()
+    }
+
+    /// The temperature of sample `i`, °C, if the batch has temperatures.
+    #[allow(dead_code)] // as `len`
+    pub fn temp_at(&self, i: usize) -> Option<f64> {
+        self.temp_c.get(i).map(|t| t.to_f64())
     }
 
     /// The batch as kernel input.
@@ -24,7 +58,7 @@ impl<T: Lane> SoaBatch<T> {
         TriadsIn {
             gyro: [&c[0], &c[1], &c[2]],
             accel: [&c[3], &c[4], &c[5]],
-            temp_c: &[],
+            temp_c: &self.temp_c,
         }
     }
 
@@ -46,19 +80,17 @@ impl<T: Lane> SoaBatch<T> {
     }
 
     /// Gyro triad `i` widened to f64.
-    #[allow(dead_code)] // the f64 reference of `benches/kernels.rs`, which shares this file
     pub fn gyro_at(&self, i: usize) -> [f64; 3] {
         [0, 1, 2].map(|k| self.columns[k][i].to_f64())
     }
 
     /// Accel triad `i` widened to f64.
-    #[allow(dead_code)] // as `gyro_at`
     pub fn accel_at(&self, i: usize) -> [f64; 3] {
         [3, 4, 5].map(|k| self.columns[k][i].to_f64())
     }
 
     /// Store sample `i`.
-    #[allow(dead_code)] // as `gyro_at`
+    #[allow(dead_code)] // the f64 reference of `benches/kernels.rs`, which shares this file
     pub fn set(&mut self, i: usize, gyro: [f64; 3], accel: [f64; 3]) {
         for k in 0..3 {
             self.columns[k][i] = T::from_f64(gyro[k]);

@@ -116,7 +116,7 @@ impl Checker {
             }
             let g: [f64; 3] = std::array::from_fn(|k| raw.gyro_raw[k][i] as f64);
             let a: [f64; 3] = std::array::from_fn(|k| raw.accel_raw[k][i] as f64);
-            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a);
+            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a, None);
             let mut bad = false;
             for k in 0..3 {
                 let eg = (out.gyro_rad_s[k][i] as f64 - rg[k]).abs();

@@ -1,0 +1,528 @@
+//! Kernels for coefficients with temperature terms (format /2), one per method:
+//!
+//! | method | per sample |
+//! |---|---|
+//! | `direct` | `K(T)`, `b(T)` by Horner (12 polynomials), then `K(T) N + b(T)`; no inverse |
+//! | `inverse-per-sample` | `S(T)`, `c(T)` by Horner, `S(T)⁻¹` by its adjugate, `S(T)⁻¹ (N − c(T))`: the traditional model, exact |
+//! | `inverse-cached` | `S(T)⁻¹` and `S(T)⁻¹ c(T)` (f64, then rounded) recomputed only when `T` is more than the quantum away from the temperature they were computed at; between recomputations the constant loop |
+//!
+//! The first two vectorise across samples (each of the twelve coefficients is a
+//! polynomial in `ΔT`, one lane per sample). A triad whose model has no terms keeps its
+//! constant loop. A batch without temperatures (`temp_c` empty, or shorter than the
+//! batch for the samples past its end) is compensated at each model's reference
+//! temperature, with the constant loops; the status bit
+//! [`super::status::TEMPERATURE_UNKNOWN`] says so. A sample whose temperature is NaN or
+//! infinite gives non-finite outputs in every method and leaves its neighbours and the
+//! cache alone.
+
+use super::soa::{
+    affine_triad, copy_triad, inverse_per_sample_triad, poly_affine_at, run_batch, split_out,
+    temperature_changes, thermal_affine_triad, thermal_inverse_triad, Lane, MulAdd, Poly,
+};
+use super::{affine_lanes, Affine, Method, Prepared, TriadsIn, TriadsOut, WIRE_SCALE};
+use crate::coeffs::Coefficients;
+use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};
+use crate::simulate::ImuTruth;
+use crate::thermal::{TemperatureTerms, TriadThermal, MAX_DEGREE};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use std::cell::Cell;
+
+/// Default quantum of `inverse-cached`, °C: the inverse is recomputed when the
+/// temperature moves more than this from where it was computed. 0.01 °C is about the
+/// resolution of a MEMS unit's temperature sensor; for 200 ppm/°C of scale factor it
+/// costs at most 2 ppm of the reading (`mimu bench` measures the error at 0.01, 0.1 and
+/// 1 °C).
+pub const DEFAULT_TEMP_QUANTUM_C: f64 = 0.01;
+
+/// What one triad's thermal kernel computes.
+#[derive(Debug, Clone)]
+pub enum ThermalTriad<T: Copy> {
+    /// The method's model of this triad has no temperature terms: its constant loop.
+    Constant,
+    /// `K(T) N + b(T)`, evaluated per sample.
+    Direct(Poly<T>),
+    /// `S(T)⁻¹ (N − c(T))`, inverted per sample (`S` pre-divided by the wire scale).
+    InversePerSample(Poly<T>),
+    /// The traditional model with a cached inverse.
+    InverseCached(CachedInverse<T>),
+}
+
+/// The traditional model of one triad with its inverse cached per temperature.
+#[derive(Debug, Clone)]
+pub struct CachedInverse<T: Copy> {
+    terms: TemperatureTerms,
+    at_ref: TraditionalModel,
+    /// Calibration-domain → wire-units factor.
+    scale: f64,
+    quantum_c: f64,
+    cache: Cell<Option<Cached<T>>>,
+    recomputations: Cell<u64>,
+}
+
+/// An inverse and the temperature it was computed at.
+#[derive(Debug, Clone, Copy)]
+struct Cached<T> {
+    temp_c: f64,
+    affine: Affine<T>,
+}
+
+impl<T: Lane> CachedInverse<T> {
+    /// `x = S(T)⁻¹ N − S(T)⁻¹ c(T)` in wire units, computed in f64 and rounded once;
+    /// NaN where `S(T)` is singular (only possible far outside the calibrated range:
+    /// the coefficient file is refused if it happens inside).
+    fn at(&self, temp_c: f64) -> Affine<T> {
+        let s = self.terms.matrix_at(&self.at_ref.s, temp_c);
+        let c = self.terms.vector_at(&self.at_ref.c, temp_c);
+        let k = s
+            .try_inverse()
+            .unwrap_or_else(|| Matrix3::repeat(f64::NAN));
+        affine_lanes(&k, &(-(k * c)), self.scale)
+    }
+
+    /// The inverse for a sample at `temp_c` (finite): the cached one if it is within the
+    /// quantum, else a new one, cached.
+    fn for_temperature(&self, temp_c: f64) -> Cached<T> {
+        match self.cache.get() {
+            Some(c) if (temp_c - c.temp_c).abs() <= self.quantum_c => c,
+            _ => {
+                let c = Cached {
+                    temp_c,
+                    affine: self.at(temp_c),
+                };
+                self.cache.set(Some(c));
+                self.recomputations.set(self.recomputations.get() + 1);
+                c
+            }
+        }
+    }
+
+    pub(super) fn set_quantum_c(&mut self, quantum_c: f64) {
+        self.quantum_c = quantum_c;
+        self.cache.set(None);
+    }
+
+    /// How many times the inverse was computed so far.
+    pub fn recomputations(&self) -> u64 {
+        self.recomputations.get()
+    }
+}
+
+/// The thermal kernels of both triads.
+#[derive(Debug, Clone)]
+pub struct Thermal<T: Copy> {
+    /// Gyro: raw → rad/s.
+    pub gyro: ThermalTriad<T>,
+    /// Accel: raw → m/s².
+    pub accel: ThermalTriad<T>,
+}
+
+impl<T: Copy> Thermal<T> {
+    pub(super) fn triads_mut(&mut self) -> [&mut ThermalTriad<T>; 2] {
+        [&mut self.gyro, &mut self.accel]
+    }
+
+    pub(super) fn triads(&self) -> [&ThermalTriad<T>; 2] {
+        [&self.gyro, &self.accel]
+    }
+}
+
+/// Twelve polynomials from a matrix and a vector per power: `(m, v)` at the reference
+/// temperature, then each term, scaled into the lane type.
+fn poly<T: Lane>(
+    terms: &TemperatureTerms,
+    at_ref: (&Matrix3<f64>, &Vector3<f64>),
+    m_scale: f64,
+    v_scale: f64,
+) -> Poly<T> {
+    let mut coef = [[T::default(); 12]; MAX_DEGREE + 1];
+    let powers = std::iter::once(at_ref).chain(terms.matrix.iter().zip(&terms.vector));
+    for (dst, (m, v)) in coef.iter_mut().zip(powers) {
+        for r in 0..3 {
+            for c in 0..3 {
+                dst[3 * r + c] = T::from_f64(m[(r, c)] * m_scale);
+            }
+            dst[9 + r] = T::from_f64(v[r] * v_scale);
+        }
+    }
+    Poly {
+        t_ref_c: T::from_f64(terms.t_ref_c),
+        degree: terms.degree().clamp(1, MAX_DEGREE),
+        coef,
+    }
+}
+
+fn triad<T: Lane>(
+    method: Method,
+    th: &TriadThermal,
+    direct: &DirectModel,
+    traditional: &TraditionalModel,
+    scale: f64,
+    quantum_c: f64,
+) -> ThermalTriad<T> {
+    let (d, t) = (th.direct.as_ref(), th.traditional.as_ref());
+    match (method, d, t) {
+        (Method::Direct, Some(d), _) => {
+            ThermalTriad::Direct(poly(d, (&direct.k, &direct.bias), scale, scale))
+        }
+        (Method::InversePerSample, _, Some(t)) => ThermalTriad::InversePerSample(poly(
+            t,
+            (&traditional.s, &traditional.c),
+            1.0 / scale,
+            1.0,
+        )),
+        (Method::InverseCached, _, Some(t)) => ThermalTriad::InverseCached(CachedInverse {
+            terms: t.clone(),
+            at_ref: *traditional,
+            scale,
+            quantum_c,
+            cache: Cell::new(None),
+            recomputations: Cell::new(0),
+        }),
+        _ => ThermalTriad::Constant,
+    }
+}
+
+/// The thermal kernels of `method`, or `None` when its models have no temperature
+/// terms (the constant kernel is all there is).
+pub(super) fn prepare<T: Lane>(
+    method: Method,
+    coeffs: &Coefficients,
+    quantum_c: f64,
+) -> Option<Thermal<T>> {
+    let (gs, as_) = WIRE_SCALE;
+    let th = &coeffs.thermal;
+    let gyro = triad(
+        method,
+        &th.gyro,
+        &coeffs.direct.gyro,
+        &coeffs.traditional.gyro,
+        gs,
+        quantum_c,
+    );
+    let accel = triad(
+        method,
+        &th.accel,
+        &coeffs.direct.accel,
+        &coeffs.traditional.accel,
+        as_,
+        quantum_c,
+    );
+    match (&gyro, &accel) {
+        (ThermalTriad::Constant, ThermalTriad::Constant) => None,
+        _ => Some(Thermal { gyro, accel }),
+    }
+}
+
+/// One triad's constant loop from the prepared coefficients (`accel` picks the triad).
+#[inline(always)]
+fn constant_triad<T: Lane, F: MulAdd>(
+    p: &Prepared<T>,
+    accel: bool,
+    input: [&[T]; 3],
+    output: [&mut [T]; 3],
+) {
+    match p {
+        Prepared::Affine { gyro, accel: a } => {
+            affine_triad::<T, F>(if accel { a } else { gyro }, input, output)
+        }
+        Prepared::Forward { gyro, accel: a } => {
+            inverse_per_sample_triad::<T, F>(if accel { a } else { gyro }, input, output)
+        }
+        Prepared::Copy => copy_triad(input, output),
+    }
+}
+
+/// Shortest run of equal temperatures that `direct` evaluates once: below it the
+/// scalar evaluation and the loop's start cost more than evaluating per sample.
+const MIN_EQUAL_RUN: usize = 16;
+
+/// The end of the run of samples from `start` on whose temperature equals
+/// `temp_c[start]` (vectorised in blocks of 32; NaN ends a run at once).
+#[inline(always)]
+fn equal_run_end<T: Lane>(temp_c: &[T], start: usize) -> usize {
+    let t0 = temp_c[start];
+    let mut i = start + 1;
+    while let Some(block) = temp_c.get(i..i + 32) {
+        if !block.iter().fold(true, |all, &t| all & (t == t0)) {
+            break;
+        }
+        i += 32;
+    }
+    i + temp_c[i..].iter().take_while(|&&t| t == t0).count()
+}
+
+/// `direct` over one triad. A sensor's temperature reading is quantised and read
+/// more slowly than the rates, so a batch is mostly runs of equal temperature: a run
+/// of at least [`MIN_EQUAL_RUN`] samples gets `K(T)`, `b(T)` once and the constant
+/// loop — the same bits as evaluating per sample ([`poly_affine_at`]), so this is
+/// exact, the quantum being 0. A batch whose temperature changes more often than that
+/// (on average) is evaluated per sample without looking for runs.
+#[inline(always)]
+fn direct_triad<T: Lane, F: MulAdd>(
+    p: &Poly<T>,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+) {
+    let n = temp_c.len();
+    if (temperature_changes(temp_c) + 1) * MIN_EQUAL_RUN > n {
+        return thermal_affine_triad::<T, F>(p, input, temp_c, output);
+    }
+    let [o0, o1, o2] = output;
+    // Samples [pending, i) are in short runs, not compensated yet.
+    let (mut pending, mut i) = (0, 0);
+    let per_sample = |from: usize, to: usize, o: [&mut [T]; 3]| {
+        let [o0, o1, o2] = o;
+        thermal_affine_triad::<T, F>(
+            p,
+            input.map(|s| &s[from..to]),
+            &temp_c[from..to],
+            [&mut o0[from..to], &mut o1[from..to], &mut o2[from..to]],
+        )
+    };
+    while i < n {
+        let end = equal_run_end(temp_c, i);
+        if end - i >= MIN_EQUAL_RUN {
+            per_sample(pending, i, [&mut *o0, &mut *o1, &mut *o2]);
+            affine_triad::<T, F>(
+                &poly_affine_at::<T, F>(p, temp_c[i]),
+                input.map(|s| &s[i..end]),
+                [&mut o0[i..end], &mut o1[i..end], &mut o2[i..end]],
+            );
+            pending = end;
+        }
+        i = end;
+    }
+    per_sample(pending, n, [o0, o1, o2]);
+}
+
+/// The end of the run of samples from `start` on within `quantum_c` of `center_c`
+/// (vectorised in blocks of 32; a NaN ends the run).
+#[inline(always)]
+fn within_run_end<T: Lane>(temp_c: &[T], start: usize, center_c: f64, quantum_c: f64) -> usize {
+    let within = |t: T| (t.to_f64() - center_c).abs() <= quantum_c;
+    let mut i = start;
+    while let Some(block) = temp_c.get(i..i + 32) {
+        if !block.iter().fold(true, |all, &t| all & within(t)) {
+            break;
+        }
+        i += 32;
+    }
+    i + temp_c[i..].iter().take_while(|&&t| within(t)).count()
+}
+
+/// `inverse-cached` over one triad: runs of samples within the quantum of the cached
+/// temperature go through the constant loop; the sample that leaves the run gets a new
+/// inverse at its own temperature.
+#[inline(always)]
+fn cached_triad<T: Lane, F: MulAdd>(
+    c: &CachedInverse<T>,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+) {
+    let n = temp_c.len();
+    let [o0, o1, o2] = output;
+    let nan = T::from_f64(f64::NAN);
+    let mut i = 0;
+    while i < n {
+        let t = temp_c[i].to_f64();
+        if !t.is_finite() {
+            (o0[i], o1[i], o2[i]) = (nan, nan, nan);
+            i += 1;
+            continue;
+        }
+        let cached = c.for_temperature(t);
+        let end = within_run_end(temp_c, i + 1, cached.temp_c, c.quantum_c);
+        affine_triad::<T, F>(
+            &cached.affine,
+            input.map(|s| &s[i..end]),
+            [&mut o0[i..end], &mut o1[i..end], &mut o2[i..end]],
+        );
+        i = end;
+    }
+}
+
+#[inline(always)]
+fn thermal_triad<T: Lane, F: MulAdd>(
+    th: &ThermalTriad<T>,
+    at_ref: &Prepared<T>,
+    accel: bool,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+) {
+    match th {
+        ThermalTriad::Constant => constant_triad::<T, F>(at_ref, accel, input, output),
+        ThermalTriad::Direct(p) => direct_triad::<T, F>(p, input, temp_c, output),
+        ThermalTriad::InversePerSample(p) => {
+            thermal_inverse_triad::<T, F>(p, input, temp_c, output)
+        }
+        ThermalTriad::InverseCached(c) => cached_triad::<T, F>(c, input, temp_c, output),
+    }
+}
+
+/// Split each of three output columns at `at` (all cut to `n` first).
+fn split3<'b, T>(
+    cols: [&'b mut [T]; 3],
+    n: usize,
+    at: usize,
+) -> ([&'b mut [T]; 3], [&'b mut [T]; 3]) {
+    let [a, b, c] = cols.map(|s| s[..n].split_at_mut(at));
+    ([a.0, b.0, c.0], [a.1, b.1, c.1])
+}
+
+/// Both triads of a batch with temperature terms: the samples that have a temperature
+/// through the thermal kernels, any after the end of `temp_c` at the reference
+/// temperatures.
+#[inline(always)]
+pub fn run_batch_thermal<T: Lane, F: MulAdd>(
+    at_ref: &Prepared<T>,
+    th: &Thermal<T>,
+    input: &TriadsIn<'_, T>,
+    output: &mut TriadsOut<'_, T>,
+) {
+    let n = input.len().min(output.len());
+    let nt = n.min(input.temp_c.len());
+    let temp_c = &input.temp_c[..nt];
+    let (gout, aout) = split_out(output);
+    let (g_head, g_tail) = split3(gout, n, nt);
+    let (a_head, a_tail) = split3(aout, n, nt);
+    let gin = input.gyro.map(|s| &s[..nt]);
+    let ain = input.accel.map(|s| &s[..nt]);
+    thermal_triad::<T, F>(&th.gyro, at_ref, false, gin, temp_c, g_head);
+    thermal_triad::<T, F>(&th.accel, at_ref, true, ain, temp_c, a_head);
+    if nt < n {
+        let rest = TriadsIn {
+            gyro: input.gyro.map(|s| &s[nt..n]),
+            accel: input.accel.map(|s| &s[nt..n]),
+            temp_c: &[],
+        };
+        let mut out = TriadsOut {
+            gyro: g_tail,
+            accel: a_tail,
+        };
+        run_batch::<T, F>(at_ref, &rest, &mut out);
+    }
+}
+
+/// Least-squares polynomial terms `j = 1 ..= degree` of `f(T) − f(t_ref)` over
+/// `range_c`, for each of the `N` numbers `f` returns (sampled every 0.5 °C).
+fn fit_terms<const N: usize>(
+    f: impl Fn(f64) -> [f64; N],
+    t_ref_c: f64,
+    range_c: [f64; 2],
+    degree: usize,
+) -> Vec<[f64; N]> {
+    let temps: Vec<f64> = (0..)
+        .map(|i| range_c[0] + 0.5 * i as f64)
+        .take_while(|&t| t <= range_c[1])
+        .collect();
+    let at_ref = f(t_ref_c);
+    let a = DMatrix::from_fn(temps.len(), degree, |r, j| {
+        (temps[r] - t_ref_c).powi(j as i32 + 1)
+    });
+    let svd = a.svd(true, true);
+    let mut terms = vec![[0.0; N]; degree];
+    for k in 0..N {
+        let y = DVector::from_iterator(temps.len(), temps.iter().map(|&t| f(t)[k] - at_ref[k]));
+        if let Ok(x) = svd.solve(&y, 1e-18) {
+            for j in 0..degree {
+                terms[j][k] = x[j];
+            }
+        }
+    }
+    terms
+}
+
+/// The twelve numbers of a direct model, `k` row-major then `bias`.
+fn direct_numbers(m: &DirectModel) -> [f64; 12] {
+    std::array::from_fn(|i| if i < 9 { m.k[(i / 3, i % 3)] } else { m.bias[i - 9] })
+}
+
+/// A realistic thermal unit for tests and benchmarks: the simulator's default unit
+/// with quadratic temperature terms around 25 °C, calibrated range 0–70 °C. Gyro scale
+/// factors move by 150–250 ppm/°C (plus 1 ppm/°C² and a 5 µrad/°C misalignment drift),
+/// gyro biases by 0.015–0.025 °/s/°C (and ~2·10⁻⁴ °/s/°C²); accelerometer scale factors
+/// by 80–120 ppm/°C, biases by ~0.1 mg/°C. The traditional terms are the truth; the
+/// direct terms are their least-squares fit over the range, `K(T) ≈ S(T)⁻¹`,
+/// `b(T) ≈ −S(T)⁻¹ c(T)` (the fit's residual is ~10⁻⁶ of the reading: each method is
+/// checked against its own model, not against the other's).
+pub fn example_coefficients() -> Result<Coefficients, ModelError> {
+    let mut coeffs = ImuTruth::default_unit().exact_coefficients()?;
+    let (t_ref_c, range_c) = (25.0, [0.0, 70.0]);
+    let rows = |d: [f64; 3], s: &Matrix3<f64>| Matrix3::from_diagonal(&Vector3::from(d)) * s;
+    let thermal_of = |s: &Matrix3<f64>, sf1: [f64; 3], sf2: [f64; 3], c1, c2, mis1: f64| {
+        let mut s1 = rows(sf1, s);
+        s1[(0, 1)] += mis1;
+        TemperatureTerms {
+            t_ref_c,
+            matrix: vec![s1, rows(sf2, s)],
+            vector: vec![Vector3::from(c1), Vector3::from(c2)],
+            sigma: None,
+            t_range_c: Some(range_c),
+        }
+    };
+    let trad = &coeffs.traditional;
+    let terms = Imu {
+        gyro: thermal_of(
+            &trad.gyro.s,
+            [200e-6, -150e-6, 250e-6],
+            [1e-6, 0.8e-6, -1.2e-6],
+            [0.02, -0.015, 0.025],
+            [2e-4, -1e-4, 1.5e-4],
+            5e-6,
+        ),
+        accel: thermal_of(
+            &trad.accel.s,
+            [100e-6, 80e-6, -120e-6],
+            [0.5e-6, -0.4e-6, 0.6e-6],
+            [1e-4, -8e-5, 1.2e-4],
+            [1e-6, -1e-6, 2e-6],
+            2e-6,
+        ),
+    };
+    for (trad, terms, th) in [
+        (
+            &coeffs.traditional.gyro,
+            terms.gyro,
+            &mut coeffs.thermal.gyro,
+        ),
+        (
+            &coeffs.traditional.accel,
+            terms.accel,
+            &mut coeffs.thermal.accel,
+        ),
+    ] {
+        let exact_direct = |t: f64| {
+            let tm = TraditionalModel {
+                s: terms.matrix_at(&trad.s, t),
+                c: terms.vector_at(&trad.c, t),
+            };
+            tm.to_direct().map(|d| direct_numbers(&d))
+        };
+        // Every temperature of the range is checked here, so the fit below only
+        // sees models that exist.
+        for i in 0..=140 {
+            exact_direct(range_c[0] + 0.5 * i as f64)?;
+        }
+        let fitted = fit_terms(
+            |t| exact_direct(t).unwrap_or([f64::NAN; 12]),
+            t_ref_c,
+            range_c,
+            terms.degree(),
+        );
+        th.direct = Some(TemperatureTerms {
+            t_ref_c,
+            matrix: fitted
+                .iter()
+                .map(|v| Matrix3::from_fn(|r, c| v[3 * r + c]))
+                .collect(),
+            vector: fitted.iter().map(|v| Vector3::new(v[9], v[10], v[11])).collect(),
+            sigma: None,
+            t_range_c: Some(range_c),
+        });
+        th.traditional = Some(terms);
+    }
+    Ok(coeffs)
+}
