@@ -83,8 +83,13 @@ fn bench_reference(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(method.as_str(), n), &n, |b, _| {
                 b.iter(|| {
                     for i in 0..n {
-                        let (g, a) =
-                            compensate_f64(method, &coeffs, input.gyro_at(i), input.accel_at(i), None);
+                        let (g, a) = compensate_f64(
+                            method,
+                            &coeffs,
+                            input.gyro_at(i),
+                            input.accel_at(i),
+                            None,
+                        );
                         output.set(i, g, a);
                     }
                     black_box(&output);

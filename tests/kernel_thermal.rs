@@ -7,11 +7,12 @@
 //! property tests below fail on that code by the size of the temperature terms
 //! (~10⁻² of the reading over 45 °C).
 
+// Sample `i` is read from seven columns at once: an index is clearer than zips.
+#![allow(clippy::needless_range_loop)]
+
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
-use mimu::kernel::status::{
-    RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, TEMPERATURE_UNKNOWN,
-};
+use mimu::kernel::status::{RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, TEMPERATURE_UNKNOWN};
 use mimu::kernel::{thermal_example, Isa, Kernel, Lane, Method, TriadsIn, TriadsOut};
 use mimu::simulate::ImuTruth;
 use proptest::prelude::*;
@@ -91,7 +92,11 @@ fn worst_error<T: Lane>(
         for k in 0..6 {
             let e = (out[k][i].to_f64() - r[k]).abs() / (1.0 + r[k].abs());
             // NaN is the worst error.
-            worst = if e.is_nan() { f64::INFINITY } else { worst.max(e) };
+            worst = if e.is_nan() {
+                f64::INFINITY
+            } else {
+                worst.max(e)
+            };
         }
     }
     worst
@@ -309,7 +314,9 @@ fn constant_coefficients_ignore_temperature_bit_for_bit() {
             let b = without.run(&k);
             for c in 0..6 {
                 assert!(
-                    a[c].iter().zip(&b[c]).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    a[c].iter()
+                        .zip(&b[c])
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
                     "{method} {isa:?}"
                 );
             }

@@ -341,8 +341,13 @@ fn record_raw_writes_the_raw_stream_beside_the_corrected_one_sample_for_sample()
         assert_eq!(n.0, x.0, "sample {i}: same sample time");
         let g = n.1.map(|v| v / gs);
         let a = n.2.map(|v| v / as_);
-        let (rg, ra) =
-            mimu::kernel::reference::compensate_f64(mimu::kernel::Method::Direct, &coeffs, g, a, None);
+        let (rg, ra) = mimu::kernel::reference::compensate_f64(
+            mimu::kernel::Method::Direct,
+            &coeffs,
+            g,
+            a,
+            None,
+        );
         for k in 0..3 {
             // compensate_f64 answers in rad/s and m/s² already.
             let (eg, ea) = ((x.1[k] - rg[k]).abs(), (x.2[k] - ra[k]).abs());

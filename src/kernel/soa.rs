@@ -304,8 +304,8 @@ pub struct Poly<T> {
 fn horner12<T: Lane, F: MulAdd, const D: usize>(p: &Poly<T>, dt: T) -> [T; 12] {
     let mut acc = p.coef[D];
     for j in (0..D).rev() {
-        for k in 0..12 {
-            acc[k] = F::madd(acc[k], dt, p.coef[j][k]);
+        for (a, &c) in acc.iter_mut().zip(&p.coef[j]) {
+            *a = F::madd(*a, dt, c);
         }
     }
     acc
@@ -462,4 +462,112 @@ pub fn temperature_changes<T: Lane>(temp_c: &[T]) -> usize {
         temp_c.get(1..).unwrap_or(&[]),
     );
     a.iter().zip(b).map(|(x, y)| (x != y) as usize).sum()
+}
+
+/// Samples of a fixed block: 16 f32 lanes fill one AVX-512 register (two AVX2 ones).
+pub const BLOCK: usize = 16;
+
+/// The block of `BLOCK` samples at `at` of a column (`None` past the end).
+#[inline(always)]
+fn block_of<T>(s: &[T], at: usize) -> Option<&[T; BLOCK]> {
+    s.get(at..)?.first_chunk::<BLOCK>()
+}
+
+#[inline(always)]
+fn block_of_mut<T>(s: &mut [T], at: usize) -> Option<&mut [T; BLOCK]> {
+    s.get_mut(at..)?.first_chunk_mut::<BLOCK>()
+}
+
+/// [`map_triads`] over exactly one block: a loop of a known, vector-sized trip count,
+/// so a run of samples cut into blocks never reaches a scalar remainder loop.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn map_block<T: Lane>(
+    x: &[T; BLOCK],
+    y: &[T; BLOCK],
+    z: &[T; BLOCK],
+    o0: &mut [T; BLOCK],
+    o1: &mut [T; BLOCK],
+    o2: &mut [T; BLOCK],
+    f: &impl TriadMap<T>,
+) {
+    for i in 0..BLOCK {
+        let [a, b, c] = f.map(x[i], y[i], z[i]);
+        o0[i] = a;
+        o1[i] = b;
+        o2[i] = c;
+    }
+}
+
+/// [`map_triads_t`] over exactly one block.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn map_block_t<T: Lane>(
+    x: &[T; BLOCK],
+    y: &[T; BLOCK],
+    z: &[T; BLOCK],
+    t: &[T; BLOCK],
+    o0: &mut [T; BLOCK],
+    o1: &mut [T; BLOCK],
+    o2: &mut [T; BLOCK],
+    f: &impl TriadMapT<T>,
+) {
+    for i in 0..BLOCK {
+        let [a, b, c] = f.map(x[i], y[i], z[i], t[i]);
+        o0[i] = a;
+        o1[i] = b;
+        o2[i] = c;
+    }
+}
+
+/// `out = m · in + b` over the block at `at` of one triad (nothing past the end).
+#[inline(always)]
+pub fn affine_block<T: Lane, F: MulAdd>(
+    a: &Affine<T>,
+    input: [&[T]; 3],
+    output: [&mut [T]; 3],
+    at: usize,
+) {
+    let [x, y, z] = input;
+    let [o0, o1, o2] = output;
+    if let (Some(x), Some(y), Some(z), Some(o0), Some(o1), Some(o2)) = (
+        block_of(x, at),
+        block_of(y, at),
+        block_of(z, at),
+        block_of_mut(o0, at),
+        block_of_mut(o1, at),
+        block_of_mut(o2, at),
+    ) {
+        let f = AffineMap::<T, F>(a, std::marker::PhantomData);
+        map_block(x, y, z, o0, o1, o2, &f);
+    }
+}
+
+/// `out = K(T) in + b(T)` over the block at `at` of one triad, `T` per sample.
+#[inline(always)]
+pub fn thermal_affine_block<T: Lane, F: MulAdd>(
+    p: &Poly<T>,
+    input: [&[T]; 3],
+    temp_c: &[T],
+    output: [&mut [T]; 3],
+    at: usize,
+) {
+    let [x, y, z] = input;
+    let [o0, o1, o2] = output;
+    if let (Some(x), Some(y), Some(z), Some(t), Some(o0), Some(o1), Some(o2)) = (
+        block_of(x, at),
+        block_of(y, at),
+        block_of(z, at),
+        block_of(temp_c, at),
+        block_of_mut(o0, at),
+        block_of_mut(o1, at),
+        block_of_mut(o2, at),
+    ) {
+        use std::marker::PhantomData as P;
+        match p.degree {
+            1 => map_block_t(x, y, z, t, o0, o1, o2, &ThermalAffineMap::<T, F, 1>(p, P)),
+            2 => map_block_t(x, y, z, t, o0, o1, o2, &ThermalAffineMap::<T, F, 2>(p, P)),
+            _ => map_block_t(x, y, z, t, o0, o1, o2, &ThermalAffineMap::<T, F, 3>(p, P)),
+        }
+    }
 }

@@ -16,8 +16,9 @@
 //! cache alone.
 
 use super::soa::{
-    affine_triad, copy_triad, inverse_per_sample_triad, poly_affine_at, run_batch, split_out,
-    temperature_changes, thermal_affine_triad, thermal_inverse_triad, Lane, MulAdd, Poly,
+    affine_block, affine_triad, copy_triad, inverse_per_sample_triad, poly_affine_at, run_batch,
+    split_out, temperature_changes, thermal_affine_block, thermal_affine_triad,
+    thermal_inverse_triad, Lane, MulAdd, Poly, BLOCK,
 };
 use super::{affine_lanes, Affine, Method, Prepared, TriadsIn, TriadsOut, WIRE_SCALE};
 use crate::coeffs::Coefficients;
@@ -35,6 +36,8 @@ use std::cell::Cell;
 pub const DEFAULT_TEMP_QUANTUM_C: f64 = 0.01;
 
 /// What one triad's thermal kernel computes.
+// Two per kernel, built once: the size difference between variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum ThermalTriad<T: Copy> {
     /// The method's model of this triad has no temperature terms: its constant loop.
@@ -73,9 +76,7 @@ impl<T: Lane> CachedInverse<T> {
     fn at(&self, temp_c: f64) -> Affine<T> {
         let s = self.terms.matrix_at(&self.at_ref.s, temp_c);
         let c = self.terms.vector_at(&self.at_ref.c, temp_c);
-        let k = s
-            .try_inverse()
-            .unwrap_or_else(|| Matrix3::repeat(f64::NAN));
+        let k = s.try_inverse().unwrap_or_else(|| Matrix3::repeat(f64::NAN));
         affine_lanes(&k, &(-(k * c)), self.scale)
     }
 
@@ -234,7 +235,7 @@ fn constant_triad<T: Lane, F: MulAdd>(
 
 /// Shortest run of equal temperatures that `direct` evaluates once: below it the
 /// scalar evaluation and the loop's start cost more than evaluating per sample.
-const MIN_EQUAL_RUN: usize = 16;
+const MIN_EQUAL_RUN: usize = BLOCK;
 
 /// The end of the run of samples from `start` on whose temperature equals
 /// `temp_c[start]` (vectorised in blocks of 32; NaN ends a run at once).
@@ -257,6 +258,11 @@ fn equal_run_end<T: Lane>(temp_c: &[T], start: usize) -> usize {
 /// loop — the same bits as evaluating per sample ([`poly_affine_at`]), so this is
 /// exact, the quantum being 0. A batch whose temperature changes more often than that
 /// (on average) is evaluated per sample without looking for runs.
+///
+/// The run path works in fixed blocks of [`BLOCK`] samples (no scalar remainders): a
+/// run's last block is shifted back to end with the run; samples between runs are
+/// evaluated per sample in blocks that may reach into a neighbouring run, which gives
+/// those samples the same bits again.
 #[inline(always)]
 fn direct_triad<T: Lane, F: MulAdd>(
     p: &Poly<T>,
@@ -265,7 +271,7 @@ fn direct_triad<T: Lane, F: MulAdd>(
     output: [&mut [T]; 3],
 ) {
     let n = temp_c.len();
-    if (temperature_changes(temp_c) + 1) * MIN_EQUAL_RUN > n {
+    if n < BLOCK || (temperature_changes(temp_c) + 1) * MIN_EQUAL_RUN > n {
         return thermal_affine_triad::<T, F>(p, input, temp_c, output);
     }
     let [o0, o1, o2] = output;
@@ -273,22 +279,25 @@ fn direct_triad<T: Lane, F: MulAdd>(
     let (mut pending, mut i) = (0, 0);
     let per_sample = |from: usize, to: usize, o: [&mut [T]; 3]| {
         let [o0, o1, o2] = o;
-        thermal_affine_triad::<T, F>(
-            p,
-            input.map(|s| &s[from..to]),
-            &temp_c[from..to],
-            [&mut o0[from..to], &mut o1[from..to], &mut o2[from..to]],
-        )
+        let mut at = from;
+        while at < to {
+            let start = at.min(n - BLOCK);
+            let out = [&mut *o0, &mut *o1, &mut *o2];
+            thermal_affine_block::<T, F>(p, input, temp_c, out, start);
+            at = start + BLOCK;
+        }
     };
     while i < n {
         let end = equal_run_end(temp_c, i);
         if end - i >= MIN_EQUAL_RUN {
             per_sample(pending, i, [&mut *o0, &mut *o1, &mut *o2]);
-            affine_triad::<T, F>(
-                &poly_affine_at::<T, F>(p, temp_c[i]),
-                input.map(|s| &s[i..end]),
-                [&mut o0[i..end], &mut o1[i..end], &mut o2[i..end]],
-            );
+            let affine = poly_affine_at::<T, F>(p, temp_c[i]);
+            let mut at = i;
+            while at < end {
+                let start = at.min(end - BLOCK);
+                affine_block::<T, F>(&affine, input, [&mut *o0, &mut *o1, &mut *o2], start);
+                at = start + BLOCK;
+            }
             pending = end;
         }
         i = end;
@@ -363,11 +372,7 @@ fn thermal_triad<T: Lane, F: MulAdd>(
 }
 
 /// Split each of three output columns at `at` (all cut to `n` first).
-fn split3<'b, T>(
-    cols: [&'b mut [T]; 3],
-    n: usize,
-    at: usize,
-) -> ([&'b mut [T]; 3], [&'b mut [T]; 3]) {
+fn split3<T>(cols: [&mut [T]; 3], n: usize, at: usize) -> ([&mut [T]; 3], [&mut [T]; 3]) {
     let [a, b, c] = cols.map(|s| s[..n].split_at_mut(at));
     ([a.0, b.0, c.0], [a.1, b.1, c.1])
 }
@@ -437,7 +442,13 @@ fn fit_terms<const N: usize>(
 
 /// The twelve numbers of a direct model, `k` row-major then `bias`.
 fn direct_numbers(m: &DirectModel) -> [f64; 12] {
-    std::array::from_fn(|i| if i < 9 { m.k[(i / 3, i % 3)] } else { m.bias[i - 9] })
+    std::array::from_fn(|i| {
+        if i < 9 {
+            m.k[(i / 3, i % 3)]
+        } else {
+            m.bias[i - 9]
+        }
+    })
 }
 
 /// A realistic thermal unit for tests and benchmarks: the simulator's default unit
@@ -518,7 +529,10 @@ pub fn example_coefficients() -> Result<Coefficients, ModelError> {
                 .iter()
                 .map(|v| Matrix3::from_fn(|r, c| v[3 * r + c]))
                 .collect(),
-            vector: fitted.iter().map(|v| Vector3::new(v[9], v[10], v[11])).collect(),
+            vector: fitted
+                .iter()
+                .map(|v| Vector3::new(v[9], v[10], v[11]))
+                .collect(),
             sigma: None,
             t_range_c: Some(range_c),
         });

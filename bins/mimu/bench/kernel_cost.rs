@@ -67,46 +67,61 @@ pub fn measure(
     plan: CostPlan,
 ) -> Result<Vec<Cost>, ModelError> {
     let input: SoaBatch<f32> = raw_batch(batch, 7);
-    let mut output = SoaBatch::<f32>::zeroed(batch);
     let kernels = variants
         .iter()
-        .map(|v| match v {
-            Variant::Kernel(m) => Kernel::<f32>::new(*m, coeffs).map(Some),
-            Variant::DirectAvx2 => {
-                Kernel::<f32>::with_isa(Method::Direct, coeffs, Isa::Avx2Fma).map(Some)
-            }
-            Variant::Memcpy => Ok(None),
+        .map(|v| {
+            let k = match v {
+                Variant::Kernel(m) => Some(Kernel::<f32>::new(*m, coeffs)?),
+                Variant::DirectAvx2 => Some(Kernel::<f32>::with_isa(
+                    Method::Direct,
+                    coeffs,
+                    Isa::Avx2Fma,
+                )?),
+                Variant::Memcpy => None,
+            };
+            Ok((v.name(), k))
         })
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, ModelError>>()?;
+    Ok(measure_kernels(&kernels, &input, plan))
+}
+
+/// Measure named kernels (`None`: memcpy of the same bytes) on `input`, side by side.
+pub fn measure_kernels(
+    kernels: &[(&'static str, Option<Kernel<f32>>)],
+    input: &SoaBatch<f32>,
+    plan: CostPlan,
+) -> Vec<Cost> {
+    let batch = input.len();
+    let mut output = SoaBatch::<f32>::zeroed(batch);
     let reps = (plan.samples_per_trial / batch.max(1)).max(1);
-    let mut ns: Vec<Vec<f64>> = vec![Vec::with_capacity(plan.trials); variants.len()];
+    let mut ns: Vec<Vec<f64>> = vec![Vec::with_capacity(plan.trials); kernels.len()];
     let run_once = |k: &Option<Kernel<f32>>, output: &mut SoaBatch<f32>| match k {
-        Some(k) => k.run(&black_box(&input).as_in(), &mut output.as_out()),
-        None => output.copy_from(black_box(&input)),
+        Some(k) => k.run(&black_box(input).as_in(), &mut output.as_out()),
+        None => output.copy_from(black_box(input)),
     };
     // Warm caches, page in the output, settle the clock.
-    for k in &kernels {
+    for (_, k) in kernels {
         run_once(k, &mut output);
     }
     for trial in 0..plan.trials {
-        for j in 0..variants.len() {
-            let v = (j + trial) % variants.len();
+        for j in 0..kernels.len() {
+            let v = (j + trial) % kernels.len();
             let start = Instant::now();
             for _ in 0..reps {
-                run_once(&kernels[v], &mut output);
+                run_once(&kernels[v].1, &mut output);
                 black_box(&mut output);
             }
             let elapsed = start.elapsed().as_nanos() as f64;
             ns[v].push(elapsed / (reps * batch) as f64);
         }
     }
-    Ok(variants
+    kernels
         .iter()
         .zip(ns)
-        .map(|(v, mut t)| {
+        .map(|((name, _), mut t)| {
             t.sort_by(f64::total_cmp);
             Cost {
-                variant: v.name(),
+                variant: name,
                 batch,
                 median_ns: t[t.len() / 2],
                 min_ns: t[0],
@@ -114,5 +129,5 @@ pub fn measure(
                 trials: t.len(),
             }
         })
-        .collect())
+        .collect()
 }

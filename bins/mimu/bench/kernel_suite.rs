@@ -1,8 +1,10 @@
 //! The kernel half of `mimu bench`: cost per sample of every method and of memcpy at
 //! batch 1024 (in cache), direct and memcpy far beyond the caches, and the sweep over
-//! batch sizes that the ns-per-sample plot draws.
+//! batch sizes that the ns-per-sample plot draws; and the thermal kernels
+//! ([`super::kernel_thermal`]).
 
 use super::kernel_cost::{measure, Cost, CostPlan, Variant};
+use super::kernel_thermal::{self, ThermalSuite};
 use crate::progress::Progress;
 use mimu::coeffs::Coefficients;
 use mimu::kernel::{Isa, Method};
@@ -39,6 +41,8 @@ fn variants() -> Vec<Variant> {
 pub struct KernelSuite {
     /// Every variant at every batch size of the sweep.
     pub sweep: Vec<Cost>,
+    /// The kernels of a unit with temperature terms.
+    pub thermal: ThermalSuite,
 }
 
 impl KernelSuite {
@@ -80,5 +84,6 @@ pub fn run(
         ));
         sweep.extend(costs);
     }
-    Ok(KernelSuite { sweep })
+    let thermal = kernel_thermal::run(quick, progress)?;
+    Ok(KernelSuite { sweep, thermal })
 }

@@ -10,6 +10,7 @@
 mod inputs;
 mod kernel_cost;
 mod kernel_suite;
+mod kernel_thermal;
 mod machine;
 mod pipeline_suite;
 mod plots;

@@ -2,6 +2,7 @@
 //! figure) and the table `mimu bench` prints.
 
 use super::kernel_suite::{KernelSuite, IN_CACHE_BATCH, LARGE_BATCH};
+use super::kernel_thermal::{ThermalSuite, INPUTS, QUANTA};
 use super::machine::Machine;
 use super::pipeline_suite::{ChainLatency, Throughput};
 use serde::Serialize;
@@ -26,6 +27,15 @@ pub struct BenchReport {
     pub kernel_ns_per_sample_large: BTreeMap<String, f64>,
     /// Samples of the out-of-cache batch.
     pub large_batch_samples: usize,
+    /// ns/sample at batch 1024 of the kernels of a unit with temperature terms, per
+    /// temperature input (`fast`, `slow`, `sensor`; `kernel_sweep.thermal.speed` says
+    /// what each is): memcpy, the constant direct kernel, thermal direct,
+    /// inverse-per-sample and inverse-cached at each quantum.
+    pub kernel_thermal_ns_per_sample: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Largest error against the exact f64 thermal model over a 20 → 60 °C warm-up
+    /// ramp, per variant: `{ "gyro_rad_s", "accel_m_s2" }` (inverse-cached: the price
+    /// of its quantum; "direct, temperature ignored": what the terms are worth).
+    pub thermal_error_vs_reference: BTreeMap<String, BTreeMap<String, f64>>,
     /// End-to-end p50, ns: relay, direct (and the other methods).
     pub latency_ns_p50: BTreeMap<String, u64>,
     /// End-to-end p99, ns.
@@ -100,7 +110,31 @@ impl BenchReport {
             tp.insert("confirmed".to_string(), f64::from(u8::from(t.confirmed)));
             tp.insert("batch".to_string(), t.batch as f64);
         }
-        let mut ratios = BTreeMap::new();
+        let thermal = &kernels.thermal;
+        let kernel_thermal_ns_per_sample = INPUTS
+            .iter()
+            .filter_map(|i| {
+                let s = thermal.speed.iter().find(|s| s.input.name == i.name)?;
+                let costs = s
+                    .costs
+                    .iter()
+                    .map(|c| (c.variant.to_string(), c.median_ns))
+                    .collect();
+                Some((i.name.to_string(), costs))
+            })
+            .collect();
+        let thermal_error_vs_reference = thermal
+            .error
+            .iter()
+            .map(|e| {
+                let v = BTreeMap::from([
+                    ("gyro_rad_s".to_string(), e.gyro_rad_s),
+                    ("accel_m_s2".to_string(), e.accel_m_s2),
+                ]);
+                (e.variant.to_string(), v)
+            })
+            .collect();
+        let mut ratios = thermal_ratios(thermal);
         let lat = |m: &str| p50.get(m).map(|&v| v as f64);
         for (name, value) in [
             (
@@ -153,6 +187,8 @@ impl BenchReport {
             kernel_ns_per_sample: in_cache,
             kernel_ns_per_sample_large: large,
             large_batch_samples: LARGE_BATCH,
+            kernel_thermal_ns_per_sample,
+            thermal_error_vs_reference,
             latency_ns_p50: p50,
             latency_ns_p99: p99,
             latency_rate_hz,
@@ -212,6 +248,7 @@ impl BenchReport {
                 cell(LARGE_BATCH)
             );
         }
+        thermal_table(&mut s, &self.kernel_sweep.thermal);
         let _ = writeln!(
             s,
             "\nend-to-end latency through three processes, {} Hz, batch {} (ns)",
@@ -281,5 +318,104 @@ impl BenchReport {
             let _ = writeln!(s, "  {k:<44} {v:>8.3}");
         }
         s
+    }
+}
+
+/// The thermal ratios per temperature input: thermal direct over memcpy and over the
+/// constant direct kernel, inverse-per-sample and inverse-cached over thermal direct.
+fn thermal_ratios(t: &ThermalSuite) -> BTreeMap<String, f64> {
+    let mut ratios = BTreeMap::new();
+    for input in INPUTS.iter().map(|i| i.name) {
+        let k = |v: &str| t.median(v, input);
+        let mut pairs = vec![
+            (
+                "thermal_direct_over_memcpy_in_cache",
+                k("thermal direct"),
+                k("memcpy"),
+            ),
+            (
+                "thermal_direct_over_constant_direct",
+                k("thermal direct"),
+                k("direct (constant)"),
+            ),
+            (
+                "thermal_inverse_per_sample_over_thermal_direct",
+                k("thermal inverse-per-sample"),
+                k("thermal direct"),
+            ),
+        ];
+        let cached: Vec<(String, Option<f64>)> = QUANTA
+            .iter()
+            .map(|(q, name)| {
+                (
+                    format!("thermal_inverse_cached_q{q}_over_thermal_direct"),
+                    k(name),
+                )
+            })
+            .collect();
+        for (name, value) in &cached {
+            pairs.push((name.as_str(), *value, k("thermal direct")));
+        }
+        for (name, a, b) in pairs {
+            if let Some(v) = ratio(a, b) {
+                ratios.insert(format!("{name}_{input}"), v);
+            }
+        }
+    }
+    ratios
+}
+
+/// The thermal section of the printed table: ns/sample per input, and the error over
+/// the warm-up ramp next to it.
+fn thermal_table(s: &mut String, t: &ThermalSuite) {
+    let _ = writeln!(
+        s,
+        "\nthermal unit (kernel::thermal_example), batch {}: ns per sample, median of trials; \
+         max |error| vs the exact f64 model over a {:.0} -> {:.0} C ramp of {} samples",
+        t.batch, t.error_ramp_c[0], t.error_ramp_c[1], t.error_ramp_samples
+    );
+    for i in INPUTS {
+        let _ = writeln!(s, "  {:<7} {}", i.name, i.describes);
+    }
+    let _ = write!(s, "{:<28}", "variant");
+    for i in INPUTS {
+        let _ = write!(s, " {:>9}", i.name);
+    }
+    let _ = writeln!(
+        s,
+        " {:>13} {:>13} {:>9}",
+        "gyro rad/s", "accel m/s2", "inverses"
+    );
+    let mut names: Vec<&str> = Vec::new();
+    for c in t.speed.iter().flat_map(|s| &s.costs) {
+        if !names.contains(&c.variant) {
+            names.push(c.variant);
+        }
+    }
+    for e in &t.error {
+        if !names.contains(&e.variant) {
+            names.push(e.variant);
+        }
+    }
+    for v in names {
+        let _ = write!(s, "{v:<28}");
+        for i in INPUTS {
+            let cell = t
+                .median(v, i.name)
+                .map_or("-".to_string(), |x| format!("{x:.3}"));
+            let _ = write!(s, " {cell:>9}");
+        }
+        match t.error.iter().find(|e| e.variant == v) {
+            Some(e) => {
+                let _ = writeln!(
+                    s,
+                    " {:>13.3e} {:>13.3e} {:>9}",
+                    e.gyro_rad_s, e.accel_m_s2, e.inverse_recomputations
+                );
+            }
+            None => {
+                let _ = writeln!(s, " {:>13} {:>13} {:>9}", "-", "-", "-");
+            }
+        }
     }
 }
