@@ -6,12 +6,12 @@
 //!
 //! `kernel_thermal_f32` runs the kernels of a thermal unit
 //! (`mimu::kernel::thermal_example`) next to memcpy and the constant direct kernel, on
-//! three temperature inputs per batch of 1024: `fast` ramps 20 → 60 °C across the
+//! four temperature inputs per batch of 1024: `fast` ramps 20 → 60 °C across the
 //! batch (0.039 °C per sample, every sample a different temperature: the worst case of
 //! any per-run evaluation), `slow` moves 0.068 °C across it (a 40 °C warm-up over 10
 //! minutes at 1 kHz) unquantised, `sensor` is the same read at 1/256 °C as a sensor's
-//! temperature register gives it (runs of equal readings); `inverse-cached` at quanta
-//! 0.01, 0.1, 1 °C.
+//! temperature register gives it (runs of ~60 equal readings), `steady` moves 0.004 °C
+//! read at 1/256 °C (one or two readings); `inverse-cached` at quanta 0.01, 0.1, 1 °C.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mimu::kernel::reference::compensate_f64;
@@ -120,10 +120,11 @@ fn bench_status_flags(c: &mut Criterion) {
 const QUANTA_C: [f64; 3] = [0.01, 0.1, 1.0];
 /// Temperature inputs of the thermal group: name, first and last °C of the batch,
 /// resolution °C.
-const RAMPS: [(&str, f64, f64, f64); 3] = [
+const RAMPS: [(&str, f64, f64, f64); 4] = [
     ("fast", 20.0, 60.0, 0.0),
     ("slow", 40.0, 40.068, 0.0),
     ("sensor", 40.0, 40.068, 1.0 / 256.0),
+    ("steady", 40.0, 40.004, 1.0 / 256.0),
 ];
 
 /// The thermal kernels at batch 1024 (in cache), with memcpy and the constant direct

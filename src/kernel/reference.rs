@@ -47,3 +47,46 @@ pub fn compensate_f64(
     };
     (gyro.into(), accel.into())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Before the temperature argument the reference applied thermal coefficients at
+    /// their reference temperature, so the monitor's check could not see a kernel that
+    /// ignored the temperature.
+    #[test]
+    fn the_reference_uses_the_exact_model_at_the_temperature() {
+        let coeffs = super::super::thermal_example().unwrap();
+        let (g, a) = ([100.0, -50.0, 1000.0], [1.0, -0.5, 0.2]);
+        let (gs, as_) = WIRE_SCALE;
+        for t in [0.0, 25.0, 47.3, 70.0] {
+            let d = coeffs.direct_at(t);
+            let (rg, ra) = compensate_f64(Method::Direct, &coeffs, g, a, Some(t));
+            let want_g = d.gyro.apply(&Vector3::from(g)) * gs;
+            let want_a = d.accel.apply(&Vector3::from(a)) * as_;
+            assert!((Vector3::from(rg) - want_g).abs().max() < 1e-12);
+            assert!((Vector3::from(ra) - want_a).abs().max() < 1e-12);
+            // The traditional answer solves S(T) x = N − c(T).
+            let tr = coeffs.traditional_at(t);
+            for m in [Method::InversePerSample, Method::InverseCached] {
+                let (xg, xa) = compensate_f64(m, &coeffs, g, a, Some(t));
+                let back = tr.gyro.s * (Vector3::from(xg) / gs) + tr.gyro.c;
+                assert!((back - Vector3::from(g)).abs().max() < 1e-9);
+                let back = tr.accel.s * (Vector3::from(xa) / as_) + tr.accel.c;
+                assert!((back - Vector3::from(a)).abs().max() < 1e-12);
+            }
+        }
+        // No temperature: the models as stored (at t_ref_c = 25 °C).
+        assert_eq!(
+            compensate_f64(Method::Direct, &coeffs, g, a, None),
+            compensate_f64(Method::Direct, &coeffs, g, a, Some(25.0))
+        );
+        assert_ne!(
+            compensate_f64(Method::Direct, &coeffs, g, a, None),
+            compensate_f64(Method::Direct, &coeffs, g, a, Some(60.0))
+        );
+        let (ng, na) = compensate_f64(Method::Direct, &coeffs, g, a, Some(f64::NAN));
+        assert!(ng.iter().chain(&na).all(|x| x.is_nan()));
+    }
+}

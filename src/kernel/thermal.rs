@@ -233,9 +233,15 @@ fn constant_triad<T: Lane, F: MulAdd>(
     }
 }
 
-/// Shortest run of equal temperatures that `direct` evaluates once: below it the
-/// scalar evaluation and the loop's start cost more than evaluating per sample.
+/// Shortest run of equal temperatures that `direct` evaluates once (a run's blocks
+/// must fit inside it).
 const MIN_EQUAL_RUN: usize = BLOCK;
+
+/// Shortest average run of equal temperatures for which `direct` looks for runs at
+/// all. Measured (`cargo bench --bench kernels -- kernel_thermal`, AVX-512): with runs
+/// of ~60 samples the run path cost 2.9 µs per 1024 samples against 1.8 µs per sample,
+/// so runs must be much longer than that to pay.
+const MIN_AVERAGE_RUN: usize = 256;
 
 /// The end of the run of samples from `start` on whose temperature equals
 /// `temp_c[start]` (vectorised in blocks of 32; NaN ends a run at once).
@@ -256,8 +262,9 @@ fn equal_run_end<T: Lane>(temp_c: &[T], start: usize) -> usize {
 /// more slowly than the rates, so a batch is mostly runs of equal temperature: a run
 /// of at least [`MIN_EQUAL_RUN`] samples gets `K(T)`, `b(T)` once and the constant
 /// loop — the same bits as evaluating per sample ([`poly_affine_at`]), so this is
-/// exact, the quantum being 0. A batch whose temperature changes more often than that
-/// (on average) is evaluated per sample without looking for runs.
+/// exact, the quantum being 0. A batch whose runs are shorter than
+/// [`MIN_AVERAGE_RUN`] on average is evaluated per sample without looking for runs
+/// (faster there, as measured).
 ///
 /// The run path works in fixed blocks of [`BLOCK`] samples (no scalar remainders): a
 /// run's last block is shifted back to end with the run; samples between runs are
@@ -271,7 +278,7 @@ fn direct_triad<T: Lane, F: MulAdd>(
     output: [&mut [T]; 3],
 ) {
     let n = temp_c.len();
-    if n < BLOCK || (temperature_changes(temp_c) + 1) * MIN_EQUAL_RUN > n {
+    if n < BLOCK || (temperature_changes(temp_c) + 1) * MIN_AVERAGE_RUN > n {
         return thermal_affine_triad::<T, F>(p, input, temp_c, output);
     }
     let [o0, o1, o2] = output;

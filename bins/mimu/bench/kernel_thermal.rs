@@ -38,7 +38,7 @@ pub struct TempInput {
 }
 
 /// The temperature inputs, each across one batch of 1024 samples.
-pub const INPUTS: [TempInput; 3] = [
+pub const INPUTS: [TempInput; 4] = [
     TempInput {
         name: "fast",
         from_c: 20.0,
@@ -59,6 +59,13 @@ pub const INPUTS: [TempInput; 3] = [
         to_c: 40.068,
         resolution_c: 1.0 / 256.0,
         describes: "the slow ramp read at 1/256 C, as a sensor's register gives it",
+    },
+    TempInput {
+        name: "steady",
+        from_c: 40.0,
+        to_c: 40.004,
+        resolution_c: 1.0 / 256.0,
+        describes: "0.004 C across the batch read at 1/256 C: one or two readings",
     },
 ];
 
