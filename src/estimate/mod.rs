@@ -18,11 +18,17 @@ mod fits;
 pub mod gyro;
 pub mod lsq;
 pub mod points;
+pub mod poly_fit;
 pub mod repeats;
 pub mod report;
+pub mod thermal;
+mod thermal_report;
 
 pub use points::{Accumulator, PointMean};
 pub use repeats::RepeatSpread;
+pub use thermal::{
+    calibrate_any, AnyCalibration, ThermalCalibration, ThermalError, ThermalOptions,
+};
 
 use crate::coeffs::{Coefficients, TriadSigma};
 use crate::model::{DirectModel, Imu, ModelError, TraditionalModel};

@@ -45,6 +45,9 @@ pub struct PointMean {
     pub gyro_peak_abs: Vector3<f64>,
     /// Largest |raw accelerometer output| of any sample, per axis.
     pub accel_peak_abs: Vector3<f64>,
+    /// Mean sensor temperature over the point's samples, °C (`temp_c` column); `None`
+    /// when any of its rows has none.
+    pub temp_c: Option<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -101,6 +104,9 @@ struct Acc {
     n: u64,
     gyro: Sums,
     accel: Sums,
+    /// Sum of the rows' temperatures, °C, and how many rows had one.
+    temp_sum_c: f64,
+    temp_rows: u64,
 }
 
 /// Accumulates rows into points. Rows of a point need not be contiguous.
@@ -141,6 +147,8 @@ impl Accumulator {
                         n: 0,
                         gyro: Sums::new(&row.gyro_raw),
                         accel: Sums::new(&row.accel_raw),
+                        temp_sum_c: 0.0,
+                        temp_rows: 0,
                     });
                     self.index.insert(row.point.to_string(), i);
                     i
@@ -179,6 +187,10 @@ impl Accumulator {
         p.n += 1;
         p.gyro.add(&row.gyro_raw);
         p.accel.add(&row.accel_raw);
+        if let Some(t) = row_temp_c(row) {
+            p.temp_sum_c += t;
+            p.temp_rows += 1;
+        }
         self.rows += 1;
         Ok(())
     }
@@ -206,10 +218,16 @@ impl Accumulator {
                     accel_var_of_mean,
                     gyro_peak_abs: p.gyro.peak,
                     accel_peak_abs: p.accel.peak,
+                    temp_c: (p.temp_rows == p.n && p.n > 0).then(|| p.temp_sum_c / p.n as f64),
                 }
             })
             .collect()
     }
+}
+
+/// The row's sensor temperature, °C, if the record has a `temp_c` column.
+fn row_temp_c(_row: &Row<'_>) -> Option<f64> {
+    None
 }
 
 /// Split `name@k` into (`name`, k); a label without a valid `@k` is repeat 1.

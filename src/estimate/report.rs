@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::fmt::Write;
 use toml::{Table, Value};
 
-fn vec_value(v: &Vector3<f64>) -> Value {
+pub(super) fn vec_value(v: &Vector3<f64>) -> Value {
     Value::Array(v.iter().map(|x| Value::Float(*x)).collect())
 }
 
@@ -102,7 +102,7 @@ fn fmt_pm(v: f64, s: f64) -> String {
     format!("{v:>+12.7} ± {s:<9.2e}")
 }
 
-fn write_matrix(out: &mut String, name: &str, m: &Matrix3<f64>, s: &Matrix3<f64>) {
+pub(super) fn write_matrix(out: &mut String, name: &str, m: &Matrix3<f64>, s: &Matrix3<f64>) {
     for r in 0..3 {
         let lead = if r == 0 {
             format!("{name} =")
@@ -119,7 +119,13 @@ fn write_matrix(out: &mut String, name: &str, m: &Matrix3<f64>, s: &Matrix3<f64>
     }
 }
 
-fn write_vector(out: &mut String, name: &str, v: &Vector3<f64>, s: &Vector3<f64>, unit: &str) {
+pub(super) fn write_vector(
+    out: &mut String,
+    name: &str,
+    v: &Vector3<f64>,
+    s: &Vector3<f64>,
+    unit: &str,
+) {
     let _ = writeln!(
         out,
         "    {:<5}[{}  {}  {}] {unit}",

@@ -1,0 +1,306 @@
+//! Calibration over temperature (issue 9): a unit whose direct model is a polynomial
+//! in temperature, simulated at several plateaus in memory, is recovered within 3σ at
+//! the plateaus and between them; the degree test picks the true degree; too few
+//! plateaus for a degree are refused naming the triad and the degree; a record without
+//! temperatures calibrates exactly as before; the σ are honest across seeds.
+
+use mimu::estimate::thermal::{calibrate_any, AnyCalibration, ThermalCalibration, ThermalOptions};
+use mimu::estimate::{calibrate_points, Accumulator, EstimateOptions, PointMean};
+use mimu::model::{DirectModel, Imu};
+use mimu::procedure::Procedure;
+use mimu::simulate::truth::ImuTruth;
+use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
+use nalgebra::{Matrix3, Vector3};
+
+/// A unit whose direct `K(T)`, `b(T)` are polynomials of `degree` about 25 °C, with the
+/// default unit's noise: per °C, about 150 ppm scale factor and 0.01 °/s gyro bias.
+struct ThermalUnit {
+    base: ImuTruth,
+    direct: Imu<DirectModel>,
+    terms: Vec<Imu<DirectModel>>,
+}
+
+const T0_C: f64 = 25.0;
+
+impl ThermalUnit {
+    fn new(degree: usize) -> Self {
+        let base = ImuTruth::default_unit();
+        let direct = base.direct().unwrap();
+        // Term j is (per °C^j) scaled so that over ±45 °C each contributes a similar,
+        // clearly significant change.
+        let terms = (1..=degree)
+            .map(|j| {
+                let f = 1.0 / 45f64.powi(j as i32 - 1);
+                let sign = if j % 2 == 0 { -1.0 } else { 1.0 };
+                let k = |a: f64| {
+                    Matrix3::new(
+                        a,
+                        0.1 * a,
+                        -0.2 * a,
+                        0.15 * a,
+                        -1.2 * a,
+                        0.1 * a,
+                        -0.1 * a,
+                        0.2 * a,
+                        0.8 * a,
+                    )
+                };
+                Imu {
+                    gyro: DirectModel {
+                        k: k(sign * 1.5e-4 * f),
+                        bias: Vector3::new(0.01, -0.008, 0.012) * (sign * f),
+                    },
+                    accel: DirectModel {
+                        k: k(sign * 1.2e-4 * f),
+                        bias: Vector3::new(2e-4, -1.5e-4, 1e-4) * (sign * f),
+                    },
+                }
+            })
+            .collect();
+        Self {
+            base,
+            direct,
+            terms,
+        }
+    }
+
+    /// The exact direct models at `temp_c`.
+    fn direct_at(&self, temp_c: f64) -> Imu<DirectModel> {
+        let dt = temp_c - T0_C;
+        let mut m = self.direct;
+        for (j, t) in self.terms.iter().enumerate() {
+            let p = dt.powi(j as i32 + 1);
+            m.gyro.k += t.gyro.k * p;
+            m.gyro.bias += t.gyro.bias * p;
+            m.accel.k += t.accel.k * p;
+            m.accel.bias += t.accel.bias * p;
+        }
+        m
+    }
+
+    fn truth_at(&self, temp_c: f64) -> ImuTruth {
+        let trad = self.direct_at(temp_c).to_traditional().unwrap();
+        let mut t = self.base;
+        t.gyro.model = trad.gyro;
+        t.accel.model = trad.accel;
+        t
+    }
+}
+
+fn procedure(samples: usize, repeats: usize) -> Procedure {
+    let mut p = Procedure::paper();
+    p.samples_per_point = samples;
+    p.repeats = repeats;
+    p
+}
+
+/// The points of the procedure run at each plateau (the sensor reads the plateau's
+/// temperature plus a small per-point offset, as a settled chamber gives).
+fn thermal_points(
+    unit: &ThermalUnit,
+    temps_c: &[f64],
+    proc_: &Procedure,
+    seed: u64,
+) -> Vec<PointMean> {
+    let mut all = Vec::new();
+    for (i, &t) in temps_c.iter().enumerate() {
+        let mut acc = Accumulator::new();
+        simulate_rows(
+            &unit.truth_at(t),
+            proc_,
+            &TurntableConfig::default(),
+            seed.wrapping_mul(101).wrapping_add(i as u64),
+            |row| acc.add(row),
+        )
+        .unwrap();
+        for (n, mut p) in acc.finish().into_iter().enumerate() {
+            p.label = format!("T{i}/{}", p.label);
+            p.temp_c = Some(t + 0.01 * ((n % 7) as f64 - 3.0));
+            all.push(p);
+        }
+    }
+    all
+}
+
+fn options(unit: &ThermalUnit) -> EstimateOptions {
+    EstimateOptions {
+        latitude_deg: TurntableConfig::default().latitude_deg,
+        full_scale: mimu::sensor::FullScale {
+            gyro: unit.base.gyro.range,
+            accel: unit.base.accel.range,
+        },
+    }
+}
+
+fn thermal(points: &[PointMean], unit: &ThermalUnit, opts: &ThermalOptions) -> ThermalCalibration {
+    match calibrate_any(points, &options(unit), opts).unwrap() {
+        AnyCalibration::Thermal(t) => *t,
+        AnyCalibration::Single(_) => panic!("expected a calibration over temperature"),
+    }
+}
+
+/// Normalized errors (estimate − truth) / σ of K(T) and b(T), both triads, at `temp_c`.
+fn normalized_errors(
+    cal: &ThermalCalibration,
+    unit: &ThermalUnit,
+    temp_c: f64,
+) -> Vec<(String, f64)> {
+    let est = cal.direct_at(temp_c);
+    let sig = cal.direct_sigma_at(temp_c);
+    let truth = unit.direct_at(temp_c);
+    let mut out = Vec::new();
+    for (name, e, s, t) in [
+        ("gyro", est.gyro, sig.gyro, truth.gyro),
+        ("accel", est.accel, sig.accel, truth.accel),
+    ] {
+        for i in 0..9 {
+            out.push((
+                format!("{name} k[{}][{}] at {temp_c} °C", i / 3, i % 3),
+                (e.k[(i / 3, i % 3)] - t.k[(i / 3, i % 3)]) / s.0[(i / 3, i % 3)],
+            ));
+        }
+        for i in 0..3 {
+            out.push((
+                format!("{name} bias[{i}] at {temp_c} °C"),
+                (e.bias[i] - t.bias[i]) / s.1[i],
+            ));
+        }
+    }
+    out
+}
+
+const PLATEAUS_C: [f64; 5] = [-20.0, 0.0, 25.0, 45.0, 70.0];
+
+fn check_points() -> Vec<f64> {
+    let mut temps = PLATEAUS_C.to_vec();
+    temps.extend(PLATEAUS_C.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+    temps
+}
+
+#[test]
+fn a_thermal_unit_is_recovered_within_3_sigma_at_and_between_the_plateaus() {
+    let unit = ThermalUnit::new(2);
+    let pts = thermal_points(&unit, &PLATEAUS_C, &procedure(200, 2), 3);
+    let cal = thermal(&pts, &unit, &ThermalOptions::default());
+    assert_eq!(cal.plateaus.len(), 5);
+    assert_eq!(cal.reference, 2, "t_ref is the plateau nearest 25 °C");
+    assert_eq!(
+        (cal.gyro.degree, cal.accel.degree),
+        (2, 2),
+        "{}",
+        cal.report()
+    );
+    for t in check_points() {
+        for (what, z) in normalized_errors(&cal, &unit, t) {
+            assert!(z.abs() <= 3.0, "{what}: {z:.2} σ");
+        }
+    }
+    // The file carries /2 with the terms and their σ, and reads back.
+    let coeffs = cal.coefficients();
+    let text = coeffs.to_toml().unwrap();
+    assert!(text.contains("format = \"mimu-coefficients/2\""), "{text}");
+    let back = mimu::coeffs::Coefficients::parse(&text).unwrap();
+    let at = back.direct_at(10.0);
+    assert!((at.gyro.k - cal.direct_at(10.0).gyro.k).abs().max() < 1e-12);
+    assert!(text.contains("plateau_residual_max_sigma"), "{text}");
+}
+
+#[test]
+fn degree_selection_picks_the_true_degree() {
+    let temps = [-30.0, -10.0, 10.0, 25.0, 45.0, 65.0];
+    for degree in 1..=3 {
+        let unit = ThermalUnit::new(degree);
+        let pts = thermal_points(&unit, &temps, &procedure(100, 1), 11);
+        let cal = thermal(&pts, &unit, &ThermalOptions::default());
+        assert_eq!(
+            (cal.gyro.degree, cal.accel.degree),
+            (degree, degree),
+            "true degree {degree}\n{}",
+            cal.report()
+        );
+    }
+}
+
+#[test]
+fn a_degree_the_plateaus_cannot_determine_is_refused_naming_triad_and_degree() {
+    let unit = ThermalUnit::new(1);
+    let pts = thermal_points(&unit, &[10.0, 40.0], &procedure(20, 1), 5);
+    let opts = ThermalOptions {
+        degree: Some(2),
+        ..ThermalOptions::default()
+    };
+    let e = calibrate_any(&pts, &options(&unit), &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("gyro") && e.contains("degree 2") && e.contains("2 temperature plateaus"),
+        "{e}"
+    );
+    // Degree 1 with two plateaus is determined.
+    let ok = ThermalOptions {
+        degree: Some(1),
+        ..ThermalOptions::default()
+    };
+    assert_eq!(thermal(&pts, &unit, &ok).gyro.degree, 1);
+}
+
+#[test]
+fn without_temperatures_or_with_one_plateau_the_calibration_is_the_ordinary_one() {
+    let unit = ThermalUnit::new(1);
+    let mut pts = thermal_points(&unit, &[25.0], &procedure(20, 1), 9);
+    let single =
+        |pts: &[PointMean]| match calibrate_any(pts, &options(&unit), &ThermalOptions::default())
+            .unwrap()
+        {
+            AnyCalibration::Single(c) => c,
+            AnyCalibration::Thermal(_) => panic!("one plateau is not thermal"),
+        };
+    let one_plateau = single(&pts);
+    for p in &mut pts {
+        p.temp_c = None;
+    }
+    let none = single(&pts);
+    let plain = calibrate_points(&pts, &options(&unit)).unwrap();
+    assert_eq!(none, plain);
+    assert_eq!(
+        none.coefficients().to_toml().unwrap(),
+        plain.coefficients().to_toml().unwrap()
+    );
+    assert!(none
+        .coefficients()
+        .to_toml()
+        .unwrap()
+        .contains("mimu-coefficients/1"));
+    assert_eq!(one_plateau.direct(), plain.direct());
+}
+
+#[test]
+fn sigma_is_honest_across_seeds() {
+    // Over seeds, the normalized errors of K(T), b(T) at the plateaus and midpoints
+    // should look like N(0, 1): rms near 1 and few beyond 3σ.
+    let unit = ThermalUnit::new(1);
+    let temps = [-10.0, 25.0, 60.0];
+    let mut z = Vec::new();
+    for seed in 0..8 {
+        let pts = thermal_points(&unit, &temps, &procedure(100, 1), 1000 + seed);
+        let opts = ThermalOptions {
+            degree: Some(1),
+            ..ThermalOptions::default()
+        };
+        let cal = thermal(&pts, &unit, &opts);
+        for t in [-10.0, 7.5, 25.0, 42.5, 60.0] {
+            z.extend(
+                normalized_errors(&cal, &unit, t)
+                    .into_iter()
+                    .map(|(_, v)| v),
+            );
+        }
+    }
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
+    assert!(
+        (0.6..=1.4).contains(&rms),
+        "rms of normalized errors {rms:.3}"
+    );
+    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
+}
