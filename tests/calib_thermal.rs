@@ -304,3 +304,54 @@ fn sigma_is_honest_across_seeds() {
     );
     assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
 }
+
+#[test]
+fn verification_over_temperature_shows_the_thermal_calibration_holding_between_plateaus() {
+    use mimu::verify::thermal::{verify_over_temperature, ThermalVerifyConfig};
+    let unit = ThermalUnit::new(2);
+    let config = ThermalVerifyConfig {
+        plateaus_c: vec![-10.0, 25.0, 60.0],
+        procedure: procedure(100, 1),
+        verify_samples_per_point: 50,
+        seed: 4,
+        thermal: ThermalOptions::default(),
+    };
+    let v = verify_over_temperature(&|t| unit.truth_at(t), &config).unwrap();
+    // Three plateaus and two midpoints, in order.
+    let temps: Vec<f64> = v.rows.iter().map(|r| r.temp_c).collect();
+    assert_eq!(temps, vec![-10.0, 7.5, 25.0, 42.5, 60.0]);
+    assert!(v.thermal_coeffs.is_thermal() && !v.single_coeffs.is_thermal());
+    // Away from t_ref the single-temperature calibration is off by the thermal drift
+    // (0.01 °/s/°C × 35 °C in the bias); the thermal one stays near the noise floor.
+    for r in v.rows.iter().filter(|r| (r.temp_c - 25.0).abs() > 30.0) {
+        assert!(
+            r.thermal.gyro.direct * 5.0 < r.single.gyro.direct,
+            "at {} °C: thermal {:e} vs single {:e}",
+            r.temp_c,
+            r.thermal.gyro.direct,
+            r.single.gyro.direct
+        );
+        assert!(r.thermal.accel.direct * 5.0 < r.single.accel.direct);
+    }
+    let text = v.table_text();
+    assert!(
+        text.contains("42.50") && text.contains("thermal K"),
+        "{text}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let written = v.write_outputs(dir.path()).unwrap();
+    for name in [
+        "thermal_table.csv",
+        "thermal_coeffs.toml",
+        "single_coeffs.toml",
+        "thermal_gyro.png",
+        "thermal_accel.png",
+    ] {
+        assert!(
+            written.iter().any(|p| p.ends_with(name)),
+            "{name} not written"
+        );
+    }
+    let png = std::fs::read(dir.path().join("thermal_gyro.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}

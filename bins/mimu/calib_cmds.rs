@@ -6,7 +6,8 @@ use crate::{outputs, values};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
-use mimu::estimate::{calibrate_points, Accumulator, EstimateOptions, PointMean};
+use mimu::estimate::thermal::DEFAULT_PLATEAU_TOLERANCE_C;
+use mimu::estimate::{calibrate_any, Accumulator, EstimateOptions, PointMean, ThermalOptions};
 use mimu::procedure::Procedure;
 use mimu::record::RecordReader;
 use mimu::sensor::FullScale;
@@ -48,7 +49,15 @@ const CALIBRATE_EXAMPLES: &str = "\
 Examples:
   mimu calibrate cal.csv -o coeffs.toml
   mimu calibrate cal.csv -o coeffs.toml --latitude 45.5   # remove the vertical Earth rate
-  mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50";
+  mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50
+  mimu calibrate thermal.csv -o coeffs.toml                      # temp_c, 2+ plateaus: format /2
+  mimu calibrate thermal.csv -o coeffs.toml --thermal-degree 2 --plateau-tolerance-c 1.5
+
+A record with a temp_c column whose points form two or more temperature plateaus
+(neighbouring point temperatures within --plateau-tolerance-c) is calibrated over
+temperature: each plateau alone, then K(T), b(T), S(T), c(T) as polynomials in
+T - t_ref (t_ref = the plateau nearest 25 °C), written as mimu-coefficients/2.
+Without temp_c, or with one plateau, the output is the ordinary /1 file.";
 
 const VERIFY_EXAMPLES: &str = "\
 Examples:
@@ -128,6 +137,14 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
+    /// Polynomial degree of the temperature terms, 1 ..= 3 (needs degree + 1
+    /// plateaus) [default: chosen per triad by a χ² test at p < 0.001].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=3))]
+    thermal_degree: Option<u8>,
+    /// Largest temperature gap between neighbouring points of one plateau, °C (> 0).
+    #[arg(long, value_name = "DEG_C", default_value_t = DEFAULT_PLATEAU_TOLERANCE_C,
+          value_parser = values::positive_f64, allow_negative_numbers = true)]
+    plateau_tolerance_c: f64,
 }
 
 /// `mimu verify`.
@@ -254,8 +271,13 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
     progress.stage(format_args!("reading {}", a.record.display()));
     let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
         .with_context(|| format!("{}", a.record.display()))?;
-    let cal =
-        calibrate_points(&points, &options).with_context(|| format!("{}", a.record.display()))?;
+    let thermal = ThermalOptions {
+        degree: a.thermal_degree.map(usize::from),
+        plateau_tolerance_c: a.plateau_tolerance_c,
+        ..ThermalOptions::default()
+    };
+    let cal = calibrate_any(&points, &options, &thermal)
+        .with_context(|| format!("{}", a.record.display()))?;
     progress.stage("estimated both models");
     print!("{}", cal.report());
     let coeffs = cal.coefficients();

@@ -19,6 +19,7 @@
 
 pub mod plot;
 pub mod table;
+pub mod thermal;
 
 use crate::coeffs::Coefficients;
 use crate::estimate::{
@@ -55,6 +56,25 @@ pub enum VerifyError {
         path: PathBuf,
         /// The OS error.
         source: std::io::Error,
+    },
+    /// The calibration over temperature failed.
+    #[error("calibration over temperature")]
+    Thermal(#[from] crate::estimate::ThermalError),
+    /// The simulated plateaus form one plateau at the tolerance.
+    #[error("the plateaus {plateaus_c:?} °C are one plateau at a tolerance of {tolerance_c} °C: give two or more plateaus further apart")]
+    OnePlateau {
+        /// The plateaus asked for, °C.
+        plateaus_c: Vec<f64>,
+        /// The plateau tolerance, °C.
+        tolerance_c: f64,
+    },
+    /// A coefficient file could not be formatted.
+    #[error("cannot write {path}: {message}")]
+    Coeffs {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
     },
     /// A plot could not be drawn.
     #[error("cannot draw {path}: {message}")]

@@ -169,3 +169,56 @@ pub fn draw_sweep(s: &Sweep, path: &Path) -> Result<(), VerifyError> {
         }
     }
 }
+
+/// The residual against temperature (`thermal_gyro.png`, `thermal_accel.png` in `dir`):
+/// the largest |error| over all sweeps after each compensation, single-temperature
+/// calibration vs calibration over temperature, on a log axis.
+pub fn draw_over_temperature(
+    v: &super::thermal::ThermalVerification,
+    dir: &Path,
+) -> Result<Vec<std::path::PathBuf>, VerifyError> {
+    use super::thermal::{SensorErrors, WorstErrors};
+    use crate::plot::{line_chart, Axes, Series};
+    type PickSensor = fn(&SensorErrors) -> WorstErrors;
+    let mut written = Vec::new();
+    let sensors: [(&str, &str, PickSensor); 2] =
+        [("gyro", "deg/s", |s| s.gyro), ("accel", "g", |s| s.accel)];
+    for (name, unit, pick) in sensors {
+        let series = |label: &str, f: &dyn Fn(&super::thermal::TemperatureRow) -> f64| Series {
+            label: label.to_string(),
+            points: v.rows.iter().map(|r| (r.temp_c, f(r))).collect(),
+            markers_only: false,
+        };
+        let all = [
+            series("single-temperature, direct K N + b", &|r| {
+                pick(&r.single).direct
+            }),
+            series("single-temperature, traditional", &|r| {
+                pick(&r.single).traditional
+            }),
+            series("over temperature, direct K(T) N + b(T)", &|r| {
+                pick(&r.thermal).direct
+            }),
+            series("over temperature, traditional S(T), c(T)", &|r| {
+                pick(&r.thermal).traditional
+            }),
+        ];
+        let axes = Axes {
+            title: format!(
+                "{name}: largest |error| after compensation (t_ref {:.1} °C)",
+                v.calibration.t_ref_c
+            ),
+            x_label: "temperature [°C]".into(),
+            y_label: format!("max |error| [{unit}]"),
+            x_log: false,
+            y_log: true,
+        };
+        let path = dir.join(format!("thermal_{name}.png"));
+        line_chart(&path, &axes, &all).map_err(|e| VerifyError::Plot {
+            path: path.clone(),
+            message: e.message,
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -1,0 +1,331 @@
+//! Verification over temperature: the Table 3 comparison at each calibration plateau
+//! and at the temperatures halfway between them, for a single-temperature calibration
+//! (the plateau nearest `t_ref`, format /1) and for the calibration over temperature
+//! (format /2, evaluated at each temperature), on a simulated thermal unit.
+//!
+//! Both calibrations come from the same simulated thermal record (the procedure run at
+//! every plateau); at every verification temperature the verification schedule is
+//! simulated once and both coefficient sets are applied to the same samples.
+
+use super::{verification_procedure, verify_points, Verification, VerifyError};
+use crate::coeffs::Coefficients;
+use crate::estimate::thermal::{
+    calibrate_any, AnyCalibration, ThermalCalibration, ThermalError, ThermalOptions,
+};
+use crate::estimate::EstimateError;
+use crate::estimate::{Accumulator, EstimateOptions, PointMean};
+use crate::model::Sensor;
+use crate::procedure::Procedure;
+use crate::sensor::FullScale;
+use crate::simulate::truth::ImuTruth;
+use crate::simulate::turntable::{simulate_rows, TurntableConfig};
+use std::fmt::Write;
+
+/// Largest |error| over all sweeps and output axes of one sensor (°/s or g).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorstErrors {
+    /// Before compensation.
+    pub raw: f64,
+    /// After the direct compensation.
+    pub direct: f64,
+    /// After the traditional compensation.
+    pub traditional: f64,
+}
+
+/// Both sensors' worst errors of one coefficient set at one temperature.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorErrors {
+    /// Gyro, °/s.
+    pub gyro: WorstErrors,
+    /// Accelerometer, g.
+    pub accel: WorstErrors,
+}
+
+/// One verification temperature.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TemperatureRow {
+    /// Temperature, °C.
+    pub temp_c: f64,
+    /// Whether it is a calibration plateau (otherwise halfway between two).
+    pub plateau: bool,
+    /// Single-temperature calibration (/1).
+    pub single: SensorErrors,
+    /// Calibration over temperature (/2 at this temperature).
+    pub thermal: SensorErrors,
+    /// The full Table 3 of the thermal calibration here.
+    pub thermal_verification: Verification,
+    /// The full Table 3 of the single-temperature calibration here.
+    pub single_verification: Verification,
+}
+
+/// The result of a verification over temperature.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThermalVerification {
+    /// The calibration over temperature.
+    pub calibration: ThermalCalibration,
+    /// Its coefficient file (/2).
+    pub thermal_coeffs: Coefficients,
+    /// The single-temperature coefficient file (/1, the plateau nearest `t_ref`).
+    pub single_coeffs: Coefficients,
+    /// Plateaus and midpoints, in order of temperature.
+    pub rows: Vec<TemperatureRow>,
+}
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThermalVerifyConfig {
+    /// Chamber plateaus of the calibration record, °C (two or more, distinct).
+    pub plateaus_c: Vec<f64>,
+    /// Calibration procedure run at every plateau.
+    pub procedure: Procedure,
+    /// Samples per verification point (≥ 2).
+    pub verify_samples_per_point: usize,
+    /// Seed of the calibration; the verification at temperature i uses seed + 1000 + i.
+    pub seed: u64,
+    /// Degree and plateau tolerance of the calibration.
+    pub thermal: ThermalOptions,
+}
+
+fn worst(v: &Verification, sensor: Sensor) -> WorstErrors {
+    let rows: Vec<_> = v
+        .summary()
+        .into_iter()
+        .filter(|r| r.sensor == sensor)
+        .collect();
+    let max = |f: fn(&super::table::SummaryRow) -> f64| rows.iter().map(f).fold(0.0, f64::max);
+    WorstErrors {
+        raw: max(|r| r.raw.max_abs),
+        direct: max(|r| r.direct.max_abs),
+        traditional: max(|r| r.traditional.max_abs),
+    }
+}
+
+fn errors(v: &Verification) -> SensorErrors {
+    SensorErrors {
+        gyro: worst(v, Sensor::Gyro),
+        accel: worst(v, Sensor::Accel),
+    }
+}
+
+fn full_scale(truth: &ImuTruth) -> FullScale {
+    FullScale {
+        gyro: truth.gyro.range,
+        accel: truth.accel.range,
+    }
+}
+
+/// The procedure run at every plateau on `truth_at(T)`, in memory: the points of all
+/// plateaus, labelled `T<i>/…`, each with the plateau's temperature.
+pub fn simulate_plateau_points(
+    truth_at: &dyn Fn(f64) -> ImuTruth,
+    plateaus_c: &[f64],
+    procedure: &Procedure,
+    seed: u64,
+) -> Result<Vec<PointMean>, VerifyError> {
+    let mut all = Vec::new();
+    for (i, &t) in plateaus_c.iter().enumerate() {
+        let mut acc = Accumulator::new();
+        simulate_rows(
+            &truth_at(t),
+            procedure,
+            &TurntableConfig::default(),
+            seed.wrapping_add(i as u64),
+            |row| acc.add(row),
+        )?;
+        for mut p in acc.finish() {
+            p.label = format!("T{i}/{}", p.label);
+            p.temp_c = Some(t);
+            all.push(p);
+        }
+    }
+    Ok(all)
+}
+
+/// The coefficient file of `coeffs` at `temp_c`: its models there, no terms (what a
+/// constant-temperature verification applies).
+fn at_temperature(coeffs: &Coefficients, temp_c: f64) -> Coefficients {
+    Coefficients {
+        direct: coeffs.direct_at(temp_c),
+        traditional: coeffs.traditional_at(temp_c),
+        thermal: Default::default(),
+        ..coeffs.clone()
+    }
+}
+
+/// Calibrate a simulated thermal unit over temperature and at one temperature, and
+/// verify both at the plateaus and between them.
+pub fn verify_over_temperature(
+    truth_at: &dyn Fn(f64) -> ImuTruth,
+    config: &ThermalVerifyConfig,
+) -> Result<ThermalVerification, VerifyError> {
+    config
+        .procedure
+        .validate()
+        .map_err(|e| ThermalError::from(EstimateError::from(e)))?;
+    let points =
+        simulate_plateau_points(truth_at, &config.plateaus_c, &config.procedure, config.seed)?;
+    let reference_truth = truth_at(config.plateaus_c.first().copied().unwrap_or(25.0));
+    let options = EstimateOptions {
+        latitude_deg: TurntableConfig::default().latitude_deg,
+        full_scale: full_scale(&reference_truth),
+    };
+    let calibration = match calibrate_any(&points, &options, &config.thermal)? {
+        AnyCalibration::Thermal(t) => *t,
+        AnyCalibration::Single(_) => {
+            return Err(VerifyError::OnePlateau {
+                plateaus_c: config.plateaus_c.clone(),
+                tolerance_c: config.thermal.plateau_tolerance_c,
+            })
+        }
+    };
+    let thermal_coeffs = calibration.coefficients();
+    let single_coeffs = calibration.reference_calibration().coefficients();
+    let mut temps: Vec<(f64, bool)> = calibration
+        .plateaus
+        .iter()
+        .map(|p| (p.temp_c, true))
+        .collect();
+    temps.extend(
+        calibration
+            .plateaus
+            .windows(2)
+            .map(|w| (0.5 * (w[0].temp_c + w[1].temp_c), false)),
+    );
+    temps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let procedure = verification_procedure(config.verify_samples_per_point.max(2));
+    let mut rows = Vec::with_capacity(temps.len());
+    for (i, (temp_c, plateau)) in temps.into_iter().enumerate() {
+        let truth = truth_at(temp_c);
+        let mut acc = Accumulator::new();
+        simulate_rows(
+            &truth,
+            &procedure,
+            &TurntableConfig::default(),
+            config.seed.wrapping_add(1000 + i as u64),
+            |row| acc.add(row),
+        )?;
+        let pts = acc.finish();
+        let opts = EstimateOptions {
+            latitude_deg: None,
+            full_scale: full_scale(&truth),
+        };
+        let single_verification = verify_points(&pts, &single_coeffs, &opts)?;
+        let thermal_verification =
+            verify_points(&pts, &at_temperature(&thermal_coeffs, temp_c), &opts)?;
+        rows.push(TemperatureRow {
+            temp_c,
+            plateau,
+            single: errors(&single_verification),
+            thermal: errors(&thermal_verification),
+            thermal_verification,
+            single_verification,
+        });
+    }
+    Ok(ThermalVerification {
+        calibration,
+        thermal_coeffs,
+        single_coeffs,
+        rows,
+    })
+}
+
+fn sci(v: f64) -> String {
+    format!("{v:>9.2e}")
+}
+
+impl ThermalVerification {
+    /// The comparison as text: per temperature and sensor, the largest |error| over
+    /// all sweeps before compensation and after each calibration and model.
+    pub fn table_text(&self) -> String {
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "Verification over temperature: largest |error| over all sweeps and axes (gyro deg/s, accel g)"
+        );
+        let _ = writeln!(
+            out,
+            "single = calibration at {:.2} °C only (/1); thermal = K(T), b(T) / S(T), c(T) (/2); * = calibration plateau",
+            self.calibration.t_ref_c
+        );
+        let _ = writeln!(
+            out,
+            "{:>9} {:<6} {:>9} | {:>9} {:>9} | {:>9} {:>9}",
+            "T [°C]", "sensor", "raw", "single K", "single S", "thermal K", "thermal S"
+        );
+        for r in &self.rows {
+            for (name, s, t) in [
+                ("gyro", r.single.gyro, r.thermal.gyro),
+                ("accel", r.single.accel, r.thermal.accel),
+            ] {
+                let _ = writeln!(
+                    out,
+                    "{:>8.2}{} {:<6} {} | {} {} | {} {}",
+                    r.temp_c,
+                    if r.plateau { "*" } else { " " },
+                    name,
+                    sci(s.raw),
+                    sci(s.direct),
+                    sci(s.traditional),
+                    sci(t.direct),
+                    sci(t.traditional)
+                );
+            }
+        }
+        out
+    }
+
+    /// The same as CSV.
+    pub fn csv(&self) -> String {
+        let mut out = String::from("temp_c,plateau,sensor,unit,raw_max_abs,single_direct_max_abs,single_traditional_max_abs,thermal_direct_max_abs,thermal_traditional_max_abs\n");
+        for r in &self.rows {
+            for (name, unit, s, t) in [
+                ("gyro", "deg/s", r.single.gyro, r.thermal.gyro),
+                ("accel", "g", r.single.accel, r.thermal.accel),
+            ] {
+                let _ = writeln!(
+                    out,
+                    "{},{},{name},{unit},{:e},{:e},{:e},{:e},{:e}",
+                    r.temp_c, r.plateau, s.raw, s.direct, s.traditional, t.direct, t.traditional
+                );
+            }
+        }
+        out
+    }
+}
+
+impl ThermalVerification {
+    /// Write `thermal_table.csv`, `thermal_coeffs.toml` (the /2 file), `single_coeffs.toml`
+    /// and the two PNGs of the residual against temperature into `dir` (created if
+    /// needed). Returns the paths written.
+    pub fn write_outputs(
+        &self,
+        dir: &std::path::Path,
+    ) -> Result<Vec<std::path::PathBuf>, VerifyError> {
+        std::fs::create_dir_all(dir).map_err(|source| VerifyError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let io = |path: &std::path::Path| {
+            let path = path.to_path_buf();
+            move |source| VerifyError::Io { path, source }
+        };
+        let mut written = Vec::new();
+        let table = dir.join("thermal_table.csv");
+        crate::atomic_file::write_atomic(&table, self.csv().as_bytes()).map_err(io(&table))?;
+        written.push(table);
+        for (name, c) in [
+            ("thermal_coeffs.toml", &self.thermal_coeffs),
+            ("single_coeffs.toml", &self.single_coeffs),
+        ] {
+            let path = dir.join(name);
+            let text = c.to_toml().map_err(|e| VerifyError::Coeffs {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            crate::atomic_file::write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+            written.push(path);
+        }
+        written.extend(super::plot::draw_over_temperature(self, dir)?);
+        Ok(written)
+    }
+}
