@@ -185,7 +185,7 @@ fn a_thermal_unit_is_recovered_within_3_sigma_at_and_between_the_plateaus() {
     assert_eq!(cal.plateaus.len(), 5);
     assert_eq!(cal.reference, 2, "t_ref is the plateau nearest 25 °C");
     assert_eq!(
-        (cal.gyro.degree, cal.accel.degree),
+        (cal.gyro.direct.degree, cal.accel.direct.degree),
         (2, 2),
         "{}",
         cal.report()
@@ -213,7 +213,7 @@ fn degree_selection_picks_the_true_degree() {
         let pts = thermal_points(&unit, &temps, &procedure(100, 1), 11);
         let cal = thermal(&pts, &unit, &ThermalOptions::default());
         assert_eq!(
-            (cal.gyro.degree, cal.accel.degree),
+            (cal.gyro.direct.degree, cal.accel.direct.degree),
             (degree, degree),
             "true degree {degree}\n{}",
             cal.report()
@@ -241,7 +241,7 @@ fn a_degree_the_plateaus_cannot_determine_is_refused_naming_triad_and_degree() {
         degree: Some(1),
         ..ThermalOptions::default()
     };
-    assert_eq!(thermal(&pts, &unit, &ok).gyro.degree, 1);
+    assert_eq!(thermal(&pts, &unit, &ok).gyro.direct.degree, 1);
 }
 
 #[test]

@@ -27,14 +27,17 @@
 //! 25 °C (the room-temperature calibration one would otherwise have); the files'
 //! `k`, `bias`, `s`, `c` are the polynomials' values there.
 //!
-//! **Degree.** Given (`--thermal-degree`), or chosen per triad by backward elimination
-//! from the highest degree the plateaus allow (3, or plateaus − 1): degree `d` is
-//! dropped to `d − 1` while the likelihood-ratio statistic of the direct model,
-//! `Δχ² = χ²(d−1) − χ²(d)` summed over the 12 coefficients of `K` and `b`, is not
-//! significant against χ² with 12 degrees of freedom at [`ThermalOptions::significance`]
-//! (default 0.001). The traditional model of the triad uses the same degree. A degree
-//! needs at least degree + 1 plateaus (one per term); fewer are refused naming the
-//! triad and the degree.
+//! **Degree.** Given (`--thermal-degree`, both models of both triads), or chosen per
+//! model and triad by backward elimination from the highest degree the plateaus allow
+//! (3, or plateaus − 1): degree `d` is dropped to `d − 1` while the likelihood-ratio
+//! statistic `Δχ² = χ²(d−1) − χ²(d)`, summed over the model's 12 coefficients (`K`
+//! and `b`, or `S` and `c`), is not significant against χ² with 12 degrees of freedom
+//! at [`ThermalOptions::significance`] (default 0.001). The two models get their own
+//! degree because they cannot both be polynomials of one degree: `K(T) = S(T)⁻¹`, so
+//! a unit whose `S(T)` is quadratic has a `K(T)` that needs a higher term once the
+//! data are precise enough (and the other way round). A degree needs at least
+//! degree + 1 plateaus (one per term); fewer are refused naming the triad and the
+//! degree.
 
 use super::poly_fit::{self, PolyFit};
 use super::{
@@ -188,6 +191,10 @@ pub struct PlateauResidual {
 /// The polynomial fits of one model (direct or traditional) of one triad.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFit {
+    /// Polynomial degree.
+    pub degree: usize,
+    /// How the degree was set.
+    pub choice: DegreeChoice,
     /// Fits of the 9 matrix elements (row-major) then the 3 vector elements.
     pub elements: Vec<PolyFit>,
     /// Per plateau, its largest residual.
@@ -214,12 +221,8 @@ impl ModelFit {
     }
 
     /// The terms `j ≥ 1` with their σ, for the coefficient file.
-    pub(crate) fn terms(
-        &self,
-        degree: usize,
-        t_ref_c: f64,
-        t_range_c: [f64; 2],
-    ) -> TemperatureTerms {
+    pub(crate) fn terms(&self, t_ref_c: f64, t_range_c: [f64; 2]) -> TemperatureTerms {
+        let degree = self.degree;
         let coef = |e: usize, j: usize| self.elements[e].coef[j];
         let sig = |e: usize, j: usize| self.elements[e].cov[(j, j)].max(0.0).sqrt();
         let mats = |f: &dyn Fn(usize, usize) -> f64| {
@@ -250,10 +253,6 @@ impl ModelFit {
 pub struct TriadThermalFit {
     /// `gyro` or `accel`.
     pub sensor: &'static str,
-    /// Polynomial degree of both models.
-    pub degree: usize,
-    /// How the degree was set.
-    pub choice: DegreeChoice,
     /// `K(T)`, `b(T)`.
     pub direct: ModelFit,
     /// `S(T)`, `c(T)`.
@@ -462,6 +461,7 @@ fn fit_model(
     dt: &[f64],
     degree: usize,
     names: (&str, &str),
+    choice: DegreeChoice,
 ) -> Result<ModelFit, ThermalError> {
     let singular = || ThermalError::SingularFit {
         sensor,
@@ -493,6 +493,8 @@ fn fit_model(
         })
         .collect();
     Ok(ModelFit {
+        degree,
+        choice,
         chi2: elements.iter().map(|f| f.chi2).sum(),
         dof: ELEMENTS * dt.len().saturating_sub(degree + 1),
         elements,
@@ -500,37 +502,31 @@ fn fit_model(
     })
 }
 
-fn fit_triad(
+/// The degree of one model: given, or by backward elimination with the χ² test.
+fn fit_selected(
     sensor: &'static str,
-    estimates: &[&TriadEstimate],
+    s: &Series,
     dt: &[f64],
     thermal: &ThermalOptions,
-) -> Result<TriadThermalFit, ThermalError> {
+    names: (&str, &str),
+) -> Result<ModelFit, ThermalError> {
     let plateaus = dt.len();
     let max = MAX_DEGREE.min(plateaus.saturating_sub(1));
-    let direct = series(estimates, |e| {
-        (e.direct.k, e.direct.bias, e.sigma.k, e.sigma.bias)
-    });
-    let traditional = series(estimates, |e| {
-        (e.traditional.s, e.traditional.c, e.sigma.s, e.sigma.c)
-    });
-    let (degree, choice) = match thermal.degree {
-        Some(d) if d > max => {
-            return Err(ThermalError::TooFewPlateaus {
-                sensor,
-                degree: d,
-                terms: d + 1,
-                plateaus,
-                max,
-            })
-        }
-        Some(d) => (d, DegreeChoice::Given),
+    match thermal.degree {
+        Some(d) if d > max => Err(ThermalError::TooFewPlateaus {
+            sensor,
+            degree: d,
+            terms: d + 1,
+            plateaus,
+            max,
+        }),
+        Some(d) => fit_model(sensor, s, dt, d, names, DegreeChoice::Given),
         None => {
             let mut d = max.max(1);
             let mut steps = Vec::new();
-            let mut high = fit_model(sensor, &direct, dt, d, ("k", "bias"))?;
+            let mut high = fit_model(sensor, s, dt, d, names, DegreeChoice::Given)?;
             while d > 1 {
-                let low = fit_model(sensor, &direct, dt, d - 1, ("k", "bias"))?;
+                let low = fit_model(sensor, s, dt, d - 1, names, DegreeChoice::Given)?;
                 let delta_chi2 = (low.chi2 - high.chi2).max(0.0);
                 let p_value = poly_fit::chi2_upper_tail(delta_chi2, ELEMENTS);
                 let significant = p_value < thermal.significance;
@@ -547,15 +543,28 @@ fn fit_triad(
                 d -= 1;
                 high = low;
             }
-            (d, DegreeChoice::Tested(steps))
+            high.choice = DegreeChoice::Tested(steps);
+            Ok(high)
         }
-    };
+    }
+}
+
+fn fit_triad(
+    sensor: &'static str,
+    estimates: &[&TriadEstimate],
+    dt: &[f64],
+    thermal: &ThermalOptions,
+) -> Result<TriadThermalFit, ThermalError> {
+    let direct = series(estimates, |e| {
+        (e.direct.k, e.direct.bias, e.sigma.k, e.sigma.bias)
+    });
+    let traditional = series(estimates, |e| {
+        (e.traditional.s, e.traditional.c, e.sigma.s, e.sigma.c)
+    });
     Ok(TriadThermalFit {
         sensor,
-        degree,
-        choice,
-        direct: fit_model(sensor, &direct, dt, degree, ("k", "bias"))?,
-        traditional: fit_model(sensor, &traditional, dt, degree, ("s", "c"))?,
+        direct: fit_selected(sensor, &direct, dt, thermal, ("k", "bias"))?,
+        traditional: fit_selected(sensor, &traditional, dt, thermal, ("s", "c"))?,
     })
 }
 
@@ -607,8 +616,8 @@ impl ThermalCalibration {
     pub fn thermal_terms(&self) -> Imu<TriadThermal> {
         let range = self.t_range_c();
         let t = |f: &TriadThermalFit| TriadThermal {
-            direct: Some(f.direct.terms(f.degree, self.t_ref_c, range)),
-            traditional: Some(f.traditional.terms(f.degree, self.t_ref_c, range)),
+            direct: Some(f.direct.terms(self.t_ref_c, range)),
+            traditional: Some(f.traditional.terms(self.t_ref_c, range)),
         };
         Imu {
             gyro: t(&self.gyro),

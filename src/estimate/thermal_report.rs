@@ -14,30 +14,10 @@ fn floats(v: impl Iterator<Item = f64>) -> Value {
     Value::Array(v.map(Value::Float).collect())
 }
 
-fn model_table(m: &ModelFit) -> Table {
+fn model_table(m: &ModelFit, significance: f64) -> Table {
     let mut t = Table::new();
-    t.insert("chi2".into(), Value::Float(m.chi2));
-    t.insert("chi2_dof".into(), Value::Integer(m.dof as i64));
-    t.insert(
-        "plateau_residual_max_sigma".into(),
-        floats(m.residuals.iter().map(|r| r.max_abs_sigma)),
-    );
-    t.insert(
-        "plateau_residual_element".into(),
-        Value::Array(
-            m.residuals
-                .iter()
-                .map(|r| Value::String(r.element.clone()))
-                .collect(),
-        ),
-    );
-    t
-}
-
-fn triad_table(f: &TriadThermalFit, significance: f64) -> Table {
-    let mut t = Table::new();
-    t.insert("degree".into(), Value::Integer(f.degree as i64));
-    match &f.choice {
+    t.insert("degree".into(), Value::Integer(m.degree as i64));
+    match &m.choice {
         DegreeChoice::Given => {
             t.insert("degree_choice".into(), Value::String("given".into()));
         }
@@ -59,10 +39,33 @@ fn triad_table(f: &TriadThermalFit, significance: f64) -> Table {
             t.insert("degree_tests".into(), Value::Array(rows));
         }
     }
-    t.insert("direct".into(), Value::Table(model_table(&f.direct)));
+    t.insert("chi2".into(), Value::Float(m.chi2));
+    t.insert("chi2_dof".into(), Value::Integer(m.dof as i64));
+    t.insert(
+        "plateau_residual_max_sigma".into(),
+        floats(m.residuals.iter().map(|r| r.max_abs_sigma)),
+    );
+    t.insert(
+        "plateau_residual_element".into(),
+        Value::Array(
+            m.residuals
+                .iter()
+                .map(|r| Value::String(r.element.clone()))
+                .collect(),
+        ),
+    );
+    t
+}
+
+fn triad_table(f: &TriadThermalFit, significance: f64) -> Table {
+    let mut t = Table::new();
+    t.insert(
+        "direct".into(),
+        Value::Table(model_table(&f.direct, significance)),
+    );
     t.insert(
         "traditional".into(),
-        Value::Table(model_table(&f.traditional)),
+        Value::Table(model_table(&f.traditional, significance)),
     );
     t
 }
@@ -190,28 +193,28 @@ impl ThermalCalibration {
         out
     }
 
-    fn write_triad(&self, out: &mut String, title: &str, unit: &str, f: &TriadThermalFit) {
-        let _ = writeln!(out, "\n{title}: degree {}", f.degree);
-        match &f.choice {
+    fn write_degree(&self, out: &mut String, model: &str, m: &ModelFit) {
+        let _ = writeln!(
+            out,
+            "  {model}: degree {}, χ² of the polynomial vs the plateaus {:.2} on {} dof",
+            m.degree, m.chi2, m.dof
+        );
+        match &m.choice {
             DegreeChoice::Given => {
-                let _ = writeln!(out, "  degree given (--thermal-degree)");
+                let _ = writeln!(out, "    degree given (--thermal-degree)");
             }
             DegreeChoice::Tested(steps) => {
-                let _ = writeln!(
-                    out,
-                    "  degree test (direct model, 12 coefficients; a term is kept when p < {}):",
-                    self.options.significance
-                );
                 for s in steps {
                     let _ = writeln!(
                         out,
-                        "    degree {} vs {}: Δχ² = {:.2} on {} dof, p = {:.3e} → {}",
+                        "    degree {} vs {}: Δχ² = {:.2} on {} dof, p = {:.3e} → {} (kept when p < {})",
                         s.to,
                         s.to - 1,
                         s.delta_chi2,
                         s.dof,
                         s.p_value,
-                        if s.significant { "kept" } else { "dropped" }
+                        if s.significant { "kept" } else { "dropped" },
+                        self.options.significance
                     );
                 }
                 if steps.is_empty() {
@@ -222,19 +225,20 @@ impl ThermalCalibration {
                 }
             }
         }
-        let _ = writeln!(
-            out,
-            "  χ² of the polynomial vs the plateaus: direct {:.2}, traditional {:.2} on {} dof",
-            f.direct.chi2, f.traditional.chi2, f.direct.dof
-        );
+    }
+
+    fn write_triad(&self, out: &mut String, title: &str, unit: &str, f: &TriadThermalFit) {
+        let _ = writeln!(out, "\n{title}");
+        self.write_degree(out, "direct K(T), b(T)", &f.direct);
+        self.write_degree(out, "traditional S(T), c(T)", &f.traditional);
         let (k, b) = f.direct.at(0.0);
         let (ks, bs) = f.direct.sigma_at(0.0);
         let _ = writeln!(out, "  direct  x = K(T) N + b(T), at t_ref:");
         write_matrix(out, "K", &k, &ks);
         write_vector(out, "b", &b, &bs, unit);
-        let terms = f.direct.terms(f.degree, self.t_ref_c, self.t_range_c());
+        let terms = f.direct.terms(self.t_ref_c, self.t_range_c());
         if let Some(sig) = &terms.sigma {
-            for j in 0..f.degree {
+            for j in 0..f.direct.degree {
                 let _ = writeln!(out, "  per °C^{}:", j + 1);
                 write_matrix(
                     out,

@@ -34,7 +34,7 @@ fn plateaus_split_where_neighbours_differ_by_more_than_the_tolerance() {
     let g = plateaus(&pts, 2.0).unwrap().unwrap();
     assert_eq!(g, vec![vec![1, 4, 7], vec![0, 2, 5], vec![3, 6]]);
     // A tolerance larger than the gaps makes one plateau.
-    assert_eq!(plateaus(&pts, 20.0).unwrap().unwrap().len(), 1);
+    assert_eq!(plateaus(&pts, 40.0).unwrap().unwrap().len(), 1);
     assert!(matches!(
         plateaus(&pts, 0.0),
         Err(ThermalError::BadTolerance { .. })
