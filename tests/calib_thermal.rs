@@ -252,7 +252,7 @@ fn without_temperatures_or_with_one_plateau_the_calibration_is_the_ordinary_one(
         |pts: &[PointMean]| match calibrate_any(pts, &options(&unit), &ThermalOptions::default())
             .unwrap()
         {
-            AnyCalibration::Single(c) => c,
+            AnyCalibration::Single(c) => *c,
             AnyCalibration::Thermal(_) => panic!("one plateau is not thermal"),
         };
     let one_plateau = single(&pts);

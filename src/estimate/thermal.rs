@@ -96,7 +96,7 @@ pub enum ThermalError {
         points: usize,
         /// Why.
         #[source]
-        source: EstimateError,
+        source: Box<EstimateError>,
     },
     /// Some points have a temperature and others do not.
     #[error("point `{label}` (first row on line {line}) has no temp_c on some of its rows, while other points have one: give every row a temperature, or none")]
@@ -280,7 +280,7 @@ pub struct ThermalCalibration {
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyCalibration {
     /// No `temp_c`, or one plateau: exactly the ordinary calibration.
-    Single(Calibration),
+    Single(Box<Calibration>),
     /// Two plateaus or more.
     Thermal(Box<ThermalCalibration>),
 }
@@ -337,7 +337,10 @@ pub fn calibrate_any(
     }
     let groups = match plateaus(points, thermal.plateau_tolerance_c)? {
         Some(g) if g.len() >= 2 => g,
-        _ => return Ok(AnyCalibration::Single(calibrate_points(points, options)?)),
+        _ => {
+            let single = calibrate_points(points, options)?;
+            return Ok(AnyCalibration::Single(Box::new(single)));
+        }
     };
     let mut plats = Vec::with_capacity(groups.len());
     for (index, g) in groups.iter().enumerate() {
@@ -351,7 +354,7 @@ pub fn calibrate_any(
                 index: index + 1,
                 temp_c,
                 points: subset.len(),
-                source,
+                source: Box::new(source),
             })?;
         plats.push(Plateau {
             temp_c,
@@ -413,10 +416,10 @@ struct Series {
     common: Vector3<f64>,
 }
 
-fn series(
-    estimates: &[&TriadEstimate],
-    pick: fn(&TriadEstimate) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>, Vector3<f64>),
-) -> Series {
+/// A model's matrix, vector and their 1σ.
+type ModelValues = (Matrix3<f64>, Vector3<f64>, Matrix3<f64>, Vector3<f64>);
+
+fn series(estimates: &[&TriadEstimate], pick: fn(&TriadEstimate) -> ModelValues) -> Series {
     let common = estimates
         .iter()
         .map(|e| e.earth_rate_sigma.unwrap_or_else(Vector3::zeros))
