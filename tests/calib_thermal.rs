@@ -307,22 +307,29 @@ fn sigma_is_honest_across_seeds() {
 
 #[test]
 fn verification_over_temperature_shows_the_thermal_calibration_holding_between_plateaus() {
+    use mimu::simulate::chamber::Chamber;
+    use mimu::simulate::ThermalTruth;
     use mimu::verify::thermal::{verify_over_temperature, ThermalVerifyConfig};
-    let unit = ThermalUnit::new(2);
     let config = ThermalVerifyConfig {
-        plateaus_c: vec![-10.0, 25.0, 60.0],
+        chamber: Chamber {
+            plateaus_c: vec![-10.0, 25.0, 60.0],
+            ..Chamber::default()
+        },
         procedure: procedure(100, 1),
         verify_samples_per_point: 50,
         seed: 4,
         thermal: ThermalOptions::default(),
     };
-    let v = verify_over_temperature(&|t| unit.truth_at(t), &config).unwrap();
-    // Three plateaus and two midpoints, in order.
+    let v = verify_over_temperature(&ThermalTruth::default_unit(), &config).unwrap();
+    // Three plateaus and two midpoints, in order (the sensor's reading, within 0.05 °C).
     let temps: Vec<f64> = v.rows.iter().map(|r| r.temp_c).collect();
-    assert_eq!(temps, vec![-10.0, 7.5, 25.0, 42.5, 60.0]);
+    for (t, want) in temps.iter().zip([-10.0, 7.5, 25.0, 42.5, 60.0]) {
+        assert!((t - want).abs() < 0.05, "{temps:?}");
+    }
+    assert_eq!(temps.len(), 5);
     assert!(v.thermal_coeffs.is_thermal() && !v.single_coeffs.is_thermal());
     // Away from t_ref the single-temperature calibration is off by the thermal drift
-    // (0.01 °/s/°C × 35 °C in the bias); the thermal one stays near the noise floor.
+    // (20-30 mdeg/s/°C × 35 °C in the gyro bias); the thermal one stays near the noise.
     for r in v.rows.iter().filter(|r| (r.temp_c - 25.0).abs() > 30.0) {
         assert!(
             r.thermal.gyro.direct * 5.0 < r.single.gyro.direct,
@@ -334,10 +341,7 @@ fn verification_over_temperature_shows_the_thermal_calibration_holding_between_p
         assert!(r.thermal.accel.direct * 5.0 < r.single.accel.direct);
     }
     let text = v.table_text();
-    assert!(
-        text.contains("42.50") && text.contains("thermal K"),
-        "{text}"
-    );
+    assert!(text.contains("thermal K"), "{text}");
     let dir = tempfile::tempdir().unwrap();
     let written = v.write_outputs(dir.path()).unwrap();
     for name in [
@@ -354,4 +358,113 @@ fn verification_over_temperature_shows_the_thermal_calibration_holding_between_p
     }
     let png = std::fs::read(dir.path().join("thermal_gyro.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+}
+
+/// The simulator's thermal unit (traditional `S(T)`, `c(T)` polynomials), recorded
+/// through the chamber with its temperature sensor (noise, lag, quantum).
+fn chamber_points(
+    truth: &mimu::simulate::ThermalTruth,
+    plateaus_c: &[f64],
+    proc_: &Procedure,
+    seed: u64,
+) -> Vec<PointMean> {
+    use mimu::simulate::chamber::{simulate_thermal_rows, Chamber};
+    let chamber = Chamber {
+        plateaus_c: plateaus_c.to_vec(),
+        ..Chamber::default()
+    };
+    let mut acc = Accumulator::new();
+    simulate_thermal_rows(
+        truth,
+        proc_,
+        &chamber,
+        &TurntableConfig::default(),
+        seed,
+        |row| acc.add(row),
+    )
+    .unwrap();
+    acc.finish()
+}
+
+fn chamber_options(truth: &mimu::simulate::ThermalTruth) -> EstimateOptions {
+    EstimateOptions {
+        latitude_deg: TurntableConfig::default().latitude_deg,
+        full_scale: mimu::sensor::FullScale {
+            gyro: truth.base.gyro.range,
+            accel: truth.base.accel.range,
+        },
+    }
+}
+
+fn chamber_calibration(
+    pts: &[PointMean],
+    truth: &mimu::simulate::ThermalTruth,
+) -> ThermalCalibration {
+    match calibrate_any(pts, &chamber_options(truth), &ThermalOptions::default()).unwrap() {
+        AnyCalibration::Thermal(t) => *t,
+        AnyCalibration::Single(_) => panic!("expected a calibration over temperature"),
+    }
+}
+
+#[test]
+fn the_simulators_thermal_unit_is_recovered_within_3_sigma_at_and_between_plateaus() {
+    use mimu::simulate::ThermalTruth;
+    let truth = ThermalTruth::default_unit();
+    let plateaus = [-20.0, 5.0, 30.0, 55.0];
+    let pts = chamber_points(&truth, &plateaus, &procedure(100, 2), 21);
+    let cal = chamber_calibration(&pts, &truth);
+    assert_eq!(cal.plateaus.len(), 4);
+    // The truth's S(T), c(T) are quadratic: the traditional model finds degree 2.
+    assert_eq!(
+        (cal.gyro.traditional.degree, cal.accel.traditional.degree),
+        (2, 2),
+        "{}",
+        cal.report()
+    );
+    let mut temps = plateaus.to_vec();
+    temps.extend(plateaus.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+    for t in temps {
+        let exact = truth.at(t).direct().unwrap();
+        let est = cal.direct_at(t);
+        let sig = cal.direct_sigma_at(t);
+        for (name, e, s, x) in [
+            ("gyro", est.gyro, sig.gyro, exact.gyro),
+            ("accel", est.accel, sig.accel, exact.accel),
+        ] {
+            for i in 0..9 {
+                let (r, c) = (i / 3, i % 3);
+                let z = (e.k[(r, c)] - x.k[(r, c)]) / s.0[(r, c)];
+                assert!(
+                    z.abs() <= 3.0,
+                    "{name} k[{r}][{c}] at {t} °C: {z:.2} σ\n{}",
+                    cal.report()
+                );
+            }
+            for i in 0..3 {
+                let z = (e.bias[i] - x.bias[i]) / s.1[i];
+                assert!(
+                    z.abs() <= 3.0,
+                    "{name} bias[{i}] at {t} °C: {z:.2} σ\n{}",
+                    cal.report()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn degree_selection_picks_the_simulators_true_degree() {
+    use mimu::simulate::ThermalTruth;
+    let plateaus = [-30.0, -10.0, 10.0, 30.0, 50.0, 70.0];
+    for degree in 1..=3 {
+        let truth = ThermalTruth::with_degree(degree).unwrap();
+        let pts = chamber_points(&truth, &plateaus, &procedure(100, 1), 31);
+        let cal = chamber_calibration(&pts, &truth);
+        assert_eq!(
+            (cal.gyro.traditional.degree, cal.accel.traditional.degree),
+            (degree, degree),
+            "true degree {degree}\n{}",
+            cal.report()
+        );
+    }
 }

@@ -17,6 +17,7 @@ use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
 use mimu::simulate::{TemperatureSensor, ThermalTruth};
 use mimu::verify::calibrate_simulated;
+use mimu::verify::thermal::{verify_over_temperature, ThermalVerifyConfig};
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
 use std::fs::File;
@@ -68,7 +69,16 @@ Examples:
   mimu verify                                            # simulate, calibrate, verify, print
   mimu verify --coeffs coeffs.toml --out-dir out/verify  # the simulated unit against a file
   mimu verify --coeffs coeffs.toml --record ver.csv      # a recorded verification run
-  mimu verify --no-files --samples-per-point 100 --seed 3";
+  mimu verify --no-files --samples-per-point 100 --seed 3
+  mimu verify --thermal                                  # over temperature, default thermal unit
+  mimu verify --thermal --plateaus-c -20,0,25,50 --truth-degree 3 --no-files
+  mimu verify --thermal --truth thermal.toml --thermal-degree 2
+
+--thermal: simulate a thermal record (the paper's procedure at each chamber plateau),
+calibrate it over temperature (/2) and at the plateau nearest 25 °C only (/1), then
+run the verification schedule at each plateau and halfway between them and print the
+largest |error| of both. Files: thermal_table.csv, thermal_coeffs.toml,
+single_coeffs.toml, thermal_gyro.png and thermal_accel.png (residual vs temperature).";
 
 /// `mimu simulate`.
 #[derive(Args)]
@@ -225,6 +235,38 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
+    /// Verify over temperature on a simulated thermal unit (--truth: a thermal truth
+    /// file; default: the default thermal unit of --truth-degree).
+    #[arg(long, conflicts_with_all = ["coeffs", "record"])]
+    thermal: bool,
+    /// Chamber plateaus of the thermal calibration record, °C (with --thermal)
+    /// [default: the chamber's, -20,5,30,55].
+    #[arg(
+        long,
+        value_name = "C,C,..",
+        value_delimiter = ',',
+        requires = "thermal",
+        allow_negative_numbers = true
+    )]
+    plateaus_c: Option<Vec<f64>>,
+    /// Degree (1 to 3) of the default thermal unit's terms (with --thermal).
+    #[arg(long, value_name = "D", default_value_t = 2, requires = "thermal",
+          value_parser = clap::value_parser!(u8).range(1..=3))]
+    truth_degree: u8,
+    /// Degree of the calibration's temperature terms, 1 to 3 (with --thermal)
+    /// [default: chosen by the χ² test].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = clap::value_parser!(u8).range(1..=3))]
+    thermal_degree: Option<u8>,
+    /// Raw samples per calibration point at each plateau (with --thermal; ≥ 1)
+    /// [default: the paper's 500].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+    cal_samples_per_point: Option<usize>,
+    /// Repeats of the procedure at each plateau (with --thermal; ≥ 1) [default: 5].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+    repeats: Option<usize>,
 }
 
 /// Run a calibration subcommand.
@@ -418,11 +460,56 @@ fn load_thermal_truth(path: Option<&std::path::Path>, degree: u8) -> Result<Ther
     }
 }
 
+/// `mimu verify --thermal`.
+fn verify_thermal(a: &VerifyArgs) -> Result<()> {
+    let truth = load_thermal_truth(a.truth.as_deref(), a.truth_degree)?;
+    let mut chamber = Chamber::default();
+    if let Some(p) = &a.plateaus_c {
+        chamber.plateaus_c = p.clone();
+    }
+    let mut procedure = Procedure::paper();
+    if let Some(n) = a.cal_samples_per_point {
+        procedure.samples_per_point = n;
+    }
+    if let Some(r) = a.repeats {
+        procedure.repeats = r;
+    }
+    let config = ThermalVerifyConfig {
+        chamber,
+        procedure,
+        verify_samples_per_point: a.samples_per_point,
+        seed: a.seed,
+        thermal: ThermalOptions {
+            degree: a.thermal_degree.map(usize::from),
+            ..ThermalOptions::default()
+        },
+    };
+    let v = verify_over_temperature(&truth, &config)?;
+    println!(
+        "calibration over temperature of the simulated thermal unit (seed {}):",
+        a.seed
+    );
+    print!("{}", v.calibration.report());
+    println!();
+    print!("{}", v.table_text());
+    if !a.no_files {
+        let written = v.write_outputs(&a.out_dir)?;
+        println!();
+        for p in written {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
 fn verify(a: VerifyArgs) -> Result<()> {
     if !a.no_files {
         // Checked before the calibration and verification, not after them.
         outputs::check_output_dir(&a.out_dir)
             .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
+    }
+    if a.thermal {
+        return verify_thermal(&a);
     }
     let truth = load_truth(a.truth.as_deref())?;
     let coeffs = match &a.coeffs {

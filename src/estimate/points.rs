@@ -187,7 +187,7 @@ impl Accumulator {
         p.n += 1;
         p.gyro.add(&row.gyro_raw);
         p.accel.add(&row.accel_raw);
-        if let Some(t) = row_temp_c(row) {
+        if let Some(t) = row.temp_c {
             p.temp_sum_c += t;
             p.temp_rows += 1;
         }
@@ -223,11 +223,6 @@ impl Accumulator {
             })
             .collect()
     }
-}
-
-/// The row's sensor temperature, °C, if the record has a `temp_c` column.
-fn row_temp_c(_row: &Row<'_>) -> Option<f64> {
-    None
 }
 
 /// Split `name@k` into (`name`, k); a label without a valid `@k` is repeat 1.

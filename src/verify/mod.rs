@@ -60,6 +60,9 @@ pub enum VerifyError {
     /// The calibration over temperature failed.
     #[error("calibration over temperature")]
     Thermal(#[from] crate::estimate::ThermalError),
+    /// The chamber schedule is invalid.
+    #[error("chamber: {0}")]
+    Chamber(String),
     /// The simulated plateaus form one plateau at the tolerance.
     #[error("the plateaus {plateaus_c:?} °C are one plateau at a tolerance of {tolerance_c} °C: give two or more plateaus further apart")]
     OnePlateau {

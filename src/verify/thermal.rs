@@ -4,7 +4,8 @@
 //! (format /2, evaluated at each temperature), on a simulated thermal unit.
 //!
 //! Both calibrations come from the same simulated thermal record (the procedure run at
-//! every plateau); at every verification temperature the verification schedule is
+//! every chamber plateau, [`simulate_thermal_rows`], `temp_c` as the unit's sensor
+//! reads it); at every verification temperature the verification schedule is
 //! simulated once and both coefficient sets are applied to the same samples.
 
 use super::{verification_procedure, verify_points, Verification, VerifyError};
@@ -13,10 +14,12 @@ use crate::estimate::thermal::{
     calibrate_any, AnyCalibration, ThermalCalibration, ThermalError, ThermalOptions,
 };
 use crate::estimate::EstimateError;
-use crate::estimate::{Accumulator, EstimateOptions, PointMean};
+use crate::estimate::{Accumulator, EstimateOptions};
 use crate::model::Sensor;
 use crate::procedure::Procedure;
 use crate::sensor::FullScale;
+use crate::simulate::chamber::{simulate_thermal_rows, Chamber};
+use crate::simulate::thermal::ThermalTruth;
 use crate::simulate::truth::ImuTruth;
 use crate::simulate::turntable::{simulate_rows, TurntableConfig};
 use std::fmt::Write;
@@ -74,8 +77,8 @@ pub struct ThermalVerification {
 /// What to simulate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThermalVerifyConfig {
-    /// Chamber plateaus of the calibration record, °C (two or more, distinct).
-    pub plateaus_c: Vec<f64>,
+    /// The chamber schedule of the calibration record (two plateaus or more).
+    pub chamber: Chamber,
     /// Calibration procedure run at every plateau.
     pub procedure: Procedure,
     /// Samples per verification point (≥ 2).
@@ -114,33 +117,6 @@ fn full_scale(truth: &ImuTruth) -> FullScale {
     }
 }
 
-/// The procedure run at every plateau on `truth_at(T)`, in memory: the points of all
-/// plateaus, labelled `T<i>/…`, each with the plateau's temperature.
-pub fn simulate_plateau_points(
-    truth_at: &dyn Fn(f64) -> ImuTruth,
-    plateaus_c: &[f64],
-    procedure: &Procedure,
-    seed: u64,
-) -> Result<Vec<PointMean>, VerifyError> {
-    let mut all = Vec::new();
-    for (i, &t) in plateaus_c.iter().enumerate() {
-        let mut acc = Accumulator::new();
-        simulate_rows(
-            &truth_at(t),
-            procedure,
-            &TurntableConfig::default(),
-            seed.wrapping_add(i as u64),
-            |row| acc.add(row),
-        )?;
-        for mut p in acc.finish() {
-            p.label = format!("T{i}/{}", p.label);
-            p.temp_c = Some(t);
-            all.push(p);
-        }
-    }
-    Ok(all)
-}
-
 /// The coefficient file of `coeffs` at `temp_c`: its models there, no terms (what a
 /// constant-temperature verification applies).
 fn at_temperature(coeffs: &Coefficients, temp_c: f64) -> Coefficients {
@@ -155,25 +131,37 @@ fn at_temperature(coeffs: &Coefficients, temp_c: f64) -> Coefficients {
 /// Calibrate a simulated thermal unit over temperature and at one temperature, and
 /// verify both at the plateaus and between them.
 pub fn verify_over_temperature(
-    truth_at: &dyn Fn(f64) -> ImuTruth,
+    truth: &ThermalTruth,
     config: &ThermalVerifyConfig,
 ) -> Result<ThermalVerification, VerifyError> {
     config
         .procedure
         .validate()
         .map_err(|e| ThermalError::from(EstimateError::from(e)))?;
-    let points =
-        simulate_plateau_points(truth_at, &config.plateaus_c, &config.procedure, config.seed)?;
-    let reference_truth = truth_at(config.plateaus_c.first().copied().unwrap_or(25.0));
+    config
+        .chamber
+        .validate()
+        .map_err(|e| VerifyError::Chamber(e.to_string()))?;
+    let mut acc = Accumulator::new();
+    let turntable = TurntableConfig::default();
+    simulate_thermal_rows(
+        truth,
+        &config.procedure,
+        &config.chamber,
+        &turntable,
+        config.seed,
+        |row| acc.add(row),
+    )?;
+    let points = acc.finish();
     let options = EstimateOptions {
-        latitude_deg: TurntableConfig::default().latitude_deg,
-        full_scale: full_scale(&reference_truth),
+        latitude_deg: turntable.latitude_deg,
+        full_scale: full_scale(&truth.base),
     };
     let calibration = match calibrate_any(&points, &options, &config.thermal)? {
         AnyCalibration::Thermal(t) => *t,
         AnyCalibration::Single(_) => {
             return Err(VerifyError::OnePlateau {
-                plateaus_c: config.plateaus_c.clone(),
+                plateaus_c: config.chamber.plateaus_c.clone(),
                 tolerance_c: config.thermal.plateau_tolerance_c,
             })
         }
@@ -195,7 +183,7 @@ pub fn verify_over_temperature(
     let procedure = verification_procedure(config.verify_samples_per_point.max(2));
     let mut rows = Vec::with_capacity(temps.len());
     for (i, (temp_c, plateau)) in temps.into_iter().enumerate() {
-        let truth = truth_at(temp_c);
+        let truth = truth.at(temp_c);
         let mut acc = Accumulator::new();
         simulate_rows(
             &truth,
