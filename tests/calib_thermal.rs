@@ -468,3 +468,90 @@ fn degree_selection_picks_the_simulators_true_degree() {
         );
     }
 }
+
+fn mimu(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_mimu"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn mimu_calibrate_writes_format_2_from_a_thermal_record_and_refuses_an_undetermined_degree() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = mimu(
+        &[
+            "simulate",
+            "-o",
+            "th.csv",
+            "--thermal",
+            "--plateaus-c=-10,25",
+            "--samples-per-point",
+            "50",
+            "--repeats",
+            "1",
+        ],
+        d,
+    );
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let cal = mimu(&["calibrate", "th.csv", "-o", "c.toml"], d);
+    assert!(
+        cal.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cal.stderr)
+    );
+    let report = String::from_utf8_lossy(&cal.stdout);
+    assert!(
+        report.contains("2 plateaus") && report.contains("degree 1"),
+        "{report}"
+    );
+    let coeffs = mimu::coeffs::Coefficients::read(&d.join("c.toml")).unwrap();
+    assert!(coeffs.is_thermal());
+    assert_eq!(
+        coeffs.calibrated_range_c().map(|r| (r[1] - r[0]).round()),
+        Some(35.0)
+    );
+    // Two plateaus cannot determine degree 2: refused, naming the triad and degree.
+    let bad = mimu(
+        &[
+            "calibrate",
+            "th.csv",
+            "-o",
+            "c2.toml",
+            "--thermal-degree",
+            "2",
+        ],
+        d,
+    );
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("gyro") && err.contains("degree 2"), "{err}");
+    assert!(!d.join("c2.toml").exists());
+    // A tolerance wider than the gap makes one plateau, which is refused as an
+    // ordinary record would be only if it cannot calibrate: here it mixes two
+    // temperatures into one estimate and writes /1.
+    let one = mimu(
+        &[
+            "calibrate",
+            "th.csv",
+            "-o",
+            "c1.toml",
+            "--plateau-tolerance-c",
+            "50",
+        ],
+        d,
+    );
+    assert!(
+        one.status.success(),
+        "{}",
+        String::from_utf8_lossy(&one.stderr)
+    );
+    let text = std::fs::read_to_string(d.join("c1.toml")).unwrap();
+    assert!(text.contains("mimu-coefficients/1"), "{text}");
+}
