@@ -71,7 +71,7 @@ Examples:
   mimu verify --coeffs coeffs.toml --record ver.csv      # a recorded verification run
   mimu verify --no-files --samples-per-point 100 --seed 3
   mimu verify --thermal                                  # over temperature, default thermal unit
-  mimu verify --thermal --plateaus-c -20,0,25,50 --truth-degree 3 --no-files
+  mimu verify --thermal --plateaus-c=-20,0,25,50 --truth-degree 3 --no-files
   mimu verify --thermal --truth thermal.toml --thermal-degree 2
 
 --thermal: simulate a thermal record (the paper's procedure at each chamber plateau),
@@ -239,8 +239,8 @@ pub struct VerifyArgs {
     /// file; default: the default thermal unit of --truth-degree).
     #[arg(long, conflicts_with_all = ["coeffs", "record"])]
     thermal: bool,
-    /// Chamber plateaus of the thermal calibration record, °C (with --thermal)
-    /// [default: the chamber's, -20,5,30,55].
+    /// Chamber plateaus of the thermal calibration record, °C (with --thermal; write
+    /// `--plateaus-c=-20,0,25` when the first is negative) [default: -20,5,30,55].
     #[arg(
         long,
         value_name = "C,C,..",
