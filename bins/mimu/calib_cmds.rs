@@ -493,13 +493,17 @@ fn verify_thermal(a: &VerifyArgs) -> Result<()> {
     println!();
     print!("{}", v.table_text());
     if !a.no_files {
-        let written = v.write_outputs(&a.out_dir)?;
-        println!();
-        for p in written {
-            println!("wrote {}", p.display());
-        }
+        print_written(&v.write_outputs(&a.out_dir)?);
     }
     Ok(())
+}
+
+/// The files a verification wrote, after a blank line.
+fn print_written(written: &[PathBuf]) {
+    println!();
+    for p in written {
+        println!("wrote {}", p.display());
+    }
 }
 
 fn verify(a: VerifyArgs) -> Result<()> {
@@ -542,11 +546,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
     };
     print!("{}", verification.table_text());
     if !a.no_files {
-        let written = verification.write_outputs(&a.out_dir)?;
-        println!();
-        for p in written {
-            println!("wrote {}", p.display());
-        }
+        print_written(&verification.write_outputs(&a.out_dir)?);
     }
     Ok(())
 }

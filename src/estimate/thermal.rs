@@ -380,24 +380,13 @@ pub fn fit_plateaus(
         .unwrap_or(0);
     let t_ref_c = plateaus[reference].temp_c;
     let dt: Vec<f64> = plateaus.iter().map(|p| p.temp_c - t_ref_c).collect();
-    let gyro = fit_triad(
-        "gyro",
-        &plateaus
-            .iter()
-            .map(|p| &p.calibration.gyro)
-            .collect::<Vec<_>>(),
-        &dt,
-        thermal,
-    )?;
-    let accel = fit_triad(
-        "accel",
-        &plateaus
-            .iter()
-            .map(|p| &p.calibration.accel)
-            .collect::<Vec<_>>(),
-        &dt,
-        thermal,
-    )?;
+    let triad = |sensor: &'static str, pick: fn(&Calibration) -> &TriadEstimate| {
+        let estimates: Vec<&TriadEstimate> =
+            plateaus.iter().map(|p| pick(&p.calibration)).collect();
+        fit_triad(sensor, &estimates, &dt, thermal)
+    };
+    let gyro = triad("gyro", |c| &c.gyro)?;
+    let accel = triad("accel", |c| &c.accel)?;
     Ok(ThermalCalibration {
         plateaus,
         reference,
