@@ -298,6 +298,11 @@ fn sigma_is_honest_across_seeds() {
     }
     let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
     let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
+    eprintln!(
+        "{} normalized errors: rms {rms:.3}, {:.2} % beyond 3σ",
+        z.len(),
+        100.0 * beyond
+    );
     assert!(
         (0.6..=1.4).contains(&rms),
         "rms of normalized errors {rms:.3}"
@@ -554,4 +559,50 @@ fn mimu_calibrate_writes_format_2_from_a_thermal_record_and_refuses_an_undetermi
     );
     let text = std::fs::read_to_string(d.join("c1.toml")).unwrap();
     assert!(text.contains("mimu-coefficients/1"), "{text}");
+}
+
+#[test]
+fn sigma_of_the_traditional_terms_is_honest_across_seeds_on_the_simulators_unit() {
+    // The simulator's truth is a polynomial S(T), c(T) (degree 2): over seeds the
+    // normalized errors of S(T), c(T) at plateaus and midpoints look like N(0, 1).
+    use mimu::simulate::ThermalTruth;
+    let truth = ThermalTruth::default_unit();
+    let plateaus = [-20.0, 5.0, 30.0, 55.0];
+    let mut z = Vec::new();
+    for seed in 0..6 {
+        let pts = chamber_points(&truth, &plateaus, &procedure(100, 1), 500 + seed);
+        let opts = ThermalOptions {
+            degree: Some(2),
+            ..ThermalOptions::default()
+        };
+        let cal = match calibrate_any(&pts, &chamber_options(&truth), &opts).unwrap() {
+            AnyCalibration::Thermal(t) => *t,
+            AnyCalibration::Single(_) => panic!("expected a calibration over temperature"),
+        };
+        for t in [-20.0, -7.5, 5.0, 17.5, 30.0, 42.5, 55.0] {
+            let dt = t - cal.t_ref_c;
+            let exact = truth.at(t);
+            for (fit, x) in [
+                (&cal.gyro.traditional, exact.gyro.model),
+                (&cal.accel.traditional, exact.accel.model),
+            ] {
+                let (s, c) = fit.at(dt);
+                let (ss, cs) = fit.sigma_at(dt);
+                z.extend((0..9).map(|i| (s[i] - x.s[i]) / ss[i]));
+                z.extend((0..3).map(|i| (c[i] - x.c[i]) / cs[i]));
+            }
+        }
+    }
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
+    eprintln!(
+        "{} normalized errors: rms {rms:.3}, {:.2} % beyond 3σ",
+        z.len(),
+        100.0 * beyond
+    );
+    assert!(
+        (0.6..=1.4).contains(&rms),
+        "rms of normalized errors {rms:.3}"
+    );
+    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
 }
