@@ -606,3 +606,21 @@ fn sigma_of_the_traditional_terms_is_honest_across_seeds_on_the_simulators_unit(
     );
     assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
 }
+
+#[test]
+fn a_plateau_that_cannot_be_calibrated_is_named_with_its_temperature() {
+    use mimu::procedure::PointKind;
+    use mimu::simulate::ThermalTruth;
+    let truth = ThermalTruth::default_unit();
+    let mut pts = chamber_points(&truth, &[-20.0, 30.0], &procedure(20, 1), 3);
+    // Plateau 1 (−20 °C) loses its rate points: no rate pairs there.
+    pts.retain(|p| {
+        !(p.kind == PointKind::Rate && p.temp_c.unwrap() < 0.0 && p.ref_rate_deg_s.norm() > 0.0)
+    });
+    let e = calibrate_any(&pts, &chamber_options(&truth), &ThermalOptions::default()).unwrap_err();
+    let chain = format!("{e}: {}", std::error::Error::source(&e).unwrap());
+    assert!(
+        chain.contains("plateau 1 (-20.") && chain.contains("rate pairs"),
+        "{chain}"
+    );
+}

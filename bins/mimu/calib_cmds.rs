@@ -190,7 +190,7 @@ pub struct CalibrateArgs {
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
     /// Polynomial degree of the temperature terms, 1 ..= 3 (needs degree + 1
-    /// plateaus) [default: chosen per triad by a χ² test at p < 0.001].
+    /// plateaus) [default: chosen per model and triad by a χ² test at p < 0.001].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=3))]
     thermal_degree: Option<u8>,
     /// Largest temperature gap between neighbouring points of one plateau, °C (> 0).
