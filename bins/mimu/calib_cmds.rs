@@ -6,7 +6,8 @@ use crate::{outputs, values};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use mimu::coeffs::Coefficients;
-use mimu::estimate::{calibrate_points, Accumulator, EstimateOptions, PointMean};
+use mimu::estimate::thermal::DEFAULT_PLATEAU_TOLERANCE_C;
+use mimu::estimate::{calibrate_any, Accumulator, EstimateOptions, PointMean, ThermalOptions};
 use mimu::procedure::Procedure;
 use mimu::record::RecordReader;
 use mimu::sensor::FullScale;
@@ -16,6 +17,7 @@ use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
 use mimu::simulate::{TemperatureSensor, ThermalTruth};
 use mimu::verify::calibrate_simulated;
+use mimu::verify::thermal::{verify_over_temperature, ThermalVerifyConfig};
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
 use nalgebra::Vector3;
 use std::fs::File;
@@ -52,14 +54,31 @@ const CALIBRATE_EXAMPLES: &str = "\
 Examples:
   mimu calibrate cal.csv -o coeffs.toml
   mimu calibrate cal.csv -o coeffs.toml --latitude 45.5   # remove the vertical Earth rate
-  mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50";
+  mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50
+  mimu calibrate thermal.csv -o coeffs.toml                      # temp_c, 2+ plateaus: format /2
+  mimu calibrate thermal.csv -o coeffs.toml --thermal-degree 2 --plateau-tolerance-c 1.5
+
+A record with a temp_c column whose points form two or more temperature plateaus
+(neighbouring point temperatures within --plateau-tolerance-c) is calibrated over
+temperature: each plateau alone, then K(T), b(T), S(T), c(T) as polynomials in
+T - t_ref (t_ref = the plateau nearest 25 °C), written as mimu-coefficients/2.
+Without temp_c, or with one plateau, the output is the ordinary /1 file.";
 
 const VERIFY_EXAMPLES: &str = "\
 Examples:
   mimu verify                                            # simulate, calibrate, verify, print
   mimu verify --coeffs coeffs.toml --out-dir out/verify  # the simulated unit against a file
   mimu verify --coeffs coeffs.toml --record ver.csv      # a recorded verification run
-  mimu verify --no-files --samples-per-point 100 --seed 3";
+  mimu verify --no-files --samples-per-point 100 --seed 3
+  mimu verify --thermal                                  # over temperature, default thermal unit
+  mimu verify --thermal --plateaus-c=-20,0,25,50 --truth-degree 3 --no-files
+  mimu verify --thermal --truth thermal.toml --thermal-degree 2
+
+--thermal: simulate a thermal record (the paper's procedure at each chamber plateau),
+calibrate it over temperature (/2) and at the plateau nearest 25 °C only (/1), then
+run the verification schedule at each plateau and halfway between them and print the
+largest |error| of both. Files: thermal_table.csv, thermal_coeffs.toml,
+single_coeffs.toml, thermal_gyro.png and thermal_accel.png (residual vs temperature).";
 
 /// `mimu simulate`.
 #[derive(Args)]
@@ -170,6 +189,14 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
+    /// Polynomial degree of the temperature terms, 1 ..= 3 (needs degree + 1
+    /// plateaus) [default: chosen per model and triad by a χ² test at p < 0.001].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=3))]
+    thermal_degree: Option<u8>,
+    /// Largest temperature gap between neighbouring points of one plateau, °C (> 0).
+    #[arg(long, value_name = "DEG_C", default_value_t = DEFAULT_PLATEAU_TOLERANCE_C,
+          value_parser = values::positive_f64, allow_negative_numbers = true)]
+    plateau_tolerance_c: f64,
 }
 
 /// `mimu verify`.
@@ -208,6 +235,38 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
           default_value = "50", allow_negative_numbers = true)]
     accel_full_scale: Vector3<f64>,
+    /// Verify over temperature on a simulated thermal unit (--truth: a thermal truth
+    /// file; default: the default thermal unit of --truth-degree).
+    #[arg(long, conflicts_with_all = ["coeffs", "record"])]
+    thermal: bool,
+    /// Chamber plateaus of the thermal calibration record, °C (with --thermal; write
+    /// `--plateaus-c=-20,0,25` when the first is negative) [default: -20,5,30,55].
+    #[arg(
+        long,
+        value_name = "C,C,..",
+        value_delimiter = ',',
+        requires = "thermal",
+        allow_negative_numbers = true
+    )]
+    plateaus_c: Option<Vec<f64>>,
+    /// Degree (1 to 3) of the default thermal unit's terms (with --thermal).
+    #[arg(long, value_name = "D", default_value_t = 2, requires = "thermal",
+          value_parser = clap::value_parser!(u8).range(1..=3))]
+    truth_degree: u8,
+    /// Degree of the calibration's temperature terms, 1 to 3 (with --thermal)
+    /// [default: chosen by the χ² test].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = clap::value_parser!(u8).range(1..=3))]
+    thermal_degree: Option<u8>,
+    /// Raw samples per calibration point at each plateau (with --thermal; ≥ 1)
+    /// [default: the paper's 500].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+    cal_samples_per_point: Option<usize>,
+    /// Repeats of the procedure at each plateau (with --thermal; ≥ 1) [default: 5].
+    #[arg(long, value_name = "N", requires = "thermal",
+          value_parser = values::count_at_least_1, allow_negative_numbers = true)]
+    repeats: Option<usize>,
 }
 
 /// Run a calibration subcommand.
@@ -346,8 +405,13 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
     progress.stage(format_args!("reading {}", a.record.display()));
     let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
         .with_context(|| format!("{}", a.record.display()))?;
-    let cal =
-        calibrate_points(&points, &options).with_context(|| format!("{}", a.record.display()))?;
+    let thermal = ThermalOptions {
+        degree: a.thermal_degree.map(usize::from),
+        plateau_tolerance_c: a.plateau_tolerance_c,
+        ..ThermalOptions::default()
+    };
+    let cal = calibrate_any(&points, &options, &thermal)
+        .with_context(|| format!("{}", a.record.display()))?;
     progress.stage("estimated both models");
     print!("{}", cal.report());
     let coeffs = cal.coefficients();
@@ -396,11 +460,60 @@ fn load_thermal_truth(path: Option<&std::path::Path>, degree: u8) -> Result<Ther
     }
 }
 
+/// `mimu verify --thermal`.
+fn verify_thermal(a: &VerifyArgs) -> Result<()> {
+    let truth = load_thermal_truth(a.truth.as_deref(), a.truth_degree)?;
+    let mut chamber = Chamber::default();
+    if let Some(p) = &a.plateaus_c {
+        chamber.plateaus_c = p.clone();
+    }
+    let mut procedure = Procedure::paper();
+    if let Some(n) = a.cal_samples_per_point {
+        procedure.samples_per_point = n;
+    }
+    if let Some(r) = a.repeats {
+        procedure.repeats = r;
+    }
+    let config = ThermalVerifyConfig {
+        chamber,
+        procedure,
+        verify_samples_per_point: a.samples_per_point,
+        seed: a.seed,
+        thermal: ThermalOptions {
+            degree: a.thermal_degree.map(usize::from),
+            ..ThermalOptions::default()
+        },
+    };
+    let v = verify_over_temperature(&truth, &config)?;
+    println!(
+        "calibration over temperature of the simulated thermal unit (seed {}):",
+        a.seed
+    );
+    print!("{}", v.calibration.report());
+    println!();
+    print!("{}", v.table_text());
+    if !a.no_files {
+        print_written(&v.write_outputs(&a.out_dir)?);
+    }
+    Ok(())
+}
+
+/// The files a verification wrote, after a blank line.
+fn print_written(written: &[PathBuf]) {
+    println!();
+    for p in written {
+        println!("wrote {}", p.display());
+    }
+}
+
 fn verify(a: VerifyArgs) -> Result<()> {
     if !a.no_files {
         // Checked before the calibration and verification, not after them.
         outputs::check_output_dir(&a.out_dir)
             .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
+    }
+    if a.thermal {
+        return verify_thermal(&a);
     }
     let truth = load_truth(a.truth.as_deref())?;
     let coeffs = match &a.coeffs {
@@ -433,11 +546,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
     };
     print!("{}", verification.table_text());
     if !a.no_files {
-        let written = verification.write_outputs(&a.out_dir)?;
-        println!();
-        for p in written {
-            println!("wrote {}", p.display());
-        }
+        print_written(&verification.write_outputs(&a.out_dir)?);
     }
     Ok(())
 }
