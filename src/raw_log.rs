@@ -626,6 +626,73 @@ impl GapFinder {
     }
 }
 
+/// Writes a raw log (§6): comments, the header ([`HEADER`] or [`HEADER_TEMP`]), one
+/// line per sample. Numbers in Rust's shortest round-trip form; a time that does not
+/// increase, a non-finite number or a missing temperature is refused (`InvalidData`):
+/// it never reaches a log.
+pub struct RawLogWriter<W: io::Write> {
+    out: W,
+    temp_c: bool,
+    previous_ns: Option<u64>,
+}
+
+impl<W: io::Write> RawLogWriter<W> {
+    /// Write `comments` (each as a `# ` line) and the header, with the `temp_c` column
+    /// if `temp_c`.
+    pub fn new(mut out: W, comments: &[String], temp_c: bool) -> io::Result<Self> {
+        for c in comments {
+            for l in c.lines() {
+                writeln!(out, "# {l}")?;
+            }
+        }
+        writeln!(out, "{}", if temp_c { HEADER_TEMP } else { HEADER })?;
+        Ok(Self {
+            out,
+            temp_c,
+            previous_ns: None,
+        })
+    }
+
+    /// Write one sample (its `line` is ignored; its temperature only if the log has
+    /// the column).
+    pub fn write_sample(&mut self, s: &RawSample) -> io::Result<()> {
+        let invalid = |what: String| {
+            Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("t_ns {}: {what}", s.t_ns),
+            ))
+        };
+        if let Some(p) = self.previous_ns.filter(|&p| s.t_ns <= p) {
+            return invalid(format!("not after the previous sample's {p} ns"));
+        }
+        let values = s.gyro_raw.iter().chain(&s.accel_raw);
+        if values.clone().any(|x| !x.is_finite()) || s.temp_c.is_some_and(|t| !t.is_finite()) {
+            return invalid("refusing to write a non-finite number".into());
+        }
+        write!(self.out, "{}", s.t_ns)?;
+        for x in values {
+            write!(self.out, ",{x}")?;
+        }
+        if self.temp_c {
+            match s.temp_c {
+                Some(t) => write!(self.out, ",{t}")?,
+                None => {
+                    return invalid(
+                        "the log has a temp_c column but the sample no temperature".into(),
+                    )
+                }
+            }
+        }
+        self.previous_ns = Some(s.t_ns);
+        self.out.write_all(b"\n")
+    }
+
+    /// The underlying writer.
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

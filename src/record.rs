@@ -397,12 +397,29 @@ struct TimeCheck {
 }
 
 impl TimeCheck {
-    /// Record `t_ns` of `point` on `line`; the previous (time, line) if it was later.
-    fn check(&mut self, point: &str, t_ns: u64, line: u64) -> Result<(), (u64, u64)> {
+    /// Record `t_ns` of `point` on `line` (column `column`); refused if the point's
+    /// previous time was later. Out of line: it must not weigh on format 1's inlined
+    /// row path.
+    #[inline(never)]
+    fn check(
+        &mut self,
+        point: &str,
+        t_ns: u64,
+        line: u64,
+        column: usize,
+    ) -> Result<(), RecordError> {
+        let backwards = |(was, was_line): (u64, u64)| RecordError::TimeBackwards {
+            line,
+            column,
+            point: point.to_string(),
+            was_line,
+            was,
+            now: t_ns,
+        };
         if let Some((label, t, l)) = &mut self.current {
             if label == point {
                 if t_ns < *t {
-                    return Err((*t, *l));
+                    return Err(backwards((*t, *l)));
                 }
                 (*t, *l) = (t_ns, line);
                 return Ok(());
@@ -410,7 +427,7 @@ impl TimeCheck {
         }
         if let Some(&(t, l)) = self.others.get(point) {
             if t_ns < t {
-                return Err((t, l));
+                return Err(backwards((t, l)));
             }
         }
         if let Some((label, t, l)) = self.current.take() {
@@ -533,16 +550,7 @@ impl<R: BufRead> RecordReader<R> {
         let text = std::str::from_utf8(&self.buf).unwrap_or("");
         let row = parse_row_layout(text, line, self.options, self.layout)?;
         if let (Some(t), Some(i)) = (row.t_ns, self.layout.t_ns) {
-            self.times
-                .check(row.point, t, line)
-                .map_err(|(was, was_line)| RecordError::TimeBackwards {
-                    line,
-                    column: i + 1,
-                    point: row.point.to_string(),
-                    was_line,
-                    was,
-                    now: t,
-                })?;
+            self.times.check(row.point, t, line, i + 1)?;
         }
         Ok(Some(row))
     }
@@ -609,6 +617,7 @@ pub fn parse_row_with(text: &str, line: u64, options: ReadOptions) -> Result<Row
 }
 
 /// Parse one data line of a record whose optional columns are at `layout`.
+#[inline(always)]
 fn parse_row_layout(
     text: &str,
     line: u64,
@@ -616,8 +625,49 @@ fn parse_row_layout(
     layout: Layout,
 ) -> Result<Row<'_>, RecordError> {
     let mut fields: [&str; MAX_FIELDS] = [""; MAX_FIELDS];
-    let found = split_fields(text, &mut fields);
-    let expected = layout.fields();
+    let mut row = parse_fixed(text, &mut fields, layout.fields(), line, options)?;
+    if layout != Layout::default() {
+        parse_optional(&mut row, &fields, line, options, layout)?;
+    }
+    Ok(row)
+}
+
+/// The optional values of a row whose fields are `fields` (out of line, like
+/// [`TimeCheck::check`]).
+#[inline(never)]
+fn parse_optional(
+    row: &mut Row<'_>,
+    fields: &[&str; MAX_FIELDS],
+    line: u64,
+    options: ReadOptions,
+    layout: Layout,
+) -> Result<(), RecordError> {
+    if let Some(i) = layout.t_ns {
+        let t = trim_blank(fields[i]).parse::<u64>();
+        row.t_ns = Some(t.map_err(|_| RecordError::Time {
+            line,
+            column: i + 1,
+            text: fields[i].to_string(),
+        })?);
+    }
+    if let Some(i) = layout.temp_c {
+        let t = parse_number(fields[i], options.allow_non_finite);
+        row.temp_c =
+            Some(t.map_err(|problem| number_error(problem, line, i, "temp_c", fields[i]))?);
+    }
+    Ok(())
+}
+
+/// Split `text` into `fields` (exactly `expected` of them) and parse the fixed columns;
+/// the optional values are left `None`.
+fn parse_fixed<'a, const N: usize>(
+    text: &'a str,
+    fields: &mut [&'a str; N],
+    expected: usize,
+    line: u64,
+    options: ReadOptions,
+) -> Result<Row<'a>, RecordError> {
+    let found = split_fields(text, fields);
     if found != expected {
         return Err(RecordError::FieldCount {
             line,
@@ -632,60 +682,14 @@ fn parse_row_layout(
             problem: problem.into(),
         });
     }
-    let kind = PointKind::parse(fields[1]).ok_or_else(|| {
-        if fields[1] == "rotation" {
-            RecordError::NotSupported {
-                line,
-                column: 2,
-                what: "kind rotation".into(),
-            }
-        } else {
-            RecordError::Kind {
-                line,
-                text: fields[1].to_string(),
-            }
-        }
-    })?;
-    let number = |index: usize, name: &'static str| {
-        let text = fields[index];
-        parse_number(text, options.allow_non_finite).map_err(|problem| {
-            let (column, text) = (index + 1, text.to_string());
-            match problem {
-                NumberProblem::NotANumber => RecordError::Number {
-                    line,
-                    column,
-                    name,
-                    text,
-                },
-                NumberProblem::NotFinite => RecordError::NonFinite {
-                    line,
-                    column,
-                    name,
-                    text,
-                },
-            }
-        })
-    };
+    let kind = PointKind::parse(fields[1]).ok_or_else(|| kind_error(line, fields[1]))?;
     let mut v = [0.0f64; 12];
     for (i, slot) in v.iter_mut().enumerate() {
-        *slot = number(i + 2, COLUMNS[i + 2])?;
+        let column = i + 2;
+        let text = fields[column];
+        *slot = parse_number(text, options.allow_non_finite)
+            .map_err(|problem| number_error(problem, line, column, COLUMNS[column], text))?;
     }
-    let t_ns = match layout.t_ns {
-        None => None,
-        Some(i) => Some(
-            trim_blank(fields[i])
-                .parse::<u64>()
-                .map_err(|_| RecordError::Time {
-                    line,
-                    column: i + 1,
-                    text: fields[i].to_string(),
-                })?,
-        ),
-    };
-    let temp_c = match layout.temp_c {
-        None => None,
-        Some(i) => Some(number(i, "temp_c")?),
-    };
     Ok(Row {
         line,
         point,
@@ -694,9 +698,52 @@ fn parse_row_layout(
         ref_force_g: Vector3::new(v[3], v[4], v[5]),
         gyro_raw: Vector3::new(v[6], v[7], v[8]),
         accel_raw: Vector3::new(v[9], v[10], v[11]),
-        t_ns,
-        temp_c,
+        t_ns: None,
+        temp_c: None,
     })
+}
+
+/// The error of a `kind` field that is not a kind this version reads.
+#[cold]
+fn kind_error(line: u64, text: &str) -> RecordError {
+    if text == "rotation" {
+        RecordError::NotSupported {
+            line,
+            column: 2,
+            what: "kind rotation".into(),
+        }
+    } else {
+        RecordError::Kind {
+            line,
+            text: text.to_string(),
+        }
+    }
+}
+
+/// The error of the numeric field `index` (0-based) called `name`.
+#[cold]
+fn number_error(
+    problem: NumberProblem,
+    line: u64,
+    index: usize,
+    name: &'static str,
+    text: &str,
+) -> RecordError {
+    let (column, text) = (index + 1, text.to_string());
+    match problem {
+        NumberProblem::NotANumber => RecordError::Number {
+            line,
+            column,
+            name,
+            text,
+        },
+        NumberProblem::NotFinite => RecordError::NonFinite {
+            line,
+            column,
+            name,
+            text,
+        },
+    }
 }
 
 /// Why a record's `point` label is refused, if it is. Unlike a procedure's label

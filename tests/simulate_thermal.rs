@@ -365,3 +365,139 @@ fn exact_coefficients_direct_terms_are_s_inverse_within_the_fit_error() {
         assert_eq!(back.thermal, c.thermal);
     }
 }
+
+mod warm_up {
+    use mimu::estimate::warm_up::{estimate_warm_up_log, WarmUpError, WarmUpOptions};
+    use mimu::raw_log::RawLogReader;
+    use mimu::simulate::turntable::earth_rate_body_deg_s;
+    use mimu::simulate::warm_up::{write_warm_up_log, WarmUp};
+    use mimu::simulate::ThermalTruth;
+    use nalgebra::Vector3;
+
+    fn log(truth: &ThermalTruth, warm: &WarmUp, seed: u64) -> Vec<u8> {
+        write_warm_up_log(truth, warm, seed, Vec::new(), &["warm-up".into()]).unwrap()
+    }
+
+    /// The still unit's true raw polynomial terms `n_j = c_j + S_j x` (j = 0: at t_ref).
+    fn true_terms(truth: &ThermalTruth, warm: &WarmUp) -> [Vec<Vector3<f64>>; 2] {
+        let rate = earth_rate_body_deg_s(&warm.force_g, warm.latitude_deg.unwrap());
+        let terms = |base: &mimu::simulate::TriadTruth,
+                     th: &mimu::thermal::TemperatureTerms,
+                     x: &Vector3<f64>| {
+            let mut v = vec![base.model.s * x + base.model.c];
+            v.extend(th.matrix.iter().zip(&th.vector).map(|(s, c)| s * x + c));
+            v
+        };
+        [
+            terms(&truth.base.gyro, truth.gyro.as_ref().unwrap(), &rate),
+            terms(
+                &truth.base.accel,
+                truth.accel.as_ref().unwrap(),
+                &warm.force_g,
+            ),
+        ]
+    }
+
+    #[test]
+    fn warm_up_recovers_the_bias_terms_within_3_sigma() {
+        let warm = WarmUp::default();
+        for (degree, seed) in [(1, 1), (2, 2), (2, 3), (3, 4)] {
+            let truth = ThermalTruth::with_degree(degree).unwrap();
+            let options = WarmUpOptions {
+                degree,
+                sensor_lag_s: truth.sensor.lag_s,
+                ..WarmUpOptions::default()
+            };
+            let bytes = log(&truth, &warm, seed);
+            let est = estimate_warm_up_log(RawLogReader::new(&bytes[..]), &options).unwrap();
+            assert_eq!(est.samples, warm.samples());
+            let want = true_terms(&truth, &warm);
+            for (name, fit, want) in [
+                ("gyro", &est.gyro, &want[0]),
+                ("accel", &est.accel, &want[1]),
+            ] {
+                assert_eq!(want.len(), degree + 1);
+                for (j, want) in want.iter().enumerate() {
+                    let (got, sigma) = (fit.raw_terms[j], fit.raw_sigma[j]);
+                    for i in 0..3 {
+                        let err = (got[i] - want[i]).abs();
+                        assert!(
+                            err < 3.0 * sigma[i],
+                            "degree {degree} seed {seed} {name} n_{j}[{i}]: {} vs {} (σ {})",
+                            got[i],
+                            want[i],
+                            sigma[i]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ignoring_the_sensor_lag_shifts_the_bias_curve() {
+        // The default ramp (70 °C in 600 s) and a 2 s lag: the reading is 0.23 °C
+        // behind, so the bias at t_ref comes out ~5 mdeg/s off — many σ.
+        let warm = WarmUp::default();
+        let truth = ThermalTruth::default_unit();
+        let bytes = log(&truth, &warm, 5);
+        let lagless = WarmUpOptions {
+            sensor_lag_s: 0.0,
+            ..WarmUpOptions::default()
+        };
+        let est = estimate_warm_up_log(RawLogReader::new(&bytes[..]), &lagless).unwrap();
+        let want = true_terms(&truth, &warm);
+        let off = (est.gyro.raw_terms[0] - want[0][0]).abs();
+        let shift = truth.gyro.as_ref().unwrap().vector[0].abs() * warm.ramp_c_per_s() * 2.0;
+        for i in 0..3 {
+            assert!(off[i] > 3.0 * est.gyro.raw_sigma[0][i], "axis {i}: {off}");
+            assert!(
+                (off[i] - shift[i]).abs() < 0.3 * shift[i],
+                "axis {i}: {off} vs {shift}"
+            );
+        }
+    }
+
+    #[test]
+    fn warm_up_terms_go_into_a_coefficient_file_as_bias_only_terms() {
+        let warm = WarmUp::default();
+        let truth = ThermalTruth::default_unit();
+        let bytes = log(&truth, &warm, 6);
+        let est =
+            estimate_warm_up_log(RawLogReader::new(&bytes[..]), &WarmUpOptions::default()).unwrap();
+        let mut coeffs = truth.base.exact_coefficients().unwrap();
+        let k = coeffs.direct.gyro.k;
+        let terms = est.gyro.direct_terms(&k, est.t_ref_c, est.t_range_c);
+        assert!(terms.matrix.iter().all(|m| m.iter().all(|x| *x == 0.0)));
+        coeffs.thermal.gyro.direct = Some(terms);
+        let text = coeffs.to_toml().unwrap();
+        let back = mimu::coeffs::Coefficients::parse(&text).unwrap();
+        // The gyro at 40 °C then reads the still unit's Earth rate back, to the fit's
+        // noise and the scale-factor drift it leaves out (K constant): ~1e-3 °/s.
+        let n = truth.at(40.0).gyro.model.c
+            + truth.at(40.0).gyro.model.s
+                * earth_rate_body_deg_s(&warm.force_g, warm.latitude_deg.unwrap());
+        let x = back.direct_at(40.0).gyro.apply(&n);
+        let rate = earth_rate_body_deg_s(&warm.force_g, warm.latitude_deg.unwrap());
+        assert!((x - rate).abs().max() < 2e-3, "{x} vs {rate}");
+    }
+
+    #[test]
+    fn a_log_without_temperature_is_refused() {
+        let text = "t_ns,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,1\n10,0,0,0,0,0,1\n";
+        let e = estimate_warm_up_log(
+            RawLogReader::new(text.as_bytes()),
+            &WarmUpOptions::default(),
+        )
+        .unwrap_err();
+        assert!(matches!(e, WarmUpError::NoTemperature { line: 2 }), "{e}");
+        // Too short to determine the polynomial.
+        let text = "t_ns,gx,gy,gz,ax,ay,az,temp_c\n0,0,0,0,0,0,1,20\n10,0,0,0,0,0,1,20\n";
+        let e = estimate_warm_up_log(
+            RawLogReader::new(text.as_bytes()),
+            &WarmUpOptions::default(),
+        )
+        .unwrap_err();
+        assert!(matches!(e, WarmUpError::TooFewBins { .. }), "{e}");
+    }
+}

@@ -14,6 +14,7 @@ use mimu::simulate::chamber::{write_thermal_record_file, Chamber};
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::truth_file;
 use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
+use mimu::simulate::warm_up::{write_warm_up_file, WarmUp};
 use mimu::simulate::{TemperatureSensor, ThermalTruth};
 use mimu::verify::calibrate_simulated;
 use mimu::verify::{verification_procedure, verify_record, verify_simulated};
@@ -46,7 +47,8 @@ Examples:
   mimu simulate -o cal.csv --write-truth truth.toml --write-procedure proc.toml
   mimu simulate -o mine.csv --truth truth.toml --procedure proc.toml --rate-hz 200
   mimu simulate -o thermal.csv --thermal --plateaus-c -20,5,30,55 --write-truth thermal.toml
-  mimu simulate -o thermal3.csv --thermal --truth-degree 3 --soak-s 1800";
+  mimu simulate -o thermal3.csv --thermal --truth-degree 3 --soak-s 1800
+  mimu simulate -o warm.csv --warm-up --warm-from-c -10 --warm-to-c 60 --warm-duration-s 600";
 
 const CALIBRATE_EXAMPLES: &str = "\
 Examples:
@@ -142,10 +144,37 @@ pub struct SimulateArgs {
     )]
     die_time_constant_s: f64,
     /// Degree (1 to 3) of the default thermal unit's temperature terms (with
-    /// --thermal, without --truth).
-    #[arg(long, value_name = "D", default_value_t = 2, requires = "thermal",
+    /// --thermal or --warm-up, without --truth).
+    #[arg(long, value_name = "D", default_value_t = 2,
           conflicts_with = "truth", value_parser = clap::value_parser!(u8).range(1..=3))]
     truth_degree: u8,
+    /// A static warm-up log instead (docs/formats.md §6, t_ns,gx..az,temp_c): the
+    /// thermal unit still, z up, its die warming linearly over the range (--rate-hz
+    /// sets the log's rate).
+    #[arg(long, conflicts_with_all = ["thermal", "verification", "procedure"])]
+    warm_up: bool,
+    /// Die temperature at the start of the warm-up, °C.
+    #[arg(long, value_name = "C", default_value_t = -10.0, requires = "warm_up",
+          allow_negative_numbers = true)]
+    warm_from_c: f64,
+    /// Die temperature at the end of the warm-up, °C.
+    #[arg(
+        long,
+        value_name = "C",
+        default_value_t = 60.0,
+        requires = "warm_up",
+        allow_negative_numbers = true
+    )]
+    warm_to_c: f64,
+    /// Length of the warm-up log, s.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 600.0,
+        requires = "warm_up",
+        allow_negative_numbers = true
+    )]
+    warm_duration_s: f64,
 }
 
 /// `mimu calibrate`.
@@ -220,6 +249,9 @@ pub fn run(cmd: CalibCommand) -> Result<()> {
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
+    if a.warm_up {
+        return simulate_warm_up(&a);
+    }
     let mut procedure = match (&a.procedure, a.verification) {
         (Some(p), _) => Procedure::load(p)?,
         (None, true) => verification_procedure(500),
@@ -328,6 +360,54 @@ fn simulate(a: SimulateArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     println!("wrote {} ({rows} rows)", a.output.display());
+    Ok(())
+}
+
+/// `mimu simulate --warm-up`: the static warm-up log of the thermal unit.
+fn simulate_warm_up(a: &SimulateArgs) -> Result<()> {
+    let mut truth = load_thermal_truth(a.truth.as_deref(), a.truth_degree)?;
+    let mut warm = WarmUp {
+        start_c: a.warm_from_c,
+        end_c: a.warm_to_c,
+        duration_s: a.warm_duration_s,
+        rate_hz: a.rate_hz,
+        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
+        ..WarmUp::default()
+    };
+    if a.exact {
+        truth = truth.without_imperfections();
+        warm.latitude_deg = None;
+    }
+    warm.validate()?;
+    let s = truth.sensor;
+    let comments = vec![
+        format!(
+            "mimu {} simulated static warm-up: {}, seed {}, z up, die {} -> {} degC linearly over {} s at {} Hz",
+            env!("CARGO_PKG_VERSION"),
+            match &a.truth {
+                Some(p) => format!("unit of {}", p.display()),
+                None => format!("default thermal unit of degree {}", a.truth_degree),
+            },
+            a.seed, warm.start_c, warm.end_c, warm.duration_s, warm.rate_hz
+        ),
+        format!(
+            "temp_c: sensor with {} degC noise, {} s lag, {} degC quantum; {}",
+            s.noise_sigma_c,
+            s.lag_s,
+            s.quantum_c,
+            match warm.latitude_deg {
+                Some(l) => format!("Earth rate at latitude {l} deg in the gyro outputs"),
+                None => "no Earth rate".into(),
+            }
+        ),
+    ];
+    write_warm_up_file(&a.output, &truth, &warm, a.seed, &comments)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    if let Some(p) = &a.write_truth {
+        mimu::atomic_file::write_atomic(p, truth_file::thermal_to_toml(&truth).as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    println!("wrote {} ({} samples)", a.output.display(), warm.samples());
     Ok(())
 }
 

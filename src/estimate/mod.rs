@@ -20,6 +20,7 @@ pub mod lsq;
 pub mod points;
 pub mod repeats;
 pub mod report;
+pub mod warm_up;
 
 pub use points::{Accumulator, PointMean};
 pub use repeats::RepeatSpread;

@@ -6,6 +6,7 @@ pub mod trajectory;
 pub mod truth;
 pub mod truth_file;
 pub mod turntable;
+pub mod warm_up;
 
 pub use thermal::{TemperatureSensor, ThermalTruth};
 pub use truth::{ImuTruth, TriadTruth};
