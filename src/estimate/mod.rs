@@ -23,6 +23,7 @@ pub mod repeats;
 pub mod report;
 pub mod thermal;
 mod thermal_report;
+pub mod warm_up;
 
 pub use points::{Accumulator, PointMean};
 pub use repeats::RepeatSpread;
