@@ -157,7 +157,30 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
         );
         let err = &r["max_abs_error_vs_reference"];
         assert!(err["gyro_rad_s"].as_f64().unwrap() < 1e-4, "{m}");
+        assert_eq!(r["mismatched_samples"].as_u64(), Some(0), "{m}");
     }
+    // Issue 9: the default unit warms and cools, every method follows K(T) / S(T)
+    // checked against the exact model at each sample's temperature, and caching the
+    // inverse shows its price: its error exceeds the exact methods' (f32 rounding only).
+    assert_eq!(json["temperature"]["start_c"].as_f64(), Some(25.0));
+    assert_eq!(json["temperature"]["peak_c"].as_f64(), Some(35.0));
+    assert!(json["coefficients"].as_str().unwrap().contains("thermal"));
+    let gyro_err = |m: &str| {
+        json["methods"][m]["max_abs_error_vs_reference"]["gyro_rad_s"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(
+        gyro_err("inverse-cached") > 3.0 * gyro_err("direct").max(gyro_err("inverse-per-sample")),
+        "cached {} direct {} per-sample {}",
+        gyro_err("inverse-cached"),
+        gyro_err("direct"),
+        gyro_err("inverse-per-sample")
+    );
+    assert!(
+        stdout.contains("temperature: the unit warms 25 → 35 °C"),
+        "{stdout}"
+    );
     // The table: the relay's column, the new rows, the reading computed from the report.
     let head = stdout.lines().next().unwrap();
     assert!(head.trim_end().ends_with("relay baseline"), "{stdout}");
@@ -186,6 +209,32 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
     assert_eq!(json["plot"].as_str(), Some(png.to_str().unwrap()));
 }
 
+// Issue 9: the constant-coefficient case is one option away from the default.
+#[test]
+fn constant_temperature_streams_no_temperature_with_constant_coefficients() {
+    let _serial = pipeline_common::serial();
+    let (_dir, out_dir, report) = files();
+    let inst = instance("const");
+    let extra = [
+        "--constant-temperature",
+        "--methods",
+        "inverse-cached",
+        "--duration",
+        "1.5",
+        "--no-baseline",
+        "--no-plot",
+    ];
+    let out = run(&inst, &out_dir, &report, &extra);
+    let json = read_json(&report);
+    assert_eq!(json["rate_hz"].as_f64(), Some(1e6));
+    assert!(json["temperature"].is_null());
+    let r = &json["methods"]["inverse-cached"];
+    check_chain("inverse-cached", r, 1024);
+    assert_eq!(r["mismatched_samples"].as_u64(), Some(0));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("temperature: constant"), "{stdout}");
+}
+
 #[test]
 fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
     let _serial = pipeline_common::serial();
@@ -205,6 +254,11 @@ fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
     let json = read_json(&report);
     assert_eq!(json["rate_hz"].as_f64(), Some(10_000.0));
     assert_eq!(json["batch"].as_u64(), Some(1));
+    assert!(
+        json["temperature"].is_null(),
+        "classic: constant coefficients"
+    );
+    assert!(!json["coefficients"].as_str().unwrap().contains("thermal"));
     assert_eq!(json["baseline"], serde_json::json!({}));
     assert!(json["plot"].is_null());
     check_chain("direct", &json["methods"]["direct"], 1);

@@ -12,7 +12,7 @@ use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, replay_kind, PublisherConfig, Source, DEFAULT_NICE};
 use mimu::pipeline::run::chart::latency_chart;
-use mimu::pipeline::run::{run_methods, validate_run, Cores, RunConfig, Scenario};
+use mimu::pipeline::run::{run_methods, scenario, validate_run, Cores, RunConfig, Scenario};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::udp_ingest::{self, UdpIngestConfig, UdpIngestSummary};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
@@ -77,8 +77,9 @@ Exit codes: 0 every sample received and matching; 1 error; 2 bad command line;
 3 samples lost, out of order or mismatched (see --allow-loss).";
 
 const RUN_EXAMPLES: &str = "Examples:
-  mimu run                                         # 12 s: the three methods and the relay baseline, 10^6 samples/s in 1024-sample messages
-  mimu run --scenario classic                      # 10^4 samples/s, one sample a message (= --rate-hz 10000 --batch 1)
+  mimu run                                         # 12 s: the three methods and the relay baseline, 10^6 samples/s in 1024-sample messages, a thermal unit warming 25 -> 35 °C
+  mimu run --constant-temperature                  # the same with constant coefficients (no temperature on the wire)
+  mimu run --scenario classic                      # 10^4 samples/s, one sample a message, constant coefficients (= --rate-hz 10000 --batch 1)
   mimu run --duration 30 --report run.json --plot latency.png
   mimu run --methods direct,relay --rate-hz 100000 --batch 64
   mimu run --coeffs coeffs.toml --out-dir out/run --no-baseline
@@ -368,9 +369,16 @@ pub struct RunArgs {
     /// Seed of the simulated sensor noise (the same stream for every method).
     #[arg(long, default_value = "1", value_parser = values::seed, allow_negative_numbers = true)]
     seed: u64,
-    /// Coefficient file (default: a simulated calibration of the default unit).
+    /// Coefficient file [default: the batched scenario's thermal unit's exact
+    /// coefficients (format /2), the classic scenario's simulated calibration of the
+    /// default unit]. A file with temperature terms streams the thermal unit along the
+    /// warm-up ramp.
     #[arg(long)]
     coeffs: Option<PathBuf>,
+    /// Stream the default unit at a constant temperature with constant coefficients
+    /// (no temperature on the wire), whatever the scenario.
+    #[arg(long)]
+    constant_temperature: bool,
     /// Methods to run, comma-separated.
     #[arg(
         long,
@@ -560,8 +568,17 @@ fn verdict(faults: &[String], untrusted: bool, allow_loss: bool) -> ExitCode {
 
 fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
-    let source = CoeffsSource::from_path(a.coeffs.clone());
-    let coeffs = source.load()?;
+    let thermal_default = a.scenario.thermal() && !a.constant_temperature && a.coeffs.is_none();
+    let (coeffs, coeffs_origin) = if thermal_default {
+        (
+            scenario::thermal_coefficients().context("the default thermal unit's coefficients")?,
+            scenario::thermal_origin(),
+        )
+    } else {
+        let source = CoeffsSource::from_path(a.coeffs.clone());
+        (source.load()?, source.describe())
+    };
+    let thermal = (coeffs.is_thermal() && !a.constant_temperature).then_some(scenario::WARM_UP);
     let pid = std::process::id();
     let instance = a.instance.unwrap_or_else(|| format!("run-{pid}"));
     let out_dir = a
@@ -579,7 +596,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         exe: std::env::current_exe().context("locating the mimu binary")?,
         instance,
         coeffs,
-        coeffs_origin: source.describe(),
+        coeffs_origin,
         methods: a.methods,
         baseline: !a.no_baseline,
         duration: a.duration,
@@ -587,6 +604,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         rate_hz: a.rate_hz.unwrap_or(a.scenario.rate_hz()),
         batch: a.batch.unwrap_or(a.scenario.batch()),
         seed: a.seed,
+        thermal,
         cores,
         compensator_wait: a.compensator_wait,
         monitor_wait: a.monitor_wait.0,

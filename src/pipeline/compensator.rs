@@ -27,7 +27,7 @@ use super::signals;
 use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
 use super::summary::CompensatorSummary;
 use super::wait::{WaitMode, Waiter};
-use crate::kernel::status::{flag_batch, RawLimits};
+use crate::kernel::status::RawLimits;
 use crate::kernel::{enable_flush_to_zero, Kernel, Method, TriadsIn, TriadsOut};
 use crate::model::ModelError;
 use crate::wire::{
@@ -380,7 +380,9 @@ impl Stage {
             self.kernel.run(&input, &mut output);
             let t1 = self.timer.ticks();
             let status = std::slice::from_raw_parts_mut(addr_of_mut!((*c).status) as *mut u8, n);
-            let flagged = flag_batch(&self.limits, &input, status) as u64;
+            // Saturation, non-finite values and, for thermal coefficients, samples
+            // without a usable temperature.
+            let flagged = self.kernel.flag(&self.limits, &input, status) as u64;
             std::ptr::copy_nonoverlapping(
                 rb.sample_ns.as_ptr(),
                 addr_of_mut!((*c).sample_ns) as *mut u64,

@@ -151,11 +151,24 @@ pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> V
         "stream_s_per_method": outcome.stream_s,
         "wall_s": outcome.wall_s,
         "coefficients": outcome.coeffs_origin,
+        "temperature": first.and_then(|c| c.config.thermal),
         "rate_hz": first.map(|c| c.config.rate_hz),
         "batch": first.map(|c| c.config.batch),
         "isa": first.map(|c| c.compensator.isa.clone()),
         "cpus": super::clock::core_count(),
     })
+}
+
+/// The simulated unit's temperature as the footer says it.
+fn temperature_text(ramp: Option<&crate::pipeline::source::TemperatureRamp>) -> String {
+    match ramp {
+        None => "constant (no temperature on the wire)".into(),
+        Some(r) => format!(
+            "the unit warms {} → {} °C and cools back once per table pass, read in steps \
+             of {:.4} °C",
+            r.start_c, r.peak_c, r.quantum_c
+        ),
+    }
 }
 
 /// One value per role (publisher/compensator/monitor), `-` where not read.
@@ -278,7 +291,7 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             out,
             "{} Hz, batch {}, {} s per chain; kernel {} timed by {} (overhead {} ns subtracted); \
              cores: publisher {}, compensator {}, monitor {}; wait: compensator {}, monitor {}; \
-             memory locked (p/c/m): {}; coefficients: {}",
+             memory locked (p/c/m): {}; coefficients: {}; temperature: {}",
             c.config.rate_hz,
             c.config.batch,
             stream_range(&chains),
@@ -294,6 +307,7 @@ pub fn run_table(outcome: &RunOutcome) -> String {
                 .map(|l| if l { "yes" } else { "no" })
                 .join("/"),
             outcome.coeffs_origin,
+            temperature_text(c.config.thermal.as_ref()),
         );
     }
     if relay.is_some() {

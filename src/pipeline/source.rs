@@ -47,7 +47,7 @@ pub struct SampleTable {
 
 /// The temperature of a simulated unit over one pass of its table: from `start_c` to
 /// `peak_c` and back (a warm-up and a cool-down, so a looped table has no jump), read by
-/// a sensor with white noise.
+/// a sensor with white noise and an output quantum.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TemperatureRamp {
     /// Temperature at the start (and end) of the table, °C.
@@ -56,6 +56,10 @@ pub struct TemperatureRamp {
     pub peak_c: f64,
     /// Standard deviation of the temperature sensor's noise, °C.
     pub noise_sigma_c: f64,
+    /// The temperature sensor's LSB, °C (0: not quantized). MEMS IMUs read their die
+    /// temperature in steps of 1/128 to 1/512 °C.
+    #[serde(default)]
+    pub quantum_c: f64,
 }
 
 impl TemperatureRamp {
@@ -143,8 +147,11 @@ impl SampleTable {
         let mut noise = rand::rngs::StdRng::seed_from_u64(seed ^ 0x7e39_ab1c);
         Self::simulate(len, rate_hz, seed, |i, _| {
             let t = ramp.die_c(i as f64 / len.max(1) as f64);
-            let read = t + ramp.noise_sigma_c
+            let mut read = t + ramp.noise_sigma_c
                 * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut noise);
+            if ramp.quantum_c > 0.0 {
+                read = (read / ramp.quantum_c).round() * ramp.quantum_c;
+            }
             (truth_at(t), Some(read as f32))
         })
     }
@@ -338,6 +345,7 @@ mod tests {
             start_c: 20.0,
             peak_c: 60.0,
             noise_sigma_c: 0.0,
+            quantum_c: 0.0,
         };
         let base = ImuTruth::default_unit().without_imperfections();
         // A unit whose gyro bias is the temperature: the raw output shows the ramp.

@@ -7,9 +7,10 @@ use crate::coeffs::Coefficients;
 use crate::kernel::reference::compensate_f64;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO};
 use crate::kernel::Method;
+use crate::kernel::DEFAULT_TEMP_QUANTUM_C;
 use crate::pipeline::coeffs_source::CoeffsSource;
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
-use crate::wire::{CorrectedBatch, RawBatch};
+use crate::wire::{CorrectedBatch, RawBatch, FLAG_TEMPERATURE};
 
 /// Wire-unit direct coefficients, for the error bound of each output.
 struct Scale {
@@ -108,23 +109,45 @@ impl Checker {
         self.id
     }
 
+    /// Check the first `n` samples of a corrected batch against the exact f64 model at
+    /// each raw sample's temperature (the reference temperature when the raw batch has
+    /// none, as the kernel does). `inverse-cached` with temperature-dependent
+    /// coefficients may use an inverse of any temperature within
+    /// [`DEFAULT_TEMP_QUANTUM_C`] of the sample's: the model's change over that
+    /// quantum is allowed on top of the f32 bound (its error is still reported in
+    /// `max`, the price of caching).
     pub fn check(&mut self, method: Method, raw: &RawBatch, out: &CorrectedBatch, n: usize) {
         let eps = f32::EPSILON as f64;
+        let with_temp = raw.header.flags & FLAG_TEMPERATURE != 0;
+        let cached_thermal = method == Method::InverseCached && self.coeffs.is_thermal();
         for i in 0..n {
             if out.status[i] & (NON_FINITE_GYRO | NON_FINITE_ACCEL) != 0 {
                 continue;
             }
             let g: [f64; 3] = std::array::from_fn(|k| raw.gyro_raw[k][i] as f64);
             let a: [f64; 3] = std::array::from_fn(|k| raw.accel_raw[k][i] as f64);
-            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a, None);
+            let temp_c = with_temp.then(|| raw.temp_c[i] as f64);
+            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a, temp_c);
+            let (mut allow_g, mut allow_a) = ([0.0; 3], [0.0; 3]);
+            if let (true, Some(t)) = (cached_thermal, temp_c) {
+                for dt in [DEFAULT_TEMP_QUANTUM_C, -DEFAULT_TEMP_QUANTUM_C] {
+                    let (qg, qa) = compensate_f64(method, &self.coeffs, g, a, Some(t + dt));
+                    for k in 0..3 {
+                        allow_g[k] = f64::max(allow_g[k], (qg[k] - rg[k]).abs());
+                        allow_a[k] = f64::max(allow_a[k], (qa[k] - ra[k]).abs());
+                    }
+                }
+            }
             let mut bad = false;
             for k in 0..3 {
                 let eg = (out.gyro_rad_s[k][i] as f64 - rg[k]).abs();
                 let ea = (out.accel_m_s2[k][i] as f64 - ra[k]).abs();
                 let mg = magnitude(method, &self.scale.gyro, &self.scale.gyro_b, &g, k);
                 let ma = magnitude(method, &self.scale.accel, &self.scale.accel_b, &a, k);
-                let rel_g = eg / (eps * mg.max(f32::MIN_POSITIVE as f64));
-                let rel_a = ea / (eps * ma.max(f32::MIN_POSITIVE as f64));
+                // What caching explains (the model is near-linear over a quantum).
+                let (xg, xa) = (1.01 * allow_g[k], 1.01 * allow_a[k]);
+                let rel_g = (eg - xg) / (eps * mg.max(f32::MIN_POSITIVE as f64));
+                let rel_a = (ea - xa) / (eps * ma.max(f32::MIN_POSITIVE as f64));
                 self.max.gyro_rad_s = self.max.gyro_rad_s.max(eg);
                 self.max.accel_m_s2 = self.max.accel_m_s2.max(ea);
                 self.max_eps = self.max_eps.max(rel_g).max(rel_a);

@@ -7,6 +7,7 @@ use super::super::histograms::{tail_points, Percentiles};
 use super::super::memory::MemoryTrace;
 use super::super::monitor::MonitorConfig;
 use super::super::publisher::{PublisherConfig, Source, DEFAULT_NICE};
+use super::super::source::TemperatureRamp;
 use super::super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use super::super::{clock, Pacing, RoleJob, WaitMode};
 use crate::kernel::Method;
@@ -63,6 +64,9 @@ pub struct ChainConfig {
     pub seed: u64,
     /// Replay this turntable record instead of simulating.
     pub replay: Option<PathBuf>,
+    /// Simulate the default thermal unit along this temperature ramp (batches with
+    /// temperatures); `None`: the default unit at a constant temperature.
+    pub thermal: Option<TemperatureRamp>,
     /// Placement.
     pub cores: Cores,
     /// Publisher pacing.
@@ -100,6 +104,7 @@ impl ChainConfig {
             samples: None,
             seed: 1,
             replay: None,
+            thermal: None,
             cores: Cores::default_placement(),
             pacing: Pacing::Auto,
             compensator_wait: WaitMode::Spin,
@@ -261,7 +266,7 @@ pub(crate) fn chain_jobs(
             Some(path) => Source::Replay(path.clone()),
             None => Source::Simulated {
                 seed: cfg.seed,
-                thermal: None,
+                thermal: cfg.thermal,
             },
         },
         rate_hz: cfg.rate_hz,

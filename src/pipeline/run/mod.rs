@@ -28,7 +28,7 @@
 pub mod chain;
 pub mod chart;
 pub mod reading;
-mod scenario;
+pub mod scenario;
 mod supervise;
 
 pub use chain::{ChainConfig, ChainSummary, Cores};
@@ -36,6 +36,7 @@ pub use scenario::{ParseScenarioError, Scenario};
 
 use super::histograms::{read_interval_log, HistLogError};
 use super::signals;
+use super::source::TemperatureRamp;
 use super::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary, SummaryError};
 use super::{service, Pacing, WaitMode};
 use crate::coeffs::{Coefficients, CoeffsError};
@@ -200,6 +201,9 @@ pub struct RunConfig {
     pub batch: usize,
     /// Seed of the simulated source (the same stream for every method).
     pub seed: u64,
+    /// The simulated unit's temperature ramp (the default thermal unit), or `None`
+    /// for the default unit at a constant temperature.
+    pub thermal: Option<TemperatureRamp>,
     /// Placement.
     pub cores: Cores,
     /// Compensator's wait mode.
@@ -300,6 +304,7 @@ fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
     chain.batch = cfg.batch;
     chain.duration = Some(Duration::from_secs_f64(stream_s(cfg)));
     chain.seed = cfg.seed;
+    chain.thermal = cfg.thermal;
     chain.cores = cfg.cores;
     chain.compensator_wait = cfg.compensator_wait;
     chain.monitor_wait = cfg.monitor_wait;
