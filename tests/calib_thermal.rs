@@ -624,3 +624,87 @@ fn a_plateau_that_cannot_be_calibrated_is_named_with_its_temperature() {
         "{chain}"
     );
 }
+
+// Issue 9, the bias-only case: a static warm-up log (ArduPilot style) gives the bias
+// against temperature, written as bias-only thermal terms of coefficients calibrated
+// at one temperature; the terms are the simulated unit's within 3σ.
+#[test]
+fn mimu_calibrate_warm_up_adds_the_units_bias_terms_to_a_single_temperature_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ok = |args: &[&str]| {
+        let out = mimu(args, d);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    ok(&[
+        "simulate",
+        "-o",
+        "cal.csv",
+        "--samples-per-point",
+        "100",
+        "--repeats",
+        "1",
+    ]);
+    ok(&["calibrate", "cal.csv", "-o", "base.toml"]);
+    ok(&["simulate", "-o", "warm.csv", "--warm-up"]);
+    ok(&[
+        "calibrate",
+        "--warm-up",
+        "warm.csv",
+        "--base",
+        "base.toml",
+        "-o",
+        "warm.toml",
+    ]);
+    let c = mimu::coeffs::Coefficients::read(&d.join("warm.toml")).unwrap();
+    let truth = mimu::simulate::ThermalTruth::default_unit();
+    // Still with z up, the raw output moves by c_j + S_j x: x = +1 g along z for the
+    // accelerometers (their misalignment drift across gravity is in the bias terms, as
+    // in every static warm-up), Earth rate for the gyros (S_j × 0.004 °/s, below
+    // 0.1σ, left out).
+    let inputs = [
+        ("gyro", Vector3::zeros()),
+        ("accel", Vector3::new(0.0, 0.0, 1.0)),
+    ];
+    for ((name, x), (got, want)) in inputs.into_iter().zip([
+        (&c.thermal.gyro.traditional, &truth.gyro),
+        (&c.thermal.accel.traditional, &truth.accel),
+    ]) {
+        let (got, want) = (got.as_ref().unwrap(), want.as_ref().unwrap());
+        let sigma = got.sigma.as_ref().unwrap();
+        assert_eq!(got.degree(), 2);
+        for j in 0..2 {
+            assert_eq!(got.matrix[j], Matrix3::zeros(), "bias only");
+            let expected = want.vector[j] + want.matrix[j] * x;
+            for i in 0..3 {
+                let e = (got.vector[j][i] - expected[i]) / sigma.vector[j][i];
+                assert!(e.abs() < 3.0, "{name} c_{} axis {i}: {e:.2} σ", j + 1);
+            }
+        }
+    }
+    // The direct bias follows: b_j = −K c_j; the base's k and bias are kept.
+    let base = mimu::coeffs::Coefficients::read(&d.join("base.toml")).unwrap();
+    assert_eq!(c.direct, base.direct);
+    let dj = &c.thermal.gyro.direct.as_ref().unwrap().vector[0];
+    let cj = &c.thermal.gyro.traditional.as_ref().unwrap().vector[0];
+    assert!((dj + base.direct.gyro.k * cj).abs().max() < 1e-12);
+    // Coefficients already over temperature are refused as a base.
+    let out = mimu(
+        &[
+            "calibrate",
+            "--warm-up",
+            "warm.csv",
+            "--base",
+            "warm.toml",
+            "-o",
+            "x.toml",
+        ],
+        d,
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already depend on temperature"));
+}

@@ -59,12 +59,16 @@ Examples:
   mimu calibrate cal.csv -o coeffs.toml --gyro-full-scale 300,300,3600 --accel-full-scale 50
   mimu calibrate thermal.csv -o coeffs.toml                      # temp_c, 2+ plateaus: format /2
   mimu calibrate thermal.csv -o coeffs.toml --thermal-degree 2 --plateau-tolerance-c 1.5
+  mimu calibrate --warm-up warm.csv --base coeffs.toml -o warm.toml  # bias-only terms, static warm-up log
 
 A record with a temp_c column whose points form two or more temperature plateaus
 (neighbouring point temperatures within --plateau-tolerance-c) is calibrated over
 temperature: each plateau alone, then K(T), b(T), S(T), c(T) as polynomials in
 T - t_ref (t_ref = the plateau nearest 25 °C), written as mimu-coefficients/2.
-Without temp_c, or with one plateau, the output is the ordinary /1 file.";
+Without temp_c, or with one plateau, the output is the ordinary /1 file.
+With --warm-up, a static warm-up log (the unit still while it warms, ArduPilot style)
+gives the bias against temperature only: the --base coefficients with bias terms of
+--thermal-degree (default 2), zero k and s terms, written as /2.";
 
 const VERIFY_EXAMPLES: &str = "\
 Examples:
@@ -200,7 +204,24 @@ pub struct SimulateArgs {
 #[derive(Args)]
 pub struct CalibrateArgs {
     /// Turntable record (CSV, docs/formats.md §1).
-    record: PathBuf,
+    #[arg(required_unless_present = "warm_up")]
+    record: Option<PathBuf>,
+    /// Instead of a record: a static warm-up log (raw log with temp_c, docs/formats.md
+    /// §6) whose gyro and accelerometer bias against temperature become bias-only
+    /// thermal terms of the --base coefficients.
+    #[arg(long, value_name = "LOG", conflicts_with = "record", requires = "base")]
+    warm_up: Option<PathBuf>,
+    /// With --warm-up: the coefficients calibrated at one temperature (format /1).
+    #[arg(long, value_name = "COEFFS", requires = "warm_up")]
+    base: Option<PathBuf>,
+    /// With --warm-up: the temperature the --base coefficients were calibrated at, °C.
+    #[arg(long, value_name = "DEG_C", default_value = "25", requires = "warm_up",
+          value_parser = values::finite_f64, allow_negative_numbers = true)]
+    base_temp_c: f64,
+    /// With --warm-up: lag of the temperature reading behind the die, s (≥ 0).
+    #[arg(long, value_name = "S", default_value = "2", requires = "warm_up",
+          value_parser = values::non_negative_f64)]
+    sensor_lag_s: f64,
     /// Coefficient file to write (TOML, docs/formats.md §2); replaced only on success.
     #[arg(short, long, value_name = "COEFFS", value_parser = outputs::output_file)]
     output: PathBuf,
@@ -471,6 +492,21 @@ fn simulate_warm_up(a: &SimulateArgs) -> Result<()> {
 }
 
 fn calibrate(a: CalibrateArgs) -> Result<()> {
+    if let (Some(log), Some(base)) = (&a.warm_up, &a.base) {
+        return crate::warm_up_cmd::calibrate_warm_up(
+            log,
+            &crate::warm_up_cmd::WarmUpArgs {
+                base,
+                output: &a.output,
+                base_temp_c: a.base_temp_c,
+                degree: a.thermal_degree.map_or(2, usize::from),
+                sensor_lag_s: a.sensor_lag_s,
+            },
+        );
+    }
+    let Some(record) = a.record else {
+        anyhow::bail!("give a turntable record, or --warm-up LOG --base COEFFS");
+    };
     let progress = Progress::on_terminal();
     let options = EstimateOptions {
         latitude_deg: a.latitude,
@@ -479,19 +515,18 @@ fn calibrate(a: CalibrateArgs) -> Result<()> {
             accel: a.accel_full_scale,
         },
     };
-    tracing::debug!(record = %a.record.display(), ?options, "calibrating");
-    let file =
-        File::open(&a.record).with_context(|| format!("cannot open {}", a.record.display()))?;
-    progress.stage(format_args!("reading {}", a.record.display()));
+    tracing::debug!(record = %record.display(), ?options, "calibrating");
+    let file = File::open(&record).with_context(|| format!("cannot open {}", record.display()))?;
+    progress.stage(format_args!("reading {}", record.display()));
     let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
-        .with_context(|| format!("{}", a.record.display()))?;
+        .with_context(|| format!("{}", record.display()))?;
     let thermal = ThermalOptions {
         degree: a.thermal_degree.map(usize::from),
         plateau_tolerance_c: a.plateau_tolerance_c,
         ..ThermalOptions::default()
     };
     let cal = calibrate_any(&points, &options, &thermal)
-        .with_context(|| format!("{}", a.record.display()))?;
+        .with_context(|| format!("{}", record.display()))?;
     progress.stage("estimated both models");
     print!("{}", cal.report());
     let coeffs = cal.coefficients();

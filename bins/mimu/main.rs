@@ -19,6 +19,7 @@ mod progress;
 mod record_cmd; // record
 mod udp_cmd; // send-udp
 mod values;
+mod warm_up_cmd; // calibrate --warm-up
 
 const AFTER_HELP: &str = "\
 Examples:

@@ -13,6 +13,21 @@ pub fn positive_f64(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Any finite number (temperatures, °C).
+pub fn finite_f64(s: &str) -> Result<f64, String> {
+    finite(s)
+}
+
+/// A finite number ≥ 0 (time constants, s).
+pub fn non_negative_f64(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be ≥ 0, got {v}"))
+    }
+}
+
 /// A latitude, degrees north: -90 ..= 90.
 pub fn latitude_deg(s: &str) -> Result<f64, String> {
     let v = finite(s)?;
