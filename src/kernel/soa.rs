@@ -120,14 +120,19 @@ impl<T: Lane, F: MulAdd> TriadMap<T> for InverseMap<'_, T, F> {
     fn map(&self, x: T, y: T, z: T) -> [T; 3] {
         let Forward { s, c } = self.0;
         let inv = invert3::<T, F>(std::hint::black_box(s));
-        let (dx, dy, dz) = (x - c[0], y - c[1], z - c[2]);
-        let zero = T::default();
-        [
-            row::<T, F>(&inv, 0, dx, dy, dz, zero),
-            row::<T, F>(&inv, 1, dx, dy, dz, zero),
-            row::<T, F>(&inv, 2, dx, dy, dz, zero),
-        ]
+        times::<T, F>(&inv, x - c[0], y - c[1], z - c[2])
     }
+}
+
+/// `inv · (dx, dy, dz)`: the traditional model's solve once its inverse is known.
+#[inline(always)]
+fn times<T: Lane, F: MulAdd>(inv: &[[T; 3]; 3], dx: T, dy: T, dz: T) -> [T; 3] {
+    let zero = T::default();
+    [
+        row::<T, F>(inv, 0, dx, dy, dz, zero),
+        row::<T, F>(inv, 1, dx, dy, dz, zero),
+        row::<T, F>(inv, 2, dx, dy, dz, zero),
+    ]
 }
 
 /// Apply `f` to every triad of three input columns, writing three output columns.
@@ -350,13 +355,7 @@ impl<T: Lane, F: MulAdd, const D: usize> TriadMapT<T> for ThermalInverseMap<'_, 
     fn map(&self, x: T, y: T, z: T, temp_c: T) -> [T; 3] {
         let v = horner12::<T, F, D>(self.0, temp_c - self.0.t_ref_c);
         let inv = invert3::<T, F>(&matrix_of(&v));
-        let (dx, dy, dz) = (x - v[9], y - v[10], z - v[11]);
-        let zero = T::default();
-        [
-            row::<T, F>(&inv, 0, dx, dy, dz, zero),
-            row::<T, F>(&inv, 1, dx, dy, dz, zero),
-            row::<T, F>(&inv, 2, dx, dy, dz, zero),
-        ]
+        times::<T, F>(&inv, x - v[9], y - v[10], z - v[11])
     }
 }
 
