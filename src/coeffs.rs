@@ -177,12 +177,7 @@ impl Coefficients {
                 .for_each(|&x| eat(x));
         }
         // Only present terms are hashed, so a /1 file keeps its id.
-        let th = &self.thermal;
-        for terms in [&th.gyro, &th.accel]
-            .into_iter()
-            .flat_map(|t| [&t.direct, &t.traditional])
-            .flatten()
-        {
+        for terms in self.all_terms() {
             eat(terms.t_ref_c);
             for (m, v) in terms.matrix.iter().zip(&terms.vector) {
                 m.transpose().iter().chain(v.iter()).for_each(|&x| eat(x));
@@ -206,7 +201,17 @@ impl Coefficients {
 
     /// Whether any model depends on temperature (the file is format /2).
     pub fn is_thermal(&self) -> bool {
-        self.thermal.gyro.is_thermal() || self.thermal.accel.is_thermal()
+        self.all_terms().next().is_some()
+    }
+
+    /// Every set of temperature terms present, in file order (gyro direct and
+    /// traditional, then accel).
+    fn all_terms(&self) -> impl Iterator<Item = &TemperatureTerms> {
+        let th = &self.thermal;
+        [&th.gyro, &th.accel]
+            .into_iter()
+            .flat_map(|t| [&t.direct, &t.traditional])
+            .flatten()
     }
 
     /// The direct models at `temp_c` (°C): `K(T)`, `b(T)`; the models as they are
@@ -235,11 +240,7 @@ impl Coefficients {
     /// The temperature range every present set of terms was calibrated over, °C (the
     /// intersection), if the file states one.
     pub fn calibrated_range_c(&self) -> Option<[f64; 2]> {
-        let th = &self.thermal;
-        [&th.gyro, &th.accel]
-            .into_iter()
-            .flat_map(|t| [&t.direct, &t.traditional])
-            .flatten()
+        self.all_terms()
             .filter_map(|t| t.t_range_c)
             .reduce(|[a, b], [c, d]| [a.max(c), b.min(d)])
     }
@@ -322,18 +323,9 @@ impl Coefficients {
         text: &str,
         table: &DirectTable,
     ) -> Result<(), CoeffsError> {
-        let (direct, traditional, full_scale) = match sensor {
-            Sensor::Gyro => (
-                &self.direct.gyro,
-                &self.traditional.gyro,
-                self.full_scale_or_default().gyro,
-            ),
-            Sensor::Accel => (
-                &self.direct.accel,
-                &self.traditional.accel,
-                self.full_scale_or_default().accel,
-            ),
-        };
+        let direct = self.direct.of(sensor);
+        let traditional = self.traditional.of(sensor);
+        let full_scale = self.full_scale_or_default().of(sensor);
         let key = format!("{}.k", sensor.name());
         let other = format!("traditional.{}.s", sensor.name());
         direct
@@ -355,28 +347,21 @@ impl Coefficients {
         const STEPS: usize = 16;
         let line =
             |span: Option<std::ops::Range<usize>>| span.map(|s| toml_file::line_of(text, s.start));
-        let fs = self.full_scale_or_default();
         let t = &file.traditional;
-        for (sensor, th, full_scale, d_span, t_span) in [
+        let spans = |d: &DirectTable, t: &TraditionalTable| {
             (
-                Sensor::Gyro,
-                &self.thermal.gyro,
-                fs.gyro,
-                file.gyro.thermal.as_ref().map(|x| x.span()),
-                t.gyro.thermal.as_ref().map(|x| x.span()),
-            ),
-            (
-                Sensor::Accel,
-                &self.thermal.accel,
-                fs.accel,
-                file.accel.thermal.as_ref().map(|x| x.span()),
-                t.accel.thermal.as_ref().map(|x| x.span()),
-            ),
+                d.thermal.as_ref().map(|x| x.span()),
+                t.thermal.as_ref().map(|x| x.span()),
+            )
+        };
+        for (sensor, (d_span, t_span)) in [
+            (Sensor::Gyro, spans(&file.gyro, &t.gyro)),
+            (Sensor::Accel, spans(&file.accel, &t.accel)),
         ] {
-            let (direct, traditional) = match sensor {
-                Sensor::Gyro => (&self.direct.gyro, &self.traditional.gyro),
-                Sensor::Accel => (&self.direct.accel, &self.traditional.accel),
-            };
+            let th = self.thermal.of(sensor);
+            let direct = self.direct.of(sensor);
+            let traditional = self.traditional.of(sensor);
+            let full_scale = self.full_scale_or_default().of(sensor);
             let temps = |terms: &TemperatureTerms| {
                 let [lo, hi] = terms.t_range_c.unwrap_or([-40.0, 85.0]);
                 (0..=STEPS).map(move |i| lo + (hi - lo) * i as f64 / STEPS as f64)

@@ -280,6 +280,16 @@ pub struct Imu<M> {
     pub accel: M,
 }
 
+impl<M> Imu<M> {
+    /// The triad `sensor` names.
+    pub fn of(&self, sensor: Sensor) -> &M {
+        match sensor {
+            Sensor::Gyro => &self.gyro,
+            Sensor::Accel => &self.accel,
+        }
+    }
+}
+
 impl Imu<DirectModel> {
     /// Traditional models of both triads.
     pub fn to_traditional(&self) -> Result<Imu<TraditionalModel>, ModelError> {

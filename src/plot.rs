@@ -89,13 +89,7 @@ fn range_of(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 
 /// Draw `series` on one chart and write it as a PNG at `path` (900×600).
 pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
-    chart(
-        path,
-        axes,
-        series,
-        &|v: &f64| format!("{v}"),
-        SeriesLabelPosition::MiddleRight,
-    )
+    chart(path, axes, series, None, SeriesLabelPosition::MiddleRight)
 }
 
 /// A tail chart: as [`line_chart`], with each y value a fraction of samples above x
@@ -108,7 +102,7 @@ pub fn tail_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
         path,
         axes,
         series,
-        &percentile_label,
+        Some(&percentile_label),
         SeriesLabelPosition::LowerLeft,
     )
 }
@@ -125,7 +119,8 @@ fn chart(
     path: &Path,
     axes: &Axes,
     series: &[Series],
-    y_format: &dyn Fn(&f64) -> String,
+    // `None`: plotters' own labels of an f64 axis.
+    y_format: Option<&dyn Fn(&f64) -> String>,
     legend_at: SeriesLabelPosition,
 ) -> Result<(), PlotError> {
     ensure_font();
@@ -145,14 +140,14 @@ fn chart(
     macro_rules! draw {
         ($chart:expr) => {{
             let mut chart = $chart.map_err(|e| err(&e))?;
-            chart
-                .configure_mesh()
-                .x_desc(axes.x_label.as_str())
+            let mut mesh = chart.configure_mesh();
+            mesh.x_desc(axes.x_label.as_str())
                 .y_desc(axes.y_label.as_str())
-                .y_label_formatter(&y_format)
-                .label_style(("sans-serif", 14))
-                .draw()
-                .map_err(|e| err(&e))?;
+                .label_style(("sans-serif", 14));
+            if let Some(f) = y_format {
+                mesh.y_label_formatter(f);
+            }
+            mesh.draw().map_err(|e| err(&e))?;
             for (i, s) in series.iter().enumerate() {
                 let color = PALETTE[i % PALETTE.len()];
                 let pts: Vec<(f64, f64)> = s

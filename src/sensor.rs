@@ -22,6 +22,14 @@ pub struct FullScale {
 }
 
 impl FullScale {
+    /// The full scale of the triad `sensor` names, raw units.
+    pub fn of(&self, sensor: crate::model::Sensor) -> Vector3<f64> {
+        match sensor {
+            crate::model::Sensor::Gyro => self.gyro,
+            crate::model::Sensor::Accel => self.accel,
+        }
+    }
+
     /// The paper's unit (the default simulated unit).
     pub fn paper_unit() -> Self {
         Self {

@@ -171,6 +171,23 @@ fn normalized_errors(
 
 const PLATEAUS_C: [f64; 5] = [-20.0, 0.0, 25.0, 45.0, 70.0];
 
+/// Normalised errors (estimate − truth) / σ of honest uncertainties: rms near 1, at
+/// most 1 % beyond 3σ.
+fn assert_sigma_honest(z: &[f64]) {
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
+    eprintln!(
+        "{} normalized errors: rms {rms:.3}, {:.2} % beyond 3σ",
+        z.len(),
+        100.0 * beyond
+    );
+    assert!(
+        (0.6..=1.4).contains(&rms),
+        "rms of normalized errors {rms:.3}"
+    );
+    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
+}
+
 fn check_points() -> Vec<f64> {
     let mut temps = PLATEAUS_C.to_vec();
     temps.extend(PLATEAUS_C.windows(2).map(|w| 0.5 * (w[0] + w[1])));
@@ -296,18 +313,7 @@ fn sigma_is_honest_across_seeds() {
             );
         }
     }
-    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
-    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
-    eprintln!(
-        "{} normalized errors: rms {rms:.3}, {:.2} % beyond 3σ",
-        z.len(),
-        100.0 * beyond
-    );
-    assert!(
-        (0.6..=1.4).contains(&rms),
-        "rms of normalized errors {rms:.3}"
-    );
-    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
+    assert_sigma_honest(&z);
 }
 
 #[test]
@@ -593,18 +599,7 @@ fn sigma_of_the_traditional_terms_is_honest_across_seeds_on_the_simulators_unit(
             }
         }
     }
-    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
-    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
-    eprintln!(
-        "{} normalized errors: rms {rms:.3}, {:.2} % beyond 3σ",
-        z.len(),
-        100.0 * beyond
-    );
-    assert!(
-        (0.6..=1.4).contains(&rms),
-        "rms of normalized errors {rms:.3}"
-    );
-    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
+    assert_sigma_honest(&z);
 }
 
 #[test]

@@ -12,7 +12,9 @@ use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, replay_kind, PublisherConfig, Source, DEFAULT_NICE};
 use mimu::pipeline::run::chart::latency_chart;
-use mimu::pipeline::run::{run_methods, scenario, validate_run, Cores, RunConfig, Scenario};
+use mimu::pipeline::run::{
+    run_methods, runs_baseline, scenario, validate_run, Cores, RunConfig, Scenario,
+};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::udp_ingest::{self, UdpIngestConfig, UdpIngestSummary};
 use mimu::pipeline::{report, signals, Pacing, RoleJob, WaitMode};
@@ -616,7 +618,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     tracing::info!(
         "mimu run: {} method(s){}, {} Hz, batch {}, {:.1} s in all; files in {}",
         cfg.methods.len(),
-        if cfg.baseline {
+        if runs_baseline(&cfg) {
             " and the relay baseline"
         } else {
             ""

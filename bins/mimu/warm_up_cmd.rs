@@ -6,8 +6,6 @@ use anyhow::{bail, Context, Result};
 use mimu::coeffs::Coefficients;
 use mimu::estimate::warm_up::{estimate_warm_up_log, WarmUpEstimate, WarmUpOptions};
 use mimu::raw_log::RawLogReader;
-use mimu::thermal::{TemperatureTerms, TermsSigma};
-use nalgebra::Matrix3;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
@@ -55,24 +53,13 @@ pub fn calibrate_warm_up(log: &Path, a: &WarmUpArgs<'_>) -> Result<()> {
     coeffs.thermal.gyro.direct = Some(est.gyro.direct_terms(&coeffs.direct.gyro.k, t_ref, range));
     coeffs.thermal.accel.direct =
         Some(est.accel.direct_terms(&coeffs.direct.accel.k, t_ref, range));
-    // N = S x + c(T) at a fixed input: the raw terms are the traditional bias terms.
-    let traditional = |w: &mimu::estimate::warm_up::TriadWarmUp| TemperatureTerms {
-        t_ref_c: t_ref,
-        matrix: vec![Matrix3::zeros(); est.degree],
-        vector: w.raw_terms[1..].to_vec(),
-        sigma: Some(TermsSigma {
-            matrix: vec![Matrix3::zeros(); est.degree],
-            vector: w.raw_sigma[1..].to_vec(),
-        }),
-        t_range_c: Some(range),
-    };
-    coeffs.thermal.gyro.traditional = Some(traditional(&est.gyro));
-    coeffs.thermal.accel.traditional = Some(traditional(&est.accel));
+    coeffs.thermal.gyro.traditional = Some(est.gyro.traditional_terms(t_ref, range));
+    coeffs.thermal.accel.traditional = Some(est.accel.traditional_terms(t_ref, range));
     print!("{}", report(&est));
     // Read back what is written: the /2 file's own checks apply to the terms.
-    Coefficients::parse(&coeffs.to_toml()?).context("the warm-up terms")?;
-    coeffs
-        .write(a.output)
+    let text = coeffs.to_toml()?;
+    Coefficients::parse(&text).context("the warm-up terms")?;
+    mimu::atomic_file::write_atomic(a.output, text.as_bytes())
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     println!("\nwrote {}", a.output.display());
     Ok(())

@@ -176,7 +176,7 @@ impl RawPublisher {
         Ok(RawLoan {
             batch,
             len: 0,
-            with_temp: 0,
+            with_temp: false,
             owner: self,
         })
     }
@@ -198,7 +198,7 @@ impl RawPublisher {
         }
         if !samples.temp_c.is_empty() {
             b.temp_c[..n].copy_from_slice(samples.temp_c);
-            loan.with_temp = n;
+            loan.with_temp = true;
         }
         loan.len = n;
         loan.send()
@@ -281,8 +281,8 @@ fn check_lengths(samples: &RawSamples<'_>) -> Result<(), PublishError> {
 pub struct RawLoan<'a> {
     batch: SampleMut<Ipc, RawBatch, ()>,
     len: usize,
-    /// Samples pushed with a temperature.
-    with_temp: usize,
+    /// Whether the batch carries temperatures (a sample was pushed with one).
+    with_temp: bool,
     owner: &'a mut RawPublisher,
 }
 
@@ -300,7 +300,9 @@ impl RawLoan<'_> {
             b.gyro_raw[k][i] = gyro_raw[k];
             b.accel_raw[k][i] = accel_raw[k];
         }
-        b.temp_c[i] = f32::NAN;
+        if self.with_temp {
+            b.temp_c[i] = f32::NAN;
+        }
         self.len += 1;
         true
     }
@@ -319,8 +321,13 @@ impl RawLoan<'_> {
         if !self.push(sample_ns, gyro_raw, accel_raw) {
             return false;
         }
-        self.batch.payload_mut().temp_c[self.len - 1] = temp_c;
-        self.with_temp += 1;
+        let temps = &mut self.batch.payload_mut().temp_c[..self.len];
+        if !self.with_temp {
+            // The samples pushed before had no temperature.
+            temps.fill(f32::NAN);
+            self.with_temp = true;
+        }
+        temps[self.len - 1] = temp_c;
         true
     }
 
@@ -352,7 +359,7 @@ impl RawLoan<'_> {
             first_seq: owner.stats.samples_sent,
             publish_ns: clock::now_ns(),
             count: n as u32,
-            flags: if self.with_temp > 0 {
+            flags: if self.with_temp {
                 owner.flags | FLAG_TEMPERATURE
             } else {
                 owner.flags

@@ -21,9 +21,10 @@
 //! [`TriadWarmUp::direct_terms`] turns them into the terms of a coefficient file's
 //! `[gyro.thermal]` with zero `k` terms.
 
+use super::poly_fit;
 use crate::raw_log::{RawLogError, RawLogReader};
 use crate::thermal::{TemperatureTerms, TermsSigma, MAX_DEGREE};
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use std::io::BufRead;
 use thiserror::Error;
 
@@ -67,6 +68,15 @@ pub enum WarmUpError {
     /// An option is out of range.
     #[error("warm-up estimate: {0}")]
     Options(String),
+    /// A channel's bins do not determine the polynomial (they are degenerate in
+    /// temperature or not finite).
+    #[error("warm-up estimate: the bins of {channel} cannot determine a degree-{degree} polynomial of temperature (their temperatures are too close together, or a value is not finite); use a lower --thermal-degree or a log over a wider temperature range")]
+    Singular {
+        /// The raw column (`gx` … `az`).
+        channel: &'static str,
+        /// The degree asked for.
+        degree: usize,
+    },
     /// Too few bins (or too narrow a temperature span) for the degree.
     #[error("warm-up estimate: {bins} bins over {span_c:.2} °C cannot determine a degree-{degree} polynomial (needs at least {need} bins spread over the temperature; log longer, or a shorter --bin, or a lower degree)")]
     TooFewBins {
@@ -118,6 +128,24 @@ impl TriadWarmUp {
                     .iter()
                     .map(|s| (k2 * s.map(|x| x * x)).map(f64::sqrt))
                     .collect(),
+            }),
+            t_range_c: Some(t_range_c),
+        }
+    }
+}
+
+impl TriadWarmUp {
+    /// The terms of the traditional model's bias: at a fixed input `N(T) = S x + c(T)`,
+    /// so `c_j = n_j` (j ≥ 1) with their σ; the `s` terms are zero (the bias-only case).
+    pub fn traditional_terms(&self, t_ref_c: f64, t_range_c: [f64; 2]) -> TemperatureTerms {
+        let degree = self.raw_terms.len() - 1;
+        TemperatureTerms {
+            t_ref_c,
+            matrix: vec![Matrix3::zeros(); degree],
+            vector: self.raw_terms[1..].to_vec(),
+            sigma: Some(TermsSigma {
+                matrix: vec![Matrix3::zeros(); degree],
+                vector: self.raw_sigma[1..].to_vec(),
             }),
             t_range_c: Some(t_range_c),
         }
@@ -311,7 +339,17 @@ pub fn estimate_warm_up(
             need,
         });
     }
-    let fits: Vec<ChannelFit> = (0..6).map(|c| fit_channel(&bins, c, o)).collect();
+    const CHANNELS: [&str; 6] = ["gx", "gy", "gz", "ax", "ay", "az"];
+    let fits = CHANNELS
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            fit_channel(&bins, c, o).ok_or(WarmUpError::Singular {
+                channel: name,
+                degree: o.degree,
+            })
+        })
+        .collect::<Result<Vec<ChannelFit>, _>>()?;
     let triad = |first: usize| {
         let f = &fits[first..first + 3];
         TriadWarmUp {
@@ -343,53 +381,30 @@ struct ChannelFit {
     chi2_per_dof: f64,
 }
 
-/// Weighted least squares of channel `c` of the bins in powers of `ΔT / h` (`h` the
-/// largest |ΔT|, for conditioning), scaled back to per °C^j.
-fn fit_channel(bins: &[BinMean], c: usize, o: &WarmUpOptions) -> ChannelFit {
-    let p = o.degree + 1;
-    let h = bins
-        .iter()
-        .map(|b| (b.temp_c - o.t_ref_c).abs())
-        .fold(0.0, f64::max)
-        .max(1.0);
-    // A noise-free channel has zero variance: weight it as if its variance were
-    // tiny against its values, not infinite.
-    let floor = bins.iter().map(|b| b.var[c]).fold(0.0, f64::max) * 1e-12 + f64::MIN_POSITIVE;
-    let mut a = DMatrix::zeros(bins.len(), p);
-    let mut y = DMatrix::zeros(bins.len(), 1);
-    for (r, b) in bins.iter().enumerate() {
-        let w = 1.0 / b.var[c].max(floor).sqrt();
-        let u = (b.temp_c - o.t_ref_c) / h;
-        for j in 0..p {
-            a[(r, j)] = u.powi(j as i32) * w;
-        }
-        y[(r, 0)] = b.mean[c] * w;
-    }
-    let svd = a.clone().svd(true, true);
-    let x = svd
-        .solve(&y, 1e-14)
-        .unwrap_or_else(|_| DMatrix::zeros(p, 1));
-    let resid = &y - &a * &x;
-    let dof = (bins.len() - p) as f64;
-    let chi2 = resid.norm_squared() / dof;
-    let inv = svd
-        .singular_values
-        .map(|s| if s > 0.0 { 1.0 / (s * s) } else { 0.0 });
-    let vt = svd.v_t.unwrap_or_else(|| DMatrix::identity(p, p));
-    let cov = vt.transpose() * DMatrix::from_diagonal(&inv) * &vt;
+/// Weighted least squares of channel `c` of the bins ([`poly_fit::fit`], each bin
+/// weighted by the σ of its mean), σ of the terms scaled up by √(χ²/dof) when the bins
+/// scatter more than their σ say. `None` when the bins cannot determine the
+/// polynomial (the caller names the channel).
+fn fit_channel(bins: &[BinMean], c: usize, o: &WarmUpOptions) -> Option<ChannelFit> {
+    let dt: Vec<f64> = bins.iter().map(|b| b.temp_c - o.t_ref_c).collect();
+    let y: Vec<f64> = bins.iter().map(|b| b.mean[c]).collect();
+    let sigma: Vec<f64> = bins.iter().map(|b| b.var[c].sqrt()).collect();
+    let fit = poly_fit::fit(&dt, &y, &sigma, o.degree)?;
+    let dof = (bins.len() - (o.degree + 1)) as f64;
+    let chi2 = fit.chi2 / dof;
     let scale = chi2.max(1.0);
-    let mut rms = 0.0;
-    for b in bins {
-        let u = (b.temp_c - o.t_ref_c) / h;
-        let fit: f64 = (0..p).map(|j| x[(j, 0)] * u.powi(j as i32)).sum();
-        rms += (b.mean[c] - fit).powi(2);
-    }
-    ChannelFit {
-        terms: (0..p).map(|j| x[(j, 0)] / h.powi(j as i32)).collect(),
-        sigma: (0..p)
-            .map(|j| (cov[(j, j)] * scale).sqrt() / h.powi(j as i32))
+    let rms = dt
+        .iter()
+        .zip(&y)
+        .map(|(&d, &v)| (v - fit.value(d)).powi(2))
+        .sum::<f64>()
+        / bins.len() as f64;
+    Some(ChannelFit {
+        sigma: (0..=o.degree)
+            .map(|j| (fit.cov[(j, j)] * scale).sqrt())
             .collect(),
-        residual_rms: (rms / bins.len() as f64).sqrt(),
+        terms: fit.coef,
+        residual_rms: rms.sqrt(),
         chi2_per_dof: chi2,
-    }
+    })
 }

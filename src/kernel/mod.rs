@@ -231,11 +231,6 @@ impl<T: Lane> Kernel<T> {
             .sum()
     }
 
-    /// The temperature-dependent kernels, if any.
-    pub fn thermal(&self) -> Option<&thermal::Thermal<T>> {
-        self.thermal.as_ref()
-    }
-
     /// The method this kernel computes.
     pub fn method(&self) -> Method {
         self.method

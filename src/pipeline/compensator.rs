@@ -445,9 +445,10 @@ fn prefetch_batch_start(rb: &crate::wire::RawBatch) {
             rb.accel_raw[0].as_ptr() as *const i8,
             rb.accel_raw[1].as_ptr() as *const i8,
             rb.accel_raw[2].as_ptr() as *const i8,
-            rb.temp_c.as_ptr() as *const i8,
         ];
-        for p in lines {
+        let temp =
+            (rb.header.flags & FLAG_TEMPERATURE != 0).then_some(rb.temp_c.as_ptr() as *const i8);
+        for p in lines.into_iter().chain(temp) {
             // SAFETY: a prefetch is a hint; the addresses are inside the batch.
             unsafe { _mm_prefetch::<_MM_HINT_T0>(p) };
         }

@@ -464,9 +464,6 @@ fn refuse_second_publisher(cfg: &PublisherConfig, services: &Services) -> Result
     }
 }
 
-/// How often a publisher waiting for its subscribers says so.
-pub use super::role::WAIT_REPORT_PERIOD;
-
 /// Wait until the subscribers `cfg` asks for are there ([`role::wait_for_subscribers`]).
 fn wait_for_subscribers(cfg: &PublisherConfig, services: &Services) -> Result<(), PublishError> {
     Ok(role::wait_for_subscribers(

@@ -119,7 +119,10 @@ impl Checker {
     pub fn check(&mut self, method: Method, raw: &RawBatch, out: &CorrectedBatch, n: usize) {
         let eps = f32::EPSILON as f64;
         let with_temp = raw.header.flags & FLAG_TEMPERATURE != 0;
-        let cached_thermal = method == Method::InverseCached && self.coeffs.is_thermal();
+        // Only the traditional terms make the cached inverse depend on temperature.
+        let th = &self.coeffs.thermal;
+        let cached_thermal = method == Method::InverseCached
+            && (th.gyro.traditional.is_some() || th.accel.traditional.is_some());
         for i in 0..n {
             if out.status[i] & (NON_FINITE_GYRO | NON_FINITE_ACCEL) != 0 {
                 continue;

@@ -240,8 +240,9 @@ pub struct RunOutcome {
     pub wall_s: f64,
 }
 
-/// Whether a run adds the relay baseline chain.
-fn runs_baseline(cfg: &RunConfig) -> bool {
+/// Whether a run adds the relay baseline chain (asked for, and relay not already one
+/// of its methods).
+pub fn runs_baseline(cfg: &RunConfig) -> bool {
     cfg.baseline && !cfg.methods.contains(&Method::Relay)
 }
 
