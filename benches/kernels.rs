@@ -5,17 +5,23 @@
 //! divide to get ns/sample. `mimu bench` reports the same ratios in one table.
 //!
 //! `kernel_thermal_f32` runs the kernels of a thermal unit
-//! (`mimu::kernel::thermal_example`) next to memcpy and the constant direct kernel, on
-//! four temperature inputs per batch of 1024: `fast` ramps 20 → 60 °C across the
-//! batch (0.039 °C per sample, every sample a different temperature: the worst case of
-//! any per-run evaluation), `slow` moves 0.068 °C across it (a 40 °C warm-up over 10
-//! minutes at 1 kHz) unquantised, `sensor` is the same read at 1/256 °C as a sensor's
-//! temperature register gives it (runs of ~60 equal readings), `steady` moves 0.004 °C
-//! read at 1/256 °C (one or two readings); `inverse-cached` at quanta 0.01, 0.1, 1 °C.
+//! (`mimu::kernel::thermal_example`) next to memcpy, the constant direct kernel and the
+//! textbook traditional model (`textbook-inverse-f64`: per sample, scalar f64, `S(T)`,
+//! `c(T)` by Horner, nalgebra's `Matrix3::try_inverse`, `S⁻¹ (N − c)`; a reference,
+//! not a kernel of the product), on four temperature inputs per batch of 1024: `fast`
+//! ramps 20 → 60 °C across the batch (0.039 °C per sample, every sample a different
+//! temperature: the worst case of any per-run evaluation; `direct` per sample), `slow`
+//! moves 0.068 °C across it (a 40 °C warm-up over 10 minutes at 1 kHz) unquantised
+//! (also every sample new), `sensor` is the same read at 1/128 °C as the unit's
+//! temperature register gives it (9 readings, runs of ~120), `steady` holds one
+//! 1/128 °C step mid-batch (the same warm-up at 1 MHz, where a reading lasts ~115 000
+//! samples: 2 readings; `direct` per run); `inverse-cached` at quanta 0.01, 0.1, 1 °C.
+//! The same inputs as `mimu bench`'s thermal table.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{flag_batch, RawLimits};
+use mimu::kernel::thermal::TextbookInverse;
 use mimu::kernel::{thermal_example, Kernel, Lane, Method};
 use mimu::simulate::ImuTruth;
 use std::time::Duration;
@@ -123,8 +129,8 @@ const QUANTA_C: [f64; 3] = [0.01, 0.1, 1.0];
 const RAMPS: [(&str, f64, f64, f64); 4] = [
     ("fast", 20.0, 60.0, 0.0),
     ("slow", 40.0, 40.068, 0.0),
-    ("sensor", 40.0, 40.068, 1.0 / 256.0),
-    ("steady", 40.0, 40.004, 1.0 / 256.0),
+    ("sensor", 40.0, 40.068, 1.0 / 128.0),
+    ("steady", 40.0, 40.0078, 1.0 / 128.0),
 ];
 
 /// The thermal kernels at batch 1024 (in cache), with memcpy and the constant direct
@@ -160,6 +166,10 @@ fn bench_thermal(c: &mut Criterion) {
                 b.iter(|| kernel.run(&black_box(&input).as_in(), &mut output.as_out()))
             });
         }
+        let textbook = TextbookInverse::new(&thermal).unwrap();
+        group.bench_function(format!("textbook-inverse-f64/{ramp}"), |b| {
+            b.iter(|| textbook.run(&black_box(&input).as_in(), &mut output.as_out()))
+        });
     }
     group.finish();
 }

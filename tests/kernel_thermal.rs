@@ -13,6 +13,7 @@
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, TEMPERATURE_UNKNOWN};
+use mimu::kernel::thermal::TextbookInverse;
 use mimu::kernel::{thermal_example, Isa, Kernel, Lane, Method, TriadsIn, TriadsOut};
 use mimu::simulate::ImuTruth;
 use proptest::prelude::*;
@@ -68,6 +69,14 @@ impl<T: Lane> Batch<T> {
 }
 
 fn run_on<T: Lane>(kernel: &Kernel<T>, input: &TriadsIn<'_, T>) -> [Vec<T>; 6] {
+    run_with(input, |i, o| kernel.run(i, o))
+}
+
+/// The output columns of `f` run on `input`.
+fn run_with<T: Lane>(
+    input: &TriadsIn<'_, T>,
+    f: impl FnOnce(&TriadsIn<'_, T>, &mut TriadsOut<'_, T>),
+) -> [Vec<T>; 6] {
     let n = input.len();
     let mut out: [Vec<T>; 6] = std::array::from_fn(|_| vec![T::default(); n]);
     let [o0, o1, o2, o3, o4, o5] = &mut out;
@@ -75,7 +84,7 @@ fn run_on<T: Lane>(kernel: &Kernel<T>, input: &TriadsIn<'_, T>) -> [Vec<T>; 6] {
         gyro: [o0, o1, o2],
         accel: [o3, o4, o5],
     };
-    kernel.run(input, &mut output);
+    f(input, &mut output);
     out
 }
 
@@ -146,6 +155,54 @@ fn arb_batch() -> impl Strategy<Value = (Vec<[f64; 6]>, Vec<f64>)> {
         let n = temps.len();
         (prop::collection::vec(arb_sample(), n), Just(temps))
     })
+}
+
+/// A warm-up ramp read as a sensor gives it: `from_c` rising by `rate_c` per sample,
+/// rounded to `step_c`, with NaN readings at a few positions (`nan_every`: every that
+/// many samples, 0 for none). Runs of equal readings from 1 to thousands of samples.
+fn arb_quantised() -> impl Strategy<Value = (Vec<[f64; 6]>, Vec<f64>)> {
+    (
+        0.0f64..70.0,
+        prop::sample::select(vec![0.0, 1e-5, 1e-4, 1e-3, 1e-2]),
+        prop::sample::select(vec![1.0 / 512.0, 1.0 / 128.0, 1.0 / 16.0]),
+        prop::sample::select(vec![0usize, 97, 1500]),
+        1usize..3000,
+    )
+        .prop_flat_map(|(from_c, rate_c, step_c, nan_every, n)| {
+            let temps: Vec<f64> = (0..n)
+                .map(|i| {
+                    if nan_every > 0 && i % nan_every == nan_every - 1 {
+                        f64::NAN
+                    } else {
+                        ((from_c + rate_c * i as f64) / step_c).round() * step_c
+                    }
+                })
+                .collect();
+            (prop::collection::vec(arb_sample(), n), Just(temps))
+        })
+}
+
+/// Whether two outputs are the same bits (any NaN equals any NaN: a NaN's payload is
+/// not part of the contract).
+fn same_bits<T: Lane>(a: T, b: T) -> bool {
+    let (x, y) = (a.to_f64(), b.to_f64());
+    (x.is_nan() && y.is_nan()) || x.to_bits() == y.to_bits()
+}
+
+/// `kernel`'s output for every sample of `batch` on its own (a batch of one).
+fn one_by_one<T: Lane>(kernel: &Kernel<T>, batch: &Batch<T>) -> [Vec<T>; 6] {
+    let mut out: [Vec<T>; 6] = std::array::from_fn(|_| Vec::with_capacity(batch.len()));
+    for i in 0..batch.len() {
+        let one = Batch::<T> {
+            raw: std::array::from_fn(|c| vec![batch.raw[c][i]]),
+            temp_c: vec![batch.temp_c[i]],
+        };
+        let single = one.run(kernel);
+        for c in 0..6 {
+            out[c].push(single[c][0]);
+        }
+    }
+    out
 }
 
 /// Largest `|ref(T') − ref(T)|` for `|T' − T| ≤ q` (sampled at 8 points), per output:
@@ -240,6 +297,87 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// `direct` on a quantised ramp (long runs of equal readings, both triads through
+    /// the per-run path, NaN readings inside runs) gives the same bits as every sample
+    /// on its own, in f32 and f64, on every build.
+    #[test]
+    fn direct_per_run_on_a_quantised_ramp_is_bit_identical((samples, temps) in arb_quantised()) {
+        let coeffs = thermal_example().unwrap();
+        let b32 = Batch::<f32>::new(&samples, &temps);
+        let b64 = Batch::<f64>::new(&samples, &temps);
+        for isa in ISAS {
+            let k = Kernel::<f32>::with_isa(Method::Direct, &coeffs, isa).unwrap();
+            let (whole, single) = (b32.run(&k), one_by_one(&k, &b32));
+            for c in 0..6 {
+                for i in 0..b32.len() {
+                    prop_assert!(same_bits(whole[c][i], single[c][i]), "{isa:?} f32 sample {i} output {c}");
+                }
+            }
+            let k = Kernel::<f64>::with_isa(Method::Direct, &coeffs, isa).unwrap();
+            let (whole, single) = (b64.run(&k), one_by_one(&k, &b64));
+            for c in 0..6 {
+                for i in 0..b64.len() {
+                    prop_assert!(same_bits(whole[c][i], single[c][i]), "{isa:?} f64 sample {i} output {c}");
+                }
+            }
+        }
+    }
+
+    /// The textbook reference of the benchmarks (scalar f64, nalgebra's inverse per
+    /// sample) is the exact traditional model: it matches `compensate_f64` to f64
+    /// rounding with f64 lanes and to f32 rounding with f32 lanes, at each sample's
+    /// temperature.
+    #[test]
+    fn the_textbook_inverse_matches_the_f64_model(
+        factors in prop::array::uniform4(-3.0f64..3.0),
+        (samples, temps) in arb_batch(),
+    ) {
+        let coeffs = scaled_example(factors);
+        let textbook = TextbookInverse::new(&coeffs).unwrap();
+        let b64 = Batch::<f64>::new(&samples, &temps);
+        let out = run_with(&b64.input(), |i, o| textbook.run(i, o));
+        let e = worst_error(Method::InversePerSample, &coeffs, &b64, &out);
+        prop_assert!(e < F64_TOLERANCE, "f64: {e:e}");
+        let b32 = Batch::<f32>::new(&samples, &temps);
+        let out = run_with(&b32.input(), |i, o| textbook.run(i, o));
+        let e = worst_error(Method::InversePerSample, &coeffs, &b32, &out);
+        prop_assert!(e < F32_TOLERANCE, "f32: {e:e}");
+    }
+}
+
+/// The textbook reference without temperatures is the model at its reference
+/// temperature, as the kernels are; a NaN temperature gives NaN there only.
+#[test]
+fn the_textbook_inverse_without_temperature_uses_the_reference() {
+    let coeffs = thermal_example().unwrap();
+    let textbook = TextbookInverse::new(&coeffs).unwrap();
+    let mut batch = ramp_batch();
+    let mut at_ref = coeffs.clone();
+    at_ref.thermal = Default::default();
+    let constant = Kernel::<f32>::new(Method::InversePerSample, &at_ref).unwrap();
+    let empty = Batch::<f32> {
+        raw: batch.raw.clone(),
+        temp_c: Vec::new(),
+    };
+    let out = run_with(&empty.input(), |i, o| textbook.run(i, o));
+    let e = worst_error(Method::InversePerSample, &at_ref, &empty, &out);
+    assert!(e < F32_TOLERANCE, "{e:e}");
+    let k = empty.run(&constant);
+    assert!(worst_error(Method::InversePerSample, &at_ref, &empty, &k) < F32_TOLERANCE);
+    batch.temp_c[10] = f32::NAN;
+    let out = run_with(&batch.input(), |i, o| textbook.run(i, o));
+    for c in 0..6 {
+        assert!(out[c][10].is_nan());
+        assert!(out[c]
+            .iter()
+            .enumerate()
+            .all(|(i, x)| i == 10 || x.is_finite()));
     }
 }
 

@@ -57,6 +57,7 @@ impl Isa {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline(never)]
 fn run_avx2_fma<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
     run_batch::<T, Fused>(p, input, output)
 }
@@ -65,10 +66,12 @@ fn run_avx2_fma<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut 
 // same loops use zmm registers here.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+#[inline(never)]
 fn run_avx512<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
     run_batch::<T, Fused>(p, input, output)
 }
 
+#[inline(never)]
 fn run_portable<T: Lane>(p: &Prepared<T>, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
     run_batch::<T, Separate>(p, input, output)
 }
@@ -101,7 +104,7 @@ fn run_thermal_avx2_fma<T: Lane>(
     input: &TriadsIn<'_, T>,
     output: &mut TriadsOut<'_, T>,
 ) {
-    run_batch_thermal::<T, Fused>(p, th, input, output)
+    run_batch_thermal::<T, Fused>(p, th, input, output, |p, i, o| run_avx2_fma(p, i, o))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -112,7 +115,7 @@ fn run_thermal_avx512<T: Lane>(
     input: &TriadsIn<'_, T>,
     output: &mut TriadsOut<'_, T>,
 ) {
-    run_batch_thermal::<T, Fused>(p, th, input, output)
+    run_batch_thermal::<T, Fused>(p, th, input, output, |p, i, o| run_avx512(p, i, o))
 }
 
 fn run_thermal_portable<T: Lane>(
@@ -121,7 +124,7 @@ fn run_thermal_portable<T: Lane>(
     input: &TriadsIn<'_, T>,
     output: &mut TriadsOut<'_, T>,
 ) {
-    run_batch_thermal::<T, Separate>(p, th, input, output)
+    run_batch_thermal::<T, Separate>(p, th, input, output, run_portable)
 }
 
 /// Run the thermal batch loops of `isa` (`p`: the coefficients at the reference

@@ -460,7 +460,12 @@ pub fn temperature_changes<T: Lane>(temp_c: &[T]) -> usize {
         &temp_c[..temp_c.len().saturating_sub(1)],
         temp_c.get(1..).unwrap_or(&[]),
     );
-    a.iter().zip(b).map(|(x, y)| (x != y) as usize).sum()
+    // Counted in u32 lanes (twice the lanes of usize per vector), per chunk so that
+    // no count can overflow.
+    a.chunks(1 << 16)
+        .zip(b.chunks(1 << 16))
+        .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x != y) as u32).sum::<u32>() as usize)
+        .sum()
 }
 
 /// Samples of a fixed block: 16 f32 lanes fill one AVX-512 register (two AVX2 ones).
@@ -475,27 +480,6 @@ fn block_of<T>(s: &[T], at: usize) -> Option<&[T; BLOCK]> {
 #[inline(always)]
 fn block_of_mut<T>(s: &mut [T], at: usize) -> Option<&mut [T; BLOCK]> {
     s.get_mut(at..)?.first_chunk_mut::<BLOCK>()
-}
-
-/// [`map_triads`] over exactly one block: a loop of a known, vector-sized trip count,
-/// so a run of samples cut into blocks never reaches a scalar remainder loop.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn map_block<T: Lane>(
-    x: &[T; BLOCK],
-    y: &[T; BLOCK],
-    z: &[T; BLOCK],
-    o0: &mut [T; BLOCK],
-    o1: &mut [T; BLOCK],
-    o2: &mut [T; BLOCK],
-    f: &impl TriadMap<T>,
-) {
-    for i in 0..BLOCK {
-        let [a, b, c] = f.map(x[i], y[i], z[i]);
-        o0[i] = a;
-        o1[i] = b;
-        o2[i] = c;
-    }
 }
 
 /// [`map_triads_t`] over exactly one block.
@@ -516,29 +500,6 @@ fn map_block_t<T: Lane>(
         o0[i] = a;
         o1[i] = b;
         o2[i] = c;
-    }
-}
-
-/// `out = m · in + b` over the block at `at` of one triad (nothing past the end).
-#[inline(always)]
-pub fn affine_block<T: Lane, F: MulAdd>(
-    a: &Affine<T>,
-    input: [&[T]; 3],
-    output: [&mut [T]; 3],
-    at: usize,
-) {
-    let [x, y, z] = input;
-    let [o0, o1, o2] = output;
-    if let (Some(x), Some(y), Some(z), Some(o0), Some(o1), Some(o2)) = (
-        block_of(x, at),
-        block_of(y, at),
-        block_of(z, at),
-        block_of_mut(o0, at),
-        block_of_mut(o1, at),
-        block_of_mut(o2, at),
-    ) {
-        let f = AffineMap::<T, F>(a, std::marker::PhantomData);
-        map_block(x, y, z, o0, o1, o2, &f);
     }
 }
 

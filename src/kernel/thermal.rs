@@ -16,9 +16,9 @@
 //! cache alone.
 
 use super::soa::{
-    affine_block, affine_triad, copy_triad, inverse_per_sample_triad, poly_affine_at, run_batch,
-    split_out, temperature_changes, thermal_affine_block, thermal_affine_triad,
-    thermal_inverse_triad, Lane, MulAdd, Poly, BLOCK,
+    affine_triad, copy_triad, inverse_per_sample_triad, poly_affine_at, run_batch, split_out,
+    temperature_changes, thermal_affine_block, thermal_affine_triad, thermal_inverse_triad, Lane,
+    MulAdd, Poly, BLOCK,
 };
 use super::{affine_lanes, Affine, Method, Prepared, TriadsIn, TriadsOut, WIRE_SCALE};
 use crate::coeffs::Coefficients;
@@ -233,14 +233,15 @@ fn constant_triad<T: Lane, F: MulAdd>(
     }
 }
 
-/// Shortest run of equal temperatures that `direct` evaluates once (a run's blocks
-/// must fit inside it).
+/// Shortest run of equal temperatures that `direct` evaluates once (shorter runs are
+/// evaluated per sample).
 const MIN_EQUAL_RUN: usize = BLOCK;
 
-/// Shortest average run of equal temperatures for which `direct` looks for runs at
-/// all. Measured (`cargo bench --bench kernels -- kernel_thermal`, AVX-512): with runs
-/// of ~60 samples the run path cost 2.9 µs per 1024 samples against 1.8 µs per sample,
-/// so runs must be much longer than that to pay.
+/// Shortest average run of equal temperatures for which `direct` of one triad looks
+/// for runs at all. Measured (`cargo bench --bench kernels -- kernel_thermal`,
+/// AVX-512) for an earlier per-run path: with runs of ~60 samples it cost 2.9 µs per
+/// 1024 samples against 1.8 µs per sample. (Both triads `direct`, the usual case, go
+/// through [`direct_pair`], which needs no such threshold.)
 const MIN_AVERAGE_RUN: usize = 256;
 
 /// The end of the run of samples from `start` on whose temperature equals
@@ -258,58 +259,203 @@ fn equal_run_end<T: Lane>(temp_c: &[T], start: usize) -> usize {
     i + temp_c[i..].iter().take_while(|&&t| t == t0).count()
 }
 
-/// `direct` over one triad. A sensor's temperature reading is quantised and read
-/// more slowly than the rates, so a batch is mostly runs of equal temperature: a run
-/// of at least [`MIN_EQUAL_RUN`] samples gets `K(T)`, `b(T)` once and the constant
-/// loop — the same bits as evaluating per sample ([`poly_affine_at`]), so this is
-/// exact, the quantum being 0. A batch whose runs are shorter than
-/// [`MIN_AVERAGE_RUN`] on average is evaluated per sample without looking for runs
-/// (faster there, as measured).
-///
-/// The run path works in fixed blocks of [`BLOCK`] samples (no scalar remainders): a
-/// run's last block is shifted back to end with the run; samples between runs are
-/// evaluated per sample in blocks that may reach into a neighbouring run, which gives
-/// those samples the same bits again.
-#[inline(always)]
-fn direct_triad<T: Lane, F: MulAdd>(
-    p: &Poly<T>,
-    input: [&[T]; 3],
-    temp_c: &[T],
-    output: [&mut [T]; 3],
-) {
-    let n = temp_c.len();
-    if n < BLOCK || (temperature_changes(temp_c) + 1) * MIN_AVERAGE_RUN > n {
-        return thermal_affine_triad::<T, F>(p, input, temp_c, output);
+/// One triad's share of `direct`: its polynomials, input and output columns.
+struct DirectJob<'a, T> {
+    p: &'a Poly<T>,
+    input: [&'a [T]; 3],
+    output: [&'a mut [T]; 3],
+}
+
+impl<T: Lane> DirectJob<'_, T> {
+    /// `K(T)`, `b(T)` per sample over `[from, to)`.
+    #[inline(always)]
+    fn per_sample<F: MulAdd>(&mut self, temp_c: &[T], from: usize, to: usize) {
+        let [o0, o1, o2] = &mut self.output;
+        thermal_affine_triad::<T, F>(
+            self.p,
+            self.input.map(|s| &s[from..to]),
+            &temp_c[from..to],
+            [&mut o0[from..to], &mut o1[from..to], &mut o2[from..to]],
+        );
     }
-    let [o0, o1, o2] = output;
+
+    /// `K(T)`, `b(T)` once at `temp_c`, then the constant loop over `[from, to)`.
+    #[inline(always)]
+    fn per_run<F: MulAdd>(&mut self, temp_c: T, from: usize, to: usize) {
+        let affine = poly_affine_at::<T, F>(self.p, temp_c);
+        let [o0, o1, o2] = &mut self.output;
+        affine_triad::<T, F>(
+            &affine,
+            self.input.map(|s| &s[from..to]),
+            [&mut o0[from..to], &mut o1[from..to], &mut o2[from..to]],
+        );
+    }
+}
+
+/// `direct` over the triads with temperature terms (one or both), the temperature
+/// column scanned once for both. A sensor's temperature reading is quantised and read
+/// more slowly than the rates, so a batch is mostly runs of equal readings: a run of
+/// at least [`MIN_EQUAL_RUN`] samples gets `K(T)`, `b(T)` once (Horner, per triad) and
+/// the constant loop over the run's slice — the same bits as evaluating per sample
+/// ([`poly_affine_at`] does the per-sample loop's operations, and the constant loop's
+/// vector and scalar iterations round alike), so this is exact: the runs are of equal
+/// readings, not of readings within a quantum. Samples in shorter runs are evaluated
+/// per sample, and a batch whose runs are shorter than [`MIN_AVERAGE_RUN`] on average
+/// is evaluated per sample without looking for runs.
+#[inline(always)]
+fn direct_triads<T: Lane, F: MulAdd>(jobs: &mut [DirectJob<'_, T>], temp_c: &[T]) {
+    let n = temp_c.len();
+    if n < MIN_EQUAL_RUN || (temperature_changes(temp_c) + 1) * MIN_AVERAGE_RUN > n {
+        for job in jobs.iter_mut() {
+            job.per_sample::<F>(temp_c, 0, n);
+        }
+        return;
+    }
     // Samples [pending, i) are in short runs, not compensated yet.
     let (mut pending, mut i) = (0, 0);
-    let per_sample = |from: usize, to: usize, o: [&mut [T]; 3]| {
-        let [o0, o1, o2] = o;
-        let mut at = from;
-        while at < to {
-            let start = at.min(n - BLOCK);
-            let out = [&mut *o0, &mut *o1, &mut *o2];
-            thermal_affine_block::<T, F>(p, input, temp_c, out, start);
-            at = start + BLOCK;
-        }
-    };
     while i < n {
         let end = equal_run_end(temp_c, i);
         if end - i >= MIN_EQUAL_RUN {
-            per_sample(pending, i, [&mut *o0, &mut *o1, &mut *o2]);
-            let affine = poly_affine_at::<T, F>(p, temp_c[i]);
-            let mut at = i;
-            while at < end {
-                let start = at.min(end - BLOCK);
-                affine_block::<T, F>(&affine, input, [&mut *o0, &mut *o1, &mut *o2], start);
-                at = start + BLOCK;
+            for job in jobs.iter_mut() {
+                if pending < i {
+                    job.per_sample::<F>(temp_c, pending, i);
+                }
+                job.per_run::<F>(temp_c[i], i, end);
             }
             pending = end;
         }
         i = end;
     }
-    per_sample(pending, n, [o0, o1, o2]);
+    if pending < n {
+        for job in jobs.iter_mut() {
+            job.per_sample::<F>(temp_c, pending, n);
+        }
+    }
+}
+
+/// The constant loops of both triads, compiled on their own for the caller's
+/// instruction set (see [`super::dispatch`]): a run of equal temperatures in a batch
+/// where both triads are `direct` goes through exactly the loop of constant
+/// coefficients. Inlined into the thermal function the same loop measured 2–3× slower.
+pub type ConstantLoop<T> = fn(&Prepared<T>, &TriadsIn<'_, T>, &mut TriadsOut<'_, T>);
+
+/// The samples `[from, to)` of a batch (`to` ≤ every column's length).
+#[inline(always)]
+fn sub_batch<'b, T>(
+    input: &TriadsIn<'b, T>,
+    gout: &'b mut [&mut [T]; 3],
+    aout: &'b mut [&mut [T]; 3],
+    from: usize,
+    to: usize,
+) -> (TriadsIn<'b, T>, TriadsOut<'b, T>) {
+    let [g0, g1, g2] = gout;
+    let [a0, a1, a2] = aout;
+    (
+        TriadsIn {
+            gyro: input.gyro.map(|s| &s[from..to]),
+            accel: input.accel.map(|s| &s[from..to]),
+            temp_c: &input.temp_c[from..to],
+        },
+        TriadsOut {
+            gyro: [&mut g0[from..to], &mut g1[from..to], &mut g2[from..to]],
+            accel: [&mut a0[from..to], &mut a1[from..to], &mut a2[from..to]],
+        },
+    )
+}
+
+/// Whether every temperature of a block equals `t0` (false for NaN): one vector
+/// compare.
+#[inline(always)]
+fn uniform<T: Lane>(temp_c: &[T], at: usize, t0: T) -> bool {
+    temp_c
+        .get(at..)
+        .and_then(|s| s.first_chunk::<BLOCK>())
+        .is_some_and(|b| b.iter().fold(true, |all, &t| all & (t == t0)))
+}
+
+/// `K(T)`, `b(T)` per sample over `[from, to)` of both triads (of [`direct_pair`]): in
+/// whole blocks for a short stretch, else the per-sample loop. A function, not a
+/// closure: a closure is compiled without the caller's target features, and `mul_add`
+/// there is a library call (measured 200× slower).
+#[inline(always)]
+fn direct_pair_per_sample<T: Lane, F: MulAdd>(
+    (pg, pa): (&Poly<T>, &Poly<T>),
+    input: &TriadsIn<'_, T>,
+    gout: &mut [&mut [T]; 3],
+    aout: &mut [&mut [T]; 3],
+    from: usize,
+    to: usize,
+) {
+    let temp_c = input.temp_c;
+    let n = temp_c.len();
+    if n < BLOCK || to - from >= 4 * BLOCK {
+        let (sub_in, sub_out) = sub_batch(input, gout, aout, from, to);
+        let TriadsOut { gyro, accel } = sub_out;
+        thermal_affine_triad::<T, F>(pg, sub_in.gyro, sub_in.temp_c, gyro);
+        thermal_affine_triad::<T, F>(pa, sub_in.accel, sub_in.temp_c, accel);
+        return;
+    }
+    let mut at = from;
+    while at < to {
+        let start = at.min(n - BLOCK);
+        let [g0, g1, g2] = &mut *gout;
+        thermal_affine_block::<T, F>(pg, input.gyro, temp_c, [g0, g1, g2], start);
+        let [a0, a1, a2] = &mut *aout;
+        thermal_affine_block::<T, F>(pa, input.accel, temp_c, [a0, a1, a2], start);
+        at = start + BLOCK;
+    }
+}
+
+/// `direct` over both triads, the temperature column scanned once, a block of
+/// [`BLOCK`] samples at a time: a block of equal readings starts a run, which is
+/// extended back and forth to its ends; each run gets `K(T)`, `b(T)` of both triads
+/// once and the `constant` loop over its samples. The samples between runs are
+/// evaluated per sample, in whole blocks (a block may reach into a neighbouring run
+/// and give its samples the same bits again). The same bits as per sample (see
+/// [`direct_triads`]). A batch in which every sample is a new temperature costs one
+/// compare per block on top of the per-sample loop. `input`'s columns all have
+/// `temp_c`'s length.
+#[inline(always)]
+fn direct_pair<T: Lane, F: MulAdd>(
+    (pg, pa): (&Poly<T>, &Poly<T>),
+    input: &TriadsIn<'_, T>,
+    mut gout: [&mut [T]; 3],
+    mut aout: [&mut [T]; 3],
+    constant: ConstantLoop<T>,
+) {
+    let temp_c = input.temp_c;
+    let n = temp_c.len();
+    // Samples [pending, b) are not compensated yet.
+    let (mut pending, mut b) = (0, 0);
+    while b + BLOCK <= n {
+        let t0 = temp_c[b];
+        if !uniform(temp_c, b, t0) {
+            b += BLOCK;
+            continue;
+        }
+        let mut start = b;
+        while start > pending && temp_c[start - 1] == t0 {
+            start -= 1;
+        }
+        let mut end = b + BLOCK;
+        while uniform(temp_c, end, t0) {
+            end += BLOCK;
+        }
+        end += temp_c[end..].iter().take_while(|&&t| t == t0).count();
+        if pending < start {
+            direct_pair_per_sample::<T, F>((pg, pa), input, &mut gout, &mut aout, pending, start);
+        }
+        let at = Prepared::Affine {
+            gyro: poly_affine_at::<T, F>(pg, t0),
+            accel: poly_affine_at::<T, F>(pa, t0),
+        };
+        let (sub_in, mut sub_out) = sub_batch(input, &mut gout, &mut aout, start, end);
+        constant(&at, &sub_in, &mut sub_out);
+        (pending, b) = (end, end);
+    }
+    if pending < n {
+        direct_pair_per_sample::<T, F>((pg, pa), input, &mut gout, &mut aout, pending, n);
+    }
 }
 
 /// The end of the run of samples from `start` on within `quantum_c` of `center_c`
@@ -370,7 +516,9 @@ fn thermal_triad<T: Lane, F: MulAdd>(
 ) {
     match th {
         ThermalTriad::Constant => constant_triad::<T, F>(at_ref, accel, input, output),
-        ThermalTriad::Direct(p) => direct_triad::<T, F>(p, input, temp_c, output),
+        ThermalTriad::Direct(p) => {
+            direct_triads::<T, F>(&mut [DirectJob { p, input, output }], temp_c)
+        }
         ThermalTriad::InversePerSample(p) => {
             thermal_inverse_triad::<T, F>(p, input, temp_c, output)
         }
@@ -393,6 +541,7 @@ pub fn run_batch_thermal<T: Lane, F: MulAdd>(
     th: &Thermal<T>,
     input: &TriadsIn<'_, T>,
     output: &mut TriadsOut<'_, T>,
+    constant: ConstantLoop<T>,
 ) {
     let n = input.len().min(output.len());
     let nt = n.min(input.temp_c.len());
@@ -402,8 +551,21 @@ pub fn run_batch_thermal<T: Lane, F: MulAdd>(
     let (a_head, a_tail) = split3(aout, n, nt);
     let gin = input.gyro.map(|s| &s[..nt]);
     let ain = input.accel.map(|s| &s[..nt]);
-    thermal_triad::<T, F>(&th.gyro, at_ref, false, gin, temp_c, g_head);
-    thermal_triad::<T, F>(&th.accel, at_ref, true, ain, temp_c, a_head);
+    match (&th.gyro, &th.accel) {
+        // Both triads `direct`: one scan of the temperatures for both.
+        (ThermalTriad::Direct(pg), ThermalTriad::Direct(pa)) => {
+            let head = TriadsIn {
+                gyro: gin,
+                accel: ain,
+                temp_c,
+            };
+            direct_pair::<T, F>((pg, pa), &head, g_head, a_head, constant);
+        }
+        _ => {
+            thermal_triad::<T, F>(&th.gyro, at_ref, false, gin, temp_c, g_head);
+            thermal_triad::<T, F>(&th.accel, at_ref, true, ain, temp_c, a_head);
+        }
+    }
     if nt < n {
         let rest = TriadsIn {
             gyro: input.gyro.map(|s| &s[nt..n]),
@@ -546,4 +708,84 @@ pub fn example_coefficients() -> Result<Coefficients, ModelError> {
         th.traditional = Some(terms);
     }
     Ok(coeffs)
+}
+
+/// One triad of [`TextbookInverse`].
+#[derive(Debug, Clone)]
+struct TextbookTriad {
+    at_ref: TraditionalModel,
+    terms: Option<TemperatureTerms>,
+    /// Calibration-domain → wire-units factor.
+    scale: f64,
+}
+
+impl TextbookTriad {
+    /// `S(T)⁻¹ (N − c(T))` in wire units, all in f64; NaN where `S(T)` is singular
+    /// or `T` is not finite (with terms).
+    #[inline]
+    fn compensate(&self, raw: Vector3<f64>, temp_c: Option<f64>) -> Vector3<f64> {
+        let (s, c) = match (&self.terms, temp_c) {
+            (Some(t), Some(temp_c)) => (
+                t.matrix_at(&self.at_ref.s, temp_c),
+                t.vector_at(&self.at_ref.c, temp_c),
+            ),
+            _ => (self.at_ref.s, self.at_ref.c),
+        };
+        match s.try_inverse() {
+            Some(inv) => inv * (raw - c) * self.scale,
+            None => Vector3::repeat(f64::NAN),
+        }
+    }
+}
+
+/// The textbook implementation of the traditional model over temperature, as a
+/// reference row for the benchmarks (not a kernel of the product): for each sample,
+/// scalar, in f64, `S(T)` and `c(T)` by Horner ([`TemperatureTerms::matrix_at`]),
+/// `S(T)⁻¹` by nalgebra's `Matrix3::try_inverse`, then `x = S(T)⁻¹ (N − c(T))` and the
+/// unit conversion to rad/s, m/s². Inputs are widened from, and outputs rounded to,
+/// the lane type. Samples past the end of `temp_c` (or all, when it is empty) use the
+/// models at their reference temperature, as the kernels do.
+#[derive(Debug, Clone)]
+pub struct TextbookInverse {
+    gyro: TextbookTriad,
+    accel: TextbookTriad,
+}
+
+impl TextbookInverse {
+    /// The traditional models of `coeffs` and their temperature terms; refused, as by
+    /// [`super::Kernel::new`], when `S` is singular at the reference temperature.
+    pub fn new(coeffs: &Coefficients) -> Result<Self, ModelError> {
+        coeffs.traditional.to_direct()?;
+        let (gs, as_) = WIRE_SCALE;
+        let th = &coeffs.thermal;
+        Ok(Self {
+            gyro: TextbookTriad {
+                at_ref: coeffs.traditional.gyro,
+                terms: th.gyro.traditional.clone(),
+                scale: gs,
+            },
+            accel: TextbookTriad {
+                at_ref: coeffs.traditional.accel,
+                terms: th.accel.traditional.clone(),
+                scale: as_,
+            },
+        })
+    }
+
+    /// Compensate `min(input.len(), output.len())` triads, one sample at a time.
+    pub fn run<T: Lane>(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+        let n = input.len().min(output.len());
+        let col = |s: &[T; 3]| Vector3::new(s[0].to_f64(), s[1].to_f64(), s[2].to_f64());
+        for i in 0..n {
+            let temp_c = input.temp_c.get(i).map(|t| t.to_f64());
+            let g = self.gyro.compensate(col(&input.gyro.map(|s| s[i])), temp_c);
+            let a = self
+                .accel
+                .compensate(col(&input.accel.map(|s| s[i])), temp_c);
+            for k in 0..3 {
+                output.gyro[k][i] = T::from_f64(g[k]);
+                output.accel[k][i] = T::from_f64(a[k]);
+            }
+        }
+    }
 }

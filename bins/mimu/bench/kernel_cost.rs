@@ -4,6 +4,7 @@
 
 use super::inputs::{raw_batch, SoaBatch};
 use mimu::coeffs::Coefficients;
+use mimu::kernel::thermal::TextbookInverse;
 use mimu::kernel::{Isa, Kernel, Method};
 use mimu::model::ModelError;
 use serde::Serialize;
@@ -59,6 +60,19 @@ pub struct CostPlan {
     pub samples_per_trial: usize,
 }
 
+/// What a measured row runs per batch.
+// A handful per table, built once: the size difference between variants costs nothing.
+#[allow(clippy::large_enum_variant)]
+pub enum Subject {
+    /// Copy the same bytes in and out (the memory baseline).
+    Memcpy,
+    /// A compensation kernel of the product.
+    Kernel(Kernel<f32>),
+    /// The textbook traditional model, scalar f64 per sample (a reference, not a
+    /// kernel of the product).
+    Textbook(TextbookInverse),
+}
+
 /// Measure every variant at `batch` samples (f32 lanes), side by side.
 pub fn measure(
     coeffs: &Coefficients,
@@ -71,13 +85,13 @@ pub fn measure(
         .iter()
         .map(|v| {
             let k = match v {
-                Variant::Kernel(m) => Some(Kernel::<f32>::new(*m, coeffs)?),
-                Variant::DirectAvx2 => Some(Kernel::<f32>::with_isa(
+                Variant::Kernel(m) => Subject::Kernel(Kernel::<f32>::new(*m, coeffs)?),
+                Variant::DirectAvx2 => Subject::Kernel(Kernel::<f32>::with_isa(
                     Method::Direct,
                     coeffs,
                     Isa::Avx2Fma,
                 )?),
-                Variant::Memcpy => None,
+                Variant::Memcpy => Subject::Memcpy,
             };
             Ok((v.name(), k))
         })
@@ -85,9 +99,9 @@ pub fn measure(
     Ok(measure_kernels(&kernels, &input, plan))
 }
 
-/// Measure named kernels (`None`: memcpy of the same bytes) on `input`, side by side.
+/// Measure named subjects on `input`, side by side.
 pub fn measure_kernels(
-    kernels: &[(&'static str, Option<Kernel<f32>>)],
+    kernels: &[(&'static str, Subject)],
     input: &SoaBatch<f32>,
     plan: CostPlan,
 ) -> Vec<Cost> {
@@ -95,9 +109,10 @@ pub fn measure_kernels(
     let mut output = SoaBatch::<f32>::zeroed(batch);
     let reps = (plan.samples_per_trial / batch.max(1)).max(1);
     let mut ns: Vec<Vec<f64>> = vec![Vec::with_capacity(plan.trials); kernels.len()];
-    let run_once = |k: &Option<Kernel<f32>>, output: &mut SoaBatch<f32>| match k {
-        Some(k) => k.run(&black_box(input).as_in(), &mut output.as_out()),
-        None => output.copy_from(black_box(input)),
+    let run_once = |k: &Subject, output: &mut SoaBatch<f32>| match k {
+        Subject::Kernel(k) => k.run(&black_box(input).as_in(), &mut output.as_out()),
+        Subject::Textbook(t) => t.run(&black_box(input).as_in(), &mut output.as_out()),
+        Subject::Memcpy => output.copy_from(black_box(input)),
     };
     // Warm caches, page in the output, settle the clock.
     for (_, k) in kernels {

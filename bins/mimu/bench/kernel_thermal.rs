@@ -1,19 +1,26 @@
 //! The thermal half of `mimu bench`'s kernels: the cost per sample of every method on
 //! a unit with temperature terms (`mimu::kernel::thermal_example`) at batch 1024, next
-//! to memcpy and the constant direct kernel measured in the same trials, on three
-//! temperature inputs; and each method's largest error against the exact f64 model
-//! over a warm-up ramp — for `inverse-cached` the price of its quantum.
+//! to memcpy, the constant direct kernel and the textbook traditional model (scalar
+//! f64, nalgebra's inverse per sample: a reference, not a kernel of the product)
+//! measured in the same trials, on four temperature inputs; and each variant's largest
+//! error against the exact f64 model over a warm-up ramp — for `inverse-cached` the
+//! price of its quantum.
 
 use super::inputs::{raw_batch, SoaBatch};
-use super::kernel_cost::{measure_kernels, Cost, CostPlan};
+use super::kernel_cost::{measure_kernels, Cost, CostPlan, Subject};
 use super::kernel_suite::IN_CACHE_BATCH;
 use crate::progress::Progress;
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
+use mimu::kernel::thermal::TextbookInverse;
 use mimu::kernel::{thermal_example, Kernel, Method, TriadsIn, TriadsOut};
 use mimu::model::ModelError;
 use mimu::simulate::ImuTruth;
 use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Name of the textbook reference row.
+pub const TEXTBOOK: &str = "textbook inverse (f64 scalar)";
 
 /// Quanta of `inverse-cached`, °C, with the variant names that carry them.
 pub const QUANTA: [(f64, &str); 3] = [
@@ -37,35 +44,42 @@ pub struct TempInput {
     pub describes: &'static str,
 }
 
-/// The temperature inputs, each across one batch of 1024 samples.
+/// The temperature inputs, each across one batch of 1024 samples. `fast` and `slow`
+/// give every sample a new temperature (`direct` evaluates `K(T)`, `b(T)` per
+/// sample); `sensor` and `steady` are read in the unit's steps of 1/128 °C, as a
+/// sensor's register gives them (`direct` evaluates once per run of equal readings).
 pub const INPUTS: [TempInput; 4] = [
     TempInput {
         name: "fast",
         from_c: 20.0,
         to_c: 60.0,
         resolution_c: 0.0,
-        describes: "20 -> 60 C across the batch: every sample a new temperature (worst case)",
+        describes: "20 -> 60 C across the batch, unquantised: every sample a new \
+                    temperature (worst case; direct per sample)",
     },
     TempInput {
         name: "slow",
         from_c: 40.0,
         to_c: 40.068,
         resolution_c: 0.0,
-        describes: "0.068 C across the batch (40 C in 10 min at 1 kHz), unquantised",
+        describes: "0.068 C across the batch (40 C in 10 min at 1 kHz), unquantised: \
+                    every sample a new temperature (direct per sample)",
     },
     TempInput {
         name: "sensor",
         from_c: 40.0,
         to_c: 40.068,
-        resolution_c: 1.0 / 256.0,
-        describes: "the slow ramp read at 1/256 C, as a sensor's register gives it",
+        resolution_c: 1.0 / 128.0,
+        describes: "the slow ramp read at 1/128 C: 9 readings, runs of ~120 samples \
+                    (1 kHz warm-up; direct per run)",
     },
     TempInput {
         name: "steady",
         from_c: 40.0,
-        to_c: 40.004,
-        resolution_c: 1.0 / 256.0,
-        describes: "0.004 C across the batch read at 1/256 C: one or two readings",
+        to_c: 40.0078,
+        resolution_c: 1.0 / 128.0,
+        describes: "one 1/128 C step mid-batch: 2 readings (the same warm-up at 1 MHz, \
+                    where a reading lasts ~115000 samples; direct per run)",
     },
 ];
 
@@ -112,6 +126,34 @@ pub struct ThermalSuite {
 }
 
 impl ThermalSuite {
+    /// The ratios of the reference rows, per input (suffix `_{input}`): the textbook
+    /// inverse over thermal direct and over mimu's thermal inverse-per-sample.
+    pub fn reference_ratios(&self) -> BTreeMap<String, f64> {
+        let mut ratios = BTreeMap::new();
+        for input in INPUTS.iter().map(|i| i.name) {
+            let k = |v: &str| self.median(v, input);
+            for (name, a, b) in [
+                (
+                    "textbook_inverse_over_thermal_direct",
+                    k(TEXTBOOK),
+                    k("thermal direct"),
+                ),
+                (
+                    "textbook_inverse_over_thermal_inverse_per_sample",
+                    k(TEXTBOOK),
+                    k("thermal inverse-per-sample"),
+                ),
+            ] {
+                if let (Some(a), Some(b)) = (a, b) {
+                    if b > 0.0 {
+                        ratios.insert(format!("{name}_{input}"), a / b);
+                    }
+                }
+            }
+        }
+        ratios
+    }
+
     /// Median ns/sample of `variant` on input `input`.
     pub fn median(&self, variant: &str, input: &str) -> Option<f64> {
         self.speed
@@ -157,7 +199,7 @@ fn thermal_kernel(
 fn ramp_error(
     coeffs: &Coefficients,
     method: Method,
-    kernel: &Kernel<f32>,
+    kernel: &Subject,
     ramp: &SoaBatch<f32>,
     temperature: bool,
 ) -> (f64, f64) {
@@ -184,7 +226,11 @@ fn ramp_error(
                 gyro: [&mut g0[r.clone()], &mut g1[r.clone()], &mut g2[r.clone()]],
                 accel: [&mut a0[r.clone()], &mut a1[r.clone()], &mut a2[r.clone()]],
             };
-            kernel.run(&input, &mut output);
+            match kernel {
+                Subject::Kernel(k) => k.run(&input, &mut output),
+                Subject::Textbook(t) => t.run(&input, &mut output),
+                Subject::Memcpy => {}
+            }
         }
     }
     let (mut eg, mut ea) = (0.0f64, 0.0f64);
@@ -230,16 +276,17 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
             input.to_c,
             input.resolution_c,
         );
-        let mut kernels: Vec<(&'static str, Option<Kernel<f32>>)> = vec![
-            ("memcpy", None),
+        let mut kernels: Vec<(&'static str, Subject)> = vec![
+            ("memcpy", Subject::Memcpy),
             (
                 "direct (constant)",
-                Some(Kernel::new(Method::Direct, &constant)?),
+                Subject::Kernel(Kernel::new(Method::Direct, &constant)?),
             ),
         ];
         for (name, method, q) in thermal_variants() {
-            kernels.push((name, Some(thermal_kernel(&thermal, method, q)?)));
+            kernels.push((name, Subject::Kernel(thermal_kernel(&thermal, method, q)?)));
         }
+        kernels.push((TEXTBOOK, Subject::Textbook(TextbookInverse::new(&thermal)?)));
         let costs = measure_kernels(&kernels, &batch, plan);
         progress.stage(format_args!(
             "thermal kernels, {} input: {}",
@@ -257,19 +304,33 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
     let ramp = raw_batch::<f32>(samples, 11).with_temp_ramp(ERROR_RAMP_C[0], ERROR_RAMP_C[1], 0.0);
     let mut error = Vec::new();
     for (name, method, q) in thermal_variants() {
-        let k = thermal_kernel(&thermal, method, q)?;
+        let k = Subject::Kernel(thermal_kernel(&thermal, method, q)?);
         let (gyro_rad_s, accel_m_s2) = ramp_error(&thermal, method, &k, &ramp, true);
+        let inverse_recomputations = match &k {
+            Subject::Kernel(k) => k.inverse_recomputations(),
+            _ => 0,
+        };
         error.push(ThermalError {
             variant: name,
             quantum_c: q,
             gyro_rad_s,
             accel_m_s2,
-            inverse_recomputations: k.inverse_recomputations(),
+            inverse_recomputations,
         });
     }
+    let textbook = Subject::Textbook(TextbookInverse::new(&thermal)?);
+    let (gyro_rad_s, accel_m_s2) =
+        ramp_error(&thermal, Method::InversePerSample, &textbook, &ramp, true);
+    error.push(ThermalError {
+        variant: TEXTBOOK,
+        quantum_c: None,
+        gyro_rad_s,
+        accel_m_s2,
+        inverse_recomputations: 0,
+    });
     // What the temperature terms are worth: the same unit compensated at its reference
     // temperature whatever the temperature is.
-    let k = thermal_kernel(&thermal, Method::Direct, None)?;
+    let k = Subject::Kernel(thermal_kernel(&thermal, Method::Direct, None)?);
     let (gyro_rad_s, accel_m_s2) = ramp_error(&thermal, Method::Direct, &k, &ramp, false);
     error.push(ThermalError {
         variant: "direct, temperature ignored",

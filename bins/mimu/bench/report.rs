@@ -135,6 +135,7 @@ impl BenchReport {
             })
             .collect();
         let mut ratios = thermal_ratios(thermal);
+        ratios.extend(thermal.reference_ratios());
         let lat = |m: &str| p50.get(m).map(|&v| v as f64);
         for (name, value) in [
             (
