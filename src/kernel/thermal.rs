@@ -363,20 +363,20 @@ fn sub_batch<'b, T>(
     )
 }
 
-/// Whether every temperature of a block equals `t0` (false for NaN): one vector
-/// compare.
+/// Whether each of the `N` temperatures from `at` on equals `t0` (false for NaN, and
+/// past the end): vector compares, one branch.
 #[inline(always)]
-fn uniform<T: Lane>(temp_c: &[T], at: usize, t0: T) -> bool {
+fn uniform<T: Lane, const N: usize>(temp_c: &[T], at: usize, t0: T) -> bool {
     temp_c
         .get(at..)
-        .and_then(|s| s.first_chunk::<BLOCK>())
+        .and_then(|s| s.first_chunk::<N>())
         .is_some_and(|b| b.iter().fold(true, |all, &t| all & (t == t0)))
 }
 
 /// `K(T)`, `b(T)` per sample over `[from, to)` of both triads (of [`direct_pair`]): in
 /// whole blocks for a short stretch, else the per-sample loop. A function, not a
-/// closure: a closure is compiled without the caller's target features, and `mul_add`
-/// there is a library call (measured 200× slower).
+/// closure: written as a closure in [`direct_pair`] it measured 200× slower on the
+/// `fast` input (its multiply-adds apparently not compiled as FMA instructions).
 #[inline(always)]
 fn direct_pair_per_sample<T: Lane, F: MulAdd>(
     (pg, pa): (&Poly<T>, &Poly<T>),
@@ -429,7 +429,7 @@ fn direct_pair<T: Lane, F: MulAdd>(
     let (mut pending, mut b) = (0, 0);
     while b + BLOCK <= n {
         let t0 = temp_c[b];
-        if !uniform(temp_c, b, t0) {
+        if !uniform::<T, BLOCK>(temp_c, b, t0) {
             b += BLOCK;
             continue;
         }
@@ -438,7 +438,10 @@ fn direct_pair<T: Lane, F: MulAdd>(
             start -= 1;
         }
         let mut end = b + BLOCK;
-        while uniform(temp_c, end, t0) {
+        while uniform::<T, { 4 * BLOCK }>(temp_c, end, t0) {
+            end += 4 * BLOCK;
+        }
+        while uniform::<T, BLOCK>(temp_c, end, t0) {
             end += BLOCK;
         }
         end += temp_c[end..].iter().take_while(|&&t| t == t0).count();
