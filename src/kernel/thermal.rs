@@ -2,7 +2,7 @@
 //!
 //! | method | per sample |
 //! |---|---|
-//! | `direct` | `K(T)`, `b(T)` by Horner (12 polynomials), then `K(T) N + b(T)`; no inverse |
+//! | `direct` | `K(T)`, `b(T)` by Horner (12 polynomials), then `K(T) N + b(T)`; no inverse. Once per run of equal readings (then the constant loop), else per sample: the same bits |
 //! | `inverse-per-sample` | `S(T)`, `c(T)` by Horner, `S(T)⁻¹` by its adjugate, `S(T)⁻¹ (N − c(T))`: the traditional model, exact |
 //! | `inverse-cached` | `S(T)⁻¹` and `S(T)⁻¹ c(T)` (f64, then rounded) recomputed only when `T` is more than the quantum away from the temperature they were computed at; between recomputations the constant loop |
 //!
