@@ -94,6 +94,7 @@ pub mod raw_log;
 pub mod record;
 pub mod sensor;
 pub mod simulate;
+pub mod testbed;
 pub mod thermal;
 pub mod toml_file;
 pub mod units;
