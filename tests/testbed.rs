@@ -112,6 +112,11 @@ fn the_hosts_reach_each_other_over_tcp_and_nothing_else() {
         .unwrap();
     assert!(status.success());
     let got = server.join().unwrap();
+    // The bytes went over the pair: host a sent what host b received.
+    let (a_rx, a_tx) = a.iface_bytes().unwrap();
+    let (b_rx, b_tx) = b.iface_bytes().unwrap();
+    assert!(a_tx > 0 && b_rx > 0, "{a_tx} {b_rx}");
+    assert_eq!((a_tx, a_rx), (b_rx, b_tx));
     assert_eq!(
         got,
         vec![
@@ -231,4 +236,29 @@ fn namespaces_of_a_killed_run_are_removed_by_the_next_one() {
     let list = netns_list();
     assert!(!list.contains(&stale), "{list}");
     assert!(list.contains(hosts.a.name()));
+}
+
+#[test]
+fn a_local_chain_on_one_host_runs_in_its_private_shared_memory() {
+    use mimu::testbed::chain::{run_chain, unique_instance, ChainPlan, MonitorSide};
+    let hosts = hosts("chain");
+    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_mimu"));
+    let instance = unique_instance("tb-local");
+    let mut plan = ChainPlan::new(&exe, &instance, 10_000.0, 1, 5_000);
+    plan.monitor = MonitorSide::Local;
+    let out = run_chain(&hosts, &plan).unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.all_clean(), "{}", out.describe_failures());
+    let m = &out.monitor;
+    assert_eq!(out.publisher.samples_published, 5_000);
+    assert_eq!(m.samples_received + m.samples_lost, 5_000);
+    assert_eq!(m.samples_lost, 0);
+    assert_eq!(m.verified_samples, 5_000);
+    // Nothing of the instance ever reached the machine's own /dev/shm.
+    let prefix = format!("mimu_{instance}_");
+    let leaked: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .collect();
+    assert!(leaked.is_empty(), "{leaked:?}");
 }

@@ -63,6 +63,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod chain;
+
 use std::ffi::OsStr;
 use std::io::{BufRead, BufReader, Read};
 use std::net::Ipv4Addr;
@@ -236,6 +238,22 @@ impl Host {
             .join()
             .unwrap_or_else(|p| std::panic::resume_unwind(p))
         })
+    }
+
+    /// Bytes received and sent so far on the host's end of the veth pair (its row of
+    /// `/proc/<holder>/net/dev`); `None` if it cannot be read.
+    pub fn iface_bytes(&self) -> Option<(u64, u64)> {
+        let text = std::fs::read_to_string(format!("/proc/{}/net/dev", self.holder_pid())).ok()?;
+        let row = text.lines().find_map(|l| {
+            let (name, rest) = l.split_once(':')?;
+            (name.trim() == self.iface).then_some(rest)
+        })?;
+        let fields: Vec<u64> = row
+            .split_whitespace()
+            .map(|f| f.parse().ok())
+            .collect::<Option<_>>()?;
+        // Receive: bytes packets errs drop fifo frame compressed multicast; then transmit.
+        Some((*fields.first()?, *fields.get(8)?))
     }
 
     /// The pids of every process in the host's network namespace.
