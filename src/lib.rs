@@ -81,6 +81,8 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(feature = "bridge")]
+pub mod bridge;
 pub mod client;
 pub mod coeffs;
 pub mod estimate;

@@ -8,6 +8,8 @@ use std::process::ExitCode;
 // Each group of subcommands lives in its own file: `Args` structs and a `run`.
 mod bench;
 mod bench_cmd;
+#[cfg(feature = "bridge")]
+mod bridge_cmd; // bridge, bridge probe
 mod calib_cmds; // simulate, calibrate, verify
 mod error_chain;
 mod exit;
@@ -73,6 +75,11 @@ enum Command {
     /// Print the version, the CPU and its SIMD features, the kernel build it dispatches
     /// to, the memory-lock limit and the room in /dev/shm.
     Info(info_cmd::InfoArgs),
+    /// Carry an instance's streams to another host over Zenoh (--export on the sending
+    /// host, --import on the receiving one).
+    #[cfg(feature = "bridge")]
+    #[command(after_help = bridge_cmd::EXAMPLES)]
+    Bridge(bridge_cmd::BridgeArgs),
 }
 
 fn main() -> ExitCode {
@@ -85,6 +92,8 @@ fn main() -> ExitCode {
         Command::Bench(c) => bench_cmd::run_bench(c).map(|()| ExitCode::SUCCESS),
         Command::SendUdp(c) => udp_cmd::run(c).map(|()| ExitCode::SUCCESS),
         Command::Info(c) => info_cmd::run(c).map(|()| ExitCode::SUCCESS),
+        #[cfg(feature = "bridge")]
+        Command::Bridge(c) => bridge_cmd::run(c),
     };
     match result {
         Ok(code) => code,

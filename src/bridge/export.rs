@@ -1,0 +1,317 @@
+//! The sending side: an instance's local streams put on Zenoh.
+//!
+//! Order of start-up, so that no sample is published before the whole chain listens:
+//! the Zenoh publishers are declared first and the exporter waits until a subscriber
+//! on the network matches every exported key (the importer on the other host, which
+//! itself waits for its local subscribers); only then does it subscribe to the local
+//! streams, corrected before raw, so a publisher waiting for its subscribers
+//! (`mimu publish --wait-subscribers 2`: the compensator and this bridge) starts when
+//! the far end is ready.
+//!
+//! Each batch is put as it lies in shared memory, with congestion control `Block`
+//! (see docs/pipeline.md, "Across hosts": the drop point stays in iceoryx2's queue,
+//! where the local sender counts the messages this bridge missed against its port
+//! `bridge (pid N)`). Raw batches are read before each corrected one, so a raw batch
+//! always leaves before its corrected twin (the remote monitor holds raw batches
+//! until their twins come).
+
+use super::endpoint::ZenohOptions;
+use super::payload::{corrected_bytes, raw_bytes};
+use super::summary::{BridgeSummary, StreamSummary};
+use super::{key_expr, normalise_streams, BridgeError, StreamKind};
+use crate::pipeline::clock;
+use crate::pipeline::role::{self, SetupError};
+use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber};
+use crate::pipeline::signals;
+use crate::pipeline::stream_check::{StreamCheck, Verdict};
+use crate::pipeline::wait::{WaitMode, Waiter};
+use crate::wire;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+use zenoh::bytes::ZBytes;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::matching::{MatchingListener, MatchingStatus};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+/// Configuration of `mimu bridge --export`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportConfig {
+    /// The local instance (and the instance in the key expressions).
+    pub instance: String,
+    /// Streams to export.
+    pub streams: Vec<StreamKind>,
+    /// The Zenoh session.
+    pub zenoh: ZenohOptions,
+    /// Core to pin to.
+    pub core: Option<usize>,
+    /// How to wait for local messages (event by default: the bridge leaves its core to
+    /// others between batches).
+    pub wait: WaitMode,
+    /// End after forwarding the end marker of every exported stream.
+    pub exit_on_end: bool,
+}
+
+/// One exported stream.
+struct Lane {
+    kind: StreamKind,
+    // Declared (so dropped) before its publisher: it is undeclared through it.
+    matching: MatchingListener<FifoChannelHandler<MatchingStatus>>,
+    publisher: Publisher<'static>,
+    matched: bool,
+    check: StreamCheck,
+    s: StreamSummary,
+}
+
+impl Lane {
+    /// Follow the matching status's changes (one channel poll).
+    fn update_matching(&mut self) {
+        while let Ok(Some(status)) = self.matching.try_recv() {
+            self.matched = status.matching();
+        }
+    }
+
+    /// Account for a local message and put it on Zenoh.
+    fn forward(&mut self, verdict: Verdict, bytes: &[u8]) {
+        match verdict {
+            Verdict::InOrder(n) | Verdict::Late(n) => {
+                self.s.messages_forwarded += 1;
+                self.s.samples_forwarded += n as u64;
+            }
+            Verdict::End => self.s.end_markers_forwarded += 1,
+            // The sender repeats its end marker until every subscriber has it.
+            Verdict::RepeatedEnd => return,
+            Verdict::Refused(why) => {
+                tracing::debug!(
+                    "local {} message refused, not forwarded: {why:?}",
+                    self.kind
+                );
+                return;
+            }
+        }
+        self.update_matching();
+        if !self.matched {
+            self.s.puts_without_subscriber += 1;
+        }
+        if let Err(e) = self.publisher.put(ZBytes::from(bytes)).wait() {
+            self.s.put_errors += 1;
+            tracing::debug!("put on {} failed: {e}", self.s.key_expr);
+        }
+    }
+
+    fn ended(&self) -> bool {
+        self.check.counts().end_of_stream_seen
+    }
+}
+
+/// Forward the instance's streams until the end marker of each went out (with
+/// `exit_on_end`) or a stop request.
+pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
+    wire::validate_instance(&cfg.instance)
+        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
+    let streams = normalise_streams(&cfg.streams);
+    if streams.is_empty() {
+        return Err(BridgeError::Config(
+            "--export needs a stream: corrected, raw or corrected,raw".into(),
+        ));
+    }
+    let session = cfg.zenoh.open()?;
+    let mut lanes = Vec::new();
+    for &kind in &streams {
+        let key = key_expr(&cfg.instance, kind);
+        let publisher = session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
+        let matching = publisher
+            .matching_listener()
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("watch the subscribers of {key}"), e))?;
+        let service = match kind {
+            StreamKind::Raw => wire::raw_service_name(&cfg.instance),
+            StreamKind::Corrected => wire::corrected_service_name(&cfg.instance),
+        };
+        lanes.push(Lane {
+            kind,
+            publisher,
+            matching,
+            matched: false,
+            check: StreamCheck::default(),
+            s: StreamSummary {
+                stream: kind.as_str().into(),
+                key_expr: key,
+                service,
+                ..Default::default()
+            },
+        });
+    }
+    let mut summary = BridgeSummary {
+        direction: "export".into(),
+        instance: cfg.instance.clone(),
+        remote_instance: cfg.instance.clone(),
+        zenoh: cfg.zenoh.describe(),
+        zenoh_id: session.zid().to_string(),
+        congestion_control: "block".into(),
+        core: cfg.core,
+        ..Default::default()
+    };
+    tracing::info!(
+        "bridge export: Zenoh session {} ({}); waiting for a subscriber of {}",
+        summary.zenoh_id,
+        summary.zenoh,
+        lanes
+            .iter()
+            .map(|l| l.s.key_expr.as_str())
+            .collect::<Vec<_>>()
+            .join(" and ")
+    );
+    if !wait_for_remote(&mut lanes) {
+        return Ok(finish(summary, lanes));
+    }
+    let instance = role::open(&cfg.instance, "bridge", cfg.core)?;
+    let services = &instance.services;
+    let has = |k| streams.contains(&k);
+    // Corrected first: once the raw publisher sees this subscription, both exist.
+    let corrected: Option<CorrectedSubscriber> = match has(StreamKind::Corrected) {
+        true => Some(services.corrected_subscriber().map_err(SetupError::from)?),
+        false => None,
+    };
+    let raw: Option<RawSubscriber> = match has(StreamKind::Raw) {
+        true => Some(services.raw_subscriber().map_err(SetupError::from)?),
+        false => None,
+    };
+    let waiter = Waiter::new(cfg.wait, || match corrected.is_some() {
+        true => services.corrected_listener(),
+        false => services.raw_listener(),
+    })
+    .map_err(SetupError::from)?;
+    tracing::info!(
+        "bridge export: a remote subscriber matches; forwarding {}",
+        streams
+            .iter()
+            .map(|k| k.as_str())
+            .collect::<Vec<_>>()
+            .join(" and ")
+    );
+    let (ci, ri) = (
+        lanes.iter().position(|l| l.kind == StreamKind::Corrected),
+        lanes.iter().position(|l| l.kind == StreamKind::Raw),
+    );
+    let started = Instant::now();
+    let mut drain = signals::Drain::default();
+    let drain_raw = |lanes: &mut Vec<Lane>| -> bool {
+        let (Some(sub), Some(i)) = (&raw, ri) else {
+            return false;
+        };
+        let mut any = false;
+        while let Ok(Some(r)) = sub.receive() {
+            any = true;
+            let b = r.payload();
+            let lane = &mut lanes[i];
+            let v = lane.check.raw(&b.header, clock::now_ns());
+            lane.forward(v, raw_bytes(b));
+        }
+        any
+    };
+    while drain.keep_going() {
+        let mut busy = drain_raw(&mut lanes);
+        if let (Some(sub), Some(i)) = (&corrected, ci) {
+            while let Ok(Some(c)) = sub.receive() {
+                busy = true;
+                // Its raw twin was published before it: let it leave first.
+                drain_raw(&mut lanes);
+                let b = c.payload();
+                let lane = &mut lanes[i];
+                let v = lane.check.corrected(&b.header, clock::now_ns());
+                lane.forward(v, corrected_bytes(b));
+            }
+        }
+        if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
+            break;
+        }
+        if !busy {
+            waiter.idle();
+        }
+    }
+    summary.elapsed_s = started.elapsed().as_secs_f64();
+    drop((corrected, raw, waiter));
+    let ended = lanes.iter().all(Lane::ended);
+    if ended {
+        linger_until_unmatched(&mut lanes);
+    }
+    drop(instance);
+    Ok(finish(summary, lanes))
+}
+
+/// Wait until a remote subscriber matches every lane's key, saying every 5 s which
+/// ones it waits for; false on a stop request.
+fn wait_for_remote(lanes: &mut [Lane]) -> bool {
+    let started = Instant::now();
+    let mut next_report = role::WAIT_REPORT_PERIOD;
+    loop {
+        for l in lanes.iter_mut() {
+            l.update_matching();
+            if !l.matched {
+                // The listener reports changes only: ask once directly too.
+                l.matched = l
+                    .publisher
+                    .matching_status()
+                    .wait()
+                    .map(|m| m.matching())
+                    .unwrap_or(false);
+            }
+        }
+        if lanes.iter().all(|l| l.matched) {
+            return true;
+        }
+        if signals::stop_requested() {
+            return false;
+        }
+        if started.elapsed() >= next_report {
+            next_report += role::WAIT_REPORT_PERIOD;
+            let missing: Vec<_> = lanes
+                .iter()
+                .filter(|l| !l.matched)
+                .map(|l| l.s.key_expr.as_str())
+                .collect();
+            tracing::info!(
+                "still waiting after {:.0} s for a Zenoh subscriber of {} (start `mimu bridge \
+                 --import` on the receiving host; check --listen/--connect on both sides)",
+                started.elapsed().as_secs_f64(),
+                missing.join(" and ")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// After the last end marker: stay until the remote subscribers are gone (the
+/// importer leaves once it has the end markers), at most [`role::LINGER`], so the
+/// session is not closed with the last messages still queued.
+fn linger_until_unmatched(lanes: &mut [Lane]) {
+    let end = Instant::now() + role::LINGER;
+    while Instant::now() < end {
+        lanes.iter_mut().for_each(Lane::update_matching);
+        if lanes.iter().all(|l| !l.matched) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn finish(mut summary: BridgeSummary, lanes: Vec<Lane>) -> BridgeSummary {
+    summary.stopped_by_signal = signals::stop_requested();
+    summary.streams = lanes
+        .into_iter()
+        .map(|l| {
+            let mut s = l.s;
+            s.accounting = l.check.counts().clone();
+            s
+        })
+        .collect();
+    summary
+}

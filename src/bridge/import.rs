@@ -1,0 +1,355 @@
+//! The receiving side: what arrives on Zenoh, checked and published on the local
+//! instance, so the local monitor, clients and recorder read it as if the
+//! compensator ran here.
+//!
+//! The network is hostile-input territory: a message on a key that is not an
+//! imported stream, a deletion, a payload of another size than the batch type's, or a
+//! header the stream's accounting refuses (malformed, of a second stream, an
+//! implausible jump or end marker) is counted and never published. What passes is
+//! copied once, whole, into a loaned iceoryx2 sample.
+//!
+//! Start-up: the local publishers first, then the wait for the local subscribers
+//! (`wait_subscribers` per imported stream: the monitor), and only then the Zenoh
+//! subscriber, so the exporter on the other host (waiting for it) starts forwarding
+//! when the local readers listen. One Zenoh subscriber takes every imported key, so
+//! messages are handled in their order of arrival (a raw batch before its corrected
+//! twin, as the exporter sent them).
+
+use super::endpoint::ZenohOptions;
+use super::payload::{self, WrongSize};
+use super::summary::{BridgeSummary, StreamSummary};
+use super::{key_expr, normalise_streams, BridgeError, StreamKind};
+use crate::pipeline::clock;
+use crate::pipeline::role::{self, SetupError};
+use crate::pipeline::service::{CorrectedPublisher, Ipc, RawPublisher, Services};
+use crate::pipeline::signals;
+use crate::pipeline::stream_check::{StreamCheck, Verdict};
+use crate::pipeline::wait::WaitMode;
+use crate::wire::{self, CorrectedBatch, RawBatch};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+use std::mem::size_of;
+use std::time::{Duration, Instant};
+use zenoh::handlers::FifoChannel;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::Wait;
+
+/// Messages the Zenoh subscriber queues for this process (about 35 MiB at most);
+/// when it is full Zenoh's receiving thread waits (back-pressure on the link, no
+/// drop).
+pub const ZENOH_QUEUE: usize = 1024;
+
+/// Configuration of `mimu bridge --import`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportConfig {
+    /// The local instance the streams are published on.
+    pub instance: String,
+    /// The instance in the key expressions (`None`: the local one).
+    pub remote_instance: Option<String>,
+    /// Streams to import.
+    pub streams: Vec<StreamKind>,
+    /// The Zenoh session.
+    pub zenoh: ZenohOptions,
+    /// Core to pin to.
+    pub core: Option<usize>,
+    /// How to wait for the next Zenoh message: event (block on the channel), spin or
+    /// yield (poll it).
+    pub wait: WaitMode,
+    /// Local subscribers to wait for on each imported service before subscribing on
+    /// Zenoh (0: none).
+    pub wait_subscribers: usize,
+    /// Give up waiting for them after this long (`None`: wait until stopped).
+    pub wait_timeout: Option<Duration>,
+    /// End after the end marker of every imported stream was published.
+    pub exit_on_end: bool,
+}
+
+/// The local publisher of one imported stream.
+enum Local {
+    Raw(RawPublisher),
+    Corrected(CorrectedPublisher),
+}
+
+/// Loan a sample, copy the whole batch into it and send it; to how many subscribers
+/// it went (`None`: no sample to loan, or the send failed).
+fn publish_bytes<T: std::fmt::Debug + ZeroCopySend>(
+    publisher: &Publisher<Ipc, T, ()>,
+    bytes: &[u8],
+) -> Option<usize> {
+    if bytes.len() != size_of::<T>() {
+        return None;
+    }
+    let mut sample = publisher.loan_uninit().ok()?;
+    let dst = sample.payload_mut().as_mut_ptr().cast::<u8>();
+    // SAFETY: `dst` is the loaned, exclusively owned payload of `size_of::<T>()` bytes,
+    // which are all written from `bytes` (of that length, checked above; another
+    // buffer, so no overlap). T is RawBatch or CorrectedBatch: integers and floats,
+    // valid for any bit pattern, so the fully written payload is initialised.
+    let sample = unsafe {
+        std::ptr::copy_nonoverlapping(bytes.as_ptr(), dst, size_of::<T>());
+        sample.assume_init()
+    };
+    sample.send().ok()
+}
+
+impl Local {
+    fn publish(&self, bytes: &[u8]) -> Option<usize> {
+        match self {
+            Local::Raw(p) => publish_bytes::<RawBatch>(p, bytes),
+            Local::Corrected(p) => publish_bytes::<CorrectedBatch>(p, bytes),
+        }
+    }
+}
+
+/// One imported stream.
+struct Lane {
+    kind: StreamKind,
+    // Ports before the services (drop order is the caller's: lanes drop first).
+    local: Local,
+    notifier: Notifier<Ipc>,
+    check: StreamCheck,
+    s: StreamSummary,
+    warned_size: bool,
+    warned_header: bool,
+}
+
+impl Lane {
+    fn subscribers(&self, services: &Services) -> usize {
+        match self.kind {
+            StreamKind::Raw => services.raw_subscribers(),
+            StreamKind::Corrected => services.corrected_subscribers(),
+        }
+    }
+
+    fn ended(&self) -> bool {
+        self.check.counts().end_of_stream_seen
+    }
+
+    /// Publish a checked batch, counting who missed it.
+    fn publish(&mut self, services: &Services, bytes: &[u8], n: usize) {
+        let subscribers = self.subscribers(services);
+        match self.local.publish(bytes) {
+            Some(delivered) => {
+                self.s.messages_published += 1;
+                self.s.samples_published += n as u64;
+                self.s.undelivered_messages += subscribers.saturating_sub(delivered) as u64;
+            }
+            None => self.s.publish_failures += 1,
+        }
+        let _ = self.notifier.notify();
+        services.name_missed_subscribers();
+    }
+
+    /// Publish the end marker until every local subscriber has it.
+    fn publish_end(&mut self, services: &Services, bytes: &[u8]) {
+        self.s.end_of_stream_delivered = role::deliver_to_all(
+            services,
+            || self.subscribers(services),
+            || self.local.publish(bytes),
+        );
+        let _ = self.notifier.notify();
+    }
+}
+
+/// Import the streams until the end marker of each was published (with
+/// `exit_on_end`) or a stop request.
+pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
+    wire::validate_instance(&cfg.instance)
+        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
+    let remote = cfg
+        .remote_instance
+        .clone()
+        .unwrap_or_else(|| cfg.instance.clone());
+    wire::validate_instance(&remote)
+        .map_err(|e| BridgeError::Config(format!("--remote-instance {remote:?}: {e}")))?;
+    let streams = normalise_streams(&cfg.streams);
+    if streams.is_empty() {
+        return Err(BridgeError::Config(
+            "--import needs a stream: corrected, raw or corrected,raw".into(),
+        ));
+    }
+    // The Zenoh configuration is checked before anything is created.
+    let zenoh_config = cfg.zenoh.config()?;
+    let instance = role::open(&cfg.instance, "bridge", cfg.core)?;
+    let services = &instance.services;
+    let mut lanes = Vec::new();
+    for &kind in &streams {
+        let (local, notifier, service, others) = match kind {
+            StreamKind::Raw => (
+                Local::Raw(services.raw_publisher().map_err(SetupError::from)?),
+                services.raw_notifier().map_err(SetupError::from)?,
+                wire::raw_service_name(&cfg.instance),
+                services.raw_publishers(),
+            ),
+            StreamKind::Corrected => (
+                Local::Corrected(services.corrected_publisher().map_err(SetupError::from)?),
+                services.corrected_notifier().map_err(SetupError::from)?,
+                wire::corrected_service_name(&cfg.instance),
+                services.corrected_publishers(),
+            ),
+        };
+        // Ours is one of them.
+        if others > 1 {
+            return Err(BridgeError::AlreadyPublishing { service });
+        }
+        lanes.push(Lane {
+            kind,
+            local,
+            notifier,
+            check: StreamCheck::default(),
+            s: StreamSummary {
+                stream: kind.as_str().into(),
+                key_expr: key_expr(&remote, kind),
+                service,
+                ..Default::default()
+            },
+            warned_size: false,
+            warned_header: false,
+        });
+    }
+    let has = |k| streams.contains(&k);
+    let n = cfg.wait_subscribers;
+    role::wait_for_subscribers(
+        services,
+        &cfg.instance,
+        if has(StreamKind::Raw) { n } else { 0 },
+        if has(StreamKind::Corrected) { n } else { 0 },
+        cfg.wait_timeout,
+    )
+    .map_err(|e| BridgeError::Config(format!("{e} (or give --wait-subscribers 0)")))?;
+    let session = zenoh::open(zenoh_config)
+        .wait()
+        .map_err(|e| BridgeError::zenoh("open the session", e))?;
+    // One subscriber for every imported key: one queue, in order of arrival.
+    let key = match streams.len() {
+        1 => key_expr(&remote, streams[0]),
+        _ => format!("mimu/{remote}/*"),
+    };
+    let subscriber = session
+        .declare_subscriber(key.clone())
+        .with(FifoChannel::new(ZENOH_QUEUE))
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declare a subscriber on {key}"), e))?;
+    let mut summary = BridgeSummary {
+        direction: "import".into(),
+        instance: cfg.instance.clone(),
+        remote_instance: remote.clone(),
+        zenoh: cfg.zenoh.describe(),
+        zenoh_id: session.zid().to_string(),
+        congestion_control: "block".into(),
+        core: cfg.core,
+        ..Default::default()
+    };
+    tracing::info!(
+        "bridge import: Zenoh session {} ({}); subscribed to {key}, publishing on {}",
+        summary.zenoh_id,
+        summary.zenoh,
+        lanes
+            .iter()
+            .map(|l| l.s.service.as_str())
+            .collect::<Vec<_>>()
+            .join(" and ")
+    );
+    let prefix = format!("mimu/{remote}/");
+    let mut started: Option<Instant> = None;
+    let mut drain = signals::Drain::default();
+    let mut warned_key = false;
+    while drain.keep_going() {
+        let next = match cfg.wait {
+            WaitMode::Event => subscriber.recv_timeout(Duration::from_millis(100)),
+            WaitMode::Spin | WaitMode::Yield => subscriber.try_recv(),
+        };
+        let sample: Sample = match next {
+            Ok(Some(s)) => s,
+            Ok(None) => {
+                match cfg.wait {
+                    WaitMode::Spin => std::hint::spin_loop(),
+                    WaitMode::Yield => clock::yield_now(),
+                    WaitMode::Event => {}
+                }
+                continue;
+            }
+            Err(e) => {
+                return Err(BridgeError::zenoh(format!("receive on {key}"), e));
+            }
+        };
+        let now = clock::now_ns();
+        started.get_or_insert_with(Instant::now);
+        let ke = sample.key_expr().as_str();
+        let lane = ke
+            .strip_prefix(&prefix)
+            .and_then(|k| k.parse::<StreamKind>().ok())
+            .and_then(|k| lanes.iter_mut().find(|l| l.kind == k));
+        let Some(lane) = lane else {
+            summary.unknown_key_messages += 1;
+            if !warned_key {
+                warned_key = true;
+                tracing::warn!("refused a message on {ke}: not an imported stream (counted; later ones at debug level)");
+            }
+            continue;
+        };
+        lane.s.messages_arrived += 1;
+        if sample.kind() != SampleKind::Put {
+            summary.not_put_messages += 1;
+            continue;
+        }
+        let bytes = sample.payload().to_bytes();
+        match payload::check(lane.kind, &bytes, &mut lane.check, now) {
+            Err(WrongSize { got, expected }) => {
+                lane.s.wrong_size_messages += 1;
+                if !std::mem::replace(&mut lane.warned_size, true) {
+                    tracing::warn!(
+                        "refused a message on {ke}: {got} bytes, a {} has {expected} (counted; \
+                         later ones at debug level)",
+                        lane.kind.type_name()
+                    );
+                }
+            }
+            Ok(Verdict::InOrder(n)) => lane.publish(services, &bytes, n),
+            // Counted by the accounting; downstream it would only be refused again.
+            Ok(Verdict::Late(_)) | Ok(Verdict::RepeatedEnd) => {}
+            Ok(Verdict::End) => {
+                lane.publish_end(services, &bytes);
+                if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
+                    break;
+                }
+            }
+            Ok(Verdict::Refused(why)) => {
+                if !std::mem::replace(&mut lane.warned_header, true) {
+                    let (first, count, flags) = payload::sequence_of(lane.kind, &bytes);
+                    tracing::warn!(
+                        "refused a message on {ke} ({why:?}): first_seq {first}, count {count}, \
+                         flags {flags:#x} (counted; later ones at debug level)"
+                    );
+                }
+            }
+        }
+    }
+    summary.elapsed_s = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    // Our Zenoh subscriber goes first: the exporter sees it leave and ends.
+    drop(subscriber);
+    if lanes.iter().all(Lane::ended) {
+        role::linger(|| lanes.iter().map(|l| l.subscribers(services)).sum());
+    }
+    summary.stopped_by_signal = signals::stop_requested();
+    for l in &mut lanes {
+        l.s.undelivered_by_subscriber = match l.kind {
+            StreamKind::Raw => services.raw_undelivered_by_subscriber(),
+            StreamKind::Corrected => services.corrected_undelivered_by_subscriber(),
+        };
+    }
+    summary.streams = lanes
+        .into_iter()
+        .map(|l| {
+            let mut s = l.s;
+            s.accounting = l.check.counts().clone();
+            s
+        })
+        .collect();
+    drop(session);
+    drop(instance);
+    Ok(summary)
+}

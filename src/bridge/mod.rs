@@ -1,0 +1,193 @@
+//! `mimu bridge` (cargo feature `bridge`): an instance's iceoryx2 streams carried
+//! between hosts over Zenoh, so that a monitor, a client or a recorder on another host
+//! works as it does next to the compensator.
+//!
+//! ```text
+//! host A: publish ─raw─▶ compensate ─corrected─▶ bridge --export ══ Zenoh (TCP/TLS) ══▶
+//! host B: ══▶ bridge --import ─corrected(+raw)─▶ monitor / clients / record
+//! ```
+//!
+//! - Key expressions: `mimu/<instance>/corrected` and `mimu/<instance>/raw`
+//!   ([`key_expr`]), the iceoryx2 service names.
+//! - Payload: the exact bytes of the iceoryx2 sample, `mimu::CorrectedBatch/2` (33 920 B)
+//!   or `mimu::RawBatch/2` (36 928 B), one Zenoh message per batch: never re-encoded,
+//!   split or merged; end markers travel like any batch.
+//! - Export ([`export`]): subscribes to the local streams (ports named `bridge (pid N)`,
+//!   so what its queue misses is counted by the local publisher against it), checks
+//!   each header with [`crate::pipeline::stream_check::StreamCheck`] and puts it with
+//!   congestion control `Block` (the drop point stays in iceoryx2's queue, where it is
+//!   attributed and counted).
+//! - Import ([`import`]): the network is hostile-input territory. Every message is
+//!   checked ([`payload`]: key, size, header, sequence) before it is published on the
+//!   local instance; a refused one is counted and never published.
+//! - [`probe`]: the same bytes at the same rate over plain Zenoh, for the benchmark's
+//!   baseline.
+
+pub mod endpoint;
+pub mod export;
+pub mod import;
+pub mod payload;
+pub mod probe;
+pub mod summary;
+
+pub use endpoint::{Mode, ZenohOptions};
+pub use export::{export, ExportConfig};
+pub use import::{import, ImportConfig};
+pub use summary::{BridgeSummary, StreamSummary};
+
+use crate::pipeline::SetupError;
+use crate::wire::{CorrectedBatch, RawBatch};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+use thiserror::Error;
+
+/// One of an instance's two streams.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StreamKind {
+    /// `mimu/<instance>/corrected`, [`CorrectedBatch`].
+    Corrected,
+    /// `mimu/<instance>/raw`, [`RawBatch`].
+    Raw,
+}
+
+impl StreamKind {
+    /// Both, corrected first.
+    pub const ALL: [StreamKind; 2] = [StreamKind::Corrected, StreamKind::Raw];
+
+    /// `corrected` or `raw`: the last part of the key expression and service name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StreamKind::Corrected => "corrected",
+            StreamKind::Raw => "raw",
+        }
+    }
+
+    /// Bytes of one message: the batch type's size.
+    pub fn payload_bytes(self) -> usize {
+        match self {
+            StreamKind::Corrected => std::mem::size_of::<CorrectedBatch>(),
+            StreamKind::Raw => std::mem::size_of::<RawBatch>(),
+        }
+    }
+
+    /// The payload's iceoryx2 type name (`mimu::CorrectedBatch/2`, `mimu::RawBatch/2`).
+    pub fn type_name(self) -> &'static str {
+        match self {
+            StreamKind::Corrected => "mimu::CorrectedBatch/2",
+            StreamKind::Raw => "mimu::RawBatch/2",
+        }
+    }
+}
+
+impl fmt::Display for StreamKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// An unknown stream name.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("unknown stream `{0}` (expected corrected or raw)")]
+pub struct ParseStreamError(String);
+
+impl FromStr for StreamKind {
+    type Err = ParseStreamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "corrected" => Ok(StreamKind::Corrected),
+            "raw" => Ok(StreamKind::Raw),
+            _ => Err(ParseStreamError(s.to_string())),
+        }
+    }
+}
+
+/// The Zenoh key expression of an instance's stream: `mimu/<instance>/<stream>`, the
+/// same as its iceoryx2 service name.
+pub fn key_expr(instance: &str, kind: StreamKind) -> String {
+    format!("mimu/{instance}/{}", kind.as_str())
+}
+
+/// Why a bridge could not run.
+#[derive(Debug, Error)]
+pub enum BridgeError {
+    /// A command-line or configuration value, named in the message.
+    #[error("{0}")]
+    Config(String),
+    /// The Zenoh configuration file could not be read or has an invalid key.
+    #[error("Zenoh configuration {path}: {detail}")]
+    ZenohConfig {
+        /// The file.
+        path: String,
+        /// Zenoh's message.
+        detail: String,
+    },
+    /// A Zenoh call failed.
+    #[error("zenoh: {what}: {detail}")]
+    Zenoh {
+        /// What was being done.
+        what: String,
+        /// Zenoh's message.
+        detail: String,
+    },
+    /// Pinning or iceoryx2.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// Another process publishes the stream on the local instance already.
+    #[error(
+        "another publisher already streams on {service} (a compensator, a publisher or \
+         another bridge): the two streams would interleave; stop it, or import into \
+         another --instance"
+    )]
+    AlreadyPublishing {
+        /// The service.
+        service: String,
+    },
+    /// The probe's report or histogram.
+    #[error("{0}")]
+    Output(String),
+}
+
+impl BridgeError {
+    pub(crate) fn zenoh(what: impl Into<String>, e: impl fmt::Display) -> Self {
+        BridgeError::Zenoh {
+            what: what.into(),
+            detail: e.to_string(),
+        }
+    }
+}
+
+/// The streams asked for, each once, corrected first (the order the exporter reads
+/// them in: a raw batch before its corrected twin).
+pub fn normalise_streams(streams: &[StreamKind]) -> Vec<StreamKind> {
+    StreamKind::ALL
+        .into_iter()
+        .filter(|k| streams.contains(k))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stream_names_keys_and_sizes_are_as_documented() {
+        assert_eq!(key_expr("lab", StreamKind::Corrected), "mimu/lab/corrected");
+        assert_eq!(key_expr("lab", StreamKind::Raw), "mimu/lab/raw");
+        assert_eq!(
+            key_expr("lab", StreamKind::Raw),
+            crate::wire::raw_service_name("lab")
+        );
+        assert_eq!(StreamKind::Corrected.payload_bytes(), 33_920);
+        assert_eq!(StreamKind::Raw.payload_bytes(), 36_928);
+        for k in StreamKind::ALL {
+            assert_eq!(k.as_str().parse::<StreamKind>(), Ok(k));
+        }
+        assert!("both".parse::<StreamKind>().is_err());
+        assert_eq!(
+            normalise_streams(&[StreamKind::Raw, StreamKind::Corrected, StreamKind::Raw]),
+            vec![StreamKind::Corrected, StreamKind::Raw]
+        );
+    }
+}

@@ -1,0 +1,256 @@
+//! What a bridge reports at its end (`--report PATH` writes it as JSON).
+
+use crate::pipeline::delivery::SubscriberDelivery;
+use crate::pipeline::stream_check::StreamCounts;
+use crate::pipeline::summary::{undelivered_faults, StreamFaults};
+use serde::{Deserialize, Serialize};
+
+/// One stream through the bridge.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StreamSummary {
+    /// `corrected` or `raw`.
+    pub stream: String,
+    /// The Zenoh key expression it travels on.
+    pub key_expr: String,
+    /// The local iceoryx2 service (`mimu/<instance>/<stream>`).
+    pub service: String,
+    /// Export: batches put on Zenoh (end markers not counted).
+    pub messages_forwarded: u64,
+    /// Export: samples of those batches.
+    pub samples_forwarded: u64,
+    /// Export: end markers put on Zenoh.
+    pub end_markers_forwarded: u64,
+    /// Export: puts Zenoh refused with an error (the message did not leave).
+    pub put_errors: u64,
+    /// Export: messages put while no subscriber on the Zenoh network matched the key
+    /// (they reached nobody; the far side sees them as a gap).
+    pub puts_without_subscriber: u64,
+    /// Import: messages that arrived on the key (every one, refused or not).
+    pub messages_arrived: u64,
+    /// Import: messages whose payload was not the batch type's size; refused.
+    pub wrong_size_messages: u64,
+    /// Import: batches published on the local instance (end markers not counted).
+    pub messages_published: u64,
+    /// Import: samples of those batches.
+    pub samples_published: u64,
+    /// Import: batches that could not be published (no shared-memory sample to loan,
+    /// or iceoryx2 refused the send).
+    pub publish_failures: u64,
+    /// Import: messages a local subscriber did not get (its queue was full).
+    pub undelivered_messages: u64,
+    /// Import: the same per subscriber port.
+    pub undelivered_by_subscriber: Vec<SubscriberDelivery>,
+    /// Import: whether every local subscriber got the end marker.
+    pub end_of_stream_delivered: bool,
+    /// The sequence accounting of what this side received (export: from the local
+    /// iceoryx2 subscriber; import: from Zenoh): in order, lost (gaps), out of order
+    /// (late), malformed, interleaved, implausible.
+    pub accounting: StreamCounts,
+}
+
+/// A bridge's final report.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BridgeSummary {
+    /// `export`, `import`.
+    pub direction: String,
+    /// The local instance.
+    pub instance: String,
+    /// The instance in the key expressions (import: `--remote-instance`; export: the
+    /// local one).
+    pub remote_instance: String,
+    /// Mode, endpoints and scouting of the Zenoh session.
+    pub zenoh: String,
+    /// This session's Zenoh id.
+    pub zenoh_id: String,
+    /// Congestion control of the puts (`block`).
+    pub congestion_control: String,
+    /// Per stream, corrected first.
+    pub streams: Vec<StreamSummary>,
+    /// Import: messages on a key under `mimu/<remote>/` that is not an imported
+    /// stream; refused.
+    pub unknown_key_messages: u64,
+    /// Import: deletions (not puts) on the keys; refused.
+    pub not_put_messages: u64,
+    /// Seconds from the first message to the end.
+    pub elapsed_s: f64,
+    /// Whether SIGINT/SIGTERM ended it.
+    pub stopped_by_signal: bool,
+    /// Core pinned to.
+    pub core: Option<usize>,
+}
+
+impl BridgeSummary {
+    /// Messages refused for their key, kind or size (the header refusals are in each
+    /// stream's `accounting.faults`).
+    pub fn refused_outright(&self) -> u64 {
+        self.unknown_key_messages
+            .saturating_add(self.not_put_messages)
+            .saturating_add(
+                self.streams
+                    .iter()
+                    .map(|s| s.wrong_size_messages)
+                    .sum::<u64>(),
+            )
+    }
+
+    /// One line per stream for the terminal.
+    pub fn text(&self) -> String {
+        let mut out = String::new();
+        for s in &self.streams {
+            let a = &s.accounting;
+            let refused = a
+                .faults
+                .refused_messages()
+                .saturating_add(s.wrong_size_messages);
+            if self.direction == "export" {
+                out += &format!(
+                    "bridge export {} -> {}: forwarded {} samples ({} messages, {} end marker(s)); \
+                     local subscriber missed {} in {} gaps; put errors {}, puts with no remote \
+                     subscriber {}; refused {}\n",
+                    s.service,
+                    s.key_expr,
+                    s.samples_forwarded,
+                    s.messages_forwarded,
+                    s.end_markers_forwarded,
+                    a.samples_lost,
+                    a.gaps,
+                    s.put_errors,
+                    s.puts_without_subscriber,
+                    refused
+                );
+            } else {
+                out += &format!(
+                    "bridge import {} -> {}: arrived {} messages; published {} samples ({} messages); \
+                     lost {} in {} gaps, late {}, refused {} (wrong size {}, malformed {}, \
+                     interleaved {}); undelivered locally {}; end {}\n",
+                    s.key_expr,
+                    s.service,
+                    s.messages_arrived,
+                    s.samples_published,
+                    s.messages_published,
+                    a.samples_lost,
+                    a.gaps,
+                    a.out_of_order_messages,
+                    refused,
+                    s.wrong_size_messages,
+                    a.faults.malformed_messages,
+                    a.faults.interleaved_messages,
+                    s.undelivered_messages,
+                    match (a.end_of_stream_seen, s.end_of_stream_delivered) {
+                        (false, _) => "not received",
+                        (true, true) => "delivered",
+                        (true, false) => "received, not delivered to every subscriber",
+                    }
+                );
+            }
+        }
+        if self.unknown_key_messages + self.not_put_messages > 0 {
+            out += &format!(
+                "refused {} message(s) on unknown keys and {} deletion(s)\n",
+                self.unknown_key_messages, self.not_put_messages
+            );
+        }
+        out
+    }
+}
+
+impl StreamFaults for BridgeSummary {
+    fn faults(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        for s in &self.streams {
+            let a = &s.accounting;
+            let who = format!("bridge {} of {}", self.direction, s.stream);
+            if a.samples_lost > 0 {
+                f.push(if self.direction == "export" {
+                    format!(
+                        "{} {} sample(s) in {} gap(s) never reached the bridge's own subscriber \
+                         (its queue was full: the local sender counts them as not delivered to \
+                         bridge (pid {}))",
+                        a.samples_lost,
+                        s.stream,
+                        a.gaps,
+                        std::process::id()
+                    )
+                } else {
+                    format!(
+                        "{} {} sample(s) in {} gap(s) did not arrive over Zenoh (largest gap {})",
+                        a.samples_lost, s.stream, a.gaps, a.largest_gap
+                    )
+                });
+            }
+            if a.out_of_order_messages > 0 {
+                f.push(format!(
+                    "{} {} message(s) arrived out of order at the {who} (late or duplicated)",
+                    a.out_of_order_messages, s.stream
+                ));
+            }
+            if s.put_errors > 0 {
+                f.push(format!(
+                    "{} {} message(s) refused by Zenoh's put (not sent)",
+                    s.put_errors, s.stream
+                ));
+            }
+            if s.puts_without_subscriber > 0 {
+                f.push(format!(
+                    "{} {} message(s) put while no remote subscriber matched {} (they reached nobody)",
+                    s.puts_without_subscriber, s.stream, s.key_expr
+                ));
+            }
+            if s.wrong_size_messages > 0 {
+                f.push(format!(
+                    "{} message(s) on {} of a size other than {}'s {} bytes; refused",
+                    s.wrong_size_messages,
+                    s.key_expr,
+                    s.stream
+                        .parse::<super::StreamKind>()
+                        .ok()
+                        .map_or("the batch", |k| k.type_name()),
+                    s.stream
+                        .parse::<super::StreamKind>()
+                        .ok()
+                        .map_or(0, |k| k.payload_bytes())
+                ));
+            }
+            if s.publish_failures > 0 {
+                f.push(format!(
+                    "{} {} batch(es) could not be published on {}",
+                    s.publish_failures, s.stream, s.service
+                ));
+            }
+            if self.direction == "import" {
+                undelivered_faults(
+                    &s.stream,
+                    s.undelivered_messages,
+                    &s.undelivered_by_subscriber,
+                    &mut f,
+                );
+                if a.end_of_stream_seen && !s.end_of_stream_delivered {
+                    f.push(format!(
+                        "the {} end marker did not reach every local subscriber of {}",
+                        s.stream, s.service
+                    ));
+                }
+            }
+            f.extend(a.faults.fault_sentences(&who));
+        }
+        if self.unknown_key_messages > 0 {
+            f.push(format!(
+                "{} message(s) on a key under mimu/{}/ that is not an imported stream; refused",
+                self.unknown_key_messages, self.remote_instance
+            ));
+        }
+        if self.not_put_messages > 0 {
+            f.push(format!(
+                "{} deletion(s) on the imported keys; refused",
+                self.not_put_messages
+            ));
+        }
+        f
+    }
+
+    fn untrusted(&self) -> bool {
+        self.refused_outright() > 0 || self.streams.iter().any(|s| s.accounting.faults.any())
+    }
+}

@@ -1,0 +1,293 @@
+//! `mimu bridge` on one host, over TCP on the loopback interface: instance `a`
+//! (publisher, compensator, exporter) carried into instance `b` (importer, monitor)
+//! with `--remote-instance`, every sample accounted for; and the importer facing
+//! hostile messages put straight on its keys with Zenoh: refused, counted, never
+//! published, and it keeps running.
+
+#![cfg(feature = "bridge")]
+
+mod pipeline_common;
+
+use mimu::pipeline::service::Services;
+use mimu::wire::FLAG_END_OF_STREAM;
+use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
+use serde_json::Value;
+use std::path::Path;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+const WATCHDOG: Duration = Duration::from_secs(90);
+
+/// A TCP port free on the loopback interface now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn read_json(path: &Path) -> Value {
+    let text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn stream<'a>(report: &'a Value, name: &str) -> &'a Value {
+    report["streams"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stream"] == name)
+        .unwrap_or_else(|| panic!("no stream {name} in {report}"))
+}
+
+#[test]
+fn every_sample_crosses_the_bridge_and_is_accounted_for() {
+    let _one_at_a_time = pipeline_common::serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (a, b) = (instance("bra"), instance("brb"));
+    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let p = |name: &str| d.join(name).display().to_string();
+    const SAMPLES: u64 = 6_000;
+
+    let mut monitor = spawn_role(
+        d,
+        "monitor",
+        "monitor",
+        &b,
+        &["--summary", &p("monitor.json")],
+    );
+    let mut importer = Kid::spawn(
+        d,
+        "importer",
+        &[
+            "bridge",
+            "--instance",
+            &b,
+            "--remote-instance",
+            &a,
+            "--import",
+            "corrected,raw",
+            "--connect",
+            &endpoint,
+            "--no-scouting",
+            "--report",
+            &p("import.json"),
+        ],
+    );
+    let mut exporter = Kid::spawn(
+        d,
+        "exporter",
+        &[
+            "bridge",
+            "--instance",
+            &a,
+            "--export",
+            "corrected",
+            "--export",
+            "raw",
+            "--listen",
+            &endpoint,
+            "--no-scouting",
+            "--report",
+            &p("export.json"),
+        ],
+    );
+    let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);
+    // Two raw subscribers: the compensator and the exporter (which subscribes once the
+    // importer, which waits for the monitor, is there).
+    let mut publisher = spawn_role(
+        d,
+        "publisher",
+        "publish",
+        &a,
+        &[
+            "--rate-hz",
+            "3000",
+            "--batch",
+            "7",
+            "--samples",
+            &SAMPLES.to_string(),
+            "--summary",
+            &p("publisher.json"),
+        ],
+    );
+    publisher.wait_ok(WATCHDOG);
+    compensator.wait_ok(WATCHDOG);
+    exporter.wait_ok(WATCHDOG);
+    importer.wait_ok(WATCHDOG);
+    monitor.wait_ok(WATCHDOG);
+
+    let m = read_json(&d.join("monitor.json"));
+    assert_eq!(m["samples_received"], SAMPLES, "{m}");
+    assert_eq!(m["samples_lost"], 0, "{m}");
+    assert_eq!(m["stream_samples"], SAMPLES, "{m}");
+    assert_eq!(m["out_of_order_messages"], 0, "{m}");
+    // The raw stream crossed too, ahead of its corrected twins: every batch checked
+    // against the f64 reference.
+    assert_eq!(m["verified_samples"], SAMPLES, "{m}");
+    assert_eq!(m["mismatched_samples"], 0, "{m}");
+    assert_eq!(m["concurrent_corrected_publishers"], 1, "{m}");
+
+    let e = read_json(&d.join("export.json"));
+    let i = read_json(&d.join("import.json"));
+    for kind in ["corrected", "raw"] {
+        let (es, is) = (stream(&e, kind), stream(&i, kind));
+        assert_eq!(es["samples_forwarded"], SAMPLES, "{e}");
+        assert_eq!(es["end_markers_forwarded"], 1, "{e}");
+        assert_eq!(es["put_errors"], 0, "{e}");
+        assert_eq!(es["accounting"]["samples_lost"], 0, "{e}");
+        assert_eq!(is["samples_published"], SAMPLES, "{i}");
+        assert_eq!(
+            is["messages_arrived"],
+            es["messages_forwarded"].as_u64().unwrap() + 1
+        );
+        assert_eq!(is["accounting"]["samples_lost"], 0, "{i}");
+        assert_eq!(is["undelivered_messages"], 0, "{i}");
+        assert_eq!(is["end_of_stream_delivered"], true, "{i}");
+        assert_eq!(is["key_expr"], format!("mimu/{a}/{kind}"));
+        assert_eq!(is["service"], format!("mimu/{b}/{kind}"));
+    }
+    let pubs = read_json(&d.join("publisher.json"));
+    assert_eq!(pubs["undelivered_messages"], 0, "{pubs}");
+    drop((monitor, importer, exporter, compensator, publisher));
+    assert_no_leftovers(&a);
+    assert_no_leftovers(&b);
+}
+
+/// A whole corrected batch with this header, as bytes.
+fn corrected(first_seq: u64, count: u32, flags: u32) -> Vec<u8> {
+    let mut batch = mimu::bridge::payload::zeroed_corrected();
+    batch.header.first_seq = first_seq;
+    batch.header.count = count;
+    batch.header.flags = flags;
+    batch.header.stream_id = 0x5eed;
+    mimu::bridge::payload::corrected_bytes(&batch).to_vec()
+}
+
+fn raw_end(total: u64) -> Vec<u8> {
+    let mut batch = mimu::bridge::payload::zeroed_raw();
+    batch.header.first_seq = total;
+    batch.header.flags = FLAG_END_OF_STREAM;
+    batch.header.stream_id = 0x5eed;
+    mimu::bridge::payload::raw_bytes(&batch).to_vec()
+}
+
+#[test]
+fn hostile_messages_are_refused_counted_and_never_published() {
+    let _one_at_a_time = pipeline_common::serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let b = instance("brh");
+    let _clean = Cleanup(b.clone());
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let report = d.join("import.json");
+    // A local reader of what the importer publishes.
+    let services = Services::open(&b, "hostile-test").unwrap();
+    let reader = services.corrected_subscriber().unwrap();
+    let mut importer = Kid::spawn(
+        d,
+        "importer",
+        &[
+            "bridge",
+            "--instance",
+            &b,
+            "--import",
+            "corrected,raw",
+            "--listen",
+            &endpoint,
+            "--no-scouting",
+            "--wait-subscribers",
+            "0",
+            "--report",
+            &report.display().to_string(),
+        ],
+    );
+
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", r#""peer""#).unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!(r#"["{endpoint}"]"#))
+        .unwrap();
+    let session = zenoh::open(config).wait().unwrap();
+    let key = format!("mimu/{b}/corrected");
+    let put = session.declare_publisher(key.clone()).wait().unwrap();
+    let deadline = Instant::now() + WATCHDOG;
+    while !put.matching_status().wait().unwrap().matching() {
+        assert!(Instant::now() < deadline, "the importer never subscribed");
+        assert!(
+            importer.running(),
+            "the importer died: {}",
+            importer.stderr_text()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let good = corrected(0, 3, 0);
+    put.put(vec![0u8; 100]).wait().unwrap(); // too short
+    put.put(good[..good.len() - 1].to_vec()).wait().unwrap(); // one byte short
+    let mut long = good.clone();
+    long.push(0);
+    put.put(long).wait().unwrap(); // one byte too many
+    put.put(corrected(0, 5000, 0)).wait().unwrap(); // count beyond a batch
+    put.put(corrected(0, 1, 1 << 30)).wait().unwrap(); // unknown flag
+    put.put(corrected(u64::MAX, 4, 0)).wait().unwrap(); // sequence overflows
+    put.delete().wait().unwrap(); // not a put
+    session
+        .put(format!("mimu/{b}/bogus"), good.clone())
+        .wait()
+        .unwrap(); // not a stream
+                   // Still running: a valid batch and the end markers go through.
+    put.put(good.clone()).wait().unwrap();
+    put.put(corrected(3, 0, FLAG_END_OF_STREAM)).wait().unwrap();
+    let raw = session
+        .declare_publisher(format!("mimu/{b}/raw"))
+        .wait()
+        .unwrap();
+    raw.put(raw_end(0)).wait().unwrap();
+
+    let mut seen = Vec::new();
+    let deadline = Instant::now() + WATCHDOG;
+    while !seen.iter().any(|&(_, _, f)| f & FLAG_END_OF_STREAM != 0) {
+        assert!(Instant::now() < deadline, "nothing published: {seen:?}");
+        while let Ok(Some(s)) = reader.receive() {
+            let h = s.payload().header;
+            seen.push((h.first_seq, h.count, h.flags));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(reader);
+    // Refused messages make the stream untrusted: exit 3.
+    importer.wait_exit(WATCHDOG, LOSS);
+    // Only the valid batch and the end marker were published.
+    seen.dedup();
+    assert_eq!(seen, vec![(0, 3, 0), (3, 0, FLAG_END_OF_STREAM)]);
+
+    let r = read_json(&report);
+    let c = stream(&r, "corrected");
+    assert_eq!(c["wrong_size_messages"], 3, "{r}");
+    assert_eq!(c["accounting"]["faults"]["malformed_messages"], 3, "{r}");
+    assert_eq!(c["messages_published"], 1, "{r}");
+    assert_eq!(c["samples_published"], 3, "{r}");
+    assert_eq!(c["accounting"]["samples_received"], 3, "{r}");
+    assert_eq!(c["accounting"]["end_of_stream_seen"], true, "{r}");
+    // Every put arrived and was classified once (the deletion counted apart).
+    assert_eq!(c["messages_arrived"], 9, "{r}");
+    assert_eq!(r["not_put_messages"], 1, "{r}");
+    assert_eq!(r["unknown_key_messages"], 1, "{r}");
+    let stderr = importer.stderr_text();
+    assert!(
+        stderr.contains("33919 bytes") || stderr.contains("100 bytes"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("refused"), "{stderr}");
+    drop((put, raw, session, importer, services));
+    assert_no_leftovers(&b);
+}
