@@ -18,6 +18,8 @@ Examples:
   mimu bench --kernels-only --quick                    # kernels against memcpy, no processes
   mimu bench --throughput-only --throughput-batches 1024   # the loss-free rate at batch 1024, confirmed
   mimu bench --quick --rate-hz 20000 --batch 8 --no-pin
+  mimu bench --bridge --quick                          # across two hosts (root, feature bridge): local vs bridge vs Zenoh only
+  mimu bench --bridge --rate-hz 1000000 --batch 1024   # the same comparison at 10^6 samples/s in 1024-sample batches
 
 A full run prints one progress line per stage and trial on stderr when it is a terminal.")]
 pub struct BenchArgs {
@@ -53,6 +55,13 @@ pub struct BenchArgs {
     /// Measure the kernels and the throughput only (no latency comparison).
     #[arg(long)]
     throughput_only: bool,
+    /// Across two hosts on this machine (two network namespaces and a veth pair; needs
+    /// root and the `bridge` feature): latency of the local chain, of the chain across
+    /// `mimu bridge`, and of plain Zenoh (`mimu bridge probe`), side by side at --rate-hz
+    /// and --batch, and the bridge's loss-free throughput at batch 1024 (instead of the
+    /// local latency and throughput suites; the kernels are measured as ever).
+    #[arg(long, conflicts_with_all = ["kernels_only", "throughput_only"])]
+    bridge: bool,
     /// Batch sizes of the throughput search, comma-separated, each 1 ..= 1024.
     #[arg(long, value_name = "N,N,…", value_delimiter = ',', default_value = "1,8,64,1024",
           value_parser = values::batch_size)]
@@ -74,6 +83,13 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("--report {}: {e}", a.report.display()))?;
     outputs::check_output_dir(&a.out_dir)
         .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
+    if a.bridge {
+        // Before minutes of kernels, not after.
+        if !cfg!(feature = "bridge") {
+            anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
+        }
+        mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
+    }
     mimu::pipeline::signals::install();
     let cores = if a.no_pin {
         Cores {
@@ -98,12 +114,19 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         kernels_only: a.kernels_only,
         throughput_only: a.throughput_only,
         throughput_batches: a.throughput_batches,
+        bridge: a.bridge,
     };
     tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();
-    let report = run(&cfg, &progress)?;
+    let outcome = run(&cfg, &progress)?;
+    let report = outcome.report;
     print!("{}", report.table());
-    let json = serde_json::to_string_pretty(&report)?;
+    let mut json = serde_json::to_value(&report)?;
+    if let Some((bridge, table)) = outcome.bridge {
+        print!("{table}");
+        json["bridge"] = bridge;
+    }
+    let json = serde_json::to_string_pretty(&json)?;
     if let Some(dir) = a.report.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

@@ -5,8 +5,13 @@
 //!   in cache (batch 1024) and far beyond the caches;
 //! * end-to-end latency through the three processes next to the relay chain (the same
 //!   processes with the middle one only copying);
-//! * the highest sample rate the three processes sustain without loss.
+//! * the highest sample rate the three processes sustain without loss;
+//! * with `--bridge` (feature `bridge`, root), instead of the two above: the same
+//!   chain across two hosts on this machine next to the local chain and a Zenoh-only
+//!   baseline, and the bridge's loss-free throughput (`bridge_suite`).
 
+#[cfg(feature = "bridge")]
+mod bridge_suite;
 mod inputs;
 mod kernel_cost;
 mod kernel_suite;
@@ -53,6 +58,17 @@ pub struct BenchConfig {
     pub throughput_only: bool,
     /// Batch sizes of the throughput search.
     pub throughput_batches: Vec<usize>,
+    /// Measure across two hosts (`bridge_suite`) instead of the local latency and
+    /// throughput suites.
+    pub bridge: bool,
+}
+
+/// The report, and the cross-host part when `--bridge` asked for it.
+pub struct BenchOutcome {
+    /// The report of docs/formats.md §5 without the `bridge` key.
+    pub report: BenchReport,
+    /// The `bridge` key's value and its printed table.
+    pub bridge: Option<(serde_json::Value, String)>,
 }
 
 /// Why the benchmark stopped.
@@ -70,6 +86,12 @@ pub enum BenchError {
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] mimu::plot::PlotError),
+    /// The cross-host suite could not run (or this binary has no bridge).
+    #[error("across two hosts: {0}")]
+    Bridge(String),
+    /// A chain on the two hosts failed.
+    #[error("across two hosts")]
+    Chain(#[from] mimu::testbed::chain::ChainError),
     /// An output could not be written.
     #[error("writing {path}")]
     Io {
@@ -87,9 +109,54 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
     }
 }
 
-/// Run the benchmark: kernels, latency, throughput, figures. The caller writes the
-/// report where it wants it ([`BenchReport`] is serialisable).
-pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchError> {
+/// Run the benchmark: kernels, then latency and throughput (locally, or with
+/// `bridge` across two hosts), figures. The caller writes the report where it wants it
+/// ([`BenchReport`] is serialisable; the `bridge` key is added beside it).
+pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchOutcome, BenchError> {
+    let report = run_local(cfg, progress)?;
+    let bridge = if cfg.bridge {
+        Some(run_bridge(cfg, progress)?)
+    } else {
+        None
+    };
+    Ok(BenchOutcome { report, bridge })
+}
+
+#[cfg(feature = "bridge")]
+fn run_bridge(
+    cfg: &BenchConfig,
+    progress: &Progress,
+) -> Result<(serde_json::Value, String), BenchError> {
+    let plan = bridge_suite::BridgePlan {
+        exe: cfg.exe.clone(),
+        instance: cfg.instance.clone(),
+        rate_hz: cfg.latency_rate_hz,
+        batch: cfg.latency_batch,
+        duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
+        rounds: if cfg.quick { 1 } else { 3 },
+        trial: Duration::from_secs_f64(if cfg.quick { 1.0 } else { 2.0 }),
+        steps: if cfg.quick { 3 } else { 6 },
+        confirm: (!cfg.quick).then(|| Duration::from_secs(5)),
+    };
+    let suite = bridge_suite::run(&plan, progress)?;
+    let json = serde_json::to_value(&suite)
+        .map_err(|e| BenchError::Bridge(format!("serialising the report: {e}")))?;
+    Ok((json, suite.table()))
+}
+
+#[cfg(not(feature = "bridge"))]
+fn run_bridge(
+    _cfg: &BenchConfig,
+    _progress: &Progress,
+) -> Result<(serde_json::Value, String), BenchError> {
+    Err(BenchError::Bridge(NO_BRIDGE.to_string()))
+}
+
+/// What `--bridge` says in a binary built without the feature.
+pub const NO_BRIDGE: &str = "this mimu was built without the `bridge` feature: build it with \
+     `cargo build --release --features bridge` to measure across hosts";
+
+fn run_local(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchError> {
     std::fs::create_dir_all(&cfg.out_dir).map_err(io_err(&cfg.out_dir))?;
     progress.stage("calibrating the simulated default unit");
     let cal = calibrate_simulated(&ImuTruth::default_unit(), &Procedure::paper(), cfg.seed)?;
@@ -117,7 +184,7 @@ pub fn run(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, BenchE
         throughput_steps: if cfg.quick { 4 } else { 8 },
         throughput_confirm: (!cfg.quick).then(|| Duration::from_secs(10)),
     };
-    let (latency, throughput) = if cfg.kernels_only {
+    let (latency, throughput) = if cfg.kernels_only || cfg.bridge {
         (Vec::new(), Vec::new())
     } else {
         let latency = if cfg.throughput_only {

@@ -1,0 +1,573 @@
+//! `mimu bench --bridge`: the pipeline across two hosts (`mimu::testbed`: two network
+//! namespaces joined by a veth pair, each with its own /dev/shm), side by side in one
+//! run at the same rate and batch:
+//!
+//! * **local**: publisher → compensator → monitor, all on host a (iceoryx2 only);
+//! * **bridge**: publisher → compensator → `mimu bridge --export corrected` on host a,
+//!   `mimu bridge --import corrected` → monitor on host b;
+//! * **zenoh-only**: `mimu bridge probe --send` on host a → `--receive` on host b, the
+//!   same bytes (one corrected batch, 33 920 B, per message) at the same rate, the same
+//!   namespaces and link, and the same Zenoh settings as the bridge;
+//!
+//! the chains interleaved round by round; then the bridge's loss-free throughput at
+//! batch 1024 (unpaced first, then halving and bisecting the rate as the local
+//! throughput search does). Every chain's monitor and the probe's receiver report
+//! end-to-end latency per sample as receipt − the raw batch's publish time (the probe:
+//! − its put time), on the one CLOCK_MONOTONIC both namespaces share.
+
+use super::BenchError;
+use crate::progress::Progress;
+use mimu::bridge::probe::ProbeSummary;
+use mimu::pipeline::histograms::Percentiles;
+use mimu::pipeline::{Pacing, WaitMode};
+use mimu::testbed::chain::{
+    self, ChainOutcome, ChainPlan, MonitorSide, Placement, ProbePlan, Seat, Streams,
+};
+use mimu::testbed::Hosts;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The target of issue 10: the bridge adds at most this factor to the plain Zenoh
+/// latency (p50).
+pub const TARGET_BRIDGE_OVER_ZENOH: f64 = 1.5;
+/// The target of issue 10: samples/s carried loss-free over the veth pair.
+pub const TARGET_THROUGHPUT_SAMPLES_PER_S: f64 = 1e7;
+
+/// What the bridge suite runs.
+#[derive(Debug, Clone)]
+pub struct BridgePlan {
+    /// The `mimu` binary.
+    pub exe: PathBuf,
+    /// Prefix of the instance names.
+    pub instance: String,
+    /// Rate of the latency comparison, samples/s.
+    pub rate_hz: f64,
+    /// Batch of the latency comparison.
+    pub batch: usize,
+    /// Streaming time of each latency chain.
+    pub duration: Duration,
+    /// Rounds (each runs local, bridge and zenoh-only once).
+    pub rounds: usize,
+    /// Streaming time of each throughput trial.
+    pub trial: Duration,
+    /// Paced trials after the unpaced one.
+    pub steps: usize,
+    /// Length of the confirmation trial (`None`: none, `--quick`).
+    pub confirm: Option<Duration>,
+}
+
+/// Placement of the latency chains on this 2-core machine (at most one spinning
+/// process per core): locally the pipeline's default (the publisher sleeps to its
+/// deadlines on core 0 at nice −10, the compensator busy-polls alone on core 1, the
+/// monitor busy-polls on core 0 next to the sleeping publisher). Across the bridge the
+/// publisher sleeps on core 0 and every other process (compensator, both bridges, the
+/// remote monitor) blocks on events, unpinned, so Zenoh's I/O threads always find a
+/// core; the probe's sender sleeps on core 0 and its receiver blocks, unpinned.
+fn placements() -> (Placement, Placement, Seat) {
+    let local = Placement {
+        publisher: Some(0),
+        compensator: Seat {
+            core: Some(1),
+            wait: WaitMode::Spin,
+        },
+        export: Seat::BLOCKING,
+        import: Seat::BLOCKING,
+        monitor: Seat {
+            core: Some(0),
+            wait: WaitMode::Spin,
+        },
+    };
+    // No spinner across the bridge: a busy-polling compensator or monitor takes a core
+    // from Zenoh's I/O threads (measured here at 10 kHz, batch 1, with the compensator
+    // spinning on core 1: p50 217 ms, half the samples lost; all blocking: p50 0.3 ms,
+    // none lost).
+    let bridged = Placement {
+        publisher: Some(0),
+        ..Placement::BLOCKING
+    };
+    (local, bridged, Seat::BLOCKING)
+}
+
+fn describe(p: &Placement) -> String {
+    let seat = |s: &Seat| {
+        format!(
+            "{} {}",
+            s.core
+                .map_or("unpinned".to_string(), |c| format!("core {c}")),
+            s.wait
+        )
+    };
+    format!(
+        "publisher {}, compensator {}, export {}, import {}, monitor {}",
+        p.publisher
+            .map_or("unpinned".to_string(), |c| format!("core {c}")),
+        seat(&p.compensator),
+        seat(&p.export),
+        seat(&p.import),
+        seat(&p.monitor)
+    )
+}
+
+/// Latency of one kind of chain over the rounds.
+#[derive(Debug, Clone, Serialize)]
+pub struct PathLatency {
+    /// `local`, `bridge` or `zenoh-only`.
+    pub path: &'static str,
+    /// Median over the rounds of each round's p50, ns.
+    pub p50_ns: u64,
+    /// Median over the rounds of each round's p99, ns.
+    pub p99_ns: u64,
+    /// Each round's end-to-end percentiles, ns.
+    pub rounds: Vec<Percentiles>,
+    /// Samples published (sent) over all rounds.
+    pub samples_published: u64,
+    /// Samples received at the end.
+    pub samples_received: u64,
+    /// Samples lost (gaps at the receiver, plus any never accounted).
+    pub samples_lost: u64,
+    /// Where the processes ran.
+    pub placement: String,
+}
+
+/// One throughput trial across the bridge.
+#[derive(Debug, Clone, Serialize)]
+pub struct BridgeTrial {
+    /// Requested rate, samples/s (0: unpaced).
+    pub requested_hz: f64,
+    /// Rate the publisher achieved, samples/s.
+    pub achieved_hz: f64,
+    /// Samples published.
+    pub published: u64,
+    /// Samples lost (the monitor's gaps, plus any published and never accounted).
+    pub lost: u64,
+    /// Messages the compensator could not deliver to the exporter.
+    pub undelivered_to_export: u64,
+    /// Streaming time, s.
+    pub seconds: f64,
+}
+
+impl BridgeTrial {
+    /// Nothing lost, and (paced) at least 97 % of the requested rate kept.
+    pub fn passed(&self) -> bool {
+        self.lost == 0 && (self.requested_hz <= 0.0 || self.achieved_hz >= 0.97 * self.requested_hz)
+    }
+}
+
+/// The loss-free throughput across the bridge.
+#[derive(Debug, Clone, Serialize)]
+pub struct BridgeThroughput {
+    /// Samples per message.
+    pub batch: usize,
+    /// The headline: the confirmation trial's achieved rate if it held, else (no
+    /// confirmation asked, `--quick`) the best loss-free search trial's; 0 if none.
+    pub loss_free_samples_per_s: f64,
+    /// Whether the headline held a whole confirmation trial.
+    pub confirmed: bool,
+    /// The search trials, in order.
+    pub trials: Vec<BridgeTrial>,
+    /// The confirmation trials, in order.
+    pub confirmations: Vec<BridgeTrial>,
+}
+
+/// Everything `mimu bench --bridge` measured (docs/formats.md §5, key `bridge`).
+#[derive(Debug, Clone, Serialize)]
+pub struct BridgeSuite {
+    /// The link: two network namespaces, a veth pair, its subnet.
+    pub link: String,
+    /// Rate of the latency comparison, samples/s.
+    pub rate_hz: f64,
+    /// Batch of the latency comparison.
+    pub batch: usize,
+    /// Streaming time of each latency chain, s.
+    pub duration_s: f64,
+    /// Rounds of the latency comparison.
+    pub rounds: usize,
+    /// `local`, `bridge`, `zenoh-only`.
+    pub latency: Vec<PathLatency>,
+    /// `bridge_over_zenoh_p50`, `bridge_over_zenoh_p99`, `bridge_over_local_p50`,
+    /// `bridge_over_local_p99`.
+    pub ratios: std::collections::BTreeMap<String, f64>,
+    /// The targets of issue 10: `bridge_over_zenoh_p50_max`, `throughput_samples_per_s_min`.
+    pub targets: std::collections::BTreeMap<String, f64>,
+    /// The loss-free throughput across the bridge.
+    pub throughput: BridgeThroughput,
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+fn chain_failed(what: &str, out: &ChainOutcome) -> BenchError {
+    BenchError::Bridge(format!("{what}: {}", out.describe_failures()))
+}
+
+/// A process that ended with an error (exit 1 or 2, or a signal) is a failure of the
+/// benchmark; exit 3 (loss, still reported) is a measurement.
+fn check_exits(what: &str, codes: &std::collections::BTreeMap<String, Option<i32>>) -> bool {
+    let bad = codes.values().any(|c| !matches!(c, Some(0) | Some(3)));
+    if bad {
+        tracing::warn!(?codes, "{what}");
+    }
+    !bad
+}
+
+fn lost_of(out: &ChainOutcome) -> u64 {
+    let m = &out.monitor;
+    let published = out.publisher.samples_published;
+    m.samples_lost + published.saturating_sub(m.samples_received + m.samples_lost)
+}
+
+/// Run the suite.
+pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchError> {
+    progress.stage("making two hosts (network namespaces, veth pair)");
+    let hosts = Hosts::new("bench").map_err(|e| BenchError::Bridge(e.to_string()))?;
+    let link = format!(
+        "veth pair {} ({}) <-> {} ({}), network namespaces {} and {}",
+        hosts.a.iface(),
+        hosts.a.addr(),
+        hosts.b.iface(),
+        hosts.b.addr(),
+        hosts.a.name(),
+        hosts.b.name()
+    );
+    let (local_seat, bridged_seat, probe_seat) = placements();
+    let mut paths: Vec<PathLatency> = ["local", "bridge", "zenoh-only"]
+        .iter()
+        .map(|&path| PathLatency {
+            path,
+            p50_ns: 0,
+            p99_ns: 0,
+            rounds: Vec::new(),
+            samples_published: 0,
+            samples_received: 0,
+            samples_lost: 0,
+            placement: match path {
+                "local" => describe(&local_seat),
+                "bridge" => describe(&bridged_seat),
+                _ => format!(
+                    "sender core 0, paced as the publisher; receiver unpinned {} (as the importer)",
+                    probe_seat.wait
+                ),
+            },
+        })
+        .collect();
+    for round in 0..plan.rounds {
+        for (i, side) in [MonitorSide::Local, MonitorSide::Bridged]
+            .into_iter()
+            .enumerate()
+        {
+            let name = paths[i].path;
+            let mut c = ChainPlan::new(
+                &plan.exe,
+                &chain::unique_instance(&format!("{}-{name}", plan.instance)),
+                plan.rate_hz,
+                plan.batch,
+                0,
+            );
+            c.samples = None;
+            c.duration = Some(plan.duration);
+            c.monitor = side;
+            c.streams = Streams::Corrected;
+            c.placement = if side == MonitorSide::Local {
+                local_seat
+            } else {
+                bridged_seat
+            };
+            c.allow_loss = true;
+            let out = chain::run_chain(&hosts, &c)?;
+            if !check_exits(name, &out.exit_codes) {
+                return Err(chain_failed(name, &out));
+            }
+            let e2e = out
+                .monitor
+                .histograms
+                .get("e2e_ns")
+                .cloned()
+                .unwrap_or_default();
+            progress.stage(format_args!(
+                "bridge latency round {}/{}, {name}: p50 {} ns, p99 {} ns, lost {}",
+                round + 1,
+                plan.rounds,
+                e2e.p50,
+                e2e.p99,
+                lost_of(&out)
+            ));
+            let p = &mut paths[i];
+            p.rounds.push(e2e);
+            p.samples_published += out.publisher.samples_published;
+            p.samples_received += out.monitor.samples_received;
+            p.samples_lost += lost_of(&out);
+        }
+        let probe = ProbePlan {
+            exe: plan.exe.clone(),
+            instance: chain::unique_instance(&format!("{}-probe", plan.instance)),
+            rate_hz: plan.rate_hz,
+            batch: plan.batch,
+            samples: None,
+            duration: Some(plan.duration),
+            pacing: Pacing::Auto,
+            send_core: Some(0),
+            receive: probe_seat,
+            port: chain::fresh_port(),
+            watchdog: plan.duration + Duration::from_secs(60),
+        };
+        let out = chain::run_probe(&hosts, &probe)?;
+        if !check_exits("zenoh-only", &out.exit_codes) {
+            return Err(BenchError::Bridge(format!(
+                "zenoh-only probe: exit codes {:?}; stderr {:?}",
+                out.exit_codes, out.stderr
+            )));
+        }
+        let read = |v: &serde_json::Value| -> Result<ProbeSummary, BenchError> {
+            serde_json::from_value(v.clone())
+                .map_err(|e| BenchError::Bridge(format!("the probe's report: {e}")))
+        };
+        let (send, recv) = (read(&out.send)?, read(&out.receive)?);
+        let a = &recv.accounting;
+        let lost = a.samples_lost
+            + send
+                .samples_sent
+                .saturating_sub(a.samples_received + a.samples_lost);
+        progress.stage(format_args!(
+            "bridge latency round {}/{}, zenoh-only: p50 {} ns, p99 {} ns, lost {lost}",
+            round + 1,
+            plan.rounds,
+            recv.latency_ns.p50,
+            recv.latency_ns.p99
+        ));
+        let p = &mut paths[2];
+        p.rounds.push(recv.latency_ns);
+        p.samples_published += send.samples_sent;
+        p.samples_received += a.samples_received;
+        p.samples_lost += lost;
+    }
+    for p in &mut paths {
+        p.p50_ns = median(p.rounds.iter().map(|r| r.p50).collect());
+        p.p99_ns = median(p.rounds.iter().map(|r| r.p99).collect());
+    }
+    let throughput = throughput(&hosts, plan, bridged_seat, progress)?;
+
+    let get = |name: &str| paths.iter().find(|p| p.path == name);
+    let mut ratios = std::collections::BTreeMap::new();
+    let r = |a: u64, b: u64| (b > 0).then(|| a as f64 / b as f64);
+    if let (Some(b), Some(z), Some(l)) = (get("bridge"), get("zenoh-only"), get("local")) {
+        for (k, v) in [
+            ("bridge_over_zenoh_p50", r(b.p50_ns, z.p50_ns)),
+            ("bridge_over_zenoh_p99", r(b.p99_ns, z.p99_ns)),
+            ("bridge_over_local_p50", r(b.p50_ns, l.p50_ns)),
+            ("bridge_over_local_p99", r(b.p99_ns, l.p99_ns)),
+        ] {
+            if let Some(v) = v {
+                ratios.insert(k.to_string(), v);
+            }
+        }
+    }
+    let targets = std::collections::BTreeMap::from([
+        (
+            "bridge_over_zenoh_p50_max".to_string(),
+            TARGET_BRIDGE_OVER_ZENOH,
+        ),
+        (
+            "throughput_samples_per_s_min".to_string(),
+            TARGET_THROUGHPUT_SAMPLES_PER_S,
+        ),
+    ]);
+    Ok(BridgeSuite {
+        link,
+        rate_hz: plan.rate_hz,
+        batch: plan.batch,
+        duration_s: plan.duration.as_secs_f64(),
+        rounds: plan.rounds,
+        latency: paths,
+        ratios,
+        targets,
+        throughput,
+    })
+}
+
+fn trial(
+    hosts: &Hosts,
+    plan: &BridgePlan,
+    placement: Placement,
+    rate_hz: f64,
+    length: Duration,
+    label: &str,
+    progress: &Progress,
+) -> Result<BridgeTrial, BenchError> {
+    const BATCH: usize = 1024;
+    let mut c = ChainPlan::new(
+        &plan.exe,
+        &chain::unique_instance(&format!("{}-tp", plan.instance)),
+        rate_hz,
+        BATCH,
+        0,
+    );
+    c.samples = None;
+    c.duration = Some(length);
+    c.streams = Streams::Corrected;
+    // Wake at most every 250 µs and send what fell due, as the local throughput search.
+    c.pacing = Pacing::Burst;
+    c.placement = Placement {
+        publisher: placement.publisher,
+        ..Placement::BLOCKING
+    };
+    c.allow_loss = true;
+    let out = chain::run_chain(hosts, &c)?;
+    if !check_exits("bridge throughput", &out.exit_codes) {
+        return Err(chain_failed("bridge throughput", &out));
+    }
+    let p = &out.publisher;
+    let span_ns = p.last_publish_ns.saturating_sub(p.first_publish_ns).max(1);
+    let undelivered_to_export = out
+        .compensator
+        .undelivered_by_subscriber
+        .iter()
+        .filter(|d| d.subscriber.starts_with("bridge"))
+        .map(|d| d.undelivered_messages)
+        .sum();
+    let t = BridgeTrial {
+        requested_hz: rate_hz,
+        achieved_hz: p.samples_published as f64 * 1e9 / span_ns as f64,
+        published: p.samples_published,
+        lost: lost_of(&out),
+        undelivered_to_export,
+        seconds: span_ns as f64 / 1e9,
+    };
+    progress.stage(format_args!(
+        "bridge throughput batch {BATCH}, trial {label}: requested {:.0}, achieved {:.0} samples/s, lost {}",
+        t.requested_hz, t.achieved_hz, t.lost
+    ));
+    Ok(t)
+}
+
+/// Unpaced first; if that lost samples, halve the rate until a trial is loss-free
+/// (at most 10 times), then bisect `steps` times; then confirm the best (full runs),
+/// 25 % lower after each failure.
+fn throughput(
+    hosts: &Hosts,
+    plan: &BridgePlan,
+    placement: Placement,
+    progress: &Progress,
+) -> Result<BridgeThroughput, BenchError> {
+    let mut trials = vec![trial(
+        hosts, plan, placement, 0.0, plan.trial, "0", progress,
+    )?];
+    if !trials[0].passed() {
+        let (mut good, mut bad) = (None::<f64>, trials[0].achieved_hz);
+        // Halve until a trial is loss-free (at most HALVINGS times), then bisect
+        // `steps` times between the best loss-free and the lowest lossy rate.
+        const HALVINGS: usize = 10;
+        let (mut halvings, mut bisections) = (0, 0);
+        while bisections < plan.steps && (good.is_some() || halvings < HALVINGS) {
+            let rate = good.map_or(bad / 2.0, |g| (g + bad) / 2.0);
+            match good {
+                None => halvings += 1,
+                Some(_) => bisections += 1,
+            }
+            let label = (trials.len()).to_string();
+            let t = trial(hosts, plan, placement, rate, plan.trial, &label, progress)?;
+            if t.passed() {
+                good = Some(rate);
+            } else {
+                bad = rate;
+            }
+            trials.push(t);
+        }
+    }
+    let best = trials
+        .iter()
+        .filter(|t| t.passed())
+        .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz))
+        .cloned();
+    let mut confirmations = Vec::new();
+    let mut headline = (best.as_ref().map_or(0.0, |b| b.achieved_hz), false);
+    if let (Some(length), Some(best)) = (plan.confirm, &best) {
+        headline = (0.0, false);
+        let mut rate = best.requested_hz;
+        for attempt in 1..=3 {
+            let t = trial(
+                hosts,
+                plan,
+                placement,
+                rate,
+                length,
+                &format!("confirm-{attempt}"),
+                progress,
+            )?;
+            let (passed, achieved) = (t.passed(), t.achieved_hz);
+            confirmations.push(t);
+            if passed {
+                headline = (achieved, true);
+                break;
+            }
+            rate = 0.75 * if rate > 0.0 { rate } else { achieved };
+        }
+    }
+    Ok(BridgeThroughput {
+        batch: 1024,
+        loss_free_samples_per_s: headline.0,
+        confirmed: headline.1,
+        trials,
+        confirmations,
+    })
+}
+
+impl BridgeSuite {
+    /// The table `mimu bench --bridge` prints.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "\nacross two hosts: {}", self.link);
+        let _ = writeln!(
+            s,
+            "end-to-end latency, {} Hz, batch {}, {} round(s) of {:.1} s (ns; median over rounds)",
+            self.rate_hz, self.batch, self.rounds, self.duration_s
+        );
+        let _ = writeln!(
+            s,
+            "{:<11} {:>9} {:>9} {:>11} {:>11} {:>7}   placement",
+            "path", "p50", "p99", "published", "received", "lost"
+        );
+        for p in &self.latency {
+            let _ = writeln!(
+                s,
+                "{:<11} {:>9} {:>9} {:>11} {:>11} {:>7}   {}",
+                p.path,
+                p.p50_ns,
+                p.p99_ns,
+                p.samples_published,
+                p.samples_received,
+                p.samples_lost,
+                p.placement
+            );
+        }
+        for (k, v) in &self.ratios {
+            let _ = writeln!(s, "  {k:<28} {v:>8.3}");
+        }
+        let t = &self.throughput;
+        let _ = writeln!(
+            s,
+            "bridge throughput, batch {}: loss-free {:.3e} samples/s{} (target >= {:.0e}); \
+             bridge over zenoh-only p50 target <= {}",
+            t.batch,
+            t.loss_free_samples_per_s,
+            if t.confirmed {
+                ", confirmed"
+            } else {
+                " (unconfirmed)"
+            },
+            TARGET_THROUGHPUT_SAMPLES_PER_S,
+            TARGET_BRIDGE_OVER_ZENOH
+        );
+        for tr in t.trials.iter().chain(&t.confirmations) {
+            let _ = writeln!(
+                s,
+                "  requested {:>12.0}  achieved {:>12.0}  over {:>5.2} s  lost {:>9}  undelivered to export {}",
+                tr.requested_hz, tr.achieved_hz, tr.seconds, tr.lost, tr.undelivered_to_export
+            );
+        }
+        s
+    }
+}
