@@ -291,3 +291,113 @@ fn hostile_messages_are_refused_counted_and_never_published() {
     drop((put, raw, session, importer, services));
     assert_no_leftovers(&b);
 }
+
+#[test]
+fn a_killed_exporter_ends_the_far_stream_as_cut_short() {
+    let _one_at_a_time = pipeline_common::serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (a, b) = (instance("bka"), instance("bkb"));
+    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let p = |name: &str| d.join(name).display().to_string();
+    let mut monitor = spawn_role(
+        d,
+        "monitor",
+        "monitor",
+        &b,
+        &["--verify-every", "0", "--summary", &p("monitor.json")],
+    );
+    let mut importer = Kid::spawn(
+        d,
+        "importer",
+        &[
+            // Two local readers: the monitor and this test's.
+            "bridge",
+            "--instance",
+            &b,
+            "--remote-instance",
+            &a,
+            "--import",
+            "corrected",
+            "--connect",
+            &endpoint,
+            "--no-scouting",
+            "--wait-subscribers",
+            "2",
+            "--report",
+            &p("import.json"),
+        ],
+    );
+    let mut exporter = Kid::spawn(
+        d,
+        "exporter",
+        &[
+            "bridge",
+            "--instance",
+            &a,
+            "--export",
+            "corrected",
+            "--listen",
+            &endpoint,
+            "--no-scouting",
+        ],
+    );
+    let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);
+    // The compensator and the exporter's corrected subscription make the publisher start:
+    // it waits for one raw subscriber only (the exporter takes corrected alone).
+    let mut publisher = spawn_role(
+        d,
+        "publisher",
+        "publish",
+        &a,
+        &[
+            "--rate-hz",
+            "2000",
+            "--batch",
+            "10",
+            "--duration",
+            "120",
+            "--wait-subscribers",
+            "1",
+        ],
+    );
+    // Samples are flowing on b once a reader of our own sees some.
+    let services = Services::open(&b, "kill-test").unwrap();
+    let reader = services.corrected_subscriber().unwrap();
+    let mut seen = 0u64;
+    pipeline_common::wait_until(WATCHDOG, "samples across the bridge", || {
+        while let Ok(Some(s)) = reader.receive() {
+            seen += s.payload().header.count as u64;
+        }
+        seen >= 200
+    });
+    exporter.kill();
+    importer.wait_exit(WATCHDOG, LOSS);
+    monitor.wait_exit(WATCHDOG, LOSS);
+    drop((reader, services));
+    publisher.kill();
+    compensator.kill();
+
+    let i = read_json(&d.join("import.json"));
+    assert_eq!(i["exporters_lost"], 1, "{i}");
+    let c = stream(&i, "corrected");
+    assert_eq!(c["accounting"]["faults"]["publishers_lost"], 1, "{i}");
+    assert_eq!(c["end_of_stream_delivered"], true, "{i}");
+    let m = read_json(&d.join("monitor.json"));
+    assert_eq!(m["publishers_lost"], 1, "{m}");
+    let total = m["stream_samples"].as_u64().expect("an end marker's total");
+    assert_eq!(
+        m["samples_received"].as_u64().unwrap() + m["samples_lost"].as_u64().unwrap(),
+        total,
+        "{m}"
+    );
+    assert_eq!(
+        c["samples_published"].as_u64(),
+        m["samples_received"].as_u64(),
+        "{m}"
+    );
+    drop((monitor, importer, exporter, compensator, publisher));
+    assert_no_leftovers(&a);
+    assert_no_leftovers(&b);
+}

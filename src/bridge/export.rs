@@ -159,6 +159,14 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
         core: cfg.core,
         ..Default::default()
     };
+    // Tells the importers this exporter is alive: the token goes with the session
+    // (a killed exporter, a link down for longer than Zenoh's lease).
+    let token_key = exporter_token(&cfg.instance, &summary.zenoh_id);
+    let _token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declare the liveliness token {token_key}"), e))?;
     tracing::info!(
         "bridge export: Zenoh session {} ({}); waiting for a subscriber of {}",
         summary.zenoh_id,
@@ -245,6 +253,12 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
     }
     drop(instance);
     Ok(finish(summary, lanes))
+}
+
+/// The liveliness token of an exporter of `instance` (session `zid`); importers watch
+/// `mimu/<instance>/bridge-export/*`.
+pub fn exporter_token(instance: &str, zid: &str) -> String {
+    format!("mimu/{instance}/bridge-export/{zid}")
 }
 
 /// Wait until a remote subscriber matches every lane's key, saying every 5 s which

@@ -143,6 +143,25 @@ impl Lane {
         services.name_missed_subscribers();
     }
 
+    /// End an open stream whose exporter vanished: the accounting ends it as cut
+    /// short (`publishers_lost`), and the local readers of a corrected stream get an
+    /// end marker flagged [`wire::FLAG_SOURCE_LOST`] with the samples accounted, as the
+    /// compensator writes for a dead publisher (a raw end marker cannot say so: the
+    /// readers of the raw stream find its publisher gone when this bridge exits).
+    fn end_lost(&mut self, services: &Services) {
+        let total = self.check.end_without_marker();
+        if self.kind == StreamKind::Corrected {
+            let mut end = super::payload::zeroed_corrected();
+            end.header.first_seq = total;
+            end.header.flags = wire::FLAG_END_OF_STREAM | wire::FLAG_SOURCE_LOST;
+            end.header.stream_id = self.check.counts().stream_id;
+            end.header.receive_ns = clock::now_ns();
+            end.header.done_ns = end.header.receive_ns;
+            let bytes = super::payload::corrected_bytes(&end).to_vec();
+            self.publish_end(services, &bytes);
+        }
+    }
+
     /// Publish the end marker until every local subscriber has it.
     fn publish_end(&mut self, services: &Services, bytes: &[u8]) {
         self.s.end_of_stream_delivered = role::deliver_to_all(
@@ -152,6 +171,27 @@ impl Lane {
         );
         let _ = self.notifier.notify();
     }
+}
+
+/// Follow the exporters' liveliness tokens; whether the last one just left.
+fn last_exporter_left(
+    liveliness: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>,
+    exporters: &mut std::collections::BTreeSet<String>,
+) -> bool {
+    let mut left = false;
+    while let Ok(Some(s)) = liveliness.try_recv() {
+        let key = s.key_expr().as_str().to_string();
+        match s.kind() {
+            SampleKind::Put => {
+                exporters.insert(key);
+                left = false;
+            }
+            SampleKind::Delete => {
+                left |= exporters.remove(&key) && exporters.is_empty();
+            }
+        }
+    }
+    left
 }
 
 /// Import the streams until the end marker of each was published (with
@@ -253,11 +293,41 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
             .collect::<Vec<_>>()
             .join(" and ")
     );
+    // The exporters alive: their liveliness tokens (see `export`).
+    let live_key = super::export::exporter_token(&remote, "*");
+    let liveliness = session
+        .liveliness()
+        .declare_subscriber(live_key.clone())
+        .history(true)
+        .with(FifoChannel::new(64))
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("watch the exporters on {live_key}"), e))?;
+    let mut exporters = std::collections::BTreeSet::new();
     let prefix = format!("mimu/{remote}/");
     let mut started: Option<Instant> = None;
     let mut drain = signals::Drain::default();
     let mut warned_key = false;
+    // The last exporter left: acted upon once what it sent before has been taken.
+    let mut loss_pending = false;
     while drain.keep_going() {
+        loss_pending |= last_exporter_left(&liveliness, &mut exporters);
+        if !exporters.is_empty() || !lanes.iter().any(|l| l.check.is_open()) {
+            loss_pending = false;
+        }
+        if loss_pending && subscriber.is_empty() {
+            loss_pending = false;
+            summary.exporters_lost += 1;
+            tracing::warn!(
+                "the exporter of mimu/{remote}/ is gone (its Zenoh session ended) before its \
+                 end markers: ending the imported streams here as cut short"
+            );
+            for lane in lanes.iter_mut().filter(|l| l.check.is_open()) {
+                lane.end_lost(services);
+            }
+            if cfg.exit_on_end {
+                break;
+            }
+        }
         let next = match cfg.wait {
             WaitMode::Event => subscriber.recv_timeout(Duration::from_millis(100)),
             WaitMode::Spin | WaitMode::Yield => subscriber.try_recv(),
@@ -329,6 +399,7 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
         }
     }
     summary.elapsed_s = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    drop(liveliness);
     // Our Zenoh subscriber goes first: the exporter sees it leave and ends.
     drop(subscriber);
     if lanes.iter().all(Lane::ended) {

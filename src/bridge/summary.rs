@@ -73,6 +73,10 @@ pub struct BridgeSummary {
     pub unknown_key_messages: u64,
     /// Import: deletions (not puts) on the keys; refused.
     pub not_put_messages: u64,
+    /// Import: times the last exporter's liveliness token went (its session ended:
+    /// killed, or the link down longer than Zenoh's lease) while a stream was open;
+    /// the streams were ended as cut short.
+    pub exporters_lost: u64,
     /// Seconds from the first message to the end.
     pub elapsed_s: f64,
     /// Whether SIGINT/SIGTERM ended it.
@@ -239,6 +243,13 @@ impl StreamFaults for BridgeSummary {
             f.push(format!(
                 "{} message(s) on a key under mimu/{}/ that is not an imported stream; refused",
                 self.unknown_key_messages, self.remote_instance
+            ));
+        }
+        if self.exporters_lost > 0 {
+            f.push(format!(
+                "the exporter of mimu/{}/ went away {} time(s) before its end markers (its \
+                 Zenoh session ended); the streams were ended here as cut short",
+                self.remote_instance, self.exporters_lost
             ));
         }
         if self.not_put_messages > 0 {
