@@ -11,7 +11,9 @@
 //! [`Hosts::new`] creates both (as root), [`Host::command`] gives a
 //! [`std::process::Command`] that runs a program on one host, [`Hosts::set_link`] takes
 //! the link down and up again, and dropping the [`Hosts`] removes everything, also
-//! when the test that made them panics.
+//! when the test that made them panics. [`chain`] places the pipeline's roles (and
+//! `mimu bridge`, `mimu bridge probe`) on the two hosts for `tests/bridge_hosts.rs` and
+//! `mimu bench --bridge`.
 //!
 //! # How it is built
 //!
