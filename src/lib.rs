@@ -81,6 +81,8 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(feature = "bridge")]
+pub mod bridge;
 pub mod client;
 pub mod coeffs;
 pub mod estimate;
@@ -94,6 +96,7 @@ pub mod raw_log;
 pub mod record;
 pub mod sensor;
 pub mod simulate;
+pub mod testbed;
 pub mod thermal;
 pub mod toml_file;
 pub mod units;
