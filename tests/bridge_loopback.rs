@@ -14,6 +14,7 @@ use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, L
 use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 const WATCHDOG: Duration = Duration::from_secs(90);
@@ -219,7 +220,13 @@ fn hostile_messages_are_refused_counted_and_never_published() {
         .unwrap();
     let session = zenoh::open(config).wait().unwrap();
     let key = format!("mimu/{b}/corrected");
-    let put = session.declare_publisher(key.clone()).wait().unwrap();
+    // Block, as the exporter: with Zenoh's default (Drop) a loaded machine may drop
+    // these back-to-back puts before they leave this process.
+    let put = session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .unwrap();
     let deadline = Instant::now() + WATCHDOG;
     while !put.matching_status().wait().unwrap().matching() {
         assert!(Instant::now() < deadline, "the importer never subscribed");
@@ -242,6 +249,7 @@ fn hostile_messages_are_refused_counted_and_never_published() {
     put.delete().wait().unwrap(); // not a put
     session
         .put(format!("mimu/{b}/bogus"), good.clone())
+        .congestion_control(CongestionControl::Block)
         .wait()
         .unwrap(); // not a stream
                    // Still running: a valid batch and the end markers go through.
@@ -249,6 +257,7 @@ fn hostile_messages_are_refused_counted_and_never_published() {
     put.put(corrected(3, 0, FLAG_END_OF_STREAM)).wait().unwrap();
     let raw = session
         .declare_publisher(format!("mimu/{b}/raw"))
+        .congestion_control(CongestionControl::Block)
         .wait()
         .unwrap();
     raw.put(raw_end(0)).wait().unwrap();
@@ -400,4 +409,97 @@ fn a_killed_exporter_ends_the_far_stream_as_cut_short() {
     drop((monitor, importer, exporter, compensator, publisher));
     assert_no_leftovers(&a);
     assert_no_leftovers(&b);
+}
+
+#[test]
+fn bad_command_lines_are_refused_naming_what_is_wrong() {
+    use pipeline_common::{check_refusals, refusal, ERROR, USAGE};
+    let x = instance("brr");
+    let _clean = Cleanup(x.clone());
+    let zenoh_file = std::env::temp_dir().join(format!("{x}-missing.json5"));
+    let zenoh_file = zenoh_file.display().to_string();
+    let e = |extra: &[&str]| {
+        let mut a = vec![
+            "bridge",
+            "--instance",
+            &x,
+            "--export",
+            "corrected",
+            "--no-scouting",
+        ];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let rows = [
+        refusal(
+            &pipeline_common::strs(&e(&["--connect", "127.0.0.1:7447"])),
+            ERROR,
+            "--connect \"127.0.0.1:7447\"",
+        ),
+        refusal(
+            &pipeline_common::strs(&e(&["--listen", "quic/127.0.0.1:7447"])),
+            ERROR,
+            "quic",
+        ),
+        refusal(
+            &pipeline_common::strs(&e(&["--zenoh-config", &zenoh_file])),
+            ERROR,
+            "Zenoh configuration",
+        ),
+        refusal(
+            &[
+                "bridge",
+                "--instance",
+                &x,
+                "--import",
+                "corrected",
+                "--mode",
+                "client",
+                "--no-scouting",
+            ],
+            ERROR,
+            "--connect tcp/ROUTER:7447",
+        ),
+        refusal(
+            &[
+                "bridge",
+                "--instance",
+                "a/b",
+                "--export",
+                "corrected",
+                "--no-scouting",
+            ],
+            ERROR,
+            "--instance",
+        ),
+        refusal(
+            &["bridge", "--export", "everything"],
+            USAGE,
+            "unknown stream `everything`",
+        ),
+        refusal(
+            &["bridge", "--export", "corrected", "--import", "raw"],
+            USAGE,
+            "cannot be used with",
+        ),
+        refusal(
+            &["bridge", "--export", "corrected", "--remote-instance", "a"],
+            USAGE,
+            "--import",
+        ),
+        refusal(
+            &["bridge", "--mode", "router", "--export", "corrected"],
+            USAGE,
+            "expected peer or client",
+        ),
+        refusal(&["bridge", "--instance", &x], USAGE, "--export"),
+        refusal(&["bridge", "probe", "--instance", &x], USAGE, "--send"),
+        refusal(
+            &["bridge", "probe", "--send", "--batch", "2000"],
+            USAGE,
+            "1 ..= 1024",
+        ),
+    ];
+    check_refusals(&rows);
+    assert_no_leftovers(&x);
 }

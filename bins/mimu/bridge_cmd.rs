@@ -202,6 +202,19 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
     if let Some(BridgeSub::Probe(p)) = a.probe {
         return run_probe(p);
     }
+    if !a.export.is_empty() {
+        // clap's `requires` does not see the other side's absence here (both are in
+        // one required group), so the import-only flags are checked by hand.
+        for (given, flag) in [
+            (a.remote_instance.is_some(), "--remote-instance"),
+            (a.wait_timeout.is_some(), "--wait-timeout"),
+        ] {
+            if given {
+                eprintln!("error: {flag} is for the importer: use it with --import, not --export");
+                return Ok(ExitCode::from(2));
+            }
+        }
+    }
     let zenoh = a.zenoh.options();
     let s = if !a.export.is_empty() {
         bridge::export(&ExportConfig {
