@@ -1,8 +1,8 @@
 //! The two-host testbed itself (`mimu::testbed`): each host's /dev/shm, /tmp and
 //! /run/mimu are its own, the hosts reach each other over the veth pair and nothing
 //! else, the link can be cut, and nothing is left after a drop, even after a panic.
-//! Needs root: as another user `Hosts::new` fails with `NotRoot`, and these tests fail
-//! saying so (they do not skip).
+//! Needs root: as another user each test says on stderr that it skipped and why
+//! (`Hosts::for_test`), and fails instead when `MIMU_TESTBED=require` (`.ci/run`).
 
 use mimu::testbed::Hosts;
 use std::io::{Read, Write};
@@ -10,8 +10,8 @@ use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn hosts(tag: &str) -> Hosts {
-    Hosts::new(tag).unwrap_or_else(|e| panic!("{e}"))
+fn hosts(tag: &str) -> Option<Hosts> {
+    Hosts::for_test(tag)
 }
 
 /// Run `sh -c script` on a host; its exit code.
@@ -39,7 +39,9 @@ fn alive(pid: u32) -> bool {
 
 #[test]
 fn each_host_has_its_own_dev_shm_tmp_and_run_mimu() {
-    let hosts = hosts("files");
+    let Some(hosts) = hosts("files") else {
+        return;
+    };
     let name = format!("mimu-testbed-probe-{}", std::process::id());
     for dir in ["/dev/shm", "/tmp", "/run/mimu"] {
         let path = format!("{dir}/{name}");
@@ -76,7 +78,9 @@ fn each_host_has_its_own_dev_shm_tmp_and_run_mimu() {
 
 #[test]
 fn the_hosts_reach_each_other_over_tcp_and_nothing_else() {
-    let hosts = hosts("net");
+    let Some(hosts) = hosts("net") else {
+        return;
+    };
     let (a, b) = (&hosts.a, &hosts.b);
     assert_ne!(a.addr(), b.addr());
     // A listener on host b (a socket stays in the namespace it was made in).
@@ -135,7 +139,9 @@ fn the_hosts_reach_each_other_over_tcp_and_nothing_else() {
 
 #[test]
 fn a_link_taken_down_blocks_the_hosts_until_it_is_up_again() {
-    let hosts = hosts("link");
+    let Some(hosts) = hosts("link") else {
+        return;
+    };
     let (a, b) = (&hosts.a, &hosts.b);
     let listener = b
         .in_net(|| TcpListener::bind((b.addr(), 0)))
@@ -162,7 +168,9 @@ fn a_link_taken_down_blocks_the_hosts_until_it_is_up_again() {
 
 #[test]
 fn dropping_the_hosts_removes_namespaces_holders_and_processes() {
-    let hosts = hosts("drop");
+    let Some(hosts) = hosts("drop") else {
+        return;
+    };
     let names = [hosts.a.name().to_string(), hosts.b.name().to_string()];
     let holders = [hosts.a.holder_pid(), hosts.b.holder_pid()];
     // A process started on host b, never waited for by the caller.
@@ -186,9 +194,12 @@ fn dropping_the_hosts_removes_namespaces_holders_and_processes() {
 
 #[test]
 fn a_panicking_test_leaves_nothing_behind() {
+    if hosts("canmake").is_none() {
+        return;
+    }
     let mut names = Vec::new();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let hosts = hosts("panic");
+        let hosts = hosts("panic").expect("made above");
         names.push(hosts.a.name().to_string());
         names.push(hosts.b.name().to_string());
         panic!("the test failed");
@@ -201,8 +212,12 @@ fn a_panicking_test_leaves_nothing_behind() {
 
 #[test]
 fn two_testbeds_at_once_use_different_names_and_subnets() {
-    let one = hosts("para");
-    let two = hosts("para");
+    let Some(one) = hosts("para") else {
+        return;
+    };
+    let Some(two) = hosts("para") else {
+        return;
+    };
     assert_ne!(one.a.name(), two.a.name());
     let net = |h: &Hosts| h.a.addr().octets()[..3].to_vec();
     assert_ne!(net(&one), net(&two));
@@ -231,7 +246,9 @@ fn namespaces_of_a_killed_run_are_removed_by_the_next_one() {
         .status()
         .unwrap();
     assert!(made.success());
-    let hosts = hosts("after");
+    let Some(hosts) = hosts("after") else {
+        return;
+    };
     let list = netns_list();
     assert!(!list.contains(&stale), "{list}");
     assert!(list.contains(hosts.a.name()));
@@ -240,7 +257,9 @@ fn namespaces_of_a_killed_run_are_removed_by_the_next_one() {
 #[test]
 fn a_local_chain_on_one_host_runs_in_its_private_shared_memory() {
     use mimu::testbed::chain::{run_chain, unique_instance, ChainPlan, MonitorSide};
-    let hosts = hosts("chain");
+    let Some(hosts) = hosts("chain") else {
+        return;
+    };
     let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_mimu"));
     let instance = unique_instance("tb-local");
     let mut plan = ChainPlan::new(&exe, &instance, 10_000.0, 1, 5_000);

@@ -282,10 +282,32 @@ pub struct Hosts {
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+/// Environment variable that makes [`Hosts::for_test`] fail instead of skip when this
+/// user cannot make the hosts: `.ci/run` sets it to `require` (CI runs as root, so a
+/// missing testbed there is a failure, never a silent pass).
+pub const REQUIRE_ENV: &str = "MIMU_TESTBED";
+
 impl Hosts {
     /// Make two hosts for `tag` (letters and digits are kept, at most 12, to name the
     /// namespaces `mimu-<tag>-<pid>-<n>-a` and `…-b`). Needs root and the tools of
     /// [`TOOLS`]; on any failure, whatever was already made is removed.
+    /// The hosts for a test, or `None` when this user cannot make them (not root, a
+    /// tool missing): the test then says on stderr that it skipped and why, unless
+    /// [`REQUIRE_ENV`] is `require`, where it panics with the reason. Any other failure
+    /// panics.
+    pub fn for_test(tag: &str) -> Option<Hosts> {
+        match Hosts::new(tag) {
+            Ok(hosts) => Some(hosts),
+            Err(e @ (TestbedError::NotRoot { .. } | TestbedError::MissingTool { .. }))
+                if std::env::var(REQUIRE_ENV).as_deref() != Ok("require") =>
+            {
+                eprintln!("SKIPPED ({REQUIRE_ENV}=require makes this a failure): {e}");
+                None
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+
     pub fn new(tag: &str) -> Result<Hosts, TestbedError> {
         check_requirements()?;
         remove_stale();
