@@ -288,9 +288,6 @@ static COUNTER: AtomicU32 = AtomicU32::new(0);
 pub const REQUIRE_ENV: &str = "MIMU_TESTBED";
 
 impl Hosts {
-    /// Make two hosts for `tag` (letters and digits are kept, at most 12, to name the
-    /// namespaces `mimu-<tag>-<pid>-<n>-a` and `…-b`). Needs root and the tools of
-    /// [`TOOLS`]; on any failure, whatever was already made is removed.
     /// The hosts for a test, or `None` when this user cannot make them (not root, a
     /// tool missing): the test then says on stderr that it skipped and why, unless
     /// [`REQUIRE_ENV`] is `require`, where it panics with the reason. Any other failure
@@ -308,6 +305,9 @@ impl Hosts {
         }
     }
 
+    /// Make two hosts for `tag` (letters and digits are kept, at most 12, to name the
+    /// namespaces `mimu-<tag>-<pid>-<n>-a` and `…-b`). Needs root and the tools of
+    /// [`TOOLS`]; on any failure, whatever was already made is removed.
     pub fn new(tag: &str) -> Result<Hosts, TestbedError> {
         check_requirements()?;
         remove_stale();
