@@ -176,10 +176,12 @@ fn dropping_the_hosts_removes_namespaces_holders_and_processes() {
     // A process started on host b, never waited for by the caller.
     let mut sleeper = hosts.b.command("sleep").arg("1000").spawn().unwrap();
     let sleeper_pid = sleeper.id();
-    assert!(
-        hosts.b.pids().contains(&sleeper_pid),
-        "nsenter execs the program"
-    );
+    // nsenter enters the namespaces after `spawn` returns: wait for it (bounded).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !hosts.b.pids().contains(&sleeper_pid) {
+        assert!(Instant::now() < deadline, "nsenter execs the program");
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let list = netns_list();
     assert!(names.iter().all(|n| list.contains(n.as_str())), "{list}");
     drop(hosts);
@@ -236,6 +238,9 @@ fn two_testbeds_at_once_use_different_names_and_subnets() {
 
 #[test]
 fn namespaces_of_a_killed_run_are_removed_by_the_next_one() {
+    if hosts("canmake").is_none() {
+        return;
+    }
     // A pid that no longer exists: a child that has exited and been reaped.
     let mut child = Command::new("true").spawn().unwrap();
     let dead = child.id();
