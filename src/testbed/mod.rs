@@ -68,7 +68,7 @@
 pub mod chain;
 
 use std::ffi::OsStr;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::Ipv4Addr;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -298,7 +298,12 @@ impl Hosts {
             Err(e @ (TestbedError::NotRoot { .. } | TestbedError::MissingTool { .. }))
                 if std::env::var(REQUIRE_ENV).as_deref() != Ok("require") =>
             {
-                eprintln!("SKIPPED ({REQUIRE_ENV}=require makes this a failure): {e}");
+                // Straight to the stderr handle: the test harness captures eprintln!,
+                // and a skip must show.
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "SKIPPED {tag} ({REQUIRE_ENV}=require makes this a failure): {e}"
+                );
                 None
             }
             Err(e) => panic!("{e}"),
