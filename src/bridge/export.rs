@@ -11,9 +11,12 @@
 //! Each batch is put as it lies in shared memory, with congestion control `Block`
 //! (see docs/pipeline.md, "Across hosts": the drop point stays in iceoryx2's queue,
 //! where the local sender counts the messages this bridge missed against its port
-//! `bridge (pid N)`). Raw batches are read before each corrected one, so a raw batch
-//! always leaves before its corrected twin (the remote monitor holds raw batches
-//! until their twins come).
+//! `bridge (pid N)`). The two local queues are served in turn, at most
+//! [`ROUND_MESSAGES`] messages of one before the other is looked at (an unbounded
+//! drain of raw, whose puts are slower than its arrivals, would leave the corrected
+//! queue unread for ever); before each corrected batch the raw queue is read up to
+//! its raw twin (same `first_seq`, at most a queue's worth), so a raw batch always leaves before its corrected
+//! twin (the remote monitor holds raw batches until their twins come).
 
 use super::endpoint::ZenohOptions;
 use super::payload::{corrected_bytes, raw_bytes};
@@ -21,7 +24,7 @@ use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, normalise_streams, BridgeError, StreamKind};
 use crate::pipeline::clock;
 use crate::pipeline::role::{self, SetupError};
-use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber};
+use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, SUBSCRIBER_BUFFER};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::pipeline::wait::{WaitMode, Waiter};
@@ -34,6 +37,13 @@ use zenoh::matching::{MatchingListener, MatchingStatus};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
+
+/// Messages of one stream taken per round before the other stream's queue is looked
+/// at again. Small against the local queues, so a slow put never leaves one queue
+/// unread for long. (Before a corrected batch, the raw batches up to its twin are
+/// taken, at most a queue's worth, [`SUBSCRIBER_BUFFER`]: they were all published
+/// before it, so they are in the queue already and the wait is bounded.)
+pub const ROUND_MESSAGES: usize = 16;
 
 /// Configuration of `mimu bridge --export`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -211,14 +221,35 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
     );
     let started = Instant::now();
     let mut drain = signals::Drain::default();
-    let drain_raw = |lanes: &mut Vec<Lane>| -> bool {
+    // `first_seq` of the last raw batch taken (None before the first): a corrected
+    // batch waits for raw only until its twin (`first_seq` equal) has been taken.
+    let mut raw_taken: Option<u64> = None;
+    // Take raw batches until one with `first_seq >= up_to` was taken (`None`: no
+    // twin to wait for), at most `limit` of them: the two queues are served in turn,
+    // so neither starves the other when the puts are slower than the arrivals. The
+    // limit also covers a restarted raw stream (sequence numbers from 0 again). Whether
+    // any was taken.
+    let take_raw = |lanes: &mut Vec<Lane>,
+                    raw_taken: &mut Option<u64>,
+                    up_to: Option<u64>,
+                    limit: usize|
+     -> bool {
         let (Some(sub), Some(i)) = (&raw, ri) else {
             return false;
         };
         let mut any = false;
-        while let Ok(Some(r)) = sub.receive() {
+        for _ in 0..limit {
+            if let (Some(t), Some(u)) = (*raw_taken, up_to) {
+                if t >= u {
+                    break;
+                }
+            }
+            let Ok(Some(r)) = sub.receive() else {
+                break;
+            };
             any = true;
             let b = r.payload();
+            *raw_taken = Some(b.header.first_seq);
             let lane = &mut lanes[i];
             let v = lane.check.raw(&b.header, clock::now_ns());
             lane.forward(v, raw_bytes(b));
@@ -226,13 +257,23 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
         any
     };
     while drain.keep_going() {
-        let mut busy = drain_raw(&mut lanes);
+        // One round: up to ROUND_MESSAGES raw batches, then up to ROUND_MESSAGES
+        // corrected ones, each preceded by what is left of its raw twin's queue.
+        let mut busy = take_raw(&mut lanes, &mut raw_taken, None, ROUND_MESSAGES);
         if let (Some(sub), Some(i)) = (&corrected, ci) {
-            while let Ok(Some(c)) = sub.receive() {
+            for _ in 0..ROUND_MESSAGES {
+                let Ok(Some(c)) = sub.receive() else {
+                    break;
+                };
                 busy = true;
-                // Its raw twin was published before it: let it leave first.
-                drain_raw(&mut lanes);
                 let b = c.payload();
+                // Its raw twin was published before it: let it leave first.
+                take_raw(
+                    &mut lanes,
+                    &mut raw_taken,
+                    Some(b.header.first_seq),
+                    SUBSCRIBER_BUFFER,
+                );
                 let lane = &mut lanes[i];
                 let v = lane.check.corrected(&b.header, clock::now_ns());
                 lane.forward(v, corrected_bytes(b));
