@@ -159,14 +159,14 @@ fn every_sample_crosses_the_bridge_and_is_accounted_for() {
     assert_no_leftovers(&b);
 }
 
-/// A whole corrected batch with this header, as bytes.
+/// A corrected batch with this header, packed as the exporter puts it.
 fn corrected(first_seq: u64, count: u32, flags: u32) -> Vec<u8> {
     let mut batch = mimu::bridge::payload::zeroed_corrected();
     batch.header.first_seq = first_seq;
     batch.header.count = count;
     batch.header.flags = flags;
     batch.header.stream_id = 0x5eed;
-    mimu::bridge::payload::corrected_bytes(&batch).to_vec()
+    mimu::bridge::payload::packed_corrected(&batch)
 }
 
 fn raw_end(total: u64) -> Vec<u8> {
@@ -174,7 +174,7 @@ fn raw_end(total: u64) -> Vec<u8> {
     batch.header.first_seq = total;
     batch.header.flags = FLAG_END_OF_STREAM;
     batch.header.stream_id = 0x5eed;
-    mimu::bridge::payload::raw_bytes(&batch).to_vec()
+    mimu::bridge::payload::packed_raw(&batch)
 }
 
 #[test]
@@ -232,11 +232,15 @@ fn hostile_messages_are_refused_counted_and_never_published() {
     }
     let good = corrected(0, 3, 0);
     put.put(vec![0u8; 100]).wait().unwrap(); // too short
+    assert_eq!(good.len(), 128 + 3 * 33, "a packed corrected batch of 3");
     put.put(good[..good.len() - 1].to_vec()).wait().unwrap(); // one byte short
     let mut long = good.clone();
     long.push(0);
     put.put(long).wait().unwrap(); // one byte too many
-    put.put(corrected(0, 5000, 0)).wait().unwrap(); // count beyond a batch
+    let mut lying = good.clone();
+    lying[16..20].copy_from_slice(&1024u32.to_ne_bytes());
+    put.put(lying).wait().unwrap(); // a valid count of 1024 on 3 samples' bytes
+    put.put(corrected(0, 5000, 0)).wait().unwrap(); // count beyond a batch (full length)
     put.put(corrected(0, 1, 1 << 30)).wait().unwrap(); // unknown flag
     put.put(corrected(u64::MAX, 4, 0)).wait().unwrap(); // sequence overflows
     put.delete().wait().unwrap(); // not a put
@@ -272,19 +276,19 @@ fn hostile_messages_are_refused_counted_and_never_published() {
 
     let r = read_json(&report);
     let c = stream(&r, "corrected");
-    assert_eq!(c["wrong_size_messages"], 3, "{r}");
+    assert_eq!(c["wrong_size_messages"], 4, "{r}");
     assert_eq!(c["accounting"]["faults"]["malformed_messages"], 3, "{r}");
     assert_eq!(c["messages_published"], 1, "{r}");
     assert_eq!(c["samples_published"], 3, "{r}");
     assert_eq!(c["accounting"]["samples_received"], 3, "{r}");
     assert_eq!(c["accounting"]["end_of_stream_seen"], true, "{r}");
     // Every put arrived and was classified once (the deletion counted apart).
-    assert_eq!(c["messages_arrived"], 9, "{r}");
+    assert_eq!(c["messages_arrived"], 10, "{r}");
     assert_eq!(r["not_put_messages"], 1, "{r}");
     assert_eq!(r["unknown_key_messages"], 1, "{r}");
     let stderr = importer.stderr_text();
     assert!(
-        stderr.contains("33919 bytes") || stderr.contains("100 bytes"),
+        stderr.contains("100 bytes, shorter than the 128-byte header"),
         "{stderr}"
     );
     assert!(stderr.contains("refused"), "{stderr}");

@@ -8,7 +8,8 @@
 //! (`mimu publish --wait-subscribers 2`: the compensator and this bridge) starts when
 //! the far end is ready.
 //!
-//! Each batch is put as it lies in shared memory, with congestion control `Block`
+//! Each batch is put packed ([`payload`]: its header and the first `count` elements of
+//! each array, plain copies of the shared-memory bytes), with congestion control `Block`
 //! (see docs/pipeline.md, "Across hosts": the drop point stays in iceoryx2's queue,
 //! where the local sender counts the messages this bridge missed against its port
 //! `bridge (pid N)`). The two local queues are served in turn, at most
@@ -19,7 +20,7 @@
 //! twin (the remote monitor holds raw batches until their twins come).
 
 use super::endpoint::ZenohOptions;
-use super::payload::{corrected_bytes, raw_bytes};
+use super::payload::{self, corrected_bytes, raw_bytes};
 use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, normalise_streams, BridgeError, StreamKind};
 use crate::pipeline::clock;
@@ -73,6 +74,8 @@ struct Lane {
     matched: bool,
     check: StreamCheck,
     s: StreamSummary,
+    /// The packed message being put (reused).
+    packed: Vec<u8>,
 }
 
 impl Lane {
@@ -83,8 +86,9 @@ impl Lane {
         }
     }
 
-    /// Account for a local message and put it on Zenoh.
-    fn forward(&mut self, verdict: Verdict, bytes: &[u8]) {
+    /// Account for a local message (`batch`: the whole batch's bytes) and put it on
+    /// Zenoh, packed.
+    fn forward(&mut self, verdict: Verdict, batch: &[u8]) {
         match verdict {
             Verdict::InOrder(n) | Verdict::Late(n) => {
                 self.s.messages_forwarded += 1;
@@ -105,7 +109,8 @@ impl Lane {
         if !self.matched {
             self.s.puts_without_subscriber += 1;
         }
-        if let Err(e) = self.publisher.put(ZBytes::from(bytes)).wait() {
+        payload::pack(self.kind, batch, &mut self.packed);
+        if let Err(e) = self.publisher.put(ZBytes::from(&self.packed[..])).wait() {
             self.s.put_errors += 1;
             tracing::debug!("put on {} failed: {e}", self.s.key_expr);
         }
@@ -157,6 +162,7 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
                 service,
                 ..Default::default()
             },
+            packed: Vec::with_capacity(kind.batch_bytes()),
         });
     }
     let mut summary = BridgeSummary {

@@ -3,10 +3,13 @@
 //! compensator ran here.
 //!
 //! The network is hostile-input territory: a message on a key that is not an
-//! imported stream, a deletion, a payload of another size than the batch type's, or a
-//! header the stream's accounting refuses (malformed, of a second stream, an
-//! implausible jump or end marker) is counted and never published. What passes is
-//! copied once, whole, into a loaned iceoryx2 sample.
+//! imported stream, a deletion, a payload shorter than a header, a header the
+//! stream's accounting refuses (malformed, e.g. a `count` outside 1 ..= 1024, of a
+//! second stream, an implausible jump or end marker), or a length other than the
+//! packed length of the header's `count` and flags ([`payload::check`], before
+//! anything else of it is used) is counted and never published. What passes is
+//! scattered once into a loaned iceoryx2 sample: the header and the first `count`
+//! elements of each array, the rest of the batch zeroed.
 //!
 //! Start-up: the local publishers first, then the wait for the local subscribers
 //! (`wait_subscribers` per imported stream: the monitor), and only then the Zenoh
@@ -16,7 +19,7 @@
 //! twin, as the exporter sent them).
 
 use super::endpoint::ZenohOptions;
-use super::payload::{self, WrongSize};
+use super::payload;
 use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, normalise_streams, BridgeError, StreamKind};
 use crate::pipeline::clock;
@@ -30,7 +33,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
-use std::mem::size_of;
+use std::mem::{size_of, MaybeUninit};
 use std::time::{Duration, Instant};
 use zenoh::handlers::FifoChannel;
 use zenoh::sample::{Sample, SampleKind};
@@ -73,33 +76,41 @@ enum Local {
     Corrected(CorrectedPublisher),
 }
 
-/// Loan a sample, copy the whole batch into it and send it; to how many subscribers
-/// it went (`None`: no sample to loan, or the send failed).
-fn publish_bytes<T: std::fmt::Debug + ZeroCopySend>(
+/// Loan a sample, scatter the packed message into it ([`payload::scatter`]: every
+/// byte written, the elements past `count` zeroed) and send it; to how many
+/// subscribers it went (`None`: no sample to loan, a message `scatter` refuses, or the
+/// send failed).
+fn publish_packed<T: std::fmt::Debug + ZeroCopySend>(
     publisher: &Publisher<Ipc, T, ()>,
-    bytes: &[u8],
+    kind: StreamKind,
+    packed: &[u8],
 ) -> Option<usize> {
-    if bytes.len() != size_of::<T>() {
+    if kind.batch_bytes() != size_of::<T>() {
         return None;
     }
     let mut sample = publisher.loan_uninit().ok()?;
-    let dst = sample.payload_mut().as_mut_ptr().cast::<u8>();
-    // SAFETY: `dst` is the loaned, exclusively owned payload of `size_of::<T>()` bytes,
-    // which are all written from `bytes` (of that length, checked above; another
-    // buffer, so no overlap). T is RawBatch or CorrectedBatch: integers and floats,
-    // valid for any bit pattern, so the fully written payload is initialised.
-    let sample = unsafe {
-        std::ptr::copy_nonoverlapping(bytes.as_ptr(), dst, size_of::<T>());
-        sample.assume_init()
+    // SAFETY: the loaned, exclusively owned payload is `size_of::<T>()` bytes; viewing
+    // them as `MaybeUninit<u8>` asks nothing of their content.
+    let dst = unsafe {
+        std::slice::from_raw_parts_mut(
+            sample.payload_mut().as_mut_ptr().cast::<MaybeUninit<u8>>(),
+            size_of::<T>(),
+        )
     };
+    payload::scatter(kind, packed, dst).ok()?;
+    // SAFETY: `scatter` returned Ok, so it wrote every byte of the payload; T is
+    // RawBatch or CorrectedBatch, integers and floats valid for any bit pattern.
+    let sample = unsafe { sample.assume_init() };
     sample.send().ok()
 }
 
 impl Local {
-    fn publish(&self, bytes: &[u8]) -> Option<usize> {
+    fn publish(&self, packed: &[u8]) -> Option<usize> {
         match self {
-            Local::Raw(p) => publish_bytes::<RawBatch>(p, bytes),
-            Local::Corrected(p) => publish_bytes::<CorrectedBatch>(p, bytes),
+            Local::Raw(p) => publish_packed::<RawBatch>(p, StreamKind::Raw, packed),
+            Local::Corrected(p) => {
+                publish_packed::<CorrectedBatch>(p, StreamKind::Corrected, packed)
+            }
         }
     }
 }
@@ -157,7 +168,7 @@ impl Lane {
             end.header.stream_id = self.check.counts().stream_id;
             end.header.receive_ns = clock::now_ns();
             end.header.done_ns = end.header.receive_ns;
-            let bytes = super::payload::corrected_bytes(&end).to_vec();
+            let bytes = super::payload::packed_corrected(&end);
             self.publish_end(services, &bytes);
         }
     }
@@ -368,14 +379,16 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
         }
         let bytes = sample.payload().to_bytes();
         match payload::check(lane.kind, &bytes, &mut lane.check, now) {
-            Err(WrongSize { got, expected }) => {
+            Err(e) => {
                 lane.s.wrong_size_messages += 1;
                 if !std::mem::replace(&mut lane.warned_size, true) {
                     tracing::warn!(
-                        "refused a message on {ke}: {got} bytes, a {} has {expected} (counted; \
-                         later ones at debug level)",
+                        "refused a message on {ke}: {e} (a packed {}; counted, later ones at \
+                         debug level)",
                         lane.kind.type_name()
                     );
+                } else {
+                    tracing::debug!("refused a message on {ke}: {e}");
                 }
             }
             Ok(Verdict::InOrder(n)) => lane.publish(services, &bytes, n),

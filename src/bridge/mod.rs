@@ -9,19 +9,25 @@
 //!
 //! - Key expressions: `mimu/<instance>/corrected` and `mimu/<instance>/raw`
 //!   ([`key_expr`]), the iceoryx2 service names.
-//! - Payload: the exact bytes of the iceoryx2 sample, `mimu::CorrectedBatch/2` (33 920 B)
-//!   or `mimu::RawBatch/2` (36 928 B), one Zenoh message per batch: never re-encoded,
-//!   split or merged; end markers travel like any batch.
+//! - Payload ([`payload`]): one Zenoh message per batch, the batch **packed**: the
+//!   bytes of the iceoryx2 sample (`mimu::CorrectedBatch/2`, `mimu::RawBatch/2`) in
+//!   their documented layout with every array cut to its first `count` elements
+//!   (`temp_c` only with `FLAG_TEMPERATURE`): plain slices, never converted, split or
+//!   merged. A corrected batch of 1 is 161 B, a raw one 96 B (100 with temperature);
+//!   a full 1024-sample batch is the whole batch (33 920 B, 36 928 B with temperature);
+//!   an end marker is its header alone (128 B, 64 B).
 //! - Export ([`export`]): subscribes to the local streams (ports named `bridge (pid N)`,
 //!   so what its queue misses is counted by the local publisher against it), checks
 //!   each header with [`crate::pipeline::stream_check::StreamCheck`] and puts it with
 //!   congestion control `Block` (the drop point stays in iceoryx2's queue, where it is
 //!   attributed and counted).
 //! - Import ([`import`]): the network is hostile-input territory. Every message is
-//!   checked ([`payload`]: key, size, header, sequence) before it is published on the
-//!   local instance; a refused one is counted and never published.
-//! - [`probe`]: the same bytes at the same rate over plain Zenoh, for the benchmark's
-//!   baseline.
+//!   checked ([`payload`]: key, a whole header, the header, the length its `count`
+//!   makes, sequence) before it is published on the local instance (scattered into a
+//!   loaned sample, the elements past `count` zeroed); a refused one is counted and
+//!   never published.
+//! - [`probe`]: the same packed bytes at the same rate over plain Zenoh, for the
+//!   benchmark's baseline.
 
 pub mod endpoint;
 pub mod export;
@@ -64,8 +70,9 @@ impl StreamKind {
         }
     }
 
-    /// Bytes of one message: the batch type's size.
-    pub fn payload_bytes(self) -> usize {
+    /// Bytes of the whole batch type (of a message of a full batch; a message of
+    /// fewer samples is packed, [`payload::packed_len`]).
+    pub fn batch_bytes(self) -> usize {
         match self {
             StreamKind::Corrected => std::mem::size_of::<CorrectedBatch>(),
             StreamKind::Raw => std::mem::size_of::<RawBatch>(),
@@ -179,8 +186,8 @@ mod tests {
             key_expr("lab", StreamKind::Raw),
             crate::wire::raw_service_name("lab")
         );
-        assert_eq!(StreamKind::Corrected.payload_bytes(), 33_920);
-        assert_eq!(StreamKind::Raw.payload_bytes(), 36_928);
+        assert_eq!(StreamKind::Corrected.batch_bytes(), 33_920);
+        assert_eq!(StreamKind::Raw.batch_bytes(), 36_928);
         for k in StreamKind::ALL {
             assert_eq!(k.as_str().parse::<StreamKind>(), Ok(k));
         }

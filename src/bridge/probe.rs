@@ -1,6 +1,7 @@
 //! `mimu bridge probe`: the Zenoh-only baseline of the bridge's latency.
 //!
-//! The sender puts corrected batches of the real size (33 920 B, `batch` samples each)
+//! The sender puts corrected batches packed as the bridge puts them ([`payload::pack`]:
+//! 128 + 33 × `batch` bytes, `batch` samples each)
 //! at `rate_hz` on `mimu/<instance>/probe`, with the bridge's publisher settings
 //! (congestion control `Block`, express), stamping each batch's `raw_publish_ns`
 //! right before the put. The receiver subscribes as the importer does, accounts for
@@ -13,6 +14,7 @@
 use super::endpoint::ZenohOptions;
 use super::payload::{self, corrected_bytes};
 use super::BridgeError;
+use super::StreamKind;
 use crate::pipeline::clock;
 use crate::pipeline::histograms::{Percentiles, MAX_VALUE};
 use crate::pipeline::pacing::{Pacer, Pacing};
@@ -84,7 +86,7 @@ pub struct ProbeSummary {
     pub rate_hz: f64,
     /// Samples per batch (send; receive: of the first batch).
     pub batch: usize,
-    /// Bytes per message.
+    /// Bytes per message (packed; receive: of the first batch).
     pub payload_bytes: usize,
     /// Batches sent (send).
     pub messages_sent: u64,
@@ -92,7 +94,8 @@ pub struct ProbeSummary {
     pub samples_sent: u64,
     /// Puts Zenoh refused (send).
     pub put_errors: u64,
-    /// Messages of another size (receive); refused.
+    /// Messages whose length is not the packed length of their header (receive);
+    /// refused.
     pub wrong_size_messages: u64,
     /// The receiver's accounting.
     pub accounting: StreamCounts,
@@ -226,9 +229,10 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
         zenoh: cfg.zenoh.describe(),
         rate_hz: cfg.rate_hz,
         batch: cfg.batch,
-        payload_bytes: std::mem::size_of::<CorrectedBatch>(),
+        payload_bytes: payload::packed_len(StreamKind::Corrected, cfg.batch, 0),
         ..Default::default()
     };
+    let mut packed = Vec::with_capacity(std::mem::size_of::<CorrectedBatch>());
     let total = cfg.samples.unwrap_or(u64::MAX);
     let start = clock::now_ns();
     let stop_at = cfg.duration.map(|d| start + d.as_nanos() as u64);
@@ -249,12 +253,9 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
         b.header.flags = 0;
         b.header.stream_id = stream_id;
         b.header.raw_publish_ns = clock::now_ns();
-        // The copy into the message, as the exporter makes it.
-        if publisher
-            .put(ZBytes::from(corrected_bytes(&b)))
-            .wait()
-            .is_err()
-        {
+        // The packing and the copy into the message, as the exporter makes them.
+        payload::pack(StreamKind::Corrected, corrected_bytes(&b), &mut packed);
+        if publisher.put(ZBytes::from(&packed[..])).wait().is_err() {
             s.put_errors += 1;
         } else {
             s.messages_sent += 1;
@@ -267,11 +268,8 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
     b.header.count = 0;
     b.header.flags = FLAG_END_OF_STREAM;
     b.header.raw_publish_ns = clock::now_ns();
-    if publisher
-        .put(ZBytes::from(corrected_bytes(&b)))
-        .wait()
-        .is_err()
-    {
+    payload::pack(StreamKind::Corrected, corrected_bytes(&b), &mut packed);
+    if publisher.put(ZBytes::from(&packed[..])).wait().is_err() {
         s.put_errors += 1;
     }
     s.elapsed_s = started.elapsed().as_secs_f64();
@@ -309,7 +307,6 @@ pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
         direction: "receive".into(),
         key_expr: key.clone(),
         zenoh: cfg.zenoh.describe(),
-        payload_bytes: std::mem::size_of::<CorrectedBatch>(),
         ..Default::default()
     };
     let mut started: Option<Instant> = None;
@@ -336,12 +333,13 @@ pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
         started.get_or_insert_with(Instant::now);
         last = Instant::now();
         let bytes = sample.payload().to_bytes();
-        match payload::check(super::StreamKind::Corrected, &bytes, &mut check, now) {
+        match payload::check(StreamKind::Corrected, &bytes, &mut check, now) {
             Err(_) => s.wrong_size_messages += 1,
             Ok(Verdict::InOrder(n)) => {
                 let sent = put_time(&bytes);
                 if s.batch == 0 {
                     s.batch = n;
+                    s.payload_bytes = bytes.len();
                 }
                 hist.saturating_record_n(now.saturating_sub(sent).clamp(1, MAX_VALUE), n as u64);
             }

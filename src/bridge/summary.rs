@@ -204,17 +204,9 @@ impl StreamFaults for BridgeSummary {
             }
             if s.wrong_size_messages > 0 {
                 f.push(format!(
-                    "{} message(s) on {} of a size other than {}'s {} bytes; refused",
-                    s.wrong_size_messages,
-                    s.key_expr,
-                    s.stream
-                        .parse::<super::StreamKind>()
-                        .ok()
-                        .map_or("the batch", |k| k.type_name()),
-                    s.stream
-                        .parse::<super::StreamKind>()
-                        .ok()
-                        .map_or(0, |k| k.payload_bytes())
+                    "{} message(s) on {} whose length is not the packed length of their \
+                     header's count (or shorter than a header); refused",
+                    s.wrong_size_messages, s.key_expr
                 ));
             }
             if s.publish_failures > 0 {
