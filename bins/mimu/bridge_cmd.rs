@@ -26,8 +26,10 @@ pub const EXAMPLES: &str = "Examples:
   mimu bridge probe --receive --instance p --listen tcp/0.0.0.0:7450 --report probe.json
   mimu bridge probe --send --instance p --connect tcp/192.168.1.20:7450 --rate-hz 10000 --batch 1 --duration 10
 
-Key expressions: mimu/<instance>/corrected and mimu/<instance>/raw; each message is one whole
-batch (mimu::CorrectedBatch/2, 33 920 B; mimu::RawBatch/2, 36 928 B), never re-encoded.
+Key expressions: mimu/<instance>/corrected and mimu/<instance>/raw; each message is one batch,
+packed: its header, then each array's first `count` elements (corrected 128 + 33 B per sample,
+161 B for 1; raw 64 + 32 B, 36 with temperature; 1024 samples = the whole batch), never
+re-encoded.
 Start order does not matter: the importer waits for its local subscribers (the monitor,
 --wait-subscribers), the exporter for the importer, and `mimu publish` (--wait-subscribers 2:
 the compensator and the exporter) for the exporter. Import raw too when the remote monitor
@@ -45,10 +47,10 @@ pub const PROBE_EXAMPLES: &str = "Examples:
   mimu bridge probe --send --instance p --no-scouting --connect tcp/127.0.0.1:7450 --rate-hz 10000 --batch 1 --duration 5
   mimu bridge probe --send --instance p --rate-hz 1000000 --batch 1024 --samples 4000000 --pacing burst
 
-The sender puts corrected-batch-sized messages (33 920 B) on mimu/<instance>/probe with the
-bridge's settings (Block, express); the receiver records receipt − put time per sample
-(the monitor's end-to-end latency without iceoryx2, the compensator and the bridge) and
-accounts for every sequence number. Across hosts the two clocks must be synchronised.
+The sender puts corrected batches packed as the bridge does (128 + 33 B per sample) on
+mimu/<instance>/probe with the bridge's settings (Block, express); the receiver records
+receipt − put time per sample (the monitor's end-to-end latency without iceoryx2, the
+compensator and the bridge) and accounts for every sequence number. Across hosts the two clocks must be synchronised.
 Exit codes: 0 clean; 1 error; 2 bad command line; 3 samples lost or refused.";
 
 /// How to reach the other end (shared by the bridge and the probe).
