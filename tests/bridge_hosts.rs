@@ -89,8 +89,6 @@ fn assert_every_sample_crossed(out: &ChainOutcome, published: u64) {
 }
 
 #[test]
-#[ignore = "fails until the exporter serves corrected while raw keeps arriving: \
-            /work/wt/notes/testbed-requests.md, request 1 (run with --ignored)"]
 fn every_sample_crosses_at_10_khz_in_batches_of_one() {
     let _serial = serial();
     let Some(hosts) = hosts("x10k") else {
@@ -151,8 +149,10 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
         return;
     };
     // 2 000 messages a second: a 1 s outage is twice the exporter's iceoryx2 queue
-    // (1 024 messages), so it must lose some, at a bandwidth (2 × 35 kB a sample, both
-    // streams) this shared 2-core machine carries with room to spare.
+    // (1 024 messages). The messages are packed (161 + 96 B a sample, both streams:
+    // 0.5 MB/s), so Linux's default TCP buffers (up to 4 MiB) would hold the whole
+    // outage; the link gets buffers of 64 KiB (this namespace's own sysctls, a rig on
+    // a slow link), so the exporter blocks within ~0.1 s and the outage must lose.
     const RATE_HZ: f64 = 2_000.0;
     const SAMPLES: u64 = 10_000; // 5 s
     let mut plan = ChainPlan::new(
@@ -164,11 +164,22 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
     );
     // The loss is expected: every role exits 0 and reports it.
     plan.allow_loss = true;
+    for (host, key) in [
+        (&hosts.a, "net.ipv4.tcp_wmem"),
+        (&hosts.b, "net.ipv4.tcp_rmem"),
+    ] {
+        let set = host
+            .command("sysctl")
+            .args(["-q", "-w", &format!("{key}=4096 16384 65536")])
+            .status()
+            .unwrap();
+        assert!(set.success(), "sysctl {key} in {}", host.name());
+    }
     let running = chain::start_chain(&hosts, &plan).unwrap_or_else(|e| panic!("{e}"));
-    // Streaming has begun once host a has sent 200 corrected batches' worth of bytes
-    // (0.1 s of the stream; the Zenoh handshake is a few kB).
+    // Streaming has begun once host a has sent 400 samples' packed messages (0.2 s of
+    // the stream; the Zenoh handshake is a few kB).
     let started = Instant::now();
-    while hosts.a.iface_bytes().map_or(0, |(_, tx)| tx) < 200 * 33_920 {
+    while hosts.a.iface_bytes().map_or(0, |(_, tx)| tx) < 400 * (161 + 96) {
         assert!(
             started.elapsed() < Duration::from_secs(60),
             "the stream never started crossing"
@@ -187,8 +198,8 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
     assert_eq!(published, SAMPLES);
     assert_eq!(m.stream_samples, Some(published), "end marker's total");
     assert_eq!(m.samples_received + m.samples_lost, published);
-    // 1 s at 2 kHz is 2 000 batches of 33 920 B on each stream: beyond the exporter's
-    // iceoryx2 queue (1 024) and the TCP buffers, so the outage must show as loss.
+    // 1 s at 2 kHz is 2 000 messages on each stream: beyond the exporter's iceoryx2
+    // queue (1 024) and the link's 64 KiB buffers, so the outage must show as loss.
     assert!(m.samples_lost > 0, "a 1 s outage lost nothing?");
 
     // Who dropped what (batch 1: one message is one sample). Congestion control Block:

@@ -48,7 +48,7 @@ pub const PROBE_EXAMPLES: &str = "Examples:
   mimu bridge probe --send --instance p --rate-hz 1000000 --batch 1024 --samples 4000000 --pacing burst
 
 The sender puts corrected batches packed as the bridge does (128 + 33 B per sample) on
-mimu/<instance>/probe with the bridge's settings (Block, express); the receiver records
+mimu/<instance>/probe with the bridge's settings (Block, not express); the receiver records
 receipt − put time per sample (the monitor's end-to-end latency without iceoryx2, the
 compensator and the bridge) and accounts for every sequence number. Across hosts the two clocks must be synchronised.
 Exit codes: 0 clean; 1 error; 2 bad command line; 3 samples lost or refused.";

@@ -139,7 +139,7 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
         let publisher = session
             .declare_publisher(key.clone())
             .congestion_control(CongestionControl::Block)
-            .express(true)
+            .express(false)
             .wait()
             .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
         let matching = publisher

@@ -3,7 +3,7 @@
 //! The sender puts corrected batches packed as the bridge puts them ([`payload::pack`]:
 //! 128 + 33 × `batch` bytes, `batch` samples each)
 //! at `rate_hz` on `mimu/<instance>/probe`, with the bridge's publisher settings
-//! (congestion control `Block`, express), stamping each batch's `raw_publish_ns`
+//! (congestion control `Block`, not express), stamping each batch's `raw_publish_ns`
 //! right before the put. The receiver subscribes as the importer does, accounts for
 //! every sequence number ([`StreamCheck`]) and records receipt − `raw_publish_ns` once
 //! per sample into an HdrHistogram: the same quantity as the monitor's end-to-end
@@ -206,7 +206,7 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
     let publisher = session
         .declare_publisher(key.clone())
         .congestion_control(CongestionControl::Block)
-        .express(true)
+        .express(false)
         .wait()
         .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
     tracing::info!("probe: waiting for a subscriber of {key}");
