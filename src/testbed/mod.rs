@@ -175,7 +175,9 @@ impl Host {
 
     /// A command that runs `program` on this host: in its network and mount
     /// namespaces, with its private `/dev/shm`, `/tmp` and `/run/mimu`, the working
-    /// directory of the caller (relative paths resolve as outside), the environment of
+    /// directory of the caller and `program` if it is a path both seen through
+    /// `/proc/<caller>/root` (relative paths resolve as outside, even under the
+    /// caller's `/tmp`; the host's own `/tmp` is still `/tmp`), the environment of
     /// the module docs, and SIGKILL when the process that spawns it dies. Add arguments,
     /// standard streams and environment as for any [`Command`]; do not call
     /// `current_dir` (the namespaces are entered after it; the caller's directory at
@@ -188,9 +190,15 @@ impl Host {
             .args(["--mount", "--net"]);
         if let Ok(cwd) = std::env::current_dir() {
             let mut wd = std::ffi::OsString::from("--wd=");
-            wd.push(cwd.as_os_str());
+            wd.push(callers_path(&cwd).as_os_str());
             c.arg(wd);
         }
+        let program = Path::new(program.as_ref());
+        let program = if program.components().count() > 1 {
+            callers_path(program)
+        } else {
+            program.to_path_buf() // a name looked up on PATH
+        };
         c.arg("--")
             .arg(program)
             .env("MIMU_IPC_DIR", "/run/mimu")
@@ -281,6 +289,26 @@ pub struct Hosts {
 }
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// `path` (absolute, or relative to the current directory) as a host sees the caller's
+/// file: through `/proc/<caller>/root`, the caller's own mount namespace. The host's
+/// `/tmp` is its own, so a program or directory of the caller under `/tmp` (a clean
+/// clone of the project there) is not at its own path inside the host.
+fn callers_path(path: &Path) -> PathBuf {
+    let absolute = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        match std::env::current_dir() {
+            Ok(cwd) => cwd.join(path),
+            Err(_) => return path.to_path_buf(),
+        }
+    };
+    let rel = absolute.strip_prefix("/").unwrap_or(&absolute);
+    Path::new("/proc")
+        .join(std::process::id().to_string())
+        .join("root")
+        .join(rel)
+}
 
 /// Environment variable that makes [`Hosts::for_test`] fail instead of skip when this
 /// user cannot make the hosts: `.ci/run` sets it to `require` (CI runs as root, so a
