@@ -174,6 +174,30 @@ pub fn normalise_streams(streams: &[StreamKind]) -> Vec<StreamKind> {
         .collect()
 }
 
+/// The next message on a Zenoh subscriber for a receiver waiting in `wait` (the
+/// importer and the probe receive alike): `Event` blocks up to 100 ms; `Spin` and
+/// `Yield` poll and, with nothing there, spin or yield once. `Ok(None)`: nothing came.
+pub(crate) fn receive_next(
+    subscriber: &zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>,
+    wait: crate::pipeline::wait::WaitMode,
+    key: &str,
+) -> Result<Option<zenoh::sample::Sample>, BridgeError> {
+    use crate::pipeline::wait::WaitMode;
+    let next = match wait {
+        WaitMode::Event => subscriber.recv_timeout(std::time::Duration::from_millis(100)),
+        WaitMode::Spin | WaitMode::Yield => subscriber.try_recv(),
+    };
+    let sample = next.map_err(|e| BridgeError::zenoh(format!("receive on {key}"), e))?;
+    if sample.is_none() {
+        match wait {
+            WaitMode::Spin => std::hint::spin_loop(),
+            WaitMode::Yield => crate::pipeline::clock::yield_now(),
+            WaitMode::Event => {}
+        }
+    }
+    Ok(sample)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -313,21 +313,8 @@ pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
     let mut last = Instant::now();
     let mut drain = signals::Drain::default();
     while drain.keep_going() {
-        let next = match cfg.wait {
-            WaitMode::Event => subscriber.recv_timeout(Duration::from_millis(100)),
-            WaitMode::Spin | WaitMode::Yield => subscriber.try_recv(),
-        };
-        let sample = match next {
-            Ok(Some(x)) => x,
-            Ok(None) => {
-                match cfg.wait {
-                    WaitMode::Spin => std::hint::spin_loop(),
-                    WaitMode::Yield => clock::yield_now(),
-                    WaitMode::Event => {}
-                }
-                continue;
-            }
-            Err(e) => return Err(BridgeError::zenoh(format!("receive on {key}"), e)),
+        let Some(sample) = super::receive_next(&subscriber, cfg.wait, &key)? else {
+            continue;
         };
         let now = clock::now_ns();
         started.get_or_insert_with(Instant::now);
