@@ -16,7 +16,9 @@
 
 #![cfg(feature = "bridge")]
 
+use mimu::bridge::payload::packed_len;
 use mimu::bridge::summary::{BridgeSummary, StreamSummary};
+use mimu::bridge::StreamKind;
 use mimu::testbed::chain::{self, ChainOutcome, ChainPlan};
 use mimu::testbed::Hosts;
 use std::path::PathBuf;
@@ -179,7 +181,9 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
     // Streaming has begun once host a has sent 400 samples' packed messages (0.2 s of
     // the stream; the Zenoh handshake is a few kB).
     let started = Instant::now();
-    while hosts.a.iface_bytes().map_or(0, |(_, tx)| tx) < 400 * (161 + 96) {
+    let per_sample =
+        (packed_len(StreamKind::Corrected, 1, 0) + packed_len(StreamKind::Raw, 1, 0)) as u64;
+    while hosts.a.iface_bytes().map_or(0, |(_, tx)| tx) < 400 * per_sample {
         assert!(
             started.elapsed() < Duration::from_secs(60),
             "the stream never started crossing"
