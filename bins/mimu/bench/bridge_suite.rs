@@ -56,16 +56,40 @@ pub struct BridgePlan {
     pub steps: usize,
     /// Length of the confirmation trial (`None`: none, `--quick`).
     pub confirm: Option<Duration>,
+    /// Pin the processes ([`placements`]; `--no-pin`: nothing pinned, all blocking).
+    pub pin: bool,
 }
 
-/// Placement of the latency chains on this 2-core machine (at most one spinning
-/// process per core): locally the pipeline's default (the publisher sleeps to its
-/// deadlines on core 0 at nice −10, the compensator busy-polls alone on core 1, the
-/// monitor busy-polls on core 0 next to the sleeping publisher). Across the bridge the
-/// publisher sleeps on core 0 and every other process (compensator, both bridges, the
-/// remote monitor) blocks on events, unpinned, so Zenoh's I/O threads always find a
-/// core; the probe's sender sleeps on core 0 and its receiver blocks, unpinned.
-fn placements() -> (Placement, Placement, Seat) {
+/// Where the processes of the cross-host comparison run.
+#[derive(Debug, Clone, Copy)]
+struct Seats {
+    /// `local`: the pipeline's own default placement.
+    local: Placement,
+    /// `bridge`, and `local-blocking` (the same seats, the monitor reading the
+    /// compensator's stream on host a: the bridged chain with the bridge taken out).
+    bridged: Placement,
+    /// The probe's sender core (as the exporter's) and receiver seat (as the importer's).
+    probe_send: Option<usize>,
+    probe_receive: Seat,
+}
+
+/// Placement on this 2-core machine (at most one spinning process per core).
+///
+/// `local` is the pipeline's default: the publisher sleeps to its deadlines on core 0
+/// at nice −10, the compensator busy-polls alone on core 1, the monitor busy-polls on
+/// core 0 next to the sleeping publisher.
+///
+/// Pinned (the default), the two hosts are two one-core computers: every process of
+/// host a (publisher, compensator, exporter) on core 0, every process of host b
+/// (importer, monitor) on core 1, all blocking on events. Zenoh's I/O threads start
+/// in the process that opens the session and inherit its core, so a hand-off between
+/// a bridge and its Zenoh threads stays on one core (about 4 µs here; one across cores
+/// wakes a halted vCPU, about 40 µs: docs/pipeline.md, "Across hosts"). A spinner would
+/// starve those threads (measured with the compensator spinning on core 1: p50 217 ms,
+/// half the samples lost). The probe's sender sits where the exporter does and its
+/// receiver where the importer does. With `--no-pin` nothing is pinned and everything
+/// blocks.
+fn placements(pin: bool) -> Seats {
     let local = Placement {
         publisher: Some(0),
         compensator: Seat {
@@ -79,46 +103,105 @@ fn placements() -> (Placement, Placement, Seat) {
             wait: WaitMode::Spin,
         },
     };
-    // No spinner across the bridge: a busy-polling compensator or monitor takes a core
-    // from Zenoh's I/O threads (measured here at 10 kHz, batch 1, with the compensator
-    // spinning on core 1: p50 217 ms, half the samples lost; all blocking: p50 0.3 ms,
-    // none lost).
-    let bridged = Placement {
-        publisher: Some(0),
-        ..Placement::BLOCKING
+    if !pin {
+        return Seats {
+            local: Placement {
+                publisher: None,
+                ..Placement::BLOCKING
+            },
+            bridged: Placement::BLOCKING,
+            probe_send: None,
+            probe_receive: Seat::BLOCKING,
+        };
+    }
+    let on = |core: usize| Seat {
+        core: Some(core),
+        wait: WaitMode::Event,
     };
-    (local, bridged, Seat::BLOCKING)
+    // Host b's core (one core: both hosts share it).
+    let b = usize::from(mimu::pipeline::clock::core_count() > 1);
+    Seats {
+        local,
+        bridged: Placement {
+            publisher: Some(0),
+            compensator: on(0),
+            export: on(0),
+            import: on(b),
+            monitor: on(b),
+        },
+        probe_send: Some(0),
+        probe_receive: on(b),
+    }
 }
 
-fn describe(p: &Placement) -> String {
-    let seat = |s: &Seat| {
-        format!(
-            "{} {}",
-            s.core
-                .map_or("unpinned".to_string(), |c| format!("core {c}")),
-            s.wait
-        )
+fn core_name(core: Option<usize>) -> String {
+    core.map_or("unpinned".to_string(), |c| format!("core {c}"))
+}
+
+/// The seats of a chain's processes (the bridges' only when `bridged`).
+fn describe(p: &Placement, bridged: bool) -> String {
+    let seat = |s: &Seat| format!("{} {}", core_name(s.core), s.wait);
+    let bridges = match bridged {
+        true => format!(", export {}, import {}", seat(&p.export), seat(&p.import)),
+        false => String::new(),
     };
     format!(
-        "publisher {}, compensator {}, export {}, import {}, monitor {}",
-        p.publisher
-            .map_or("unpinned".to_string(), |c| format!("core {c}")),
+        "publisher {}, compensator {}{bridges}, monitor {}",
+        core_name(p.publisher),
         seat(&p.compensator),
-        seat(&p.export),
-        seat(&p.import),
         seat(&p.monitor)
     )
+}
+
+/// The ratios of the report's `ratios` key from the paths' medians: the target's
+/// `bridge_over_zenoh_*`, the bridge over the local chains, and
+/// `bridge_added_over_zenoh_p50`: what the bridge adds to the same chain (bridge −
+/// local-blocking, same seats) over the plain Zenoh latency.
+fn ratios(paths: &[PathLatency]) -> std::collections::BTreeMap<String, f64> {
+    let get = |name: &str| paths.iter().find(|p| p.path == name);
+    let r = |a: f64, b: u64| (b > 0).then(|| a / b as f64);
+    let mut out = std::collections::BTreeMap::new();
+    let (Some(b), Some(z), Some(l), Some(lb)) = (
+        get("bridge"),
+        get("zenoh-only"),
+        get("local"),
+        get("local-blocking"),
+    ) else {
+        return out;
+    };
+    let added = b.p50_ns as f64 - lb.p50_ns as f64;
+    for (k, v) in [
+        ("bridge_over_zenoh_p50", r(b.p50_ns as f64, z.p50_ns)),
+        ("bridge_over_zenoh_p99", r(b.p99_ns as f64, z.p99_ns)),
+        ("bridge_over_local_p50", r(b.p50_ns as f64, l.p50_ns)),
+        ("bridge_over_local_p99", r(b.p99_ns as f64, l.p99_ns)),
+        (
+            "bridge_over_local_blocking_p50",
+            r(b.p50_ns as f64, lb.p50_ns),
+        ),
+        ("bridge_added_over_zenoh_p50", r(added, z.p50_ns)),
+    ] {
+        if let Some(v) = v {
+            out.insert(k.to_string(), v);
+        }
+    }
+    out
 }
 
 /// Latency of one kind of chain over the rounds.
 #[derive(Debug, Clone, Serialize)]
 pub struct PathLatency {
-    /// `local`, `bridge` or `zenoh-only`.
+    /// `local`, `local-blocking`, `bridge` or `zenoh-only`.
     pub path: &'static str,
     /// Median over the rounds of each round's p50, ns.
     pub p50_ns: u64,
     /// Median over the rounds of each round's p99, ns.
     pub p99_ns: u64,
+    /// The chains' stages as the monitor times them (`publish_to_compensator_ns`,
+    /// `compensator_ns`, `compensator_to_monitor_ns`: across the bridge the last is
+    /// exporter, Zenoh, importer and monitor together): median over the rounds of each
+    /// round's p50, ns. Empty for `zenoh-only`.
+    pub stages_p50_ns: std::collections::BTreeMap<String, u64>,
     /// Each round's end-to-end percentiles, ns.
     pub rounds: Vec<Percentiles>,
     /// Samples published (sent) over all rounds.
@@ -165,6 +248,10 @@ pub struct BridgeThroughput {
     pub loss_free_samples_per_s: f64,
     /// Whether the headline held a whole confirmation trial.
     pub confirmed: bool,
+    /// Where the processes ran: the publisher as in the latency chains, every other
+    /// process unpinned and blocking (at batch 1024 the work is copies and writes, not
+    /// wake-ups: any free core will do).
+    pub placement: String,
     /// The search trials, in order.
     pub trials: Vec<BridgeTrial>,
     /// The confirmation trials, in order.
@@ -233,31 +320,44 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
         hosts.a.name(),
         hosts.b.name()
     );
-    let (local_seat, bridged_seat, probe_seat) = placements();
-    let mut paths: Vec<PathLatency> = ["local", "bridge", "zenoh-only"]
+    let seats = placements(plan.pin);
+    let mut paths: Vec<PathLatency> = ["local", "local-blocking", "bridge", "zenoh-only"]
         .iter()
         .map(|&path| PathLatency {
             path,
             p50_ns: 0,
             p99_ns: 0,
+            stages_p50_ns: Default::default(),
             rounds: Vec::new(),
             samples_published: 0,
             samples_received: 0,
             samples_lost: 0,
             placement: match path {
-                "local" => describe(&local_seat),
-                "bridge" => describe(&bridged_seat),
+                "local" => describe(&seats.local, false),
+                "local-blocking" => format!(
+                    "{}, all on host a",
+                    describe(&seats.bridged, false)
+                ),
+                "bridge" => describe(&seats.bridged, true),
                 _ => format!(
-                    "sender core 0, paced as the publisher; receiver unpinned {} (as the importer)",
-                    probe_seat.wait
+                    "sender {} (as the exporter), paced as the publisher; receiver {} {} (as the importer)",
+                    core_name(seats.probe_send),
+                    core_name(seats.probe_receive.core),
+                    seats.probe_receive.wait
                 ),
             },
         })
         .collect();
+    // Each chain's stages (the monitor's histograms other than e2e), per round.
+    let mut stages: Vec<std::collections::BTreeMap<String, Vec<u64>>> = vec![Default::default(); 3];
     for round in 0..plan.rounds {
-        for (i, side) in [MonitorSide::Local, MonitorSide::Bridged]
-            .into_iter()
-            .enumerate()
+        for (i, (side, placement)) in [
+            (MonitorSide::Local, seats.local),
+            (MonitorSide::Local, seats.bridged),
+            (MonitorSide::Bridged, seats.bridged),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let name = paths[i].path;
             let mut c = ChainPlan::new(
@@ -271,11 +371,7 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
             c.duration = Some(plan.duration);
             c.monitor = side;
             c.streams = Streams::Corrected;
-            c.placement = if side == MonitorSide::Local {
-                local_seat
-            } else {
-                bridged_seat
-            };
+            c.placement = placement;
             c.allow_loss = true;
             let out = chain::run_chain(&hosts, &c)?;
             if !check_exits(name, &out.exit_codes) {
@@ -295,6 +391,11 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
                 e2e.p99,
                 lost_of(&out)
             ));
+            for (k, h) in &out.monitor.histograms {
+                if k.ends_with("_ns") && k != "e2e_ns" {
+                    stages[i].entry(k.clone()).or_default().push(h.p50);
+                }
+            }
             let p = &mut paths[i];
             p.rounds.push(e2e);
             p.samples_published += out.publisher.samples_published;
@@ -309,8 +410,8 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
             samples: None,
             duration: Some(plan.duration),
             pacing: Pacing::Auto,
-            send_core: Some(0),
-            receive: probe_seat,
+            send_core: seats.probe_send,
+            receive: seats.probe_receive,
             port: chain::fresh_port(),
             watchdog: plan.duration + Duration::from_secs(60),
         };
@@ -338,33 +439,25 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
             recv.latency_ns.p50,
             recv.latency_ns.p99
         ));
-        let p = &mut paths[2];
+        let p = &mut paths[3];
         p.rounds.push(recv.latency_ns);
         p.samples_published += send.samples_sent;
         p.samples_received += a.samples_received;
         p.samples_lost += lost;
     }
-    for p in &mut paths {
+    for (i, p) in paths.iter_mut().enumerate() {
         p.p50_ns = median(p.rounds.iter().map(|r| r.p50).collect());
         p.p99_ns = median(p.rounds.iter().map(|r| r.p99).collect());
-    }
-    let throughput = throughput(&hosts, plan, bridged_seat, progress)?;
-
-    let get = |name: &str| paths.iter().find(|p| p.path == name);
-    let mut ratios = std::collections::BTreeMap::new();
-    let r = |a: u64, b: u64| (b > 0).then(|| a as f64 / b as f64);
-    if let (Some(b), Some(z), Some(l)) = (get("bridge"), get("zenoh-only"), get("local")) {
-        for (k, v) in [
-            ("bridge_over_zenoh_p50", r(b.p50_ns, z.p50_ns)),
-            ("bridge_over_zenoh_p99", r(b.p99_ns, z.p99_ns)),
-            ("bridge_over_local_p50", r(b.p50_ns, l.p50_ns)),
-            ("bridge_over_local_p99", r(b.p99_ns, l.p99_ns)),
-        ] {
-            if let Some(v) = v {
-                ratios.insert(k.to_string(), v);
-            }
+        if let Some(st) = stages.get(i) {
+            p.stages_p50_ns = st
+                .iter()
+                .map(|(k, v)| (k.clone(), median(v.clone())))
+                .collect();
         }
     }
+    let throughput = throughput(&hosts, plan, seats.bridged, progress)?;
+
+    let ratios = ratios(&paths);
     let targets = std::collections::BTreeMap::from([
         (
             "bridge_over_zenoh_p50_max".to_string(),
@@ -410,10 +503,7 @@ fn trial(
     c.streams = Streams::Corrected;
     // Wake at most every 250 µs and send what fell due, as the local throughput search.
     c.pacing = Pacing::Burst;
-    c.placement = Placement {
-        publisher: placement.publisher,
-        ..Placement::BLOCKING
-    };
+    c.placement = throughput_placement(placement);
     c.allow_loss = true;
     let out = chain::run_chain(hosts, &c)?;
     if !check_exits("bridge throughput", &out.exit_codes) {
@@ -441,6 +531,14 @@ fn trial(
         t.requested_hz, t.achieved_hz, t.lost
     ));
     Ok(t)
+}
+
+/// The throughput trials' placement ([`BridgeThroughput::placement`]).
+fn throughput_placement(latency: Placement) -> Placement {
+    Placement {
+        publisher: latency.publisher,
+        ..Placement::BLOCKING
+    }
 }
 
 /// Unpaced first; if that lost samples, halve the rate until a trial is loss-free
@@ -508,6 +606,7 @@ fn throughput(
     }
     Ok(BridgeThroughput {
         batch: 1024,
+        placement: describe(&throughput_placement(placement), true),
         loss_free_samples_per_s: headline.0,
         confirmed: headline.1,
         trials,
@@ -527,13 +626,13 @@ impl BridgeSuite {
         );
         let _ = writeln!(
             s,
-            "{:<11} {:>9} {:>9} {:>11} {:>11} {:>7}   placement",
+            "{:<15} {:>9} {:>9} {:>11} {:>11} {:>7}   placement",
             "path", "p50", "p99", "published", "received", "lost"
         );
         for p in &self.latency {
             let _ = writeln!(
                 s,
-                "{:<11} {:>9} {:>9} {:>11} {:>11} {:>7}   {}",
+                "{:<15} {:>9} {:>9} {:>11} {:>11} {:>7}   {}",
                 p.path,
                 p.p50_ns,
                 p.p99_ns,
@@ -543,8 +642,16 @@ impl BridgeSuite {
                 p.placement
             );
         }
+        for p in self.latency.iter().filter(|p| !p.stages_p50_ns.is_empty()) {
+            let stages: Vec<String> = p
+                .stages_p50_ns
+                .iter()
+                .map(|(k, v)| format!("{} {v}", k.trim_end_matches("_ns")))
+                .collect();
+            let _ = writeln!(s, "  {:<15} stages p50 (ns): {}", p.path, stages.join(", "));
+        }
         for (k, v) in &self.ratios {
-            let _ = writeln!(s, "  {k:<28} {v:>8.3}");
+            let _ = writeln!(s, "  {k:<31} {v:>8.3}");
         }
         let t = &self.throughput;
         let _ = writeln!(

@@ -138,6 +138,7 @@ fn run_bridge(
         trial: Duration::from_secs_f64(if cfg.quick { 1.0 } else { 2.0 }),
         steps: if cfg.quick { 3 } else { 6 },
         confirm: (!cfg.quick).then(|| Duration::from_secs(5)),
+        pin: cfg.cores.compensator.is_some(),
     };
     let suite = bridge_suite::run(&plan, progress)?;
     let json = serde_json::to_value(&suite)
