@@ -40,7 +40,8 @@ on the way; a slow link backs up into the exporter's iceoryx2 queue, where the c
 counts what it could not deliver to `bridge (pid N)`.
 Exit codes: 0 every message forwarded and accounted for; 1 error; 2 bad command line; 3
 samples lost, out of order, or undelivered (see --allow-loss), or messages refused (wrong
-key, size or header: 3 even with --allow-loss).";
+key, size or header) or a stream cut short (its publisher died, or the exporter went): 3 even
+with --allow-loss.";
 
 pub const PROBE_EXAMPLES: &str = "Examples:
   mimu bridge probe --receive --instance p --no-scouting --listen tcp/127.0.0.1:7450 --report probe.json
@@ -218,7 +219,13 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let zenoh = a.zenoh.options();
-    let s = if !a.export.is_empty() {
+    // As the roles: before any shared memory is mapped, so every later mapping (the
+    // iceoryx2 segments, Zenoh's buffers) is faulted in at creation.
+    let lock = mimu::pipeline::memory::lock_all();
+    if let Some(w) = lock.warning() {
+        tracing::warn!("{w}");
+    }
+    let mut s = if !a.export.is_empty() {
         bridge::export(&ExportConfig {
             instance: a.instance.clone(),
             streams: a.export.clone(),
@@ -240,6 +247,7 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
             exit_on_end: !a.keep_running,
         })?
     };
+    s.memory_locked = lock.is_locked();
     finish(&s, s.text(), a.report.as_deref(), a.quiet, a.allow_loss)
 }
 

@@ -18,6 +18,14 @@
 //! queue unread for ever); before each corrected batch the raw queue is read up to
 //! its raw twin (same `first_seq`, at most a queue's worth), so a raw batch always leaves before its corrected
 //! twin (the remote monitor holds raw batches until their twins come).
+//!
+//! A local publisher that dies (SIGKILL) sends no end marker. When both queues are
+//! empty and a stream is open, the exporter looks for its publisher as the compensator
+//! does (`role::Liveness`: iceoryx2's dead-node clean-up, then the service's publisher
+//! count, at most every 200 ms; never on the hot path). Gone, the stream is ended here
+//! as cut short and on Zenoh: a corrected end marker flagged
+//! [`wire::FLAG_SOURCE_LOST`]; a raw end marker (whose header cannot carry that flag)
+//! with the attachment [`SOURCE_LOST_ATTACHMENT`]; either with the samples accounted.
 
 use super::endpoint::ZenohOptions;
 use super::payload::{self, corrected_bytes, raw_bytes};
@@ -25,7 +33,7 @@ use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, normalise_streams, BridgeError, StreamKind};
 use crate::pipeline::clock;
 use crate::pipeline::role::{self, SetupError};
-use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, SUBSCRIBER_BUFFER};
+use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, Services, SUBSCRIBER_BUFFER};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::pipeline::wait::{WaitMode, Waiter};
@@ -45,6 +53,11 @@ use zenoh::Wait;
 /// taken, at most a queue's worth, [`SUBSCRIBER_BUFFER`]: they were all published
 /// before it, so they are in the queue already and the wait is bounded.)
 pub const ROUND_MESSAGES: usize = 16;
+
+/// The Zenoh attachment of a raw end marker the exporter wrote for a local publisher
+/// that died without one: the importer ends the raw stream as cut short instead of
+/// publishing the marker, so its local readers find the publisher gone.
+pub const SOURCE_LOST_ATTACHMENT: &[u8] = b"mimu:source-lost";
 
 /// Configuration of `mimu bridge --export`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,6 +86,8 @@ struct Lane {
     publisher: Publisher<'static>,
     matched: bool,
     check: StreamCheck,
+    /// When the stream's local publisher was last looked for (idle only).
+    liveness: role::Liveness,
     s: StreamSummary,
     /// The packed message being put (reused).
     packed: Vec<u8>,
@@ -105,15 +120,75 @@ impl Lane {
                 return;
             }
         }
+        payload::pack(self.kind, batch, &mut self.packed);
+        self.put(None);
+    }
+
+    /// Put the packed message (with `attachment`, if any).
+    fn put(&mut self, attachment: Option<&'static [u8]>) {
         self.update_matching();
         if !self.matched {
             self.s.puts_without_subscriber += 1;
         }
-        payload::pack(self.kind, batch, &mut self.packed);
-        if let Err(e) = self.publisher.put(ZBytes::from(&self.packed[..])).wait() {
+        let put = self
+            .publisher
+            .put(ZBytes::from(&self.packed[..]))
+            .attachment(attachment.map(ZBytes::from));
+        if let Err(e) = put.wait() {
             self.s.put_errors += 1;
             tracing::debug!("put on {} failed: {e}", self.s.key_expr);
         }
+    }
+
+    /// Whether the open stream's local publisher is gone (looked at once per
+    /// `role::LIVENESS_PERIOD_NS`; false in between).
+    fn publisher_gone(&mut self, services: &Services) -> bool {
+        let publishers = match self.kind {
+            StreamKind::Raw => Services::raw_publishers,
+            StreamKind::Corrected => Services::corrected_publishers,
+        };
+        self.check.is_open()
+            && self
+                .liveness
+                .at_most(services, clock::now_ns(), 0, publishers)
+    }
+
+    /// End the stream whose local publisher died without its end marker: in the
+    /// accounting (`publishers_lost`) and on Zenoh, with an end marker of the samples
+    /// accounted (see the module documentation).
+    fn end_lost(&mut self) {
+        let total = self.check.end_without_marker();
+        let stream_id = self.check.counts().stream_id;
+        let now = clock::now_ns();
+        tracing::warn!(
+            "the local publisher of {} (stream {stream_id:016x}) died without an end marker; \
+             ending {} at sequence {total} as cut short",
+            self.s.service,
+            self.s.key_expr
+        );
+        let attachment = match self.kind {
+            StreamKind::Corrected => {
+                let mut end = payload::zeroed_corrected();
+                end.header.first_seq = total;
+                end.header.flags = wire::FLAG_END_OF_STREAM | wire::FLAG_SOURCE_LOST;
+                end.header.stream_id = stream_id;
+                end.header.receive_ns = now;
+                end.header.done_ns = now;
+                payload::pack(self.kind, corrected_bytes(&end), &mut self.packed);
+                None
+            }
+            StreamKind::Raw => {
+                let mut end = payload::zeroed_raw();
+                end.header.first_seq = total;
+                end.header.publish_ns = now;
+                end.header.flags = wire::FLAG_END_OF_STREAM;
+                end.header.stream_id = stream_id;
+                payload::pack(self.kind, raw_bytes(&end), &mut self.packed);
+                Some(SOURCE_LOST_ATTACHMENT)
+            }
+        };
+        self.s.end_markers_forwarded += 1;
+        self.put(attachment);
     }
 
     fn ended(&self) -> bool {
@@ -156,6 +231,7 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
             matching,
             matched: false,
             check: StreamCheck::default(),
+            liveness: role::Liveness::default(),
             s: StreamSummary {
                 stream: kind.as_str().into(),
                 key_expr: key,
@@ -283,6 +359,15 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
                 let lane = &mut lanes[i];
                 let v = lane.check.corrected(&b.header, clock::now_ns());
                 lane.forward(v, corrected_bytes(b));
+            }
+        }
+        if !busy {
+            // Both queues empty: a publisher that died sends nothing more.
+            for lane in lanes.iter_mut() {
+                if lane.publisher_gone(services) {
+                    lane.end_lost();
+                    summary.local_publishers_lost += 1;
+                }
             }
         }
         if cfg.exit_on_end && lanes.iter().all(Lane::ended) {

@@ -184,6 +184,13 @@ impl Lane {
     }
 }
 
+/// Whether a message carries the exporter's [`super::export::SOURCE_LOST_ATTACHMENT`].
+fn source_lost(sample: &Sample) -> bool {
+    sample
+        .attachment()
+        .is_some_and(|a| *a.to_bytes() == *super::export::SOURCE_LOST_ATTACHMENT)
+}
+
 /// Follow the exporters' liveliness tokens; whether the last one just left.
 fn last_exporter_left(
     liveliness: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>,
@@ -379,6 +386,16 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
             Ok(Verdict::InOrder(n)) => lane.publish(services, &bytes, n),
             // Counted by the accounting; downstream it would only be refused again.
             Ok(Verdict::Late(_)) | Ok(Verdict::RepeatedEnd) => {}
+            Ok(Verdict::End) if lane.kind == StreamKind::Raw && source_lost(&sample) => {
+                // The exporter's raw publisher died (a raw header cannot say so): the
+                // marker closed the accounting at its total; count the publisher lost
+                // and withhold the marker, so the local readers find this publisher
+                // gone when the bridge exits.
+                lane.check.end_without_marker();
+                if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
+                    break;
+                }
+            }
             Ok(Verdict::End) => {
                 lane.publish_end(services, &bytes);
                 if cfg.exit_on_end && lanes.iter().all(Lane::ended) {

@@ -49,6 +49,17 @@ pub struct StreamSummary {
     pub accounting: StreamCounts,
 }
 
+impl StreamSummary {
+    /// Import: a raw stream ended as cut short (its publisher on the exporting host
+    /// died, or the exporter went): no raw end marker can say so, so none was published
+    /// and its local readers find the importer's publisher gone when it exits.
+    pub fn end_withheld(&self) -> bool {
+        self.stream == "raw"
+            && self.accounting.faults.publishers_lost > 0
+            && !self.end_of_stream_delivered
+    }
+}
+
 /// A bridge's final report.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -77,12 +88,19 @@ pub struct BridgeSummary {
     /// killed, or the link down longer than Zenoh's lease) while a stream was open;
     /// the streams were ended as cut short.
     pub exporters_lost: u64,
+    /// Export: times an exported stream's local publisher (the compensator for
+    /// `corrected`, the raw publisher for `raw`) died without its end marker while the
+    /// stream was open; each such stream was ended on Zenoh as cut short.
+    pub local_publishers_lost: u64,
     /// Seconds from the first message to the end.
     pub elapsed_s: f64,
     /// Whether SIGINT/SIGTERM ended it.
     pub stopped_by_signal: bool,
     /// Core pinned to.
     pub core: Option<usize>,
+    /// Whether its process locked its memory (`memory::lock_all`; set by the `mimu`
+    /// command, since locking is a decision for the whole process).
+    pub memory_locked: bool,
 }
 
 impl BridgeSummary {
@@ -145,6 +163,7 @@ impl BridgeSummary {
                     match (a.end_of_stream_seen, s.end_of_stream_delivered) {
                         (false, _) => "not received",
                         (true, true) => "delivered",
+                        (true, false) if s.end_withheld() => "cut short (its publisher died)",
                         (true, false) => "received, not delivered to every subscriber",
                     }
                 );
@@ -222,7 +241,7 @@ impl StreamFaults for BridgeSummary {
                     &s.undelivered_by_subscriber,
                     &mut f,
                 );
-                if a.end_of_stream_seen && !s.end_of_stream_delivered {
+                if a.end_of_stream_seen && !s.end_of_stream_delivered && !s.end_withheld() {
                     f.push(format!(
                         "the {} end marker did not reach every local subscriber of {}",
                         s.stream, s.service
@@ -242,6 +261,13 @@ impl StreamFaults for BridgeSummary {
                 "the exporter of mimu/{}/ went away {} time(s) before its end markers (its \
                  Zenoh session ended); the streams were ended here as cut short",
                 self.remote_instance, self.exporters_lost
+            ));
+        }
+        if self.local_publishers_lost > 0 {
+            f.push(format!(
+                "{} local publisher(s) of mimu/{}/ died before their end marker (dead node, \
+                 no publisher left); their streams were ended on Zenoh as cut short",
+                self.local_publishers_lost, self.instance
             ));
         }
         if self.not_put_messages > 0 {
