@@ -172,6 +172,7 @@ impl Lane {
                 end.header.first_seq = total;
                 end.header.flags = wire::FLAG_END_OF_STREAM | wire::FLAG_SOURCE_LOST;
                 end.header.stream_id = stream_id;
+                end.header.raw_publish_ns = now;
                 end.header.receive_ns = now;
                 end.header.done_ns = now;
                 payload::pack(self.kind, corrected_bytes(&end), &mut self.packed);
