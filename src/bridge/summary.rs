@@ -280,6 +280,60 @@ impl StreamFaults for BridgeSummary {
     }
 
     fn untrusted(&self) -> bool {
-        self.refused_outright() > 0 || self.streams.iter().any(|s| s.accounting.faults.any())
+        self.refused_outright() > 0
+            || self.local_publishers_lost > 0
+            || self.streams.iter().any(|s| s.accounting.faults.any())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ended_raw(publishers_lost: u64) -> StreamSummary {
+        let mut raw = StreamSummary {
+            stream: "raw".into(),
+            ..Default::default()
+        };
+        raw.accounting.end_of_stream_seen = true;
+        raw.accounting.faults.publishers_lost = publishers_lost;
+        raw
+    }
+
+    #[test]
+    fn a_raw_stream_cut_short_is_a_lost_publisher_not_an_undelivered_end() {
+        let mut s = BridgeSummary {
+            direction: "import".into(),
+            remote_instance: "a".into(),
+            streams: vec![ended_raw(1)],
+            ..Default::default()
+        };
+        let f = s.faults();
+        assert!(s.untrusted());
+        assert!(f.iter().any(|x| x.contains("the publisher died")), "{f:?}");
+        assert!(!f.iter().any(|x| x.contains("did not reach")), "{f:?}");
+        assert!(s.text().contains("end cut short"), "{}", s.text());
+        // An end marker that came normally and was not delivered still is a fault.
+        s.streams = vec![ended_raw(0)];
+        assert!(s.faults().iter().any(|x| x.contains("did not reach")));
+        assert!(s.text().contains("not delivered to every subscriber"));
+    }
+
+    #[test]
+    fn a_lost_local_publisher_makes_the_export_untrusted() {
+        let s = BridgeSummary {
+            direction: "export".into(),
+            instance: "a".into(),
+            local_publishers_lost: 1,
+            ..Default::default()
+        };
+        assert!(s.untrusted());
+        let f = s.faults();
+        assert!(
+            f.iter()
+                .any(|x| x.contains("1 local publisher(s) of mimu/a/")),
+            "{f:?}"
+        );
+        assert!(!BridgeSummary::default().untrusted());
     }
 }
