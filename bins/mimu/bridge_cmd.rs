@@ -22,6 +22,7 @@ pub const EXAMPLES: &str = "Examples:
   mimu bridge --instance rig --export corrected                  # peer to peer, found by multicast scouting on the LAN
   mimu bridge --instance rig --import corrected --mode client --connect tcp/router.lab:7447
   mimu bridge --instance rig --export corrected --zenoh-config zenoh-tls.json5 --listen tls/0.0.0.0:7447
+  mimu bridge --instance rig --import corrected --zenoh-config zenoh-tls.json5 --connect tls/host-a.lab:7447 --connect-timeout 30
   mimu bridge --instance b --remote-instance a --import corrected,raw --connect tcp/127.0.0.1:7447 --report import.json
   mimu bridge probe --receive --instance p --listen tcp/0.0.0.0:7450 --report probe.json
   mimu bridge probe --send --instance p --connect tcp/192.168.1.20:7450 --rate-hz 10000 --batch 1 --duration 10
@@ -73,6 +74,11 @@ pub struct ZenohArgs {
     /// lease, buffers); the flags above override its mode, endpoints and scouting.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+    /// Exit 1 when no --connect endpoint has accepted this end within this many seconds
+    /// (the other end absent, or refusing this end's certificate or password); 0: one
+    /// attempt [default: retry for ever, so the two ends start in any order].
+    #[arg(long, value_name = "SECONDS", value_parser = values::seconds, allow_negative_numbers = true)]
+    connect_timeout: Option<Duration>,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -87,6 +93,7 @@ impl ZenohArgs {
             connect: self.connect.clone(),
             no_scouting: self.no_scouting,
             config_file: self.zenoh_config.clone(),
+            connect_timeout: self.connect_timeout,
         }
     }
 }
@@ -218,27 +225,30 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let zenoh = a.zenoh.options();
+    let explain = |e| zenoh.explain(e);
     let s = if !a.export.is_empty() {
         bridge::export(&ExportConfig {
             instance: a.instance.clone(),
             streams: a.export.clone(),
-            zenoh,
+            zenoh: zenoh.clone(),
             core: a.core,
             wait: a.wait,
             exit_on_end: !a.keep_running,
-        })?
+        })
+        .map_err(explain)?
     } else {
         bridge::import(&ImportConfig {
             instance: a.instance.clone(),
             remote_instance: a.remote_instance.clone(),
             streams: a.import.clone(),
-            zenoh,
+            zenoh: zenoh.clone(),
             core: a.core,
             wait: a.wait,
             wait_subscribers: a.wait_subscribers as usize,
             wait_timeout: a.wait_timeout,
             exit_on_end: !a.keep_running,
-        })?
+        })
+        .map_err(explain)?
     };
     finish(&s, s.text(), a.report.as_deref(), a.quiet, a.allow_loss)
 }

@@ -9,8 +9,9 @@
 
 use super::BridgeError;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::time::Duration;
 use zenoh::config::EndPoint;
 use zenoh::Wait;
 
@@ -61,7 +62,27 @@ pub struct ZenohOptions {
     pub no_scouting: bool,
     /// Zenoh's own JSON5 configuration file, read first.
     pub config_file: Option<PathBuf>,
+    /// Give up opening the session when no `--connect` endpoint has accepted this end
+    /// within this time (Zenoh's `connect/timeout_ms` with `connect/exit_on_failure`);
+    /// zero: one attempt. `None`: retry for ever (the file's or Zenoh's default), so
+    /// the two ends can start in any order.
+    pub connect_timeout: Option<Duration>,
 }
+
+/// Where the TLS and usrpwd configuration is explained.
+const SEE_TLS: &str = "docs/pipeline.md, \"TLS and authentication\"";
+
+/// The configuration keys that name a file Zenoh reads when it opens the session
+/// (TLS certificates and keys, the usrpwd dictionary): checked first, so a missing one
+/// is refused naming the key rather than as a failed link.
+const FILE_KEYS: [&str; 6] = [
+    "transport/link/tls/root_ca_certificate",
+    "transport/link/tls/listen_certificate",
+    "transport/link/tls/listen_private_key",
+    "transport/link/tls/connect_certificate",
+    "transport/link/tls/connect_private_key",
+    "transport/auth/usrpwd/dictionary_file",
+];
 
 /// Check one endpoint as Zenoh parses it; the error names the flag and the value.
 pub fn check_endpoint(flag: &str, s: &str) -> Result<(), BridgeError> {
@@ -120,6 +141,11 @@ impl ZenohOptions {
         if self.no_scouting {
             set(&mut config, "scouting/multicast/enabled", "false".into())?;
         }
+        if let Some(t) = self.connect_timeout {
+            set(&mut config, "connect/timeout_ms", t.as_millis().to_string())?;
+            set(&mut config, "connect/exit_on_failure", "true".into())?;
+        }
+        self.check_files(&config)?;
         if self.mode == Some(Mode::Client) && self.connect.is_empty() && self.no_scouting {
             let has_file_endpoints = config
                 .get_json("connect/endpoints")
@@ -136,18 +162,73 @@ impl ZenohOptions {
         Ok(config)
     }
 
+    /// Every file the configuration names (TLS, usrpwd) must be readable now; the
+    /// error names the key and the file.
+    fn check_files(&self, config: &zenoh::Config) -> Result<(), BridgeError> {
+        let source = self
+            .config_file
+            .as_ref()
+            .map_or("the Zenoh configuration".to_string(), |p| {
+                p.display().to_string()
+            });
+        for key in FILE_KEYS {
+            let Ok(json) = config.get_json(key) else {
+                continue;
+            };
+            let Ok(Some(file)) = serde_json::from_str::<Option<String>>(&json) else {
+                continue;
+            };
+            if let Err(e) = std::fs::File::open(Path::new(&file)) {
+                return Err(BridgeError::ZenohConfig {
+                    path: source,
+                    detail: format!(
+                        "{key} = {file:?} cannot be read ({e}); give the path of an existing \
+                         file ({SEE_TLS})"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Open the session.
     pub fn open(&self) -> Result<zenoh::Session, BridgeError> {
         let config = self.config()?;
-        zenoh::open(config).wait().map_err(|e| {
-            BridgeError::zenoh(
-                "open the session",
-                format!(
-                    "{e} (check --listen/--connect: an address of this host to listen on, \
-                     the other host's address to connect to; in client mode a reachable router)"
-                ),
+        zenoh::open(config)
+            .wait()
+            .map_err(|e| self.explain(BridgeError::zenoh("open the session", e)))
+    }
+
+    /// What to check when the session did not open: added to Zenoh's message (which
+    /// names the endpoint, not why the other end refused this one).
+    pub fn explain(&self, e: BridgeError) -> BridgeError {
+        let BridgeError::Zenoh { what, detail } = e else {
+            return e;
+        };
+        if what != "open the session" || detail.contains(SEE_TLS) {
+            return BridgeError::Zenoh { what, detail };
+        }
+        let waited = self.connect_timeout.map_or(String::new(), |t| {
+            format!(
+                "no --connect endpoint accepted this end within --connect-timeout {} s; ",
+                t.as_secs_f64()
             )
-        })
+        });
+        BridgeError::Zenoh {
+            what,
+            detail: format!(
+                "{detail} ({waited}check --listen/--connect: an address of this host to \
+                 listen on, the other host's address to connect to, in client mode a \
+                 reachable router; then what both ends present: with tls/ endpoints the \
+                 listener's certificate must be signed by this end's root_ca_certificate \
+                 and name the host connected to, with enable_mtls this end's \
+                 connect_certificate must be signed by the CA the listener trusts, with \
+                 usrpwd this end's user and password must be a line of the listener's \
+                 dictionary_file (the listener logs why it refused; here \
+                 RUST_LOG=warn,zenoh::net::runtime::orchestrator=debug shows each attempt's \
+                 reason); see {SEE_TLS})"
+            ),
+        }
     }
 
     /// One line for the report: mode, endpoints, scouting, file.
@@ -168,6 +249,9 @@ impl ZenohOptions {
         ));
         if let Some(f) = &self.config_file {
             parts.push(format!("config {}", f.display()));
+        }
+        if let Some(t) = self.connect_timeout {
+            parts.push(format!("connect timeout {} s", t.as_secs_f64()));
         }
         parts.join(", ")
     }
@@ -219,5 +303,57 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("--connect"));
+    }
+
+    #[test]
+    fn a_connect_timeout_makes_zenoh_give_up() {
+        let o = ZenohOptions {
+            connect: vec!["tls/127.0.0.1:7447".into()],
+            connect_timeout: Some(Duration::from_millis(2500)),
+            ..Default::default()
+        };
+        let c = o.config().unwrap();
+        assert_eq!(c.get_json("connect/timeout_ms").unwrap(), "2500");
+        assert_eq!(c.get_json("connect/exit_on_failure").unwrap(), "true");
+        assert!(o.describe().contains("connect timeout 2.5 s"));
+        let e = o
+            .explain(BridgeError::zenoh("open the session", "Timeout!"))
+            .to_string();
+        assert!(
+            e.contains("Timeout!") && e.contains("--connect-timeout 2.5 s"),
+            "{e}"
+        );
+        // Once only, and other failures as they were.
+        assert_eq!(o.explain(BridgeError::Config(e.clone())).to_string(), e);
+        let other = BridgeError::zenoh("declare a subscriber on k", "x");
+        assert_eq!(
+            o.explain(other).to_string(),
+            "zenoh: declare a subscriber on k: x"
+        );
+    }
+
+    #[test]
+    fn a_missing_file_is_refused_naming_its_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("zenoh.json5");
+        let gone = dir.path().join("gone.key");
+        std::fs::write(
+            &file,
+            format!("{{ transport: {{ link: {{ tls: {{ connect_private_key: {gone:?} }} }} }} }}"),
+        )
+        .unwrap();
+        let o = ZenohOptions {
+            config_file: Some(file.clone()),
+            ..Default::default()
+        };
+        let e = o.config().unwrap_err().to_string();
+        assert!(
+            e.contains("transport/link/tls/connect_private_key")
+                && e.contains(&gone.display().to_string())
+                && e.contains(&file.display().to_string()),
+            "{e}"
+        );
+        std::fs::write(&gone, "").unwrap();
+        assert!(o.config().is_ok());
     }
 }
