@@ -544,7 +544,6 @@ fn a_wrong_password_is_refused() {
 
 #[test]
 fn a_missing_certificate_file_is_refused_naming_the_key() {
-    use pipeline_common::{check_refusals, refusal};
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
@@ -572,8 +571,36 @@ fn a_missing_certificate_file_is_refused_naming_the_key() {
     let _clean = Cleanup(x.clone());
     let endpoint = tls_endpoint();
     let gone = gone.display().to_string();
-    let args = |direction: &str, file: &Path, side: &str| -> Vec<String> {
-        [
+    let rows = [
+        (
+            "--export",
+            &ca_file,
+            "--listen",
+            "transport/link/tls/root_ca_certificate",
+        ),
+        (
+            "--export",
+            &cert_file,
+            "--listen",
+            "transport/link/tls/listen_certificate",
+        ),
+        (
+            "--import",
+            &cert_file,
+            "--connect",
+            "transport/link/tls/listen_certificate",
+        ),
+        (
+            "--export",
+            &dict_file,
+            "--listen",
+            "transport/auth/usrpwd/dictionary_file",
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (n, (direction, file, side, key)) in rows.into_iter().enumerate() {
+        let file = file.display().to_string();
+        let args = [
             "bridge",
             "--instance",
             &x,
@@ -581,40 +608,24 @@ fn a_missing_certificate_file_is_refused_naming_the_key() {
             "corrected",
             "--no-scouting",
             "--zenoh-config",
-            &file.display().to_string(),
+            &file,
             side,
             &endpoint,
-        ]
-        .map(String::from)
-        .to_vec()
-    };
-    let rows: Vec<_> = [
-        (
-            args("--export", &ca_file, "--listen"),
-            "transport/link/tls/root_ca_certificate",
-        ),
-        (
-            args("--export", &cert_file, "--listen"),
-            "transport/link/tls/listen_certificate",
-        ),
-        (
-            args("--import", &cert_file, "--connect"),
-            "transport/link/tls/listen_certificate",
-        ),
-        (
-            args("--export", &dict_file, "--listen"),
-            "transport/auth/usrpwd/dictionary_file",
-        ),
-    ]
-    .into_iter()
-    .flat_map(|(a, key)| {
-        let a = pipeline_common::strs(&a);
-        [
-            refusal(&a, ERROR, key).once(),
-            refusal(&a, ERROR, &gone).once(),
-        ]
-    })
-    .collect();
-    check_refusals(&rows);
+        ];
+        // A watchdog, not a speed check: a bridge that accepts the file waits for its
+        // other end for ever.
+        let mut kid = Kid::spawn(d, &format!("row{n}"), &args);
+        kid.wait_exit(Duration::from_secs(30), ERROR);
+        let err = kid.stderr_text();
+        for fragment in [key, gone.as_str(), file.as_str()] {
+            if err.matches(fragment).count() != 1 {
+                failures.push(format!("{args:?}: `{fragment}` not once in:\n{err}"));
+            }
+        }
+        if err.contains("panicked") || err.contains("waiting for") {
+            failures.push(format!("{args:?}: panicked or waited:\n{err}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
     assert_no_leftovers(&x);
 }
