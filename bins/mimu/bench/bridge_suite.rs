@@ -81,7 +81,11 @@ struct Seats {
 ///
 /// Pinned (the default), the two hosts are two one-core computers: every process of
 /// host a (publisher, compensator, exporter) on core 0, every process of host b
-/// (importer, monitor) on core 1, all blocking on events. Zenoh's I/O threads start
+/// (importer, monitor) on core 1, all blocking on events but the exporter, which
+/// polls with `sched_yield` (`--wait yield`: the one poller of core 0, it gives the
+/// core to any thread woken there and saves the compensator → exporter wake-up;
+/// measured 2026-12-20 at 10 kHz, batch 1, two quick runs each: bridge p50 90 / 90 µs
+/// against 100 / 99 µs with the exporter blocking). Zenoh's I/O threads start
 /// in the process that opens the session and inherit its core, so a hand-off between
 /// a bridge and its Zenoh threads stays on one core (about 4 µs here; one across cores
 /// wakes a halted vCPU, about 40 µs: docs/pipeline.md, "Across hosts"). A spinner would
@@ -125,7 +129,10 @@ fn placements(pin: bool) -> Seats {
         bridged: Placement {
             publisher: Some(0),
             compensator: on(0),
-            export: on(0),
+            export: Seat {
+                core: Some(0),
+                wait: WaitMode::Yield,
+            },
             import: on(b),
             monitor: on(b),
         },
