@@ -2,12 +2,15 @@
 //! namespaces joined by a veth pair, each with its own /dev/shm), side by side in one
 //! run at the same rate and batch:
 //!
-//! * **local**: publisher → compensator → monitor, all on host a (iceoryx2 only);
+//! * **local**: publisher → compensator → monitor, all on host a (iceoryx2 only), in
+//!   the pipeline's default placement;
+//! * **local-blocking**: the same chain in the bridged chain's seats (the bridged
+//!   chain with the bridge taken out);
 //! * **bridge**: publisher → compensator → `mimu bridge --export corrected` on host a,
 //!   `mimu bridge --import corrected` → monitor on host b;
 //! * **zenoh-only**: `mimu bridge probe --send` on host a → `--receive` on host b, the
-//!   same bytes (one corrected batch, 33 920 B, per message) at the same rate, the same
-//!   namespaces and link, and the same Zenoh settings as the bridge;
+//!   same bytes (corrected batches packed as the exporter packs them) at the same
+//!   rate, the same namespaces and link, and the same Zenoh settings as the bridge;
 //!
 //! the chains interleaved round by round; then the bridge's loss-free throughput at
 //! batch 1024 (unpaced first, then halving and bisecting the rate as the local
