@@ -14,8 +14,10 @@
 
 #![cfg(feature = "bridge")]
 
+mod bridge_common;
 mod pipeline_common;
 
+use bridge_common::{free_port, read_json, stream};
 use mimu::pipeline::service::Services;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
 use serde_json::Value;
@@ -27,29 +29,6 @@ const WATCHDOG: Duration = Duration::from_secs(90);
 
 /// How long the publisher would stream if nobody killed it, s: far beyond the test.
 const STREAM_S: &str = "300";
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn read_json(path: &Path) -> Value {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
-}
-
-fn stream<'a>(report: &'a Value, name: &str) -> &'a Value {
-    report["streams"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|s| s["stream"] == name)
-        .unwrap_or_else(|| panic!("no stream {name} in {report}"))
-}
 
 fn u(v: &Value) -> u64 {
     v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))

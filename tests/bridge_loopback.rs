@@ -6,42 +6,18 @@
 
 #![cfg(feature = "bridge")]
 
+mod bridge_common;
 mod pipeline_common;
 
+use bridge_common::{free_port, read_json, stream};
 use mimu::pipeline::service::Services;
 use mimu::wire::FLAG_END_OF_STREAM;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
-use serde_json::Value;
-use std::path::Path;
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 const WATCHDOG: Duration = Duration::from_secs(90);
-
-/// A TCP port free on the loopback interface now.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn read_json(path: &Path) -> Value {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
-}
-
-fn stream<'a>(report: &'a Value, name: &str) -> &'a Value {
-    report["streams"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|s| s["stream"] == name)
-        .unwrap_or_else(|| panic!("no stream {name} in {report}"))
-}
 
 #[test]
 fn every_sample_crosses_the_bridge_and_is_accounted_for() {

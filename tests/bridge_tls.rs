@@ -10,44 +10,22 @@
 
 #![cfg(feature = "bridge")]
 
+mod bridge_common;
 mod pipeline_common;
 
+use bridge_common::{free_port, read_json, stream};
 use mimu::pipeline::service::Services;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, ERROR};
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
     KeyUsagePurpose,
 };
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(90);
 /// The importer's --connect-timeout in the refusal tests, s.
 const CONNECT_TIMEOUT_S: &str = "4";
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn read_json(path: &Path) -> Value {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
-}
-
-fn stream<'a>(report: &'a Value, name: &str) -> &'a Value {
-    report["streams"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|s| s["stream"] == name)
-        .unwrap_or_else(|| panic!("no stream {name} in {report}"))
-}
 
 /// A certificate and its key, as PEM files.
 struct Pem {
