@@ -395,3 +395,61 @@ fn a_second_compensator_interleaving_is_reported_by_the_monitor() {
         "{faults:?}"
     );
 }
+
+/// Send raw sample `seq` of stream [`S`] alone in a batch, with values that vary by
+/// sample (a clean stream, as a foreign publisher written from the docs sends it).
+fn send_sample(p: &RawPublisher, seq: u64) {
+    let mut s = p.loan_uninit().unwrap();
+    let b: *mut RawBatch = s.payload_mut().as_mut_ptr();
+    let x = seq as f32;
+    // SAFETY: as in `send`; then the first element of each array is written.
+    let s = unsafe {
+        std::ptr::write_bytes(b, 0, 1);
+        (*b).header = batch(S, seq, 1);
+        (*b).sample_ns[0] = 1_000_000_000 + seq * 1_000_000;
+        for k in 0..3 {
+            (*b).gyro_raw[k][0] = 10.0 * (k as f32 + 1.0) + (x * 0.01).sin();
+            (*b).accel_raw[k][0] = 0.1 * (k as f32 + 1.0) + 0.01 * (x * 0.02).cos();
+        }
+        s.assume_init()
+    };
+    s.send().unwrap();
+    NOTIFIER.with(|n| {
+        if let Some(n) = n.borrow().as_ref() {
+            let _ = n.notify();
+        }
+    });
+}
+
+// Defect (issue 22: "a steady 680 of 1 000 unverified behind a foreign publisher's
+// clean stream, and exit 0"): while the corrected stream was silent (the compensator
+// held off its core: SIGSTOP here), the monitor read the raw stream ahead and let all
+// but the last 32 batches go before their twins came; they were then unverified,
+// and the monitor exited 0.
+#[test]
+fn a_foreign_clean_stream_past_a_held_off_compensator_is_verified_whole() {
+    let _serial = serial();
+    let chain = Chain::start("foreignclean");
+    // Longer than the monitor's wait before it reads the raw stream ahead.
+    std::thread::sleep(Duration::from_millis(1_000));
+    chain.compensator.signal(libc::SIGSTOP);
+    let p = chain.services.raw_publisher().unwrap();
+    let total = 1_000;
+    for seq in 0..total {
+        send_sample(&p, seq);
+    }
+    send(&p, end(S, total));
+    // The whole stream is in the roles' queues; give the monitor time to read ahead.
+    std::thread::sleep(Duration::from_millis(500));
+    chain.compensator.signal(libc::SIGCONT);
+    let mut chain = chain;
+    let (c, m) = chain.finish(0, 0);
+    drop(p);
+    chain.close();
+    assert_intact(&c, &m, total);
+    assert_eq!(
+        (m.verified_samples, m.unverified_samples),
+        (total, 0),
+        "{m:?}"
+    );
+}

@@ -37,8 +37,11 @@ the compensator and the exporter) for the exporter. Import raw too when the remo
 checks against its f64 reference (its default), or run that monitor with --verify-every 0.
 TLS and user/password authentication: Zenoh's own JSON5 file (--zenoh-config), see
 docs/pipeline.md, \"Across hosts\". Congestion control is Block: nothing is dropped silently
-on the way; a slow link backs up into the exporter's iceoryx2 queue, where the compensator
-counts what it could not deliver to `bridge (pid N)`.
+on the way. While Zenoh cannot send, the exporter's puts fill Zenoh's queue, sized to hold
+--stall-budget-ms (250 ms) of the stream at --rate-hz × --batch (10 kHz × 1: 13 batches of
+64 KiB; at most 16); a longer stall backs up into the exporter's iceoryx2 queue (1024
+messages: 100 ms at 10 kHz × 1), then the compensator counts what it could not deliver to
+`bridge (pid N)`.
 Exit codes: 0 every message forwarded and accounted for; 1 error; 2 bad command line; 3
 samples lost, out of order, or undelivered (see --allow-loss), or messages refused (wrong
 key, size or header) or a stream cut short (its publisher died, or the exporter went): 3 even
@@ -147,6 +150,28 @@ pub struct BridgeArgs {
     /// Exit 0 even when samples were lost (still reported); refused messages still exit 3.
     #[arg(long)]
     allow_loss: bool,
+    /// With --export: how long, ms, Zenoh may be unable to send (the link, the importer or
+    /// Zenoh's threads held up) before a put blocks; sizes Zenoh's queue from --rate-hz and
+    /// --batch (at most 16 batches of 64 KiB: a warning says when that is short of it).
+    #[arg(long, value_name = "MS", default_value = "250", value_parser = stall_budget_ms)]
+    stall_budget_ms: Duration,
+    /// With --export: the stream's samples per second the queue is sized for (0: unpaced,
+    /// the largest queue).
+    #[arg(long, default_value = "10000", value_parser = values::rate_hz, allow_negative_numbers = true)]
+    rate_hz: f64,
+    /// With --export: the stream's samples per message the queue is sized for.
+    #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
+    batch: usize,
+}
+
+/// A stall budget in whole milliseconds, 1 ..= 60 000.
+fn stall_budget_ms(s: &str) -> Result<Duration, String> {
+    match s.trim().parse::<u64>() {
+        Ok(ms @ 1..=60_000) => Ok(Duration::from_millis(ms)),
+        _ => Err(format!(
+            "{s:?} is not a stall budget: whole milliseconds, 1 ..= 60000"
+        )),
+    }
 }
 
 fn parse_stream(s: &str) -> Result<StreamKind, String> {
@@ -241,6 +266,9 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
             core: a.core,
             wait: a.wait,
             exit_on_end: !a.keep_running,
+            stall_budget: a.stall_budget_ms,
+            rate_hz: a.rate_hz,
+            batch: a.batch,
         })
         .map_err(explain)?
     } else {

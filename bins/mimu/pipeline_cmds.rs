@@ -76,7 +76,8 @@ const MONITOR_EXAMPLES: &str = "Examples:
   mimu monitor --summary monitor.json --quiet
 
 Exit codes: 0 every sample received and matching; 1 error; 2 bad command line;
-3 samples lost, out of order or mismatched (see --allow-loss).";
+3 samples lost, out of order or mismatched (see --allow-loss), or samples --verify-every
+asked for not verified (the reasons are in the report; see --allow-unverified).";
 
 const RUN_EXAMPLES: &str = "Examples:
   mimu run                                         # 12 s: the three methods and the relay baseline, 10^6 samples/s in 1024-sample messages, a thermal unit warming 25 -> 35 °C
@@ -331,6 +332,10 @@ pub struct MonitorArgs {
     /// Compare one batch in this many with the f64 reference (0: none).
     #[arg(long, default_value = "1", value_parser = values::count, allow_negative_numbers = true)]
     verify_every: u64,
+    /// Exit 0 even when batches --verify-every asked for could not be compared (they are
+    /// still counted by reason); without it they exit 3, --allow-loss or not.
+    #[arg(long)]
+    allow_unverified: bool,
     /// Write the histograms as an HdrHistogram interval log here.
     #[arg(long, value_parser = outputs::output_file)]
     hlog: Option<PathBuf>,
@@ -476,6 +481,7 @@ pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
                 cfg.core = a.role.core(0);
                 cfg.exit_on_end = !a.keep_running;
                 cfg.verify_every = a.verify_every;
+                cfg.allow_unverified = a.allow_unverified;
                 cfg.hlog = a.hlog.clone();
                 cfg.interval = a.interval_s.max(Duration::from_millis(10));
                 cfg

@@ -76,6 +76,111 @@ pub struct ExportConfig {
     pub wait: WaitMode,
     /// End after forwarding the end marker of every exported stream.
     pub exit_on_end: bool,
+    /// How long Zenoh may be unable to send (the link, the importer or Zenoh's own
+    /// threads held up) before a put blocks: sizes Zenoh's transmission queue
+    /// ([`tx_queue`]).
+    #[serde(default = "default_stall_budget")]
+    pub stall_budget: Duration,
+    /// The stream's rate the queue is sized for, samples/s (0: unpaced, the largest
+    /// queue).
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// The stream's samples per message the queue is sized for.
+    #[serde(default = "default_batch")]
+    pub batch: usize,
+}
+
+/// The stall budget `mimu bridge --export` sizes for by default: the VM's usual stalls
+/// are 5–10 ms, under load a few reach 100–200 ms.
+pub const DEFAULT_STALL_BUDGET: Duration = Duration::from_millis(250);
+
+fn default_stall_budget() -> Duration {
+    DEFAULT_STALL_BUDGET
+}
+
+fn default_rate_hz() -> f64 {
+    10_000.0
+}
+
+fn default_batch() -> usize {
+    1
+}
+
+/// Bytes of one Zenoh batch (its default `transport/link/tx/batch_size`, the most).
+pub const ZENOH_BATCH_BYTES: usize = 65_535;
+/// Batches Zenoh's queue of one priority holds by default (`data`) and at most.
+pub const ZENOH_QUEUE_BATCHES: std::ops::RangeInclusive<usize> = 4..=16;
+/// Zenoh's framing per put inside a batch, bytes (message header, declared key id,
+/// attachment flag, length): a generous bound for the sizing.
+const ZENOH_PUT_OVERHEAD_BYTES: usize = 32;
+
+/// The transmission queue the exporter asks of Zenoh, and what it holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TxQueue {
+    /// Batches of [`ZENOH_BATCH_BYTES`] in the data priority's queue.
+    pub batches: usize,
+    /// How long they hold the exported streams at the sized rate, ms (infinite at
+    /// rate 0: no rate to hold).
+    pub holds_ms: f64,
+    /// Whether that is at least the stall budget.
+    pub covers_budget: bool,
+}
+
+/// Size Zenoh's queue so that the streams `streams`, at `rate_hz` samples/s in
+/// messages of `batch`, fill it in no less than `budget`: while Zenoh cannot send, the
+/// puts fill its batches up to [`ZENOH_BATCH_BYTES`] each, so the queue needs
+/// `bytes/s × budget / batch bytes` of them, between Zenoh's default and its maximum
+/// ([`ZENOH_QUEUE_BATCHES`]). Unpaced (`rate_hz` 0): the maximum.
+pub fn tx_queue(rate_hz: f64, batch: usize, streams: &[StreamKind], budget: Duration) -> TxQueue {
+    let batch = batch.clamp(1, wire::BATCH_CAPACITY);
+    let message_bytes: usize = streams
+        .iter()
+        .map(|&k| payload::packed_len(k, batch, 0) + ZENOH_PUT_OVERHEAD_BYTES)
+        .sum();
+    let bytes_per_s = rate_hz.max(0.0) / batch as f64 * message_bytes as f64;
+    let max = *ZENOH_QUEUE_BATCHES.end();
+    let needed = bytes_per_s * budget.as_secs_f64() / ZENOH_BATCH_BYTES as f64;
+    let batches = if bytes_per_s > 0.0 && needed.is_finite() {
+        (needed.ceil() as usize).clamp(*ZENOH_QUEUE_BATCHES.start(), max)
+    } else {
+        max
+    };
+    let holds_ms = batches as f64 * ZENOH_BATCH_BYTES as f64 / bytes_per_s * 1e3;
+    TxQueue {
+        batches,
+        holds_ms,
+        covers_budget: holds_ms >= budget.as_secs_f64() * 1e3,
+    }
+}
+
+/// The Zenoh configuration of `cfg` with the data queue sized by [`tx_queue`] (over
+/// what a configuration file says: the budget is the flag's).
+fn sized_config(cfg: &ExportConfig, streams: &[StreamKind]) -> Result<zenoh::Config, BridgeError> {
+    let q = tx_queue(cfg.rate_hz, cfg.batch, streams, cfg.stall_budget);
+    let budget_ms = cfg.stall_budget.as_secs_f64() * 1e3;
+    if q.covers_budget {
+        tracing::info!(
+            "bridge export: Zenoh's queue {} batches, {:.0} ms of the streams at {} Hz × {}              (stall budget {budget_ms:.0} ms)",
+            q.batches,
+            q.holds_ms,
+            cfg.rate_hz,
+            cfg.batch
+        );
+    } else {
+        tracing::warn!(
+            "bridge export: a stall budget of {budget_ms:.0} ms at {} Hz × {} needs more than              Zenoh's largest queue ({} batches: {:.0} ms); longer stalls back up into the              local iceoryx2 queue ({SUBSCRIBER_BUFFER} messages), then count as undelivered",
+            cfg.rate_hz,
+            cfg.batch,
+            q.batches,
+            q.holds_ms
+        );
+    }
+    let mut config = cfg.zenoh.config()?;
+    let key = "transport/link/tx/queue/size/data";
+    config
+        .insert_json5(key, &q.batches.to_string())
+        .map_err(|e| BridgeError::Config(format!("Zenoh configuration key {key}: {e}")))?;
+    Ok(config)
 }
 
 /// One exported stream.
@@ -208,7 +313,9 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
             "--export needs a stream: corrected, raw or corrected,raw".into(),
         ));
     }
-    let session = cfg.zenoh.open()?;
+    let session = zenoh::open(sized_config(cfg, &streams)?)
+        .wait()
+        .map_err(|e| cfg.zenoh.explain(BridgeError::zenoh("open the session", e)))?;
     let mut lanes = Vec::new();
     for &kind in &streams {
         let key = key_expr(&cfg.instance, kind);
@@ -461,4 +568,51 @@ fn finish(mut summary: BridgeSummary, lanes: Vec<Lane>) -> BridgeSummary {
         })
         .collect();
     summary
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BOTH: [StreamKind; 2] = StreamKind::ALL;
+
+    #[test]
+    fn the_queue_holds_the_budget_at_the_two_host_default() {
+        // 10 kHz × 1, both streams: (161 + 32) + (96 + 32) B a sample, 3.21 MB/s;
+        // 250 ms of it is 802 500 B, 12.2 batches of 65 535 B: 13.
+        let q = tx_queue(10_000.0, 1, &BOTH, DEFAULT_STALL_BUDGET);
+        assert_eq!(q.batches, 13, "{q:?}");
+        assert!(q.covers_budget && q.holds_ms >= 250.0, "{q:?}");
+        // One stream needs fewer; a longer budget more.
+        let corrected = tx_queue(10_000.0, 1, &[StreamKind::Corrected], DEFAULT_STALL_BUDGET);
+        assert!(
+            corrected.batches < q.batches && corrected.covers_budget,
+            "{corrected:?}"
+        );
+        let longer = tx_queue(10_000.0, 1, &BOTH, Duration::from_millis(300));
+        assert!(
+            longer.batches > q.batches && longer.covers_budget,
+            "{longer:?}"
+        );
+    }
+
+    #[test]
+    fn the_queue_stays_within_zenohs_bounds_and_says_when_it_falls_short() {
+        // A slow stream keeps Zenoh's default.
+        let slow = tx_queue(100.0, 1, &BOTH, DEFAULT_STALL_BUDGET);
+        assert_eq!(slow.batches, *ZENOH_QUEUE_BATCHES.start(), "{slow:?}");
+        assert!(slow.covers_budget);
+        // 10^6 samples/s in whole batches: ~70 MB/s, more than 16 batches hold.
+        let fast = tx_queue(1e6, 1024, &BOTH, DEFAULT_STALL_BUDGET);
+        assert_eq!(fast.batches, *ZENOH_QUEUE_BATCHES.end(), "{fast:?}");
+        assert!(!fast.covers_budget && fast.holds_ms < 250.0, "{fast:?}");
+        // Unpaced: no rate to size for, the largest queue.
+        let unpaced = tx_queue(0.0, 1, &BOTH, DEFAULT_STALL_BUDGET);
+        assert_eq!(unpaced.batches, *ZENOH_QUEUE_BATCHES.end());
+        // A batch beyond the capacity is sized as a whole one.
+        assert_eq!(
+            tx_queue(1e6, 5000, &BOTH, DEFAULT_STALL_BUDGET),
+            tx_queue(1e6, 1024, &BOTH, DEFAULT_STALL_BUDGET)
+        );
+    }
 }

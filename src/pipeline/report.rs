@@ -341,6 +341,9 @@ pub fn monitor_table(s: &MonitorSummary) -> String {
         s.max_abs_error_vs_reference.accel_m_s2,
         s.max_error_f32_eps,
     );
+    if s.unverified_samples > 0 {
+        out += &format!("unverified by reason: {}\n", s.unverified.describe());
+    }
     let load = &s.compensator_load;
     if let (Some(busy), Some(kernel)) = (load.busy_fraction(), load.kernel_fraction()) {
         out.push_str(&format!(

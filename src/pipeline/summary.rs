@@ -177,6 +177,46 @@ pub struct MaxAbsError {
     pub accel_m_s2: f64,
 }
 
+/// Why corrected samples the monitor was asked to compare were not compared, in
+/// samples. Each batch is counted under one reason, the first that applies in this
+/// order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UnverifiedCounts {
+    /// The batch was made with coefficients other than the monitor's (also counted in
+    /// `foreign_coeffs_samples`).
+    pub foreign_coefficients: u64,
+    /// The corrected header names no method this monitor knows.
+    pub unknown_method: u64,
+    /// Its raw twin reached the monitor but was released before the corrected batch
+    /// came: the monitor holds at most `monitor::RAW_HOLD` raw batches ahead of the
+    /// corrected stream, and reads further ahead only when no compensator is alive
+    /// (to see the raw end marker).
+    pub raw_twin_released: u64,
+    /// Its raw twin never reached the monitor: the monitor's raw queue was full (the
+    /// raw publisher counts it as not delivered to `monitor (pid N)`), the monitor
+    /// subscribed to the raw stream after it was sent, or it was refused (counted in
+    /// `raw_stream_faults`).
+    pub raw_twin_not_received: u64,
+}
+
+impl UnverifiedCounts {
+    /// The reasons as `name count` pairs, the non-zero ones only.
+    pub fn describe(&self) -> String {
+        let parts = [
+            ("raw twin not received", self.raw_twin_not_received),
+            ("raw twin released early", self.raw_twin_released),
+            ("foreign coefficients", self.foreign_coefficients),
+            ("unknown method", self.unknown_method),
+        ];
+        parts
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(what, n)| format!("{what} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
 /// Samples per status bit.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StatusCounts {
@@ -215,8 +255,23 @@ pub struct MonitorSummary {
     pub raw_samples_received: u64,
     /// Corrected samples compared with the f64 reference.
     pub verified_samples: u64,
-    /// Corrected samples whose raw twin was not available (not compared).
+    /// Corrected samples of batches `--verify-every` asked to compare that could not be
+    /// compared (the sum of `unverified`).
     pub unverified_samples: u64,
+    /// `unverified_samples` by reason.
+    #[serde(default)]
+    pub unverified: UnverifiedCounts,
+    /// Corrected samples of the batches `--verify-every N` (N > 1) leaves out: in-order
+    /// samples received = `verified_samples + unverified_samples + skipped_samples`.
+    #[serde(default)]
+    pub skipped_samples: u64,
+    /// One batch in this many was to be compared (`--verify-every`; 0: none).
+    #[serde(default)]
+    pub verify_every: u64,
+    /// Whether unverified samples are accepted (`--allow-unverified`): they are still
+    /// counted, but are no fault.
+    #[serde(default)]
+    pub unverified_allowed: bool,
     /// Corrected samples whose values differ from their raw twin's recomputation by
     /// more than f32 precision allows.
     pub mismatched_samples: u64,
@@ -431,9 +486,31 @@ impl StreamFaults for CompensatorSummary {
 /// not a numerical fault.
 const SYSTEMATIC_MISMATCH: f64 = 0.9;
 
+impl MonitorSummary {
+    /// The fault of samples asked to be compared and not compared (foreign
+    /// coefficients have their own fault), unless `--allow-unverified`.
+    fn unverified_fault(&self) -> Option<String> {
+        let u = &self.unverified;
+        let others = u.unknown_method + u.raw_twin_released + u.raw_twin_not_received;
+        if self.unverified_allowed || others == 0 {
+            return None;
+        }
+        Some(format!(
+            "{others} of {} sample(s) received were not verified against the f64 reference \
+             although --verify-every {} asked for them ({}); --allow-unverified accepts that",
+            self.samples_received,
+            self.verify_every,
+            u.describe()
+        ))
+    }
+}
+
 impl StreamFaults for MonitorSummary {
+    /// Also samples asked to be verified and not verified: `--allow-loss` does not
+    /// excuse a sample passed on unchecked, only `--allow-unverified` does.
     fn untrusted(&self) -> bool {
-        self.stream_faults.any()
+        self.unverified_fault().is_some()
+            || self.stream_faults.any()
             || self.raw_stream_faults.any()
             || self.concurrent_raw_publishers > 1
             || self.concurrent_corrected_publishers > 1
@@ -468,6 +545,9 @@ impl StreamFaults for MonitorSummary {
                      published into one; stop the extra one"
                 ));
             }
+        }
+        if let Some(text) = self.unverified_fault() {
+            f.push(text);
         }
         if self.foreign_coeffs_samples > 0 {
             f.push(format!(

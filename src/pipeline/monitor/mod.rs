@@ -33,6 +33,7 @@ use super::summary::MonitorSummary;
 use super::wait::{WaitMode, Waiter};
 use check::Checker;
 use intervals::Intervals;
+pub use raw_feed::RAW_HOLD;
 use raw_feed::{RawFeed, IDLE_DRAIN_NS};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -62,9 +63,13 @@ pub struct MonitorConfig {
     pub hlog: Option<PathBuf>,
     /// Length of one logged interval.
     pub interval: Duration,
-    /// With `exit_on_end`: when the raw end marker was seen but no corrected one, stop
-    /// after this long without corrected messages (a dead compensator).
+    /// With `exit_on_end`: when the raw end marker was seen but no corrected one and
+    /// no compensator is alive, stop after this long without corrected messages.
     pub end_grace: Duration,
+    /// Accept corrected samples that were to be verified and could not be (still
+    /// counted by reason; without it they are a fault: exit 3).
+    #[serde(default)]
+    pub allow_unverified: bool,
 }
 
 impl MonitorConfig {
@@ -81,6 +86,7 @@ impl MonitorConfig {
             hlog: None,
             interval: Duration::from_secs(1),
             end_grace: Duration::from_secs(2),
+            allow_unverified: false,
         }
     }
 }
@@ -123,6 +129,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut checker = Checker::new(&coeffs);
     let mut tally = Tally::new(cfg);
     let mut liveness = role::Liveness::default();
+    let mut compensator = CompensatorWatch::default();
     let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
     'outer: while drain.keep_going() {
@@ -145,13 +152,17 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
         }
         let now = clock::now_ns();
         if tally.idle_for(now) > IDLE_DRAIN_NS {
-            // No corrected stream: keep the raw queue moving and watch for its end.
+            // No corrected stream: read the raw one ahead, to the end marker only when
+            // no compensator will send the twins.
             feed.now_ns = now;
-            busy |= feed.drain();
+            busy |= feed.read_ahead(!compensator.alive(services, now));
         }
         intervals.rotate_if_due(now);
-        if cfg.exit_on_end && tally.raw_end_overdue(&feed, cfg.end_grace, now) {
-            break; // the compensator never forwarded the end: accounted from the raw one
+        if cfg.exit_on_end
+            && feed.end.is_some()
+            && tally.raw_end_overdue(&feed, compensator.alive(services, now), cfg.end_grace, now)
+        {
+            break; // the compensator died before the end: accounted from the raw marker
         }
         if now >= next_publisher_count_ns {
             next_publisher_count_ns = now + role::LIVENESS_PERIOD_NS;
@@ -193,4 +204,35 @@ fn publishers_alive(services: &super::service::Services) -> (usize, usize) {
     }
     services.node().try_cleanup_dead_nodes();
     count()
+}
+
+/// Whether a compensator (a corrected publisher) is alive on the instance, looked at
+/// once per [`role::LIVENESS_PERIOD_NS`] with iceoryx2's dead-node clean-up first (a
+/// SIGKILLed compensator's port is otherwise still listed), and only when the
+/// corrected stream is silent (never on the hot path).
+#[derive(Debug)]
+struct CompensatorWatch {
+    next_ns: u64,
+    alive: bool,
+}
+
+impl Default for CompensatorWatch {
+    fn default() -> Self {
+        // Until first looked at: alive, so nothing is released or ended early.
+        Self {
+            next_ns: 0,
+            alive: true,
+        }
+    }
+}
+
+impl CompensatorWatch {
+    fn alive(&mut self, services: &super::service::Services, now_ns: u64) -> bool {
+        if now_ns >= self.next_ns {
+            self.next_ns = now_ns.saturating_add(role::LIVENESS_PERIOD_NS);
+            services.node().try_cleanup_dead_nodes();
+            self.alive = services.corrected_publishers() > 0;
+        }
+        self.alive
+    }
 }

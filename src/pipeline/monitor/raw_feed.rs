@@ -1,5 +1,12 @@
 //! The raw stream as the monitor reads it, for the f64 check: raw batches are held
 //! (zero-copy, borrowed) until their corrected twins arrive.
+//!
+//! The feed reads lazily, as far as the next corrected batch needs, so a backlog of
+//! the compensator leaves the raw batches in the monitor's own raw queue (as deep as
+//! the compensator's) instead of pushing them out. It reads ahead of the corrected
+//! stream only while the corrected stream is silent, and then only as far as it can
+//! hold, unless no compensator is alive: then no twin will come, and it reads to the
+//! raw end marker, releasing the oldest batches.
 
 use crate::pipeline::clock;
 use crate::pipeline::service::{Ipc, RawSubscriber, MAX_BORROWED};
@@ -9,21 +16,33 @@ use std::collections::VecDeque;
 
 pub(crate) type RawSample = iceoryx2::sample::Sample<Ipc, RawBatch, ()>;
 
-/// Raw batches held until their corrected twins arrive.
-const HOLD: usize = MAX_BORROWED - 8;
+/// Raw batches held until their corrected twins arrive (iceoryx2 lets a subscriber
+/// borrow [`MAX_BORROWED`]; a few are left for the batch being received).
+pub const RAW_HOLD: usize = MAX_BORROWED - 8;
 
 /// Without corrected messages for this long (a stopped compensator, not a stall of a
-/// busy machine), the raw queue is drained anyway, to see its end marker; raw batches
-/// drained then may have to go before their twins arrive.
+/// busy machine), the raw queue is read ahead, to see its end marker.
 pub(crate) const IDLE_DRAIN_NS: u64 = 500_000_000;
 
-/// The raw stream as the monitor reads it: lazily, as far as the next corrected
-/// batch needs, so a backlog never pushes raw batches out before their twins come.
+/// Why a corrected batch has no raw twin in the feed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Missing {
+    /// It arrived and was released before the corrected batch came.
+    Released,
+    /// It never arrived (or was refused).
+    NotReceived,
+}
+
+/// The raw stream as the monitor reads it (see the module documentation).
 pub(crate) struct RawFeed {
     sub: Option<RawSubscriber>,
     hold: VecDeque<RawSample>,
     /// (stream id, samples) of the raw end marker, once seen.
     pub end: Option<(u64, u64)>,
+    /// When the raw end marker was received, `CLOCK_MONOTONIC` ns (0: not yet).
+    pub end_at_ns: u64,
+    /// (stream id, end sequence) of the newest batch released before its twin came.
+    released: Option<(u64, u64)>,
     /// The raw stream's accounting: only valid raw batches are held and counted.
     pub check: StreamCheck,
     /// The time its receipts are accounted at, `CLOCK_MONOTONIC` ns: set by the
@@ -36,8 +55,10 @@ impl RawFeed {
     pub fn new(sub: Option<RawSubscriber>) -> Self {
         Self {
             sub,
-            hold: VecDeque::with_capacity(HOLD + 1),
+            hold: VecDeque::with_capacity(RAW_HOLD + 1),
             end: None,
+            end_at_ns: 0,
+            released: None,
             check: StreamCheck::default(),
             now_ns: clock::now_ns(),
         }
@@ -59,22 +80,33 @@ impl RawFeed {
         match self.check.raw(&h, self.now_ns) {
             Verdict::End => {
                 self.end = Some((h.stream_id, h.first_seq));
+                self.end_at_ns = self.now_ns;
                 return true;
             }
             Verdict::InOrder(_) | Verdict::Late(_) => {}
             Verdict::RepeatedEnd | Verdict::Refused(_) => return true,
         }
-        if self.hold.len() >= HOLD {
-            self.hold.pop_front();
+        if self.hold.len() >= RAW_HOLD {
+            self.release_front();
         }
         self.hold.push_back(r);
         true
     }
 
-    /// Receive everything waiting; whether anything was.
-    pub fn drain(&mut self) -> bool {
+    /// Let the oldest held batch go before its twin came (remembered for the reason).
+    fn release_front(&mut self) {
+        if let Some(old) = self.hold.pop_front() {
+            let h = old.payload().header;
+            self.released = Some((h.stream_id, h.first_seq.saturating_add(h.count as u64)));
+        }
+    }
+
+    /// Read ahead of the corrected stream: as far as the hold has room, or, when
+    /// `no_twins_coming` (no compensator alive), everything waiting. Whether anything
+    /// was received.
+    pub fn read_ahead(&mut self, no_twins_coming: bool) -> bool {
         let mut any = false;
-        while self.pull() {
+        while (no_twins_coming || self.hold.len() < RAW_HOLD) && self.pull() {
             any = true;
         }
         any
@@ -100,5 +132,13 @@ impl RawFeed {
             let fh = f.payload().header;
             fh.first_seq == h.first_seq && fh.count == h.count
         })
+    }
+
+    /// Why [`RawFeed::twin`] found no twin for `h`.
+    pub fn why_missing(&self, h: &CorrectedHeader) -> Missing {
+        match self.released {
+            Some((stream, end)) if stream == h.stream_id && h.first_seq < end => Missing::Released,
+            _ => Missing::NotReceived,
+        }
     }
 }

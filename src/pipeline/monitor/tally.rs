@@ -3,7 +3,7 @@
 
 use super::check::Checker;
 use super::intervals::Intervals;
-use super::raw_feed::RawFeed;
+use super::raw_feed::{Missing, RawFeed};
 use super::MonitorConfig;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::kernel::Method;
@@ -37,6 +37,8 @@ impl Tally {
                 wait: cfg.wait.as_str().to_string(),
                 core: cfg.core,
                 hlog: cfg.hlog.clone(),
+                verify_every: cfg.verify_every,
+                unverified_allowed: cfg.allow_unverified,
                 ..Default::default()
             },
             check: StreamCheck::default(),
@@ -93,27 +95,72 @@ impl Tally {
         count_status(s, &b.status[..n]);
         note_coeffs(s, &h);
         if feed.enabled() {
-            let wanted = self.batch_index.is_multiple_of(self.verify_every);
-            let ours = method == Some(Method::Relay) || checker.follows(h.coeffs_id, &self.source);
-            if !ours {
-                s.foreign_coeffs_samples += nn;
-                self.foreign_ids = Some((h.coeffs_id, checker.id()));
-            }
-            match (feed.twin(&h), method) {
-                (Some(_), Some(_)) if !ours => s.unverified_samples += nn,
-                (Some(r), Some(m)) if wanted => checker.check(m, r.payload(), b, n),
-                (Some(_), Some(_)) => {}
-                _ => s.unverified_samples += nn,
-            }
+            self.verify(b, method, feed, checker);
         }
         self.batch_index += 1;
         false
     }
 
-    /// Whether the raw end marker came `grace` ago without a corrected one (a dead
-    /// compensator); if so the stream is accounted from the raw marker.
-    pub fn raw_end_overdue(&mut self, feed: &RawFeed, grace: Duration, now: u64) -> bool {
-        if self.check.counts().end_of_stream_seen || self.idle_for(now) <= grace.as_nanos() as u64 {
+    /// Compare corrected batch `b` (in order) with the f64 recomputation of its raw
+    /// twin if `--verify-every` asks for it; else count it skipped, or unverified with
+    /// the reason.
+    fn verify(
+        &mut self,
+        b: &CorrectedBatch,
+        method: Option<Method>,
+        feed: &mut RawFeed,
+        checker: &mut Checker,
+    ) {
+        let h = b.header;
+        let (n, nn) = (h.count as usize, h.count as u64);
+        let wanted = self.batch_index.is_multiple_of(self.verify_every);
+        let ours = method == Some(Method::Relay) || checker.follows(h.coeffs_id, &self.source);
+        let s = &mut self.s;
+        if !ours {
+            s.foreign_coeffs_samples += nn;
+            self.foreign_ids = Some((h.coeffs_id, checker.id()));
+        }
+        // Read the twin even for a batch left out, so the feed keeps pace.
+        let twin = feed.twin(&h);
+        let u = &mut s.unverified;
+        let reason = match (twin, method) {
+            _ if !wanted => {
+                s.skipped_samples += nn;
+                return;
+            }
+            _ if !ours => &mut u.foreign_coefficients,
+            (_, None) => &mut u.unknown_method,
+            (Some(r), Some(m)) => {
+                checker.check(m, r.payload(), b, n);
+                return;
+            }
+            (None, Some(_)) => match feed.why_missing(&h) {
+                Missing::Released => &mut u.raw_twin_released,
+                Missing::NotReceived => &mut u.raw_twin_not_received,
+            },
+        };
+        *reason += nn;
+        s.unverified_samples += nn;
+    }
+
+    /// Whether the raw end marker came without a corrected one and no compensator is
+    /// alive to forward it (`compensator_alive`): both the marker and the last
+    /// corrected message `grace` ago. If so the stream is accounted from the raw
+    /// marker. (A compensator still alive forwards the marker itself, however late:
+    /// one held off its core while the whole raw stream went by is not dead.)
+    pub fn raw_end_overdue(
+        &mut self,
+        feed: &RawFeed,
+        compensator_alive: bool,
+        grace: Duration,
+        now: u64,
+    ) -> bool {
+        let grace = grace.as_nanos() as u64;
+        if compensator_alive
+            || self.check.counts().end_of_stream_seen
+            || self.idle_for(now) <= grace
+            || now.saturating_sub(feed.end_at_ns) <= grace
+        {
             return false;
         }
         let Some((stream, total)) = feed.end else {
