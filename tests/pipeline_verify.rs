@@ -170,7 +170,7 @@ fn send_corrected_without_twins(services: &Services, batches: u64, n: u32) {
     let header = |first_seq: u64, count: u32| CorrectedHeader {
         first_seq,
         count,
-        stream_id: 0x5eed_22,
+        stream_id: 0x005e_ed22,
         method: mimu::kernel::Method::Relay.code(),
         ..Default::default()
     };
