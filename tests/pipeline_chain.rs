@@ -37,8 +37,9 @@ fn assert_counts_add_up(s: &ChainSummary) {
     );
     assert_eq!(m.out_of_order_messages, 0);
     assert_eq!(
-        m.verified_samples + m.unverified_samples,
-        m.samples_received
+        m.verified_samples + m.unverified_samples + m.skipped_samples,
+        m.samples_received,
+        "{m:?}"
     );
     assert_eq!(m.mismatched_samples, 0, "{m:?}");
     assert!(m.max_error_f32_eps <= MISMATCH_EPS);
