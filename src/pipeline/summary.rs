@@ -609,4 +609,47 @@ mod tests {
         };
         assert_eq!(raw.faults().len(), 1);
     }
+
+    #[test]
+    fn samples_not_verified_are_a_fault_allow_loss_does_not_excuse() {
+        let s = MonitorSummary {
+            samples_received: 500,
+            verified_samples: 380,
+            unverified_samples: 120,
+            unverified: UnverifiedCounts {
+                raw_twin_not_received: 100,
+                raw_twin_released: 20,
+                ..Default::default()
+            },
+            verify_every: 1,
+            ..Default::default()
+        };
+        let f = s.faults();
+        assert_eq!(f.len(), 1, "{f:?}");
+        assert!(
+            f[0].contains("120 of 500")
+                && f[0].contains("raw twin not received 100, raw twin released early 20")
+                && f[0].contains("--allow-unverified"),
+            "{f:?}"
+        );
+        assert!(s.untrusted());
+        let allowed = MonitorSummary {
+            unverified_allowed: true,
+            ..s.clone()
+        };
+        assert!(allowed.faults().is_empty() && !allowed.untrusted());
+        // Foreign coefficients have their own fault (excused by neither flag).
+        let foreign = MonitorSummary {
+            unverified_samples: 7,
+            unverified: UnverifiedCounts {
+                foreign_coefficients: 7,
+                ..Default::default()
+            },
+            foreign_coeffs_samples: 7,
+            ..Default::default()
+        };
+        let f = foreign.faults();
+        assert!(f.len() == 1 && f[0].contains("coefficients"), "{f:?}");
+        assert!(!foreign.untrusted());
+    }
 }
