@@ -321,6 +321,27 @@ impl Coefficients {
             .reduce(|[a, b], [c, d]| [a.max(c), b.min(d)])
     }
 
+    /// The temperatures the direct models (`traditional = false`) or the traditional
+    /// ones are evaluated at, °C: the intersection of both triads' valid ranges
+    /// ([`TemperatureTerms::valid_range_c`]: `t_range_c` widened by
+    /// [`crate::thermal::RANGE_MARGIN_C`], or −40 … 85 °C without one); `None` when
+    /// neither triad's model of that kind has temperature terms. The reader refuses a
+    /// file whose triads' ranges do not overlap, so `lowest <= highest`.
+    pub fn valid_range_c(&self, traditional: bool) -> Option<[f64; 2]> {
+        let th = &self.thermal;
+        [&th.gyro, &th.accel]
+            .into_iter()
+            .filter_map(|t| {
+                if traditional {
+                    t.traditional.as_ref()
+                } else {
+                    t.direct.as_ref()
+                }
+            })
+            .map(TemperatureTerms::valid_range_c)
+            .reduce(|[a, b], [c, d]| [a.max(c), b.min(d)])
+    }
+
     /// The full scale of the unit: the file's `[sensor]` table, or the paper's unit.
     pub fn full_scale_or_default(&self) -> FullScale {
         self.full_scale.unwrap_or_default()
@@ -388,6 +409,7 @@ impl Coefficients {
         coeffs.check_direct(Sensor::Gyro, text, &file.gyro)?;
         coeffs.check_direct(Sensor::Accel, text, &file.accel)?;
         coeffs.check_thermal_range(text, &file)?;
+        coeffs.check_ranges_overlap(text, &file)?;
         coeffs.check_g_sensitivity(text, &file)?;
         Ok(coeffs)
     }
@@ -473,10 +495,59 @@ impl Coefficients {
         Ok(())
     }
 
-    /// Refuse temperature terms that make a model unusable inside their own calibrated
-    /// range: a direct `K(T)` no sensor has, or a traditional `S(T)` that cannot be
-    /// inverted, checked at 17 temperatures spanning `t_range_c` (terms without a range
-    /// are checked at their ends of −40 and 85 °C, the industrial range).
+    /// Refuse triads whose terms of one model kind have valid ranges that do not
+    /// overlap: the kernels evaluate both triads at one temperature, clamped to the
+    /// intersection ([`Self::valid_range_c`]). Named at the accelerometer's table.
+    fn check_ranges_overlap(&self, text: &str, file: &File) -> Result<(), CoeffsError> {
+        let th = &self.thermal;
+        let t = &file.traditional;
+        let kinds = [
+            (
+                false,
+                th.gyro.direct.as_ref(),
+                th.accel.direct.as_ref(),
+                file.accel.thermal.as_ref().map(|x| x.span()),
+                "accel.thermal.t_range_c",
+            ),
+            (
+                true,
+                th.gyro.traditional.as_ref(),
+                th.accel.traditional.as_ref(),
+                t.accel.thermal.as_ref().map(|x| x.span()),
+                "traditional.accel.thermal.t_range_c",
+            ),
+        ];
+        for (traditional, gyro, accel, span, key) in kinds {
+            let (Some(g), Some(a)) = (gyro, accel) else {
+                continue;
+            };
+            let [lo, hi] = self.valid_range_c(traditional).unwrap_or([0.0, 0.0]);
+            if lo > hi {
+                let [glo, ghi] = g.valid_range_c();
+                let [alo, ahi] = a.valid_range_c();
+                return Err(TomlError::BadValue {
+                    file: FILE,
+                    key: key.into(),
+                    line: span.map(|s| toml_file::line_of(text, s.start)),
+                    problem: format!(
+                        "the accelerometer's terms are valid over {alo} … {ahi} °C and the \
+                         gyro's over {glo} … {ghi} °C (each `t_range_c` widened by \
+                         {margin} °C, or −40 … 85 °C without one): the ranges do not \
+                         overlap, and both triads are compensated at one temperature",
+                        margin = crate::thermal::RANGE_MARGIN_C
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Refuse temperature terms that make a model unusable inside the range it is used
+    /// over: a direct `K(T)` no sensor has, or a traditional `S(T)` that cannot be
+    /// inverted, checked at 17 temperatures spanning the terms' valid range
+    /// ([`TemperatureTerms::valid_range_c`]: `t_range_c` widened by
+    /// [`crate::thermal::RANGE_MARGIN_C`], or −40 … 85 °C, the industrial range, for terms
+    /// without a `t_range_c`).
     fn check_thermal_range(&self, text: &str, file: &File) -> Result<(), CoeffsError> {
         const STEPS: usize = 16;
         let line =
@@ -497,7 +568,7 @@ impl Coefficients {
             let traditional = self.traditional.of(sensor);
             let full_scale = self.full_scale_or_default().of(sensor);
             let temps = |terms: &TemperatureTerms| {
-                let [lo, hi] = terms.t_range_c.unwrap_or([-40.0, 85.0]);
+                let [lo, hi] = terms.valid_range_c();
                 (0..=STEPS).map(move |i| lo + (hi - lo) * i as f64 / STEPS as f64)
             };
             if let Some(terms) = &th.direct {

@@ -16,6 +16,17 @@ use nalgebra::{Matrix3, Vector3};
 /// Highest polynomial degree a coefficient file may carry.
 pub const MAX_DEGREE: usize = 3;
 
+/// How far beyond its calibrated range (`t_range_c`, the plateaus' span) a set of
+/// terms is used, °C: a reading up to this much outside is compensated at its own
+/// temperature (a short extrapolation, checked when the file is read), one further out
+/// at the edge of the widened range and flagged
+/// (`kernel::status::TEMPERATURE_OUT_OF_RANGE`).
+pub const RANGE_MARGIN_C: f64 = 5.0;
+
+/// The valid range of terms whose file states no `t_range_c`, °C: the industrial range
+/// (−40 … 85 °C), the one the reader checks such terms over. No margin is added.
+pub const DEFAULT_VALID_RANGE_C: [f64; 2] = [-40.0, 85.0];
+
 /// 1σ of every temperature term, in the units of the term it belongs to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TermsSigma {
@@ -63,6 +74,16 @@ impl TemperatureTerms {
     pub fn vector_at(&self, at_ref: &Vector3<f64>, temp_c: f64) -> Vector3<f64> {
         let dt = self.delta_c(temp_c);
         at_ref + horner(&self.vector, dt, Vector3::zeros())
+    }
+
+    /// The temperatures these terms are used at, °C: `t_range_c` widened by
+    /// [`RANGE_MARGIN_C`] on both sides, or [`DEFAULT_VALID_RANGE_C`] without a
+    /// `t_range_c`. The coefficient reader checks the model over this range; the
+    /// kernels compensate a temperature outside it at its nearest edge.
+    pub fn valid_range_c(&self) -> [f64; 2] {
+        self.t_range_c.map_or(DEFAULT_VALID_RANGE_C, |[lo, hi]| {
+            [lo - RANGE_MARGIN_C, hi + RANGE_MARGIN_C]
+        })
     }
 
     /// Whether `temp_c` lies in the calibrated range (always true without one).
@@ -170,5 +191,17 @@ mod tests {
         assert_ne!(th.direct_at(&m, 80.0), m);
         assert!(th.direct.as_ref().unwrap().covers(85.0));
         assert!(!th.direct.as_ref().unwrap().covers(85.1));
+    }
+
+    #[test]
+    fn the_valid_range_is_the_calibrated_one_widened_or_the_industrial_one() {
+        let mut t = terms();
+        t.t_range_c = Some([-20.0, 55.0]);
+        assert_eq!(
+            t.valid_range_c(),
+            [-20.0 - RANGE_MARGIN_C, 55.0 + RANGE_MARGIN_C]
+        );
+        t.t_range_c = None;
+        assert_eq!(t.valid_range_c(), DEFAULT_VALID_RANGE_C);
     }
 }

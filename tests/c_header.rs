@@ -95,6 +95,8 @@ int main(int argc, char **argv) {
     INT(MIMU_STATUS_SATURATED_ACCEL);
     INT(MIMU_STATUS_NON_FINITE_GYRO);
     INT(MIMU_STATUS_NON_FINITE_ACCEL);
+    INT(MIMU_STATUS_TEMPERATURE_UNKNOWN);
+    INT(MIMU_STATUS_TEMPERATURE_OUT_OF_RANGE);
     INT(MIMU_METHOD_DIRECT);
     INT(MIMU_METHOD_INVERSE_PER_SAMPLE);
     INT(MIMU_METHOD_INVERSE_CACHED);
@@ -290,6 +292,14 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
             "MIMU_STATUS_NON_FINITE_ACCEL",
             status::NON_FINITE_ACCEL.into(),
         ),
+        (
+            "MIMU_STATUS_TEMPERATURE_UNKNOWN",
+            status::TEMPERATURE_UNKNOWN.into(),
+        ),
+        (
+            "MIMU_STATUS_TEMPERATURE_OUT_OF_RANGE",
+            status::TEMPERATURE_OUT_OF_RANGE.into(),
+        ),
         ("MIMU_METHOD_DIRECT", Method::Direct.code().into()),
         (
             "MIMU_METHOD_INVERSE_PER_SAMPLE",
@@ -434,8 +444,11 @@ fn the_flags_are_single_distinct_bits_and_the_method_codes_distinct() {
         status::SATURATED_ACCEL,
         status::NON_FINITE_GYRO,
         status::NON_FINITE_ACCEL,
+        status::TEMPERATURE_UNKNOWN,
+        status::TEMPERATURE_OUT_OF_RANGE,
     ];
-    assert_eq!(bits.iter().fold(0u8, |a, f| a | f).count_ones(), 4);
+    assert_eq!(bits.iter().fold(0u8, |a, f| a | f).count_ones(), 6);
+    assert_eq!(bits.iter().fold(0u8, |a, f| a | f), status::ALL);
     let mut codes: Vec<u32> = [
         Method::Direct,
         Method::InversePerSample,

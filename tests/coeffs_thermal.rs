@@ -168,3 +168,53 @@ fn an_s_of_t_singular_inside_its_range_is_refused_naming_the_temperature() {
     assert_eq!(e.key(), Some("traditional.gyro.thermal.s"), "{e}");
     assert!(e.to_string().contains("°C"), "{e}");
 }
+
+/// The terms are used up to 5 °C beyond `t_range_c` (issue 22: the compensator clamps
+/// there), so they are checked there too: an `S(T)` singular at 88 °C is refused for a
+/// file calibrated up to 85 °C. Before, such a file was accepted and gave garbage just
+/// outside its range.
+#[test]
+fn an_s_of_t_singular_within_the_margin_is_refused() {
+    // S(T) = S − S·ΔT/63: singular at 88 °C, in [85, 85 + RANGE_MARGIN_C].
+    let mut c = thermal(1);
+    let s = c.traditional.gyro.s;
+    let t = c.thermal.gyro.traditional.as_mut().unwrap();
+    t.matrix = vec![-s / 63.0];
+    t.sigma = None;
+    assert_eq!(mimu::thermal::RANGE_MARGIN_C, 5.0);
+    let e = refused(&c.to_toml().unwrap());
+    assert_eq!(e.key(), Some("traditional.gyro.thermal.s"), "{e}");
+    assert!(e.to_string().contains("°C"), "{e}");
+    // The same terms calibrated up to 80 °C are used up to 85 °C only: accepted.
+    for th in [&mut c.thermal.gyro, &mut c.thermal.accel] {
+        for terms in [&mut th.direct, &mut th.traditional].into_iter().flatten() {
+            terms.t_range_c = Some([-40.0, 80.0]);
+        }
+    }
+    let back = Coefficients::parse(&c.to_toml().unwrap()).unwrap();
+    assert_eq!(back.valid_range_c(true), Some([-45.0, 85.0]));
+}
+
+/// Both triads are compensated at one temperature: their valid ranges must overlap.
+#[test]
+fn triads_whose_valid_ranges_do_not_overlap_are_refused_at_the_accelerometer() {
+    let mut c = thermal(1);
+    c.thermal.gyro.direct.as_mut().unwrap().t_range_c = Some([-40.0, 0.0]);
+    c.thermal.accel.direct.as_mut().unwrap().t_range_c = Some([11.0, 85.0]);
+    let text = c.to_toml().unwrap();
+    let e = refused(&text);
+    assert_eq!(e.key(), Some("accel.thermal.t_range_c"), "{e}");
+    let line = text.lines().position(|l| l == "[accel.thermal]").unwrap() + 1;
+    assert_eq!(e.line(), Some(line), "{e}");
+    assert!(e.to_string().contains("do not overlap"), "{e}");
+    // 10 °C apart: the two 5 °C margins meet; the intersection is one temperature.
+    c.thermal.accel.direct.as_mut().unwrap().t_range_c = Some([10.0, 85.0]);
+    let back = Coefficients::parse(&c.to_toml().unwrap()).unwrap();
+    assert_eq!(back.valid_range_c(false), Some([5.0, 5.0]));
+    assert_eq!(back.valid_range_c(true), Some([-45.0, 90.0]));
+    // The traditional tables are named at theirs.
+    let mut c = thermal(1);
+    c.thermal.accel.traditional.as_mut().unwrap().t_range_c = Some([100.0, 120.0]);
+    let e = refused(&c.to_toml().unwrap());
+    assert_eq!(e.key(), Some("traditional.accel.thermal.t_range_c"), "{e}");
+}

@@ -88,6 +88,22 @@ fn run_with<T: Lane>(
     out
 }
 
+/// The kernel's status bits of `input` compensated into `out`; how many are set.
+fn flag_of(
+    kernel: &Kernel<f32>,
+    limits: &RawLimits,
+    input: &TriadsIn<'_, f32>,
+    out: &mut [Vec<f32>; 6],
+    status: &mut [u8],
+) -> usize {
+    let [o0, o1, o2, o3, o4, o5] = out;
+    let output = TriadsOut {
+        gyro: [o0, o1, o2],
+        accel: [o3, o4, o5],
+    };
+    kernel.flag(limits, input, &output, status)
+}
+
 /// Largest |kernel − reference| / (1 + |reference|) over the batch.
 fn worst_error<T: Lane>(
     method: Method,
@@ -480,26 +496,32 @@ fn a_batch_without_temperature_is_compensated_at_the_reference_and_flagged() {
             raw: batch.raw.clone(),
             temp_c: Vec::new(),
         };
-        let out = empty.run(&k);
+        let mut out = empty.run(&k);
         assert_eq!(out, empty.run(&constant), "{method}");
         let mut status = vec![0u8; empty.len()];
-        assert_eq!(k.flag(&limits, &empty.input(), &mut status), empty.len());
+        assert_eq!(
+            flag_of(&k, &limits, &empty.input(), &mut out, &mut status),
+            empty.len()
+        );
         assert!(status.iter().all(|&s| s == TEMPERATURE_UNKNOWN), "{method}");
         // A constant kernel flags nothing for the same batch.
-        assert_eq!(constant.flag(&limits, &empty.input(), &mut status), 0);
+        assert_eq!(
+            flag_of(&constant, &limits, &empty.input(), &mut out, &mut status),
+            0
+        );
         // `temp_c` shorter than the batch: the samples past its end as if empty.
         let short = Batch::<f32> {
             raw: batch.raw.clone(),
             temp_c: batch.temp_c[..100].to_vec(),
         };
-        let out = short.run(&k);
+        let mut out = short.run(&k);
         let full = batch.run(&k);
         for c in 0..6 {
             assert_eq!(out[c][..100], full[c][..100], "{method}");
             assert_eq!(out[c][100..], empty.run(&constant)[c][100..], "{method}");
         }
         assert_eq!(
-            k.flag(&limits, &short.input(), &mut status),
+            flag_of(&k, &limits, &short.input(), &mut out, &mut status),
             short.len() - 100
         );
         assert!(status[..100].iter().all(|&s| s == 0));
@@ -523,9 +545,12 @@ fn a_non_finite_temperature_is_flagged_and_leaves_its_neighbours_alone() {
                 .unwrap()
                 .with_temp_quantum_c(0.1)
                 .unwrap();
-            let out = batch.run(&k);
+            let mut out = batch.run(&k);
             let mut status = vec![0u8; batch.len()];
-            assert_eq!(k.flag(&limits, &batch.input(), &mut status), bad.len());
+            assert_eq!(
+                flag_of(&k, &limits, &batch.input(), &mut out, &mut status),
+                bad.len()
+            );
             for i in 0..batch.len() {
                 if bad.contains(&i) {
                     assert_eq!(

@@ -88,10 +88,20 @@ extern "C" {
 #define MIMU_STATUS_SATURATED_GYRO (UINT8_C(1) << 0)
 /** An accelerometer axis read at or beyond its full-scale range. */
 #define MIMU_STATUS_SATURATED_ACCEL (UINT8_C(1) << 1)
-/** A gyro axis was NaN or infinite. */
+/** A raw gyro axis was NaN or infinite, or an output angular rate axis is (a finite raw
+ *  value overflowing f32 once scaled, or a non-finite force through g-sensitivity). */
 #define MIMU_STATUS_NON_FINITE_GYRO (UINT8_C(1) << 2)
-/** An accelerometer axis was NaN or infinite. */
+/** A raw accelerometer axis was NaN or infinite, or an output specific force axis is. */
 #define MIMU_STATUS_NON_FINITE_ACCEL (UINT8_C(1) << 3)
+/** The coefficients depend on temperature and the sample's temperature is unknown:
+ *  missing (the raw batch has no MIMU_FLAG_TEMPERATURE; compensated at the reference
+ *  temperature t_ref_c) or NaN/infinite (its outputs are then not finite, and both
+ *  NON_FINITE bits are set too). */
+#define MIMU_STATUS_TEMPERATURE_UNKNOWN (UINT8_C(1) << 4)
+/** The coefficients depend on temperature and the sample's finite temperature is
+ *  outside their valid range (the calibrated span t_range_c widened by 5 deg C, or
+ *  -40 .. 85 deg C without one): compensated at the range's nearest edge. */
+#define MIMU_STATUS_TEMPERATURE_OUT_OF_RANGE (UINT8_C(1) << 5)
 
 /* ---- Method codes (`method` of the corrected header; stable, never renumbered) - */
 

@@ -190,8 +190,40 @@ pub struct Kernel<T: Lane = f32> {
     prepared: Prepared<T>,
     /// The temperature-dependent kernels, when the method's models have terms.
     thermal: Option<thermal::Thermal<T>>,
+    /// The temperatures the thermal kernels are evaluated at, `[lowest, highest]` °C in
+    /// the lane type ([`valid_temperature_range_c`]); others are clamped to it.
+    valid_c: [T; 2],
     temp_quantum_c: f64,
 }
+
+/// The temperatures `method`'s models are evaluated at with `coeffs`, `[lowest,
+/// highest]` °C ([`Coefficients::valid_range_c`] of the direct models for `direct`, of
+/// the traditional ones for the inverse methods); `None` when the method's models have
+/// no temperature terms. A sample's temperature outside it is compensated at the
+/// nearest edge and flagged [`status::TEMPERATURE_OUT_OF_RANGE`].
+pub fn valid_temperature_range_c(method: Method, coeffs: &Coefficients) -> Option<[f64; 2]> {
+    match method {
+        Method::Direct => coeffs.valid_range_c(false),
+        Method::InversePerSample | Method::InverseCached => coeffs.valid_range_c(true),
+        Method::Relay => None,
+    }
+}
+
+/// `temp_c` clamped to `[lo, hi]`, NaN for NaN and ±inf (an infinite reading is not a
+/// temperature: its outputs stay non-finite and it is flagged unknown, not clamped).
+#[inline]
+fn clamp_temperature<T: Lane>(temp_c: T, [lo, hi]: [T; 2]) -> T {
+    let t = temp_c.to_f64();
+    if t.is_finite() {
+        T::from_f64(t.max(lo.to_f64()).min(hi.to_f64()))
+    } else {
+        T::from_f64(f64::NAN)
+    }
+}
+
+/// Samples per chunk of a batch whose temperatures need clamping (the clamped copy is
+/// on the stack).
+const CLAMP_CHUNK: usize = 1024;
 
 /// A temperature quantum that is negative or not finite.
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
@@ -218,11 +250,17 @@ impl<T: Lane> Kernel<T> {
         } else {
             Isa::Portable
         };
+        let thermal = thermal::prepare(method, coeffs, DEFAULT_TEMP_QUANTUM_C);
+        // Without terms nothing is clamped; a range the reader let through is ordered.
+        let [lo, hi] = valid_temperature_range_c(method, coeffs)
+            .filter(|_| thermal.is_some())
+            .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
         Ok(Self {
             method,
             isa,
             prepared: prepare(method, coeffs)?,
-            thermal: thermal::prepare(method, coeffs, DEFAULT_TEMP_QUANTUM_C),
+            thermal,
+            valid_c: [T::from_f64(lo), T::from_f64(hi.max(lo))],
             temp_quantum_c: DEFAULT_TEMP_QUANTUM_C,
         })
     }
@@ -287,34 +325,95 @@ impl<T: Lane> Kernel<T> {
         &self.prepared
     }
 
+    /// The temperatures the kernel evaluates its temperature terms at, `[lowest,
+    /// highest]` °C (see [`valid_temperature_range_c`]); `None` when it does not use
+    /// temperature.
+    pub fn valid_temperature_range_c(&self) -> Option<[f64; 2]> {
+        self.uses_temperature()
+            .then(|| self.valid_c.map(|t| t.to_f64()))
+    }
+
     /// Compensate the batch: `min(input.len(), output.len())` triads.
-    /// Temperature terms are applied at `input.temp_c` (see [`thermal`]).
+    /// Temperature terms are applied at `input.temp_c` (see [`thermal`]), each clamped
+    /// to [`Self::valid_temperature_range_c`] (a NaN or infinite one gives non-finite
+    /// outputs for its sample).
     pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
         match &self.thermal {
             Some(th) if !input.temp_c.is_empty() => {
-                dispatch::run_thermal(self.isa, &self.prepared, th, input, output)
+                if self.all_within_range(input.temp_c) {
+                    dispatch::run_thermal(self.isa, &self.prepared, th, input, output)
+                } else {
+                    self.run_clamped(th, input, output)
+                }
             }
             _ => dispatch::run(self.isa, &self.prepared, input, output),
+        }
+    }
+
+    /// Whether every temperature lies in the valid range (false for NaN): one
+    /// vectorised pass, after which the usual batch runs on its own temperatures.
+    fn all_within_range(&self, temp_c: &[T]) -> bool {
+        let [lo, hi] = self.valid_c;
+        temp_c
+            .iter()
+            .fold(true, |all, &t| all & (t >= lo) & (t <= hi))
+    }
+
+    /// [`Self::run`] on a batch with a temperature outside the valid range: chunk by
+    /// chunk, the thermal kernels on a clamped copy of the temperatures.
+    fn run_clamped(
+        &self,
+        th: &thermal::Thermal<T>,
+        input: &TriadsIn<'_, T>,
+        output: &mut TriadsOut<'_, T>,
+    ) {
+        let n = input.len().min(output.len());
+        let nt = n.min(input.temp_c.len());
+        let mut clamped = [T::default(); CLAMP_CHUNK];
+        let (gout, aout) = soa::split_out(output);
+        let [g0, g1, g2] = gout;
+        let [a0, a1, a2] = aout;
+        for from in (0..n).step_by(CLAMP_CHUNK) {
+            let to = (from + CLAMP_CHUNK).min(n);
+            let temps = &input.temp_c[from.min(nt)..to.min(nt)];
+            for (c, &t) in clamped.iter_mut().zip(temps) {
+                *c = clamp_temperature(t, self.valid_c);
+            }
+            let chunk_in = TriadsIn {
+                gyro: input.gyro.map(|s| &s[from..to]),
+                accel: input.accel.map(|s| &s[from..to]),
+                temp_c: &clamped[..temps.len()],
+            };
+            let mut chunk_out = TriadsOut {
+                gyro: [&mut g0[from..to], &mut g1[from..to], &mut g2[from..to]],
+                accel: [&mut a0[from..to], &mut a1[from..to], &mut a2[from..to]],
+            };
+            dispatch::run_thermal(self.isa, &self.prepared, th, &chunk_in, &mut chunk_out);
         }
     }
 }
 
 impl Kernel<f32> {
-    /// The status bits of every sample of a batch this kernel compensated
-    /// ([`status::flag_batch`], then [`status::flag_temperature`] when the kernel
-    /// uses temperature); returns how many samples have a bit set.
+    /// The status bits of every sample of a batch this kernel compensated from `input`
+    /// into `output` ([`status::flag_batch`] on the raw values, then
+    /// [`status::flag_temperature`] when the kernel uses temperature, then
+    /// [`status::flag_output`]: any non-finite output, whatever its cause); returns how
+    /// many samples have a bit set.
     pub fn flag(
         &self,
         limits: &status::RawLimits,
         input: &TriadsIn<'_, f32>,
+        output: &TriadsOut<'_, f32>,
         status: &mut [u8],
     ) -> usize {
-        let flagged = status::flag_batch(limits, input, status);
+        // Only the samples the kernel wrote.
+        let n = input.len().min(output.len()).min(status.len());
+        let status = &mut status[..n];
+        let mut flagged = status::flag_batch(limits, input, status);
         if self.uses_temperature() {
-            flagged + status::flag_temperature(input, status)
-        } else {
-            flagged
+            flagged += status::flag_temperature(input, self.valid_c, status);
         }
+        flagged + status::flag_output(output, status)
     }
 }
 

@@ -14,9 +14,11 @@ use nalgebra::Vector3;
 /// methods (both: the exact model, whatever a kernel caches) `f = S_a(T)⁻¹ (N_a −
 /// c_a(T))`, `ω = S_g(T)⁻¹ (N_g − c_g(T) − H f)`, solved with an LU decomposition.
 /// `None` (no temperature), or coefficients without temperature terms, use the models
-/// as stored, i.e. at their reference temperature. `Relay` returns the raw values. A
-/// singular `s` gives NaN in both triads, a non-finite temperature with temperature
-/// terms NaN where the terms apply.
+/// as stored, i.e. at their reference temperature. A finite temperature outside the
+/// method's valid range ([`super::valid_temperature_range_c`]) is clamped to its
+/// nearest edge, as the kernels do. `Relay` returns the raw values. A singular `s`
+/// gives NaN in both triads, a non-finite temperature with temperature terms NaN where
+/// the terms apply.
 pub fn compensate_f64(
     method: Method,
     coeffs: &Coefficients,
@@ -27,6 +29,10 @@ pub fn compensate_f64(
     let (gs, as_) = WIRE_SCALE;
     let g = Vector3::from(gyro_raw);
     let a = Vector3::from(accel_raw);
+    let temp_c = match (temp_c, super::valid_temperature_range_c(method, coeffs)) {
+        (Some(t), Some([lo, hi])) if t.is_finite() => Some(t.max(lo).min(hi)),
+        (t, _) => t,
+    };
     let (rate_deg_s, force_g) = match method {
         Method::Direct => coeffs.compensate_direct(&g, &a, temp_c),
         Method::InversePerSample | Method::InverseCached => coeffs

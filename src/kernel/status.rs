@@ -1,22 +1,40 @@
 //! Per-sample status bits of the corrected stream: a raw value that is saturated or not
-//! finite is flagged, never passed on as silent garbage.
+//! finite, a temperature that is unknown or outside the coefficients' valid range, and
+//! an output that is not finite (whatever caused it) are flagged, never passed on as
+//! silent garbage. A sample whose status is 0 has finite outputs computed from finite
+//! raw values inside the full scale, at a temperature the coefficients cover.
 
-use super::TriadsIn;
+use super::{TriadsIn, TriadsOut};
 use crate::sensor::FullScale;
 
-/// A gyro axis read at or beyond its full-scale range.
+/// A gyro axis read at or beyond its full-scale range (a finite value).
 pub const SATURATED_GYRO: u8 = 1 << 0;
-/// An accelerometer axis read at or beyond its full-scale range.
+/// An accelerometer axis read at or beyond its full-scale range (a finite value).
 pub const SATURATED_ACCEL: u8 = 1 << 1;
-/// A gyro axis was NaN or infinite.
+/// A raw gyro axis was NaN or infinite, or an output angular rate axis is (a finite raw
+/// value far beyond f32's reach after scaling, say 3e38, overflows to ±inf; with
+/// g-sensitivity a non-finite force makes the rate non-finite too).
 pub const NON_FINITE_GYRO: u8 = 1 << 2;
-/// An accelerometer axis was NaN or infinite.
+/// A raw accelerometer axis was NaN or infinite, or an output specific force axis is.
 pub const NON_FINITE_ACCEL: u8 = 1 << 3;
 /// The coefficients depend on temperature and this sample's temperature is unknown:
 /// missing (the batch carries none: the sample was compensated at the coefficients'
 /// reference temperature, `t_ref_c`) or NaN/infinite (its outputs are not finite, and
 /// [`NON_FINITE_GYRO`] and [`NON_FINITE_ACCEL`] are set too).
 pub const TEMPERATURE_UNKNOWN: u8 = 1 << 4;
+/// The coefficients depend on temperature and this sample's (finite) temperature is
+/// outside their valid range (`Coefficients::valid_range_c`: the calibrated plateaus'
+/// span `t_range_c` widened by `thermal::RANGE_MARGIN_C` = 5 °C, or −40 … 85 °C for
+/// terms without a `t_range_c`): the sample was compensated at the nearest edge of
+/// that range, not at its own temperature.
+pub const TEMPERATURE_OUT_OF_RANGE: u8 = 1 << 5;
+/// Every bit of this version; a reader treats any other set bit as "not good" too.
+pub const ALL: u8 = SATURATED_GYRO
+    | SATURATED_ACCEL
+    | NON_FINITE_GYRO
+    | NON_FINITE_ACCEL
+    | TEMPERATURE_UNKNOWN
+    | TEMPERATURE_OUT_OF_RANGE;
 
 /// Full-scale ranges in raw units: `|N| >= limit` is saturation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,22 +173,79 @@ fn flag_batch_portable(limits: &RawLimits, input: &TriadsIn<'_, f32>, status: &m
 /// to `status` (`min(input.len(), status.len())` samples, after [`flag_batch`]): every
 /// sample past the end of `input.temp_c` (all of them when it is empty) gets
 /// [`TEMPERATURE_UNKNOWN`], a sample whose temperature is NaN or infinite gets it and
-/// both non-finite bits. Returns how many samples had no bit set before and have one
-/// now.
-pub fn flag_temperature(input: &TriadsIn<'_, f32>, status: &mut [u8]) -> usize {
+/// both non-finite bits, one whose finite temperature is outside `valid_c`
+/// (`[lowest, highest]`, °C, the kernel's clamp range) [`TEMPERATURE_OUT_OF_RANGE`].
+/// Returns how many samples had no bit set before and have one now.
+pub fn flag_temperature(input: &TriadsIn<'_, f32>, valid_c: [f32; 2], status: &mut [u8]) -> usize {
     let n = input.len().min(status.len());
     let nt = n.min(input.temp_c.len());
     let (with, without) = status[..n].split_at_mut(nt);
+    let [lo, hi] = valid_c;
     let mut newly = 0;
-    for (s, t) in with.iter_mut().zip(input.temp_c) {
+    for (s, &t) in with.iter_mut().zip(input.temp_c) {
         // The magnitude bits, as in `triad_bits`: ≥ INF_BITS exactly for NaN and ±inf.
         let bad = (t.to_bits() & ABS_MASK) >= INF_BITS;
-        newly += (bad && *s == 0) as usize;
-        *s |= (bad as u8) * (TEMPERATURE_UNKNOWN | NON_FINITE_GYRO | NON_FINITE_ACCEL);
+        // Compares with NaN are false: a NaN temperature is unknown, not outside.
+        let outside = (t < lo) | (t > hi);
+        let bits = (bad as u8) * (TEMPERATURE_UNKNOWN | NON_FINITE_GYRO | NON_FINITE_ACCEL)
+            | ((outside & !bad) as u8) * TEMPERATURE_OUT_OF_RANGE;
+        newly += (bits != 0 && *s == 0) as usize;
+        *s |= bits;
     }
     for s in without {
         newly += (*s == 0) as usize;
         *s |= TEMPERATURE_UNKNOWN;
+    }
+    newly
+}
+
+/// Whether an axis of a triad is NaN or ±inf (its magnitude bits reach `INF_BITS`).
+#[inline(always)]
+fn any_non_finite(v: [f32; 3]) -> bool {
+    v.iter()
+        .fold(false, |bad, x| bad | ((x.to_bits() & ABS_MASK) >= INF_BITS))
+}
+
+/// Add [`NON_FINITE_GYRO`] / [`NON_FINITE_ACCEL`] to every sample whose output angular
+/// rate / specific force has an axis that is NaN or ±inf, whatever made it so (an input
+/// far beyond f32 after scaling, a temperature, coefficients): `min(output.len(),
+/// status.len())` samples, after the input's bits. Returns how many samples had no bit
+/// set before and have one now. One vectorised pass finds the usual all-finite batch
+/// (the largest magnitude of each output axis is below infinity) and stops there.
+pub fn flag_output(output: &TriadsOut<'_, f32>, status: &mut [u8]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { flag_output_avx2(output, status) };
+    }
+    flag_output_portable(output, status)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn flag_output_avx2(output: &TriadsOut<'_, f32>, status: &mut [u8]) -> usize {
+    flag_output_portable(output, status)
+}
+
+#[inline(always)]
+fn flag_output_portable(output: &TriadsOut<'_, f32>, status: &mut [u8]) -> usize {
+    let n = output.len().min(status.len());
+    let g: [&[f32]; 3] = std::array::from_fn(|k| &output.gyro[k][..n]);
+    let a: [&[f32]; 3] = std::array::from_fn(|k| &output.accel[k][..n]);
+    let status = &mut status[..n];
+    let finite = g
+        .iter()
+        .chain(&a)
+        .all(|axis| largest_magnitude_bits(axis) < INF_BITS);
+    if finite {
+        return 0;
+    }
+    let mut newly = 0;
+    for i in 0..n {
+        let bits = (any_non_finite([g[0][i], g[1][i], g[2][i]]) as u8) * NON_FINITE_GYRO
+            | (any_non_finite([a[0][i], a[1][i], a[2][i]]) as u8) * NON_FINITE_ACCEL;
+        newly += (bits != 0 && status[i] == 0) as usize;
+        status[i] |= bits;
     }
     newly
 }

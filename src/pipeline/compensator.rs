@@ -380,9 +380,9 @@ impl Stage {
             self.kernel.run(&input, &mut output);
             let t1 = self.timer.ticks();
             let status = std::slice::from_raw_parts_mut(addr_of_mut!((*c).status) as *mut u8, n);
-            // Saturation, non-finite values and, for thermal coefficients, samples
-            // without a usable temperature.
-            let flagged = self.kernel.flag(&self.limits, &input, status) as u64;
+            // Saturation, non-finite inputs and outputs and, for thermal coefficients,
+            // samples without a usable temperature or outside the calibrated range.
+            let flagged = self.kernel.flag(&self.limits, &input, &output, status) as u64;
             std::ptr::copy_nonoverlapping(
                 rb.sample_ns.as_ptr(),
                 addr_of_mut!((*c).sample_ns) as *mut u64,

@@ -6,8 +6,7 @@ use super::super::summary::MaxAbsError;
 use crate::coeffs::Coefficients;
 use crate::kernel::reference::compensate_f64;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO};
-use crate::kernel::Method;
-use crate::kernel::DEFAULT_TEMP_QUANTUM_C;
+use crate::kernel::{valid_temperature_range_c, Method, DEFAULT_TEMP_QUANTUM_C};
 use crate::pipeline::coeffs_source::CoeffsSource;
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use crate::wire::{CorrectedBatch, RawBatch, FLAG_TEMPERATURE};
@@ -120,10 +119,18 @@ impl Checker {
     /// coefficients may use an inverse of any temperature within
     /// [`DEFAULT_TEMP_QUANTUM_C`] of the sample's: the model's change over that
     /// quantum is allowed on top of the f32 bound (its error is still reported in
-    /// `max`, the price of caching).
+    /// `max`, the price of caching). A temperature outside the coefficients' valid
+    /// range is checked at the edge the kernel clamped it to (the sample carries
+    /// `TEMPERATURE_OUT_OF_RANGE`); a sample flagged non-finite is not checked.
     pub fn check(&mut self, method: Method, raw: &RawBatch, out: &CorrectedBatch, n: usize) {
         let eps = f32::EPSILON as f64;
         let with_temp = raw.header.flags & FLAG_TEMPERATURE != 0;
+        // Clamped here, not only inside `compensate_f64`, so that the cached inverse's
+        // allowance below is taken around the temperature the kernel used.
+        let [lo, hi] = valid_temperature_range_c(method, &self.coeffs)
+            .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
+        // (`f64::max` would turn NaN into `lo`: a NaN stays NaN.)
+        let clamp = |t: f64| if t.is_finite() { t.max(lo).min(hi) } else { t };
         // Only the traditional terms make the cached inverse depend on temperature.
         let th = &self.coeffs.thermal;
         let cached_thermal = method == Method::InverseCached
@@ -134,7 +141,7 @@ impl Checker {
             }
             let g: [f64; 3] = std::array::from_fn(|k| raw.gyro_raw[k][i] as f64);
             let a: [f64; 3] = std::array::from_fn(|k| raw.accel_raw[k][i] as f64);
-            let temp_c = with_temp.then(|| raw.temp_c[i] as f64);
+            let temp_c = with_temp.then(|| clamp(raw.temp_c[i] as f64));
             let (rg, ra) = compensate_f64(method, &self.coeffs, g, a, temp_c);
             let (mut allow_g, mut allow_a) = ([0.0; 3], [0.0; 3]);
             if let (true, Some(t)) = (cached_thermal, temp_c) {
@@ -173,6 +180,113 @@ impl Checker {
             }
             self.verified += 1;
             self.mismatched += bad as u64;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::status::{RawLimits, TEMPERATURE_OUT_OF_RANGE};
+    use crate::kernel::{thermal_example, Kernel, TriadsIn, TriadsOut};
+    use crate::wire::{CorrectedHeader, RawHeader, BATCH_CAPACITY};
+
+    /// A raw batch of `n` samples at 30 °C, with the given hostile temperatures.
+    fn raw_batch(n: usize, hostile: &[(usize, f32)]) -> Box<RawBatch> {
+        let mut b = Box::new(RawBatch {
+            header: RawHeader {
+                count: n as u32,
+                flags: FLAG_TEMPERATURE,
+                ..Default::default()
+            },
+            sample_ns: [0; BATCH_CAPACITY],
+            gyro_raw: [[0.0; BATCH_CAPACITY]; 3],
+            accel_raw: [[0.0; BATCH_CAPACITY]; 3],
+            temp_c: [30.0; BATCH_CAPACITY],
+        });
+        for i in 0..n {
+            let s = (0.37 * i as f32).sin();
+            for k in 0..3 {
+                b.gyro_raw[k][i] = [150.0, -100.0, 1500.0][k] * s;
+                b.accel_raw[k][i] = [0.3, -0.2, 1.0][k] * (1.0 + s);
+            }
+        }
+        for &(i, t) in hostile {
+            b.temp_c[i] = t;
+        }
+        b
+    }
+
+    /// What the compensator does with a raw batch: the kernel, then the status bits.
+    fn compensate(method: Method, coeffs: &Coefficients, raw: &RawBatch) -> Box<CorrectedBatch> {
+        let n = raw.header.count as usize;
+        let mut out = Box::new(CorrectedBatch {
+            header: CorrectedHeader::default(),
+            sample_ns: [0; BATCH_CAPACITY],
+            gyro_rad_s: [[0.0; BATCH_CAPACITY]; 3],
+            accel_m_s2: [[0.0; BATCH_CAPACITY]; 3],
+            status: [0; BATCH_CAPACITY],
+        });
+        let input = TriadsIn {
+            gyro: raw.gyro_raw.each_ref().map(|c| &c[..n]),
+            accel: raw.accel_raw.each_ref().map(|c| &c[..n]),
+            temp_c: &raw.temp_c[..n],
+        };
+        let CorrectedBatch {
+            gyro_rad_s: [g0, g1, g2],
+            accel_m_s2: [a0, a1, a2],
+            status,
+            ..
+        } = &mut *out;
+        let mut output = TriadsOut {
+            gyro: [&mut g0[..n], &mut g1[..n], &mut g2[..n]],
+            accel: [&mut a0[..n], &mut a1[..n], &mut a2[..n]],
+        };
+        let k = Kernel::<f32>::new(method, coeffs).unwrap();
+        k.run(&input, &mut output);
+        k.flag(&RawLimits::default_unit(), &input, &output, status);
+        out
+    }
+
+    /// Defect: the reference ran at the sample's own temperature, so a sample the
+    /// kernel compensated at the range's edge (1e6 °C, or 80 °C against 0 … 70 + 5)
+    /// counted as a mismatch, and a NaN output from 1e30 °C as one too.
+    #[test]
+    fn a_clamped_sample_is_checked_at_its_edge_and_matches() {
+        let coeffs = thermal_example().unwrap();
+        let hostile = [
+            (3, 1e30),
+            (40, -1e30),
+            (41, 3.4e38),
+            (500, 1e6),
+            (900, 80.0),
+        ];
+        let raw = raw_batch(1000, &hostile);
+        for method in Method::ALL_COMPENSATING {
+            let out = compensate(method, &coeffs, &raw);
+            for &(i, _) in &hostile {
+                assert_eq!(out.status[i], TEMPERATURE_OUT_OF_RANGE, "{method} {i}");
+            }
+            let mut checker = Checker::new(&coeffs);
+            checker.check(method, &raw, &out, 1000);
+            assert_eq!(checker.verified, 1000, "{method}");
+            assert_eq!(checker.mismatched, 0, "{method}: {}", checker.max_eps);
+            // A kernel that ignored the clamp is still caught: sample 900 at 80 °C.
+            let mut wrong = out.clone();
+            let exact = compensate_f64(
+                method,
+                &Coefficients {
+                    thermal: Default::default(),
+                    ..coeffs.clone()
+                },
+                std::array::from_fn(|k| raw.gyro_raw[k][900] as f64),
+                std::array::from_fn(|k| raw.accel_raw[k][900] as f64),
+                None,
+            );
+            wrong.gyro_rad_s[0][900] = exact.0[0] as f32;
+            let mut checker = Checker::new(&coeffs);
+            checker.check(method, &raw, &wrong, 1000);
+            assert_eq!(checker.mismatched, 1, "{method}");
         }
     }
 }
