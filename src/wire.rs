@@ -234,7 +234,9 @@ pub struct CorrectedBatch {
     /// Corrected specific force per axis (x, y, z), m/s².
     pub accel_m_s2: [[f32; BATCH_CAPACITY]; 3],
     /// Per-sample status bits (`mimu::kernel::status`): 1 gyro saturated, 2 accel
-    /// saturated, 4 gyro not finite, 8 accel not finite; 0 is a good sample.
+    /// saturated, 4 gyro not finite, 8 accel not finite (raw input or output), 16
+    /// temperature unknown, 32 temperature outside the coefficients' valid range; 0 is
+    /// a good sample.
     pub status: [u8; BATCH_CAPACITY],
 }
 

@@ -185,14 +185,15 @@ fn an_s_of_t_singular_within_the_margin_is_refused() {
     let e = refused(&c.to_toml().unwrap());
     assert_eq!(e.key(), Some("traditional.gyro.thermal.s"), "{e}");
     assert!(e.to_string().contains("°C"), "{e}");
-    // The same terms calibrated up to 80 °C are used up to 85 °C only: accepted.
+    // The same terms calibrated up to 70 °C are used up to 75 °C only, where
+    // det s(T) = (13/63)³ is still above the limit: accepted.
     for th in [&mut c.thermal.gyro, &mut c.thermal.accel] {
         for terms in [&mut th.direct, &mut th.traditional].into_iter().flatten() {
-            terms.t_range_c = Some([-40.0, 80.0]);
+            terms.t_range_c = Some([-40.0, 70.0]);
         }
     }
     let back = Coefficients::parse(&c.to_toml().unwrap()).unwrap();
-    assert_eq!(back.valid_range_c(true), Some([-45.0, 85.0]));
+    assert_eq!(back.valid_range_c(true), Some([-45.0, 75.0]));
 }
 
 /// Both triads are compensated at one temperature: their valid ranges must overlap.
