@@ -51,12 +51,21 @@ pub const FLAG_SOURCE_LOST: u32 = 1 << 3;
 /// temperature and flags the samples.
 pub const FLAG_TEMPERATURE: u32 = 1 << 4;
 
+/// Raw- and corrected-header flag: the raw values are SI already — gyro rad/s,
+/// accelerometer m/s² — not the sensor's own units (this MIMU: nominal °/s and g).
+/// Set by a replay of an EuRoC CSV or an MCAP file (their values are SI). A compensator
+/// compensates such a stream only with coefficients for SI input (a coefficient file
+/// with `[input] units = "si"`, such as `assets/identity-si.toml`) and refuses its
+/// samples otherwise, as it refuses a stream without the flag with such coefficients.
+/// The corrected header keeps it: the corrected values came from SI input.
+pub const FLAG_SI_UNITS: u32 = 1 << 5;
+
 /// Every flag a raw header may carry.
-pub const RAW_FLAGS: u32 = FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_TEMPERATURE;
+pub const RAW_FLAGS: u32 = FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_TEMPERATURE | FLAG_SI_UNITS;
 
 /// Every flag a corrected header may carry.
 pub const CORRECTED_FLAGS: u32 =
-    FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_RAW_UNITS | FLAG_SOURCE_LOST;
+    FLAG_END_OF_STREAM | FLAG_FILE_TIME | FLAG_RAW_UNITS | FLAG_SOURCE_LOST | FLAG_SI_UNITS;
 
 /// What is wrong with a header received (the message is malformed: not used, counted
 /// in `malformed_messages`, never as loss).
@@ -182,7 +191,7 @@ pub struct CorrectedHeader {
 }
 
 /// A batch of raw samples, sensor units (this MIMU: nominal °/s and nominal g, i.e. what
-/// a perfect sensor would read). 36 928 bytes, 64-byte aligned. Version 2 added
+/// a perfect sensor would read), or rad/s and m/s² with [`FLAG_SI_UNITS`]. 36 928 bytes, 64-byte aligned. Version 2 added
 /// `temp_c` at the end; the first 32 832 bytes are laid out as in version 1.
 ///
 /// | offset | field | type |

@@ -91,6 +91,7 @@ int main(int argc, char **argv) {
     INT(MIMU_FLAG_FILE_TIME);
     INT(MIMU_FLAG_SOURCE_LOST);
     INT(MIMU_FLAG_TEMPERATURE);
+    INT(MIMU_FLAG_SI_UNITS);
     INT(MIMU_STATUS_SATURATED_GYRO);
     INT(MIMU_STATUS_SATURATED_ACCEL);
     INT(MIMU_STATUS_NON_FINITE_GYRO);
@@ -277,6 +278,7 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
         ("MIMU_FLAG_FILE_TIME", wire::FLAG_FILE_TIME.into()),
         ("MIMU_FLAG_SOURCE_LOST", wire::FLAG_SOURCE_LOST.into()),
         ("MIMU_FLAG_TEMPERATURE", wire::FLAG_TEMPERATURE.into()),
+        ("MIMU_FLAG_SI_UNITS", wire::FLAG_SI_UNITS.into()),
         ("MIMU_STATUS_SATURATED_GYRO", status::SATURATED_GYRO.into()),
         (
             "MIMU_STATUS_SATURATED_ACCEL",
@@ -426,9 +428,10 @@ fn the_flags_are_single_distinct_bits_and_the_method_codes_distinct() {
         wire::FLAG_FILE_TIME,
         wire::FLAG_SOURCE_LOST,
         wire::FLAG_TEMPERATURE,
+        wire::FLAG_SI_UNITS,
     ];
     assert!(flags.iter().all(|f| f.count_ones() == 1));
-    assert_eq!(flags.iter().fold(0, |a, f| a | f).count_ones(), 5);
+    assert_eq!(flags.iter().fold(0, |a, f| a | f).count_ones(), 6);
     let bits = [
         status::SATURATED_GYRO,
         status::SATURATED_ACCEL,

@@ -12,6 +12,13 @@ use pipeline_common::{serial, spawn_role, strs, wait_until, Cleanup, Kid};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// The `compression` of every chunk of a finished file (from its chunk indexes), and
+/// how many chunks it has.
+fn chunk_compressions(summary: &mcap::Summary) -> (std::collections::BTreeSet<String>, usize) {
+    let c = &summary.chunk_indexes;
+    (c.iter().map(|i| i.compression.clone()).collect(), c.len())
+}
 const SAMPLES: u64 = 5000;
 
 #[test]
@@ -98,6 +105,13 @@ fn record_writes_one_imu_message_per_sample_the_monitor_received() {
         .contains("MSG: std_msgs/msg/Header"));
     let stats = summary.stats.as_ref().expect("statistics");
     assert_eq!(stats.message_count, received);
+    // The default is zstd, as rosbag2 writes.
+    let (kinds, chunks) = chunk_compressions(&summary);
+    assert!(
+        chunks > 0 && kinds == ["zstd".to_string()].into(),
+        "{kinds:?}"
+    );
+    assert_eq!(r["compression"].as_str(), Some("zstd"), "{r}");
 
     let mut count = 0u64;
     let mut last_ns = 0u64;
@@ -205,6 +219,8 @@ fn a_recorder_that_joins_late_counts_what_it_missed_and_exits_3_unless_allowed()
             &inst,
             "-o",
             strict_out.to_str().unwrap(),
+            "--compression",
+            "none",
             "--summary",
             strict_json.to_str().unwrap(),
         ],
@@ -244,6 +260,9 @@ fn a_recorder_that_joins_late_counts_what_it_missed_and_exits_3_unless_allowed()
         assert_eq!(r["stream_samples"].as_u64(), Some(first + written), "{r}");
         let bytes = std::fs::read(out).unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let (kinds, _) = chunk_compressions(&summary);
+        let want = if json == &strict_json { "" } else { "zstd" };
+        assert_eq!(kinds, [want.to_string()].into(), "{}", out.display());
         assert_eq!(summary.stats.unwrap().message_count, written);
         let seq0 = mcap::MessageStream::new(&bytes)
             .unwrap()
@@ -272,6 +291,8 @@ fn record_raw_writes_the_raw_stream_beside_the_corrected_one_sample_for_sample()
         "--instance",
         &inst,
         "--raw",
+        "--compression",
+        "lz4",
         "-o",
         o,
         "--summary",
@@ -307,6 +328,11 @@ fn record_raw_writes_the_raw_stream_beside_the_corrected_one_sample_for_sample()
 
     let bytes = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let (kinds, chunks) = chunk_compressions(&summary);
+    assert!(
+        chunks > 0 && kinds == ["lz4".to_string()].into(),
+        "{kinds:?}"
+    );
     let topic_of = |id: u16| summary.channels[&id].topic.clone();
     let raw_topic = format!("/mimu/{inst}/imu_raw");
     let raw_channel = summary.channels.values().find(|c| c.topic == raw_topic);

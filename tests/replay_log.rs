@@ -11,7 +11,7 @@ use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::Method;
 use mimu::model::DirectModel;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
-use mimu::wire::FLAG_FILE_TIME;
+use mimu::wire::{FLAG_FILE_TIME, FLAG_SI_UNITS};
 use nalgebra::Vector3;
 use pipeline_common::{check_refusals, golden, refusal, Received, ERROR};
 use std::fmt::Write;
@@ -72,9 +72,9 @@ fn write_log(path: &Path, header: &str, rows: &[LogRow]) {
 const EUROC_HEADER: &str = "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]";
 
 /// Every row arrived once, in order, with the file's time, the file-time flag and the
-/// f64 reference of the file's values (to f32 rounding).
-fn check_against_file(got: &[Received], rows: &[LogRow]) {
-    let coeffs = Coefficients::read(&golden("coefficients.toml")).unwrap();
+/// f64 reference of the file's values compensated with `coeffs` (to f32 rounding).
+fn check_against_file(got: &[Received], rows: &[LogRow], coeffs: &Path) {
+    let coeffs = Coefficients::read(coeffs).unwrap();
     assert_eq!(got.len(), rows.len(), "samples received");
     let eps = f32::EPSILON as f64;
     for (i, (g, r)) in got.iter().zip(rows).enumerate() {
@@ -114,7 +114,12 @@ fn a_raw_log_replays_at_20x_with_its_own_sample_times_and_values() {
     write_log(&log, "t_ns,gx,gy,gz,ax,ay,az", &rows);
     let (got, summary, wall) =
         pipeline_common::replay_through_compensator(&log, &["--speed", "20", "--batch", "4"]);
-    check_against_file(&got, &rows);
+    check_against_file(&got, &rows, &golden("coefficients.toml"));
+    assert_eq!(
+        got[0].flags & FLAG_SI_UNITS,
+        0,
+        "a raw log is in sensor units"
+    );
     // 3.007 s of file time at 20×: about 150 ms of streaming, never much faster.
     let span_ns = summary.last_publish_ns - summary.first_publish_ns;
     assert!(
@@ -138,11 +143,26 @@ fn an_euroc_csv_replays_as_fast_as_possible() {
     let log = dir.path().join("data.csv");
     let rows = log_rows(2000, 1_403_636_579_758_555_392, 5_000_000, 0);
     write_log(&log, EUROC_HEADER, &rows);
-    let (got, summary, _) = pipeline_common::replay_through_compensator(
+    // SI values: compensated with the coefficients for SI input, they come out as
+    // they went in.
+    let si = pipeline_common::identity_si();
+    let (got, summary, _) = pipeline_common::replay_through_compensator_with(
         &log,
+        &si,
         &["--as-fast-as-possible", "--batch", "64"],
     );
-    check_against_file(&got, &rows);
+    check_against_file(&got, &rows, &si);
+    for (g, r) in got.iter().zip(&rows) {
+        assert_ne!(g.flags & FLAG_SI_UNITS, 0, "the EuRoC CSV is SI");
+        for k in 0..3 {
+            let close =
+                |x: f32, v: f64| (x as f64 - v).abs() <= 4.0 * f32::EPSILON as f64 * v.abs();
+            assert!(
+                close(g.gyro[k], r.gyro[k]) && close(g.accel[k], r.accel[k]),
+                "{g:?} {r:?}"
+            );
+        }
+    }
     assert_eq!(summary.pacing, "unpaced");
     let report = summary.replay_log.unwrap();
     assert_eq!(report.kind, mimu::raw_log::FileKind::Euroc);

@@ -14,7 +14,7 @@ use mimu::pipeline::service::Services;
 use mimu::pipeline::summary::PublisherSummary;
 use mimu::raw_log::FileKind;
 use mimu::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
-use mimu::wire::FLAG_FILE_TIME;
+use mimu::wire::{FLAG_FILE_TIME, FLAG_SI_UNITS};
 use pipeline_common::{
     check_refusals, golden, instance, refusal, serial, spawn_role, Cleanup, Received, ERROR,
 };
@@ -108,10 +108,12 @@ fn write_mcap(path: &Path, imu_topics: &[&str], imu: &[Msg]) {
     w.finish().unwrap();
 }
 
-/// Replay `file` as fast as possible into a compensator and a test-side client.
+/// Replay `file` as fast as possible into a compensator with the coefficients for SI
+/// input (an MCAP file's values are SI) and a test-side client.
 fn replay(file: &Path) -> (Vec<Received>, PublisherSummary) {
-    let (got, summary, _) = pipeline_common::replay_through_compensator(
+    let (got, summary, _) = pipeline_common::replay_through_compensator_with(
         file,
+        &pipeline_common::identity_si(),
         &["--as-fast-as-possible", "--batch", "64"],
     );
     (got, summary)
@@ -126,7 +128,7 @@ fn max_abs<'a>(v: impl IntoIterator<Item = &'a f64>) -> f64 {
 /// file time, and compensated as the f64 reference does to f32 rounding: 16 ε of
 /// `(max|K| · 3 max|N| + max|b|) · scale`, the largest term sizes summed.
 fn check(got: &[Received], sent: &[Msg]) {
-    let coeffs = Coefficients::read(&golden("coefficients.toml")).unwrap();
+    let coeffs = Coefficients::read(&pipeline_common::identity_si()).unwrap();
     assert_eq!(got.len(), sent.len(), "one sample per IMU message");
     let d = &coeffs.direct;
     let bound = |k: &nalgebra::Matrix3<f64>, b: &nalgebra::Vector3<f64>, n: &[f64; 3], s| {
@@ -135,6 +137,7 @@ fn check(got: &[Received], sent: &[Msg]) {
     for (i, (g, m)) in got.iter().zip(sent).enumerate() {
         assert_eq!((g.seq, g.sample_ns), (i as u64, m.stamp_ns), "message {i}");
         assert_ne!(g.flags & FLAG_FILE_TIME, 0, "message {i}: FLAG_FILE_TIME");
+        assert_ne!(g.flags & FLAG_SI_UNITS, 0, "message {i}: FLAG_SI_UNITS");
         let (wg, wa) = compensate_f64(Method::Direct, &coeffs, m.gyro, m.accel, None);
         let tol_g = bound(&d.gyro.k, &d.gyro.bias, &m.gyro, RAD_PER_DEG);
         let tol_a = bound(&d.accel.k, &d.accel.bias, &m.accel, STANDARD_GRAVITY_M_S2);
@@ -175,6 +178,37 @@ fn an_mcap_file_replays_every_imu_message_with_its_stamp_and_values() {
         span_s * 1e3,
         2000.0 / span_s
     );
+}
+
+/// The messages of the Python-written fixtures (tests/golden/make_compressed_mcap.py).
+fn python_fixture_messages() -> Vec<Msg> {
+    let q = |n: i64| n as f64 / 1024.0;
+    (0..600i64)
+        .map(|k| Msg {
+            stamp_ns: 1_403_715_273_262_142_976 + 5_000_000 * k as u64,
+            gyro: [q(k % 61 - 30), q(k % 37 - 18), q(k % 23 - 11)],
+            accel: [q(k % 11 - 5), q(k % 13 - 6), q(10042 + k % 17)],
+        })
+        .collect()
+}
+
+/// Defect: `mimu publish --replay` refused zstd and lz4 chunks ("Unsupported
+/// compression format"), the defaults of rosbag2 and of the MCAP libraries. Files
+/// written by the Python `mcap-ros2-support` writer, 51 chunks each, replay whole.
+#[test]
+fn zstd_and_lz4_files_of_an_independent_writer_replay_every_message() {
+    let sent = python_fixture_messages();
+    for name in ["imu_zstd.mcap", "imu_lz4.mcap"] {
+        let (got, summary) = replay(&golden(name));
+        check(&got, &sent);
+        let report = summary.replay_log.expect("the summary reports the file");
+        assert_eq!(
+            (report.kind, report.samples),
+            (FileKind::Mcap, 600),
+            "{name}"
+        );
+        assert_eq!(report.gaps.gaps, 0, "{name}");
+    }
 }
 
 #[test]

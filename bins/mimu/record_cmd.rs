@@ -5,7 +5,9 @@
 use crate::exit;
 use crate::outputs;
 use clap::Args;
-use mimu::io::mcap_record::{record, RecordConfig, RecordProgress, DEFAULT_FRAME_ID};
+use mimu::io::mcap_record::{
+    record, ChunkCompression, RecordConfig, RecordProgress, DEFAULT_FRAME_ID,
+};
 use mimu::pipeline::summary::{self, StreamFaults};
 use mimu::pipeline::{signals, WaitMode};
 use std::io::IsTerminal;
@@ -17,6 +19,7 @@ pub const RECORD_EXAMPLES: &str = "Examples:
   mimu record --instance rig -o rig.mcap --summary record.json
   mimu record -o run.mcap --frame-id imu_link --allow-loss
   mimu record -o run.mcap --raw                    # the raw stream too, on /mimu/<instance>/imu_raw
+  mimu record -o run.mcap --compression lz4        # lz4 chunks (default zstd, as rosbag2 writes)
 
 Start it before the publisher: samples sent before it subscribes are not in the file
 (its summary says the first sequence number it saw). Each sample is one
@@ -46,6 +49,10 @@ pub struct RecordArgs {
     /// Write the final report as JSON here.
     #[arg(long, value_parser = outputs::output_file)]
     summary: Option<PathBuf>,
+    /// Chunk compression: none, zstd (rosbag2's default MCAP writer setting: zstd at
+    /// the default level) or lz4.
+    #[arg(long, default_value = "zstd")]
+    compression: ChunkCompression,
     /// Record the raw stream too (uncompensated, scaled nominally to rad/s and m/s²),
     /// on /mimu/<instance>/imu_raw.
     #[arg(long)]
@@ -65,6 +72,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
         frame_id: a.frame_id,
         wait: a.wait,
         raw: a.raw,
+        compression: a.compression,
     };
     let terminal = std::io::stderr().is_terminal();
     let s = record(&cfg, |p: &RecordProgress| {

@@ -81,6 +81,12 @@ extern "C" {
 /** Raw header only: `temp_c` holds the sensor's temperature at each sample, deg C.
  *  Without it the array's content is unspecified (the source has no temperature). */
 #define MIMU_FLAG_TEMPERATURE (UINT32_C(1) << 4)
+/** Both headers: the raw values are SI already (gyro rad/s, accelerometer m/s^2), not
+ *  the sensor's own units: a replayed EuRoC CSV or MCAP file. A compensator takes such
+ *  a stream only with coefficients for SI input (`[input] units = "si"`, e.g.
+ *  assets/identity-si.toml) and refuses its samples otherwise; the corrected header
+ *  keeps the flag. */
+#define MIMU_FLAG_SI_UNITS (UINT32_C(1) << 5)
 
 /* ---- Per-sample status bits (`status` of the corrected batch; 0 = good) ------- */
 

@@ -4,14 +4,18 @@
 //! finished (summary and footer written), so it is valid after Ctrl-C too.
 //!
 //! With `raw` set, the raw stream goes into the same file too, on
-//! `/mimu/<instance>/imu_raw`: the uncompensated outputs scaled nominally to SI
-//! (°/s × π/180, g × 9.80665, [`crate::kernel::WIRE_SCALE`]), as ROS's `imu/data_raw`
-//! topics carry them, with the scale in the channel's metadata.
+//! `/mimu/<instance>/imu_raw`: the uncompensated outputs in SI, as ROS's `imu/data_raw`
+//! topics carry them — sensor units scaled nominally (°/s × π/180, g × 9.80665,
+//! [`crate::kernel::WIRE_SCALE`]), SI values ([`FLAG_SI_UNITS`]: a replayed EuRoC CSV
+//! or MCAP file) as they are, never scaled twice. The channel is created with the
+//! first raw batch, its metadata saying the units and the scale (a later batch in the
+//! other units gets a channel of its own on the same topic).
 //!
 //! A flagged sample (status ≠ 0, `crate::kernel::status`) is recorded, never dropped:
 //! `angular_velocity_covariance[0] = -1` when a gyro bit is set (saturated or not
-//! finite), `linear_acceleration_covariance[0] = -1` when an accel bit is set; a
-//! non-finite value stays non-finite in the message.
+//! finite), `linear_acceleration_covariance[0] = -1` when an accel bit is set, both
+//! for any other bit (temperature unknown, and any bit this version does not name):
+//! ROS's "no estimate, disregard". A non-finite value stays non-finite in the message.
 
 use super::cdr::{self, ImuMessage};
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
@@ -19,11 +23,12 @@ use crate::pipeline::clock;
 use crate::pipeline::role;
 use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
+use crate::pipeline::source::RawUnits;
 use crate::pipeline::stream_check::{StreamCheck, StreamCounts, StreamFaultCounts, Verdict};
 use crate::pipeline::summary::StreamFaults;
 use crate::pipeline::wait::{WaitMode, Waiter};
 use crate::pipeline::SetupError;
-use crate::wire::{self, CorrectedBatch, RawBatch, FLAG_RAW_UNITS};
+use crate::wire::{self, CorrectedBatch, RawBatch, FLAG_RAW_UNITS, FLAG_SI_UNITS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -44,6 +49,50 @@ pub fn raw_topic(instance: &str) -> String {
     format!("/mimu/{instance}/imu_raw")
 }
 
+/// How the file's chunks are compressed (`mimu record --compression`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChunkCompression {
+    /// Uncompressed chunks.
+    None,
+    /// zstd at its default level (3), as rosbag2's MCAP storage writes by default
+    /// (its default writer options: `compression: Zstd`, level `Default`).
+    #[default]
+    Zstd,
+    /// lz4 (frame format) at its default level: faster, larger files.
+    Lz4,
+}
+
+impl ChunkCompression {
+    /// The name the chunks' `compression` field and the command line use.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Zstd => "zstd",
+            Self::Lz4 => "lz4",
+        }
+    }
+
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Self::None => None,
+            Self::Zstd => Some(mcap::Compression::Zstd),
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+        }
+    }
+}
+
+impl std::str::FromStr for ChunkCompression {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(Self::None),
+            "zstd" => Ok(Self::Zstd),
+            "lz4" => Ok(Self::Lz4),
+            other => Err(format!("unknown compression `{other}`: none, zstd or lz4")),
+        }
+    }
+}
+
 /// What to record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordConfig {
@@ -57,6 +106,8 @@ pub struct RecordConfig {
     pub wait: WaitMode,
     /// Record the raw stream too, on [`raw_topic`].
     pub raw: bool,
+    /// The chunks' compression.
+    pub compression: ChunkCompression,
 }
 
 impl RecordConfig {
@@ -68,6 +119,7 @@ impl RecordConfig {
             frame_id: DEFAULT_FRAME_ID.to_string(),
             wait: WaitMode::Event,
             raw: false,
+            compression: ChunkCompression::default(),
         }
     }
 }
@@ -144,6 +196,8 @@ pub struct RecordSummary {
     pub samples_per_s: f64,
     /// `spin`, `event` or `yield`.
     pub wait: String,
+    /// The chunks' compression: `none`, `zstd` or `lz4`.
+    pub compression: String,
     /// The raw channel, when recorded.
     pub raw: Option<RawChannelSummary>,
 }
@@ -219,6 +273,9 @@ impl ChannelCounts {
 pub struct RawChannelSummary {
     /// Its topic.
     pub topic: String,
+    /// Samples that were SI already ([`FLAG_SI_UNITS`]), written as they are (the
+    /// others were scaled nominally).
+    pub si_samples: u64,
     /// Its counts, as the corrected channel's.
     #[serde(flatten)]
     pub channel: ChannelCounts,
@@ -251,12 +308,46 @@ impl StreamFaults for RecordSummary {
 }
 
 /// Which triads of a sample are recorded as not to be used (covariance[0] = -1): a
-/// gyro status bit marks the angular velocity, an accel bit the acceleration.
+/// gyro status bit marks the angular velocity, an accel bit the acceleration, and any
+/// other bit (temperature unknown, or one this version does not name) both: a bit
+/// that is not known to concern one triad alone cannot leave either marked good.
 fn invalid_triads(status: u8) -> (bool, bool) {
-    (
-        status & (SATURATED_GYRO | NON_FINITE_GYRO) != 0,
-        status & (SATURATED_ACCEL | NON_FINITE_ACCEL) != 0,
-    )
+    const GYRO: u8 = SATURATED_GYRO | NON_FINITE_GYRO;
+    const ACCEL: u8 = SATURATED_ACCEL | NON_FINITE_ACCEL;
+    let both = status & !(GYRO | ACCEL) != 0;
+    (status & GYRO != 0 || both, status & ACCEL != 0 || both)
+}
+
+/// The raw channel's metadata and the scale to SI (rad/s, m/s² per raw unit) of a
+/// raw stream in `units`.
+fn raw_channel_metadata(units: RawUnits) -> (BTreeMap<String, String>, (f64, f64)) {
+    let (values, scale) = match units {
+        RawUnits::Sensor => (
+            "uncompensated raw outputs, scaled nominally to SI",
+            crate::kernel::WIRE_SCALE,
+        ),
+        RawUnits::Si => (
+            "uncompensated raw outputs, SI as received (FLAG_SI_UNITS), not scaled",
+            (1.0, 1.0),
+        ),
+    };
+    let unit_name = match units {
+        RawUnits::Sensor => "sensor",
+        RawUnits::Si => "si",
+    };
+    let metadata = BTreeMap::from([
+        ("mimu.values".to_string(), values.to_string()),
+        ("mimu.raw_units".to_string(), unit_name.to_string()),
+        (
+            "mimu.gyro_scale_rad_s_per_raw".to_string(),
+            scale.0.to_string(),
+        ),
+        (
+            "mimu.accel_scale_m_s2_per_raw".to_string(),
+            scale.1.to_string(),
+        ),
+    ]);
+    (metadata, scale)
 }
 
 /// The samples of a batch the recorder can hold: `count`, at most the batch's
@@ -269,8 +360,11 @@ fn batch_len(count: u32) -> usize {
 /// The MCAP file being written, its corrected channel and (`--raw`) its raw one.
 struct ImuFile {
     writer: mcap::Writer<BufWriter<File>>,
+    schema: u16,
     channel: u16,
-    raw_channel: Option<u16>,
+    /// The raw channels created so far (`--raw`): their units, id and scale to SI.
+    raw_channels: Vec<(RawUnits, u16, (f64, f64))>,
+    raw_topic: String,
     path: PathBuf,
     frame_id: String,
     buf: Vec<u8>,
@@ -287,8 +381,11 @@ impl ImuFile {
             path: path.clone(),
             source,
         };
+        // One compression thread: the recorder stays on its own core (a zstd worker
+        // pool would take the other roles' cores).
         let options = mcap::WriteOptions::new()
-            .compression(None)
+            .compression(cfg.compression.mcap())
+            .compression_threads(0)
             .profile("ros2")
             .library(concat!("mimu ", env!("CARGO_PKG_VERSION")));
         let mut writer = options
@@ -309,32 +406,35 @@ impl ImuFile {
                 &BTreeMap::new(),
             )
             .map_err(write_err)?;
-        let raw_channel = if cfg.raw {
-            let (g, a) = crate::kernel::WIRE_SCALE;
-            let metadata = BTreeMap::from([
-                (
-                    "mimu.values".to_string(),
-                    "uncompensated raw outputs, scaled nominally to SI".to_string(),
-                ),
-                ("mimu.gyro_scale_rad_s_per_raw".to_string(), g.to_string()),
-                ("mimu.accel_scale_m_s2_per_raw".to_string(), a.to_string()),
-            ]);
-            let topic = raw_topic(&cfg.instance);
-            let id = writer
-                .add_channel(schema, &topic, cdr::MESSAGE_ENCODING, &metadata)
-                .map_err(write_err)?;
-            Some(id)
-        } else {
-            None
-        };
         Ok(Self {
             writer,
+            schema,
             channel,
-            raw_channel,
+            raw_channels: Vec::new(),
+            raw_topic: raw_topic(&cfg.instance),
             path: path.clone(),
             frame_id: cfg.frame_id.clone(),
             buf: Vec::new(),
         })
+    }
+
+    /// The raw channel of `units` and its scale to SI, created on first use.
+    fn raw_channel(&mut self, units: RawUnits) -> Result<(u16, (f64, f64)), RecordError> {
+        if let Some(&(_, id, scale)) = self.raw_channels.iter().find(|c| c.0 == units) {
+            return Ok((id, scale));
+        }
+        let (metadata, scale) = raw_channel_metadata(units);
+        let id = self
+            .writer
+            .add_channel(
+                self.schema,
+                &self.raw_topic,
+                cdr::MESSAGE_ENCODING,
+                &metadata,
+            )
+            .map_err(|e| self.err(e))?;
+        self.raw_channels.push((units, id, scale));
+        Ok((id, scale))
     }
 
     fn err(&self, source: mcap::McapError) -> RecordError {
@@ -369,23 +469,26 @@ impl ImuFile {
             Self::write_message(w, b, p, self.channel, &msg, seq, h.done_ns)?;
         }
         s.channel.messages_written += n as u64;
-        if h.flags & FLAG_RAW_UNITS != 0 {
+        // A relay of SI input carries SI values: only sensor units are a fault.
+        if h.flags & FLAG_RAW_UNITS != 0 && h.flags & FLAG_SI_UNITS == 0 {
             s.raw_units_samples += n as u64;
         }
         Ok(())
     }
 
-    /// One message per raw sample, scaled nominally (the raw channel must exist).
+    /// One message per raw sample, in SI: sensor units scaled nominally, SI values as
+    /// they are.
     fn write_raw_batch(
         &mut self,
         b: &RawBatch,
         s: &mut RawChannelSummary,
     ) -> Result<(), RecordError> {
-        let Some(channel) = self.raw_channel else {
-            return Ok(());
-        };
-        let (gs, as_) = crate::kernel::WIRE_SCALE;
         let h = &b.header;
+        let units = RawUnits::of_flags(h.flags);
+        let (channel, (gs, as_)) = self.raw_channel(units)?;
+        if units == RawUnits::Si {
+            s.si_samples += batch_len(h.count) as u64;
+        }
         let n = batch_len(h.count);
         for i in 0..n {
             let msg = ImuMessage {
@@ -472,6 +575,7 @@ pub fn record(
         topic: imu_topic(&cfg.instance),
         frame_id: cfg.frame_id.clone(),
         wait: cfg.wait.as_str().to_string(),
+        compression: cfg.compression.as_str().to_string(),
         ..RecordSummary::default()
     };
     tracing::info!(
@@ -630,6 +734,23 @@ mod tests {
             invalid_triads(SATURATED_GYRO | NON_FINITE_ACCEL),
             (true, true)
         );
+        // Temperature unknown, and every bit no triad owns, mark both.
+        use crate::kernel::status::TEMPERATURE_UNKNOWN;
+        assert_eq!(invalid_triads(TEMPERATURE_UNKNOWN), (true, true));
+        for bit in 5..8 {
+            assert_eq!(invalid_triads(1 << bit), (true, true), "bit {bit}");
+        }
+    }
+
+    #[test]
+    fn the_raw_channel_says_its_units_and_si_values_are_not_scaled_again() {
+        let (m, scale) = raw_channel_metadata(RawUnits::Si);
+        assert_eq!(scale, (1.0, 1.0));
+        assert_eq!(m["mimu.raw_units"], "si");
+        assert_eq!(m["mimu.gyro_scale_rad_s_per_raw"], "1");
+        let (m, scale) = raw_channel_metadata(RawUnits::Sensor);
+        assert_eq!(scale, crate::kernel::WIRE_SCALE);
+        assert_eq!(m["mimu.raw_units"], "sensor");
     }
 
     #[test]

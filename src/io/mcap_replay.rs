@@ -4,6 +4,9 @@
 //! `angular_velocity` (rad/s) and its accel outputs the `linear_acceleration` (m/s²),
 //! taken as the raw outputs in those units as the EuRoC CSV's are.
 //!
+//! Chunks may be uncompressed or compressed with zstd or lz4 (what rosbag2 and the
+//! MCAP libraries write; the `mcap` crate decompresses them).
+//!
 //! The channel played is the one whose schema is `sensor_msgs/msg/Imu` and whose
 //! message encoding is `cdr`; with several, a topic must choose. The stamps must
 //! increase strictly in file order; their gaps are reported as a raw log's are
@@ -28,7 +31,8 @@ pub enum McapReplayError {
         #[source]
         source: std::io::Error,
     },
-    /// The file is not valid MCAP (or uses a compression this build does not read).
+    /// The file is not valid MCAP (or its chunks use a compression other than zstd
+    /// and lz4, the two MCAP defines).
     #[error("not a readable MCAP file")]
     Mcap(#[source] mcap::McapError),
     /// No channel holds `sensor_msgs/msg/Imu` in CDR.
@@ -312,6 +316,37 @@ mod tests {
     }
 
     const IMU: &str = "sensor_msgs/msg/Imu";
+
+    /// The fixtures written by the Python `mcap-ros2-support` writer
+    /// (tests/golden/make_compressed_mcap.py): 600 messages each, 51 chunks.
+    const PY_ZSTD: &[u8] = include_bytes!("../../tests/golden/imu_zstd.mcap");
+    const PY_LZ4: &[u8] = include_bytes!("../../tests/golden/imu_lz4.mcap");
+
+    #[test]
+    fn zstd_and_lz4_chunks_of_an_independent_writer_are_read_bit_for_bit() {
+        let q = |n: i64| n as f64 / 1024.0;
+        for (name, bytes) in [("zstd", PY_ZSTD), ("lz4", PY_LZ4)] {
+            let log = read_imu(bytes, None, false).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+            assert_eq!(
+                (log.topic.as_str(), log.time_ns.len()),
+                ("/imu0", 600),
+                "{name}"
+            );
+            for i in 0..600usize {
+                let k = i as i64;
+                let t = 1_403_715_273_262_142_976 + 5_000_000 * i as u64;
+                assert_eq!(log.time_ns[i], t, "{name} message {i}");
+                let g = [q(k % 61 - 30), q(k % 37 - 18), q(k % 23 - 11)];
+                let a = [q(k % 11 - 5), q(k % 13 - 6), q(10042 + k % 17)];
+                for j in 0..3 {
+                    assert_eq!(log.gyro_rad_s[j][i].to_bits(), g[j].to_bits(), "{name} {i}");
+                    assert_eq!(log.accel_m_s2[j][i].to_bits(), a[j].to_bits(), "{name} {i}");
+                }
+            }
+            assert_eq!(log.report.gaps.median_period_ns, 5_000_000);
+            assert_eq!(log.report.gaps.gaps, 0);
+        }
+    }
 
     #[test]
     fn the_imu_channel_becomes_samples_with_its_stamps_and_gaps() {

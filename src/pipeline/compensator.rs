@@ -24,6 +24,7 @@ use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::role::{self, SetupError};
 use super::service::{CorrectedPublisher, Services};
 use super::signals;
+use super::source::RawUnits;
 use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
 use super::summary::CompensatorSummary;
 use super::wait::{WaitMode, Waiter};
@@ -69,6 +70,9 @@ pub enum CompensateError {
     /// The coefficients do not give a kernel (a singular `s`).
     #[error("the coefficients give no kernel")]
     Model(#[from] ModelError),
+    /// The coefficient file's `[input] units` is not a known value.
+    #[error("the coefficient file: {0}")]
+    InputUnits(String),
     /// Pinning or iceoryx2.
     #[error(transparent)]
     Setup(#[from] SetupError),
@@ -173,6 +177,15 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             summary.send_failures += 1;
             continue;
         };
+        if let Some(units) = stage.units_mismatch(h.flags) {
+            // Compensating SI values with coefficients for sensor units (or the
+            // reverse) gives wrong values that look good: refused, counted.
+            if summary.units_refused_samples == 0 {
+                tracing::error!("{}", units_mismatch_text(units, &cfg.coeffs.describe()));
+            }
+            summary.units_refused_samples += n as u64;
+            continue;
+        }
         let (out, flagged) = stage.correct(out, rb, n, receive_ns);
         summary.flagged_samples += flagged;
         drop(raw);
@@ -183,6 +196,27 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     summary.stopped_by_signal = signals::stop_requested();
     summary.undelivered_by_subscriber = services.corrected_undelivered_by_subscriber();
     Ok(summary)
+}
+
+/// Why a stream in `raw` units is refused by coefficients for the other units.
+fn units_mismatch_text(raw: RawUnits, coeffs: &str) -> String {
+    let (fix, other) = match raw {
+        RawUnits::Si => (
+            "compensate it with coefficients for SI input, such as assets/identity-si.toml \
+             (docs/calibration.md, \"SI input\")",
+            RawUnits::Sensor,
+        ),
+        RawUnits::Sensor => (
+            "give coefficients calibrated for the sensor's units",
+            RawUnits::Si,
+        ),
+    };
+    format!(
+        "the raw stream is in {} but the coefficients ({coeffs}) take {}: its samples are \
+         refused, not compensated; {fix}",
+        raw.describe(),
+        other.describe()
+    )
 }
 
 /// Silence of the followed stream after which another stream's messages may come
@@ -252,6 +286,8 @@ struct Stage {
     coeffs_id: u64,
     /// Header flags added to the raw batch's ([`FLAG_RAW_UNITS`] for a relay).
     flags: u32,
+    /// The raw units the coefficients take (a relay takes any).
+    units: RawUnits,
     timer: IntervalTimer,
     method: Method,
     prefetchw: bool,
@@ -268,7 +304,9 @@ impl Stage {
     fn new(cfg: &CompensatorConfig) -> Result<Self, CompensateError> {
         let coeffs = cfg.coeffs.load()?;
         let relay = cfg.method == Method::Relay;
+        let units = RawUnits::of_coefficients(&coeffs).map_err(CompensateError::InputUnits)?;
         Ok(Self {
+            units,
             kernel: Kernel::new(cfg.method, &coeffs)?,
             limits: RawLimits::from_full_scale(&coeffs.full_scale_or_default()),
             coeffs_id: if relay { 0 } else { coeffs.id() },
@@ -288,11 +326,13 @@ impl Stage {
             .map_err(CompensateError::from)
             .and_then(|c| {
                 let kernel = Kernel::new(cfg.method, &c)?;
-                Ok((c, kernel))
+                let units = RawUnits::of_coefficients(&c).map_err(CompensateError::InputUnits)?;
+                Ok((c, kernel, units))
             });
         match next {
-            Ok((coeffs, kernel)) => {
+            Ok((coeffs, kernel, units)) => {
                 self.kernel = kernel;
+                self.units = units;
                 self.limits = RawLimits::from_full_scale(&coeffs.full_scale_or_default());
                 if self.method != Method::Relay {
                     self.coeffs_id = coeffs.id();
@@ -314,6 +354,13 @@ impl Stage {
                 );
             }
         }
+    }
+
+    /// The raw units of a batch with `flags`, if the coefficients take the others (a
+    /// relay copies any).
+    fn units_mismatch(&self, flags: u32) -> Option<RawUnits> {
+        let raw = RawUnits::of_flags(flags);
+        (self.method != Method::Relay && raw != self.units).then_some(raw)
     }
 
     fn summary(&self, cfg: &CompensatorConfig) -> CompensatorSummary {

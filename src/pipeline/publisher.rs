@@ -423,7 +423,8 @@ fn schedule(
     let header = RawHeader {
         stream_id: role::new_stream_id(),
         rate_hz,
-        flags,
+        // The values' units travel with them (SI from an EuRoC CSV or MCAP file).
+        flags: flags | table.units.flag(),
         ..RawHeader::default()
     };
     Ok((pacer, header))

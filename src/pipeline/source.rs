@@ -19,7 +19,7 @@
 //!   with their stamps as sample times, read with [`crate::io::mcap_replay`].
 
 use crate::io::mcap_replay::{self, McapReplayError};
-use crate::raw_log::{LogReport, RawLogError, RawLogReader};
+use crate::raw_log::{FileKind, LogReport, RawLogError, RawLogReader};
 use crate::record::{ReadOptions, RecordError, RecordReader};
 use crate::simulate::trajectory::ProjectileTrajectory;
 use crate::simulate::ImuTruth;
@@ -29,7 +29,69 @@ use std::io::BufRead;
 use std::path::Path;
 use thiserror::Error;
 
-/// Raw samples in structure-of-arrays form, sensor units.
+/// The units of a raw stream's values: the sensor's own, or SI (rad/s, m/s²). On the
+/// wire [`crate::wire::FLAG_SI_UNITS`] says SI; in a coefficient file the top-level
+/// table `[input]` with `units = "si"` says the coefficients take SI raw values
+/// (`units = "sensor"`, or no `[input]` table: the sensor's own units).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawUnits {
+    /// The sensor's own units (this MIMU: nominal °/s and g).
+    #[default]
+    Sensor,
+    /// rad/s and m/s² (an EuRoC CSV, an MCAP file's `sensor_msgs/msg/Imu`).
+    Si,
+}
+
+/// The key of a coefficient file that says which raw units its coefficients take.
+pub const INPUT_UNITS_KEY: &str = "[input] units";
+
+impl RawUnits {
+    /// The units a raw header's flags say.
+    pub fn of_flags(flags: u32) -> Self {
+        if flags & crate::wire::FLAG_SI_UNITS != 0 {
+            Self::Si
+        } else {
+            Self::Sensor
+        }
+    }
+
+    /// The header flag of these units.
+    pub fn flag(self) -> u32 {
+        match self {
+            Self::Sensor => 0,
+            Self::Si => crate::wire::FLAG_SI_UNITS,
+        }
+    }
+
+    /// The raw units a coefficient file's models take (its `[input] units`); any
+    /// other value than `si` or `sensor` is refused, naming the key.
+    pub fn of_coefficients(c: &crate::coeffs::Coefficients) -> Result<Self, String> {
+        let Some(input) = c.extra.get("input") else {
+            return Ok(Self::Sensor);
+        };
+        let units = input.as_table().and_then(|t| t.get("units"));
+        match units.and_then(|u| u.as_str()) {
+            Some("si") => Ok(Self::Si),
+            Some("sensor") => Ok(Self::Sensor),
+            _ => Err(format!(
+                "{INPUT_UNITS_KEY} must be \"si\" (raw rad/s and m/s²) or \"sensor\" (the \
+                 sensor's own units), found {}",
+                units.map_or("nothing".to_string(), |u| u.to_string())
+            )),
+        }
+    }
+
+    /// The units in words, for messages.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Sensor => "the sensor's own units (°/s, g)",
+            Self::Si => "SI (rad/s, m/s²)",
+        }
+    }
+}
+
+/// Raw samples in structure-of-arrays form, in [`SampleTable::units`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleTable {
     /// Raw gyro x, y, z.
@@ -43,6 +105,9 @@ pub struct SampleTable {
     /// Each sample's sensor temperature, °C; empty when the source has none (then the
     /// batches go out without [`crate::wire::FLAG_TEMPERATURE`]).
     pub temp_c: Vec<f32>,
+    /// The values' units: SI for an EuRoC CSV and an MCAP file (the batches carry
+    /// [`crate::wire::FLAG_SI_UNITS`]), the sensor's own otherwise.
+    pub units: RawUnits,
 }
 
 /// The temperature of a simulated unit over one pass of its table: from `start_c` to
@@ -172,6 +237,7 @@ impl SampleTable {
             accel: std::array::from_fn(|_| Vec::with_capacity(len)),
             time_ns: Vec::new(),
             temp_c: Vec::new(),
+            units: RawUnits::Sensor,
         };
         for i in 0..len {
             let t_s = i as f64 * dt;
@@ -232,6 +298,7 @@ impl SampleTable {
             accel: Default::default(),
             time_ns: Vec::new(),
             temp_c: Vec::new(),
+            units: RawUnits::Sensor,
         }
     }
 
@@ -274,6 +341,10 @@ impl SampleTable {
                 table.accel[k].push(s.accel_raw[k] as f32);
             }
         }
+        // The EuRoC header names its units: rad/s and m/s².
+        if reader.kind() == Some(FileKind::Euroc) {
+            table.units = RawUnits::Si;
+        }
         Ok((table, reader.report()))
     }
 }
@@ -281,7 +352,8 @@ impl SampleTable {
 impl SampleTable {
     /// The IMU messages of an MCAP file (the only `sensor_msgs/msg/Imu` channel, or
     /// the one on `topic`) with their stamps, and what the file held; `lenient` keeps
-    /// NaN and ±inf (fault injection). rad/s and m/s² are taken as the raw outputs.
+    /// NaN and ±inf (fault injection). rad/s and m/s² are the raw outputs, in
+    /// [`RawUnits::Si`].
     pub fn from_mcap(
         path: &Path,
         topic: Option<&str>,
@@ -302,6 +374,7 @@ impl SampleTable {
                 .map(|v| v.iter().map(|&x| x as f32).collect()),
             time_ns: log.time_ns,
             temp_c: Vec::new(),
+            units: RawUnits::Si,
         };
         Ok((table, log.report))
     }
@@ -397,6 +470,7 @@ mod tests {
         let text = "t_ns,gx,gy,gz,ax,ay,az\n100,0.5,-0.4,0.6,0.02,-0.01,1.01\n\
                     # c\n200,0.6,-0.5,0.7,0.03,-0.02,1.02\n";
         let (t, report) = SampleTable::parse_raw_log(text).unwrap();
+        assert_eq!(t.units, RawUnits::Sensor);
         assert_eq!(t.time_ns, vec![100, 200]);
         assert_eq!(t.gyro[0], vec![0.5, 0.6]);
         assert_eq!(report.samples, 2);
@@ -405,5 +479,30 @@ mod tests {
             Err(SourceError::RawLog { source, .. }) => assert_eq!(source.line(), 3),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn an_euroc_csv_is_si_and_a_coefficient_file_says_its_input_units() {
+        let text = "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],\
+                    a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n100,0,0,0,0,0,9.8\n";
+        let (t, _) = SampleTable::parse_raw_log(text).unwrap();
+        assert_eq!(t.units, RawUnits::Si);
+        assert_eq!(RawUnits::of_flags(t.units.flag()), RawUnits::Si);
+        assert_eq!(RawUnits::of_flags(0), RawUnits::Sensor);
+        let c = crate::pipeline::coeffs_source::CoeffsSource::SimulatedDefault
+            .load()
+            .unwrap();
+        assert_eq!(RawUnits::of_coefficients(&c), Ok(RawUnits::Sensor));
+        let with = |v: &str| {
+            let mut c = c.clone();
+            let table: toml::Table = toml::from_str(&format!("units = {v}")).unwrap();
+            c.extra.insert("input".into(), toml::Value::Table(table));
+            RawUnits::of_coefficients(&c)
+        };
+        assert_eq!(with("\"si\""), Ok(RawUnits::Si));
+        assert_eq!(with("\"sensor\""), Ok(RawUnits::Sensor));
+        let e = with("\"SI\"").unwrap_err();
+        assert!(e.contains("[input] units") && e.contains("\"SI\""), "{e}");
+        assert!(with("1").is_err());
     }
 }

@@ -152,6 +152,10 @@ pub struct CompensatorSummary {
     pub send_failures: u64,
     /// Samples with a status bit set.
     pub flagged_samples: u64,
+    /// Raw samples refused, not compensated, because their units (SI or the sensor's,
+    /// `wire::FLAG_SI_UNITS`) are not those the coefficients take.
+    #[serde(default)]
+    pub units_refused_samples: u64,
     /// `spin`, `event` or `yield`.
     pub wait: String,
     /// Core it was pinned to.
@@ -393,11 +397,17 @@ impl StreamFaults for PublisherSummary {
 
 impl StreamFaults for CompensatorSummary {
     fn untrusted(&self) -> bool {
-        self.stream_faults.any()
+        self.stream_faults.any() || self.units_refused_samples > 0
     }
 
     fn faults(&self) -> Vec<String> {
         let mut f = Vec::new();
+        if self.units_refused_samples > 0 {
+            f.push(format!(
+                "{} raw sample(s) refused: their units are not those the coefficients take",
+                self.units_refused_samples
+            ));
+        }
         if self.raw_samples_lost > 0 {
             f.push(format!(
                 "{} raw sample(s) lost in {} gap(s) before the compensator",

@@ -353,13 +353,31 @@ pub fn replay_through_compensator(
     mimu::pipeline::summary::PublisherSummary,
     Duration,
 ) {
+    replay_through_compensator_with(log, &golden("coefficients.toml"), publish_extra)
+}
+
+/// The shipped coefficients for SI input (`[input] units = "si"`), for replays of
+/// EuRoC CSVs and MCAP files.
+pub fn identity_si() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/identity-si.toml")
+}
+
+/// [`replay_through_compensator`] with the coefficient file `coeffs`.
+pub fn replay_through_compensator_with(
+    log: &Path,
+    coeffs: &Path,
+    publish_extra: &[&str],
+) -> (
+    Vec<Received>,
+    mimu::pipeline::summary::PublisherSummary,
+    Duration,
+) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let inst = instance("replay");
     let _cleanup = Cleanup(inst.clone());
     let services = mimu::pipeline::service::Services::open(&inst, "replay-client").unwrap();
     let sub = services.corrected_subscriber().unwrap();
-    let coeffs = golden("coefficients.toml");
     let mut compensator = spawn_role(
         dir.path(),
         "compensator",

@@ -247,8 +247,9 @@ fn hostile_header(next: u64, k: u8, x: u64) -> RawHeader {
         0 => raw(S, next, 1025 + (x % (u32::MAX as u64 - 1025)) as u32),
         1 => raw(S, next, 0),
         2 => RawHeader {
-            // Bits 5 ..= 31: none is defined for a raw header (bit 4 is FLAG_TEMPERATURE).
-            flags: 1 << (5 + x % 27),
+            // Bits 6 ..= 31: none is defined for a raw header (bit 4 is FLAG_TEMPERATURE,
+            // bit 5 FLAG_SI_UNITS).
+            flags: 1 << (6 + x % 26),
             ..raw(S, next, 4)
         },
         3 => raw(if x == S { S + 1 } else { x }, next, 4),
