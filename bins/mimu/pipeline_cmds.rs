@@ -60,7 +60,11 @@ const PUBLISH_EXAMPLES: &str = "Examples:
 times on the wire (sample_ns = the file's t_ns, flag FILE_TIME) and its rate is the file's:
 --rate-hz is refused with it; gaps in its time stamps are reported.
 The publisher waits until the compensator and the monitor listen (--wait-subscribers).
-Exit codes: 0 clean; 1 error; 2 bad command line; 3 messages not delivered (see --allow-loss).";
+Exit codes: 0 clean; 1 error; 2 bad command line; 3 messages not delivered (see --allow-loss).
+With --udp (docs/formats.md §8): 3 also for lost or late datagrams (--allow-loss excuses
+them) and for refused input, which --allow-loss does not excuse: malformed datagrams,
+datagrams from another address than the first sender's, an end datagram behind what
+arrived, samples whose time or index does not increase.";
 
 const COMPENSATE_EXAMPLES: &str = "Examples:
   mimu compensate                                  # direct method, default coefficients, core 1
@@ -188,7 +192,8 @@ pub struct PublishArgs {
     /// Replay a raw log unpaced (the same as --speed 0).
     #[arg(long, conflicts_with = "speed", requires = "replay")]
     as_fast_as_possible: bool,
-    /// Samples per message (1 ..= 1024).
+    /// Samples per message (1 ..= 1024); not with --udp, where each datagram is one
+    /// message.
     #[arg(long, default_value = "1", value_parser = values::batch_size, allow_negative_numbers = true)]
     batch: usize,
     /// Stream for this many seconds (default: 10 for a simulated source, the whole
@@ -232,7 +237,8 @@ pub struct PublishArgs {
     /// Receive a live sensor's UDP datagrams on ADDR:PORT instead (docs/pipeline.md
     /// "UDP input"); the stream ends with the sender's end datagram, after
     /// --idle-timeout, or on Ctrl-C.
-    #[arg(long, value_name = "ADDR:PORT", conflicts_with_all = ["replay", "rate_hz", "samples", "duration", "seed", "pacing"])]
+    #[arg(long, value_name = "ADDR:PORT", value_parser = crate::udp_cmd::addr_port,
+          conflicts_with_all = ["replay", "rate_hz", "samples", "duration", "seed", "pacing", "batch"])]
     udp: Option<String>,
     /// With --udp: end the stream after this many seconds without a datagram.
     #[arg(long, requires = "udp", value_parser = values::seconds, allow_negative_numbers = true)]
@@ -511,7 +517,7 @@ fn report_udp(s: &UdpIngestSummary) -> String {
     let d = &s.datagrams;
     format!(
         "published {} samples ({} messages) from {} datagrams; lost {} in {} gaps, late {}, \
-         malformed {}; sender numbered {} samples; end {}",
+         malformed {}, foreign {}; samples refused {}; sender numbered {} samples; end {}",
         s.samples_published,
         s.messages_published,
         d.received,
@@ -519,6 +525,8 @@ fn report_udp(s: &UdpIngestSummary) -> String {
         d.gaps,
         d.late,
         d.malformed,
+        d.foreign,
+        s.samples_time_not_increasing + s.samples_index_not_increasing,
         s.stream_samples,
         if s.end_received {
             "received"

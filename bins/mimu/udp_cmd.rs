@@ -9,7 +9,7 @@ use mimu::io::udp::{send_simulated, SendPlan, MAX_SAMPLES, MTU_SAMPLES};
 #[derive(Args)]
 pub struct SendUdpArgs {
     /// Where to send: ADDR:PORT (the address `mimu publish --udp` listens on).
-    #[arg(long, value_name = "ADDR:PORT")]
+    #[arg(long, value_name = "ADDR:PORT", value_parser = addr_port)]
     to: String,
     /// Samples per second, Hz (≥ 1).
     #[arg(long, default_value = "1000", value_parser = values::rate_hz, allow_negative_numbers = true)]
@@ -35,6 +35,23 @@ pub const EXAMPLES: &str = "Examples:
   mimu send-udp --to 127.0.0.1:5600 --drop-every 10  # lose every 10th datagram on purpose
 
 Exit codes: 0 sent; 1 error (address, socket); 2 bad command line.";
+
+/// An `ADDR:PORT` (host name, IPv4, or `[IPv6]`) with a port in 0 ..= 65535: anything
+/// else is a usage error (exit 2), before any socket is opened.
+pub fn addr_port(s: &str) -> Result<String, String> {
+    let Some((host, port)) = s.rsplit_once(':') else {
+        return Err(format!("`{s}` is not ADDR:PORT"));
+    };
+    if host.is_empty() {
+        return Err(format!("`{s}`: the address before `:` is empty"));
+    }
+    match port.parse::<u16>() {
+        Ok(_) => Ok(s.to_string()),
+        Err(_) => Err(format!(
+            "`{s}`: port `{port}` is not a number in 0 ..= 65535"
+        )),
+    }
+}
 
 fn per_datagram(s: &str) -> Result<usize, String> {
     match values::count(s)? as usize {

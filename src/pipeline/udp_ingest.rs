@@ -6,7 +6,16 @@
 //! times (`sample_ns` = its `t_ns`, flagged [`FLAG_FILE_TIME`]: the sender's clock, not
 //! this host's). A lost datagram is therefore a gap the compensator and the monitor
 //! see, and the datagram sequence numbers count it here too. The stream ends with the
-//! sender's end datagram, after `idle_timeout` without datagrams, or on Ctrl-C.
+//! sender's end datagram (its samples published first), after `idle_timeout` without
+//! datagrams, or on Ctrl-C.
+//!
+//! What is not believed (each counted, and a fault of the stream that `--allow-loss`
+//! does not excuse): datagrams from another address than the first sender's
+//! ([`UdpReceiver`]), malformed ones, an end datagram whose total is behind the samples
+//! already published (ignored: the stream goes on), and samples whose time is not
+//! after the previous published sample's or whose index is not after the previous
+//! one's (refused one by one: the raw stream's times increase strictly, as a replay of
+//! its recording requires, and the refused samples are gaps downstream).
 
 use super::clock;
 use super::role::{self, SetupError};
@@ -58,6 +67,22 @@ pub struct UdpIngestSummary {
     pub send_failures: u64,
     /// Samples the sender numbered in all (from its end datagram, or the last seen).
     pub stream_samples: u64,
+    /// The stream's sender (`IP:PORT`, the first well-formed datagram's source); none
+    /// if nothing arrived.
+    #[serde(default)]
+    pub sender: Option<String>,
+    /// End datagrams whose total (`first_sample + count`) is behind the samples
+    /// already published: not obeyed, the stream goes on.
+    #[serde(default)]
+    pub implausible_ends: u64,
+    /// Samples refused because their `t_ns` is not after the previous published
+    /// sample's (times going backwards or repeated).
+    #[serde(default)]
+    pub samples_time_not_increasing: u64,
+    /// Samples refused because their index is not after the previous published
+    /// sample's (a repeated or overlapping datagram under a new sequence number).
+    #[serde(default)]
+    pub samples_index_not_increasing: u64,
     /// Whether the sender's end datagram arrived.
     pub end_received: bool,
     /// Whether the end-of-stream marker reached every subscriber.
@@ -69,7 +94,51 @@ pub struct UdpIngestSummary {
     pub memory_locked: bool,
 }
 
+impl UdpIngestSummary {
+    /// The faults of the input that are not loss: refused datagrams and samples.
+    fn refusals(&self, f: &mut Vec<String>) {
+        let d = &self.datagrams;
+        if d.malformed > 0 {
+            f.push(format!("{} malformed UDP datagram(s) refused", d.malformed));
+        }
+        if d.foreign > 0 {
+            f.push(format!(
+                "{} UDP datagram(s) from another address than the sender {} refused",
+                d.foreign,
+                self.sender.as_deref().unwrap_or("(none)")
+            ));
+        }
+        if self.implausible_ends > 0 {
+            f.push(format!(
+                "{} end datagram(s) behind the samples already published ignored",
+                self.implausible_ends
+            ));
+        }
+        let (t, i) = (
+            self.samples_time_not_increasing,
+            self.samples_index_not_increasing,
+        );
+        if t + i > 0 {
+            f.push(format!(
+                "{t} sample(s) whose time and {i} whose index did not increase refused"
+            ));
+        }
+    }
+}
+
 impl super::summary::StreamFaults for UdpIngestSummary {
+    /// Refused input (malformed or foreign datagrams, implausible ends, samples out of
+    /// order): `--allow-loss` does not excuse it, as a refused message elsewhere.
+    fn untrusted(&self) -> bool {
+        let d = &self.datagrams;
+        d.malformed
+            + d.foreign
+            + self.implausible_ends
+            + self.samples_time_not_increasing
+            + self.samples_index_not_increasing
+            > 0
+    }
+
     fn faults(&self) -> Vec<String> {
         let d = &self.datagrams;
         let mut f = Vec::new();
@@ -79,12 +148,13 @@ impl super::summary::StreamFaults for UdpIngestSummary {
                 d.lost, d.gaps
             ));
         }
-        if d.late + d.malformed > 0 {
+        if d.late > 0 {
             f.push(format!(
-                "{} late and {} malformed UDP datagram(s) dropped",
-                d.late, d.malformed
+                "{} late or repeated UDP datagram(s) dropped",
+                d.late
             ));
         }
+        self.refusals(&mut f);
         super::summary::undelivered_faults(
             "raw",
             self.undelivered_messages,
@@ -139,6 +209,7 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
         stream_id: header.stream_id,
         ..Default::default()
     };
+    let mut order = SampleOrder::default();
     let mut last_ns: Option<u64> = None;
     // A socket error ends the stream too, but only after the end marker went out, so
     // the compensator and the monitor still finish with the loss accounted.
@@ -161,18 +232,31 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
             continue;
         };
         last_ns = Some(clock::now_ns());
-        s.stream_samples = s.stream_samples.max(h.first_sample + h.count as u64);
+        let total = h.first_sample + h.count as u64;
+        if h.is_end() && total < order.next_index {
+            s.implausible_ends += 1;
+            tracing::warn!(
+                "end datagram {} says {total} samples, but {} were numbered already: ignored",
+                h.datagram_seq,
+                order.next_index
+            );
+            continue;
+        }
+        s.stream_samples = s.stream_samples.max(total);
+        for run in order.runs(h.first_sample, samples, &mut s) {
+            for (i, chunk) in samples[run.clone()].chunks(BATCH_CAPACITY).enumerate() {
+                let first = h.first_sample + (run.start + i * BATCH_CAPACITY) as u64;
+                publish_chunk(&publisher, services, header, first, chunk, &mut s);
+            }
+        }
+        let _ = notifier.notify();
         if h.is_end() {
             s.end_received = true;
             break;
         }
-        for (i, chunk) in samples.chunks(BATCH_CAPACITY).enumerate() {
-            let first = h.first_sample + (i * BATCH_CAPACITY) as u64;
-            publish_chunk(&publisher, services, header, first, chunk, &mut s);
-        }
-        let _ = notifier.notify();
     }
     s.datagrams = rx.track.counts;
+    s.sender = rx.sender().map(|a| a.to_string());
     s.stopped_by_signal = signals::stop_requested();
     s.undelivered_by_subscriber = services.raw_undelivered_by_subscriber();
     s.end_of_stream_delivered = role::deliver_to_all(
@@ -185,6 +269,47 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     match failure {
         Some(e) => Err(e.into()),
         None => Ok(s),
+    }
+}
+
+/// The order the raw stream keeps: every published sample's index and time after the
+/// previous one's.
+#[derive(Debug, Default)]
+struct SampleOrder {
+    /// The index after the last published sample's (0 before any).
+    next_index: u64,
+    /// The last published sample's `t_ns`.
+    last_t_ns: Option<u64>,
+}
+
+impl SampleOrder {
+    /// The runs of a datagram's samples (`first` the index of `samples[0]`) to publish:
+    /// the samples whose index and time increase, in runs of consecutive ones; the
+    /// others are counted in `s` and left out.
+    fn runs(
+        &mut self,
+        first: u64,
+        samples: &[UdpSample],
+        s: &mut UdpIngestSummary,
+    ) -> Vec<std::ops::Range<usize>> {
+        let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+        for (j, x) in samples.iter().enumerate() {
+            let index = first + j as u64;
+            if index < self.next_index {
+                s.samples_index_not_increasing += 1;
+                continue;
+            }
+            if self.last_t_ns.is_some_and(|t| x.t_ns <= t) {
+                s.samples_time_not_increasing += 1;
+                continue;
+            }
+            (self.next_index, self.last_t_ns) = (index + 1, Some(x.t_ns));
+            match runs.last_mut() {
+                Some(r) if r.end == j => r.end = j + 1,
+                _ => runs.push(j..j + 1),
+            }
+        }
+        runs
     }
 }
 
@@ -232,5 +357,41 @@ fn publish_chunk(
             s.messages_published += 1;
         }
         Err(_) => s.send_failures += 1,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(times: &[u64]) -> Vec<UdpSample> {
+        times
+            .iter()
+            .map(|&t_ns| UdpSample {
+                t_ns,
+                ..Default::default()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn samples_whose_time_or_index_does_not_increase_are_left_out_and_counted() {
+        let mut order = SampleOrder::default();
+        let mut s = UdpIngestSummary::default();
+        // Sample 2 goes back in time, sample 4 repeats sample 3's time.
+        let runs = order.runs(0, &at(&[10, 20, 15, 30, 30, 40]), &mut s);
+        assert_eq!(runs, vec![0..2, 3..4, 5..6]);
+        assert_eq!(s.samples_time_not_increasing, 2);
+        // The next datagram overlaps the last two indexes (4 and 5).
+        let runs = order.runs(4, &at(&[50, 60, 70, 80]), &mut s);
+        assert_eq!(runs, vec![2..4]);
+        assert_eq!(s.samples_index_not_increasing, 2);
+        assert_eq!(order.next_index, 8);
+        // A gap in the indexes is loss, not disorder: accepted.
+        let runs = order.runs(20, &at(&[90]), &mut s);
+        assert_eq!((runs, order.next_index), (vec![0..1], 21));
+        use crate::pipeline::summary::StreamFaults;
+        assert!(s.untrusted());
+        assert_eq!(s.faults().len(), 1, "{:?}", s.faults());
     }
 }

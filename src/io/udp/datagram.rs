@@ -175,6 +175,10 @@ pub struct DatagramCounts {
     pub late: u64,
     /// Datagrams refused by [`decode`].
     pub malformed: u64,
+    /// Datagrams from another address than the stream's sender (the source of the
+    /// first well-formed datagram): refused unread.
+    #[serde(default)]
+    pub foreign: u64,
     /// Samples accepted.
     pub samples: u64,
 }
@@ -218,6 +222,11 @@ impl DatagramTrack {
     /// Count a datagram [`decode`] refused.
     pub fn malformed(&mut self) {
         self.counts.malformed += 1;
+    }
+
+    /// Count a datagram from another address than the sender's.
+    pub fn foreign(&mut self) {
+        self.counts.foreign += 1;
     }
 }
 

@@ -5,11 +5,15 @@ use super::datagram::{
 };
 use thiserror::Error;
 
-/// Receives datagrams on a UDP socket and accounts for them.
+/// Receives datagrams on a UDP socket and accounts for them. The first datagram's
+/// source address (IP and port) becomes the stream's sender: datagrams from any other
+/// address are refused unread and counted as foreign, so a stray or hostile sender can
+/// neither end nor take over the stream.
 pub struct UdpReceiver {
     socket: std::net::UdpSocket,
     buf: Vec<u8>,
     samples: Vec<UdpSample>,
+    sender: Option<std::net::SocketAddr>,
     /// The datagram accounting.
     pub track: DatagramTrack,
 }
@@ -47,6 +51,7 @@ impl UdpReceiver {
             socket,
             buf: vec![0; 65_536],
             samples: Vec::with_capacity(MAX_SAMPLES),
+            sender: None,
             track: DatagramTrack::default(),
         })
     }
@@ -56,12 +61,18 @@ impl UdpReceiver {
         self.socket.local_addr()
     }
 
-    /// The next accepted datagram, or `None` after the timeout (malformed and late
-    /// datagrams are counted and skipped).
+    /// The stream's sender: the source of the first datagram from which one decoded
+    /// (none before).
+    pub fn sender(&self) -> Option<std::net::SocketAddr> {
+        self.sender
+    }
+
+    /// The next accepted datagram, or `None` after the timeout (foreign, malformed and
+    /// late datagrams are counted and skipped).
     pub fn recv(&mut self) -> Result<Option<(DatagramHeader, &[UdpSample])>, UdpError> {
         loop {
-            let len = match self.socket.recv(&mut self.buf) {
-                Ok(len) => len,
+            let (len, from) = match self.socket.recv_from(&mut self.buf) {
+                Ok(got) => got,
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -83,9 +94,19 @@ impl UdpReceiver {
                     })
                 }
             };
+            if self.sender.is_some_and(|s| s != from) {
+                self.track.foreign();
+                continue;
+            }
             match decode(&self.buf[..len], &mut self.samples) {
-                Ok(h) if self.track.accept(&h) => return Ok(Some((h, &self.samples))),
-                Ok(_) => {}
+                Ok(h) => {
+                    // The sender is the first source of a well-formed datagram: a
+                    // malformed one does not take the stream.
+                    self.sender.get_or_insert(from);
+                    if self.track.accept(&h) {
+                        return Ok(Some((h, &self.samples)));
+                    }
+                }
                 Err(_) => self.track.malformed(),
             }
         }
@@ -244,5 +265,35 @@ mod tests {
         assert_eq!(rx.track.counts.gaps, 7);
         assert_eq!(rx.track.counts.received, 44);
         assert!(firsts.iter().all(|f| f % 10 == 0 && (f / 10) % 7 != 3));
+    }
+
+    #[test]
+    fn the_first_well_formed_datagrams_source_is_the_sender_and_others_are_foreign() {
+        let mut rx = UdpReceiver::bind("127.0.0.1:0", Duration::from_millis(200)).unwrap();
+        let to = rx.local_addr().unwrap().to_string();
+        let intruder = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut tx = UdpSender::connect(&to).unwrap();
+        let mut end = Vec::new();
+        let h = DatagramHeader {
+            flags: FLAG_END,
+            count: 0,
+            datagram_seq: 1,
+            first_sample: 1,
+        };
+        encode(&h, &[], &mut end);
+        // A malformed datagram first does not take the stream.
+        intruder.send_to(b"junk", &to).unwrap();
+        tx.send(&[UdpSample::default()], false).unwrap();
+        intruder.send_to(&end, &to).unwrap();
+        tx.send(&[UdpSample::default()], false).unwrap();
+        let (h, _) = rx.recv().unwrap().expect("the sender's first datagram");
+        assert_eq!((h.datagram_seq, h.is_end()), (0, false));
+        let (h, _) = rx.recv().unwrap().expect("the sender's second datagram");
+        assert_eq!((h.datagram_seq, h.is_end()), (1, false));
+        let c = rx.track.counts;
+        assert_eq!((c.malformed, c.foreign, c.received), (1, 1, 2));
+        // The sender socket is bound to 0.0.0.0: its port names it.
+        let port = tx.socket.local_addr().unwrap().port();
+        assert_eq!(rx.sender().map(|a| a.port()), Some(port));
     }
 }
