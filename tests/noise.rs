@@ -272,3 +272,88 @@ fn the_command_line_simulates_analyses_and_refuses() {
     let o = mimu(&["noise", log_s, "--gyro-rad-s-per-raw", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A log in the EuRoC CSV's form of a unit that moves (a MAV's slow swings: 0.5 rad/s
+/// and 1 m/s² at 0.3 Hz on x, noise from seed 1), 60 s at 200 Hz.
+fn moving_euroc_log(path: &std::path::Path) {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let noise = Normal::new(0.0, 0.003).unwrap();
+    let mut text = String::from(
+        "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],\
+         a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n",
+    );
+    for i in 0..12_000u64 {
+        let t = i as f64 / 200.0;
+        let swing = (2.0 * std::f64::consts::PI * 0.3 * t).sin();
+        let mut n = || noise.sample(&mut rng);
+        let v = [0.5 * swing + n(), n(), n(), swing + n(), n(), 9.81 + n()];
+        text.push_str(&format!("{}", 1_403_715_273_262_142_976 + i * 5_000_000));
+        v.iter().for_each(|x| text.push_str(&format!(",{x}")));
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Defect: `mimu noise` on a moving log (EuRoC V1_01_easy) neither refused nor warned,
+/// and printed a gyro noise density 3 400× the dataset's own, marked identified. Now a
+/// log that is not still is refused (exit 1) saying what to record instead; with
+/// `--allow-motion` it is analysed with every figure marked unidentified.
+#[test]
+fn a_moving_log_is_refused_unless_allowed_and_then_nothing_is_identified() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("flight.csv");
+    moving_euroc_log(&log);
+    let out = dir.path().join("out");
+    let (log_s, out_s) = (log.to_str().unwrap(), out.to_str().unwrap());
+    let o = mimu(&["noise", log_s, "--out-dir", out_s]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("the sensor moved")
+            && err.contains("record the sensor at rest")
+            && err.contains("gx:"),
+        "{err}"
+    );
+    assert!(
+        !out.join("noise.json").exists(),
+        "a refused log writes no report"
+    );
+    let o = mimu(&["noise", log_s, "--out-dir", out_s, "--allow-motion"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not still"));
+    let r =
+        NoiseReport::from_json(&std::fs::read_to_string(out.join("noise.json")).unwrap()).unwrap();
+    let st = r
+        .stillness
+        .expect("the report says whether the log was still");
+    assert!(!st.still && st.windows == 60, "{st:?}");
+    for c in &r.channels {
+        let f = c.figures.unwrap();
+        assert!(
+            !f.white.identified && !f.bias_instability.identified && !f.rate_random_walk.identified,
+            "{}",
+            c.name
+        );
+    }
+}
+
+#[test]
+fn a_simulated_static_log_is_still() {
+    let noise = StaticNoise {
+        duration_s: 600.0,
+        latitude_deg: Some(45.0),
+        ..StaticNoise::default()
+    };
+    let unit = ImuTruth::default_unit();
+    let bytes = write_static_noise_log(&unit, &noise, 3, Vec::new(), &["c".into()]).unwrap();
+    let r = analyse_log(bytes.as_slice(), &NoiseOptions::default()).unwrap();
+    let st = r.stillness.unwrap();
+    assert!(st.still && st.windows == 600, "{st:?}");
+}

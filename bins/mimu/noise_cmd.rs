@@ -27,7 +27,13 @@ noise_gyro.png, noise_accel.png (log-log Allan deviation with 1-sigma intervals)
 --out-dir. Figures: white noise N (the slope -1/2 line at tau = 1 s), bias
 instability B (the curve's minimum / 0.664), rate random walk K (the slope +1/2 line
 at tau = 3 s), each with the other terms' variance at its tau taken off, SI (Kalibr's
-units) and deg/sqrt(h), deg/h, ... . Record a static log of hours for K.";
+units) and deg/sqrt(h), deg/h, ... . Record a static log of hours for K.
+
+The log must be still (docs/calibration.md, Stillness): consecutive 1 s means of each axis
+within 6 sigma of their white noise plus 0.002 rad/s (gyro) or 0.01 m/s^2 (accel), every
+1 s mean within 6 sigma plus 0.05 rad/s or 0.5 m/s^2 of the median one, and the mean
+specific force's norm within 10 % of g0. A moving log is refused (exit 1) unless
+--allow-motion (then every figure is marked unidentified).";
 
 /// `mimu noise`.
 #[derive(Args)]
@@ -51,6 +57,10 @@ pub struct NoiseArgs {
     /// EuRoC CSV 1, raw log 9.80665: nominal g].
     #[arg(long, value_name = "M_S2", value_parser = crate::values::positive_f64)]
     accel_m_s2_per_raw: Option<f64>,
+    /// Analyse a log that is not still anyway (every figure is then marked
+    /// unidentified): without it such a log is refused (exit 1).
+    #[arg(long)]
+    allow_motion: bool,
     /// Cluster times per octave (1 to 16).
     #[arg(long, value_name = "N", default_value_t = 4,
           value_parser = clap::value_parser!(u32).range(1..=16))]
@@ -75,6 +85,19 @@ pub fn run(a: NoiseArgs) -> Result<()> {
     let file = File::open(&a.log).with_context(|| format!("cannot open {}", a.log.display()))?;
     let report = analyse_log(BufReader::with_capacity(1 << 18, file), &options)
         .with_context(|| format!("{}", a.log.display()))?;
+    if let Some(st) = report.stillness.as_ref().filter(|s| !s.still) {
+        let why = st.reasons.join("; ");
+        if !a.allow_motion {
+            anyhow::bail!(
+                "{}: the sensor moved, so its Allan deviation measures the motion, not the \
+                 noise ({why}); {} (--allow-motion analyses it anyway, every figure marked \
+                 unidentified)",
+                a.log.display(),
+                mimu::noise::stillness::RECORD_INSTEAD
+            );
+        }
+        eprintln!("warning: the log is not still ({why}): every figure is marked unidentified");
+    }
     print!("{}", report.summary_text());
     if a.no_files {
         return Ok(());

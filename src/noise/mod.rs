@@ -11,6 +11,7 @@ pub mod allan;
 pub mod edf;
 pub mod figures;
 pub mod plot;
+pub mod stillness;
 mod text;
 
 use crate::coeffs::Coefficients;
@@ -21,6 +22,7 @@ use figures::{CurvePoint, ReadOff};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::io::BufRead;
+use stillness::{Stillness, StillnessCheck};
 use thiserror::Error;
 
 /// The `format` of a noise report (JSON).
@@ -156,6 +158,11 @@ pub struct NoiseReport {
     pub accel: SensorNoise,
     /// `gx` … `az`.
     pub channels: Vec<ChannelNoise>,
+    /// Whether the log was still ([`stillness`]); when not, every figure is marked
+    /// unidentified (the curves show the motion, not the noise). Absent in reports
+    /// of versions that did not check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stillness: Option<Stillness>,
 }
 
 /// How each sample is made SI.
@@ -202,6 +209,7 @@ pub fn analyse_log<R: BufRead>(
         .collect();
     let mut convert: Option<Convert> = None;
     let mut units = String::new();
+    let mut still = StillnessCheck::default();
     while let Some(s) = log.next_sample()? {
         let c = convert.get_or_insert_with(|| {
             let (c, text) = converter(&options.units, log.kind());
@@ -209,6 +217,7 @@ pub fn analyse_log<R: BufRead>(
             c
         });
         let v = c.apply(&s.gyro_raw, &s.accel_raw, s.temp_c);
+        still.push(s.t_ns, &v);
         for (a, x) in acc.iter_mut().zip(v) {
             a.push(x);
         }
@@ -219,11 +228,24 @@ pub fn analyse_log<R: BufRead>(
         return Err(NoiseError::TooShort { samples });
     }
     let period_s = report.gaps.median_period_ns as f64 * 1e-9;
-    let channels: Vec<ChannelNoise> = acc
+    let stillness = still.finish();
+    let mut channels: Vec<ChannelNoise> = acc
         .iter()
         .zip(CHANNELS)
         .map(|(a, name)| channel(name, &a.points(), samples, period_s))
         .collect();
+    if !stillness.still {
+        // The curves measure the motion: no figure of them is the sensor's noise.
+        for f in channels.iter_mut().filter_map(|c| c.figures.as_mut()) {
+            for x in [
+                &mut f.white,
+                &mut f.bias_instability,
+                &mut f.rate_random_walk,
+            ] {
+                x.identified = false;
+            }
+        }
+    }
     Ok(NoiseReport {
         format: FORMAT.into(),
         samples,
@@ -238,6 +260,7 @@ pub fn analyse_log<R: BufRead>(
         gyro: sensor_noise(&channels[..3]),
         accel: sensor_noise(&channels[3..]),
         channels,
+        stillness: Some(stillness),
     })
 }
 

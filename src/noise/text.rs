@@ -13,6 +13,18 @@ impl NoiseReport {
             self.samples, self.rate_hz, self.duration_s, self.gaps, self.units
         );
         let _ = writeln!(s, "confidence: {}", self.confidence);
+        if let Some(st) = &self.stillness {
+            let verdict = if st.still {
+                "still".to_string()
+            } else {
+                format!("NOT still: {}", st.reasons.join("; "))
+            };
+            let _ = writeln!(
+                s,
+                "stillness ({} windows of 1 s, mean |f| {:.4} m/s^2): {verdict}",
+                st.windows, st.accel_norm_m_s2
+            );
+        }
         let _ = writeln!(
             s,
             "\n{:<4} {:>34} {:>34} {:>34}",
