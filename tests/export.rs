@@ -4,7 +4,9 @@
 //! as the file says; bad files refused naming the key and line.
 
 use mimu::export::kalibr::yaml_float;
-use mimu::export::{coefficients_json, KalibrError, KalibrImu, KalibrIntrinsics};
+use mimu::export::{
+    coefficients_json, KalibrError, KalibrExtras, KalibrImu, KalibrIntrinsics, KalibrStream,
+};
 use mimu::noise::{analyse_log, NoiseOptions};
 use mimu::simulate::noise::{write_static_noise_log, StaticNoise};
 use mimu::simulate::truth::ImuTruth;
@@ -45,7 +47,12 @@ fn the_kalibr_export_reads_back_with_its_keys_values_and_intrinsics() {
     };
     let (sg, sa) = (RAD_PER_DEG, STANDARD_GRAVITY_M_S2);
     let intr = KalibrIntrinsics::from_coefficients(&coeffs, sg, sa).unwrap();
-    let text = imu.to_yaml(Some(&intr), "test export\nsecond line");
+    let text = imu.to_yaml(&KalibrExtras {
+        stream: KalibrStream::Raw,
+        intrinsics: Some(&intr),
+        unidentified: &[],
+        comment: "test export\nsecond line",
+    });
     let v: Value = serde_norway::from_str(&text).unwrap();
     for (key, want) in [
         ("accelerometer_noise_density", 1.2e-3),
@@ -60,7 +67,14 @@ fn the_kalibr_export_reads_back_with_its_keys_values_and_intrinsics() {
         assert!((got / want - 1.0).abs() < 1e-9, "{key}: {got}");
     }
     assert_eq!(v["rostopic"].as_str(), Some("/mimu/imu"));
-    assert_eq!(v["model"].as_str(), Some("scale-misalignment"));
+    // mimu's intrinsics under its own key, none under Kalibr's (which its result file
+    // fills with Kalibr's estimates).
+    for kalibr_key in ["model", "accelerometers", "gyroscopes", "R_i_b", "T_i_b"] {
+        assert!(v.get(kalibr_key).is_none(), "{kalibr_key} at the top level");
+    }
+    assert!(text.contains("--imu-models scale-misalignment"), "{text}");
+    let m = &v["mimu_intrinsics"];
+    assert_eq!(m["model"].as_str(), Some("scale-misalignment"));
     // The numbers carry a dot and a signed exponent (PyYAML, Kalibr's parser, reads
     // `1e-3` as a string).
     for line in text.lines().filter(|l| l.contains("noise_density")) {
@@ -70,10 +84,10 @@ fn the_kalibr_export_reads_back_with_its_keys_values_and_intrinsics() {
         );
     }
     // M lower triangular; the model reproduces the traditional one in SI.
-    let ma = matrix(&v["accelerometers"]["M"]);
-    let mg = matrix(&v["gyroscopes"]["M"]);
-    let c = matrix(&v["gyroscopes"]["C_gyro_i"]);
-    let r = matrix(&v["R_i_b"]);
+    let ma = matrix(&m["accelerometers"]["M"]);
+    let mg = matrix(&m["gyroscopes"]["M"]);
+    let c = matrix(&m["gyroscopes"]["C_gyro_i"]);
+    let r = matrix(&m["R_i_b"]);
     for m in [&ma, &mg] {
         assert!(
             m[(0, 1)] == 0.0 && m[(0, 2)] == 0.0 && m[(1, 2)] == 0.0,
@@ -85,7 +99,16 @@ fn the_kalibr_export_reads_back_with_its_keys_values_and_intrinsics() {
     assert!((ma * r - t_a).norm() < 1e-8, "accel");
     assert!((mg * c * r - t_g).norm() < 1e-8, "gyro");
     assert!((c.determinant() - 1.0).abs() < 1e-8 && (r.determinant() - 1.0).abs() < 1e-8);
-    assert!(matrix(&v["gyroscopes"]["A"]).norm() == 0.0);
+    assert!(matrix(&m["gyroscopes"]["A"]).norm() == 0.0);
+    // The corrected stream's file has no intrinsics (they are applied already).
+    let corrected = imu.to_yaml(&KalibrExtras {
+        stream: KalibrStream::Corrected,
+        intrinsics: Some(&intr),
+        unidentified: &[],
+        comment: "",
+    });
+    assert!(!corrected.contains("mimu_intrinsics"), "{corrected}");
+    assert!(corrected.contains("--imu-models calibrated"), "{corrected}");
     // The noise block reads back through mimu's own Kalibr reader.
     let back = KalibrImu::parse(&text).unwrap();
     assert_eq!(back.rostopic, "/mimu/imu");
@@ -259,6 +282,8 @@ fn the_command_line_exports_and_imports() {
         &p("imu.yaml"),
         "--json",
         &p("c.json"),
+        // A 60 s log shows no bias random walk (export_kalibr.rs tests the refusal).
+        "--allow-unidentified",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let back = KalibrImu::read(std::path::Path::new(&p("imu.yaml"))).unwrap();

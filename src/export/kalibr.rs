@@ -1,31 +1,40 @@
 //! Kalibr's `imu.yaml`: the noise figures Kalibr reads (continuous-time, SI), its
-//! update rate and topic, and, where they can be expressed, the intrinsics of its
-//! `scale-misalignment` IMU model (docs/formats.md "Kalibr imu.yaml").
+//! update rate and topic, and mimu's own intrinsics of the raw stream in the terms of
+//! Kalibr's `scale-misalignment` IMU model, under the mimu-named key `mimu_intrinsics`
+//! (docs/formats.md "Kalibr imu.yaml").
 //!
-//! The intrinsics are written in that model's terms with the measurement `m` in SI
-//! (rad/s, m/s², the driver's nominal scale applied to the raw outputs):
+//! Kalibr's models, as its `IccSensors.py` builds the error terms (IMU frame `i`, its
+//! body frame `b` turned into it by `C_i_b`, the identity for the reference IMU):
 //!
 //! ```text
-//! accelerometer:  m_a = M_a a_i + b_a                    M_a lower triangular
-//! gyroscope:      m_g = M_g C_gyro_i ω_i + A a_i + b_g   M_g lower triangular, C a rotation
+//! accelerometer:  m_a = M_a (C_i_b a_b) + b_a                       M_a lower triangular
+//! gyroscope:      m_g = M_g (C_gyro_i C_i_b ω_b) + A (C_gyro_i C_i_b a_b) + b_g
 //! ```
 //!
-//! with `a_i`, `ω_i` in Kalibr's IMU frame `i`. mimu's traditional model in SI is
-//! `m_a = T_a f_b + …`, `m_g = T_g ω_b + H' f_b + …` with full 3×3 `T` in the body frame
-//! `b`. The LQ factorisation `T_a = M_a R_i_b` gives the lower-triangular `M_a` and the
-//! rotation `R_i_b` from body to IMU frame (Kalibr's IMU frame is the accelerometer's
-//! own, so any `T_a` is expressible once the frame turns with it); then
-//! `T_g R_i_bᵀ = M_g C_gyro_i` (LQ again) and `A = H' R_i_bᵀ`. Not expressible: the
-//! biases (Kalibr estimates them as random-walk states, from `*_random_walk`), the
-//! temperature terms, and mimu's direct-model fit itself (only the forward model is).
+//! with `M_g` lower triangular and `C_gyro_i` a rotation: `A` acts on the specific force
+//! in the *gyro* frame. mimu's traditional model in SI (the driver's nominal scale
+//! applied to the raw outputs) is `m_a = T_a f_b + …`, `m_g = T_g ω_b + H' f_b + …` with
+//! full 3×3 `T` in mimu's body frame `b`. The LQ factorisation `T_a = M_a R_i_b` gives
+//! `M_a` and the rotation `R_i_b` from body to IMU frame (Kalibr's IMU frame is the
+//! accelerometer's own, so any `T_a` is expressible once the frame turns with it); then
+//! `T_g R_i_bᵀ = M_g C_gyro_i` (LQ again) and, from `A C_gyro_i R_i_b = H'`,
+//! `A = H' R_i_bᵀ C_gyro_iᵀ`. Not expressible: the biases (Kalibr estimates them as
+//! random-walk states, from `*_random_walk`), the temperature terms, and mimu's
+//! direct-model fit itself (only the forward model is).
+//!
+//! Kalibr never reads intrinsics from its input (it starts its own at the identity) but
+//! copies the whole input dictionary into its result file: under its own keys
+//! (`accelerometers`, `gyroscopes`, `model`) mimu's figures would stand there as if
+//! Kalibr had estimated them, so they go under `mimu_intrinsics`.
 
 use crate::coeffs::Coefficients;
 use crate::simulate::noise::{StaticNoise, TriadNoise};
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
 use nalgebra::Matrix3;
 use serde::Deserialize;
-use std::fmt::Write;
 use thiserror::Error;
+
+pub use super::kalibr_yaml::{yaml_float, yaml_string, KalibrExtras, KalibrStream};
 
 /// The noise block of a Kalibr `imu.yaml`.
 #[derive(Debug, Clone, PartialEq)]
@@ -164,98 +173,6 @@ impl KalibrImu {
         })?;
         Self::parse(&text)
     }
-
-    /// The `imu.yaml` text, with the intrinsics if given.
-    pub fn to_yaml(&self, intrinsics: Option<&KalibrIntrinsics>, comment: &str) -> String {
-        let mut s = String::new();
-        for l in comment.lines() {
-            let _ = writeln!(s, "# {l}");
-        }
-        let _ = writeln!(s, "#Accelerometers");
-        let _ = writeln!(
-            s,
-            "accelerometer_noise_density: {}   #Noise density (continuous-time), m/s^2/sqrt(Hz)",
-            yaml_float(self.accelerometer_noise_density)
-        );
-        let _ = writeln!(
-            s,
-            "accelerometer_random_walk: {}   #Bias random walk, m/s^3/sqrt(Hz)",
-            yaml_float(self.accelerometer_random_walk)
-        );
-        let _ = writeln!(s, "#Gyroscopes");
-        let _ = writeln!(
-            s,
-            "gyroscope_noise_density: {}   #Noise density (continuous-time), rad/s/sqrt(Hz)",
-            yaml_float(self.gyroscope_noise_density)
-        );
-        let _ = writeln!(
-            s,
-            "gyroscope_random_walk: {}   #Bias random walk, rad/s^2/sqrt(Hz)",
-            yaml_float(self.gyroscope_random_walk)
-        );
-        let _ = writeln!(
-            s,
-            "rostopic: {}   #the IMU ROS topic",
-            yaml_string(&self.rostopic)
-        );
-        let _ = writeln!(
-            s,
-            "update_rate: {}   #Hz (for discretization of the values above)",
-            yaml_float(self.update_rate)
-        );
-        if let Some(i) = intrinsics {
-            let _ = writeln!(
-                s,
-                "# Intrinsics in the terms of Kalibr's scale-misalignment model (mimu's\n\
-                 # forward model in SI; biases and temperature terms are not expressible):\n\
-                 #   m_a = M a_i + b_a,  m_g = M C_gyro_i w_i + A a_i + b_g\n\
-                 # R_i_b rotates mimu's body frame into the IMU frame i of the model."
-            );
-            let _ = writeln!(s, "model: scale-misalignment");
-            let _ = writeln!(s, "R_i_b: {}", yaml_matrix(&i.r_i_b));
-            let _ = writeln!(s, "accelerometers:");
-            let _ = writeln!(s, "  M: {}", yaml_matrix(&i.accel_m));
-            let _ = writeln!(s, "gyroscopes:");
-            let _ = writeln!(s, "  M: {}", yaml_matrix(&i.gyro_m));
-            let _ = writeln!(s, "  A: {}   # rad/s per m/s^2", yaml_matrix(&i.gyro_a));
-            let _ = writeln!(s, "  C_gyro_i: {}", yaml_matrix(&i.c_gyro_i));
-        }
-        s
-    }
-}
-
-/// A float PyYAML (YAML 1.1, Kalibr's parser) reads as a float: a dot in the mantissa
-/// and a signed exponent (`1.86e-03`, never `1e-3`, which it reads as a string).
-pub fn yaml_float(x: f64) -> String {
-    let s = format!("{x:.9e}");
-    match s.split_once('e') {
-        Some((m, e)) => {
-            let e: i32 = e.parse().unwrap_or(0);
-            format!("{m}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
-        }
-        None => s,
-    }
-}
-
-fn yaml_string(s: &str) -> String {
-    if s.chars()
-        .all(|c| c.is_ascii_alphanumeric() || "/_-.".contains(c))
-        && !s.is_empty()
-    {
-        s.to_string()
-    } else {
-        format!("{:?}", s)
-    }
-}
-
-fn yaml_matrix(m: &Matrix3<f64>) -> String {
-    let rows: Vec<String> = (0..3)
-        .map(|r| {
-            let v: Vec<String> = (0..3).map(|c| yaml_float(m[(r, c)])).collect();
-            format!("[{}]", v.join(", "))
-        })
-        .collect();
-    format!("[{}]", rows.join(", "))
 }
 
 /// The intrinsics of Kalibr's scale-misalignment model (see the module doc).
@@ -313,11 +230,12 @@ impl KalibrIntrinsics {
         }
         let (accel_m, r_i_b) = lq(&t_a)?;
         let (gyro_m, c_gyro_i) = lq(&(t_g * r_i_b.transpose()))?;
+        // Kalibr applies A to the force in the gyro frame: A C_gyro_i R_i_b = H'.
         Some(Self {
             r_i_b,
             accel_m,
             gyro_m,
-            gyro_a: h * r_i_b.transpose(),
+            gyro_a: h * r_i_b.transpose() * c_gyro_i.transpose(),
             c_gyro_i,
         })
     }
@@ -326,13 +244,6 @@ impl KalibrIntrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn floats_are_written_as_pyyaml_reads_them() {
-        assert_eq!(yaml_float(1.86e-3), "1.860000000e-03");
-        assert_eq!(yaml_float(200.0), "2.000000000e+02");
-        assert_eq!(yaml_float(0.0), "0.000000000e+00");
-    }
 
     #[test]
     fn lq_factors_are_lower_triangular_and_a_rotation() {
