@@ -10,7 +10,10 @@
 //!   segments from the instance's prefix alone: before a node is created, a file there
 //!   under the instance's name that is not this user's (another owner, a symlink, not
 //!   a regular file) is removed when running as root and refused otherwise. The node
-//!   counter, which iceoryx2 always makes 0666, is tightened to 0600 right after.
+//!   counter, which iceoryx2 always makes 0666, is tightened to 0600 right after. The
+//!   counter is never deleted by iceoryx2: the last mimu role out removes it
+//!   (`service::close_instance_if_last`), but one a foreign node outlives stays until
+//!   the instance's next start reuses it (documented in docs/pipeline.md).
 //! - [`SHARE_GROUP_ENV`] names a group to share the root directory with on purpose
 //!   (02770, that group); iceoryx2 0.10 still creates every segment and service file
 //!   owner-only, so members of the group can list the instance but not open it.
@@ -270,7 +273,19 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
                 .map_err(|e| io("set the mode of", e))?;
         }
     }
-    let meta = std::fs::symlink_metadata(path).map_err(|e| io("inspect", e))?;
+    check_existing(root)
+}
+
+/// Whether the existing root directory can be trusted, changing nothing: what
+/// [`ensure`] says of it once it exists (not a symlink, a directory, ours or of the
+/// group, closed to everyone else). `mimu info --json` reports it as is.
+pub fn check_existing(root: &IpcRoot) -> Result<(), IpcRootError> {
+    let path = &root.path;
+    let meta = std::fs::symlink_metadata(path).map_err(|source| IpcRootError::Io {
+        what: "inspect",
+        path: path.clone(),
+        source,
+    })?;
     if meta.file_type().is_symlink() {
         return Err(IpcRootError::Symlink(path.clone()));
     }
@@ -279,7 +294,7 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
     }
     let me = euid();
     let mode = meta.mode() & 0o7777;
-    let closed = match root.access {
+    let (closed, wanted) = match root.access {
         Access::Private => {
             if meta.uid() != me {
                 return Err(IpcRootError::NotOurs {
@@ -288,7 +303,7 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
                     me,
                 });
             }
-            mode & 0o077 == 0
+            (mode & 0o077 == 0, 0o700)
         }
         Access::Group(gid) => {
             // Only root or a member of the group can give a directory this group, so
@@ -300,7 +315,7 @@ pub fn ensure(root: &IpcRoot) -> Result<(), IpcRootError> {
                     wanted: gid,
                 });
             }
-            mode & 0o007 == 0
+            (mode & 0o007 == 0, 0o2770)
         }
     };
     if !closed {
