@@ -99,6 +99,7 @@ int main(int argc, char **argv) {
     INT(MIMU_METHOD_INVERSE_PER_SAMPLE);
     INT(MIMU_METHOD_INVERSE_CACHED);
     INT(MIMU_METHOD_RELAY);
+    INT(MIMU_METHOD_INVERSE_TEXTBOOK);
     STR(MIMU_RAW_HEADER_TYPE_NAME);
     STR(MIMU_RAW_BATCH_TYPE_NAME);
     STR(MIMU_CORRECTED_HEADER_TYPE_NAME);
@@ -300,6 +301,10 @@ fn expected(instance: &str) -> BTreeMap<String, String> {
             Method::InverseCached.code().into(),
         ),
         ("MIMU_METHOD_RELAY", Method::Relay.code().into()),
+        (
+            "MIMU_METHOD_INVERSE_TEXTBOOK",
+            Method::InverseTextbook.code().into(),
+        ),
         ("MIMU_RAW_HEADER_SIZE", size_of::<RawHeader>() as u64),
         ("MIMU_RAW_BATCH_SIZE", size_of::<RawBatch>() as u64),
         (

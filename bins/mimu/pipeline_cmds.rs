@@ -11,7 +11,8 @@ use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::compensator::{compensate, CompensatorConfig};
 use mimu::pipeline::monitor::{monitor, MonitorConfig};
 use mimu::pipeline::publisher::{publish, replay_kind, PublisherConfig, Source, DEFAULT_NICE};
-use mimu::pipeline::run::chart::latency_chart;
+use mimu::pipeline::run::chart::{cost_accuracy_chart, latency_chart};
+use mimu::pipeline::run::verdict;
 use mimu::pipeline::run::{
     run_methods, runs_baseline, scenario, validate_run, Cores, RunConfig, Scenario,
 };
@@ -346,7 +347,7 @@ pub struct MonitorArgs {
 #[derive(Args)]
 pub struct RunArgs {
     /// Bound of the whole run, seconds (split between the methods and the baseline).
-    #[arg(long, default_value = "12", value_parser = values::seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value = "15", value_parser = values::seconds, allow_negative_numbers = true)]
     duration: Duration,
     /// Rate and batch: batched (10^6 samples/s in 1024-sample messages, where the kernel
     /// is a visible part of the latency) or classic (10^4 samples/s, one sample a
@@ -381,13 +382,20 @@ pub struct RunArgs {
     /// (no temperature on the wire), whatever the scenario.
     #[arg(long)]
     constant_temperature: bool,
-    /// Methods to run, comma-separated.
+    /// Methods to run, comma-separated: direct, inverse-per-sample, inverse-cached,
+    /// inverse-textbook (the traditional model as usually written: S(T), c(T) and a
+    /// general 3×3 inverse per sample, scalar f64 — the yardstick, not a product
+    /// kernel), relay.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "direct,inverse-per-sample,inverse-cached"
+        default_value = "direct,inverse-per-sample,inverse-cached,inverse-textbook"
     )]
     methods: Vec<Method>,
+    /// Do not time every method on each message beside the served one (the paired
+    /// ratios of the verdict).
+    #[arg(long)]
+    no_paired: bool,
     /// Write the report (docs/formats.md §4) here.
     #[arg(long, value_parser = outputs::output_file)]
     report: Option<PathBuf>,
@@ -464,6 +472,7 @@ pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
                 wait: a.wait,
                 core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
                 exit_on_end: !a.keep_running,
+                paired: false,
             })?;
             run_role(job, compensate, report::compensator_line)
         }
@@ -568,6 +577,9 @@ fn verdict(faults: &[String], untrusted: bool, allow_loss: bool) -> ExitCode {
     exit::of_stream(!faults.is_empty(), untrusted, allow_loss)
 }
 
+/// The cost and accuracy chart's file name, beside the latency chart.
+const COST_CHART: &str = "cost-accuracy.png";
+
 fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let thermal_default = a.scenario.thermal() && !a.constant_temperature && a.coeffs.is_none();
@@ -613,6 +625,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         pacing: a.pacing,
         verify_every: a.verify_every,
         out_dir: out_dir.clone(),
+        paired: !a.no_paired,
     };
     validate_run(&cfg)?;
     tracing::info!(
@@ -639,12 +652,21 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         println!("(interrupted: the figures cover the part that ran)");
     }
     let plot = (!a.no_plot).then(|| a.plot.unwrap_or_else(|| out_dir.join("latency.png")));
-    if let Some(path) = &plot {
+    let cost_plot = plot.as_ref().map(|p| p.with_file_name(COST_CHART));
+    if let (Some(path), Some(cost)) = (&plot, &cost_plot) {
         latency_chart(path, &outcome)?;
         println!("latency chart: {}", path.display());
+        if !verdict::points(&outcome).is_empty() {
+            cost_accuracy_chart(cost, &outcome)?;
+            println!("cost and accuracy chart: {}", cost.display());
+        }
     }
     if let Some(path) = a.report {
-        let json = report::run_json(&outcome, a.duration.as_secs_f64(), plot.as_deref());
+        let mut json = report::run_json(&outcome, a.duration.as_secs_f64(), plot.as_deref());
+        json["cost_accuracy_plot"] = cost_plot
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .into();
         let text = serde_json::to_vec_pretty(&json)?;
         mimu::atomic_file::write_atomic(&path, &text)
             .with_context(|| format!("writing {}", path.display()))?;

@@ -103,6 +103,9 @@ extern "C" {
 #define MIMU_METHOD_INVERSE_CACHED UINT32_C(3)
 /** No compensation: the raw values copied (MIMU_FLAG_RAW_UNITS is set). */
 #define MIMU_METHOD_RELAY UINT32_C(4)
+/** The traditional model as usually written: S(T), c(T) and a general 3x3 inverse
+ *  per sample, scalar f64 (the yardstick of `mimu run`, not a product kernel). */
+#define MIMU_METHOD_INVERSE_TEXTBOOK UINT32_C(5)
 
 /* ---- Type names (iceoryx2 type details; the number is the layout version) ----- */
 

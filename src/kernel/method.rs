@@ -15,11 +15,14 @@ pub enum Method {
     InverseCached,
     /// No compensation: the input is copied (the relay baseline).
     Relay,
+    /// The traditional model as it is usually written: `S(T)`, `c(T)` and a general
+    /// 3×3 inverse per sample, scalar f64 ([`super::textbook`]); the yardstick.
+    InverseTextbook,
 }
 
 /// An unknown method name.
 #[derive(Debug, Error, Clone, PartialEq, Eq)]
-#[error("unknown method `{0}` (expected direct, inverse-per-sample, inverse-cached or relay)")]
+#[error("unknown method `{0}` (expected direct, inverse-per-sample, inverse-cached, inverse-textbook or relay)")]
 pub struct ParseMethodError(pub String);
 
 impl Method {
@@ -30,6 +33,15 @@ impl Method {
         Method::InverseCached,
     ];
 
+    /// Every method, relay and the textbook inverse included, in code order.
+    pub const ALL: [Method; 5] = [
+        Method::Direct,
+        Method::InversePerSample,
+        Method::InverseCached,
+        Method::Relay,
+        Method::InverseTextbook,
+    ];
+
     /// Name on the command line and in reports.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -37,6 +49,7 @@ impl Method {
             Method::InversePerSample => "inverse-per-sample",
             Method::InverseCached => "inverse-cached",
             Method::Relay => "relay",
+            Method::InverseTextbook => "inverse-textbook",
         }
     }
 
@@ -47,19 +60,13 @@ impl Method {
             Method::InversePerSample => 2,
             Method::InverseCached => 3,
             Method::Relay => 4,
+            Method::InverseTextbook => 5,
         }
     }
 
     /// The method of a wire code.
     pub fn from_code(code: u32) -> Option<Method> {
-        [
-            Method::Direct,
-            Method::InversePerSample,
-            Method::InverseCached,
-            Method::Relay,
-        ]
-        .into_iter()
-        .find(|m| m.code() == code)
+        Method::ALL.into_iter().find(|m| m.code() == code)
     }
 }
 
@@ -72,15 +79,10 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = ParseMethodError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [
-            Method::Direct,
-            Method::InversePerSample,
-            Method::InverseCached,
-            Method::Relay,
-        ]
-        .into_iter()
-        .find(|m| m.as_str() == s)
-        .ok_or_else(|| ParseMethodError(s.to_string()))
+        Method::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| ParseMethodError(s.to_string()))
     }
 }
 
@@ -90,12 +92,7 @@ mod tests {
 
     #[test]
     fn names_and_codes_round_trip() {
-        for m in [
-            Method::Direct,
-            Method::InversePerSample,
-            Method::InverseCached,
-            Method::Relay,
-        ] {
+        for m in Method::ALL {
             assert_eq!(m.as_str().parse::<Method>().unwrap(), m);
             assert_eq!(Method::from_code(m.code()), Some(m));
         }

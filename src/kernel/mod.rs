@@ -11,6 +11,7 @@
 //! | `InverseCached` | the traditional model with `S⁻¹`, `S⁻¹c` computed once: same loop as direct |
 //! | `InversePerSample` | the traditional model re-inverting `S` for every triad, as a system whose `S` changes at run time must |
 //! | `Relay` | copies the input: the memory/IPC baseline, no compensation |
+//! | `InverseTextbook` | the traditional model as usually written: `S(T)`, `c(T)` and a general 3×3 inverse per sample, scalar f64 ([`textbook`]) |
 //!
 //! With the gyro's g-sensitivity (`Coefficients::g_sensitivity`) every method applies
 //! it: `direct` folds `G` at construction into one constant map of the six raw inputs,
@@ -39,6 +40,7 @@ mod method;
 pub mod reference;
 pub mod soa;
 pub mod status;
+pub mod textbook;
 pub mod thermal;
 
 pub use aligned::AlignedVec;
@@ -191,6 +193,8 @@ pub struct Kernel<T: Lane = f32> {
     /// The temperature-dependent kernels, when the method's models have terms.
     thermal: Option<thermal::Thermal<T>>,
     temp_quantum_c: f64,
+    /// `inverse-textbook`'s coefficients (the method runs nothing else).
+    textbook: Option<std::sync::Arc<textbook::Textbook>>,
 }
 
 /// A temperature quantum that is negative or not finite.
@@ -224,6 +228,12 @@ impl<T: Lane> Kernel<T> {
             prepared: prepare(method, coeffs)?,
             thermal: thermal::prepare(method, coeffs, DEFAULT_TEMP_QUANTUM_C),
             temp_quantum_c: DEFAULT_TEMP_QUANTUM_C,
+            textbook: match method {
+                Method::InverseTextbook => {
+                    Some(std::sync::Arc::new(textbook::Textbook::new(coeffs)?))
+                }
+                _ => None,
+            },
         })
     }
 
@@ -256,7 +266,7 @@ impl<T: Lane> Kernel<T> {
     /// reference temperature and its samples are flagged
     /// [`status::TEMPERATURE_UNKNOWN`].
     pub fn uses_temperature(&self) -> bool {
-        self.thermal.is_some()
+        self.thermal.is_some() || self.textbook.as_ref().is_some_and(|t| t.uses_temperature())
     }
 
     /// How many times `inverse-cached` computed an inverse for a new temperature so
@@ -290,6 +300,9 @@ impl<T: Lane> Kernel<T> {
     /// Compensate the batch: `min(input.len(), output.len())` triads.
     /// Temperature terms are applied at `input.temp_c` (see [`thermal`]).
     pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+        if let Some(tb) = &self.textbook {
+            return tb.run(input, output);
+        }
         match &self.thermal {
             Some(th) if !input.temp_c.is_empty() => {
                 dispatch::run_thermal(self.isa, &self.prepared, th, input, output)
@@ -374,5 +387,10 @@ fn prepare<T: Lane>(method: Method, coeffs: &Coefficients) -> Result<Prepared<T>
             }
         }
         (Method::Relay, _) => Prepared::Copy,
+        // Runs `textbook` alone; checked here so a singular `s` is refused at once.
+        (Method::InverseTextbook, _) => {
+            coeffs.traditional.to_direct()?;
+            Prepared::Copy
+        }
     })
 }

@@ -29,7 +29,7 @@ pub fn compensate_f64(
     let a = Vector3::from(accel_raw);
     let (rate_deg_s, force_g) = match method {
         Method::Direct => coeffs.compensate_direct(&g, &a, temp_c),
-        Method::InversePerSample | Method::InverseCached => coeffs
+        Method::InversePerSample | Method::InverseCached | Method::InverseTextbook => coeffs
             .compensate_traditional(&g, &a, temp_c)
             .unwrap_or((Vector3::repeat(f64::NAN), Vector3::repeat(f64::NAN))),
         Method::Relay => return (gyro_raw, accel_raw),

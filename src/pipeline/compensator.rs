@@ -58,6 +58,10 @@ pub struct CompensatorConfig {
     /// Stop after forwarding the end-of-stream marker (otherwise wait for the next
     /// stream until Ctrl-C).
     pub exit_on_end: bool,
+    /// After each served batch is sent, also run every method on it into scratch and
+    /// time each ([`super::paired`]; `mimu run` sets it).
+    #[serde(default)]
+    pub paired: bool,
 }
 
 /// Why a compensator failed.
@@ -110,6 +114,8 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let mut check = StreamCheck::default();
     let (mut liveness, mut successor) = (role::Liveness::default(), role::Liveness::default());
     let mut drain = signals::Drain::default();
+    let mut paired = paired_timer(cfg)?;
+    let mut gaps = super::paired::GapProbe::default();
     while drain.keep_going() {
         if signals::take_reload_request() {
             stage.reload(cfg, &mut summary);
@@ -126,9 +132,13 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                     break;
                 }
             }
+            if cfg.wait == WaitMode::Spin {
+                gaps.idle();
+            }
             waiter.idle();
             continue;
         };
+        gaps.busy();
         let receive_ns = clock::now_ns();
         let rb = raw.payload();
         prefetch_batch_start(rb);
@@ -175,14 +185,30 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         };
         let (out, flagged) = stage.correct(out, rb, n, receive_ns);
         summary.flagged_samples += flagged;
-        drop(raw);
         send_corrected(services, &mut summary, out, n);
         let _ = notifier.notify();
+        // After the send: the served message's latency does not include it.
+        if let Some(p) = paired.as_mut() {
+            p.time(rb, n);
+        }
+        drop(raw);
     }
+    summary.paired = paired.as_ref().map(|p| p.times().clone());
+    summary.idle_gaps = (cfg.wait == WaitMode::Spin).then(|| gaps.counts().clone());
     fill_summary(&mut summary, check.counts());
     summary.stopped_by_signal = signals::stop_requested();
     summary.undelivered_by_subscriber = services.corrected_undelivered_by_subscriber();
     Ok(summary)
+}
+
+/// The paired timer of `cfg` (`None` unless asked for).
+fn paired_timer(
+    cfg: &CompensatorConfig,
+) -> Result<Option<super::paired::PairedTimer>, CompensateError> {
+    match cfg.paired {
+        true => Ok(Some(super::paired::PairedTimer::new(&cfg.coeffs.load()?)?)),
+        false => Ok(None),
+    }
 }
 
 /// Silence of the followed stream after which another stream's messages may come

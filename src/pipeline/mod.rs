@@ -29,6 +29,7 @@ pub mod ipc_root;
 pub mod memory;
 pub mod monitor;
 pub mod pacing;
+pub mod paired;
 pub mod publisher;
 pub mod report;
 pub(crate) mod role;

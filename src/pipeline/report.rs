@@ -5,6 +5,7 @@ use super::delivery::SubscriberDelivery;
 use super::histograms::TAGS;
 use super::memory::MemoryTrace;
 use super::run::reading::{self, MACHINE_P99_FACTOR};
+use super::run::verdict::{self, MedianCi};
 use super::run::{ChainSummary, RunOutcome};
 use super::summary::{CompensatorSummary, MonitorSummary, PublisherSummary};
 use crate::json_float;
@@ -87,6 +88,49 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         },
         "kernel_us_per_batch_p50": reading::share(c, None).kernel_us_per_batch,
         "stream_s": c.config.duration.map(|d| d.as_secs_f64()),
+        "compensator_idle_gaps": c.compensator.idle_gaps.as_ref().map(gaps_json),
+    })
+}
+
+fn ci_json(r: &MedianCi) -> Value {
+    json!({ "median": r.median, "ci95_low": r.lo, "ci95_high": r.hi, "messages": r.n })
+}
+
+fn gaps_json(g: &crate::pipeline::paired::GapCounts) -> Value {
+    json!({
+        "gaps": g.gaps,
+        "gap_ns": g.gap_ns,
+        "max_gap_ns": g.max_gap_ns,
+        "observed_ns": g.observed_ns,
+        "share": g.share(),
+        "threshold_ns": crate::pipeline::paired::GAP_THRESHOLD_NS,
+    })
+}
+
+/// The paired kernel costs (`paired`): per method (relay included), its cost ÷
+/// direct's on the same messages and its median time per sample, pooled over the
+/// run's chains.
+fn paired_json(outcome: &RunOutcome) -> Value {
+    let times = verdict::all_times(outcome);
+    let mut methods = Map::new();
+    for m in crate::kernel::Method::ALL {
+        let ratio = verdict::median_ci(verdict::paired_ratios(
+            &times,
+            m,
+            crate::kernel::Method::Direct,
+        ));
+        let Some(ns) = verdict::paired_ns_per_sample(&times, m) else {
+            continue;
+        };
+        methods.insert(
+            m.as_str().into(),
+            json!({ "vs_direct": ratio.as_ref().map(ci_json), "ns_per_sample_p50": ns }),
+        );
+    }
+    json!({
+        "methods": methods,
+        "interval": "95 % for the median from order statistics (binomial, normal approximation), messages taken as independent",
+        "order": "every method on each message after the served one was sent, order rotated by one per message",
     })
 }
 
@@ -146,6 +190,10 @@ pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> V
         "methods": methods,
         "baseline": baseline,
         "reading": reading::reading(outcome),
+        "verdict": verdict::verdict(outcome),
+        "paired": paired_json(outcome),
+        "machine_gaps": verdict::machine_gaps(outcome).as_ref().map(gaps_json),
+        "disturbed_share_rule": verdict::DISTURBED_SHARE,
         "plot": plot.map(|p| p.display().to_string()),
         "duration_s": duration_s,
         "stream_s_per_method": outcome.stream_s,
@@ -220,6 +268,13 @@ pub fn run_table(outcome: &RunOutcome) -> String {
     row("kernel busy %", &|c| percent(c.kernel_busy_fraction()));
     row("latency p50 µs", &|c| us(c.latency_ns().p50));
     row("latency p99 µs", &|c| us(c.latency_ns().p99));
+    row(
+        "machine gaps % / max µs",
+        &|c| match &c.compensator.idle_gaps {
+            Some(g) => format!("{} / {:.0}", percent(g.share()), g.max_gap_ns as f64 / 1e3),
+            None => "-".into(),
+        },
+    );
     row("latency p99.9 µs", &|c| us(c.latency_ns().p999));
     row("latency max µs", &|c| us(c.latency_ns().max));
     if relay.is_some() {
@@ -236,6 +291,19 @@ pub fn run_table(outcome: &RunOutcome) -> String {
                 .map_or("-".into(), |r| format!("{r:.2}")),
         });
     }
+    let times = verdict::all_times(outcome);
+    row("paired cost ÷ direct", &|c| {
+        let r = verdict::median_ci(verdict::paired_ratios(
+            &times,
+            c.config.method,
+            crate::kernel::Method::Direct,
+        ));
+        r.map_or("-".into(), |r| verdict::ratio_text(&r))
+    });
+    row("paired ns/sample p50", &|c| {
+        verdict::paired_ns_per_sample(&times, c.config.method)
+            .map_or("-".into(), |v| format!("{v:.2}"))
+    });
     row("published", &|c| c.samples_published().to_string());
     row("received", &|c| c.samples_received().to_string());
     row("lost", &|c| c.samples_lost().to_string());
@@ -317,7 +385,17 @@ pub fn run_table(outcome: &RunOutcome) -> String {
              one, summed over the streaming time\n",
         );
     }
+    if !times.is_empty() {
+        out.push_str(
+            "paired: every method also run by each chain's compensator on every message \
+             after the served one was sent, order rotated (median ratio, 95 % interval); \
+             machine gaps: the compensator core's idle-loop gaps > 50 µs, share of its idle \
+             time\n",
+        );
+    }
     out.push_str(&reading::reading(outcome));
+    out.push('\n');
+    out.push_str(&verdict::verdict(outcome));
     out.push('\n');
     out
 }

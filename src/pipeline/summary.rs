@@ -164,6 +164,12 @@ pub struct CompensatorSummary {
     /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
+    /// Every method's kernel time on each message (`CompensatorConfig::paired`).
+    #[serde(default)]
+    pub paired: Option<super::paired::PairedTimes>,
+    /// Scheduling gaps of the compensator's core while it busy-polled (`spin` only).
+    #[serde(default)]
+    pub idle_gaps: Option<super::paired::GapCounts>,
 }
 
 /// Largest differences of the corrected output from the f64 recomputation.

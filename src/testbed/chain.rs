@@ -486,6 +486,7 @@ pub fn start_chain(hosts: &Hosts, plan: &ChainPlan) -> Result<RunningChain, Chai
         wait: p.compensator.wait,
         core: p.compensator.core,
         exit_on_end: true,
+        paired: false,
     };
     procs.push(Proc::start(
         &hosts.a,

@@ -21,6 +21,7 @@ fn with_g_name(m: Method) -> &'static str {
         Method::Direct => "direct+G",
         Method::InversePerSample => "inverse-per-sample+G",
         Method::InverseCached => "inverse-cached+G",
+        Method::InverseTextbook => "inverse-textbook+G",
         Method::Relay => "relay",
     }
 }

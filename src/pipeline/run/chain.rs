@@ -81,6 +81,9 @@ pub struct ChainConfig {
     pub out_dir: PathBuf,
     /// Extra time beyond the stream's duration before the watchdog stops the chain.
     pub grace: Duration,
+    /// The compensator also times every method on each message
+    /// ([`crate::pipeline::paired`]).
+    pub paired: bool,
 }
 
 impl ChainConfig {
@@ -112,6 +115,7 @@ impl ChainConfig {
             verify_every: 1,
             out_dir: out_dir.to_path_buf(),
             grace: Duration::from_secs(20),
+            paired: false,
         }
     }
 
@@ -259,6 +263,7 @@ pub(crate) fn chain_jobs(
         wait: cfg.compensator_wait,
         core: cfg.cores.compensator,
         exit_on_end: true,
+        paired: cfg.paired,
     };
     let publisher = PublisherConfig {
         instance: cfg.instance.clone(),

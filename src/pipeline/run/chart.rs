@@ -1,9 +1,9 @@
-//! The latency chart of a run: every chain's end-to-end latency tail (the monitor's
-//! full histograms, read back from its interval log) on one PNG, the relay baseline
-//! in black.
+//! The charts of a run: every chain's end-to-end latency tail (the monitor's full
+//! histograms, read back from its interval log) on one PNG, the relay baseline in
+//! black; and each method's paired kernel cost against its error on a second one.
 
-use super::{ChainSummary, RunOutcome};
-use crate::plot::{tail_chart, Axes, PlotError, Series};
+use super::{verdict, ChainSummary, RunOutcome};
+use crate::plot::{line_chart, tail_chart, Axes, PlotError, Series};
 use std::path::Path;
 
 /// Deepest tail drawn: the fraction 10⁻⁴ of samples slower, p99.99.
@@ -67,5 +67,44 @@ pub fn latency_chart(path: &Path, outcome: &RunOutcome) -> Result<(), PlotError>
             y_log: true,
         },
         &lines,
+    )
+}
+
+/// Draw each compensating method as a point of cost against accuracy, PNG at `path`:
+/// x its paired kernel cost ÷ `direct`'s on the same messages (log; the three dots of
+/// a method are the 95 % interval's ends and the median), y its largest gyro error
+/// against the f64 reference, rad/s (log). Down and left is better; the frontier is
+/// the methods nothing beats on both. Methods without a chain of their own (no
+/// error measured) are left out.
+pub fn cost_accuracy_chart(path: &Path, outcome: &RunOutcome) -> Result<(), PlotError> {
+    let series: Vec<Series> = verdict::points(outcome)
+        .into_iter()
+        .filter_map(|p| {
+            let r = p.vs_direct?;
+            let (gyro, accel) = p.max_error?;
+            // A zero error would vanish from a log axis; the f32 floor is far above.
+            let y = gyro.max(1e-12);
+            Some(Series {
+                label: format!(
+                    "{}: {} direct's cost, max err gyro {gyro:.1e} rad/s, accel {accel:.1e} m/s²",
+                    p.method,
+                    verdict::ratio_text(&r)
+                ),
+                points: vec![(r.lo, y), (r.median, y), (r.hi, y)],
+                markers_only: true,
+            })
+        })
+        .collect();
+    line_chart(
+        path,
+        &Axes {
+            title: "Kernel cost (paired, same messages) against accuracy".into(),
+            x_label: "kernel time ÷ direct's on the same message (median, 95 % interval; log)"
+                .into(),
+            y_label: "max |error| vs f64 reference, gyro rad/s (log)".into(),
+            x_log: true,
+            y_log: true,
+        },
+        &series,
     )
 }

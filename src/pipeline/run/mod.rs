@@ -30,6 +30,7 @@ pub mod chart;
 pub mod reading;
 pub mod scenario;
 mod supervise;
+pub mod verdict;
 
 pub use chain::{ChainConfig, ChainSummary, Cores};
 pub use scenario::{ParseScenarioError, Scenario};
@@ -216,6 +217,9 @@ pub struct RunConfig {
     pub verify_every: u64,
     /// Where files go.
     pub out_dir: PathBuf,
+    /// Every chain's compensator also times every method on each message
+    /// ([`crate::pipeline::paired`]): the paired ratios of [`verdict`].
+    pub paired: bool,
 }
 
 /// Start-up and shutdown time of one chain on this machine, s (process start, table,
@@ -311,6 +315,7 @@ fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
     chain.monitor_wait = cfg.monitor_wait;
     chain.pacing = cfg.pacing;
     chain.verify_every = cfg.verify_every;
+    chain.paired = cfg.paired;
     chain
 }
 
