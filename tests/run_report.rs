@@ -104,8 +104,8 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
     let _serial = pipeline_common::serial();
     let (_dir, out_dir, report) = files();
     let inst = instance("cost");
-    // 4 chains (three methods and the relay) of 0.4 s streaming each.
-    let out = run(&inst, &out_dir, &report, &["--duration", "4"]);
+    // 5 chains (four methods and the relay) of 0.34 s streaming each.
+    let out = run(&inst, &out_dir, &report, &["--duration", "5"]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let json = read_json(&report);
     assert_eq!(json["rate_hz"].as_f64(), Some(1e6), "the batched scenario");
@@ -126,7 +126,12 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
     }
     let relay_p50 = relay["latency_ns"]["p50"].as_i64().unwrap();
     let relay_p99 = relay["latency_ns"]["p99"].as_f64().unwrap();
-    for m in ["direct", "inverse-per-sample", "inverse-cached"] {
+    for m in [
+        "direct",
+        "inverse-per-sample",
+        "inverse-cached",
+        "inverse-textbook",
+    ] {
         let r = &json["methods"][m];
         check_chain(m, r, 1024);
         let vs = &r["vs_relay"];
@@ -207,6 +212,63 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
         "{stdout}"
     );
     assert_eq!(json["plot"].as_str(), Some(png.to_str().unwrap()));
+    check_paired(&json, &stdout, &out_dir);
+}
+
+/// Issue 23: every method timed on the same messages in every chain, the paired ratios
+/// with their intervals in the report and the table, the verdict, the machine's gaps
+/// and the cost-against-accuracy chart.
+fn check_paired(json: &Value, stdout: &str, out_dir: &Path) {
+    let paired = &json["paired"]["methods"];
+    let ratio = |m: &str, key: &str| paired[m]["vs_direct"][key].as_f64().unwrap();
+    for m in [
+        "direct",
+        "inverse-per-sample",
+        "inverse-cached",
+        "inverse-textbook",
+        "relay",
+    ] {
+        let (lo, med, hi) = (
+            ratio(m, "ci95_low"),
+            ratio(m, "median"),
+            ratio(m, "ci95_high"),
+        );
+        assert!(0.0 < lo && lo <= med && med <= hi, "{m}: {lo} {med} {hi}");
+        assert!(
+            paired[m]["ns_per_sample_p50"].as_f64().unwrap() > 0.0,
+            "{m}"
+        );
+        // Five chains, each timing every method on every message it served.
+        let messages = paired[m]["vs_direct"]["messages"].as_u64().unwrap();
+        let served: u64 = json["methods"]
+            .as_object()
+            .unwrap()
+            .values()
+            .chain([&json["baseline"]["relay"]])
+            .map(|c| c["samples_received"].as_u64().unwrap() / 1024)
+            .sum();
+        assert!(messages + 5 >= served, "{m}: {messages} of {served}");
+    }
+    assert_eq!(ratio("direct", "median"), 1.0);
+    // A general inverse per sample in scalar f64 is far dearer than K N + b.
+    assert!(ratio("inverse-textbook", "ci95_low") > 10.0, "{json}");
+    let verdict = json["verdict"].as_str().unwrap();
+    assert!(verdict.starts_with("verdict: "), "{verdict}");
+    assert!(stdout.lines().any(|l| l == verdict), "{stdout}");
+    assert!(
+        json["machine_gaps"]["observed_ns"].as_u64().is_some(),
+        "{json}"
+    );
+    assert!(stdout
+        .lines()
+        .any(|l| l.starts_with("paired cost ÷ direct")));
+    assert!(stdout.lines().any(|l| l.starts_with("machine gaps %")));
+    let png = out_dir.join("cost-accuracy.png");
+    assert_eq!(png_size(&png), (900, 600));
+    assert_eq!(
+        json["cost_accuracy_plot"].as_str(),
+        Some(png.to_str().unwrap())
+    );
 }
 
 // Issue 9: the constant-coefficient case is one option away from the default.
@@ -284,11 +346,11 @@ fn a_bad_scenario_or_a_run_too_short_for_the_baseline_is_refused() {
             USAGE,
             "cannot be used with",
         ),
-        // Three methods and the relay need 4 × 0.8 s and 0.3 s for the chart and report.
+        // Four methods and the relay need 5 × 0.8 s and 0.3 s for the chart and report.
         (
-            &["--duration", "3"],
+            &["--duration", "4"],
             pipeline_common::ERROR,
-            "and the relay baseline): give at least 3.5 s",
+            "and the relay baseline): give at least 4.3 s",
         ),
     ];
     let refusals: Vec<_> = rows

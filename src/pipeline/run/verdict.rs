@@ -10,8 +10,9 @@
 //! the run-to-run spread (README) is the honest check of its width.
 //!
 //! The machine's share: the compensators' idle-loop gaps ([`GapCounts`]). When more
-//! than [`DISTURBED_SHARE`] of the compensator's idle time went to other tasks, the
-//! verdict says the machine was too busy instead of ranking.
+//! than [`DISTURBED_SHARE`] of the compensator's idle time went to other tasks, or any
+//! chain lost samples (a backlog, when the compensator has no idle time to measure),
+//! the verdict says the machine was too busy instead of ranking.
 
 use super::{ChainSummary, RunOutcome};
 use crate::kernel::Method;
@@ -24,7 +25,9 @@ use std::fmt::Write;
 pub const DISTURBED_SHARE: f64 = 0.02;
 
 /// A method is exact when both its largest errors are within this factor of the
-/// smallest method's (f32 rounding in different orders differs by a few ×).
+/// median method's (f32 rounding in different orders differs by a few ×; the
+/// textbook inverse, in f64, is a few × better still; caching the inverse over a
+/// temperature quantum costs 10–20×).
 pub const EXACT_FACTOR: f64 = 4.0;
 
 /// A median with its 95 % interval.
@@ -176,26 +179,42 @@ pub fn ratio_text(r: &MedianCi) -> String {
 }
 
 /// The exact methods of `points`: those with both largest errors within
-/// [`EXACT_FACTOR`] of the smallest.
+/// [`EXACT_FACTOR`] of the median method's.
 fn exact(points: &[MethodPoint]) -> Vec<&MethodPoint> {
     let errs: Vec<(f64, f64)> = points.iter().filter_map(|p| p.max_error).collect();
-    let min_g = errs.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
-    let min_a = errs.iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
+    let median = |f: fn(&(f64, f64)) -> f64| plain_median(errs.iter().map(f).collect());
+    let (mid_g, mid_a) = (median(|e| e.0), median(|e| e.1));
     points
         .iter()
         .filter(|p| {
-            p.max_error.is_some_and(|(g, a)| {
-                g <= EXACT_FACTOR * min_g.max(f64::MIN_POSITIVE)
-                    && a <= EXACT_FACTOR * min_a.max(f64::MIN_POSITIVE)
-            })
+            p.max_error
+                .is_some_and(|(g, a)| g <= EXACT_FACTOR * mid_g && a <= EXACT_FACTOR * mid_a)
         })
         .collect()
+}
+
+/// The median of a few values (NaN for none).
+fn plain_median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
 }
 
 /// The verdict: the cheapest exact method and by what paired factor each other
 /// costs more (or "no measurable difference"), what an inexact method saves and
 /// loses; or that the machine was too busy to tell.
 pub fn verdict(outcome: &RunOutcome) -> String {
+    // A backlog leaves the compensator no idle pass to measure; loss says it instead.
+    let lost: u64 = chains(outcome).map(|c| c.samples_lost()).sum();
+    if lost > 0 {
+        return format!(
+            "verdict: the machine was too busy to tell: {lost} samples lost (a role fell \
+             behind); the paired ratios are shown, not ranked"
+        );
+    }
     if let Some(share) = machine_gaps(outcome).and_then(|g| g.share()) {
         if share > DISTURBED_SHARE {
             return format!(
