@@ -11,6 +11,7 @@
 //! | `InverseCached` | the traditional model with `S⁻¹`, `S⁻¹c` computed once: same loop as direct |
 //! | `InversePerSample` | the traditional model re-inverting `S` for every triad, as a system whose `S` changes at run time must |
 //! | `Relay` | copies the input: the memory/IPC baseline, no compensation |
+//! | `InverseTextbook` | the traditional model as usually written: `S(T)`, `c(T)` and a general 3×3 inverse per sample, scalar f64 ([`textbook`]) |
 //!
 //! With the gyro's g-sensitivity (`Coefficients::g_sensitivity`) every method applies
 //! it: `direct` folds `G` at construction into one constant map of the six raw inputs,
@@ -39,6 +40,7 @@ mod method;
 pub mod reference;
 pub mod soa;
 pub mod status;
+pub mod textbook;
 pub mod thermal;
 
 pub use aligned::AlignedVec;
@@ -194,6 +196,8 @@ pub struct Kernel<T: Lane = f32> {
     /// the lane type ([`valid_temperature_range_c`]); others are clamped to it.
     valid_c: [T; 2],
     temp_quantum_c: f64,
+    /// `inverse-textbook`'s coefficients (the method runs nothing else).
+    textbook: Option<std::sync::Arc<textbook::Textbook>>,
 }
 
 /// The temperatures `method`'s models are evaluated at with `coeffs`, `[lowest,
@@ -262,6 +266,12 @@ impl<T: Lane> Kernel<T> {
             thermal,
             valid_c: [T::from_f64(lo), T::from_f64(hi.max(lo))],
             temp_quantum_c: DEFAULT_TEMP_QUANTUM_C,
+            textbook: match method {
+                Method::InverseTextbook => {
+                    Some(std::sync::Arc::new(textbook::Textbook::new(coeffs)?))
+                }
+                _ => None,
+            },
         })
     }
 
@@ -294,7 +304,7 @@ impl<T: Lane> Kernel<T> {
     /// reference temperature and its samples are flagged
     /// [`status::TEMPERATURE_UNKNOWN`].
     pub fn uses_temperature(&self) -> bool {
-        self.thermal.is_some()
+        self.thermal.is_some() || self.textbook.as_ref().is_some_and(|t| t.uses_temperature())
     }
 
     /// How many times `inverse-cached` computed an inverse for a new temperature so
@@ -338,6 +348,9 @@ impl<T: Lane> Kernel<T> {
     /// to [`Self::valid_temperature_range_c`] (a NaN or infinite one gives non-finite
     /// outputs for its sample).
     pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+        if let Some(tb) = &self.textbook {
+            return tb.run(input, output);
+        }
         match &self.thermal {
             Some(th) if !input.temp_c.is_empty() => {
                 if self.all_within_range(input.temp_c) {
@@ -473,5 +486,10 @@ fn prepare<T: Lane>(method: Method, coeffs: &Coefficients) -> Result<Prepared<T>
             }
         }
         (Method::Relay, _) => Prepared::Copy,
+        // Runs `textbook` alone; checked here so a singular `s` is refused at once.
+        (Method::InverseTextbook, _) => {
+            coeffs.traditional.to_direct()?;
+            Prepared::Copy
+        }
     })
 }
