@@ -15,6 +15,7 @@
 
 pub mod accel;
 mod fits;
+pub mod free_accel;
 pub mod gsens;
 pub mod gyro;
 mod gyro_rest;

@@ -7,8 +7,15 @@
 //! * its accelerometer mean points within `direction_tolerance_deg` of the reference
 //!   force (the orientation).
 //!
-//! The rest level is the per-axis median of the gyro means of the plateaus that read
-//! under [`REST_MAX_DEG_S`] (a turntable log is mostly holds and rates well above it).
+//! **Offsets are removed first**, so that a unit's zero-rate output or offset-binary
+//! counts do not matter. The rest level is found among the plateaus by agreement, not
+//! by a value near zero: the plateau whose gyro mean has the most others within
+//! [`REST_CLUSTER_DEG_S`] of it (a turntable log holds more points at rest, which all
+//! read the zero-rate output, than at any one rate; ties go to the one nearest the raw
+//! zero), and the rest level is the per-axis median of that group. The accelerometer
+//! offset is [`SegmentOptions::raw_midpoint`] when it is given; otherwise, when the
+//! plateaus' mean outputs are far from 1 g in size, the centre of the axis-aligned
+//! ellipsoid through them ([`accel_offset`]).
 //!
 //! **Look-alike points.** Consecutive points at rest (kinds `static` and `position`, or
 //! `rate` with a zero reference) with the same reference force, such as the paper's
@@ -28,9 +35,10 @@ use super::{log_time_s, Segment, SegmentError, SegmentOptions};
 use crate::procedure::{PointKind, Procedure, TestPoint};
 use nalgebra::Vector3;
 
-/// Plateaus reading less than this (°/s, nominal) are taken as at rest for the rest
-/// level.
-pub const REST_MAX_DEG_S: f64 = 4.0;
+/// Plateaus whose gyro means are within this (°/s, nominal) of each other read the
+/// same rate (g-sensitivity moves a MEMS gyro's rest output by up to ~0.4 °/s between
+/// orientations; the paper's smallest rate is 6 °/s).
+pub const REST_CLUSTER_DEG_S: f64 = 0.5;
 
 /// One expected point: its record label and test point.
 struct Expected<'a> {
@@ -46,20 +54,56 @@ fn look_alike(a: &TestPoint, b: &TestPoint) -> bool {
     at_rest(a) && at_rest(b) && a.force_g == b.force_g
 }
 
-/// The per-axis median gyro output of the plateaus at rest (raw units).
+/// The gyro output at rest (raw units): the per-axis median of the largest group of
+/// plateaus that read the same rate (module docs).
 pub fn rest_level(plateaus: &[Plateau], o: &SegmentOptions) -> Vector3<f64> {
+    let zero = Vector3::repeat(o.raw_midpoint);
+    let tol = REST_CLUSTER_DEG_S * o.gyro_raw_per_deg_s;
+    let near = |p: &Plateau| {
+        plateaus
+            .iter()
+            .filter(|q| (q.gyro_mean - p.gyro_mean).norm() <= tol)
+            .count()
+    };
+    let Some(centre) = plateaus.iter().max_by(|a, b| {
+        near(a).cmp(&near(b)).then(
+            (b.gyro_mean - zero)
+                .norm()
+                .total_cmp(&(a.gyro_mean - zero).norm()),
+        )
+    }) else {
+        return zero;
+    };
     let rest: Vec<&Plateau> = plateaus
         .iter()
-        .filter(|p| p.gyro_mean.norm() / o.gyro_raw_per_deg_s < REST_MAX_DEG_S)
+        .filter(|q| (q.gyro_mean - centre.gyro_mean).norm() <= tol)
         .collect();
     Vector3::from_fn(|i, _| {
         let mut v: Vec<f64> = rest.iter().map(|p| p.gyro_mean[i]).collect();
-        if v.is_empty() {
-            return 0.0;
-        }
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     })
+}
+
+/// The accelerometer output at zero force (raw units): [`SegmentOptions::raw_midpoint`]
+/// when the plateaus' outputs about it are near 1 g in size (median within 0.5–2 g
+/// over the nominal scale), else the centre of the axis-aligned ellipsoid through
+/// their means, or the midpoint when that fit fails.
+pub fn accel_offset(plateaus: &[Plateau], o: &SegmentOptions) -> Vector3<f64> {
+    let zero = Vector3::repeat(o.raw_midpoint);
+    let mut size: Vec<f64> = plateaus
+        .iter()
+        .map(|p| (p.accel_mean - zero).norm() / o.accel_raw_per_g)
+        .collect();
+    if size.is_empty() {
+        return zero;
+    }
+    size.sort_by(f64::total_cmp);
+    if (0.5..=2.0).contains(&size[size.len() / 2]) {
+        return zero;
+    }
+    let means: Vec<Vector3<f64>> = plateaus.iter().map(|p| p.accel_mean).collect();
+    crate::estimate::free_accel::ellipsoid(&means).map_or(zero, |(c, _)| c)
 }
 
 /// The matcher's view of a plateau: nominal rate and force direction.
@@ -69,11 +113,10 @@ struct Seen {
 }
 
 impl Seen {
-    fn of(p: &Plateau, rest: &Vector3<f64>, o: &SegmentOptions) -> Self {
+    fn of(p: &Plateau, rest: &Vector3<f64>, accel0: &Vector3<f64>, o: &SegmentOptions) -> Self {
         Self {
             rate_deg_s: (p.gyro_mean - rest) / o.gyro_raw_per_deg_s,
-            force_dir: p
-                .accel_mean
+            force_dir: (p.accel_mean - accel0)
                 .try_normalize(1e-300)
                 .unwrap_or_else(Vector3::zeros),
         }
@@ -141,7 +184,11 @@ pub fn match_procedure(
         }
     }
     let rest = rest_level(plateaus, o);
-    let seen: Vec<Seen> = plateaus.iter().map(|p| Seen::of(p, &rest, o)).collect();
+    let accel0 = accel_offset(plateaus, o);
+    let seen: Vec<Seen> = plateaus
+        .iter()
+        .map(|p| Seen::of(p, &rest, &accel0, o))
+        .collect();
     let at = |i: usize| {
         (
             log_time_s(plateaus[i].steady_ns.0, first_ns),

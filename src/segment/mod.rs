@@ -69,6 +69,10 @@ pub struct SegmentOptions {
     pub gyro_raw_per_deg_s: f64,
     /// Nominal accelerometer scale, raw units per g. Default 1.
     pub accel_raw_per_g: f64,
+    /// The raw zero of both triads' outputs, raw units: the midpoint of the raw
+    /// full-scale interval for offset-binary counts (32768 for 0..65535), subtracted
+    /// before the plateaus are matched. Default 0.
+    pub raw_midpoint: f64,
     /// A plateau fits a point when its rate (gyro mean less the rest level, over the
     /// nominal scale) is within `rate_rel_tolerance` × |Ω| + `rate_abs_tolerance_deg_s`
     /// of the reference. Default 0.05.
@@ -95,6 +99,7 @@ impl Default for SegmentOptions {
             accel_floor_g: 2e-4,
             gyro_raw_per_deg_s: 1.0,
             accel_raw_per_g: 1.0,
+            raw_midpoint: 0.0,
             rate_rel_tolerance: 0.05,
             rate_abs_tolerance_deg_s: 1.0,
             direction_tolerance_deg: 5.0,
@@ -131,6 +136,9 @@ impl SegmentOptions {
             if !positive(x) {
                 return bad(&format!("{name} must be a positive number"));
             }
+        }
+        if !self.raw_midpoint.is_finite() {
+            return bad("raw_midpoint must be a finite number");
         }
         for (name, x) in [
             ("gyro_floor_deg_s", self.gyro_floor_deg_s),
@@ -292,6 +300,9 @@ pub struct Detected {
     pub detection: detect::Detection,
     /// The rest level used for the rates (raw gyro units).
     pub rest_level: Vector3<f64>,
+    /// The accelerometer offset removed before the orientations were matched (raw
+    /// units).
+    pub accel_offset: Vector3<f64>,
 }
 
 /// Detect the plateaus of `log` and match them to `procedure`.
@@ -305,6 +316,7 @@ pub fn segment_blocks(
     let segments = match_procedure(&detection.plateaus, procedure, o, log.first_ns, log.last_ns)?;
     Ok(Detected {
         rest_level: matching::rest_level(&detection.plateaus, o),
+        accel_offset: matching::accel_offset(&detection.plateaus, o),
         segments,
         detection,
     })

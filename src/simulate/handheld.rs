@@ -82,7 +82,7 @@ fn steps() -> Vec<Step> {
 
 /// Rate of a turn through `angle` in `t_total` at time `t`, °/s, and the angle
 /// turned so far, °.
-fn profile(angle: f64, t_total: f64, t: f64) -> (f64, f64) {
+pub(super) fn profile(angle: f64, t_total: f64, t: f64) -> (f64, f64) {
     let a = angle / t_total;
     let u = 2.0 * PI * t / t_total;
     let rate = a * (1.0 - u.cos()) + 0.3 * a * (2.0 * u).sin();

@@ -2,6 +2,7 @@
 
 pub mod chamber;
 pub mod continuous;
+pub mod free_handheld;
 pub mod handheld;
 pub mod noise;
 pub mod nonlinear;

@@ -1,0 +1,183 @@
+//! The free path's accelerometer half against the simulator's truth: a free hand-held
+//! recording (36 holds at arbitrary orientations after a still start, hand turns of
+//! unknown angle, 16-bit offset-binary counts) → still intervals by variance →
+//! Levenberg–Marquardt on |K N + b| = g.
+//!
+//! Seeds are the fixed range 1..=20, chosen before looking.
+
+use mimu::estimate::free_accel::{self, convention_rotation, in_convention, FreeAccelOptions};
+use mimu::segment::still::{self, FreeSamples, RawLimits};
+use mimu::segment::{SegmentOptions, Segmenter};
+use mimu::simulate::free_handheld::{
+    recording_unit, CountsScale, FreeHandheldConfig, FreeHandheldLog, Orientations,
+};
+use mimu::simulate::thermal::ThermalTruth;
+use mimu::simulate::truth::ImuTruth;
+use nalgebra::Vector3;
+
+const SEEDS: std::ops::RangeInclusive<u64> = 1..=20;
+
+/// A recording's samples in memory and its still intervals.
+fn record(plan: &FreeHandheldLog, unit: &ThermalTruth, seed: u64) -> still::FreeLog {
+    let scale = CountsScale::default();
+    let o = options();
+    let mut seg = Segmenter::new(o.block_samples);
+    let mut samples = FreeSamples {
+        limits: RawLimits::Interval {
+            min: scale.raw_range.0,
+            max: scale.raw_range.1,
+        },
+        ..FreeSamples::default()
+    };
+    plan.run(unit, scale.raw_range, seed, |s| {
+        seg.push(s);
+        samples.push(s);
+        Ok::<(), ()>(())
+    })
+    .unwrap();
+    still::free_log(samples, &seg.finish(), &o)
+}
+
+fn options() -> SegmentOptions {
+    let scale = CountsScale::default();
+    SegmentOptions {
+        gyro_raw_per_deg_s: scale.gyro_counts_per_deg_s,
+        accel_raw_per_g: scale.accel_counts_per_g,
+        ..SegmentOptions::default()
+    }
+}
+
+fn unit() -> ThermalTruth {
+    recording_unit(&ImuTruth::default_unit(), &CountsScale::default(), None)
+}
+
+#[test]
+fn every_hold_is_found_by_variance_at_a_32768_count_offset() {
+    let config = FreeHandheldConfig::default();
+    let unit = unit();
+    for seed in 1..=3 {
+        let plan = FreeHandheldLog::plan(&config, seed).unwrap();
+        let log = record(&plan, &unit, seed);
+        let truth = plan.stills();
+        assert_eq!(log.stills.len(), truth.len(), "seed {seed}");
+        assert!(log.saturated.is_empty());
+        for (s, (from_s, to_s, _)) in log.stills.iter().zip(&truth) {
+            let a = log.samples.t_ns[s.start] as f64 * 1e-9;
+            let b = log.samples.t_ns[s.end - 1] as f64 * 1e-9;
+            assert!(
+                a >= *from_s && b <= *to_s,
+                "seed {seed}: {a}..{b} outside {from_s}..{to_s}"
+            );
+            // Most of the hold is used (0.25 s trimmed at each end, blocks of 25).
+            assert!(
+                b - a > to_s - from_s - 1.2,
+                "seed {seed}: {a}..{b} of {from_s}..{to_s}"
+            );
+        }
+    }
+}
+
+/// The accelerometer's direct model in the estimate's frame.
+fn truth_in_convention(unit: &ThermalTruth) -> mimu::model::DirectModel {
+    let s = unit.base.accel.model.s;
+    in_convention(
+        &unit.base.accel.model.to_direct().unwrap(),
+        &convention_rotation(&s),
+    )
+}
+
+#[test]
+fn free_accel_k_and_b_are_within_their_sigma_over_20_seeds() {
+    let config = FreeHandheldConfig::default();
+    let unit = unit();
+    let want = truth_in_convention(&unit);
+    let mut z = Vec::new();
+    let mut ratios = Vec::new();
+    for seed in SEEDS {
+        let plan = FreeHandheldLog::plan(&config, seed).unwrap();
+        let log = record(&plan, &unit, seed);
+        let e = free_accel::estimate(&log.stills, &FreeAccelOptions::default()).unwrap();
+        let t = &e.triad;
+        for (r, c) in [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)] {
+            z.push((t.direct.k[(r, c)] - want.k[(r, c)]) / t.sigma.k[(r, c)]);
+        }
+        for i in 0..3 {
+            z.push((t.direct.bias[i] - want.bias[i]) / t.sigma.bias[i]);
+        }
+        let zmax = z[z.len() - 9..].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        eprintln!(
+            "seed {seed}: {} stills, variance factor {:.2}, largest |z| {zmax:.2}",
+            log.stills.len(),
+            e.variance_factor
+        );
+        ratios.push(residual_ratio(&e, &log, &unit));
+    }
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    let beyond = z.iter().filter(|v| v.abs() > 3.0).count() as f64 / z.len() as f64;
+    eprintln!(
+        "free accel: {} z, rms {rms:.3}, beyond 3σ {:.2} %",
+        z.len(),
+        100.0 * beyond
+    );
+    assert!((0.8..=1.25).contains(&rms), "rms z {rms:.3}");
+    assert!(beyond <= 0.01, "{:.2} % beyond 3σ", 100.0 * beyond);
+    let worst = ratios.iter().cloned().fold(0.0, f64::max);
+    let best = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+    eprintln!("|f| − g rms / noise-allowed rms: {best:.2} .. {worst:.2}");
+    assert!(worst <= 2.0 && best >= 0.5, "{best:.2} .. {worst:.2}");
+}
+
+/// RMS of `|f| − g` at the holds over what the simulated noise allows: per hold
+/// `σ_i² = Σ_j (u_iᵀ K)_j² (σ_j² + q²/12) / n_i` (the truth's white noise σ_j and
+/// quantum q = 1 count, per sample, over the hold's n_i samples; `u_i` the force
+/// direction, K the truth), and the least-squares residuals of m equations with 9
+/// unknowns keep `(m − 9)/m` of that variance.
+fn residual_ratio(
+    e: &free_accel::FreeAccelEstimate,
+    log: &still::FreeLog,
+    unit: &ThermalTruth,
+) -> f64 {
+    let k = unit.base.accel.model.to_direct().unwrap();
+    let noise = unit.base.accel.noise_sigma;
+    let var = noise.component_mul(&noise) + Vector3::repeat(1.0 / 12.0);
+    let m = log.stills.len() as f64;
+    let allowed: f64 = log
+        .stills
+        .iter()
+        .map(|s| {
+            let f = k.apply(&s.accel_mean);
+            let uk = k.k.transpose() * f.normalize();
+            uk.component_mul(&uk).dot(&var) / s.samples() as f64
+        })
+        .sum::<f64>()
+        / m
+        * (m - 9.0)
+        / m;
+    let rms = (e.residuals_g.iter().map(|r| r * r).sum::<f64>() / m).sqrt();
+    rms / allowed.sqrt()
+}
+
+#[test]
+fn holds_near_the_faces_tilted_by_hand_also_calibrate() {
+    // The recording: holds near a face, tilted up to 4°, two faces possibly
+    // never held. Tilts of a few degrees still determine the 9 unknowns.
+    let config = FreeHandheldConfig {
+        orientations: Orientations::Faces { max_tilt_deg: 4.0 },
+        ..FreeHandheldConfig::default()
+    };
+    let unit = unit();
+    let want = truth_in_convention(&unit);
+    let plan = FreeHandheldLog::plan(&config, 11).unwrap();
+    let log = record(&plan, &unit, 11);
+    let e = free_accel::estimate(&log.stills, &FreeAccelOptions::default()).unwrap();
+    let t = &e.triad;
+    let worst_k = (t.direct.k - want.k).component_div(&t.sigma.k.map(|s| s.max(1e-300)));
+    let worst_b = (t.direct.bias - want.bias).component_div(&t.sigma.bias);
+    eprintln!(
+        "faces: K z {worst_k:.2}, b z {worst_b:.2}, σ_b {:.2e} g",
+        t.sigma.bias
+    );
+    assert!(worst_k.abs().max() < 4.0 && worst_b.abs().max() < 4.0);
+    // The bias σ stays well under a milli-g with 37 holds of 5 s.
+    assert!(t.sigma.bias.max() < 1e-3, "{}", t.sigma.bias);
+}
