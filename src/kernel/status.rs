@@ -187,8 +187,8 @@ pub fn flag_temperature(input: &TriadsIn<'_, f32>, valid_c: [f32; 2], status: &m
         let bad = (t.to_bits() & ABS_MASK) >= INF_BITS;
         // Compares with NaN are false: a NaN temperature is unknown, not outside.
         let outside = (t < lo) | (t > hi);
-        let bits = (bad as u8) * (TEMPERATURE_UNKNOWN | NON_FINITE_GYRO | NON_FINITE_ACCEL)
-            | ((outside & !bad) as u8) * TEMPERATURE_OUT_OF_RANGE;
+        let unknown = (bad as u8) * (TEMPERATURE_UNKNOWN | NON_FINITE_GYRO | NON_FINITE_ACCEL);
+        let bits = unknown | (((outside & !bad) as u8) * TEMPERATURE_OUT_OF_RANGE);
         newly += (bits != 0 && *s == 0) as usize;
         *s |= bits;
     }
@@ -242,8 +242,8 @@ fn flag_output_portable(output: &TriadsOut<'_, f32>, status: &mut [u8]) -> usize
     }
     let mut newly = 0;
     for i in 0..n {
-        let bits = (any_non_finite([g[0][i], g[1][i], g[2][i]]) as u8) * NON_FINITE_GYRO
-            | (any_non_finite([a[0][i], a[1][i], a[2][i]]) as u8) * NON_FINITE_ACCEL;
+        let gyro = (any_non_finite([g[0][i], g[1][i], g[2][i]]) as u8) * NON_FINITE_GYRO;
+        let bits = gyro | ((any_non_finite([a[0][i], a[1][i], a[2][i]]) as u8) * NON_FINITE_ACCEL);
         newly += (bits != 0 && status[i] == 0) as usize;
         status[i] |= bits;
     }
