@@ -116,9 +116,9 @@ fn a_is_in_kalibrs_gyro_frame_to_the_sigma_of_a_calibrated_g() {
 }
 
 /// Kalibr's checks of an IMU configuration (its ConfigReader's ImuParameters, restated):
-/// PyYAML's safe_load, `rostopic` a string, `update_rate` > 0, the four noise figures
-/// > 0. Prints the topic's Python type and repr. `None` when python3 with PyYAML is
-/// not on this machine (the caller says so).
+/// PyYAML's safe_load, `rostopic` a string, `update_rate` positive, the four noise
+/// figures positive floats. Prints the topic's repr. `None` when python3 with PyYAML
+/// is not on this machine (the caller says so).
 fn kalibr_reader(path: &std::path::Path) -> Option<Result<String, String>> {
     const SCRIPT: &str = r#"
 import sys, yaml

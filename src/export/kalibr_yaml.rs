@@ -62,11 +62,11 @@ impl KalibrImu {
         }
         let _ = writeln!(
             s,
-            "# For {} (the topic below): run Kalibr with --imu-models {}.\n\
+            "# For {}, the topic below: run Kalibr with --imu-models {}.\n\
              # update_rate must be that bag's IMU rate (Kalibr discretizes the densities with it).",
             match extras.stream {
                 KalibrStream::Corrected => "mimu's corrected stream",
-                KalibrStream::Raw => "mimu's raw stream (nominal SI scale)",
+                KalibrStream::Raw => "mimu's raw stream, scaled nominally to SI",
             },
             extras.stream.kalibr_model()
         );
