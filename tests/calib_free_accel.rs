@@ -171,13 +171,13 @@ fn holds_near_the_faces_tilted_by_hand_also_calibrate() {
     let log = record(&plan, &unit, 11);
     let e = free_accel::estimate(&log.stills, &FreeAccelOptions::default()).unwrap();
     let t = &e.triad;
-    let worst_k = (t.direct.k - want.k).component_div(&t.sigma.k.map(|s| s.max(1e-300)));
-    let worst_b = (t.direct.bias - want.bias).component_div(&t.sigma.bias);
-    eprintln!(
-        "faces: K z {worst_k:.2}, b z {worst_b:.2}, σ_b {:.2e} g",
-        t.sigma.bias
-    );
-    assert!(worst_k.abs().max() < 4.0 && worst_b.abs().max() < 4.0);
+    let mut z: Vec<f64> = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)]
+        .iter()
+        .map(|&(r, c)| (t.direct.k[(r, c)] - want.k[(r, c)]) / t.sigma.k[(r, c)])
+        .collect();
+    z.extend((0..3).map(|i| (t.direct.bias[i] - want.bias[i]) / t.sigma.bias[i]));
+    eprintln!("faces: z {z:.2?}, σ_b {:.2e} g", t.sigma.bias);
+    assert!(z.iter().all(|v| v.abs() < 4.0), "{z:.2?}");
     // The bias σ stays well under a milli-g with 37 holds of 5 s.
     assert!(t.sigma.bias.max() < 1e-3, "{}", t.sigma.bias);
 }

@@ -575,3 +575,52 @@ fn the_command_line_simulates_segments_and_calibrates_a_log() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("line 2, column 4"), "{err}");
 }
+
+/// The unit: offset-binary counts (midpoint 32768) and a zero-rate output of
+/// several °/s. Before offsets were removed the rest level was sought only among
+/// plateaus reading under 4 °/s, and the orientations were matched on the raw
+/// accelerometer means, so this log was refused at its first plateau.
+#[test]
+fn a_log_in_offset_binary_counts_with_a_large_zero_rate_output_is_matched() {
+    use mimu::simulate::free_handheld::{offset_binary_unit, CountsScale};
+    // 8 counts per °/s (±4096 °/s over 16 bits: the paper's 3600 °/s fits), 2048 per g.
+    let scale = CountsScale {
+        gyro_counts_per_deg_s: 8.0,
+        accel_counts_per_g: 2048.0,
+        ..CountsScale::default()
+    };
+    let truth = offset_binary_unit(&ImuTruth::default_unit(), &scale);
+    let procedure = paper(1);
+    let plan = ContinuousLog::plan(&procedure, &rig(), 5).unwrap();
+    let log = samples(&plan, &truth, 6);
+    let counts = SegmentOptions {
+        gyro_raw_per_deg_s: 8.0,
+        accel_raw_per_g: 2048.0,
+        ..SegmentOptions::default()
+    };
+    for (what, o) in [
+        (
+            "midpoint given",
+            SegmentOptions {
+                raw_midpoint: 32768.0,
+                ..counts
+            },
+        ),
+        ("midpoint found", counts),
+    ] {
+        let d = detect(&log, &procedure, &o).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_eq!(d.segments.len(), procedure.points.len(), "{what}");
+        let zero_rate = truth.gyro.model.c;
+        assert!(
+            (d.rest_level - zero_rate).norm() < 0.5 * 8.0,
+            "{what}: {}",
+            d.rest_level
+        );
+        let accel0 = truth.accel.model.c;
+        assert!(
+            (d.accel_offset - accel0).norm() < 0.1 * 2048.0,
+            "{what}: {}",
+            d.accel_offset
+        );
+    }
+}

@@ -61,6 +61,7 @@ Examples:
   mimu simulate --log log.csv --segments-out segs.csv      # one continuous 1 kHz log, table motion
   mimu simulate --log log.csv --repeats 1 --log-rate-hz 200 --heading-deg 75
   mimu simulate --handheld -o hand.csv --rate-hz 200      # six holds + one 360° turn per axis
+  mimu simulate --free-handheld -o free.csv --write-truth free.toml   # 36 holds anywhere, counts
   mimu simulate -o g.csv --truth g_unit.toml   # a unit with [gyro] g_sensitivity (raw per g)";
 
 const CALIBRATE_EXAMPLES: &str = "\
@@ -78,6 +79,7 @@ Examples:
   mimu calibrate --log log.csv --procedure proc.toml --repeats 2 -o coeffs.toml
   mimu calibrate --log log.csv --segments segs.csv -o coeffs.toml      # placed points, measured rates
   mimu calibrate --log counts.csv --gyro-raw-per-deg-s 16.4 --accel-raw-per-g 4096 -o coeffs.toml
+  mimu calibrate --log free.csv --free --raw-range 0:65535 --gyro-raw-per-deg-s 81.92 --accel-raw-per-g 8192 -o coeffs.toml
   mimu calibrate hand.csv -o coeffs.toml     # hand-held: holds + rotation points (t_ns, ref_rot_*)
   mimu calibrate cal.csv -o coeffs.toml --no-g-sensitivity        # the paper's model, no G
   mimu calibrate cal.csv -o coeffs.toml --g-sensitivity always    # write G even if not significant
@@ -172,6 +174,25 @@ pub struct SimulateArgs {
     /// (--rate-hz, --repeats, --truth, --latitude apply).
     #[arg(long, conflicts_with_all = ["thermal", "verification", "procedure", "warm_up"])]
     handheld: bool,
+    /// A free hand-held recording instead (docs/calibration.md, "A free recording"): a
+    /// 50 s still start, then --holds holds at arbitrary orientations joined by hand
+    /// turns of unknown angle, as a raw log (§6) in 16-bit offset-binary counts
+    /// (81.92 counts per °/s, 8192 per g, 0..65535); --write-truth writes the unit in
+    /// counts (--rate-hz, --truth, --latitude, --no-earth-rate, --exact apply).
+    #[arg(long, conflicts_with_all = ["thermal", "verification", "procedure", "warm_up", "handheld"])]
+    free_handheld: bool,
+    /// With --free-handheld: holds after the still start.
+    #[arg(long, value_name = "N", default_value_t = 36, requires = "free_handheld",
+          value_parser = values::count_at_least_1)]
+    holds: usize,
+    /// With --free-handheld: hold a random face up, tilted by up to this many degrees,
+    /// instead of arbitrary orientations.
+    #[arg(long, value_name = "DEG", requires = "free_handheld", value_parser = values::non_negative_f64)]
+    max_tilt_deg: Option<f64>,
+    /// With --free-handheld: the die warms 25 → 35 °C over the recording and both
+    /// biases drift with it (temp_c written).
+    #[arg(long, requires = "free_handheld")]
+    temperature_drift: bool,
     /// Sample rate, Hz (> 0): how far the table turns between samples.
     #[arg(long, value_name = "HZ", default_value_t = 100.0,
           value_parser = values::positive_f64, allow_negative_numbers = true)]
@@ -442,6 +463,9 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     if a.handheld {
         return simulate_handheld(&a);
     }
+    if a.free_handheld {
+        return simulate_free_handheld(&a);
+    }
     if a.static_noise {
         let output = a.output.clone().context("give -o LOG.csv")?;
         return crate::noise_cmd::simulate_static(crate::noise_cmd::StaticArgs {
@@ -600,6 +624,54 @@ fn simulate_handheld(a: &SimulateArgs) -> Result<()> {
     handheld::write_record_file(&output, &truth, &config, a.seed, &comments)
         .with_context(|| format!("cannot write {}", output.display()))?;
     println!("wrote {} (hand-held session)", output.display());
+    Ok(())
+}
+
+/// `mimu simulate --free-handheld -o LOG`: a free hand-held recording in counts.
+fn simulate_free_handheld(a: &SimulateArgs) -> Result<()> {
+    use mimu::simulate::free_handheld::{self as free, CountsScale, FreeHandheldConfig};
+    let mut base = load_truth(a.truth.as_deref())?;
+    let mut config = FreeHandheldConfig {
+        sample_rate_hz: a.rate_hz,
+        holds: a.holds,
+        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
+        temperature: a.temperature_drift.then(free::TemperatureDrift::default),
+        ..FreeHandheldConfig::default()
+    };
+    if let Some(t) = a.max_tilt_deg {
+        config.orientations = free::Orientations::Faces { max_tilt_deg: t };
+    }
+    if a.exact {
+        base = base.without_imperfections();
+        config.latitude_deg = None;
+    }
+    let scale = CountsScale::default();
+    let unit = free::recording_unit(&base, &scale, config.temperature.as_ref());
+    let plan = free::FreeHandheldLog::plan(&config, a.seed).map_err(anyhow::Error::msg)?;
+    let comments = vec![format!(
+        "mimu {} simulated free hand-held recording: {} s still, {} holds ({:?}), {} Hz, seed {}, 16-bit offset-binary counts ({} per deg/s, {} per g, 0..65535)",
+        env!("CARGO_PKG_VERSION"),
+        config.start_still_s,
+        config.holds,
+        config.orientations,
+        config.sample_rate_hz,
+        a.seed,
+        scale.gyro_counts_per_deg_s,
+        scale.accel_counts_per_g
+    )];
+    let output = a.output.clone().context("give -o LOG.csv")?;
+    free::write_log_file(&output, &plan, &unit, scale.raw_range, a.seed, &comments)
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    if let Some(p) = &a.write_truth {
+        let text = if config.temperature.is_some() {
+            truth_file::thermal_to_toml(&unit)
+        } else {
+            truth_file::to_toml(&unit.base)
+        };
+        mimu::atomic_file::write_atomic(p, text.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    println!("wrote {} ({} samples)", output.display(), plan.samples);
     Ok(())
 }
 

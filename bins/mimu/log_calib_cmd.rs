@@ -5,14 +5,21 @@
 use crate::{outputs, values};
 use anyhow::{Context, Result};
 use clap::Args;
+use mimu::coeffs::Coefficients;
+use mimu::estimate::free_accel::{self, FreeAccelEstimate, FreeAccelOptions};
+use mimu::estimate::TriadEstimate;
 use mimu::estimate::{calibrate_any, Accumulator, EstimateOptions, ThermalOptions};
+use mimu::model::Imu;
 use mimu::procedure::Procedure;
 use mimu::raw_log::{sniff_path, FileKind};
 use mimu::record::{RecordColumns, RecordWriter};
 use mimu::segment::segments_file;
+use mimu::segment::still::{read_free_log, FreeLog, RawLimits};
 use mimu::segment::{self, log_time_s, AssignSummary, Segment, SegmentOptions};
+use mimu::sensor::FullScale;
 use mimu::simulate::continuous::{write_log_files, ContinuousConfig, ContinuousLog};
 use mimu::simulate::truth::ImuTruth;
+use mimu::units::STANDARD_GRAVITY_M_S2;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -72,6 +79,40 @@ pub struct LogArgs {
     #[arg(long, value_name = "FRACTION", default_value_t = 0.05,
           value_parser = values::non_negative_f64)]
     pub rate_tolerance: f64,
+    /// With --log: a free recording (no procedure, no known orientation or angle):
+    /// still intervals found by variance, the accelerometers from |K N + b| = g at
+    /// every still interval, the gyros from gravity's rotation between them
+    /// (docs/calibration.md, "A free recording").
+    #[arg(long, requires = "log",
+          conflicts_with_all = ["procedure", "repeats", "segments", "segments_out", "points_out", "fixed_window"])]
+    pub free: bool,
+    /// With --log: the raw full-scale interval of every output, MIN:MAX (offset-binary
+    /// 16-bit counts: 0:65535). Samples at either end are saturated; its midpoint is
+    /// the raw zero removed before matching.
+    #[arg(long, value_name = "MIN:MAX", requires = "log", value_parser = raw_range)]
+    pub raw_range: Option<(f64, f64)>,
+    /// With --free: local gravity, m/s² [default: g₀ = 9.80665].
+    #[arg(long, value_name = "M_S2", requires = "free", value_parser = values::positive_f64)]
+    pub local_g: Option<f64>,
+}
+
+/// `MIN:MAX`, two finite numbers with MIN < MAX.
+fn raw_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}`: give MIN:MAX, e.g. 0:65535"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{t}` in `{s}` is not a finite number"))
+    };
+    let (lo, hi) = (num(a)?, num(b)?);
+    if lo >= hi {
+        return Err(format!("`{s}`: MIN must be less than MAX"));
+    }
+    Ok((lo, hi))
 }
 
 impl LogArgs {
@@ -83,6 +124,7 @@ impl LogArgs {
             trim_s: self.trim_s,
             rate_rel_tolerance: self.rate_tolerance,
             whole_turns: !self.fixed_window,
+            raw_midpoint: self.raw_range.map_or(0.0, |(a, b)| 0.5 * (a + b)),
             ..SegmentOptions::default()
         }
     }
@@ -103,6 +145,9 @@ pub fn calibrate_log(
 ) -> Result<()> {
     let o = a.options();
     o.validate()?;
+    if a.free {
+        return calibrate_free(log, a, &o, options, output);
+    }
     let (segments, source) = match &a.segments {
         Some(path) => {
             let lines =
@@ -344,4 +389,174 @@ pub fn simulate_log(
         println!("wrote {} ({} segments)", s.display(), plan.segments().len());
     }
     Ok(())
+}
+
+/// The log's raw limits: `--raw-range`, else the symmetric full scale.
+fn free_limits(a: &LogArgs, options: &EstimateOptions) -> RawLimits {
+    match a.raw_range {
+        Some((min, max)) => RawLimits::Interval { min, max },
+        None => RawLimits::Symmetric(options.full_scale),
+    }
+}
+
+/// Refuse a free log whose raw outputs look like counts under the default scales, or
+/// whose still intervals were all left out as saturated, naming the flag to set.
+fn check_counts(log: &FreeLog, a: &LogArgs, first_ns: u64) -> Result<()> {
+    if let Some(s) = log.saturated.first() {
+        if log.stills.len() <= log.saturated.len() {
+            anyhow::bail!(
+                "{} of {} still intervals were left out as saturated (the first at log time {:.3} s, sample {}: {} = {} at or beyond the full scale in raw units){}",
+                log.saturated.len(),
+                log.saturated.len() + log.stills.len(),
+                log_time_s(s.t_ns, first_ns),
+                s.sample + 1,
+                s.output,
+                s.value,
+                if a.raw_range.is_none() {
+                    ": raw outputs in counts need --raw-range (0:65535 for 16-bit offset-binary counts) or --gyro-full-scale and --accel-full-scale in counts"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
+    let zero = a.raw_range.map_or(0.0, |(lo, hi)| 0.5 * (lo + hi));
+    let mut size: Vec<f64> = log
+        .stills
+        .iter()
+        .map(|s| (s.accel_mean - nalgebra::Vector3::repeat(zero)).norm() / a.accel_raw_per_g)
+        .collect();
+    size.sort_by(f64::total_cmp);
+    if let Some(&median) = size.get(size.len() / 2) {
+        if median > 20.0 && a.gyro_raw_per_deg_s == 1.0 && a.accel_raw_per_g == 1.0 {
+            anyhow::bail!(
+                "the accelerometers read {median:.0} raw units at rest (median over the still intervals) under the default nominal scale of 1 raw unit per g: the raw outputs look like counts; give --gyro-raw-per-deg-s and --accel-raw-per-g (e.g. 81.92 and 8192 for ±400 °/s and ±4 g over 16 bits){}",
+                if a.raw_range.is_none() { ", and --raw-range 0:65535 for offset-binary counts" } else { "" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The gyro half of the free path (`estimate::free_gyro`, gravity's rotation between
+/// consecutive still intervals), through the interface of /work/notes: the call is
+/// `free_gyro::estimate(samples, stills, accel, &FreeGyroOptions { gyro_raw_per_deg_s,
+/// ..Default::default() })`.
+fn free_gyro_fit(
+    _samples: &mimu::segment::FreeSamples,
+    _stills: &[mimu::segment::StillInterval],
+    _accel: &mimu::model::DirectModel,
+    _gyro_raw_per_deg_s: f64,
+) -> Result<TriadEstimate> {
+    anyhow::bail!(
+        "gyro (free): the fit from gravity's rotation (estimate::free_gyro) is not in this build"
+    )
+}
+
+/// `mimu calibrate --log LOG --free`.
+fn calibrate_free(
+    log_path: &Path,
+    a: &LogArgs,
+    o: &SegmentOptions,
+    options: &EstimateOptions,
+    output: &Path,
+) -> Result<()> {
+    let log = read_free_log(open(log_path)?, o, free_limits(a, options))
+        .with_context(|| format!("{}", log_path.display()))?;
+    let first_ns = log.samples.t_ns.first().copied().unwrap_or(0);
+    let last_ns = log.samples.t_ns.last().copied().unwrap_or(0);
+    println!(
+        "{}: {} samples, {:.1} s; {} still intervals, {} samples in transitions, {} steady runs shorter than {} s, {} left out as saturated",
+        log_path.display(),
+        log.samples.len(),
+        log_time_s(last_ns, first_ns),
+        log.stills.len(),
+        log.detection.transition_samples,
+        log.detection.short_runs,
+        o.min_steady_s,
+        log.saturated.len()
+    );
+    for s in log.saturated.iter().take(8) {
+        println!(
+            "  saturated: log time {:.3} s, sample {}: {} = {}",
+            log_time_s(s.t_ns, first_ns),
+            s.sample + 1,
+            s.output,
+            s.value
+        );
+    }
+    check_counts(&log, a, first_ns)?;
+    let accel_options = FreeAccelOptions {
+        gravity_g: a.local_g.map_or(1.0, |g| g / STANDARD_GRAVITY_M_S2),
+        ..FreeAccelOptions::default()
+    };
+    let accel = free_accel::estimate(&log.stills, &accel_options)
+        .with_context(|| format!("{}", log_path.display()))?;
+    print!("{}", free_accel_text(&accel));
+    let gyro = free_gyro_fit(
+        &log.samples,
+        &log.stills,
+        &accel.triad.direct,
+        a.gyro_raw_per_deg_s,
+    )
+    .with_context(|| format!("{}", log_path.display()))?;
+    let coeffs = Coefficients {
+        direct: Imu {
+            gyro: gyro.direct,
+            accel: accel.triad.direct,
+        },
+        traditional: Imu {
+            gyro: gyro.traditional,
+            accel: accel.triad.traditional,
+        },
+        sigma: Some(Imu {
+            gyro: gyro.sigma,
+            accel: accel.triad.sigma,
+        }),
+        full_scale: Some(options.full_scale).filter(FullScale::is_finite),
+        thermal: Imu::default(),
+        g_sensitivity: None,
+        extra: toml::Table::new(),
+    };
+    coeffs
+        .write(output)
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    println!("\nwrote {}", output.display());
+    Ok(())
+}
+
+/// The free accelerometer fit as text.
+fn free_accel_text(e: &FreeAccelEstimate) -> String {
+    use std::fmt::Write;
+    let t = &e.triad;
+    let mut s = String::new();
+    let rms = t.direct_fit.residual_rms[0];
+    let expected = (e.expected_sigma_g.iter().map(|v| v * v).sum::<f64>()
+        / e.expected_sigma_g.len().max(1) as f64)
+        .sqrt();
+    let _ = writeln!(
+        s,
+        "\naccelerometers (free: |K N + b| = g at {} still intervals, {} distinct orientations; K lower-triangular: body x along accel x, y in the accel x-y plane):",
+        t.points_used, e.distinct_orientations
+    );
+    for r in 0..3 {
+        let _ = writeln!(
+            s,
+            "  K[{r}] = [{:+.7e} ± {:.1e}, {:+.7e} ± {:.1e}, {:+.7e} ± {:.1e}] g/raw   b[{r}] = {:+.6} ± {:.1e} g",
+            t.direct.k[(r, 0)], t.sigma.k[(r, 0)], t.direct.k[(r, 1)], t.sigma.k[(r, 1)],
+            t.direct.k[(r, 2)], t.sigma.k[(r, 2)], t.direct.bias[r], t.sigma.bias[r]
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  |f| − g at the holds: rms {:.3} mg (the samples' noise allows {:.3} mg per hold), worst {:.3} mg at {}; variance factor {:.2}; condition {:.1}; {} iterations",
+        rms * 1e3,
+        expected * 1e3,
+        t.direct_fit.worst_residual * 1e3,
+        t.direct_fit.worst_label,
+        e.variance_factor,
+        t.direct_fit.condition,
+        e.iterations
+    );
+    s
 }
