@@ -27,12 +27,14 @@ pub mod blocks;
 pub mod detect;
 pub mod matching;
 pub mod segments_file;
+pub mod still;
 pub mod turns;
 
 pub use assign::{AssignSummary, Assigner};
 pub use blocks::{Block, BlockReducer, LogBlocks};
 pub use detect::Plateau;
 pub use matching::match_procedure;
+pub use still::{FreeLog, FreeSamples, StillInterval};
 
 use crate::procedure::PointKind;
 use crate::raw_log::RawLogError;
