@@ -15,6 +15,7 @@
 
 pub mod accel;
 mod fits;
+pub mod free_gyro;
 pub mod gsens;
 pub mod gyro;
 mod gyro_rest;
@@ -141,6 +142,44 @@ pub enum EstimateError {
         sensor: &'static str,
         /// The failed inversion.
         source: ModelError,
+    },
+    /// One transition between still intervals misses the next hold's gravity
+    /// direction by far more than the others (the unit moved during a hold, a knock,
+    /// a turn not recorded whole): named by its log time (s from the first sample).
+    #[error("gyro: the transition at log time {start_s:.3}-{end_s:.3} s (t_ns {t_ns}) misses the next hold's gravity direction by {miss_deg:.4} deg, where the typical transition misses by {typical_deg:.4} deg (chi2 {ratio:.0} times the typical): the unit moved during a hold or the turn was not recorded whole; cut that part of the log")]
+    TransitionOutlier {
+        /// Log time of the transition's first sample, s from the log's first sample.
+        start_s: f64,
+        /// Log time of its last sample, s.
+        end_s: f64,
+        /// `t_ns` of its first sample.
+        t_ns: u64,
+        /// Its miss, °.
+        miss_deg: f64,
+        /// The transitions' median miss, °.
+        typical_deg: f64,
+        /// Its χ² over the transitions' typical χ².
+        ratio: f64,
+    },
+    /// An iterative fit did not converge.
+    #[error("{sensor}: the {what} did not converge in {iterations} iterations (a nominal scale far from the unit's, or turns too fast for the sample rate)")]
+    NotConverged {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// Which fit.
+        what: &'static str,
+        /// Iterations done.
+        iterations: usize,
+    },
+    /// An option of the estimate is out of its range.
+    #[error("{what} = {value}: {why}")]
+    InvalidOption {
+        /// The option.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+        /// Its range.
+        why: &'static str,
     },
     /// A computed number is not finite (a guard: no NaN reaches an output).
     #[error("{what} is not finite")]
