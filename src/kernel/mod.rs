@@ -208,7 +208,9 @@ pub struct Kernel<T: Lane = f32> {
 pub fn valid_temperature_range_c(method: Method, coeffs: &Coefficients) -> Option<[f64; 2]> {
     match method {
         Method::Direct => coeffs.valid_range_c(false),
-        Method::InversePerSample | Method::InverseCached => coeffs.valid_range_c(true),
+        Method::InversePerSample | Method::InverseCached | Method::InverseTextbook => {
+            coeffs.valid_range_c(true)
+        }
         Method::Relay => None,
     }
 }
@@ -255,9 +257,15 @@ impl<T: Lane> Kernel<T> {
             Isa::Portable
         };
         let thermal = thermal::prepare(method, coeffs, DEFAULT_TEMP_QUANTUM_C);
+        let textbook = match method {
+            Method::InverseTextbook => Some(std::sync::Arc::new(textbook::Textbook::new(coeffs)?)),
+            _ => None,
+        };
+        let has_terms =
+            thermal.is_some() || textbook.as_ref().is_some_and(|t| t.uses_temperature());
         // Without terms nothing is clamped; a range the reader let through is ordered.
         let [lo, hi] = valid_temperature_range_c(method, coeffs)
-            .filter(|_| thermal.is_some())
+            .filter(|_| has_terms)
             .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
         Ok(Self {
             method,
@@ -266,12 +274,7 @@ impl<T: Lane> Kernel<T> {
             thermal,
             valid_c: [T::from_f64(lo), T::from_f64(hi.max(lo))],
             temp_quantum_c: DEFAULT_TEMP_QUANTUM_C,
-            textbook: match method {
-                Method::InverseTextbook => {
-                    Some(std::sync::Arc::new(textbook::Textbook::new(coeffs)?))
-                }
-                _ => None,
-            },
+            textbook,
         })
     }
 
@@ -349,7 +352,7 @@ impl<T: Lane> Kernel<T> {
     /// outputs for its sample).
     pub fn run(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
         if let Some(tb) = &self.textbook {
-            return tb.run(input, output);
+            return tb.run(input, output, self.valid_c.map(|t| t.to_f64()));
         }
         match &self.thermal {
             Some(th) if !input.temp_c.is_empty() => {

@@ -85,14 +85,28 @@ impl Textbook {
 
     /// Compensate `min(input.len(), output.len())` triads, one sample at a time.
     /// Samples past the end of `temp_c` (all of them when it is empty) use the models
-    /// at their reference temperature, as the other kernels do.
-    pub fn run<T: Lane>(&self, input: &TriadsIn<'_, T>, output: &mut TriadsOut<'_, T>) {
+    /// at their reference temperature, as the other kernels do; a finite temperature
+    /// is clamped to `valid_c` (`[lowest, highest]` °C, the kernel's valid range) and a
+    /// non-finite one gives non-finite outputs.
+    pub fn run<T: Lane>(
+        &self,
+        input: &TriadsIn<'_, T>,
+        output: &mut TriadsOut<'_, T>,
+        [lo, hi]: [f64; 2],
+    ) {
         let n = input.len().min(output.len());
         let col = |s: [&[T]; 3], i: usize| {
             Vector3::new(s[0][i].to_f64(), s[1][i].to_f64(), s[2][i].to_f64())
         };
         for i in 0..n {
-            let temp_c = input.temp_c.get(i).map(|t| t.to_f64());
+            let temp_c = input.temp_c.get(i).map(|t| {
+                let t = t.to_f64();
+                if t.is_finite() {
+                    t.max(lo).min(hi)
+                } else {
+                    f64::NAN
+                }
+            });
             let force_g = self.accel.solve(col(input.accel, i), temp_c);
             let gyro_raw = match &self.h {
                 Some(h) => col(input.gyro, i) - h * force_g,
