@@ -176,7 +176,7 @@ fn a_temperature_outside_the_range_is_compensated_at_its_edge_and_flagged() {
     let hostile: Vec<usize> = (0..HOSTILE_C.len()).map(|j| 3 + 251 * j).collect();
     let temp = |i: usize| match hostile.iter().position(|&h| h == i) {
         Some(j) => HOSTILE_C[j],
-        None if i % 97 == 0 => [-5.0, 75.0][i % 2],
+        None if i.is_multiple_of(97) => [-5.0, 75.0][i % 2],
         None => 20.0 + 30.0 * (i as f32 / n as f32),
     };
     let batch = Batch::new(n, temp);
@@ -250,7 +250,7 @@ fn clamping_keeps_missing_and_non_finite_temperatures_as_they_were() {
 /// triads whose outputs are not finite.
 fn output_bits(out: &[Vec<f32>; 6], i: usize) -> u8 {
     let bad = |c: std::ops::Range<usize>| c.into_iter().any(|c| !out[c][i].is_finite());
-    (bad(0..3) as u8) * NON_FINITE_GYRO | (bad(3..6) as u8) * NON_FINITE_ACCEL
+    ((bad(0..3) as u8) * NON_FINITE_GYRO) | ((bad(3..6) as u8) * NON_FINITE_ACCEL)
 }
 
 /// Defect: ax = 3e38 with constant coefficients gave ±inf flagged "saturated" only.
