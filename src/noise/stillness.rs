@@ -92,9 +92,9 @@ impl StillnessCheck {
             self.close_window();
             self.window = window;
         }
-        for k in 0..6 {
-            self.sum[k] += v[k];
-            self.total[k] += v[k];
+        for (k, x) in v.iter().enumerate() {
+            self.sum[k] += x;
+            self.total[k] += x;
         }
         self.count += 1;
         self.samples += 1;

@@ -389,7 +389,10 @@ mod tests {
         assert_eq!(order.next_index, 8);
         // A gap in the indexes is loss, not disorder: accepted.
         let runs = order.runs(20, &at(&[90]), &mut s);
-        assert_eq!((runs, order.next_index), (vec![0..1], 21));
+        assert_eq!(
+            (runs.len(), runs[0].clone(), order.next_index),
+            (1, 0..1, 21)
+        );
         use crate::pipeline::summary::StreamFaults;
         assert!(s.untrusted());
         assert_eq!(s.faults().len(), 1, "{:?}", s.faults());
