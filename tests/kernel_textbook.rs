@@ -50,6 +50,8 @@ fn run<T: Lane>(kernel: &Kernel<T>, b: &Batch<T>, with_temp: bool) -> [Vec<T>; 6
 }
 
 /// Largest |kernel − reference| / (1 + |reference|) over the batch.
+// One index runs over the raw columns, the temperatures and the outputs together.
+#[allow(clippy::needless_range_loop)]
 fn worst<T: Lane>(coeffs: &Coefficients, b: &Batch<T>, out: &[Vec<T>; 6], with_temp: bool) -> f64 {
     let mut worst = 0.0f64;
     for i in 0..b.raw[0].len() {
