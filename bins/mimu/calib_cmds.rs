@@ -36,14 +36,14 @@ pub enum CalibCommand {
     /// Write a simulated turntable record (docs/formats.md §1) of the default unit or of
     /// a truth file.
     #[command(after_help = SIMULATE_EXAMPLES)]
-    Simulate(SimulateArgs),
+    Simulate(Box<SimulateArgs>),
     /// Estimate both models from a turntable record and write the coefficient TOML.
     #[command(after_help = CALIBRATE_EXAMPLES)]
-    Calibrate(CalibrateArgs),
+    Calibrate(Box<CalibrateArgs>),
     /// The paper's Table 3 and Figures 4–6: errors before/after both compensations.
     /// With no arguments: simulate the default unit, calibrate it, verify, print.
     #[command(after_help = VERIFY_EXAMPLES)]
-    Verify(VerifyArgs),
+    Verify(Box<VerifyArgs>),
 }
 
 const SIMULATE_EXAMPLES: &str = "\
@@ -450,9 +450,9 @@ pub struct VerifyArgs {
 /// Run a calibration subcommand.
 pub fn run(cmd: CalibCommand) -> Result<()> {
     match cmd {
-        CalibCommand::Simulate(a) => simulate(a),
-        CalibCommand::Calibrate(a) => calibrate(a),
-        CalibCommand::Verify(a) => verify(a),
+        CalibCommand::Simulate(a) => simulate(*a),
+        CalibCommand::Calibrate(a) => calibrate(*a),
+        CalibCommand::Verify(a) => verify(*a),
     }
 }
 
