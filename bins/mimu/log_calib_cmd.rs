@@ -438,19 +438,21 @@ fn check_counts(log: &FreeLog, a: &LogArgs, first_ns: u64) -> Result<()> {
     Ok(())
 }
 
-/// The gyro half of the free path (`estimate::free_gyro`, gravity's rotation between
-/// consecutive still intervals), through the interface of /work/notes: the call is
-/// `free_gyro::estimate(samples, stills, accel, &FreeGyroOptions { gyro_raw_per_deg_s,
-/// ..Default::default() })`.
+/// The gyro half of the free path (`estimate::free_gyro`): gravity's rotation between
+/// consecutive still intervals, through the free accelerometer fit, starting from the
+/// nominal scale `gyro_raw_per_deg_s` (raw units per °/s).
 fn free_gyro_fit(
-    _samples: &mimu::segment::FreeSamples,
-    _stills: &[mimu::segment::StillInterval],
-    _accel: &mimu::model::DirectModel,
-    _gyro_raw_per_deg_s: f64,
+    samples: &mimu::segment::FreeSamples,
+    stills: &[mimu::segment::StillInterval],
+    accel: &mimu::model::DirectModel,
+    gyro_raw_per_deg_s: f64,
 ) -> Result<TriadEstimate> {
-    anyhow::bail!(
-        "gyro (free): the fit from gravity's rotation (estimate::free_gyro) is not in this build"
-    )
+    use mimu::estimate::free_gyro::{self, FreeGyroOptions};
+    let opts = FreeGyroOptions {
+        gyro_raw_per_deg_s,
+        ..FreeGyroOptions::default()
+    };
+    Ok(free_gyro::estimate(samples, stills, accel, &opts)?)
 }
 
 /// `mimu calibrate --log LOG --free`.
