@@ -4,8 +4,8 @@
 //! corrected,raw` and `mimu monitor` on host b. Nothing crosses but the network.
 //!
 //! Every sample arrives and is accounted for at 10 kHz in batches of 1 and at 10⁶
-//! samples/s in batches of 1024; with the link taken down for 1 s mid-stream (2 kHz,
-//! batches of 1: twice the exporter's queue in the outage) the
+//! samples/s in batches of 1024; with the link taken down for 3 s mid-stream (2 kHz,
+//! batches of 1: beyond the exporter's queues in the outage) the
 //! monitor's loss equals what the sending side reports it could not deliver to the
 //! exporter plus what the bridges report dropped, and samples published after the
 //! link came back arrive.
@@ -145,13 +145,15 @@ fn monotonic_ns() -> u64 {
 }
 
 #[test]
-fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
+fn a_link_down_for_three_seconds_is_counted_exactly_and_the_stream_resumes() {
     let _serial = serial();
     let Some(hosts) = hosts("xlink") else {
         return;
     };
-    // 2 000 messages a second: a 1 s outage is twice the exporter's iceoryx2 queue
-    // (1 024 messages). The messages are packed (161 + 96 B a sample, both streams:
+    // 2 000 messages a second: a 3 s outage is 6 000 messages on each stream, beyond
+    // the exporter's iceoryx2 queue (1 024 messages) and its Zenoh queue (sized for
+    // the default --stall-budget-ms 250 at 10 kHz × 1: 2 500 messages, which a 1 s
+    // outage at 2 kHz no longer exceeds). The messages are packed (161 + 96 B a sample, both streams:
     // 0.5 MB/s), so Linux's default TCP buffers (up to 4 MiB) would hold the whole
     // outage; the link gets buffers of 64 KiB (this namespace's own sysctls, a rig on
     // a slow link), so the exporter blocks within ~0.1 s and the outage must lose.
@@ -191,7 +193,7 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
         std::thread::sleep(Duration::from_millis(5));
     }
     hosts.set_link(false).unwrap();
-    std::thread::sleep(Duration::from_secs(1));
+    std::thread::sleep(Duration::from_secs(3));
     hosts.set_link(true).unwrap();
     let link_up_ns = monotonic_ns();
     let out = running.finish().unwrap_or_else(|e| panic!("{e}"));
@@ -202,9 +204,9 @@ fn a_link_down_for_one_second_is_counted_exactly_and_the_stream_resumes() {
     assert_eq!(published, SAMPLES);
     assert_eq!(m.stream_samples, Some(published), "end marker's total");
     assert_eq!(m.samples_received + m.samples_lost, published);
-    // 1 s at 2 kHz is 2 000 messages on each stream: beyond the exporter's iceoryx2
-    // queue (1 024) and the link's 64 KiB buffers, so the outage must show as loss.
-    assert!(m.samples_lost > 0, "a 1 s outage lost nothing?");
+    // 3 s at 2 kHz is 6 000 messages on each stream: beyond the exporter's iceoryx2
+    // and Zenoh queues and the link's 64 KiB buffers, so the outage must show as loss.
+    assert!(m.samples_lost > 0, "a 3 s outage lost nothing?");
 
     // Who dropped what (batch 1: one message is one sample). Congestion control Block:
     // the exporter stalls, its iceoryx2 queue fills, and the compensator counts what it

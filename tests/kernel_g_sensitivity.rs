@@ -412,7 +412,7 @@ fn mimu_run_with_g_matches_the_reference_in_its_report() {
         .args(["--coeffs", coeffs_path.to_str().unwrap()])
         .args(["--out-dir", out_dir.to_str().unwrap()])
         .args(["--report", report.to_str().unwrap()])
-        .args(["--duration", "3", "--no-baseline", "--no-plot"])
+        .args(["--duration", "5", "--no-baseline", "--no-plot"])
         .env_remove("RUST_LOG")
         .output()
         .unwrap();

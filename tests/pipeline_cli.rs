@@ -33,7 +33,7 @@ fn mimu_run_writes_the_contract_report_with_consistent_counts() {
         .args([
             "run",
             "--duration",
-            "3",
+            "5",
             "--rate-hz",
             "2000",
             "--batch",
@@ -207,11 +207,17 @@ fn bad_command_lines_are_refused_with_the_documented_code_and_a_clear_message() 
         ),
         refusal(&["publish", "--idle-timeout", "3"], USAGE, "--udp"),
         refusal(
-            &["publish", "--udp", "no-such-host:x", "--no-pin"],
+            &["publish", "--udp", "no-such-host.invalid:9", "--no-pin"],
             ERROR,
-            "UDP bind no-such-host:x",
+            "UDP bind no-such-host.invalid:9",
         )
         .once(),
+        // A port that is not one is a usage error, found before anything is opened.
+        refusal(
+            &["publish", "--udp", "no-such-host:x", "--no-pin"],
+            USAGE,
+            "port `x` is not a number in 0 ..= 65535",
+        ),
         refusal(
             &["send-udp", "--to", "127.0.0.1:9", "--per-datagram", "0"],
             USAGE,

@@ -685,7 +685,10 @@ mod tests {
             .find(|l| l.starts_with("p50 over relay µs"))
             .unwrap();
         assert!(over.contains("+0.00") && over.contains("+4.00") && over.trim_end().ends_with('-'));
-        assert!(table.lines().last().unwrap().starts_with("reading: "));
+        // The reading, then the verdict, close the table.
+        let mut tail = table.lines().rev();
+        assert!(tail.next().unwrap().starts_with("verdict: "), "{table}");
+        assert!(tail.next().unwrap().starts_with("reading: "), "{table}");
     }
 
     // A median difference the kernel does not explain (here a relay slower than a
