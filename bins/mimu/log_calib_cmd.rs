@@ -455,6 +455,23 @@ fn free_gyro_fit(
     Ok(free_gyro::estimate(samples, stills, accel, &opts)?)
 }
 
+/// The `[sensor]` full scale written for a free calibration, raw units. The run-time
+/// check is symmetric (`|N| >= full scale`), so a raw interval `MIN:MAX` (counts) is
+/// written as its larger magnitude: the top rail is flagged at run time, a count at
+/// the bottom rail of offset-binary data is not (docs/calibration.md says so).
+fn run_time_full_scale(a: &LogArgs, options: &EstimateOptions) -> FullScale {
+    match a.raw_range {
+        Some((min, max)) => {
+            let m = min.abs().max(max.abs());
+            FullScale {
+                gyro: nalgebra::Vector3::repeat(m),
+                accel: nalgebra::Vector3::repeat(m),
+            }
+        }
+        None => options.full_scale,
+    }
+}
+
 /// `mimu calibrate --log LOG --free`.
 fn calibrate_free(
     log_path: &Path,
@@ -515,7 +532,7 @@ fn calibrate_free(
             gyro: gyro.sigma,
             accel: accel.triad.sigma,
         }),
-        full_scale: Some(options.full_scale).filter(FullScale::is_finite),
+        full_scale: Some(run_time_full_scale(a, options)).filter(FullScale::is_finite),
         thermal: Imu::default(),
         g_sensitivity: None,
         extra: toml::Table::new(),

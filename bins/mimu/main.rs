@@ -89,7 +89,7 @@ enum Command {
     /// host, --import on the receiving one).
     #[cfg(feature = "bridge")]
     #[command(after_help = bridge_cmd::EXAMPLES)]
-    Bridge(bridge_cmd::BridgeArgs),
+    Bridge(Box<bridge_cmd::BridgeArgs>),
 }
 
 fn main() -> ExitCode {
@@ -105,7 +105,7 @@ fn main() -> ExitCode {
         Command::SendUdp(c) => udp_cmd::run(c).map(|()| ExitCode::SUCCESS),
         Command::Info(c) => info_cmd::run(c).map(|()| ExitCode::SUCCESS),
         #[cfg(feature = "bridge")]
-        Command::Bridge(c) => bridge_cmd::run(c),
+        Command::Bridge(c) => bridge_cmd::run(*c),
     };
     match result {
         Ok(code) => code,
