@@ -120,10 +120,12 @@ fn a_raw_log_replays_at_20x_with_its_own_sample_times_and_values() {
         0,
         "a raw log is in sensor units"
     );
-    // 3.007 s of file time at 20×: about 150 ms of streaming, never much faster.
+    // 3.007 s of file time at 20×: about 150 ms of streaming; unpaced it takes a few
+    // ms. A stall before the first publish shortens the span by the backlog caught up
+    // after it (seen: 140 of 150 ms on a loaded machine), hence the margin.
     let span_ns = summary.last_publish_ns - summary.first_publish_ns;
     assert!(
-        span_ns as f64 >= 0.95 * (3.007e9 - 4e6) / 20.0,
+        span_ns as f64 >= 0.5 * (3.007e9 - 4e6) / 20.0,
         "streamed in {span_ns} ns: not paced by the file's times"
     );
     assert!(wall < Duration::from_secs(60));
