@@ -115,6 +115,9 @@ fn an_unpaced_stream_may_drop_but_every_sample_is_accounted_for() {
         monitor: None,
     };
     c.compensator_wait = WaitMode::Event;
+    // Overloaded on purpose: the monitor's raw queue overflows as the compensator's
+    // does, so some received samples have no raw twin left to be checked against.
+    c.allow_unverified = true;
     let s = run_chain(&c).unwrap();
     assert_eq!(
         s.monitor_wait,

@@ -84,6 +84,9 @@ pub struct ChainConfig {
     /// The compensator also times every method on each message
     /// ([`crate::pipeline::paired`]).
     pub paired: bool,
+    /// The monitor accepts samples it could not verify (`mimu monitor
+    /// --allow-unverified`; still counted): for chains that overload on purpose.
+    pub allow_unverified: bool,
 }
 
 impl ChainConfig {
@@ -113,6 +116,7 @@ impl ChainConfig {
             compensator_wait: WaitMode::Spin,
             monitor_wait: None,
             verify_every: 1,
+            allow_unverified: false,
             out_dir: out_dir.to_path_buf(),
             grace: Duration::from_secs(20),
             paired: false,
@@ -255,6 +259,7 @@ pub(crate) fn chain_jobs(
     monitor.wait = cfg.effective_monitor_wait();
     monitor.core = cfg.cores.monitor;
     monitor.verify_every = cfg.verify_every;
+    monitor.allow_unverified = cfg.allow_unverified;
     monitor.hlog = Some(cfg.hlog_path());
     let compensator = CompensatorConfig {
         instance: cfg.instance.clone(),
