@@ -19,20 +19,21 @@ use crate::model::{ModelError, TraditionalModel};
 use crate::thermal::TemperatureTerms;
 use nalgebra::{Matrix3, Vector3};
 
-/// One triad's traditional model with its temperature terms.
+/// One triad's traditional model with its temperature terms (also the triad of the
+/// benchmarks' [`super::thermal::TextbookInverse`]).
 #[derive(Debug, Clone)]
-struct Triad {
-    at_ref: TraditionalModel,
-    terms: Option<TemperatureTerms>,
+pub(crate) struct Triad {
+    pub(crate) at_ref: TraditionalModel,
+    pub(crate) terms: Option<TemperatureTerms>,
     /// Calibration-domain → wire-units factor (°/s → rad/s, g → m/s²).
-    scale: f64,
+    pub(crate) scale: f64,
 }
 
 impl Triad {
     /// `S(T)⁻¹ (N − c(T))` in calibration units; `temp_c` `None` is the reference
     /// temperature.
     #[inline]
-    fn solve(&self, raw: Vector3<f64>, temp_c: Option<f64>) -> Vector3<f64> {
+    pub(crate) fn solve(&self, raw: Vector3<f64>, temp_c: Option<f64>) -> Vector3<f64> {
         let (s, c) = match (&self.terms, temp_c) {
             (Some(t), Some(temp_c)) => (
                 t.matrix_at(&self.at_ref.s, temp_c),

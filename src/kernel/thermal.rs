@@ -875,33 +875,7 @@ pub fn example_coefficients() -> Result<Coefficients, ModelError> {
     Ok(coeffs)
 }
 
-/// One triad of [`TextbookInverse`].
-#[derive(Debug, Clone)]
-struct TextbookTriad {
-    at_ref: TraditionalModel,
-    terms: Option<TemperatureTerms>,
-    /// Calibration-domain → wire-units factor.
-    scale: f64,
-}
-
-impl TextbookTriad {
-    /// `S(T)⁻¹ (N − c(T))` in wire units, all in f64; NaN where `S(T)` is singular
-    /// or `T` is not finite (with terms).
-    #[inline]
-    fn compensate(&self, raw: Vector3<f64>, temp_c: Option<f64>) -> Vector3<f64> {
-        let (s, c) = match (&self.terms, temp_c) {
-            (Some(t), Some(temp_c)) => (
-                t.matrix_at(&self.at_ref.s, temp_c),
-                t.vector_at(&self.at_ref.c, temp_c),
-            ),
-            _ => (self.at_ref.s, self.at_ref.c),
-        };
-        match s.try_inverse() {
-            Some(inv) => inv * (raw - c) * self.scale,
-            None => Vector3::repeat(f64::NAN),
-        }
-    }
-}
+use super::textbook::Triad;
 
 /// The textbook implementation of the traditional model over temperature, as a
 /// reference row for the benchmarks (not a kernel of the product): for each sample,
@@ -912,8 +886,8 @@ impl TextbookTriad {
 /// models at their reference temperature, as the kernels do.
 #[derive(Debug, Clone)]
 pub struct TextbookInverse {
-    gyro: TextbookTriad,
-    accel: TextbookTriad,
+    gyro: Triad,
+    accel: Triad,
 }
 
 impl TextbookInverse {
@@ -924,12 +898,12 @@ impl TextbookInverse {
         let (gs, as_) = WIRE_SCALE;
         let th = &coeffs.thermal;
         Ok(Self {
-            gyro: TextbookTriad {
+            gyro: Triad {
                 at_ref: coeffs.traditional.gyro,
                 terms: th.gyro.traditional.clone(),
                 scale: gs,
             },
-            accel: TextbookTriad {
+            accel: Triad {
                 at_ref: coeffs.traditional.accel,
                 terms: th.accel.traditional.clone(),
                 scale: as_,
@@ -943,10 +917,8 @@ impl TextbookInverse {
         let col = |s: &[T; 3]| Vector3::new(s[0].to_f64(), s[1].to_f64(), s[2].to_f64());
         for i in 0..n {
             let temp_c = input.temp_c.get(i).map(|t| t.to_f64());
-            let g = self.gyro.compensate(col(&input.gyro.map(|s| s[i])), temp_c);
-            let a = self
-                .accel
-                .compensate(col(&input.accel.map(|s| s[i])), temp_c);
+            let g = self.gyro.solve(col(&input.gyro.map(|s| s[i])), temp_c) * self.gyro.scale;
+            let a = self.accel.solve(col(&input.accel.map(|s| s[i])), temp_c) * self.accel.scale;
             for k in 0..3 {
                 output.gyro[k][i] = T::from_f64(g[k]);
                 output.accel[k][i] = T::from_f64(a[k]);
