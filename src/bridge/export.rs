@@ -29,8 +29,9 @@
 
 use super::endpoint::ZenohOptions;
 use super::payload::{self, corrected_bytes, raw_bytes};
+use super::role as bridge_role;
 use super::summary::{BridgeSummary, StreamSummary};
-use super::{key_expr, normalise_streams, BridgeError, StreamKind};
+use super::{key_expr, BridgeError, StreamKind};
 use crate::pipeline::clock;
 use crate::pipeline::role::{self, SetupError};
 use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, Services, SUBSCRIBER_BUFFER};
@@ -199,6 +200,45 @@ struct Lane {
 }
 
 impl Lane {
+    /// Declare the Zenoh publisher of `instance`'s stream `kind` and watch its
+    /// remote subscribers.
+    fn declare(
+        session: &zenoh::Session,
+        instance: &str,
+        kind: StreamKind,
+    ) -> Result<Lane, BridgeError> {
+        let key = key_expr(instance, kind);
+        let publisher = session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Block)
+            .express(false)
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
+        let matching = publisher
+            .matching_listener()
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("watch the subscribers of {key}"), e))?;
+        let service = match kind {
+            StreamKind::Raw => wire::raw_service_name(instance),
+            StreamKind::Corrected => wire::corrected_service_name(instance),
+        };
+        Ok(Lane {
+            kind,
+            publisher,
+            matching,
+            matched: false,
+            check: StreamCheck::default(),
+            liveness: role::Liveness::default(),
+            s: StreamSummary {
+                stream: kind.as_str().into(),
+                key_expr: key,
+                service,
+                ..Default::default()
+            },
+            packed: Vec::with_capacity(kind.batch_bytes()),
+        })
+    }
+
     /// Follow the matching status's changes (one channel poll).
     fn update_matching(&mut self) {
         while let Ok(Some(status)) = self.matching.try_recv() {
@@ -305,60 +345,22 @@ impl Lane {
 /// Forward the instance's streams until the end marker of each went out (with
 /// `exit_on_end`) or a stop request.
 pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
-    wire::validate_instance(&cfg.instance)
-        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
-    let streams = normalise_streams(&cfg.streams);
-    if streams.is_empty() {
-        return Err(BridgeError::Config(
-            "--export needs a stream: corrected, raw or corrected,raw".into(),
-        ));
-    }
+    let streams = bridge_role::check(&cfg.instance, None, &cfg.streams, "export")?.streams;
     let session = zenoh::open(sized_config(cfg, &streams)?)
         .wait()
         .map_err(|e| cfg.zenoh.explain(BridgeError::zenoh("open the session", e)))?;
-    let mut lanes = Vec::new();
-    for &kind in &streams {
-        let key = key_expr(&cfg.instance, kind);
-        let publisher = session
-            .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(false)
-            .wait()
-            .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
-        let matching = publisher
-            .matching_listener()
-            .wait()
-            .map_err(|e| BridgeError::zenoh(format!("watch the subscribers of {key}"), e))?;
-        let service = match kind {
-            StreamKind::Raw => wire::raw_service_name(&cfg.instance),
-            StreamKind::Corrected => wire::corrected_service_name(&cfg.instance),
-        };
-        lanes.push(Lane {
-            kind,
-            publisher,
-            matching,
-            matched: false,
-            check: StreamCheck::default(),
-            liveness: role::Liveness::default(),
-            s: StreamSummary {
-                stream: kind.as_str().into(),
-                key_expr: key,
-                service,
-                ..Default::default()
-            },
-            packed: Vec::with_capacity(kind.batch_bytes()),
-        });
-    }
-    let mut summary = BridgeSummary {
-        direction: "export".into(),
-        instance: cfg.instance.clone(),
-        remote_instance: cfg.instance.clone(),
-        zenoh: cfg.zenoh.describe(),
-        zenoh_id: session.zid().to_string(),
-        congestion_control: "block".into(),
-        core: cfg.core,
-        ..Default::default()
-    };
+    let mut lanes = streams
+        .iter()
+        .map(|&kind| Lane::declare(&session, &cfg.instance, kind))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut summary = bridge_role::summary_header(
+        "export",
+        &cfg.instance,
+        &cfg.instance,
+        &cfg.zenoh,
+        &session,
+        cfg.core,
+    );
     // Tells the importers this exporter is alive: the token goes with the session
     // (a killed exporter, a link down for longer than Zenoh's lease).
     let token_key = exporter_token(&cfg.instance, &summary.zenoh_id);
@@ -371,60 +373,136 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
         "bridge export: Zenoh session {} ({}); waiting for a subscriber of {}",
         summary.zenoh_id,
         summary.zenoh,
-        lanes
-            .iter()
-            .map(|l| l.s.key_expr.as_str())
-            .collect::<Vec<_>>()
-            .join(" and ")
+        bridge_role::joined(lanes.iter().map(|l| l.s.key_expr.as_str()))
     );
     if !wait_for_remote(&mut lanes) {
         return Ok(finish(summary, lanes));
     }
     let instance = role::open(&cfg.instance, "bridge", cfg.core)?;
     let services = &instance.services;
-    let has = |k| streams.contains(&k);
-    // Corrected first: once the raw publisher sees this subscription, both exist.
-    let corrected: Option<CorrectedSubscriber> = match has(StreamKind::Corrected) {
-        true => Some(services.corrected_subscriber().map_err(SetupError::from)?),
-        false => None,
-    };
-    let raw: Option<RawSubscriber> = match has(StreamKind::Raw) {
-        true => Some(services.raw_subscriber().map_err(SetupError::from)?),
-        false => None,
-    };
-    let waiter = Waiter::new(cfg.wait, || match corrected.is_some() {
-        true => services.corrected_listener(),
-        false => services.raw_listener(),
-    })
-    .map_err(SetupError::from)?;
+    let mut local = LocalStreams::subscribe(services, &lanes, cfg.wait)?;
     tracing::info!(
         "bridge export: a remote subscriber matches; forwarding {}",
-        streams
-            .iter()
-            .map(|k| k.as_str())
-            .collect::<Vec<_>>()
-            .join(" and ")
-    );
-    let (ci, ri) = (
-        lanes.iter().position(|l| l.kind == StreamKind::Corrected),
-        lanes.iter().position(|l| l.kind == StreamKind::Raw),
+        bridge_role::joined(streams.iter().map(|k| k.as_str()))
     );
     let started = Instant::now();
     let mut drain = signals::Drain::default();
-    // `first_seq` of the last raw batch taken (None before the first): a corrected
-    // batch waits for raw only until its twin (`first_seq` equal) has been taken.
-    let mut raw_taken: Option<u64> = None;
-    // Take raw batches until one with `first_seq >= up_to` was taken (`None`: no
-    // twin to wait for), at most `limit` of them: the two queues are served in turn,
-    // so neither starves the other when the puts are slower than the arrivals. The
-    // limit also covers a restarted raw stream (sequence numbers from 0 again). Whether
-    // any was taken.
-    let take_raw = |lanes: &mut Vec<Lane>,
-                    raw_taken: &mut Option<u64>,
-                    up_to: Option<u64>,
-                    limit: usize|
-     -> bool {
-        let (Some(sub), Some(i)) = (&raw, ri) else {
+    while drain.keep_going() {
+        let busy = local.round(&mut lanes);
+        if !busy {
+            // Both queues empty: a publisher that died sends nothing more.
+            summary.local_publishers_lost += end_dead_publishers(&mut lanes, services);
+        }
+        if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
+            break;
+        }
+        if !busy {
+            local.waiter.idle();
+        }
+    }
+    summary.elapsed_s = started.elapsed().as_secs_f64();
+    drop(local);
+    if lanes.iter().all(Lane::ended) {
+        linger_until_unmatched(&mut lanes);
+    }
+    drop(instance);
+    Ok(finish(summary, lanes))
+}
+
+/// End the open streams whose local publisher is gone; how many were.
+fn end_dead_publishers(lanes: &mut [Lane], services: &Services) -> u64 {
+    let mut lost = 0;
+    for lane in lanes.iter_mut() {
+        if lane.publisher_gone(services) {
+            lane.end_lost();
+            lost += 1;
+        }
+    }
+    lost
+}
+
+/// The exporter's local subscriptions and how far the raw one has been read.
+struct LocalStreams {
+    corrected: Option<(CorrectedSubscriber, usize)>,
+    raw: Option<(RawSubscriber, usize)>,
+    waiter: Waiter,
+    /// `first_seq` of the last raw batch taken (None before the first): a corrected
+    /// batch waits for raw only until its twin (`first_seq` equal) has been taken.
+    raw_taken: Option<u64>,
+}
+
+impl LocalStreams {
+    /// Subscribe to the lanes' local streams, corrected first: once the raw publisher
+    /// sees this subscription, both exist.
+    fn subscribe(services: &Services, lanes: &[Lane], wait: WaitMode) -> Result<Self, SetupError> {
+        let lane_of = |k| lanes.iter().position(|l: &Lane| l.kind == k);
+        let corrected = match lane_of(StreamKind::Corrected) {
+            Some(i) => Some((services.corrected_subscriber()?, i)),
+            None => None,
+        };
+        let raw = match lane_of(StreamKind::Raw) {
+            Some(i) => Some((services.raw_subscriber()?, i)),
+            None => None,
+        };
+        let waiter = Waiter::new(wait, || match corrected.is_some() {
+            true => services.corrected_listener(),
+            false => services.raw_listener(),
+        })?;
+        Ok(LocalStreams {
+            corrected,
+            raw,
+            waiter,
+            raw_taken: None,
+        })
+    }
+
+    /// One round: up to [`ROUND_MESSAGES`] raw batches, then up to [`ROUND_MESSAGES`]
+    /// corrected ones, each preceded by what is left of its raw twin's queue; whether
+    /// any message was taken.
+    fn round(&mut self, lanes: &mut [Lane]) -> bool {
+        let mut busy = self.take_raw(lanes, None, ROUND_MESSAGES);
+        let Some((sub, i)) = &self.corrected else {
+            return busy;
+        };
+        for _ in 0..ROUND_MESSAGES {
+            let Ok(Some(c)) = sub.receive() else {
+                break;
+            };
+            busy = true;
+            let b = c.payload();
+            // Its raw twin was published before it: let it leave first.
+            let up_to = Some(b.header.first_seq);
+            Self::take_raw_of(
+                &self.raw,
+                &mut self.raw_taken,
+                lanes,
+                up_to,
+                SUBSCRIBER_BUFFER,
+            );
+            let lane = &mut lanes[*i];
+            let v = lane.check.corrected(&b.header, clock::now_ns());
+            lane.forward(v, corrected_bytes(b));
+        }
+        busy
+    }
+
+    fn take_raw(&mut self, lanes: &mut [Lane], up_to: Option<u64>, limit: usize) -> bool {
+        Self::take_raw_of(&self.raw, &mut self.raw_taken, lanes, up_to, limit)
+    }
+
+    /// Take raw batches until one with `first_seq >= up_to` was taken (`None`: no
+    /// twin to wait for), at most `limit` of them: the two queues are served in turn,
+    /// so neither starves the other when the puts are slower than the arrivals. The
+    /// limit also covers a restarted raw stream (sequence numbers from 0 again).
+    /// Whether any was taken.
+    fn take_raw_of(
+        raw: &Option<(RawSubscriber, usize)>,
+        raw_taken: &mut Option<u64>,
+        lanes: &mut [Lane],
+        up_to: Option<u64>,
+        limit: usize,
+    ) -> bool {
+        let Some((sub, i)) = raw else {
             return false;
         };
         let mut any = false;
@@ -440,59 +518,12 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
             any = true;
             let b = r.payload();
             *raw_taken = Some(b.header.first_seq);
-            let lane = &mut lanes[i];
+            let lane = &mut lanes[*i];
             let v = lane.check.raw(&b.header, clock::now_ns());
             lane.forward(v, raw_bytes(b));
         }
         any
-    };
-    while drain.keep_going() {
-        // One round: up to ROUND_MESSAGES raw batches, then up to ROUND_MESSAGES
-        // corrected ones, each preceded by what is left of its raw twin's queue.
-        let mut busy = take_raw(&mut lanes, &mut raw_taken, None, ROUND_MESSAGES);
-        if let (Some(sub), Some(i)) = (&corrected, ci) {
-            for _ in 0..ROUND_MESSAGES {
-                let Ok(Some(c)) = sub.receive() else {
-                    break;
-                };
-                busy = true;
-                let b = c.payload();
-                // Its raw twin was published before it: let it leave first.
-                take_raw(
-                    &mut lanes,
-                    &mut raw_taken,
-                    Some(b.header.first_seq),
-                    SUBSCRIBER_BUFFER,
-                );
-                let lane = &mut lanes[i];
-                let v = lane.check.corrected(&b.header, clock::now_ns());
-                lane.forward(v, corrected_bytes(b));
-            }
-        }
-        if !busy {
-            // Both queues empty: a publisher that died sends nothing more.
-            for lane in lanes.iter_mut() {
-                if lane.publisher_gone(services) {
-                    lane.end_lost();
-                    summary.local_publishers_lost += 1;
-                }
-            }
-        }
-        if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
-            break;
-        }
-        if !busy {
-            waiter.idle();
-        }
     }
-    summary.elapsed_s = started.elapsed().as_secs_f64();
-    drop((corrected, raw, waiter));
-    let ended = lanes.iter().all(Lane::ended);
-    if ended {
-        linger_until_unmatched(&mut lanes);
-    }
-    drop(instance);
-    Ok(finish(summary, lanes))
 }
 
 /// The liveliness token of an exporter of `instance` (session `zid`); importers watch
@@ -557,17 +588,11 @@ fn linger_until_unmatched(lanes: &mut [Lane]) {
     }
 }
 
-fn finish(mut summary: BridgeSummary, lanes: Vec<Lane>) -> BridgeSummary {
-    summary.stopped_by_signal = signals::stop_requested();
-    summary.streams = lanes
+fn finish(summary: BridgeSummary, lanes: Vec<Lane>) -> BridgeSummary {
+    let streams = lanes
         .into_iter()
-        .map(|l| {
-            let mut s = l.s;
-            s.accounting = l.check.counts().clone();
-            s
-        })
-        .collect();
-    summary
+        .map(|l| bridge_role::closed(l.s, &l.check));
+    bridge_role::finish(summary, streams)
 }
 
 #[cfg(test)]

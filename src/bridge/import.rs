@@ -20,8 +20,9 @@
 
 use super::endpoint::ZenohOptions;
 use super::payload;
+use super::role as bridge_role;
 use super::summary::{BridgeSummary, StreamSummary};
-use super::{key_expr, normalise_streams, BridgeError, StreamKind};
+use super::{key_expr, BridgeError, StreamKind};
 use crate::pipeline::clock;
 use crate::pipeline::role::{self, SetupError};
 use crate::pipeline::service::{CorrectedPublisher, Ipc, RawPublisher, Services};
@@ -128,6 +129,73 @@ struct Lane {
 }
 
 impl Lane {
+    /// The local publisher and notifier of stream `kind` of `instance`, refused when
+    /// another process publishes it already.
+    fn open(
+        services: &Services,
+        instance: &str,
+        remote: &str,
+        kind: StreamKind,
+    ) -> Result<Lane, BridgeError> {
+        let (local, notifier, service, publishers) = match kind {
+            StreamKind::Raw => (
+                Local::Raw(services.raw_publisher().map_err(SetupError::from)?),
+                services.raw_notifier().map_err(SetupError::from)?,
+                wire::raw_service_name(instance),
+                services.raw_publishers(),
+            ),
+            StreamKind::Corrected => (
+                Local::Corrected(services.corrected_publisher().map_err(SetupError::from)?),
+                services.corrected_notifier().map_err(SetupError::from)?,
+                wire::corrected_service_name(instance),
+                services.corrected_publishers(),
+            ),
+        };
+        // Ours is one of them.
+        if publishers > 1 {
+            return Err(BridgeError::AlreadyPublishing { service });
+        }
+        Ok(Lane {
+            kind,
+            local,
+            notifier,
+            check: StreamCheck::default(),
+            s: StreamSummary {
+                stream: kind.as_str().into(),
+                key_expr: key_expr(remote, kind),
+                service,
+                ..Default::default()
+            },
+            warned_size: false,
+            warned_header: false,
+        })
+    }
+
+    /// Count a message whose length is not its header's packed length.
+    fn refused_size(&mut self, ke: &str, e: &impl std::fmt::Display) {
+        self.s.wrong_size_messages += 1;
+        if !std::mem::replace(&mut self.warned_size, true) {
+            tracing::warn!(
+                "refused a message on {ke}: {e} (a packed {}; counted, later ones at debug \
+                 level)",
+                self.kind.type_name()
+            );
+        } else {
+            tracing::debug!("refused a message on {ke}: {e}");
+        }
+    }
+
+    /// A header the accounting refused (counted there): said once.
+    fn refused_header(&mut self, ke: &str, why: &impl std::fmt::Debug, bytes: &[u8]) {
+        if !std::mem::replace(&mut self.warned_header, true) {
+            let (first, count, flags) = payload::sequence_of(self.kind, bytes);
+            tracing::warn!(
+                "refused a message on {ke} ({why:?}): first_seq {first}, count {count}, \
+                 flags {flags:#x} (counted; later ones at debug level)"
+            );
+        }
+    }
+
     fn subscribers(&self, services: &Services) -> usize {
         match self.kind {
             StreamKind::Raw => services.raw_subscribers(),
@@ -215,75 +283,95 @@ fn last_exporter_left(
 /// Import the streams until the end marker of each was published (with
 /// `exit_on_end`) or a stop request.
 pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
-    wire::validate_instance(&cfg.instance)
-        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
-    let remote = cfg
-        .remote_instance
-        .clone()
-        .unwrap_or_else(|| cfg.instance.clone());
-    wire::validate_instance(&remote)
-        .map_err(|e| BridgeError::Config(format!("--remote-instance {remote:?}: {e}")))?;
-    let streams = normalise_streams(&cfg.streams);
-    if streams.is_empty() {
-        return Err(BridgeError::Config(
-            "--import needs a stream: corrected, raw or corrected,raw".into(),
-        ));
-    }
+    let checked = bridge_role::check(
+        &cfg.instance,
+        cfg.remote_instance.as_deref(),
+        &cfg.streams,
+        "import",
+    )?;
+    let (remote, streams) = (checked.remote, checked.streams);
     // The Zenoh configuration is checked before anything is created.
     let zenoh_config = cfg.zenoh.config()?;
     let instance = role::open(&cfg.instance, "bridge", cfg.core)?;
     let services = &instance.services;
-    let mut lanes = Vec::new();
-    for &kind in &streams {
-        let (local, notifier, service, others) = match kind {
-            StreamKind::Raw => (
-                Local::Raw(services.raw_publisher().map_err(SetupError::from)?),
-                services.raw_notifier().map_err(SetupError::from)?,
-                wire::raw_service_name(&cfg.instance),
-                services.raw_publishers(),
-            ),
-            StreamKind::Corrected => (
-                Local::Corrected(services.corrected_publisher().map_err(SetupError::from)?),
-                services.corrected_notifier().map_err(SetupError::from)?,
-                wire::corrected_service_name(&cfg.instance),
-                services.corrected_publishers(),
-            ),
-        };
-        // Ours is one of them.
-        if others > 1 {
-            return Err(BridgeError::AlreadyPublishing { service });
-        }
-        lanes.push(Lane {
-            kind,
-            local,
-            notifier,
-            check: StreamCheck::default(),
-            s: StreamSummary {
-                stream: kind.as_str().into(),
-                key_expr: key_expr(&remote, kind),
-                service,
-                ..Default::default()
-            },
-            warned_size: false,
-            warned_header: false,
-        });
-    }
-    let has = |k| streams.contains(&k);
-    let n = cfg.wait_subscribers;
-    role::wait_for_subscribers(
-        services,
-        &cfg.instance,
-        if has(StreamKind::Raw) { n } else { 0 },
-        if has(StreamKind::Corrected) { n } else { 0 },
-        cfg.wait_timeout,
-    )
-    .map_err(|e| BridgeError::Config(format!("{e} (or give --wait-subscribers 0)")))?;
+    let lanes = streams
+        .iter()
+        .map(|&kind| Lane::open(services, &cfg.instance, &remote, kind))
+        .collect::<Result<Vec<_>, _>>()?;
+    wait_for_local_readers(cfg, services, &streams)?;
     let session = zenoh::open(zenoh_config)
         .wait()
         .map_err(|e| BridgeError::zenoh("open the session", e))?;
-    // One subscriber for every imported key: one queue, in order of arrival.
-    let key = match streams.len() {
-        1 => key_expr(&remote, streams[0]),
+    let (key, subscriber) = subscribe(&session, &remote, &streams)?;
+    let summary = bridge_role::summary_header(
+        "import",
+        &cfg.instance,
+        &remote,
+        &cfg.zenoh,
+        &session,
+        cfg.core,
+    );
+    tracing::info!(
+        "bridge import: Zenoh session {} ({}); subscribed to {key}, publishing on {}",
+        summary.zenoh_id,
+        summary.zenoh,
+        bridge_role::joined(lanes.iter().map(|l| l.s.service.as_str()))
+    );
+    let liveliness = watch_exporters(&session, &remote)?;
+    let mut importer = Importer::new(lanes, summary, &remote);
+    let mut drain = signals::Drain::default();
+    while drain.keep_going() {
+        if importer.exporters_gone(&liveliness, &subscriber, services) && cfg.exit_on_end {
+            break;
+        }
+        let Some(sample) = super::receive_next(&subscriber, cfg.wait, &key)? else {
+            continue;
+        };
+        if importer.take(&sample, services) && cfg.exit_on_end && importer.all_ended() {
+            break;
+        }
+    }
+    drop(liveliness);
+    // Our Zenoh subscriber goes first: the exporter sees it leave and ends.
+    drop(subscriber);
+    let summary = importer.finish(services);
+    drop(session);
+    drop(instance);
+    Ok(summary)
+}
+
+/// Wait for the local readers (`wait_subscribers` on each imported service) before
+/// subscribing on Zenoh, so the exporter starts forwarding when they listen.
+fn wait_for_local_readers(
+    cfg: &ImportConfig,
+    services: &Services,
+    streams: &[StreamKind],
+) -> Result<(), BridgeError> {
+    let wanted = |k| match streams.contains(&k) {
+        true => cfg.wait_subscribers,
+        false => 0,
+    };
+    role::wait_for_subscribers(
+        services,
+        &cfg.instance,
+        wanted(StreamKind::Raw),
+        wanted(StreamKind::Corrected),
+        cfg.wait_timeout,
+    )
+    .map_err(|e| BridgeError::Config(format!("{e} (or give --wait-subscribers 0)")))
+}
+
+type ZenohSubscriber = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>;
+
+/// One subscriber for every imported key: one queue, in order of arrival. Its key
+/// expression and the subscriber.
+fn subscribe(
+    session: &zenoh::Session,
+    remote: &str,
+    streams: &[StreamKind],
+) -> Result<(String, ZenohSubscriber), BridgeError> {
+    let key = match streams {
+        [one] => key_expr(remote, *one),
         _ => format!("mimu/{remote}/*"),
     };
     let subscriber = session
@@ -291,151 +379,139 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
         .with(FifoChannel::new(ZENOH_QUEUE))
         .wait()
         .map_err(|e| BridgeError::zenoh(format!("declare a subscriber on {key}"), e))?;
-    let mut summary = BridgeSummary {
-        direction: "import".into(),
-        instance: cfg.instance.clone(),
-        remote_instance: remote.clone(),
-        zenoh: cfg.zenoh.describe(),
-        zenoh_id: session.zid().to_string(),
-        congestion_control: "block".into(),
-        core: cfg.core,
-        ..Default::default()
-    };
-    tracing::info!(
-        "bridge import: Zenoh session {} ({}); subscribed to {key}, publishing on {}",
-        summary.zenoh_id,
-        summary.zenoh,
-        lanes
-            .iter()
-            .map(|l| l.s.service.as_str())
-            .collect::<Vec<_>>()
-            .join(" and ")
-    );
-    // The exporters alive: their liveliness tokens (see `export`).
-    let live_key = super::export::exporter_token(&remote, "*");
-    let liveliness = session
+    Ok((key, subscriber))
+}
+
+/// The exporters alive: their liveliness tokens (see `export`), with history.
+fn watch_exporters(session: &zenoh::Session, remote: &str) -> Result<ZenohSubscriber, BridgeError> {
+    let live_key = super::export::exporter_token(remote, "*");
+    session
         .liveliness()
         .declare_subscriber(live_key.clone())
         .history(true)
         .with(FifoChannel::new(64))
         .wait()
-        .map_err(|e| BridgeError::zenoh(format!("watch the exporters on {live_key}"), e))?;
-    let mut exporters = std::collections::BTreeSet::new();
-    let prefix = format!("mimu/{remote}/");
-    let mut started: Option<Instant> = None;
-    let mut drain = signals::Drain::default();
-    let mut warned_key = false;
-    // The last exporter left: acted upon once what it sent before has been taken.
-    let mut loss_pending = false;
-    while drain.keep_going() {
-        loss_pending |= last_exporter_left(&liveliness, &mut exporters);
-        if !exporters.is_empty() || !lanes.iter().any(|l| l.check.is_open()) {
-            loss_pending = false;
+        .map_err(|e| BridgeError::zenoh(format!("watch the exporters on {live_key}"), e))
+}
+
+/// The importer's state between messages.
+struct Importer {
+    lanes: Vec<Lane>,
+    summary: BridgeSummary,
+    /// `mimu/<remote>/`: what every imported key starts with.
+    prefix: String,
+    exporters: std::collections::BTreeSet<String>,
+    /// The last exporter left: acted upon once what it sent before has been taken.
+    loss_pending: bool,
+    started: Option<Instant>,
+    warned_key: bool,
+}
+
+impl Importer {
+    fn new(lanes: Vec<Lane>, summary: BridgeSummary, remote: &str) -> Self {
+        Importer {
+            lanes,
+            summary,
+            prefix: format!("mimu/{remote}/"),
+            exporters: Default::default(),
+            loss_pending: false,
+            started: None,
+            warned_key: false,
         }
-        if loss_pending && subscriber.is_empty() {
-            loss_pending = false;
-            summary.exporters_lost += 1;
-            tracing::warn!(
-                "the exporter of mimu/{remote}/ is gone (its Zenoh session ended) before its \
-                 end markers: ending the imported streams here as cut short"
-            );
-            for lane in lanes.iter_mut().filter(|l| l.check.is_open()) {
-                lane.end_lost(services);
-            }
-            if cfg.exit_on_end {
-                break;
-            }
+    }
+
+    fn all_ended(&self) -> bool {
+        self.lanes.iter().all(Lane::ended)
+    }
+
+    /// Follow the exporters; once the last one left and what it sent has been taken,
+    /// end the open streams as cut short. Whether it did.
+    fn exporters_gone(
+        &mut self,
+        liveliness: &ZenohSubscriber,
+        subscriber: &ZenohSubscriber,
+        services: &Services,
+    ) -> bool {
+        self.loss_pending |= last_exporter_left(liveliness, &mut self.exporters);
+        if !self.exporters.is_empty() || !self.lanes.iter().any(|l| l.check.is_open()) {
+            self.loss_pending = false;
         }
-        let Some(sample) = super::receive_next(&subscriber, cfg.wait, &key)? else {
-            continue;
-        };
+        if !self.loss_pending || !subscriber.is_empty() {
+            return false;
+        }
+        self.loss_pending = false;
+        self.summary.exporters_lost += 1;
+        tracing::warn!(
+            "the exporter of {} is gone (its Zenoh session ended) before its end markers: \
+             ending the imported streams here as cut short",
+            self.prefix
+        );
+        for lane in self.lanes.iter_mut().filter(|l| l.check.is_open()) {
+            lane.end_lost(services);
+        }
+        true
+    }
+
+    /// Check one message and publish it if it passes; whether it was an end marker.
+    fn take(&mut self, sample: &Sample, services: &Services) -> bool {
         let now = clock::now_ns();
-        started.get_or_insert_with(Instant::now);
+        self.started.get_or_insert_with(Instant::now);
         let ke = sample.key_expr().as_str();
         let lane = ke
-            .strip_prefix(&prefix)
+            .strip_prefix(&self.prefix)
             .and_then(|k| k.parse::<StreamKind>().ok())
-            .and_then(|k| lanes.iter_mut().find(|l| l.kind == k));
+            .and_then(|k| self.lanes.iter_mut().find(|l| l.kind == k));
         let Some(lane) = lane else {
-            summary.unknown_key_messages += 1;
-            if !warned_key {
-                warned_key = true;
+            self.summary.unknown_key_messages += 1;
+            if !std::mem::replace(&mut self.warned_key, true) {
                 tracing::warn!("refused a message on {ke}: not an imported stream (counted; later ones at debug level)");
             }
-            continue;
+            return false;
         };
         lane.s.messages_arrived += 1;
         if sample.kind() != SampleKind::Put {
-            summary.not_put_messages += 1;
-            continue;
+            self.summary.not_put_messages += 1;
+            return false;
         }
         let bytes = sample.payload().to_bytes();
         match payload::check(lane.kind, &bytes, &mut lane.check, now) {
-            Err(e) => {
-                lane.s.wrong_size_messages += 1;
-                if !std::mem::replace(&mut lane.warned_size, true) {
-                    tracing::warn!(
-                        "refused a message on {ke}: {e} (a packed {}; counted, later ones at \
-                         debug level)",
-                        lane.kind.type_name()
-                    );
-                } else {
-                    tracing::debug!("refused a message on {ke}: {e}");
-                }
-            }
+            Err(e) => lane.refused_size(ke, &e),
             Ok(Verdict::InOrder(n)) => lane.publish(services, &bytes, n),
             // Counted by the accounting; downstream it would only be refused again.
             Ok(Verdict::Late(_)) | Ok(Verdict::RepeatedEnd) => {}
-            Ok(Verdict::End) if lane.kind == StreamKind::Raw && source_lost(&sample) => {
+            Ok(Verdict::End) if lane.kind == StreamKind::Raw && source_lost(sample) => {
                 // The exporter's raw publisher died (a raw header cannot say so): the
                 // marker closed the accounting at its total; count the publisher lost
                 // and withhold the marker, so the local readers find this publisher
                 // gone when the bridge exits.
                 lane.check.end_without_marker();
-                if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
-                    break;
-                }
+                return true;
             }
             Ok(Verdict::End) => {
                 lane.publish_end(services, &bytes);
-                if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
-                    break;
-                }
+                return true;
             }
-            Ok(Verdict::Refused(why)) => {
-                if !std::mem::replace(&mut lane.warned_header, true) {
-                    let (first, count, flags) = payload::sequence_of(lane.kind, &bytes);
-                    tracing::warn!(
-                        "refused a message on {ke} ({why:?}): first_seq {first}, count {count}, \
-                         flags {flags:#x} (counted; later ones at debug level)"
-                    );
-                }
-            }
+            Ok(Verdict::Refused(why)) => lane.refused_header(ke, &why, &bytes),
         }
+        false
     }
-    summary.elapsed_s = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    drop(liveliness);
-    // Our Zenoh subscriber goes first: the exporter sees it leave and ends.
-    drop(subscriber);
-    if lanes.iter().all(Lane::ended) {
-        role::linger(|| lanes.iter().map(|l| l.subscribers(services)).sum());
+
+    /// Linger for the local readers if every stream ended, and the report.
+    fn finish(mut self, services: &Services) -> BridgeSummary {
+        self.summary.elapsed_s = self.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        if self.all_ended() {
+            role::linger(|| self.lanes.iter().map(|l| l.subscribers(services)).sum());
+        }
+        for l in &mut self.lanes {
+            l.s.undelivered_by_subscriber = match l.kind {
+                StreamKind::Raw => services.raw_undelivered_by_subscriber(),
+                StreamKind::Corrected => services.corrected_undelivered_by_subscriber(),
+            };
+        }
+        let streams = self
+            .lanes
+            .into_iter()
+            .map(|l| bridge_role::closed(l.s, &l.check));
+        bridge_role::finish(self.summary, streams)
     }
-    summary.stopped_by_signal = signals::stop_requested();
-    for l in &mut lanes {
-        l.s.undelivered_by_subscriber = match l.kind {
-            StreamKind::Raw => services.raw_undelivered_by_subscriber(),
-            StreamKind::Corrected => services.corrected_undelivered_by_subscriber(),
-        };
-    }
-    summary.streams = lanes
-        .into_iter()
-        .map(|l| {
-            let mut s = l.s;
-            s.accounting = l.check.counts().clone();
-            s
-        })
-        .collect();
-    drop(session);
-    drop(instance);
-    Ok(summary)
 }

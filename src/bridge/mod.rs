@@ -34,6 +34,7 @@ pub mod export;
 pub mod import;
 pub mod payload;
 pub mod probe;
+mod role;
 pub mod summary;
 
 pub use endpoint::{Mode, ZenohOptions};

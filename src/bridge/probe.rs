@@ -186,6 +186,46 @@ fn pin(core: Option<usize>) -> Result<(), BridgeError> {
 
 /// Send the probe stream, then its end marker.
 pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
+    check_send(cfg)?;
+    pin(cfg.core)?;
+    let key = probe_key(&cfg.instance);
+    let session = cfg.zenoh.open()?;
+    let publisher = session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .express(false)
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
+    tracing::info!("probe: waiting for a subscriber of {key}");
+    while !matched(&publisher) {
+        if signals::stop_requested() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut s = ProbeSummary {
+        direction: "send".into(),
+        key_expr: key,
+        zenoh: cfg.zenoh.describe(),
+        rate_hz: cfg.rate_hz,
+        batch: cfg.batch,
+        payload_bytes: payload::packed_len(StreamKind::Corrected, cfg.batch, 0),
+        ..Default::default()
+    };
+    let started = Instant::now();
+    stream(cfg, &publisher, &mut s)?;
+    s.elapsed_s = started.elapsed().as_secs_f64();
+    // Stay until the receiver has left (it leaves at the end marker), at most 2 s.
+    let end = Instant::now() + crate::pipeline::LINGER;
+    while Instant::now() < end && matched(&publisher) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    s.stopped_by_signal = signals::stop_requested();
+    Ok(s)
+}
+
+/// The sender's flags, checked before anything is opened.
+fn check_send(cfg: &ProbeSendConfig) -> Result<(), BridgeError> {
     wire::validate_instance(&cfg.instance)
         .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
     if cfg.batch == 0 || cfg.batch > BATCH_CAPACITY {
@@ -200,45 +240,36 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
             cfg.rate_hz
         )));
     }
-    pin(cfg.core)?;
-    let key = probe_key(&cfg.instance);
-    let session = cfg.zenoh.open()?;
-    let publisher = session
-        .declare_publisher(key.clone())
-        .congestion_control(CongestionControl::Block)
-        .express(false)
-        .wait()
-        .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
-    tracing::info!("probe: waiting for a subscriber of {key}");
-    while !publisher
+    Ok(())
+}
+
+fn matched(publisher: &zenoh::pubsub::Publisher<'_>) -> bool {
+    publisher
         .matching_status()
         .wait()
         .map(|m| m.matching())
         .unwrap_or(false)
-    {
-        if signals::stop_requested() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+}
+
+/// The paced batches, then the end marker, counted in `s`.
+fn stream(
+    cfg: &ProbeSendConfig,
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    s: &mut ProbeSummary,
+) -> Result<(), BridgeError> {
     let mut b = payload::zeroed_corrected();
-    let stream_id = clock::now_ns() | 1;
-    let mut s = ProbeSummary {
-        direction: "send".into(),
-        key_expr: key.clone(),
-        zenoh: cfg.zenoh.describe(),
-        rate_hz: cfg.rate_hz,
-        batch: cfg.batch,
-        payload_bytes: payload::packed_len(StreamKind::Corrected, cfg.batch, 0),
-        ..Default::default()
-    };
+    b.header.stream_id = clock::now_ns() | 1;
     let mut packed = Vec::with_capacity(std::mem::size_of::<CorrectedBatch>());
+    // The packing and the copy into the message, as the exporter makes them.
+    let mut put = |b: &CorrectedBatch| {
+        payload::pack(StreamKind::Corrected, corrected_bytes(b), &mut packed);
+        publisher.put(ZBytes::from(&packed[..])).wait().is_ok()
+    };
     let total = cfg.samples.unwrap_or(u64::MAX);
     let start = clock::now_ns();
     let stop_at = cfg.duration.map(|d| start + d.as_nanos() as u64);
     let mut pacer = Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start)
         .map_err(|e| BridgeError::Config(format!("the probe's timer: {e}")))?;
-    let started = Instant::now();
     let mut seq = 0u64;
     while seq < total && !signals::stop_requested() {
         let n = (cfg.batch as u64).min(total - seq);
@@ -251,15 +282,12 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
         b.header.first_seq = seq;
         b.header.count = n as u32;
         b.header.flags = 0;
-        b.header.stream_id = stream_id;
         b.header.raw_publish_ns = clock::now_ns();
-        // The packing and the copy into the message, as the exporter makes them.
-        payload::pack(StreamKind::Corrected, corrected_bytes(&b), &mut packed);
-        if publisher.put(ZBytes::from(&packed[..])).wait().is_err() {
-            s.put_errors += 1;
-        } else {
+        if put(&b) {
             s.messages_sent += 1;
             s.samples_sent += n;
+        } else {
+            s.put_errors += 1;
         }
         pacer.after_send(slot, b.header.raw_publish_ns);
         seq += n;
@@ -268,24 +296,10 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
     b.header.count = 0;
     b.header.flags = FLAG_END_OF_STREAM;
     b.header.raw_publish_ns = clock::now_ns();
-    payload::pack(StreamKind::Corrected, corrected_bytes(&b), &mut packed);
-    if publisher.put(ZBytes::from(&packed[..])).wait().is_err() {
+    if !put(&b) {
         s.put_errors += 1;
     }
-    s.elapsed_s = started.elapsed().as_secs_f64();
-    // Stay until the receiver has left (it leaves at the end marker), at most 2 s.
-    let end = Instant::now() + crate::pipeline::LINGER;
-    while Instant::now() < end
-        && publisher
-            .matching_status()
-            .wait()
-            .map(|m| m.matching())
-            .unwrap_or(false)
-    {
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    s.stopped_by_signal = signals::stop_requested();
-    Ok(s)
+    Ok(())
 }
 
 /// Receive the probe stream until its end marker or a stop request.
