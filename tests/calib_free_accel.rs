@@ -3,7 +3,8 @@
 //! unknown angle, 16-bit offset-binary counts) → still intervals by variance →
 //! Levenberg–Marquardt on |K N + b| = g.
 //!
-//! Seeds are the fixed range 1..=20, chosen before looking.
+//! Seeds: the fixed range 1..=20, chosen before looking (the σ model was changed after
+//! its first run failed), and the held-out range 21..=40, fixed before its one run.
 
 use mimu::estimate::free_accel::{self, convention_rotation, in_convention, FreeAccelOptions};
 use mimu::segment::still::{self, FreeSamples, RawLimits};
@@ -14,8 +15,6 @@ use mimu::simulate::free_handheld::{
 use mimu::simulate::thermal::ThermalTruth;
 use mimu::simulate::truth::ImuTruth;
 use nalgebra::Vector3;
-
-const SEEDS: std::ops::RangeInclusive<u64> = 1..=20;
 
 /// A recording's samples in memory and its still intervals.
 fn record(plan: &FreeHandheldLog, unit: &ThermalTruth, seed: u64) -> still::FreeLog {
@@ -87,13 +86,24 @@ fn truth_in_convention(unit: &ThermalTruth) -> mimu::model::DirectModel {
 }
 
 #[test]
-fn free_accel_k_and_b_are_within_their_sigma_over_20_seeds() {
+fn free_accel_k_and_b_are_within_their_sigma_over_seeds_1_to_20() {
+    within_sigma_over(1..=20);
+}
+
+#[test]
+fn free_accel_k_and_b_are_within_their_sigma_over_held_out_seeds_21_to_40() {
+    within_sigma_over(21..=40);
+}
+
+/// RMS z 0.8–1.25 and at most 1 % beyond 3σ over the 9 unknowns of every seed, and
+/// |f| − g at the holds within 0.5–2× of what the noise allows on each.
+fn within_sigma_over(seeds: std::ops::RangeInclusive<u64>) {
     let config = FreeHandheldConfig::default();
     let unit = unit();
     let want = truth_in_convention(&unit);
     let mut z = Vec::new();
     let mut ratios = Vec::new();
-    for seed in SEEDS {
+    for seed in seeds {
         let plan = FreeHandheldLog::plan(&config, seed).unwrap();
         let log = record(&plan, &unit, seed);
         let e = free_accel::estimate(&log.stills, &FreeAccelOptions::default()).unwrap();
