@@ -370,8 +370,12 @@ fn four_transitions_are_refused_with_the_count_needed() {
     );
 }
 
+/// Turns about the vertical body z alone: the raw x and y outputs never move (their
+/// columns of `K` are one with the bias) and the z turns do not move gravity; the
+/// refusal names an axis the turns never moved about and says why gravity cannot show
+/// a turn about itself.
 #[test]
-fn turns_about_gravity_alone_are_refused_naming_z() {
+fn turns_about_gravity_alone_are_refused_naming_an_axis_never_turned_about() {
     let cfg = Config {
         vertical_only: true,
         holds: 12,
@@ -383,7 +387,7 @@ fn turns_about_gravity_alone_are_refused_naming_z() {
     let err = free_gyro::fit(&s.samples, &s.stills, &unit.accel_truth(), &options()).unwrap_err();
     eprintln!("{err}");
     assert!(
-        matches!(err, EstimateError::NotExcited { axis: "z", .. }),
+        matches!(err, EstimateError::NotExcited { axis: "x" | "y", .. }),
         "{err}"
     );
     assert!(err.to_string().contains("gravity direction"), "{err}");

@@ -483,27 +483,7 @@ fn calibrate_free(
     let log = read_free_log(open(log_path)?, o, free_limits(a, options))
         .with_context(|| format!("{}", log_path.display()))?;
     let first_ns = log.samples.t_ns.first().copied().unwrap_or(0);
-    let last_ns = log.samples.t_ns.last().copied().unwrap_or(0);
-    println!(
-        "{}: {} samples, {:.1} s; {} still intervals, {} samples in transitions, {} steady runs shorter than {} s, {} left out as saturated",
-        log_path.display(),
-        log.samples.len(),
-        log_time_s(last_ns, first_ns),
-        log.stills.len(),
-        log.detection.transition_samples,
-        log.detection.short_runs,
-        o.min_steady_s,
-        log.saturated.len()
-    );
-    for s in log.saturated.iter().take(8) {
-        println!(
-            "  saturated: log time {:.3} s, sample {}: {} = {}",
-            log_time_s(s.t_ns, first_ns),
-            s.sample + 1,
-            s.output,
-            s.value
-        );
-    }
+    print!("{}", free_log_text(log_path, &log, o));
     check_counts(&log, a, first_ns)?;
     let accel_options = FreeAccelOptions {
         gravity_g: a.local_g.map_or(1.0, |g| g / STANDARD_GRAVITY_M_S2),
@@ -519,6 +499,7 @@ fn calibrate_free(
         a.gyro_raw_per_deg_s,
     )
     .with_context(|| format!("{}", log_path.display()))?;
+    print!("{}", free_gyro_text(&gyro, log.stills.len()));
     let coeffs = Coefficients {
         direct: Imu {
             gyro: gyro.direct,
@@ -542,6 +523,66 @@ fn calibrate_free(
         .with_context(|| format!("cannot write {}", output.display()))?;
     println!("\nwrote {}", output.display());
     Ok(())
+}
+
+/// What the free path found in the log: samples, still intervals, the first saturated
+/// plateaus (named by log time, sample and output).
+fn free_log_text(log_path: &Path, log: &FreeLog, o: &SegmentOptions) -> String {
+    use std::fmt::Write;
+    let first_ns = log.samples.t_ns.first().copied().unwrap_or(0);
+    let last_ns = log.samples.t_ns.last().copied().unwrap_or(0);
+    let mut s = format!(
+        "{}: {} samples, {:.1} s; {} still intervals, {} samples in transitions, {} steady runs shorter than {} s, {} left out as saturated\n",
+        log_path.display(),
+        log.samples.len(),
+        log_time_s(last_ns, first_ns),
+        log.stills.len(),
+        log.detection.transition_samples,
+        log.detection.short_runs,
+        o.min_steady_s,
+        log.saturated.len()
+    );
+    for x in log.saturated.iter().take(8) {
+        let _ = writeln!(
+            s,
+            "  saturated: log time {:.3} s, sample {}: {} = {}",
+            log_time_s(x.t_ns, first_ns),
+            x.sample + 1,
+            x.output,
+            x.value
+        );
+    }
+    s
+}
+
+/// The free gyro fit as text: the direct model with σ, the gravity direction's miss
+/// after the transitions, and every transition left out as saturated (named).
+fn free_gyro_text(t: &TriadEstimate, stills: usize) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let f = &t.direct_fit;
+    let _ = writeln!(
+        s,
+        "\ngyros (free: gravity's rotation over {} transitions between {stills} still intervals, bias from the still intervals; body frame of the accelerometers above):",
+        t.points_used.saturating_sub(stills)
+    );
+    for r in 0..3 {
+        let _ = writeln!(
+            s,
+            "  K[{r}] = [{:+.7e} ± {:.1e}, {:+.7e} ± {:.1e}, {:+.7e} ± {:.1e}] deg/s/raw   b[{r}] = {:+.5} ± {:.1e} deg/s",
+            t.direct.k[(r, 0)], t.sigma.k[(r, 0)], t.direct.k[(r, 1)], t.sigma.k[(r, 1)],
+            t.direct.k[(r, 2)], t.sigma.k[(r, 2)], t.direct.bias[r], t.sigma.bias[r]
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  gravity direction after a transition: rms ({:.5}, {:.5}, {:.5}) deg (body x, y, z), worst {:.5} deg at {}; condition {:.1}",
+        f.residual_rms[0], f.residual_rms[1], f.residual_rms[2], f.worst_residual, f.worst_label, f.condition
+    );
+    for why in &t.saturated {
+        let _ = writeln!(s, "  left out as saturated: {why}");
+    }
+    s
 }
 
 /// The free accelerometer fit as text.

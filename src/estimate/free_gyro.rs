@@ -614,9 +614,7 @@ fn refused(e: lsq::LsqError, problem: &Problem<'_>) -> EstimateError {
             saturated: 0,
         },
         lsq::LsqError::RankDeficient { direction, .. } => {
-            // K row-major, then b: either way the rate axis j is undetermined.
-            let p = super::dominant(&direction, P);
-            let j = if p < 9 { p / 3 } else { p - 9 };
+            let j = undetermined_axis(&direction);
             let mut axis = vec![0.0; 3];
             axis[j] = 1.0;
             not_excited(AXIS_NAMES[j], axis, "the turns leave it undetermined")
@@ -624,6 +622,25 @@ fn refused(e: lsq::LsqError, problem: &Problem<'_>) -> EstimateError {
         lsq::LsqError::NonFinite => EstimateError::NonFinite {
             what: "gyro free fit (a non-finite raw output or gravity direction)".into(),
         },
+    }
+}
+
+/// The raw gyro axis a null direction of `[K row-major, b]` leaves undetermined: the
+/// column of `K` it moves most. A raw output that never varied (the turns never moved
+/// about that axis) makes its column `K_·j` one with the bias, `K_ij N̄_j + b_i`, in
+/// every row `i` alike; so the axis is the column, not the row (a row names the rate
+/// output the error lands in, which may be any of the three). The bias part is left
+/// out of the choice: it is `N̄_j` times the column's (32768 counts for offset-binary
+/// data) and says nothing of the axis. Only a direction in the bias alone names its
+/// row.
+fn undetermined_axis(direction: &[f64]) -> usize {
+    let weight = |j: usize| (0..3).map(|i| direction[3 * i + j].powi(2)).sum::<f64>();
+    if (0..3).map(weight).sum::<f64>() > 0.0 {
+        (0..3)
+            .max_by(|&a, &b| weight(a).total_cmp(&weight(b)))
+            .unwrap_or(0)
+    } else {
+        super::dominant(&direction[9..P], 3)
     }
 }
 
