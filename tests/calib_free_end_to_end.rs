@@ -10,7 +10,9 @@
 //! `K' = C K`, `b' = C b`.
 //!
 //! Seeds: the fixed range 21..=40, decided before the first run (1..=20 are the
-//! ranges the accel and gyro tests were developed on).
+//! ranges the accel and gyro tests were developed on); after the still equations got
+//! the Earth rate's variance (seen from 21..=40's gyro variance factors of 1.4–2.0),
+//! the fresh range 41..=60 as well.
 
 use mimu::estimate::free_accel::{self, convention_rotation, in_convention, FreeAccelOptions};
 use mimu::estimate::free_gyro::{self, FreeGyroOptions};
@@ -24,7 +26,6 @@ use mimu::simulate::thermal::ThermalTruth;
 use mimu::simulate::truth::ImuTruth;
 use nalgebra::{Matrix3, Vector3};
 
-const SEEDS: std::ops::RangeInclusive<u64> = 21..=40;
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// A recording read as the CLI reads it (`--raw-range 0:65535`, the nominal scales).
@@ -202,7 +203,18 @@ fn coverage(z: &[f64]) -> (f64, f64) {
 
 #[test]
 fn the_free_path_recovers_k_and_b_of_both_triads_over_seeds_21_to_40() {
-    let results: Vec<SeedResult> = SEEDS.map(run_seed).collect();
+    recovers_both_triads_over(21..=40);
+}
+
+#[test]
+fn the_free_path_recovers_k_and_b_of_both_triads_over_fresh_seeds_41_to_60() {
+    recovers_both_triads_over(41..=60);
+}
+
+/// RMS z 0.8–1.25 (all, and each triad's), at most 1 % beyond 3σ, `|f| − g` at the
+/// holds 0.5–2× and the gravity miss at most 2× what the simulated noise allows.
+fn recovers_both_triads_over(seeds: std::ops::RangeInclusive<u64>) {
+    let results: Vec<SeedResult> = seeds.map(run_seed).collect();
     let accel_z: Vec<f64> = results.iter().flat_map(|r| r.accel_z.clone()).collect();
     let gyro_z: Vec<f64> = results.iter().flat_map(|r| r.gyro_z.clone()).collect();
     let all: Vec<f64> = accel_z.iter().chain(&gyro_z).copied().collect();

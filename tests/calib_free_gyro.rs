@@ -245,6 +245,8 @@ fn record(cfg: &Config, unit: &Mimu, rng: &mut StdRng) -> Session {
 fn options() -> FreeGyroOptions {
     FreeGyroOptions {
         gyro_raw_per_deg_s: GYRO_COUNTS_PER_DEG_S,
+        // This generator has no Earth rate.
+        earth_rate_deg_s: 0.0,
         ..FreeGyroOptions::default()
     }
 }
@@ -387,7 +389,13 @@ fn turns_about_gravity_alone_are_refused_naming_an_axis_never_turned_about() {
     let err = free_gyro::fit(&s.samples, &s.stills, &unit.accel_truth(), &options()).unwrap_err();
     eprintln!("{err}");
     assert!(
-        matches!(err, EstimateError::NotExcited { axis: "x" | "y", .. }),
+        matches!(
+            err,
+            EstimateError::NotExcited {
+                axis: "x" | "y",
+                ..
+            }
+        ),
         "{err}"
     );
     assert!(err.to_string().contains("gravity direction"), "{err}");

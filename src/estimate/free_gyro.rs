@@ -16,9 +16,13 @@
 //! transition (body at its end → body at its start), integrated from the gyro through
 //! the candidate `K`, `b` at the log's own `t_ns`; `E_{i+1}` (2×3) spans the plane
 //! normal to `u_{i+1}`, so a residual is the direction miss in radians. The still
-//! equations give the bias: Earth rate is neglected there and in the turns (≤ 0.0042
-//! °/s; it changes with each hold's orientation, so it shows as extra scatter of the
-//! still equations, not as a bias of the fit).
+//! equations give the bias: Earth rate is not modelled there nor in the turns (0.0042
+//! °/s; no latitude or heading is known). Its body projection changes with each hold's
+//! orientation, so at the holds it is scatter, not a bias of the fit, and of the size
+//! of a hold's mean noise (0.05 °/s over 500 samples: 0.0022 °/s): each still
+//! equation's a priori covariance carries it as `Ω_E²/3` per axis, the per-axis share
+//! of its squared magnitude over orientations (without it the variance factor reads
+//! 1.4–2.0 on the simulator's recordings and every σ is scaled up with it).
 //!
 //! Integration: one exact rotation per sample step, `Exp(φ)` of the rotation vector
 //! `φ = ½(ω_k + ω_{k+1}) Δt + (Δt²/12) ω_k × ω_{k+1}` (trapezoid plus the two-sample
@@ -70,16 +74,24 @@ pub struct FreeGyroOptions {
     /// Largest relative 1σ of a scale factor `K_jj` still called excited (a gyro scale
     /// known worse than this is no calibration).
     pub max_relative_scale_sigma: f64,
+    /// Magnitude of the Earth rate in the data, °/s: each still equation's a priori
+    /// covariance carries `Ω²/3` per axis (module docs). [`EARTH_RATE_DEG_S`] for a
+    /// unit on Earth; 0 for a simulation without it.
+    ///
+    /// [`EARTH_RATE_DEG_S`]: crate::units::EARTH_RATE_DEG_S
+    pub earth_rate_deg_s: f64,
 }
 
 impl Default for FreeGyroOptions {
-    /// Raw outputs in °/s, 10 iterations, outliers at 50× the typical χ², scales to 1 %.
+    /// Raw outputs in °/s, 10 iterations, outliers at 50× the typical χ², scales to 1 %,
+    /// the Earth rate's magnitude.
     fn default() -> Self {
         Self {
             gyro_raw_per_deg_s: 1.0,
             max_iterations: 10,
             outlier_factor: 50.0,
             max_relative_scale_sigma: 0.01,
+            earth_rate_deg_s: crate::units::EARTH_RATE_DEG_S,
         }
     }
 }
@@ -185,6 +197,8 @@ struct Problem<'a> {
     t0_ns: u64,
     /// Transitions left out as clipped, named.
     saturated: Vec<String>,
+    /// `Ω_E²/3`, the Earth rate's per-axis variance at a hold, (°/s)².
+    earth_var_per_axis: f64,
 }
 
 /// A still interval's gravity direction (body frame) and its covariance.
@@ -219,13 +233,7 @@ impl<'a> Problem<'a> {
         accel: &DirectModel,
         opts: &FreeGyroOptions,
     ) -> Result<Self, EstimateError> {
-        if !(opts.gyro_raw_per_deg_s.is_finite() && opts.gyro_raw_per_deg_s > 0.0) {
-            return Err(EstimateError::InvalidOption {
-                what: "gyro nominal scale (raw per deg/s)",
-                value: opts.gyro_raw_per_deg_s,
-                why: "must be finite and positive",
-            });
-        }
+        check_options(opts)?;
         let t0_ns = samples.t_ns.first().copied().unwrap_or(0);
         let last_sample = samples.t_ns.len().saturating_sub(1);
         let (mut transitions, mut saturated) = (Vec::new(), Vec::new());
@@ -261,6 +269,7 @@ impl<'a> Problem<'a> {
             gyro_var: pooled_gyro_var(stills),
             t0_ns,
             saturated,
+            earth_var_per_axis: opts.earth_rate_deg_s.powi(2) / 3.0,
         })
     }
 
@@ -306,6 +315,25 @@ impl<'a> Problem<'a> {
         let t = self.samples.t_ns.get(sample).copied().unwrap_or(self.t0_ns);
         t.saturating_sub(self.t0_ns) as f64 * 1e-9
     }
+}
+
+/// Refuse options that cannot work, naming the option.
+fn check_options(opts: &FreeGyroOptions) -> Result<(), EstimateError> {
+    if !(opts.gyro_raw_per_deg_s.is_finite() && opts.gyro_raw_per_deg_s > 0.0) {
+        return Err(EstimateError::InvalidOption {
+            what: "gyro nominal scale (raw per deg/s)",
+            value: opts.gyro_raw_per_deg_s,
+            why: "must be finite and positive",
+        });
+    }
+    if !(opts.earth_rate_deg_s.is_finite() && opts.earth_rate_deg_s >= 0.0) {
+        return Err(EstimateError::InvalidOption {
+            what: "Earth rate of the free gyro fit (deg/s)",
+            value: opts.earth_rate_deg_s,
+            why: "must be finite and not negative",
+        });
+    }
+    Ok(())
 }
 
 /// Why a transition's turn was clipped: its first gyro sample at the log's raw limits
@@ -559,7 +587,8 @@ impl Problem<'_> {
             let n = s.samples().max(1) as f64;
             // A floor for an output that did not move at all (quantized, noise-free).
             let var = s.gyro_var.map(|v| v.max(f64::EPSILON)) / n;
-            let cov = k * Matrix3::from_diagonal(&var) * k.transpose();
+            let cov = k * Matrix3::from_diagonal(&var) * k.transpose()
+                + Matrix3::identity() * self.earth_var_per_axis;
             let l_inv = cov
                 .cholesky()
                 .and_then(|c| c.l().try_inverse())
