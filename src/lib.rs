@@ -88,7 +88,6 @@ pub mod coeffs;
 pub mod estimate;
 pub mod export;
 pub mod io;
-pub mod json_float;
 pub mod kernel;
 pub mod model;
 pub mod noise;
@@ -100,7 +99,6 @@ pub mod report_page;
 pub mod segment;
 pub mod sensor;
 pub mod simulate;
-pub mod testbed;
 pub mod thermal;
 pub mod toml_file;
 pub mod units;
@@ -115,3 +113,10 @@ pub mod atomic_file;
 pub mod host;
 #[doc(hidden)]
 pub mod plot;
+// Non-finite figures in the JSON reports: shared by the library's reports and the
+// binary's, not part of the API.
+#[doc(hidden)]
+pub mod json_float;
+// Network-namespace hosts for the two-host tests and the bench: a test harness.
+#[doc(hidden)]
+pub mod testbed;

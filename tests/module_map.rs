@@ -1,0 +1,115 @@
+//! The README's module map ("Architecture") against `src/`, as `tests/c_header.rs`
+//! guards `wire.h`: every module of `src/` and of `src/pipeline/` is on the map, and
+//! everything on the map exists.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// The map's entries: (folder under `src/`, name) with `name` a file `x.rs` or a
+/// folder `x/`. A line is indentation, then names separated by one space, then two or
+/// more spaces and the description.
+fn map_entries(readme: &str) -> Vec<(String, String)> {
+    let arch = readme
+        .split("## Architecture")
+        .nth(1)
+        .expect("README has an Architecture section");
+    let block = arch
+        .split("```text\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("the Architecture section has a ```text block");
+    let mut entries = Vec::new();
+    let mut in_src = false;
+    let mut parent = String::new();
+    for line in block.lines() {
+        let indent = line.len() - line.trim_start().len();
+        if indent == 0 {
+            in_src = line.trim_end() == "src/";
+            continue;
+        }
+        if !in_src {
+            continue;
+        }
+        let names: Vec<&str> = line
+            .trim_start()
+            .split("  ")
+            .next()
+            .unwrap_or("")
+            .split(' ')
+            .filter(|n| n.ends_with(".rs") || n.ends_with('/'))
+            .collect();
+        assert!(!names.is_empty(), "a map line names no module: {line:?}");
+        let folder = match indent {
+            2 => String::new(),
+            4 => parent.clone(),
+            _ => panic!("unexpected indentation {indent} in {line:?}"),
+        };
+        if indent == 2 {
+            parent = names[0].to_string();
+        }
+        entries.extend(names.iter().map(|n| (folder.clone(), n.to_string())));
+    }
+    entries
+}
+
+/// The modules of `dir`: `x.rs` files (not `lib.rs`, `mod.rs`) and folders `x/`.
+fn modules(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            match e.file_type().unwrap().is_dir() {
+                true => Some(format!("{name}/")),
+                false if name.ends_with(".rs") && name != "lib.rs" && name != "mod.rs" => {
+                    Some(name)
+                }
+                false => None,
+            }
+        })
+        .collect()
+}
+
+fn readme() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap()
+}
+
+#[test]
+fn every_entry_on_the_readmes_module_map_exists() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let entries = map_entries(&readme());
+    assert!(entries.len() > 20, "{entries:?}");
+    for (folder, name) in &entries {
+        let path = src.join(folder).join(name.trim_end_matches('/'));
+        assert!(
+            path.exists(),
+            "the README maps {folder}{name}, which is not in src/"
+        );
+    }
+}
+
+#[test]
+fn every_module_of_src_and_of_the_pipeline_is_on_the_map() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let entries = map_entries(&readme());
+    for (folder, dir) in [("", src.clone()), ("pipeline/", src.join("pipeline"))] {
+        let mapped: BTreeSet<String> = entries
+            .iter()
+            .filter(|(f, _)| f == folder)
+            .map(|(_, n)| n.clone())
+            .collect();
+        let missing: Vec<_> = modules(&dir).difference(&mapped).cloned().collect();
+        assert!(
+            missing.is_empty(),
+            "src/{folder} has modules the README's map leaves out: {missing:?}"
+        );
+    }
+}
+
+#[test]
+fn the_map_reader_sees_a_module_left_out() {
+    // The checks above must be able to fail: a map without `wire.rs`.
+    let map = readme().replace("  wire.rs ", "  wyre.rs ");
+    let names: BTreeSet<_> = map_entries(&map).into_iter().map(|(_, n)| n).collect();
+    assert!(names.contains("wyre.rs") && !names.contains("wire.rs"));
+}
