@@ -226,10 +226,26 @@ fn a_full_scale_that_leaves_everything_out_says_so() {
         ..EstimateOptions::default()
     };
     let e = calibrate_record(&bytes[..], &options).unwrap_err();
-    assert!(
-        matches!(e, EstimateError::TooFewEquations { sensor: "gyro", saturated, .. } if saturated > 50),
-        "{e}"
-    );
+    // The points left out come first (named, tests/refusal_causes.rs), then what the
+    // estimate could not do without them.
+    match &e {
+        EstimateError::Saturated {
+            sensor: "gyro",
+            points,
+            without,
+            ..
+        } => {
+            assert!(points.len() > 50, "{e}");
+            assert!(
+                matches!(
+                    **without,
+                    EstimateError::TooFewEquations { sensor: "gyro", .. }
+                ),
+                "{e}"
+            );
+        }
+        other => panic!("expected the saturated points named, got {other}"),
+    }
     assert!(e.to_string().contains("left out as saturated"), "{e}");
 }
 

@@ -393,15 +393,17 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "TOML")]
     truth: Option<PathBuf>,
     /// Gyro full scale for a verification record (saturation flag), raw units (> 0,
-    /// `inf`: none), `x,y,z` or one value.
+    /// `inf`: none), `x,y,z` or one value [default: the coefficient file's `[sensor]`
+    /// table, else the simulated default unit's 345,345,4140].
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
-          default_value = "345,345,4140", allow_negative_numbers = true)]
-    gyro_full_scale: Vector3<f64>,
+          allow_negative_numbers = true)]
+    gyro_full_scale: Option<Vector3<f64>>,
     /// Accelerometer full scale for a verification record, raw units (> 0, `inf`:
-    /// none), `x,y,z` or one value.
+    /// none), `x,y,z` or one value [default: the coefficient file's `[sensor]` table,
+    /// else 57.5].
     #[arg(long, value_name = "X,Y,Z", value_parser = values::full_scale_triple,
-          default_value = "57.5", allow_negative_numbers = true)]
-    accel_full_scale: Vector3<f64>,
+          allow_negative_numbers = true)]
+    accel_full_scale: Option<Vector3<f64>>,
     /// Gyro nominal scale for "before compensation", raw units per deg/s (> 0, e.g.
     /// 16.4 for counts), `x,y,z` or one value [default: 1 for the simulated default
     /// unit, else the diagonal of the traditional s verified].
@@ -985,10 +987,7 @@ fn verify(a: VerifyArgs) -> Result<()> {
             let file = File::open(p).with_context(|| format!("cannot open {}", p.display()))?;
             let options = EstimateOptions {
                 latitude_deg: None,
-                full_scale: FullScale {
-                    gyro: a.gyro_full_scale,
-                    accel: a.accel_full_scale,
-                },
+                full_scale: verify_full_scale(&a, &coeffs),
                 ..EstimateOptions::default()
             };
             verify_record_with(
@@ -1012,6 +1011,17 @@ fn verify(a: VerifyArgs) -> Result<()> {
         print_written(&verification.write_outputs(&a.out_dir)?);
     }
     Ok(())
+}
+
+/// The full scale a verification record is checked against, per triad: the flag,
+/// else the coefficient file's `[sensor]` table (the calibrated unit's range), else
+/// the simulated default unit's.
+fn verify_full_scale(a: &VerifyArgs, coeffs: &Coefficients) -> FullScale {
+    let file = coeffs.full_scale.unwrap_or_else(FullScale::simulated_unit);
+    FullScale {
+        gyro: a.gyro_full_scale.unwrap_or(file.gyro),
+        accel: a.accel_full_scale.unwrap_or(file.accel),
+    }
 }
 
 /// A nominal scale, raw units per input unit: one finite value > 0 for all three axes,

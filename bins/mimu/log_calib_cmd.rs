@@ -241,8 +241,9 @@ pub fn calibrate_log(
         )
     );
     let points = acc.finish();
-    let cal =
-        calibrate_any(&points, options, thermal).with_context(|| format!("{}", log.display()))?;
+    let cal = calibrate_any(&points, options, thermal)
+        .map_err(|e| with_log_flags(e.into(), a))
+        .with_context(|| format!("{}", log.display()))?;
     print!("{}", cal.report());
     cal.coefficients()
         .write(output)
@@ -252,6 +253,46 @@ pub fn calibrate_log(
     }
     println!("\nwrote {}", output.display());
     Ok(())
+}
+
+/// A refusal of the estimate with what to do in this mode: a segments file without
+/// a gyro reference (holds alone) needs `rotation` lines or --free; raw outputs that
+/// look like counts need the full scales in counts (--raw-range only places the raw
+/// zero for the matching).
+fn with_log_flags(e: anyhow::Error, a: &LogArgs) -> anyhow::Error {
+    use mimu::estimate::{EstimateError, ThermalError};
+    let estimate = match e.downcast_ref::<ThermalError>() {
+        Some(ThermalError::Estimate(x)) => x,
+        _ => return e,
+    };
+    let inner = match estimate {
+        EstimateError::Saturated { without, .. } => without.as_ref(),
+        other => other,
+    };
+    let no_gyro_reference = matches!(
+        inner,
+        EstimateError::TooFewEquations {
+            sensor: "gyro",
+            have: 0,
+            ..
+        }
+    );
+    if let (true, Some(path)) = (no_gyro_reference, &a.segments) {
+        let hint = format!(
+            "the segments file {} places no rate pair and no turn: add `rotation` lines (the turn's window from rest to rest, its ref_rot_x,ref_rot_y,ref_rot_z in deg), or calibrate the log with --free instead (still intervals and transitions found in the log, no segments file)",
+            path.display()
+        );
+        return e.context(hint);
+    }
+    if let EstimateError::Saturated {
+        counts_level: Some(_),
+        ..
+    } = estimate
+    {
+        let hint = "with --log: --raw-range sets the raw zero of the matching only; the estimate's saturation check needs --gyro-full-scale and --accel-full-scale in counts (e.g. 65535 for 16-bit offset-binary), or use --free";
+        return e.context(hint);
+    }
+    e
 }
 
 /// The segmentation table: per point its window, rows used, samples of its range left

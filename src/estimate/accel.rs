@@ -71,8 +71,11 @@ pub fn estimate(
             direction,
         });
     }
-    let direct_fit = lsq::solve(&a_n, &y_f).map_err(|e| EQUATIONS.refused(e, m, true))?;
-    let trad_fit = lsq::solve(&a_f, &y_n).map_err(|e| EQUATIONS.refused(e, m, false))?;
+    // Column 3 is the bias: conditions of the centred designs (offset-free).
+    let direct_fit =
+        lsq::solve_with_bias(&a_n, &y_f, 3).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let trad_fit =
+        lsq::solve_with_bias(&a_f, &y_n, 3).map_err(|e| EQUATIONS.refused(e, m, false))?;
 
     let labels: Vec<String> = used.iter().map(|p| p.label.clone()).collect();
     // Errors-in-variables: noise variance of each raw regressor against its spread

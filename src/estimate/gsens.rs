@@ -87,7 +87,9 @@ pub(crate) fn solve_weighted(
     let w: Vec<f64> = weights.iter().map(|w| w.sqrt()).collect();
     let aw = DMatrix::from_fn(m, p, |r, c| a[(r, c)] * w[r]);
     let yw = DMatrix::from_fn(m, 1, |r, _| y[r] * w[r]);
-    let fit = lsq::solve(&aw, &yw)?;
+    // Every caller's last column is the bias column (constant, or a turn's duration):
+    // the condition is of the centred design, whatever the raw outputs' offset.
+    let fit = lsq::solve_with_bias(&aw, &yw, p - 1)?;
     let x = fit.x.column(0).into_owned();
     let residuals = y - a * &x;
     let chi2 = fit.residuals.column(0).norm_squared();

@@ -7,6 +7,14 @@
 //! scaled design: they do not depend on the units of the columns, so raw outputs in
 //! counts (4096 LSB per g) next to a constant column of ones give the same figures as
 //! the same data in g.
+//!
+//! A design with a bias column (a constant, or a turn's duration next to its
+//! integrated outputs) reports the condition number of the *centred* design instead
+//! ([`solve_with_bias`], [`offset_free_condition`]): every other column made
+//! orthogonal to the bias column, then all scaled to unit norm. A constant raw offset
+//! `o` adds `o ×` the bias column to the raw-output columns and so changes neither that
+//! number nor the fit's `K` (only `b`, by `−K o`); the plain scaled design's number
+//! grows with `|o|`.
 
 use nalgebra::{DMatrix, DVector, SVD};
 
@@ -129,6 +137,37 @@ pub fn rank_and_condition(a: &DMatrix<f64>) -> Result<(usize, f64, Vec<f64>), Ls
         .unwrap_or_default();
     let condition = if min > 0.0 { max / min } else { f64::INFINITY };
     Ok((rank, condition, direction))
+}
+
+/// Condition number σ_max / σ_min of `a` centred about its column `bias`: every
+/// other column minus its projection on column `bias` (for a constant column, minus
+/// its mean), then every column scaled to unit norm. Adding multiples of the bias
+/// column to the other columns (a constant raw offset) leaves it unchanged.
+pub fn offset_free_condition(a: &DMatrix<f64>, bias: usize) -> Result<f64, LsqError> {
+    if bias >= a.ncols() {
+        return Err(LsqError::NonFinite);
+    }
+    let c = a.column(bias).into_owned();
+    let cc = c.norm_squared();
+    let mut centred = a.clone();
+    if cc > 0.0 {
+        for k in (0..a.ncols()).filter(|&k| k != bias) {
+            let along = c.dot(&a.column(k)) / cc;
+            centred.column_mut(k).axpy(-along, &c, 1.0);
+        }
+    }
+    let (_, scaled) = scale_columns(&centred);
+    let sv = svd(&scaled, false)?.singular_values;
+    let (max, min) = (sv.max(), smallest(&sv).1);
+    Ok(if min > 0.0 { max / min } else { f64::INFINITY })
+}
+
+/// [`solve`] of a design whose column `bias` is the bias (constant) column: the
+/// same fit, its `condition` that of the centred design ([`offset_free_condition`]).
+pub fn solve_with_bias(a: &DMatrix<f64>, y: &DMatrix<f64>, bias: usize) -> Result<Fit, LsqError> {
+    let mut fit = solve(a, y)?;
+    fit.condition = offset_free_condition(a, bias)?;
+    Ok(fit)
 }
 
 /// Solve `Y ≈ A X` in the least-squares sense.
@@ -262,6 +301,36 @@ mod tests {
                 }
                 other => panic!("{scale}: expected rank deficiency, got {other:?}"),
             }
+        }
+    }
+
+    // Issue 21: a constant offset on the raw columns (o × the constant column added to
+    // each) leaves the centred condition number and the slopes as they are; the
+    // constant absorbs −slopes·o.
+    #[test]
+    fn the_centred_condition_does_not_change_with_a_constant_offset() {
+        let (good, _) = designs();
+        let y = DMatrix::from_fn(7, 2, |r, j| good.row(r).sum() + j as f64 + 0.01 * r as f64);
+        let base = solve_with_bias(&good, &y, 3).unwrap();
+        let mut shifted = good.clone();
+        for c in 0..3 {
+            shifted.column_mut(c).add_scalar_mut(32768.0);
+        }
+        let fit = solve_with_bias(&shifted, &y, 3).unwrap();
+        assert!(
+            (fit.condition / base.condition - 1.0).abs() < 1e-6,
+            "{} vs {}",
+            fit.condition,
+            base.condition
+        );
+        // The plain scaled design's number is far larger with the offset.
+        assert!(solve(&shifted, &y).unwrap().condition > 100.0 * base.condition);
+        for j in 0..2 {
+            for r in 0..3 {
+                assert!((fit.x[(r, j)] - base.x[(r, j)]).abs() < 1e-6, "{r} {j}");
+            }
+            let moved: f64 = (0..3).map(|r| base.x[(r, j)] * 32768.0).sum();
+            assert!((fit.x[(3, j)] - (base.x[(3, j)] - moved)).abs() < 1e-6 * moved.abs().max(1.0));
         }
     }
 

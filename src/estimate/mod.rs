@@ -29,6 +29,7 @@ pub mod repeats;
 pub mod report;
 pub mod residuals;
 mod rotation;
+pub mod saturation;
 pub mod thermal;
 mod thermal_report;
 pub mod warm_up;
@@ -121,7 +122,7 @@ pub enum EstimateError {
     #[error("gyro: no rest point (kind `static` or `position`, or `rate` with zero reference) that is not saturated: the gyro bias is not determined")]
     NoStaticPoint,
     /// Too few equations to estimate the coefficients and their uncertainty.
-    #[error("{sensor}: {have} {what}, at least {need} are needed (the unknowns plus one, for the residual variance){}", saturated_note(sensor, *.saturated))]
+    #[error("{sensor}: {have} {what}, at least {need} are needed (the unknowns plus one, for the residual variance){}{}", saturated_note(sensor, *.saturated), no_gyro_reference(sensor, *.have))]
     TooFewEquations {
         /// `gyro` or `accel`.
         sensor: &'static str,
@@ -143,6 +144,23 @@ pub enum EstimateError {
         sensor: &'static str,
         /// The failed inversion.
         source: ModelError,
+    },
+    /// Points were left out as saturated and what remains cannot determine the triad:
+    /// the points (each by its sample of largest |raw output|) come first, then the
+    /// refusal without them.
+    #[error("{sensor}: {} of {of} points were left out as saturated: {}; {}; without them: {without}", points.len(), saturation::list(points), saturation::advice(sensor, *counts_level))]
+    Saturated {
+        /// `gyro` or `accel`.
+        sensor: &'static str,
+        /// The points left out, in record order.
+        points: Vec<saturation::SaturatedPoint>,
+        /// Points in the record.
+        of: usize,
+        /// Median |mean raw output| of the rest points when every one of them is at or
+        /// beyond full scale (the raw outputs look like counts), raw units.
+        counts_level: Option<f64>,
+        /// The refusal of the points that remain.
+        without: Box<EstimateError>,
     },
     /// One transition between still intervals misses the next hold's gravity
     /// direction by far more than the others (the unit moved during a hold, a knock,
@@ -206,6 +224,17 @@ fn saturated_note(sensor: &str, n: usize) -> String {
          (--{sensor}-full-scale) against the raw units; raw outputs in counts (LSB) \
          need the full scale in counts, the range times the LSB per unit (e.g. {example})"
     )
+}
+
+/// What a gyro estimate without any rate pair needs: the holds alone (rest points)
+/// give the bias, not the scale.
+fn no_gyro_reference(sensor: &str, have: usize) -> &'static str {
+    if sensor == "gyro" && have == 0 {
+        "; no rate pair and no `rotation` point: rest points give the gyro bias, not its \
+         scale; add rate pairs (+W/-W) or turns through a known angle (kind `rotation`)"
+    } else {
+        ""
+    }
 }
 
 /// Diagnostics of one least-squares fit.
@@ -330,9 +359,12 @@ pub fn estimate_triads(
     points: &[&PointMean],
     options: &EstimateOptions,
 ) -> Result<(TriadEstimate, TriadEstimate), EstimateError> {
-    // The accelerometers first: a rotation's force integral goes through them.
-    let a = accel::estimate(points, options);
-    let g = gyro::estimate_with_accel(points, options, a.as_ref().ok().map(|a| &a.direct))?;
+    // The accelerometers first: a rotation's force integral goes through them. A
+    // refusal names the points left out as saturated first (`saturation`).
+    let a = accel::estimate(points, options)
+        .map_err(|e| saturation::named_first(e, "accel", points, options));
+    let g = gyro::estimate_with_accel(points, options, a.as_ref().ok().map(|a| &a.direct))
+        .map_err(|e| saturation::named_first(e, "gyro", points, options))?;
     Ok((g, a?))
 }
 

@@ -50,6 +50,11 @@ pub struct PointMean {
     pub gyro_peak_abs: Vector3<f64>,
     /// Largest |raw accelerometer output| of any sample, per axis.
     pub accel_peak_abs: Vector3<f64>,
+    /// The sample of each gyro axis's largest |raw output| (a saturated point is
+    /// named by it).
+    pub gyro_peak: [PeakSample; 3],
+    /// The sample of each accelerometer axis's largest |raw output|.
+    pub accel_peak: [PeakSample; 3],
     /// Mean sensor temperature over the point's samples, °C (`temp_c` column); `None`
     /// when any of its rows has none.
     pub temp_c: Option<f64>,
@@ -65,6 +70,17 @@ pub struct PointMean {
     /// `rotation` points: Σ w_k² of the trapezoid weights w_k (s²); the white-noise
     /// variance of an integral is this times the per-sample variance.
     pub integral_weight_sq_s2: f64,
+}
+
+/// One sample's raw output on one axis and where it is in the record.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PeakSample {
+    /// The raw output, signed, raw units.
+    pub value: f64,
+    /// Line of the sample in the record (or the log; 0 if from memory).
+    pub line: u64,
+    /// The sample's `t_ns`, when the rows carry one.
+    pub t_ns: Option<u64>,
 }
 
 /// Trapezoid integral of one point's samples over `t_ns` (rotation points).
@@ -107,6 +123,7 @@ struct Sums {
     sum: Vector3<f64>,
     sq: Vector3<f64>,
     peak: Vector3<f64>,
+    peak_at: [PeakSample; 3],
 }
 
 impl Sums {
@@ -115,17 +132,26 @@ impl Sums {
             shift: *first,
             sum: Vector3::zeros(),
             sq: Vector3::zeros(),
-            peak: Vector3::zeros(),
+            // Below any |x|, so that the first sample is a peak and names its line.
+            peak: Vector3::repeat(-1.0),
+            peak_at: [PeakSample::default(); 3],
         }
     }
 
     #[inline]
-    fn add(&mut self, x: &Vector3<f64>) {
+    fn add(&mut self, x: &Vector3<f64>, line: u64, t_ns: Option<u64>) {
         for i in 0..3 {
             let d = x[i] - self.shift[i];
             self.sum[i] += d;
             self.sq[i] += d * d;
-            self.peak[i] = self.peak[i].max(x[i].abs());
+            if x[i].abs() > self.peak[i] {
+                self.peak[i] = x[i].abs();
+                self.peak_at[i] = PeakSample {
+                    value: x[i],
+                    line,
+                    t_ns,
+                };
+            }
         }
     }
 
@@ -274,8 +300,8 @@ impl Accumulator {
             p.integral.add(t, g, a);
         }
         p.n += 1;
-        p.gyro.add(&row.gyro_raw);
-        p.accel.add(&row.accel_raw);
+        p.gyro.add(&row.gyro_raw, row.line, row.t_ns);
+        p.accel.add(&row.accel_raw, row.line, row.t_ns);
         if let Some(t) = row.temp_c {
             p.temp_sum_c += t;
             p.temp_rows += 1;
@@ -315,8 +341,10 @@ impl Accumulator {
                     accel_mean,
                     gyro_var_of_mean,
                     accel_var_of_mean,
-                    gyro_peak_abs: p.gyro.peak,
-                    accel_peak_abs: p.accel.peak,
+                    gyro_peak_abs: p.gyro.peak.map(|v| v.max(0.0)),
+                    accel_peak_abs: p.accel.peak.map(|v| v.max(0.0)),
+                    gyro_peak: p.gyro.peak_at,
+                    accel_peak: p.accel.peak_at,
                     temp_c: (p.temp_rows == p.n && p.n > 0).then(|| p.temp_sum_c / p.n as f64),
                     ref_rot_deg: p.ref_rot,
                     gyro_integral,
@@ -382,6 +410,15 @@ mod tests {
         assert!((p.gyro_var_of_mean[1] - 5.0 / 12.0).abs() < 1e-12);
         assert_eq!(p.accel_var_of_mean, Vector3::zeros());
         assert_eq!(p.gyro_peak_abs[1], 1e6 + 4.0);
+        // The peak's sample is named: line 5 (the fourth row), signed value.
+        assert_eq!(
+            p.gyro_peak[2],
+            PeakSample {
+                value: -4.0,
+                line: 5,
+                t_ns: None
+            }
+        );
         assert_eq!((p.gyro_integral, p.duration_s), (Vector3::zeros(), 0.0));
     }
 

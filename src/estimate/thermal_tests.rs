@@ -17,6 +17,8 @@ fn point(label: &str, temp_c: Option<f64>) -> PointMean {
         accel_var_of_mean: Vector3::zeros(),
         gyro_peak_abs: Vector3::zeros(),
         accel_peak_abs: Vector3::z(),
+        gyro_peak: Default::default(),
+        accel_peak: Default::default(),
         temp_c,
         ref_rot_deg: Vector3::zeros(),
         gyro_integral: Vector3::zeros(),

@@ -380,7 +380,7 @@ fn verification(input: &PageInput<'_>) -> Option<Section> {
         .map(|r| {
             vec![
                 r.sweep.clone(),
-                format!("{} {}", AXIS_NAMES[r.output_axis], r.sensor.input_unit()),
+                format!("{} {}", AXIS_NAMES[r.output_axis], r.unit),
                 cell(&r.raw),
                 cell(&r.direct),
                 cell(&r.traditional),

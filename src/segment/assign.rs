@@ -81,8 +81,7 @@ impl<'a> Assigner<'a> {
                     accel_raw: Vector3::from(s.accel_raw),
                     t_ns: Some(s.t_ns),
                     temp_c: s.temp_c,
-                    // The segments file refuses rotation points (for now): no turn angle.
-                    ref_rot_deg: Vector3::zeros(),
+                    ref_rot_deg: seg.ref_rot_deg,
                 })
             }
             _ => {

@@ -314,5 +314,6 @@ pub fn windowed(
         window_ns: turned.map_or(range_ns, |t| t.0),
         turns: turned.map(|t| t.1),
         short_of_a_turn: turning && turned.is_none(),
+        ref_rot_deg: Vector3::zeros(),
     }
 }

@@ -177,6 +177,9 @@ pub struct Segment {
     /// A rate point whose range is shorter than one turn (averaged over its whole
     /// range instead; the horizontal Earth rate does not cancel).
     pub short_of_a_turn: bool,
+    /// A `rotation` point's turn, rotation vector in the body frame, ° (a segments
+    /// file's `ref_rot_*`; zero on other kinds).
+    pub ref_rot_deg: Vector3<f64>,
 }
 
 /// Seconds from the log's first sample, for messages.

@@ -10,8 +10,10 @@
 //! `static`, `rate` or `position`; `ref_w*` the reference rate in the body frame, °/s
 //! (Earth rate excluded; e.g. the table encoder's measured rate), `ref_f*` the
 //! reference specific force, g. Lines are in time order and do not overlap. `#` lines
-//! are comments; blank lines are skipped. The optional `ref_rot_*` columns must be 0:
-//! the `rotation` kind is refused until the record reader takes it.
+//! are comments; blank lines are skipped. The optional `ref_rot_*` columns are a
+//! `rotation` point's turn (rotation vector, body frame, °; docs/formats.md §1): its
+//! window should run from rest before the turn to rest after it, since the turn is
+//! integrated over the window's samples; every other kind has them 0.
 
 use super::matching::windowed;
 use super::{Segment, SegmentError};
@@ -56,6 +58,9 @@ pub struct SegmentLine {
     pub ref_rate_deg_s: Vector3<f64>,
     /// Reference specific force, body frame, g.
     pub ref_force_g: Vector3<f64>,
+    /// A `rotation` point's turn, rotation vector in the body frame, ° (zero on other
+    /// kinds).
+    pub ref_rot_deg: Vector3<f64>,
 }
 
 fn bad(line: u64, column: Option<usize>, problem: impl Into<String>) -> SegmentError {
@@ -144,28 +149,16 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
                 "point: a label must be non-empty, without white space at its ends or control characters",
             ));
         }
-        let kind = match (PointKind::parse(f[3]), f[3]) {
-            (Some(PointKind::Rotation), _) => {
-                return Err(bad(
-                    line,
-                    Some(4),
-                    "kind rotation is not supported in a segments file yet (a turn's angle is \
-                     not carried to the rows); write the rotation points into a point record \
-                     (docs/formats.md §1), or give static, rate or position",
-                ))
-            }
-            (Some(k), _) => k,
-            (None, t) => {
-                return Err(bad(
-                    line,
-                    Some(4),
-                    format!(
-                        "unknown kind `{}` (static, rate or position)",
-                        t.escape_debug()
-                    ),
-                ))
-            }
-        };
+        let kind = PointKind::parse(f[3]).ok_or_else(|| {
+            bad(
+                line,
+                Some(4),
+                format!(
+                    "unknown kind `{}` (static, rate, position or rotation)",
+                    f[3].escape_debug()
+                ),
+            )
+        })?;
         let mut v = [0.0; 9];
         for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
             let c = i + 4;
@@ -181,16 +174,7 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
                 )
             })?;
         }
-        if let Some(i) = (6..9).find(|&i| v[i] != 0.0) {
-            return Err(bad(
-                line,
-                Some(i + 5),
-                format!(
-                    "{}: only rotation points have a rotation, and they are not supported yet",
-                    COLUMNS[i + 4]
-                ),
-            ));
-        }
+        check_rotation(line, kind, &v[6..9], columns)?;
         let s = SegmentLine {
             start_ns,
             end_ns,
@@ -198,6 +182,7 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
             kind,
             ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
             ref_force_g: Vector3::new(v[3], v[4], v[5]),
+            ref_rot_deg: Vector3::new(v[6], v[7], v[8]),
         };
         if let Some(prev) = out.last() {
             if start_ns <= prev.end_ns {
@@ -213,7 +198,8 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
         }
         if let Some(&(i, first)) = labels.get(point) {
             let o = &out[i];
-            if (o.kind, o.ref_rate_deg_s, o.ref_force_g) != (kind, s.ref_rate_deg_s, s.ref_force_g)
+            if (o.kind, o.ref_rate_deg_s, o.ref_force_g, o.ref_rot_deg)
+                != (kind, s.ref_rate_deg_s, s.ref_force_g, s.ref_rot_deg)
             {
                 return Err(bad(
                     line,
@@ -235,6 +221,39 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
     Ok(out)
 }
 
+/// A `rotation` line needs its turn (the `ref_rot_*` columns, not all 0); any other
+/// kind has none.
+fn check_rotation(
+    line: u64,
+    kind: PointKind,
+    rot: &[f64],
+    columns: usize,
+) -> Result<(), SegmentError> {
+    let turned = rot.iter().any(|&r| r != 0.0);
+    if kind == PointKind::Rotation && !turned {
+        let problem = if columns == 13 {
+            "kind rotation: ref_rot_x, ref_rot_y, ref_rot_z are all 0; give the turn's rotation vector (deg, body frame)"
+        } else {
+            "kind rotation needs the turn's angle: add the columns ref_rot_x,ref_rot_y,ref_rot_z to the header and give its rotation vector (deg, body frame)"
+        };
+        return Err(bad(line, Some(4), problem));
+    }
+    if let Some(i) = rot.iter().position(|&r| r != 0.0) {
+        if kind != PointKind::Rotation {
+            return Err(bad(
+                line,
+                Some(i + 11),
+                format!(
+                    "{}: only rotation points have a rotation (this one is `{}`)",
+                    COLUMNS[i + 10],
+                    kind.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Read the segments file at `path`.
 pub fn read_path(path: &std::path::Path) -> Result<Vec<SegmentLine>, SegmentError> {
     read(io::BufReader::new(std::fs::File::open(path)?))
@@ -244,8 +263,9 @@ pub fn read_path(path: &std::path::Path) -> Result<Vec<SegmentLine>, SegmentErro
 pub fn to_segments(lines: &[SegmentLine], whole: bool) -> Vec<Segment> {
     lines
         .iter()
-        .map(|l| {
-            windowed(
+        .map(|l| Segment {
+            ref_rot_deg: l.ref_rot_deg,
+            ..windowed(
                 l.point.clone(),
                 l.kind,
                 l.ref_rate_deg_s,
@@ -257,18 +277,20 @@ pub fn to_segments(lines: &[SegmentLine], whole: bool) -> Vec<Segment> {
         .collect()
 }
 
-/// Write a segments file: `comments` as `#` lines, the header, one line per segment
-/// (numbers in shortest round-trip form).
+/// Write a segments file: `comments` as `#` lines, the header (with the `ref_rot_*`
+/// columns when a line is a rotation), one line per segment (numbers in shortest
+/// round-trip form).
 pub fn write<W: Write>(mut out: W, comments: &[String], lines: &[SegmentLine]) -> io::Result<W> {
     for c in comments {
         for l in c.lines() {
             writeln!(out, "# {l}")?;
         }
     }
-    writeln!(out, "{HEADER}")?;
+    let rot = lines.iter().any(|l| l.kind == PointKind::Rotation);
+    writeln!(out, "{}", COLUMNS[..if rot { 13 } else { 10 }].join(","))?;
     for l in lines {
-        let (w, f) = (l.ref_rate_deg_s, l.ref_force_g);
-        writeln!(
+        let (w, f, r) = (l.ref_rate_deg_s, l.ref_force_g, l.ref_rot_deg);
+        write!(
             out,
             "{},{},{},{},{},{},{},{},{},{}",
             l.start_ns,
@@ -282,6 +304,10 @@ pub fn write<W: Write>(mut out: W, comments: &[String], lines: &[SegmentLine]) -
             f.y,
             f.z
         )?;
+        if rot {
+            write!(out, ",{},{},{}", r.x, r.y, r.z)?;
+        }
+        writeln!(out)?;
     }
     Ok(out)
 }
@@ -298,6 +324,7 @@ pub fn lines_of(segments: &[Segment]) -> Vec<SegmentLine> {
             kind: s.kind,
             ref_rate_deg_s: s.ref_rate_deg_s,
             ref_force_g: s.ref_force_g,
+            ref_rot_deg: s.ref_rot_deg,
         })
         .collect()
 }
@@ -316,6 +343,7 @@ mod tests {
                 kind: PointKind::Rate,
                 ref_rate_deg_s: Vector3::new(0.0, 0.0, 39.998),
                 ref_force_g: Vector3::z(),
+                ref_rot_deg: Vector3::zeros(),
             },
             SegmentLine {
                 start_ns: 30,
@@ -324,6 +352,7 @@ mod tests {
                 kind: PointKind::Static,
                 ref_rate_deg_s: Vector3::zeros(),
                 ref_force_g: Vector3::z(),
+                ref_rot_deg: Vector3::zeros(),
             },
         ];
         let text = write(Vec::new(), &["c".into()], &lines).unwrap();
@@ -339,7 +368,42 @@ mod tests {
         assert!(e.to_string().contains("line 4, column 1"), "{e}");
         let e = read("start_ns,end,point\n".as_bytes()).unwrap_err();
         assert!(e.to_string().contains("line 1, column 2"), "{e}");
+        // A rotation needs its turn, and only a rotation has one.
         let e = read(format!("{h}1,2,a,rotation,0,0,0,0,0,1\n").as_bytes()).unwrap_err();
-        assert!(e.to_string().contains("not supported"), "{e}");
+        assert!(e.to_string().contains("line 2, column 4"), "{e}");
+        assert!(e.to_string().contains("ref_rot_x"), "{e}");
+        let h13 = format!("{}\n", COLUMNS.join(","));
+        let e = read(format!("{h13}1,2,a,static,0,0,0,0,0,1,0,5,0\n").as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("line 2, column 12"), "{e}");
+    }
+
+    // The issue said "segments files refuse `rotation`": they carry it now, and a
+    // file with a turn round-trips with the rotation columns.
+    #[test]
+    fn a_segments_file_carries_rotation_points() {
+        let turn = SegmentLine {
+            start_ns: 50,
+            end_ns: 90,
+            point: "turn/x".into(),
+            kind: PointKind::Rotation,
+            ref_rate_deg_s: Vector3::zeros(),
+            ref_force_g: Vector3::z(),
+            ref_rot_deg: Vector3::new(90.5, 0.0, 0.0),
+        };
+        let hold = SegmentLine {
+            kind: PointKind::Position,
+            point: "hold/zup".into(),
+            start_ns: 10,
+            end_ns: 40,
+            ref_rot_deg: Vector3::zeros(),
+            ..turn.clone()
+        };
+        let lines = vec![hold, turn];
+        let text = write(Vec::new(), &[], &lines).unwrap();
+        assert!(String::from_utf8_lossy(&text).contains(",ref_rot_z\n"));
+        assert_eq!(read(&text[..]).unwrap(), lines);
+        let segs = to_segments(&lines, true);
+        assert_eq!(segs[1].ref_rot_deg, Vector3::new(90.5, 0.0, 0.0));
+        assert_eq!(segs[1].window_ns, (50, 91));
     }
 }

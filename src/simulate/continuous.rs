@@ -282,6 +282,7 @@ impl ContinuousLog {
                         Vector3::zeros()
                     },
                     ref_force_g: p.force_g,
+                    ref_rot_deg: Vector3::zeros(),
                 });
             }
         }

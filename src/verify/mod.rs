@@ -16,6 +16,11 @@
 //! traditional one `S⁻¹ (N − c)`. Points with a sample at full scale are flagged
 //! saturated and left out of the summary.
 //!
+//! A `rotation` point (a turn through a known angle, `ref_rot_*`) is compared by the
+//! angle turned, not by a rate: `K ∫N dt + b T` and `S⁻¹ (∫N dt − c T)` against its
+//! `ref_rot` (°), `T` its duration. A sweep of rotations only is a sweep of angles
+//! ([`Sweep::angles`], unit `deg`), its input the angle about its main axis.
+//!
 //! This is where the simulator and the estimator meet, so the simulate-then-estimate
 //! conveniences live here too ([`calibrate_simulated`], [`verify_simulated`]): `estimate`
 //! and `kernel` never import `simulate`.
@@ -140,6 +145,9 @@ pub struct Sweep {
     /// The nominal scale the errors before compensation used, raw units per input
     /// unit (°/s or g), per output axis.
     pub nominal_scale: Vector3<f64>,
+    /// Every point is a `rotation`: inputs, references and errors are turned angles
+    /// (°), not rates.
+    pub angles: bool,
 }
 
 /// The nominal scale of each triad, raw units per input unit per axis (e.g. 16.4 LSB
@@ -194,10 +202,19 @@ impl NominalScale {
 }
 
 impl Sweep {
+    /// Unit of the sweep's references and errors: `deg/s`, `deg` (turned angles) or `g`.
+    pub fn unit(&self) -> &'static str {
+        match self.sensor {
+            Sensor::Gyro if self.angles => "deg",
+            s => s.input_unit(),
+        }
+    }
+
     /// Description of the input, with unit.
     pub fn input_label(&self) -> String {
         let a = ["x", "y", "z"][self.axis];
         match self.sensor {
+            Sensor::Gyro if self.angles => format!("angle turned about {a} [deg]"),
             Sensor::Gyro => format!("input rate about {a} [deg/s]"),
             Sensor::Accel => format!("angle about {a} from the first position [deg]"),
         }
@@ -267,6 +284,112 @@ fn sweep_name(base: &str) -> &str {
     base.split('/').next().unwrap_or(base)
 }
 
+/// The models a verification applies, and the nominal scales of "before".
+struct Models<'a> {
+    coeffs: &'a Coefficients,
+    gyro_inv: crate::model::DirectModel,
+    accel_inv: crate::model::DirectModel,
+    gyro_nominal: Vector3<f64>,
+    accel_nominal: Vector3<f64>,
+}
+
+/// A point's reference: rate (°/s), turned angle (°, a `rotation` point) or force (g).
+fn reference(p: &PointMean, gyro: bool) -> Vector3<f64> {
+    match p.kind {
+        PointKind::Rotation => p.ref_rot_deg,
+        _ if gyro => p.ref_rate_deg_s,
+        _ => p.ref_force_g,
+    }
+}
+
+/// Raw output, its variance and both compensations of a gyro point. A `rotation`
+/// point is compared by its angle: `K ∫N dt + b T` (direct) and `S⁻¹(∫N dt − c T)`
+/// (traditional), with `T` its duration; before compensation `∫N dt / s`. Its noise
+/// is not known from its own samples (their spread is the turn's changing rate): 0.
+fn gyro_outputs(p: &PointMean, m: &Models<'_>) -> [Vector3<f64>; 4] {
+    if p.kind == PointKind::Rotation {
+        let t = p.duration_s;
+        let d = &m.coeffs.direct.gyro;
+        let n = p.gyro_integral;
+        let trad = m.gyro_inv.k * n + m.gyro_inv.bias * t;
+        return [n, Vector3::zeros(), d.k * n + d.bias * t, trad];
+    }
+    [
+        p.gyro_mean,
+        p.gyro_var_of_mean,
+        m.coeffs.direct.gyro.apply(&p.gyro_mean),
+        m.gyro_inv.apply(&p.gyro_mean),
+    ]
+}
+
+/// The sweep `name` of `members` (record order).
+fn sweep(name: &str, members: &[&PointMean], m: &Models<'_>, options: &EstimateOptions) -> Sweep {
+    let gyro = members.iter().any(|p| p.kind != PointKind::Position);
+    let angles = members.iter().all(|p| p.kind == PointKind::Rotation);
+    let refs: Vec<Vector3<f64>> = members.iter().map(|p| reference(p, gyro)).collect();
+    let energy = refs.iter().fold(Vector3::zeros(), |a: Vector3<f64>, r| {
+        a + r.component_mul(r)
+    });
+    let axis = if gyro { energy.imax() } else { energy.imin() };
+    let nominal_scale = if gyro {
+        m.gyro_nominal
+    } else {
+        m.accel_nominal
+    };
+    let f0 = refs[0];
+    let points = members
+        .iter()
+        .zip(&refs)
+        .map(|(p, r)| {
+            let ([raw, var, direct, trad], sat) = if gyro {
+                (gyro_outputs(p, m), gyro::saturated(p, options))
+            } else {
+                let a = &p.accel_mean;
+                let out = [
+                    *a,
+                    p.accel_var_of_mean,
+                    m.coeffs.direct.accel.apply(a),
+                    m.accel_inv.apply(a),
+                ];
+                (out, accel::saturated(p, options))
+            };
+            VerifyPoint {
+                label: p.label.clone(),
+                input: if gyro {
+                    r[axis]
+                } else {
+                    angle_from(&f0, r, axis)
+                },
+                reference: *r,
+                raw_error: raw.component_div(&nominal_scale) - r,
+                direct_error: direct - r,
+                traditional_error: trad - r,
+                noise_sigma: var.map(f64::sqrt),
+                saturated: sat,
+            }
+        })
+        .collect();
+    Sweep {
+        name: name.to_string(),
+        sensor: if gyro { Sensor::Gyro } else { Sensor::Accel },
+        axis,
+        points,
+        nominal_scale,
+        angles,
+    }
+}
+
+/// Angle of force `r` from the sweep's first force `f0` about `axis`, 0 ≤ angle < 360 °.
+fn angle_from(f0: &Vector3<f64>, r: &Vector3<f64>, axis: usize) -> f64 {
+    let n = unit_axis(axis);
+    let a = f0.cross(r).dot(&n).atan2(f0.dot(r)).to_degrees();
+    if a < -1e-9 {
+        a + 360.0
+    } else {
+        a.max(0.0)
+    }
+}
+
 /// Verify `coeffs` on averaged verification points. `options` gives the full scales;
 /// "before compensation" uses the diagonal of the traditional `S` as the nominal scale.
 pub fn verify_points(
@@ -298,79 +421,23 @@ pub fn verify_points_with(
             names.push(n);
         }
     }
-    let mut sweeps = Vec::new();
-    for name in names {
-        let members: Vec<&PointMean> = points
-            .iter()
-            .filter(|p| sweep_name(&p.base) == name)
-            .collect();
-        let gyro = members.iter().any(|p| p.kind != PointKind::Position);
-        let sensor = if gyro { Sensor::Gyro } else { Sensor::Accel };
-        let refs: Vec<Vector3<f64>> = members
-            .iter()
-            .map(|p| {
-                if gyro {
-                    p.ref_rate_deg_s
-                } else {
-                    p.ref_force_g
-                }
-            })
-            .collect();
-        let energy = refs.iter().fold(Vector3::zeros(), |a: Vector3<f64>, r| {
-            a + r.component_mul(r)
-        });
-        let axis = if gyro { energy.imax() } else { energy.imin() };
-        let nominal_scale = if gyro { gyro_nominal } else { accel_nominal };
-        let f0 = refs[0];
-        let mut out = Vec::with_capacity(members.len());
-        for (p, r) in members.iter().zip(&refs) {
-            let (raw, var, direct, trad, sat) = if gyro {
-                (
-                    p.gyro_mean,
-                    p.gyro_var_of_mean,
-                    coeffs.direct.gyro.apply(&p.gyro_mean),
-                    gyro_inv.apply(&p.gyro_mean),
-                    gyro::saturated(p, options),
-                )
-            } else {
-                (
-                    p.accel_mean,
-                    p.accel_var_of_mean,
-                    coeffs.direct.accel.apply(&p.accel_mean),
-                    accel_inv.apply(&p.accel_mean),
-                    accel::saturated(p, options),
-                )
-            };
-            let input = if gyro {
-                r[axis]
-            } else {
-                let n = unit_axis(axis);
-                let a = f0.cross(r).dot(&n).atan2(f0.dot(r)).to_degrees();
-                if a < -1e-9 {
-                    a + 360.0
-                } else {
-                    a.max(0.0)
-                }
-            };
-            out.push(VerifyPoint {
-                label: p.label.clone(),
-                input,
-                reference: *r,
-                raw_error: raw.component_div(&nominal_scale) - r,
-                direct_error: direct - r,
-                traditional_error: trad - r,
-                noise_sigma: var.map(f64::sqrt),
-                saturated: sat,
-            });
-        }
-        sweeps.push(Sweep {
-            name: name.to_string(),
-            sensor,
-            axis,
-            points: out,
-            nominal_scale,
-        });
-    }
+    let models = Models {
+        coeffs,
+        gyro_inv,
+        accel_inv,
+        gyro_nominal,
+        accel_nominal,
+    };
+    let mut sweeps: Vec<Sweep> = names
+        .into_iter()
+        .map(|name| {
+            let members: Vec<&PointMean> = points
+                .iter()
+                .filter(|p| sweep_name(&p.base) == name)
+                .collect();
+            sweep(name, &members, &models, options)
+        })
+        .collect();
     sweeps.sort_by_key(|s| s.sensor == Sensor::Accel);
     Ok(Verification { sweeps })
 }

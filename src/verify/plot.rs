@@ -4,7 +4,6 @@
 //! compiled into the binary ([`crate::plot::ensure_font`]).
 
 use super::{Sweep, VerifyError, VerifyPoint};
-use crate::model::Sensor;
 use nalgebra::Vector3;
 use plotters::prelude::*;
 use std::path::Path;
@@ -100,10 +99,7 @@ fn draw(s: &Sweep, path: &Path) -> Result<(), String> {
     let mut pts: Vec<&VerifyPoint> = s.points.iter().filter(|p| !p.saturated).collect();
     pts.sort_by(|a, b| a.input.total_cmp(&b.input));
     let saturated = s.points.len() - pts.len();
-    let unit = match s.sensor {
-        Sensor::Gyro => "deg/s",
-        Sensor::Accel => "g",
-    };
+    let unit = s.unit();
     let root = BitMapBackend::new(path, (1400, 1050)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let mut title = format!("{}: output error of each axis, {}", s.name, s.input_label());

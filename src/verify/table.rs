@@ -25,6 +25,8 @@ pub struct SummaryRow {
     pub sensor: Sensor,
     /// Output axis, 0 = x.
     pub output_axis: usize,
+    /// Unit of the errors: `deg/s`, `deg` (a sweep of turned angles) or `g`.
+    pub unit: &'static str,
     /// Before compensation (raw in nominal units).
     pub raw: ErrorStats,
     /// After the direct compensation.
@@ -62,6 +64,7 @@ fn summarise(s: &Sweep) -> Vec<SummaryRow> {
                 sweep: s.name.clone(),
                 sensor: s.sensor,
                 output_axis: axis,
+                unit: s.unit(),
                 raw: pick(|p| p.raw_error),
                 direct: pick(|p| p.direct_error),
                 traditional: pick(|p| p.traditional_error),
@@ -115,10 +118,7 @@ impl Verification {
         );
         let cell = |s: &ErrorStats| format!("{:>9} ({:>8})", sci(s.max_abs, 3), sci(s.rms, 2));
         for r in self.summary() {
-            let unit = match r.sensor {
-                Sensor::Gyro => "deg/s",
-                Sensor::Accel => "g",
-            };
+            let unit = r.unit;
             let sat = if r.saturated > 0 {
                 format!(", {} saturated", r.saturated)
             } else {
@@ -155,7 +155,7 @@ impl Verification {
                 r.sweep,
                 r.sensor.name(),
                 AXES[r.output_axis],
-                r.sensor.input_unit(),
+                r.unit,
                 r.points,
                 r.saturated,
                 r.raw.max_abs,
