@@ -66,6 +66,7 @@ fn a_turn_left_out_as_saturated_is_named_before_the_axis_it_leaves_unexcited() {
     assert!(line.starts_with("turn/x,rotation"), "{line}");
     assert!(p.sample.t_ns.is_some_and(|t| line.contains(&t.to_string())));
     let m = e.to_string();
+    eprintln!("{m}");
     let named = m.find("turn/x (rotation, line").expect(&m);
     let unexcited = m.find("do not excite the x axis").expect(&m);
     assert!(named < unexcited, "{m}");

@@ -86,31 +86,7 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
         let mut f: [&str; 13] = [""; 13];
         let found = split_fields(text, &mut f);
         if columns == 0 {
-            columns = match found {
-                10 | 13 => found,
-                _ => 0,
-            };
-            let want = &COLUMNS[..if found == 13 { 13 } else { 10 }];
-            if let Some(c) = (0..want.len().max(found.min(13)))
-                .find(|&c| want.get(c).copied() != f.get(c).map(|s| trim_blank(s)))
-            {
-                return Err(bad(
-                    line,
-                    Some(c + 1),
-                    format!(
-                        "wrong header: expected `{HEADER}` (optionally `,ref_rot_x,ref_rot_y,ref_rot_z`), column {} should be `{}`",
-                        c + 1,
-                        want.get(c).copied().unwrap_or("<end of line>")
-                    ),
-                ));
-            }
-            if columns == 0 {
-                return Err(bad(
-                    line,
-                    None,
-                    format!("wrong header: expected `{HEADER}`"),
-                ));
-            }
+            columns = header(line, &f, found)?;
             continue;
         }
         if found != columns {
@@ -120,96 +96,8 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
                 format!("expected {columns} fields, found {found}"),
             ));
         }
-        let time = |c: usize| -> Result<u64, SegmentError> {
-            trim_blank(f[c]).parse().map_err(|_| {
-                bad(
-                    line,
-                    Some(c + 1),
-                    format!(
-                        "{}: `{}` is not a time in ns (a non-negative integer)",
-                        COLUMNS[c],
-                        f[c].escape_debug()
-                    ),
-                )
-            })
-        };
-        let (start_ns, end_ns) = (time(0)?, time(1)?);
-        if end_ns < start_ns {
-            return Err(bad(
-                line,
-                Some(2),
-                format!("end_ns {end_ns} is before start_ns {start_ns}"),
-            ));
-        }
-        let point = f[2];
-        if point.is_empty() || point != point.trim() || point.chars().any(char::is_control) {
-            return Err(bad(
-                line,
-                Some(3),
-                "point: a label must be non-empty, without white space at its ends or control characters",
-            ));
-        }
-        let kind = PointKind::parse(f[3]).ok_or_else(|| {
-            bad(
-                line,
-                Some(4),
-                format!(
-                    "unknown kind `{}` (static, rate, position or rotation)",
-                    f[3].escape_debug()
-                ),
-            )
-        })?;
-        let mut v = [0.0; 9];
-        for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
-            let c = i + 4;
-            *slot = parse_number(f[c], false).map_err(|p| {
-                let what = match p {
-                    NumberProblem::NotANumber => "is not a number",
-                    NumberProblem::NotFinite => "is not finite",
-                };
-                bad(
-                    line,
-                    Some(c + 1),
-                    format!("{}: `{}` {what}", COLUMNS[c], f[c].escape_debug()),
-                )
-            })?;
-        }
-        check_rotation(line, kind, &v[6..9], columns)?;
-        let s = SegmentLine {
-            start_ns,
-            end_ns,
-            point: point.to_string(),
-            kind,
-            ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
-            ref_force_g: Vector3::new(v[3], v[4], v[5]),
-            ref_rot_deg: Vector3::new(v[6], v[7], v[8]),
-        };
-        if let Some(prev) = out.last() {
-            if start_ns <= prev.end_ns {
-                return Err(bad(
-                    line,
-                    Some(1),
-                    format!(
-                        "start_ns {start_ns} is not after the previous segment's end_ns {} (`{}`): segments are in time order and do not overlap",
-                        prev.end_ns, prev.point
-                    ),
-                ));
-            }
-        }
-        if let Some(&(i, first)) = labels.get(point) {
-            let o = &out[i];
-            if (o.kind, o.ref_rate_deg_s, o.ref_force_g, o.ref_rot_deg)
-                != (kind, s.ref_rate_deg_s, s.ref_force_g, s.ref_rot_deg)
-            {
-                return Err(bad(
-                    line,
-                    Some(3),
-                    format!("point `{point}` has another kind or reference on line {first}"),
-                ));
-            }
-        } else {
-            labels.insert(point.to_string(), (out.len(), line));
-        }
+        let s = parse_line(line, &f, columns)?;
+        check_order(line, &s, &out, &mut labels)?;
         out.push(s);
     }
     if columns == 0 {
@@ -219,6 +107,147 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
         return Err(bad(line, None, "a header but no segments"));
     }
     Ok(out)
+}
+
+/// The header's column count (10, or 13 with the rotation columns), or its refusal
+/// naming the first wrong column.
+fn header(line: u64, f: &[&str; 13], found: usize) -> Result<usize, SegmentError> {
+    let want = &COLUMNS[..if found == 13 { 13 } else { 10 }];
+    if let Some(c) = (0..want.len().max(found.min(13)))
+        .find(|&c| want.get(c).copied() != f.get(c).map(|s| trim_blank(s)))
+    {
+        return Err(bad(
+            line,
+            Some(c + 1),
+            format!(
+                "wrong header: expected `{HEADER}` (optionally `,ref_rot_x,ref_rot_y,ref_rot_z`), column {} should be `{}`",
+                c + 1,
+                want.get(c).copied().unwrap_or("<end of line>")
+            ),
+        ));
+    }
+    match found {
+        10 | 13 => Ok(found),
+        _ => Err(bad(
+            line,
+            None,
+            format!("wrong header: expected `{HEADER}`"),
+        )),
+    }
+}
+
+/// One segment line's fields, each checked (the column named on refusal).
+fn parse_line(line: u64, f: &[&str; 13], columns: usize) -> Result<SegmentLine, SegmentError> {
+    let time = |c: usize| -> Result<u64, SegmentError> {
+        trim_blank(f[c]).parse().map_err(|_| {
+            bad(
+                line,
+                Some(c + 1),
+                format!(
+                    "{}: `{}` is not a time in ns (a non-negative integer)",
+                    COLUMNS[c],
+                    f[c].escape_debug()
+                ),
+            )
+        })
+    };
+    let (start_ns, end_ns) = (time(0)?, time(1)?);
+    if end_ns < start_ns {
+        return Err(bad(
+            line,
+            Some(2),
+            format!("end_ns {end_ns} is before start_ns {start_ns}"),
+        ));
+    }
+    let point = f[2];
+    if point.is_empty() || point != point.trim() || point.chars().any(char::is_control) {
+        return Err(bad(
+            line,
+            Some(3),
+            "point: a label must be non-empty, without white space at its ends or control characters",
+        ));
+    }
+    let kind = PointKind::parse(f[3]).ok_or_else(|| {
+        bad(
+            line,
+            Some(4),
+            format!(
+                "unknown kind `{}` (static, rate, position or rotation)",
+                f[3].escape_debug()
+            ),
+        )
+    })?;
+    let v = numbers(line, f, columns)?;
+    check_rotation(line, kind, &v[6..9], columns)?;
+    Ok(SegmentLine {
+        start_ns,
+        end_ns,
+        point: point.to_string(),
+        kind,
+        ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
+        ref_force_g: Vector3::new(v[3], v[4], v[5]),
+        ref_rot_deg: Vector3::new(v[6], v[7], v[8]),
+    })
+}
+
+/// The reference columns (5 on) as numbers; absent rotation columns are 0.
+fn numbers(line: u64, f: &[&str; 13], columns: usize) -> Result<[f64; 9], SegmentError> {
+    let mut v = [0.0; 9];
+    for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
+        let c = i + 4;
+        *slot = parse_number(f[c], false).map_err(|p| {
+            let what = match p {
+                NumberProblem::NotANumber => "is not a number",
+                NumberProblem::NotFinite => "is not finite",
+            };
+            bad(
+                line,
+                Some(c + 1),
+                format!("{}: `{}` {what}", COLUMNS[c], f[c].escape_debug()),
+            )
+        })?;
+    }
+    Ok(v)
+}
+
+/// Segments in time order without overlap; a label reused only with the same kind
+/// and references (`labels`: each label's first index in `out` and its line).
+fn check_order(
+    line: u64,
+    s: &SegmentLine,
+    out: &[SegmentLine],
+    labels: &mut HashMap<String, (usize, u64)>,
+) -> Result<(), SegmentError> {
+    if let Some(prev) = out.last() {
+        if s.start_ns <= prev.end_ns {
+            return Err(bad(
+                line,
+                Some(1),
+                format!(
+                    "start_ns {} is not after the previous segment's end_ns {} (`{}`): segments are in time order and do not overlap",
+                    s.start_ns, prev.end_ns, prev.point
+                ),
+            ));
+        }
+    }
+    if let Some(&(i, first)) = labels.get(&s.point) {
+        let o = &out[i];
+        if (o.kind, o.ref_rate_deg_s, o.ref_force_g, o.ref_rot_deg)
+            != (s.kind, s.ref_rate_deg_s, s.ref_force_g, s.ref_rot_deg)
+        {
+            return Err(bad(
+                line,
+                Some(3),
+                format!(
+                    "point `{}` has another kind or reference on line {first}",
+                    s.point
+                ),
+            ));
+        }
+    } else {
+        labels.insert(s.point.clone(), (out.len(), line));
+    }
+    Ok(())
 }
 
 /// A `rotation` line needs its turn (the `ref_rot_*` columns, not all 0); any other
