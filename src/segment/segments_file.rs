@@ -10,8 +10,10 @@
 //! `static`, `rate` or `position`; `ref_w*` the reference rate in the body frame, °/s
 //! (Earth rate excluded; e.g. the table encoder's measured rate), `ref_f*` the
 //! reference specific force, g. Lines are in time order and do not overlap. `#` lines
-//! are comments; blank lines are skipped. The optional `ref_rot_*` columns must be 0:
-//! the `rotation` kind is refused until the record reader takes it.
+//! are comments; blank lines are skipped. The optional `ref_rot_*` columns are a
+//! `rotation` point's turn (rotation vector, body frame, °; docs/formats.md §1): its
+//! window should run from rest before the turn to rest after it, since the turn is
+//! integrated over the window's samples; every other kind has them 0.
 
 use super::matching::windowed;
 use super::{Segment, SegmentError};
@@ -56,6 +58,9 @@ pub struct SegmentLine {
     pub ref_rate_deg_s: Vector3<f64>,
     /// Reference specific force, body frame, g.
     pub ref_force_g: Vector3<f64>,
+    /// A `rotation` point's turn, rotation vector in the body frame, ° (zero on other
+    /// kinds).
+    pub ref_rot_deg: Vector3<f64>,
 }
 
 fn bad(line: u64, column: Option<usize>, problem: impl Into<String>) -> SegmentError {
@@ -81,31 +86,7 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
         let mut f: [&str; 13] = [""; 13];
         let found = split_fields(text, &mut f);
         if columns == 0 {
-            columns = match found {
-                10 | 13 => found,
-                _ => 0,
-            };
-            let want = &COLUMNS[..if found == 13 { 13 } else { 10 }];
-            if let Some(c) = (0..want.len().max(found.min(13)))
-                .find(|&c| want.get(c).copied() != f.get(c).map(|s| trim_blank(s)))
-            {
-                return Err(bad(
-                    line,
-                    Some(c + 1),
-                    format!(
-                        "wrong header: expected `{HEADER}` (optionally `,ref_rot_x,ref_rot_y,ref_rot_z`), column {} should be `{}`",
-                        c + 1,
-                        want.get(c).copied().unwrap_or("<end of line>")
-                    ),
-                ));
-            }
-            if columns == 0 {
-                return Err(bad(
-                    line,
-                    None,
-                    format!("wrong header: expected `{HEADER}`"),
-                ));
-            }
+            columns = header(line, &f, found)?;
             continue;
         }
         if found != columns {
@@ -115,115 +96,8 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
                 format!("expected {columns} fields, found {found}"),
             ));
         }
-        let time = |c: usize| -> Result<u64, SegmentError> {
-            trim_blank(f[c]).parse().map_err(|_| {
-                bad(
-                    line,
-                    Some(c + 1),
-                    format!(
-                        "{}: `{}` is not a time in ns (a non-negative integer)",
-                        COLUMNS[c],
-                        f[c].escape_debug()
-                    ),
-                )
-            })
-        };
-        let (start_ns, end_ns) = (time(0)?, time(1)?);
-        if end_ns < start_ns {
-            return Err(bad(
-                line,
-                Some(2),
-                format!("end_ns {end_ns} is before start_ns {start_ns}"),
-            ));
-        }
-        let point = f[2];
-        if point.is_empty() || point != point.trim() || point.chars().any(char::is_control) {
-            return Err(bad(
-                line,
-                Some(3),
-                "point: a label must be non-empty, without white space at its ends or control characters",
-            ));
-        }
-        let kind = match (PointKind::parse(f[3]), f[3]) {
-            (Some(PointKind::Rotation), _) => {
-                return Err(bad(
-                    line,
-                    Some(4),
-                    "kind rotation is not supported in a segments file yet (a turn's angle is \
-                     not carried to the rows); write the rotation points into a point record \
-                     (docs/formats.md §1), or give static, rate or position",
-                ))
-            }
-            (Some(k), _) => k,
-            (None, t) => {
-                return Err(bad(
-                    line,
-                    Some(4),
-                    format!(
-                        "unknown kind `{}` (static, rate or position)",
-                        t.escape_debug()
-                    ),
-                ))
-            }
-        };
-        let mut v = [0.0; 9];
-        for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
-            let c = i + 4;
-            *slot = parse_number(f[c], false).map_err(|p| {
-                let what = match p {
-                    NumberProblem::NotANumber => "is not a number",
-                    NumberProblem::NotFinite => "is not finite",
-                };
-                bad(
-                    line,
-                    Some(c + 1),
-                    format!("{}: `{}` {what}", COLUMNS[c], f[c].escape_debug()),
-                )
-            })?;
-        }
-        if let Some(i) = (6..9).find(|&i| v[i] != 0.0) {
-            return Err(bad(
-                line,
-                Some(i + 5),
-                format!(
-                    "{}: only rotation points have a rotation, and they are not supported yet",
-                    COLUMNS[i + 4]
-                ),
-            ));
-        }
-        let s = SegmentLine {
-            start_ns,
-            end_ns,
-            point: point.to_string(),
-            kind,
-            ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
-            ref_force_g: Vector3::new(v[3], v[4], v[5]),
-        };
-        if let Some(prev) = out.last() {
-            if start_ns <= prev.end_ns {
-                return Err(bad(
-                    line,
-                    Some(1),
-                    format!(
-                        "start_ns {start_ns} is not after the previous segment's end_ns {} (`{}`): segments are in time order and do not overlap",
-                        prev.end_ns, prev.point
-                    ),
-                ));
-            }
-        }
-        if let Some(&(i, first)) = labels.get(point) {
-            let o = &out[i];
-            if (o.kind, o.ref_rate_deg_s, o.ref_force_g) != (kind, s.ref_rate_deg_s, s.ref_force_g)
-            {
-                return Err(bad(
-                    line,
-                    Some(3),
-                    format!("point `{point}` has another kind or reference on line {first}"),
-                ));
-            }
-        } else {
-            labels.insert(point.to_string(), (out.len(), line));
-        }
+        let s = parse_line(line, &f, columns)?;
+        check_order(line, &s, &out, &mut labels)?;
         out.push(s);
     }
     if columns == 0 {
@@ -235,6 +109,180 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
     Ok(out)
 }
 
+/// The header's column count (10, or 13 with the rotation columns), or its refusal
+/// naming the first wrong column.
+fn header(line: u64, f: &[&str; 13], found: usize) -> Result<usize, SegmentError> {
+    let want = &COLUMNS[..if found == 13 { 13 } else { 10 }];
+    if let Some(c) = (0..want.len().max(found.min(13)))
+        .find(|&c| want.get(c).copied() != f.get(c).map(|s| trim_blank(s)))
+    {
+        return Err(bad(
+            line,
+            Some(c + 1),
+            format!(
+                "wrong header: expected `{HEADER}` (optionally `,ref_rot_x,ref_rot_y,ref_rot_z`), column {} should be `{}`",
+                c + 1,
+                want.get(c).copied().unwrap_or("<end of line>")
+            ),
+        ));
+    }
+    match found {
+        10 | 13 => Ok(found),
+        _ => Err(bad(
+            line,
+            None,
+            format!("wrong header: expected `{HEADER}`"),
+        )),
+    }
+}
+
+/// One segment line's fields, each checked (the column named on refusal).
+fn parse_line(line: u64, f: &[&str; 13], columns: usize) -> Result<SegmentLine, SegmentError> {
+    let time = |c: usize| -> Result<u64, SegmentError> {
+        trim_blank(f[c]).parse().map_err(|_| {
+            bad(
+                line,
+                Some(c + 1),
+                format!(
+                    "{}: `{}` is not a time in ns (a non-negative integer)",
+                    COLUMNS[c],
+                    f[c].escape_debug()
+                ),
+            )
+        })
+    };
+    let (start_ns, end_ns) = (time(0)?, time(1)?);
+    if end_ns < start_ns {
+        return Err(bad(
+            line,
+            Some(2),
+            format!("end_ns {end_ns} is before start_ns {start_ns}"),
+        ));
+    }
+    let point = f[2];
+    if point.is_empty() || point != point.trim() || point.chars().any(char::is_control) {
+        return Err(bad(
+            line,
+            Some(3),
+            "point: a label must be non-empty, without white space at its ends or control characters",
+        ));
+    }
+    let kind = PointKind::parse(f[3]).ok_or_else(|| {
+        bad(
+            line,
+            Some(4),
+            format!(
+                "unknown kind `{}` (static, rate, position or rotation)",
+                f[3].escape_debug()
+            ),
+        )
+    })?;
+    let v = numbers(line, f, columns)?;
+    check_rotation(line, kind, &v[6..9], columns)?;
+    Ok(SegmentLine {
+        start_ns,
+        end_ns,
+        point: point.to_string(),
+        kind,
+        ref_rate_deg_s: Vector3::new(v[0], v[1], v[2]),
+        ref_force_g: Vector3::new(v[3], v[4], v[5]),
+        ref_rot_deg: Vector3::new(v[6], v[7], v[8]),
+    })
+}
+
+/// The reference columns (5 on) as numbers; absent rotation columns are 0.
+fn numbers(line: u64, f: &[&str; 13], columns: usize) -> Result<[f64; 9], SegmentError> {
+    let mut v = [0.0; 9];
+    for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
+        let c = i + 4;
+        *slot = parse_number(f[c], false).map_err(|p| {
+            let what = match p {
+                NumberProblem::NotANumber => "is not a number",
+                NumberProblem::NotFinite => "is not finite",
+            };
+            bad(
+                line,
+                Some(c + 1),
+                format!("{}: `{}` {what}", COLUMNS[c], f[c].escape_debug()),
+            )
+        })?;
+    }
+    Ok(v)
+}
+
+/// Segments in time order without overlap; a label reused only with the same kind
+/// and references (`labels`: each label's first index in `out` and its line).
+fn check_order(
+    line: u64,
+    s: &SegmentLine,
+    out: &[SegmentLine],
+    labels: &mut HashMap<String, (usize, u64)>,
+) -> Result<(), SegmentError> {
+    if let Some(prev) = out.last() {
+        if s.start_ns <= prev.end_ns {
+            return Err(bad(
+                line,
+                Some(1),
+                format!(
+                    "start_ns {} is not after the previous segment's end_ns {} (`{}`): segments are in time order and do not overlap",
+                    s.start_ns, prev.end_ns, prev.point
+                ),
+            ));
+        }
+    }
+    if let Some(&(i, first)) = labels.get(&s.point) {
+        let o = &out[i];
+        if (o.kind, o.ref_rate_deg_s, o.ref_force_g, o.ref_rot_deg)
+            != (s.kind, s.ref_rate_deg_s, s.ref_force_g, s.ref_rot_deg)
+        {
+            return Err(bad(
+                line,
+                Some(3),
+                format!(
+                    "point `{}` has another kind or reference on line {first}",
+                    s.point
+                ),
+            ));
+        }
+    } else {
+        labels.insert(s.point.clone(), (out.len(), line));
+    }
+    Ok(())
+}
+
+/// A `rotation` line needs its turn (the `ref_rot_*` columns, not all 0); any other
+/// kind has none.
+fn check_rotation(
+    line: u64,
+    kind: PointKind,
+    rot: &[f64],
+    columns: usize,
+) -> Result<(), SegmentError> {
+    let turned = rot.iter().any(|&r| r != 0.0);
+    if kind == PointKind::Rotation && !turned {
+        let problem = if columns == 13 {
+            "kind rotation: ref_rot_x, ref_rot_y, ref_rot_z are all 0; give the turn's rotation vector (deg, body frame)"
+        } else {
+            "kind rotation needs the turn's angle: add the columns ref_rot_x,ref_rot_y,ref_rot_z to the header and give its rotation vector (deg, body frame)"
+        };
+        return Err(bad(line, Some(4), problem));
+    }
+    if let Some(i) = rot.iter().position(|&r| r != 0.0) {
+        if kind != PointKind::Rotation {
+            return Err(bad(
+                line,
+                Some(i + 11),
+                format!(
+                    "{}: only rotation points have a rotation (this one is `{}`)",
+                    COLUMNS[i + 10],
+                    kind.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Read the segments file at `path`.
 pub fn read_path(path: &std::path::Path) -> Result<Vec<SegmentLine>, SegmentError> {
     read(io::BufReader::new(std::fs::File::open(path)?))
@@ -244,8 +292,9 @@ pub fn read_path(path: &std::path::Path) -> Result<Vec<SegmentLine>, SegmentErro
 pub fn to_segments(lines: &[SegmentLine], whole: bool) -> Vec<Segment> {
     lines
         .iter()
-        .map(|l| {
-            windowed(
+        .map(|l| Segment {
+            ref_rot_deg: l.ref_rot_deg,
+            ..windowed(
                 l.point.clone(),
                 l.kind,
                 l.ref_rate_deg_s,
@@ -257,18 +306,20 @@ pub fn to_segments(lines: &[SegmentLine], whole: bool) -> Vec<Segment> {
         .collect()
 }
 
-/// Write a segments file: `comments` as `#` lines, the header, one line per segment
-/// (numbers in shortest round-trip form).
+/// Write a segments file: `comments` as `#` lines, the header (with the `ref_rot_*`
+/// columns when a line is a rotation), one line per segment (numbers in shortest
+/// round-trip form).
 pub fn write<W: Write>(mut out: W, comments: &[String], lines: &[SegmentLine]) -> io::Result<W> {
     for c in comments {
         for l in c.lines() {
             writeln!(out, "# {l}")?;
         }
     }
-    writeln!(out, "{HEADER}")?;
+    let rot = lines.iter().any(|l| l.kind == PointKind::Rotation);
+    writeln!(out, "{}", COLUMNS[..if rot { 13 } else { 10 }].join(","))?;
     for l in lines {
-        let (w, f) = (l.ref_rate_deg_s, l.ref_force_g);
-        writeln!(
+        let (w, f, r) = (l.ref_rate_deg_s, l.ref_force_g, l.ref_rot_deg);
+        write!(
             out,
             "{},{},{},{},{},{},{},{},{},{}",
             l.start_ns,
@@ -282,6 +333,10 @@ pub fn write<W: Write>(mut out: W, comments: &[String], lines: &[SegmentLine]) -
             f.y,
             f.z
         )?;
+        if rot {
+            write!(out, ",{},{},{}", r.x, r.y, r.z)?;
+        }
+        writeln!(out)?;
     }
     Ok(out)
 }
@@ -298,6 +353,7 @@ pub fn lines_of(segments: &[Segment]) -> Vec<SegmentLine> {
             kind: s.kind,
             ref_rate_deg_s: s.ref_rate_deg_s,
             ref_force_g: s.ref_force_g,
+            ref_rot_deg: s.ref_rot_deg,
         })
         .collect()
 }
@@ -316,6 +372,7 @@ mod tests {
                 kind: PointKind::Rate,
                 ref_rate_deg_s: Vector3::new(0.0, 0.0, 39.998),
                 ref_force_g: Vector3::z(),
+                ref_rot_deg: Vector3::zeros(),
             },
             SegmentLine {
                 start_ns: 30,
@@ -324,6 +381,7 @@ mod tests {
                 kind: PointKind::Static,
                 ref_rate_deg_s: Vector3::zeros(),
                 ref_force_g: Vector3::z(),
+                ref_rot_deg: Vector3::zeros(),
             },
         ];
         let text = write(Vec::new(), &["c".into()], &lines).unwrap();
@@ -339,7 +397,42 @@ mod tests {
         assert!(e.to_string().contains("line 4, column 1"), "{e}");
         let e = read("start_ns,end,point\n".as_bytes()).unwrap_err();
         assert!(e.to_string().contains("line 1, column 2"), "{e}");
+        // A rotation needs its turn, and only a rotation has one.
         let e = read(format!("{h}1,2,a,rotation,0,0,0,0,0,1\n").as_bytes()).unwrap_err();
-        assert!(e.to_string().contains("not supported"), "{e}");
+        assert!(e.to_string().contains("line 2, column 4"), "{e}");
+        assert!(e.to_string().contains("ref_rot_x"), "{e}");
+        let h13 = format!("{}\n", COLUMNS.join(","));
+        let e = read(format!("{h13}1,2,a,static,0,0,0,0,0,1,0,5,0\n").as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("line 2, column 12"), "{e}");
+    }
+
+    // The issue said "segments files refuse `rotation`": they carry it now, and a
+    // file with a turn round-trips with the rotation columns.
+    #[test]
+    fn a_segments_file_carries_rotation_points() {
+        let turn = SegmentLine {
+            start_ns: 50,
+            end_ns: 90,
+            point: "turn/x".into(),
+            kind: PointKind::Rotation,
+            ref_rate_deg_s: Vector3::zeros(),
+            ref_force_g: Vector3::z(),
+            ref_rot_deg: Vector3::new(90.5, 0.0, 0.0),
+        };
+        let hold = SegmentLine {
+            kind: PointKind::Position,
+            point: "hold/zup".into(),
+            start_ns: 10,
+            end_ns: 40,
+            ref_rot_deg: Vector3::zeros(),
+            ..turn.clone()
+        };
+        let lines = vec![hold, turn];
+        let text = write(Vec::new(), &[], &lines).unwrap();
+        assert!(String::from_utf8_lossy(&text).contains(",ref_rot_z\n"));
+        assert_eq!(read(&text[..]).unwrap(), lines);
+        let segs = to_segments(&lines, true);
+        assert_eq!(segs[1].ref_rot_deg, Vector3::new(90.5, 0.0, 0.0));
+        assert_eq!(segs[1].window_ns, (50, 91));
     }
 }
