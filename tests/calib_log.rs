@@ -15,6 +15,8 @@ use mimu::simulate::continuous::{ContinuousConfig, ContinuousLog};
 use mimu::simulate::truth::ImuTruth;
 use nalgebra::{Matrix3, Vector3};
 
+mod sigma_common;
+
 const LATITUDE: f64 = 45.0;
 
 /// The rig at 100 Hz (the tests' logs stay small).
@@ -117,6 +119,87 @@ fn worst_normalised_error(cal: &Calibration, truth: &ImuTruth) -> (f64, String) 
         }
     }
     worst
+}
+
+/// The normalised errors (estimate − truth) / σ of K and b of both triads (direct
+/// model), as (group, z): `gyro K`, `gyro b`, `accel K`, `accel b`.
+fn z_values(cal: &Calibration, truth: &ImuTruth) -> Vec<(&'static str, f64)> {
+    let exact = truth.exact_coefficients().unwrap();
+    let mut z = Vec::with_capacity(24);
+    for (names, est, t) in [
+        (["gyro K", "gyro b"], &cal.gyro, exact.direct.gyro),
+        (["accel K", "accel b"], &cal.accel, exact.direct.accel),
+    ] {
+        for i in 0..9 {
+            z.push((names[0], (est.direct.k[i] - t.k[i]) / est.sigma.k[i]));
+        }
+        for j in 0..3 {
+            z.push((
+                names[1],
+                (est.direct.bias[j] - t.bias[j]) / est.sigma.bias[j],
+            ));
+        }
+    }
+    z
+}
+
+/// The z of every seed in `seeds`, each calibrated from `points_of(seed)` with
+/// `options`; the statistics of each group are printed.
+fn coverage(
+    seeds: std::ops::RangeInclusive<u64>,
+    options: &EstimateOptions,
+    points_of: impl Fn(u64) -> Vec<PointMean>,
+) -> Vec<f64> {
+    let truth = ImuTruth::default_unit();
+    let mut all = Vec::new();
+    for seed in seeds {
+        let cal = calibrate_points(&points_of(seed), options).unwrap();
+        all.extend(z_values(&cal, &truth));
+    }
+    for group in ["gyro K", "gyro b", "accel K", "accel b"] {
+        let z: Vec<f64> = all.iter().filter(|g| g.0 == group).map(|g| g.1).collect();
+        eprintln!("{group}: {}", sigma_common::stats(&z));
+    }
+    all.into_iter().map(|g| g.1).collect()
+}
+
+/// σ coverage of the continuous-log path, detected segmentation, exact table: seeds
+/// 1..=20 (plan seed s, noise seed 1000 + s), 480 z over K and b of both triads,
+/// against the shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
+#[test]
+fn detected_logs_of_20_seeds_have_sigma_that_cover_the_errors() {
+    let truth = ImuTruth::default_unit();
+    let procedure = paper(1);
+    let config = ContinuousConfig {
+        table_rate_error_deg_s: 0.0,
+        ..rig()
+    };
+    let z = coverage(1..=20, &options(&truth), |seed| {
+        let plan = ContinuousLog::plan(&procedure, &config, seed).unwrap();
+        let log = samples(&plan, &truth, 1000 + seed);
+        let d = detect(&log, &procedure, &SegmentOptions::default()).unwrap();
+        points(&log, &d.segments)
+    });
+    sigma_common::assert_covers("detected log, 20 seeds", &z);
+}
+
+/// σ coverage with the table's encoder rates as references (a segments file of the
+/// simulated plateaus, rate error 0.02 °/s, encoder noise 0.002 °/s): seeds 1..=20
+/// (plan seed s, noise seed 1000 + s), 480 z, the shared bounds.
+#[test]
+fn encoder_referenced_logs_of_20_seeds_have_sigma_that_cover_the_errors() {
+    let truth = ImuTruth::default_unit();
+    let procedure = paper(1);
+    let options = EstimateOptions {
+        pair_tolerance: 2e-2,
+        ..options(&truth)
+    };
+    let z = coverage(1..=20, &options, |seed| {
+        let plan = ContinuousLog::plan(&procedure, &rig(), seed).unwrap();
+        let segs = segments_file::to_segments(plan.segments(), true);
+        points(&samples(&plan, &truth, 1000 + seed), &segs)
+    });
+    sigma_common::assert_covers("encoder-referenced log, 20 seeds", &z);
 }
 
 #[test]

@@ -477,6 +477,7 @@ fn raw_triad(
         worst_label: labels[worst].clone(),
         worst_residual,
         eiv_relative_bias: None,
+        variance_factors: Vec::new(),
     };
     let est = TriadEstimate {
         direct,

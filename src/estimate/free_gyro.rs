@@ -867,6 +867,7 @@ fn fit_report(fit: &FreeGyroFit, samples: &FreeSamples) -> FitReport {
         }),
         worst_residual: worst.map_or(0.0, |t| t.miss_deg),
         eiv_relative_bias: None,
+        variance_factors: Vec::new(),
     }
 }
 

@@ -21,7 +21,7 @@ use super::{gyro_rest, lsq, rotation};
 use crate::model::DirectModel;
 use crate::procedure::PointKind;
 use crate::units::EARTH_RATE_DEG_S;
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 const EQUATIONS: Equations = Equations {
     sensor: "gyro",
@@ -139,6 +139,112 @@ fn not_excited(direction: Vec<f64>, pairs: &[RatePair<'_>]) -> EstimateError {
     }
 }
 
+/// The direct `K` fit of the rate pairs by variance components: per gyro axis j, the
+/// equation `Δω_j = K_j·ΔN` of a pair has two components of variance,
+///
+/// * noise: the two points' variance of the mean through the first pass's `K`,
+///   `Σ_i K_ji² (var N⁺_i + var N⁻_i)`, a factor floored at 1 (the samples' own noise
+///   is a lower bound) — a long plateau (a slow rate's whole turns) gives a far more
+///   precise pair than a short one, which one shared factor would not see;
+/// * reference: the error of each point's reference rate along its own direction
+///   (an encoder's noise, a table's rate error), `θ (d⁺_j² + d⁻_j²)`, the variance per
+///   point θ (°/s)² estimated from the residuals (floor 0).
+///
+/// `(AᵀWA)⁻¹` with the estimated factors is each row's covariance.
+struct PairFit {
+    /// The fit as the triad estimate reads it: `x = Kᵀ` and the residuals (its
+    /// `cov_unscaled` is not used: the rows' covariances differ).
+    fit: lsq::Fit,
+    /// Covariance of each row `K_j`.
+    row_cov: [DMatrix<f64>; 3],
+    /// The two components' factors.
+    factors: Vec<super::VarianceFactor>,
+}
+
+fn unit_or_zero(v: &Vector3<f64>) -> Vector3<f64> {
+    let n = v.norm();
+    if n > 0.0 {
+        v / n
+    } else {
+        Vector3::zeros()
+    }
+}
+
+fn pair_components(pairs: &[RatePair<'_>], k0: &Matrix3<f64>, j: usize) -> [Vec<f64>; 2] {
+    let noise = pairs
+        .iter()
+        .map(|p| {
+            let v = p.plus.gyro_var_of_mean + p.minus.gyro_var_of_mean;
+            (0..3).map(|i| k0[(j, i)].powi(2) * v[i]).sum()
+        })
+        .collect();
+    let reference = pairs
+        .iter()
+        .map(|p| {
+            let (a, b) = (
+                unit_or_zero(&p.plus.ref_rate_deg_s),
+                unit_or_zero(&p.minus.ref_rate_deg_s),
+            );
+            a[j].powi(2) + b[j].powi(2)
+        })
+        .collect();
+    [noise, reference]
+}
+
+fn weighted_pairs(
+    pairs: &[RatePair<'_>],
+    dn: &DMatrix<f64>,
+    dw: &DMatrix<f64>,
+    ols: &lsq::Fit,
+) -> Result<PairFit, lsq::LsqError> {
+    let (k0, _) = fits::model_matrix(ols);
+    let m = pairs.len();
+    let mut x = DMatrix::zeros(3, 3);
+    let mut residuals = DMatrix::zeros(m, 3);
+    let mut row_cov: [DMatrix<f64>; 3] = Default::default();
+    let mut factor = [Vector3::zeros(), Vector3::zeros()];
+    let mut redundancy = [Vector3::zeros(), Vector3::zeros()];
+    let mut condition: f64 = 0.0;
+    for j in 0..3 {
+        let q = pair_components(pairs, &k0, j);
+        // The reference component starts at the mean noise variance: the iteration
+        // then moves it by factors, up or down, whatever its size.
+        let start_ref = q[0].iter().sum::<f64>() / m.max(1) as f64;
+        let y = dw.column(j).into_owned();
+        let f = lsq::solve_components(dn, &y, &q, &[1.0, start_ref], &[1.0, 0.0])?;
+        x.set_column(j, &f.x);
+        residuals.set_column(j, &f.residuals);
+        for c in 0..2 {
+            factor[c][j] = f.factors[c];
+            redundancy[c][j] = f.redundancy[c];
+        }
+        condition = condition.max(f.condition);
+        row_cov[j] = f.cov;
+    }
+    let factors = ["rate pairs: noise", "rate pairs: reference (deg/s)^2"]
+        .iter()
+        .enumerate()
+        .map(|(c, g)| super::VarianceFactor {
+            group: g.to_string(),
+            factor: factor[c],
+            redundancy: redundancy[c],
+        })
+        .collect();
+    let fit = lsq::Fit {
+        x,
+        cov_unscaled: DMatrix::zeros(3, 3),
+        residuals,
+        sigma2: nalgebra::DVector::repeat(3, 1.0),
+        rank: 3,
+        condition,
+    };
+    Ok(PairFit {
+        fit,
+        row_cov,
+        factors,
+    })
+}
+
 /// Estimate the gyro triad (both models) from the given points; a rotation's force
 /// integral is taken as its starting reference force × duration (see
 /// [`estimate_with_accel`]).
@@ -234,7 +340,11 @@ pub fn estimate_with_accel(
     if rank < 3 {
         return Err(not_excited(direction, &pairs));
     }
-    let direct_fit = lsq::solve(&dn, &dw).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let ols = lsq::solve(&dn, &dw).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let pair_fit =
+        weighted_pairs(&pairs, &dn, &dw, &ols).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let direct_fit = pair_fit.fit;
+    let k_row_cov = pair_fit.row_cov;
     let trad_fit = lsq::solve(&dw, &dn).map_err(|e| EQUATIONS.refused(e, m, false))?;
     if statics.is_empty() {
         return Err(EstimateError::NoStaticPoint);
@@ -273,11 +383,11 @@ pub fn estimate_with_accel(
     let mut bias_sigma = Vector3::zeros();
     let mut c_sigma = Vector3::zeros();
     for j in 0..3 {
-        let cov_k = &direct_fit.cov_unscaled * direct_fit.sigma2[j];
+        let cov_k = &k_row_cov[j];
         let cov_s = &trad_fit.cov_unscaled * trad_fit.sigma2[j];
         let nm = nalgebra::DVector::from_column_slice(n_mean.as_slice());
         let wm = nalgebra::DVector::from_column_slice(w_mean.as_slice());
-        let from_k = nm.dot(&(&cov_k * &nm));
+        let from_k = nm.dot(&(cov_k * &nm));
         let from_s = wm.dot(&(&cov_s * &wm));
         let noise_b: f64 = statics
             .iter()
@@ -312,6 +422,14 @@ pub fn estimate_with_accel(
     )?;
     let mut estimate = TriadEstimate {
         points_used: 2 * m + statics.len(),
+        sigma: crate::coeffs::TriadSigma {
+            k: Matrix3::from_fn(|j, i| k_row_cov[j][(i, i)].max(0.0).sqrt()),
+            ..estimate.sigma
+        },
+        direct_fit: super::FitReport {
+            variance_factors: pair_fit.factors,
+            ..estimate.direct_fit
+        },
         static_scatter_rms: Some(scatter.map(f64::sqrt)),
         earth_rate_sigma: Some(earth_sigma),
         unpaired,
@@ -321,15 +439,8 @@ pub fn estimate_with_accel(
         let row_cov = |f: &lsq::Fit| -> [DMatrix<f64>; 3] {
             std::array::from_fn(|j| &f.cov_unscaled * f.sigma2[j])
         };
-        let rest = gyro_rest::fit(
-            &rests,
-            &k,
-            &row_cov(&direct_fit),
-            &s,
-            &row_cov(&trad_fit),
-            options,
-        )
-        .map_err(|e| EQUATIONS.refused(e, rests.len(), false))?;
+        let rest = gyro_rest::fit(&rests, &k, &k_row_cov, &s, &row_cov(&trad_fit), options)
+            .map_err(|e| EQUATIONS.refused(e, rests.len(), false))?;
         let mut g = rest.g;
         g.applied = g.significant || options.g_sensitivity == GSensitivityMode::Always;
         if g.applied {

@@ -180,6 +180,134 @@ pub fn solve(a: &DMatrix<f64>, y: &DMatrix<f64>) -> Result<Fit, LsqError> {
     })
 }
 
+/// A weighted least-squares fit of one right-hand side whose equation variances are a
+/// sum of variance components, `var_i = Σ_k θ_k q_ki`, with the factors `θ_k`
+/// estimated from the residuals ([`solve_components`]).
+#[derive(Debug, Clone)]
+pub struct ComponentFit {
+    /// The estimate.
+    pub x: DVector<f64>,
+    /// Its covariance `(AᵀWA)⁻¹`, `W = diag(1/var_i)` with the estimated factors.
+    pub cov: DMatrix<f64>,
+    /// Residuals `y − A x`.
+    pub residuals: DVector<f64>,
+    /// The factor `θ_k` of each component.
+    pub factors: Vec<f64>,
+    /// The redundancy of each component, `Σ_i θ_k q_ki w_i (1 − h_ii)` (they sum to
+    /// `m − p`): how many residual degrees of freedom its factor rests on.
+    pub redundancy: Vec<f64>,
+    /// Condition number of the weighted design (column-scaled, [`Fit::condition`]).
+    pub condition: f64,
+    /// Iterations done.
+    pub iterations: usize,
+}
+
+/// Iterations of [`solve_components`]; the factors settle to 1e-6 in a few dozen.
+const COMPONENT_ITERATIONS: usize = 200;
+
+/// The equation variances of factors `theta`, with a floor that keeps a noise-free
+/// equation's weight finite (1e-8 of the largest variance, in amplitude 1e4).
+fn component_variances(q: &[Vec<f64>], theta: &[f64], m: usize, ymax: f64) -> Vec<f64> {
+    let var: Vec<f64> = (0..m)
+        .map(|i| q.iter().zip(theta).map(|(qk, t)| t * qk[i]).sum())
+        .collect();
+    let vmax = var.iter().copied().fold(0.0, f64::max);
+    let floor = (1e-12 * ymax).powi(2).max(1e-8 * vmax);
+    var.into_iter().map(|v| v.max(floor)).collect()
+}
+
+/// One weighted fit: the estimate, `(AᵀWA)⁻¹`, the residuals and each equation's
+/// redundancy number `r_i = 1 − h_ii`, `h_ii = w_i a_iᵀ (AᵀWA)⁻¹ a_i`.
+fn weighted_pass(
+    a: &DMatrix<f64>,
+    y: &DVector<f64>,
+    var: &[f64],
+) -> Result<(Fit, DVector<f64>, Vec<f64>), LsqError> {
+    let (m, p) = a.shape();
+    let w: Vec<f64> = var.iter().map(|v| 1.0 / v.sqrt()).collect();
+    let aw = DMatrix::from_fn(m, p, |r, c| a[(r, c)] * w[r]);
+    let yw = DMatrix::from_fn(m, 1, |r, _| y[r] * w[r]);
+    let fit = solve(&aw, &yw)?;
+    let residuals = y - a * fit.x.column(0);
+    let r: Vec<f64> = (0..m)
+        .map(|i| {
+            let ai = aw.row(i).transpose();
+            1.0 - ai.dot(&(&fit.cov_unscaled * &ai))
+        })
+        .collect();
+    Ok((fit, residuals, r))
+}
+
+/// Solve `y ≈ A x` with equation variances `var_i = Σ_k θ_k q_ki` (`q[k]`: component
+/// k's a priori variance of each equation, 0 where it does not enter) and the factors
+/// estimated from the residuals by Förstner's iteration of Helmert's estimate:
+/// `θ_k ← θ_k · (Σ_i q_ki w_i² v_i²) / (Σ_i q_ki w_i r_i)` with `w_i = 1/var_i`, the
+/// residuals `v` and redundancy numbers `r_i = 1 − h_ii` of the current weighted fit,
+/// until no factor moves by more than 1e-6 of itself. A component that is one group's
+/// a priori variance gets `θ_k = χ²_k / r_k`, its own residuals' χ² over its own
+/// redundancy. Each factor is kept at or above `floor[k]` (1 for a component whose a
+/// priori variance is a known lower bound, such as the samples' own noise), and starts
+/// at `start[k]` (> 0).
+pub fn solve_components(
+    a: &DMatrix<f64>,
+    y: &DVector<f64>,
+    q: &[Vec<f64>],
+    start: &[f64],
+    floor: &[f64],
+) -> Result<ComponentFit, LsqError> {
+    let m = a.nrows();
+    let ymax = y.amax().max(1.0);
+    let mut theta: Vec<f64> = start
+        .iter()
+        .zip(floor)
+        .map(|(s, f)| s.max(*f).max(f64::MIN_POSITIVE))
+        .collect();
+    let mut iterations = 0;
+    loop {
+        let var = component_variances(q, &theta, m, ymax);
+        let (fit, v, r) = weighted_pass(a, y, &var)?;
+        let redundancy: Vec<f64> = q
+            .iter()
+            .zip(&theta)
+            .map(|(qk, t)| (0..m).map(|i| t * qk[i] * r[i] / var[i]).sum())
+            .collect();
+        let next: Vec<f64> = q
+            .iter()
+            .zip(&theta)
+            .zip(floor)
+            .map(|((qk, t), f)| {
+                let num: f64 = (0..m).map(|i| qk[i] * (v[i] / var[i]).powi(2)).sum();
+                let den: f64 = (0..m).map(|i| qk[i] * r[i] / var[i]).sum();
+                // A component resting on less than one residual degree of freedom
+                // (a group the unknowns fit exactly) keeps its factor.
+                let t = if t * den >= 1.0 && num.is_finite() {
+                    t * num / den
+                } else {
+                    *t
+                };
+                t.max(*f)
+            })
+            .collect();
+        iterations += 1;
+        let settled = next
+            .iter()
+            .zip(&theta)
+            .all(|(n, t)| (n - t).abs() <= 1e-6 * t.abs().max(f64::MIN_POSITIVE));
+        if settled || iterations >= COMPONENT_ITERATIONS {
+            return Ok(ComponentFit {
+                x: fit.x.column(0).into_owned(),
+                cov: fit.cov_unscaled,
+                residuals: v,
+                factors: theta,
+                redundancy,
+                condition: fit.condition,
+                iterations,
+            });
+        }
+        theta = next.into_iter().map(|t| t.max(f64::MIN_POSITIVE)).collect();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,5 +404,49 @@ mod tests {
             }
             other => panic!("expected rank deficiency, got {other:?}"),
         }
+    }
+
+    // Two groups, one with 10× the a priori noise it states: the factors come out near
+    // 1 and 100, and the coefficient's σ from (AᵀWA)⁻¹ matches the true scatter.
+    #[test]
+    fn variance_components_find_each_group_its_factor() {
+        let m = 400;
+        let a = DMatrix::from_fn(
+            m,
+            2,
+            |r, c| if c == 0 { (r as f64 * 0.37).sin() } else { 1.0 },
+        );
+        // Deterministic pseudo-normal noise (sum of 12 uniforms).
+        let mut state = 12345u64;
+        let mut normal = || {
+            let mut s = 0.0;
+            for _ in 0..12 {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                s += (state >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            s - 6.0
+        };
+        let y = DVector::from_fn(m, |r, _| {
+            let sd = if r % 2 == 0 { 0.01 } else { 0.1 };
+            2.0 * a[(r, 0)] + 0.5 + sd * normal()
+        });
+        let q0: Vec<f64> = (0..m)
+            .map(|r| if r % 2 == 0 { 1e-4 } else { 0.0 })
+            .collect();
+        let q1: Vec<f64> = (0..m)
+            .map(|r| if r % 2 == 0 { 0.0 } else { 1e-4 })
+            .collect();
+        let fit = solve_components(&a, &y, &[q0, q1], &[1.0, 1.0], &[1.0, 1.0]).unwrap();
+        assert!((fit.factors[0] - 1.0).abs() < 0.25, "{:?}", fit.factors);
+        assert!(
+            (fit.factors[1] / 100.0 - 1.0).abs() < 0.25,
+            "{:?}",
+            fit.factors
+        );
+        let r: f64 = fit.redundancy.iter().sum();
+        assert!((r - (m - 2) as f64).abs() < 1e-6, "{r}");
+        assert!((fit.x[0] - 2.0).abs() < 4.0 * fit.cov[(0, 0)].sqrt());
     }
 }

@@ -232,6 +232,23 @@ pub struct FitReport {
     /// `max_i Σ var(regressor_i) / Σ regressor_i²` (direct fits only, whose regressors
     /// are noisy raw outputs).
     pub eiv_relative_bias: Option<f64>,
+    /// The variance factors of the fit's equation groups, estimated from their own
+    /// residuals ([`lsq::solve_components`]); empty for a fit with one shared factor.
+    pub variance_factors: Vec<VarianceFactor>,
+}
+
+/// The variance factor of one group of equations (or one component of their
+/// variance), per output axis: the estimated variance over the a priori one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VarianceFactor {
+    /// The group (`rest points`, `rate pairs: noise`, `rate pairs: reference`,
+    /// `rotations`).
+    pub group: String,
+    /// Its factor per output axis (dimensionless for a noise component; the
+    /// variance itself, in the fit's units squared, for a reference component).
+    pub factor: Vector3<f64>,
+    /// The residual degrees of freedom it rests on, per output axis.
+    pub redundancy: Vector3<f64>,
 }
 
 /// Both models of one triad with their uncertainties and diagnostics.
@@ -322,6 +339,7 @@ pub(crate) fn fit_report(
         worst_label: labels.get(worst).cloned().unwrap_or_default(),
         worst_residual: worst_residual.max(0.0),
         eiv_relative_bias: eiv,
+        variance_factors: Vec::new(),
     }
 }
 

@@ -204,6 +204,19 @@ fn write_fit(out: &mut String, name: &str, f: &FitReport) {
             "      errors-in-variables attenuation of the slopes ≤ {e:.1e} (relative)"
         );
     }
+    for v in &f.variance_factors {
+        let _ = writeln!(
+            out,
+            "      variance factor, {}: [{:.3e} {:.3e} {:.3e}] (redundancy [{:.1} {:.1} {:.1}])",
+            v.group,
+            v.factor[0],
+            v.factor[1],
+            v.factor[2],
+            v.redundancy[0],
+            v.redundancy[1],
+            v.redundancy[2]
+        );
+    }
 }
 
 fn write_triad(out: &mut String, title: &str, unit: &str, e: &TriadEstimate) {

@@ -18,7 +18,7 @@
 //! `max(1, χ²/dof) (AᵀWA)⁻¹`: the a priori noise, inflated when the residuals are
 //! larger (a rotation angle that was not exactly the stated one shows there).
 
-use super::gsens::{solve_weighted, wald, GSensitivityEstimate, Weighted, SIGNIFICANCE_P};
+use super::gsens::{wald, GSensitivityEstimate, Weighted, SIGNIFICANCE_P};
 use super::gyro::{known_earth_rate, unknown_earth_rate_sigma, RatePair};
 use super::lsq;
 use super::poly_fit::chi2_upper_tail;
@@ -48,7 +48,13 @@ struct Equation {
     earth: Vector3<f64>,
     /// A rest point's equation (no reference rate or angle).
     rest: bool,
+    /// Its group of the variance components ([`GROUPS`]).
+    group: usize,
 }
+
+/// The equation groups, each with its own variance factor (floored at 1: the a priori
+/// variance is the samples' own noise and the unknown Earth rate, a lower bound).
+const GROUPS: [&str; 3] = ["rotations", "rest points", "rate pairs"];
 
 /// The points of a rotation session, sorted by role.
 pub(crate) struct Session<'a> {
@@ -96,6 +102,7 @@ fn equations(
             raw_var: sample_var * p.integral_weight_sq_s2,
             earth: unknown_earth_rate_sigma(p, lat) * t,
             rest: false,
+            group: 0,
         });
     }
     for p in &s.rests {
@@ -110,6 +117,7 @@ fn equations(
             raw_var: p.gyro_var_of_mean,
             earth: unknown_earth_rate_sigma(p, lat),
             rest: true,
+            group: 1,
         });
     }
     for pr in &s.pairs {
@@ -124,6 +132,7 @@ fn equations(
             raw_var: pr.plus.gyro_var_of_mean + pr.minus.gyro_var_of_mean,
             earth: Vector3::zeros(),
             rest: false,
+            group: 2,
         });
     }
     eqs
@@ -151,12 +160,44 @@ struct Rows {
     vector_sigma: Vector3<f64>,
     residuals: DMatrix<f64>,
     condition: f64,
+    /// The groups' variance factors (groups with equations only).
+    factors: Vec<super::VarianceFactor>,
+}
+
+/// One row's weighted fit with a variance factor per equation group: component k is
+/// group k's a priori variance (zero elsewhere), each factor floored at 1.
+fn group_fit(
+    a: &DMatrix<f64>,
+    y: &DVector<f64>,
+    var: &[f64],
+    groups: &[usize],
+) -> Result<(Weighted, Vec<f64>, Vec<f64>), lsq::LsqError> {
+    let q: Vec<Vec<f64>> = (0..GROUPS.len())
+        .map(|k| {
+            var.iter()
+                .zip(groups)
+                .map(|(v, g)| if *g == k { *v } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let ones = vec![1.0; GROUPS.len()];
+    let f = lsq::solve_components(a, y, &q, &ones, &ones)?;
+    let fit = Weighted {
+        x: f.x,
+        cov_unscaled: f.cov.clone(),
+        cov: f.cov,
+        residuals: f.residuals,
+        condition: f.condition,
+        weights: Vec::new(),
+    };
+    Ok((fit, f.factors, f.redundancy))
 }
 
 fn rows(
     a: &DMatrix<f64>,
     targets: &DMatrix<f64>,
     vars: &[Vec<f64>; 3],
+    groups: &[usize],
 ) -> Result<Rows, EstimateError> {
     let p = a.ncols();
     let mut out = Rows {
@@ -167,10 +208,17 @@ fn rows(
         vector_sigma: Vector3::zeros(),
         residuals: DMatrix::zeros(a.nrows(), 3),
         condition: 0.0,
+        factors: Vec::new(),
     };
+    let mut factor = [Vector3::zeros(); GROUPS.len()];
+    let mut redundancy = [Vector3::zeros(); GROUPS.len()];
     for (j, var) in vars.iter().enumerate() {
         let y = targets.column(j).into_owned();
-        let fit = solve_weighted(a, &y, var).map_err(|e| refused(e, a.nrows()))?;
+        let (fit, f, r) = group_fit(a, &y, var, groups).map_err(|e| refused(e, a.nrows()))?;
+        for k in 0..GROUPS.len() {
+            factor[k][j] = f[k];
+            redundancy[k][j] = r[k];
+        }
         for i in 0..3 {
             out.matrix[(j, i)] = fit.x[i];
             out.matrix_sigma[(j, i)] = fit.cov[(i, i)].max(0.0).sqrt();
@@ -181,6 +229,14 @@ fn rows(
         out.condition = out.condition.max(fit.condition);
         out.fits.push(fit);
     }
+    out.factors = (0..GROUPS.len())
+        .filter(|k| groups.contains(k))
+        .map(|k| super::VarianceFactor {
+            group: GROUPS[k].to_string(),
+            factor: factor[k],
+            redundancy: redundancy[k],
+        })
+        .collect();
     Ok(out)
 }
 
@@ -282,8 +338,9 @@ pub(crate) fn estimate(
             .map(|e| e.raw_var[j] + (s0.x[(j, j)] * e.earth[j]).powi(2))
             .collect()
     });
-    let direct = rows(&a_d, &y_d, &var_d)?;
-    let trad = rows(&a_t, &y_t, &var_t)?;
+    let groups: Vec<usize> = eqs.iter().map(|e| e.group).collect();
+    let direct = rows(&a_d, &y_d, &var_d, &groups)?;
+    let trad = rows(&a_t, &y_t, &var_t, &groups)?;
     let traditional = TraditionalModel {
         s: trad.matrix,
         c: trad.vector,
@@ -327,7 +384,10 @@ pub(crate) fn estimate(
             rank: cols.len(),
             condition: r.condition,
         };
-        fit_report(&fit, &labels, unit, eiv)
+        FitReport {
+            variance_factors: r.factors.clone(),
+            ..fit_report(&fit, &labels, unit, eiv)
+        }
     };
     // Errors-in-variables: noise of each raw regressor against its size.
     let eiv = (0..3)
