@@ -8,6 +8,8 @@ use mimu::simulate::handheld::{self, HandheldConfig};
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
 
+mod sigma_common;
+
 fn options(latitude_deg: Option<f64>) -> EstimateOptions {
     EstimateOptions {
         latitude_deg,
@@ -186,4 +188,109 @@ fn rotation_refusals_name_the_line_and_column() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("line 3") && e.contains("ref_rot_x"), "{e}");
+}
+
+/// A uniform error of 1° standard deviation (±√3°) for turn `k` of seed `seed`
+/// (splitmix64 of both: fixed, not drawn from the test's noise).
+fn angle_error_deg(seed: u64, k: u64) -> f64 {
+    let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_add(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    let u = (z >> 11) as f64 / (1u64 << 53) as f64;
+    3f64.sqrt() * (2.0 * u - 1.0)
+}
+
+/// Twelve hand-held sessions at 100 Hz, no Earth rate, whose turns were not the
+/// stated 360°: each turn's stated angle is off by [`angle_error_deg`].
+fn sessions_with_angle_errors(seed: u64) -> mimu::estimate::Calibration {
+    let truth = ImuTruth::default_unit();
+    let config = HandheldConfig {
+        sample_rate_hz: 100.0,
+        latitude_deg: None,
+        repeats: 12,
+        ..HandheldConfig::default()
+    };
+    let mut acc = Accumulator::new();
+    let (mut turn, mut last) = (0u64, String::new());
+    handheld::simulate_rows(&truth, &config, seed, |r| {
+        if r.kind != PointKind::Rotation {
+            return acc.add(r);
+        }
+        if r.point != last {
+            turn += 1;
+            last = r.point.to_string();
+        }
+        let stated = r.ref_rot_deg * (1.0 + angle_error_deg(seed, turn) / 360.0);
+        acc.add(&mimu::record::Row {
+            ref_rot_deg: stated,
+            ..*r
+        })
+    })
+    .unwrap();
+    calibrate_points(&acc.finish(), &options(None)).unwrap()
+}
+
+/// Variance components (issue 21 item 4): turns whose stated angles are off by 1° rms,
+/// holds exact, seeds 1..=20 (12 sessions each: 36 turns, 72 holds of 1000 samples).
+///
+/// * The rotations' angle component comes out near the true 1 °² and the rest points'
+///   factor near 1.
+/// * The σ of K cover its errors (180 z): RMS z 0.8–1.25. Beyond 3σ: at most 5 of 180.
+///   The shared 1 % (1.8 of 180) is too tight for this count: the 60 diagonal K_jj
+///   take their σ from the angle component, estimated from the 12 turns about axis j
+///   (about 11 residual degrees of freedom), so their z follow Student's t₁₁, 1.2 %
+///   beyond 3; with 0.27 % for the other 120, 1.04 are expected beyond 3σ and 5 or more
+///   has Poisson probability 0.0035.
+/// * The bias is not pulled by the turns: |b − truth| stays within 4× what the holds'
+///   noise allows, `√(Σ_i K_ji² σ_i²) / √72000` (σ_i the raw per-sample noise), on every
+///   axis of every seed; one shared factor weighted the turns by their noise alone and
+///   so took the bias from their 1° errors (0.25 °/s over a 4 s turn).
+#[test]
+fn hand_turns_with_angle_errors_get_their_own_variance_and_leave_the_bias_alone() {
+    let truth = ImuTruth::default_unit();
+    let exact = truth.direct().unwrap().gyro;
+    let noise = truth.gyro.noise_sigma;
+    let bound = |j: usize| {
+        let v: f64 = (0..3).map(|i| (exact.k[(j, i)] * noise[i]).powi(2)).sum();
+        4.0 * v.sqrt() / 72000f64.sqrt()
+    };
+    let (mut zk, mut worst_b) = (Vec::new(), 0.0f64);
+    for seed in 1..=20 {
+        let cal = sessions_with_angle_errors(seed);
+        let g = &cal.gyro;
+        let factor = |name: &str| {
+            g.direct_fit
+                .variance_factors
+                .iter()
+                .find(|v| v.group == name)
+                .unwrap_or_else(|| panic!("no {name} factor: {:?}", g.direct_fit.variance_factors))
+                .factor
+        };
+        let (angle, rest) = (factor("rotation angle (deg^2)"), factor("rest points"));
+        assert!(
+            angle.iter().all(|a| (0.2..5.0).contains(a)),
+            "seed {seed}: angle {angle}"
+        );
+        assert!(
+            rest.iter().all(|r| *r < 2.0),
+            "seed {seed}: rest points {rest}"
+        );
+        for i in 0..9 {
+            zk.push((g.direct.k[i] - exact.k[i]) / g.sigma.k[i]);
+        }
+        for j in 0..3 {
+            let e = (g.direct.bias[j] - exact.bias[j]).abs();
+            assert!(
+                e <= bound(j),
+                "seed {seed}: bias {j} off by {e:.2e} deg/s, bound {:.2e}",
+                bound(j)
+            );
+            worst_b = worst_b.max(e / bound(j) * 4.0);
+        }
+    }
+    let s = sigma_common::stats(&zk);
+    eprintln!("K: {s}; bias: worst {worst_b:.2}x the holds' noise");
+    assert!((0.8..=1.25).contains(&s.rms), "K: {s}");
+    assert!(s.beyond_3 <= 5, "K: {s}");
 }

@@ -9,6 +9,8 @@ use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
 use mimu::verify::calibrate_simulated;
 use nalgebra::{Matrix3, Vector3};
 
+mod sigma_common;
+
 fn max_abs(m: &Matrix3<f64>) -> f64 {
     m.iter().fold(0.0, |a, v| a.max(v.abs()))
 }
@@ -50,34 +52,40 @@ fn noise_free_simulation_recovers_both_models_to_1e_9() {
     }
 }
 
-#[test]
-fn default_unit_is_recovered_within_the_reported_uncertainty() {
-    let truth = ImuTruth::default_unit();
-    let cal = calibrate_simulated(&truth, &Procedure::paper(), 1).unwrap();
+/// The normalised errors (estimate − truth) / σ of every coefficient of both models of
+/// both triads (K, b, S, c): 48 per calibration.
+fn z_values(cal: &mimu::estimate::Calibration, truth: &ImuTruth) -> Vec<f64> {
     let exact = truth.direct().unwrap();
-    println!("{}", cal.report());
-    let mut worst: f64 = 0.0;
+    let mut z = Vec::with_capacity(48);
     for (est, d, t) in [
         (&cal.gyro, &exact.gyro, &truth.gyro.model),
         (&cal.accel, &exact.accel, &truth.accel.model),
     ] {
         for i in 0..9 {
-            let a = (est.direct.k[i] - d.k[i]).abs() / est.sigma.k[i];
-            let b = (est.traditional.s[i] - t.s[i]).abs() / est.sigma.s[i];
-            println!("k[{i}] {a:.2} s[{i}] {b:.2}");
-            worst = worst.max(a).max(b);
+            z.push((est.direct.k[i] - d.k[i]) / est.sigma.k[i]);
+            z.push((est.traditional.s[i] - t.s[i]) / est.sigma.s[i]);
         }
         for i in 0..3 {
-            let a = (est.direct.bias[i] - d.bias[i]).abs() / est.sigma.bias[i];
-            let b = (est.traditional.c[i] - t.c[i]).abs() / est.sigma.c[i];
-            println!("b[{i}] {a:.2} c[{i}] {b:.2}");
-            worst = worst.max(a).max(b);
+            z.push((est.direct.bias[i] - d.bias[i]) / est.sigma.bias[i]);
+            z.push((est.traditional.c[i] - t.c[i]) / est.sigma.c[i]);
         }
     }
-    println!("worst |error|/sigma = {worst}");
-    // 48 coefficients: the largest of 48 normal deviates stays below 4.5 σ but for
-    // one seed in ~3000 (the seed here is fixed, so the test is deterministic).
-    assert!(worst < 4.5, "worst normalised error {worst}");
+    z
+}
+
+/// The paper's procedure on the default unit, seeds 1..=20 (fixed before the first
+/// run): 960 z over K, b, S and c of both triads, against the shared bounds
+/// (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
+#[test]
+fn default_unit_is_recovered_within_the_reported_uncertainty() {
+    let truth = ImuTruth::default_unit();
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let cal = calibrate_simulated(&truth, &Procedure::paper(), seed).unwrap();
+        z.extend(z_values(&cal, &truth));
+    }
+    eprintln!("{}", sigma_common::stats(&z));
+    sigma_common::assert_covers("paper procedure, seeds 1..=20", &z);
 }
 
 #[test]

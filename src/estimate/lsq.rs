@@ -278,9 +278,10 @@ pub fn solve_components(
             .map(|((qk, t), f)| {
                 let num: f64 = (0..m).map(|i| qk[i] * (v[i] / var[i]).powi(2)).sum();
                 let den: f64 = (0..m).map(|i| qk[i] * r[i] / var[i]).sum();
-                // A component resting on less than one residual degree of freedom
-                // (a group the unknowns fit exactly) keeps its factor.
-                let t = if t * den >= 1.0 && num.is_finite() {
+                // A component whose equations hold less than one residual degree of
+                // freedom (a group the unknowns fit exactly) keeps its factor.
+                let dof: f64 = (0..m).filter(|&i| qk[i] > 0.0).map(|i| r[i]).sum();
+                let t = if dof >= 1.0 && den > 0.0 && num.is_finite() {
                     t * num / den
                 } else {
                     *t

@@ -14,9 +14,14 @@
 //! Weights: each equation's a priori variance — the point's noise (rests: variance of
 //! the mean; rotations: per-sample variance pooled from the rest points × Σw² of the
 //! trapezoid weights; pairs: both means), through a first unweighted pass's `K`, plus
-//! the Earth rate the record cannot give (× T for a rotation). The covariance is
-//! `max(1, χ²/dof) (AᵀWA)⁻¹`: the a priori noise, inflated when the residuals are
-//! larger (a rotation angle that was not exactly the stated one shows there).
+//! the Earth rate the record cannot give (× T for a rotation). Variance components
+//! ([`lsq::solve_components`], Förstner's iteration of Helmert's estimate): each group
+//! — rotations, rest points, rate pairs — has its own factor on that a priori
+//! variance, estimated from its own residuals and floored at 1, and a rotation's
+//! stated angle has an error variance of its own along its axis (°², floor 0). The
+//! covariance is `(AᵀWA)⁻¹` with those weights: a hand turn whose angle was not the
+//! stated one is weighted by its real error, so it neither pulls the bias nor gets σ
+//! it does not have.
 
 use super::gsens::{wald, GSensitivityEstimate, Weighted, SIGNIFICANCE_P};
 use super::gyro::{known_earth_rate, unknown_earth_rate_sigma, RatePair};
@@ -53,8 +58,19 @@ struct Equation {
 }
 
 /// The equation groups, each with its own variance factor (floored at 1: the a priori
-/// variance is the samples' own noise and the unknown Earth rate, a lower bound).
-const GROUPS: [&str; 3] = ["rotations", "rest points", "rate pairs"];
+/// variance is the samples' own noise and the unknown Earth rate, a lower bound), and
+/// a fourth component: the error of a rotation's stated angle, along its axis
+/// (variance `θ_a u_j²` in row j, `u` the rotation's unit axis; `θ_a` in °², estimated
+/// from the residuals, floor 0), which a hand turn has and a turntable's does not.
+const GROUPS: [&str; 4] = [
+    "rotations",
+    "rest points",
+    "rate pairs",
+    "rotation angle (deg^2)",
+];
+
+/// Index of the rotation-angle component in [`GROUPS`].
+const ANGLE: usize = 3;
 
 /// The points of a rotation session, sorted by role.
 pub(crate) struct Session<'a> {
@@ -171,8 +187,9 @@ fn group_fit(
     y: &DVector<f64>,
     var: &[f64],
     groups: &[usize],
+    angle_q: &[f64],
 ) -> Result<(Weighted, Vec<f64>, Vec<f64>), lsq::LsqError> {
-    let q: Vec<Vec<f64>> = (0..GROUPS.len())
+    let mut q: Vec<Vec<f64>> = (0..ANGLE)
         .map(|k| {
             var.iter()
                 .zip(groups)
@@ -180,8 +197,17 @@ fn group_fit(
                 .collect()
         })
         .collect();
-    let ones = vec![1.0; GROUPS.len()];
-    let f = lsq::solve_components(a, y, &q, &ones, &ones)?;
+    q.push(angle_q.to_vec());
+    // The angle component starts far below the rotations' noise (1e-6 of it): the
+    // iteration multiplies it up by the residuals' excess in a few steps.
+    let rot_var = var
+        .iter()
+        .zip(groups)
+        .filter(|(_, g)| **g == 0)
+        .map(|(v, _)| *v)
+        .fold(0.0, f64::max);
+    let start = [1.0, 1.0, 1.0, (1e-6 * rot_var).max(f64::MIN_POSITIVE)];
+    let f = lsq::solve_components(a, y, &q, &start, &[1.0, 1.0, 1.0, 0.0])?;
     let fit = Weighted {
         x: f.x,
         cov_unscaled: f.cov.clone(),
@@ -198,6 +224,7 @@ fn rows(
     targets: &DMatrix<f64>,
     vars: &[Vec<f64>; 3],
     groups: &[usize],
+    angle_q: &[Vec<f64>; 3],
 ) -> Result<Rows, EstimateError> {
     let p = a.ncols();
     let mut out = Rows {
@@ -214,7 +241,8 @@ fn rows(
     let mut redundancy = [Vector3::zeros(); GROUPS.len()];
     for (j, var) in vars.iter().enumerate() {
         let y = targets.column(j).into_owned();
-        let (fit, f, r) = group_fit(a, &y, var, groups).map_err(|e| refused(e, a.nrows()))?;
+        let (fit, f, r) =
+            group_fit(a, &y, var, groups, &angle_q[j]).map_err(|e| refused(e, a.nrows()))?;
         for k in 0..GROUPS.len() {
             factor[k][j] = f[k];
             redundancy[k][j] = r[k];
@@ -229,8 +257,9 @@ fn rows(
         out.condition = out.condition.max(fit.condition);
         out.fits.push(fit);
     }
+    let rotations = groups.contains(&0);
     out.factors = (0..GROUPS.len())
-        .filter(|k| groups.contains(k))
+        .filter(|k| groups.contains(k) || (*k == ANGLE && rotations))
         .map(|k| super::VarianceFactor {
             group: GROUPS[k].to_string(),
             factor: factor[k],
@@ -339,8 +368,24 @@ pub(crate) fn estimate(
             .collect()
     });
     let groups: Vec<usize> = eqs.iter().map(|e| e.group).collect();
-    let direct = rows(&a_d, &y_d, &var_d, &groups)?;
-    let trad = rows(&a_t, &y_t, &var_t, &groups)?;
+    // A stated angle's error along the rotation's axis: in the direct row j as °
+    // (u_j²), in the traditional row j through S_jj (raw × s per °).
+    let axis_sq = |e: &Equation, j: usize| -> f64 {
+        let th = v3(&e.trad, 0);
+        match e.group {
+            0 if th.norm() > 0.0 => (th[j] / th.norm()).powi(2),
+            _ => 0.0,
+        }
+    };
+    let angle_d: [Vec<f64>; 3] =
+        std::array::from_fn(|j| eqs.iter().map(|e| axis_sq(e, j)).collect());
+    let angle_t: [Vec<f64>; 3] = std::array::from_fn(|j| {
+        eqs.iter()
+            .map(|e| axis_sq(e, j) * s0.x[(j, j)].powi(2))
+            .collect()
+    });
+    let direct = rows(&a_d, &y_d, &var_d, &groups, &angle_d)?;
+    let trad = rows(&a_t, &y_t, &var_t, &groups, &angle_t)?;
     let traditional = TraditionalModel {
         s: trad.matrix,
         c: trad.vector,
