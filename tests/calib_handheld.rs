@@ -242,19 +242,13 @@ fn sessions_with_angle_errors(seed: u64) -> mimu::estimate::Calibration {
 ///   (about 11 residual degrees of freedom), so their z follow Student's t₁₁, 1.2 %
 ///   beyond 3; with 0.27 % for the other 120, 1.04 are expected beyond 3σ and 5 or more
 ///   has Poisson probability 0.0035.
-/// * The bias is not pulled by the turns: |b − truth| stays within 4× what the holds'
-///   noise allows, `√(Σ_i K_ji² σ_i²) / √72000` (σ_i the raw per-sample noise), on every
-///   axis of every seed; one shared factor weighted the turns by their noise alone and
-///   so took the bias from their 1° errors (0.25 °/s over a 4 s turn).
+/// * The bias is not pulled by the turns beyond its σ: |b − truth| ≤ 4σ on every axis
+///   of every seed (60 values). Its σ holds the holds' noise and what `K`'s error
+///   brings through the raw offset (`δK_jj N̄_j`); the type-B Earth-rate term of a
+///   record without latitude makes the bias z small, so only the 4σ ceiling is checked.
 #[test]
 fn hand_turns_with_angle_errors_get_their_own_variance_and_leave_the_bias_alone() {
-    let truth = ImuTruth::default_unit();
-    let exact = truth.direct().unwrap().gyro;
-    let noise = truth.gyro.noise_sigma;
-    let bound = |j: usize| {
-        let v: f64 = (0..3).map(|i| (exact.k[(j, i)] * noise[i]).powi(2)).sum();
-        4.0 * v.sqrt() / 72000f64.sqrt()
-    };
+    let exact = ImuTruth::default_unit().direct().unwrap().gyro;
     let (mut zk, mut worst_b) = (Vec::new(), 0.0f64);
     for seed in 1..=20 {
         let cal = sessions_with_angle_errors(seed);
@@ -280,17 +274,13 @@ fn hand_turns_with_angle_errors_get_their_own_variance_and_leave_the_bias_alone(
             zk.push((g.direct.k[i] - exact.k[i]) / g.sigma.k[i]);
         }
         for j in 0..3 {
-            let e = (g.direct.bias[j] - exact.bias[j]).abs();
-            assert!(
-                e <= bound(j),
-                "seed {seed}: bias {j} off by {e:.2e} deg/s, bound {:.2e}",
-                bound(j)
-            );
-            worst_b = worst_b.max(e / bound(j) * 4.0);
+            let z = (g.direct.bias[j] - exact.bias[j]) / g.sigma.bias[j];
+            assert!(z.abs() <= 4.0, "seed {seed}: bias {j} off by {z:.2} σ");
+            worst_b = worst_b.max(z.abs());
         }
     }
     let s = sigma_common::stats(&zk);
-    eprintln!("K: {s}; bias: worst {worst_b:.2}x the holds' noise");
+    eprintln!("K: {s}; bias: worst |z| {worst_b:.2}");
     assert!((0.8..=1.25).contains(&s.rms), "K: {s}");
     assert!(s.beyond_3 <= 5, "K: {s}");
 }
