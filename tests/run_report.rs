@@ -200,10 +200,9 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
             "no {row}:\n{stdout}"
         );
     }
-    let reading = json["reading"].as_str().unwrap();
-    assert!(reading.starts_with("reading: kernel "), "{reading}");
-    assert!(reading.contains("relay p99"), "{reading}");
-    assert!(stdout.lines().any(|l| l == reading), "{stdout}");
+    // One verdict, no second reading beside it that could disagree.
+    assert_eq!(json["reading"], json["verdict"]);
+    assert!(!stdout.contains("reading: "), "{stdout}");
     // The chart, by default in the output directory, said in the output and the report.
     let png = out_dir.join("latency.png");
     assert_eq!(png_size(&png), (900, 600));
@@ -262,13 +261,88 @@ fn check_paired(json: &Value, stdout: &str, out_dir: &Path) {
     assert!(stdout
         .lines()
         .any(|l| l.starts_with("paired cost ÷ direct")));
-    assert!(stdout.lines().any(|l| l.starts_with("machine gaps %")));
+    for row in ["gaps comp. core %", "gaps mon. core %"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(row)),
+            "{row}:\n{stdout}"
+        );
+    }
+    // Issue 23: the monitor's core (the publisher's too) is probed as well.
+    assert!(
+        json["monitor_gaps"]["observed_ns"].as_u64().is_some(),
+        "{json}"
+    );
     let png = out_dir.join("cost-accuracy.png");
     assert_eq!(png_size(&png), (900, 600));
     assert_eq!(
         json["cost_accuracy_plot"].as_str(),
         Some(png.to_str().unwrap())
     );
+}
+
+// Issue 23: the chains streamed one after another, so a drift of the machine counted
+// as one method's cost; now they take turns in rounds, the order rotated, and each
+// round's figures are kept (fails without rounds: `--rounds` was no flag).
+#[test]
+fn the_chains_take_turns_in_rotated_rounds_each_with_its_own_whole_accounting() {
+    let _serial = pipeline_common::serial();
+    let (_dir, out_dir, report) = files();
+    let inst = instance("rounds");
+    // Two chains (direct, relay) in two rounds: four turns of about 1.3 s.
+    let args = ["--duration", "8", "--rounds", "2", "--methods", "direct"];
+    let out = run(&inst, &out_dir, &report, &args);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let json = read_json(&report);
+    assert_eq!(json["rounds"].as_u64(), Some(2), "{json}");
+    let chains = [&json["methods"]["direct"], &json["baseline"]["relay"]];
+    let mut firsts = Vec::new();
+    for c in chains {
+        let rounds = c["rounds"].as_array().unwrap();
+        assert_eq!(rounds.len(), 2, "{c}");
+        let sum = |k: &str| rounds.iter().map(|r| r[k].as_u64().unwrap()).sum::<u64>();
+        // Each round a whole stream: the merged counts are the rounds' sums.
+        assert_eq!(
+            sum("samples_published"),
+            c["samples_published"].as_u64().unwrap()
+        );
+        assert_eq!(
+            sum("samples_received"),
+            c["samples_received"].as_u64().unwrap()
+        );
+        assert_eq!(sum("samples_lost"), c["samples_lost"].as_u64().unwrap());
+        for r in rounds {
+            assert_eq!(
+                r["samples_published"].as_u64(),
+                Some(r["samples_received"].as_u64().unwrap() + r["samples_lost"].as_u64().unwrap()),
+                "{r}"
+            );
+        }
+        let p50 = c["latency_ns"]["p50"].as_u64().unwrap();
+        let (lo, hi) = rounds.iter().fold((u64::MAX, 0), |(lo, hi), r| {
+            let v = r["latency_p50_ns"].as_u64().unwrap();
+            (lo.min(v), hi.max(v))
+        });
+        assert!(
+            lo <= p50 && p50 <= hi,
+            "merged p50 {p50} outside its rounds' {lo}..{hi}"
+        );
+        firsts.push(rounds[0]["position"].as_u64().unwrap());
+        assert_eq!(rounds[0]["round"], 0);
+        assert_eq!(rounds[1]["round"], 1);
+        // The order rotated: first in one round, second in the other.
+        assert_ne!(rounds[0]["position"], rounds[1]["position"], "{c}");
+    }
+    assert_eq!(firsts, [0, 1]);
+    // The paired interval's blocks are the four turns.
+    assert_eq!(
+        json["paired"]["methods"]["relay"]["vs_direct"]["blocks"].as_u64(),
+        Some(4)
+    );
+    let p50_row = stdout
+        .lines()
+        .find(|l| l.starts_with("latency p50 µs (rounds)"))
+        .unwrap();
+    assert!(p50_row.contains('–'), "the rounds' spread: {p50_row}");
 }
 
 // Issue 9: the constant-coefficient case is one option away from the default.

@@ -59,6 +59,7 @@ fn chain(method: Method, err: (f64, f64), paired: PairedTimes, gaps: GapCounts) 
         leftover_files: 0,
         wall_s: 1.0,
         memory: Default::default(),
+        rounds: Vec::new(),
     }
 }
 
@@ -92,6 +93,7 @@ fn outcome(per_sample_ns: f64, gaps: GapCounts) -> RunOutcome {
             .collect(),
         baseline: None,
         stream_s: 1.0,
+        rounds: 1,
         coeffs_origin: String::new(),
         wall_s: 5.0,
     }
@@ -117,7 +119,7 @@ fn the_verdict_ranks_by_paired_factor_and_says_what_caching_costs() {
     // The per-message drift cancels in the paired ratio: 1.30 within the 5 % jitter.
     assert!(v.contains("inverse-per-sample costs 1.3"), "{v}");
     assert!(v.contains("inverse-textbook costs 40×"), "{v}");
-    assert!(v.contains("inverse-cached costs 0.9"), "{v}");
+    assert!(v.contains("inverse-cached saves 10 % (0.90×"), "{v}");
     assert!(v.contains("errs 20× as much"), "{v}");
     let pts = points(&outcome(2600.0, quiet()));
     let tb = pts
@@ -156,4 +158,130 @@ fn a_disturbed_machine_or_a_loss_gets_no_ranking() {
     lossy.chains[1].monitor.samples_lost = 1024;
     let v = verdict(&lossy);
     assert!(v.contains("1024 samples lost"), "{v}");
+}
+
+/// Set a chain's latency (p50, p99) and served kernel time (ps per sample), as the
+/// monitor's percentiles give them.
+fn with_latency(mut c: ChainSummary, p50_ns: u64, p99_ns: u64, kernel_ps: u64) -> ChainSummary {
+    use mimu::pipeline::histograms::Percentiles;
+    let p = |p50, p99| Percentiles {
+        count: 1000,
+        p50,
+        p99,
+        ..Default::default()
+    };
+    c.config.batch = 1024;
+    c.monitor
+        .histograms
+        .insert("e2e_ns".into(), p(p50_ns, p99_ns));
+    c.monitor
+        .histograms
+        .insert("kernel_ps_per_sample".into(), p(kernel_ps, kernel_ps));
+    c
+}
+
+// Issue 23: the interval took the messages as independent; the messages of one round
+// share its process start and the machine's state then, so a shift between rounds
+// must widen it. Six rounds of direct whose per-sample ratio moves 1.2 … 1.45.
+#[test]
+fn the_paired_interval_spans_the_rounds_not_just_the_messages() {
+    use mimu::pipeline::run::rounds::RoundSummary;
+    use mimu::pipeline::run::verdict::{all_blocks, paired_ci, paired_ratios};
+    let mut run = outcome(2600.0, quiet());
+    let direct = &mut run.chains[0];
+    direct.rounds = (0..6)
+        .map(|r| {
+            let nominal = [
+                (Method::Direct, 2000.0),
+                (Method::InversePerSample, 2000.0 * (1.2 + 0.05 * r as f64)),
+            ];
+            RoundSummary {
+                round: r,
+                paired: Some(times(&nominal, 400, 0.05, 100 + r as u64)),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let blocks = all_blocks(&run);
+    // Direct's six rounds and the three other chains' one block each.
+    assert_eq!(blocks.len(), 9);
+    let ratios = paired_ratios(&blocks, Method::InversePerSample, Method::Direct);
+    let independent = median_ci(ratios).unwrap();
+    let r = paired_ci(&blocks, Method::InversePerSample, Method::Direct).unwrap();
+    assert_eq!(r.blocks, 9);
+    assert_eq!(r.median, independent.median);
+    assert!(
+        r.hi - r.lo > 4.0 * (independent.hi - independent.lo),
+        "block {r:?} vs independent {independent:?}"
+    );
+    // One round alone: cut into blocks of consecutive messages, still an interval.
+    let one = [blocks[0]];
+    let r = paired_ci(&one, Method::InversePerSample, Method::Direct).unwrap();
+    assert!(
+        r.blocks >= 6 && r.lo <= r.median && r.median <= r.hi,
+        "{r:?}"
+    );
+}
+
+// Issue 23: only the compensator's core was probed; a busy monitor core (the
+// publisher's too) or a compensator that never idled ranked all the same.
+#[test]
+fn a_busy_monitor_core_or_a_backlog_gets_no_ranking() {
+    let mut run = outcome(2600.0, quiet());
+    run.chains[2].monitor.idle_gaps = Some(GapCounts {
+        gaps: 300,
+        gap_ns: 100_000_000,
+        max_gap_ns: 4_000_000,
+        observed_ns: 1_000_000_000,
+    });
+    let v = verdict(&run);
+    assert!(
+        v.contains("too busy to tell: the monitor's core lost 10.0 %"),
+        "{v}"
+    );
+    let backlog = outcome(2600.0, GapCounts::default());
+    let v = verdict(&backlog);
+    assert!(v.contains("busy-poll never found itself idle"), "{v}");
+}
+
+// Issue 23: a separate "reading" line could call direct's median excess the machine's
+// while the verdict ranked; the one verdict now says how the medians compare with the
+// relay's, and when direct's is below the relay's, that the machine moved them.
+#[test]
+fn the_verdict_says_how_directs_median_stands_to_the_relays() {
+    let relay_of = |p50| {
+        let paired = times(
+            &[(Method::Direct, 2000.0), (Method::Relay, 600.0)],
+            400,
+            0.05,
+            9,
+        );
+        with_latency(
+            chain(Method::Relay, (0.0, 0.0), paired, quiet()),
+            p50,
+            20_000,
+            500,
+        )
+    };
+    let mut run = outcome(2600.0, quiet());
+    // Direct: 2 ns/sample, 2.05 µs a message of 1024.
+    run.chains[0] = with_latency(run.chains[0].clone(), 12_000, 30_000, 2_000);
+    run.baseline = Some(relay_of(10_500));
+    let v = verdict(&run);
+    assert!(
+        v.starts_with("verdict: direct is the cheapest exact method"),
+        "{v}"
+    );
+    assert!(
+        v.contains("direct +1.5 µs over the relay (its kernel 2.0 µs a message), as expected"),
+        "{v}"
+    );
+    assert!(v.contains("every p99 within ×2 of the relay's"), "{v}");
+    run.baseline = Some(relay_of(13_000));
+    let v = verdict(&run);
+    assert!(v.contains("direct -1.0 µs over the relay"), "{v}");
+    assert!(v.contains("below the relay"), "{v}");
+    run.baseline = Some(relay_of(6_000));
+    let v = verdict(&run);
+    assert!(v.contains("more than its kernel + 1 µs explains"), "{v}");
 }

@@ -360,6 +360,11 @@ pub struct RunArgs {
     /// Bound of the whole run, seconds (split between the methods and the baseline).
     #[arg(long, default_value = "15", value_parser = values::seconds, allow_negative_numbers = true)]
     duration: Duration,
+    /// Rounds at most: every chain (each method, then the relay) streams once per
+    /// round, the order rotated by one each round; fewer when a turn would stream
+    /// under 0.3 s.
+    #[arg(long, default_value_t = mimu::pipeline::run::DEFAULT_ROUNDS, value_parser = rounds)]
+    rounds: usize,
     /// Rate and batch: batched (10^6 samples/s in 1024-sample messages, where the kernel
     /// is a visible part of the latency) or classic (10^4 samples/s, one sample a
     /// message: the IPC's floor); --rate-hz and --batch override either.
@@ -446,6 +451,15 @@ pub struct RunArgs {
     /// refused messages, a lost publisher or two publishers still exits 3.
     #[arg(long)]
     allow_loss: bool,
+}
+
+/// `--rounds`: a whole number of at least 1.
+fn rounds(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("0 rounds run nothing: give at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("{s:?} is not a whole number of rounds")),
+    }
 }
 
 /// A wait mode, or `auto` (`None`).
@@ -626,6 +640,7 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         coeffs,
         coeffs_origin,
         methods: a.methods,
+        rounds: a.rounds,
         baseline: !a.no_baseline,
         duration: a.duration,
         started,

@@ -13,9 +13,10 @@
 //! served message's latency does not include it; it delays the next message only
 //! when that arrives before the shadow work ends.
 //!
-//! [`GapProbe`] measures the machine's share of the compensator's core: gaps in the
-//! compensator's busy-poll loop while idle (no batch in hand), i.e. time the core
-//! ran something else.
+//! [`GapProbe`] measures the machine's share of a busy-polling role's core (the
+//! compensator's, and the monitor's, which is the publisher's too in the default
+//! placement): gaps in the role's busy-poll loop while idle (nothing received), i.e.
+//! time the core ran something else.
 
 use super::clock::{self, IntervalTimer};
 use crate::coeffs::Coefficients;
@@ -111,12 +112,12 @@ impl PairedTimer {
     }
 }
 
-/// Gaps longer than this in the compensator's idle loop are the machine's, ns: one
+/// Gaps longer than this in a role's idle loop are the machine's, ns: one
 /// pass of the loop (a receive that finds nothing) takes well under a µs, a liveness
 /// look at the publisher a few µs.
 pub const GAP_THRESHOLD_NS: u64 = 50_000;
 
-/// The compensator core's scheduling gaps while it waits for a batch.
+/// A role's core's scheduling gaps while it waits for a batch.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct GapCounts {
     /// Gaps over [`GAP_THRESHOLD_NS`].

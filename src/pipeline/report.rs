@@ -89,11 +89,19 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         "kernel_us_per_batch_p50": reading::share(c, None).kernel_us_per_batch,
         "stream_s": c.config.duration.map(|d| d.as_secs_f64()),
         "compensator_idle_gaps": c.compensator.idle_gaps.as_ref().map(gaps_json),
+        "monitor_idle_gaps": c.monitor.idle_gaps.as_ref().map(gaps_json),
+        "rounds": c.rounds,
     })
 }
 
 fn ci_json(r: &MedianCi) -> Value {
-    json!({ "median": r.median, "ci95_low": r.lo, "ci95_high": r.hi, "messages": r.n })
+    json!({
+        "median": r.median,
+        "ci95_low": r.lo,
+        "ci95_high": r.hi,
+        "messages": r.n,
+        "blocks": r.blocks,
+    })
 }
 
 fn gaps_json(g: &crate::pipeline::paired::GapCounts) -> Value {
@@ -112,13 +120,10 @@ fn gaps_json(g: &crate::pipeline::paired::GapCounts) -> Value {
 /// run's chains.
 fn paired_json(outcome: &RunOutcome) -> Value {
     let times = verdict::all_times(outcome);
+    let blocks = verdict::all_blocks(outcome);
     let mut methods = Map::new();
     for m in crate::kernel::Method::ALL {
-        let ratio = verdict::median_ci(verdict::paired_ratios(
-            &times,
-            m,
-            crate::kernel::Method::Direct,
-        ));
+        let ratio = verdict::paired_ci(&blocks, m, crate::kernel::Method::Direct);
         let Some(ns) = verdict::paired_ns_per_sample(&times, m) else {
             continue;
         };
@@ -129,7 +134,13 @@ fn paired_json(outcome: &RunOutcome) -> Value {
     }
     json!({
         "methods": methods,
-        "interval": "95 % for the median from order statistics (binomial, normal approximation), messages taken as independent",
+        "interval": format!(
+            "95 % block bootstrap of the pooled median: blocks are the turns, one chain in one round (or runs of {} consecutive messages within each turn when there are fewer than {}), {} resamples, seed {}, 2.5 % and 97.5 % quantiles",
+            verdict::BLOCK_MESSAGES,
+            verdict::MIN_BLOCKS,
+            verdict::BOOTSTRAP_RESAMPLES,
+            verdict::BOOTSTRAP_SEED
+        ),
         "order": "every method on each message after the served one was sent, order rotated by one per message",
     })
 }
@@ -189,10 +200,13 @@ pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> V
     json!({
         "methods": methods,
         "baseline": baseline,
-        "reading": reading::reading(outcome),
+        "reading": verdict::verdict(outcome),
         "verdict": verdict::verdict(outcome),
+        "too_busy": verdict::too_busy(outcome),
         "paired": paired_json(outcome),
         "machine_gaps": verdict::machine_gaps(outcome).as_ref().map(gaps_json),
+        "monitor_gaps": verdict::monitor_gaps(outcome).as_ref().map(gaps_json),
+        "rounds": outcome.rounds,
         "disturbed_share_rule": verdict::DISTURBED_SHARE,
         "plot": plot.map(|p| p.display().to_string()),
         "duration_s": duration_s,
@@ -243,86 +257,34 @@ fn percent(f: Option<f64>) -> String {
     f.map_or("-".into(), |f| format!("{:.1}", 100.0 * f))
 }
 
+/// A table's rows: a name and one cell per chain.
+type Rows = Vec<(String, Vec<String>)>;
+
+/// Adds a row of one cell per chain.
+struct RowMaker<'a> {
+    chains: &'a [&'a ChainSummary],
+    rows: Rows,
+}
+
+impl RowMaker<'_> {
+    fn row(&mut self, name: &str, f: &dyn Fn(&ChainSummary) -> String) {
+        let cells = self.chains.iter().map(|c| f(c)).collect();
+        self.rows.push((name.to_string(), cells));
+    }
+}
+
 /// The side-by-side table of a run: one column per method, then the relay baseline's,
-/// the reading under it.
+/// the footer and the verdict under it.
 pub fn run_table(outcome: &RunOutcome) -> String {
     let relay = outcome.baseline.as_ref();
     let chains: Vec<&ChainSummary> = outcome.chains.iter().chain(relay).collect();
     let is_baseline = |c: &ChainSummary| relay.is_some_and(|b| std::ptr::eq(b, c));
-    let mut rows: Vec<(String, Vec<String>)> = Vec::new();
-    let mut row = |name: &str, f: &dyn Fn(&ChainSummary) -> String| {
-        rows.push((name.to_string(), chains.iter().map(|c| f(c)).collect()));
+    let mut rows = RowMaker {
+        chains: &chains,
+        rows: Vec::new(),
     };
-    row("kernel ns/sample p50", &|c| {
-        format!("{:.2}", c.kernel_ns_per_sample().0)
-    });
-    row("kernel ns/sample p99", &|c| {
-        format!("{:.2}", c.kernel_ns_per_sample().1)
-    });
-    row("kernel µs/message p50", &|c| {
-        format!("{:.2}", reading::share(c, None).kernel_us_per_batch)
-    });
-    row("compensator busy %", &|c| {
-        percent(c.compensator_busy_fraction())
-    });
-    row("kernel busy %", &|c| percent(c.kernel_busy_fraction()));
-    row("latency p50 µs", &|c| us(c.latency_ns().p50));
-    row("latency p99 µs", &|c| us(c.latency_ns().p99));
-    row(
-        "machine gaps % / max µs",
-        &|c| match &c.compensator.idle_gaps {
-            Some(g) => format!("{} / {:.0}", percent(g.share()), g.max_gap_ns as f64 / 1e3),
-            None => "-".into(),
-        },
-    );
-    row("latency p99.9 µs", &|c| us(c.latency_ns().p999));
-    row("latency max µs", &|c| us(c.latency_ns().max));
-    if relay.is_some() {
-        row("p50 over relay µs", &|c| match is_baseline(c) {
-            true => "-".into(),
-            false => reading::share(c, relay)
-                .p50_over_relay_ns
-                .map_or("-".into(), |d| format!("{:+.2}", d as f64 / 1e3)),
-        });
-        row("p99 ÷ relay p99", &|c| match is_baseline(c) {
-            true => "-".into(),
-            false => reading::share(c, relay)
-                .p99_over_relay
-                .map_or("-".into(), |r| format!("{r:.2}")),
-        });
-    }
-    let times = verdict::all_times(outcome);
-    row("paired cost ÷ direct", &|c| {
-        let r = verdict::median_ci(verdict::paired_ratios(
-            &times,
-            c.config.method,
-            crate::kernel::Method::Direct,
-        ));
-        r.map_or("-".into(), |r| verdict::ratio_text(&r))
-    });
-    row("paired ns/sample p50", &|c| {
-        verdict::paired_ns_per_sample(&times, c.config.method)
-            .map_or("-".into(), |v| format!("{v:.2}"))
-    });
-    row("published", &|c| c.samples_published().to_string());
-    row("received", &|c| c.samples_received().to_string());
-    row("lost", &|c| c.samples_lost().to_string());
-    row("max |err| gyro rad/s", &|c| {
-        format!("{:.2e}", c.monitor.max_abs_error_vs_reference.gyro_rad_s)
-    });
-    row("max |err| accel m/s²", &|c| {
-        format!("{:.2e}", c.monitor.max_abs_error_vs_reference.accel_m_s2)
-    });
-    row("max err / f32 ε·|terms|", &|c| {
-        format!("{:.1}", c.monitor.max_error_f32_eps)
-    });
-    row("RSS MiB pub/comp/mon", &|c| {
-        memory_cell(c, |t| Some(t.last.rss_kib as i64), 1024.0)
-    });
-    row("RSS growth KiB p/c/m", &|c| {
-        memory_cell(c, MemoryTrace::rss_growth_kib, 1.0)
-    });
-    let name_w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+    cost_rows(&mut rows, outcome);
+    count_rows(&mut rows);
     let heads: Vec<&str> = chains
         .iter()
         .map(|c| match is_baseline(c) {
@@ -330,7 +292,104 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             false => c.config.method.as_str(),
         })
         .collect();
-    let col_w: Vec<usize> = (0..chains.len())
+    let mut out = layout(&heads, &rows.rows);
+    if let Some(c) = chains.first() {
+        footer(&mut out, outcome, c, &chains);
+    }
+    out.push_str(&verdict::verdict(outcome));
+    out.push('\n');
+    out
+}
+
+/// The kernel, latency, gap and paired rows.
+fn cost_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
+    let relay = outcome.baseline.as_ref();
+    let is_baseline = |c: &ChainSummary| relay.is_some_and(|b| std::ptr::eq(b, c));
+    rows.row("kernel ns/sample p50", &|c| {
+        format!("{:.2}", c.kernel_ns_per_sample().0)
+    });
+    rows.row("kernel ns/sample p99", &|c| {
+        format!("{:.2}", c.kernel_ns_per_sample().1)
+    });
+    rows.row("kernel µs/message p50", &|c| {
+        format!("{:.2}", reading::share(c, None).kernel_us_per_batch)
+    });
+    rows.row("compensator busy %", &|c| {
+        percent(c.compensator_busy_fraction())
+    });
+    rows.row("kernel busy %", &|c| percent(c.kernel_busy_fraction()));
+    rows.row("latency p50 µs (rounds)", &|c| {
+        with_spread(c.latency_ns().p50, c, |r| r.latency_p50_ns)
+    });
+    rows.row("latency p99 µs (rounds)", &|c| {
+        with_spread(c.latency_ns().p99, c, |r| r.latency_p99_ns)
+    });
+    rows.row("gaps comp. core % / max µs", &|c| {
+        gaps_cell(c.compensator.idle_gaps.as_ref())
+    });
+    rows.row("gaps mon. core % / max µs", &|c| {
+        gaps_cell(c.monitor.idle_gaps.as_ref())
+    });
+    rows.row("publisher late batches", &|c| {
+        format!(
+            "{} of {}",
+            c.publisher.late_batches, c.publisher.messages_published
+        )
+    });
+    rows.row("latency p99.9 µs", &|c| us(c.latency_ns().p999));
+    rows.row("latency max µs", &|c| us(c.latency_ns().max));
+    if relay.is_some() {
+        rows.row("p50 over relay µs", &|c| match is_baseline(c) {
+            true => "-".into(),
+            false => reading::share(c, relay)
+                .p50_over_relay_ns
+                .map_or("-".into(), |d| format!("{:+.2}", d as f64 / 1e3)),
+        });
+        rows.row("p99 ÷ relay p99", &|c| match is_baseline(c) {
+            true => "-".into(),
+            false => reading::share(c, relay)
+                .p99_over_relay
+                .map_or("-".into(), |r| format!("{r:.2}")),
+        });
+    }
+    let times = verdict::all_times(outcome);
+    let blocks = verdict::all_blocks(outcome);
+    rows.row("paired cost ÷ direct", &|c| {
+        let r = verdict::paired_ci(&blocks, c.config.method, crate::kernel::Method::Direct);
+        r.map_or("-".into(), |r| verdict::ratio_text(&r))
+    });
+    rows.row("paired ns/sample p50", &|c| {
+        verdict::paired_ns_per_sample(&times, c.config.method)
+            .map_or("-".into(), |v| format!("{v:.2}"))
+    });
+}
+
+/// The count, accuracy and memory rows.
+fn count_rows(rows: &mut RowMaker) {
+    rows.row("published", &|c| c.samples_published().to_string());
+    rows.row("received", &|c| c.samples_received().to_string());
+    rows.row("lost", &|c| c.samples_lost().to_string());
+    rows.row("max |err| gyro rad/s", &|c| {
+        format!("{:.2e}", c.monitor.max_abs_error_vs_reference.gyro_rad_s)
+    });
+    rows.row("max |err| accel m/s²", &|c| {
+        format!("{:.2e}", c.monitor.max_abs_error_vs_reference.accel_m_s2)
+    });
+    rows.row("max err / f32 ε·|terms|", &|c| {
+        format!("{:.1}", c.monitor.max_error_f32_eps)
+    });
+    rows.row("RSS MiB pub/comp/mon", &|c| {
+        memory_cell(c, |t| Some(t.last.rss_kib as i64), 1024.0)
+    });
+    rows.row("RSS growth KiB p/c/m", &|c| {
+        memory_cell(c, MemoryTrace::rss_growth_kib, 1.0)
+    });
+}
+
+/// The rows under their column heads, right-aligned.
+fn layout(heads: &[&str], rows: &Rows) -> String {
+    let name_w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+    let col_w: Vec<usize> = (0..heads.len())
         .map(|i| {
             rows.iter()
                 .map(|r| r.1[i].chars().count())
@@ -345,7 +404,7 @@ pub fn run_table(outcome: &RunOutcome) -> String {
         let _ = write!(out, "  {h:>w$}");
     }
     out.push('\n');
-    for (name, cells) in &rows {
+    for (name, cells) in rows {
         let pad = name_w - name.chars().count();
         let _ = write!(out, "{name}{:pad$}", "");
         for (cell, w) in cells.iter().zip(&col_w) {
@@ -353,16 +412,21 @@ pub fn run_table(outcome: &RunOutcome) -> String {
         }
         out.push('\n');
     }
-    if let Some(c) = chains.first() {
-        let _ =
+    out
+}
+
+/// The lines under the table: settings, what the relay and the paired rows are.
+fn footer(out: &mut String, outcome: &RunOutcome, c: &ChainSummary, chains: &[&ChainSummary]) {
+    let _ =
             writeln!(
             out,
-            "{} Hz, batch {}, {} s per chain; kernel {} timed by {} (overhead {} ns subtracted); \
+            "{} Hz, batch {}, {} s per chain in {} round(s), the order rotated each round; kernel {} timed by {} (overhead {} ns subtracted); \
              cores: publisher {}, compensator {}, monitor {}; wait: compensator {}, monitor {}; \
              memory locked (p/c/m): {}; coefficients: {}; temperature: {}",
             c.config.rate_hz,
             c.config.batch,
-            stream_range(&chains),
+            stream_range(chains),
+            outcome.rounds,
             c.compensator.isa,
             c.compensator.timer_source,
             c.compensator.timer_overhead_ns,
@@ -377,27 +441,49 @@ pub fn run_table(outcome: &RunOutcome) -> String {
             outcome.coeffs_origin,
             temperature_text(c.config.thermal.as_ref()),
         );
-    }
-    if relay.is_some() {
+    if outcome.baseline.is_some() {
         out.push_str(
             "relay baseline: the same stream copied, not compensated (IPC and scheduling \
              only); compensator busy: receipt of a raw message to the send of its corrected \
              one, summed over the streaming time\n",
         );
     }
-    if !times.is_empty() {
+    if !verdict::all_times(outcome).is_empty() {
         out.push_str(
             "paired: every method also run by each chain's compensator on every message \
-             after the served one was sent, order rotated (median ratio, 95 % interval); \
-             machine gaps: the compensator core's idle-loop gaps > 50 µs, share of its idle \
-             time\n",
+             after the served one was sent, order rotated (median ratio, 95 % block-bootstrap \
+             interval over the chains' rounds); gaps: a busy-polling role's idle-loop gaps \
+             > 50 µs, share of its idle time (the monitor's core is the publisher's too when \
+             they share it); latency (rounds): the merged figure, then the lowest and highest \
+             round's\n",
         );
     }
-    out.push_str(&reading::reading(outcome));
-    out.push('\n');
-    out.push_str(&verdict::verdict(outcome));
-    out.push('\n');
-    out
+}
+
+/// A latency figure with the lowest and highest of its rounds' (`of` picks a round's),
+/// µs; the figure alone with fewer than two rounds.
+fn with_spread(
+    ns: u64,
+    c: &ChainSummary,
+    of: impl Fn(&super::run::rounds::RoundSummary) -> u64,
+) -> String {
+    let (lo, hi) = c
+        .rounds
+        .iter()
+        .map(&of)
+        .fold((u64::MAX, 0), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    match c.rounds.len() {
+        0 | 1 => us(ns),
+        _ => format!("{} ({}–{})", us(ns), us(lo), us(hi)),
+    }
+}
+
+/// A role's gaps as the table shows them: share % / longest µs.
+fn gaps_cell(g: Option<&crate::pipeline::paired::GapCounts>) -> String {
+    match g {
+        Some(g) => format!("{} / {:.0}", percent(g.share()), g.max_gap_ns as f64 / 1e3),
+        None => "-".into(),
+    }
 }
 
 /// The monitor's final report: counts, the reference check and a percentile table.
@@ -584,6 +670,7 @@ mod tests {
             leftover_files: 0,
             wall_s: 1.0,
             memory: Default::default(),
+            rounds: Vec::new(),
         }
     }
 
@@ -593,6 +680,7 @@ mod tests {
             chains: Method::ALL_COMPENSATING.iter().map(|&m| chain(m)).collect(),
             baseline: None,
             stream_s: 1.0,
+            rounds: 1,
             coeffs_origin: "test".into(),
             wall_s: 3.0,
         };
@@ -634,6 +722,7 @@ mod tests {
             ],
             baseline: Some(chain_with(Method::Relay, 1_000, 500)),
             stream_s: 1.0,
+            rounds: 1,
             coeffs_origin: "test".into(),
             wall_s: 3.0,
         };
@@ -661,13 +750,13 @@ mod tests {
         // Batch 1 (the chain's default): 4 ns per sample is 0.004 µs per message.
         let per_batch = inverse["kernel_us_per_batch_p50"].as_f64().unwrap();
         assert!((per_batch - 0.004).abs() < 1e-5, "{per_batch}");
-        let reading = j["reading"].as_str().unwrap();
+        let verdict = j["verdict"].as_str().unwrap();
+        assert_eq!(j["reading"], j["verdict"]);
+        // 3 samples lost in every chain: no ranking.
         assert!(
-            reading.contains("direct 1.00 ns/sample vs inverse-per-sample 4.00 ns/sample (×4.0"),
-            "{reading}"
+            verdict.contains("too busy to tell: 9 samples lost"),
+            "{verdict}"
         );
-        assert!(reading.contains("inverse-per-sample +4.0 µs"), "{reading}");
-        assert!(reading.contains("beyond the machine's"), "{reading}");
         let table = run_table(&outcome);
         let head = table.lines().next().unwrap();
         assert!(head.trim_end().ends_with(BASELINE_HEADING), "{table}");
@@ -685,29 +774,10 @@ mod tests {
             .find(|l| l.starts_with("p50 over relay µs"))
             .unwrap();
         assert!(over.contains("+0.00") && over.contains("+4.00") && over.trim_end().ends_with('-'));
-        // The reading, then the verdict, close the table.
+        // The verdict alone closes the table: no second reading beside it.
         let mut tail = table.lines().rev();
         assert!(tail.next().unwrap().starts_with("verdict: "), "{table}");
-        assert!(tail.next().unwrap().starts_with("reading: "), "{table}");
-    }
-
-    // A median difference the kernel does not explain (here a relay slower than a
-    // method) is the machine's: the reading says so instead of crediting the method.
-    #[test]
-    fn a_median_difference_the_kernel_does_not_explain_is_read_as_the_machines() {
-        let mut outcome = RunOutcome {
-            chains: vec![chain_with(Method::Direct, 1_000, 1_000)],
-            baseline: Some(chain_with(Method::Relay, 3_000, 500)),
-            stream_s: 1.0,
-            coeffs_origin: "test".into(),
-            wall_s: 3.0,
-        };
-        let text = reading::reading(&outcome);
-        assert!(text.contains("direct -4.0 µs (kernel +0.0 µs)"), "{text}");
-        assert!(text.contains("not the kernel's for direct"), "{text}");
-        outcome.baseline = Some(chain_with(Method::Relay, 1_000, 500));
-        let text = reading::reading(&outcome);
-        assert!(text.contains("the kernel's, the method's"), "{text}");
+        assert!(!table.contains("reading: "), "{table}");
     }
 
     // Defect of issue 11: an infinite error was written as `null` in the run report.

@@ -351,6 +351,10 @@ pub struct MonitorSummary {
     /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
+    /// Scheduling gaps of the monitor's core: gaps in its busy-poll loop while idle
+    /// (`wait` `spin` only; `None` otherwise).
+    #[serde(default)]
+    pub idle_gaps: Option<super::paired::GapCounts>,
 }
 
 /// Errors writing or reading a summary.

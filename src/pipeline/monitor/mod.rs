@@ -132,6 +132,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut compensator = CompensatorWatch::default();
     let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
+    let mut gaps = super::paired::GapProbe::default();
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
             checker.reload(&cfg.coeffs);
@@ -182,7 +183,12 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             break;
         }
         if !busy {
+            if cfg.wait == WaitMode::Spin {
+                gaps.idle();
+            }
             waiter.idle();
+        } else {
+            gaps.busy();
         }
     }
     // Once more at the end: a second publisher of a short stream lives past it.
@@ -190,7 +196,9 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     tally.note_publishers(raw, corrected);
     let summary = tally.finish(&mut feed, &checker);
     drop(feed);
-    Ok(intervals.finish(summary)?)
+    let mut summary = intervals.finish(summary)?;
+    summary.idle_gaps = (cfg.wait == WaitMode::Spin).then(|| gaps.counts().clone());
+    Ok(summary)
 }
 
 /// Raw and corrected publishers alive: counted cheaply, and when one service has more

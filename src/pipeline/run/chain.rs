@@ -176,6 +176,9 @@ pub struct ChainSummary {
     /// Resident memory of each role over the chain, sampled once a second
     /// (`publisher`, `compensator`, `monitor`).
     pub memory: BTreeMap<String, MemoryTrace>,
+    /// Each round's own figures, in the order streamed (empty for a chain run on its
+    /// own by [`super::run_chain`]; `mimu run` merges its rounds, [`super::rounds`]).
+    pub rounds: Vec<super::rounds::RoundSummary>,
 }
 
 impl ChainSummary {

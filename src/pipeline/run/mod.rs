@@ -1,10 +1,10 @@
 //! The orchestration: one chain publisher → compensator → monitor as three child
-//! processes of the `mimu` binary ([`run_chain`]), and `mimu run`'s sequence of chains,
-//! one per method on the same seeded input ([`run_methods`]), followed by the relay
-//! chain at the same rate and batch as the machine's baseline ([`RunConfig::baseline`]):
-//! what the relay shows is IPC and scheduling, what a method adds beyond it is the
-//! method's. The figures and their reading are in [`reading`], the latency chart in
-//! [`chart`].
+//! processes of the `mimu` binary ([`run_chain`]), and `mimu run`'s chains, one per
+//! method on the same seeded input and the relay chain at the same rate and batch as
+//! the machine's baseline ([`RunConfig::baseline`]), taking turns in rounds
+//! ([`run_methods`], [`rounds`]): what the relay shows is IPC and scheduling, what a
+//! method adds beyond it is the method's. The verdict is in [`verdict`], the figures
+//! against the relay in [`reading`], the charts in [`chart`].
 //!
 //! [`run_chain`] is the benchmark's entry point too (any [`Method`] including
 //! `Relay`, any rate including unpaced, any batch). One file per job: [`chain`] (the
@@ -28,6 +28,7 @@
 pub mod chain;
 pub mod chart;
 pub mod reading;
+pub mod rounds;
 pub mod scenario;
 mod supervise;
 pub mod verdict;
@@ -171,6 +172,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
         leftover_files: leftover.len(),
         wall_s: started.elapsed().as_secs_f64(),
         memory,
+        rounds: Vec::new(),
     })
 }
 
@@ -185,8 +187,10 @@ pub struct RunConfig {
     pub coeffs: Coefficients,
     /// Where the coefficients came from (for the report).
     pub coeffs_origin: String,
-    /// Methods, run one after the other.
+    /// Methods; each round runs them in this order rotated by the round's number.
     pub methods: Vec<Method>,
+    /// Rounds at most (see [`planned_rounds`]): every chain streams once per round.
+    pub rounds: usize,
     /// Also run the relay chain (copies, no compensation) at the same rate and batch
     /// after the methods, as the machine's baseline (skipped when `methods` has the
     /// relay already).
@@ -227,17 +231,30 @@ pub struct RunConfig {
 /// that the whole run fits its duration.
 pub const CHAIN_OVERHEAD_S: f64 = 0.6;
 
+/// Default of [`RunConfig::rounds`]: at the default 15 s, three rounds of five chains
+/// each stream about 0.4 s (some 400 messages at 10⁶ samples/s in batches of 1024).
+pub const DEFAULT_ROUNDS: usize = 3;
+
+/// Shortest streaming time of one chain in one round when there is more than one
+/// round, s: below it a round's p99 rests on too few messages, and fewer rounds are
+/// run instead.
+pub const MIN_ROUND_STREAM_S: f64 = 0.3;
+
 /// What `mimu run` measured.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
-    /// One chain per method, in order (fewer if interrupted).
+    /// One chain per method, its rounds merged ([`rounds`]), in the order of the
+    /// first round (fewer if interrupted).
     pub chains: Vec<ChainSummary>,
-    /// The relay chain run as the machine's baseline (`None`: not asked for, or
-    /// interrupted before it).
+    /// The relay chain run as the machine's baseline, its rounds merged (`None`: not
+    /// asked for, or interrupted before it).
     pub baseline: Option<ChainSummary>,
-    /// Planned streaming time of each chain, s (the duration's share; a chain after
-    /// slow start-ups streams less, its `config.duration`).
+    /// Planned streaming time of each chain over the whole run, s (its rounds'
+    /// planned shares summed; a round after slow start-ups streams less, see
+    /// `config.duration`).
     pub stream_s: f64,
+    /// Rounds run (each chain once per round).
+    pub rounds: usize,
     /// Where the coefficients came from.
     pub coeffs_origin: String,
     /// Wall time of the whole run, s.
@@ -255,18 +272,35 @@ fn chain_count(cfg: &RunConfig) -> usize {
     cfg.methods.len() + usize::from(runs_baseline(cfg))
 }
 
-/// Planned streaming time of each chain of a run, s: equal shares of the duration
-/// less the time kept for the chart and the report, each less a chain's start-up and
-/// shutdown.
-fn stream_s(cfg: &RunConfig) -> f64 {
-    (cfg.duration.as_secs_f64() - FINISH_S) / chain_count(cfg).max(1) as f64 - CHAIN_OVERHEAD_S
+/// Planned streaming time of each chain in each of `rounds` rounds, s: equal shares
+/// of the duration less the time kept for the chart and the report, each less a
+/// chain's start-up and shutdown.
+fn round_stream_s(cfg: &RunConfig, rounds: usize) -> f64 {
+    let turns = (chain_count(cfg) * rounds.max(1)).max(1) as f64;
+    (cfg.duration.as_secs_f64() - FINISH_S) / turns - CHAIN_OVERHEAD_S
 }
 
-/// The time left in the run (the chart and report's time kept) for each of the chains
-/// from the `done`th on, s.
-fn left_share_s(cfg: &RunConfig, done: usize) -> f64 {
+/// The rounds a run streams: [`RunConfig::rounds`], fewer when each chain's turn
+/// would stream less than [`MIN_ROUND_STREAM_S`] (at least one).
+pub fn planned_rounds(cfg: &RunConfig) -> usize {
+    (1..=cfg.rounds.max(1))
+        .rev()
+        .find(|&r| r == 1 || round_stream_s(cfg, r) >= MIN_ROUND_STREAM_S)
+        .unwrap_or(1)
+}
+
+/// The time left in the run (the chart and report's time kept) for each of the
+/// turns from the `done`th on, of `turns` in all, s.
+fn left_share_s(cfg: &RunConfig, done: usize, turns: usize) -> f64 {
     let left_s = cfg.duration.as_secs_f64() - FINISH_S - cfg.started.elapsed().as_secs_f64();
-    left_s / chain_count(cfg).saturating_sub(done).max(1) as f64
+    left_s / turns.saturating_sub(done).max(1) as f64
+}
+
+/// Whether one more round of `chains` turns fits in the time left, each streaming
+/// at least [`MIN_ROUND_STREAM_S`] after a start-up and shutdown of `overhead_s`.
+fn round_fits(cfg: &RunConfig, chains: usize, overhead_s: f64) -> bool {
+    let left_s = cfg.duration.as_secs_f64() - FINISH_S - cfg.started.elapsed().as_secs_f64();
+    left_s >= chains as f64 * (MIN_ROUND_STREAM_S + overhead_s)
 }
 
 /// Check a run's settings (every chain's included) without touching files or
@@ -275,7 +309,7 @@ pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     if cfg.methods.is_empty() {
         return Err(RunError::Config("no method to run".into()));
     }
-    if stream_s(cfg) < MIN_STREAM_S {
+    if round_stream_s(cfg, 1) < MIN_STREAM_S {
         return Err(RunError::Config(format!(
             "--duration {:.1} s is too short for {} chains ({} methods{}): give at least \
              {:.1} s",
@@ -307,7 +341,10 @@ fn method_chain(cfg: &RunConfig, method: Method) -> ChainConfig {
     );
     chain.rate_hz = cfg.rate_hz;
     chain.batch = cfg.batch;
-    chain.duration = Some(Duration::from_secs_f64(stream_s(cfg)));
+    chain.duration = Some(Duration::from_secs_f64(round_stream_s(
+        cfg,
+        planned_rounds(cfg),
+    )));
     chain.seed = cfg.seed;
     chain.thermal = cfg.thermal;
     chain.cores = cfg.cores;
@@ -328,11 +365,12 @@ const MIN_STREAM_S: f64 = 0.2;
 /// Time kept after the last chain for the chart and the report, s.
 const FINISH_S: f64 = 0.3;
 
-/// Run every method's chain, then the baseline's, within `cfg.duration`: each chain
-/// streams for its share of the time left less the largest start-up and shutdown
-/// time seen so far (at least [`CHAIN_OVERHEAD_S`]), at most the planned share
-/// ([`RunOutcome::stream_s`]), so that slow starts on a busy machine shorten the later
-/// chains instead of overrunning the duration.
+/// Run every chain (the methods, then the baseline) in [`planned_rounds`] rounds
+/// within `cfg.duration`, the order rotated by one each round ([`rounds`]): each
+/// turn streams for its share of the time left less the largest start-up and
+/// shutdown time seen so far (at least [`CHAIN_OVERHEAD_S`]), at most the planned
+/// share, so that slow starts on a busy machine shorten the later turns instead of
+/// overrunning the duration.
 pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     validate_run(cfg)?;
     let coeffs_path = cfg.out_dir.join(COEFFS_FILE);
@@ -348,22 +386,40 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
         .copied()
         .chain(runs_baseline(cfg).then_some(Method::Relay))
         .collect();
+    let rounds = planned_rounds(cfg);
+    let turns = plan.len() * rounds;
     // The plan: equal shares of what is left now (the coefficients took some).
-    let planned_s = (left_share_s(cfg, 0) - CHAIN_OVERHEAD_S).clamp(MIN_STREAM_S, stream_s(cfg));
+    let planned_s = (left_share_s(cfg, 0, turns) - CHAIN_OVERHEAD_S)
+        .clamp(MIN_STREAM_S, round_stream_s(cfg, rounds).max(MIN_STREAM_S));
     let mut overhead_s = CHAIN_OVERHEAD_S;
-    let mut chains = Vec::new();
-    for (i, &method) in plan.iter().enumerate() {
-        if signals::stop_requested() {
+    let mut merged: Vec<Option<ChainSummary>> = vec![None; plan.len()];
+    let mut done = 0;
+    let mut rounds_run = 0;
+    'rounds: for round in 0..rounds {
+        if round > 0 && !round_fits(cfg, plan.len(), overhead_s) {
+            // Slow start-ups (a busy machine): fewer, whole rounds, within the duration.
             break;
         }
-        let share_s = left_share_s(cfg, i) - overhead_s;
-        let stream = share_s.clamp(MIN_STREAM_S, planned_s);
-        let mut chain = method_chain(cfg, method);
-        chain.duration = Some(Duration::from_secs_f64(stream));
-        let summary = run_chain(&chain)?;
-        overhead_s = overhead_s.max(summary.wall_s - stream);
-        chains.push(summary);
+        rounds_run += 1;
+        for (position, i) in rounds::order(plan.len(), round).into_iter().enumerate() {
+            if signals::stop_requested() {
+                break 'rounds;
+            }
+            let stream =
+                (left_share_s(cfg, done, turns) - overhead_s).clamp(MIN_STREAM_S, planned_s);
+            let mut chain = method_chain(cfg, plan[i]);
+            chain.duration = Some(Duration::from_secs_f64(stream));
+            let mut summary = run_chain(&chain)?;
+            overhead_s = overhead_s.max(summary.wall_s - stream);
+            summary.rounds = vec![rounds::RoundSummary::of(&summary, round, position)];
+            match &mut merged[i] {
+                Some(total) => rounds::merge(total, summary),
+                slot => *slot = Some(summary),
+            }
+            done += 1;
+        }
     }
+    let mut chains: Vec<ChainSummary> = merged.into_iter().flatten().collect();
     let baseline = match runs_baseline(cfg) && chains.len() == plan.len() {
         true => chains.pop(),
         false => None,
@@ -371,7 +427,8 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     Ok(RunOutcome {
         chains,
         baseline,
-        stream_s: planned_s,
+        stream_s: planned_s * rounds_run as f64,
+        rounds: rounds_run,
         coeffs_origin: cfg.coeffs_origin.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })

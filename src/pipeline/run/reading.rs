@@ -1,12 +1,11 @@
-//! Which differences between the methods are the method's and which the machine's,
-//! computed from a run's figures: the relay chain (copies, no compensation) at the
-//! same rate and batch shows what IPC and scheduling cost on this machine now; what a
-//! method adds to the relay's median is its own when its kernel's extra time per
-//! message explains it, and a tail within a small factor of the relay's tail is the
-//! machine's.
+//! Each method's figures set against the relay's, for the report's `vs_relay` keys
+//! and the relay sentence of the verdict ([`super::verdict`]): the relay chain
+//! (copies, no compensation) at the same rate and batch shows what IPC and
+//! scheduling cost on this machine now; what a method adds to the relay's median is
+//! its own when its kernel's extra time per message explains it, and a tail within a
+//! small factor of the relay's tail is the machine's.
 
-use super::{ChainSummary, RunOutcome};
-use std::fmt::Write;
+use super::ChainSummary;
 
 /// A method's p99 latency at most this many times the relay's p99 is read as the
 /// machine's (scheduling noise): one stall of a few ms lands in any chain's p99.
@@ -66,104 +65,4 @@ pub fn share(c: &ChainSummary, relay: Option<&ChainSummary>) -> MethodShare {
             .filter(|b| b.p99 > 0)
             .map(|b| lat.p99 as f64 / b.p99 as f64),
     }
-}
-
-fn us(ns: f64) -> String {
-    format!("{:.1} µs", ns / 1e3)
-}
-
-/// The one-line reading of a run: the kernels' ratio (cheapest to dearest), each
-/// method's median over the relay's next to its kernel time per message, and whether
-/// the tails differ by more than the machine's noise.
-pub fn reading(outcome: &RunOutcome) -> String {
-    let relay = outcome.baseline.as_ref();
-    let shares: Vec<MethodShare> = outcome.chains.iter().map(|c| share(c, relay)).collect();
-    let mut out = String::from("reading: ");
-    let by_kernel = |a: &&MethodShare, b: &&MethodShare| {
-        a.kernel_ns_per_sample.total_cmp(&b.kernel_ns_per_sample)
-    };
-    let (Some(cheap), Some(dear)) = (
-        shares.iter().min_by(by_kernel),
-        shares.iter().max_by(by_kernel),
-    ) else {
-        out.push_str("no chain ran");
-        return out;
-    };
-    let _ = write!(
-        out,
-        "kernel {} {:.2} ns/sample",
-        cheap.method, cheap.kernel_ns_per_sample
-    );
-    if dear.method != cheap.method {
-        let ratio = match cheap.kernel_ns_per_sample > 0.0 {
-            true => format!(
-                "×{:.1}",
-                dear.kernel_ns_per_sample / cheap.kernel_ns_per_sample
-            ),
-            false => "×?".into(),
-        };
-        let _ = write!(
-            out,
-            " vs {} {:.2} ns/sample ({ratio}; {:.2} vs {:.2} µs per message)",
-            dear.method,
-            dear.kernel_ns_per_sample,
-            cheap.kernel_us_per_batch,
-            dear.kernel_us_per_batch
-        );
-    }
-    let Some(relay) = relay else {
-        out.push_str("; no relay baseline, so no telling the method's share from the machine's");
-        return out;
-    };
-    let signed = |ns: f64| format!("{}{}", if ns >= 0.0 { "+" } else { "" }, us(ns));
-    let over: Vec<String> = shares
-        .iter()
-        .filter_map(|s| {
-            let d = s.p50_over_relay_ns? as f64;
-            let k = s.kernel_us_over_relay? * 1e3;
-            Some(format!("{} {} (kernel {})", s.method, signed(d), signed(k)))
-        })
-        .collect();
-    let unexplained: Vec<&str> = shares
-        .iter()
-        .filter(|s| s.p50_explained_by_kernel() == Some(false))
-        .map(|s| s.method)
-        .collect();
-    let _ = write!(out, "; latency p50 over the relay's: {}: ", over.join(", "));
-    if unexplained.is_empty() {
-        out.push_str("the kernel's, the method's");
-    } else {
-        let _ = write!(
-            out,
-            "not the kernel's for {}: the machine's (busy; rerun it idle)",
-            unexplained.join(", ")
-        );
-    }
-    let p99s: Vec<u64> = outcome.chains.iter().map(|c| c.latency_ns().p99).collect();
-    let spread = p99s.iter().max().unwrap_or(&0) - p99s.iter().min().unwrap_or(&0);
-    let relay_p99 = relay.latency_ns().p99;
-    let beyond: Vec<String> = shares
-        .iter()
-        .filter(|s| s.p99_is_machine() == Some(false))
-        .map(|s| format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0)))
-        .collect();
-    let _ = write!(
-        out,
-        "; p99 spread across methods {} vs relay p99 {}: ",
-        us(spread as f64),
-        us(relay_p99 as f64)
-    );
-    if beyond.is_empty() {
-        let _ = write!(
-            out,
-            "machine (every method within ×{MACHINE_P99_FACTOR} of the relay)"
-        );
-    } else {
-        let _ = write!(
-            out,
-            "beyond the machine's ×{MACHINE_P99_FACTOR} for {} (the method's, or a stall: rerun to tell)",
-            beyond.join(", ")
-        );
-    }
-    out
 }

@@ -3,24 +3,48 @@
 //! median paired ratio with a 95 % interval, each method's accuracy against the f64
 //! reference beside it, and the verdict as one sentence computed from them.
 //!
-//! The interval is the distribution-free one for a median from order statistics:
-//! with `n` ratios sorted, ranks `⌊(n − 1.96 √n) / 2⌋` and `⌈1 + (n + 1.96 √n) / 2⌉`
-//! (the binomial's normal approximation; 1-based). It assumes the messages'
-//! ratios independent; neighbouring messages share a temperature run length, so
-//! the run-to-run spread (README) is the honest check of its width.
+//! The interval is a block bootstrap ([`paired_ci`]): the blocks are the chains'
+//! rounds (each a fresh start of a compensator: its messages share a placement of
+//! the shared memory, a process start and the machine's state then, so neighbouring
+//! messages are not independent, and the spread between rounds is the one that
+//! matters); [`BOOTSTRAP_RESAMPLES`] resamples of the blocks with replacement, from
+//! a fixed seed, the pooled median of each, and the 2.5 % and 97.5 % quantiles of
+//! those medians. With fewer than [`MIN_BLOCKS`] turns in all, each turn's messages
+//! are cut into blocks of [`BLOCK_MESSAGES`] consecutive ones instead. [`median_ci`] (messages
+//! taken as independent) is kept for other uses.
 //!
-//! The machine's share: the compensators' idle-loop gaps ([`GapCounts`]). When more
-//! than [`DISTURBED_SHARE`] of the compensator's idle time went to other tasks, or any
-//! chain lost samples (a backlog, when the compensator has no idle time to measure),
-//! the verdict says the machine was too busy instead of ranking.
+//! The machine's share ([`too_busy`]): the idle-loop gaps of every busy-polling role
+//! ([`GapCounts`]: the compensator's core and the monitor's, which in the default
+//! placement is the publisher's too), the publisher's late batches when it has a
+//! core of its own, and the loss. When more than [`DISTURBED_SHARE`] of a probed
+//! core's idle time went to other tasks, a spinning role never found itself idle (a
+//! backlog), more than [`DISTURBED_SHARE`] of an unprobed publisher's batches were
+//! late, or any chain lost samples, the verdict says the machine was too busy
+//! instead of ranking.
 
+use super::reading::{self, MACHINE_P99_FACTOR};
 use super::{ChainSummary, RunOutcome};
 use crate::kernel::Method;
 use crate::pipeline::paired::{GapCounts, PairedTimes};
 use std::fmt::Write;
 
-/// Share of the compensator core's idle time lost in gaps above which the machine is
-/// too disturbed for a ranking (a quiet 2-core VM loses well under 0.5 %; a second
+/// Bootstrap resamples of [`paired_ci`].
+pub const BOOTSTRAP_RESAMPLES: usize = 1000;
+
+/// Seed of the bootstrap's block draws (fixed: the same figures give the same
+/// interval).
+pub const BOOTSTRAP_SEED: u64 = 1;
+
+/// Messages per block when a run has fewer than [`MIN_BLOCKS`] turns.
+pub const BLOCK_MESSAGES: usize = 64;
+
+/// Fewest turns (chain-rounds) used as the bootstrap's blocks: with fewer, resampling
+/// them cannot show their spread (four blocks give a handful of distinct pooled
+/// medians), and runs of [`BLOCK_MESSAGES`] messages within each turn are the blocks.
+pub const MIN_BLOCKS: usize = 8;
+
+/// Share of a probed core's idle time lost in gaps (or of an unprobed publisher's
+/// batches sent late) above which the machine is too disturbed for a ranking (a quiet 2-core VM loses well under 0.5 %; a second
 /// pipeline or a build on the same core, tens of %).
 pub const DISTURBED_SHARE: f64 = 0.02;
 
@@ -41,6 +65,9 @@ pub struct MedianCi {
     pub hi: f64,
     /// How many values.
     pub n: usize,
+    /// Blocks of the bootstrap (0: the order-statistics interval of [`median_ci`],
+    /// values taken as independent).
+    pub blocks: usize,
 }
 
 impl MedianCi {
@@ -70,6 +97,7 @@ pub fn median_ci(mut values: Vec<f64>) -> Option<MedianCi> {
         lo: values[lo - 1],
         hi: values[hi - 1],
         n,
+        blocks: 0,
     })
 }
 
@@ -95,6 +123,102 @@ pub fn all_times(outcome: &RunOutcome) -> Vec<&PairedTimes> {
     chains(outcome)
         .filter_map(|c| c.compensator.paired.as_ref())
         .collect()
+}
+
+/// The paired times of every round of every chain: the bootstrap's blocks (a chain
+/// without rounds is one block).
+pub fn all_blocks(outcome: &RunOutcome) -> Vec<&PairedTimes> {
+    chains(outcome)
+        .flat_map(|c| {
+            let rounds: Vec<&PairedTimes> =
+                c.rounds.iter().filter_map(|r| r.paired.as_ref()).collect();
+            match rounds.is_empty() {
+                true => c.compensator.paired.iter().collect(),
+                false => rounds,
+            }
+        })
+        .collect()
+}
+
+/// The median paired ratio `method ÷ base` over `blocks` with its block-bootstrap
+/// 95 % interval (module doc); `None` for fewer than 10 ratios or any NaN.
+pub fn paired_ci(blocks: &[&PairedTimes], method: Method, base: Method) -> Option<MedianCi> {
+    let mut groups: Vec<Vec<f64>> = blocks
+        .iter()
+        .map(|t| paired_ratios(&[t], method, base))
+        .filter(|g| !g.is_empty())
+        .collect();
+    if groups.len() < MIN_BLOCKS {
+        groups = groups
+            .iter()
+            .flat_map(|g| g.chunks(BLOCK_MESSAGES).map(<[f64]>::to_vec))
+            .collect();
+    }
+    let pooled = median_ci(groups.concat())?;
+    let (lo, hi) = bootstrap_interval(&mut groups)?;
+    Some(MedianCi {
+        lo: lo.min(pooled.median),
+        hi: hi.max(pooled.median),
+        blocks: groups.len(),
+        ..pooled
+    })
+}
+
+/// The 2.5 % and 97.5 % quantiles of the pooled medians of resampled `groups`
+/// (sorted in place); `None` for fewer than two groups.
+fn bootstrap_interval(groups: &mut [Vec<f64>]) -> Option<(f64, f64)> {
+    if groups.len() < 2 {
+        return None;
+    }
+    groups.iter_mut().for_each(|g| g.sort_by(f64::total_cmp));
+    let mut all: Vec<f64> = groups.concat();
+    all.sort_by(f64::total_cmp);
+    let mut rng = SplitMix(BOOTSTRAP_SEED);
+    let mut weights = vec![0usize; groups.len()];
+    let mut medians: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            weights.iter_mut().for_each(|w| *w = 0);
+            for _ in 0..groups.len() {
+                weights[rng.below(groups.len())] += 1;
+            }
+            weighted_median(groups, &weights, &all)
+        })
+        .collect();
+    medians.sort_by(f64::total_cmp);
+    let at = |q: f64| medians[(q * (medians.len() - 1) as f64).round() as usize];
+    Some((at(0.025), at(0.975)))
+}
+
+/// The lower median of the multiset holding each sorted `groups[i]` `weights[i]`
+/// times: the smallest value of `all` (every value, sorted) with at least half the
+/// weighted count at or below it (a binary search, no copy).
+fn weighted_median(groups: &[Vec<f64>], weights: &[usize], all: &[f64]) -> f64 {
+    let total: usize = groups.iter().zip(weights).map(|(g, w)| g.len() * w).sum();
+    let half = total.div_ceil(2);
+    let at_most = |v: f64| -> usize {
+        groups
+            .iter()
+            .zip(weights)
+            .filter(|(_, &w)| w > 0)
+            .map(|(g, w)| g.partition_point(|&x| x <= v) * w)
+            .sum()
+    };
+    let i = all.partition_point(|&v| at_most(v) < half);
+    all[i.min(all.len() - 1)]
+}
+
+/// SplitMix64: a small, fixed-seed generator for the bootstrap's draws.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z as u128 * n as u128) >> 64) as usize
+    }
 }
 
 fn chains(outcome: &RunOutcome) -> impl Iterator<Item = &ChainSummary> {
@@ -132,6 +256,7 @@ pub struct MethodPoint {
 /// Every compensating method's point (relay excluded: its output is raw units).
 pub fn points(outcome: &RunOutcome) -> Vec<MethodPoint> {
     let times = all_times(outcome);
+    let blocks = all_blocks(outcome);
     Method::ALL
         .into_iter()
         .filter(|&m| m != Method::Relay)
@@ -142,7 +267,7 @@ pub fn points(outcome: &RunOutcome) -> Vec<MethodPoint> {
         })
         .map(|m| MethodPoint {
             method: m,
-            vs_direct: median_ci(paired_ratios(&times, m, Method::Direct)),
+            vs_direct: paired_ci(&blocks, m, Method::Direct),
             ns_per_sample: paired_ns_per_sample(&times, m),
             max_error: outcome
                 .chains
@@ -158,15 +283,77 @@ pub fn points(outcome: &RunOutcome) -> Vec<MethodPoint> {
 
 /// The compensators' idle-loop gaps summed over the run's chains.
 pub fn machine_gaps(outcome: &RunOutcome) -> Option<GapCounts> {
-    let mut sum: Option<GapCounts> = None;
-    for g in chains(outcome).filter_map(|c| c.compensator.idle_gaps.as_ref()) {
-        let s = sum.get_or_insert_with(GapCounts::default);
-        s.gaps += g.gaps;
-        s.gap_ns += g.gap_ns;
-        s.max_gap_ns = s.max_gap_ns.max(g.max_gap_ns);
-        s.observed_ns += g.observed_ns;
+    role_gaps(outcome, |c| c.compensator.idle_gaps.as_ref())
+}
+
+/// The monitors' idle-loop gaps summed over the run's chains (the publisher's core
+/// too in the default placement).
+pub fn monitor_gaps(outcome: &RunOutcome) -> Option<GapCounts> {
+    role_gaps(outcome, |c| c.monitor.idle_gaps.as_ref())
+}
+
+fn role_gaps(
+    outcome: &RunOutcome,
+    gaps: impl Fn(&ChainSummary) -> Option<&GapCounts>,
+) -> Option<GapCounts> {
+    chains(outcome)
+        .filter_map(gaps)
+        .fold(None, |sum, g| super::rounds::merge_gaps(sum, Some(g)))
+}
+
+/// Why the machine was too busy for a ranking (module doc), or `None`.
+pub fn too_busy(outcome: &RunOutcome) -> Option<String> {
+    // A backlog leaves a role no idle pass to measure; loss says it instead.
+    let lost: u64 = chains(outcome).map(|c| c.samples_lost()).sum();
+    if lost > 0 {
+        return Some(format!("{lost} samples lost (a role fell behind)"));
     }
-    sum
+    let probes = [
+        ("compensator's", machine_gaps(outcome)),
+        ("monitor's", monitor_gaps(outcome)),
+    ];
+    for (role, gaps) in probes {
+        let Some(g) = gaps else { continue };
+        match g.share() {
+            None => {
+                return Some(format!(
+                    "the {role} busy-poll never found itself idle (a backlog)"
+                ))
+            }
+            Some(share) if share > DISTURBED_SHARE => {
+                return Some(format!(
+                    "the {role} core lost {:.1} % of its idle time to other tasks (gaps > \
+                     50 µs, the longest {:.1} ms; the rule: above {:.0} % on any probed core)",
+                    100.0 * share,
+                    g.max_gap_ns as f64 / 1e6,
+                    100.0 * DISTURBED_SHARE
+                ))
+            }
+            Some(_) => {}
+        }
+    }
+    publisher_late(outcome)
+}
+
+/// The publisher's late batches, when no probe watches its core (a core of its own):
+/// too many say its core was busy.
+fn publisher_late(outcome: &RunOutcome) -> Option<String> {
+    let unprobed = |c: &&ChainSummary| {
+        c.config.cores.publisher != c.config.cores.monitor || c.monitor.idle_gaps.is_none()
+    };
+    let (late, sent) = chains(outcome).filter(unprobed).fold((0, 0), |(l, s), c| {
+        (
+            l + c.publisher.late_batches,
+            s + c.publisher.messages_published,
+        )
+    });
+    (sent > 0 && late as f64 > DISTURBED_SHARE * sent as f64).then(|| {
+        format!(
+            "the publisher sent {late} of {sent} batches late (its core is not probed; the \
+             rule: above {:.0} %)",
+            100.0 * DISTURBED_SHARE
+        )
+    })
 }
 
 /// A ratio and its interval as the verdict says it.
@@ -205,29 +392,26 @@ fn plain_median(mut v: Vec<f64>) -> f64 {
 
 /// The verdict: the cheapest exact method and by what paired factor each other
 /// costs more (or "no measurable difference"), what an inexact method saves and
-/// loses; or that the machine was too busy to tell.
+/// loses, and how the medians and tails compare with the relay's; or that the
+/// machine was too busy to tell.
 pub fn verdict(outcome: &RunOutcome) -> String {
-    // A backlog leaves the compensator no idle pass to measure; loss says it instead.
-    let lost: u64 = chains(outcome).map(|c| c.samples_lost()).sum();
-    if lost > 0 {
+    if let Some(why) = too_busy(outcome) {
         return format!(
-            "verdict: the machine was too busy to tell: {lost} samples lost (a role fell \
-             behind); the paired ratios are shown, not ranked"
+            "verdict: the machine was too busy to tell: {why}; the paired ratios are \
+             shown, not ranked"
         );
     }
-    if let Some(share) = machine_gaps(outcome).and_then(|g| g.share()) {
-        if share > DISTURBED_SHARE {
-            return format!(
-                "verdict: the machine was too busy to tell: the compensator's core lost \
-                 {:.1} % of its idle time to other tasks (gaps > 50 µs; the rule: above \
-                 {:.0} %); the paired ratios are shown, not ranked",
-                100.0 * share,
-                100.0 * DISTURBED_SHARE
-            );
-        }
+    let mut out = ranking(outcome);
+    if let Some(relay) = relay_sentence(outcome) {
+        let _ = write!(out, ". {relay}");
     }
+    out
+}
+
+/// The ranking sentence of [`verdict`].
+fn ranking(outcome: &RunOutcome) -> String {
     let points = points(outcome);
-    let times = all_times(outcome);
+    let blocks = all_blocks(outcome);
     let exact = exact(&points);
     let Some(best) = exact
         .iter()
@@ -243,24 +427,11 @@ pub fn verdict(outcome: &RunOutcome) -> String {
     let mut out = format!("verdict: {} is the cheapest exact method", best.method);
     let mut others = Vec::new();
     for p in points.iter().filter(|p| p.method != best.method) {
-        let Some(r) = median_ci(paired_ratios(&times, p.method, best.method)) else {
+        let Some(r) = paired_ci(&blocks, p.method, best.method) else {
             continue;
         };
         let is_exact = exact.iter().any(|e| e.method == p.method);
-        let cost = match r.includes_one() {
-            true => format!("no measurable difference in cost ({})", ratio_text(&r)),
-            false => format!("costs {}", ratio_text(&r)),
-        };
-        let text = match (is_exact, p.max_error, best.max_error) {
-            (false, Some((g, a)), Some((bg, ba))) => format!(
-                "{} {cost} and errs {:.0}× as much (gyro {g:.1e} vs {bg:.1e} rad/s, accel \
-                 {a:.1e} vs {ba:.1e} m/s²)",
-                p.method,
-                (g / bg.max(f64::MIN_POSITIVE)).max(a / ba.max(f64::MIN_POSITIVE))
-            ),
-            _ => format!("{} {cost}", p.method),
-        };
-        others.push(text);
+        others.push(other_text(p, best, &r, is_exact));
     }
     if !others.is_empty() {
         let _ = write!(
@@ -270,4 +441,84 @@ pub fn verdict(outcome: &RunOutcome) -> String {
         );
     }
     out
+}
+
+/// One other method against the cheapest exact one `best`, `r` its paired ratio.
+fn other_text(p: &MethodPoint, best: &MethodPoint, r: &MedianCi, is_exact: bool) -> String {
+    let cost = match (r.includes_one(), r.median < 1.0) {
+        (true, _) => format!("no measurable difference in cost ({})", ratio_text(r)),
+        (false, true) => format!(
+            "saves {:.0} % ({})",
+            100.0 * (1.0 - r.median),
+            ratio_text(r)
+        ),
+        (false, false) => format!("costs {}", ratio_text(r)),
+    };
+    match (is_exact, p.max_error, best.max_error) {
+        (false, Some((g, a)), Some((bg, ba))) => format!(
+            "{} {cost} and errs {:.0}× as much (gyro {g:.1e} vs {bg:.1e} rad/s, accel \
+             {a:.1e} vs {ba:.1e} m/s²)",
+            p.method,
+            (g / bg.max(f64::MIN_POSITIVE)).max(a / ba.max(f64::MIN_POSITIVE))
+        ),
+        _ => format!("{} {cost}", p.method),
+    }
+}
+
+/// Expected excess of a method's latency p50 over the relay's beyond its kernel
+/// time per message, ns (the end-to-end figures' resolution on an idle machine).
+pub const P50_SLACK_NS: f64 = 1_000.0;
+
+/// The relay sentence of [`verdict`]: whether direct's p50 is at or above the
+/// relay's and exceeds it by at most its kernel time per message plus
+/// [`P50_SLACK_NS`] (computing and copying cannot beat copying; what it adds is its
+/// kernel), and which methods' p99s are beyond [`MACHINE_P99_FACTOR`] × the relay's.
+fn relay_sentence(outcome: &RunOutcome) -> Option<String> {
+    let relay = outcome.baseline.as_ref()?;
+    let direct = outcome
+        .chains
+        .iter()
+        .find(|c| c.config.method == Method::Direct)?;
+    let share = reading::share(direct, Some(relay));
+    let over = share.p50_over_relay_ns? as f64;
+    let bound = share.kernel_us_per_batch * 1e3 + P50_SLACK_NS;
+    let mut out = format!(
+        "Latency p50: direct {:+.1} µs over the relay (its kernel {:.1} µs a message)",
+        over / 1e3,
+        share.kernel_us_per_batch
+    );
+    out.push_str(match (over >= 0.0, over <= bound) {
+        (true, true) => ", as expected",
+        (false, _) => {
+            ": below the relay, which computing cannot be: the end-to-end medians \
+             differ by the machine's drift here, trust the paired ratios"
+        }
+        (true, false) => {
+            ": more than its kernel + 1 µs explains: the machine's share, trust the \
+             paired ratios"
+        }
+    });
+    let beyond: Vec<String> = outcome
+        .chains
+        .iter()
+        .map(|c| reading::share(c, Some(relay)))
+        .filter(|s| s.p99_is_machine() == Some(false))
+        .map(|s| format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0)))
+        .collect();
+    match beyond.is_empty() {
+        true => {
+            let _ = write!(
+                out,
+                "; every p99 within ×{MACHINE_P99_FACTOR} of the relay's"
+            );
+        }
+        false => {
+            let _ = write!(
+                out,
+                "; p99 beyond ×{MACHINE_P99_FACTOR} the relay's: {}",
+                beyond.join(", ")
+            );
+        }
+    }
+    Some(out)
 }
