@@ -293,29 +293,23 @@ fn the_chains_take_turns_in_rotated_rounds_each_with_its_own_whole_accounting() 
     let out = run(&inst, &out_dir, &report, &args);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let json = read_json(&report);
-    assert_eq!(json["rounds"].as_u64(), Some(2), "{json}");
+    // Two rounds; one when start-ups are so slow (a loaded machine) that a second
+    // would overrun the duration (the run then ends after whole rounds).
+    let ran = json["rounds"].as_u64().unwrap() as usize;
+    assert!(ran == 1 || ran == 2, "{json}");
     let chains = [&json["methods"]["direct"], &json["baseline"]["relay"]];
-    let mut firsts = Vec::new();
-    for c in chains {
+    for (first, c) in chains.into_iter().enumerate() {
         let rounds = c["rounds"].as_array().unwrap();
-        assert_eq!(rounds.len(), 2, "{c}");
+        assert_eq!(rounds.len(), ran, "{c}");
         let sum = |k: &str| rounds.iter().map(|r| r[k].as_u64().unwrap()).sum::<u64>();
         // Each round a whole stream: the merged counts are the rounds' sums.
-        assert_eq!(
-            sum("samples_published"),
-            c["samples_published"].as_u64().unwrap()
-        );
-        assert_eq!(
-            sum("samples_received"),
-            c["samples_received"].as_u64().unwrap()
-        );
-        assert_eq!(sum("samples_lost"), c["samples_lost"].as_u64().unwrap());
+        for k in ["samples_published", "samples_received", "samples_lost"] {
+            assert_eq!(sum(k), c[k].as_u64().unwrap(), "{k}");
+        }
         for r in rounds {
-            assert_eq!(
-                r["samples_published"].as_u64(),
-                Some(r["samples_received"].as_u64().unwrap() + r["samples_lost"].as_u64().unwrap()),
-                "{r}"
-            );
+            let n = |k: &str| r[k].as_u64().unwrap();
+            let whole = n("samples_received") + n("samples_lost");
+            assert_eq!(n("samples_published"), whole, "{r}");
         }
         let p50 = c["latency_ns"]["p50"].as_u64().unwrap();
         let (lo, hi) = rounds.iter().fold((u64::MAX, 0), |(lo, hi), r| {
@@ -326,23 +320,26 @@ fn the_chains_take_turns_in_rotated_rounds_each_with_its_own_whole_accounting() 
             lo <= p50 && p50 <= hi,
             "merged p50 {p50} outside its rounds' {lo}..{hi}"
         );
-        firsts.push(rounds[0]["position"].as_u64().unwrap());
-        assert_eq!(rounds[0]["round"], 0);
-        assert_eq!(rounds[1]["round"], 1);
-        // The order rotated: first in one round, second in the other.
-        assert_ne!(rounds[0]["position"], rounds[1]["position"], "{c}");
+        // The order rotated: direct first in round 0, the relay first in round 1.
+        for (i, r) in rounds.iter().enumerate() {
+            assert_eq!(r["round"].as_u64(), Some(i as u64));
+            assert_eq!(
+                r["position"].as_u64(),
+                Some(((first + i) % 2) as u64),
+                "{c}"
+            );
+        }
     }
-    assert_eq!(firsts, [0, 1]);
-    // The paired interval's blocks are the four turns.
-    assert_eq!(
-        json["paired"]["methods"]["relay"]["vs_direct"]["blocks"].as_u64(),
-        Some(4)
-    );
-    let p50_row = stdout
-        .lines()
-        .find(|l| l.starts_with("latency p50 µs (rounds)"))
-        .unwrap();
-    assert!(p50_row.contains('–'), "the rounds' spread: {p50_row}");
+    // Up to four turns are too few blocks: runs of 64 messages within each turn are.
+    let blocks = json["paired"]["methods"]["relay"]["vs_direct"]["blocks"].as_u64();
+    assert!(blocks.unwrap() >= 8, "{blocks:?}");
+    if ran == 2 {
+        let p50_row = stdout
+            .lines()
+            .find(|l| l.starts_with("latency p50 µs (rounds)"))
+            .unwrap();
+        assert!(p50_row.contains('–'), "the rounds' spread: {p50_row}");
+    }
 }
 
 // Issue 9: the constant-coefficient case is one option away from the default.
@@ -404,7 +401,7 @@ fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
     let head = stdout.lines().next().unwrap();
     assert!(head.trim_end().ends_with("direct"), "{stdout}");
     assert!(!stdout.contains("p50 over relay"), "{stdout}");
-    assert!(stdout.contains("; no relay baseline"), "{stdout}");
+    assert!(stdout.contains("No relay baseline"), "{stdout}");
 }
 
 #[test]

@@ -22,7 +22,7 @@ pub fn chain_json(c: &ChainSummary) -> Value {
         let p = c.percentiles(tag);
         json!({ "p50": p.p50, "p99": p.p99, "p999": p.p999, "max": p.max })
     };
-    json!({
+    let mut j = json!({
         "samples_published": c.samples_published(),
         "samples_received": c.samples_received(),
         "samples_lost": c.samples_lost(),
@@ -51,6 +51,16 @@ pub fn chain_json(c: &ChainSummary) -> Value {
             "in_compensator": stage("compensator_ns"),
             "compensator_to_monitor": stage("compensator_to_monitor_ns"),
         },
+    });
+    if let (Value::Object(j), Value::Object(more)) = (&mut j, chain_context_json(c)) {
+        j.extend(more);
+    }
+    j
+}
+
+/// The settings and the load of one chain: the rest of [`chain_json`].
+fn chain_context_json(c: &ChainSummary) -> Value {
+    json!({
         "timer_overhead_ns": c.compensator.timer_overhead_ns,
         "timer": c.compensator.timer_source,
         "isa": c.compensator.isa,

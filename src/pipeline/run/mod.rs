@@ -296,6 +296,12 @@ fn left_share_s(cfg: &RunConfig, done: usize, turns: usize) -> f64 {
     left_s / turns.saturating_sub(done).max(1) as f64
 }
 
+/// The chains of a run in the order of its first round: the methods, then the relay.
+fn chain_plan(cfg: &RunConfig) -> Vec<Method> {
+    let relay = runs_baseline(cfg).then_some(Method::Relay);
+    cfg.methods.iter().copied().chain(relay).collect()
+}
+
 /// Whether one more round of `chains` turns fits in the time left, each streaming
 /// at least [`MIN_ROUND_STREAM_S`] after a start-up and shutdown of `overhead_s`.
 fn round_fits(cfg: &RunConfig, chains: usize, overhead_s: f64) -> bool {
@@ -380,12 +386,7 @@ pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     })?;
     cfg.coeffs.write(&coeffs_path)?;
     let started = Instant::now();
-    let plan: Vec<Method> = cfg
-        .methods
-        .iter()
-        .copied()
-        .chain(runs_baseline(cfg).then_some(Method::Relay))
-        .collect();
+    let plan = chain_plan(cfg);
     let rounds = planned_rounds(cfg);
     let turns = plan.len() * rounds;
     // The plan: equal shares of what is left now (the coefficients took some).

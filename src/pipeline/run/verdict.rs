@@ -395,16 +395,23 @@ fn plain_median(mut v: Vec<f64>) -> f64 {
 /// loses, and how the medians and tails compare with the relay's; or that the
 /// machine was too busy to tell.
 pub fn verdict(outcome: &RunOutcome) -> String {
+    let no_relay = match outcome.baseline {
+        None => {
+            ". No relay baseline: no telling the method's share of the latency from the machine's"
+        }
+        Some(_) => "",
+    };
     if let Some(why) = too_busy(outcome) {
         return format!(
             "verdict: the machine was too busy to tell: {why}; the paired ratios are \
-             shown, not ranked"
+             shown, not ranked{no_relay}"
         );
     }
     let mut out = ranking(outcome);
     if let Some(relay) = relay_sentence(outcome) {
         let _ = write!(out, ". {relay}");
     }
+    out.push_str(no_relay);
     out
 }
 
