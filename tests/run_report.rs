@@ -1,6 +1,6 @@
 //! `mimu run` shows the cost (issue 9, "the main job shows the cost"): the default
 //! scenario streams 10⁶ samples/s in 1024-sample messages, runs the relay baseline
-//! after the methods, prints it as a column with a computed reading under the table,
+//! after the methods, prints it as a column with the computed verdict under the table,
 //! reports it under `baseline.relay` with each method's share against it and the
 //! compensator's busy fraction, and draws the latency tails as a PNG in its output
 //! directory. `--scenario classic` is the old 10 kHz, batch-1 run.

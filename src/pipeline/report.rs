@@ -195,7 +195,7 @@ fn memory_json(c: &ChainSummary) -> Value {
 }
 
 /// The report of a run (docs/formats.md §4), with the relay baseline under
-/// `baseline.relay`, the reading line and the latency chart's path (`plot`).
+/// `baseline.relay`, the verdict and the latency chart's path (`plot`).
 pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> Value {
     let relay = outcome.baseline.as_ref();
     let mut methods = Map::new();
