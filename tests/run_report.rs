@@ -1,6 +1,6 @@
 //! `mimu run` shows the cost (issue 9, "the main job shows the cost"): the default
 //! scenario streams 10⁶ samples/s in 1024-sample messages, runs the relay baseline
-//! after the methods, prints it as a column with a computed reading under the table,
+//! after the methods, prints it as a column with the computed verdict under the table,
 //! reports it under `baseline.relay` with each method's share against it and the
 //! compensator's busy fraction, and draws the latency tails as a PNG in its output
 //! directory. `--scenario classic` is the old 10 kHz, batch-1 run.
@@ -200,10 +200,9 @@ fn the_default_run_shows_the_relay_baseline_the_busy_fraction_and_a_latency_char
             "no {row}:\n{stdout}"
         );
     }
-    let reading = json["reading"].as_str().unwrap();
-    assert!(reading.starts_with("reading: kernel "), "{reading}");
-    assert!(reading.contains("relay p99"), "{reading}");
-    assert!(stdout.lines().any(|l| l == reading), "{stdout}");
+    // One verdict, no second reading beside it that could disagree.
+    assert_eq!(json["reading"], json["verdict"]);
+    assert!(!stdout.contains("reading: "), "{stdout}");
     // The chart, by default in the output directory, said in the output and the report.
     let png = out_dir.join("latency.png");
     assert_eq!(png_size(&png), (900, 600));
@@ -262,13 +261,85 @@ fn check_paired(json: &Value, stdout: &str, out_dir: &Path) {
     assert!(stdout
         .lines()
         .any(|l| l.starts_with("paired cost ÷ direct")));
-    assert!(stdout.lines().any(|l| l.starts_with("machine gaps %")));
+    for row in ["gaps comp. core %", "gaps mon. core %"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(row)),
+            "{row}:\n{stdout}"
+        );
+    }
+    // Issue 23: the monitor's core (the publisher's too) is probed as well.
+    assert!(
+        json["monitor_gaps"]["observed_ns"].as_u64().is_some(),
+        "{json}"
+    );
     let png = out_dir.join("cost-accuracy.png");
     assert_eq!(png_size(&png), (900, 600));
     assert_eq!(
         json["cost_accuracy_plot"].as_str(),
         Some(png.to_str().unwrap())
     );
+}
+
+// Issue 23: the chains streamed one after another, so a drift of the machine counted
+// as one method's cost; now they take turns in rounds, the order rotated, and each
+// round's figures are kept (fails without rounds: `--rounds` was no flag).
+#[test]
+fn the_chains_take_turns_in_rotated_rounds_each_with_its_own_whole_accounting() {
+    let _serial = pipeline_common::serial();
+    let (_dir, out_dir, report) = files();
+    let inst = instance("rounds");
+    // Two chains (direct, relay) in two rounds: four turns of about 1.3 s.
+    let args = ["--duration", "8", "--rounds", "2", "--methods", "direct"];
+    let out = run(&inst, &out_dir, &report, &args);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let json = read_json(&report);
+    // Two rounds; one when start-ups are so slow (a loaded machine) that a second
+    // would overrun the duration (the run then ends after whole rounds).
+    let ran = json["rounds"].as_u64().unwrap() as usize;
+    assert!(ran == 1 || ran == 2, "{json}");
+    let chains = [&json["methods"]["direct"], &json["baseline"]["relay"]];
+    for (first, c) in chains.into_iter().enumerate() {
+        let rounds = c["rounds"].as_array().unwrap();
+        assert_eq!(rounds.len(), ran, "{c}");
+        let sum = |k: &str| rounds.iter().map(|r| r[k].as_u64().unwrap()).sum::<u64>();
+        // Each round a whole stream: the merged counts are the rounds' sums.
+        for k in ["samples_published", "samples_received", "samples_lost"] {
+            assert_eq!(sum(k), c[k].as_u64().unwrap(), "{k}");
+        }
+        for r in rounds {
+            let n = |k: &str| r[k].as_u64().unwrap();
+            let whole = n("samples_received") + n("samples_lost");
+            assert_eq!(n("samples_published"), whole, "{r}");
+        }
+        let p50 = c["latency_ns"]["p50"].as_u64().unwrap();
+        let (lo, hi) = rounds.iter().fold((u64::MAX, 0), |(lo, hi), r| {
+            let v = r["latency_p50_ns"].as_u64().unwrap();
+            (lo.min(v), hi.max(v))
+        });
+        assert!(
+            lo <= p50 && p50 <= hi,
+            "merged p50 {p50} outside its rounds' {lo}..{hi}"
+        );
+        // The order rotated: direct first in round 0, the relay first in round 1.
+        for (i, r) in rounds.iter().enumerate() {
+            assert_eq!(r["round"].as_u64(), Some(i as u64));
+            assert_eq!(
+                r["position"].as_u64(),
+                Some(((first + i) % 2) as u64),
+                "{c}"
+            );
+        }
+    }
+    // Up to four turns are too few blocks: runs of 64 messages within each turn are.
+    let blocks = json["paired"]["methods"]["relay"]["vs_direct"]["blocks"].as_u64();
+    assert!(blocks.unwrap() >= 8, "{blocks:?}");
+    if ran == 2 {
+        let p50_row = stdout
+            .lines()
+            .find(|l| l.starts_with("latency p50 µs (rounds)"))
+            .unwrap();
+        assert!(p50_row.contains('–'), "the rounds' spread: {p50_row}");
+    }
 }
 
 // Issue 9: the constant-coefficient case is one option away from the default.
@@ -330,7 +401,7 @@ fn the_classic_scenario_is_one_option_away_and_the_extras_can_be_left_out() {
     let head = stdout.lines().next().unwrap();
     assert!(head.trim_end().ends_with("direct"), "{stdout}");
     assert!(!stdout.contains("p50 over relay"), "{stdout}");
-    assert!(stdout.contains("; no relay baseline"), "{stdout}");
+    assert!(stdout.contains("No relay baseline"), "{stdout}");
 }
 
 #[test]
