@@ -120,19 +120,21 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let mut drain = signals::Drain::default();
     let mut paired = paired_timer(cfg)?;
     let mut gaps = super::paired::GapProbe::default();
+    // The corrected chunk the next batch goes into, loaned and taken for writing while
+    // the compensator waits (`take_next_output`).
+    let mut next_out: Option<CorrectedUninit> = None;
     while drain.keep_going() {
         if signals::take_reload_request() {
             stage.reload(cfg, &mut summary);
         }
-        let Ok(Some(raw)) = subscriber.receive() else {
+        let Ok(Some(mut raw)) = subscriber.receive() else {
             if check.is_open()
                 && liveness.at_most(services, clock::now_ns(), 0, Services::raw_publishers)
             {
                 // SIGKILLed: no end marker will come. End the stream for the readers.
                 check.end_without_marker();
                 end_lost_stream(services, &publisher, &notifier, &check);
-                if cfg.exit_on_end || signals::stop_requested() {
-                    role::linger(|| services.corrected_subscribers());
+                if stop_after_end(cfg, services, ()).is_none() {
                     break;
                 }
             }
@@ -144,9 +146,8 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
         };
         gaps.busy();
         let receive_ns = clock::now_ns();
-        let rb = raw.payload();
-        prefetch_batch_start(rb);
-        let h = rb.header;
+        prefetch_batch_start(raw.payload());
+        let h = raw.payload().header;
         if check.is_open()
             && h.stream_id != check.counts().stream_id
             && check.silent_ns(receive_ns) > SUCCESSOR_SILENCE_NS
@@ -155,12 +156,12 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             // A new publisher took the place of one that died without its marker.
             check.end_for_successor(h.stream_id);
             end_lost_stream(services, &publisher, &notifier, &check);
-            if cfg.exit_on_end || signals::stop_requested() {
-                drop(raw);
-                role::linger(|| services.corrected_subscribers());
+            let Some(kept) = stop_after_end(cfg, services, raw) else {
                 break;
-            }
+            };
+            raw = kept;
         }
+        let rb = raw.payload();
         let n = match check.raw(&h, receive_ns) {
             Verdict::InOrder(n) | Verdict::Late(n) => n,
             Verdict::End => {
@@ -170,9 +171,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                     || forward_end_marker(&publisher, &h),
                 );
                 let _ = notifier.notify();
-                if cfg.exit_on_end || signals::stop_requested() {
-                    drop(raw);
-                    role::linger(|| services.corrected_subscribers());
+                if stop_after_end(cfg, services, raw).is_none() {
                     break;
                 }
                 continue;
@@ -183,7 +182,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 continue;
             }
         };
-        let Ok(out) = publisher.loan_uninit() else {
+        let Some(out) = next_out.take().or_else(|| publisher.loan_uninit().ok()) else {
             summary.send_failures += 1;
             continue;
         };
@@ -194,6 +193,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 tracing::error!("{}", units_mismatch_text(units, &cfg.coeffs.describe()));
             }
             summary.units_refused_samples += n as u64;
+            next_out = Some(out);
             continue;
         }
         let (out, flagged) = stage.correct(out, rb, n, receive_ns);
@@ -205,6 +205,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             p.time(rb, n);
         }
         drop(raw);
+        next_out = take_next_output(&publisher, n);
     }
     summary.paired = paired.as_ref().map(|p| p.times().clone());
     summary.idle_gaps = (cfg.wait == WaitMode::Spin).then(|| gaps.counts().clone());
@@ -243,6 +244,31 @@ fn paired_timer(
         true => Ok(Some(super::paired::PairedTimer::new(&cfg.coeffs.load()?)?)),
         false => Ok(None),
     }
+}
+
+/// After the end of a stream: `None` when the compensator stops (`exit_on_end`, or a
+/// stop request), once `held` (the raw sample in hand, if any) is released and the
+/// readers had [`role::linger`]'s time to take the end marker; `Some(held)` when it
+/// goes on to the next stream.
+fn stop_after_end<T>(cfg: &CompensatorConfig, services: &Services, held: T) -> Option<T> {
+    if !(cfg.exit_on_end || signals::stop_requested()) {
+        return Some(held);
+    }
+    drop(held);
+    role::linger(|| services.corrected_subscribers());
+    None
+}
+
+/// Loan the corrected chunk the next batch will go into and take the lines its first
+/// `n` samples use for writing ([`own_output_lines`]), while the compensator waits
+/// for that batch. The chunk iceoryx2 hands out is one the monitor, on the other core, has just
+/// read: without this the kernel's stores wait for every line to come back from that
+/// core (docs/pipeline.md, "What the kernel time includes"). `None` when no chunk can
+/// be loaned (the next batch then tries again and counts a failure).
+fn take_next_output(publisher: &CorrectedPublisher, n: usize) -> Option<CorrectedUninit> {
+    let mut out = publisher.loan_uninit().ok()?;
+    own_output_lines(out.payload_mut().as_mut_ptr(), n);
+    Some(out)
 }
 
 /// Silence of the followed stream after which another stream's messages may come
@@ -574,6 +600,45 @@ fn prefetch_output_start(c: *mut CorrectedBatch, prefetchw: bool) {
     let _ = (c, prefetchw);
 }
 
+/// The byte ranges `(offset, length)` of a corrected batch that a batch of `n`
+/// samples writes: the header and the first `n` elements of every array.
+fn output_spans(n: usize) -> [(usize, usize); 9] {
+    use std::mem::offset_of;
+    let n = n.min(crate::wire::BATCH_CAPACITY);
+    let column = 4 * crate::wire::BATCH_CAPACITY;
+    let gyro = offset_of!(CorrectedBatch, gyro_rad_s);
+    let accel = offset_of!(CorrectedBatch, accel_m_s2);
+    [
+        (
+            offset_of!(CorrectedBatch, header),
+            size_of::<CorrectedHeader>(),
+        ),
+        (offset_of!(CorrectedBatch, sample_ns), 8 * n),
+        (gyro, 4 * n),
+        (gyro + column, 4 * n),
+        (gyro + 2 * column, 4 * n),
+        (accel, 4 * n),
+        (accel + column, 4 * n),
+        (accel + 2 * column, 4 * n),
+        (offset_of!(CorrectedBatch, status), n),
+    ]
+}
+
+/// Store a zero byte into every cache line a batch of `n` samples writes in the
+/// loaned batch `c` ([`output_spans`]): the lines become this core's, the other
+/// cores' copies invalidated, before the kernel's stores come. A store, not
+/// `prefetchw`: a prefetch finds the line still present here (written by this core,
+/// then only read by the monitor) and does not take it back.
+fn own_output_lines(c: *mut CorrectedBatch, n: usize) {
+    for (offset, bytes) in output_spans(n) {
+        for line in (offset..offset + bytes).step_by(64) {
+            // SAFETY: a byte inside the loaned, exclusively owned batch; any bit
+            // pattern is valid there, and the batch's writer overwrites it.
+            unsafe { (c as *mut u8).add(line).write_volatile(0) };
+        }
+    }
+}
+
 /// Loan, write and send one copy of the end marker of raw header `h` (header only,
 /// `count` 0); to how many subscribers it went.
 fn forward_end_marker(publisher: &CorrectedPublisher, h: &RawHeader) -> Option<usize> {
@@ -600,4 +665,53 @@ fn forward_end_marker(publisher: &CorrectedPublisher, h: &RawHeader) -> Option<u
     };
     out.payload_mut().header.done_ns = clock::now_ns();
     out.send().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::BATCH_CAPACITY;
+
+    /// Every byte a batch of `n` samples writes lies in a line `own_output_lines` takes,
+    /// no span leaves the batch, and the spans start on a line (so stepping by 64
+    /// reaches every line of each).
+    #[test]
+    fn the_output_spans_cover_what_a_batch_writes() {
+        for n in [
+            1,
+            2,
+            15,
+            16,
+            17,
+            100,
+            1023,
+            BATCH_CAPACITY,
+            BATCH_CAPACITY + 5,
+        ] {
+            let spans = output_spans(n);
+            let m = n.min(BATCH_CAPACITY);
+            let mut lines = std::collections::BTreeSet::new();
+            for (offset, bytes) in spans {
+                assert_eq!(offset % 64, 0, "n {n}: span at {offset}");
+                assert!(offset + bytes <= size_of::<CorrectedBatch>(), "n {n}");
+                lines.extend((offset..offset + bytes).step_by(64).map(|b| b / 64));
+            }
+            let base = std::mem::offset_of!(CorrectedBatch, gyro_rad_s);
+            for k in 0..6 {
+                let last = base + k * 4 * BATCH_CAPACITY + 4 * (m - 1);
+                assert!(lines.contains(&(last / 64)), "n {n}: column {k}");
+            }
+            let status_last = std::mem::offset_of!(CorrectedBatch, status) + m - 1;
+            assert!(lines.contains(&(status_last / 64)), "n {n}: status");
+            let ns_last = std::mem::offset_of!(CorrectedBatch, sample_ns) + 8 * m - 8;
+            assert!(lines.contains(&(ns_last / 64)), "n {n}: sample_ns");
+            // Header (2 lines), sample_ns, six columns, status: nothing else.
+            let per = |bytes: usize| bytes.div_ceil(64);
+            assert_eq!(
+                lines.len(),
+                2 + per(8 * m) + 6 * per(4 * m) + per(m),
+                "n {n}"
+            );
+        }
+    }
 }
