@@ -296,7 +296,7 @@ impl Arena {
     /// The raw batch at `offset` (a multiple of 64).
     #[allow(clippy::mut_from_ref)]
     fn raw(&self, offset: usize) -> &mut RawBatch {
-        assert!(offset % 64 == 0 && offset + size_of::<RawBatch>() <= ARENA);
+        assert!(offset.is_multiple_of(64) && offset + size_of::<RawBatch>() <= ARENA);
         // SAFETY: inside the arena, 64-byte aligned, zeroed bytes are a valid batch;
         // callers never hold two overlapping batches.
         unsafe { &mut *(self.0.add(offset) as *mut RawBatch) }
@@ -305,7 +305,7 @@ impl Arena {
     /// The corrected batch at `offset` (a multiple of 64).
     #[allow(clippy::mut_from_ref)]
     fn corrected(&self, offset: usize) -> &mut CorrectedBatch {
-        assert!(offset % 64 == 0 && offset + size_of::<CorrectedBatch>() <= ARENA);
+        assert!(offset.is_multiple_of(64) && offset + size_of::<CorrectedBatch>() <= ARENA);
         // SAFETY: as in `raw`.
         unsafe { &mut *(self.0.add(offset) as *mut CorrectedBatch) }
     }
