@@ -85,15 +85,20 @@ Exit codes: 0 every sample received and matching; 1 error; 2 bad command line;
 asked for not verified (the reasons are in the report; see --allow-unverified).";
 
 const RUN_EXAMPLES: &str = "Examples:
-  mimu run                                         # 12 s: the three methods and the relay baseline, 10^6 samples/s in 1024-sample messages, a thermal unit warming 25 -> 35 °C
+  mimu run                                         # 15 s: the four methods and the relay baseline in 3 rotated rounds, 10^6 samples/s in 1024-sample messages, a thermal unit warming 25 -> 35 °C
   mimu run --constant-temperature                  # the same with constant coefficients (no temperature on the wire)
   mimu run --scenario classic                      # 10^4 samples/s, one sample a message, constant coefficients (= --rate-hz 10000 --batch 1)
   mimu run --duration 30 --report run.json --plot latency.png
   mimu run --methods direct,relay --rate-hz 100000 --batch 64
   mimu run --coeffs coeffs.toml --out-dir out/run --no-baseline
 
-Every chain streams the same seeded input for (duration − 0.3 s) / chains − 0.6 s (later
-chains less after slow start-ups, so the run keeps --duration). The relay baseline (copies,
+The chains (each method, then the relay) take turns in up to --rounds rounds, the order
+rotated by one each round; every turn streams the same seeded input, (duration − 0.3 s) /
+(chains × rounds) − 0.6 s (fewer rounds when a turn would stream under 0.3 s, so the run
+keeps --duration). The headline is paired: each compensator also times every method on the
+message it served, so every message gives each method's cost ÷ direct's on the same data
+(median, 95 % block-bootstrap interval); the verdict ranks from it, or says the machine was
+too busy to tell (loss, or > 2 % of a role core's idle time taken). The relay baseline (copies,
 no compensation) at the same rate and batch shows the machine's share: what a method adds to
 the relay's p50 is the method's when its kernel's extra time per message explains it, a p99
 within 2× the relay's is the machine's. The latency chart (PNG, percentile against µs, both

@@ -208,12 +208,15 @@ fn group_fit(
         .fold(0.0, f64::max);
     let start = [1.0, 1.0, 1.0, (1e-6 * rot_var).max(f64::MIN_POSITIVE)];
     let f = lsq::solve_components(a, y, &q, &start, &[1.0, 1.0, 1.0, 0.0])?;
+    // The condition of the a priori weighted design centred about its constant (last)
+    // column: a constant raw offset moves only the bias, not the condition.
+    let weighted = DMatrix::from_fn(a.nrows(), a.ncols(), |r, c| a[(r, c)] / var[r].sqrt());
     let fit = Weighted {
         x: f.x,
         cov_unscaled: f.cov.clone(),
         cov: f.cov,
         residuals: f.residuals,
-        condition: f.condition,
+        condition: lsq::offset_free_condition(&weighted, a.ncols() - 1)?,
         weights: Vec::new(),
     };
     Ok((fit, f.factors, f.redundancy))
