@@ -16,6 +16,8 @@ use nalgebra::Vector3;
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod sigma_common;
+
 /// LSB per °/s of the counts unit (a ±2000 °/s MEMS gyro's setting).
 const GYRO_LSB_PER_DEG_S: f64 = 16.4;
 /// LSB per g of the counts unit (a ±8 g MEMS accelerometer's setting).
@@ -243,7 +245,8 @@ fn headroom_keeps_the_top_rates_in_the_estimate() {
 }
 
 // Saturation handling, on the unit without headroom: the ±300 and ±3600 °/s points
-// clamp, are left out and named, and the rest still calibrates within its 1σ.
+// clamp, are left out and named, and the verification flags them. That the rest
+// calibrates within its σ is the 20-seed coverage test below.
 #[test]
 fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
     let truth = without_headroom();
@@ -257,11 +260,6 @@ fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
         assert!(sat.iter().any(|l| l.starts_with(top)), "{top}: {sat:?}");
     }
     assert_eq!(cal.gyro.direct_fit.equations, 2 * (9 + 9 + 11 - 2));
-    let exact = truth.direct().unwrap().gyro;
-    let worst = (0..9)
-        .map(|i| (cal.gyro.direct.k[i] - exact.k[i]).abs() / cal.gyro.sigma.k[i])
-        .fold(0.0, f64::max);
-    assert!(worst < 5.0, "{worst} σ");
     let v =
         verify_simulated_with(&truth, &cal.coefficients(), 20, 5, &NominalScale::unit()).unwrap();
     let flagged: usize = v
@@ -271,6 +269,57 @@ fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
         .map(|r| r.saturated)
         .sum();
     assert!(flagged >= 2, "{flagged}");
+}
+
+/// σ coverage of the unit without headroom, its top rates left out: seeds 1..=20 of the
+/// quick procedure (100 samples per point, 2 repeats), 480 z over K and b of both
+/// triads, against the shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond
+/// 3σ).
+#[test]
+fn without_headroom_the_sigma_of_what_is_left_cover_the_errors_over_20_seeds() {
+    let truth = without_headroom();
+    let exact = truth.direct().unwrap();
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let cal = calibrate_simulated(&truth, &quick_paper(), seed).unwrap();
+        assert!(
+            !cal.gyro.saturated.is_empty(),
+            "seed {seed}: nothing saturated"
+        );
+        z.extend(sigma_common::direct_z(&cal, &exact));
+    }
+    eprintln!("without headroom: {}", sigma_common::stats(&z));
+    sigma_common::assert_covers("without headroom, seeds 1..=20", &z);
+}
+
+/// The default unit in counts with a 1-LSB quantum (0.061 °/s, 0.24 mg: below the
+/// noise of 0.05–0.2 °/s and 1 mg, so the quantization is dithered): the unit of the
+/// command-line test's truth file.
+fn counts_unit_with_1_lsb_quantum() -> ImuTruth {
+    let mut t = scaled(
+        &ImuTruth::default_unit(),
+        GYRO_LSB_PER_DEG_S,
+        ACCEL_LSB_PER_G,
+    );
+    t.gyro.quantum = Vector3::repeat(1.0);
+    t.accel.quantum = Vector3::repeat(1.0);
+    t
+}
+
+/// σ coverage in counts, the 1-LSB quantum included: seeds 1..=20 of the quick
+/// procedure, 480 z over K (°/s or g per count) and b of both triads, against the
+/// shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
+#[test]
+fn the_counts_units_sigma_cover_the_errors_over_20_seeds() {
+    let truth = counts_unit_with_1_lsb_quantum();
+    let exact = truth.direct().unwrap();
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let cal = calibrate_simulated(&truth, &quick_paper(), seed).unwrap();
+        z.extend(sigma_common::direct_z(&cal, &exact));
+    }
+    eprintln!("counts, 1-LSB quantum: {}", sigma_common::stats(&z));
+    sigma_common::assert_covers("counts with a 1-LSB quantum, seeds 1..=20", &z);
 }
 
 // ---- the command line, end to end ----
@@ -373,14 +422,16 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
         (&c.direct.gyro, &exact.gyro, &sigma.gyro, GYRO_LSB_PER_DEG_S),
         (&c.direct.accel, &exact.accel, &sigma.accel, ACCEL_LSB_PER_G),
     ] {
+        // A gross check that the file holds this unit's calibration, in counts: |z| < 5
+        // (6e-7 per value for honest σ). That these σ cover the errors, the 1-LSB
+        // quantum included, is `the_counts_units_sigma_cover_the_errors_over_20_seeds`.
         for i in 0..9 {
             let z = (got.k[i] * lsb - want.k[i]).abs() / (s.k[i] * lsb);
             assert!(z < 5.0, "k[{i}] {z:.1} σ");
         }
         for i in 0..3 {
-            // The 1-LSB quantum (0.06 °/s) biases a static mean little; 5σ or 2 mdeg/s.
-            let e = (got.bias[i] - want.bias[i]).abs();
-            assert!(e < 5.0 * s.bias[i] + 2e-3, "bias[{i}] off by {e:e}");
+            let z = (got.bias[i] - want.bias[i]).abs() / s.bias[i];
+            assert!(z < 5.0, "bias[{i}] {z:.1} σ");
         }
     }
     // Verify on a counts verification record with the nominal scale in LSB per unit.

@@ -64,3 +64,18 @@ pub fn assert_covers(what: &str, z: &[f64]) {
     assert!((0.8..=1.25).contains(&s.rms), "{what}: {s}");
     assert!(s.share_beyond_3() <= 0.01, "{what}: {s}");
 }
+
+/// The normalised errors `(estimate − truth) / σ` of the direct `K` and `b` of both
+/// triads (24 values: gyro K, gyro b, accel K, accel b), against the exact direct
+/// model `exact` of the simulated unit.
+pub fn direct_z(
+    cal: &mimu::estimate::Calibration,
+    exact: &mimu::model::Imu<mimu::model::DirectModel>,
+) -> Vec<f64> {
+    let mut z = Vec::with_capacity(24);
+    for (est, t) in [(&cal.gyro, &exact.gyro), (&cal.accel, &exact.accel)] {
+        z.extend((0..9).map(|i| (est.direct.k[i] - t.k[i]) / est.sigma.k[i]));
+        z.extend((0..3).map(|j| (est.direct.bias[j] - t.bias[j]) / est.sigma.bias[j]));
+    }
+    z
+}
