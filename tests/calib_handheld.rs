@@ -31,26 +31,38 @@ fn a_handheld_session_calibrates_the_gyros_without_rate_pairs() {
     assert!(text.contains(&format!("{HEADER},t_ns,ref_rot_x,ref_rot_y,ref_rot_z")));
     let cal = calibrate_record(text.as_bytes(), &options(config.latitude_deg)).unwrap();
     println!("{}", cal.report());
-    let exact = truth.direct().unwrap().gyro;
     let g = &cal.gyro;
     // No pairs: every equation is a hold or a turn (6 + 3 per session).
     assert_eq!(g.direct_fit.equations, 9 * config.repeats);
-    let mut worst: f64 = 0.0;
-    for i in 0..9 {
-        worst = worst.max((g.direct.k[i] - exact.k[i]).abs() / g.sigma.k[i]);
-    }
-    for j in 0..3 {
-        worst = worst.max((g.direct.bias[j] - exact.bias[j]).abs() / g.sigma.bias[j]);
-    }
-    assert!(worst < 3.0, "gyro K, b within {worst:.2} σ");
-    // And the traditional model.
-    let mut worst_t: f64 = 0.0;
-    for i in 0..9 {
-        worst_t = worst_t.max((g.traditional.s[i] - truth.gyro.model.s[i]).abs() / g.sigma.s[i]);
-    }
-    assert!(worst_t < 3.0, "gyro S within {worst_t:.2} σ");
     // The σ are those of a useful calibration (scale factors to ~1e-3).
     assert!(g.sigma.k.max() < 5e-3, "{}", g.sigma.k);
+}
+
+/// σ coverage of hand-held sessions (2 per seed, as above, in memory): seeds 1..=20,
+/// 180 z of the gyros' K with 60 of b, and 180 of the traditional S, each set against
+/// the shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
+#[test]
+fn handheld_sessions_of_20_seeds_have_sigma_that_cover_the_errors() {
+    let truth = ImuTruth::default_unit();
+    let config = HandheldConfig {
+        repeats: 2,
+        ..HandheldConfig::default()
+    };
+    let exact = truth.direct().unwrap().gyro;
+    let (mut kb, mut s) = (Vec::new(), Vec::new());
+    for seed in 1..=20 {
+        let mut acc = Accumulator::new();
+        handheld::simulate_rows(&truth, &config, seed, |r| acc.add(r)).unwrap();
+        let cal = calibrate_points(&acc.finish(), &options(config.latitude_deg)).unwrap();
+        let g = &cal.gyro;
+        kb.extend((0..9).map(|i| (g.direct.k[i] - exact.k[i]) / g.sigma.k[i]));
+        kb.extend((0..3).map(|j| (g.direct.bias[j] - exact.bias[j]) / g.sigma.bias[j]));
+        s.extend((0..9).map(|i| (g.traditional.s[i] - truth.gyro.model.s[i]) / g.sigma.s[i]));
+    }
+    eprintln!("hand-held K, b: {}", sigma_common::stats(&kb));
+    eprintln!("hand-held S: {}", sigma_common::stats(&s));
+    sigma_common::assert_covers("hand-held K and b, seeds 1..=20", &kb);
+    sigma_common::assert_covers("hand-held S, seeds 1..=20", &s);
 }
 
 #[test]
@@ -106,11 +118,6 @@ fn measured_rates_pair_within_the_tolerance_and_calibrate() {
         rate_points
     );
     assert!(cal.gyro.direct_fit.equations >= 25 * proc.repeats);
-    let exact = truth.direct().unwrap().gyro;
-    let worst = (0..9)
-        .map(|i| (cal.gyro.direct.k[i] - exact.k[i]).abs() / cal.gyro.sigma.k[i])
-        .fold(0.0, f64::max);
-    assert!(worst < 3.0, "K within {worst:.2} σ");
     // A tolerance tighter than the encoder's errors leaves the pairs out, each
     // reported, never dropped silently.
     let tight = EstimateOptions {
@@ -132,6 +139,30 @@ fn measured_rates_pair_within_the_tolerance_and_calibrate() {
         .count();
     assert_eq!(2 * pairs.len() + unpaired.len(), rates);
     assert!(unpaired.len() > rates / 2, "{} of {rates}", unpaired.len());
+}
+
+/// σ coverage with encoder-measured rates paired within the tolerance: the encoder
+/// procedure (100 samples per point, 2 repeats), seeds 1..=20, 180 z of the gyros' K
+/// and 60 of b against the shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 %
+/// beyond 3σ).
+#[test]
+fn measured_rates_of_20_seeds_have_sigma_that_cover_the_errors() {
+    let truth = ImuTruth::default_unit();
+    let proc = encoder_procedure();
+    let config = TurntableConfig::default();
+    let exact = truth.direct().unwrap().gyro;
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let mut acc = Accumulator::new();
+        simulate_rows(&truth, &proc, &config, seed, |r| acc.add(r)).unwrap();
+        let cal = calibrate_points(&acc.finish(), &options(config.latitude_deg)).unwrap();
+        let g = &cal.gyro;
+        assert!(g.unpaired.is_empty(), "seed {seed}: {:?}", g.unpaired);
+        z.extend((0..9).map(|i| (g.direct.k[i] - exact.k[i]) / g.sigma.k[i]));
+        z.extend((0..3).map(|j| (g.direct.bias[j] - exact.bias[j]) / g.sigma.bias[j]));
+    }
+    eprintln!("measured rates K, b: {}", sigma_common::stats(&z));
+    sigma_common::assert_covers("measured rates K and b, seeds 1..=20", &z);
 }
 
 #[test]
