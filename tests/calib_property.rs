@@ -6,8 +6,10 @@
 //!   a pair is two points) and `σ_noise,j / √n · √[(FᵀF)⁻¹]_ii` with `F = [f 1]`
 //!   (accelerometer).
 //! * The reported 1σ agree with those a-priori values (ratio within 0.6…1.6).
-//! * Over all cases, at least 95 % of all 48 coefficients per case (both models, both
-//!   triads) fall within ±3 reported σ of the truth, and none beyond 6σ.
+//! * No coefficient of either model lies beyond 6 reported σ of the truth.
+//! * Over the fixed cases 1..=20 (random truths drawn from a generator seeded with the
+//!   case number), the reported σ cover the errors of all 48 coefficients per case
+//!   (both models, both triads): RMS z 0.8–1.25, at most 1 % beyond 3σ.
 //!
 //! No Earth rate, quantization or saturation here, so that the noise is the only error.
 
@@ -19,7 +21,10 @@ use mimu::simulate::truth::{ImuTruth, TriadTruth};
 use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use proptest::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use proptest::strategy::ValueTree;
+use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
+
+mod sigma_common;
 
 const SAMPLES: usize = 40;
 const REPEATS: usize = 2;
@@ -168,56 +173,52 @@ proptest! {
     }
 }
 
-/// Over 12 random truths and seeds, at least 95 % of all normalised errors (48
-/// coefficients per case) inside ±3 reported σ.
+/// The truth of case `case`: drawn from [`truths`] by a ChaCha generator seeded with
+/// the case number, so that the cases are a fixed range, not a run's random draw.
+fn case_truth(case: u64) -> ImuTruth {
+    let mut seed = [0u8; 32];
+    seed[..8].copy_from_slice(&case.to_le_bytes());
+    let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &seed);
+    let mut runner = TestRunner::new_with_rng(ProptestConfig::default(), rng);
+    truths().new_tree(&mut runner).unwrap().current()
+}
+
+/// The 48 normalised errors `(estimate − truth) / σ` of one calibration: K, b, S, c of
+/// both triads.
+fn case_z(truth: &ImuTruth, cal: &Calibration) -> Vec<f64> {
+    let exact = truth.direct().unwrap();
+    let mut z = Vec::with_capacity(48);
+    for (est, d, t) in [
+        (&cal.gyro, &exact.gyro, &truth.gyro.model),
+        (&cal.accel, &exact.accel, &truth.accel.model),
+    ] {
+        for i in 0..9 {
+            z.push((est.direct.k[i] - d.k[i]) / est.sigma.k[i]);
+            z.push((est.traditional.s[i] - t.s[i]) / est.sigma.s[i]);
+        }
+        for i in 0..3 {
+            z.push((est.direct.bias[i] - d.bias[i]) / est.sigma.bias[i]);
+            z.push((est.traditional.c[i] - t.c[i]) / est.sigma.c[i]);
+        }
+    }
+    z
+}
+
+/// σ coverage over random truths: cases 1..=20, each a truth drawn by [`case_truth`]
+/// and a record simulated with seed = the case number; the 960 normalised errors (48
+/// per case, both models, both triads) against the shared bounds (tests/sigma_common:
+/// RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
 #[test]
-fn errors_fall_inside_three_sigma_in_the_large_majority_of_cases() {
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: 12,
-        ..ProptestConfig::default()
-    });
-    let inside = AtomicUsize::new(0);
-    let total = AtomicUsize::new(0);
-    runner
-        .run(&(truths(), any::<u64>()), |(truth, seed)| {
-            let (_, cal) = calibrate(&truth, seed);
-            let exact = truth.direct().unwrap();
-            for (est, d, t) in [
-                (&cal.gyro, &exact.gyro, &truth.gyro.model),
-                (&cal.accel, &exact.accel, &truth.accel.model),
-            ] {
-                let pairs = (0..9)
-                    .flat_map(|i| {
-                        [
-                            (est.direct.k[i] - d.k[i], est.sigma.k[i]),
-                            (est.traditional.s[i] - t.s[i], est.sigma.s[i]),
-                        ]
-                    })
-                    .chain((0..3).flat_map(|i| {
-                        [
-                            (est.direct.bias[i] - d.bias[i], est.sigma.bias[i]),
-                            (est.traditional.c[i] - t.c[i], est.sigma.c[i]),
-                        ]
-                    }));
-                for (e, s) in pairs {
-                    total.fetch_add(1, Ordering::Relaxed);
-                    if e.abs() <= 3.0 * s {
-                        inside.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
-            }
-            Ok(())
-        })
-        .unwrap();
-    let (i, t) = (inside.into_inner(), total.into_inner());
-    let fraction = i as f64 / t as f64;
-    eprintln!("{i} of {t} normalised errors within ±3σ");
-    assert_eq!(t, 12 * 48);
-    assert!(
-        fraction >= 0.95,
-        "only {:.1} % within ±3σ ({i} of {t})",
-        100.0 * fraction
-    );
+fn random_truths_of_cases_1_to_20_have_sigma_that_cover_the_errors() {
+    let mut z = Vec::new();
+    for case in 1..=20 {
+        let truth = case_truth(case);
+        let (_, cal) = calibrate(&truth, case);
+        z.extend(case_z(&truth, &cal));
+    }
+    eprintln!("random truths: {}", sigma_common::stats(&z));
+    assert_eq!(z.len(), 20 * 48);
+    sigma_common::assert_covers("random truths, cases 1..=20", &z);
 }
 
 proptest! {
