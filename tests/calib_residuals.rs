@@ -12,6 +12,8 @@ use mimu::simulate::turntable::TurntableConfig;
 use mimu::verify::calibrate_simulated;
 use nalgebra::Vector3;
 
+mod sigma_common;
+
 /// The paper's procedure on the unit, calibrated with its ranges as full scale and the
 /// turntable's latitude.
 fn calibrate_nonlinear(truth: &NonlinearTruth, seed: u64) -> Calibration {
@@ -35,43 +37,63 @@ fn linear() -> NonlinearTruth {
     NonlinearTruth::default_unit_with_ppm(0.0)
 }
 
+/// One seed of the linear unit: the residual tables' shape and χ² checked; returns the
+/// normalised residuals of every point and axis, the normalised odd parts, and how
+/// many axes call the cubic term significant.
+fn linear_seed(seed: u64) -> (Vec<f64>, Vec<f64>, usize) {
+    let cal = calibrate_nonlinear(&linear(), seed);
+    let r = &cal.rate_residuals;
+    // Every rate point of the schedule, ±Ω for 9 + 9 + 11 rates, with 5 repeats.
+    assert_eq!(r.points.len(), 58);
+    assert!(r.points.iter().all(|p| p.repeats == 5));
+    assert_eq!(r.symmetry.len(), 29);
+    let residual_z = r
+        .points
+        .iter()
+        .flat_map(|p| (0..3).map(|j| p.residual_deg_s[j] / p.sigma_deg_s[j]))
+        .collect();
+    let (chi2, n) = r.input_axis_chi2();
+    // χ²/n < 2 at n = 58: P(χ²₅₈ > 116) ≈ 1e-5 per seed.
+    assert!(
+        chi2 / (n as f64) < 2.0,
+        "seed {seed}: χ²/n = {}",
+        chi2 / n as f64
+    );
+    let odd_z = r
+        .symmetry
+        .iter()
+        .map(|s| s.odd_deg_s / s.odd_sigma_deg_s)
+        .collect();
+    let t = cal.nonlinearity.as_ref().unwrap();
+    let mut significant = 0;
+    for a in &t.axes {
+        let a = a.as_ref().unwrap();
+        assert!(a.pairs_about >= 9 * 5);
+        significant += usize::from(a.significant());
+    }
+    (residual_z, odd_z, significant)
+}
+
+/// A linear unit over seeds 1..=20: the normalised residuals (20 × 58 points × 3 axes
+/// = 3480 z) and odd parts (20 × 29 = 580 z) against the shared bounds
+/// (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ); the cubic term significant
+/// (p < 1e-3) on at most 1 of the 60 axis tests: with no cubic term, 0.06 are
+/// expected and 2 or more has binomial probability 1.7e-3.
 #[test]
 fn a_linear_unit_leaves_residuals_within_noise_and_no_cubic_term() {
-    for seed in [1, 2] {
-        let cal = calibrate_nonlinear(&linear(), seed);
-        let r = &cal.rate_residuals;
-        // Every rate point of the schedule, ±Ω for 9 + 9 + 11 rates, with 5 repeats.
-        assert_eq!(r.points.len(), 58);
-        assert!(r.points.iter().all(|p| p.repeats == 5));
-        assert_eq!(r.symmetry.len(), 29);
-        for p in &r.points {
-            for j in 0..3 {
-                let z = p.residual_deg_s[j] / p.sigma_deg_s[j];
-                assert!(z.abs() < 4.0, "seed {seed} {} axis {j}: {z:.2}σ", p.label);
-            }
-        }
-        let (chi2, n) = r.input_axis_chi2();
-        assert!(
-            chi2 / (n as f64) < 2.0,
-            "seed {seed}: χ²/n = {}",
-            chi2 / n as f64
-        );
-        for s in &r.symmetry {
-            assert!(
-                (s.odd_deg_s / s.odd_sigma_deg_s).abs() < 4.0,
-                "seed {seed}: odd part at {} about {}",
-                s.rate_deg_s,
-                s.input_axis
-            );
-        }
-        let t = cal.nonlinearity.as_ref().unwrap();
-        for a in &t.axes {
-            let a = a.as_ref().unwrap();
-            assert!(!a.significant(), "seed {seed}: {a:?}");
-            assert!(a.pairs_about >= 9 * 5);
-        }
-        assert!(!t.any_significant());
+    let (mut residual_z, mut odd_z, mut significant) = (Vec::new(), Vec::new(), 0);
+    for seed in 1..=20 {
+        let (r, o, s) = linear_seed(seed);
+        residual_z.extend(r);
+        odd_z.extend(o);
+        significant += s;
     }
+    eprintln!("residuals: {}", sigma_common::stats(&residual_z));
+    eprintln!("odd parts: {}", sigma_common::stats(&odd_z));
+    eprintln!("cubic term significant on {significant} of 60 axes");
+    sigma_common::assert_covers("residuals of a linear unit, seeds 1..=20", &residual_z);
+    sigma_common::assert_covers("odd parts of a linear unit, seeds 1..=20", &odd_z);
+    assert!(significant <= 1, "significant on {significant} of 60 axes");
 }
 
 #[test]
