@@ -379,52 +379,17 @@ fn table_rows(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-#[test]
-fn counts_through_calibrate_and_verify_on_the_command_line() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    std::fs::write(d.join("counts.toml"), counts_truth_toml()).unwrap();
-    let spp = ["--samples-per-point", "100"];
-    ok(
-        d,
-        &[
-            &["simulate", "-o", "cal.csv", "--truth", "counts.toml"][..],
-            &spp,
-            &["--repeats", "2"],
-        ]
-        .concat(),
-    );
-    // The default full scale is the nominal-unit range: every accelerometer position
-    // (4096 counts at 1 g) is beyond 57.5; the error says to give it in counts.
-    let o = mimu(d, &["calibrate", "cal.csv", "-o", "c.toml"]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--accel-full-scale") && err.contains("counts"),
-        "{err}"
-    );
-    assert!(!d.join("c.toml").exists());
-    let fs = [
-        "--gyro-full-scale",
-        "5658,5658,67896",
-        "--accel-full-scale",
-        "235520",
-    ];
-    let report = ok(
-        d,
-        &[&["calibrate", "cal.csv", "-o", "c.toml"][..], &fs].concat(),
-    );
-    assert!(report.contains("condition"), "{report}");
-    let c = Coefficients::read(&d.join("c.toml")).unwrap();
+/// A gross check that a coefficient file in counts holds the default unit's
+/// calibration: |z| < 5 (6e-7 per value for honest σ). That these σ cover the errors,
+/// the 1-LSB quantum included, is
+/// `the_counts_units_sigma_cover_the_errors_over_20_seeds`.
+fn assert_the_units_calibration(c: &Coefficients) {
     let sigma = c.sigma.unwrap();
     let exact = ImuTruth::default_unit().direct().unwrap();
     for (got, want, s, lsb) in [
         (&c.direct.gyro, &exact.gyro, &sigma.gyro, GYRO_LSB_PER_DEG_S),
         (&c.direct.accel, &exact.accel, &sigma.accel, ACCEL_LSB_PER_G),
     ] {
-        // A gross check that the file holds this unit's calibration, in counts: |z| < 5
-        // (6e-7 per value for honest σ). That these σ cover the errors, the 1-LSB
-        // quantum included, is `the_counts_units_sigma_cover_the_errors_over_20_seeds`.
         for i in 0..9 {
             let z = (got.k[i] * lsb - want.k[i]).abs() / (s.k[i] * lsb);
             assert!(z < 5.0, "k[{i}] {z:.1} σ");
@@ -434,7 +399,53 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
             assert!(z < 5.0, "bias[{i}] {z:.1} σ");
         }
     }
-    // Verify on a counts verification record with the nominal scale in LSB per unit.
+}
+
+/// The verification table of the counts unit: 18 rows, every point used, errors in
+/// °/s and g before and after compensation.
+fn assert_the_verification_table(rows: &[Vec<String>]) {
+    assert_eq!(rows.len(), 18);
+    let procedure = verification_procedure(1);
+    assert_eq!(
+        rows.iter()
+            .filter(|r| r[2] == "x")
+            .map(|r| r[4].parse::<usize>().unwrap())
+            .sum::<usize>(),
+        procedure.points.len(),
+        "every point used"
+    );
+    for r in rows {
+        let f = |i: usize| r[i].parse::<f64>().unwrap();
+        let (raw, direct, trad) = (f(6), f(8), f(10));
+        let (before_max, after_max) = if r[1] == "gyro" {
+            (60.0, 0.1)
+        } else {
+            (0.05, 1e-3)
+        };
+        // Before: in °/s and g at the nominal scale (scale factor, coupling and
+        // bias: at most ~30 °/s and 40 mg), not raw counts minus °/s.
+        assert!(raw < before_max, "{r:?}");
+        assert!(direct < after_max && trad < after_max, "{r:?}");
+        assert!(direct < raw / 10.0, "{r:?}");
+    }
+}
+
+/// The default full scale is the nominal-unit range: every accelerometer position
+/// (4096 counts at 1 g) is beyond 57.5; the error says to give it in counts.
+fn assert_the_nominal_full_scale_is_refused(d: &Path) {
+    let o = mimu(d, &["calibrate", "cal.csv", "-o", "c.toml"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--accel-full-scale") && err.contains("counts"),
+        "{err}"
+    );
+    assert!(!d.join("c.toml").exists());
+}
+
+/// `mimu verify` of the calibration `c.toml` in `d` on a counts verification record,
+/// with the nominal scale in LSB per unit.
+fn verify_counts_on_the_command_line(d: &Path, spp: &[&str], fs: &[&str]) {
     ok(
         d,
         &[
@@ -448,7 +459,7 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
                 "--seed",
                 "2",
             ][..],
-            &spp,
+            spp,
         ]
         .concat(),
     );
@@ -468,34 +479,41 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
                 "--accel-nominal-scale",
                 "4096",
             ][..],
-            &fs,
+            fs,
         ]
         .concat(),
     );
     assert!(out.contains("after direct"), "{out}");
-    let rows = table_rows(&d.join("v"));
-    assert_eq!(rows.len(), 18);
-    let procedure = verification_procedure(1);
-    assert_eq!(
-        rows.iter()
-            .filter(|r| r[2] == "x")
-            .map(|r| r[4].parse::<usize>().unwrap())
-            .sum::<usize>(),
-        procedure.points.len(),
-        "every point used"
+    assert_the_verification_table(&table_rows(&d.join("v")));
+}
+
+#[test]
+fn counts_through_calibrate_and_verify_on_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("counts.toml"), counts_truth_toml()).unwrap();
+    let spp = ["--samples-per-point", "100"];
+    ok(
+        d,
+        &[
+            &["simulate", "-o", "cal.csv", "--truth", "counts.toml"][..],
+            &spp,
+            &["--repeats", "2"],
+        ]
+        .concat(),
     );
-    for r in &rows {
-        let f = |i: usize| r[i].parse::<f64>().unwrap();
-        let (raw, direct, trad) = (f(6), f(8), f(10));
-        let (before_max, after_max) = if r[1] == "gyro" {
-            (60.0, 0.1)
-        } else {
-            (0.05, 1e-3)
-        };
-        // Before: in °/s and g at the nominal scale (scale factor, coupling and
-        // bias: at most ~30 °/s and 40 mg), not raw counts minus °/s.
-        assert!(raw < before_max, "{r:?}");
-        assert!(direct < after_max && trad < after_max, "{r:?}");
-        assert!(direct < raw / 10.0, "{r:?}");
-    }
+    assert_the_nominal_full_scale_is_refused(d);
+    let fs = [
+        "--gyro-full-scale",
+        "5658,5658,67896",
+        "--accel-full-scale",
+        "235520",
+    ];
+    let report = ok(
+        d,
+        &[&["calibrate", "cal.csv", "-o", "c.toml"][..], &fs].concat(),
+    );
+    assert!(report.contains("condition"), "{report}");
+    assert_the_units_calibration(&Coefficients::read(&d.join("c.toml")).unwrap());
+    verify_counts_on_the_command_line(d, &spp, &fs);
 }
