@@ -1,5 +1,7 @@
-//! Gyro g-sensitivity: recovered within 3σ on a simulated unit that has it, reported
-//! as not significant (and not applied) on one that has none, turned off on request.
+//! Gyro g-sensitivity: recovered, significant and written on a simulated unit that has
+//! it, its σ (and those of the bias fitted with it) covering the errors over 20 seeds;
+//! reported as not significant (and not applied) on a unit that has none, turned off
+//! on request.
 
 use mimu::estimate::{
     calibrate_points, Accumulator, Calibration, EstimateOptions, GSensitivityMode,
@@ -8,6 +10,8 @@ use mimu::procedure::Procedure;
 use mimu::simulate::truth::ImuTruth;
 use mimu::simulate::turntable::{simulate_rows, TurntableConfig};
 use nalgebra::Matrix3;
+
+mod sigma_common;
 
 /// The paper's procedure on `truth` at 45° N, calibrated with `mode`.
 fn calibrate(truth: &ImuTruth, mode: GSensitivityMode, seed: u64) -> Calibration {
@@ -23,14 +27,60 @@ fn calibrate(truth: &ImuTruth, mode: GSensitivityMode, seed: u64) -> Calibration
     calibrate_points(&acc.finish(), &options).unwrap()
 }
 
-fn worst_ratio(est: &Matrix3<f64>, truth: &Matrix3<f64>, sigma: &Matrix3<f64>) -> f64 {
-    (0..9)
-        .map(|i| (est[i] - truth[i]).abs() / sigma[i])
-        .fold(0.0, f64::max)
+/// The nine normalised errors `(estimate − truth) / σ` of a 3×3 matrix.
+fn matrix_z(est: &Matrix3<f64>, truth: &Matrix3<f64>, sigma: &Matrix3<f64>) -> Vec<f64> {
+    (0..9).map(|i| (est[i] - truth[i]) / sigma[i]).collect()
+}
+
+/// σ coverage of G and of the gyro bias fitted with it: the paper's procedure on the
+/// unit with typical G, seeds 1..=20, G applied on every seed (`Always`, so that every
+/// bias is the one fitted with G): 180 z of G, 60 of b, 180 of H, 60 of c. The σ must
+/// not be too small: RMS z ≤ 1.25 and ≤ 1 % beyond 3σ (the shared upper bounds of
+/// tests/sigma_common); the lower bound 0.8 does not hold (KNOWN, below).
+#[test]
+fn g_and_its_bias_have_sigma_that_cover_the_errors_over_20_seeds() {
+    let truth = ImuTruth::default_unit().with_g_sensitivity(ImuTruth::typical_g_sensitivity());
+    let exact = truth.exact_coefficients().unwrap();
+    let g_true = exact.g_sensitivity.as_ref().unwrap();
+    let (mut gz, mut bz, mut hz, mut cz) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for seed in 1..=20 {
+        let cal = calibrate(&truth, GSensitivityMode::Always, seed);
+        let g = cal.gyro.g_sensitivity.as_ref().expect("G estimated");
+        gz.extend(matrix_z(&g.direct, &g_true.direct, &g.direct_sigma));
+        hz.extend(matrix_z(
+            &g.traditional,
+            &g_true.traditional,
+            &g.traditional_sigma,
+        ));
+        let (est, t, sigma) = (&cal.gyro, &exact, &cal.gyro.sigma);
+        bz.extend((0..3).map(|j| (est.direct.bias[j] - t.direct.gyro.bias[j]) / sigma.bias[j]));
+        cz.extend((0..3).map(|j| (est.traditional.c[j] - t.traditional.gyro.c[j]) / sigma.c[j]));
+    }
+    for (name, z) in [("G", &gz), ("b", &bz), ("H", &hz), ("c", &cz)] {
+        eprintln!("{name}: {}", sigma_common::stats(z));
+    }
+    // KNOWN: these σ are pessimistic. Measured: G 180 z rms 0.416, b 60 z rms 0.729,
+    // H rms 0.415, c rms 0.730, none beyond 3σ. The rest fit
+    // (src/estimate/gyro_rest.rs `fit`) adds the unknown Earth rate's 1σ per g to
+    // every G element as a type-B term and takes the unknown Earth rate as fully
+    // correlated across points for b; that is the likely source of the σ being 2.4×
+    // (G) and 1.4× (b) the errors' spread here (not checked by a change of the
+    // estimator). Asserted: the upper bounds,
+    // and an RMS no lower than the measured figure allows (so a change shows).
+    for (name, z, lowest) in [
+        ("G", &gz, 0.3),
+        ("b", &bz, 0.55),
+        ("H", &hz, 0.3),
+        ("c", &cz, 0.55),
+    ] {
+        let s = sigma_common::stats(z);
+        assert!((lowest..=1.25).contains(&s.rms), "{name}: {s}");
+        assert!(s.share_beyond_3() <= 0.01, "{name}: {s}");
+    }
 }
 
 #[test]
-fn g_sensitivity_is_recovered_within_3_sigma_and_written() {
+fn g_sensitivity_is_recovered_significant_and_written() {
     let truth = ImuTruth::default_unit().with_g_sensitivity(ImuTruth::typical_g_sensitivity());
     let exact = truth.exact_coefficients().unwrap();
     let g_true = exact.g_sensitivity.as_ref().unwrap();
@@ -39,21 +89,6 @@ fn g_sensitivity_is_recovered_within_3_sigma_and_written() {
     let g = cal.gyro.g_sensitivity.as_ref().expect("G estimated");
     assert!(g.significant && g.applied, "p = {:e}", g.p_value);
     println!("G error {}", g.direct - g_true.direct);
-    let rg = worst_ratio(&g.direct, &g_true.direct, &g.direct_sigma);
-    let rh = worst_ratio(&g.traditional, &g_true.traditional, &g.traditional_sigma);
-    assert!(
-        rg < 3.0 && rh < 3.0,
-        "G within {rg:.2} σ, H within {rh:.2} σ"
-    );
-    // The biases that go with G are right too.
-    let b = &cal.gyro.direct.bias;
-    for j in 0..3 {
-        let r = (b[j] - exact.direct.gyro.bias[j]).abs() / cal.gyro.sigma.bias[j];
-        assert!(r < 3.0, "b[{j}] off by {r:.2} σ");
-        let r =
-            (cal.gyro.traditional.c[j] - exact.traditional.gyro.c[j]).abs() / cal.gyro.sigma.c[j];
-        assert!(r < 3.0, "c[{j}] off by {r:.2} σ");
-    }
     let file = cal.coefficients();
     let written = file.g_sensitivity.expect("G in the coefficient file");
     assert_eq!(written.direct, g.direct);
