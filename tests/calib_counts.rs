@@ -16,6 +16,8 @@ use nalgebra::Vector3;
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod sigma_common;
+
 /// LSB per °/s of the counts unit (a ±2000 °/s MEMS gyro's setting).
 const GYRO_LSB_PER_DEG_S: f64 = 16.4;
 /// LSB per g of the counts unit (a ±8 g MEMS accelerometer's setting).
@@ -243,7 +245,8 @@ fn headroom_keeps_the_top_rates_in_the_estimate() {
 }
 
 // Saturation handling, on the unit without headroom: the ±300 and ±3600 °/s points
-// clamp, are left out and named, and the rest still calibrates within its 1σ.
+// clamp, are left out and named, and the verification flags them. That the rest
+// calibrates within its σ is the 20-seed coverage test below.
 #[test]
 fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
     let truth = without_headroom();
@@ -257,11 +260,6 @@ fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
         assert!(sat.iter().any(|l| l.starts_with(top)), "{top}: {sat:?}");
     }
     assert_eq!(cal.gyro.direct_fit.equations, 2 * (9 + 9 + 11 - 2));
-    let exact = truth.direct().unwrap().gyro;
-    let worst = (0..9)
-        .map(|i| (cal.gyro.direct.k[i] - exact.k[i]).abs() / cal.gyro.sigma.k[i])
-        .fold(0.0, f64::max);
-    assert!(worst < 5.0, "{worst} σ");
     let v =
         verify_simulated_with(&truth, &cal.coefficients(), 20, 5, &NominalScale::unit()).unwrap();
     let flagged: usize = v
@@ -271,6 +269,57 @@ fn a_unit_without_headroom_leaves_its_top_rates_out_and_says_so() {
         .map(|r| r.saturated)
         .sum();
     assert!(flagged >= 2, "{flagged}");
+}
+
+/// σ coverage of the unit without headroom, its top rates left out: seeds 1..=20 of the
+/// quick procedure (100 samples per point, 2 repeats), 480 z over K and b of both
+/// triads, against the shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond
+/// 3σ).
+#[test]
+fn without_headroom_the_sigma_of_what_is_left_cover_the_errors_over_20_seeds() {
+    let truth = without_headroom();
+    let exact = truth.direct().unwrap();
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let cal = calibrate_simulated(&truth, &quick_paper(), seed).unwrap();
+        assert!(
+            !cal.gyro.saturated.is_empty(),
+            "seed {seed}: nothing saturated"
+        );
+        z.extend(sigma_common::direct_z(&cal, &exact));
+    }
+    eprintln!("without headroom: {}", sigma_common::stats(&z));
+    sigma_common::assert_covers("without headroom, seeds 1..=20", &z);
+}
+
+/// The default unit in counts with a 1-LSB quantum (0.061 °/s, 0.24 mg: below the
+/// noise of 0.05–0.2 °/s and 1 mg, so the quantization is dithered): the unit of the
+/// command-line test's truth file.
+fn counts_unit_with_1_lsb_quantum() -> ImuTruth {
+    let mut t = scaled(
+        &ImuTruth::default_unit(),
+        GYRO_LSB_PER_DEG_S,
+        ACCEL_LSB_PER_G,
+    );
+    t.gyro.quantum = Vector3::repeat(1.0);
+    t.accel.quantum = Vector3::repeat(1.0);
+    t
+}
+
+/// σ coverage in counts, the 1-LSB quantum included: seeds 1..=20 of the quick
+/// procedure, 480 z over K (°/s or g per count) and b of both triads, against the
+/// shared bounds (tests/sigma_common: RMS z 0.8–1.25, ≤ 1 % beyond 3σ).
+#[test]
+fn the_counts_units_sigma_cover_the_errors_over_20_seeds() {
+    let truth = counts_unit_with_1_lsb_quantum();
+    let exact = truth.direct().unwrap();
+    let mut z = Vec::new();
+    for seed in 1..=20 {
+        let cal = calibrate_simulated(&truth, &quick_paper(), seed).unwrap();
+        z.extend(sigma_common::direct_z(&cal, &exact));
+    }
+    eprintln!("counts, 1-LSB quantum: {}", sigma_common::stats(&z));
+    sigma_common::assert_covers("counts with a 1-LSB quantum, seeds 1..=20", &z);
 }
 
 // ---- the command line, end to end ----
@@ -330,43 +379,11 @@ fn table_rows(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-#[test]
-fn counts_through_calibrate_and_verify_on_the_command_line() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    std::fs::write(d.join("counts.toml"), counts_truth_toml()).unwrap();
-    let spp = ["--samples-per-point", "100"];
-    ok(
-        d,
-        &[
-            &["simulate", "-o", "cal.csv", "--truth", "counts.toml"][..],
-            &spp,
-            &["--repeats", "2"],
-        ]
-        .concat(),
-    );
-    // The default full scale is the nominal-unit range: every accelerometer position
-    // (4096 counts at 1 g) is beyond 57.5; the error says to give it in counts.
-    let o = mimu(d, &["calibrate", "cal.csv", "-o", "c.toml"]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--accel-full-scale") && err.contains("counts"),
-        "{err}"
-    );
-    assert!(!d.join("c.toml").exists());
-    let fs = [
-        "--gyro-full-scale",
-        "5658,5658,67896",
-        "--accel-full-scale",
-        "235520",
-    ];
-    let report = ok(
-        d,
-        &[&["calibrate", "cal.csv", "-o", "c.toml"][..], &fs].concat(),
-    );
-    assert!(report.contains("condition"), "{report}");
-    let c = Coefficients::read(&d.join("c.toml")).unwrap();
+/// A gross check that a coefficient file in counts holds the default unit's
+/// calibration: |z| < 5 (6e-7 per value for honest σ). That these σ cover the errors,
+/// the 1-LSB quantum included, is
+/// `the_counts_units_sigma_cover_the_errors_over_20_seeds`.
+fn assert_the_units_calibration(c: &Coefficients) {
     let sigma = c.sigma.unwrap();
     let exact = ImuTruth::default_unit().direct().unwrap();
     for (got, want, s, lsb) in [
@@ -378,12 +395,57 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
             assert!(z < 5.0, "k[{i}] {z:.1} σ");
         }
         for i in 0..3 {
-            // The 1-LSB quantum (0.06 °/s) biases a static mean little; 5σ or 2 mdeg/s.
-            let e = (got.bias[i] - want.bias[i]).abs();
-            assert!(e < 5.0 * s.bias[i] + 2e-3, "bias[{i}] off by {e:e}");
+            let z = (got.bias[i] - want.bias[i]).abs() / s.bias[i];
+            assert!(z < 5.0, "bias[{i}] {z:.1} σ");
         }
     }
-    // Verify on a counts verification record with the nominal scale in LSB per unit.
+}
+
+/// The verification table of the counts unit: 18 rows, every point used, errors in
+/// °/s and g before and after compensation.
+fn assert_the_verification_table(rows: &[Vec<String>]) {
+    assert_eq!(rows.len(), 18);
+    let procedure = verification_procedure(1);
+    assert_eq!(
+        rows.iter()
+            .filter(|r| r[2] == "x")
+            .map(|r| r[4].parse::<usize>().unwrap())
+            .sum::<usize>(),
+        procedure.points.len(),
+        "every point used"
+    );
+    for r in rows {
+        let f = |i: usize| r[i].parse::<f64>().unwrap();
+        let (raw, direct, trad) = (f(6), f(8), f(10));
+        let (before_max, after_max) = if r[1] == "gyro" {
+            (60.0, 0.1)
+        } else {
+            (0.05, 1e-3)
+        };
+        // Before: in °/s and g at the nominal scale (scale factor, coupling and
+        // bias: at most ~30 °/s and 40 mg), not raw counts minus °/s.
+        assert!(raw < before_max, "{r:?}");
+        assert!(direct < after_max && trad < after_max, "{r:?}");
+        assert!(direct < raw / 10.0, "{r:?}");
+    }
+}
+
+/// The default full scale is the nominal-unit range: every accelerometer position
+/// (4096 counts at 1 g) is beyond 57.5; the error says to give it in counts.
+fn assert_the_nominal_full_scale_is_refused(d: &Path) {
+    let o = mimu(d, &["calibrate", "cal.csv", "-o", "c.toml"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--accel-full-scale") && err.contains("counts"),
+        "{err}"
+    );
+    assert!(!d.join("c.toml").exists());
+}
+
+/// `mimu verify` of the calibration `c.toml` in `d` on a counts verification record,
+/// with the nominal scale in LSB per unit.
+fn verify_counts_on_the_command_line(d: &Path, spp: &[&str], fs: &[&str]) {
     ok(
         d,
         &[
@@ -397,7 +459,7 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
                 "--seed",
                 "2",
             ][..],
-            &spp,
+            spp,
         ]
         .concat(),
     );
@@ -417,34 +479,41 @@ fn counts_through_calibrate_and_verify_on_the_command_line() {
                 "--accel-nominal-scale",
                 "4096",
             ][..],
-            &fs,
+            fs,
         ]
         .concat(),
     );
     assert!(out.contains("after direct"), "{out}");
-    let rows = table_rows(&d.join("v"));
-    assert_eq!(rows.len(), 18);
-    let procedure = verification_procedure(1);
-    assert_eq!(
-        rows.iter()
-            .filter(|r| r[2] == "x")
-            .map(|r| r[4].parse::<usize>().unwrap())
-            .sum::<usize>(),
-        procedure.points.len(),
-        "every point used"
+    assert_the_verification_table(&table_rows(&d.join("v")));
+}
+
+#[test]
+fn counts_through_calibrate_and_verify_on_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("counts.toml"), counts_truth_toml()).unwrap();
+    let spp = ["--samples-per-point", "100"];
+    ok(
+        d,
+        &[
+            &["simulate", "-o", "cal.csv", "--truth", "counts.toml"][..],
+            &spp,
+            &["--repeats", "2"],
+        ]
+        .concat(),
     );
-    for r in &rows {
-        let f = |i: usize| r[i].parse::<f64>().unwrap();
-        let (raw, direct, trad) = (f(6), f(8), f(10));
-        let (before_max, after_max) = if r[1] == "gyro" {
-            (60.0, 0.1)
-        } else {
-            (0.05, 1e-3)
-        };
-        // Before: in °/s and g at the nominal scale (scale factor, coupling and
-        // bias: at most ~30 °/s and 40 mg), not raw counts minus °/s.
-        assert!(raw < before_max, "{r:?}");
-        assert!(direct < after_max && trad < after_max, "{r:?}");
-        assert!(direct < raw / 10.0, "{r:?}");
-    }
+    assert_the_nominal_full_scale_is_refused(d);
+    let fs = [
+        "--gyro-full-scale",
+        "5658,5658,67896",
+        "--accel-full-scale",
+        "235520",
+    ];
+    let report = ok(
+        d,
+        &[&["calibrate", "cal.csv", "-o", "c.toml"][..], &fs].concat(),
+    );
+    assert!(report.contains("condition"), "{report}");
+    assert_the_units_calibration(&Coefficients::read(&d.join("c.toml")).unwrap());
+    verify_counts_on_the_command_line(d, &spp, &fs);
 }
