@@ -45,7 +45,6 @@ use zenoh::bytes::ZBytes;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::matching::{MatchingListener, MatchingStatus};
 use zenoh::pubsub::Publisher;
-use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 /// Messages of one stream taken per round before the other stream's queue is looked
@@ -208,12 +207,7 @@ impl Lane {
         kind: StreamKind,
     ) -> Result<Lane, BridgeError> {
         let key = key_expr(instance, kind);
-        let publisher = session
-            .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Block)
-            .express(false)
-            .wait()
-            .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
+        let publisher = bridge_role::block_publisher(session, &key)?;
         let matching = publisher
             .matching_listener()
             .wait()

@@ -28,7 +28,6 @@ use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 use zenoh::bytes::ZBytes;
 use zenoh::handlers::FifoChannel;
-use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 /// The probe's key expression.
@@ -190,12 +189,7 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
     pin(cfg.core)?;
     let key = probe_key(&cfg.instance);
     let session = cfg.zenoh.open()?;
-    let publisher = session
-        .declare_publisher(key.clone())
-        .congestion_control(CongestionControl::Block)
-        .express(false)
-        .wait()
-        .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))?;
+    let publisher = super::role::block_publisher(&session, &key)?;
     tracing::info!("probe: waiting for a subscriber of {key}");
     while !matched(&publisher) {
         if signals::stop_requested() {

@@ -84,3 +84,18 @@ pub(crate) fn finish(
 pub(crate) fn joined<'a>(names: impl Iterator<Item = &'a str>) -> String {
     names.collect::<Vec<_>>().join(" and ")
 }
+
+/// A publisher on `key` as every bridge sender declares it: congestion control
+/// `Block` (the drop point stays in iceoryx2's queue, where it is counted), batched.
+pub(crate) fn block_publisher(
+    session: &zenoh::Session,
+    key: &str,
+) -> Result<zenoh::pubsub::Publisher<'static>, BridgeError> {
+    use zenoh::Wait;
+    session
+        .declare_publisher(key.to_string())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .express(false)
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declare a publisher on {key}"), e))
+}

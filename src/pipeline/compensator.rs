@@ -342,7 +342,6 @@ struct Stage {
     units: RawUnits,
     timer: IntervalTimer,
     method: Method,
-    prefetchw: bool,
 }
 
 type CorrectedUninit = iceoryx2::sample_mut_uninit::SampleMutUninit<
@@ -365,7 +364,6 @@ impl Stage {
             flags: if relay { FLAG_RAW_UNITS } else { 0 },
             timer: IntervalTimer::calibrate(),
             method: cfg.method,
-            prefetchw: has_prefetchw(),
         })
     }
 
@@ -439,7 +437,6 @@ impl Stage {
         receive_ns: u64,
     ) -> (CorrectedInit, u64) {
         let c: *mut CorrectedBatch = out.payload_mut().as_mut_ptr();
-        prefetch_output_start(c, self.prefetchw);
         let h = rb.header;
         let input = TriadsIn {
             gyro: [
@@ -554,50 +551,6 @@ fn prefetch_batch_start(rb: &crate::wire::RawBatch) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = rb;
-}
-
-/// Whether the CPU has `PREFETCHW` (prefetch for writing).
-fn has_prefetchw() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // CPUID 0x8000_0001, ECX bit 8: 3DNowPrefetch, i.e. PREFETCHW.
-        let ext = std::arch::x86_64::__cpuid(0x8000_0000);
-        ext.eax >= 0x8000_0001 && std::arch::x86_64::__cpuid(0x8000_0001).ecx & (1 << 8) != 0
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// Start fetching, for writing, the first line of every output array of a loaned
-/// batch (last read by the monitor on the other core), so that the kernel's stores do
-/// not wait for them one by one; outside the timed region, so the kernel time is the
-/// kernel's.
-#[inline(always)]
-fn prefetch_output_start(c: *mut CorrectedBatch, prefetchw: bool) {
-    #[cfg(target_arch = "x86_64")]
-    if prefetchw {
-        // SAFETY: only addresses are computed (no reference to the uninitialised
-        // payload); `prefetchw` is a hint that never faults, and the CPU has it.
-        unsafe {
-            let lines = [
-                std::ptr::addr_of!((*c).sample_ns) as *const u8,
-                std::ptr::addr_of!((*c).gyro_rad_s[0]) as *const u8,
-                std::ptr::addr_of!((*c).gyro_rad_s[1]) as *const u8,
-                std::ptr::addr_of!((*c).gyro_rad_s[2]) as *const u8,
-                std::ptr::addr_of!((*c).accel_m_s2[0]) as *const u8,
-                std::ptr::addr_of!((*c).accel_m_s2[1]) as *const u8,
-                std::ptr::addr_of!((*c).accel_m_s2[2]) as *const u8,
-                std::ptr::addr_of!((*c).status) as *const u8,
-            ];
-            for p in lines {
-                std::arch::asm!("prefetchw [{}]", in(reg) p, options(nostack, readonly, preserves_flags));
-            }
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (c, prefetchw);
 }
 
 /// The byte ranges `(offset, length)` of a corrected batch that a batch of `n`
