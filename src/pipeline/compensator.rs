@@ -21,6 +21,7 @@
 
 use super::clock::{self, IntervalTimer};
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
+use super::ready::ReadySignal;
 use super::role::{self, SetupError};
 use super::service::{CorrectedPublisher, Services};
 use super::signals;
@@ -35,6 +36,7 @@ use crate::wire::{
     CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM, FLAG_RAW_UNITS,
     FLAG_SOURCE_LOST, FLAG_TEMPERATURE,
 };
+use iceoryx2::port::update_connections::UpdateConnections;
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
 use thiserror::Error;
@@ -108,6 +110,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
     let notifier = services.corrected_notifier().map_err(SetupError::from)?;
     let subscriber = services.raw_subscriber().map_err(SetupError::from)?;
     let waiter = Waiter::new(cfg.wait, || services.raw_listener()).map_err(SetupError::from)?;
+    let mut ready = ReadySignal::new(services, "compensate", false).map_err(SetupError::from)?;
     if services.raw_publishers() == 0 {
         tracing::info!(
             "waiting for the raw stream on {}",
@@ -138,8 +141,11 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                     break;
                 }
             }
-            if cfg.wait == WaitMode::Spin {
-                gaps.idle();
+            ready.poll(services, || subscriber.update_connections().is_ok());
+            // The machine's gaps count while a stream is open (not its start-up).
+            match cfg.wait == WaitMode::Spin && check.is_open() {
+                true => gaps.idle(),
+                false => gaps.busy(),
             }
             waiter.idle();
             continue;

@@ -31,6 +31,7 @@ pub mod monitor;
 pub mod pacing;
 pub mod paired;
 pub mod publisher;
+pub mod ready;
 pub mod report;
 pub(crate) mod role;
 pub mod run;

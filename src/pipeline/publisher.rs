@@ -18,6 +18,7 @@
 
 use super::clock;
 use super::pacing::{Pacer, Pacing};
+use super::ready::{ReadyWait, ReadyWaited};
 use super::role::{self, SetupError};
 use super::service::Services;
 use super::signals;
@@ -326,9 +327,13 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
     clock::tighten_timer_slack();
     let nice = cfg.nice.map(clock::set_nice);
     refuse_second_publisher(cfg, services)?;
+    // Listening before the port exists: no reader can say ready unheard.
+    let ready = ReadyWait::open(services).map_err(SetupError::from)?;
     let publisher = services.raw_publisher().map_err(SetupError::from)?;
     let notifier = services.raw_notifier().map_err(SetupError::from)?;
     wait_for_subscribers(cfg, services)?;
+    let ready = ready.wait(services, READY_TIMEOUT);
+    warn_not_ready(&ready);
 
     // Lead time so that the first deadline is not already late.
     let start_ns = clock::now_ns() + 1_000_000;
@@ -345,6 +350,7 @@ pub fn publish(cfg: &PublisherConfig) -> Result<PublisherSummary, PublishError> 
         pacing: pacer.name().to_string(),
         core: cfg.core,
         nice,
+        ready,
         ..Default::default()
     };
     let batch = cfg.batch as u64;
@@ -453,6 +459,22 @@ fn warn_of_gaps(report: &LogReport) {
         gaps.median_period_ns,
         first.join(", ")
     );
+}
+
+/// Longest wait for the mimu readers' ready after they subscribed ([`super::ready`]):
+/// mapping a segment takes ~130 ms on this machine, seconds on a loaded one.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Say which readers the stream starts without.
+fn warn_not_ready(ready: &ReadyWaited) {
+    if !ready.not_ready.is_empty() {
+        tracing::warn!(
+            "streaming without the ready of {} after {:.0} ms: its first messages may \
+             wait while it maps the stream's shared memory",
+            ready.not_ready.join(", "),
+            ready.waited_ms
+        );
+    }
 }
 
 /// One publisher per instance: a second one would interleave two streams.

@@ -398,6 +398,25 @@ impl Services {
         self.corrected.dynamic_config().number_of_subscribers()
     }
 
+    /// Port names of the raw service's subscribers now (`<role> (pid N)` for mimu's
+    /// roles, whatever a client chose otherwise).
+    pub fn raw_subscriber_names(&self) -> Vec<String> {
+        subscriber_names(&self.raw)
+            .into_iter()
+            .map(|(_, name)| name)
+            .collect()
+    }
+
+    /// Ids of the raw service's publishers now.
+    pub fn raw_publisher_ids(&self) -> Vec<u128> {
+        publisher_ids(&self.raw)
+    }
+
+    /// Ids of the corrected service's publishers now.
+    pub fn corrected_publisher_ids(&self) -> Vec<u128> {
+        publisher_ids(&self.corrected)
+    }
+
     /// Subscribers the corrected service has room for (set by the role that created
     /// the instance; see [`CLIENTS_ENV`]).
     pub fn corrected_room(&self) -> usize {
@@ -591,6 +610,18 @@ fn subscriber_names<T: std::fmt::Debug + ZeroCopySend + 'static>(
         CallbackProgression::Continue
     });
     names
+}
+
+/// Port ids of every publisher of `service` now.
+fn publisher_ids<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+) -> Vec<u128> {
+    let mut ids = Vec::new();
+    service.dynamic_config().list_publishers(|p| {
+        ids.push(p.publisher_id.value());
+        CallbackProgression::Continue
+    });
+    ids
 }
 
 fn service_name(name: &str) -> Result<ServiceName, IpcError> {

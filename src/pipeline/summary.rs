@@ -59,6 +59,10 @@ pub struct PublisherSummary {
     /// command, since locking is a decision for the whole process).
     #[serde(default)]
     pub memory_locked: bool,
+    /// The wait for the mimu readers' ready before the first batch
+    /// ([`super::ready`]).
+    #[serde(default)]
+    pub ready: super::ready::ReadyWaited,
 }
 
 impl PublisherSummary {

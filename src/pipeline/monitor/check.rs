@@ -3,6 +3,7 @@
 //! of the sums the kernel computes.
 
 use super::super::summary::MaxAbsError;
+use super::inverse_cache::InverseAtTemperature;
 use crate::coeffs::Coefficients;
 use crate::kernel::reference::compensate_f64;
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO};
@@ -62,6 +63,7 @@ pub(crate) struct Checker {
     pub max_eps: f64,
     pub verified: u64,
     pub mismatched: u64,
+    inverse_cache: InverseAtTemperature,
 }
 
 impl Checker {
@@ -75,6 +77,7 @@ impl Checker {
             max_eps: 0.0,
             verified: 0,
             mismatched: 0,
+            inverse_cache: InverseAtTemperature::default(),
         }
     }
 
@@ -100,6 +103,7 @@ impl Checker {
                 self.scale = Scale::new(&c);
                 self.id = c.id();
                 self.coeffs = c;
+                self.inverse_cache = InverseAtTemperature::default();
             }
             Err(e) => tracing::warn!(
                 "monitor: cannot re-read its coefficients: {}",
@@ -142,17 +146,13 @@ impl Checker {
             let g: [f64; 3] = std::array::from_fn(|k| raw.gyro_raw[k][i] as f64);
             let a: [f64; 3] = std::array::from_fn(|k| raw.accel_raw[k][i] as f64);
             let temp_c = with_temp.then(|| clamp(raw.temp_c[i] as f64));
-            let (rg, ra) = compensate_f64(method, &self.coeffs, g, a, temp_c);
-            let (mut allow_g, mut allow_a) = ([0.0; 3], [0.0; 3]);
-            if let (true, Some(t)) = (cached_thermal, temp_c) {
-                for dt in [DEFAULT_TEMP_QUANTUM_C, -DEFAULT_TEMP_QUANTUM_C] {
-                    let (qg, qa) = compensate_f64(method, &self.coeffs, g, a, Some(t + dt));
-                    for k in 0..3 {
-                        allow_g[k] = f64::max(allow_g[k], (qg[k] - rg[k]).abs());
-                        allow_a[k] = f64::max(allow_a[k], (qa[k] - ra[k]).abs());
-                    }
-                }
-            }
+            let ((rg, ra), (allow_g, allow_a)) = match (cached_thermal, temp_c) {
+                (true, Some(t)) => self.cached_reference(g, a, t, clamp),
+                _ => (
+                    compensate_f64(method, &self.coeffs, g, a, temp_c),
+                    ([0.0; 3], [0.0; 3]),
+                ),
+            };
             let mut bad = false;
             let ma: [f64; 3] = std::array::from_fn(|k| {
                 magnitude(method, &self.scale.accel, &self.scale.accel_b, &a, k)
@@ -183,6 +183,35 @@ impl Checker {
         }
     }
 }
+
+impl Checker {
+    /// The cached inverse's reference at reading `t` (°C, clamped) and the allowance
+    /// of caching: the model's largest change within ± one quantum (each neighbour
+    /// clamped to the valid range too).
+    fn cached_reference(
+        &mut self,
+        g: [f64; 3],
+        a: [f64; 3],
+        t: f64,
+        clamp: impl Fn(f64) -> f64,
+    ) -> (Triads, Triads) {
+        let (rg, ra) = self.inverse_cache.compensate(&self.coeffs, g, a, t);
+        let (mut allow_g, mut allow_a) = ([0.0; 3], [0.0; 3]);
+        for dt in [DEFAULT_TEMP_QUANTUM_C, -DEFAULT_TEMP_QUANTUM_C] {
+            let (qg, qa) = self
+                .inverse_cache
+                .compensate(&self.coeffs, g, a, clamp(t + dt));
+            for k in 0..3 {
+                allow_g[k] = f64::max(allow_g[k], (qg[k] - rg[k]).abs());
+                allow_a[k] = f64::max(allow_a[k], (qa[k] - ra[k]).abs());
+            }
+        }
+        ((rg, ra), (allow_g, allow_a))
+    }
+}
+
+/// (gyro rad/s, accel m/s²) of one sample.
+type Triads = ([f64; 3], [f64; 3]);
 
 #[cfg(test)]
 mod tests {

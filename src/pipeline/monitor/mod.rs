@@ -17,6 +17,7 @@
 
 mod check;
 mod intervals;
+mod inverse_cache;
 mod load;
 mod raw_feed;
 mod tally;
@@ -27,11 +28,13 @@ pub use load::CompensatorLoad;
 use super::clock;
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::histograms::HistLogError;
+use super::ready::ReadySignal;
 use super::role::{self, SetupError};
 use super::signals;
 use super::summary::MonitorSummary;
 use super::wait::{WaitMode, Waiter};
 use check::Checker;
+use iceoryx2::port::update_connections::UpdateConnections;
 use intervals::Intervals;
 pub use raw_feed::RAW_HOLD;
 use raw_feed::{RawFeed, IDLE_DRAIN_NS};
@@ -133,6 +136,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
     let mut gaps = super::paired::GapProbe::default();
+    let mut ready = ReadySignal::new(services, "monitor", true).map_err(SetupError::from)?;
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
             checker.reload(&cfg.coeffs);
@@ -183,8 +187,13 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             break;
         }
         if !busy {
-            if cfg.wait == WaitMode::Spin {
-                gaps.idle();
+            ready.poll(services, || {
+                feed.connect() && corrected.update_connections().is_ok()
+            });
+            // The machine's gaps count while a stream is open (not its start-up).
+            match cfg.wait == WaitMode::Spin && tally.open() {
+                true => gaps.idle(),
+                false => gaps.busy(),
             }
             waiter.idle();
         } else {

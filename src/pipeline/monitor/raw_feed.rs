@@ -12,6 +12,7 @@ use crate::pipeline::clock;
 use crate::pipeline::service::{Ipc, RawSubscriber, MAX_BORROWED};
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::wire::{CorrectedHeader, RawBatch};
+use iceoryx2::port::update_connections::UpdateConnections;
 use std::collections::VecDeque;
 
 pub(crate) type RawSample = iceoryx2::sample::Sample<Ipc, RawBatch, ()>;
@@ -51,6 +52,14 @@ pub(crate) struct RawFeed {
 }
 
 impl RawFeed {
+    /// Map every raw publisher present now (the start-up hand-over,
+    /// [`crate::pipeline::ready`]); whether all connections were made.
+    pub fn connect(&self) -> bool {
+        self.sub
+            .as_ref()
+            .is_none_or(|s| s.update_connections().is_ok())
+    }
+
     /// A feed of `sub` (`None`: the check is off).
     pub fn new(sub: Option<RawSubscriber>) -> Self {
         Self {

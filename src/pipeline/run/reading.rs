@@ -32,12 +32,23 @@ pub struct MethodShare {
     pub kernel_us_over_relay: Option<f64>,
     /// Latency p99 ÷ the relay's p99.
     pub p99_over_relay: Option<f64>,
+    /// The relay's latency p99, µs.
+    pub relay_p99_us: Option<f64>,
 }
 
 impl MethodShare {
     /// Whether the method's p99 is within [`MACHINE_P99_FACTOR`] of the relay's.
     pub fn p99_is_machine(&self) -> Option<bool> {
         self.p99_over_relay.map(|r| r <= MACHINE_P99_FACTOR)
+    }
+
+    /// The kernel's time per message ÷ the relay's p99: above
+    /// [`MACHINE_P99_FACTOR`] − 1 the method's own arithmetic puts its p99 beyond the
+    /// factor, whatever the machine does.
+    pub fn kernel_over_relay_p99(&self) -> Option<f64> {
+        self.relay_p99_us
+            .filter(|&p| p > 0.0)
+            .map(|p| self.kernel_us_per_batch / p)
     }
 
     /// Whether the kernel explains the median's excess over the relay's: they differ
@@ -64,5 +75,6 @@ pub fn share(c: &ChainSummary, relay: Option<&ChainSummary>) -> MethodShare {
         p99_over_relay: base
             .filter(|b| b.p99 > 0)
             .map(|b| lat.p99 as f64 / b.p99 as f64),
+        relay_p99_us: base.map(|b| b.p99 as f64 / 1e3),
     }
 }

@@ -510,7 +510,7 @@ fn relay_sentence(outcome: &RunOutcome) -> Option<String> {
         .iter()
         .map(|c| reading::share(c, Some(relay)))
         .filter(|s| s.p99_is_machine() == Some(false))
-        .map(|s| format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0)))
+        .map(|s| beyond_text(&s))
         .collect();
     match beyond.is_empty() {
         true => {
@@ -528,4 +528,18 @@ fn relay_sentence(outcome: &RunOutcome) -> Option<String> {
         }
     }
     Some(out)
+}
+
+/// A method whose p99 is beyond [`MACHINE_P99_FACTOR`] × the relay's, and, when its
+/// own kernel takes longer per message than that bound allows, so (the textbook
+/// inverse's 1024-sample message costs it ~80 µs: its tail is its arithmetic).
+fn beyond_text(s: &reading::MethodShare) -> String {
+    let text = format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0));
+    match s.kernel_over_relay_p99() {
+        Some(k) if k > MACHINE_P99_FACTOR - 1.0 => format!(
+            "{text} (its own kernel: {:.0} µs a message, ×{k:.1} the relay's p99)",
+            s.kernel_us_per_batch
+        ),
+        _ => text,
+    }
 }
