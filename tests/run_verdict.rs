@@ -5,8 +5,8 @@
 
 use mimu::kernel::Method;
 use mimu::pipeline::paired::{GapCounts, PairedTimes};
-use mimu::pipeline::run::verdict::{median_ci, points, verdict};
-use mimu::pipeline::run::{ChainConfig, ChainSummary, RunOutcome};
+use mimu::pipeline::run::verdict::{median_ci, points, turn_disturbed, verdict};
+use mimu::pipeline::run::{ChainConfig, ChainSummary, RepeatedTurn, RunOutcome};
 use mimu::pipeline::summary::{CompensatorSummary, MaxAbsError, MonitorSummary};
 use mimu::pipeline::WaitMode;
 use rand::{Rng, SeedableRng};
@@ -96,6 +96,7 @@ fn outcome(per_sample_ns: f64, gaps: GapCounts) -> RunOutcome {
         rounds: 1,
         coeffs_origin: String::new(),
         wall_s: 5.0,
+        repeated: Vec::new(),
     }
 }
 
@@ -290,4 +291,43 @@ fn the_verdict_says_how_directs_median_stands_to_the_relays() {
     run.baseline = Some(relay_of(6_000));
     let v = verdict(&run);
     assert!(v.contains("more than its kernel + 1 µs explains"), "{v}");
+}
+
+#[test]
+fn a_turn_whose_probe_saw_the_machine_is_named_but_a_turn_that_lost_samples_is_kept() {
+    let one = |share: f64| GapCounts {
+        gaps: 3,
+        gap_ns: (share * 1e9) as u64,
+        max_gap_ns: 9_000_000,
+        observed_ns: 1_000_000_000,
+    };
+    let direct = |gaps| {
+        let t = times(&[(Method::Direct, 2000.0)], 50, 0.05, 1);
+        chain(Method::Direct, (2e-6, 9e-6), t, gaps)
+    };
+    assert_eq!(turn_disturbed(&direct(quiet())), None);
+    let why = turn_disturbed(&direct(one(0.153))).expect("a disturbed turn");
+    assert!(why.contains("compensator's core lost 15.3 %"), "{why}");
+    assert!(why.contains("the longest 9.0 ms"), "{why}");
+    // A loss is never a reason to run again: it is counted, and the run says so.
+    let mut lossy = direct(one(0.153));
+    lossy.monitor.samples_lost = 5;
+    assert_eq!(turn_disturbed(&lossy), None);
+    // The verdict names the repeated turns.
+    let mut o = outcome(3000.0, quiet());
+    o.repeated.push(RepeatedTurn {
+        method: "direct",
+        round: 1,
+        why,
+    });
+    let v = verdict(&o);
+    assert!(
+        v.starts_with("verdict: direct is the cheapest exact method"),
+        "{v}"
+    );
+    assert!(v.contains("Run again, their figures left out"), "{v}");
+    assert!(
+        v.contains("direct round 2 (the compensator's core lost 15.3 %"),
+        "{v}"
+    );
 }

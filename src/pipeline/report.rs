@@ -213,6 +213,7 @@ pub fn run_json(outcome: &RunOutcome, duration_s: f64, plot: Option<&Path>) -> V
         "reading": verdict::verdict(outcome),
         "verdict": verdict::verdict(outcome),
         "too_busy": verdict::too_busy(outcome),
+        "repeated_turns": outcome.repeated,
         "paired": paired_json(outcome),
         "machine_gaps": verdict::machine_gaps(outcome).as_ref().map(gaps_json),
         "monitor_gaps": verdict::monitor_gaps(outcome).as_ref().map(gaps_json),
@@ -693,6 +694,7 @@ mod tests {
             rounds: 1,
             coeffs_origin: "test".into(),
             wall_s: 3.0,
+            repeated: Vec::new(),
         };
         let j = run_json(&outcome, 3.0, None);
         for m in ["direct", "inverse-per-sample", "inverse-cached"] {
@@ -735,6 +737,7 @@ mod tests {
             rounds: 1,
             coeffs_origin: "test".into(),
             wall_s: 3.0,
+            repeated: Vec::new(),
         };
         let j = run_json(&outcome, 3.0, Some(Path::new("/out/latency.png")));
         let relay = &j["baseline"]["relay"];

@@ -259,7 +259,26 @@ pub struct RunOutcome {
     pub coeffs_origin: String,
     /// Wall time of the whole run, s.
     pub wall_s: f64,
+    /// Turns run again because their probes found the machine in them (their figures
+    /// are not in `chains`), in the order they happened.
+    pub repeated: Vec<RepeatedTurn>,
 }
+
+/// A turn (one chain in one round) run again: its probes showed a disturbed core
+/// ([`verdict::turn_disturbed`]); at most [`MAX_REPEATED_TURNS`] a run, and only while
+/// the rest still fits the duration.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RepeatedTurn {
+    /// The chain's method (`relay` for the baseline).
+    pub method: &'static str,
+    /// The round, from 0.
+    pub round: usize,
+    /// What the probe saw.
+    pub why: String,
+}
+
+/// Most turns a run repeats: more say the machine, not a turn, is disturbed.
+pub const MAX_REPEATED_TURNS: usize = 3;
 
 /// Whether a run adds the relay baseline chain (asked for, and relay not already one
 /// of its methods).
@@ -379,58 +398,127 @@ const FINISH_S: f64 = 0.3;
 /// overrunning the duration.
 pub fn run_methods(cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     validate_run(cfg)?;
-    let coeffs_path = cfg.out_dir.join(COEFFS_FILE);
     std::fs::create_dir_all(&cfg.out_dir).map_err(|source| RunError::Io {
         path: cfg.out_dir.clone(),
         source,
     })?;
-    cfg.coeffs.write(&coeffs_path)?;
+    cfg.coeffs.write(&cfg.out_dir.join(COEFFS_FILE))?;
     let started = Instant::now();
-    let plan = chain_plan(cfg);
-    let rounds = planned_rounds(cfg);
-    let turns = plan.len() * rounds;
-    // The plan: equal shares of what is left now (the coefficients took some).
-    let planned_s = (left_share_s(cfg, 0, turns) - CHAIN_OVERHEAD_S)
-        .clamp(MIN_STREAM_S, round_stream_s(cfg, rounds).max(MIN_STREAM_S));
-    let mut overhead_s = CHAIN_OVERHEAD_S;
-    let mut merged: Vec<Option<ChainSummary>> = vec![None; plan.len()];
-    let mut done = 0;
+    let mut turns = Turns::plan(cfg);
     let mut rounds_run = 0;
-    'rounds: for round in 0..rounds {
-        if round > 0 && !round_fits(cfg, plan.len(), overhead_s) {
+    'rounds: for round in 0..turns.rounds {
+        if round > 0 && !round_fits(cfg, turns.plan.len(), turns.overhead_s) {
             // Slow start-ups (a busy machine): fewer, whole rounds, within the duration.
             break;
         }
         rounds_run += 1;
-        for (position, i) in rounds::order(plan.len(), round).into_iter().enumerate() {
+        for (position, i) in rounds::order(turns.plan.len(), round)
+            .into_iter()
+            .enumerate()
+        {
             if signals::stop_requested() {
                 break 'rounds;
             }
-            let stream =
-                (left_share_s(cfg, done, turns) - overhead_s).clamp(MIN_STREAM_S, planned_s);
-            let mut chain = method_chain(cfg, plan[i]);
-            chain.duration = Some(Duration::from_secs_f64(stream));
-            let mut summary = run_chain(&chain)?;
-            overhead_s = overhead_s.max(summary.wall_s - stream);
-            summary.rounds = vec![rounds::RoundSummary::of(&summary, round, position)];
-            match &mut merged[i] {
-                Some(total) => rounds::merge(total, summary),
-                slot => *slot = Some(summary),
-            }
-            done += 1;
+            turns.run(cfg, round, position, i)?;
         }
     }
-    let mut chains: Vec<ChainSummary> = merged.into_iter().flatten().collect();
-    let baseline = match runs_baseline(cfg) && chains.len() == plan.len() {
-        true => chains.pop(),
-        false => None,
-    };
-    Ok(RunOutcome {
-        chains,
-        baseline,
-        stream_s: planned_s * rounds_run as f64,
-        rounds: rounds_run,
-        coeffs_origin: cfg.coeffs_origin.clone(),
-        wall_s: started.elapsed().as_secs_f64(),
-    })
+    Ok(turns.outcome(cfg, rounds_run, started))
+}
+
+/// The turns of a run: the plan, the time each may stream, and what they measured,
+/// merged per chain.
+struct Turns {
+    /// The chains, in the order of the first round.
+    plan: Vec<Method>,
+    rounds: usize,
+    /// Turns planned in all.
+    count: usize,
+    /// Planned streaming time of one turn, s.
+    planned_s: f64,
+    /// The largest start-up and shutdown time seen so far, s.
+    overhead_s: f64,
+    /// Turns done (a repeat counts once).
+    done: usize,
+    merged: Vec<Option<ChainSummary>>,
+    repeated: Vec<RepeatedTurn>,
+}
+
+impl Turns {
+    fn plan(cfg: &RunConfig) -> Self {
+        let plan = chain_plan(cfg);
+        let rounds = planned_rounds(cfg);
+        let count = plan.len() * rounds;
+        // Equal shares of what is left now (the coefficients took some).
+        let planned_s = (left_share_s(cfg, 0, count) - CHAIN_OVERHEAD_S)
+            .clamp(MIN_STREAM_S, round_stream_s(cfg, rounds).max(MIN_STREAM_S));
+        Self {
+            merged: vec![None; plan.len()],
+            plan,
+            rounds,
+            count,
+            planned_s,
+            overhead_s: CHAIN_OVERHEAD_S,
+            done: 0,
+            repeated: Vec::new(),
+        }
+    }
+
+    /// Chain `i` streams its turn in `round` at `position`: its share of the time left,
+    /// at most the planned share; run again while its probes find the machine in it
+    /// (see [`RepeatedTurn`]); merged into the chain's rounds.
+    fn run(
+        &mut self,
+        cfg: &RunConfig,
+        round: usize,
+        position: usize,
+        i: usize,
+    ) -> Result<(), RunError> {
+        let stream = (left_share_s(cfg, self.done, self.count) - self.overhead_s)
+            .clamp(MIN_STREAM_S, self.planned_s);
+        let mut chain = method_chain(cfg, self.plan[i]);
+        chain.duration = Some(Duration::from_secs_f64(stream));
+        let mut summary = run_chain(&chain)?;
+        self.overhead_s = self.overhead_s.max(summary.wall_s - stream);
+        while let Some(why) = verdict::turn_disturbed(&summary) {
+            if !self.may_repeat(cfg) {
+                break;
+            }
+            let method = self.plan[i].as_str();
+            self.repeated.push(RepeatedTurn { method, round, why });
+            summary = run_chain(&chain)?;
+        }
+        summary.rounds = vec![rounds::RoundSummary::of(&summary, round, position)];
+        match &mut self.merged[i] {
+            Some(total) => rounds::merge(total, summary),
+            slot => *slot = Some(summary),
+        }
+        self.done += 1;
+        Ok(())
+    }
+
+    /// Whether one more turn fits: fewer than [`MAX_REPEATED_TURNS`] so far, and the
+    /// turns left still stream at least [`MIN_ROUND_STREAM_S`] each with it.
+    fn may_repeat(&self, cfg: &RunConfig) -> bool {
+        let share_s = left_share_s(cfg, self.done, self.count + 1) - self.overhead_s;
+        self.repeated.len() < MAX_REPEATED_TURNS
+            && share_s >= MIN_ROUND_STREAM_S
+            && !signals::stop_requested()
+    }
+
+    fn outcome(self, cfg: &RunConfig, rounds_run: usize, started: Instant) -> RunOutcome {
+        let mut chains: Vec<ChainSummary> = self.merged.into_iter().flatten().collect();
+        let baseline = match runs_baseline(cfg) && chains.len() == self.plan.len() {
+            true => chains.pop(),
+            false => None,
+        };
+        RunOutcome {
+            chains,
+            baseline,
+            stream_s: self.planned_s * rounds_run as f64,
+            rounds: rounds_run,
+            coeffs_origin: cfg.coeffs_origin.clone(),
+            wall_s: started.elapsed().as_secs_f64(),
+            repeated: self.repeated,
+        }
+    }
 }

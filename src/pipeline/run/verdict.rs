@@ -312,27 +312,42 @@ pub fn too_busy(outcome: &RunOutcome) -> Option<String> {
         ("compensator's", machine_gaps(outcome)),
         ("monitor's", monitor_gaps(outcome)),
     ];
-    for (role, gaps) in probes {
-        let Some(g) = gaps else { continue };
-        match g.share() {
-            None => {
-                return Some(format!(
-                    "the {role} busy-poll never found itself idle (a backlog)"
-                ))
-            }
-            Some(share) if share > DISTURBED_SHARE => {
-                return Some(format!(
-                    "the {role} core lost {:.1} % of its idle time to other tasks (gaps > \
-                     50 µs, the longest {:.1} ms; the rule: above {:.0} % on any probed core)",
-                    100.0 * share,
-                    g.max_gap_ns as f64 / 1e6,
-                    100.0 * DISTURBED_SHARE
-                ))
-            }
-            Some(_) => {}
-        }
+    probes_disturbed(&probes).or_else(|| publisher_late(outcome))
+}
+
+/// Why one turn (a chain's round, before merging) was disturbed by the machine, by its
+/// probes alone ([`DISTURBED_SHARE`] of a probed core's idle time, or a role never
+/// idle), or `None`. A turn that lost samples is not "disturbed": its loss is kept
+/// and counted, and [`too_busy`] says so.
+pub fn turn_disturbed(turn: &ChainSummary) -> Option<String> {
+    if turn.samples_lost() > 0 {
+        return None;
     }
-    publisher_late(outcome)
+    let probes = [
+        ("compensator's", turn.compensator.idle_gaps.clone()),
+        ("monitor's", turn.monitor.idle_gaps.clone()),
+    ];
+    probes_disturbed(&probes)
+}
+
+/// The first probe that shows a disturbed core, said as the verdict says it.
+fn probes_disturbed(probes: &[(&str, Option<GapCounts>)]) -> Option<String> {
+    probes.iter().find_map(|(role, gaps)| {
+        let g = gaps.as_ref()?;
+        match g.share() {
+            None => Some(format!(
+                "the {role} busy-poll never found itself idle (a backlog)"
+            )),
+            Some(share) if share > DISTURBED_SHARE => Some(format!(
+                "the {role} core lost {:.1} % of its idle time to other tasks (gaps > 50 \
+                 µs, the longest {:.1} ms; the rule: above {:.0} % on any probed core)",
+                100.0 * share,
+                g.max_gap_ns as f64 / 1e6,
+                100.0 * DISTURBED_SHARE
+            )),
+            Some(_) => None,
+        }
+    })
 }
 
 /// The publisher's late batches, when no probe watches its core (a core of its own):
@@ -404,7 +419,8 @@ pub fn verdict(outcome: &RunOutcome) -> String {
     if let Some(why) = too_busy(outcome) {
         return format!(
             "verdict: the machine was too busy to tell: {why}; the paired ratios are \
-             shown, not ranked{no_relay}"
+             shown, not ranked{no_relay}{}",
+            repeated_text(outcome)
         );
     }
     let mut out = ranking(outcome);
@@ -412,7 +428,25 @@ pub fn verdict(outcome: &RunOutcome) -> String {
         let _ = write!(out, ". {relay}");
     }
     out.push_str(no_relay);
+    out.push_str(&repeated_text(outcome));
     out
+}
+
+/// The turns run again because their probes found the machine in them
+/// ([`super::RepeatedTurn`]), as a closing sentence ("" for none).
+fn repeated_text(outcome: &RunOutcome) -> String {
+    if outcome.repeated.is_empty() {
+        return String::new();
+    }
+    let turns: Vec<String> = outcome
+        .repeated
+        .iter()
+        .map(|r| format!("{} round {} ({})", r.method, r.round + 1, r.why))
+        .collect();
+    format!(
+        ". Run again, their figures left out, as their probes found the machine in them: {}",
+        turns.join("; ")
+    )
 }
 
 /// The ranking sentence of [`verdict`].
