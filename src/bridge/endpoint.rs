@@ -86,18 +86,18 @@ const FILE_KEYS: [&str; 6] = [
 
 /// Check one endpoint as Zenoh parses it; the error names the flag and the value.
 pub fn check_endpoint(flag: &str, s: &str) -> Result<(), BridgeError> {
-    let e = EndPoint::from_str(s).map_err(|e| {
-        BridgeError::Config(format!(
-            "{flag} {s:?} is not a Zenoh endpoint ({e}); give PROTOCOL/ADDRESS:PORT, e.g. \
-             tcp/192.168.1.20:7447 or tls/host.lab:7447"
-        ))
+    let e = EndPoint::from_str(s).map_err(|e| BridgeError::NotAnEndpoint {
+        flag: flag.to_string(),
+        value: s.to_string(),
+        detail: e.to_string(),
     })?;
     let proto = e.protocol();
     if !matches!(proto.as_str(), "tcp" | "tls") {
-        return Err(BridgeError::Config(format!(
-            "{flag} {s:?}: protocol {:?} is not built into this mimu (tcp and tls are)",
-            proto.as_str()
-        )));
+        return Err(BridgeError::ProtocolNotBuilt {
+            flag: flag.to_string(),
+            value: s.to_string(),
+            protocol: proto.as_str().to_string(),
+        });
     }
     Ok(())
 }
@@ -115,9 +115,13 @@ impl ZenohOptions {
             None => zenoh::Config::default(),
         };
         let set = |config: &mut zenoh::Config, key: &str, value: String| {
-            config.insert_json5(key, &value).map_err(|e| {
-                BridgeError::Config(format!("Zenoh configuration key {key} = {value}: {e}"))
-            })
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| BridgeError::ZenohKey {
+                    key: key.to_string(),
+                    detail: e.to_string(),
+                    value: Some(value),
+                })
         };
         if let Some(mode) = self
             .mode
@@ -133,8 +137,7 @@ impl ZenohOptions {
                 check_endpoint(flag, e)?;
             }
             if !list.is_empty() {
-                let json =
-                    serde_json::to_string(list).map_err(|e| BridgeError::Config(e.to_string()))?;
+                let json = serde_json::to_string(list)?;
                 set(&mut config, key, json)?;
             }
         }
@@ -152,11 +155,7 @@ impl ZenohOptions {
                 .map(|j| j.trim() != "[]" && !j.trim().is_empty())
                 .unwrap_or(false);
             if !has_file_endpoints {
-                return Err(BridgeError::Config(
-                    "--mode client needs a router: give --connect tcp/ROUTER:7447 (or leave \
-                     scouting on to find one)"
-                        .into(),
-                ));
+                return Err(BridgeError::ClientNeedsRouter);
             }
         }
         Ok(config)
@@ -324,7 +323,8 @@ mod tests {
             "{e}"
         );
         // Once only, and other failures as they were.
-        assert_eq!(o.explain(BridgeError::Config(e.clone())).to_string(), e);
+        let twice = o.explain(o.explain(BridgeError::zenoh("open the session", "Timeout!")));
+        assert_eq!(twice.to_string(), e);
         let other = BridgeError::zenoh("declare a subscriber on k", "x");
         assert_eq!(
             o.explain(other).to_string(),

@@ -179,7 +179,11 @@ fn sized_config(cfg: &ExportConfig, streams: &[StreamKind]) -> Result<zenoh::Con
     let key = "transport/link/tx/queue/size/data";
     config
         .insert_json5(key, &q.batches.to_string())
-        .map_err(|e| BridgeError::Config(format!("Zenoh configuration key {key}: {e}")))?;
+        .map_err(|e| BridgeError::ZenohKey {
+            key: key.to_string(),
+            value: None,
+            detail: e.to_string(),
+        })?;
     Ok(config)
 }
 
@@ -357,12 +361,7 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
     );
     // Tells the importers this exporter is alive: the token goes with the session
     // (a killed exporter, a link down for longer than Zenoh's lease).
-    let token_key = exporter_token(&cfg.instance, &summary.zenoh_id);
-    let _token = session
-        .liveliness()
-        .declare_token(token_key.clone())
-        .wait()
-        .map_err(|e| BridgeError::zenoh(format!("declare the liveliness token {token_key}"), e))?;
+    let _token = declare_token(&session, &cfg.instance, &summary.zenoh_id)?;
     tracing::info!(
         "bridge export: Zenoh session {} ({}); waiting for a subscriber of {}",
         summary.zenoh_id,
@@ -380,20 +379,7 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
         bridge_role::joined(streams.iter().map(|k| k.as_str()))
     );
     let started = Instant::now();
-    let mut drain = signals::Drain::default();
-    while drain.keep_going() {
-        let busy = local.round(&mut lanes);
-        if !busy {
-            // Both queues empty: a publisher that died sends nothing more.
-            summary.local_publishers_lost += end_dead_publishers(&mut lanes, services);
-        }
-        if cfg.exit_on_end && lanes.iter().all(Lane::ended) {
-            break;
-        }
-        if !busy {
-            local.waiter.idle();
-        }
-    }
+    summary.local_publishers_lost += forward(&mut local, &mut lanes, services, cfg.exit_on_end);
     summary.elapsed_s = started.elapsed().as_secs_f64();
     drop(local);
     if lanes.iter().all(Lane::ended) {
@@ -401,6 +387,46 @@ pub fn export(cfg: &ExportConfig) -> Result<BridgeSummary, BridgeError> {
     }
     drop(instance);
     Ok(finish(summary, lanes))
+}
+
+/// The token that tells the importers this exporter is alive.
+fn declare_token(
+    session: &zenoh::Session,
+    instance: &str,
+    zid: &str,
+) -> Result<zenoh::liveliness::LivelinessToken, BridgeError> {
+    let token_key = exporter_token(instance, zid);
+    session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declare the liveliness token {token_key}"), e))
+}
+
+/// Forward until the end marker of each stream went out (with `exit_on_end`) or a
+/// stop request; the local publishers found dead meanwhile.
+fn forward(
+    local: &mut LocalStreams,
+    lanes: &mut [Lane],
+    services: &Services,
+    exit_on_end: bool,
+) -> u64 {
+    let mut publishers_lost = 0;
+    let mut drain = signals::Drain::default();
+    while drain.keep_going() {
+        let busy = local.round(lanes);
+        if !busy {
+            // Both queues empty: a publisher that died sends nothing more.
+            publishers_lost += end_dead_publishers(lanes, services);
+        }
+        if exit_on_end && lanes.iter().all(Lane::ended) {
+            break;
+        }
+        if !busy {
+            local.waiter.idle();
+        }
+    }
+    publishers_lost
 }
 
 /// End the open streams whose local publisher is gone; how many were.

@@ -358,7 +358,7 @@ fn wait_for_local_readers(
         wanted(StreamKind::Corrected),
         cfg.wait_timeout,
     )
-    .map_err(|e| BridgeError::Config(format!("{e} (or give --wait-subscribers 0)")))
+    .map_err(BridgeError::NoSubscribers)
 }
 
 type ZenohSubscriber = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>;

@@ -97,8 +97,11 @@ impl fmt::Display for StreamKind {
 
 /// An unknown stream name.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
-#[error("unknown stream `{0}` (expected corrected or raw)")]
-pub struct ParseStreamError(String);
+#[error("unknown stream `{name}` (expected corrected or raw)")]
+pub struct ParseStreamError {
+    /// The name given.
+    name: String,
+}
 
 impl FromStr for StreamKind {
     type Err = ParseStreamError;
@@ -106,7 +109,9 @@ impl FromStr for StreamKind {
         match s {
             "corrected" => Ok(StreamKind::Corrected),
             "raw" => Ok(StreamKind::Raw),
-            _ => Err(ParseStreamError(s.to_string())),
+            _ => Err(ParseStreamError {
+                name: s.to_string(),
+            }),
         }
     }
 }
@@ -120,9 +125,87 @@ pub fn key_expr(instance: &str, kind: StreamKind) -> String {
 /// Why a bridge could not run.
 #[derive(Debug, Error)]
 pub enum BridgeError {
-    /// A command-line or configuration value, named in the message.
-    #[error("{0}")]
-    Config(String),
+    /// An instance name that is not valid (`flag`: the option that gave it).
+    #[error("{flag} {name:?}: {source}")]
+    InvalidInstance {
+        /// The option that gave it (`--instance`, `--remote-instance`).
+        flag: &'static str,
+        /// The name.
+        name: String,
+        /// Why it is not valid.
+        source: crate::wire::InstanceNameError,
+    },
+    /// No stream to bridge.
+    #[error("--{direction} needs a stream: corrected, raw or corrected,raw")]
+    NoStreams {
+        /// `export` or `import`.
+        direction: String,
+    },
+    /// An endpoint Zenoh does not parse.
+    #[error(
+        "{flag} {value:?} is not a Zenoh endpoint ({detail}); give PROTOCOL/ADDRESS:PORT, \
+         e.g. tcp/192.168.1.20:7447 or tls/host.lab:7447"
+    )]
+    NotAnEndpoint {
+        /// The option that gave it (`--listen`, `--connect`).
+        flag: String,
+        /// The endpoint.
+        value: String,
+        /// Zenoh's message.
+        detail: String,
+    },
+    /// An endpoint of a protocol this build has not.
+    #[error(
+        "{flag} {value:?}: protocol {protocol:?} is not built into this mimu (tcp and tls are)"
+    )]
+    ProtocolNotBuilt {
+        /// The option that gave it.
+        flag: String,
+        /// The endpoint.
+        value: String,
+        /// Its protocol.
+        protocol: String,
+    },
+    /// A Zenoh configuration key refused its value.
+    #[error(
+        "Zenoh configuration key {key}{}: {detail}",
+        value.as_ref().map_or(String::new(), |v| format!(" = {v}"))
+    )]
+    ZenohKey {
+        /// The key.
+        key: String,
+        /// The value set (`None`: not named in the message).
+        value: Option<String>,
+        /// Zenoh's message.
+        detail: String,
+    },
+    /// An endpoint list that could not be written as JSON.
+    #[error(transparent)]
+    EndpointList(#[from] serde_json::Error),
+    /// Client mode with neither an endpoint to connect to nor scouting.
+    #[error(
+        "--mode client needs a router: give --connect tcp/ROUTER:7447 (or leave scouting \
+         on to find one)"
+    )]
+    ClientNeedsRouter,
+    /// The local subscribers did not come in time.
+    #[error("{0} (or give --wait-subscribers 0)")]
+    NoSubscribers(#[source] crate::pipeline::role::NoSubscribers),
+    /// The probe's batch size is outside what a batch holds.
+    #[error("--batch {batch} outside 1 ..= {}", crate::wire::BATCH_CAPACITY)]
+    BatchOutOfRange {
+        /// The batch size asked for.
+        batch: usize,
+    },
+    /// The probe's rate is neither 0 nor at least 1 Hz.
+    #[error("--rate-hz {rate_hz} must be 0 (unpaced) or at least 1")]
+    RateOutOfRange {
+        /// The rate asked for, Hz.
+        rate_hz: f64,
+    },
+    /// The probe's pacing timer could not be made.
+    #[error("the probe's timer: {0}")]
+    Timer(#[source] std::io::Error),
     /// The Zenoh configuration file could not be read or has an invalid key.
     #[error("Zenoh configuration {path}: {detail}")]
     ZenohConfig {
@@ -152,9 +235,9 @@ pub enum BridgeError {
         /// The service.
         service: String,
     },
-    /// The probe's report or histogram.
-    #[error("{0}")]
-    Output(String),
+    /// The probe's latency histogram could not be made.
+    #[error("histogram: {0}")]
+    Histogram(#[source] hdrhistogram::CreationError),
 }
 
 impl BridgeError {

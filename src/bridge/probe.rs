@@ -16,6 +16,7 @@ use super::payload::{self, corrected_bytes};
 use super::BridgeError;
 use super::StreamKind;
 use crate::pipeline::clock;
+use crate::pipeline::fault::{BridgeFault, Fault, Reader};
 use crate::pipeline::histograms::{Percentiles, MAX_VALUE};
 use crate::pipeline::pacing::{Pacer, Pacing};
 use crate::pipeline::signals;
@@ -142,31 +143,31 @@ impl ProbeSummary {
 }
 
 impl StreamFaults for ProbeSummary {
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let a = &self.accounting;
         let mut f = Vec::new();
         if a.samples_lost > 0 {
-            f.push(format!(
-                "{} probe sample(s) lost in {} gap(s)",
-                a.samples_lost, a.gaps
-            ));
+            f.push(Fault::Bridge(BridgeFault::ProbeLost {
+                samples: a.samples_lost,
+                gaps: a.gaps,
+            }));
         }
         if a.out_of_order_messages > 0 {
-            f.push(format!(
-                "{} probe message(s) out of order",
-                a.out_of_order_messages
-            ));
+            f.push(Fault::Bridge(BridgeFault::ProbeOutOfOrder {
+                messages: a.out_of_order_messages,
+            }));
         }
         if self.put_errors > 0 {
-            f.push(format!("{} put(s) refused by Zenoh", self.put_errors));
+            f.push(Fault::Bridge(BridgeFault::ProbePutErrors {
+                puts: self.put_errors,
+            }));
         }
         if self.wrong_size_messages > 0 {
-            f.push(format!(
-                "{} message(s) of the wrong size",
-                self.wrong_size_messages
-            ));
+            f.push(Fault::Bridge(BridgeFault::ProbeWrongSize {
+                messages: self.wrong_size_messages,
+            }));
         }
-        f.extend(a.faults.fault_sentences("probe receiver"));
+        f.extend(a.faults.fault_list(Reader::ProbeReceiver));
         f
     }
 
@@ -220,19 +221,18 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
 
 /// The sender's flags, checked before anything is opened.
 fn check_send(cfg: &ProbeSendConfig) -> Result<(), BridgeError> {
-    wire::validate_instance(&cfg.instance)
-        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
+    wire::validate_instance(&cfg.instance).map_err(|source| BridgeError::InvalidInstance {
+        flag: "--instance",
+        name: cfg.instance.clone(),
+        source,
+    })?;
     if cfg.batch == 0 || cfg.batch > BATCH_CAPACITY {
-        return Err(BridgeError::Config(format!(
-            "--batch {} outside 1 ..= {BATCH_CAPACITY}",
-            cfg.batch
-        )));
+        return Err(BridgeError::BatchOutOfRange { batch: cfg.batch });
     }
     if !(cfg.rate_hz == 0.0 || (cfg.rate_hz.is_finite() && cfg.rate_hz >= 1.0)) {
-        return Err(BridgeError::Config(format!(
-            "--rate-hz {} must be 0 (unpaced) or at least 1",
-            cfg.rate_hz
-        )));
+        return Err(BridgeError::RateOutOfRange {
+            rate_hz: cfg.rate_hz,
+        });
     }
     Ok(())
 }
@@ -262,8 +262,8 @@ fn stream(
     let total = cfg.samples.unwrap_or(u64::MAX);
     let start = clock::now_ns();
     let stop_at = cfg.duration.map(|d| start + d.as_nanos() as u64);
-    let mut pacer = Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start)
-        .map_err(|e| BridgeError::Config(format!("the probe's timer: {e}")))?;
+    let mut pacer =
+        Pacer::new(cfg.pacing, cfg.rate_hz, cfg.batch, start).map_err(BridgeError::Timer)?;
     let mut seq = 0u64;
     while seq < total && !signals::stop_requested() {
         let n = (cfg.batch as u64).min(total - seq);
@@ -298,8 +298,11 @@ fn stream(
 
 /// Receive the probe stream until its end marker or a stop request.
 pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
-    wire::validate_instance(&cfg.instance)
-        .map_err(|e| BridgeError::Config(format!("--instance {:?}: {e}", cfg.instance)))?;
+    wire::validate_instance(&cfg.instance).map_err(|source| BridgeError::InvalidInstance {
+        flag: "--instance",
+        name: cfg.instance.clone(),
+        source,
+    })?;
     pin(cfg.core)?;
     let key = probe_key(&cfg.instance);
     let session = cfg.zenoh.open()?;
@@ -308,8 +311,8 @@ pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
         .with(FifoChannel::new(super::import::ZENOH_QUEUE))
         .wait()
         .map_err(|e| BridgeError::zenoh(format!("declare a subscriber on {key}"), e))?;
-    let mut hist = Histogram::<u64>::new_with_bounds(1, MAX_VALUE, 3)
-        .map_err(|e| BridgeError::Output(format!("histogram: {e}")))?;
+    let mut hist =
+        Histogram::<u64>::new_with_bounds(1, MAX_VALUE, 3).map_err(BridgeError::Histogram)?;
     let mut check = StreamCheck::default();
     let mut s = ProbeSummary {
         direction: "receive".into(),

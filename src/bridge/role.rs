@@ -27,18 +27,24 @@ pub(crate) fn check(
     streams: &[StreamKind],
     direction: &str,
 ) -> Result<Checked, BridgeError> {
-    wire::validate_instance(instance)
-        .map_err(|e| BridgeError::Config(format!("--instance {instance:?}: {e}")))?;
+    wire::validate_instance(instance).map_err(|source| BridgeError::InvalidInstance {
+        flag: "--instance",
+        name: instance.to_string(),
+        source,
+    })?;
     let remote = remote.unwrap_or(instance).to_string();
     if remote != instance {
-        wire::validate_instance(&remote)
-            .map_err(|e| BridgeError::Config(format!("--remote-instance {remote:?}: {e}")))?;
+        wire::validate_instance(&remote).map_err(|source| BridgeError::InvalidInstance {
+            flag: "--remote-instance",
+            name: remote.clone(),
+            source,
+        })?;
     }
     let streams = normalise_streams(streams);
     if streams.is_empty() {
-        return Err(BridgeError::Config(format!(
-            "--{direction} needs a stream: corrected, raw or corrected,raw"
-        )));
+        return Err(BridgeError::NoStreams {
+            direction: direction.to_string(),
+        });
     }
     Ok(Checked { remote, streams })
 }

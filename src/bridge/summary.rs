@@ -1,6 +1,7 @@
 //! What a bridge reports at its end (`--report PATH` writes it as JSON).
 
 use crate::pipeline::delivery::SubscriberDelivery;
+use crate::pipeline::fault::{BridgeFault, DeliveryFault, Fault, Reader, SequenceFault};
 use crate::pipeline::stream_check::StreamCounts;
 use crate::pipeline::summary::{undelivered_faults, StreamFaults};
 use serde::{Deserialize, Serialize};
@@ -179,103 +180,140 @@ impl BridgeSummary {
     }
 }
 
-impl StreamFaults for BridgeSummary {
-    fn faults(&self) -> Vec<String> {
-        let mut f = Vec::new();
-        for s in &self.streams {
-            let a = &s.accounting;
-            let who = format!("bridge {} of {}", self.direction, s.stream);
-            if a.samples_lost > 0 {
-                f.push(if self.direction == "export" {
-                    format!(
-                        "{} {} sample(s) in {} gap(s) never reached the bridge's own subscriber \
-                         (its queue was full: the local sender counts them as not delivered to \
-                         bridge (pid {}))",
-                        a.samples_lost,
-                        s.stream,
-                        a.gaps,
-                        std::process::id()
-                    )
-                } else {
-                    format!(
-                        "{} {} sample(s) in {} gap(s) did not arrive over Zenoh (largest gap {})",
-                        a.samples_lost, s.stream, a.gaps, a.largest_gap
-                    )
-                });
-            }
-            if a.out_of_order_messages > 0 {
-                f.push(format!(
-                    "{} {} message(s) arrived out of order at the {who} (late or duplicated)",
-                    a.out_of_order_messages, s.stream
-                ));
-            }
-            if s.put_errors > 0 {
-                f.push(format!(
-                    "{} {} message(s) refused by Zenoh's put (not sent)",
-                    s.put_errors, s.stream
-                ));
-            }
-            if s.puts_without_subscriber > 0 {
-                f.push(format!(
-                    "{} {} message(s) put while no remote subscriber matched {} (they reached nobody)",
-                    s.puts_without_subscriber, s.stream, s.key_expr
-                ));
-            }
-            if s.wrong_size_messages > 0 {
-                f.push(format!(
-                    "{} message(s) on {} whose length is not the packed length of their \
-                     header's count (or shorter than a header); refused",
-                    s.wrong_size_messages, s.key_expr
-                ));
-            }
-            if s.publish_failures > 0 {
-                f.push(format!(
-                    "{} {} batch(es) could not be published on {}",
-                    s.publish_failures, s.stream, s.service
-                ));
-            }
-            if self.direction == "import" {
-                undelivered_faults(
-                    &s.stream,
-                    s.undelivered_messages,
-                    &s.undelivered_by_subscriber,
-                    &mut f,
-                );
-                if a.end_of_stream_seen && !s.end_of_stream_delivered && !s.end_withheld() {
-                    f.push(format!(
-                        "the {} end marker did not reach every local subscriber of {}",
-                        s.stream, s.service
-                    ));
+impl StreamSummary {
+    /// The stream's loss and order as `direction`'s side saw them.
+    fn sequence_faults(&self, direction: &str, f: &mut Vec<Fault>) {
+        let (a, stream) = (&self.accounting, self.stream.clone());
+        if a.samples_lost > 0 {
+            f.push(Fault::Sequence(if direction == "export" {
+                SequenceFault::BridgeExportLost {
+                    stream: stream.clone(),
+                    samples: a.samples_lost,
+                    gaps: a.gaps,
+                    pid: std::process::id(),
                 }
-            }
-            f.extend(a.faults.fault_sentences(&who));
+            } else {
+                SequenceFault::BridgeImportLost {
+                    stream: stream.clone(),
+                    samples: a.samples_lost,
+                    gaps: a.gaps,
+                    largest: a.largest_gap,
+                }
+            }));
         }
+        if a.out_of_order_messages > 0 {
+            f.push(Fault::Sequence(SequenceFault::BridgeOutOfOrder {
+                reader: self.reader(direction),
+                stream,
+                messages: a.out_of_order_messages,
+            }));
+        }
+    }
+
+    /// The bridge side that reads this stream, as its faults name it.
+    fn reader(&self, direction: &str) -> Reader {
+        Reader::Bridge {
+            direction: direction.to_string(),
+            stream: self.stream.clone(),
+        }
+    }
+
+    /// The puts, sizes and local publishing of the stream.
+    fn transport_faults(&self, f: &mut Vec<Fault>) {
+        let stream = || self.stream.clone();
+        if self.put_errors > 0 {
+            f.push(Fault::Delivery(DeliveryFault::PutErrors {
+                stream: stream(),
+                messages: self.put_errors,
+            }));
+        }
+        if self.puts_without_subscriber > 0 {
+            f.push(Fault::Delivery(DeliveryFault::PutsWithoutSubscriber {
+                stream: stream(),
+                messages: self.puts_without_subscriber,
+                key_expr: self.key_expr.clone(),
+            }));
+        }
+        if self.wrong_size_messages > 0 {
+            f.push(Fault::Bridge(BridgeFault::WrongSize {
+                messages: self.wrong_size_messages,
+                key_expr: self.key_expr.clone(),
+            }));
+        }
+        if self.publish_failures > 0 {
+            f.push(Fault::Delivery(DeliveryFault::PublishFailures {
+                stream: stream(),
+                batches: self.publish_failures,
+                service: self.service.clone(),
+            }));
+        }
+    }
+
+    /// The importer's delivery to its local subscribers.
+    fn local_delivery_faults(&self, f: &mut Vec<Fault>) {
+        undelivered_faults(
+            &self.stream,
+            self.undelivered_messages,
+            &self.undelivered_by_subscriber,
+            f,
+        );
+        let a = &self.accounting;
+        if a.end_of_stream_seen && !self.end_of_stream_delivered && !self.end_withheld() {
+            f.push(Fault::Delivery(DeliveryFault::EndNotDelivered {
+                stream: self.stream.clone(),
+                service: self.service.clone(),
+            }));
+        }
+    }
+
+    /// Every fault of the stream, in the order they are reported.
+    fn fault_list(&self, direction: &str, f: &mut Vec<Fault>) {
+        self.sequence_faults(direction, f);
+        self.transport_faults(f);
+        if direction == "import" {
+            self.local_delivery_faults(f);
+        }
+        f.extend(self.accounting.faults.fault_list(self.reader(direction)));
+    }
+}
+
+impl BridgeSummary {
+    /// The faults of the bridge as a whole: keys, peers, deletions.
+    fn session_faults(&self, f: &mut Vec<Fault>) {
+        let remote_instance = || self.remote_instance.clone();
         if self.unknown_key_messages > 0 {
-            f.push(format!(
-                "{} message(s) on a key under mimu/{}/ that is not an imported stream; refused",
-                self.unknown_key_messages, self.remote_instance
-            ));
+            f.push(Fault::Bridge(BridgeFault::UnknownKey {
+                messages: self.unknown_key_messages,
+                remote_instance: remote_instance(),
+            }));
         }
         if self.exporters_lost > 0 {
-            f.push(format!(
-                "the exporter of mimu/{}/ went away {} time(s) before its end markers (its \
-                 Zenoh session ended); the streams were ended here as cut short",
-                self.remote_instance, self.exporters_lost
-            ));
+            f.push(Fault::Bridge(BridgeFault::ExportersLost {
+                times: self.exporters_lost,
+                remote_instance: remote_instance(),
+            }));
         }
         if self.local_publishers_lost > 0 {
-            f.push(format!(
-                "{} local publisher(s) of mimu/{}/ died before their end marker (dead node, \
-                 no publisher left); their streams were ended on Zenoh as cut short",
-                self.local_publishers_lost, self.instance
-            ));
+            f.push(Fault::Bridge(BridgeFault::LocalPublishersLost {
+                publishers: self.local_publishers_lost,
+                instance: self.instance.clone(),
+            }));
         }
         if self.not_put_messages > 0 {
-            f.push(format!(
-                "{} deletion(s) on the imported keys; refused",
-                self.not_put_messages
-            ));
+            f.push(Fault::Bridge(BridgeFault::Deletions {
+                messages: self.not_put_messages,
+            }));
         }
+    }
+}
+
+impl StreamFaults for BridgeSummary {
+    fn fault_list(&self) -> Vec<Fault> {
+        let mut f = Vec::new();
+        for s in &self.streams {
+            s.fault_list(&self.direction, &mut f);
+        }
+        self.session_faults(&mut f);
         f
     }
 
@@ -289,6 +327,7 @@ impl StreamFaults for BridgeSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pipeline::fault::StreamFault;
 
     fn ended_raw(publishers_lost: u64) -> StreamSummary {
         let mut raw = StreamSummary {
@@ -308,14 +347,31 @@ mod tests {
             streams: vec![ended_raw(1)],
             ..Default::default()
         };
-        let f = s.faults();
+        let f = s.fault_list();
         assert!(s.untrusted());
-        assert!(f.iter().any(|x| x.contains("the publisher died")), "{f:?}");
-        assert!(!f.iter().any(|x| x.contains("did not reach")), "{f:?}");
+        assert!(
+            matches!(
+                f.as_slice(),
+                [Fault::Stream {
+                    fault: StreamFault::PublishersLost { streams: 1 },
+                    ..
+                }]
+            ),
+            "{f:?}"
+        );
+        assert!(f[0].to_string().contains("the publisher died"), "{f:?}");
         assert!(s.text().contains("end cut short"), "{}", s.text());
         // An end marker that came normally and was not delivered still is a fault.
         s.streams = vec![ended_raw(0)];
-        assert!(s.faults().iter().any(|x| x.contains("did not reach")));
+        let f = s.fault_list();
+        assert!(
+            matches!(
+                f.as_slice(),
+                [Fault::Delivery(DeliveryFault::EndNotDelivered { stream, .. })] if stream == "raw"
+            ),
+            "{f:?}"
+        );
+        assert!(f[0].to_string().contains("did not reach"));
         assert!(s.text().contains("not delivered to every subscriber"));
     }
 
@@ -328,12 +384,18 @@ mod tests {
             ..Default::default()
         };
         assert!(s.untrusted());
-        let f = s.faults();
+        let f = s.fault_list();
         assert!(
-            f.iter()
-                .any(|x| x.contains("1 local publisher(s) of mimu/a/")),
+            matches!(
+                f.as_slice(),
+                [Fault::Bridge(BridgeFault::LocalPublishersLost { publishers: 1, instance })]
+                    if instance == "a"
+            ),
             "{f:?}"
         );
+        assert!(f[0]
+            .to_string()
+            .starts_with("1 local publisher(s) of mimu/a/"));
         assert!(!BridgeSummary::default().untrusted());
     }
 }

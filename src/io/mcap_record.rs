@@ -20,6 +20,7 @@
 use super::cdr::{self, ImuMessage};
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::pipeline::clock;
+use crate::pipeline::fault::{Fault, Reader, SequenceFault, ValueFault};
 use crate::pipeline::role;
 use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
@@ -155,8 +156,11 @@ pub enum RecordError {
         source: mcap::McapError,
     },
     /// Receiving from the corrected service failed.
-    #[error("iceoryx2: receive corrected batch: {0}")]
-    Receive(String),
+    #[error("iceoryx2: receive corrected batch: {error:?}")]
+    Receive {
+        /// iceoryx2's error.
+        error: iceoryx2::port::ReceiveError,
+    },
 }
 
 /// Progress of a recording, handed to the caller about once a second.
@@ -246,25 +250,27 @@ impl ChannelCounts {
         self.stream_faults = c.faults.clone();
     }
 
-    /// The channel's faults, `what` naming its stream ("", "raw ").
-    fn faults(&self, what: &str, f: &mut Vec<String>) {
+    /// The channel's faults, `raw` for the raw channel's.
+    fn fault_list(&self, raw: bool, f: &mut Vec<Fault>) {
         if self.samples_lost > 0 {
-            f.push(format!(
-                "{} {what}sample(s) lost in {} gap(s) before they reached the recorder",
-                self.samples_lost, self.gaps
-            ));
+            f.push(Fault::Sequence(SequenceFault::RecorderLost {
+                samples: self.samples_lost,
+                gaps: self.gaps,
+                raw,
+            }));
         }
         if self.out_of_order_messages > 0 {
-            f.push(format!(
-                "{} {what}message(s) out of order (two compensators on one instance?)",
-                self.out_of_order_messages
-            ));
+            f.push(Fault::Sequence(SequenceFault::OutOfOrder {
+                messages: self.out_of_order_messages,
+                raw,
+            }));
         }
-        let who = match what {
-            "" => "recorder".to_string(),
-            _ => format!("recorder ({what}stream)"),
+        let reader = if raw {
+            Reader::RecorderRaw
+        } else {
+            Reader::Recorder
         };
-        f.extend(self.stream_faults.fault_sentences(&who));
+        f.extend(self.stream_faults.fault_list(reader));
     }
 }
 
@@ -290,18 +296,16 @@ impl StreamFaults for RecordSummary {
                 .is_some_and(|r| r.channel.stream_faults.any())
     }
 
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let mut f = Vec::new();
-        self.channel.faults("", &mut f);
+        self.channel.fault_list(false, &mut f);
         if let Some(r) = &self.raw {
-            r.channel.faults("raw ", &mut f);
+            r.channel.fault_list(true, &mut f);
         }
         if self.raw_units_samples > 0 {
-            f.push(format!(
-                "{} sample(s) came from a relay in raw sensor units; the file calls them \
-                 rad/s and m/s²",
-                self.raw_units_samples
-            ));
+            f.push(Fault::Value(ValueFault::RelayUnits {
+                samples: self.raw_units_samples,
+            }));
         }
         f
     }
@@ -588,59 +592,23 @@ pub fn record(
         .raw
         .then(|| RawSide::open(services, &cfg.instance))
         .transpose()?;
-    let mut check = StreamCheck::default();
-    let mut drain = Drain::default();
-    let (mut first_ns, mut last_ns, mut next_progress_ns) = (None::<u64>, 0u64, 0u64);
-    let result = (|| -> Result<(), RecordError> {
-        while drain.keep_going() {
-            if let Some(raw) = raw.as_mut() {
-                raw.drain(&mut file)?;
-            }
-            let sample = subscriber
-                .receive()
-                .map_err(|e| RecordError::Receive(format!("{e:?}")))?;
-            let Some(sample) = sample else {
-                waiter.idle();
-                continue;
-            };
-            let b = sample.payload();
-            let h = b.header;
-            match check.corrected(&h, clock::now_ns()) {
-                Verdict::InOrder(_) => {}
-                Verdict::End => break,
-                // Counted (behind the sequence, refused, a repeat), never written.
-                Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
-            }
-            let start = *first_ns.get_or_insert_with(clock::now_ns);
-            s.channel.first_seq.get_or_insert(h.first_seq);
-            s.channel.batches_received += 1;
-            file.write_batch(b, &mut s)?;
-            // After the write: the rate covers the recorder's whole work.
-            let now = clock::now_ns();
-            last_ns = now;
-            if now >= next_progress_ns {
-                next_progress_ns = now + 1_000_000_000;
-                progress(&RecordProgress {
-                    messages: s.channel.messages_written,
-                    elapsed_s: (now - start) as f64 * 1e-9,
-                });
-            }
-        }
-        // The raw end marker went out before the corrected one: what is left of the
-        // raw stream is in the queue already (a grace period for a slow reader).
-        if let Some(raw) = raw.as_mut() {
-            raw.finish(&mut file, check.counts().end_of_stream_seen)?;
-        }
-        Ok(())
-    })();
-    s.channel.fill(check.counts());
+    let mut rx = CorrectedInput {
+        subscriber: &subscriber,
+        waiter: &waiter,
+        check: StreamCheck::default(),
+        first_ns: None,
+        last_ns: 0,
+        next_progress_ns: 0,
+    };
+    let result = rx.receive_all(&mut file, &mut raw, &mut s, &mut progress);
+    s.channel.fill(rx.check.counts());
     s.raw = raw.map(RawSide::into_summary);
     // Finish the file even after a receive error, so what was written stays readable.
     let finished = file.finish();
     result?;
     s.file_bytes = finished?;
-    if let Some(start) = first_ns {
-        s.elapsed_s = (last_ns - start) as f64 * 1e-9;
+    if let Some(start) = rx.first_ns {
+        s.elapsed_s = (rx.last_ns - start) as f64 * 1e-9;
         if s.elapsed_s > 0.0 {
             s.samples_per_s = s.channel.messages_written as f64 / s.elapsed_s;
         }
@@ -649,6 +617,84 @@ pub fn record(
     drop(waiter);
     drop(instance);
     Ok(s)
+}
+
+/// The corrected stream's subscriber, its accounting and the recording's times
+/// (`CLOCK_MONOTONIC` ns).
+struct CorrectedInput<'a> {
+    subscriber: &'a crate::pipeline::service::CorrectedSubscriber,
+    waiter: &'a Waiter,
+    check: StreamCheck,
+    /// Arrival of the first batch written.
+    first_ns: Option<u64>,
+    /// End of writing the last batch.
+    last_ns: u64,
+    /// When progress is next handed to the caller.
+    next_progress_ns: u64,
+}
+
+impl CorrectedInput<'_> {
+    /// Write every corrected batch in order (and the raw stream's, with `raw`) until
+    /// the end marker or a stop request.
+    fn receive_all(
+        &mut self,
+        file: &mut ImuFile,
+        raw: &mut Option<RawSide>,
+        s: &mut RecordSummary,
+        progress: &mut impl FnMut(&RecordProgress),
+    ) -> Result<(), RecordError> {
+        let mut drain = Drain::default();
+        while drain.keep_going() {
+            if let Some(raw) = raw.as_mut() {
+                raw.drain(file)?;
+            }
+            let sample = self
+                .subscriber
+                .receive()
+                .map_err(|error| RecordError::Receive { error })?;
+            let Some(sample) = sample else {
+                self.waiter.idle();
+                continue;
+            };
+            let b = sample.payload();
+            match self.check.corrected(&b.header, clock::now_ns()) {
+                Verdict::InOrder(_) => {}
+                Verdict::End => break,
+                // Counted (behind the sequence, refused, a repeat), never written.
+                Verdict::Late(_) | Verdict::RepeatedEnd | Verdict::Refused(_) => continue,
+            }
+            let start = *self.first_ns.get_or_insert_with(clock::now_ns);
+            s.channel.first_seq.get_or_insert(b.header.first_seq);
+            s.channel.batches_received += 1;
+            file.write_batch(b, s)?;
+            self.written(start, s, progress);
+        }
+        // The raw end marker went out before the corrected one: what is left of the
+        // raw stream is in the queue already (a grace period for a slow reader).
+        if let Some(raw) = raw.as_mut() {
+            raw.finish(file, self.check.counts().end_of_stream_seen)?;
+        }
+        Ok(())
+    }
+
+    /// After a batch was written (the rate covers the recorder's whole work): the
+    /// time, and progress about once a second.
+    fn written(
+        &mut self,
+        start: u64,
+        s: &RecordSummary,
+        progress: &mut impl FnMut(&RecordProgress),
+    ) {
+        let now = clock::now_ns();
+        self.last_ns = now;
+        if now >= self.next_progress_ns {
+            self.next_progress_ns = now + 1_000_000_000;
+            progress(&RecordProgress {
+                messages: s.channel.messages_written,
+                elapsed_s: (now - start) as f64 * 1e-9,
+            });
+        }
+    }
 }
 
 /// The raw stream's subscriber and accounting (`--raw`).
@@ -678,7 +724,7 @@ impl RawSide {
         while let Some(sample) = self
             .subscriber
             .receive()
-            .map_err(|e| RecordError::Receive(format!("{e:?}")))?
+            .map_err(|error| RecordError::Receive { error })?
         {
             let b = sample.payload();
             let h = b.header;
@@ -783,7 +829,24 @@ mod tests {
             (25, 3, 1)
         );
         assert_eq!(s.channel.stream_samples, Some(50));
-        assert_eq!(s.faults().len(), 2);
+        let f = s.fault_list();
+        assert!(
+            matches!(
+                f.as_slice(),
+                [
+                    Fault::Sequence(SequenceFault::RecorderLost {
+                        samples: 25,
+                        gaps: 3,
+                        raw: false
+                    }),
+                    Fault::Sequence(SequenceFault::OutOfOrder {
+                        messages: 1,
+                        raw: false
+                    }),
+                ]
+            ),
+            "{f:?}"
+        );
         // A new stream id after the end starts again at 0 without a gap.
         c.corrected(
             &wire::CorrectedHeader {

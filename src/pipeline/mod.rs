@@ -24,6 +24,7 @@ pub mod clock;
 pub mod coeffs_source;
 pub mod compensator;
 pub mod delivery;
+pub mod fault;
 pub mod histograms;
 pub mod ipc_root;
 pub mod memory;

@@ -313,8 +313,6 @@ pub fn run_table(outcome: &RunOutcome) -> String {
 
 /// The kernel, latency, gap and paired rows.
 fn cost_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
-    let relay = outcome.baseline.as_ref();
-    let is_baseline = |c: &ChainSummary| relay.is_some_and(|b| std::ptr::eq(b, c));
     rows.row("kernel ns/sample p50", &|c| {
         format!("{:.2}", c.kernel_ns_per_sample().0)
     });
@@ -348,6 +346,13 @@ fn cost_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
     });
     rows.row("latency p99.9 µs", &|c| us(c.latency_ns().p999));
     rows.row("latency max µs", &|c| us(c.latency_ns().max));
+    comparison_rows(rows, outcome);
+}
+
+/// The rows comparing each chain with the relay and with the direct method.
+fn comparison_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
+    let relay = outcome.baseline.as_ref();
+    let is_baseline = |c: &ChainSummary| relay.is_some_and(|b| std::ptr::eq(b, c));
     if relay.is_some() {
         rows.row("p50 over relay µs", &|c| match is_baseline(c) {
             true => "-".into(),

@@ -27,6 +27,7 @@
 //!   end marker behind what was received or beyond that bound is an implausible end
 //!   marker and does not end the stream.
 
+use crate::pipeline::fault::{Fault, Reader, StreamFault};
 use crate::pipeline::service::SUBSCRIBER_BUFFER;
 use crate::wire::{
     validate_corrected, validate_raw, CorrectedHeader, HeaderFault, RawHeader, BATCH_CAPACITY,
@@ -148,46 +149,38 @@ impl StreamFaultCounts {
         self.refused_messages() > 0 || self.publishers_lost > 0
     }
 
-    /// One sentence per fault (loss and reordering each reader words itself), naming
-    /// the `who` that saw it.
-    pub fn fault_sentences(&self, who: &str) -> Vec<String> {
-        let mut f = Vec::new();
-        if self.malformed_messages > 0 {
-            f.push(format!(
-                "{} malformed message(s) reached the {who} (a header breaking the wire \
-                 contract: count, flags or sequence range); refused, not counted as loss",
-                self.malformed_messages
-            ));
-        }
-        if let Some(id) = self.interleaved_stream_id {
-            f.push(format!(
-                "{} message(s) ({} samples) of a second stream {id:016x} interleaved with \
-                 the stream followed at the {who}: two publishers on one instance; refused",
-                self.interleaved_messages, self.interleaved_samples
-            ));
-        }
-        if self.implausible_jumps > 0 {
-            f.push(format!(
-                "{} message(s) jumped further ahead in the sequence than the stream can \
-                 have sent (a faulty or hostile publisher); refused, not counted as loss",
-                self.implausible_jumps
-            ));
-        }
-        if self.implausible_end_markers > 0 {
-            f.push(format!(
-                "{} end marker(s) with an implausible total (behind the samples received \
-                 or impossibly far ahead); ignored",
-                self.implausible_end_markers
-            ));
-        }
-        if self.publishers_lost > 0 {
-            f.push(format!(
-                "{} stream(s) ended without an end marker: the publisher died; what it \
-                 sent after the last sample the {who} accounted for is unknown",
-                self.publishers_lost
-            ));
-        }
-        f
+    /// The faults (loss and reordering each reader reports itself), as `reader` saw
+    /// them.
+    pub fn fault_list(&self, reader: Reader) -> Vec<Fault> {
+        let interleaved = self
+            .interleaved_stream_id
+            .map(|stream_id| StreamFault::Interleaved {
+                messages: self.interleaved_messages,
+                samples: self.interleaved_samples,
+                stream_id,
+            });
+        [
+            (self.malformed_messages > 0).then_some(StreamFault::Malformed {
+                messages: self.malformed_messages,
+            }),
+            interleaved,
+            (self.implausible_jumps > 0).then_some(StreamFault::ImplausibleJumps {
+                messages: self.implausible_jumps,
+            }),
+            (self.implausible_end_markers > 0).then_some(StreamFault::ImplausibleEndMarkers {
+                markers: self.implausible_end_markers,
+            }),
+            (self.publishers_lost > 0).then_some(StreamFault::PublishersLost {
+                streams: self.publishers_lost,
+            }),
+        ]
+        .into_iter()
+        .flatten()
+        .map(|fault| Fault::Stream {
+            reader: reader.clone(),
+            fault,
+        })
+        .collect()
     }
 }
 
@@ -344,13 +337,26 @@ impl StreamCheck {
     }
 
     fn note(&mut self, h: Fields, valid: Result<(), HeaderFault>, now_ns: u64) -> Verdict {
-        let c = &mut self.c;
         if let Err(fault) = valid {
-            c.faults.malformed_messages = c.faults.malformed_messages.saturating_add(1);
+            let f = &mut self.c.faults;
+            f.malformed_messages = f.malformed_messages.saturating_add(1);
             return Verdict::Refused(Refusal::Malformed(fault));
         }
-        let end = h.flags & FLAG_END_OF_STREAM != 0;
-        let n = h.count as u64;
+        if let Some(refused) = self.follow(h, now_ns) {
+            return refused;
+        }
+        let reach = self.c.next_seq.saturating_add(self.max_gap(now_ns));
+        if h.flags & FLAG_END_OF_STREAM != 0 {
+            self.end_marker(h, reach, now_ns)
+        } else {
+            self.data(h, reach, now_ns)
+        }
+    }
+
+    /// Set the stream followed from the first message, or restart it after its end
+    /// marker; refuse (`Some`) a message of another stream before that end.
+    fn follow(&mut self, h: Fields, now_ns: u64) -> Option<Verdict> {
+        let c = &mut self.c;
         if !self.started {
             self.started = true;
             c.stream_id = h.stream_id;
@@ -360,17 +366,8 @@ impl StreamCheck {
             self.rate_hz = h.rate_hz;
         } else if h.stream_id != c.stream_id {
             if !c.end_of_stream_seen {
-                c.faults.interleaved_messages = c.faults.interleaved_messages.saturating_add(1);
-                c.faults.interleaved_samples = c.faults.interleaved_samples.saturating_add(n);
-                c.faults.interleaved_stream_id = Some(h.stream_id);
-                let (id, m, k) = self.last_foreign;
-                self.last_foreign = if id == h.stream_id && m > 0 {
-                    (id, m + 1, k.saturating_add(n))
-                } else {
-                    self.prev_foreign = (m > 0).then_some(id);
-                    (h.stream_id, 1, n)
-                };
-                return Verdict::Refused(Refusal::Interleaved);
+                self.interleaved(h);
+                return Some(Verdict::Refused(Refusal::Interleaved));
             }
             c.stream_restarts = c.stream_restarts.saturating_add(1);
             c.stream_id = h.stream_id;
@@ -379,26 +376,49 @@ impl StreamCheck {
             c.stream_samples = None;
             self.rate_hz = h.rate_hz;
         }
-        let reach = c.next_seq.saturating_add(self.max_gap(now_ns));
+        None
+    }
+
+    /// Count a message of a foreign stream, and the run of them it continues.
+    fn interleaved(&mut self, h: Fields) {
+        let n = h.count as u64;
+        let f = &mut self.c.faults;
+        f.interleaved_messages = f.interleaved_messages.saturating_add(1);
+        f.interleaved_samples = f.interleaved_samples.saturating_add(n);
+        f.interleaved_stream_id = Some(h.stream_id);
+        let (id, m, k) = self.last_foreign;
+        self.last_foreign = if id == h.stream_id && m > 0 {
+            (id, m + 1, k.saturating_add(n))
+        } else {
+            self.prev_foreign = (m > 0).then_some(id);
+            (h.stream_id, 1, n)
+        };
+    }
+
+    /// An end marker of the stream followed, `reach` the furthest sequence believed.
+    fn end_marker(&mut self, h: Fields, reach: u64, now_ns: u64) -> Verdict {
         let c = &mut self.c;
-        if end {
-            if c.end_of_stream_seen {
-                return Verdict::RepeatedEnd;
-            }
-            if h.first_seq < c.next_seq || h.first_seq > reach {
-                c.faults.implausible_end_markers =
-                    c.faults.implausible_end_markers.saturating_add(1);
-                return Verdict::Refused(Refusal::ImplausibleEnd);
-            }
-            advance(c, h.first_seq, 0);
-            c.end_of_stream_seen = true;
-            c.stream_samples = Some(h.first_seq);
-            if h.flags & FLAG_SOURCE_LOST != 0 {
-                c.faults.publishers_lost = c.faults.publishers_lost.saturating_add(1);
-            }
-            self.last_ns = now_ns;
-            return Verdict::End;
+        if c.end_of_stream_seen {
+            return Verdict::RepeatedEnd;
         }
+        if h.first_seq < c.next_seq || h.first_seq > reach {
+            c.faults.implausible_end_markers = c.faults.implausible_end_markers.saturating_add(1);
+            return Verdict::Refused(Refusal::ImplausibleEnd);
+        }
+        advance(c, h.first_seq, 0);
+        c.end_of_stream_seen = true;
+        c.stream_samples = Some(h.first_seq);
+        if h.flags & FLAG_SOURCE_LOST != 0 {
+            c.faults.publishers_lost = c.faults.publishers_lost.saturating_add(1);
+        }
+        self.last_ns = now_ns;
+        Verdict::End
+    }
+
+    /// A data message of the stream followed, `reach` the furthest sequence believed.
+    fn data(&mut self, h: Fields, reach: u64, now_ns: u64) -> Verdict {
+        let c = &mut self.c;
+        let n = h.count as u64;
         if h.first_seq < c.next_seq || c.end_of_stream_seen {
             c.out_of_order_messages = c.out_of_order_messages.saturating_add(1);
             c.out_of_order_samples = c.out_of_order_samples.saturating_add(n);

@@ -2,6 +2,7 @@
 //! read by the orchestrator. Counts are samples unless a name says messages.
 
 use super::delivery::SubscriberDelivery;
+use super::fault::{DeliveryFault, Fault, Reader, SequenceFault, ValueFault};
 use super::histograms::Percentiles;
 use super::stream_check::StreamFaultCounts;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -402,12 +403,17 @@ pub fn read<T: DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
     })
 }
 
-/// What went wrong in a stream, in words a user can act on; empty for a clean stream.
+/// What went wrong in a stream, as faults a user can act on; empty for a clean stream.
 /// The command line exits non-zero when a role's list is not empty (unless told to
 /// allow loss, which does not excuse [`StreamFaults::untrusted`] streams).
 pub trait StreamFaults {
-    /// One sentence per fault.
-    fn faults(&self) -> Vec<String>;
+    /// The faults, typed, in the order they are reported.
+    fn fault_list(&self) -> Vec<Fault>;
+
+    /// One sentence per fault ([`Fault`]'s `Display`).
+    fn faults(&self) -> Vec<String> {
+        self.fault_list().iter().map(Fault::to_string).collect()
+    }
 
     /// Whether the stream was not what its publisher sent (messages refused as
     /// malformed, interleaved or implausible; a publisher lost; two publishers at
@@ -417,32 +423,39 @@ pub trait StreamFaults {
     }
 }
 
-/// One fault per subscriber that missed `what` messages (its queue was full), and one
-/// for the misses iceoryx2 could not attribute.
+/// One fault per subscriber that missed `stream` messages (its queue was full), and
+/// one for the misses iceoryx2 could not attribute.
 pub(crate) fn undelivered_faults(
-    what: &str,
+    stream: &str,
     total: u64,
     by_subscriber: &[SubscriberDelivery],
-    f: &mut Vec<String>,
+    f: &mut Vec<Fault>,
 ) {
     for s in by_subscriber {
-        f.push(format!(
-            "{} {what} message(s) not delivered to {}: its queue was full (it reads too \
-             slowly or stopped reading)",
-            s.undelivered_messages, s.subscriber
-        ));
+        f.push(Fault::Delivery(DeliveryFault::Undelivered {
+            stream: stream.to_string(),
+            messages: s.undelivered_messages,
+            subscriber: s.subscriber.clone(),
+        }));
     }
     let rest = super::delivery::unattributed(total, by_subscriber);
     if rest > 0 {
-        f.push(format!(
-            "{rest} {what} message(s) not delivered to a subscriber whose queue was full \
-             (one that joined before the publisher and never read)"
-        ));
+        f.push(Fault::Delivery(DeliveryFault::UndeliveredUnattributed {
+            stream: stream.to_string(),
+            messages: rest,
+        }));
+    }
+}
+
+/// The fault of `messages` that could not be loaned or sent, if any.
+fn send_failures(messages: u64, f: &mut Vec<Fault>) {
+    if messages > 0 {
+        f.push(Fault::Delivery(DeliveryFault::SendFailures { messages }));
     }
 }
 
 impl StreamFaults for PublisherSummary {
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let mut f = Vec::new();
         undelivered_faults(
             "raw",
@@ -450,12 +463,7 @@ impl StreamFaults for PublisherSummary {
             &self.undelivered_by_subscriber,
             &mut f,
         );
-        if self.send_failures > 0 {
-            f.push(format!(
-                "{} message(s) could not be sent",
-                self.send_failures
-            ));
-        }
+        send_failures(self.send_failures, &mut f);
         f
     }
 }
@@ -465,39 +473,32 @@ impl StreamFaults for CompensatorSummary {
         self.stream_faults.any() || self.units_refused_samples > 0
     }
 
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let mut f = Vec::new();
         if self.units_refused_samples > 0 {
-            f.push(format!(
-                "{} raw sample(s) refused: their units are not those the coefficients take",
-                self.units_refused_samples
-            ));
+            f.push(Fault::Value(ValueFault::UnitsRefused {
+                samples: self.units_refused_samples,
+            }));
         }
         if self.raw_samples_lost > 0 {
-            f.push(format!(
-                "{} raw sample(s) lost in {} gap(s) before the compensator",
-                self.raw_samples_lost, self.raw_gaps
-            ));
+            f.push(Fault::Sequence(SequenceFault::RawLost {
+                samples: self.raw_samples_lost,
+                gaps: self.raw_gaps,
+            }));
         }
         if self.out_of_order_messages > 0 {
-            f.push(format!(
-                "{} raw message(s) out of order (behind the sequence received)",
-                self.out_of_order_messages
-            ));
+            f.push(Fault::Sequence(SequenceFault::RawBehind {
+                messages: self.out_of_order_messages,
+            }));
         }
-        f.extend(self.stream_faults.fault_sentences("compensator"));
+        f.extend(self.stream_faults.fault_list(Reader::Compensator));
         undelivered_faults(
             "corrected",
             self.undelivered_messages,
             &self.undelivered_by_subscriber,
             &mut f,
         );
-        if self.send_failures > 0 {
-            f.push(format!(
-                "{} message(s) could not be sent",
-                self.send_failures
-            ));
-        }
+        send_failures(self.send_failures, &mut f);
         f
     }
 }
@@ -509,19 +510,77 @@ const SYSTEMATIC_MISMATCH: f64 = 0.9;
 impl MonitorSummary {
     /// The fault of samples asked to be compared and not compared (foreign
     /// coefficients have their own fault), unless `--allow-unverified`.
-    fn unverified_fault(&self) -> Option<String> {
+    fn unverified_fault(&self) -> Option<Fault> {
         let u = &self.unverified;
         let others = u.unknown_method + u.raw_twin_released + u.raw_twin_not_received;
         if self.unverified_allowed || others == 0 {
             return None;
         }
-        Some(format!(
-            "{others} of {} sample(s) received were not verified against the f64 reference \
-             although --verify-every {} asked for them ({}); --allow-unverified accepts that",
-            self.samples_received,
-            self.verify_every,
-            u.describe()
-        ))
+        Some(Fault::Value(ValueFault::Unverified {
+            samples: others,
+            received: self.samples_received,
+            verify_every: self.verify_every,
+            reasons: *u,
+        }))
+    }
+
+    /// Loss and order of the corrected stream, and the faults of both streams read.
+    fn sequence_faults(&self, f: &mut Vec<Fault>) {
+        if self.samples_lost > 0 {
+            f.push(Fault::Sequence(SequenceFault::Lost {
+                samples: self.samples_lost,
+                gaps: self.gaps,
+                largest: self.largest_gap,
+            }));
+        }
+        if self.out_of_order_messages > 0 {
+            f.push(Fault::Sequence(SequenceFault::OutOfOrder {
+                messages: self.out_of_order_messages,
+                raw: false,
+            }));
+        }
+        f.extend(self.stream_faults.fault_list(Reader::Monitor));
+        f.extend(
+            self.raw_stream_faults
+                .fault_list(Reader::MonitorRawReference),
+        );
+        if self.concurrent_raw_publishers > 1 {
+            f.push(Fault::Value(ValueFault::ConcurrentRawPublishers {
+                alive: self.concurrent_raw_publishers,
+            }));
+        }
+        if self.concurrent_corrected_publishers > 1 {
+            f.push(Fault::Value(ValueFault::ConcurrentCompensators {
+                alive: self.concurrent_corrected_publishers,
+            }));
+        }
+    }
+
+    /// The faults of the values: not verified, other coefficients, mismatched.
+    fn value_faults(&self, f: &mut Vec<Fault>) {
+        f.extend(self.unverified_fault());
+        if self.foreign_coeffs_samples > 0 {
+            f.push(Fault::Value(ValueFault::ForeignCoefficients {
+                samples: self.foreign_coeffs_samples,
+                stream_coeffs: self.foreign_coeffs_id.clone(),
+                monitor_coeffs: self.monitor_coeffs_id.clone(),
+            }));
+        }
+        if self.mismatched_samples > 0 {
+            let (mismatched, verified) = (self.mismatched_samples, self.verified_samples);
+            let share = mismatched as f64 / verified.max(1) as f64;
+            f.push(Fault::Value(if share >= SYSTEMATIC_MISMATCH {
+                ValueFault::CoefficientsDiffer {
+                    mismatched,
+                    verified,
+                }
+            } else {
+                ValueFault::Mismatched {
+                    mismatched,
+                    verified,
+                }
+            }));
+        }
     }
 }
 
@@ -536,66 +595,10 @@ impl StreamFaults for MonitorSummary {
             || self.concurrent_corrected_publishers > 1
     }
 
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let mut f = Vec::new();
-        if self.samples_lost > 0 {
-            f.push(format!(
-                "{} sample(s) lost in {} gap(s) (largest {})",
-                self.samples_lost, self.gaps, self.largest_gap
-            ));
-        }
-        if self.out_of_order_messages > 0 {
-            f.push(format!(
-                "{} message(s) out of order (two compensators on one instance?)",
-                self.out_of_order_messages
-            ));
-        }
-        f.extend(self.stream_faults.fault_sentences("monitor"));
-        f.extend(
-            self.raw_stream_faults
-                .fault_sentences("monitor's raw reference"),
-        );
-        for (n, what) in [
-            (self.concurrent_raw_publishers, "raw publishers"),
-            (self.concurrent_corrected_publishers, "compensators"),
-        ] {
-            if n > 1 {
-                f.push(format!(
-                    "{n} {what} were alive on the instance at once: two streams were \
-                     published into one; stop the extra one"
-                ));
-            }
-        }
-        if let Some(text) = self.unverified_fault() {
-            f.push(text);
-        }
-        if self.foreign_coeffs_samples > 0 {
-            f.push(format!(
-                "{} sample(s) were made with coefficients {} but the monitor's are {}: \
-                 the compensator and the monitor use different coefficients; give both \
-                 the same --coeffs",
-                self.foreign_coeffs_samples, self.foreign_coeffs_id, self.monitor_coeffs_id
-            ));
-        }
-        if self.mismatched_samples > 0 {
-            let share = self.mismatched_samples as f64 / self.verified_samples.max(1) as f64;
-            f.push(if share >= SYSTEMATIC_MISMATCH {
-                format!(
-                    "{} of {} verified samples differ from the f64 reference: the \
-                     compensator and the monitor use different coefficients; give both \
-                     the same --coeffs",
-                    self.mismatched_samples, self.verified_samples
-                )
-            } else {
-                format!(
-                    "{} of {} verified samples differ from the f64 reference by more than \
-                     {} f32 ε",
-                    self.mismatched_samples,
-                    self.verified_samples,
-                    super::monitor::MISMATCH_EPS
-                )
-            });
-        }
+        self.sequence_faults(&mut f);
+        self.value_faults(&mut f);
         f
     }
 }
@@ -606,28 +609,64 @@ mod tests {
 
     #[test]
     fn a_clean_stream_has_no_faults_and_a_coefficient_mismatch_says_what_to_do() {
-        assert!(MonitorSummary::default().faults().is_empty());
+        assert!(MonitorSummary::default().fault_list().is_empty());
         let s = MonitorSummary {
             verified_samples: 1000,
             mismatched_samples: 1000,
             ..Default::default()
         };
-        let f = s.faults();
-        assert_eq!(f.len(), 1);
-        assert!(f[0].contains("give both the same --coeffs"), "{f:?}");
+        let f = s.fault_list();
+        assert_eq!(
+            f,
+            [Fault::Value(ValueFault::CoefficientsDiffer {
+                mismatched: 1000,
+                verified: 1000
+            })]
+        );
+        assert!(
+            f[0].to_string().contains("give both the same --coeffs"),
+            "{f:?}"
+        );
+        // Below the systematic share a mismatch is a numerical fault.
+        let few = MonitorSummary {
+            mismatched_samples: 899,
+            ..s.clone()
+        };
+        assert!(matches!(
+            few.fault_list().as_slice(),
+            [Fault::Value(ValueFault::Mismatched {
+                mismatched: 899,
+                ..
+            })]
+        ));
         let lost = MonitorSummary {
             samples_lost: 5,
             gaps: 1,
             largest_gap: 5,
             ..Default::default()
         };
-        assert!(lost.faults()[0].contains("5 sample(s) lost"));
+        let f = lost.fault_list();
+        assert!(matches!(
+            f.as_slice(),
+            [Fault::Sequence(SequenceFault::Lost {
+                samples: 5,
+                gaps: 1,
+                largest: 5
+            })]
+        ));
+        assert_eq!(f[0].to_string(), "5 sample(s) lost in 1 gap(s) (largest 5)");
         let raw = CompensatorSummary {
             raw_samples_lost: 3,
             raw_gaps: 1,
             ..Default::default()
         };
-        assert_eq!(raw.faults().len(), 1);
+        assert!(matches!(
+            raw.fault_list().as_slice(),
+            [Fault::Sequence(SequenceFault::RawLost {
+                samples: 3,
+                gaps: 1
+            })]
+        ));
     }
 
     #[test]
@@ -644,20 +683,31 @@ mod tests {
             verify_every: 1,
             ..Default::default()
         };
-        let f = s.faults();
-        assert_eq!(f.len(), 1, "{f:?}");
+        let f = s.fault_list();
         assert!(
-            f[0].contains("120 of 500")
-                && f[0].contains("raw twin not received 100, raw twin released early 20")
-                && f[0].contains("--allow-unverified"),
+            matches!(
+                f.as_slice(),
+                [Fault::Value(ValueFault::Unverified {
+                    samples: 120,
+                    received: 500,
+                    verify_every: 1,
+                    ..
+                })]
+            ),
             "{f:?}"
+        );
+        let text = f[0].to_string();
+        assert!(
+            text.contains("raw twin not received 100, raw twin released early 20")
+                && text.contains("--allow-unverified"),
+            "{text}"
         );
         assert!(s.untrusted());
         let allowed = MonitorSummary {
             unverified_allowed: true,
             ..s.clone()
         };
-        assert!(allowed.faults().is_empty() && !allowed.untrusted());
+        assert!(allowed.fault_list().is_empty() && !allowed.untrusted());
         // Foreign coefficients have their own fault (excused by neither flag).
         let foreign = MonitorSummary {
             unverified_samples: 7,
@@ -668,8 +718,47 @@ mod tests {
             foreign_coeffs_samples: 7,
             ..Default::default()
         };
-        let f = foreign.faults();
-        assert!(f.len() == 1 && f[0].contains("coefficients"), "{f:?}");
+        let f = foreign.fault_list();
+        assert!(
+            matches!(
+                f.as_slice(),
+                [Fault::Value(ValueFault::ForeignCoefficients {
+                    samples: 7,
+                    ..
+                })]
+            ),
+            "{f:?}"
+        );
         assert!(!foreign.untrusted());
+    }
+
+    #[test]
+    fn undelivered_messages_are_one_fault_per_subscriber_and_one_for_the_rest() {
+        let p = PublisherSummary {
+            undelivered_messages: 5,
+            undelivered_by_subscriber: vec![SubscriberDelivery {
+                subscriber: "monitor (pid 7)".into(),
+                undelivered_messages: 2,
+            }],
+            send_failures: 1,
+            ..Default::default()
+        };
+        let f = p.fault_list();
+        assert!(
+            matches!(
+                f.as_slice(),
+                [
+                    Fault::Delivery(DeliveryFault::Undelivered { messages: 2, .. }),
+                    Fault::Delivery(DeliveryFault::UndeliveredUnattributed { messages: 3, .. }),
+                    Fault::Delivery(DeliveryFault::SendFailures { messages: 1 }),
+                ]
+            ),
+            "{f:?}"
+        );
+        assert_eq!(
+            p.faults()[0],
+            "2 raw message(s) not delivered to monitor (pid 7): its queue was full (it \
+             reads too slowly or stopped reading)"
+        );
     }
 }

@@ -18,6 +18,7 @@
 //! its recording requires, and the refused samples are gaps downstream).
 
 use super::clock;
+use super::fault::{DeliveryFault, Fault, UdpFault};
 use super::role::{self, SetupError};
 use super::service::{RawPublisher, Services};
 use super::signals;
@@ -96,32 +97,30 @@ pub struct UdpIngestSummary {
 
 impl UdpIngestSummary {
     /// The faults of the input that are not loss: refused datagrams and samples.
-    fn refusals(&self, f: &mut Vec<String>) {
+    fn refusals(&self, f: &mut Vec<Fault>) {
         let d = &self.datagrams;
         if d.malformed > 0 {
-            f.push(format!("{} malformed UDP datagram(s) refused", d.malformed));
+            f.push(Fault::Udp(UdpFault::Malformed {
+                datagrams: d.malformed,
+            }));
         }
         if d.foreign > 0 {
-            f.push(format!(
-                "{} UDP datagram(s) from another address than the sender {} refused",
-                d.foreign,
-                self.sender.as_deref().unwrap_or("(none)")
-            ));
+            f.push(Fault::Udp(UdpFault::Foreign {
+                datagrams: d.foreign,
+                sender: self.sender.clone(),
+            }));
         }
         if self.implausible_ends > 0 {
-            f.push(format!(
-                "{} end datagram(s) behind the samples already published ignored",
-                self.implausible_ends
-            ));
+            f.push(Fault::Udp(UdpFault::ImplausibleEnds {
+                datagrams: self.implausible_ends,
+            }));
         }
-        let (t, i) = (
+        let (time, index) = (
             self.samples_time_not_increasing,
             self.samples_index_not_increasing,
         );
-        if t + i > 0 {
-            f.push(format!(
-                "{t} sample(s) whose time and {i} whose index did not increase refused"
-            ));
+        if time + index > 0 {
+            f.push(Fault::Udp(UdpFault::SamplesNotIncreasing { time, index }));
         }
     }
 }
@@ -139,20 +138,17 @@ impl super::summary::StreamFaults for UdpIngestSummary {
             > 0
     }
 
-    fn faults(&self) -> Vec<String> {
+    fn fault_list(&self) -> Vec<Fault> {
         let d = &self.datagrams;
         let mut f = Vec::new();
         if d.lost > 0 {
-            f.push(format!(
-                "{} UDP datagram(s) lost in {} gap(s)",
-                d.lost, d.gaps
-            ));
+            f.push(Fault::Udp(UdpFault::Lost {
+                datagrams: d.lost,
+                gaps: d.gaps,
+            }));
         }
         if d.late > 0 {
-            f.push(format!(
-                "{} late or repeated UDP datagram(s) dropped",
-                d.late
-            ));
+            f.push(Fault::Udp(UdpFault::Late { datagrams: d.late }));
         }
         self.refusals(&mut f);
         super::summary::undelivered_faults(
@@ -162,7 +158,9 @@ impl super::summary::StreamFaults for UdpIngestSummary {
             &mut f,
         );
         if self.send_failures > 0 {
-            f.push(format!("{} message(s) not sent", self.send_failures));
+            f.push(Fault::Delivery(DeliveryFault::NotSent {
+                messages: self.send_failures,
+            }));
         }
         f
     }
@@ -178,8 +176,11 @@ pub enum UdpIngestError {
     #[error(transparent)]
     Setup(#[from] SetupError),
     /// Another publisher streams on the instance already.
-    #[error("another publisher already streams on {0}: stop it, or use another --instance")]
-    AlreadyPublishing(String),
+    #[error("another publisher already streams on {service}: stop it, or use another --instance")]
+    AlreadyPublishing {
+        /// The raw service (`mimu/<instance>/raw`).
+        service: String,
+    },
     /// The subscribers did not come before `--wait-timeout`.
     #[error(transparent)]
     NoSubscribers(#[from] super::role::NoSubscribers),
@@ -191,9 +192,9 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
     let instance = role::open(&cfg.instance, "publish-udp", cfg.core)?;
     let services = &instance.services;
     if services.raw_publishers() > 0 {
-        return Err(UdpIngestError::AlreadyPublishing(
-            crate::wire::raw_service_name(&cfg.instance),
-        ));
+        return Err(UdpIngestError::AlreadyPublishing {
+            service: crate::wire::raw_service_name(&cfg.instance),
+        });
     }
     let publisher = services.raw_publisher().map_err(SetupError::from)?;
     let notifier = services.raw_notifier().map_err(SetupError::from)?;
@@ -209,20 +210,52 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
         stream_id: header.stream_id,
         ..Default::default()
     };
-    let mut order = SampleOrder::default();
-    let mut last_ns: Option<u64> = None;
     // A socket error ends the stream too, but only after the end marker went out, so
     // the compensator and the monitor still finish with the loss accounted.
-    let mut failure = None;
+    let out = RawOut {
+        publisher: &publisher,
+        notifier: &notifier,
+        services,
+        header,
+    };
+    let failure = receive_all(&mut rx, cfg, &out, &mut s).err();
+    s.datagrams = rx.track.counts;
+    s.sender = rx.sender().map(|a| a.to_string());
+    s.stopped_by_signal = signals::stop_requested();
+    s.undelivered_by_subscriber = services.raw_undelivered_by_subscriber();
+    s.end_of_stream_delivered = role::deliver_to_all(
+        services,
+        || services.raw_subscribers(),
+        || role::send_raw_end_marker(&publisher, header, s.stream_samples),
+    );
+    let _ = notifier.notify();
+    role::linger(|| services.raw_subscribers());
+    match failure {
+        Some(e) => Err(e.into()),
+        None => Ok(s),
+    }
+}
+
+/// Where the ingest publishes: the raw service, its event, the stream's header.
+struct RawOut<'a> {
+    publisher: &'a RawPublisher,
+    notifier: &'a iceoryx2::port::notifier::Notifier<super::service::Ipc>,
+    services: &'a Services,
+    header: RawHeader,
+}
+
+/// Receive datagrams and publish their samples until the sender's end, the idle
+/// timeout, a stop request or a socket error.
+fn receive_all(
+    rx: &mut UdpReceiver,
+    cfg: &UdpIngestConfig,
+    out: &RawOut<'_>,
+    s: &mut UdpIngestSummary,
+) -> Result<(), UdpError> {
+    let mut order = SampleOrder::default();
+    let mut last_ns: Option<u64> = None;
     while !signals::stop_requested() {
-        let received = match rx.recv() {
-            Ok(r) => r,
-            Err(e) => {
-                failure = Some(e);
-                break;
-            }
-        };
-        let Some((h, samples)) = received else {
+        let Some((h, samples)) = rx.recv()? else {
             let idle = cfg.idle_timeout.map(|t| t.as_nanos() as u64);
             if let (Some(last), Some(idle)) = (last_ns, idle) {
                 if clock::now_ns().saturating_sub(last) > idle {
@@ -243,33 +276,19 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
             continue;
         }
         s.stream_samples = s.stream_samples.max(total);
-        for run in order.runs(h.first_sample, samples, &mut s) {
+        for run in order.runs(h.first_sample, samples, s) {
             for (i, chunk) in samples[run.clone()].chunks(BATCH_CAPACITY).enumerate() {
                 let first = h.first_sample + (run.start + i * BATCH_CAPACITY) as u64;
-                publish_chunk(&publisher, services, header, first, chunk, &mut s);
+                publish_chunk(out.publisher, out.services, out.header, first, chunk, s);
             }
         }
-        let _ = notifier.notify();
+        let _ = out.notifier.notify();
         if h.is_end() {
             s.end_received = true;
             break;
         }
     }
-    s.datagrams = rx.track.counts;
-    s.sender = rx.sender().map(|a| a.to_string());
-    s.stopped_by_signal = signals::stop_requested();
-    s.undelivered_by_subscriber = services.raw_undelivered_by_subscriber();
-    s.end_of_stream_delivered = role::deliver_to_all(
-        services,
-        || services.raw_subscribers(),
-        || role::send_raw_end_marker(&publisher, header, s.stream_samples),
-    );
-    let _ = notifier.notify();
-    role::linger(|| services.raw_subscribers());
-    match failure {
-        Some(e) => Err(e.into()),
-        None => Ok(s),
-    }
+    Ok(())
 }
 
 /// The order the raw stream keeps: every published sample's index and time after the
@@ -395,6 +414,16 @@ mod tests {
         );
         use crate::pipeline::summary::StreamFaults;
         assert!(s.untrusted());
-        assert_eq!(s.faults().len(), 1, "{:?}", s.faults());
+        let f = s.fault_list();
+        assert!(
+            matches!(
+                f.as_slice(),
+                [Fault::Udp(UdpFault::SamplesNotIncreasing {
+                    time: 2,
+                    index: 2
+                })]
+            ),
+            "{f:?}"
+        );
     }
 }

@@ -33,7 +33,7 @@ fn a_whole_stream_has_no_loss_and_a_late_joiner_counts_from_its_first_sample() {
     let k = c.counts();
     assert_eq!((k.samples_received, k.samples_lost, k.gaps), (8, 0, 0));
     assert_eq!((k.first_seq_seen, k.stream_samples), (Some(0), Some(8)));
-    assert!(k.faults.fault_sentences("test").is_empty());
+    assert!(k.faults.fault_list(Reader::Monitor).is_empty());
 
     let mut late = StreamCheck::default();
     feed(
@@ -77,7 +77,17 @@ fn malformed_headers_are_refused_and_counted_apart_from_loss() {
     let k = c.counts();
     assert_eq!(k.faults.malformed_messages, 7);
     assert_eq!((k.samples_received, k.samples_lost), (8, 0));
-    assert_eq!(k.faults.fault_sentences("compensator").len(), 1);
+    let f = k.faults.fault_list(Reader::Compensator);
+    assert!(
+        matches!(
+            f.as_slice(),
+            [Fault::Stream {
+                reader: Reader::Compensator,
+                fault: StreamFault::Malformed { messages: 7 },
+            }]
+        ),
+        "{f:?}"
+    );
 }
 
 // Defect: two 2^63 gaps wrapped the loss counter to 0.
@@ -142,7 +152,31 @@ fn a_foreign_stream_and_a_garbage_end_marker_leave_the_stream_intact() {
         ),
         (1, 2)
     );
-    assert_eq!(k.faults.fault_sentences("monitor").len(), 2);
+    let f = k.faults.fault_list(Reader::Monitor);
+    assert!(
+        matches!(
+            f.as_slice(),
+            [
+                Fault::Stream {
+                    fault: StreamFault::Interleaved {
+                        messages: 1,
+                        stream_id: 99,
+                        ..
+                    },
+                    ..
+                },
+                Fault::Stream {
+                    fault: StreamFault::ImplausibleEndMarkers { markers: 2 },
+                    ..
+                },
+            ]
+        ),
+        "{f:?}"
+    );
+    // The sentence names the stream id in hex and the reader.
+    assert!(f[0]
+        .to_string()
+        .contains("0000000000000063 interleaved with the stream followed at the monitor"));
 }
 
 #[test]
