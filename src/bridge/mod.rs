@@ -305,4 +305,34 @@ mod tests {
             vec![StreamKind::Corrected, StreamKind::Raw]
         );
     }
+
+    #[test]
+    fn configuration_errors_name_the_option_the_value_and_the_cause() {
+        let cause = crate::wire::validate_instance("a/b").unwrap_err();
+        let e = BridgeError::InvalidInstance {
+            flag: "--remote-instance",
+            name: "a/b".into(),
+            source: cause.clone(),
+        };
+        assert_eq!(e.to_string(), format!("--remote-instance \"a/b\": {cause}"));
+        let key = |value: Option<&str>| BridgeError::ZenohKey {
+            key: "mode".into(),
+            value: value.map(str::to_string),
+            detail: "no".into(),
+        };
+        assert_eq!(
+            key(Some("\"x\"")).to_string(),
+            "Zenoh configuration key mode = \"x\": no"
+        );
+        assert_eq!(key(None).to_string(), "Zenoh configuration key mode: no");
+        assert_eq!(
+            BridgeError::BatchOutOfRange { batch: 0 }.to_string(),
+            "--batch 0 outside 1 ..= 1024"
+        );
+        let e = "both".parse::<StreamKind>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown stream `both` (expected corrected or raw)"
+        );
+    }
 }

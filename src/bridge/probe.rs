@@ -16,7 +16,7 @@ use super::payload::{self, corrected_bytes};
 use super::BridgeError;
 use super::StreamKind;
 use crate::pipeline::clock;
-use crate::pipeline::fault::{BridgeFault, Fault, Reader};
+use crate::pipeline::fault::{when, BridgeFault, Fault, Reader};
 use crate::pipeline::histograms::{Percentiles, MAX_VALUE};
 use crate::pipeline::pacing::{Pacer, Pacing};
 use crate::pipeline::signals;
@@ -144,29 +144,22 @@ impl ProbeSummary {
 
 impl StreamFaults for ProbeSummary {
     fn fault_list(&self) -> Vec<Fault> {
-        let a = &self.accounting;
-        let mut f = Vec::new();
-        if a.samples_lost > 0 {
-            f.push(Fault::Bridge(BridgeFault::ProbeLost {
-                samples: a.samples_lost,
-                gaps: a.gaps,
-            }));
-        }
-        if a.out_of_order_messages > 0 {
-            f.push(Fault::Bridge(BridgeFault::ProbeOutOfOrder {
-                messages: a.out_of_order_messages,
-            }));
-        }
-        if self.put_errors > 0 {
-            f.push(Fault::Bridge(BridgeFault::ProbePutErrors {
-                puts: self.put_errors,
-            }));
-        }
-        if self.wrong_size_messages > 0 {
-            f.push(Fault::Bridge(BridgeFault::ProbeWrongSize {
-                messages: self.wrong_size_messages,
-            }));
-        }
+        let (a, mut f) = (&self.accounting, Vec::new());
+        when(&mut f, a.samples_lost, |samples| BridgeFault::ProbeLost {
+            samples,
+            gaps: a.gaps,
+        });
+        let late = a.out_of_order_messages;
+        when(&mut f, late, |messages| BridgeFault::ProbeOutOfOrder {
+            messages,
+        });
+        when(&mut f, self.put_errors, |puts| {
+            BridgeFault::ProbePutErrors { puts }
+        });
+        let wrong_size = self.wrong_size_messages;
+        when(&mut f, wrong_size, |messages| BridgeFault::ProbeWrongSize {
+            messages,
+        });
         f.extend(a.faults.fault_list(Reader::ProbeReceiver));
         f
     }

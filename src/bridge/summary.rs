@@ -1,7 +1,7 @@
 //! What a bridge reports at its end (`--report PATH` writes it as JSON).
 
 use crate::pipeline::delivery::SubscriberDelivery;
-use crate::pipeline::fault::{BridgeFault, DeliveryFault, Fault, Reader, SequenceFault};
+use crate::pipeline::fault::{when, BridgeFault, DeliveryFault, Fault, Reader, SequenceFault};
 use crate::pipeline::stream_check::StreamCounts;
 use crate::pipeline::summary::{undelivered_faults, StreamFaults};
 use serde::{Deserialize, Serialize};
@@ -201,13 +201,13 @@ impl StreamSummary {
                 }
             }));
         }
-        if a.out_of_order_messages > 0 {
-            f.push(Fault::Sequence(SequenceFault::BridgeOutOfOrder {
+        when(f, a.out_of_order_messages, |messages| {
+            SequenceFault::BridgeOutOfOrder {
                 reader: self.reader(direction),
                 stream,
-                messages: a.out_of_order_messages,
-            }));
-        }
+                messages,
+            }
+        });
     }
 
     /// The bridge side that reads this stream, as its faults name it.
@@ -221,32 +221,32 @@ impl StreamSummary {
     /// The puts, sizes and local publishing of the stream.
     fn transport_faults(&self, f: &mut Vec<Fault>) {
         let stream = || self.stream.clone();
-        if self.put_errors > 0 {
-            f.push(Fault::Delivery(DeliveryFault::PutErrors {
+        let key_expr = || self.key_expr.clone();
+        when(f, self.put_errors, |messages| DeliveryFault::PutErrors {
+            stream: stream(),
+            messages,
+        });
+        let unmatched = self.puts_without_subscriber;
+        when(f, unmatched, |messages| {
+            DeliveryFault::PutsWithoutSubscriber {
                 stream: stream(),
-                messages: self.put_errors,
-            }));
-        }
-        if self.puts_without_subscriber > 0 {
-            f.push(Fault::Delivery(DeliveryFault::PutsWithoutSubscriber {
+                messages,
+                key_expr: key_expr(),
+            }
+        });
+        when(f, self.wrong_size_messages, |messages| {
+            BridgeFault::WrongSize {
+                messages,
+                key_expr: key_expr(),
+            }
+        });
+        when(f, self.publish_failures, |batches| {
+            DeliveryFault::PublishFailures {
                 stream: stream(),
-                messages: self.puts_without_subscriber,
-                key_expr: self.key_expr.clone(),
-            }));
-        }
-        if self.wrong_size_messages > 0 {
-            f.push(Fault::Bridge(BridgeFault::WrongSize {
-                messages: self.wrong_size_messages,
-                key_expr: self.key_expr.clone(),
-            }));
-        }
-        if self.publish_failures > 0 {
-            f.push(Fault::Delivery(DeliveryFault::PublishFailures {
-                stream: stream(),
-                batches: self.publish_failures,
+                batches,
                 service: self.service.clone(),
-            }));
-        }
+            }
+        });
     }
 
     /// The importer's delivery to its local subscribers.
@@ -281,29 +281,24 @@ impl BridgeSummary {
     /// The faults of the bridge as a whole: keys, peers, deletions.
     fn session_faults(&self, f: &mut Vec<Fault>) {
         let remote_instance = || self.remote_instance.clone();
-        if self.unknown_key_messages > 0 {
-            f.push(Fault::Bridge(BridgeFault::UnknownKey {
-                messages: self.unknown_key_messages,
+        when(f, self.unknown_key_messages, |messages| {
+            BridgeFault::UnknownKey {
+                messages,
                 remote_instance: remote_instance(),
-            }));
-        }
-        if self.exporters_lost > 0 {
-            f.push(Fault::Bridge(BridgeFault::ExportersLost {
-                times: self.exporters_lost,
-                remote_instance: remote_instance(),
-            }));
-        }
-        if self.local_publishers_lost > 0 {
-            f.push(Fault::Bridge(BridgeFault::LocalPublishersLost {
-                publishers: self.local_publishers_lost,
+            }
+        });
+        when(f, self.exporters_lost, |times| BridgeFault::ExportersLost {
+            times,
+            remote_instance: remote_instance(),
+        });
+        when(f, self.local_publishers_lost, |publishers| {
+            BridgeFault::LocalPublishersLost {
+                publishers,
                 instance: self.instance.clone(),
-            }));
-        }
-        if self.not_put_messages > 0 {
-            f.push(Fault::Bridge(BridgeFault::Deletions {
-                messages: self.not_put_messages,
-            }));
-        }
+            }
+        });
+        let deletions = self.not_put_messages;
+        when(f, deletions, |messages| BridgeFault::Deletions { messages });
     }
 }
 

@@ -20,7 +20,7 @@
 use super::cdr::{self, ImuMessage};
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::pipeline::clock;
-use crate::pipeline::fault::{Fault, Reader, SequenceFault, ValueFault};
+use crate::pipeline::fault::{when, Fault, Reader, SequenceFault, ValueFault};
 use crate::pipeline::role;
 use crate::pipeline::service::IpcError;
 use crate::pipeline::signals::Drain;
@@ -252,19 +252,16 @@ impl ChannelCounts {
 
     /// The channel's faults, `raw` for the raw channel's.
     fn fault_list(&self, raw: bool, f: &mut Vec<Fault>) {
-        if self.samples_lost > 0 {
-            f.push(Fault::Sequence(SequenceFault::RecorderLost {
-                samples: self.samples_lost,
+        when(f, self.samples_lost, |samples| {
+            SequenceFault::RecorderLost {
+                samples,
                 gaps: self.gaps,
                 raw,
-            }));
-        }
-        if self.out_of_order_messages > 0 {
-            f.push(Fault::Sequence(SequenceFault::OutOfOrder {
-                messages: self.out_of_order_messages,
-                raw,
-            }));
-        }
+            }
+        });
+        when(f, self.out_of_order_messages, |messages| {
+            SequenceFault::OutOfOrder { messages, raw }
+        });
         let reader = if raw {
             Reader::RecorderRaw
         } else {
@@ -302,11 +299,10 @@ impl StreamFaults for RecordSummary {
         if let Some(r) = &self.raw {
             r.channel.fault_list(true, &mut f);
         }
-        if self.raw_units_samples > 0 {
-            f.push(Fault::Value(ValueFault::RelayUnits {
-                samples: self.raw_units_samples,
-            }));
-        }
+        let relayed = self.raw_units_samples;
+        when(&mut f, relayed, |samples| ValueFault::RelayUnits {
+            samples,
+        });
         f
     }
 }

@@ -731,3 +731,67 @@ impl fmt::Display for BridgeFault {
         }
     }
 }
+
+impl From<SequenceFault> for Fault {
+    fn from(x: SequenceFault) -> Self {
+        Fault::Sequence(x)
+    }
+}
+
+impl From<DeliveryFault> for Fault {
+    fn from(x: DeliveryFault) -> Self {
+        Fault::Delivery(x)
+    }
+}
+
+impl From<ValueFault> for Fault {
+    fn from(x: ValueFault) -> Self {
+        Fault::Value(x)
+    }
+}
+
+impl From<UdpFault> for Fault {
+    fn from(x: UdpFault) -> Self {
+        Fault::Udp(x)
+    }
+}
+
+impl From<BridgeFault> for Fault {
+    fn from(x: BridgeFault) -> Self {
+        Fault::Bridge(x)
+    }
+}
+
+/// Add the fault `make(n)` to `list` when the count `n` is not 0: how every summary
+/// collects its faults.
+pub(crate) fn when<F: Into<Fault>>(list: &mut Vec<Fault>, n: u64, make: impl FnOnce(u64) -> F) {
+    if n > 0 {
+        list.push(make(n).into());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_count_of_zero_is_no_fault_and_a_stream_fault_names_its_reader() {
+        let mut f = Vec::new();
+        when(&mut f, 0, |datagrams| UdpFault::Late { datagrams });
+        assert!(f.is_empty());
+        when(&mut f, 2, |datagrams| UdpFault::Late { datagrams });
+        assert_eq!(f, [Fault::Udp(UdpFault::Late { datagrams: 2 })]);
+        let lost = Fault::Stream {
+            reader: Reader::Bridge {
+                direction: "import".into(),
+                stream: "raw".into(),
+            },
+            fault: StreamFault::PublishersLost { streams: 1 },
+        };
+        assert!(
+            lost.to_string()
+                .contains("after the last sample the bridge import of raw accounted for"),
+            "{lost}"
+        );
+    }
+}

@@ -2,7 +2,7 @@
 //! read by the orchestrator. Counts are samples unless a name says messages.
 
 use super::delivery::SubscriberDelivery;
-use super::fault::{DeliveryFault, Fault, Reader, SequenceFault, ValueFault};
+use super::fault::{when, DeliveryFault, Fault, Reader, SequenceFault, ValueFault};
 use super::histograms::Percentiles;
 use super::stream_check::StreamFaultCounts;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -439,19 +439,17 @@ pub(crate) fn undelivered_faults(
         }));
     }
     let rest = super::delivery::unattributed(total, by_subscriber);
-    if rest > 0 {
-        f.push(Fault::Delivery(DeliveryFault::UndeliveredUnattributed {
-            stream: stream.to_string(),
-            messages: rest,
-        }));
-    }
+    when(f, rest, |messages| DeliveryFault::UndeliveredUnattributed {
+        stream: stream.to_string(),
+        messages,
+    });
 }
 
 /// The fault of `messages` that could not be loaned or sent, if any.
 fn send_failures(messages: u64, f: &mut Vec<Fault>) {
-    if messages > 0 {
-        f.push(Fault::Delivery(DeliveryFault::SendFailures { messages }));
-    }
+    when(f, messages, |messages| DeliveryFault::SendFailures {
+        messages,
+    });
 }
 
 impl StreamFaults for PublisherSummary {
@@ -475,22 +473,20 @@ impl StreamFaults for CompensatorSummary {
 
     fn fault_list(&self) -> Vec<Fault> {
         let mut f = Vec::new();
-        if self.units_refused_samples > 0 {
-            f.push(Fault::Value(ValueFault::UnitsRefused {
-                samples: self.units_refused_samples,
-            }));
-        }
-        if self.raw_samples_lost > 0 {
-            f.push(Fault::Sequence(SequenceFault::RawLost {
-                samples: self.raw_samples_lost,
+        let refused = self.units_refused_samples;
+        when(&mut f, refused, |samples| ValueFault::UnitsRefused {
+            samples,
+        });
+        when(&mut f, self.raw_samples_lost, |samples| {
+            SequenceFault::RawLost {
+                samples,
                 gaps: self.raw_gaps,
-            }));
-        }
-        if self.out_of_order_messages > 0 {
-            f.push(Fault::Sequence(SequenceFault::RawBehind {
-                messages: self.out_of_order_messages,
-            }));
-        }
+            }
+        });
+        let behind = self.out_of_order_messages;
+        when(&mut f, behind, |messages| SequenceFault::RawBehind {
+            messages,
+        });
         f.extend(self.stream_faults.fault_list(Reader::Compensator));
         undelivered_faults(
             "corrected",
@@ -526,46 +522,45 @@ impl MonitorSummary {
 
     /// Loss and order of the corrected stream, and the faults of both streams read.
     fn sequence_faults(&self, f: &mut Vec<Fault>) {
-        if self.samples_lost > 0 {
-            f.push(Fault::Sequence(SequenceFault::Lost {
-                samples: self.samples_lost,
-                gaps: self.gaps,
-                largest: self.largest_gap,
-            }));
-        }
-        if self.out_of_order_messages > 0 {
-            f.push(Fault::Sequence(SequenceFault::OutOfOrder {
-                messages: self.out_of_order_messages,
+        when(f, self.samples_lost, |samples| SequenceFault::Lost {
+            samples,
+            gaps: self.gaps,
+            largest: self.largest_gap,
+        });
+        when(f, self.out_of_order_messages, |messages| {
+            SequenceFault::OutOfOrder {
+                messages,
                 raw: false,
-            }));
-        }
+            }
+        });
         f.extend(self.stream_faults.fault_list(Reader::Monitor));
         f.extend(
             self.raw_stream_faults
                 .fault_list(Reader::MonitorRawReference),
         );
-        if self.concurrent_raw_publishers > 1 {
-            f.push(Fault::Value(ValueFault::ConcurrentRawPublishers {
-                alive: self.concurrent_raw_publishers,
-            }));
-        }
-        if self.concurrent_corrected_publishers > 1 {
-            f.push(Fault::Value(ValueFault::ConcurrentCompensators {
-                alive: self.concurrent_corrected_publishers,
-            }));
-        }
+        // One publisher alive is the normal case: a fault from two.
+        let (raw, corrected) = (
+            self.concurrent_raw_publishers,
+            self.concurrent_corrected_publishers,
+        );
+        when(f, raw.saturating_sub(1), |_| {
+            ValueFault::ConcurrentRawPublishers { alive: raw }
+        });
+        when(f, corrected.saturating_sub(1), |_| {
+            ValueFault::ConcurrentCompensators { alive: corrected }
+        });
     }
 
     /// The faults of the values: not verified, other coefficients, mismatched.
     fn value_faults(&self, f: &mut Vec<Fault>) {
         f.extend(self.unverified_fault());
-        if self.foreign_coeffs_samples > 0 {
-            f.push(Fault::Value(ValueFault::ForeignCoefficients {
-                samples: self.foreign_coeffs_samples,
+        when(f, self.foreign_coeffs_samples, |samples| {
+            ValueFault::ForeignCoefficients {
+                samples,
                 stream_coeffs: self.foreign_coeffs_id.clone(),
                 monitor_coeffs: self.monitor_coeffs_id.clone(),
-            }));
-        }
+            }
+        });
         if self.mismatched_samples > 0 {
             let (mismatched, verified) = (self.mismatched_samples, self.verified_samples);
             let share = mismatched as f64 / verified.max(1) as f64;

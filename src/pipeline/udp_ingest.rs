@@ -18,7 +18,7 @@
 //! its recording requires, and the refused samples are gaps downstream).
 
 use super::clock;
-use super::fault::{DeliveryFault, Fault, UdpFault};
+use super::fault::{when, DeliveryFault, Fault, UdpFault};
 use super::role::{self, SetupError};
 use super::service::{RawPublisher, Services};
 use super::signals;
@@ -99,29 +99,23 @@ impl UdpIngestSummary {
     /// The faults of the input that are not loss: refused datagrams and samples.
     fn refusals(&self, f: &mut Vec<Fault>) {
         let d = &self.datagrams;
-        if d.malformed > 0 {
-            f.push(Fault::Udp(UdpFault::Malformed {
-                datagrams: d.malformed,
-            }));
-        }
-        if d.foreign > 0 {
-            f.push(Fault::Udp(UdpFault::Foreign {
-                datagrams: d.foreign,
-                sender: self.sender.clone(),
-            }));
-        }
-        if self.implausible_ends > 0 {
-            f.push(Fault::Udp(UdpFault::ImplausibleEnds {
-                datagrams: self.implausible_ends,
-            }));
-        }
+        when(f, d.malformed, |datagrams| UdpFault::Malformed {
+            datagrams,
+        });
+        when(f, d.foreign, |datagrams| UdpFault::Foreign {
+            datagrams,
+            sender: self.sender.clone(),
+        });
+        let ends = self.implausible_ends;
+        when(f, ends, |datagrams| UdpFault::ImplausibleEnds { datagrams });
         let (time, index) = (
             self.samples_time_not_increasing,
             self.samples_index_not_increasing,
         );
-        if time + index > 0 {
-            f.push(Fault::Udp(UdpFault::SamplesNotIncreasing { time, index }));
-        }
+        when(f, time + index, |_| UdpFault::SamplesNotIncreasing {
+            time,
+            index,
+        });
     }
 }
 
@@ -139,17 +133,12 @@ impl super::summary::StreamFaults for UdpIngestSummary {
     }
 
     fn fault_list(&self) -> Vec<Fault> {
-        let d = &self.datagrams;
-        let mut f = Vec::new();
-        if d.lost > 0 {
-            f.push(Fault::Udp(UdpFault::Lost {
-                datagrams: d.lost,
-                gaps: d.gaps,
-            }));
-        }
-        if d.late > 0 {
-            f.push(Fault::Udp(UdpFault::Late { datagrams: d.late }));
-        }
+        let (d, mut f) = (&self.datagrams, Vec::new());
+        when(&mut f, d.lost, |datagrams| UdpFault::Lost {
+            datagrams,
+            gaps: d.gaps,
+        });
+        when(&mut f, d.late, |datagrams| UdpFault::Late { datagrams });
         self.refusals(&mut f);
         super::summary::undelivered_faults(
             "raw",
@@ -157,11 +146,9 @@ impl super::summary::StreamFaults for UdpIngestSummary {
             &self.undelivered_by_subscriber,
             &mut f,
         );
-        if self.send_failures > 0 {
-            f.push(Fault::Delivery(DeliveryFault::NotSent {
-                messages: self.send_failures,
-            }));
-        }
+        when(&mut f, self.send_failures, |messages| {
+            DeliveryFault::NotSent { messages }
+        });
         f
     }
 }
