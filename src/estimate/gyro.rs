@@ -255,6 +255,52 @@ pub fn estimate(
     estimate_with_accel(points, options, None)
 }
 
+/// The points of a gyro estimate, sorted by their role (saturated points left out).
+struct SortedPoints<'a> {
+    /// Labels of the saturated rate and static points (positions are not reported).
+    saturated: Vec<String>,
+    /// Rate points with a nonzero reference rate (to be paired).
+    rates: Vec<&'a PointMean>,
+    /// Static points and zero-rate points (the bias's points).
+    statics: Vec<&'a PointMean>,
+    /// Every point at rest, positions included (the g-sensitivity's points).
+    rests: Vec<&'a PointMean>,
+    /// Rotation points (a joint fit, [`rotation`]).
+    rotations: Vec<&'a PointMean>,
+}
+
+/// Sort the points by role; a saturated point is left out and, unless a position,
+/// named in `saturated`.
+fn sort_points<'a>(points: &[&'a PointMean], options: &EstimateOptions) -> SortedPoints<'a> {
+    let mut sorted = SortedPoints {
+        saturated: Vec::new(),
+        rates: Vec::new(),
+        statics: Vec::new(),
+        rests: Vec::new(),
+        rotations: Vec::new(),
+    };
+    for &p in points {
+        let zero_rate = p.kind == PointKind::Rate && p.ref_rate_deg_s == Vector3::zeros();
+        let at_rest = p.kind == PointKind::Static || zero_rate;
+        if saturated(p, options) {
+            if p.kind != PointKind::Position {
+                sorted.saturated.push(p.label.clone());
+            }
+            continue;
+        }
+        match p.kind {
+            _ if at_rest => {
+                sorted.statics.push(p);
+                sorted.rests.push(p);
+            }
+            PointKind::Position => sorted.rests.push(p),
+            PointKind::Rotation => sorted.rotations.push(p),
+            _ => sorted.rates.push(p),
+        }
+    }
+    sorted
+}
+
 /// Estimate the gyro triad; `accel`, the accelerometers' direct calibration, gives
 /// the force integral of the rotation points (`K_a ∫N_a dt + b_a T`).
 pub fn estimate_with_accel(
@@ -262,62 +308,132 @@ pub fn estimate_with_accel(
     options: &EstimateOptions,
     accel: Option<&DirectModel>,
 ) -> Result<TriadEstimate, EstimateError> {
-    let mut saturated_labels = Vec::new();
-    let mut rates = Vec::new();
-    let mut statics = Vec::new();
-    let mut rests = Vec::new();
-    let mut rotations = Vec::new();
-    for &p in points {
-        let zero_rate = p.kind == PointKind::Rate && p.ref_rate_deg_s == Vector3::zeros();
-        let at_rest = p.kind == PointKind::Static || zero_rate;
-        if saturated(p, options) {
-            if p.kind != PointKind::Position {
-                saturated_labels.push(p.label.clone());
-            }
-            continue;
-        }
-        match p.kind {
-            _ if at_rest => {
-                statics.push(p);
-                rests.push(p);
-            }
-            PointKind::Position => rests.push(p),
-            PointKind::Rotation => rotations.push(p),
-            _ => rates.push(p),
-        }
-    }
-    let (pairs, unpaired) = pair_within(&rates, options.pair_tolerance);
-    let excited = options.g_sensitivity != GSensitivityMode::Off && gyro_rest::excited(&rests);
-    if !rotations.is_empty() {
+    let sorted = sort_points(points, options);
+    let (pairs, unpaired) = pair_within(&sorted.rates, options.pair_tolerance);
+    let excited =
+        options.g_sensitivity != GSensitivityMode::Off && gyro_rest::excited(&sorted.rests);
+    if !sorted.rotations.is_empty() {
         let session = rotation::Session {
             pairs,
-            rests,
-            rotations,
+            rests: sorted.rests,
+            rotations: sorted.rotations,
         };
-        let fit = |with_g| {
-            rotation::estimate(
-                &session,
-                accel,
-                options,
-                with_g,
-                saturated_labels.clone(),
-                unpaired.clone(),
-            )
-        };
-        let (mut est, g) = fit(excited)?;
-        if let Some(mut g) = g {
-            g.applied = g.significant || options.g_sensitivity == GSensitivityMode::Always;
-            if !g.applied {
-                est = fit(false)?.0;
-            }
-            est.g_sensitivity = Some(g);
-        }
-        return Ok(est);
+        return estimate_rotations(
+            &session,
+            accel,
+            options,
+            excited,
+            sorted.saturated,
+            unpaired,
+        );
     }
+    let SortedPoints {
+        saturated: saturated_labels,
+        statics,
+        rests,
+        ..
+    } = sorted;
     let m = pairs.len();
     if m < 4 {
         return Err(EQUATIONS.too_few(m, 4, saturated_labels.len()));
     }
+    let design = pair_design(&pairs);
+    // Excitation is a property of the reference rates: check it first, so that a
+    // missing axis is named as such (the raw outputs of an unexcited axis still
+    // carry cross-coupling and noise, which would hide it).
+    let (rank, _, direction) =
+        lsq::rank_and_condition(&design.dw).map_err(|e| EQUATIONS.refused(e, m, false))?;
+    if rank < 3 {
+        return Err(not_excited(direction, &pairs));
+    }
+    let fits = pair_fits(&pairs, &design)?;
+    if statics.is_empty() {
+        return Err(EstimateError::NoStaticPoint);
+    }
+    let mut estimate = pair_estimate(
+        &design,
+        &fits,
+        &statics,
+        options,
+        saturated_labels,
+        unpaired,
+    )?;
+    if excited {
+        apply_rest_fit(&mut estimate, &rests, &fits, 2 * m, options)?;
+    }
+    Ok(estimate)
+}
+
+/// Both models' fits of the rate pairs.
+struct PairFits {
+    /// Direct `Δω = K ΔN`, weighted ([`weighted_pairs`]).
+    pair: PairFit,
+    /// Traditional `ΔN = S Δω` (ordinary least squares).
+    trad: lsq::Fit,
+    /// `K` (°/s per raw unit).
+    k: Matrix3<f64>,
+    /// `S` (raw units per °/s).
+    s: Matrix3<f64>,
+}
+
+/// Fit both models to the pairs' design.
+fn pair_fits(pairs: &[RatePair<'_>], design: &PairDesign) -> Result<PairFits, EstimateError> {
+    let m = pairs.len();
+    let ols = lsq::solve(&design.dn, &design.dw).map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let pair = weighted_pairs(pairs, &design.dn, &design.dw, &ols)
+        .map_err(|e| EQUATIONS.refused(e, m, true))?;
+    let trad = lsq::solve(&design.dw, &design.dn).map_err(|e| EQUATIONS.refused(e, m, false))?;
+    let (k, _) = fits::model_matrix(&pair.fit);
+    let (s, _) = fits::model_matrix(&trad);
+    Ok(PairFits { pair, trad, k, s })
+}
+
+/// The joint rotation fit ([`rotation::estimate`]), with `G` when the rests excite it;
+/// refitted without `G` when `G` is neither significant nor forced.
+fn estimate_rotations(
+    session: &rotation::Session<'_>,
+    accel: Option<&DirectModel>,
+    options: &EstimateOptions,
+    excited: bool,
+    saturated_labels: Vec<String>,
+    unpaired: Vec<String>,
+) -> Result<TriadEstimate, EstimateError> {
+    let fit = |with_g| {
+        rotation::estimate(
+            session,
+            accel,
+            options,
+            with_g,
+            saturated_labels.clone(),
+            unpaired.clone(),
+        )
+    };
+    let (mut est, g) = fit(excited)?;
+    if let Some(mut g) = g {
+        g.applied = g.significant || options.g_sensitivity == GSensitivityMode::Always;
+        if !g.applied {
+            est = fit(false)?.0;
+        }
+        est.g_sensitivity = Some(g);
+    }
+    Ok(est)
+}
+
+/// The rate pairs' design: one row per pair.
+struct PairDesign {
+    /// `ΔNᵀ = (N⁺ − N⁻)ᵀ` per pair (raw units).
+    dn: DMatrix<f64>,
+    /// `Δωᵀ = (ω⁺ − ω⁻)ᵀ` per pair (°/s).
+    dw: DMatrix<f64>,
+    /// Sum over the pairs of both points' variance of the mean (raw units²).
+    dn_var: Vector3<f64>,
+    /// "plus / minus" label per pair.
+    labels: Vec<String>,
+}
+
+/// Stack the pairs' differences into [`PairDesign`].
+fn pair_design(pairs: &[RatePair<'_>]) -> PairDesign {
+    let m = pairs.len();
     let mut dn = DMatrix::zeros(m, 3);
     let mut dw = DMatrix::zeros(m, 3);
     let mut dn_var = Vector3::zeros();
@@ -332,28 +448,76 @@ pub fn estimate_with_accel(
         }
         labels.push(format!("{} / {}", pr.plus.label, pr.minus.label));
     }
-    // Excitation is a property of the reference rates: check it first, so that a
-    // missing axis is named as such (the raw outputs of an unexcited axis still
-    // carry cross-coupling and noise, which would hide it).
-    let (rank, _, direction) =
-        lsq::rank_and_condition(&dw).map_err(|e| EQUATIONS.refused(e, m, false))?;
-    if rank < 3 {
-        return Err(not_excited(direction, &pairs));
+    PairDesign {
+        dn,
+        dw,
+        dn_var,
+        labels,
     }
-    let ols = lsq::solve(&dn, &dw).map_err(|e| EQUATIONS.refused(e, m, true))?;
-    let pair_fit =
-        weighted_pairs(&pairs, &dn, &dw, &ols).map_err(|e| EQUATIONS.refused(e, m, true))?;
-    let direct_fit = pair_fit.fit;
-    let k_row_cov = pair_fit.row_cov;
-    let trad_fit = lsq::solve(&dw, &dn).map_err(|e| EQUATIONS.refused(e, m, false))?;
-    if statics.is_empty() {
-        return Err(EstimateError::NoStaticPoint);
-    }
+}
 
-    let (k, _) = fits::model_matrix(&direct_fit);
-    let (s, _) = fits::model_matrix(&trad_fit);
+/// Assemble the triad estimate of the pair fits and the static points' biases.
+fn pair_estimate(
+    design: &PairDesign,
+    fits: &PairFits,
+    statics: &[&PointMean],
+    options: &EstimateOptions,
+    saturated_labels: Vec<String>,
+    unpaired: Vec<String>,
+) -> Result<TriadEstimate, EstimateError> {
+    let k_row_cov = &fits.pair.row_cov;
+    let b = static_biases(statics, fits, options);
+    let eiv = (0..3)
+        .map(|i| design.dn_var[i] / design.dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
+        .fold(0.0, f64::max);
+    let estimate = EQUATIONS.estimate(
+        [&fits.pair.fit, &fits.trad],
+        [(b.bias, b.bias_sigma), (b.c, b.c_sigma)],
+        &design.labels,
+        "deg/s",
+        eiv,
+        saturated_labels,
+    )?;
+    Ok(TriadEstimate {
+        points_used: 2 * design.labels.len() + statics.len(),
+        sigma: crate::coeffs::TriadSigma {
+            k: Matrix3::from_fn(|j, i| k_row_cov[j][(i, i)].max(0.0).sqrt()),
+            ..estimate.sigma
+        },
+        direct_fit: super::FitReport {
+            variance_factors: fits.pair.factors.clone(),
+            ..estimate.direct_fit
+        },
+        static_scatter_rms: Some(b.scatter.map(f64::sqrt)),
+        earth_rate_sigma: Some(b.earth_sigma),
+        unpaired,
+        ..estimate
+    })
+}
 
-    // Biases from the static points.
+/// Both models' biases from the static points, with their σ.
+struct StaticBiases {
+    /// Direct bias `b = mean(ω_E − K N)` (°/s).
+    bias: Vector3<f64>,
+    /// Its σ (°/s).
+    bias_sigma: Vector3<f64>,
+    /// Traditional bias `c = mean(N − S ω_E)` (raw units).
+    c: Vector3<f64>,
+    /// Its σ (raw units).
+    c_sigma: Vector3<f64>,
+    /// Mean square of the per-point `b` about their mean ((°/s)²).
+    scatter: Vector3<f64>,
+    /// Type-B σ of the Earth rate the estimator cannot know (°/s).
+    earth_sigma: Vector3<f64>,
+}
+
+/// The biases of both models from the static points, given the pairs' fits.
+fn static_biases(
+    statics: &[&PointMean],
+    fits: &PairFits,
+    options: &EstimateOptions,
+) -> StaticBiases {
+    let (k, s) = (&fits.k, &fits.s);
     let ns = statics.len() as f64;
     let truth_rates: Vec<Vector3<f64>> = statics
         .iter()
@@ -380,6 +544,34 @@ pub fn estimate_with_accel(
         .map(|p| unknown_earth_rate_sigma(p, options.latitude_deg))
         .sum::<Vector3<f64>>()
         / ns;
+    let (bias_sigma, c_sigma) = bias_sigmas(statics, fits, &n_mean, &w_mean, &earth_sigma);
+    let scatter = per_point_b
+        .iter()
+        .map(|b| (b - bias).component_mul(&(b - bias)))
+        .sum::<Vector3<f64>>()
+        / ns;
+    StaticBiases {
+        bias,
+        bias_sigma,
+        c,
+        c_sigma,
+        scatter,
+        earth_sigma,
+    }
+}
+
+/// σ of `b` and `c`: the model matrix's covariance at the mean static output
+/// (`n_mean`, raw) or rate (`w_mean`, °/s), the static points' noise, and the
+/// Earth-rate term.
+fn bias_sigmas(
+    statics: &[&PointMean],
+    fits: &PairFits,
+    n_mean: &Vector3<f64>,
+    w_mean: &Vector3<f64>,
+    earth_sigma: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (k, k_row_cov, trad_fit) = (&fits.k, &fits.pair.row_cov, &fits.trad);
+    let ns = statics.len() as f64;
     let mut bias_sigma = Vector3::zeros();
     let mut c_sigma = Vector3::zeros();
     for j in 0..3 {
@@ -403,54 +595,41 @@ pub fn estimate_with_accel(
         bias_sigma[j] = (from_k + noise_b + eb).max(0.0).sqrt();
         c_sigma[j] = (from_s + noise_c + eb).max(0.0).sqrt();
     }
-    let scatter = per_point_b
-        .iter()
-        .map(|b| (b - bias).component_mul(&(b - bias)))
-        .sum::<Vector3<f64>>()
-        / ns;
+    (bias_sigma, c_sigma)
+}
 
-    let eiv = (0..3)
-        .map(|i| dn_var[i] / dn.column(i).norm_squared().max(f64::MIN_POSITIVE))
-        .fold(0.0, f64::max);
-    let estimate = EQUATIONS.estimate(
-        [&direct_fit, &trad_fit],
-        [(bias, bias_sigma), (c, c_sigma)],
-        &labels,
-        "deg/s",
-        eiv,
-        saturated_labels,
-    )?;
-    let mut estimate = TriadEstimate {
-        points_used: 2 * m + statics.len(),
-        sigma: crate::coeffs::TriadSigma {
-            k: Matrix3::from_fn(|j, i| k_row_cov[j][(i, i)].max(0.0).sqrt()),
-            ..estimate.sigma
-        },
-        direct_fit: super::FitReport {
-            variance_factors: pair_fit.factors,
-            ..estimate.direct_fit
-        },
-        static_scatter_rms: Some(scatter.map(f64::sqrt)),
-        earth_rate_sigma: Some(earth_sigma),
-        unpaired,
-        ..estimate
+/// With g-sensitivity excited: fit the bias and `G` from every rest point
+/// ([`gyro_rest::fit`]) and, when `G` is applied, take its biases. `pair_points` is
+/// the number of rate points the pairs used.
+fn apply_rest_fit(
+    estimate: &mut TriadEstimate,
+    rests: &[&PointMean],
+    fits: &PairFits,
+    pair_points: usize,
+    options: &EstimateOptions,
+) -> Result<(), EstimateError> {
+    let row_cov = |f: &lsq::Fit| -> [DMatrix<f64>; 3] {
+        std::array::from_fn(|j| &f.cov_unscaled * f.sigma2[j])
     };
-    if excited {
-        let row_cov = |f: &lsq::Fit| -> [DMatrix<f64>; 3] {
-            std::array::from_fn(|j| &f.cov_unscaled * f.sigma2[j])
-        };
-        let rest = gyro_rest::fit(&rests, &k, &k_row_cov, &s, &row_cov(&trad_fit), options)
-            .map_err(|e| EQUATIONS.refused(e, rests.len(), false))?;
-        let mut g = rest.g;
-        g.applied = g.significant || options.g_sensitivity == GSensitivityMode::Always;
-        if g.applied {
-            estimate.direct.bias = rest.bias.0;
-            estimate.sigma.bias = rest.bias.1;
-            estimate.traditional.c = rest.c.0;
-            estimate.sigma.c = rest.c.1;
-            estimate.points_used = 2 * m + rests.len();
-        }
-        estimate.g_sensitivity = Some(g);
+    let trad_cov = row_cov(&fits.trad);
+    let rest = gyro_rest::fit(
+        rests,
+        &fits.k,
+        &fits.pair.row_cov,
+        &fits.s,
+        &trad_cov,
+        options,
+    )
+    .map_err(|e| EQUATIONS.refused(e, rests.len(), false))?;
+    let mut g = rest.g;
+    g.applied = g.significant || options.g_sensitivity == GSensitivityMode::Always;
+    if g.applied {
+        estimate.direct.bias = rest.bias.0;
+        estimate.sigma.bias = rest.bias.1;
+        estimate.traditional.c = rest.c.0;
+        estimate.sigma.c = rest.c.1;
+        estimate.points_used = pair_points + rests.len();
     }
-    Ok(estimate)
+    estimate.g_sensitivity = Some(g);
+    Ok(())
 }
