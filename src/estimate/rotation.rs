@@ -86,12 +86,26 @@ fn v3(a: &[f64; 7], at: usize) -> Vector3<f64> {
     Vector3::new(a[at], a[at + 1], a[at + 2])
 }
 
+/// The session's equations: rotations (group 0), rests (1), rate pairs (2).
 fn equations(
     s: &Session<'_>,
     accel: Option<&DirectModel>,
     options: &EstimateOptions,
 ) -> Vec<Equation> {
     let lat = options.latitude_deg;
+    let mut eqs = rotation_equations(s, accel, lat);
+    eqs.extend(s.rests.iter().map(|p| rest_equation(p, lat)));
+    eqs.extend(s.pairs.iter().map(pair_equation));
+    eqs
+}
+
+/// One equation per rotation: `K·∫N dt + G·∫f dt + b T = θ` (°); `accel` gives `∫f dt`
+/// (g s), else the starting reference force × T.
+fn rotation_equations(
+    s: &Session<'_>,
+    accel: Option<&DirectModel>,
+    lat: Option<f64>,
+) -> Vec<Equation> {
     // Per-sample raw variance, pooled over the rest points (a rotation's own sample
     // variance is mostly its changing rate).
     let sample_var = s
@@ -121,37 +135,41 @@ fn equations(
             group: 0,
         });
     }
-    for p in &s.rests {
-        let w = p.ref_rate_deg_s + known_earth_rate(p, lat);
-        let (n, f) = (p.gyro_mean, p.ref_force_g);
-        eqs.push(Equation {
-            label: p.label.clone(),
-            direct: [n.x, n.y, n.z, f.x, f.y, f.z, 1.0],
-            direct_target: w,
-            trad: [w.x, w.y, w.z, f.x, f.y, f.z, 1.0],
-            trad_target: n,
-            raw_var: p.gyro_var_of_mean,
-            earth: unknown_earth_rate_sigma(p, lat),
-            rest: true,
-            group: 1,
-        });
-    }
-    for pr in &s.pairs {
-        let n = pr.plus.gyro_mean - pr.minus.gyro_mean;
-        let w = pr.plus.ref_rate_deg_s - pr.minus.ref_rate_deg_s;
-        eqs.push(Equation {
-            label: format!("{} / {}", pr.plus.label, pr.minus.label),
-            direct: [n.x, n.y, n.z, 0.0, 0.0, 0.0, 0.0],
-            direct_target: w,
-            trad: [w.x, w.y, w.z, 0.0, 0.0, 0.0, 0.0],
-            trad_target: n,
-            raw_var: pr.plus.gyro_var_of_mean + pr.minus.gyro_var_of_mean,
-            earth: Vector3::zeros(),
-            rest: false,
-            group: 2,
-        });
-    }
     eqs
+}
+
+/// A rest point's equation: `K·N̄ + G·f + b = ω_E` (°/s).
+fn rest_equation(p: &&PointMean, lat: Option<f64>) -> Equation {
+    let w = p.ref_rate_deg_s + known_earth_rate(p, lat);
+    let (n, f) = (p.gyro_mean, p.ref_force_g);
+    Equation {
+        label: p.label.clone(),
+        direct: [n.x, n.y, n.z, f.x, f.y, f.z, 1.0],
+        direct_target: w,
+        trad: [w.x, w.y, w.z, f.x, f.y, f.z, 1.0],
+        trad_target: n,
+        raw_var: p.gyro_var_of_mean,
+        earth: unknown_earth_rate_sigma(p, lat),
+        rest: true,
+        group: 1,
+    }
+}
+
+/// A rate pair's equation: `K·ΔN = Δω` (°/s).
+fn pair_equation(pr: &RatePair<'_>) -> Equation {
+    let n = pr.plus.gyro_mean - pr.minus.gyro_mean;
+    let w = pr.plus.ref_rate_deg_s - pr.minus.ref_rate_deg_s;
+    Equation {
+        label: format!("{} / {}", pr.plus.label, pr.minus.label),
+        direct: [n.x, n.y, n.z, 0.0, 0.0, 0.0, 0.0],
+        direct_target: w,
+        trad: [w.x, w.y, w.z, 0.0, 0.0, 0.0, 0.0],
+        trad_target: n,
+        raw_var: pr.plus.gyro_var_of_mean + pr.minus.gyro_var_of_mean,
+        earth: Vector3::zeros(),
+        rest: false,
+        group: 2,
+    }
 }
 
 /// The columns of a design: K (or S), G (or H) when fitted, then the constant.
@@ -325,8 +343,54 @@ pub(crate) fn estimate(
         return Err(EstimateError::NoStaticPoint);
     }
     let eqs = equations(s, accel, options);
+    check_excited(&eqs)?;
+    let cols = columns(with_g);
+    let (direct, trad) = fit_both(&eqs, &cols)?;
+    let traditional = TraditionalModel {
+        s: trad.matrix,
+        c: trad.vector,
+    };
+    traditional
+        .to_direct()
+        .map_err(|source| EstimateError::Model {
+            sensor: SENSOR,
+            source,
+        })?;
+    let earth = s
+        .rests
+        .iter()
+        .map(|p| unknown_earth_rate_sigma(p, options.latitude_deg))
+        .sum::<Vector3<f64>>()
+        / s.rests.len() as f64;
+    let g = with_g.then(|| g_estimate(&direct, &trad, &earth, s.rests.len()));
+    let fit_reports = fit_reports(&eqs, &cols, &direct, &trad);
+    let estimate = TriadEstimate {
+        direct: DirectModel {
+            k: direct.matrix,
+            bias: direct.vector,
+        },
+        traditional,
+        sigma: TriadSigma {
+            k: direct.matrix_sigma,
+            bias: direct.vector_sigma,
+            s: trad.matrix_sigma,
+            c: trad.vector_sigma,
+        },
+        direct_fit: fit_reports.0,
+        traditional_fit: fit_reports.1,
+        points_used: 2 * s.pairs.len() + s.rests.len() + s.rotations.len(),
+        static_scatter_rms: None,
+        earth_rate_sigma: Some(earth),
+        saturated,
+        unpaired,
+        g_sensitivity: None,
+    };
+    Ok((estimate, g))
+}
+
+/// Excitation of K: the rotation vectors and pair rates must span 3 dimensions.
+fn check_excited(eqs: &[Equation]) -> Result<(), EstimateError> {
     let m = eqs.len();
-    // Excitation of K: the rotation vectors and pair rates must span 3 dimensions.
     let refs: Vec<Vector3<f64>> = eqs
         .iter()
         .filter(|e| !e.rest)
@@ -347,14 +411,26 @@ pub(crate) fn estimate(
             direction,
         });
     }
-    let cols = columns(with_g);
-    let a_d = design(&eqs, &cols, |e| &e.direct);
-    let a_t = design(&eqs, &cols, |e| &e.trad);
-    let y_d = DMatrix::from_fn(m, 3, |r, j| eqs[r].direct_target[j]);
-    let y_t = DMatrix::from_fn(m, 3, |r, j| eqs[r].trad_target[j]);
-    // First pass, unweighted: the K and S the weights need.
-    let k0 = lsq::solve(&a_d, &y_d).map_err(|e| refused(e, m))?;
-    let s0 = lsq::solve(&a_t, &y_t).map_err(|e| refused(e, m))?;
+    Ok(())
+}
+
+/// The a priori variances of the equations and of their stated angles, per row j.
+struct Weights {
+    /// Direct row j: the raw noise through the first pass's `K` plus the Earth term (°²).
+    var_d: [Vec<f64>; 3],
+    /// Traditional row j: the raw noise plus the Earth term through `S_jj` (raw²).
+    var_t: [Vec<f64>; 3],
+    /// Each equation's group (0 rotations, 1 rests, 2 pairs).
+    groups: Vec<usize>,
+    /// A stated angle's error along the rotation's axis in the direct row j (u_j²).
+    angle_d: [Vec<f64>; 3],
+    /// The same in the traditional row j, through `S_jj`.
+    angle_t: [Vec<f64>; 3],
+}
+
+/// The weights of the equations from a first unweighted pass's `K` (`k0.x = Kᵀ`) and
+/// `S` (`s0.x = Sᵀ`).
+fn weights(eqs: &[Equation], k0: &lsq::Fit, s0: &lsq::Fit) -> Weights {
     let var_d: [Vec<f64>; 3] = std::array::from_fn(|j| {
         eqs.iter()
             .map(|e| {
@@ -387,41 +463,65 @@ pub(crate) fn estimate(
             .map(|e| axis_sq(e, j) * s0.x[(j, j)].powi(2))
             .collect()
     });
-    let direct = rows(&a_d, &y_d, &var_d, &groups, &angle_d)?;
-    let trad = rows(&a_t, &y_t, &var_t, &groups, &angle_t)?;
-    let traditional = TraditionalModel {
-        s: trad.matrix,
-        c: trad.vector,
-    };
-    traditional
-        .to_direct()
-        .map_err(|source| EstimateError::Model {
-            sensor: SENSOR,
-            source,
-        })?;
-    let earth = s
-        .rests
-        .iter()
-        .map(|p| unknown_earth_rate_sigma(p, options.latitude_deg))
-        .sum::<Vector3<f64>>()
-        / s.rests.len() as f64;
-    let g = with_g.then(|| {
-        // Type B as in `gyro_rest`: the unknown Earth rate can mimic a G of its size.
-        let (g, gs, chi2) = g_block(&direct, &earth);
-        let (h, hs, _) = g_block(&trad, &(earth * trad.matrix.diagonal().amax()));
-        let p_value = chi2_upper_tail(chi2, 9);
-        GSensitivityEstimate {
-            direct: g,
-            direct_sigma: gs,
-            traditional: h,
-            traditional_sigma: hs,
-            chi2,
-            p_value,
-            significant: p_value < SIGNIFICANCE_P,
-            applied: false,
-            rest_points: s.rests.len(),
-        }
-    });
+    Weights {
+        var_d,
+        var_t,
+        groups,
+        angle_d,
+        angle_t,
+    }
+}
+
+/// Both models' weighted row fits over the columns `cols`: a first unweighted pass
+/// gives the weights ([`weights`]).
+fn fit_both(eqs: &[Equation], cols: &[usize]) -> Result<(Rows, Rows), EstimateError> {
+    let m = eqs.len();
+    let a_d = design(eqs, cols, |e| &e.direct);
+    let a_t = design(eqs, cols, |e| &e.trad);
+    let y_d = DMatrix::from_fn(m, 3, |r, j| eqs[r].direct_target[j]);
+    let y_t = DMatrix::from_fn(m, 3, |r, j| eqs[r].trad_target[j]);
+    // First pass, unweighted: the K and S the weights need.
+    let k0 = lsq::solve(&a_d, &y_d).map_err(|e| refused(e, m))?;
+    let s0 = lsq::solve(&a_t, &y_t).map_err(|e| refused(e, m))?;
+    let w = weights(eqs, &k0, &s0);
+    let direct = rows(&a_d, &y_d, &w.var_d, &w.groups, &w.angle_d)?;
+    let trad = rows(&a_t, &y_t, &w.var_t, &w.groups, &w.angle_t)?;
+    Ok((direct, trad))
+}
+
+/// `G` and `H` of the row fits with their Wald test; `earth` is the mean unknown
+/// Earth rate's σ (°/s) of the `rest_points` rest points.
+fn g_estimate(
+    direct: &Rows,
+    trad: &Rows,
+    earth: &Vector3<f64>,
+    rest_points: usize,
+) -> GSensitivityEstimate {
+    // Type B as in `gyro_rest`: the unknown Earth rate can mimic a G of its size.
+    let (g, gs, chi2) = g_block(direct, earth);
+    let (h, hs, _) = g_block(trad, &(earth * trad.matrix.diagonal().amax()));
+    let p_value = chi2_upper_tail(chi2, 9);
+    GSensitivityEstimate {
+        direct: g,
+        direct_sigma: gs,
+        traditional: h,
+        traditional_sigma: hs,
+        chi2,
+        p_value,
+        significant: p_value < SIGNIFICANCE_P,
+        applied: false,
+        rest_points,
+    }
+}
+
+/// The fit reports of the direct and the traditional rows, the direct one with the
+/// errors-in-variables ratio.
+fn fit_reports(
+    eqs: &[Equation],
+    cols: &[usize],
+    direct: &Rows,
+    trad: &Rows,
+) -> (FitReport, FitReport) {
     let labels: Vec<String> = eqs.iter().map(|e| e.label.clone()).collect();
     let report = |r: &Rows, unit: &'static str, eiv: Option<f64>| -> FitReport {
         let fit = lsq::Fit {
@@ -445,26 +545,8 @@ pub(crate) fn estimate(
             noise / size.max(f64::MIN_POSITIVE)
         })
         .fold(0.0, f64::max);
-    let estimate = TriadEstimate {
-        direct: DirectModel {
-            k: direct.matrix,
-            bias: direct.vector,
-        },
-        traditional,
-        sigma: TriadSigma {
-            k: direct.matrix_sigma,
-            bias: direct.vector_sigma,
-            s: trad.matrix_sigma,
-            c: trad.vector_sigma,
-        },
-        direct_fit: report(&direct, "deg/s, deg", Some(eiv)),
-        traditional_fit: report(&trad, "raw, raw s", None),
-        points_used: 2 * s.pairs.len() + s.rests.len() + s.rotations.len(),
-        static_scatter_rms: None,
-        earth_rate_sigma: Some(earth),
-        saturated,
-        unpaired,
-        g_sensitivity: None,
-    };
-    Ok((estimate, g))
+    (
+        report(direct, "deg/s, deg", Some(eiv)),
+        report(trad, "raw, raw s", None),
+    )
 }
