@@ -416,69 +416,102 @@ pub fn start_chain(hosts: &Hosts, plan: &ChainPlan) -> Result<RunningChain, Chai
         // that receives raw must verify.
         Streams::CorrectedAndRaw => plan.verify_every.max(1),
     };
-    let p = &plan.placement;
     let mut procs = Vec::new();
     // The monitor first, then the far end of the link, then the sending side.
-    let mut mcfg = MonitorConfig::new(&plan.instance, CoeffsSource::SimulatedDefault);
-    mcfg.wait = p.monitor.wait;
-    mcfg.core = p.monitor.core;
-    mcfg.verify_every = verify;
     let monitor_host = if bridged { &hosts.b } else { &hosts.a };
-    procs.push(Proc::start(
-        monitor_host,
-        &plan.exe,
-        "monitor",
-        &role_args("monitor"),
-        Some(job_json(mcfg, "monitor", plan.allow_loss)),
-    )?);
-    let streams = match plan.streams {
-        Streams::Corrected => "corrected",
-        Streams::CorrectedAndRaw => "corrected,raw",
-    };
-    let endpoint = format!("tcp/{}:{}", hosts.a.addr(), plan.port);
+    procs.push(start_monitor(monitor_host, plan, verify)?);
     if bridged {
-        let bridge = |dir: &str, name: &str, link: &str, seat: Seat| {
-            let mut a: Vec<String> = [
-                "bridge",
-                "--instance",
-                &plan.instance,
-                dir,
-                streams,
-                link,
-                &endpoint,
-                "--no-scouting",
-                "--wait",
-                seat.wait.as_str(),
-                "--report",
-                &format!("/tmp/{name}.json"),
-                "--quiet",
-            ]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-            if let Some(c) = seat.core {
-                a.extend(["--core".to_string(), c.to_string()]);
-            }
-            if plan.allow_loss {
-                a.push("--allow-loss".into());
-            }
-            a
-        };
         procs.push(Proc::start(
             &hosts.b,
             &plan.exe,
             "import",
-            &bridge("--import", "import", "--connect", p.import),
+            &bridge_args(hosts, plan, BridgeEnd::Import),
             None,
         )?);
         procs.push(Proc::start(
             &hosts.a,
             &plan.exe,
             "export",
-            &bridge("--export", "export", "--listen", p.export),
+            &bridge_args(hosts, plan, BridgeEnd::Export),
             None,
         )?);
     }
+    procs.push(start_compensator(&hosts.a, plan)?);
+    procs.push(start_publisher(&hosts.a, plan, bridged, verify)?);
+    Ok(RunningChain {
+        procs,
+        watchdog: plan.watchdog,
+        bridged,
+    })
+}
+
+/// The monitor on `host`, verifying every `verify`-th sample (0: none).
+fn start_monitor(host: &Host, plan: &ChainPlan, verify: u64) -> Result<Proc, ChainError> {
+    let p = &plan.placement;
+    let mut mcfg = MonitorConfig::new(&plan.instance, CoeffsSource::SimulatedDefault);
+    mcfg.wait = p.monitor.wait;
+    mcfg.core = p.monitor.core;
+    mcfg.verify_every = verify;
+    Proc::start(
+        host,
+        &plan.exe,
+        "monitor",
+        &role_args("monitor"),
+        Some(job_json(mcfg, "monitor", plan.allow_loss)),
+    )
+}
+
+/// Which end of the link a bridge process is.
+#[derive(Clone, Copy)]
+enum BridgeEnd {
+    /// On host b: connects to the exporter and imports.
+    Import,
+    /// On host a: listens and exports.
+    Export,
+}
+
+/// The command line of one bridge process of a bridged chain.
+fn bridge_args(hosts: &Hosts, plan: &ChainPlan, end: BridgeEnd) -> Vec<String> {
+    let p = &plan.placement;
+    let (dir, name, link, seat) = match end {
+        BridgeEnd::Import => ("--import", "import", "--connect", p.import),
+        BridgeEnd::Export => ("--export", "export", "--listen", p.export),
+    };
+    let streams = match plan.streams {
+        Streams::Corrected => "corrected",
+        Streams::CorrectedAndRaw => "corrected,raw",
+    };
+    let endpoint = format!("tcp/{}:{}", hosts.a.addr(), plan.port);
+    let mut a: Vec<String> = [
+        "bridge",
+        "--instance",
+        &plan.instance,
+        dir,
+        streams,
+        link,
+        &endpoint,
+        "--no-scouting",
+        "--wait",
+        seat.wait.as_str(),
+        "--report",
+        &format!("/tmp/{name}.json"),
+        "--quiet",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    if let Some(c) = seat.core {
+        a.extend(["--core".to_string(), c.to_string()]);
+    }
+    if plan.allow_loss {
+        a.push("--allow-loss".into());
+    }
+    a
+}
+
+/// The compensator on `host` (host a), with the simulated unit's coefficients.
+fn start_compensator(host: &Host, plan: &ChainPlan) -> Result<Proc, ChainError> {
+    let p = &plan.placement;
     let ccfg = CompensatorConfig {
         instance: plan.instance.clone(),
         method: plan.method,
@@ -488,13 +521,23 @@ pub fn start_chain(hosts: &Hosts, plan: &ChainPlan) -> Result<RunningChain, Chai
         exit_on_end: true,
         paired: false,
     };
-    procs.push(Proc::start(
-        &hosts.a,
+    Proc::start(
+        host,
         &plan.exe,
         "compensator",
         &role_args("compensate"),
         Some(job_json(ccfg, "compensator", plan.allow_loss)),
-    )?);
+    )
+}
+
+/// The publisher on `host` (host a) of the simulated unit, waiting for every
+/// subscriber the chain has on host a.
+fn start_publisher(
+    host: &Host,
+    plan: &ChainPlan,
+    bridged: bool,
+    verify: u64,
+) -> Result<Proc, ChainError> {
     let mut pcfg = PublisherConfig::new(&plan.instance);
     pcfg.source = Source::Simulated {
         seed: 1,
@@ -505,7 +548,7 @@ pub fn start_chain(hosts: &Hosts, plan: &ChainPlan) -> Result<RunningChain, Chai
     pcfg.samples = plan.samples;
     pcfg.duration = plan.duration;
     pcfg.pacing = plan.pacing;
-    pcfg.core = p.publisher;
+    pcfg.core = plan.placement.publisher;
     // Raw subscribers on host a: the compensator, and the exporter or the local
     // monitor when the monitor verifies. The corrected stream's subscriber on host a
     // (the exporter, or the local monitor) is waited for too, so no batch goes out
@@ -518,18 +561,13 @@ pub fn start_chain(hosts: &Hosts, plan: &ChainPlan) -> Result<RunningChain, Chai
     pcfg.wait_subscribers = 1 + raw_reader;
     pcfg.wait_corrected_subscribers = 1;
     pcfg.wait_timeout = Some(plan.watchdog);
-    procs.push(Proc::start(
-        &hosts.a,
+    Proc::start(
+        host,
         &plan.exe,
         "publisher",
         &role_args("publish"),
         Some(job_json(pcfg, "publisher", plan.allow_loss)),
-    )?);
-    Ok(RunningChain {
-        procs,
-        watchdog: plan.watchdog,
-        bridged,
-    })
+    )
 }
 
 impl RunningChain {
@@ -650,6 +688,26 @@ pub struct ProbeOutcome {
 /// Run a probe from start to end.
 pub fn run_probe(hosts: &Hosts, plan: &ProbePlan) -> Result<ProbeOutcome, ChainError> {
     let endpoint = format!("tcp/{}:{}", hosts.a.addr(), plan.port);
+    let recv = probe_receive_args(plan, &endpoint);
+    let send = probe_send_args(plan, &endpoint);
+    let mut procs = vec![
+        Proc::start(&hosts.b, &plan.exe, "probe-receive", &recv, None)?,
+        Proc::start(&hosts.a, &plan.exe, "probe-send", &send, None)?,
+    ];
+    wait_all(&mut procs, plan.watchdog)?;
+    Ok(ProbeOutcome {
+        receive: procs[0].read_report()?,
+        send: procs[1].read_report()?,
+        exit_codes: procs.iter().map(|p| (p.name.clone(), p.code)).collect(),
+        stderr: procs
+            .iter()
+            .map(|p| (p.name.clone(), p.stderr_text()))
+            .collect(),
+    })
+}
+
+/// The receiving probe's command line (host b, connecting to `endpoint`).
+fn probe_receive_args(plan: &ProbePlan, endpoint: &str) -> Vec<String> {
     let mut recv: Vec<String> = [
         "bridge",
         "probe",
@@ -657,7 +715,7 @@ pub fn run_probe(hosts: &Hosts, plan: &ProbePlan) -> Result<ProbeOutcome, ChainE
         "--instance",
         &plan.instance,
         "--connect",
-        &endpoint,
+        endpoint,
         "--no-scouting",
         "--wait",
         plan.receive.wait.as_str(),
@@ -670,6 +728,11 @@ pub fn run_probe(hosts: &Hosts, plan: &ProbePlan) -> Result<ProbeOutcome, ChainE
     if let Some(c) = plan.receive.core {
         recv.extend(["--core".into(), c.to_string()]);
     }
+    recv
+}
+
+/// The sending probe's command line (host a, listening on `endpoint`).
+fn probe_send_args(plan: &ProbePlan, endpoint: &str) -> Vec<String> {
     let mut send: Vec<String> = [
         "bridge",
         "probe",
@@ -677,7 +740,7 @@ pub fn run_probe(hosts: &Hosts, plan: &ProbePlan) -> Result<ProbeOutcome, ChainE
         "--instance",
         &plan.instance,
         "--listen",
-        &endpoint,
+        endpoint,
         "--no-scouting",
         "--rate-hz",
         &plan.rate_hz.to_string(),
@@ -700,18 +763,5 @@ pub fn run_probe(hosts: &Hosts, plan: &ProbePlan) -> Result<ProbeOutcome, ChainE
     if let Some(c) = plan.send_core {
         send.extend(["--core".into(), c.to_string()]);
     }
-    let mut procs = vec![
-        Proc::start(&hosts.b, &plan.exe, "probe-receive", &recv, None)?,
-        Proc::start(&hosts.a, &plan.exe, "probe-send", &send, None)?,
-    ];
-    wait_all(&mut procs, plan.watchdog)?;
-    Ok(ProbeOutcome {
-        receive: procs[0].read_report()?,
-        send: procs[1].read_report()?,
-        exit_codes: procs.iter().map(|p| (p.name.clone(), p.code)).collect(),
-        stderr: procs
-            .iter()
-            .map(|p| (p.name.clone(), p.stderr_text()))
-            .collect(),
-    })
+    send
 }
