@@ -549,7 +549,6 @@ impl Coefficients {
     /// [`crate::thermal::RANGE_MARGIN_C`], or −40 … 85 °C, the industrial range, for terms
     /// without a `t_range_c`).
     fn check_thermal_range(&self, text: &str, file: &File) -> Result<(), CoeffsError> {
-        const STEPS: usize = 16;
         let line =
             |span: Option<std::ops::Range<usize>>| span.map(|s| toml_file::line_of(text, s.start));
         let t = &file.traditional;
@@ -567,48 +566,8 @@ impl Coefficients {
             let direct = self.direct.of(sensor);
             let traditional = self.traditional.of(sensor);
             let full_scale = self.full_scale_or_default().of(sensor);
-            let temps = |terms: &TemperatureTerms| {
-                let [lo, hi] = terms.valid_range_c();
-                (0..=STEPS).map(move |i| lo + (hi - lo) * i as f64 / STEPS as f64)
-            };
-            if let Some(terms) = &th.direct {
-                for temp in temps(terms) {
-                    th.direct_at(direct, temp)
-                        .check_plausible(sensor, &full_scale, "k")
-                        .map_err(|e| TomlError::BadValue {
-                            file: FILE,
-                            key: format!("{}.thermal.k", sensor.name()),
-                            line: line(d_span.clone()),
-                            problem: format!("at {temp:.1} °C: {e}"),
-                        })?;
-                }
-            }
-            if let Some(terms) = &th.traditional {
-                let det_ref = traditional.s.determinant();
-                for temp in temps(terms) {
-                    let at = th.traditional_at(traditional, temp);
-                    let det = at.s.determinant();
-                    let problem = match at.to_direct() {
-                        Err(e) => Some(e.to_string()),
-                        // A sign change means S(T) passed through a singular matrix
-                        // between two checked temperatures.
-                        Ok(_) if det / det_ref < MIN_DET_RATIO => Some(format!(
-                            "det s(T) = {det:.3e} against {det_ref:.3e} at t_ref_c: the \
-                             terms make s(T) (nearly) singular, no sensor's scale \
-                             factors change so much"
-                        )),
-                        Ok(_) => None,
-                    };
-                    if let Some(problem) = problem {
-                        return Err(TomlError::BadValue {
-                            file: FILE,
-                            key: format!("traditional.{}.thermal.s", sensor.name()),
-                            line: line(t_span.clone()),
-                            problem: format!("at {temp:.1} °C: {problem}"),
-                        });
-                    }
-                }
-            }
+            check_direct_terms(sensor, th, direct, &full_scale, line(d_span))?;
+            check_traditional_terms(sensor, th, traditional, line(t_span))?;
         }
         Ok(())
     }
@@ -616,31 +575,6 @@ impl Coefficients {
     /// The file's text. Non-finite numbers are refused: they never reach a file.
     pub fn to_toml(&self) -> Result<String, CoeffsError> {
         let sigma = |f: fn(&Imu<TriadSigma>) -> &TriadSigma| self.sigma.as_ref().map(f);
-        let direct = |m: &DirectModel, s: Option<&TriadSigma>, th: &TriadThermal| DirectTable {
-            k: Spanned::new(0..0, mat3(&m.k)),
-            bias: vec3(&m.bias),
-            k_sigma: s.map(|s| mat3(&s.k)),
-            bias_sigma: s.map(|s| vec3(&s.bias)),
-            g_sensitivity: None,
-            g_sensitivity_sigma: None,
-            thermal: th
-                .direct
-                .as_ref()
-                .map(|t| Spanned::new(0..0, direct_thermal(t))),
-        };
-        let traditional =
-            |m: &TraditionalModel, s: Option<&TriadSigma>, th: &TriadThermal| TraditionalTable {
-                s: Spanned::new(0..0, mat3(&m.s)),
-                c: vec3(&m.c),
-                s_sigma: s.map(|s| mat3(&s.s)),
-                c_sigma: s.map(|s| vec3(&s.c)),
-                g_sensitivity: None,
-                g_sensitivity_sigma: None,
-                thermal: th
-                    .traditional
-                    .as_ref()
-                    .map(|t| Spanned::new(0..0, traditional_thermal(t))),
-            };
         let format = if self.is_thermal() {
             FORMAT_2
         } else {
@@ -649,11 +583,11 @@ impl Coefficients {
         let th = &self.thermal;
         let mut file = File {
             format: Spanned::new(0..0, format.into()),
-            gyro: direct(&self.direct.gyro, sigma(|s| &s.gyro), &th.gyro),
-            accel: direct(&self.direct.accel, sigma(|s| &s.accel), &th.accel),
+            gyro: direct_table(&self.direct.gyro, sigma(|s| &s.gyro), &th.gyro),
+            accel: direct_table(&self.direct.accel, sigma(|s| &s.accel), &th.accel),
             traditional: TraditionalTables {
-                gyro: traditional(&self.traditional.gyro, sigma(|s| &s.gyro), &th.gyro),
-                accel: traditional(&self.traditional.accel, sigma(|s| &s.accel), &th.accel),
+                gyro: traditional_table(&self.traditional.gyro, sigma(|s| &s.gyro), &th.gyro),
+                accel: traditional_table(&self.traditional.accel, sigma(|s| &s.accel), &th.accel),
             },
             sensor: self.full_scale.map(|fs| SensorTable {
                 gyro_full_scale: vec3(&fs.gyro),
@@ -952,4 +886,109 @@ fn read_sigma(file: &File) -> Result<Option<Imu<TriadSigma>>, CoeffsError> {
             "uncertainties are given for gyro but not for accel",
         )),
     }
+}
+/// A triad's direct table of the file (sigma and thermal terms when given; `g` is
+/// added by the caller).
+fn direct_table(m: &DirectModel, s: Option<&TriadSigma>, th: &TriadThermal) -> DirectTable {
+    DirectTable {
+        k: Spanned::new(0..0, mat3(&m.k)),
+        bias: vec3(&m.bias),
+        k_sigma: s.map(|s| mat3(&s.k)),
+        bias_sigma: s.map(|s| vec3(&s.bias)),
+        g_sensitivity: None,
+        g_sensitivity_sigma: None,
+        thermal: th
+            .direct
+            .as_ref()
+            .map(|t| Spanned::new(0..0, direct_thermal(t))),
+    }
+}
+
+/// A triad's traditional table of the file (as [`direct_table`]).
+fn traditional_table(
+    m: &TraditionalModel,
+    s: Option<&TriadSigma>,
+    th: &TriadThermal,
+) -> TraditionalTable {
+    TraditionalTable {
+        s: Spanned::new(0..0, mat3(&m.s)),
+        c: vec3(&m.c),
+        s_sigma: s.map(|s| mat3(&s.s)),
+        c_sigma: s.map(|s| vec3(&s.c)),
+        g_sensitivity: None,
+        g_sensitivity_sigma: None,
+        thermal: th
+            .traditional
+            .as_ref()
+            .map(|t| Spanned::new(0..0, traditional_thermal(t))),
+    }
+}
+
+/// The 17 temperatures (°C) the thermal checks visit: the terms' valid range in 16
+/// equal steps.
+fn thermal_check_temps(terms: &TemperatureTerms) -> impl Iterator<Item = f64> {
+    const STEPS: usize = 16;
+    let [lo, hi] = terms.valid_range_c();
+    (0..=STEPS).map(move |i| lo + (hi - lo) * i as f64 / STEPS as f64)
+}
+
+/// Refuse direct temperature terms giving a `K(T)` no sensor has; `line`: the terms'
+/// table's line in the file.
+fn check_direct_terms(
+    sensor: Sensor,
+    th: &TriadThermal,
+    direct: &DirectModel,
+    full_scale: &Vector3<f64>,
+    line: Option<usize>,
+) -> Result<(), CoeffsError> {
+    if let Some(terms) = &th.direct {
+        for temp in thermal_check_temps(terms) {
+            th.direct_at(direct, temp)
+                .check_plausible(sensor, full_scale, "k")
+                .map_err(|e| TomlError::BadValue {
+                    file: FILE,
+                    key: format!("{}.thermal.k", sensor.name()),
+                    line,
+                    problem: format!("at {temp:.1} °C: {e}"),
+                })?;
+        }
+    }
+    Ok(())
+}
+
+/// Refuse traditional temperature terms giving an `S(T)` that cannot be inverted or
+/// is (nearly) singular against `S` at the reference temperature.
+fn check_traditional_terms(
+    sensor: Sensor,
+    th: &TriadThermal,
+    traditional: &TraditionalModel,
+    line: Option<usize>,
+) -> Result<(), CoeffsError> {
+    if let Some(terms) = &th.traditional {
+        let det_ref = traditional.s.determinant();
+        for temp in thermal_check_temps(terms) {
+            let at = th.traditional_at(traditional, temp);
+            let det = at.s.determinant();
+            let problem = match at.to_direct() {
+                Err(e) => Some(e.to_string()),
+                // A sign change means S(T) passed through a singular matrix
+                // between two checked temperatures.
+                Ok(_) if det / det_ref < MIN_DET_RATIO => Some(format!(
+                    "det s(T) = {det:.3e} against {det_ref:.3e} at t_ref_c: the \
+                     terms make s(T) (nearly) singular, no sensor's scale \
+                     factors change so much"
+                )),
+                Ok(_) => None,
+            };
+            if let Some(problem) = problem {
+                return Err(TomlError::BadValue {
+                    file: FILE,
+                    key: format!("traditional.{}.thermal.s", sensor.name()),
+                    line,
+                    problem: format!("at {temp:.1} °C: {problem}"),
+                });
+            }
+        }
+    }
+    Ok(())
 }

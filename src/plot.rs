@@ -115,6 +115,62 @@ fn percentile_label(above: &f64) -> String {
     format!("p{p}")
 }
 
+/// Draw the mesh, every series and the legend on a built chart (one expansion per
+/// axis-scale combination: plotters' coordinate types differ), `?` on its errors.
+macro_rules! draw {
+    ($chart:expr, $ctx:expr) => {{
+        let (err, axes, series, y_format, legend_at) = $ctx;
+        let mut chart = $chart.map_err(|e| err(&e))?;
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(axes.x_label.as_str())
+            .y_desc(axes.y_label.as_str())
+            .label_style(("sans-serif", 14));
+        if let Some(f) = y_format {
+            mesh.y_label_formatter(f);
+        }
+        mesh.draw().map_err(|e| err(&e))?;
+        for (i, s) in series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let pts = plotted_points(s, &axes);
+            let legend = move |(x, y): (i32, i32)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            };
+            if s.markers_only {
+                chart
+                    .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                    .map_err(|e| err(&e))?
+                    .label(s.label.as_str())
+                    .legend(legend);
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                    .map_err(|e| err(&e))?
+                    .label(s.label.as_str())
+                    .legend(legend);
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(legend_at.clone())
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(&e))?;
+    }};
+}
+
+/// The points of `s` a chart can show: finite, and positive on a log axis.
+fn plotted_points(s: &Series, axes: &Axes) -> Vec<(f64, f64)> {
+    s.points
+        .iter()
+        .copied()
+        .filter(|(x, y)| {
+            x.is_finite() && y.is_finite() && (!axes.x_log || *x > 0.0) && (!axes.y_log || *y > 0.0)
+        })
+        .collect()
+}
+
 fn chart(
     path: &Path,
     axes: &Axes,
@@ -137,64 +193,24 @@ fn chart(
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70);
-    macro_rules! draw {
-        ($chart:expr) => {{
-            let mut chart = $chart.map_err(|e| err(&e))?;
-            let mut mesh = chart.configure_mesh();
-            mesh.x_desc(axes.x_label.as_str())
-                .y_desc(axes.y_label.as_str())
-                .label_style(("sans-serif", 14));
-            if let Some(f) = y_format {
-                mesh.y_label_formatter(f);
-            }
-            mesh.draw().map_err(|e| err(&e))?;
-            for (i, s) in series.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
-                let pts: Vec<(f64, f64)> = s
-                    .points
-                    .iter()
-                    .copied()
-                    .filter(|(x, y)| {
-                        x.is_finite()
-                            && y.is_finite()
-                            && (!axes.x_log || *x > 0.0)
-                            && (!axes.y_log || *y > 0.0)
-                    })
-                    .collect();
-                let legend = move |(x, y): (i32, i32)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                };
-                if s.markers_only {
-                    chart
-                        .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
-                        .map_err(|e| err(&e))?
-                        .label(s.label.as_str())
-                        .legend(legend);
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                        .map_err(|e| err(&e))?
-                        .label(s.label.as_str())
-                        .legend(legend);
-                }
-            }
-            chart
-                .configure_series_labels()
-                .position(legend_at.clone())
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| err(&e))?;
-        }};
-    }
+    // What the drawing needs besides the chart (all references: copied into each arm).
+    let ctx = (err, axes, series, y_format, &legend_at);
     match (axes.x_log, axes.y_log) {
         (true, true) => {
-            draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()))
+            draw!(
+                builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()),
+                ctx
+            )
         }
-        (true, false) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)),
-        (false, true) => draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())),
-        (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1)),
+        (true, false) => draw!(
+            builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1),
+            ctx
+        ),
+        (false, true) => draw!(
+            builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()),
+            ctx
+        ),
+        (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1), ctx),
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())

@@ -634,26 +634,31 @@ fn parse_header(text: &str, line: u64) -> Result<Layout, RecordError> {
         }
         *slot = Some(i);
     }
-    layout.ref_rot = match rot {
-        [Some(x), Some(y), Some(z)] => Some([x, y, z]),
-        [None, None, None] => None,
+    layout.ref_rot = rotation_columns(rot, line)?;
+    Ok(layout)
+}
+
+/// The three rotation columns' indices, all or none; naming the missing ones.
+fn rotation_columns(rot: [Option<usize>; 3], line: u64) -> Result<Option<[usize; 3]>, RecordError> {
+    match rot {
+        [Some(x), Some(y), Some(z)] => Ok(Some([x, y, z])),
+        [None, None, None] => Ok(None),
         _ => {
             let given = rot.iter().flatten().min().copied().unwrap_or(0);
             let missing: Vec<&str> = (0..3)
                 .filter(|&k| rot[k].is_none())
                 .map(|k| ROTATION_COLUMNS[k])
                 .collect();
-            return Err(RecordError::Rotation {
+            Err(RecordError::Rotation {
                 line,
                 column: given + 1,
                 problem: format!(
                     "the rotation columns come all three together: add {} to the header",
                     missing.join(", ")
                 ),
-            });
+            })
         }
-    };
-    Ok(layout)
+    }
 }
 
 /// Parse one data line (without its line break) as the contract says.

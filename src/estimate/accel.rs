@@ -38,39 +38,9 @@ pub fn estimate(
     if m < 5 {
         return Err(EQUATIONS.too_few(m, 5, saturated_labels.len()));
     }
-    let mut a_n = DMatrix::zeros(m, 4);
-    let mut a_f = DMatrix::zeros(m, 4);
-    let mut y_f = DMatrix::zeros(m, 3);
-    let mut y_n = DMatrix::zeros(m, 3);
-    let mut var_sum = Vector3::zeros();
-    for (r, p) in used.iter().enumerate() {
-        for i in 0..3 {
-            a_n[(r, i)] = p.accel_mean[i];
-            a_f[(r, i)] = p.ref_force_g[i];
-            y_f[(r, i)] = p.ref_force_g[i];
-            y_n[(r, i)] = p.accel_mean[i];
-        }
-        a_n[(r, 3)] = 1.0;
-        a_f[(r, 3)] = 1.0;
-        var_sum += p.accel_var_of_mean;
-    }
-    let (rank, _, direction) =
-        lsq::rank_and_condition(&a_f).map_err(|e| EQUATIONS.refused(e, m, false))?;
-    if rank < 4 {
-        let axis = axis_name(&direction);
-        let hint = if axis == "bias" {
-            "every position has the same force component along the weakest direction, so that axis and the bias cannot be separated".to_string()
-        } else {
-            format!("all positions lie in one plane: add positions with a {axis} component")
-        };
-        return Err(EstimateError::NotExcited {
-            sensor: EQUATIONS.sensor,
-            what: EQUATIONS.what,
-            axis,
-            hint,
-            direction,
-        });
-    }
+    let d = position_design(&used);
+    check_excited(&d.a_f, m)?;
+    let (a_n, a_f, y_f, y_n, var_sum) = (d.a_n, d.a_f, d.y_f, d.y_n, d.var_sum);
     // Column 3 is the bias: conditions of the centred designs (offset-free).
     let direct_fit =
         lsq::solve_with_bias(&a_n, &y_f, 3).map_err(|e| EQUATIONS.refused(e, m, true))?;
@@ -100,4 +70,69 @@ pub fn estimate(
         eiv,
         saturated_labels,
     )
+}
+
+/// The positions' design: one row per position.
+struct PositionDesign {
+    /// `[Nᵀ 1]` (raw units).
+    a_n: DMatrix<f64>,
+    /// `[fᵀ 1]` (g).
+    a_f: DMatrix<f64>,
+    /// `fᵀ` (g).
+    y_f: DMatrix<f64>,
+    /// `Nᵀ` (raw units).
+    y_n: DMatrix<f64>,
+    /// Sum of the positions' variances of the mean (raw units²).
+    var_sum: Vector3<f64>,
+}
+
+/// Stack the positions into [`PositionDesign`].
+fn position_design(used: &[&PointMean]) -> PositionDesign {
+    let m = used.len();
+    let mut a_n = DMatrix::zeros(m, 4);
+    let mut a_f = DMatrix::zeros(m, 4);
+    let mut y_f = DMatrix::zeros(m, 3);
+    let mut y_n = DMatrix::zeros(m, 3);
+    let mut var_sum = Vector3::zeros();
+    for (r, p) in used.iter().enumerate() {
+        for i in 0..3 {
+            a_n[(r, i)] = p.accel_mean[i];
+            a_f[(r, i)] = p.ref_force_g[i];
+            y_f[(r, i)] = p.ref_force_g[i];
+            y_n[(r, i)] = p.accel_mean[i];
+        }
+        a_n[(r, 3)] = 1.0;
+        a_f[(r, 3)] = 1.0;
+        var_sum += p.accel_var_of_mean;
+    }
+    PositionDesign {
+        a_n,
+        a_f,
+        y_f,
+        y_n,
+        var_sum,
+    }
+}
+
+/// Refuse positions whose forces (`a_f`, `m` rows) do not span the three axes and
+/// the bias, naming the missing direction.
+fn check_excited(a_f: &DMatrix<f64>, m: usize) -> Result<(), EstimateError> {
+    let (rank, _, direction) =
+        lsq::rank_and_condition(a_f).map_err(|e| EQUATIONS.refused(e, m, false))?;
+    if rank < 4 {
+        let axis = axis_name(&direction);
+        let hint = if axis == "bias" {
+            "every position has the same force component along the weakest direction, so that axis and the bias cannot be separated".to_string()
+        } else {
+            format!("all positions lie in one plane: add positions with a {axis} component")
+        };
+        return Err(EstimateError::NotExcited {
+            sensor: EQUATIONS.sensor,
+            what: EQUATIONS.what,
+            axis,
+            hint,
+            direction,
+        });
+    }
+    Ok(())
 }

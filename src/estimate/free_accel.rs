@@ -394,7 +394,42 @@ pub fn estimate(
         g,
     };
     let (p, iterations) = solve(&pr, options.max_iterations)?;
-    let (r, v, rows) = pr.linearize(&p);
+    let AtSolution {
+        r,
+        v,
+        fit,
+        variance_factor,
+        cov_p,
+    } = covariance_at(&pr, &p)?;
+    let triad = raw_triad(&p, &cov_p, &c0, &r0, &fit, &r)?;
+    let expected_sigma_g = v.iter().map(|s| s.sqrt()).collect();
+    Ok(FreeAccelEstimate {
+        triad,
+        residuals_g: r,
+        expected_sigma_g,
+        variance_factor,
+        distinct_orientations,
+        iterations,
+    })
+}
+
+/// The fit at the solution.
+struct AtSolution {
+    /// Residuals `|f| − g` per still interval (g).
+    r: Vec<f64>,
+    /// Their a priori variances (g²).
+    v: Vec<f64>,
+    /// The whitened fit: rank, condition, `(JᵀWJ)⁻¹`.
+    fit: lsq::Fit,
+    /// `rᵀWr / (m − 9)`.
+    variance_factor: f64,
+    /// Covariance of the scaled parameters `p`.
+    cov_p: DMatrix<f64>,
+}
+
+/// The fit at the solution `p` of `pr` ([`AtSolution`]).
+fn covariance_at(pr: &Problem<'_>, p: &P) -> Result<AtSolution, FreeAccelError> {
+    let (r, v, rows) = pr.linearize(p);
     let w = weights(&v);
     // The whitened design √W J at the solution gives (JᵀWJ)⁻¹, rank and condition.
     let m = r.len();
@@ -409,15 +444,12 @@ pub fn estimate(
     // The samples' own noise is a floor: a factor below 1 is the scatter of its
     // estimate from m − 9 residuals, not a unit quieter than its samples.
     let cov_p = &fit.cov_unscaled * variance_factor.max(1.0);
-    let triad = raw_triad(&p, &cov_p, &c0, &r0, &fit, &r)?;
-    let expected_sigma_g = v.iter().map(|s| s.sqrt()).collect();
-    Ok(FreeAccelEstimate {
-        triad,
-        residuals_g: r,
-        expected_sigma_g,
+    Ok(AtSolution {
+        r,
+        v,
+        fit,
         variance_factor,
-        distinct_orientations,
-        iterations,
+        cov_p,
     })
 }
 
@@ -458,27 +490,7 @@ fn raw_triad(
         })
     })?;
     let sigma = propagate(&direct, &traditional, &cov);
-    let labels: Vec<String> = (1..=residuals.len())
-        .map(|i| format!("still {i}"))
-        .collect();
-    let rms = (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
-    let (worst, worst_residual) =
-        residuals.iter().enumerate().fold(
-            (0, -1.0),
-            |a, (i, r)| if r.abs() > a.1 { (i, r.abs()) } else { a },
-        );
-    let report = FitReport {
-        equations: residuals.len(),
-        unknowns: UNKNOWNS,
-        rank: fit.rank,
-        condition: fit.condition,
-        residual_rms: Vector3::repeat(rms),
-        residual_unit: "g (|f| − g)",
-        worst_label: labels[worst].clone(),
-        worst_residual,
-        eiv_relative_bias: None,
-        variance_factors: Vec::new(),
-    };
+    let report = still_fit_report(fit, residuals);
     let est = TriadEstimate {
         direct,
         traditional,
@@ -492,18 +504,44 @@ fn raw_triad(
         unpaired: Vec::new(),
         g_sensitivity: None,
     };
-    let all = est
-        .sigma
-        .k
-        .iter()
-        .chain(&est.sigma.bias)
-        .chain(&est.sigma.s);
-    if all.chain(&est.sigma.c).any(|v| !v.is_finite()) {
+    check_finite(&est.sigma)?;
+    Ok(est)
+}
+
+/// The fit report of the still intervals' residuals `||f| − g|` (g).
+fn still_fit_report(fit: &lsq::Fit, residuals: &[f64]) -> FitReport {
+    let labels: Vec<String> = (1..=residuals.len())
+        .map(|i| format!("still {i}"))
+        .collect();
+    let rms = (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
+    let (worst, worst_residual) =
+        residuals.iter().enumerate().fold(
+            (0, -1.0),
+            |a, (i, r)| if r.abs() > a.1 { (i, r.abs()) } else { a },
+        );
+    FitReport {
+        equations: residuals.len(),
+        unknowns: UNKNOWNS,
+        rank: fit.rank,
+        condition: fit.condition,
+        residual_rms: Vector3::repeat(rms),
+        residual_unit: "g (|f| − g)",
+        worst_label: labels[worst].clone(),
+        worst_residual,
+        eiv_relative_bias: None,
+        variance_factors: Vec::new(),
+    }
+}
+
+/// Refuse a σ that is not finite.
+fn check_finite(sigma: &TriadSigma) -> Result<(), FreeAccelError> {
+    let all = sigma.k.iter().chain(&sigma.bias).chain(&sigma.s);
+    if all.chain(&sigma.c).any(|v| !v.is_finite()) {
         return Err(FreeAccelError::Estimate(EstimateError::NonFinite {
             what: "accel (free) σ".into(),
         }));
     }
-    Ok(est)
+    Ok(())
 }
 
 /// 1σ of `K`, `b` (from `cov` of `q`) and of `S = K⁻¹`, `c = −S b` to first order:

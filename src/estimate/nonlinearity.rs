@@ -19,7 +19,7 @@
 //! carries it only under `[diagnostics]`, and `K`, `b` written are those of the linear
 //! fit.
 
-use super::gyro::{pair, saturated};
+use super::gyro::{pair, saturated, RatePair};
 use super::lsq;
 use super::poly_fit::ln_gamma;
 use super::{dominant, EstimateOptions, PointMean};
@@ -119,59 +119,77 @@ pub fn test_cubic(points: &[&PointMean], options: &EstimateOptions) -> Option<No
         }
     }
     let linear = lsq::solve(&dn, &dw).ok()?;
-    let axes = [0, 1, 2].map(|j| {
-        let raw_max = rates
-            .iter()
-            .map(|p| p.gyro_mean[j].abs())
-            .fold(0.0, f64::max);
-        let about: Vec<_> = pairs
-            .iter()
-            .filter(|p| dominant(p.plus.ref_rate_deg_s.as_slice(), 3) == j)
-            .collect();
-        let rate_max = about
-            .iter()
-            .map(|p| p.plus.ref_rate_deg_s[j].abs())
-            .fold(0.0, f64::max);
-        if about.is_empty() || raw_max <= 0.0 {
-            return Err(format!("no rate pairs about {}", super::AXIS_NAMES[j]));
-        }
-        let mut a = DMatrix::zeros(m, 4);
-        a.view_mut((0, 0), (m, 3)).copy_from(&dn);
-        for (r, pr) in pairs.iter().enumerate() {
-            let u = |p: &PointMean| (p.gyro_mean[j] / raw_max).powi(3);
-            a[(r, 3)] = u(pr.plus) - u(pr.minus);
-        }
-        let y = dw.column(j).into_owned();
-        let y = DMatrix::from_column_slice(m, 1, y.as_slice());
-        let cubic =
-            lsq::solve(&a, &y).map_err(|e| format!("the cubic term is not determined ({e:?})"))?;
-        let rss0 = linear.residuals.column(j).norm_squared();
-        let rss1 = cubic.residuals.column(0).norm_squared();
-        let dof = (m - 4) as f64;
-        // Residuals at round-off (exact data): nothing for the term to explain.
-        let floor = (1e-12 * y.norm()).powi(2);
-        let f = if rss0 <= floor {
-            0.0
-        } else if rss1 <= 0.0 {
-            f64::INFINITY
-        } else {
-            ((rss0 - rss1).max(0.0) / (rss1 / dof)).max(0.0)
-        };
-        Ok(AxisCubic {
-            axis: j,
-            equations: m,
-            pairs_about: about.len(),
-            raw_max,
-            rate_max_deg_s: rate_max,
-            cubic_deg_s: cubic.x[(3, 0)],
-            cubic_sigma_deg_s: cubic.sigma(3, 0),
-            f_statistic: f,
-            p_value: f_upper_tail(f, 1.0, dof),
-            rms_linear_deg_s: (rss0 / m as f64).sqrt(),
-            rms_cubic_deg_s: (rss1 / m as f64).sqrt(),
-        })
-    });
+    let axes = [0, 1, 2].map(|j| axis_cubic(j, &rates, &pairs, &dn, &dw, &linear));
     Some(NonlinearityTest { axes })
+}
+
+/// Fit and test the cubic term of output axis `j` on the pairs' design (`dn`: raw
+/// differences, `dw`: rate differences, °/s) against the `linear` fit.
+fn axis_cubic(
+    j: usize,
+    rates: &[&PointMean],
+    pairs: &[RatePair<'_>],
+    dn: &DMatrix<f64>,
+    dw: &DMatrix<f64>,
+    linear: &lsq::Fit,
+) -> Result<AxisCubic, String> {
+    let m = pairs.len();
+    let raw_max = rates
+        .iter()
+        .map(|p| p.gyro_mean[j].abs())
+        .fold(0.0, f64::max);
+    let about: Vec<_> = pairs
+        .iter()
+        .filter(|p| dominant(p.plus.ref_rate_deg_s.as_slice(), 3) == j)
+        .collect();
+    let rate_max = about
+        .iter()
+        .map(|p| p.plus.ref_rate_deg_s[j].abs())
+        .fold(0.0, f64::max);
+    if about.is_empty() || raw_max <= 0.0 {
+        return Err(format!("no rate pairs about {}", super::AXIS_NAMES[j]));
+    }
+    let mut a = DMatrix::zeros(m, 4);
+    a.view_mut((0, 0), (m, 3)).copy_from(dn);
+    for (r, pr) in pairs.iter().enumerate() {
+        let u = |p: &PointMean| (p.gyro_mean[j] / raw_max).powi(3);
+        a[(r, 3)] = u(pr.plus) - u(pr.minus);
+    }
+    let y = dw.column(j).into_owned();
+    let y = DMatrix::from_column_slice(m, 1, y.as_slice());
+    let cubic =
+        lsq::solve(&a, &y).map_err(|e| format!("the cubic term is not determined ({e:?})"))?;
+    let rss0 = linear.residuals.column(j).norm_squared();
+    let rss1 = cubic.residuals.column(0).norm_squared();
+    let dof = (m - 4) as f64;
+    let f = f_statistic(rss0, rss1, dof, y.norm());
+    Ok(AxisCubic {
+        axis: j,
+        equations: m,
+        pairs_about: about.len(),
+        raw_max,
+        rate_max_deg_s: rate_max,
+        cubic_deg_s: cubic.x[(3, 0)],
+        cubic_sigma_deg_s: cubic.sigma(3, 0),
+        f_statistic: f,
+        p_value: f_upper_tail(f, 1.0, dof),
+        rms_linear_deg_s: (rss0 / m as f64).sqrt(),
+        rms_cubic_deg_s: (rss1 / m as f64).sqrt(),
+    })
+}
+
+/// The extra-sum-of-squares F of the cubic term: residual sums of squares without
+/// (`rss0`) and with (`rss1`) it, `dof` = m − 4, `y_norm` the targets' norm (°/s).
+fn f_statistic(rss0: f64, rss1: f64, dof: f64, y_norm: f64) -> f64 {
+    // Residuals at round-off (exact data): nothing for the term to explain.
+    let floor = (1e-12 * y_norm).powi(2);
+    if rss0 <= floor {
+        0.0
+    } else if rss1 <= 0.0 {
+        f64::INFINITY
+    } else {
+        ((rss0 - rss1).max(0.0) / (rss1 / dof)).max(0.0)
+    }
 }
 
 /// `P(F_{d1,d2} > f)` = `I_{d2/(d2 + d1 f)}(d2/2, d1/2)`.

@@ -188,6 +188,87 @@ struct Acc {
     integral: Integral,
 }
 
+impl Acc {
+    /// Refuse a row whose kind, reference rate, force or rotation differs from its
+    /// point's first row, naming the line and column.
+    fn check_same(&self, row: &Row<'_>) -> Result<(), RecordError> {
+        if self.kind != row.kind {
+            return Err(RecordError::KindChanged {
+                line: row.line,
+                point: self.label.clone(),
+                first_line: self.first_line,
+                was: self.kind.name(),
+                now: row.kind.name(),
+            });
+        }
+        if self.ref_rate != row.ref_rate_deg_s || self.ref_force != row.ref_force_g {
+            let was = [self.ref_rate, self.ref_force];
+            let now = [row.ref_rate_deg_s, row.ref_force_g];
+            for c in 0..6 {
+                let (a, b) = (was[c / 3][c % 3], now[c / 3][c % 3]);
+                if a != b {
+                    return Err(RecordError::ReferenceChanged {
+                        line: row.line,
+                        column: c + 3,
+                        name: COLUMNS[c + 2],
+                        point: self.label.clone(),
+                        first_line: self.first_line,
+                        was: a,
+                        now: b,
+                    });
+                }
+            }
+        }
+        if self.ref_rot != row.ref_rot_deg {
+            let k = (0..3)
+                .find(|&k| self.ref_rot[k] != row.ref_rot_deg[k])
+                .unwrap_or(0);
+            return Err(RecordError::Rotation {
+                line: row.line,
+                column: 1,
+                problem: format!(
+                    "point `{}` changes its {} from {} (line {}) to {}; a point's reference \
+                 must be the same on all its rows",
+                    self.label,
+                    ["ref_rot_x", "ref_rot_y", "ref_rot_z"][k],
+                    self.ref_rot[k],
+                    self.first_line,
+                    row.ref_rot_deg[k]
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Add a row known to belong here: its sums, temperature and (rotation) integral.
+    fn add_row(&mut self, row: &Row<'_>) -> Result<(), RecordError> {
+        if self.kind == PointKind::Rotation {
+            let Some(t) = row.t_ns else {
+                return Err(RecordError::Rotation {
+                    line: row.line,
+                    column: 2,
+                    problem: format!(
+                        "rotation point `{}` has a row without a sample time (t_ns): a \
+                     rotation is integrated over its sample times",
+                        self.label
+                    ),
+                });
+            };
+            let g = row.gyro_raw - self.gyro.shift;
+            let a = row.accel_raw - self.accel.shift;
+            self.integral.add(t, g, a);
+        }
+        self.n += 1;
+        self.gyro.add(&row.gyro_raw, row.line, row.t_ns);
+        self.accel.add(&row.accel_raw, row.line, row.t_ns);
+        if let Some(t) = row.temp_c {
+            self.temp_sum_c += t;
+            self.temp_rows += 1;
+        }
+        Ok(())
+    }
+}
+
 /// Accumulates rows into points. Rows of a point need not be contiguous.
 #[derive(Debug, Default)]
 pub struct Accumulator {
@@ -211,7 +292,19 @@ impl Accumulator {
     /// Add one row. Refuses a row whose kind or reference differs from its point's
     /// first row, naming the line and column.
     pub fn add(&mut self, row: &Row<'_>) -> Result<(), RecordError> {
-        let idx = match self.last {
+        let idx = self.point_index(row);
+        self.last = Some(idx);
+        let p = &mut self.points[idx];
+        p.check_same(row)?;
+        p.add_row(row)?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// The index of `row`'s point (the last one's, found by label, or a new point
+    /// with `row`'s kind and references).
+    fn point_index(&mut self, row: &Row<'_>) -> usize {
+        match self.last {
             Some(i) if self.points[i].label == row.point => i,
             _ => match self.index.get(row.point) {
                 Some(&i) => i,
@@ -235,79 +328,7 @@ impl Accumulator {
                     i
                 }
             },
-        };
-        self.last = Some(idx);
-        let p = &mut self.points[idx];
-        if p.kind != row.kind {
-            return Err(RecordError::KindChanged {
-                line: row.line,
-                point: p.label.clone(),
-                first_line: p.first_line,
-                was: p.kind.name(),
-                now: row.kind.name(),
-            });
         }
-        if p.ref_rate != row.ref_rate_deg_s || p.ref_force != row.ref_force_g {
-            let was = [p.ref_rate, p.ref_force];
-            let now = [row.ref_rate_deg_s, row.ref_force_g];
-            for c in 0..6 {
-                let (a, b) = (was[c / 3][c % 3], now[c / 3][c % 3]);
-                if a != b {
-                    return Err(RecordError::ReferenceChanged {
-                        line: row.line,
-                        column: c + 3,
-                        name: COLUMNS[c + 2],
-                        point: p.label.clone(),
-                        first_line: p.first_line,
-                        was: a,
-                        now: b,
-                    });
-                }
-            }
-        }
-        if p.ref_rot != row.ref_rot_deg {
-            let k = (0..3)
-                .find(|&k| p.ref_rot[k] != row.ref_rot_deg[k])
-                .unwrap_or(0);
-            return Err(RecordError::Rotation {
-                line: row.line,
-                column: 1,
-                problem: format!(
-                    "point `{}` changes its {} from {} (line {}) to {}; a point's reference \
-                     must be the same on all its rows",
-                    p.label,
-                    ["ref_rot_x", "ref_rot_y", "ref_rot_z"][k],
-                    p.ref_rot[k],
-                    p.first_line,
-                    row.ref_rot_deg[k]
-                ),
-            });
-        }
-        if p.kind == PointKind::Rotation {
-            let Some(t) = row.t_ns else {
-                return Err(RecordError::Rotation {
-                    line: row.line,
-                    column: 2,
-                    problem: format!(
-                        "rotation point `{}` has a row without a sample time (t_ns): a \
-                         rotation is integrated over its sample times",
-                        p.label
-                    ),
-                });
-            };
-            let g = row.gyro_raw - p.gyro.shift;
-            let a = row.accel_raw - p.accel.shift;
-            p.integral.add(t, g, a);
-        }
-        p.n += 1;
-        p.gyro.add(&row.gyro_raw, row.line, row.t_ns);
-        p.accel.add(&row.accel_raw, row.line, row.t_ns);
-        if let Some(t) = row.temp_c {
-            p.temp_sum_c += t;
-            p.temp_rows += 1;
-        }
-        self.rows += 1;
-        Ok(())
     }
 
     /// The points' averages, in order of first appearance.

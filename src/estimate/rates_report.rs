@@ -123,74 +123,94 @@ pub(super) fn write_text(out: &mut String, cal: &Calibration) {
 pub(super) fn add_diagnostics(gyro: &mut Table, cal: &Calibration) {
     let r = &cal.rate_residuals;
     if !r.points.is_empty() {
-        let mut t = Table::new();
-        t.insert(
-            "definition".into(),
-            Value::String("residual = ref_rate - (k * N + bias), deg/s, mean over repeats; sigma: noise, k and bias".into()),
+        gyro.insert(
+            "rate_residuals".into(),
+            Value::Table(rate_residuals_table(r)),
         );
-        t.insert(
-            "points".into(),
-            Value::Array(
-                r.points
-                    .iter()
-                    .map(|p| Value::String(p.label.clone()))
-                    .collect(),
-            ),
-        );
-        t.insert(
-            "repeats".into(),
-            Value::Array(
-                r.points
-                    .iter()
-                    .map(|p| Value::Integer(p.repeats as i64))
-                    .collect(),
-            ),
-        );
-        t.insert(
-            "ref_rate_deg_s".into(),
-            triples(r.points.iter().map(|p| &p.ref_rate_deg_s)),
-        );
-        t.insert(
-            "residual_deg_s".into(),
-            triples(r.points.iter().map(|p| &p.residual_deg_s)),
-        );
-        t.insert(
-            "sigma_deg_s".into(),
-            triples(r.points.iter().map(|p| &p.sigma_deg_s)),
-        );
-        gyro.insert("rate_residuals".into(), Value::Table(t));
     }
     if let Some(n) = &cal.nonlinearity {
-        let mut t = Table::new();
-        t.insert(
-            "model".into(),
-            Value::String("omega_j += q_j * (N_j / raw_max_j)^3".into()),
-        );
-        t.insert("applied".into(), Value::Boolean(false));
-        t.insert("test".into(), Value::String("F-test, extra sum of squares of the rate-pair residuals, 1 and m-4 degrees of freedom".into()));
-        t.insert("significance".into(), Value::Float(SIGNIFICANCE));
-        let ok: Vec<Option<&AxisCubic>> = n.axes.iter().map(|a| a.as_ref().ok()).collect();
-        let col = |f: fn(&AxisCubic) -> f64| floats(ok.iter().map(|a| a.map_or(0.0, f)));
-        t.insert("q_deg_s".into(), col(|a| a.cubic_deg_s));
-        t.insert("q_std_deg_s".into(), col(|a| a.cubic_sigma_deg_s));
-        t.insert("raw_max".into(), col(|a| a.raw_max));
-        t.insert("ppm_of_rate_max".into(), col(|a| a.ppm_of_rate().0));
-        t.insert("rate_max_deg_s".into(), col(|a| a.rate_max_deg_s));
-        // A saturated (infinite) F is written as the largest finite float.
-        t.insert("f_statistic".into(), col(|a| a.f_statistic.min(f64::MAX)));
-        t.insert("p_value".into(), col(|a| a.p_value));
-        t.insert(
-            "significant".into(),
-            Value::Array(
-                ok.iter()
-                    .map(|a| Value::Boolean(a.is_some_and(AxisCubic::significant)))
-                    .collect(),
-            ),
-        );
-        t.insert(
-            "tested".into(),
-            Value::Array(ok.iter().map(|a| Value::Boolean(a.is_some())).collect()),
-        );
-        gyro.insert("nonlinearity".into(), Value::Table(t));
+        gyro.insert("nonlinearity".into(), Value::Table(nonlinearity_table(n)));
     }
+}
+
+/// The `rate_residuals` table: per rate point its label, repeats, reference rate,
+/// residual and σ (deg/s).
+fn rate_residuals_table(r: &RateResiduals) -> Table {
+    let mut t = Table::new();
+    t.insert(
+        "definition".into(),
+        Value::String("residual = ref_rate - (k * N + bias), deg/s, mean over repeats; sigma: noise, k and bias".into()),
+    );
+    t.insert(
+        "points".into(),
+        Value::Array(
+            r.points
+                .iter()
+                .map(|p| Value::String(p.label.clone()))
+                .collect(),
+        ),
+    );
+    t.insert(
+        "repeats".into(),
+        Value::Array(
+            r.points
+                .iter()
+                .map(|p| Value::Integer(p.repeats as i64))
+                .collect(),
+        ),
+    );
+    t.insert(
+        "ref_rate_deg_s".into(),
+        triples(r.points.iter().map(|p| &p.ref_rate_deg_s)),
+    );
+    t.insert(
+        "residual_deg_s".into(),
+        triples(r.points.iter().map(|p| &p.residual_deg_s)),
+    );
+    t.insert(
+        "sigma_deg_s".into(),
+        triples(r.points.iter().map(|p| &p.sigma_deg_s)),
+    );
+    t
+}
+
+/// The `nonlinearity` table: the cubic term and its F-test per axis.
+fn nonlinearity_table(n: &NonlinearityTest) -> Table {
+    let mut t = Table::new();
+    t.insert(
+        "model".into(),
+        Value::String("omega_j += q_j * (N_j / raw_max_j)^3".into()),
+    );
+    t.insert("applied".into(), Value::Boolean(false));
+    t.insert(
+        "test".into(),
+        Value::String(
+            "F-test, extra sum of squares of the rate-pair residuals, 1 and m-4 degrees of freedom"
+                .into(),
+        ),
+    );
+    t.insert("significance".into(), Value::Float(SIGNIFICANCE));
+    let ok: Vec<Option<&AxisCubic>> = n.axes.iter().map(|a| a.as_ref().ok()).collect();
+    let col = |f: fn(&AxisCubic) -> f64| floats(ok.iter().map(|a| a.map_or(0.0, f)));
+    t.insert("q_deg_s".into(), col(|a| a.cubic_deg_s));
+    t.insert("q_std_deg_s".into(), col(|a| a.cubic_sigma_deg_s));
+    t.insert("raw_max".into(), col(|a| a.raw_max));
+    t.insert("ppm_of_rate_max".into(), col(|a| a.ppm_of_rate().0));
+    t.insert("rate_max_deg_s".into(), col(|a| a.rate_max_deg_s));
+    // A saturated (infinite) F is written as the largest finite float.
+    t.insert("f_statistic".into(), col(|a| a.f_statistic.min(f64::MAX)));
+    t.insert("p_value".into(), col(|a| a.p_value));
+    t.insert(
+        "significant".into(),
+        Value::Array(
+            ok.iter()
+                .map(|a| Value::Boolean(a.is_some_and(AxisCubic::significant)))
+                .collect(),
+        ),
+    );
+    t.insert(
+        "tested".into(),
+        Value::Array(ok.iter().map(|a| Value::Boolean(a.is_some())).collect()),
+    );
+    t
 }

@@ -55,6 +55,34 @@ fn unflatten(v: &[f64; 24]) -> (DirectModel, TraditionalModel, TriadSigma) {
     )
 }
 
+/// The mean models and the sample standard deviation of the 24 numbers of triad
+/// `triad` (0 gyro, 1 accel) over the repeats' estimates `per`.
+fn mean_and_std(
+    per: &[[[f64; 24]; 2]],
+    triad: usize,
+) -> (DirectModel, TraditionalModel, TriadSigma) {
+    // Two passes (mean, then squared deviations) for an accurate spread.
+    let n = per.len() as f64;
+    let mut mean = [0.0; 24];
+    for v in per {
+        for i in 0..24 {
+            mean[i] += v[triad][i] / n;
+        }
+    }
+    let mut std = [0.0; 24];
+    for v in per {
+        for i in 0..24 {
+            std[i] += (v[triad][i] - mean[i]).powi(2);
+        }
+    }
+    for s in std.iter_mut() {
+        *s = (*s / (n - 1.0)).sqrt();
+    }
+    let (d, t, _) = unflatten(&mean);
+    let (_, _, s) = unflatten(&std);
+    (d, t, s)
+}
+
 /// Estimate each repeat alone; `None` if fewer than two repeats give an estimate.
 pub fn spread(
     points: &[PointMean],
@@ -80,29 +108,7 @@ pub fn spread(
     if per.len() < 2 {
         return None;
     }
-    let mut out = Vec::new();
-    for triad in 0..2 {
-        // Two passes (mean, then squared deviations) for an accurate spread.
-        let n = per.len() as f64;
-        let mut mean = [0.0; 24];
-        for v in &per {
-            for i in 0..24 {
-                mean[i] += v[triad][i] / n;
-            }
-        }
-        let mut std = [0.0; 24];
-        for v in &per {
-            for i in 0..24 {
-                std[i] += (v[triad][i] - mean[i]).powi(2);
-            }
-        }
-        for s in std.iter_mut() {
-            *s = (*s / (n - 1.0)).sqrt();
-        }
-        let (d, t, _) = unflatten(&mean);
-        let (_, _, s) = unflatten(&std);
-        out.push((d, t, s));
-    }
+    let out: Vec<_> = (0..2).map(|triad| mean_and_std(&per, triad)).collect();
     let (gd, gt, gs) = out[0];
     let (ad, at, as_) = out[1];
     Some(RepeatSpread {

@@ -1,7 +1,7 @@
 //! The calibration report: as text (what `mimu calibrate` prints) and as the
 //! `[diagnostics]` table of the coefficient file.
 
-use super::{Calibration, FitReport, GSensitivityEstimate, TriadEstimate};
+use super::{Calibration, FitReport, GSensitivityEstimate, RepeatSpread, TriadEstimate};
 use crate::coeffs::TriadSigma;
 use nalgebra::{Matrix3, Vector3};
 use std::fmt::Write;
@@ -317,41 +317,47 @@ impl Calibration {
         super::rates_report::write_text(&mut out, self);
         write_triad(&mut out, "\naccel [g]", "g", &self.accel);
         if let Some(sp) = &self.spread {
-            let scale = (sp.used.len() as f64).sqrt();
-            let _ = writeln!(
-                out,
-                "\nspread across repeats {:?} (std-dev of the per-repeat estimates):",
-                sp.used
-            );
-            for (name, std, mean, e) in [
-                ("gyro", &sp.std.gyro, &sp.mean_direct.gyro, &self.gyro),
-                ("accel", &sp.std.accel, &sp.mean_direct.accel, &self.accel),
-            ] {
-                let _ = writeln!(
-                    out,
-                    "  {name}: K std max {:.2e}, b std [{:.2e} {:.2e} {:.2e}]; largest K std / (σ·√repeats) = {:.2}",
-                    std.k.max(),
-                    std.bias[0],
-                    std.bias[1],
-                    std.bias[2],
-                    max_ratio(&std.k, &e.sigma.k, scale)
-                );
-                // The paper averages the per-repeat estimates; with equal repeats that is
-                // close to the all-data estimate (written to the file).
-                let dk = max_ratio(&(mean.k - e.direct.k).abs(), &e.sigma.k, 1.0);
-                let db = (0..3)
-                    .filter(|&i| e.sigma.bias[i] > 0.0)
-                    .map(|i| (mean.bias[i] - e.direct.bias[i]).abs() / e.sigma.bias[i])
-                    .fold(0.0, f64::max);
-                let _ = writeln!(
-                    out,
-                    "    mean of the per-repeat estimates (the paper's average) vs all data: K within {dk:.1e} σ, b within {db:.1e} σ"
-                );
-            }
-            for (r, why) in &sp.skipped {
-                let _ = writeln!(out, "  repeat {r} not estimated alone: {why}");
-            }
+            self.write_spread(&mut out, sp);
         }
         out
+    }
+
+    /// The spread across repeats: per triad the per-repeat estimates' std-dev against
+    /// σ, and their mean against the all-data estimate.
+    fn write_spread(&self, out: &mut String, sp: &RepeatSpread) {
+        let scale = (sp.used.len() as f64).sqrt();
+        let _ = writeln!(
+            out,
+            "\nspread across repeats {:?} (std-dev of the per-repeat estimates):",
+            sp.used
+        );
+        for (name, std, mean, e) in [
+            ("gyro", &sp.std.gyro, &sp.mean_direct.gyro, &self.gyro),
+            ("accel", &sp.std.accel, &sp.mean_direct.accel, &self.accel),
+        ] {
+            let _ = writeln!(
+                out,
+                "  {name}: K std max {:.2e}, b std [{:.2e} {:.2e} {:.2e}]; largest K std / (σ·√repeats) = {:.2}",
+                std.k.max(),
+                std.bias[0],
+                std.bias[1],
+                std.bias[2],
+                max_ratio(&std.k, &e.sigma.k, scale)
+            );
+            // The paper averages the per-repeat estimates; with equal repeats that is
+            // close to the all-data estimate (written to the file).
+            let dk = max_ratio(&(mean.k - e.direct.k).abs(), &e.sigma.k, 1.0);
+            let db = (0..3)
+                .filter(|&i| e.sigma.bias[i] > 0.0)
+                .map(|i| (mean.bias[i] - e.direct.bias[i]).abs() / e.sigma.bias[i])
+                .fold(0.0, f64::max);
+            let _ = writeln!(
+                out,
+                "    mean of the per-repeat estimates (the paper's average) vs all data: K within {dk:.1e} σ, b within {db:.1e} σ"
+            );
+        }
+        for (r, why) in &sp.skipped {
+            let _ = writeln!(out, "  repeat {r} not estimated alone: {why}");
+        }
     }
 }

@@ -52,59 +52,8 @@ fn thermal_terms(t: &TemperatureTerms, matrix_unit: &str, vector_unit: &str) -> 
 
 /// The JSON export of `c` (and of the noise figures of `noise`, if given).
 pub fn coefficients_json(c: &Coefficients, noise: Option<&NoiseReport>) -> Value {
-    let sigma = |gyro: bool| -> Option<&TriadSigma> {
-        c.sigma
-            .as_ref()
-            .map(|s| if gyro { &s.gyro } else { &s.accel })
-    };
-    let triad = |gyro: bool| {
-        let (out, raw) = units(gyro);
-        let d = if gyro {
-            &c.direct.gyro
-        } else {
-            &c.direct.accel
-        };
-        let t = if gyro {
-            &c.traditional.gyro
-        } else {
-            &c.traditional.accel
-        };
-        let s = sigma(gyro);
-        let mut direct = json!({
-            "k": quantity(mat(&d.k), s.map(|s| mat(&s.k)), &format!("{out} per {raw}")),
-            "bias": quantity(vec3(&d.bias), s.map(|s| vec3(&s.bias)), out),
-        });
-        let mut traditional = json!({
-            "s": quantity(mat(&t.s), s.map(|s| mat(&s.s)), &format!("{raw} per {out}")),
-            "c": quantity(vec3(&t.c), s.map(|s| vec3(&s.c)), raw),
-        });
-        if let (true, Some(g)) = (gyro, &c.g_sensitivity) {
-            direct["g_sensitivity"] = quantity(
-                mat(&g.direct),
-                g.direct_sigma.as_ref().map(mat),
-                "deg/s per g",
-            );
-            traditional["g_sensitivity"] = quantity(
-                mat(&g.traditional),
-                g.traditional_sigma.as_ref().map(mat),
-                "raw gyro unit per g",
-            );
-        }
-        let th = if gyro {
-            &c.thermal.gyro
-        } else {
-            &c.thermal.accel
-        };
-        if let Some(terms) = &th.direct {
-            direct["thermal"] = thermal_terms(terms, &format!("{out} per {raw}"), out);
-        }
-        if let Some(terms) = &th.traditional {
-            traditional["thermal"] = thermal_terms(terms, &format!("{raw} per {out}"), raw);
-        }
-        (direct, traditional)
-    };
-    let (gd, gt) = triad(true);
-    let (ad, at) = triad(false);
+    let (gd, gt) = triad_json(c, true);
+    let (ad, at) = triad_json(c, false);
     let mut root = json!({
         "format": FORMAT,
         "coefficients_id": format!("{:016x}", c.id()),
@@ -125,39 +74,105 @@ pub fn coefficients_json(c: &Coefficients, noise: Option<&NoiseReport>) -> Value
         })),
     });
     if let Some(n) = noise {
-        let sensor = |s: &crate::noise::SensorNoise, gyro: bool| {
-            let u = if gyro { "rad/s" } else { "m/s^2" };
-            json!({
-                "noise_density": quantity(json!(s.noise_density), None, &format!("{u}/sqrt(Hz)")),
-                "random_walk": quantity(json!(s.random_walk), None, &format!("{u}/s/sqrt(Hz)")),
-                "bias_instability": quantity(json!(s.bias_instability), None, u),
-            })
-        };
-        let axes: Vec<Value> = n
-            .channels
-            .iter()
-            .filter_map(|ch| {
-                let f = ch.figures.as_ref()?;
-                let u = &ch.unit;
-                let fig = |x: &crate::noise::figures::Figure, unit: String| {
-                    json!({ "value": x.value, "interval_1sigma": [x.lo, x.hi],
-                            "unit": unit, "identified": x.identified, "tau_s": x.tau_s })
-                };
-                Some(json!({
-                    "channel": ch.name,
-                    "white": fig(&f.white, format!("{u}/sqrt(Hz)")),
-                    "bias_instability": fig(&f.bias_instability, u.clone()),
-                    "rate_random_walk": fig(&f.rate_random_walk, format!("{u}/s/sqrt(Hz)")),
-                }))
-            })
-            .collect();
-        root["noise"] = json!({
-            "gyro": sensor(&n.gyro, true),
-            "accel": sensor(&n.accel, false),
-            "axes": axes,
-            "samples": n.samples,
-            "rate_hz": n.rate_hz,
-        });
+        root["noise"] = noise_json(n);
     }
     root
+}
+
+/// One triad's direct and traditional objects (gyro: with `g_sensitivity`), with
+/// their thermal terms.
+fn triad_json(c: &Coefficients, gyro: bool) -> (Value, Value) {
+    let s: Option<&TriadSigma> = c
+        .sigma
+        .as_ref()
+        .map(|s| if gyro { &s.gyro } else { &s.accel });
+    let (out, raw) = units(gyro);
+    let d = if gyro {
+        &c.direct.gyro
+    } else {
+        &c.direct.accel
+    };
+    let t = if gyro {
+        &c.traditional.gyro
+    } else {
+        &c.traditional.accel
+    };
+    let mut direct = json!({
+        "k": quantity(mat(&d.k), s.map(|s| mat(&s.k)), &format!("{out} per {raw}")),
+        "bias": quantity(vec3(&d.bias), s.map(|s| vec3(&s.bias)), out),
+    });
+    let mut traditional = json!({
+        "s": quantity(mat(&t.s), s.map(|s| mat(&s.s)), &format!("{raw} per {out}")),
+        "c": quantity(vec3(&t.c), s.map(|s| vec3(&s.c)), raw),
+    });
+    if gyro {
+        add_g_sensitivity(c, &mut direct, &mut traditional);
+    }
+    let th = if gyro {
+        &c.thermal.gyro
+    } else {
+        &c.thermal.accel
+    };
+    if let Some(terms) = &th.direct {
+        direct["thermal"] = thermal_terms(terms, &format!("{out} per {raw}"), out);
+    }
+    if let Some(terms) = &th.traditional {
+        traditional["thermal"] = thermal_terms(terms, &format!("{raw} per {out}"), raw);
+    }
+    (direct, traditional)
+}
+
+/// The gyro's `g_sensitivity` (G, H) into its direct and traditional objects, when
+/// the file has it.
+fn add_g_sensitivity(c: &Coefficients, direct: &mut Value, traditional: &mut Value) {
+    if let Some(g) = &c.g_sensitivity {
+        direct["g_sensitivity"] = quantity(
+            mat(&g.direct),
+            g.direct_sigma.as_ref().map(mat),
+            "deg/s per g",
+        );
+        traditional["g_sensitivity"] = quantity(
+            mat(&g.traditional),
+            g.traditional_sigma.as_ref().map(mat),
+            "raw gyro unit per g",
+        );
+    }
+}
+
+/// The noise figures: per sensor (SI, as Kalibr takes them) and per axis with their
+/// 1σ intervals.
+fn noise_json(n: &NoiseReport) -> Value {
+    let sensor = |s: &crate::noise::SensorNoise, gyro: bool| {
+        let u = if gyro { "rad/s" } else { "m/s^2" };
+        json!({
+            "noise_density": quantity(json!(s.noise_density), None, &format!("{u}/sqrt(Hz)")),
+            "random_walk": quantity(json!(s.random_walk), None, &format!("{u}/s/sqrt(Hz)")),
+            "bias_instability": quantity(json!(s.bias_instability), None, u),
+        })
+    };
+    let axes: Vec<Value> = n
+        .channels
+        .iter()
+        .filter_map(|ch| {
+            let f = ch.figures.as_ref()?;
+            let u = &ch.unit;
+            let fig = |x: &crate::noise::figures::Figure, unit: String| {
+                json!({ "value": x.value, "interval_1sigma": [x.lo, x.hi],
+                        "unit": unit, "identified": x.identified, "tau_s": x.tau_s })
+            };
+            Some(json!({
+                "channel": ch.name,
+                "white": fig(&f.white, format!("{u}/sqrt(Hz)")),
+                "bias_instability": fig(&f.bias_instability, u.clone()),
+                "rate_random_walk": fig(&f.rate_random_walk, format!("{u}/s/sqrt(Hz)")),
+            }))
+        })
+        .collect();
+    json!({
+        "gyro": sensor(&n.gyro, true),
+        "accel": sensor(&n.accel, false),
+        "axes": axes,
+        "samples": n.samples,
+        "rate_hz": n.rate_hz,
+    })
 }

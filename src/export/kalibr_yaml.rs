@@ -70,8 +70,32 @@ impl KalibrImu {
             },
             extras.stream.kalibr_model()
         );
+        self.write_noise_keys(&mut s, extras.unidentified);
+        let _ = writeln!(
+            s,
+            "rostopic: {}   #the IMU ROS topic",
+            yaml_string(&self.rostopic)
+        );
+        let _ = writeln!(
+            s,
+            "update_rate: {}   #Hz (for discretization of the values above)",
+            yaml_float(self.update_rate)
+        );
+        if !extras.unidentified.is_empty() {
+            let keys: Vec<String> = extras.unidentified.iter().map(|k| yaml_string(k)).collect();
+            let _ = writeln!(s, "mimu_unidentified: [{}]", keys.join(", "));
+        }
+        if let (KalibrStream::Raw, Some(i)) = (extras.stream, extras.intrinsics) {
+            write_intrinsics(&mut s, i);
+        }
+        s
+    }
+
+    /// The four noise keys (Kalibr's order and comments), each marked when it is in
+    /// `unidentified`.
+    fn write_noise_keys(&self, s: &mut String, unidentified: &[&'static str]) {
         let mark = |key: &str| {
-            if extras.unidentified.contains(&key) {
+            if unidentified.contains(&key) {
                 "  # NOT IDENTIFIED by mimu noise: a guess; record a longer static log"
             } else {
                 ""
@@ -108,24 +132,6 @@ impl KalibrImu {
             }
             let _ = writeln!(s, "{key}: {}   {unit}{}", yaml_float(value), mark(key));
         }
-        let _ = writeln!(
-            s,
-            "rostopic: {}   #the IMU ROS topic",
-            yaml_string(&self.rostopic)
-        );
-        let _ = writeln!(
-            s,
-            "update_rate: {}   #Hz (for discretization of the values above)",
-            yaml_float(self.update_rate)
-        );
-        if !extras.unidentified.is_empty() {
-            let keys: Vec<String> = extras.unidentified.iter().map(|k| yaml_string(k)).collect();
-            let _ = writeln!(s, "mimu_unidentified: [{}]", keys.join(", "));
-        }
-        if let (KalibrStream::Raw, Some(i)) = (extras.stream, extras.intrinsics) {
-            write_intrinsics(&mut s, i);
-        }
-        s
     }
 }
 

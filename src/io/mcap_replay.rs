@@ -154,28 +154,13 @@ pub fn read_imu(
             continue;
         }
         let (index, log_time) = (index as u64, message.log_time);
-        let imu = cdr::decode_imu(&message.data).map_err(|source| McapReplayError::Decode {
-            index,
-            log_time,
-            source,
-        })?;
-        let t = imu.stamp_ns;
-        if let Some((previous_ns, previous_index)) = previous {
-            if t <= previous_ns {
-                return Err(McapReplayError::NotIncreasing {
-                    index,
-                    log_time,
-                    stamp_ns: t,
-                    previous_ns,
-                    previous_index,
-                });
-            }
-            gaps.push(t - previous_ns, index);
-        }
-        let (g, a) = (imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2);
-        if !allow_non_finite && !g.iter().chain(&a).all(|v| v.is_finite()) {
-            return Err(McapReplayError::NonFinite { index, log_time });
-        }
+        let (t, g, a) = checked_sample(
+            &message.data,
+            (index, log_time),
+            previous,
+            allow_non_finite,
+            &mut gaps,
+        )?;
         previous = Some((t, index));
         log.time_ns.push(t);
         for k in 0..3 {
@@ -188,6 +173,41 @@ pub fn read_imu(
     log.report.last_t_ns = log.time_ns.last().copied().unwrap_or(0);
     log.report.gaps = gaps.report();
     Ok(log)
+}
+
+/// One message's sample: its stamp (ns), rad/s and m/s², refused when it does not
+/// decode, its stamp does not increase past `previous` (stamp, index), or (unless
+/// `allow_non_finite`) a value is NaN or ±inf. Each step between stamps goes to `gaps`.
+fn checked_sample(
+    data: &[u8],
+    (index, log_time): (u64, u64),
+    previous: Option<(u64, u64)>,
+    allow_non_finite: bool,
+    gaps: &mut GapFinder,
+) -> Result<(u64, [f64; 3], [f64; 3]), McapReplayError> {
+    let imu = cdr::decode_imu(data).map_err(|source| McapReplayError::Decode {
+        index,
+        log_time,
+        source,
+    })?;
+    let t = imu.stamp_ns;
+    if let Some((previous_ns, previous_index)) = previous {
+        if t <= previous_ns {
+            return Err(McapReplayError::NotIncreasing {
+                index,
+                log_time,
+                stamp_ns: t,
+                previous_ns,
+                previous_index,
+            });
+        }
+        gaps.push(t - previous_ns, index);
+    }
+    let (g, a) = (imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2);
+    if !allow_non_finite && !g.iter().chain(&a).all(|v| v.is_finite()) {
+        return Err(McapReplayError::NonFinite { index, log_time });
+    }
+    Ok((t, g, a))
 }
 
 fn messages(bytes: &[u8]) -> Result<mcap::MessageStream<'_>, McapReplayError> {

@@ -692,21 +692,47 @@ pub fn run_batch_thermal<T: Lane, F: MulAdd>(
     let (gout, aout) = split_out(output);
     let (g_head, g_tail) = split3(gout, n, nt);
     let (a_head, a_tail) = split3(aout, n, nt);
-    let gin = input.gyro.map(|s| &s[..nt]);
-    let ain = input.accel.map(|s| &s[..nt]);
+    let head = TriadsIn {
+        gyro: input.gyro.map(|s| &s[..nt]),
+        accel: input.accel.map(|s| &s[..nt]),
+        temp_c,
+    };
+    thermal_head::<T, F>(at_ref, th, &head, g_head, a_head, constant);
+    if nt < n {
+        let rest = TriadsIn {
+            gyro: input.gyro.map(|s| &s[nt..n]),
+            accel: input.accel.map(|s| &s[nt..n]),
+            temp_c: &[],
+        };
+        let mut out = TriadsOut {
+            gyro: g_tail,
+            accel: a_tail,
+        };
+        run_batch::<T, F>(at_ref, &rest, &mut out);
+    }
+}
+
+/// The samples of a batch that have a temperature (`head`), through the thermal
+/// kernels: both `direct` triads in one scan of the temperatures; with a traditional
+/// `H`, the accelerometer first and the gyro on `N_g − H f`; else each triad alone.
+#[inline(always)]
+fn thermal_head<T: Lane, F: MulAdd>(
+    at_ref: &Prepared<T>,
+    th: &Thermal<T>,
+    head: &TriadsIn<'_, T>,
+    g_head: [&mut [T]; 3],
+    a_head: [&mut [T]; 3],
+    constant: ConstantLoop<T>,
+) {
+    let (gin, ain, temp_c) = (head.gyro, head.accel, head.temp_c);
     match (&th.gyro, &th.accel, &th.g) {
         // Both triads `direct`: one scan of the temperatures for both.
         (ThermalTriad::Direct(pg), ThermalTriad::Direct(pa), g) => {
-            let head = TriadsIn {
-                gyro: gin,
-                accel: ain,
-                temp_c,
-            };
             let g_wire = match g {
                 Some(ThermalG::Direct(g)) => Some(g),
                 _ => None,
             };
-            direct_pair::<T, F>((pg, pa), g_wire, &head, g_head, a_head, constant);
+            direct_pair::<T, F>((pg, pa), g_wire, head, g_head, a_head, constant);
         }
         // The accelerometer first, then the gyro on `N_g − H f`.
         (_, _, Some(ThermalG::Traditional { h, at_ref: plain })) => {
@@ -730,18 +756,6 @@ pub fn run_batch_thermal<T: Lane, F: MulAdd>(
             thermal_triad::<T, F>(&th.gyro, at_ref, false, gin, temp_c, g_head);
             thermal_triad::<T, F>(&th.accel, at_ref, true, ain, temp_c, a_head);
         }
-    }
-    if nt < n {
-        let rest = TriadsIn {
-            gyro: input.gyro.map(|s| &s[nt..n]),
-            accel: input.accel.map(|s| &s[nt..n]),
-            temp_c: &[],
-        };
-        let mut out = TriadsOut {
-            gyro: g_tail,
-            accel: a_tail,
-        };
-        run_batch::<T, F>(at_ref, &rest, &mut out);
     }
 }
 
@@ -795,7 +809,34 @@ fn direct_numbers(m: &DirectModel) -> [f64; 12] {
 /// checked against its own model, not against the other's).
 pub fn example_coefficients() -> Result<Coefficients, ModelError> {
     let mut coeffs = ImuTruth::default_unit().exact_coefficients()?;
-    let (t_ref_c, range_c) = (25.0, [0.0, 70.0]);
+    let terms = example_terms(&coeffs.traditional);
+    for (trad, terms, th) in [
+        (
+            &coeffs.traditional.gyro,
+            terms.gyro,
+            &mut coeffs.thermal.gyro,
+        ),
+        (
+            &coeffs.traditional.accel,
+            terms.accel,
+            &mut coeffs.thermal.accel,
+        ),
+    ] {
+        th.direct = Some(fitted_direct(trad, &terms)?);
+        th.traditional = Some(terms);
+    }
+    Ok(coeffs)
+}
+
+/// Reference temperature and calibrated range of [`example_coefficients`], °C.
+const EXAMPLE_T_REF_C: f64 = 25.0;
+const EXAMPLE_RANGE_C: [f64; 2] = [0.0, 70.0];
+
+/// The example's traditional temperature terms (the truth) of the models `trad`:
+/// per-row scale-factor terms of degree 1 and 2 (fractions of `S`'s rows per °C, °C²),
+/// a misalignment drift in `S_xy` and bias terms (raw units per °C, °C²).
+fn example_terms(trad: &Imu<TraditionalModel>) -> Imu<TemperatureTerms> {
+    let (t_ref_c, range_c) = (EXAMPLE_T_REF_C, EXAMPLE_RANGE_C);
     let rows = |d: [f64; 3], s: &Matrix3<f64>| Matrix3::from_diagonal(&Vector3::from(d)) * s;
     let thermal_of = |s: &Matrix3<f64>, sf1: [f64; 3], sf2: [f64; 3], c1, c2, mis1: f64| {
         let mut s1 = rows(sf1, s);
@@ -808,8 +849,7 @@ pub fn example_coefficients() -> Result<Coefficients, ModelError> {
             t_range_c: Some(range_c),
         }
     };
-    let trad = &coeffs.traditional;
-    let terms = Imu {
+    Imu {
         gyro: thermal_of(
             &trad.gyro.s,
             [200e-6, -150e-6, 250e-6],
@@ -826,53 +866,48 @@ pub fn example_coefficients() -> Result<Coefficients, ModelError> {
             [1e-6, -1e-6, 2e-6],
             2e-6,
         ),
-    };
-    for (trad, terms, th) in [
-        (
-            &coeffs.traditional.gyro,
-            terms.gyro,
-            &mut coeffs.thermal.gyro,
-        ),
-        (
-            &coeffs.traditional.accel,
-            terms.accel,
-            &mut coeffs.thermal.accel,
-        ),
-    ] {
-        let exact_direct = |t: f64| {
-            let tm = TraditionalModel {
-                s: terms.matrix_at(&trad.s, t),
-                c: terms.vector_at(&trad.c, t),
-            };
-            tm.to_direct().map(|d| direct_numbers(&d))
-        };
-        // Every temperature of the range is checked here, so the fit below only
-        // sees models that exist.
-        for i in 0..=140 {
-            exact_direct(range_c[0] + 0.5 * i as f64)?;
-        }
-        let fitted = fit_terms(
-            |t| exact_direct(t).unwrap_or([f64::NAN; 12]),
-            t_ref_c,
-            range_c,
-            terms.degree(),
-        );
-        th.direct = Some(TemperatureTerms {
-            t_ref_c,
-            matrix: fitted
-                .iter()
-                .map(|v| Matrix3::from_fn(|r, c| v[3 * r + c]))
-                .collect(),
-            vector: fitted
-                .iter()
-                .map(|v| Vector3::new(v[9], v[10], v[11]))
-                .collect(),
-            sigma: None,
-            t_range_c: Some(range_c),
-        });
-        th.traditional = Some(terms);
     }
-    Ok(coeffs)
+}
+
+/// The direct terms of the traditional model `trad` with `terms`: the least-squares
+/// fit over the example's range of `K(T) = S(T)⁻¹`, `b(T) = −S(T)⁻¹ c(T)`; refused when
+/// `S(T)` is singular anywhere in the range (checked every 0.5 °C).
+fn fitted_direct(
+    trad: &TraditionalModel,
+    terms: &TemperatureTerms,
+) -> Result<TemperatureTerms, ModelError> {
+    let (t_ref_c, range_c) = (EXAMPLE_T_REF_C, EXAMPLE_RANGE_C);
+    let exact_direct = |t: f64| {
+        let tm = TraditionalModel {
+            s: terms.matrix_at(&trad.s, t),
+            c: terms.vector_at(&trad.c, t),
+        };
+        tm.to_direct().map(|d| direct_numbers(&d))
+    };
+    // Every temperature of the range is checked here, so the fit below only
+    // sees models that exist.
+    for i in 0..=140 {
+        exact_direct(range_c[0] + 0.5 * i as f64)?;
+    }
+    let fitted = fit_terms(
+        |t| exact_direct(t).unwrap_or([f64::NAN; 12]),
+        t_ref_c,
+        range_c,
+        terms.degree(),
+    );
+    Ok(TemperatureTerms {
+        t_ref_c,
+        matrix: fitted
+            .iter()
+            .map(|v| Matrix3::from_fn(|r, c| v[3 * r + c]))
+            .collect(),
+        vector: fitted
+            .iter()
+            .map(|v| Vector3::new(v[9], v[10], v[11]))
+            .collect(),
+        sigma: None,
+        t_range_c: Some(range_c),
+    })
 }
 
 use super::textbook::Triad;

@@ -154,6 +154,75 @@ pub fn read_off(c: &[CurvePoint], samples: u64) -> Option<ReadOff> {
     if c.is_empty() {
         return None;
     }
+    let at = pick_points(c);
+    let (iw, ib) = (at.white, at.bias);
+    let (n2, b2, k2) = take_off(c, &at);
+    let (pw, pb) = (&c[iw], &c[ib]);
+    let white = figure(
+        pw,
+        NoiseType::White,
+        others_w(pw.tau_s, b2, k2),
+        pw.tau_s,
+        at.white_found,
+        samples,
+    );
+    let mut bias = figure(
+        pb,
+        NoiseType::Flicker,
+        others_b(pb.tau_s, n2, k2),
+        1.0 / BIAS_INSTABILITY_FACTOR.powi(2),
+        ib != iw && ib + 1 < at.end,
+        samples,
+    );
+    bias.identified &= pb.slope.abs() <= 0.25;
+    let rate_random_walk = match at.rrw {
+        Some(ik) => {
+            let pk = &c[ik];
+            figure(
+                pk,
+                NoiseType::RandomWalk,
+                others_k(pk.tau_s, n2, b2),
+                3.0 / pk.tau_s,
+                at.rrw_found,
+                samples,
+            )
+        }
+        None => Figure {
+            value: 0.0,
+            lo: 0.0,
+            hi: 0.0,
+            classic: 0.0,
+            tau_s: 0.0,
+            identified: false,
+        },
+    };
+    Some(ReadOff {
+        white,
+        bias_instability: bias,
+        rate_random_walk,
+    })
+}
+
+/// The curve points each figure is read at.
+struct Picks {
+    /// The white noise's point.
+    white: usize,
+    /// Whether it lies in the white region (else: the slope closest to −1/2).
+    white_found: bool,
+    /// The rate random walk's point, if the curve goes past the white one.
+    rrw: Option<usize>,
+    /// Whether it lies in the random walk's region.
+    rrw_found: bool,
+    /// The bias instability's point: the minimum between the two.
+    bias: usize,
+    /// The end of the bias instability's search (the RRW point, or the curve's end).
+    end: usize,
+}
+
+/// Pick the points: white noise where the region has most freedom, the random walk
+/// at the first point past it in its region, the bias instability at the minimum
+/// between them.
+fn pick_points(c: &[CurvePoint]) -> Picks {
     let within = |s: f64, [a, b]: [f64; 2]| (a..=b).contains(&s);
     let closest = |idx: &mut dyn Iterator<Item = usize>, target: f64| {
         idx.min_by(|&a, &b| {
@@ -175,80 +244,74 @@ pub fn read_off(c: &[CurvePoint], samples: u64) -> Option<ReadOff> {
     let ib = (iw..end)
         .min_by(|&a, &b| c[a].adev.total_cmp(&c[b].adev))
         .unwrap_or(iw);
+    Picks {
+        white: iw,
+        white_found: w_found.is_some(),
+        rrw: ik,
+        rrw_found: k_found.is_some(),
+        bias: ib,
+        end,
+    }
+}
 
+/// The variance the bias instability and the random walk add at τ (s) to the white
+/// noise's point.
+fn others_w(t: f64, b2: f64, k2: f64) -> f64 {
+    b2 + k2 * t / 3.0
+}
+
+/// The variance the white noise and the bias instability add at τ to the random
+/// walk's point.
+fn others_k(t: f64, n2: f64, b2: f64) -> f64 {
+    n2 / t + b2
+}
+
+/// The variance the white noise and the random walk add at τ to the bias
+/// instability's point.
+fn others_b(t: f64, n2: f64, k2: f64) -> f64 {
+    n2 / t + k2 * t / 3.0
+}
+
+/// `N²`, `B'²` and `K²` with the other terms' variances taken off at each point
+/// (20 rounds of the fixed point, from zero).
+fn take_off(c: &[CurvePoint], at: &Picks) -> (f64, f64, f64) {
+    let (iw, ib) = (at.white, at.bias);
     let (mut n2, mut b2, mut k2) = (0.0f64, 0.0f64, 0.0f64);
-    // The variances of the other terms at τ, per figure.
-    let others_w = |t: f64, b2: f64, k2: f64| b2 + k2 * t / 3.0;
-    let others_k = |t: f64, n2: f64, b2: f64| n2 / t + b2;
-    let others_b = |t: f64, n2: f64, k2: f64| n2 / t + k2 * t / 3.0;
     for _ in 0..20 {
         let (tw, tb) = (c[iw].tau_s, c[ib].tau_s);
         n2 = (c[iw].adev.powi(2) - others_w(tw, b2, k2)).max(0.0) * tw;
-        if let Some(ik) = ik {
+        if let Some(ik) = at.rrw {
             let tk = c[ik].tau_s;
             k2 = (c[ik].adev.powi(2) - others_k(tk, n2, b2)).max(0.0) * 3.0 / tk;
         }
         b2 = (c[ib].adev.powi(2) - others_b(tb, n2, k2)).max(0.0);
     }
+    (n2, b2, k2)
+}
 
-    // A figure `f(v) = √(max(v² − others, 0) · scale)` at point `p`, its interval from
-    // the point's interval under the figure's own noise type.
-    let figure = |p: &CurvePoint, noise: NoiseType, others: f64, scale: f64, found: bool| {
-        let nu = edf(noise, samples, p.m);
-        let [lo, hi] = interval_1sigma(p.adev, nu);
-        let f = |v: f64| ((v * v - others).max(0.0) * scale).sqrt();
-        Figure {
-            value: f(p.adev),
-            lo: f(lo),
-            hi: f(hi),
-            classic: p.adev * scale.sqrt(),
-            tau_s: p.tau_s,
-            identified: found
-                && others <= 0.5 * p.adev * p.adev
-                && f(hi) - f(lo) <= 2.0 * MAX_RELATIVE_INTERVAL * f(p.adev),
-        }
-    };
-    let (pw, pb) = (&c[iw], &c[ib]);
-    let white = figure(
-        pw,
-        NoiseType::White,
-        others_w(pw.tau_s, b2, k2),
-        pw.tau_s,
-        w_found.is_some(),
-    );
-    let mut bias = figure(
-        pb,
-        NoiseType::Flicker,
-        others_b(pb.tau_s, n2, k2),
-        1.0 / BIAS_INSTABILITY_FACTOR.powi(2),
-        ib != iw && ib + 1 < end,
-    );
-    bias.identified &= pb.slope.abs() <= 0.25;
-    let rate_random_walk = match ik {
-        Some(ik) => {
-            let pk = &c[ik];
-            figure(
-                pk,
-                NoiseType::RandomWalk,
-                others_k(pk.tau_s, n2, b2),
-                3.0 / pk.tau_s,
-                k_found.is_some(),
-            )
-        }
-        None => Figure {
-            value: 0.0,
-            lo: 0.0,
-            hi: 0.0,
-            classic: 0.0,
-            tau_s: 0.0,
-            identified: false,
-        },
-    };
-    Some(ReadOff {
-        white,
-        bias_instability: bias,
-        rate_random_walk,
-    })
+/// A figure `f(v) = √(max(v² − others, 0) · scale)` at point `p`, its interval from
+/// the point's interval under the figure's own noise type (`samples`: the log's).
+fn figure(
+    p: &CurvePoint,
+    noise: NoiseType,
+    others: f64,
+    scale: f64,
+    found: bool,
+    samples: u64,
+) -> Figure {
+    let nu = edf(noise, samples, p.m);
+    let [lo, hi] = interval_1sigma(p.adev, nu);
+    let f = |v: f64| ((v * v - others).max(0.0) * scale).sqrt();
+    Figure {
+        value: f(p.adev),
+        lo: f(lo),
+        hi: f(hi),
+        classic: p.adev * scale.sqrt(),
+        tau_s: p.tau_s,
+        identified: found
+            && others <= 0.5 * p.adev * p.adev
+            && f(hi) - f(lo) <= 2.0 * MAX_RELATIVE_INTERVAL * f(p.adev),
+    }
 }
 
 #[cfg(test)]

@@ -189,7 +189,46 @@ pub fn analyse_log<R: BufRead>(
     reader: R,
     options: &NoiseOptions,
 ) -> Result<NoiseReport, NoiseError> {
-    for (name, value) in match &options.units {
+    check_scales(&options.units)?;
+    let mut log = RawLogReader::new(reader);
+    let acc = accumulate(&mut log, options)?;
+    let (acc, units, still) = (acc.allan, acc.units, acc.still);
+    let report = log.report();
+    let samples = report.samples;
+    if samples < 30 {
+        return Err(NoiseError::TooShort { samples });
+    }
+    let period_s = report.gaps.median_period_ns as f64 * 1e-9;
+    let stillness = still.finish();
+    let mut channels: Vec<ChannelNoise> = acc
+        .iter()
+        .zip(CHANNELS)
+        .map(|(a, name)| channel(name, &a.points(), samples, period_s))
+        .collect();
+    if !stillness.still {
+        unidentify_all(&mut channels);
+    }
+    Ok(NoiseReport {
+        format: FORMAT.into(),
+        samples,
+        rate_hz: report.rate_hz(),
+        duration_s: (report.last_t_ns - report.first_t_ns) as f64 * 1e-9,
+        gaps: report.gaps.gaps,
+        units,
+        confidence: "1 sigma (68 %) chi-squared interval, equivalent degrees of freedom of \
+                     the overlapping Allan variance by noise type (Howe-Allan-Barnes, NIST \
+                     SP 1065), the type from the local slope"
+            .into(),
+        gyro: sensor_noise(&channels[..3]),
+        accel: sensor_noise(&channels[3..]),
+        channels,
+        stillness: Some(stillness),
+    })
+}
+
+/// Refuse a raw-unit scale that is not finite and positive, naming it.
+fn check_scales(units: &Units) -> Result<(), NoiseError> {
+    for (name, value) in match units {
         Units::Scale {
             gyro_rad_s_per_raw,
             accel_m_s2_per_raw,
@@ -203,7 +242,25 @@ pub fn analyse_log<R: BufRead>(
             return Err(NoiseError::Scale { name, value });
         }
     }
-    let mut log = RawLogReader::new(reader);
+    Ok(())
+}
+
+/// What one pass over a log gathers.
+struct Accumulated {
+    /// One Allan accumulator per channel (gx, gy, gz, ax, ay, az; SI).
+    allan: Vec<AllanAccumulator>,
+    /// How the raw outputs were converted (for the report).
+    units: String,
+    /// The stillness check over the converted samples.
+    still: StillnessCheck,
+}
+
+/// Convert every sample of `log` to SI and feed the Allan accumulators and the
+/// stillness check.
+fn accumulate<R: BufRead>(
+    log: &mut RawLogReader<R>,
+    options: &NoiseOptions,
+) -> Result<Accumulated, NoiseError> {
     let mut acc: Vec<AllanAccumulator> = (0..6)
         .map(|_| AllanAccumulator::new(options.points_per_octave))
         .collect();
@@ -222,46 +279,25 @@ pub fn analyse_log<R: BufRead>(
             a.push(x);
         }
     }
-    let report = log.report();
-    let samples = report.samples;
-    if samples < 30 {
-        return Err(NoiseError::TooShort { samples });
-    }
-    let period_s = report.gaps.median_period_ns as f64 * 1e-9;
-    let stillness = still.finish();
-    let mut channels: Vec<ChannelNoise> = acc
-        .iter()
-        .zip(CHANNELS)
-        .map(|(a, name)| channel(name, &a.points(), samples, period_s))
-        .collect();
-    if !stillness.still {
-        // The curves measure the motion: no figure of them is the sensor's noise.
-        for f in channels.iter_mut().filter_map(|c| c.figures.as_mut()) {
-            for x in [
-                &mut f.white,
-                &mut f.bias_instability,
-                &mut f.rate_random_walk,
-            ] {
-                x.identified = false;
-            }
+    Ok(Accumulated {
+        allan: acc,
+        units,
+        still,
+    })
+}
+
+/// Mark every figure unidentified: the curves of a log that is not still measure the
+/// motion, so no figure of them is the sensor's noise.
+fn unidentify_all(channels: &mut [ChannelNoise]) {
+    for f in channels.iter_mut().filter_map(|c| c.figures.as_mut()) {
+        for x in [
+            &mut f.white,
+            &mut f.bias_instability,
+            &mut f.rate_random_walk,
+        ] {
+            x.identified = false;
         }
     }
-    Ok(NoiseReport {
-        format: FORMAT.into(),
-        samples,
-        rate_hz: report.rate_hz(),
-        duration_s: (report.last_t_ns - report.first_t_ns) as f64 * 1e-9,
-        gaps: report.gaps.gaps,
-        units,
-        confidence: "1 sigma (68 %) chi-squared interval, equivalent degrees of freedom of \
-                     the overlapping Allan variance by noise type (Howe-Allan-Barnes, NIST \
-                     SP 1065), the type from the local slope"
-            .into(),
-        gyro: sensor_noise(&channels[..3]),
-        accel: sensor_noise(&channels[3..]),
-        channels,
-        stillness: Some(stillness),
-    })
 }
 
 fn converter(units: &Units, kind: Option<FileKind>) -> (Convert, String) {

@@ -34,37 +34,7 @@ impl NoiseReport {
             "rate random walk K [u/s/sqrt(Hz)]"
         );
         for c in &self.channels {
-            let Some(f) = &c.figures else {
-                let _ = writeln!(s, "{:<4} (no curve)", c.name);
-                continue;
-            };
-            let cell = |x: &super::figures::Figure| {
-                format!(
-                    "{:.3e} [{:.2e},{:.2e}]{}",
-                    x.value,
-                    x.lo,
-                    x.hi,
-                    if x.identified { " " } else { "?" }
-                )
-            };
-            let _ = writeln!(
-                s,
-                "{:<4} {:>34} {:>34} {:>34}",
-                c.name,
-                cell(&f.white),
-                cell(&f.bias_instability),
-                cell(&f.rate_random_walk)
-            );
-            if let Some(u) = &c.usual {
-                let _ = writeln!(
-                    s,
-                    "{:<4} {:>34} {:>34} {:>34}",
-                    "",
-                    format!("{:.4} {}", u.random_walk, u.random_walk_unit),
-                    format!("{:.4} {}", u.bias_instability, u.bias_instability_unit),
-                    format!("{:.4} {}", u.rate_random_walk, u.rate_random_walk_unit)
-                );
-            }
+            channel_rows(&mut s, c);
         }
         let _ = writeln!(
             s,
@@ -82,5 +52,41 @@ impl NoiseReport {
             self.accel.random_walk
         );
         s
+    }
+}
+
+/// One channel's rows: its figures in SI with 1σ intervals ('?': not identified),
+/// then in the usual units when it has them.
+fn channel_rows(s: &mut String, c: &super::ChannelNoise) {
+    let Some(f) = &c.figures else {
+        let _ = writeln!(s, "{:<4} (no curve)", c.name);
+        return;
+    };
+    let cell = |x: &super::figures::Figure| {
+        format!(
+            "{:.3e} [{:.2e},{:.2e}]{}",
+            x.value,
+            x.lo,
+            x.hi,
+            if x.identified { " " } else { "?" }
+        )
+    };
+    let _ = writeln!(
+        s,
+        "{:<4} {:>34} {:>34} {:>34}",
+        c.name,
+        cell(&f.white),
+        cell(&f.bias_instability),
+        cell(&f.rate_random_walk)
+    );
+    if let Some(u) = &c.usual {
+        let _ = writeln!(
+            s,
+            "{:<4} {:>34} {:>34} {:>34}",
+            "",
+            format!("{:.4} {}", u.random_walk, u.random_walk_unit),
+            format!("{:.4} {}", u.bias_instability, u.bias_instability_unit),
+            format!("{:.4} {}", u.rate_random_walk, u.rate_random_walk_unit)
+        );
     }
 }

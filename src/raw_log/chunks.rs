@@ -7,7 +7,7 @@ use super::block::{parse_block, Parsed};
 use super::gaps::GapFinder;
 use super::{read_header, FileKind, LogReport, RawLogError, RawSample, COLUMNS};
 use crate::record::ReadOptions;
-use crossbeam_channel::bounded;
+use crossbeam_channel::{bounded, Receiver, Sender};
 use std::collections::BTreeMap;
 use std::io::{self, BufRead};
 
@@ -163,36 +163,60 @@ where
         });
         for _ in 0..threads {
             let (work_rx, done_tx) = (work_rx.clone(), done_tx.clone());
-            scope.spawn(move || {
-                for mut slot in work_rx {
-                    let Slot {
-                        bytes,
-                        first_line,
-                        parsed,
-                        ..
-                    } = &mut slot;
-                    parse_block(bytes, *first_line, kind, options, parsed);
-                    if done_tx.send(slot).is_err() {
-                        return;
-                    }
-                }
-            });
+            scope.spawn(move || parse_worker(work_rx, done_tx, kind, options));
         }
         drop((work_rx, done_tx));
         // Returning (at an error) drops free_tx and done_rx: the reader and the
         // workers then stop at their next block, and the scope joins them.
-        let mut waiting = BTreeMap::new();
-        let mut next = 0;
-        for slot in &done_rx {
-            waiting.insert(slot.seq, slot);
-            while let Some(mut slot) = waiting.remove(&next) {
-                next += 1;
-                merge.take(&mut slot, sink)?;
-                let _ = free_tx.send(slot);
-            }
-        }
-        Ok(())
+        deliver_in_order(&done_rx, &free_tx, merge, sink)
     })
+}
+
+/// A parsing thread: parse each block it is given and pass it on, until either
+/// channel closes.
+fn parse_worker(
+    work_rx: Receiver<Slot>,
+    done_tx: Sender<Slot>,
+    kind: FileKind,
+    options: ReadOptions,
+) {
+    for mut slot in work_rx {
+        let Slot {
+            bytes,
+            first_line,
+            parsed,
+            ..
+        } = &mut slot;
+        parse_block(bytes, *first_line, kind, options, parsed);
+        if done_tx.send(slot).is_err() {
+            return;
+        }
+    }
+}
+
+/// Hand the parsed blocks to `merge` in their order (`seq`), returning each slot to
+/// the reader; stops at the first error.
+fn deliver_in_order<E, F>(
+    done_rx: &Receiver<Slot>,
+    free_tx: &Sender<Slot>,
+    merge: &mut Merge,
+    sink: &mut F,
+) -> Result<(), E>
+where
+    E: From<RawLogError>,
+    F: FnMut(&[RawSample]) -> Result<(), E>,
+{
+    let mut waiting = BTreeMap::new();
+    let mut next = 0;
+    for slot in done_rx {
+        waiting.insert(slot.seq, slot);
+        while let Some(mut slot) = waiting.remove(&next) {
+            next += 1;
+            merge.take(&mut slot, sink)?;
+            let _ = free_tx.send(slot);
+        }
+    }
+    Ok(())
 }
 
 /// Cuts the input into blocks of whole lines.

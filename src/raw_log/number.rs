@@ -31,78 +31,19 @@ const MAX_EXACT: u64 = 1 << 53;
 #[inline]
 pub(crate) fn decimal_prefix(bytes: &[u8]) -> Option<(f64, usize)> {
     let mut i = 0;
-    let negative = match bytes.first() {
-        Some(b'-') => {
-            i = 1;
-            true
-        }
-        Some(b'+') => {
-            i = 1;
-            false
-        }
-        _ => false,
-    };
+    let negative = sign(bytes, &mut i);
     let mut significand: u64 = 0;
-    let int_start = i;
-    while let Some(&b) = bytes.get(i) {
-        let d = b.wrapping_sub(b'0');
-        if d > 9 {
-            break;
-        }
-        significand = significand.wrapping_mul(10).wrapping_add(d as u64);
-        i += 1;
-    }
-    let mut digits = i - int_start;
+    let mut digits = digits_into(bytes, &mut i, &mut significand);
     let mut fraction = 0usize;
     if bytes.get(i) == Some(&b'.') {
         i += 1;
-        let frac_start = i;
-        while let Some(&b) = bytes.get(i) {
-            let d = b.wrapping_sub(b'0');
-            if d > 9 {
-                break;
-            }
-            significand = significand.wrapping_mul(10).wrapping_add(d as u64);
-            i += 1;
-        }
-        fraction = i - frac_start;
+        fraction = digits_into(bytes, &mut i, &mut significand);
         digits += fraction;
     }
     if digits == 0 {
         return None;
     }
-    let mut exponent: i64 = 0;
-    if matches!(bytes.get(i), Some(b'e' | b'E')) {
-        i += 1;
-        let exp_negative = match bytes.get(i) {
-            Some(b'-') => {
-                i += 1;
-                true
-            }
-            Some(b'+') => {
-                i += 1;
-                false
-            }
-            _ => false,
-        };
-        let exp_start = i;
-        while let Some(&b) = bytes.get(i) {
-            let d = b.wrapping_sub(b'0');
-            if d > 9 {
-                break;
-            }
-            // Saturates far beyond any f64 exponent: the value is then 0 or inf,
-            // which the slow path below works out.
-            exponent = (exponent * 10 + d as i64).min(1 << 40);
-            i += 1;
-        }
-        if i == exp_start {
-            return None;
-        }
-        if exp_negative {
-            exponent = -exponent;
-        }
-    }
+    let exponent = exponent_part(bytes, &mut i)?;
     let exponent = exponent - fraction as i64;
     if digits <= MAX_DIGITS && significand <= MAX_EXACT && (-22..=22).contains(&exponent) {
         let m = significand as f64;
@@ -114,6 +55,69 @@ pub(crate) fn decimal_prefix(bytes: &[u8]) -> Option<(f64, usize)> {
         return Some((if negative { -v } else { v }, i));
     }
     Some((long_decimal(&bytes[..i])?, i))
+}
+
+/// An optional sign at `bytes[*i]`, stepped over: whether it is `-`.
+#[inline(always)]
+fn sign(bytes: &[u8], i: &mut usize) -> bool {
+    match bytes.get(*i) {
+        Some(b'-') => {
+            *i += 1;
+            true
+        }
+        Some(b'+') => {
+            *i += 1;
+            false
+        }
+        _ => false,
+    }
+}
+
+/// The decimal digits from `bytes[*i]` on, appended to `significand` (wrapping: the
+/// caller counts the digits and leaves more than [`MAX_DIGITS`] to the slow path).
+/// Returns how many were read.
+#[inline(always)]
+fn digits_into(bytes: &[u8], i: &mut usize, significand: &mut u64) -> usize {
+    let start = *i;
+    while let Some(&b) = bytes.get(*i) {
+        let d = b.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        *significand = significand.wrapping_mul(10).wrapping_add(d as u64);
+        *i += 1;
+    }
+    *i - start
+}
+
+/// The exponent at `bytes[*i]` (`e` or `E`, an optional sign, at least one digit),
+/// stepped over; 0 when there is none, `None` when the `e` has no digit.
+#[inline(always)]
+fn exponent_part(bytes: &[u8], i: &mut usize) -> Option<i64> {
+    let mut exponent: i64 = 0;
+    if !matches!(bytes.get(*i), Some(b'e' | b'E')) {
+        return Some(0);
+    }
+    *i += 1;
+    let exp_negative = sign(bytes, i);
+    let exp_start = *i;
+    while let Some(&b) = bytes.get(*i) {
+        let d = b.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        // Saturates far beyond any f64 exponent: the value is then 0 or inf,
+        // which the slow path below works out.
+        exponent = (exponent * 10 + d as i64).min(1 << 40);
+        *i += 1;
+    }
+    if *i == exp_start {
+        return None;
+    }
+    if exp_negative {
+        exponent = -exponent;
+    }
+    Some(exponent)
 }
 
 /// A decimal in the common form that Clinger's fast path cannot settle (out of line:

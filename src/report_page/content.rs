@@ -3,6 +3,7 @@
 
 use super::{svg, PageError, PageInput};
 use crate::estimate::nonlinearity::SIGNIFICANCE;
+use crate::estimate::residuals::RateResiduals;
 use crate::estimate::{FitReport, TriadEstimate, AXIS_NAMES};
 use nalgebra::{Matrix3, Vector3};
 use std::fmt::Write;
@@ -228,6 +229,26 @@ fn residuals(input: &PageInput<'_>) -> Result<Option<Section>, PageError> {
             svg,
         });
     }
+    blocks.push(residual_table(r));
+    if let Some(svg) = svg::symmetry_plot(r).map_err(plot_error("±Ω"))? {
+        blocks.push(text(
+            "+Ω and −Ω on the input axis: the odd part (r₊ − r₋)/2 is an odd scale-factor nonlinearity (the ±Ω pairs of the fit see it, K absorbs its best straight line); the even part (r₊ + r₋)/2 is a scale-factor asymmetry or an even term (it cancels in the pairs, only this table shows it), or a bias error when constant.",
+        ));
+        blocks.push(Block::Plot {
+            name: "plus-minus".into(),
+            caption: "Odd and even parts of the ±Ω residuals".into(),
+            svg,
+        });
+    }
+    blocks.push(symmetry_table(r));
+    Ok(Some(Section {
+        title: "Residuals per rate (gyro)".into(),
+        blocks,
+    }))
+}
+
+/// The rate points' residual per axis, ± 1σ (deg/s).
+fn residual_table(r: &RateResiduals) -> Block {
     let rows = r
         .points
         .iter()
@@ -241,7 +262,7 @@ fn residuals(input: &PageInput<'_>) -> Result<Option<Section>, PageError> {
             row
         })
         .collect();
-    blocks.push(table(
+    table(
         &[
             "point",
             "repeats",
@@ -251,17 +272,11 @@ fn residuals(input: &PageInput<'_>) -> Result<Option<Section>, PageError> {
             "z residual",
         ],
         rows,
-    ));
-    if let Some(svg) = svg::symmetry_plot(r).map_err(plot_error("±Ω"))? {
-        blocks.push(text(
-            "+Ω and −Ω on the input axis: the odd part (r₊ − r₋)/2 is an odd scale-factor nonlinearity (the ±Ω pairs of the fit see it, K absorbs its best straight line); the even part (r₊ + r₋)/2 is a scale-factor asymmetry or an even term (it cancels in the pairs, only this table shows it), or a bias error when constant.",
-        ));
-        blocks.push(Block::Plot {
-            name: "plus-minus".into(),
-            caption: "Odd and even parts of the ±Ω residuals".into(),
-            svg,
-        });
-    }
+    )
+}
+
+/// The ±Ω residuals' odd and even parts per input axis and rate (deg/s, ppm).
+fn symmetry_table(r: &RateResiduals) -> Block {
     let rows = r
         .symmetry
         .iter()
@@ -275,7 +290,7 @@ fn residuals(input: &PageInput<'_>) -> Result<Option<Section>, PageError> {
             ]
         })
         .collect();
-    blocks.push(table(
+    table(
         &[
             "about",
             "|Ω| [deg/s]",
@@ -284,11 +299,7 @@ fn residuals(input: &PageInput<'_>) -> Result<Option<Section>, PageError> {
             "odd / |Ω| [ppm]",
         ],
         rows,
-    ));
-    Ok(Some(Section {
-        title: "Residuals per rate (gyro)".into(),
-        blocks,
-    }))
+    )
 }
 
 fn nonlinearity(input: &PageInput<'_>) -> Option<Section> {

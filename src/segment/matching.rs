@@ -166,34 +166,18 @@ pub fn match_procedure(
     first_ns: u64,
     last_ns: u64,
 ) -> Result<Vec<Segment>, SegmentError> {
-    let expected: Vec<Expected<'_>> = (1..=procedure.repeats)
-        .flat_map(|k| {
-            procedure.points.iter().map(move |p| Expected {
-                label: format!("{}@{k}", p.label),
-                point: p,
-            })
-        })
-        .collect();
-    // Runs of look-alike points.
-    let mut groups: Vec<&[Expected<'_>]> = Vec::new();
-    let mut start = 0;
-    for i in 1..=expected.len() {
-        if i == expected.len() || !look_alike(expected[i - 1].point, expected[i].point) {
-            groups.push(&expected[start..i]);
-            start = i;
-        }
-    }
+    let expected = expected_points(procedure);
+    let groups = look_alike_runs(&expected);
     let rest = rest_level(plateaus, o);
     let accel0 = accel_offset(plateaus, o);
-    let seen: Vec<Seen> = plateaus
-        .iter()
-        .map(|p| Seen::of(p, &rest, &accel0, o))
-        .collect();
-    let at = |i: usize| {
-        (
-            log_time_s(plateaus[i].steady_ns.0, first_ns),
-            plateaus[i].steady_ns.0,
-        )
+    let m = Matcher {
+        plateaus,
+        seen: plateaus
+            .iter()
+            .map(|p| Seen::of(p, &rest, &accel0, o))
+            .collect(),
+        o,
+        first_ns,
     };
     let mut segments = Vec::with_capacity(expected.len());
     let mut i = 0;
@@ -207,38 +191,122 @@ pub fn match_procedure(
                 t_ns: last_ns,
             });
         }
-        if let Some(why) = seen[i].misfit(head.point, o) {
-            let (t_s, t_ns) = at(i);
-            if let Some(next) = groups.get(g + 1) {
-                if seen[i].misfit(next[0].point, o).is_none() {
-                    return Err(SegmentError::Missing {
-                        point: head.label.clone(),
-                        next: next[0].label.clone(),
-                        t_s,
-                        t_ns,
-                    });
-                }
-            }
-            if seen
-                .get(i + 1)
-                .is_some_and(|s| s.misfit(head.point, o).is_none())
-            {
-                return Err(SegmentError::Extra {
+        if let Some(why) = m.seen[i].misfit(head.point, o) {
+            return Err(m.misfit_error(i, head, groups.get(g + 1), why));
+        }
+        i += m.take_run(i, group, &mut segments)?;
+    }
+    if i < plateaus.len() {
+        let (t_s, t_ns) = m.at(i);
+        return Err(SegmentError::Trailing {
+            point: expected.last().map(|e| e.label.clone()).unwrap_or_default(),
+            count: plateaus.len() - i,
+            t_s,
+            t_ns,
+            what: m.seen[i].describe(),
+        });
+    }
+    Ok(segments)
+}
+
+/// The procedure's points over its repeats, labelled `name@k`.
+fn expected_points(procedure: &Procedure) -> Vec<Expected<'_>> {
+    (1..=procedure.repeats)
+        .flat_map(|k| {
+            procedure.points.iter().map(move |p| Expected {
+                label: format!("{}@{k}", p.label),
+                point: p,
+            })
+        })
+        .collect()
+}
+
+/// The expected points cut into runs of look-alike points (a run of one otherwise).
+fn look_alike_runs<'e, 'p>(expected: &'e [Expected<'p>]) -> Vec<&'e [Expected<'p>]> {
+    let mut groups: Vec<&[Expected<'_>]> = Vec::new();
+    let mut start = 0;
+    for i in 1..=expected.len() {
+        if i == expected.len() || !look_alike(expected[i - 1].point, expected[i].point) {
+            groups.push(&expected[start..i]);
+            start = i;
+        }
+    }
+    groups
+}
+
+/// The plateaus as the matcher sees them.
+struct Matcher<'a> {
+    plateaus: &'a [Plateau],
+    /// Each plateau's nominal rate and force direction.
+    seen: Vec<Seen>,
+    o: &'a SegmentOptions,
+    /// The log's first sample time, ns (log times in messages count from it).
+    first_ns: u64,
+}
+
+impl Matcher<'_> {
+    /// Log time (s) and `t_ns` of plateau `i`'s steady start.
+    fn at(&self, i: usize) -> (f64, u64) {
+        (
+            log_time_s(self.plateaus[i].steady_ns.0, self.first_ns),
+            self.plateaus[i].steady_ns.0,
+        )
+    }
+
+    /// Why plateau `i` does not fit `head` (`why`): it fits the next run's first point
+    /// (`head` is missing), the next plateau fits `head` (plateau `i` is extra), or
+    /// neither (a wrong rate or orientation).
+    fn misfit_error(
+        &self,
+        i: usize,
+        head: &Expected<'_>,
+        next: Option<&&[Expected<'_>]>,
+        why: String,
+    ) -> SegmentError {
+        let o = self.o;
+        let (t_s, t_ns) = self.at(i);
+        if let Some(next) = next {
+            if self.seen[i].misfit(next[0].point, o).is_none() {
+                return SegmentError::Missing {
                     point: head.label.clone(),
+                    next: next[0].label.clone(),
                     t_s,
                     t_ns,
-                    what: seen[i].describe(),
-                });
+                };
             }
-            return Err(SegmentError::Mismatch {
+        }
+        if self
+            .seen
+            .get(i + 1)
+            .is_some_and(|s| s.misfit(head.point, o).is_none())
+        {
+            return SegmentError::Extra {
                 point: head.label.clone(),
                 t_s,
                 t_ns,
-                why,
-            });
+                what: self.seen[i].describe(),
+            };
         }
+        SegmentError::Mismatch {
+            point: head.label.clone(),
+            t_s,
+            t_ns,
+            why,
+        }
+    }
+
+    /// Give the run `group` its segments from plateau `i` on (which fits its head):
+    /// one plateau each, or one plateau cut in equal parts. Returns the plateaus used.
+    fn take_run(
+        &self,
+        i: usize,
+        group: &[Expected<'_>],
+        segments: &mut Vec<Segment>,
+    ) -> Result<usize, SegmentError> {
+        let (o, plateaus) = (self.o, self.plateaus);
+        let head = &group[0];
         let fitting = (i..plateaus.len().min(i + group.len()))
-            .take_while(|&j| seen[j].misfit(head.point, o).is_none())
+            .take_while(|&j| self.seen[j].misfit(head.point, o).is_none())
             .count();
         if fitting == group.len() {
             for (e, p) in group.iter().zip(&plateaus[i..]) {
@@ -253,7 +321,7 @@ pub fn match_procedure(
                 segments.push(segment(e, part, o));
             }
         } else {
-            let (t_s, t_ns) = at(i);
+            let (t_s, t_ns) = self.at(i);
             return Err(SegmentError::LookAlike {
                 point: head.label.clone(),
                 points: group.len(),
@@ -262,19 +330,8 @@ pub fn match_procedure(
                 t_ns,
             });
         }
-        i += fitting;
+        Ok(fitting)
     }
-    if i < plateaus.len() {
-        let (t_s, t_ns) = at(i);
-        return Err(SegmentError::Trailing {
-            point: expected.last().map(|e| e.label.clone()).unwrap_or_default(),
-            count: plateaus.len() - i,
-            t_s,
-            t_ns,
-            what: seen[i].describe(),
-        });
-    }
-    Ok(segments)
 }
 
 /// The segment of an expected point over `range_ns`, with the whole-turns window of a

@@ -25,7 +25,7 @@
 
 use super::truth::ImuTruth;
 use crate::atomic_file::AtomicFile;
-use crate::procedure::{PointKind, Procedure};
+use crate::procedure::{PointKind, Procedure, TestPoint};
 use crate::raw_log::{RawLogWriter, RawSample};
 use crate::segment::segments_file::{self, SegmentLine};
 use crate::units::EARTH_RATE_DEG_S;
@@ -173,6 +173,115 @@ fn rotation_between(a: &Vector3<f64>, b: &Vector3<f64>) -> Rotation3<f64> {
     })
 }
 
+/// The Earth-fixed up of a point's reference force (z when there is none).
+fn up_of(f: &Vector3<f64>) -> Vector3<f64> {
+    f.try_normalize(1e-9).unwrap_or_else(Vector3::z)
+}
+
+/// The state of [`ContinuousLog::plan`] as it lays out the table's motion.
+struct Planner<'a> {
+    /// The rig.
+    c: &'a ContinuousConfig,
+    /// The phases so far.
+    phases: Vec<Phase>,
+    /// End of the last phase, s.
+    t: f64,
+    /// Earth-fixed up in the body now.
+    up: Vector3<f64>,
+    /// The table's true rate now, °/s.
+    w: Vector3<f64>,
+    /// The points' plateaus so far.
+    segments: Vec<SegmentLine>,
+}
+
+impl Planner<'_> {
+    /// Append a phase of `duration_s` (none when not positive).
+    fn push(&mut self, duration_s: f64, motion: Motion) {
+        if duration_s > 0.0 {
+            self.phases.push(Phase {
+                start_s: self.t,
+                duration_s,
+                motion,
+            });
+            self.t += duration_s;
+        }
+    }
+
+    /// Stop the table if it turns, then turn the body so that up becomes `target_up`,
+    /// and settle.
+    fn turn_to(&mut self, target_up: Vector3<f64>) {
+        let c = self.c;
+        if self.w != Vector3::zeros() {
+            self.push(
+                self.w.norm() / c.angular_accel_deg_s2,
+                Motion::Ramp(self.w, Vector3::zeros()),
+            );
+            self.push(c.settle_s, Motion::Hold(Vector3::zeros()));
+            self.w = Vector3::zeros();
+        }
+        let up = self.up;
+        let angle = up.dot(&target_up).clamp(-1.0, 1.0).acos().to_degrees();
+        let n = up.cross(&target_up).try_normalize(1e-9).unwrap_or_else(|| {
+            rotation_between(&up, &target_up)
+                .axis()
+                .map_or(Vector3::x(), |a| a.into_inner())
+        });
+        let duration =
+            angle.to_radians() * std::f64::consts::PI / (2.0 * c.rotation_rate_deg_s.to_radians());
+        // The body turns by −angle about n: Earth-fixed up goes from `up` to `target_up`.
+        self.push(duration, Motion::Turn(-n, angle));
+        self.push(c.settle_s, Motion::Hold(Vector3::zeros()));
+        self.up = target_up;
+    }
+
+    /// Ramp to point `p`'s true rate (its command plus the table's offset, drawn from
+    /// `rng`), hold its plateau and note it with the encoder's measured rate (drawn next).
+    fn point(&mut self, p: &TestPoint, repeat: usize, rng: &mut StdRng) {
+        let c = self.c;
+        let cmd = if p.kind == PointKind::Rate {
+            p.rate_deg_s
+        } else {
+            Vector3::zeros()
+        };
+        let dir = cmd.try_normalize(0.0);
+        let offset: f64 = StandardNormal.sample(rng);
+        let true_w = dir.map_or(Vector3::zeros(), |d| {
+            cmd + d * (offset * c.table_rate_error_deg_s)
+        });
+        if true_w != self.w {
+            self.push(
+                (true_w - self.w).norm() / c.angular_accel_deg_s2,
+                Motion::Ramp(self.w, true_w),
+            );
+            self.push(c.settle_s, Motion::Hold(true_w));
+            self.w = true_w;
+        }
+        let hold = match dir {
+            Some(_) => c.hold_s.max(c.turns * 360.0 / cmd.norm()),
+            None => c.hold_s,
+        };
+        let start = self.t;
+        self.push(hold, Motion::Hold(self.w));
+        let noise: f64 = StandardNormal.sample(rng);
+        let measured = dir.map_or(Vector3::zeros(), |d| {
+            true_w + d * (noise * c.encoder_noise_deg_s)
+        });
+        self.segments.push(SegmentLine {
+            start_ns: c.start_ns + (start * 1e9).ceil() as u64,
+            end_ns: c.start_ns + (self.t * 1e9).floor() as u64 - 1,
+            point: format!("{}@{repeat}", p.label),
+            kind: p.kind,
+            ref_rate_deg_s: if p.kind == PointKind::Rate {
+                measured
+            } else {
+                Vector3::zeros()
+            },
+            ref_force_g: p.force_g,
+            ref_rot_deg: Vector3::zeros(),
+        });
+    }
+}
+
 impl ContinuousLog {
     /// Plan `procedure` (all repeats) on the rig; `seed` draws the table's rate
     /// offsets and the encoder's noise.
@@ -185,113 +294,32 @@ impl ContinuousLog {
         procedure.validate().map_err(|e| e.to_string())?;
         let mut rng = StdRng::seed_from_u64(seed ^ 0x7ab1e);
         let c = config;
-        let mut phases = Vec::new();
-        let mut t = 0.0;
-        let push = |phases: &mut Vec<Phase>, t: &mut f64, duration_s: f64, motion| {
-            if duration_s > 0.0 {
-                phases.push(Phase {
-                    start_s: *t,
-                    duration_s,
-                    motion,
-                });
-                *t += duration_s;
-            }
-        };
-        let up_of = |f: &Vector3<f64>| f.try_normalize(1e-9).unwrap_or_else(Vector3::z);
         let first_up = up_of(&procedure.points[0].force_g);
         let initial = Rotation3::from_axis_angle(&Vector3::z_axis(), c.heading_deg.to_radians())
             * rotation_between(&first_up, &Vector3::z());
-        let mut up = first_up;
-        let mut w = Vector3::zeros();
-        let mut segments = Vec::new();
+        let mut planner = Planner {
+            c,
+            phases: Vec::new(),
+            t: 0.0,
+            up: first_up,
+            w: Vector3::zeros(),
+            segments: Vec::new(),
+        };
         for repeat in 1..=procedure.repeats {
             for p in &procedure.points {
                 let target_up = up_of(&p.force_g);
-                if (target_up - up).norm() > 1e-9 {
-                    if w != Vector3::zeros() {
-                        push(
-                            &mut phases,
-                            &mut t,
-                            w.norm() / c.angular_accel_deg_s2,
-                            Motion::Ramp(w, Vector3::zeros()),
-                        );
-                        push(
-                            &mut phases,
-                            &mut t,
-                            c.settle_s,
-                            Motion::Hold(Vector3::zeros()),
-                        );
-                        w = Vector3::zeros();
-                    }
-                    let angle = up.dot(&target_up).clamp(-1.0, 1.0).acos().to_degrees();
-                    let n = up.cross(&target_up).try_normalize(1e-9).unwrap_or_else(|| {
-                        rotation_between(&up, &target_up)
-                            .axis()
-                            .map_or(Vector3::x(), |a| a.into_inner())
-                    });
-                    let duration = angle.to_radians() * std::f64::consts::PI
-                        / (2.0 * c.rotation_rate_deg_s.to_radians());
-                    // The body turns by −angle about n: Earth-fixed up goes from `up` to `target_up`.
-                    push(&mut phases, &mut t, duration, Motion::Turn(-n, angle));
-                    push(
-                        &mut phases,
-                        &mut t,
-                        c.settle_s,
-                        Motion::Hold(Vector3::zeros()),
-                    );
-                    up = target_up;
+                if (target_up - planner.up).norm() > 1e-9 {
+                    planner.turn_to(target_up);
                 }
-                let cmd = if p.kind == PointKind::Rate {
-                    p.rate_deg_s
-                } else {
-                    Vector3::zeros()
-                };
-                let dir = cmd.try_normalize(0.0);
-                let offset: f64 = StandardNormal.sample(&mut rng);
-                let true_w = dir.map_or(Vector3::zeros(), |d| {
-                    cmd + d * (offset * c.table_rate_error_deg_s)
-                });
-                if true_w != w {
-                    push(
-                        &mut phases,
-                        &mut t,
-                        (true_w - w).norm() / c.angular_accel_deg_s2,
-                        Motion::Ramp(w, true_w),
-                    );
-                    push(&mut phases, &mut t, c.settle_s, Motion::Hold(true_w));
-                    w = true_w;
-                }
-                let hold = match dir {
-                    Some(_) => c.hold_s.max(c.turns * 360.0 / cmd.norm()),
-                    None => c.hold_s,
-                };
-                let start = t;
-                push(&mut phases, &mut t, hold, Motion::Hold(w));
-                let noise: f64 = StandardNormal.sample(&mut rng);
-                let measured = dir.map_or(Vector3::zeros(), |d| {
-                    true_w + d * (noise * c.encoder_noise_deg_s)
-                });
-                segments.push(SegmentLine {
-                    start_ns: c.start_ns + (start * 1e9).ceil() as u64,
-                    end_ns: c.start_ns + (t * 1e9).floor() as u64 - 1,
-                    point: format!("{}@{repeat}", p.label),
-                    kind: p.kind,
-                    ref_rate_deg_s: if p.kind == PointKind::Rate {
-                        measured
-                    } else {
-                        Vector3::zeros()
-                    },
-                    ref_force_g: p.force_g,
-                    ref_rot_deg: Vector3::zeros(),
-                });
+                planner.point(p, repeat, &mut rng);
             }
         }
-        let samples = (t * c.sample_rate_hz).floor() as u64;
+        let samples = (planner.t * c.sample_rate_hz).floor() as u64;
         Ok(Self {
             config: *c,
-            phases,
+            phases: planner.phases,
             initial,
-            segments,
+            segments: planner.segments,
             samples,
         })
     }

@@ -91,6 +91,60 @@ pub(super) fn profile(angle: f64, t_total: f64, t: f64) -> (f64, f64) {
     (rate, turned)
 }
 
+/// A step's plan: its name, kind, sample count, up (body frame), the turn's axis
+/// (`None` for a hold) and its angle, °.
+type StepPlan = (
+    &'static str,
+    PointKind,
+    usize,
+    Vector3<f64>,
+    Option<Vector3<f64>>,
+    f64,
+);
+
+/// Plan a step at the sample interval `dt` (s): a hold of `hold_s` or a turn of
+/// `rotation_s` through `rotation_deg`.
+fn step_plan(step: Step, config: &HandheldConfig, dt: f64) -> StepPlan {
+    match step {
+        Step::Hold(name, up) => {
+            let n = (config.hold_s / dt).round().max(2.0) as usize;
+            (name, PointKind::Position, n, up, None, 0.0)
+        }
+        Step::Turn(name, axis, up) => {
+            let n = (config.rotation_s / dt).round().max(2.0) as usize + 1;
+            (
+                name,
+                PointKind::Rotation,
+                n,
+                up,
+                Some(axis),
+                config.rotation_deg,
+            )
+        }
+    }
+}
+
+/// The body rate (°/s) and specific force (g) at `t` (s) into a step: at rest
+/// `earth0` and `up`; in a turn through `angle` (°) over `t_total` (s) about `axis`,
+/// the turn's rate plus Earth rate and gravity turned back by the angle so far.
+fn motion_at(
+    axis: Option<Vector3<f64>>,
+    angle: f64,
+    t_total: f64,
+    t: f64,
+    earth0: &Vector3<f64>,
+    up: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    match axis {
+        None => (*earth0, *up),
+        Some(e) => {
+            let (w, turned) = profile(angle, t_total, t);
+            let back = Rotation3::from_axis_angle(&Unit::new_normalize(e), -turned.to_radians());
+            (e * w + back * earth0, back * up)
+        }
+    }
+}
+
 /// Simulate the session, handing each row to `sink` in order.
 pub fn simulate_rows<E>(
     truth: &ImuTruth,
@@ -108,23 +162,7 @@ pub fn simulate_rows<E>(
     };
     for repeat in 1..=config.repeats.max(1) {
         for step in steps() {
-            let (name, kind, n, up, axis, angle) = match step {
-                Step::Hold(name, up) => {
-                    let n = (config.hold_s / dt).round().max(2.0) as usize;
-                    (name, PointKind::Position, n, up, None, 0.0)
-                }
-                Step::Turn(name, axis, up) => {
-                    let n = (config.rotation_s / dt).round().max(2.0) as usize + 1;
-                    (
-                        name,
-                        PointKind::Rotation,
-                        n,
-                        up,
-                        Some(axis),
-                        config.rotation_deg,
-                    )
-                }
-            };
+            let (name, kind, n, up, axis, angle) = step_plan(step, config, dt);
             let label = if config.repeats > 1 {
                 format!("{name}@{repeat}")
             } else {
@@ -134,17 +172,7 @@ pub fn simulate_rows<E>(
             let t_total = (n - 1) as f64 * dt;
             for k in 0..n {
                 let t = k as f64 * dt;
-                let (rate, force) = match axis {
-                    None => (earth0, up),
-                    Some(e) => {
-                        let (w, turned) = profile(angle, t_total, t);
-                        let back = Rotation3::from_axis_angle(
-                            &Unit::new_normalize(e),
-                            -turned.to_radians(),
-                        );
-                        (e * w + back * earth0, back * up)
-                    }
-                };
+                let (rate, force) = motion_at(axis, angle, t_total, t, &earth0, &up);
                 let (gyro_raw, accel_raw) = truth.measure(&rate, &force, &mut rng);
                 let row = Row {
                     line: 0,

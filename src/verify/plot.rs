@@ -5,6 +5,8 @@
 
 use super::{Sweep, VerifyError, VerifyPoint};
 use nalgebra::Vector3;
+use plotters::coord::cartesian::Cartesian2d;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -68,6 +70,26 @@ fn panel<DB: DrawingBackend>(
         })
         .draw()
         .map_err(|e| e.to_string())?;
+    draw_sweeps(&mut chart, points, axis, series)?;
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Each series of `series` over `points` (output `axis`) on `chart`: a line with
+/// markers, labelled for the legend.
+fn draw_sweeps<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: &[&VerifyPoint],
+    axis: usize,
+    series: &[(&str, RGBColor, Pick)],
+) -> Result<(), String> {
     for &(label, color, pick) in series {
         // The direct line is drawn wider under the traditional one, so that the two
         // stay visible where they coincide.
@@ -84,14 +106,6 @@ fn panel<DB: DrawingBackend>(
             .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
             .map_err(|e| e.to_string())?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| e.to_string())?;
     Ok(())
 }
 

@@ -142,6 +142,36 @@ pub fn verify_over_temperature(
         .chamber
         .validate()
         .map_err(|e| VerifyError::Chamber(e.to_string()))?;
+    let calibration = calibrate_in_chamber(truth, config)?;
+    let thermal_coeffs = calibration.coefficients();
+    let single_coeffs = calibration.reference_calibration().coefficients();
+    let procedure = verification_procedure(config.verify_samples_per_point.max(2));
+    let nominal = NominalScale {
+        gyro: Some(NominalScale::default().resolve(Sensor::Gyro, &single_coeffs)?),
+        accel: Some(NominalScale::default().resolve(Sensor::Accel, &single_coeffs)?),
+    };
+    let both = [&single_coeffs, &thermal_coeffs];
+    let mut rows = Vec::new();
+    for (i, (temp_c, plateau)) in verify_temperatures(&calibration).into_iter().enumerate() {
+        let seed = config.seed.wrapping_add(1000 + i as u64);
+        rows.push(verify_at(
+            truth, temp_c, plateau, &procedure, seed, both, &nominal,
+        )?);
+    }
+    Ok(ThermalVerification {
+        calibration,
+        thermal_coeffs,
+        single_coeffs,
+        rows,
+    })
+}
+
+/// Simulate the chamber run of `truth` and calibrate it over temperature (refused
+/// when it has one plateau).
+fn calibrate_in_chamber(
+    truth: &ThermalTruth,
+    config: &ThermalVerifyConfig,
+) -> Result<ThermalCalibration, VerifyError> {
     let mut acc = Accumulator::new();
     let turntable = TurntableConfig::default();
     simulate_thermal_rows(
@@ -158,17 +188,18 @@ pub fn verify_over_temperature(
         full_scale: full_scale(&truth.base),
         ..EstimateOptions::default()
     };
-    let calibration = match calibrate_any(&points, &options, &config.thermal)? {
-        AnyCalibration::Thermal(t) => *t,
-        AnyCalibration::Single(_) => {
-            return Err(VerifyError::OnePlateau {
-                plateaus_c: config.chamber.plateaus_c.clone(),
-                tolerance_c: config.thermal.plateau_tolerance_c,
-            })
-        }
-    };
-    let thermal_coeffs = calibration.coefficients();
-    let single_coeffs = calibration.reference_calibration().coefficients();
+    match calibrate_any(&points, &options, &config.thermal)? {
+        AnyCalibration::Thermal(t) => Ok(*t),
+        AnyCalibration::Single(_) => Err(VerifyError::OnePlateau {
+            plateaus_c: config.chamber.plateaus_c.clone(),
+            tolerance_c: config.thermal.plateau_tolerance_c,
+        }),
+    }
+}
+
+/// The verification temperatures, °C, ascending: each plateau's (`true`) and the
+/// midpoints between neighbours (`false`).
+fn verify_temperatures(calibration: &ThermalCalibration) -> Vec<(f64, bool)> {
     let mut temps: Vec<(f64, bool)> = calibration
         .plateaus
         .iter()
@@ -181,51 +212,51 @@ pub fn verify_over_temperature(
             .map(|w| (0.5 * (w[0].temp_c + w[1].temp_c), false)),
     );
     temps.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let procedure = verification_procedure(config.verify_samples_per_point.max(2));
-    let nominal = NominalScale {
-        gyro: Some(NominalScale::default().resolve(Sensor::Gyro, &single_coeffs)?),
-        accel: Some(NominalScale::default().resolve(Sensor::Accel, &single_coeffs)?),
+    temps
+}
+
+/// Verify the one-temperature and the thermal coefficients (`coeffs`, in that order)
+/// on the unit at `temp_c` (°C), its verification run drawn from `seed`.
+fn verify_at(
+    truth: &ThermalTruth,
+    temp_c: f64,
+    plateau: bool,
+    procedure: &Procedure,
+    seed: u64,
+    [single_coeffs, thermal_coeffs]: [&Coefficients; 2],
+    nominal: &NominalScale,
+) -> Result<TemperatureRow, VerifyError> {
+    let truth = truth.at(temp_c);
+    let mut acc = Accumulator::new();
+    simulate_rows(
+        &truth,
+        procedure,
+        &TurntableConfig::default(),
+        seed,
+        |row| acc.add(row),
+    )?;
+    let pts = acc.finish();
+    let opts = EstimateOptions {
+        latitude_deg: None,
+        full_scale: full_scale(&truth),
+        ..EstimateOptions::default()
     };
-    let mut rows = Vec::with_capacity(temps.len());
-    for (i, (temp_c, plateau)) in temps.into_iter().enumerate() {
-        let truth = truth.at(temp_c);
-        let mut acc = Accumulator::new();
-        simulate_rows(
-            &truth,
-            &procedure,
-            &TurntableConfig::default(),
-            config.seed.wrapping_add(1000 + i as u64),
-            |row| acc.add(row),
-        )?;
-        let pts = acc.finish();
-        let opts = EstimateOptions {
-            latitude_deg: None,
-            full_scale: full_scale(&truth),
-            ..EstimateOptions::default()
-        };
-        // One nominal scale for both and every temperature (the one-temperature
-        // calibration's S diagonal), so that "before compensation" is the same data.
-        let single_verification = verify_points_with(&pts, &single_coeffs, &opts, &nominal)?;
-        let thermal_verification = verify_points_with(
-            &pts,
-            &at_temperature(&thermal_coeffs, temp_c),
-            &opts,
-            &nominal,
-        )?;
-        rows.push(TemperatureRow {
-            temp_c,
-            plateau,
-            single: errors(&single_verification),
-            thermal: errors(&thermal_verification),
-            thermal_verification,
-            single_verification,
-        });
-    }
-    Ok(ThermalVerification {
-        calibration,
-        thermal_coeffs,
-        single_coeffs,
-        rows,
+    // One nominal scale for both and every temperature (the one-temperature
+    // calibration's S diagonal), so that "before compensation" is the same data.
+    let single_verification = verify_points_with(&pts, single_coeffs, &opts, nominal)?;
+    let thermal_verification = verify_points_with(
+        &pts,
+        &at_temperature(thermal_coeffs, temp_c),
+        &opts,
+        nominal,
+    )?;
+    Ok(TemperatureRow {
+        temp_c,
+        plateau,
+        single: errors(&single_verification),
+        thermal: errors(&thermal_verification),
+        thermal_verification,
+        single_verification,
     })
 }
 
