@@ -89,7 +89,42 @@ fn range_of(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 
 /// Draw `series` on one chart and write it as a PNG at `path` (900×600).
 pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
-    chart(path, axes, series, None, SeriesLabelPosition::MiddleRight)
+    chart(path, axes, series, (None, None), SeriesLabelPosition::MiddleRight)
+}
+
+/// Tick labels of the x and y axes (`None`: plotters' own).
+type Formats<'a> = (
+    Option<&'a dyn Fn(&f64) -> String>,
+    Option<&'a dyn Fn(&f64) -> String>,
+);
+
+/// A chart of points on log–log axes labelled briefly (`3`, `20`; `4e-5`), the legend
+/// at the upper right (where a cost-against-error chart has nothing: expensive and
+/// inaccurate), PNG at `path` like [`line_chart`].
+pub fn point_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
+    chart(
+        path,
+        axes,
+        series,
+        (Some(&short_label), Some(&scientific_label)),
+        SeriesLabelPosition::UpperRight,
+    )
+}
+
+/// A tick value with at most three significant digits and no trailing zeros
+/// (`2`, `0.5`, `35`).
+fn short_label(v: &f64) -> String {
+    let text = format!("{:.3}", v);
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    match v.abs() >= 1000.0 {
+        true => format!("{v:.0e}"),
+        false => text.to_string(),
+    }
+}
+
+/// A tick value in one-digit scientific notation (`4e-5`; 3.9999996e-5 is `4e-5`).
+fn scientific_label(v: &f64) -> String {
+    format!("{v:.0e}")
 }
 
 /// A tail chart: as [`line_chart`], with each y value a fraction of samples above x
@@ -102,7 +137,7 @@ pub fn tail_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Plo
         path,
         axes,
         series,
-        Some(&percentile_label),
+        (None, Some(&percentile_label)),
         SeriesLabelPosition::LowerLeft,
     )
 }
@@ -119,12 +154,15 @@ fn percentile_label(above: &f64) -> String {
 /// axis-scale combination: plotters' coordinate types differ), `?` on its errors.
 macro_rules! draw {
     ($chart:expr, $ctx:expr) => {{
-        let (err, axes, series, y_format, legend_at) = $ctx;
+        let (err, axes, series, (x_format, y_format), legend_at) = $ctx;
         let mut chart = $chart.map_err(|e| err(&e))?;
         let mut mesh = chart.configure_mesh();
         mesh.x_desc(axes.x_label.as_str())
             .y_desc(axes.y_label.as_str())
             .label_style(("sans-serif", 14));
+        if let Some(f) = x_format {
+            mesh.x_label_formatter(f);
+        }
         if let Some(f) = y_format {
             mesh.y_label_formatter(f);
         }
@@ -176,7 +214,7 @@ fn chart(
     axes: &Axes,
     series: &[Series],
     // `None`: plotters' own labels of an f64 axis.
-    y_format: Option<&dyn Fn(&f64) -> String>,
+    formats: Formats,
     legend_at: SeriesLabelPosition,
 ) -> Result<(), PlotError> {
     ensure_font();
@@ -194,7 +232,7 @@ fn chart(
         .x_label_area_size(45)
         .y_label_area_size(70);
     // What the drawing needs besides the chart (all references: copied into each arm).
-    let ctx = (err, axes, series, y_format, &legend_at);
+    let ctx = (err, axes, series, formats, &legend_at);
     match (axes.x_log, axes.y_log) {
         (true, true) => {
             draw!(
@@ -248,6 +286,14 @@ mod tests {
         assert_eq!(percentile_label(&0.5), "p50");
         assert_eq!(percentile_label(&0.01), "p99");
         assert_eq!(percentile_label(&1e-4), "p99.99");
+    }
+
+    #[test]
+    fn point_chart_ticks_are_short() {
+        assert_eq!(scientific_label(&3.9999996e-5), "4e-5");
+        assert_eq!(short_label(&10.0), "10");
+        assert_eq!(short_label(&0.25), "0.25");
+        assert_eq!(short_label(&2.0), "2");
         assert_eq!(percentile_label(&1.0), "p0");
     }
 }

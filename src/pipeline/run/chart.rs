@@ -3,7 +3,7 @@
 //! black; and each method's paired kernel cost against its error on a second one.
 
 use super::{verdict, ChainSummary, RunOutcome};
-use crate::plot::{line_chart, tail_chart, Axes, PlotError, Series};
+use crate::plot::{point_chart, tail_chart, Axes, PlotError, Series};
 use std::path::Path;
 
 /// Deepest tail drawn: the fraction 10⁻⁴ of samples slower, p99.99.
@@ -95,7 +95,7 @@ pub fn cost_accuracy_chart(path: &Path, outcome: &RunOutcome) -> Result<(), Plot
             })
         })
         .collect();
-    line_chart(
+    point_chart(
         path,
         &Axes {
             title: "Kernel cost (paired, same messages) against accuracy".into(),
