@@ -104,6 +104,8 @@ pub mod toml_file;
 pub mod units;
 pub mod verify;
 pub mod wire;
+/// The command line's workflows (calibrate, calibrate a log, simulate, verify) as calls.
+pub mod workflow;
 
 // Support of the `mimu` binary (atomic report files, `mimu info`'s machine facts, the
 // benchmark's charts): public so the binary can use them, not part of the API.
