@@ -68,22 +68,22 @@ pub struct BenchArgs {
     throughput_batches: Vec<usize>,
 }
 
-pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
+pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     // Both outputs are checked before minutes of measurement, not after (the
     // report's directory is created if needed, like --out-dir).
-    let report_dir = a.report.parent().filter(|d| !d.as_os_str().is_empty());
+    let report_dir = args.report.parent().filter(|d| !d.as_os_str().is_empty());
     outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
-        .and_then(|()| match a.report.is_dir() {
+        .and_then(|()| match args.report.is_dir() {
             true => Err(format!(
                 "{} is a directory: give a file name",
-                a.report.display()
+                args.report.display()
             )),
             false => Ok(()),
         })
-        .map_err(|e| anyhow::anyhow!("--report {}: {e}", a.report.display()))?;
-    outputs::check_output_dir(&a.out_dir)
-        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
-    if a.bridge {
+        .map_err(|e| anyhow::anyhow!("--report {}: {e}", args.report.display()))?;
+    outputs::check_output_dir(&args.out_dir)
+        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", args.out_dir.display()))?;
+    if args.bridge {
         // Before minutes of kernels, not after.
         if !cfg!(feature = "bridge") {
             anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
@@ -91,7 +91,7 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
     }
     mimu::pipeline::signals::install();
-    let cores = if a.no_pin {
+    let cores = if args.no_pin {
         Cores {
             publisher: None,
             compensator: None,
@@ -101,20 +101,20 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         Cores::default_placement()
     };
     let cfg = BenchConfig {
-        quick: a.quick,
+        quick: args.quick,
         exe: std::env::current_exe().context("locating the mimu binary")?,
-        instance: a
+        instance: args
             .instance
             .unwrap_or_else(|| format!("bench-{}", std::process::id())),
-        out_dir: a.out_dir,
+        out_dir: args.out_dir,
         cores,
-        latency_rate_hz: a.rate_hz,
-        latency_batch: a.batch,
-        seed: a.seed,
-        kernels_only: a.kernels_only,
-        throughput_only: a.throughput_only,
-        throughput_batches: a.throughput_batches,
-        bridge: a.bridge,
+        latency_rate_hz: args.rate_hz,
+        latency_batch: args.batch,
+        seed: args.seed,
+        kernels_only: args.kernels_only,
+        throughput_only: args.throughput_only,
+        throughput_batches: args.throughput_batches,
+        bridge: args.bridge,
     };
     tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();
@@ -127,12 +127,12 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         json["bridge"] = bridge;
     }
     let json = serde_json::to_string_pretty(&json)?;
-    if let Some(dir) = a.report.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = args.report.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    mimu::atomic_file::write_atomic(&a.report, json.as_bytes())
-        .with_context(|| format!("writing {}", a.report.display()))?;
-    println!("report: {}", a.report.display());
+    mimu::atomic_file::write_atomic(&args.report, json.as_bytes())
+        .with_context(|| format!("writing {}", args.report.display()))?;
+    println!("report: {}", args.report.display());
     for p in &report.plots {
         println!("figure: {p}");
     }

@@ -232,17 +232,17 @@ pub struct ProbeArgs {
 }
 
 /// Run `mimu bridge …`.
-pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: BridgeArgs) -> anyhow::Result<ExitCode> {
     signals::install();
-    if let Some(BridgeSub::Probe(p)) = a.probe {
+    if let Some(BridgeSub::Probe(p)) = args.probe {
         return run_probe(p);
     }
-    if !a.export.is_empty() {
+    if !args.export.is_empty() {
         // clap's `requires` does not see the other side's absence here (both are in
         // one required group), so the import-only flags are checked by hand.
         for (given, flag) in [
-            (a.remote_instance.is_some(), "--remote-instance"),
-            (a.wait_timeout.is_some(), "--wait-timeout"),
+            (args.remote_instance.is_some(), "--remote-instance"),
+            (args.wait_timeout.is_some(), "--wait-timeout"),
         ] {
             if given {
                 eprintln!("error: {flag} is for the importer: use it with --import, not --export");
@@ -250,7 +250,7 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let zenoh = a.zenoh.options();
+    let zenoh = args.zenoh.options();
     // As the roles: before any shared memory is mapped, so every later mapping (the
     // iceoryx2 segments, Zenoh's buffers) is faulted in at creation.
     let lock = mimu::pipeline::memory::lock_all();
@@ -258,35 +258,41 @@ pub fn run(a: BridgeArgs) -> anyhow::Result<ExitCode> {
         tracing::warn!("{w}");
     }
     let explain = |e| zenoh.explain(e);
-    let mut s = if !a.export.is_empty() {
+    let mut s = if !args.export.is_empty() {
         bridge::export(&ExportConfig {
-            instance: a.instance.clone(),
-            streams: a.export.clone(),
+            instance: args.instance.clone(),
+            streams: args.export.clone(),
             zenoh: zenoh.clone(),
-            core: a.core,
-            wait: a.wait,
-            exit_on_end: !a.keep_running,
-            stall_budget: a.stall_budget_ms,
-            rate_hz: a.rate_hz,
-            batch: a.batch,
+            core: args.core,
+            wait: args.wait,
+            exit_on_end: !args.keep_running,
+            stall_budget: args.stall_budget_ms,
+            rate_hz: args.rate_hz,
+            batch: args.batch,
         })
         .map_err(explain)?
     } else {
         bridge::import(&ImportConfig {
-            instance: a.instance.clone(),
-            remote_instance: a.remote_instance.clone(),
-            streams: a.import.clone(),
+            instance: args.instance.clone(),
+            remote_instance: args.remote_instance.clone(),
+            streams: args.import.clone(),
             zenoh: zenoh.clone(),
-            core: a.core,
-            wait: a.wait,
-            wait_subscribers: a.wait_subscribers as usize,
-            wait_timeout: a.wait_timeout,
-            exit_on_end: !a.keep_running,
+            core: args.core,
+            wait: args.wait,
+            wait_subscribers: args.wait_subscribers as usize,
+            wait_timeout: args.wait_timeout,
+            exit_on_end: !args.keep_running,
         })
         .map_err(explain)?
     };
     s.memory_locked = lock.is_locked();
-    finish(&s, s.text(), a.report.as_deref(), a.quiet, a.allow_loss)
+    finish(
+        &s,
+        s.text(),
+        args.report.as_deref(),
+        args.quiet,
+        args.allow_loss,
+    )
 }
 
 fn run_probe(p: ProbeArgs) -> anyhow::Result<ExitCode> {

@@ -5,29 +5,23 @@ use crate::progress::Progress;
 use crate::{outputs, values};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use mimu::coeffs::Coefficients;
 use mimu::estimate::gyro::DEFAULT_PAIR_TOLERANCE;
 use mimu::estimate::thermal::DEFAULT_PLATEAU_TOLERANCE_C;
 use mimu::estimate::GSensitivityMode;
-use mimu::estimate::{calibrate_any, Accumulator, EstimateOptions, PointMean, ThermalOptions};
+use mimu::estimate::{EstimateOptions, ThermalOptions};
 use mimu::procedure::Procedure;
-use mimu::record::RecordReader;
 use mimu::sensor::FullScale;
-use mimu::simulate::chamber::{write_thermal_record_file, Chamber};
-use mimu::simulate::handheld::{self, HandheldConfig};
-use mimu::simulate::truth::ImuTruth;
-use mimu::simulate::truth_file;
-use mimu::simulate::turntable::{write_record_file, TurntableConfig, DEFAULT_LATITUDE_DEG};
-use mimu::simulate::warm_up::{write_warm_up_file, WarmUp};
-use mimu::simulate::{TemperatureSensor, ThermalTruth};
-use mimu::verify::calibrate_simulated;
-use mimu::verify::thermal::{verify_over_temperature, ThermalVerifyConfig};
-use mimu::verify::{
-    verification_procedure, verify_record_with, verify_simulated_with, NominalScale,
+use mimu::simulate::chamber::Chamber;
+use mimu::simulate::turntable::DEFAULT_LATITUDE_DEG;
+use mimu::simulate::warm_up::WarmUp;
+use mimu::verify::thermal::ThermalVerifyConfig;
+use mimu::verify::NominalScale;
+use mimu::workflow::calibrate::{self, CalibrateConfig};
+use mimu::workflow::simulate::{
+    self, FreeHandheldChoice, LogMotion, Schedule, SimulateConfig, SimulateMode,
 };
+use mimu::workflow::verify::{self, ThermalVerifyRun, VerifyConfig};
 use nalgebra::Vector3;
-use std::fs::File;
-use std::io::BufReader;
 use std::path::PathBuf;
 
 /// Calibration subcommands.
@@ -452,290 +446,115 @@ pub struct VerifyArgs {
 /// Run a calibration subcommand.
 pub fn run(cmd: CalibCommand) -> Result<()> {
     match cmd {
-        CalibCommand::Simulate(a) => simulate(*a),
-        CalibCommand::Calibrate(a) => calibrate(*a),
-        CalibCommand::Verify(a) => verify(*a),
+        CalibCommand::Simulate(args) => simulate(*args),
+        CalibCommand::Calibrate(args) => calibrate(*args),
+        CalibCommand::Verify(args) => verify(*args),
     }
 }
 
-fn simulate(a: SimulateArgs) -> Result<()> {
-    if a.warm_up {
-        return simulate_warm_up(&a);
+fn simulate(args: SimulateArgs) -> Result<()> {
+    let config = SimulateConfig {
+        mode: simulate_mode(&args)?,
+        truth: args.truth.clone(),
+        truth_degree: args.truth_degree,
+        write_truth: args.write_truth.clone(),
+        seed: args.seed,
+        rate_hz: args.rate_hz,
+        latitude_deg: (!args.no_earth_rate).then_some(args.latitude),
+        exact: args.exact,
+    };
+    simulate::run(&config, &mut std::io::stdout().lock())?;
+    Ok(())
+}
+
+/// The one mode the flags choose (clap keeps the mode flags apart).
+fn simulate_mode(args: &SimulateArgs) -> Result<SimulateMode> {
+    let output = |hint: &str| args.output.clone().context(hint.to_string());
+    if args.warm_up {
+        let warm = WarmUp {
+            start_c: args.warm_from_c,
+            end_c: args.warm_to_c,
+            duration_s: args.warm_duration_s,
+            rate_hz: args.rate_hz,
+            latitude_deg: (!args.no_earth_rate).then_some(args.latitude),
+            ..WarmUp::default()
+        };
+        let output = output("give -o LOG.csv")?;
+        return Ok(SimulateMode::WarmUp { output, warm });
     }
-    if a.handheld {
-        return simulate_handheld(&a);
+    if args.handheld {
+        let (output, repeats) = (output("give -o RECORD.csv")?, args.repeats.unwrap_or(1));
+        return Ok(SimulateMode::Handheld { output, repeats });
     }
-    if a.free_handheld {
-        return simulate_free_handheld(&a);
+    if args.free_handheld {
+        let choice = FreeHandheldChoice {
+            holds: args.holds,
+            max_tilt_deg: args.max_tilt_deg,
+            temperature_drift: args.temperature_drift,
+        };
+        let output = output("give -o LOG.csv")?;
+        return Ok(SimulateMode::FreeHandheld { output, choice });
     }
-    if a.static_noise {
-        let output = a.output.clone().context("give -o LOG.csv")?;
-        return crate::noise_cmd::simulate_static(crate::noise_cmd::StaticArgs {
-            output: &output,
-            truth: load_truth(a.truth.as_deref())?,
-            truth_name: match &a.truth {
-                Some(p) => format!("unit of {}", p.display()),
-                None => "default unit".into(),
-            },
-            seed: a.seed,
-            rate_hz: a.rate_hz,
-            duration_s: a.duration_s,
-            noise_from: a.noise_from.as_deref(),
-            latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
+    if args.static_noise {
+        return Ok(SimulateMode::StaticNoise {
+            output: output("give -o LOG.csv")?,
+            duration_s: args.duration_s,
+            noise_from: args.noise_from.clone(),
         });
     }
-    let mut procedure = match (&a.procedure, a.verification) {
-        (Some(p), _) => Procedure::load(p)?,
-        (None, true) => verification_procedure(500),
-        (None, false) => Procedure::paper(),
+    procedure_mode(args)
+}
+
+/// A turntable record (over temperature with --thermal) or a continuous log of a
+/// procedure.
+fn procedure_mode(args: &SimulateArgs) -> Result<SimulateMode> {
+    let schedule = Schedule {
+        procedure: args.procedure.clone(),
+        verification: args.verification,
+        samples_per_point: args.samples_per_point,
+        repeats: args.repeats,
     };
-    if let Some(n) = a.samples_per_point {
-        procedure.samples_per_point = n;
+    if let Some(log) = &args.sim_log.log {
+        let s = &args.sim_log;
+        return Ok(SimulateMode::Log {
+            log: log.clone(),
+            segments_out: s.segments_out.clone(),
+            schedule,
+            motion: LogMotion {
+                rate_hz: s.log_rate_hz,
+                heading_deg: s.heading_deg,
+                hold_s: s.hold_s,
+                table_rate_error_deg_s: s.table_rate_error_deg_s,
+            },
+        });
     }
-    if let Some(r) = a.repeats {
-        procedure.repeats = r;
-    }
-    procedure.validate()?;
-    tracing::debug!(
-        points = procedure.points.len(),
-        samples_per_point = procedure.samples_per_point,
-        repeats = procedure.repeats,
-        rate_hz = a.rate_hz,
-        thermal = a.thermal,
-        "simulating"
-    );
-    let mut truth = if a.thermal {
-        load_thermal_truth(a.truth.as_deref(), a.truth_degree)?
-    } else {
-        ThermalTruth {
-            base: load_truth(a.truth.as_deref())?,
-            gyro: None,
-            accel: None,
-            sensor: TemperatureSensor::exact(),
-        }
-    };
-    let mut config = TurntableConfig {
-        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
-        sample_rate_hz: a.rate_hz,
-    };
-    if a.exact {
-        truth = truth.without_imperfections();
-        config.latitude_deg = None;
-    }
-    if let Some(log) = &a.sim_log.log {
-        let (base, lat) = (&truth.base, config.latitude_deg);
-        return crate::log_calib_cmd::simulate_log(log, &a.sim_log, base, &procedure, lat, a.seed);
-    }
-    let output = a
-        .output
-        .clone()
-        .context("give -o RECORD.csv or --log LOG.csv")?;
-    let chamber = Chamber {
-        plateaus_c: a.plateaus_c.clone(),
-        soak_s: a.soak_s,
-        die_time_constant_s: a.die_time_constant_s,
+    let chamber = args.thermal.then(|| Chamber {
+        plateaus_c: args.plateaus_c.clone(),
+        soak_s: args.soak_s,
+        die_time_constant_s: args.die_time_constant_s,
         ..Chamber::default()
-    };
-    if a.thermal {
-        chamber.validate()?;
-    }
-    let mut comments = vec![
-        format!(
-            "mimu {} simulated turntable record: {}{}, seed {}, {} points x {} samples x {} repeats",
-            env!("CARGO_PKG_VERSION"),
-            match &a.truth {
-                Some(p) => format!("unit of {}", p.display()),
-                None if a.thermal => format!("default thermal unit of degree {}", a.truth_degree),
-                None => "default unit".into(),
-            },
-            if a.exact { " (exact: no noise, quantization, saturation)" } else { "" },
-            a.seed,
-            procedure.points.len(),
-            procedure.samples_per_point,
-            procedure.repeats
-        ),
-        match config.latitude_deg {
-            Some(l) => format!("Earth rate at latitude {l} deg included in the raw outputs, not in ref_w"),
-            None => "no Earth rate".to_string(),
-        },
-    ];
-    let rows = if a.thermal {
-        comments.push(format!(
-            "thermal chamber: plateaus {:?} degC, soak {} s each, die time constant {} s, from {} degC; labels p<k><T>C/<point>@<repeat>",
-            chamber.plateaus_c, chamber.soak_s, chamber.die_time_constant_s, chamber.start_c
-        ));
-        let s = truth.sensor;
-        comments.push(format!(
-            "temp_c: sensor with {} degC noise, {} s lag, {} degC quantum",
-            s.noise_sigma_c, s.lag_s, s.quantum_c
-        ));
-        write_thermal_record_file(
-            &output, &truth, &procedure, &chamber, &config, a.seed, &comments,
-        )
-        .with_context(|| format!("cannot write {}", output.display()))?;
-        procedure.rows() * chamber.plateaus_c.len()
-    } else {
-        write_record_file(&output, &truth.base, &procedure, &config, a.seed, &comments)
-            .with_context(|| format!("cannot write {}", output.display()))?;
-        procedure.rows()
-    };
-    if let Some(p) = &a.write_truth {
-        let text = if a.thermal {
-            truth_file::thermal_to_toml(&truth)
-        } else {
-            truth_file::to_toml(&truth.base)
-        };
-        mimu::atomic_file::write_atomic(p, text.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    if let Some(p) = &a.write_procedure {
-        mimu::atomic_file::write_atomic(p, procedure.to_toml().as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    println!("wrote {} ({rows} rows)", output.display());
-    Ok(())
-}
-
-/// `mimu simulate --handheld`: a hand-held session (holds and known-angle turns).
-fn simulate_handheld(a: &SimulateArgs) -> Result<()> {
-    let mut truth = load_truth(a.truth.as_deref())?;
-    let mut config = HandheldConfig {
-        sample_rate_hz: a.rate_hz,
-        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
-        repeats: a.repeats.unwrap_or(1),
-        ..HandheldConfig::default()
-    };
-    if a.exact {
-        truth = truth.without_imperfections();
-        config.latitude_deg = None;
-    }
-    let comments = vec![format!(
-        "mimu {} simulated hand-held session: six holds ({} s) and one {} deg turn per axis ({} s), {} Hz, seed {}, {}",
-        env!("CARGO_PKG_VERSION"),
-        config.hold_s,
-        config.rotation_deg,
-        config.rotation_s,
-        config.sample_rate_hz,
-        a.seed,
-        match config.latitude_deg {
-            Some(l) => format!("Earth rate at latitude {l} deg in the raw outputs"),
-            None => "no Earth rate".into(),
-        }
-    )];
-    let output = a.output.clone().context("give -o RECORD.csv")?;
-    handheld::write_record_file(&output, &truth, &config, a.seed, &comments)
-        .with_context(|| format!("cannot write {}", output.display()))?;
-    println!("wrote {} (hand-held session)", output.display());
-    Ok(())
-}
-
-/// `mimu simulate --free-handheld -o LOG`: a free hand-held recording in counts.
-fn simulate_free_handheld(a: &SimulateArgs) -> Result<()> {
-    use mimu::simulate::free_handheld::{self as free, CountsScale, FreeHandheldConfig};
-    let mut base = load_truth(a.truth.as_deref())?;
-    let mut config = FreeHandheldConfig {
-        sample_rate_hz: a.rate_hz,
-        holds: a.holds,
-        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
-        temperature: a.temperature_drift.then(free::TemperatureDrift::default),
-        ..FreeHandheldConfig::default()
-    };
-    if let Some(t) = a.max_tilt_deg {
-        config.orientations = free::Orientations::Faces { max_tilt_deg: t };
-    }
-    if a.exact {
-        base = base.without_imperfections();
-        config.latitude_deg = None;
-    }
-    let scale = CountsScale::default();
-    let unit = free::recording_unit(&base, &scale, config.temperature.as_ref());
-    let plan = free::FreeHandheldLog::plan(&config, a.seed).map_err(anyhow::Error::msg)?;
-    let comments = vec![format!(
-        "mimu {} simulated free hand-held recording: {} s still, {} holds ({:?}), {} Hz, seed {}, 16-bit offset-binary counts ({} per deg/s, {} per g, 0..65535)",
-        env!("CARGO_PKG_VERSION"),
-        config.start_still_s,
-        config.holds,
-        config.orientations,
-        config.sample_rate_hz,
-        a.seed,
-        scale.gyro_counts_per_deg_s,
-        scale.accel_counts_per_g
-    )];
-    let output = a.output.clone().context("give -o LOG.csv")?;
-    free::write_log_file(&output, &plan, &unit, scale.raw_range, a.seed, &comments)
-        .with_context(|| format!("cannot write {}", output.display()))?;
-    if let Some(p) = &a.write_truth {
-        let text = if config.temperature.is_some() {
-            truth_file::thermal_to_toml(&unit)
-        } else {
-            truth_file::to_toml(&unit.base)
-        };
-        mimu::atomic_file::write_atomic(p, text.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    println!("wrote {} ({} samples)", output.display(), plan.samples);
-    Ok(())
-}
-
-/// `mimu simulate --warm-up`: the static warm-up log of the thermal unit.
-fn simulate_warm_up(a: &SimulateArgs) -> Result<()> {
-    let output = a.output.clone().context("give -o LOG.csv")?;
-    let mut truth = load_thermal_truth(a.truth.as_deref(), a.truth_degree)?;
-    let mut warm = WarmUp {
-        start_c: a.warm_from_c,
-        end_c: a.warm_to_c,
-        duration_s: a.warm_duration_s,
-        rate_hz: a.rate_hz,
-        latitude_deg: (!a.no_earth_rate).then_some(a.latitude),
-        ..WarmUp::default()
-    };
-    if a.exact {
-        truth = truth.without_imperfections();
-        warm.latitude_deg = None;
-    }
-    warm.validate()?;
-    let s = truth.sensor;
-    let comments = vec![
-        format!(
-            "mimu {} simulated static warm-up: {}, seed {}, z up, die {} -> {} degC linearly over {} s at {} Hz",
-            env!("CARGO_PKG_VERSION"),
-            match &a.truth {
-                Some(p) => format!("unit of {}", p.display()),
-                None => format!("default thermal unit of degree {}", a.truth_degree),
-            },
-            a.seed, warm.start_c, warm.end_c, warm.duration_s, warm.rate_hz
-        ),
-        format!(
-            "temp_c: sensor with {} degC noise, {} s lag, {} degC quantum; {}",
-            s.noise_sigma_c,
-            s.lag_s,
-            s.quantum_c,
-            match warm.latitude_deg {
-                Some(l) => format!("Earth rate at latitude {l} deg in the gyro outputs"),
-                None => "no Earth rate".into(),
-            }
-        ),
-    ];
-    write_warm_up_file(&output, &truth, &warm, a.seed, &comments)
-        .with_context(|| format!("cannot write {}", output.display()))?;
-    if let Some(p) = &a.write_truth {
-        mimu::atomic_file::write_atomic(p, truth_file::thermal_to_toml(&truth).as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    println!("wrote {} ({} samples)", output.display(), warm.samples());
-    Ok(())
+    });
+    Ok(SimulateMode::Record {
+        output: args
+            .output
+            .clone()
+            .context("give -o RECORD.csv or --log LOG.csv")?,
+        schedule,
+        chamber,
+        write_procedure: args.write_procedure.clone(),
+    })
 }
 
 /// The estimator's options of `mimu calibrate` (a record and a log alike).
-fn estimate_options(a: &CalibrateArgs) -> EstimateOptions {
+fn estimate_options(args: &CalibrateArgs) -> EstimateOptions {
     EstimateOptions {
-        latitude_deg: a.latitude,
+        latitude_deg: args.latitude,
         full_scale: FullScale {
-            gyro: a.gyro_full_scale,
-            accel: a.accel_full_scale,
+            gyro: args.gyro_full_scale,
+            accel: args.accel_full_scale,
         },
-        pair_tolerance: a.pair_tolerance,
-        g_sensitivity: match (a.no_g_sensitivity, a.g_sensitivity.as_str()) {
+        pair_tolerance: args.pair_tolerance,
+        g_sensitivity: match (args.no_g_sensitivity, args.g_sensitivity.as_str()) {
             (true, _) | (_, "off") => GSensitivityMode::Off,
             (_, "always") => GSensitivityMode::Always,
             _ => GSensitivityMode::Auto,
@@ -743,285 +562,110 @@ fn estimate_options(a: &CalibrateArgs) -> EstimateOptions {
     }
 }
 
-fn calibrate(a: CalibrateArgs) -> Result<()> {
-    if let (Some(log), Some(base)) = (&a.warm_up, &a.base) {
+fn calibrate(args: CalibrateArgs) -> Result<()> {
+    if let (Some(log), Some(base)) = (&args.warm_up, &args.base) {
         return crate::warm_up_cmd::calibrate_warm_up(
             log,
             &crate::warm_up_cmd::WarmUpArgs {
                 base,
-                output: &a.output,
-                base_temp_c: a.base_temp_c,
-                degree: a.thermal_degree.map_or(2, usize::from),
-                sensor_lag_s: a.sensor_lag_s,
+                output: &args.output,
+                base_temp_c: args.base_temp_c,
+                degree: args.thermal_degree.map_or(2, usize::from),
+                sensor_lag_s: args.sensor_lag_s,
             },
         );
     }
-    if let Some(log) = &a.from_log.log {
-        let options = estimate_options(&a);
-        let thermal = ThermalOptions {
-            degree: a.thermal_degree.map(usize::from),
-            plateau_tolerance_c: a.plateau_tolerance_c,
-            ..ThermalOptions::default()
-        };
-        return crate::log_calib_cmd::calibrate_log(
-            log,
-            &a.from_log,
-            &options,
-            &thermal,
-            &a.output,
-        );
-    }
-    let options = estimate_options(&a);
-    let Some(record) = a.record else {
-        anyhow::bail!("give a turntable record, or --warm-up LOG --base COEFFS");
-    };
-    let progress = Progress::on_terminal();
-    tracing::debug!(record = %record.display(), ?options, "calibrating");
-    let file = File::open(&record).with_context(|| format!("cannot open {}", record.display()))?;
-    progress.stage(format_args!("reading {}", record.display()));
-    let points = read_points(BufReader::with_capacity(1 << 18, file), &progress)
-        .with_context(|| format!("{}", record.display()))?;
+    let estimate = estimate_options(&args);
     let thermal = ThermalOptions {
-        degree: a.thermal_degree.map(usize::from),
-        plateau_tolerance_c: a.plateau_tolerance_c,
+        degree: args.thermal_degree.map(usize::from),
+        plateau_tolerance_c: args.plateau_tolerance_c,
         ..ThermalOptions::default()
     };
-    let cal = calibrate_any(&points, &options, &thermal)
-        .with_context(|| format!("{}", record.display()))?;
-    progress.stage("estimated both models");
-    print!("{}", cal.report());
-    let coeffs = cal.coefficients();
-    coeffs
-        .write(&a.output)
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
-    progress.stage(format_args!("wrote {}", a.output.display()));
-    println!("\nwrote {}", a.output.display());
-    if let Some(page) = &a.report_page {
-        let verification = match &a.verification_record {
-            Some(v) => {
-                let file = File::open(v).with_context(|| format!("cannot open {}", v.display()))?;
-                Some(
-                    verify_record_with(
-                        BufReader::with_capacity(1 << 18, file),
-                        &coeffs,
-                        &options,
-                        &NominalScale::default(),
-                    )
-                    .with_context(|| format!("{}", v.display()))?,
-                )
-            }
-            None => None,
-        };
-        let rows = points.iter().map(|p| p.samples).sum();
-        let written =
-            write_report_page(page, &record, &a.output, rows, &cal, verification.as_ref())?;
-        for p in written {
-            println!("wrote {}", p.display());
-        }
+    if let Some(log) = &args.from_log.log {
+        let from_log = &args.from_log;
+        return crate::log_calib_cmd::calibrate_log(
+            log,
+            from_log,
+            &estimate,
+            &thermal,
+            &args.output,
+        );
     }
+    let Some(record) = args.record else {
+        anyhow::bail!("give a turntable record, or --warm-up LOG --base COEFFS");
+    };
+    let config = CalibrateConfig {
+        record,
+        output: args.output,
+        estimate,
+        thermal,
+        report_page: args.report_page,
+        verification_record: args.verification_record,
+    };
+    let progress = Progress::on_terminal();
+    let stage = |what: std::fmt::Arguments<'_>| progress.stage(what);
+    calibrate::run(&config, &mut std::io::stdout().lock(), &stage)?;
     Ok(())
-}
-
-/// `--report-page`: the page of a single-temperature calibration, or of the reference
-/// plateau of one over temperature.
-fn write_report_page(
-    page: &std::path::Path,
-    record: &std::path::Path,
-    coeffs_path: &std::path::Path,
-    rows: u64,
-    cal: &mimu::estimate::AnyCalibration,
-    verification: Option<&mimu::verify::Verification>,
-) -> Result<Vec<PathBuf>> {
-    use mimu::estimate::AnyCalibration;
-    use mimu::report_page::{utc_text, write_page, PageInput, Provenance};
-    let (single, note) = match cal {
-        AnyCalibration::Single(c) => (c.as_ref(), None),
-        AnyCalibration::Thermal(t) => (
-            t.reference_calibration(),
-            Some(format!(
-                "Calibration over temperature: this page shows the reference plateau ({:.1} °C) calibrated alone; the temperature terms are in the coefficient file and the text report.",
-                t.t_ref_c
-            )),
-        ),
-    };
-    let provenance = Provenance {
-        record_name: record.file_name().map_or_else(
-            || record.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        ),
-        record_path: record.display().to_string(),
-        rows,
-        record_modified_utc: std::fs::metadata(record)
-            .and_then(|m| m.modified())
-            .ok()
-            .map(utc_text),
-        created_utc: utc_text(std::time::SystemTime::now()),
-        coefficients_path: Some(coeffs_path.display().to_string()),
-        note,
-    };
-    let input = PageInput {
-        calibration: single,
-        provenance: &provenance,
-        verification,
-    };
-    write_page(page, &input).with_context(|| format!("--report-page {}", page.display()))
-}
-
-/// The rows of a record reduced to the means of its points, with a progress line per
-/// million rows (a large record takes seconds to read).
-fn read_points<R: std::io::BufRead>(reader: R, progress: &Progress) -> Result<Vec<PointMean>> {
-    const ROWS_PER_LINE: u64 = 1_000_000;
-    let mut rows = RecordReader::new(reader);
-    let mut acc = Accumulator::new();
-    while let Some(row) = rows.next_row()? {
-        acc.add(&row)?;
-        if rows.rows().is_multiple_of(ROWS_PER_LINE) {
-            progress.stage(format_args!("read {} rows", rows.rows()));
-        }
-    }
-    let points = acc.finish();
-    progress.stage(format_args!(
-        "read {} rows: {} points",
-        rows.rows(),
-        points.len()
-    ));
-    Ok(points)
-}
-
-fn load_truth(path: Option<&std::path::Path>) -> Result<ImuTruth> {
-    match path {
-        Some(p) => truth_file::load(p).with_context(|| format!("{}", p.display())),
-        None => Ok(ImuTruth::default_unit()),
-    }
-}
-
-/// The thermal truth of a file, or the default thermal unit of `degree` (1 to 3).
-fn load_thermal_truth(path: Option<&std::path::Path>, degree: u8) -> Result<ThermalTruth> {
-    match path {
-        Some(p) => truth_file::load_thermal(p).with_context(|| format!("{}", p.display())),
-        None => ThermalTruth::with_degree(degree.into())
-            .ok_or_else(|| anyhow::anyhow!("--truth-degree {degree}: must be 1 to 3")),
-    }
 }
 
 /// `mimu verify --thermal`.
-fn verify_thermal(a: &VerifyArgs) -> Result<()> {
-    let truth = load_thermal_truth(a.truth.as_deref(), a.truth_degree)?;
+fn verify_thermal(args: &VerifyArgs, out_dir: Option<PathBuf>) -> Result<()> {
     let mut chamber = Chamber::default();
-    if let Some(p) = &a.plateaus_c {
+    if let Some(p) = &args.plateaus_c {
         chamber.plateaus_c = p.clone();
     }
     let mut procedure = Procedure::paper();
-    if let Some(n) = a.cal_samples_per_point {
+    if let Some(n) = args.cal_samples_per_point {
         procedure.samples_per_point = n;
     }
-    if let Some(r) = a.repeats {
+    if let Some(r) = args.repeats {
         procedure.repeats = r;
     }
-    let config = ThermalVerifyConfig {
-        chamber,
-        procedure,
-        verify_samples_per_point: a.samples_per_point,
-        seed: a.seed,
-        thermal: ThermalOptions {
-            degree: a.thermal_degree.map(usize::from),
-            ..ThermalOptions::default()
+    let run = ThermalVerifyRun {
+        truth: args.truth.clone(),
+        truth_degree: args.truth_degree,
+        config: ThermalVerifyConfig {
+            chamber,
+            procedure,
+            verify_samples_per_point: args.samples_per_point,
+            seed: args.seed,
+            thermal: ThermalOptions {
+                degree: args.thermal_degree.map(usize::from),
+                ..ThermalOptions::default()
+            },
         },
+        out_dir,
     };
-    let v = verify_over_temperature(&truth, &config)?;
-    println!(
-        "calibration over temperature of the simulated thermal unit (seed {}):",
-        a.seed
-    );
-    print!("{}", v.calibration.report());
-    println!();
-    print!("{}", v.table_text());
-    if !a.no_files {
-        print_written(&v.write_outputs(&a.out_dir)?);
-    }
+    verify::run_thermal(&run, &mut std::io::stdout().lock())?;
     Ok(())
 }
 
-/// The files a verification wrote, after a blank line.
-fn print_written(written: &[PathBuf]) {
-    println!();
-    for p in written {
-        println!("wrote {}", p.display());
-    }
-}
-
-fn verify(a: VerifyArgs) -> Result<()> {
-    if !a.no_files {
+fn verify(args: VerifyArgs) -> Result<()> {
+    let out_dir = (!args.no_files).then(|| args.out_dir.clone());
+    if let Some(dir) = &out_dir {
         // Checked before the calibration and verification, not after them.
-        outputs::check_output_dir(&a.out_dir)
-            .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
+        outputs::check_output_dir(dir)
+            .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", dir.display()))?;
     }
-    if a.thermal {
-        return verify_thermal(&a);
+    if args.thermal {
+        return verify_thermal(&args, out_dir);
     }
-    let truth = load_truth(a.truth.as_deref())?;
-    let coeffs = match &a.coeffs {
-        Some(p) => Coefficients::read(p).with_context(|| format!("{}", p.display()))?,
-        None => {
-            let cal = calibrate_simulated(&truth, &Procedure::paper(), a.seed)?;
-            println!(
-                "calibration of the simulated default unit (seed {}):",
-                a.seed
-            );
-            print!("{}", cal.report());
-            println!();
-            cal.coefficients()
-        }
+    let config = VerifyConfig {
+        coeffs: args.coeffs,
+        record: args.record,
+        truth: args.truth,
+        seed: args.seed,
+        samples_per_point: args.samples_per_point,
+        gyro_full_scale: args.gyro_full_scale,
+        accel_full_scale: args.accel_full_scale,
+        nominal: NominalScale {
+            gyro: args.gyro_nominal_scale,
+            accel: args.accel_nominal_scale,
+        },
+        out_dir,
     };
-    // The simulated default unit's raw outputs are in deg/s and g: its nominal scale
-    // is 1. Any other unit's is given, or the traditional s diagonal.
-    let default_unit = a.truth.is_none() && a.record.is_none();
-    let fallback =
-        |given: Option<Vector3<f64>>| given.or_else(|| default_unit.then(|| Vector3::repeat(1.0)));
-    let nominal = NominalScale {
-        gyro: fallback(a.gyro_nominal_scale),
-        accel: fallback(a.accel_nominal_scale),
-    };
-    let verification = match &a.record {
-        Some(p) => {
-            let file = File::open(p).with_context(|| format!("cannot open {}", p.display()))?;
-            let options = EstimateOptions {
-                latitude_deg: None,
-                full_scale: verify_full_scale(&a, &coeffs),
-                ..EstimateOptions::default()
-            };
-            verify_record_with(
-                BufReader::with_capacity(1 << 18, file),
-                &coeffs,
-                &options,
-                &nominal,
-            )
-            .with_context(|| format!("{}", p.display()))?
-        }
-        None => verify_simulated_with(
-            &truth,
-            &coeffs,
-            a.samples_per_point,
-            a.seed.wrapping_add(1),
-            &nominal,
-        )?,
-    };
-    print!("{}", verification.table_text());
-    if !a.no_files {
-        print_written(&verification.write_outputs(&a.out_dir)?);
-    }
+    verify::run(&config, &mut std::io::stdout().lock())?;
     Ok(())
-}
-
-/// The full scale a verification record is checked against, per triad: the flag,
-/// else the coefficient file's `[sensor]` table (the calibrated unit's range), else
-/// the simulated default unit's.
-fn verify_full_scale(a: &VerifyArgs, coeffs: &Coefficients) -> FullScale {
-    let file = coeffs.full_scale.unwrap_or_else(FullScale::simulated_unit);
-    FullScale {
-        gyro: a.gyro_full_scale.unwrap_or(file.gyro),
-        accel: a.accel_full_scale.unwrap_or(file.accel),
-    }
 }
 
 /// A nominal scale, raw units per input unit: one finite value > 0 for all three axes,

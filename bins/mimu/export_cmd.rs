@@ -82,19 +82,19 @@ pub struct ExportArgs {
     allow_unidentified: bool,
 }
 
-pub fn run(a: ExportArgs) -> Result<()> {
-    if a.kalibr.is_none() && a.json.is_none() {
+pub fn run(args: ExportArgs) -> Result<()> {
+    if args.kalibr.is_none() && args.json.is_none() {
         bail!("nothing to write: give --kalibr imu.yaml and/or --json FILE.json");
     }
-    let coeffs = Coefficients::read(&a.coeffs)
-        .with_context(|| format!("--coeffs {}", a.coeffs.display()))?;
-    let noise = a.noise.as_deref().map(read_noise).transpose()?;
-    if let (Some(path), Some(n)) = (&a.kalibr, &noise) {
-        // Checked before any file is written: a refused export writes nothing.
-        let yaml = kalibr_yaml(&a, &coeffs, n)?;
+    let coeffs = Coefficients::read(&args.coeffs)
+        .with_context(|| format!("--coeffs {}", args.coeffs.display()))?;
+    let noise = args.noise.as_deref().map(read_noise).transpose()?;
+    if let (Some(path), Some(n)) = (&args.kalibr, &noise) {
+        // Checked before any file is written: args refused export writes nothing.
+        let yaml = kalibr_yaml(&args, &coeffs, n)?;
         write(path, &yaml)?;
     }
-    if let Some(path) = &a.json {
+    if let Some(path) = &args.json {
         let value = coefficients_json(&coeffs, noise.as_ref());
         write(path, &(serde_json::to_string_pretty(&value)? + "\n"))?;
     }
@@ -120,9 +120,9 @@ fn write(path: &Path, text: &str) -> Result<()> {
 }
 
 /// The imu.yaml text, or why the figures or coefficients cannot make one.
-fn kalibr_yaml(a: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result<String> {
-    let noise_path = a.noise.as_deref().unwrap_or(Path::new("")).display();
-    let figures = checked_figures(n, a.allow_unidentified)
+fn kalibr_yaml(args: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result<String> {
+    let noise_path = args.noise.as_deref().unwrap_or(Path::new("")).display();
+    let figures = checked_figures(n, args.allow_unidentified)
         .with_context(|| format!("--noise {noise_path}"))?;
     let value = |key: &str| {
         figures
@@ -130,7 +130,7 @@ fn kalibr_yaml(a: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result
             .find(|f| f.key == key)
             .map_or(0.0, |f| f.value)
     };
-    let stream = if a.stream == "raw" {
+    let stream = if args.stream == "raw" {
         KalibrStream::Raw
     } else {
         KalibrStream::Corrected
@@ -140,14 +140,14 @@ fn kalibr_yaml(a: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result
         accelerometer_random_walk: value("accelerometer_random_walk"),
         gyroscope_noise_density: value("gyroscope_noise_density"),
         gyroscope_random_walk: value("gyroscope_random_walk"),
-        update_rate: a.rate_hz.unwrap_or(n.rate_hz),
-        rostopic: a
+        update_rate: args.rate_hz.unwrap_or(n.rate_hz),
+        rostopic: args
             .rostopic
             .clone()
-            .unwrap_or_else(|| stream.topic(&a.instance)),
+            .unwrap_or_else(|| stream.topic(&args.instance)),
     };
     let intrinsics = match stream {
-        KalibrStream::Raw if !a.no_intrinsics => Some(intrinsics(a, coeffs)?),
+        KalibrStream::Raw if !args.no_intrinsics => Some(intrinsics(args, coeffs)?),
         _ => None,
     };
     let unidentified: Vec<&'static str> = figures
@@ -158,7 +158,7 @@ fn kalibr_yaml(a: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result
     let comment = format!(
         "Kalibr IMU configuration written by mimu {} from {} and {noise_path}",
         env!("CARGO_PKG_VERSION"),
-        a.coeffs.display(),
+        args.coeffs.display(),
     );
     Ok(imu.to_yaml(&KalibrExtras {
         stream,
@@ -168,11 +168,11 @@ fn kalibr_yaml(a: &ExportArgs, coeffs: &Coefficients, n: &NoiseReport) -> Result
     }))
 }
 
-fn intrinsics(a: &ExportArgs, coeffs: &Coefficients) -> Result<KalibrIntrinsics> {
+fn intrinsics(args: &ExportArgs, coeffs: &Coefficients) -> Result<KalibrIntrinsics> {
     KalibrIntrinsics::from_coefficients(
         coeffs,
-        a.gyro_rad_s_per_raw.unwrap_or(mimu::units::RAD_PER_DEG),
-        a.accel_m_s2_per_raw
+        args.gyro_rad_s_per_raw.unwrap_or(mimu::units::RAD_PER_DEG),
+        args.accel_m_s2_per_raw
             .unwrap_or(mimu::units::STANDARD_GRAVITY_M_S2),
     )
     .with_context(|| {
@@ -180,7 +180,7 @@ fn intrinsics(a: &ExportArgs, coeffs: &Coefficients) -> Result<KalibrIntrinsics>
             "--coeffs {}: a traditional scale matrix is singular or mirrors the frame \
              (det <= 0), which Kalibr's model cannot express; use --no-intrinsics for the \
              noise figures alone",
-            a.coeffs.display()
+            args.coeffs.display()
         )
     })
 }

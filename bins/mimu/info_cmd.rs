@@ -20,8 +20,8 @@ pub struct InfoArgs {
 }
 
 /// Print the facts, one `key: value` line each, or as JSON.
-pub fn run(a: InfoArgs) -> anyhow::Result<()> {
-    if a.json {
+pub fn run(args: InfoArgs) -> anyhow::Result<()> {
+    if args.json {
         println!("{}", serde_json::to_string_pretty(&facts_json())?);
     } else {
         print!("{}", text());

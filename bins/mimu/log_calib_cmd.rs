@@ -1,15 +1,12 @@
-//! `mimu calibrate --log`: the test points found in a continuous raw log (or placed by
-//! a segments file), calibrated; and `mimu simulate --log`: the paper's procedure as
-//! one continuous log with its segments file.
+//! The flags of `mimu calibrate --log` (the test points found in a continuous raw log,
+//! placed by a segments file, or a free recording) and of `mimu simulate --log`; the
+//! work is `mimu::workflow::calibrate_log` and `mimu::workflow::simulate`.
 
 use crate::{outputs, values};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use mimu::estimate::{EstimateOptions, ThermalOptions};
-use mimu::procedure::Procedure;
 use mimu::segment::SegmentOptions;
-use mimu::simulate::continuous::{write_log_files, ContinuousConfig, ContinuousLog};
-use mimu::simulate::truth::ImuTruth;
 use mimu::workflow::calibrate_log::{self, LogCalibrationConfig, LogPoints};
 use std::path::{Path, PathBuf};
 
@@ -184,52 +181,4 @@ pub struct SimLogArgs {
     /// With --log: 1σ offset of the table's true rate from the commanded one, °/s.
     #[arg(long, value_name = "DEG_S", default_value_t = 0.02, value_parser = values::non_negative_f64)]
     pub table_rate_error_deg_s: f64,
-}
-
-/// `mimu simulate --log LOG`: `truth` and `procedure` as the caller loaded them.
-pub fn simulate_log(
-    log: &Path,
-    a: &SimLogArgs,
-    truth: &ImuTruth,
-    procedure: &Procedure,
-    latitude_deg: Option<f64>,
-    seed: u64,
-) -> Result<()> {
-    let config = ContinuousConfig {
-        sample_rate_hz: a.log_rate_hz,
-        latitude_deg,
-        heading_deg: a.heading_deg,
-        hold_s: a.hold_s,
-        table_rate_error_deg_s: a.table_rate_error_deg_s,
-        ..ContinuousConfig::default()
-    };
-    let plan = ContinuousLog::plan(procedure, &config, seed).map_err(anyhow::Error::msg)?;
-    let comments = vec![
-        format!(
-            "mimu {} simulated continuous log: {} points x {} repeats, seed {seed}, {} Hz, heading {} deg",
-            env!("CARGO_PKG_VERSION"),
-            procedure.points.len(),
-            procedure.repeats,
-            config.sample_rate_hz,
-            config.heading_deg
-        ),
-        match latitude_deg {
-            Some(l) => format!("Earth rate at latitude {l} deg in the gyro outputs"),
-            None => "no Earth rate".into(),
-        },
-    ];
-    write_log_files(
-        &plan,
-        truth,
-        seed,
-        log,
-        a.segments_out.as_deref(),
-        &comments,
-    )
-    .with_context(|| format!("cannot write {}", log.display()))?;
-    println!("wrote {} ({} samples)", log.display(), plan.samples());
-    if let Some(s) = &a.segments_out {
-        println!("wrote {} ({} segments)", s.display(), plan.segments().len());
-    }
-    Ok(())
 }

@@ -10,18 +10,18 @@ mod bench;
 mod bench_cmd;
 #[cfg(feature = "bridge")]
 mod bridge_cmd; // bridge, bridge probe
-mod calib_cmds; // simulate, calibrate, verify
+mod calib_cmds; // simulate, calibrate, verify (the workflows: mimu::workflow)
 mod error_chain;
 mod exit;
 mod export_cmd; // export
 mod info_cmd;
-mod log_calib_cmd; // calibrate --log, simulate --log
+mod log_calib_cmd; // calibrate --log
 mod logging;
-mod noise_cmd; // noise, simulate --static-noise
+mod mcap_record_cmd; // record (the corrected stream into MCAP; a turntable record is calib_cmds')
+mod noise_cmd; // noise
 mod outputs; // output paths checked before work
 mod pipeline_cmds; // publish, compensate, monitor, run
 mod progress;
-mod record_cmd; // record
 mod udp_cmd; // send-udp
 mod values;
 mod warm_up_cmd; // calibrate --warm-up
@@ -67,8 +67,8 @@ enum Command {
     Pipeline(pipeline_cmds::PipelineCommand),
     /// Record mimu/<instance>/corrected into an MCAP file (sensor_msgs/msg/Imu, CDR)
     /// that the MCAP tools and ROS 2 tooling read.
-    #[command(after_help = record_cmd::RECORD_EXAMPLES)]
-    Record(record_cmd::RecordArgs),
+    #[command(after_help = mcap_record_cmd::MCAP_RECORD_EXAMPLES)]
+    Record(mcap_record_cmd::McapRecordArgs),
     /// Allan deviation of a static raw log: white noise, bias instability and rate
     /// random walk of each axis (SI, as Kalibr takes them, and deg/sqrt(h), deg/h).
     #[command(after_help = noise_cmd::EXAMPLES)]
@@ -98,7 +98,7 @@ fn main() -> ExitCode {
     let result: anyhow::Result<ExitCode> = match cli.command {
         Command::Calib(c) => calib_cmds::run(c).map(|()| ExitCode::SUCCESS),
         Command::Pipeline(c) => pipeline_cmds::run(c),
-        Command::Record(c) => record_cmd::run(c),
+        Command::Record(c) => mcap_record_cmd::run(c),
         Command::Noise(c) => noise_cmd::run(c).map(|()| ExitCode::SUCCESS),
         Command::Export(c) => export_cmd::run(c).map(|()| ExitCode::SUCCESS),
         Command::Bench(c) => bench_cmd::run_bench(c).map(|()| ExitCode::SUCCESS),

@@ -1,14 +1,12 @@
-//! `mimu noise LOG.csv`: the Allan deviation of a static log and its noise figures;
-//! and `mimu simulate --static-noise`, the static log of known noise it is checked on.
+//! `mimu noise LOG.csv`: the Allan deviation of a static log and its noise figures
+//! (the static log of known noise it is checked on: `mimu simulate --static-noise`,
+//! `mimu::workflow::simulate`).
 
 use crate::outputs;
 use anyhow::{Context, Result};
 use clap::Args;
 use mimu::coeffs::Coefficients;
-use mimu::export::KalibrImu;
 use mimu::noise::{analyse_log, NoiseOptions, Units};
-use mimu::simulate::noise::{write_static_noise_file, StaticNoise};
-use mimu::simulate::truth::ImuTruth;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -67,8 +65,12 @@ pub struct NoiseArgs {
     points_per_octave: u32,
 }
 
-pub fn run(a: NoiseArgs) -> Result<()> {
-    let units = match (&a.coeffs, a.gyro_rad_s_per_raw, a.accel_m_s2_per_raw) {
+pub fn run(args: NoiseArgs) -> Result<()> {
+    let units = match (
+        &args.coeffs,
+        args.gyro_rad_s_per_raw,
+        args.accel_m_s2_per_raw,
+    ) {
         (Some(p), _, _) => Units::Coefficients(Box::new(
             Coefficients::read(p).with_context(|| format!("--coeffs {}", p.display()))?,
         )),
@@ -79,37 +81,38 @@ pub fn run(a: NoiseArgs) -> Result<()> {
         },
     };
     let options = NoiseOptions {
-        points_per_octave: a.points_per_octave,
+        points_per_octave: args.points_per_octave,
         units,
     };
-    let file = File::open(&a.log).with_context(|| format!("cannot open {}", a.log.display()))?;
+    let file =
+        File::open(&args.log).with_context(|| format!("cannot open {}", args.log.display()))?;
     let report = analyse_log(BufReader::with_capacity(1 << 18, file), &options)
-        .with_context(|| format!("{}", a.log.display()))?;
+        .with_context(|| format!("{}", args.log.display()))?;
     if let Some(st) = report.stillness.as_ref().filter(|s| !s.still) {
         let why = st.reasons.join("; ");
-        if !a.allow_motion {
+        if !args.allow_motion {
             anyhow::bail!(
                 "{}: the sensor moved, so its Allan deviation measures the motion, not the \
                  noise ({why}); {} (--allow-motion analyses it anyway, every figure marked \
                  unidentified)",
-                a.log.display(),
+                args.log.display(),
                 mimu::noise::stillness::RECORD_INSTEAD
             );
         }
         eprintln!("warning: the log is not still ({why}): every figure is marked unidentified");
     }
     print!("{}", report.summary_text());
-    if a.no_files {
+    if args.no_files {
         return Ok(());
     }
-    std::fs::create_dir_all(&a.out_dir)
-        .with_context(|| format!("cannot create {}", a.out_dir.display()))?;
-    let json = a.out_dir.join("noise.json");
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
+    let json = args.out_dir.join("noise.json");
     write(&json, report.to_json().as_bytes())?;
-    let csv = a.out_dir.join("noise_curve.csv");
+    let csv = args.out_dir.join("noise_curve.csv");
     write(&csv, report.curve_csv().as_bytes())?;
     let mut written = vec![json, csv];
-    written.extend(mimu::noise::plot::draw_noise(&report, &a.out_dir)?);
+    written.extend(mimu::noise::plot::draw_noise(&report, &args.out_dir)?);
     println!();
     for p in written {
         println!("wrote {}", p.display());
@@ -120,52 +123,4 @@ pub fn run(a: NoiseArgs) -> Result<()> {
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     mimu::atomic_file::write_atomic(path, bytes)
         .with_context(|| format!("cannot write {}", path.display()))
-}
-
-/// What `mimu simulate --static-noise` needs.
-pub struct StaticArgs<'a> {
-    pub output: &'a Path,
-    pub truth: ImuTruth,
-    pub truth_name: String,
-    pub seed: u64,
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub noise_from: Option<&'a Path>,
-    pub latitude_deg: Option<f64>,
-}
-
-/// Write the static log of the unit with the default noise, or a Kalibr imu.yaml's.
-pub fn simulate_static(a: StaticArgs<'_>) -> Result<()> {
-    let mut noise = StaticNoise {
-        rate_hz: a.rate_hz,
-        duration_s: a.duration_s,
-        latitude_deg: a.latitude_deg,
-        ..StaticNoise::default()
-    };
-    let mut source = "the default MEMS noise".to_string();
-    if let Some(p) = a.noise_from {
-        let k = KalibrImu::read(p).with_context(|| format!("--noise-from {}", p.display()))?;
-        k.apply_to(&mut noise);
-        source = format!("the noise of {} (Kalibr imu.yaml)", p.display());
-    }
-    let (g, acc) = (noise.gyro, noise.accel);
-    let comments = vec![
-        format!(
-            "mimu {} simulated static log: {}, z up, seed {}, {} s at {} Hz, {source}",
-            env!("CARGO_PKG_VERSION"),
-            a.truth_name,
-            a.seed,
-            noise.duration_s,
-            noise.rate_hz
-        ),
-        format!(
-            "gyro: N {:e} rad/s/sqrt(Hz), B {:e} rad/s, K {:e} rad/s^2/sqrt(Hz); accel: N {:e} m/s^2/sqrt(Hz), B {:e} m/s^2, K {:e} m/s^3/sqrt(Hz)",
-            g.white_density, g.bias_instability, g.rate_random_walk,
-            acc.white_density, acc.bias_instability, acc.rate_random_walk
-        ),
-    ];
-    write_static_noise_file(a.output, &a.truth, &noise, a.seed, &comments)
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
-    println!("wrote {} ({} samples)", a.output.display(), noise.samples());
-    Ok(())
 }

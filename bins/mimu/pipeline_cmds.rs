@@ -485,44 +485,48 @@ fn monitor_wait(s: &str) -> Result<AutoWait, String> {
 pub fn run(cmd: PipelineCommand) -> anyhow::Result<ExitCode> {
     signals::install();
     match cmd {
-        PipelineCommand::Publish(a) if a.udp.is_some() => {
-            let job = a.role.job(|| a.udp_config())?;
+        PipelineCommand::Publish(args) if args.udp.is_some() => {
+            let job = args.role.job(|| args.udp_config())?;
             run_role(job, udp_ingest::ingest, report_udp)
         }
-        PipelineCommand::Publish(a) => {
-            let job = a.role.job(|| a.config())?;
+        PipelineCommand::Publish(args) => {
+            let job = args.role.job(|| args.config())?;
             run_role(job, publish, report::publisher_line)
         }
-        PipelineCommand::Compensate(a) => {
+        PipelineCommand::Compensate(args) => {
             signals::install_reload();
-            let job = a.role.job(|| CompensatorConfig {
-                instance: a.role.instance.clone(),
-                method: a.method,
-                coeffs: CoeffsSource::from_path(a.coeffs.clone()),
-                wait: a.wait,
-                core: a.role.core(1.min(mimu::pipeline::clock::core_count() - 1)),
-                exit_on_end: !a.keep_running,
+            let job = args.role.job(|| CompensatorConfig {
+                instance: args.role.instance.clone(),
+                method: args.method,
+                coeffs: CoeffsSource::from_path(args.coeffs.clone()),
+                wait: args.wait,
+                core: args
+                    .role
+                    .core(1.min(mimu::pipeline::clock::core_count() - 1)),
+                exit_on_end: !args.keep_running,
                 paired: false,
             })?;
             run_role(job, compensate, report::compensator_line)
         }
-        PipelineCommand::Monitor(a) => {
+        PipelineCommand::Monitor(args) => {
             signals::install_reload();
-            let job = a.role.job(|| {
-                let mut cfg =
-                    MonitorConfig::new(&a.role.instance, CoeffsSource::from_path(a.coeffs.clone()));
-                cfg.wait = a.wait;
-                cfg.core = a.role.core(0);
-                cfg.exit_on_end = !a.keep_running;
-                cfg.verify_every = a.verify_every;
-                cfg.allow_unverified = a.allow_unverified;
-                cfg.hlog = a.hlog.clone();
-                cfg.interval = a.interval_s.max(Duration::from_millis(10));
+            let job = args.role.job(|| {
+                let mut cfg = MonitorConfig::new(
+                    &args.role.instance,
+                    CoeffsSource::from_path(args.coeffs.clone()),
+                );
+                cfg.wait = args.wait;
+                cfg.core = args.role.core(0);
+                cfg.exit_on_end = !args.keep_running;
+                cfg.verify_every = args.verify_every;
+                cfg.allow_unverified = args.allow_unverified;
+                cfg.hlog = args.hlog.clone();
+                cfg.interval = args.interval_s.max(Duration::from_millis(10));
                 cfg
             })?;
             run_role(job, monitor, report::monitor_table)
         }
-        PipelineCommand::Run(a) => run_run(a),
+        PipelineCommand::Run(args) => run_pipeline(args),
     }
 }
 
@@ -613,54 +617,11 @@ fn verdict(faults: &[String], untrusted: bool, allow_loss: bool) -> ExitCode {
 /// The cost and accuracy chart's file name, beside the latency chart.
 const COST_CHART: &str = "cost-accuracy.png";
 
-fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
+/// `mimu run`: every method's chain (and the relay baseline), the side-by-side table,
+/// the charts and the report; the exit code from the faults of every chain's roles.
+fn run_pipeline(args: RunArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
-    let thermal_default = a.scenario.thermal() && !a.constant_temperature && a.coeffs.is_none();
-    let (coeffs, coeffs_origin) = if thermal_default {
-        (
-            scenario::thermal_coefficients().context("the default thermal unit's coefficients")?,
-            scenario::thermal_origin(),
-        )
-    } else {
-        let source = CoeffsSource::from_path(a.coeffs.clone());
-        (source.load()?, source.describe())
-    };
-    let thermal = (coeffs.is_thermal() && !a.constant_temperature).then_some(scenario::WARM_UP);
-    let pid = std::process::id();
-    let instance = a.instance.unwrap_or_else(|| format!("run-{pid}"));
-    let out_dir = a
-        .out_dir
-        .unwrap_or_else(|| std::env::temp_dir().join(format!("mimu-{instance}")));
-    let cores = Cores {
-        publisher: Some(a.publisher_core),
-        compensator: Some(
-            a.compensator_core
-                .unwrap_or(Cores::default_placement().compensator.unwrap_or(0)),
-        ),
-        monitor: Some(a.monitor_core),
-    };
-    let cfg = RunConfig {
-        exe: std::env::current_exe().context("locating the mimu binary")?,
-        instance,
-        coeffs,
-        coeffs_origin,
-        methods: a.methods,
-        rounds: a.rounds,
-        baseline: !a.no_baseline,
-        duration: a.duration,
-        started,
-        rate_hz: a.rate_hz.unwrap_or(a.scenario.rate_hz()),
-        batch: a.batch.unwrap_or(a.scenario.batch()),
-        seed: a.seed,
-        thermal,
-        cores,
-        compensator_wait: a.compensator_wait,
-        monitor_wait: a.monitor_wait.0,
-        pacing: a.pacing,
-        verify_every: a.verify_every,
-        out_dir: out_dir.clone(),
-        paired: !a.no_paired,
-    };
+    let cfg = run_config(&args, started)?;
     validate_run(&cfg)?;
     tracing::info!(
         "mimu run: {} method(s){}, {} Hz, batch {}, {:.1} s in all; files in {}",
@@ -672,64 +633,120 @@ fn run_run(a: RunArgs) -> anyhow::Result<ExitCode> {
         },
         cfg.rate_hz,
         cfg.batch,
-        a.duration.as_secs_f64(),
-        out_dir.display()
+        args.duration.as_secs_f64(),
+        cfg.out_dir.display()
     );
     let outcome = run_methods(&cfg)?;
     print!("{}", report::run_table(&outcome));
-    if outcome
-        .chains
-        .iter()
-        .chain(&outcome.baseline)
-        .any(|c| c.interrupted)
-    {
+    if outcome.interrupted() {
         println!("(interrupted: the figures cover the part that ran)");
     }
-    let plot = (!a.no_plot).then(|| a.plot.unwrap_or_else(|| out_dir.join("latency.png")));
+    let plot = (!args.no_plot).then(|| {
+        args.plot
+            .clone()
+            .unwrap_or_else(|| cfg.out_dir.join("latency.png"))
+    });
     let cost_plot = plot.as_ref().map(|p| p.with_file_name(COST_CHART));
     if let (Some(path), Some(cost)) = (&plot, &cost_plot) {
-        latency_chart(path, &outcome)?;
-        println!("latency chart: {}", path.display());
-        if !verdict::points(&outcome).is_empty() {
-            cost_accuracy_chart(cost, &outcome)?;
-            println!("cost and accuracy chart: {}", cost.display());
-        }
+        write_charts(&outcome, path, cost)?;
     }
-    if let Some(path) = a.report {
-        let mut json = report::run_json(&outcome, a.duration.as_secs_f64(), plot.as_deref());
-        json["cost_accuracy_plot"] = cost_plot
-            .filter(|p| p.exists())
-            .map(|p| p.display().to_string())
-            .into();
-        let text = serde_json::to_vec_pretty(&json)?;
-        mimu::atomic_file::write_atomic(&path, &text)
-            .with_context(|| format!("writing {}", path.display()))?;
-        println!("report: {}", path.display());
+    if let Some(path) = &args.report {
+        write_run_report(&outcome, &args, path, plot.as_deref(), cost_plot)?;
     }
-    // Every role's faults: a slow or stalled client's undelivered messages show in the
-    // compensator's, raw loss in the compensator's, delivery failures in the publisher's.
-    let faults: Vec<String> = outcome
-        .chains
-        .iter()
-        .chain(&outcome.baseline)
-        .flat_map(|c| {
-            let method = c.config.method.as_str();
-            let roles = [
-                ("publisher", c.publisher.faults()),
-                ("compensator", c.compensator.faults()),
-                ("monitor", c.monitor.faults()),
-            ];
-            roles.into_iter().flat_map(move |(role, faults)| {
-                faults
-                    .into_iter()
-                    .map(move |f| format!("{method}, {role}: {f}"))
-            })
-        })
-        .collect();
-    let untrusted = outcome
-        .chains
-        .iter()
-        .chain(&outcome.baseline)
-        .any(|c| c.compensator.untrusted() || c.monitor.untrusted());
-    Ok(verdict(&faults, untrusted, a.allow_loss))
+    Ok(verdict(
+        &outcome.faults(),
+        outcome.untrusted(),
+        args.allow_loss,
+    ))
+}
+
+/// The run's configuration from its flags: the coefficients (the default thermal
+/// unit's for a thermal scenario without --coeffs), instance, files, cores.
+fn run_config(args: &RunArgs, started: std::time::Instant) -> anyhow::Result<RunConfig> {
+    let thermal_default =
+        args.scenario.thermal() && !args.constant_temperature && args.coeffs.is_none();
+    let (coeffs, coeffs_origin) = if thermal_default {
+        (
+            scenario::thermal_coefficients().context("the default thermal unit's coefficients")?,
+            scenario::thermal_origin(),
+        )
+    } else {
+        let source = CoeffsSource::from_path(args.coeffs.clone());
+        (source.load()?, source.describe())
+    };
+    let thermal = (coeffs.is_thermal() && !args.constant_temperature).then_some(scenario::WARM_UP);
+    let pid = std::process::id();
+    let instance = args
+        .instance
+        .clone()
+        .unwrap_or_else(|| format!("run-{pid}"));
+    let out_dir = args
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("mimu-{instance}")));
+    let cores = Cores {
+        publisher: Some(args.publisher_core),
+        compensator: Some(
+            args.compensator_core
+                .unwrap_or(Cores::default_placement().compensator.unwrap_or(0)),
+        ),
+        monitor: Some(args.monitor_core),
+    };
+    Ok(RunConfig {
+        exe: std::env::current_exe().context("locating the mimu binary")?,
+        instance,
+        coeffs,
+        coeffs_origin,
+        methods: args.methods.clone(),
+        rounds: args.rounds,
+        baseline: !args.no_baseline,
+        duration: args.duration,
+        started,
+        rate_hz: args.rate_hz.unwrap_or(args.scenario.rate_hz()),
+        batch: args.batch.unwrap_or(args.scenario.batch()),
+        seed: args.seed,
+        thermal,
+        cores,
+        compensator_wait: args.compensator_wait,
+        monitor_wait: args.monitor_wait.0,
+        pacing: args.pacing,
+        verify_every: args.verify_every,
+        out_dir,
+        paired: !args.no_paired,
+    })
+}
+
+/// The latency chart, and the cost and accuracy chart when a chain has a point on it.
+fn write_charts(
+    outcome: &mimu::pipeline::run::RunOutcome,
+    path: &Path,
+    cost: &Path,
+) -> anyhow::Result<()> {
+    latency_chart(path, outcome)?;
+    println!("latency chart: {}", path.display());
+    if !verdict::points(outcome).is_empty() {
+        cost_accuracy_chart(cost, outcome)?;
+        println!("cost and accuracy chart: {}", cost.display());
+    }
+    Ok(())
+}
+
+/// `--report`: the run's JSON report (docs/formats.md), the charts' paths in it.
+fn write_run_report(
+    outcome: &mimu::pipeline::run::RunOutcome,
+    args: &RunArgs,
+    path: &Path,
+    plot: Option<&Path>,
+    cost_plot: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let mut json = report::run_json(outcome, args.duration.as_secs_f64(), plot);
+    json["cost_accuracy_plot"] = cost_plot
+        .filter(|p| p.exists())
+        .map(|p| p.display().to_string())
+        .into();
+    let text = serde_json::to_vec_pretty(&json)?;
+    mimu::atomic_file::write_atomic(path, &text)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("report: {}", path.display());
+    Ok(())
 }

@@ -61,23 +61,23 @@ fn per_datagram(s: &str) -> Result<usize, String> {
 }
 
 /// Run `mimu send-udp`.
-pub fn run(a: SendUdpArgs) -> anyhow::Result<()> {
-    if a.rate_hz < 1.0 {
+pub fn run(args: SendUdpArgs) -> anyhow::Result<()> {
+    if args.rate_hz < 1.0 {
         anyhow::bail!("--rate-hz must be at least 1 Hz for a paced sender");
     }
     mimu::pipeline::signals::install();
     let plan = SendPlan {
-        rate_hz: a.rate_hz,
-        samples: a.samples,
-        per_datagram: a.per_datagram,
-        drop_every: a.drop_every,
-        seed: a.seed,
+        rate_hz: args.rate_hz,
+        samples: args.samples,
+        per_datagram: args.per_datagram,
+        drop_every: args.drop_every,
+        seed: args.seed,
     };
-    let s = send_simulated(&a.to, &plan)?;
+    let s = send_simulated(&args.to, &plan)?;
     println!(
         "sent {} samples in {} datagrams to {} (end marker included); left out {} datagrams \
          ({} samples)",
-        s.samples_sent, s.datagrams_sent, a.to, s.datagrams_dropped, s.samples_dropped
+        s.samples_sent, s.datagrams_sent, args.to, s.datagrams_dropped, s.samples_dropped
     );
     Ok(())
 }

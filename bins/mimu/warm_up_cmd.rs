@@ -26,21 +26,21 @@ pub struct WarmUpArgs<'a> {
 
 /// Estimate bias(T) of both triads from `log` and write the base coefficients with
 /// bias-only `thermal` tables (zero `k` and `s` terms).
-pub fn calibrate_warm_up(log: &Path, a: &WarmUpArgs<'_>) -> Result<()> {
+pub fn calibrate_warm_up(log: &Path, args: &WarmUpArgs<'_>) -> Result<()> {
     let mut coeffs =
-        Coefficients::read(a.base).with_context(|| format!("--base {}", a.base.display()))?;
+        Coefficients::read(args.base).with_context(|| format!("--base {}", args.base.display()))?;
     if coeffs.is_thermal() {
         bail!(
             "--base {}: the coefficients already depend on temperature; a warm-up log \
              adds bias terms to coefficients calibrated at one temperature (format /1)",
-            a.base.display()
+            args.base.display()
         );
     }
     let file = File::open(log).with_context(|| format!("cannot open {}", log.display()))?;
     let options = WarmUpOptions {
-        degree: a.degree,
-        t_ref_c: a.base_temp_c,
-        sensor_lag_s: a.sensor_lag_s,
+        degree: args.degree,
+        t_ref_c: args.base_temp_c,
+        sensor_lag_s: args.sensor_lag_s,
         ..WarmUpOptions::default()
     };
     let est = estimate_warm_up_log(
@@ -59,9 +59,9 @@ pub fn calibrate_warm_up(log: &Path, a: &WarmUpArgs<'_>) -> Result<()> {
     // Read back what is written: the /2 file's own checks apply to the terms.
     let text = coeffs.to_toml()?;
     Coefficients::parse(&text).context("the warm-up terms")?;
-    mimu::atomic_file::write_atomic(a.output, text.as_bytes())
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
-    println!("\nwrote {}", a.output.display());
+    mimu::atomic_file::write_atomic(args.output, text.as_bytes())
+        .with_context(|| format!("cannot write {}", args.output.display()))?;
+    println!("\nwrote {}", args.output.display());
     Ok(())
 }
 

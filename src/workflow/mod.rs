@@ -12,11 +12,16 @@
 //! - the run's fault and trust totals across its chains, on
 //!   [`crate::pipeline::run::RunOutcome`] (`faults`, `untrusted`, `interrupted`).
 
+pub mod calibrate;
 pub mod calibrate_log;
 pub mod error;
 pub mod free_log;
 mod run_totals;
 pub mod simulate;
 mod simulate_other;
+pub mod verify;
 
 pub use error::{BoxError, Result, WorkflowError};
+
+#[cfg(test)]
+mod tests;

@@ -39,17 +39,7 @@ pub(super) fn free_handheld(
     let scale = CountsScale::default();
     let unit = free::recording_unit(&base, &scale, recording.temperature.as_ref());
     let plan = free::FreeHandheldLog::plan(&recording, config.seed).step()?;
-    let comments = vec![format!(
-        "mimu {} simulated free hand-held recording: {} s still, {} holds ({:?}), {} Hz, seed {}, 16-bit offset-binary counts ({} per deg/s, {} per g, 0..65535)",
-        env!("CARGO_PKG_VERSION"),
-        recording.start_still_s,
-        recording.holds,
-        recording.orientations,
-        recording.sample_rate_hz,
-        config.seed,
-        scale.gyro_counts_per_deg_s,
-        scale.accel_counts_per_g
-    )];
+    let comments = [free_comment(&recording, &scale, config.seed)];
     free::write_log_file(
         output,
         &plan,
@@ -74,6 +64,25 @@ pub(super) fn free_handheld(
         count: Some(plan.samples as usize),
         written,
     })
+}
+
+/// The free recording's header comment: its still start, holds, rate, seed, counts.
+fn free_comment(
+    recording: &crate::simulate::free_handheld::FreeHandheldConfig,
+    scale: &crate::simulate::free_handheld::CountsScale,
+    seed: u64,
+) -> String {
+    format!(
+        "mimu {} simulated free hand-held recording: {} s still, {} holds ({:?}), {} Hz, seed {}, 16-bit offset-binary counts ({} per deg/s, {} per g, 0..65535)",
+        env!("CARGO_PKG_VERSION"),
+        recording.start_still_s,
+        recording.holds,
+        recording.orientations,
+        recording.sample_rate_hz,
+        seed,
+        scale.gyro_counts_per_deg_s,
+        scale.accel_counts_per_g
+    )
 }
 
 /// The static warm-up log of the thermal unit (and its truth).

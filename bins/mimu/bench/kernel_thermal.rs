@@ -193,16 +193,8 @@ fn thermal_kernel(
     })
 }
 
-/// Largest errors of `kernel` over `ramp` (in batches of 1024) against the f64 model
-/// of `method` at each sample's temperature (`temperature: false` runs the kernel
-/// without the temperatures, as a compensator without a temperature input would).
-fn ramp_error(
-    coeffs: &Coefficients,
-    method: Method,
-    kernel: &Subject,
-    ramp: &SoaBatch<f32>,
-    temperature: bool,
-) -> (f64, f64) {
+/// `kernel` run over `ramp` in batches of 1024 (with or without its temperatures).
+fn run_over_ramp(kernel: &Subject, ramp: &SoaBatch<f32>, temperature: bool) -> SoaBatch<f32> {
     let n = ramp.len();
     let mut out = SoaBatch::<f32>::zeroed(n);
     let full = ramp.as_in();
@@ -233,6 +225,21 @@ fn ramp_error(
             }
         }
     }
+    out
+}
+
+/// Largest errors of `kernel` over `ramp` (in batches of 1024) against the f64 model
+/// of `method` at each sample's temperature (`temperature: false` runs the kernel
+/// without the temperatures, as a compensator without a temperature input would).
+fn ramp_error(
+    coeffs: &Coefficients,
+    method: Method,
+    kernel: &Subject,
+    ramp: &SoaBatch<f32>,
+    temperature: bool,
+) -> (f64, f64) {
+    let n = ramp.len();
+    let out = run_over_ramp(kernel, ramp, temperature);
     let (mut eg, mut ea) = (0.0f64, 0.0f64);
     for i in 0..n {
         let (rg, ra) = compensate_f64(
@@ -261,14 +268,14 @@ fn ramp_error(
     (eg, ea)
 }
 
-/// Measure the thermal kernels. `quick` cuts trials, samples and the ramp.
-pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError> {
-    let thermal = thermal_example()?;
-    let constant = ImuTruth::default_unit().exact_coefficients()?;
-    let plan = CostPlan {
-        trials: if quick { 7 } else { 21 },
-        samples_per_trial: if quick { 1 << 17 } else { 1 << 19 },
-    };
+/// The cost of every thermal variant (and memcpy, the constant direct kernel, the
+/// textbook inverse) on each temperature input.
+fn speeds(
+    thermal: &Coefficients,
+    constant: &Coefficients,
+    plan: CostPlan,
+    progress: &Progress,
+) -> Result<Vec<ThermalCosts>, ModelError> {
     let mut speed = Vec::new();
     for input in INPUTS {
         let batch = raw_batch::<f32>(IN_CACHE_BATCH, 7).with_temp_ramp(
@@ -280,13 +287,13 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
             ("memcpy", Subject::Memcpy),
             (
                 "direct (constant)",
-                Subject::Kernel(Kernel::new(Method::Direct, &constant)?),
+                Subject::Kernel(Kernel::new(Method::Direct, constant)?),
             ),
         ];
         for (name, method, q) in thermal_variants() {
-            kernels.push((name, Subject::Kernel(thermal_kernel(&thermal, method, q)?)));
+            kernels.push((name, Subject::Kernel(thermal_kernel(thermal, method, q)?)));
         }
-        kernels.push((TEXTBOOK, Subject::Textbook(TextbookInverse::new(&thermal)?)));
+        kernels.push((TEXTBOOK, Subject::Textbook(TextbookInverse::new(thermal)?)));
         let costs = measure_kernels(&kernels, &batch, plan);
         progress.stage(format_args!(
             "thermal kernels, {} input: {}",
@@ -300,12 +307,22 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
         speed.push(ThermalCosts { input, costs });
     }
 
-    let samples = if quick { 1 << 16 } else { 1 << 19 };
+    Ok(speed)
+}
+
+/// The largest error of every thermal variant over a ramp of `samples` across
+/// [`ERROR_RAMP_C`], against the f64 model (and of the direct kernel ignoring the
+/// temperature).
+fn errors(
+    thermal: &Coefficients,
+    samples: usize,
+    progress: &Progress,
+) -> Result<Vec<ThermalError>, ModelError> {
     let ramp = raw_batch::<f32>(samples, 11).with_temp_ramp(ERROR_RAMP_C[0], ERROR_RAMP_C[1], 0.0);
     let mut error = Vec::new();
     for (name, method, q) in thermal_variants() {
-        let k = Subject::Kernel(thermal_kernel(&thermal, method, q)?);
-        let (gyro_rad_s, accel_m_s2) = ramp_error(&thermal, method, &k, &ramp, true);
+        let k = Subject::Kernel(thermal_kernel(thermal, method, q)?);
+        let (gyro_rad_s, accel_m_s2) = ramp_error(thermal, method, &k, &ramp, true);
         let inverse_recomputations = match &k {
             Subject::Kernel(k) => k.inverse_recomputations(),
             _ => 0,
@@ -318,9 +335,9 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
             inverse_recomputations,
         });
     }
-    let textbook = Subject::Textbook(TextbookInverse::new(&thermal)?);
+    let textbook = Subject::Textbook(TextbookInverse::new(thermal)?);
     let (gyro_rad_s, accel_m_s2) =
-        ramp_error(&thermal, Method::InversePerSample, &textbook, &ramp, true);
+        ramp_error(thermal, Method::InversePerSample, &textbook, &ramp, true);
     error.push(ThermalError {
         variant: TEXTBOOK,
         quantum_c: None,
@@ -330,8 +347,8 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
     });
     // What the temperature terms are worth: the same unit compensated at its reference
     // temperature whatever the temperature is.
-    let k = Subject::Kernel(thermal_kernel(&thermal, Method::Direct, None)?);
-    let (gyro_rad_s, accel_m_s2) = ramp_error(&thermal, Method::Direct, &k, &ramp, false);
+    let k = Subject::Kernel(thermal_kernel(thermal, Method::Direct, None)?);
+    let (gyro_rad_s, accel_m_s2) = ramp_error(thermal, Method::Direct, &k, &ramp, false);
     error.push(ThermalError {
         variant: "direct, temperature ignored",
         quantum_c: None,
@@ -352,6 +369,20 @@ pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError>
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    Ok(error)
+}
+
+/// Measure the thermal kernels. `quick` cuts trials, samples and the ramp.
+pub fn run(quick: bool, progress: &Progress) -> Result<ThermalSuite, ModelError> {
+    let thermal = thermal_example()?;
+    let constant = ImuTruth::default_unit().exact_coefficients()?;
+    let plan = CostPlan {
+        trials: if quick { 7 } else { 21 },
+        samples_per_trial: if quick { 1 << 17 } else { 1 << 19 },
+    };
+    let speed = speeds(&thermal, &constant, plan, progress)?;
+    let samples = if quick { 1 << 16 } else { 1 << 19 };
+    let error = errors(&thermal, samples, progress)?;
     Ok(ThermalSuite {
         batch: IN_CACHE_BATCH,
         error_ramp_c: ERROR_RAMP_C,

@@ -78,19 +78,7 @@ impl BenchReport {
         latency_batch: usize,
         throughput: Vec<Throughput>,
     ) -> Self {
-        let k = |v: &str, b: usize| kernels.median(v, b);
-        let mut in_cache = BTreeMap::new();
-        for v in ["direct", "inverse-per-sample", "inverse-cached", "memcpy"] {
-            if let Some(x) = k(v, IN_CACHE_BATCH) {
-                in_cache.insert(v.to_string(), x);
-            }
-        }
-        let mut large = BTreeMap::new();
-        for v in ["direct", "memcpy"] {
-            if let Some(x) = k(v, LARGE_BATCH) {
-                large.insert(v.to_string(), x);
-            }
-        }
+        let (in_cache, large) = kernel_costs(&kernels);
         let p50: BTreeMap<String, u64> = latency
             .iter()
             .map(|c| (c.chain.to_string(), c.latency_ns.p50))
@@ -99,88 +87,10 @@ impl BenchReport {
             .iter()
             .map(|c| (c.chain.to_string(), c.latency_ns.p99))
             .collect();
-        let mut tp = BTreeMap::new();
-        if let Some(t) = throughput
-            .iter()
-            .find(|t| t.batch == 1024)
-            .or(throughput.last())
-        {
-            tp.insert("direct".to_string(), t.sustained_hz);
-            tp.insert("lost".to_string(), t.lost as f64);
-            tp.insert("confirmed".to_string(), f64::from(u8::from(t.confirmed)));
-            tp.insert("batch".to_string(), t.batch as f64);
-        }
-        let thermal = &kernels.thermal;
-        let kernel_thermal_ns_per_sample = INPUTS
-            .iter()
-            .filter_map(|i| {
-                let s = thermal.speed.iter().find(|s| s.input.name == i.name)?;
-                let costs = s
-                    .costs
-                    .iter()
-                    .map(|c| (c.variant.to_string(), c.median_ns))
-                    .collect();
-                Some((i.name.to_string(), costs))
-            })
-            .collect();
-        let thermal_error_vs_reference = thermal
-            .error
-            .iter()
-            .map(|e| {
-                let v = BTreeMap::from([
-                    ("gyro_rad_s".to_string(), e.gyro_rad_s),
-                    ("accel_m_s2".to_string(), e.accel_m_s2),
-                ]);
-                (e.variant.to_string(), v)
-            })
-            .collect();
-        let mut ratios = thermal_ratios(thermal);
-        ratios.extend(thermal.reference_ratios());
-        ratios.extend(kernels.g_sensitivity.ratios());
-        let lat = |m: &str| p50.get(m).map(|&v| v as f64);
-        for (name, value) in [
-            (
-                "inverse_per_sample_over_direct",
-                ratio(
-                    k("inverse-per-sample", IN_CACHE_BATCH),
-                    k("direct", IN_CACHE_BATCH),
-                ),
-            ),
-            (
-                "inverse_cached_over_direct",
-                ratio(
-                    k("inverse-cached", IN_CACHE_BATCH),
-                    k("direct", IN_CACHE_BATCH),
-                ),
-            ),
-            (
-                "direct_avx2_over_direct",
-                ratio(
-                    k("direct (avx2+fma)", IN_CACHE_BATCH),
-                    k("direct", IN_CACHE_BATCH),
-                ),
-            ),
-            (
-                "direct_over_memcpy_in_cache",
-                ratio(k("direct", IN_CACHE_BATCH), k("memcpy", IN_CACHE_BATCH)),
-            ),
-            (
-                "direct_over_memcpy_out_of_cache",
-                ratio(k("direct", LARGE_BATCH), k("memcpy", LARGE_BATCH)),
-            ),
-            (
-                "pipeline_p50_direct_over_relay",
-                ratio(lat("direct"), lat("relay")),
-            ),
-            (
-                "pipeline_p50_inverse_per_sample_over_relay",
-                ratio(lat("inverse-per-sample"), lat("relay")),
-            ),
-        ] {
-            if let Some(v) = value {
-                ratios.insert(name.to_string(), v);
-            }
-        }
+        let tp = throughput_figures(&throughput);
+        let (kernel_thermal_ns_per_sample, thermal_error_vs_reference) =
+            thermal_figures(&kernels.thermal);
+        let ratios = all_ratios(&kernels, &p50);
         Self {
             format: "mimu-bench/1",
             quick,
@@ -252,6 +162,17 @@ impl BenchReport {
         }
         thermal_table(&mut s, &self.kernel_sweep.thermal);
         g_table(&mut s, &self.kernel_sweep.g_sensitivity);
+        self.latency_table(&mut s);
+        self.throughput_table(&mut s);
+        let _ = writeln!(s, "\nratios");
+        for (k, v) in &self.ratios {
+            let _ = writeln!(s, "  {k:<44} {v:>8.3}");
+        }
+        s
+    }
+
+    /// The chains' end-to-end latency, ns.
+    fn latency_table(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\nend-to-end latency through three processes, {} Hz, batch {} (ns)",
@@ -278,6 +199,10 @@ impl BenchReport {
                 c.monitor_wait
             );
         }
+    }
+
+    /// The highest rate held per batch, with its confirmation trials.
+    fn throughput_table(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\nthroughput, direct: the highest rate that held a whole confirmation trial"
@@ -316,12 +241,119 @@ impl BenchReport {
                 t.batch, held, t.lost, t.search_hz, confirmations
             );
         }
-        let _ = writeln!(s, "\nratios");
-        for (k, v) in &self.ratios {
-            let _ = writeln!(s, "  {k:<44} {v:>8.3}");
-        }
-        s
     }
+}
+
+/// The kernels' medians in cache (batch 1024) and out of cache, ns per sample.
+fn kernel_costs(kernels: &KernelSuite) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
+    let k = |v: &str, b: usize| kernels.median(v, b);
+    let mut in_cache = BTreeMap::new();
+    for v in ["direct", "inverse-per-sample", "inverse-cached", "memcpy"] {
+        if let Some(x) = k(v, IN_CACHE_BATCH) {
+            in_cache.insert(v.to_string(), x);
+        }
+    }
+    let mut large = BTreeMap::new();
+    for v in ["direct", "memcpy"] {
+        if let Some(x) = k(v, LARGE_BATCH) {
+            large.insert(v.to_string(), x);
+        }
+    }
+    (in_cache, large)
+}
+
+/// The throughput figures of batch 1024 (else the last batch measured).
+fn throughput_figures(throughput: &[Throughput]) -> BTreeMap<String, f64> {
+    let mut tp = BTreeMap::new();
+    if let Some(t) = throughput
+        .iter()
+        .find(|t| t.batch == 1024)
+        .or(throughput.last())
+    {
+        tp.insert("direct".to_string(), t.sustained_hz);
+        tp.insert("lost".to_string(), t.lost as f64);
+        tp.insert("confirmed".to_string(), f64::from(u8::from(t.confirmed)));
+        tp.insert("batch".to_string(), t.batch as f64);
+    }
+    tp
+}
+
+/// Per temperature input, each thermal variant's cost (ns per sample); per variant,
+/// its largest error against the f64 reference (rad/s, m/s²).
+type ThermalFigures = (
+    BTreeMap<String, BTreeMap<String, f64>>,
+    BTreeMap<String, BTreeMap<String, f64>>,
+);
+
+fn thermal_figures(thermal: &ThermalSuite) -> ThermalFigures {
+    let costs = INPUTS
+        .iter()
+        .filter_map(|i| {
+            let s = thermal.speed.iter().find(|s| s.input.name == i.name)?;
+            let costs = s
+                .costs
+                .iter()
+                .map(|c| (c.variant.to_string(), c.median_ns))
+                .collect();
+            Some((i.name.to_string(), costs))
+        })
+        .collect();
+    let errors = thermal
+        .error
+        .iter()
+        .map(|e| {
+            let v = BTreeMap::from([
+                ("gyro_rad_s".to_string(), e.gyro_rad_s),
+                ("accel_m_s2".to_string(), e.accel_m_s2),
+            ]);
+            (e.variant.to_string(), v)
+        })
+        .collect();
+    (costs, errors)
+}
+
+/// Every ratio of the report: the thermal and g-sensitivity kernels', the kernels'
+/// against each other and memcpy, the chains' p50 against the relay's.
+fn all_ratios(kernels: &KernelSuite, p50: &BTreeMap<String, u64>) -> BTreeMap<String, f64> {
+    let k = |v: &str, b: usize| kernels.median(v, b);
+    let thermal = &kernels.thermal;
+    let mut ratios = thermal_ratios(thermal);
+    ratios.extend(thermal.reference_ratios());
+    ratios.extend(kernels.g_sensitivity.ratios());
+    let lat = |m: &str| p50.get(m).map(|&v| v as f64);
+    let in_cache = |a: &str, b: &str| ratio(k(a, IN_CACHE_BATCH), k(b, IN_CACHE_BATCH));
+    for (name, value) in [
+        (
+            "inverse_per_sample_over_direct",
+            in_cache("inverse-per-sample", "direct"),
+        ),
+        (
+            "inverse_cached_over_direct",
+            in_cache("inverse-cached", "direct"),
+        ),
+        (
+            "direct_avx2_over_direct",
+            in_cache("direct (avx2+fma)", "direct"),
+        ),
+        ("direct_over_memcpy_in_cache", in_cache("direct", "memcpy")),
+        (
+            "direct_over_memcpy_out_of_cache",
+            ratio(k("direct", LARGE_BATCH), k("memcpy", LARGE_BATCH)),
+        ),
+        (
+            "pipeline_p50_direct_over_relay",
+            ratio(lat("direct"), lat("relay")),
+        ),
+        (
+            "pipeline_p50_inverse_per_sample_over_relay",
+            ratio(lat("inverse-per-sample"), lat("relay")),
+        ),
+    ] {
+        if let Some(v) = value {
+            ratios.insert(name.to_string(), v);
+        }
+    }
+    ratios
 }
 
 /// The thermal ratios per temperature input: thermal direct over memcpy and over the

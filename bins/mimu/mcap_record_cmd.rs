@@ -14,7 +14,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-pub const RECORD_EXAMPLES: &str = "Examples:
+pub const MCAP_RECORD_EXAMPLES: &str = "Examples:
   mimu record -o run.mcap                          # instance mimu, until the end of the stream or Ctrl-C
   mimu record --instance rig -o rig.mcap --summary record.json
   mimu record -o run.mcap --frame-id imu_link --allow-loss
@@ -32,7 +32,7 @@ they reached the recorder, messages out of order, or a relay stream in raw units
 
 /// `mimu record`.
 #[derive(Args)]
-pub struct RecordArgs {
+pub struct McapRecordArgs {
     /// Instance name: records mimu/<instance>/corrected.
     #[arg(long, default_value = "mimu")]
     instance: String,
@@ -64,15 +64,15 @@ pub struct RecordArgs {
 }
 
 /// Run `mimu record`.
-pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: McapRecordArgs) -> anyhow::Result<ExitCode> {
     signals::install();
     let cfg = RecordConfig {
-        instance: a.instance,
-        output: a.output,
-        frame_id: a.frame_id,
-        wait: a.wait,
-        raw: a.raw,
-        compression: a.compression,
+        instance: args.instance,
+        output: args.output,
+        frame_id: args.frame_id,
+        wait: args.wait,
+        raw: args.raw,
+        compression: args.compression,
     };
     let terminal = std::io::stderr().is_terminal();
     let s = record(&cfg, |p: &RecordProgress| {
@@ -80,7 +80,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
             eprintln!("[{:>7.1} s] {} messages", p.elapsed_s, p.messages);
         }
     })?;
-    if let Some(p) = &a.summary {
+    if let Some(p) = &args.summary {
         summary::write(p, &s)?;
     }
     println!(
@@ -109,6 +109,6 @@ pub fn run(a: RecordArgs) -> anyhow::Result<ExitCode> {
     Ok(exit::of_stream(
         !faults.is_empty(),
         s.untrusted(),
-        a.allow_loss,
+        args.allow_loss,
     ))
 }
