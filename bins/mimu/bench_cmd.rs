@@ -68,28 +68,9 @@ pub struct BenchArgs {
     throughput_batches: Vec<usize>,
 }
 
+/// `mimu bench`: every suite, the table on stdout, the JSON report and the figures.
 pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
-    // Both outputs are checked before minutes of measurement, not after (the
-    // report's directory is created if needed, like --out-dir).
-    let report_dir = args.report.parent().filter(|d| !d.as_os_str().is_empty());
-    outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
-        .and_then(|()| match args.report.is_dir() {
-            true => Err(format!(
-                "{} is a directory: give a file name",
-                args.report.display()
-            )),
-            false => Ok(()),
-        })
-        .map_err(|e| anyhow::anyhow!("--report {}: {e}", args.report.display()))?;
-    outputs::check_output_dir(&args.out_dir)
-        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", args.out_dir.display()))?;
-    if args.bridge {
-        // Before minutes of kernels, not after.
-        if !cfg!(feature = "bridge") {
-            anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
-        }
-        mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
-    }
+    check_bench_outputs(&args)?;
     mimu::pipeline::signals::install();
     let cores = if args.no_pin {
         Cores {
@@ -119,6 +100,39 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
     tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();
     let outcome = run(&cfg, &progress)?;
+    write_bench_report(outcome, &args.report)
+}
+
+/// The outputs checked before minutes of measurement, not after (the report's
+/// directory is created if needed, like --out-dir), and --bridge's requirements.
+fn check_bench_outputs(args: &BenchArgs) -> anyhow::Result<()> {
+    let report_dir = args.report.parent().filter(|d| !d.as_os_str().is_empty());
+    outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
+        .and_then(|()| match args.report.is_dir() {
+            true => Err(format!(
+                "{} is a directory: give a file name",
+                args.report.display()
+            )),
+            false => Ok(()),
+        })
+        .map_err(|e| anyhow::anyhow!("--report {}: {e}", args.report.display()))?;
+    outputs::check_output_dir(&args.out_dir)
+        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", args.out_dir.display()))?;
+    if args.bridge {
+        // Before minutes of kernels, not after.
+        if !cfg!(feature = "bridge") {
+            anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
+        }
+        mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Print the table (and the bridge's), write the JSON report and name the figures.
+fn write_bench_report(
+    outcome: crate::bench::BenchOutcome,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
     let report = outcome.report;
     print!("{}", report.table());
     let mut json = serde_json::to_value(&report)?;
@@ -127,12 +141,12 @@ pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
         json["bridge"] = bridge;
     }
     let json = serde_json::to_string_pretty(&json)?;
-    if let Some(dir) = args.report.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    mimu::atomic_file::write_atomic(&args.report, json.as_bytes())
-        .with_context(|| format!("writing {}", args.report.display()))?;
-    println!("report: {}", args.report.display());
+    mimu::atomic_file::write_atomic(path, json.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("report: {}", path.display());
     for p in &report.plots {
         println!("figure: {p}");
     }

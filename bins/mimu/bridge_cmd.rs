@@ -231,24 +231,33 @@ pub struct ProbeArgs {
     quiet: bool,
 }
 
+/// An importer's flag given with --export: said on stderr, exit code 2 (clap's
+/// `requires` does not see the other side's absence here, both being in one required
+/// group, so the import-only flags are checked by hand).
+fn import_flags_on_export(args: &BridgeArgs) -> Option<ExitCode> {
+    if args.export.is_empty() {
+        return None;
+    }
+    for (given, flag) in [
+        (args.remote_instance.is_some(), "--remote-instance"),
+        (args.wait_timeout.is_some(), "--wait-timeout"),
+    ] {
+        if given {
+            eprintln!("error: {flag} is for the importer: use it with --import, not --export");
+            return Some(ExitCode::from(2));
+        }
+    }
+    None
+}
+
 /// Run `mimu bridge …`.
 pub fn run(args: BridgeArgs) -> anyhow::Result<ExitCode> {
     signals::install();
     if let Some(BridgeSub::Probe(p)) = args.probe {
         return run_probe(p);
     }
-    if !args.export.is_empty() {
-        // clap's `requires` does not see the other side's absence here (both are in
-        // one required group), so the import-only flags are checked by hand.
-        for (given, flag) in [
-            (args.remote_instance.is_some(), "--remote-instance"),
-            (args.wait_timeout.is_some(), "--wait-timeout"),
-        ] {
-            if given {
-                eprintln!("error: {flag} is for the importer: use it with --import, not --export");
-                return Ok(ExitCode::from(2));
-            }
-        }
+    if let Some(code) = import_flags_on_export(&args) {
+        return Ok(code);
     }
     let zenoh = args.zenoh.options();
     // As the roles: before any shared memory is mapped, so every later mapping (the

@@ -7,10 +7,9 @@ use super::calibrate_log::{self, LogCalibrationConfig, LogPoints};
 use super::simulate::{self, LogMotion, Schedule, SimulateConfig, SimulateMode};
 use super::verify::{self, VerifyConfig};
 use crate::estimate::{EstimateOptions, ThermalOptions};
-use crate::model::Imu;
+use crate::model::{DirectModel, Imu};
 use crate::segment::SegmentOptions;
 use crate::simulate::ImuTruth;
-use std::path::Path;
 
 /// A simulation of the default unit, seed 1, 100 Hz, no Earth rate.
 fn sim(mode: SimulateMode, exact: bool) -> SimulateConfig {
@@ -38,7 +37,11 @@ fn short_paper(samples: usize) -> Schedule {
 
 /// The largest |estimate − truth| of every K and b, relative to `scale` (1, or the
 /// estimate's σ element by element).
-fn worst_miss(est: &Imu, truth: &Imu, sigma: Option<&Imu>) -> f64 {
+fn worst_miss(
+    est: &Imu<DirectModel>,
+    truth: &Imu<DirectModel>,
+    sigma: Option<&Imu<crate::coeffs::TriadSigma>>,
+) -> f64 {
     let mut worst = 0f64;
     for (e, t, s) in [
         (&est.gyro, &truth.gyro, sigma.map(|s| &s.gyro)),

@@ -318,10 +318,56 @@ fn lost_of(out: &ChainOutcome) -> u64 {
 }
 
 /// Run the suite.
+/// Stage p50s of each chain (the monitor's histograms other than e2e), per round.
+type Stages = Vec<std::collections::BTreeMap<String, Vec<u64>>>;
+
 pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchError> {
     progress.stage("making two hosts (network namespaces, veth pair)");
     let hosts = Hosts::new("bench").map_err(|e| BenchError::Bridge(e.to_string()))?;
-    let link = format!(
+    let link = link_text(&hosts);
+    let seats = placements(plan.pin);
+    let mut paths = empty_paths(&seats);
+    let mut stages: Stages = vec![Default::default(); 3];
+    for round in 0..plan.rounds {
+        let at = Round {
+            hosts: &hosts,
+            plan,
+            seats: &seats,
+            round,
+            progress,
+        };
+        chain_round(&at, &mut paths, &mut stages)?;
+        probe_round(&at, &mut paths[3])?;
+    }
+    finish_paths(&mut paths, &stages);
+    let throughput = throughput(&hosts, plan, seats.bridged, progress)?;
+    let ratios = ratios(&paths);
+    let targets = std::collections::BTreeMap::from([
+        (
+            "bridge_over_zenoh_p50_max".to_string(),
+            TARGET_BRIDGE_OVER_ZENOH,
+        ),
+        (
+            "throughput_samples_per_s_min".to_string(),
+            TARGET_THROUGHPUT_SAMPLES_PER_S,
+        ),
+    ]);
+    Ok(BridgeSuite {
+        link,
+        rate_hz: plan.rate_hz,
+        batch: plan.batch,
+        duration_s: plan.duration.as_secs_f64(),
+        rounds: plan.rounds,
+        latency: paths,
+        ratios,
+        targets,
+        throughput,
+    })
+}
+
+/// The two hosts' link as the report names it.
+fn link_text(hosts: &Hosts) -> String {
+    format!(
         "veth pair {} ({}) <-> {} ({}), network namespaces {} and {}",
         hosts.a.iface(),
         hosts.a.addr(),
@@ -329,9 +375,12 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
         hosts.b.addr(),
         hosts.a.name(),
         hosts.b.name()
-    );
-    let seats = placements(plan.pin);
-    let mut paths: Vec<PathLatency> = ["local", "local-blocking", "bridge", "zenoh-only"]
+    )
+}
+
+/// The four paths compared, before their first round.
+fn empty_paths(seats: &Seats) -> Vec<PathLatency> {
+    ["local", "local-blocking", "bridge", "zenoh-only"]
         .iter()
         .map(|&path| PathLatency {
             path,
@@ -357,104 +406,130 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
                 ),
             },
         })
-        .collect();
-    // Each chain's stages (the monitor's histograms other than e2e), per round.
-    let mut stages: Vec<std::collections::BTreeMap<String, Vec<u64>>> = vec![Default::default(); 3];
-    for round in 0..plan.rounds {
-        for (i, (side, placement)) in [
-            (MonitorSide::Local, seats.local),
-            (MonitorSide::Local, seats.bridged),
-            (MonitorSide::Bridged, seats.bridged),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let name = paths[i].path;
-            let mut c = ChainPlan::new(
-                &plan.exe,
-                &chain::unique_instance(&format!("{}-{name}", plan.instance)),
-                plan.rate_hz,
-                plan.batch,
-                0,
-            );
-            c.samples = None;
-            c.duration = Some(plan.duration);
-            c.monitor = side;
-            c.streams = Streams::Corrected;
-            c.placement = placement;
-            c.allow_loss = true;
-            let out = chain::run_chain(&hosts, &c)?;
-            if !check_exits(name, &out.exit_codes) {
-                return Err(chain_failed(name, &out));
-            }
-            let e2e = out
-                .monitor
-                .histograms
-                .get("e2e_ns")
-                .cloned()
-                .unwrap_or_default();
-            progress.stage(format_args!(
-                "bridge latency round {}/{}, {name}: p50 {} ns, p99 {} ns, lost {}",
-                round + 1,
-                plan.rounds,
-                e2e.p50,
-                e2e.p99,
-                lost_of(&out)
-            ));
-            for (k, h) in &out.monitor.histograms {
-                if k.ends_with("_ns") && k != "e2e_ns" {
-                    stages[i].entry(k.clone()).or_default().push(h.p50);
-                }
-            }
-            let p = &mut paths[i];
-            p.rounds.push(e2e);
-            p.samples_published += out.publisher.samples_published;
-            p.samples_received += out.monitor.samples_received;
-            p.samples_lost += lost_of(&out);
+        .collect()
+}
+
+/// One latency round's context.
+struct Round<'a> {
+    hosts: &'a Hosts,
+    plan: &'a BridgePlan,
+    seats: &'a Seats,
+    round: usize,
+    progress: &'a Progress,
+}
+
+/// One round of the three chains (local, local-blocking, bridge).
+fn chain_round(
+    at: &Round<'_>,
+    paths: &mut [PathLatency],
+    stages: &mut Stages,
+) -> Result<(), BenchError> {
+    let (hosts, plan, seats, round, progress) =
+        (at.hosts, at.plan, at.seats, at.round, at.progress);
+    for (i, (side, placement)) in [
+        (MonitorSide::Local, seats.local),
+        (MonitorSide::Local, seats.bridged),
+        (MonitorSide::Bridged, seats.bridged),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let name = paths[i].path;
+        let mut c = ChainPlan::new(
+            &plan.exe,
+            &chain::unique_instance(&format!("{}-{name}", plan.instance)),
+            plan.rate_hz,
+            plan.batch,
+            0,
+        );
+        c.samples = None;
+        c.duration = Some(plan.duration);
+        c.monitor = side;
+        c.streams = Streams::Corrected;
+        c.placement = placement;
+        c.allow_loss = true;
+        let out = chain::run_chain(hosts, &c)?;
+        if !check_exits(name, &out.exit_codes) {
+            return Err(chain_failed(name, &out));
         }
-        let probe = ProbePlan {
-            exe: plan.exe.clone(),
-            instance: chain::unique_instance(&format!("{}-probe", plan.instance)),
-            rate_hz: plan.rate_hz,
-            batch: plan.batch,
-            samples: None,
-            duration: Some(plan.duration),
-            pacing: Pacing::Auto,
-            send_core: seats.probe_send,
-            receive: seats.probe_receive,
-            port: chain::fresh_port(),
-            watchdog: plan.duration + Duration::from_secs(60),
-        };
-        let out = chain::run_probe(&hosts, &probe)?;
-        if !check_exits("zenoh-only", &out.exit_codes) {
-            return Err(BenchError::Bridge(format!(
-                "zenoh-only probe: exit codes {:?}; stderr {:?}",
-                out.exit_codes, out.stderr
-            )));
-        }
-        let read = |v: &serde_json::Value| -> Result<ProbeSummary, BenchError> {
-            serde_json::from_value(v.clone())
-                .map_err(|e| BenchError::Bridge(format!("the probe's report: {e}")))
-        };
-        let (send, recv) = (read(&out.send)?, read(&out.receive)?);
-        let a = &recv.accounting;
-        let lost = a.samples_lost
-            + send
-                .samples_sent
-                .saturating_sub(a.samples_received + a.samples_lost);
+        let e2e = out
+            .monitor
+            .histograms
+            .get("e2e_ns")
+            .cloned()
+            .unwrap_or_default();
         progress.stage(format_args!(
-            "bridge latency round {}/{}, zenoh-only: p50 {} ns, p99 {} ns, lost {lost}",
+            "bridge latency round {}/{}, {name}: p50 {} ns, p99 {} ns, lost {}",
             round + 1,
             plan.rounds,
-            recv.latency_ns.p50,
-            recv.latency_ns.p99
+            e2e.p50,
+            e2e.p99,
+            lost_of(&out)
         ));
-        let p = &mut paths[3];
-        p.rounds.push(recv.latency_ns);
-        p.samples_published += send.samples_sent;
-        p.samples_received += a.samples_received;
-        p.samples_lost += lost;
+        for (k, h) in &out.monitor.histograms {
+            if k.ends_with("_ns") && k != "e2e_ns" {
+                stages[i].entry(k.clone()).or_default().push(h.p50);
+            }
+        }
+        let p = &mut paths[i];
+        p.rounds.push(e2e);
+        p.samples_published += out.publisher.samples_published;
+        p.samples_received += out.monitor.samples_received;
+        p.samples_lost += lost_of(&out);
     }
+    Ok(())
+}
+
+/// One round of the Zenoh-only probe.
+fn probe_round(at: &Round<'_>, p: &mut PathLatency) -> Result<(), BenchError> {
+    let (hosts, plan, seats, round, progress) =
+        (at.hosts, at.plan, at.seats, at.round, at.progress);
+    let probe = ProbePlan {
+        exe: plan.exe.clone(),
+        instance: chain::unique_instance(&format!("{}-probe", plan.instance)),
+        rate_hz: plan.rate_hz,
+        batch: plan.batch,
+        samples: None,
+        duration: Some(plan.duration),
+        pacing: Pacing::Auto,
+        send_core: seats.probe_send,
+        receive: seats.probe_receive,
+        port: chain::fresh_port(),
+        watchdog: plan.duration + Duration::from_secs(60),
+    };
+    let out = chain::run_probe(hosts, &probe)?;
+    if !check_exits("zenoh-only", &out.exit_codes) {
+        return Err(BenchError::Bridge(format!(
+            "zenoh-only probe: exit codes {:?}; stderr {:?}",
+            out.exit_codes, out.stderr
+        )));
+    }
+    let read = |v: &serde_json::Value| -> Result<ProbeSummary, BenchError> {
+        serde_json::from_value(v.clone())
+            .map_err(|e| BenchError::Bridge(format!("the probe's report: {e}")))
+    };
+    let (send, recv) = (read(&out.send)?, read(&out.receive)?);
+    let a = &recv.accounting;
+    let lost = a.samples_lost
+        + send
+            .samples_sent
+            .saturating_sub(a.samples_received + a.samples_lost);
+    progress.stage(format_args!(
+        "bridge latency round {}/{}, zenoh-only: p50 {} ns, p99 {} ns, lost {lost}",
+        round + 1,
+        plan.rounds,
+        recv.latency_ns.p50,
+        recv.latency_ns.p99
+    ));
+    p.rounds.push(recv.latency_ns);
+    p.samples_published += send.samples_sent;
+    p.samples_received += a.samples_received;
+    p.samples_lost += lost;
+    Ok(())
+}
+
+/// Each path's p50 and p99: the median over the rounds; its stages' p50s likewise.
+fn finish_paths(paths: &mut [PathLatency], stages: &Stages) {
     for (i, p) in paths.iter_mut().enumerate() {
         p.p50_ns = median(p.rounds.iter().map(|r| r.p50).collect());
         p.p99_ns = median(p.rounds.iter().map(|r| r.p99).collect());
@@ -465,30 +540,6 @@ pub fn run(plan: &BridgePlan, progress: &Progress) -> Result<BridgeSuite, BenchE
                 .collect();
         }
     }
-    let throughput = throughput(&hosts, plan, seats.bridged, progress)?;
-
-    let ratios = ratios(&paths);
-    let targets = std::collections::BTreeMap::from([
-        (
-            "bridge_over_zenoh_p50_max".to_string(),
-            TARGET_BRIDGE_OVER_ZENOH,
-        ),
-        (
-            "throughput_samples_per_s_min".to_string(),
-            TARGET_THROUGHPUT_SAMPLES_PER_S,
-        ),
-    ]);
-    Ok(BridgeSuite {
-        link,
-        rate_hz: plan.rate_hz,
-        batch: plan.batch,
-        duration_s: plan.duration.as_secs_f64(),
-        rounds: plan.rounds,
-        latency: paths,
-        ratios,
-        targets,
-        throughput,
-    })
 }
 
 fn trial(
@@ -590,30 +641,15 @@ fn throughput(
         .filter(|t| t.passed())
         .max_by(|a, b| a.achieved_hz.total_cmp(&b.achieved_hz))
         .cloned();
-    let mut confirmations = Vec::new();
-    let mut headline = (best.as_ref().map_or(0.0, |b| b.achieved_hz), false);
-    if let (Some(length), Some(best)) = (plan.confirm, &best) {
-        headline = (0.0, false);
-        let mut rate = best.requested_hz;
-        for attempt in 1..=3 {
-            let t = trial(
-                hosts,
-                plan,
-                placement,
-                rate,
-                length,
-                &format!("confirm-{attempt}"),
-                progress,
-            )?;
-            let (passed, achieved) = (t.passed(), t.achieved_hz);
-            confirmations.push(t);
-            if passed {
-                headline = (achieved, true);
-                break;
-            }
-            rate = 0.75 * if rate > 0.0 { rate } else { achieved };
+    let (headline, confirmations) = match (plan.confirm, &best) {
+        (Some(length), Some(best)) => {
+            confirm(hosts, plan, placement, best.requested_hz, length, progress)?
         }
-    }
+        _ => (
+            (best.as_ref().map_or(0.0, |b| b.achieved_hz), false),
+            Vec::new(),
+        ),
+    };
     Ok(BridgeThroughput {
         batch: 1024,
         placement: describe(&throughput_placement(placement), true),
@@ -622,6 +658,40 @@ fn throughput(
         trials,
         confirmations,
     })
+}
+
+/// The confirmation of the best rate: full-length trials at it, 25 % lower after each
+/// failure (at most 3); the rate held (samples/s) and whether one was held.
+fn confirm(
+    hosts: &Hosts,
+    plan: &BridgePlan,
+    placement: Placement,
+    best_requested_hz: f64,
+    length: Duration,
+    progress: &Progress,
+) -> Result<((f64, bool), Vec<BridgeTrial>), BenchError> {
+    let mut confirmations = Vec::new();
+    let mut headline = (0.0, false);
+    let mut rate = best_requested_hz;
+    for attempt in 1..=3 {
+        let t = trial(
+            hosts,
+            plan,
+            placement,
+            rate,
+            length,
+            &format!("confirm-{attempt}"),
+            progress,
+        )?;
+        let (passed, achieved) = (t.passed(), t.achieved_hz);
+        confirmations.push(t);
+        if passed {
+            headline = (achieved, true);
+            break;
+        }
+        rate = 0.75 * if rate > 0.0 { rate } else { achieved };
+    }
+    Ok((headline, confirmations))
 }
 
 impl BridgeSuite {
@@ -663,6 +733,12 @@ impl BridgeSuite {
         for (k, v) in &self.ratios {
             let _ = writeln!(s, "  {k:<31} {v:>8.3}");
         }
+        self.throughput_lines(&mut s);
+        s
+    }
+
+    /// The bridge's throughput and each trial.
+    fn throughput_lines(&self, s: &mut String) {
         let t = &self.throughput;
         let _ = writeln!(
             s,
@@ -685,6 +761,5 @@ impl BridgeSuite {
                 tr.requested_hz, tr.achieved_hz, tr.seconds, tr.lost, tr.undelivered_to_export
             );
         }
-        s
     }
 }

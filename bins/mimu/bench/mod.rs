@@ -171,21 +171,7 @@ fn run_local(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, Benc
     let kernels = kernel_suite::run(&coeffs, cfg.quick, progress)
         .map_err(|e| BenchError::Coefficients(e.to_string()))?;
 
-    let plan = PipelinePlan {
-        exe: cfg.exe.clone(),
-        instance: cfg.instance.clone(),
-        coeffs_path,
-        out_dir: cfg.out_dir.join("chains"),
-        cores: cfg.cores,
-        latency_rate_hz: cfg.latency_rate_hz,
-        latency_batch: cfg.latency_batch,
-        latency_duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
-        latency_rounds: if cfg.quick { 1 } else { 3 },
-        throughput_batches: cfg.throughput_batches.clone(),
-        throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.5 } else { 2.0 }),
-        throughput_steps: if cfg.quick { 4 } else { 8 },
-        throughput_confirm: (!cfg.quick).then(|| Duration::from_secs(10)),
-    };
+    let plan = pipeline_plan(cfg, coeffs_path);
     let (latency, throughput) = if cfg.kernels_only || cfg.bridge {
         (Vec::new(), Vec::new())
     } else {
@@ -206,11 +192,36 @@ fn run_local(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, Benc
         cfg.latency_batch,
         throughput,
     );
+    report.plots = write_plots(cfg, &report)?;
+    Ok(report)
+}
+
+/// The pipeline suites' plan: the chains' binary, coefficients, cores and lengths
+/// (shorter with --quick).
+fn pipeline_plan(cfg: &BenchConfig, coeffs_path: std::path::PathBuf) -> PipelinePlan {
+    PipelinePlan {
+        exe: cfg.exe.clone(),
+        instance: cfg.instance.clone(),
+        coeffs_path,
+        out_dir: cfg.out_dir.join("chains"),
+        cores: cfg.cores,
+        latency_rate_hz: cfg.latency_rate_hz,
+        latency_batch: cfg.latency_batch,
+        latency_duration: Duration::from_secs_f64(if cfg.quick { 2.0 } else { 5.0 }),
+        latency_rounds: if cfg.quick { 1 } else { 3 },
+        throughput_batches: cfg.throughput_batches.clone(),
+        throughput_trial: Duration::from_secs_f64(if cfg.quick { 0.5 } else { 2.0 }),
+        throughput_steps: if cfg.quick { 4 } else { 8 },
+        throughput_confirm: (!cfg.quick).then(|| Duration::from_secs(10)),
+    }
+}
+
+/// The kernel sweep's figure and, when the chains ran, their latency CDFs.
+fn write_plots(cfg: &BenchConfig, report: &BenchReport) -> Result<Vec<String>, BenchError> {
     let kernel_png = cfg.out_dir.join("kernel_ns_per_sample.png");
     plots::kernel_sweep(&kernel_png, &report.kernel_sweep)?;
-    report.plots = vec![kernel_png.display().to_string()];
     if report.latency.is_empty() {
-        return Ok(report);
+        return Ok(vec![kernel_png.display().to_string()]);
     }
     let cdf_png = cfg.out_dir.join("latency_cdf.png");
     let cdfs: Vec<(String, Vec<(f64, f64)>)> = report
@@ -226,9 +237,8 @@ fn run_local(cfg: &BenchConfig, progress: &Progress) -> Result<BenchReport, Benc
         ),
         &cdfs,
     )?;
-    report.plots = vec![
+    Ok(vec![
         kernel_png.display().to_string(),
         cdf_png.display().to_string(),
-    ];
-    Ok(report)
+    ])
 }

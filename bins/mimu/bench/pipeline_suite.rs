@@ -141,6 +141,21 @@ fn cdf_points(h: &Histogram<u64>) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// A chain's latency entry before its first round.
+fn empty_latency(chain: &'static str) -> ChainLatency {
+    ChainLatency {
+        chain,
+        latency_ns: Percentiles::default(),
+        p50_by_round_ns: Vec::new(),
+        kernel_ns_per_sample_p50: 0.0,
+        samples_published: 0,
+        samples_received: 0,
+        samples_lost: 0,
+        monitor_wait: String::new(),
+        cdf: Vec::new(),
+    }
+}
+
 /// Latency of the relay and of every compensating method at the plan's rate and batch,
 /// the chains interleaved round by round.
 pub fn latency(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<ChainLatency>, RunError> {
@@ -148,20 +163,7 @@ pub fn latency(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<ChainLate
         .chain(Method::ALL_COMPENSATING.iter().map(|m| (m.as_str(), *m)))
         .collect();
     let mut merged: Vec<Option<Histogram<u64>>> = vec![None; chains.len()];
-    let mut out: Vec<ChainLatency> = chains
-        .iter()
-        .map(|(name, _)| ChainLatency {
-            chain: name,
-            latency_ns: Percentiles::default(),
-            p50_by_round_ns: Vec::new(),
-            kernel_ns_per_sample_p50: 0.0,
-            samples_published: 0,
-            samples_received: 0,
-            samples_lost: 0,
-            monitor_wait: String::new(),
-            cdf: Vec::new(),
-        })
-        .collect();
+    let mut out: Vec<ChainLatency> = chains.iter().map(|(name, _)| empty_latency(name)).collect();
     let mut kernel_p50s: Vec<Vec<f64>> = vec![Vec::new(); chains.len()];
     for round in 0..plan.latency_rounds {
         for (i, (name, method)) in chains.iter().enumerate() {
