@@ -93,7 +93,7 @@ pub(super) fn warm_up(
     out: &mut dyn Write,
 ) -> Result<Simulated> {
     let mut truth = load_thermal_truth(config.truth.as_deref(), config.truth_degree)?;
-    let mut warm = warm.clone();
+    let mut warm = *warm;
     if config.exact {
         truth = truth.without_imperfections();
         warm.latitude_deg = None;

@@ -138,7 +138,7 @@ fn a_simulated_continuous_log_calibrates_within_six_sigma_of_the_truth() {
 fn a_segments_file_with_a_bad_line_is_refused_naming_the_file_and_line() {
     let dir = tempfile::tempdir().unwrap();
     let segments = dir.path().join("segs.csv");
-    std::fs::write(&segments, "start_ns,end_ns,point,kind\n10,nope,p1,static\n").unwrap();
+    std::fs::write(&segments, "start_ns,end_ns,point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz\n10,nope,p1,static,0,0,0,0,0,1\n").unwrap();
     let config = LogCalibrationConfig {
         log: dir.path().join("absent.csv"),
         points: LogPoints::Segments(segments.clone()),
