@@ -148,8 +148,8 @@ pub fn calibrate_log(
         points_out: args.points_out.clone(),
         segment: args.options(),
         raw_range: args.raw_range,
-        estimate: estimate.clone(),
-        thermal: thermal.clone(),
+        estimate: *estimate,
+        thermal: *thermal,
         output: output.to_path_buf(),
     };
     calibrate_log::run(&config, &mut std::io::stdout().lock())?;
