@@ -68,30 +68,11 @@ pub struct BenchArgs {
     throughput_batches: Vec<usize>,
 }
 
-pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
-    // Both outputs are checked before minutes of measurement, not after (the
-    // report's directory is created if needed, like --out-dir).
-    let report_dir = a.report.parent().filter(|d| !d.as_os_str().is_empty());
-    outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
-        .and_then(|()| match a.report.is_dir() {
-            true => Err(format!(
-                "{} is a directory: give a file name",
-                a.report.display()
-            )),
-            false => Ok(()),
-        })
-        .map_err(|e| anyhow::anyhow!("--report {}: {e}", a.report.display()))?;
-    outputs::check_output_dir(&a.out_dir)
-        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", a.out_dir.display()))?;
-    if a.bridge {
-        // Before minutes of kernels, not after.
-        if !cfg!(feature = "bridge") {
-            anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
-        }
-        mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
-    }
+/// `mimu bench`: every suite, the table on stdout, the JSON report and the figures.
+pub fn run_bench(args: BenchArgs) -> anyhow::Result<()> {
+    check_bench_outputs(&args)?;
     mimu::pipeline::signals::install();
-    let cores = if a.no_pin {
+    let cores = if args.no_pin {
         Cores {
             publisher: None,
             compensator: None,
@@ -101,24 +82,57 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         Cores::default_placement()
     };
     let cfg = BenchConfig {
-        quick: a.quick,
+        quick: args.quick,
         exe: std::env::current_exe().context("locating the mimu binary")?,
-        instance: a
+        instance: args
             .instance
             .unwrap_or_else(|| format!("bench-{}", std::process::id())),
-        out_dir: a.out_dir,
+        out_dir: args.out_dir,
         cores,
-        latency_rate_hz: a.rate_hz,
-        latency_batch: a.batch,
-        seed: a.seed,
-        kernels_only: a.kernels_only,
-        throughput_only: a.throughput_only,
-        throughput_batches: a.throughput_batches,
-        bridge: a.bridge,
+        latency_rate_hz: args.rate_hz,
+        latency_batch: args.batch,
+        seed: args.seed,
+        kernels_only: args.kernels_only,
+        throughput_only: args.throughput_only,
+        throughput_batches: args.throughput_batches,
+        bridge: args.bridge,
     };
     tracing::debug!(?cfg, "benchmark");
     let progress = Progress::on_terminal();
     let outcome = run(&cfg, &progress)?;
+    write_bench_report(outcome, &args.report)
+}
+
+/// The outputs checked before minutes of measurement, not after (the report's
+/// directory is created if needed, like --out-dir), and --bridge's requirements.
+fn check_bench_outputs(args: &BenchArgs) -> anyhow::Result<()> {
+    let report_dir = args.report.parent().filter(|d| !d.as_os_str().is_empty());
+    outputs::check_output_dir(report_dir.unwrap_or(std::path::Path::new(".")))
+        .and_then(|()| match args.report.is_dir() {
+            true => Err(format!(
+                "{} is a directory: give a file name",
+                args.report.display()
+            )),
+            false => Ok(()),
+        })
+        .map_err(|e| anyhow::anyhow!("--report {}: {e}", args.report.display()))?;
+    outputs::check_output_dir(&args.out_dir)
+        .map_err(|e| anyhow::anyhow!("--out-dir {}: {e}", args.out_dir.display()))?;
+    if args.bridge {
+        // Before minutes of kernels, not after.
+        if !cfg!(feature = "bridge") {
+            anyhow::bail!("--bridge: {}", crate::bench::NO_BRIDGE);
+        }
+        mimu::testbed::check_requirements().map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Print the table (and the bridge's), write the JSON report and name the figures.
+fn write_bench_report(
+    outcome: crate::bench::BenchOutcome,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
     let report = outcome.report;
     print!("{}", report.table());
     let mut json = serde_json::to_value(&report)?;
@@ -127,12 +141,12 @@ pub fn run_bench(a: BenchArgs) -> anyhow::Result<()> {
         json["bridge"] = bridge;
     }
     let json = serde_json::to_string_pretty(&json)?;
-    if let Some(dir) = a.report.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    mimu::atomic_file::write_atomic(&a.report, json.as_bytes())
-        .with_context(|| format!("writing {}", a.report.display()))?;
-    println!("report: {}", a.report.display());
+    mimu::atomic_file::write_atomic(path, json.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("report: {}", path.display());
     for p in &report.plots {
         println!("figure: {p}");
     }
