@@ -497,11 +497,12 @@ impl Turns {
     }
 
     /// Whether one more turn fits: fewer than [`MAX_REPEATED_TURNS`] so far, and the
-    /// turns left still stream at least [`MIN_ROUND_STREAM_S`] each with it.
+    /// turns left still stream at least [`MIN_STREAM_S`] each with it (a repeat
+    /// shortens the turns after it a little rather than leaving a disturbed one in).
     fn may_repeat(&self, cfg: &RunConfig) -> bool {
         let share_s = left_share_s(cfg, self.done, self.count + 1) - self.overhead_s;
         self.repeated.len() < MAX_REPEATED_TURNS
-            && share_s >= MIN_ROUND_STREAM_S
+            && share_s >= MIN_STREAM_S
             && !signals::stop_requested()
     }
 
