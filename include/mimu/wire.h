@@ -2,7 +2,7 @@
  * mimu/wire.h — the shared-memory payloads of a mimu pipeline, for C and C++ clients.
  *
  * The C twin of mimu's src/wire.rs (layouts, flags, type names) and of the settings
- * in src/pipeline/service.rs (iceoryx2 service settings). tests/c_header.rs compiles
+ * in src/pipeline/service.rs (iceoryx2 service settings). tests/pipeline/c_header.rs compiles
  * this header as C and as C++ and compares every size, offset, alignment and constant
  * with the Rust definitions, so the two cannot drift apart unnoticed.
  *

@@ -8,7 +8,7 @@
 //! one correctly rounded IEEE multiplication or division of two exact operands). A
 //! decimal with more digits goes to `fast-float2` (the Eisel–Lemire algorithm std uses,
 //! correctly rounded); anything else (`inf`, `nan`, a stray character, …) goes to std
-//! itself, which then decides. The property tests in `tests/raw_log_fast.rs` hold this
+//! itself, which then decides. The property tests in `tests/offline/raw_log_fast.rs` hold this
 //! against std on random texts.
 
 /// Powers of ten that are exact in an f64 (10²² is the last).

@@ -1,7 +1,7 @@
 //! The pipeline's processes placed on the two [`Hosts`]: publisher and compensator on
 //! host a, the monitor on host a (local) or on host b behind `mimu bridge --export` /
 //! `--import` (across the link), and the Zenoh-only baseline (`mimu bridge probe`)
-//! between the same two namespaces. Used by `tests/bridge_hosts.rs` and `mimu bench
+//! between the same two namespaces. Used by `tests/pipeline/bridge_hosts.rs` and `mimu bench
 //! --bridge`.
 //!
 //! Only processes are started here (the `mimu` binary's commands); nothing of Zenoh is

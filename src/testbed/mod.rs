@@ -12,7 +12,7 @@
 //! [`std::process::Command`] that runs a program on one host, [`Hosts::set_link`] takes
 //! the link down and up again, and dropping the [`Hosts`] removes everything, also
 //! when the test that made them panics. [`chain`] places the pipeline's roles (and
-//! `mimu bridge`, `mimu bridge probe`) on the two hosts for `tests/bridge_hosts.rs` and
+//! `mimu bridge`, `mimu bridge probe`) on the two hosts for `tests/pipeline/bridge_hosts.rs` and
 //! `mimu bench --bridge`.
 //!
 //! # How it is built
