@@ -89,7 +89,13 @@ fn range_of(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 
 /// Draw `series` on one chart and write it as a PNG at `path` (900×600).
 pub fn line_chart(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), PlotError> {
-    chart(path, axes, series, (None, None), SeriesLabelPosition::MiddleRight)
+    chart(
+        path,
+        axes,
+        series,
+        (None, None),
+        SeriesLabelPosition::MiddleRight,
+    )
 }
 
 /// Tick labels of the x and y axes (`None`: plotters' own).

@@ -38,6 +38,7 @@ mod pipeline_chain;
 mod pipeline_cli;
 mod pipeline_golden;
 mod pipeline_liveness;
+mod pipeline_ready;
 mod pipeline_reload;
 mod pipeline_restart;
 mod pipeline_room;

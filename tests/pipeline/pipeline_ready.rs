@@ -4,8 +4,7 @@
 //! behind it); readers that are not mimu roles are not waited for, and a reader that
 //! never says ready is named, the stream starting after the bound.
 
-mod pipeline_common;
-
+use crate::pipeline_common::{assert_no_leftovers, exe, instance, serial, spawn_role};
 use mimu::kernel::Method;
 use mimu::pipeline::publisher::READY_TIMEOUT;
 use mimu::pipeline::run::{run_chain, ChainConfig, Cores};
@@ -14,7 +13,6 @@ use mimu::pipeline::summary::PublisherSummary;
 use mimu::pipeline::WaitMode;
 use mimu::simulate::ImuTruth;
 use mimu::wire::FLAG_END_OF_STREAM;
-use pipeline_common::{assert_no_leftovers, exe, instance, serial, spawn_role};
 use std::time::{Duration, Instant};
 
 /// Publish 64 samples to whatever subscribes as `role` in this process; the summary.
