@@ -244,6 +244,7 @@ mod run_totals {
             rounds: 1,
             coeffs_origin: "test".into(),
             wall_s: 1.0,
+            repeated: Vec::new(),
         }
     }
 
