@@ -23,7 +23,8 @@ use super::clock::{self, IntervalTimer};
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::ready::ReadySignal;
 use super::role::{self, SetupError};
-use super::service::{CorrectedPublisher, Services};
+use super::service::{CorrectedPublisher, Ipc, RawSubscriber, Services};
+use iceoryx2::port::notifier::Notifier;
 use super::signals;
 use super::source::RawUnits;
 use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
@@ -93,6 +94,40 @@ pub enum CompensateError {
     },
 }
 
+/// The compensator's ports on its instance.
+struct Ports {
+    publisher: CorrectedPublisher,
+    notifier: Notifier<Ipc>,
+    subscriber: RawSubscriber,
+    waiter: Waiter,
+    ready: ReadySignal,
+}
+
+impl Ports {
+    /// Publisher before subscriber: once the raw publisher sees our subscription, the
+    /// corrected side is ready too.
+    fn open(cfg: &CompensatorConfig, services: &Services) -> Result<Self, SetupError> {
+        let publisher = services.corrected_publisher()?;
+        let notifier = services.corrected_notifier()?;
+        let subscriber = services.raw_subscriber()?;
+        let waiter = Waiter::new(cfg.wait, || services.raw_listener())?;
+        let ready = ReadySignal::new(services, "compensate", false)?;
+        if services.raw_publishers() == 0 {
+            tracing::info!(
+                "waiting for the raw stream on {}",
+                crate::wire::raw_service_name(&cfg.instance)
+            );
+        }
+        Ok(Self {
+            publisher,
+            notifier,
+            subscriber,
+            waiter,
+            ready,
+        })
+    }
+}
+
 /// Run until the end of the stream (with `exit_on_end`) or a stop request.
 pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, CompensateError> {
     let mut stage = Stage::new(cfg)?;
@@ -104,19 +139,13 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
             service: crate::wire::corrected_service_name(&cfg.instance),
         });
     }
-    // Publisher before subscriber: once the publisher sees our subscription, the
-    // corrected side is ready too.
-    let publisher = services.corrected_publisher().map_err(SetupError::from)?;
-    let notifier = services.corrected_notifier().map_err(SetupError::from)?;
-    let subscriber = services.raw_subscriber().map_err(SetupError::from)?;
-    let waiter = Waiter::new(cfg.wait, || services.raw_listener()).map_err(SetupError::from)?;
-    let mut ready = ReadySignal::new(services, "compensate", false).map_err(SetupError::from)?;
-    if services.raw_publishers() == 0 {
-        tracing::info!(
-            "waiting for the raw stream on {}",
-            crate::wire::raw_service_name(&cfg.instance)
-        );
-    }
+    let Ports {
+        publisher,
+        notifier,
+        subscriber,
+        waiter,
+        mut ready,
+    } = Ports::open(cfg, services)?;
     let mut summary = stage.summary(cfg);
     let mut check = StreamCheck::default();
     let (mut liveness, mut successor) = (role::Liveness::default(), role::Liveness::default());
