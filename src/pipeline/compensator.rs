@@ -24,7 +24,6 @@ use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::ready::ReadySignal;
 use super::role::{self, SetupError};
 use super::service::{CorrectedPublisher, Ipc, RawSubscriber, Services};
-use iceoryx2::port::notifier::Notifier;
 use super::signals;
 use super::source::RawUnits;
 use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
@@ -37,6 +36,7 @@ use crate::wire::{
     CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM, FLAG_RAW_UNITS,
     FLAG_SOURCE_LOST, FLAG_TEMPERATURE,
 };
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use serde::{Deserialize, Serialize};
 use std::ptr::addr_of_mut;
