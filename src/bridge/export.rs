@@ -33,12 +33,14 @@ use super::role as bridge_role;
 use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, BridgeError, StreamKind};
 use crate::pipeline::clock;
+use crate::pipeline::ready::ReadySignal;
 use crate::pipeline::role::{self, SetupError};
 use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, Services, SUBSCRIBER_BUFFER};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::pipeline::wait::{WaitMode, Waiter};
 use crate::wire;
+use iceoryx2::port::update_connections::UpdateConnections;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 use zenoh::bytes::ZBytes;
@@ -423,6 +425,7 @@ fn forward(
             break;
         }
         if !busy {
+            local.say_ready(services);
             local.waiter.idle();
         }
     }
@@ -446,6 +449,8 @@ struct LocalStreams {
     corrected: Option<(CorrectedSubscriber, usize)>,
     raw: Option<(RawSubscriber, usize)>,
     waiter: Waiter,
+    /// Tells the raw publisher once both streams are mapped ([`crate::pipeline::ready`]).
+    ready: ReadySignal,
     /// `first_seq` of the last raw batch taken (None before the first): a corrected
     /// batch waits for raw only until its twin (`first_seq` equal) has been taken.
     raw_taken: Option<u64>,
@@ -468,12 +473,28 @@ impl LocalStreams {
             true => services.corrected_listener(),
             false => services.raw_listener(),
         })?;
+        let ready = ReadySignal::new(services, "bridge", corrected.is_some())?;
         Ok(LocalStreams {
             corrected,
             raw,
             waiter,
+            ready,
             raw_taken: None,
         })
+    }
+
+    /// Map every local publisher and say ready once (a new publisher: again); called
+    /// when idle, so the stream's first messages do not wait for the mapping.
+    fn say_ready(&mut self, services: &Services) {
+        let (corrected, raw) = (&self.corrected, &self.raw);
+        self.ready.poll(services, || {
+            corrected
+                .as_ref()
+                .is_none_or(|(s, _)| s.update_connections().is_ok())
+                && raw
+                    .as_ref()
+                    .is_none_or(|(s, _)| s.update_connections().is_ok())
+        });
     }
 
     /// One round: up to [`ROUND_MESSAGES`] raw batches, then up to [`ROUND_MESSAGES`]

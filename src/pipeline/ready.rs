@@ -10,10 +10,11 @@
 //! waits for the ready of each mimu reader present before its first batch.
 //!
 //! The signal is an event on the instance's raw event service whose id names the role
-//! ([`COMPENSATOR_READY`], [`MONITOR_READY`]); batch notifications carry id 0. Readers
+//! ([`COMPENSATOR_READY`], [`MONITOR_READY`], [`BRIDGE_READY`]); batch notifications
+//! carry id 0. Readers
 //! that are not mimu roles (a client written from the docs) send none and are not
 //! waited for: the publisher waits for the roles whose subscriber ports are named
-//! `compensate (pid N)` and `monitor (pid N)` ([`super::delivery`]).
+//! `compensate (pid N)`, `monitor (pid N)` and `bridge (pid N)` ([`super::delivery`]).
 
 use super::clock;
 use super::service::{Ipc, IpcError, Services};
@@ -27,6 +28,9 @@ use std::time::Duration;
 pub const COMPENSATOR_READY: usize = 1;
 /// Event id of the monitor's ready.
 pub const MONITOR_READY: usize = 2;
+/// Event id of a bridge exporter's ready (`mimu bridge --export`, a reader of both
+/// streams).
+pub const BRIDGE_READY: usize = 3;
 
 /// How often a reader looks for a publisher it has not yet told it is ready, ns.
 const CHECK_PERIOD_NS: u64 = 1_000_000;
@@ -36,6 +40,7 @@ fn ready_id_of(role: &str) -> Option<usize> {
     match role {
         "compensate" => Some(COMPENSATOR_READY),
         "monitor" => Some(MONITOR_READY),
+        "bridge" => Some(BRIDGE_READY),
         _ => None,
     }
 }
@@ -60,7 +65,7 @@ pub(crate) struct ReadySignal {
 }
 
 impl ReadySignal {
-    /// The signal of `role` (`"compensate"` or `"monitor"`); `reads_corrected`: the
+    /// The signal of `role` (`"compensate"`, `"monitor"`, `"bridge"`); `reads_corrected`: the
     /// role subscribes to the corrected stream too.
     pub fn new(services: &Services, role: &str, reads_corrected: bool) -> Result<Self, IpcError> {
         Ok(Self {
