@@ -149,6 +149,8 @@ proptest! {
         // Odd lengths and more than one scratch chunk (64).
         samples in prop::collection::vec(arb_sample(), 0..200),
     ) {
+        // CPU-bound: never beside a chain of another test (its probes would see it).
+        let _serial = crate::pipeline_common::serial();
         let coeffs = with_g(coefficients_from(gyro, accel), g);
         let b32 = Batch::<f32>::new(&samples, &[]);
         let b64 = Batch::<f64>::new(&samples, &[]);
@@ -164,6 +166,8 @@ proptest! {
         g in arb_g(),
         (samples, temps) in arb_batch(),
     ) {
+        // CPU-bound: never beside a chain of another test (its probes would see it).
+        let _serial = crate::pipeline_common::serial();
         let coeffs = with_g(thermal_with(keep), g);
         let b32 = Batch::<f32>::new(&samples, &temps);
         let b64 = Batch::<f64>::new(&samples, &temps);
@@ -179,6 +183,7 @@ proptest! {
         g in arb_g(),
         (samples, temps) in arb_batch(),
     ) {
+        let _serial = crate::pipeline_common::serial();
         let coeffs = with_g(thermal_with(keep), g);
         let batch = Batch::<f32>::new(&samples, &temps);
         for isa in ISAS {
