@@ -24,6 +24,8 @@ use super::role as bridge_role;
 use super::summary::{BridgeSummary, StreamSummary};
 use super::{key_expr, BridgeError, StreamKind};
 use crate::pipeline::clock;
+use crate::pipeline::publisher::READY_TIMEOUT;
+use crate::pipeline::ready::ReadyWait;
 use crate::pipeline::role::{self, SetupError};
 use crate::pipeline::service::{CorrectedPublisher, Ipc, RawPublisher, Services};
 use crate::pipeline::signals;
@@ -294,11 +296,26 @@ pub fn import(cfg: &ImportConfig) -> Result<BridgeSummary, BridgeError> {
     let zenoh_config = cfg.zenoh.config()?;
     let instance = role::open(&cfg.instance, "bridge", cfg.core)?;
     let services = &instance.services;
+    // Listening before the raw port exists: no local reader can say ready unheard.
+    let ready = match streams.contains(&StreamKind::Raw) {
+        true => Some(ReadyWait::open(services).map_err(SetupError::from)?),
+        false => None,
+    };
     let lanes = streams
         .iter()
         .map(|&kind| Lane::open(services, &cfg.instance, &remote, kind))
         .collect::<Result<Vec<_>, _>>()?;
     wait_for_local_readers(cfg, services, &streams)?;
+    // The local readers map the new segments before the first message (`pipeline::ready`).
+    if let Some(ready) = ready {
+        let waited = ready.wait(services, READY_TIMEOUT);
+        if !waited.not_ready.is_empty() {
+            tracing::warn!(
+                "bridge import: forwarding without the ready of {}",
+                waited.not_ready.join(", ")
+            );
+        }
+    }
     let session = zenoh::open(zenoh_config)
         .wait()
         .map_err(|e| BridgeError::zenoh("open the session", e))?;

@@ -120,7 +120,13 @@ fn ctrl_c_stops_every_process_and_still_prints_the_final_report() {
     run.wait_ok(Duration::from_secs(30));
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let d = &json["methods"]["direct"];
-    assert_eq!(d["interrupted"].as_bool(), Some(true));
+    assert_eq!(
+        d["interrupted"].as_bool(),
+        Some(true),
+        "stdout:\n{}\nstderr:\n{}",
+        run.stdout_text(),
+        run.stderr_text()
+    );
     let n = |k: &str| d[k].as_u64().unwrap();
     assert!(n("samples_published") > 0);
     assert_eq!(
