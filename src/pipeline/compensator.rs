@@ -171,11 +171,7 @@ pub fn compensate(cfg: &CompensatorConfig) -> Result<CompensatorSummary, Compens
                 }
             }
             ready.poll(services, || subscriber.update_connections().is_ok());
-            // The machine's gaps count while a stream is open (not its start-up).
-            match cfg.wait == WaitMode::Spin && check.is_open() {
-                true => gaps.idle(),
-                false => gaps.busy(),
-            }
+            gaps.idle_if(cfg.wait == WaitMode::Spin && check.is_open());
             waiter.idle();
             continue;
         };

@@ -161,6 +161,17 @@ impl GapProbe {
         self.last_idle_ns = Some(now);
     }
 
+    /// An idle pass that counts only while `counting` (a busy-polling role with a
+    /// stream open: start-up and shutdown are not the stream's); otherwise the next
+    /// counted pass starts afresh.
+    #[inline]
+    pub fn idle_if(&mut self, counting: bool) {
+        match counting {
+            true => self.idle(),
+            false => self.busy(),
+        }
+    }
+
     /// The loop did work (a batch): the time until the next idle pass is not a gap.
     #[inline]
     pub fn busy(&mut self) {

@@ -190,11 +190,7 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
             ready.poll(services, || {
                 feed.connect() && corrected.update_connections().is_ok()
             });
-            // The machine's gaps count while a stream is open (not its start-up).
-            match cfg.wait == WaitMode::Spin && tally.open() {
-                true => gaps.idle(),
-                false => gaps.busy(),
-            }
+            gaps.idle_if(cfg.wait == WaitMode::Spin && tally.open());
             waiter.idle();
         } else {
             gaps.busy();
