@@ -166,6 +166,8 @@ fn method_json(c: &ChainSummary, relay: Option<&ChainSummary>) -> Value {
             "p50_explained_by_kernel": s.p50_explained_by_kernel(),
             "latency_p99_over_relay_ratio": s.p99_over_relay,
             "p99_within_machine_noise": s.p99_is_machine(),
+            "in_compensator_p99_over_relay_ratio": s.own_p99_over_relay,
+            "p99_is_waiting_for_a_core": s.tail_is_waiting(),
             "machine_noise_factor": MACHINE_P99_FACTOR,
         });
     }
@@ -333,6 +335,13 @@ fn cost_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
     rows.row("latency p99 µs (rounds)", &|c| {
         with_spread(c.latency_ns().p99, c, |r| r.latency_p99_ns)
     });
+    rows.row("p99 µs wait / work / wait", &|c| {
+        let s = reading::StagesP99::of(c);
+        format!(
+            "{:.0} / {:.0} / {:.0}",
+            s.to_compensator_us, s.in_compensator_us, s.to_monitor_us
+        )
+    });
     rows.row("gaps comp. core % / max µs", &|c| {
         gaps_cell(c.compensator.idle_gaps.as_ref())
     });
@@ -365,6 +374,12 @@ fn comparison_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
             true => "-".into(),
             false => reading::share(c, relay)
                 .p99_over_relay
+                .map_or("-".into(), |r| format!("{r:.2}")),
+        });
+        rows.row("work p99 ÷ relay's", &|c| match is_baseline(c) {
+            true => "-".into(),
+            false => reading::share(c, relay)
+                .own_p99_over_relay
                 .map_or("-".into(), |r| format!("{r:.2}")),
         });
     }
@@ -461,7 +476,9 @@ fn footer(out: &mut String, outcome: &RunOutcome, c: &ChainSummary, chains: &[&C
         out.push_str(
             "relay baseline: the same stream copied, not compensated (IPC and scheduling \
              only); compensator busy: receipt of a raw message to the send of its corrected \
-             one, summed over the streaming time\n",
+             one, summed over the streaming time; p99 wait / work / wait: each stage of a \
+             message's path at its own p99 (raw publish → compensator receipt, receipt → \
+             corrected send, send → monitor receipt); work p99: the middle stage's\n",
         );
     }
     if !verdict::all_times(outcome).is_empty() {

@@ -293,6 +293,61 @@ fn the_verdict_says_how_directs_median_stands_to_the_relays() {
     assert!(v.contains("more than its kernel + 1 µs explains"), "{v}");
 }
 
+/// Set a chain's stage p99s (µs): publish → compensator, in the compensator,
+/// compensator → monitor.
+fn with_stages(mut c: ChainSummary, to_c_us: u64, in_c_us: u64, to_m_us: u64) -> ChainSummary {
+    use mimu::pipeline::histograms::Percentiles;
+    for (tag, us) in [
+        ("publish_to_compensator_ns", to_c_us),
+        ("compensator_ns", in_c_us),
+        ("compensator_to_monitor_ns", to_m_us),
+    ] {
+        let p = Percentiles {
+            count: 1000,
+            p50: us * 100,
+            p99: us * 1000,
+            ..Default::default()
+        };
+        c.monitor.histograms.insert(tag.into(), p);
+    }
+    c
+}
+
+// Issue 23: a p99 beyond ×2 the relay's was named as the method's, while the stages
+// showed the message waiting for a core (the compensator's own work as fast as the
+// relay's); the verdict now says whose tail it is.
+#[test]
+fn a_tail_beyond_the_relays_says_whether_it_waited_for_a_core_or_worked() {
+    let mut run = outcome(2600.0, quiet());
+    let relay = chain(
+        Method::Relay,
+        (0.0, 0.0),
+        times(&[(Method::Direct, 2000.0)], 400, 0.05, 9),
+        quiet(),
+    );
+    let relay = with_stages(with_latency(relay, 4_000, 30_000, 500), 20, 10, 5);
+    run.baseline = Some(relay);
+    run.chains[0] = with_latency(run.chains[0].clone(), 6_000, 40_000, 2_000);
+    // Per-sample: its p99 ×3.3 the relay's; the message waited 90 µs for the compensator.
+    let waited = with_latency(run.chains[1].clone(), 8_000, 100_000, 4_000);
+    run.chains[1] = with_stages(waited, 90, 12, 4);
+    let v = verdict(&run);
+    assert!(
+        v.contains(
+            "inverse-per-sample ×3.3 (the machine's: at p99 a message waited 90 µs for a \
+             core, its own work ×1.2 the relay's)"
+        ),
+        "{v}"
+    );
+    // The same tail from the compensator's own work: the method's.
+    run.chains[1] = with_stages(run.chains[1].clone(), 30, 60, 4);
+    let v = verdict(&run);
+    assert!(
+        v.contains("inverse-per-sample ×3.3 (its own work at p99: ×6.0 the relay's)"),
+        "{v}"
+    );
+}
+
 #[test]
 fn a_turn_whose_probe_saw_the_machine_is_named_but_a_turn_that_lost_samples_is_kept() {
     let one = |share: f64| GapCounts {

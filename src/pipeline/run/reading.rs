@@ -3,9 +3,13 @@
 //! (copies, no compensation) at the same rate and batch shows what IPC and
 //! scheduling cost on this machine now; what a method adds to the relay's median is
 //! its own when its kernel's extra time per message explains it, and a tail within a
-//! small factor of the relay's tail is the machine's.
+//! small factor of the relay's tail is the machine's. A tail beyond that factor is
+//! split into its stages: when the compensator's own work at p99 stays near the
+//! relay's and the message's tail is a wait for a core, the tail is still the
+//! machine's (a core taken by another task while messages queued).
 
 use super::ChainSummary;
+use crate::pipeline::histograms::{IN_COMPENSATOR, TAGS, TO_COMPENSATOR, TO_MONITOR};
 
 /// A method's p99 latency at most this many times the relay's p99 is read as the
 /// machine's (scheduling noise): one stall of a few ms lands in any chain's p99.
@@ -34,6 +38,41 @@ pub struct MethodShare {
     pub p99_over_relay: Option<f64>,
     /// The relay's latency p99, µs.
     pub relay_p99_us: Option<f64>,
+    /// The tail split into its stages, p99 of each, µs: waiting for the compensator
+    /// (raw publish → its receipt), the compensator's own work (receipt → corrected
+    /// send: the kernel, the flags, the send) and waiting for the monitor.
+    pub stages_p99_us: StagesP99,
+    /// The compensator's own work at p99 ÷ the relay's: the part of the tail that is
+    /// the method's (the waits are the cores being elsewhere).
+    pub own_p99_over_relay: Option<f64>,
+}
+
+/// The p99 of each stage of a message's path, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StagesP99 {
+    /// Raw publish → compensator receipt.
+    pub to_compensator_us: f64,
+    /// Compensator receipt → corrected send.
+    pub in_compensator_us: f64,
+    /// Corrected send → monitor receipt.
+    pub to_monitor_us: f64,
+}
+
+impl StagesP99 {
+    /// The stages' p99s of chain `c`.
+    pub fn of(c: &ChainSummary) -> Self {
+        let p99_us = |tag: usize| c.percentiles(TAGS[tag]).p99 as f64 / 1e3;
+        Self {
+            to_compensator_us: p99_us(TO_COMPENSATOR),
+            in_compensator_us: p99_us(IN_COMPENSATOR),
+            to_monitor_us: p99_us(TO_MONITOR),
+        }
+    }
+
+    /// The longer of the two waits, µs.
+    pub fn longest_wait_us(&self) -> f64 {
+        self.to_compensator_us.max(self.to_monitor_us)
+    }
 }
 
 impl MethodShare {
@@ -49,6 +88,16 @@ impl MethodShare {
         self.relay_p99_us
             .filter(|&p| p > 0.0)
             .map(|p| self.kernel_us_per_batch / p)
+    }
+
+    /// Whether a tail beyond [`MACHINE_P99_FACTOR`] × the relay's is the machine's:
+    /// the method's own work at p99 is within the factor of the relay's and a wait
+    /// for a core is longer than that work (the message queued while the compensator
+    /// or the monitor was not running). `None` without a relay.
+    pub fn tail_is_waiting(&self) -> Option<bool> {
+        let own = self.own_p99_over_relay?;
+        let s = &self.stages_p99_us;
+        Some(own <= MACHINE_P99_FACTOR && s.longest_wait_us() > s.in_compensator_us)
     }
 
     /// Whether the kernel explains the median's excess over the relay's: they differ
@@ -76,5 +125,10 @@ pub fn share(c: &ChainSummary, relay: Option<&ChainSummary>) -> MethodShare {
             .filter(|b| b.p99 > 0)
             .map(|b| lat.p99 as f64 / b.p99 as f64),
         relay_p99_us: base.map(|b| b.p99 as f64 / 1e3),
+        stages_p99_us: StagesP99::of(c),
+        own_p99_over_relay: relay
+            .map(|r| StagesP99::of(r).in_compensator_us)
+            .filter(|&p| p > 0.0)
+            .map(|p| StagesP99::of(c).in_compensator_us / p),
     }
 }
