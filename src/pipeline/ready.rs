@@ -93,11 +93,13 @@ impl ReadySignal {
         }
         if self.reads_corrected {
             let corrected = services.corrected_publisher_ids();
-            let compensator_reads = services
-                .raw_subscriber_names()
-                .iter()
-                .any(|p| role_of_port(p) == "compensate");
-            if corrected.is_empty() && compensator_reads {
+            // The names (a String each) only when they decide something.
+            if corrected.is_empty()
+                && services
+                    .raw_subscriber_names()
+                    .iter()
+                    .any(|p| role_of_port(p) == "compensate")
+            {
                 return;
             }
             present.extend(corrected);

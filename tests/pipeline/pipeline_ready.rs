@@ -98,6 +98,9 @@ fn every_reader_of_a_chain_says_ready_before_the_first_batch_spinning_or_waiting
         let mut c = ChainConfig::new(&exe(), &inst, Method::Direct, &coeffs, dir.path());
         c.duration = None;
         c.samples = Some(2_000);
+        // 40 messages: far below any queue's depth, so a reader descheduled on a busy
+        // machine (both spin unpinned here) delays the stream but cannot lose it.
+        c.batch = 50;
         c.compensator_wait = wait;
         c.monitor_wait = Some(wait);
         c.cores = Cores {
