@@ -4,7 +4,7 @@
 
 #![allow(dead_code)]
 
-use crate::pipeline_common::Kid;
+use crate::pipeline_common::{instance, spawn_role, Cleanup, Kid};
 use serde_json::Value;
 use std::path::Path;
 
@@ -77,4 +77,58 @@ pub fn spawn_importer(
     ];
     args.extend_from_slice(extra);
     Kid::spawn(d, "importer", &args)
+}
+
+/// Two instances of one chain across the bridge on this host: `a` (publisher,
+/// compensator, exporter), `b` (importer, the far readers), a temporary directory for
+/// the children's files and a free TCP endpoint on the loopback interface. Both
+/// instances are tidied up when this is dropped, whatever the test did.
+pub struct Across {
+    /// The children's working directory and reports.
+    pub dir: tempfile::TempDir,
+    /// The sending instance.
+    pub a: String,
+    /// The receiving instance.
+    pub b: String,
+    /// `tcp/127.0.0.1:<free port>`.
+    pub endpoint: String,
+    _clean: (Cleanup, Cleanup),
+}
+
+impl Across {
+    /// Instances `<tag>a` and `<tag>b` (unique per test process and call).
+    pub fn new(tag: &str) -> Self {
+        let (a, b) = (instance(&format!("{tag}a")), instance(&format!("{tag}b")));
+        Self {
+            dir: tempfile::tempdir().unwrap(),
+            _clean: (Cleanup(a.clone()), Cleanup(b.clone())),
+            a,
+            b,
+            endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+        }
+    }
+
+    /// The working directory.
+    pub fn d(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// File `name` in the working directory, as an argument.
+    pub fn file(&self, name: &str) -> String {
+        self.d().join(name).display().to_string()
+    }
+
+    /// The monitor on `b`, its summary in `monitor.json`; `extra` arguments after.
+    pub fn far_monitor(&self, extra: &[&str]) -> Kid {
+        far_monitor(self.d(), &self.b, extra)
+    }
+}
+
+/// The monitor on instance `b`, its summary in `monitor.json` of `d`; `extra`
+/// arguments after (`--verify-every 0` where the test kills a process mid-stream).
+pub fn far_monitor(d: &Path, b: &str, extra: &[&str]) -> Kid {
+    let summary = d.join("monitor.json").display().to_string();
+    let mut args = vec!["--summary", summary.as_str()];
+    args.extend_from_slice(extra);
+    spawn_role(d, "monitor", "monitor", b, &args)
 }

@@ -17,9 +17,9 @@
 use crate::bridge_common;
 use crate::pipeline_common;
 
-use bridge_common::{free_port, read_json, spawn_exporter, spawn_importer, stream};
+use bridge_common::{read_json, spawn_exporter, spawn_importer, stream, Across};
 use mimu::pipeline::service::Services;
-use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
+use pipeline_common::{assert_no_leftovers, spawn_role, Kid, LOSS};
 use serde_json::Value;
 use std::path::Path;
 use std::time::Duration;
@@ -169,21 +169,12 @@ fn check_monitor_ended_lost(m: &Value, total: u64) {
 #[test]
 fn a_killed_raw_publisher_ends_the_exported_raw_stream_as_cut_short() {
     let _one_at_a_time = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let (a, b) = (instance("dra"), instance("drb"));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let p = |name: &str| d.join(name).display().to_string();
+    let x = Across::new("dr");
+    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
+    let (endpoint, p) = (x.endpoint.clone(), |name: &str| x.file(name));
     // Host b: the raw stream's readers are a compensator and the monitor (which
     // checks against the f64 reference from the raw stream).
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--summary", &p("monitor.json")],
-    );
+    let mut monitor = x.far_monitor(&[]);
     let mut compensator = spawn_role(
         d,
         "compensator",
@@ -236,19 +227,10 @@ fn a_killed_raw_publisher_ends_the_exported_raw_stream_as_cut_short() {
 #[test]
 fn a_killed_compensator_ends_the_exported_corrected_stream_as_cut_short() {
     let _one_at_a_time = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let (a, b) = (instance("dca"), instance("dcb"));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let p = |name: &str| d.join(name).display().to_string();
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--verify-every", "0", "--summary", &p("monitor.json")],
-    );
+    let x = Across::new("dc");
+    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
+    let endpoint = x.endpoint.clone();
+    let mut monitor = x.far_monitor(&["--verify-every", "0"]);
     let mut importer = importer(d, &a, &b, "corrected", &endpoint, "1");
     let mut exporter = exporter(d, &a, "corrected", &endpoint);
     let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);
@@ -284,19 +266,10 @@ fn a_killed_compensator_ends_the_exported_corrected_stream_as_cut_short() {
 #[test]
 fn a_killed_publisher_ends_both_exported_streams() {
     let _one_at_a_time = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let (a, b) = (instance("dba"), instance("dbb"));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let p = |name: &str| d.join(name).display().to_string();
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--summary", &p("monitor.json")],
-    );
+    let x = Across::new("db");
+    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
+    let endpoint = x.endpoint.clone();
+    let mut monitor = x.far_monitor(&[]);
     let mut importer = importer(d, &a, &b, "corrected,raw", &endpoint, "1");
     let mut exporter = exporter(d, &a, "corrected,raw", &endpoint);
     let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);

@@ -9,7 +9,7 @@
 use crate::bridge_common;
 use crate::pipeline_common;
 
-use bridge_common::{free_port, read_json, spawn_exporter, spawn_importer, stream};
+use bridge_common::{free_port, read_json, spawn_exporter, spawn_importer, stream, Across};
 use mimu::pipeline::service::Services;
 use mimu::wire::FLAG_END_OF_STREAM;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
@@ -22,22 +22,12 @@ const WATCHDOG: Duration = Duration::from_secs(90);
 #[test]
 fn every_sample_crosses_the_bridge_and_is_accounted_for() {
     let _one_at_a_time = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let (a, b) = (instance("bra"), instance("brb"));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let p = |name: &str| d.join(name).display().to_string();
+    let x = Across::new("br");
+    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
+    let (endpoint, p) = (x.endpoint.clone(), |name: &str| x.file(name));
     const SAMPLES: u64 = 6_000;
 
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--summary", &p("monitor.json")],
-    );
+    let mut monitor = x.far_monitor(&[]);
     let mut importer = spawn_importer(
         d,
         &a,
@@ -263,19 +253,10 @@ fn hostile_messages_are_refused_counted_and_never_published() {
 #[test]
 fn a_killed_exporter_ends_the_far_stream_as_cut_short() {
     let _one_at_a_time = pipeline_common::serial();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let (a, b) = (instance("bka"), instance("bkb"));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let p = |name: &str| d.join(name).display().to_string();
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--verify-every", "0", "--summary", &p("monitor.json")],
-    );
+    let x = Across::new("bk");
+    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
+    let (endpoint, p) = (x.endpoint.clone(), |name: &str| x.file(name));
+    let mut monitor = x.far_monitor(&["--verify-every", "0"]);
     // Two local readers: the monitor and this test's.
     let mut importer = spawn_importer(
         d,

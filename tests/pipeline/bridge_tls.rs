@@ -13,7 +13,7 @@
 use crate::bridge_common;
 use crate::pipeline_common;
 
-use bridge_common::{free_port, read_json, spawn_exporter, spawn_importer, stream};
+use bridge_common::{far_monitor, free_port, read_json, spawn_exporter, spawn_importer, stream};
 use mimu::pipeline::service::Services;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, ERROR};
 use rcgen::{
@@ -95,6 +95,36 @@ impl Pki {
     }
 }
 
+impl Pki {
+    /// An importer trusting our CA, with no certificate of its own.
+    fn trusting(&self) -> Tls<'_> {
+        Tls {
+            ca: &self.ca,
+            listen: None,
+            connect: None,
+            mtls: false,
+        }
+    }
+
+    /// An exporter presenting `pem`, no client certificates asked.
+    fn serving<'a>(&'a self, pem: &'a Pem) -> Tls<'a> {
+        Tls {
+            listen: Some(pem),
+            ..self.trusting()
+        }
+    }
+
+    /// An end of a mutual-TLS link presenting `pem` both ways.
+    fn mutual<'a>(&'a self, pem: &'a Pem) -> Tls<'a> {
+        Tls {
+            ca: &self.ca,
+            listen: Some(pem),
+            connect: Some(pem),
+            mtls: true,
+        }
+    }
+}
+
 /// `transport/link/tls` of a Zenoh configuration, the keys docs/pipeline.md shows.
 struct Tls<'a> {
     ca: &'a Path,
@@ -150,13 +180,7 @@ fn every_sample_crosses(link: &Link, d: &Path, tag: &str) {
     let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
     let p = |name: &str| d.join(name).display().to_string();
     const SAMPLES: u64 = 3_000;
-    let mut monitor = spawn_role(
-        d,
-        "monitor",
-        "monitor",
-        &b,
-        &["--summary", &p("monitor.json")],
-    );
+    let mut monitor = far_monitor(d, &b, &[]);
     let mut importer = spawn_importer(
         d,
         &a,
@@ -308,65 +332,38 @@ fn tls_endpoint() -> String {
     format!("tls/127.0.0.1:{}", free_port())
 }
 
+/// A TLS link whose exporter is configured by `exporter`, its importer by `importer`.
+fn tls_link(d: &Path, exporter: &Tls, importer: &Tls) -> Link {
+    Link {
+        endpoint: tls_endpoint(),
+        exporter: zenoh_file(d, "export.json5", &exporter.json5()),
+        importer: zenoh_file(d, "import.json5", &importer.json5()),
+    }
+}
+
 #[test]
 fn server_authenticated_tls_carries_every_sample() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
-    let server = Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.server),
-        connect: None,
-        mtls: false,
-    };
-    let client = Tls {
-        ca: &pki.ca,
-        listen: None,
-        connect: None,
-        mtls: false,
-    };
-    let link = Link {
-        endpoint: tls_endpoint(),
-        exporter: zenoh_file(d, "export.json5", &server.json5()),
-        importer: zenoh_file(d, "import.json5", &client.json5()),
-    };
-    every_sample_crosses(&link, d, "tls");
+    every_sample_crosses(
+        &tls_link(d, &pki.serving(&pki.server), &pki.trusting()),
+        d,
+        "tls",
+    );
 }
 
 #[test]
 fn tls_refuses_a_server_certificate_of_another_ca() {
+    // The exporter presents the other CA's certificate; the importer trusts ours.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
-    // The exporter presents the other CA's certificate; the importer trusts ours.
-    let server = Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.rogue),
-        connect: None,
-        mtls: false,
-    };
-    let client = Tls {
-        ca: &pki.ca,
-        listen: None,
-        connect: None,
-        mtls: false,
-    };
-    let link = Link {
-        endpoint: tls_endpoint(),
-        exporter: zenoh_file(d, "export.json5", &server.json5()),
-        importer: zenoh_file(d, "import.json5", &client.json5()),
-    };
-    importer_is_refused(&link, d, "tlsr");
-}
-
-/// The exporter of the mTLS tests: our server certificate, client certificates required.
-fn mtls_server(pki: &Pki) -> Tls<'_> {
-    Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.server),
-        connect: Some(&pki.server),
-        mtls: true,
-    }
+    importer_is_refused(
+        &tls_link(d, &pki.serving(&pki.rogue), &pki.trusting()),
+        d,
+        "tlsr",
+    );
 }
 
 #[test]
@@ -374,18 +371,11 @@ fn mutual_tls_carries_every_sample_with_a_client_certificate() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
-    let client = Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.client),
-        connect: Some(&pki.client),
-        mtls: true,
-    };
-    let link = Link {
-        endpoint: tls_endpoint(),
-        exporter: zenoh_file(d, "export.json5", &mtls_server(&pki).json5()),
-        importer: zenoh_file(d, "import.json5", &client.json5()),
-    };
-    every_sample_crosses(&link, d, "mtls");
+    every_sample_crosses(
+        &tls_link(d, &pki.mutual(&pki.server), &pki.mutual(&pki.client)),
+        d,
+        "mtls",
+    );
 }
 
 #[test]
@@ -393,18 +383,11 @@ fn mutual_tls_refuses_a_client_certificate_of_another_ca() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
-    let client = Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.rogue),
-        connect: Some(&pki.rogue),
-        mtls: true,
-    };
-    let link = Link {
-        endpoint: tls_endpoint(),
-        exporter: zenoh_file(d, "export.json5", &mtls_server(&pki).json5()),
-        importer: zenoh_file(d, "import.json5", &client.json5()),
-    };
-    importer_is_refused(&link, d, "mtlsr");
+    importer_is_refused(
+        &tls_link(d, &pki.mutual(&pki.server), &pki.mutual(&pki.rogue)),
+        d,
+        "mtlsr",
+    );
 }
 
 #[test]
@@ -412,18 +395,11 @@ fn mutual_tls_refuses_an_importer_without_a_client_certificate() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pki = Pki::new(d);
-    let client = Tls {
-        ca: &pki.ca,
-        listen: None,
-        connect: None,
-        mtls: false,
-    };
-    let link = Link {
-        endpoint: tls_endpoint(),
-        exporter: zenoh_file(d, "export.json5", &mtls_server(&pki).json5()),
-        importer: zenoh_file(d, "import.json5", &client.json5()),
-    };
-    importer_is_refused(&link, d, "mtlsn");
+    importer_is_refused(
+        &tls_link(d, &pki.mutual(&pki.server), &pki.trusting()),
+        d,
+        "mtlsn",
+    );
 }
 
 /// The exporter's usrpwd: its own user and the dictionary that admits rig-b.
@@ -459,12 +435,7 @@ fn mutual_tls_with_a_password_carries_every_sample() {
     let pki = Pki::new(d);
     let dictionary = d.join("zenoh-users.txt");
     std::fs::write(&dictionary, "rig-a:secret-a\nrig-b:secret-b\n").unwrap();
-    let client = Tls {
-        ca: &pki.ca,
-        listen: Some(&pki.client),
-        connect: Some(&pki.client),
-        mtls: true,
-    };
+    let client = pki.mutual(&pki.client);
     let both = |tls: &Tls, user: &str, password: &str| {
         format!(
             "{} {}",
@@ -477,7 +448,7 @@ fn mutual_tls_with_a_password_carries_every_sample() {
         exporter: zenoh_file(
             d,
             "export.json5",
-            &both(&mtls_server(&pki), "rig-a", "secret-a"),
+            &both(&pki.mutual(&pki.server), "rig-a", "secret-a"),
         ),
         importer: zenoh_file(d, "import.json5", &both(&client, "rig-b", "secret-b")),
     };
