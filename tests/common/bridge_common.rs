@@ -132,3 +132,80 @@ pub fn far_monitor(d: &Path, b: &str, extra: &[&str]) -> Kid {
     args.extend_from_slice(extra);
     spawn_role(d, "monitor", "monitor", b, &args)
 }
+
+/// A chain across the bridge that must carry every sample: the far monitor on `b`,
+/// the importer of corrected and raw, the exporter of `streams` on `a` (`exporter_extra`
+/// after, e.g. a second `--export`), a compensator and a publisher of `samples` at
+/// 3 kHz in batches of `batch`; each process must exit 0.
+pub struct Crossing<'a> {
+    /// The working directory, its instances and endpoint.
+    pub across: &'a Across,
+    /// The exporter's `--export` value.
+    pub streams: &'a str,
+    /// Further exporter arguments.
+    pub exporter_extra: &'a [&'a str],
+    /// Further importer arguments.
+    pub importer_extra: &'a [&'a str],
+    /// Samples published.
+    pub samples: u64,
+    /// Samples per message.
+    pub batch: &'a str,
+}
+
+/// The reports of a [`Crossing`]: the far monitor's, the bridges' and the publisher's.
+pub struct Crossed {
+    /// `monitor.json`.
+    pub monitor: Value,
+    /// The exporter's `export.json`.
+    pub export: Value,
+    /// The importer's `import.json`.
+    pub import: Value,
+    /// `publisher.json`.
+    pub publisher: Value,
+}
+
+impl Crossing<'_> {
+    /// Start the chain (readers first), wait for every process to exit 0, read the
+    /// reports.
+    pub fn run(&self, watchdog: std::time::Duration) -> Crossed {
+        let x = self.across;
+        let (d, p) = (x.d(), |name: &str| x.file(name));
+        let mut monitor = x.far_monitor(&[]);
+        let import_report = p("import.json");
+        let mut args = self.importer_extra.to_vec();
+        args.extend(["--report", import_report.as_str()]);
+        let mut importer = spawn_importer(d, &x.a, &x.b, "corrected,raw", &x.endpoint, &args);
+        let export_report = p("export.json");
+        let mut args = self.exporter_extra.to_vec();
+        args.extend(["--report", export_report.as_str()]);
+        let mut exporter = spawn_exporter(d, &x.a, self.streams, &x.endpoint, &args);
+        let mut compensator = spawn_role(d, "compensator", "compensate", &x.a, &[]);
+        let (samples, summary) = (self.samples.to_string(), p("publisher.json"));
+        let publish = [
+            "--rate-hz",
+            "3000",
+            "--batch",
+            self.batch,
+            "--samples",
+            &samples,
+            "--summary",
+            &summary,
+        ];
+        let mut publisher = spawn_role(d, "publisher", "publish", &x.a, &publish);
+        for kid in [
+            &mut publisher,
+            &mut compensator,
+            &mut exporter,
+            &mut importer,
+            &mut monitor,
+        ] {
+            kid.wait_ok(watchdog);
+        }
+        Crossed {
+            monitor: read_json(&d.join("monitor.json")),
+            export: read_json(&d.join("export.json")),
+            import: read_json(&d.join("import.json")),
+            publisher: read_json(&d.join("publisher.json")),
+        }
+    }
+}

@@ -9,7 +9,9 @@
 use crate::bridge_common;
 use crate::pipeline_common;
 
-use bridge_common::{free_port, read_json, spawn_exporter, spawn_importer, stream, Across};
+use bridge_common::{
+    free_port, read_json, spawn_exporter, spawn_importer, stream, Across, Crossed, Crossing,
+};
 use mimu::pipeline::service::Services;
 use mimu::wire::FLAG_END_OF_STREAM;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, LOSS};
@@ -23,52 +25,24 @@ const WATCHDOG: Duration = Duration::from_secs(90);
 fn every_sample_crosses_the_bridge_and_is_accounted_for() {
     let _one_at_a_time = pipeline_common::serial();
     let x = Across::new("br");
-    let (d, a, b) = (x.d(), x.a.clone(), x.b.clone());
-    let (endpoint, p) = (x.endpoint.clone(), |name: &str| x.file(name));
+    let (a, b) = (x.a.clone(), x.b.clone());
     const SAMPLES: u64 = 6_000;
-
-    let mut monitor = x.far_monitor(&[]);
-    let mut importer = spawn_importer(
-        d,
-        &a,
-        &b,
-        "corrected,raw",
-        &endpoint,
-        &["--report", &p("import.json")],
-    );
-    let mut exporter = spawn_exporter(
-        d,
-        &a,
-        "corrected",
-        &endpoint,
-        &["--export", "raw", "--report", &p("export.json")],
-    );
-    let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);
     // Two raw subscribers: the compensator and the exporter (which subscribes once the
     // importer, which waits for the monitor, is there).
-    let mut publisher = spawn_role(
-        d,
-        "publisher",
-        "publish",
-        &a,
-        &[
-            "--rate-hz",
-            "3000",
-            "--batch",
-            "7",
-            "--samples",
-            &SAMPLES.to_string(),
-            "--summary",
-            &p("publisher.json"),
-        ],
-    );
-    publisher.wait_ok(WATCHDOG);
-    compensator.wait_ok(WATCHDOG);
-    exporter.wait_ok(WATCHDOG);
-    importer.wait_ok(WATCHDOG);
-    monitor.wait_ok(WATCHDOG);
-
-    let m = read_json(&d.join("monitor.json"));
+    let Crossed {
+        monitor: m,
+        export: e,
+        import: i,
+        publisher: pubs,
+    } = Crossing {
+        across: &x,
+        streams: "corrected",
+        exporter_extra: &["--export", "raw"],
+        importer_extra: &[],
+        samples: SAMPLES,
+        batch: "7",
+    }
+    .run(WATCHDOG);
     assert_eq!(m["samples_received"], SAMPLES, "{m}");
     assert_eq!(m["samples_lost"], 0, "{m}");
     assert_eq!(m["stream_samples"], SAMPLES, "{m}");
@@ -79,8 +53,6 @@ fn every_sample_crosses_the_bridge_and_is_accounted_for() {
     assert_eq!(m["mismatched_samples"], 0, "{m}");
     assert_eq!(m["concurrent_corrected_publishers"], 1, "{m}");
 
-    let e = read_json(&d.join("export.json"));
-    let i = read_json(&d.join("import.json"));
     for kind in ["corrected", "raw"] {
         let (es, is) = (stream(&e, kind), stream(&i, kind));
         assert_eq!(es["samples_forwarded"], SAMPLES, "{e}");
@@ -98,9 +70,7 @@ fn every_sample_crosses_the_bridge_and_is_accounted_for() {
         assert_eq!(is["key_expr"], format!("mimu/{a}/{kind}"));
         assert_eq!(is["service"], format!("mimu/{b}/{kind}"));
     }
-    let pubs = read_json(&d.join("publisher.json"));
     assert_eq!(pubs["undelivered_messages"], 0, "{pubs}");
-    drop((monitor, importer, exporter, compensator, publisher));
     assert_no_leftovers(&a);
     assert_no_leftovers(&b);
 }

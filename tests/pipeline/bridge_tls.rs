@@ -13,7 +13,7 @@
 use crate::bridge_common;
 use crate::pipeline_common;
 
-use bridge_common::{far_monitor, free_port, read_json, spawn_exporter, spawn_importer, stream};
+use bridge_common::{free_port, spawn_exporter, spawn_importer, stream, Across, Crossed, Crossing};
 use mimu::pipeline::service::Services;
 use pipeline_common::{assert_no_leftovers, instance, spawn_role, Cleanup, Kid, ERROR};
 use rcgen::{
@@ -174,69 +174,34 @@ struct Link {
 /// A chain across the link: instance `a` (publisher, compensator, exporter of
 /// corrected and raw) into instance `b` (importer, monitor); every sample arrives and
 /// is accounted for.
-fn every_sample_crosses(link: &Link, d: &Path, tag: &str) {
+fn every_sample_crosses(link: &Link, tag: &str) {
     let _one_at_a_time = pipeline_common::serial();
-    let (a, b) = (instance(&format!("{tag}a")), instance(&format!("{tag}b")));
-    let (_clean_a, _clean_b) = (Cleanup(a.clone()), Cleanup(b.clone()));
-    let p = |name: &str| d.join(name).display().to_string();
+    let mut x = Across::new(tag);
+    x.endpoint = link.endpoint.clone();
     const SAMPLES: u64 = 3_000;
-    let mut monitor = far_monitor(d, &b, &[]);
-    let mut importer = spawn_importer(
-        d,
-        &a,
-        &b,
-        "corrected,raw",
-        &link.endpoint,
-        &[
-            "--zenoh-config",
-            &link.importer.display().to_string(),
-            "--report",
-            &p("import.json"),
-        ],
+    let (exporter_config, importer_config) = (
+        link.exporter.display().to_string(),
+        link.importer.display().to_string(),
     );
-    let mut exporter = spawn_exporter(
-        d,
-        &a,
-        "corrected,raw",
-        &link.endpoint,
-        &[
-            "--zenoh-config",
-            &link.exporter.display().to_string(),
-            "--report",
-            &p("export.json"),
-        ],
-    );
-    let mut compensator = spawn_role(d, "compensator", "compensate", &a, &[]);
-    let mut publisher = spawn_role(
-        d,
-        "publisher",
-        "publish",
-        &a,
-        &[
-            "--rate-hz",
-            "3000",
-            "--batch",
-            "5",
-            "--samples",
-            &SAMPLES.to_string(),
-            "--summary",
-            &p("publisher.json"),
-        ],
-    );
-    publisher.wait_ok(WATCHDOG);
-    compensator.wait_ok(WATCHDOG);
-    exporter.wait_ok(WATCHDOG);
-    importer.wait_ok(WATCHDOG);
-    monitor.wait_ok(WATCHDOG);
-
-    let m = read_json(&d.join("monitor.json"));
+    let Crossed {
+        monitor: m,
+        export: e,
+        import: i,
+        ..
+    } = Crossing {
+        across: &x,
+        streams: "corrected,raw",
+        exporter_extra: &["--zenoh-config", &exporter_config],
+        importer_extra: &["--zenoh-config", &importer_config],
+        samples: SAMPLES,
+        batch: "5",
+    }
+    .run(WATCHDOG);
     assert_eq!(m["stream_samples"], SAMPLES, "{m}");
     assert_eq!(m["samples_received"], SAMPLES, "{m}");
     assert_eq!(m["samples_lost"], 0, "{m}");
     assert_eq!(m["verified_samples"], SAMPLES, "{m}");
     assert_eq!(m["mismatched_samples"], 0, "{m}");
-    let e = read_json(&d.join("export.json"));
-    let i = read_json(&d.join("import.json"));
     for kind in ["corrected", "raw"] {
         assert_eq!(stream(&e, kind)["samples_forwarded"], SAMPLES, "{e}");
         assert_eq!(stream(&i, kind)["samples_published"], SAMPLES, "{i}");
@@ -244,9 +209,8 @@ fn every_sample_crosses(link: &Link, d: &Path, tag: &str) {
     }
     // The link was the one asked for.
     assert!(e["zenoh"].as_str().unwrap().contains(&link.endpoint), "{e}");
-    drop((monitor, importer, exporter, compensator, publisher));
-    assert_no_leftovers(&a);
-    assert_no_leftovers(&b);
+    assert_no_leftovers(&x.a);
+    assert_no_leftovers(&x.b);
 }
 
 /// The same chain, but the exporter refuses the importer: nothing is published on
@@ -348,7 +312,6 @@ fn server_authenticated_tls_carries_every_sample() {
     let pki = Pki::new(d);
     every_sample_crosses(
         &tls_link(d, &pki.serving(&pki.server), &pki.trusting()),
-        d,
         "tls",
     );
 }
@@ -373,7 +336,6 @@ fn mutual_tls_carries_every_sample_with_a_client_certificate() {
     let pki = Pki::new(d);
     every_sample_crosses(
         &tls_link(d, &pki.mutual(&pki.server), &pki.mutual(&pki.client)),
-        d,
         "mtls",
     );
 }
@@ -425,7 +387,7 @@ fn usrpwd_link(d: &Path, importer_password: &str) -> Link {
 fn user_and_password_admit_the_importer() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    every_sample_crosses(&usrpwd_link(d, "secret-b"), d, "pw");
+    every_sample_crosses(&usrpwd_link(d, "secret-b"), "pw");
 }
 
 #[test]
@@ -452,7 +414,7 @@ fn mutual_tls_with_a_password_carries_every_sample() {
         ),
         importer: zenoh_file(d, "import.json5", &both(&client, "rig-b", "secret-b")),
     };
-    every_sample_crosses(&link, d, "mpw");
+    every_sample_crosses(&link, "mpw");
 }
 
 #[test]
