@@ -2,13 +2,19 @@
 //!
 //! ## Using the library
 //!
-//! What a Rust user gets: the two models ([`model`]), the sensor's description
-//! ([`sensor`]), the coefficient file ([`coeffs`]), turntable records ([`record`]) and
-//! procedures ([`procedure`]), the estimators ([`estimate`]), the simulator
-//! ([`simulate`]) and the verification ([`verify`]), the batch kernels ([`kernel`]),
-//! the shared-memory payloads ([`wire`]), the pipeline's roles, services and
-//! orchestration ([`pipeline`]), and the clients a user's own processes use to feed
-//! the pipeline or read it ([`client`]).
+//! What a Rust user gets: the two models ([`model`]) and their temperature terms
+//! ([`thermal`]), the units of the calibration and of the wire ([`units`]), the
+//! sensor's description ([`sensor`]), the coefficient file ([`coeffs`]; its errors, as
+//! every TOML file's, are a [`TomlError`]), procedures ([`procedure`]), turntable
+//! records ([`record`]), continuous raw logs ([`raw_log`]) and their test points
+//! found ([`segment`]), the estimators ([`estimate`]), the simulator ([`simulate`]),
+//! the verification ([`verify`]), the noise analysis ([`noise`]), the exports for
+//! other tools ([`export`]), the command line's workflows as calls ([`workflow`]), the
+//! batch kernels ([`kernel`]), the shared-memory payloads ([`wire`]), the pipeline's
+//! roles, services and orchestration ([`pipeline`]), MCAP record and replay and the
+//! UDP datagram ([`io`]), the clients a user's own processes use to feed the pipeline
+//! or read it ([`client`]) and, with the cargo feature `bridge`, the streams across
+//! hosts over Zenoh (`bridge`).
 //!
 //! Calibrate a turntable record (here simulated into memory) and read the direct
 //! model `x = K N + b`:
@@ -60,23 +66,20 @@
 //! rates, forces and per-sample status:
 //!
 //! ```
-//! use mimu::pipeline::service::{close_instance_if_last, Services};
+//! use mimu::client::CorrectedSubscriber;
 //!
 //! let instance = format!("doc-{}", std::process::id());
-//! let services = Services::open(&instance, "navigator")?;
-//! let subscriber = services.corrected_subscriber()?;
+//! let mut subscriber = CorrectedSubscriber::open(&instance)?;
 //! while let Some(batch) = subscriber.receive()? {
-//!     let b = batch.payload();
-//!     for i in 0..b.header.count as usize {
-//!         let (seq, t_ns) = (b.header.first_seq + i as u64, b.sample_ns[i]);
-//!         let omega_z_rad_s = b.gyro_rad_s[2][i];
-//!         let good = b.status[i] == 0;
+//!     let [_wx, _wy, wz] = batch.gyro_rad_s();
+//!     for i in 0..batch.len() {
+//!         let (seq, t_ns) = (batch.first_seq() + i as u64, batch.sample_ns()[i]);
+//!         let omega_z_rad_s = wz[i];
+//!         let good = batch.status()[i] == 0;
 //!         # let _ = (seq, t_ns, omega_z_rad_s, good);
 //!     }
 //! }
-//! drop(subscriber);
-//! drop(services);
-//! close_instance_if_last(&instance); // nothing of the instance stays in /dev/shm
+//! drop(subscriber); // the last one out removes the instance's files from /dev/shm
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
@@ -95,30 +98,35 @@ pub mod pipeline;
 pub mod procedure;
 pub mod raw_log;
 pub mod record;
-pub mod report_page;
 pub mod segment;
 pub mod sensor;
 pub mod simulate;
 pub mod thermal;
-pub mod toml_file;
 pub mod units;
 pub mod verify;
 pub mod wire;
 /// The command line's workflows (calibrate, calibrate a log, simulate, verify) as calls.
 pub mod workflow;
 
+pub use toml_file::TomlError;
+
+// The TOML files' reader and writer: the library's own; its one error type is
+// re-exported above (`CoeffsError`, `ProcedureError` and `TruthFileError` name it).
+mod toml_file;
+// Non-finite figures in the JSON reports: the library's serde helpers.
+mod json_float;
+
 // Support of the `mimu` binary (atomic report files, `mimu info`'s machine facts, the
-// benchmark's charts): public so the binary can use them, not part of the API.
+// charts, the calibration report page): public so the binary can use them, not part
+// of the API.
 #[doc(hidden)]
 pub mod atomic_file;
 #[doc(hidden)]
 pub mod host;
 #[doc(hidden)]
 pub mod plot;
-// Non-finite figures in the JSON reports: shared by the library's reports and the
-// binary's, not part of the API.
 #[doc(hidden)]
-pub mod json_float;
+pub mod report_page;
 // Network-namespace hosts for the two-host tests and the bench: a test harness.
 #[doc(hidden)]
 pub mod testbed;

@@ -35,7 +35,9 @@ use super::{key_expr, BridgeError, StreamKind};
 use crate::pipeline::clock;
 use crate::pipeline::ready::ReadySignal;
 use crate::pipeline::role::{self, SetupError};
-use crate::pipeline::service::{CorrectedSubscriber, RawSubscriber, Services, SUBSCRIBER_BUFFER};
+use crate::pipeline::service::{
+    CorrectedSubscriberPort, RawSubscriberPort, Services, SUBSCRIBER_BUFFER,
+};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::pipeline::wait::{WaitMode, Waiter};
@@ -446,8 +448,8 @@ fn end_dead_publishers(lanes: &mut [Lane], services: &Services) -> u64 {
 
 /// The exporter's local subscriptions and how far the raw one has been read.
 struct LocalStreams {
-    corrected: Option<(CorrectedSubscriber, usize)>,
-    raw: Option<(RawSubscriber, usize)>,
+    corrected: Option<(CorrectedSubscriberPort, usize)>,
+    raw: Option<(RawSubscriberPort, usize)>,
     waiter: Waiter,
     /// Tells the raw publisher once both streams are mapped ([`crate::pipeline::ready`]).
     ready: ReadySignal,
@@ -537,7 +539,7 @@ impl LocalStreams {
     /// limit also covers a restarted raw stream (sequence numbers from 0 again).
     /// Whether any was taken.
     fn take_raw_of(
-        raw: &Option<(RawSubscriber, usize)>,
+        raw: &Option<(RawSubscriberPort, usize)>,
         raw_taken: &mut Option<u64>,
         lanes: &mut [Lane],
         up_to: Option<u64>,

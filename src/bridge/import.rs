@@ -27,7 +27,7 @@ use crate::pipeline::clock;
 use crate::pipeline::publisher::READY_TIMEOUT;
 use crate::pipeline::ready::ReadyWait;
 use crate::pipeline::role::{self, SetupError};
-use crate::pipeline::service::{CorrectedPublisher, Ipc, RawPublisher, Services};
+use crate::pipeline::service::{CorrectedPublisherPort, Ipc, RawPublisherPort, Services};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::pipeline::wait::WaitMode;
@@ -75,8 +75,8 @@ pub struct ImportConfig {
 
 /// The local publisher of one imported stream.
 enum Local {
-    Raw(RawPublisher),
-    Corrected(CorrectedPublisher),
+    Raw(RawPublisherPort),
+    Corrected(CorrectedPublisherPort),
 }
 
 /// Loan a sample, scatter the packed message into it ([`payload::scatter`]: every

@@ -9,37 +9,42 @@
 //!
 //! - Key expressions: `mimu/<instance>/corrected` and `mimu/<instance>/raw`
 //!   ([`key_expr`]), the iceoryx2 service names.
-//! - Payload ([`payload`]): one Zenoh message per batch, the batch **packed**: the
+//! - Payload: one Zenoh message per batch, the batch **packed**: the
 //!   bytes of the iceoryx2 sample (`mimu::CorrectedBatch/2`, `mimu::RawBatch/2`) in
 //!   their documented layout with every array cut to its first `count` elements
 //!   (`temp_c` only with `FLAG_TEMPERATURE`): plain slices, never converted, split or
 //!   merged. A corrected batch of 1 is 161 B, a raw one 96 B (100 with temperature);
 //!   a full 1024-sample batch is the whole batch (33 920 B, 36 928 B with temperature);
 //!   an end marker is its header alone (128 B, 64 B).
-//! - Export ([`export`]): subscribes to the local streams (ports named `bridge (pid N)`,
+//! - Export ([`export()`]): subscribes to the local streams (ports named `bridge (pid N)`,
 //!   so what its queue misses is counted by the local publisher against it), checks
-//!   each header with [`crate::pipeline::stream_check::StreamCheck`] and puts it with
+//!   each header with the receivers' sequence accounting and puts it with
 //!   congestion control `Block` (the drop point stays in iceoryx2's queue, where it is
 //!   attributed and counted).
-//! - Import ([`import`]): the network is hostile-input territory. Every message is
-//!   checked ([`payload`]: key, a whole header, the header, the length its `count`
-//!   makes, sequence) before it is published on the local instance (scattered into a
+//! - Import ([`import()`]): the network is hostile-input territory. Every message is
+//!   checked (key, a whole header, the header, the length its `count` makes,
+//!   sequence) before it is published on the local instance (scattered into a
 //!   loaned sample, the elements past `count` zeroed); a refused one is counted and
 //!   never published.
-//! - [`probe`]: the same packed bytes at the same rate over plain Zenoh, for the
-//!   benchmark's baseline.
+//! - The probe ([`ProbeSendConfig`], [`ProbeReceiveConfig`]): the same packed bytes at
+//!   the same rate over plain Zenoh, for the benchmark's baseline.
 
-pub mod endpoint;
-pub mod export;
-pub mod import;
+// The bridge's parts, named at this module's root; `payload` and `probe` stay
+// reachable for the tests and the bench.
+mod endpoint;
+mod export;
+mod import;
+#[doc(hidden)]
 pub mod payload;
+#[doc(hidden)]
 pub mod probe;
 mod role;
-pub mod summary;
+mod summary;
 
 pub use endpoint::{Mode, ZenohOptions};
 pub use export::{export, ExportConfig};
 pub use import::{import, ImportConfig};
+pub use probe::{ProbeReceiveConfig, ProbeSendConfig, ProbeSummary};
 pub use summary::{BridgeSummary, StreamSummary};
 
 use crate::pipeline::SetupError;
@@ -72,7 +77,7 @@ impl StreamKind {
     }
 
     /// Bytes of the whole batch type (of a message of a full batch; a message of
-    /// fewer samples is packed, [`payload::packed_len`]).
+    /// fewer samples is packed, `payload::packed_len`).
     pub fn batch_bytes(self) -> usize {
         match self {
             StreamKind::Corrected => std::mem::size_of::<CorrectedBatch>(),

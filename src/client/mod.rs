@@ -54,7 +54,7 @@
 //!
 //! ```
 //! use mimu::client::{RawPublisher, RawSamples};
-//! use mimu::pipeline::clock::now_ns;
+//! use mimu::client::now_ns;
 //! use mimu::pipeline::service::Services;
 //!
 //! let instance = format!("doc-pub-{}", std::process::id());
@@ -101,6 +101,7 @@ mod accounting;
 mod publisher;
 mod subscriber;
 
+pub use crate::pipeline::clock::now_ns;
 pub use accounting::SubscriberStats;
 pub use publisher::{
     OpenPublisherError, PublishError, PublisherStats, RawLoan, RawPublisher, RawSamples, END_RETRY,

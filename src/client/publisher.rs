@@ -63,7 +63,7 @@ pub enum PublishError {
 /// Sensor units (this MIMU: nominal °/s and g).
 #[derive(Debug, Clone, Copy)]
 pub struct RawSamples<'a> {
-    /// Sample times, `CLOCK_MONOTONIC` ns ([`crate::pipeline::clock::now_ns`]).
+    /// Sample times, `CLOCK_MONOTONIC` ns ([`crate::client::now_ns`]).
     pub sample_ns: &'a [u64],
     /// Raw gyro outputs per axis (x, y, z).
     pub gyro_raw: [&'a [f32]; 3],
@@ -102,7 +102,7 @@ pub struct PublisherStats {
 pub struct RawPublisher {
     // Ports before the services, the services before the tidy-up (drop order).
     notifier: Notifier<Ipc>,
-    publisher: service::RawPublisher,
+    publisher: service::RawPublisherPort,
     services: Services,
     rate_hz: f64,
     /// Header flags of every batch ([`crate::wire::FLAG_FILE_TIME`] or none).

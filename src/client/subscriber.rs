@@ -58,7 +58,7 @@ pub enum ReceiveError {
 /// subscribers in all (the monitor takes one).
 pub struct CorrectedSubscriber {
     // Ports before the services, the services before the tidy-up (drop order).
-    subscriber: service::CorrectedSubscriber,
+    subscriber: service::CorrectedSubscriberPort,
     listener: Listener<Ipc>,
     services: Services,
     accounting: Accounting,

@@ -237,8 +237,6 @@ pub struct ComponentFit {
     pub redundancy: Vec<f64>,
     /// Condition number of the weighted design (column-scaled, [`Fit::condition`]).
     pub condition: f64,
-    /// Iterations done.
-    pub iterations: usize,
 }
 
 /// Iterations of [`solve_components`]; the factors settle to 1e-6 in a few dozen.
@@ -341,7 +339,6 @@ pub fn solve_components(
                 factors: theta,
                 redundancy,
                 condition: fit.condition,
-                iterations,
             });
         }
         theta = next.into_iter().map(|t| t.max(f64::MIN_POSITIVE)).collect();

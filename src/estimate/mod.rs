@@ -1,11 +1,14 @@
 //! Estimation of both models of both triads from a turntable record.
 //!
-//! Data flow: rows (streaming, [`points::Accumulator`]) → one average per test point
-//! ([`PointMean`]) → gyro from opposite-rate pairs and static points ([`gyro`]),
-//! accelerometer from positions ([`accel`]), each in the direct form (the paper's) and
-//! the traditional form, by SVD least squares ([`lsq`]) → [`Calibration`] with 1σ of
-//! every coefficient, residuals, rank and condition of every design, and the spread
-//! across repeats ([`repeats`]).
+//! Data flow: rows (streaming, [`Accumulator`]) → one average per test point
+//! ([`PointMean`]) → gyro from opposite-rate pairs ([`RatePair`]) and static points,
+//! accelerometer from positions, each in the direct form (the paper's) and the
+//! traditional form, by SVD least squares ([`Fit`]) → [`Calibration`] with 1σ of every
+//! coefficient, residuals, rank and condition of every design, and the spread across
+//! repeats ([`RepeatSpread`]). The other procedures have modules of their own: over
+//! temperature ([`thermal`]), the warm-up drift ([`warm_up`]) and the free
+//! (hand-held) fits of the accelerometer ([`free_accel`]) and the gyro
+//! ([`free_gyro`]).
 //!
 //! Uncertainties: `Cov(row j) = σ_j² (AᵀA)⁻¹` with `σ_j²` from the residuals of the
 //! fit; the biases propagate the `K` (or `S`) covariance and the within-point sample
@@ -13,30 +16,42 @@
 //! noisy: the errors-in-variables attenuation this causes is reported per fit
 //! ([`FitReport::eiv_relative_bias`]); with averaged points it is far below 1σ.
 
-pub mod accel;
-mod fits;
 pub mod free_accel;
 pub mod free_gyro;
-pub mod gsens;
-pub mod gyro;
-mod gyro_rest;
-pub mod lsq;
-pub mod nonlinearity;
-pub mod points;
-pub mod poly_fit;
-mod rates_report;
-pub mod repeats;
-pub mod report;
-pub mod residuals;
-mod rotation;
-pub mod saturation;
 pub mod thermal;
-mod thermal_report;
 pub mod warm_up;
 
+// The steps of the turntable calibration: their types are named at this module's root
+// (below); `gyro`, `points` and `saturation` stay reachable for the binary and the tests.
+pub(crate) mod accel;
+mod fits;
+mod gsens;
+#[doc(hidden)]
+pub mod gyro;
+mod gyro_rest;
+mod lsq;
+pub(crate) mod nonlinearity;
+#[doc(hidden)]
+pub mod points;
+mod poly_fit;
+mod rates_report;
+mod repeats;
+mod report;
+pub(crate) mod residuals;
+mod rotation;
+#[doc(hidden)]
+pub mod saturation;
+mod thermal_report;
+
 pub use gsens::{GSensitivityEstimate, GSensitivityMode};
-pub use points::{Accumulator, PointMean};
+pub use gyro::{RatePair, DEFAULT_PAIR_TOLERANCE};
+pub use lsq::{Fit, LsqError};
+pub use nonlinearity::{AxisCubic, NonlinearityTest};
+pub use points::{Accumulator, PeakSample, PointMean};
+pub use poly_fit::PolyFit;
 pub use repeats::RepeatSpread;
+pub use residuals::{RateResidual, RateResiduals, RateSymmetry};
+pub use saturation::SaturatedPoint;
 pub use thermal::{
     calibrate_any, AnyCalibration, ThermalCalibration, ThermalError, ThermalOptions,
 };
@@ -64,7 +79,7 @@ pub struct EstimateOptions {
     /// compensator flags saturation against the calibrated unit's range.
     pub full_scale: FullScale,
     /// Relative tolerance of ±Ω pairing: `|ω⁺ + ω⁻| ≤ tolerance × |Ω|`
-    /// ([`gyro::DEFAULT_PAIR_TOLERANCE`]).
+    /// ([`DEFAULT_PAIR_TOLERANCE`]).
     pub pair_tolerance: f64,
     /// Whether the gyro estimate fits g-sensitivity ([`GSensitivityMode::Auto`]).
     pub g_sensitivity: GSensitivityMode,
@@ -247,7 +262,7 @@ pub struct FitReport {
     /// Numerical rank of the design.
     pub rank: usize,
     /// Condition number of the design with its columns scaled to unit norm
-    /// (independent of the raw units, [`lsq::Fit::condition`]).
+    /// (independent of the raw units, [`Fit::condition`]).
     pub condition: f64,
     /// Residual RMS per output axis, in the fit's units (`residual_unit`).
     pub residual_rms: Vector3<f64>,
@@ -262,7 +277,7 @@ pub struct FitReport {
     /// are noisy raw outputs).
     pub eiv_relative_bias: Option<f64>,
     /// The variance factors of the fit's equation groups, estimated from their own
-    /// residuals ([`lsq::solve_components`]); empty for a fit with one shared factor.
+    /// residuals (Förstner's iteration of Helmert's estimate); empty for a fit with one shared factor.
     pub variance_factors: Vec<VarianceFactor>,
 }
 

@@ -1,11 +1,15 @@
 //! The calibration and the noise figures in the formats downstream tools read: Kalibr's
-//! `imu.yaml` ([`kalibr`], written by [`kalibr_yaml`] from the figures
-//! [`kalibr_figures`] checks) and a plain JSON of every coefficient with σ ([`json`]).
+//! `imu.yaml` ([`KalibrImu`], written with [`KalibrStream`] from the figures
+//! [`checked_figures`] checks) and a plain JSON of every coefficient with σ
+//! ([`coefficients_json`]).
 
-pub mod json;
+// The formats' writers and checks, named at this module's root (`kalibr` stays
+// reachable for the binary's `yaml_float`).
+mod json;
+#[doc(hidden)]
 pub mod kalibr;
-pub mod kalibr_figures;
-pub mod kalibr_yaml;
+mod kalibr_figures;
+mod kalibr_yaml;
 
 pub use json::coefficients_json;
 pub use kalibr::{KalibrError, KalibrImu, KalibrIntrinsics};

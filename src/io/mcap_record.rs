@@ -618,7 +618,7 @@ pub fn record(
 /// The corrected stream's subscriber, its accounting and the recording's times
 /// (`CLOCK_MONOTONIC` ns).
 struct CorrectedInput<'a> {
-    subscriber: &'a crate::pipeline::service::CorrectedSubscriber,
+    subscriber: &'a crate::pipeline::service::CorrectedSubscriberPort,
     waiter: &'a Waiter,
     check: StreamCheck,
     /// Arrival of the first batch written.
@@ -695,7 +695,7 @@ impl CorrectedInput<'_> {
 
 /// The raw stream's subscriber and accounting (`--raw`).
 struct RawSide {
-    subscriber: crate::pipeline::service::RawSubscriber,
+    subscriber: crate::pipeline::service::RawSubscriberPort,
     check: StreamCheck,
     summary: RawChannelSummary,
 }

@@ -16,7 +16,7 @@ pub enum Method {
     /// No compensation: the input is copied (the relay baseline).
     Relay,
     /// The traditional model as it is usually written: `S(T)`, `c(T)` and a general
-    /// 3×3 inverse per sample, scalar f64 ([`super::textbook`]); the yardstick.
+    /// 3×3 inverse per sample, scalar f64; the yardstick.
     InverseTextbook,
 }
 

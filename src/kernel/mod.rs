@@ -11,7 +11,7 @@
 //! | `InverseCached` | the traditional model with `S⁻¹`, `S⁻¹c` computed once: same loop as direct |
 //! | `InversePerSample` | the traditional model re-inverting `S` for every triad, as a system whose `S` changes at run time must |
 //! | `Relay` | copies the input: the memory/IPC baseline, no compensation |
-//! | `InverseTextbook` | the traditional model as usually written: `S(T)`, `c(T)` and a general 3×3 inverse per sample, scalar f64 ([`textbook`]) |
+//! | `InverseTextbook` | the traditional model as usually written: `S(T)`, `c(T)` and a general 3×3 inverse per sample, scalar f64 |
 //!
 //! With the gyro's g-sensitivity (`Coefficients::g_sensitivity`) every method applies
 //! it: `direct` folds `G` at construction into one constant map of the six raw inputs,
@@ -27,7 +27,7 @@
 //! sample's temperature, and the constant loops at the reference temperature on
 //! batches that do not. Constant coefficients run exactly the loops they always did.
 //!
-//! The batch loops ([`soa`]) are generic over the lane type (f32 on the wire, f64 for
+//! The batch loops are generic over the lane type (f32 on the wire, f64 for
 //! comparison) and over fused or separate multiply-add. [`Kernel::new`] picks, once, an
 //! AVX2+FMA build of the loops when the CPU has them (runtime detection: the binary
 //! does not need `-C target-cpu=native`), or the portable SSE2 build. Without the FMA
@@ -38,10 +38,12 @@ mod dispatch;
 mod g_sensitivity;
 mod method;
 pub mod reference;
-pub mod soa;
 pub mod status;
-pub mod textbook;
 pub mod thermal;
+
+// The batch loops and the scalar textbook inverse: the kernel's insides.
+pub(crate) mod soa;
+pub(crate) mod textbook;
 
 pub use aligned::AlignedVec;
 pub use dispatch::{enable_flush_to_zero, Isa};

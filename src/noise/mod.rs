@@ -1,28 +1,39 @@
 //! Noise characterisation of a static raw log (docs/formats.md §6): the overlapping
-//! Allan deviation of each of the six axes ([`allan`]), its confidence ([`edf`]), and
-//! the read-off of white noise, bias instability and rate random walk ([`figures`]) in
+//! Allan deviation of each of the six axes ([`AllanPoint`]), its confidence
+//! ([`NoiseType`]), and the read-off of white noise, bias instability and rate random
+//! walk ([`ReadOff`]) in
 //! the units Kalibr uses (SI: rad/s, m/s²) and the usual ones (°/√h, °/h, …).
 //!
 //! The log is streamed once; memory is bounded by the number of τs (not by the log's
 //! length). Raw outputs become SI by the coefficient file's direct models when given
 //! (°/s, g → rad/s, m/s²), else by a scale per triad ([`Units`]).
 
+// The analysis' steps, named at this module's root; `allan`, `figures`, `plot` and
+// `stillness` stay reachable for the binary and the tests.
+#[doc(hidden)]
 pub mod allan;
-pub mod edf;
+mod edf;
+#[doc(hidden)]
 pub mod figures;
+#[doc(hidden)]
 pub mod plot;
+#[doc(hidden)]
 pub mod stillness;
 mod text;
+
+pub use allan::{AllanAccumulator, AllanPoint};
+pub use edf::NoiseType;
+pub use figures::{CurvePoint, Figure, ReadOff};
+pub use plot::draw_noise;
+pub use stillness::Stillness;
 
 use crate::coeffs::Coefficients;
 use crate::raw_log::{FileKind, RawLogError, RawLogReader};
 use crate::units::{RAD_PER_DEG, STANDARD_GRAVITY_M_S2};
-use allan::AllanAccumulator;
-use figures::{CurvePoint, ReadOff};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::io::BufRead;
-use stillness::{Stillness, StillnessCheck};
+use stillness::StillnessCheck;
 use thiserror::Error;
 
 /// The `format` of a noise report (JSON).
@@ -158,7 +169,7 @@ pub struct NoiseReport {
     pub accel: SensorNoise,
     /// `gx` … `az`.
     pub channels: Vec<ChannelNoise>,
-    /// Whether the log was still ([`stillness`]); when not, every figure is marked
+    /// Whether the log was still ([`Stillness`]); when not, every figure is marked
     /// unidentified (the curves show the motion, not the noise). Absent in reports
     /// of versions that did not check.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -23,7 +23,7 @@ use super::clock::{self, IntervalTimer};
 use super::coeffs_source::{CoeffsSource, CoeffsSourceError};
 use super::ready::ReadySignal;
 use super::role::{self, SetupError};
-use super::service::{CorrectedPublisher, Ipc, RawSubscriber, Services};
+use super::service::{CorrectedPublisherPort, Ipc, RawSubscriberPort, Services};
 use super::signals;
 use super::source::RawUnits;
 use super::stream_check::{Refusal, StreamCheck, StreamCounts, Verdict};
@@ -96,9 +96,9 @@ pub enum CompensateError {
 
 /// The compensator's ports on its instance.
 struct Ports {
-    publisher: CorrectedPublisher,
+    publisher: CorrectedPublisherPort,
     notifier: Notifier<Ipc>,
-    subscriber: RawSubscriber,
+    subscriber: RawSubscriberPort,
     waiter: Waiter,
     ready: ReadySignal,
 }
@@ -296,7 +296,7 @@ fn stop_after_end<T>(cfg: &CompensatorConfig, services: &Services, held: T) -> O
 /// read: without this the kernel's stores wait for every line to come back from that
 /// core (docs/pipeline.md, "What the kernel time includes"). `None` when no chunk can
 /// be loaned (the next batch then tries again and counts a failure).
-fn take_next_output(publisher: &CorrectedPublisher, n: usize) -> Option<CorrectedUninit> {
+fn take_next_output(publisher: &CorrectedPublisherPort, n: usize) -> Option<CorrectedUninit> {
     let mut out = publisher.loan_uninit().ok()?;
     own_output_lines(out.payload_mut().as_mut_ptr(), n);
     Some(out)
@@ -311,7 +311,7 @@ const SUCCESSOR_SILENCE_NS: u64 = 250_000_000;
 /// [`FLAG_SOURCE_LOST`] with the samples accounted.
 fn end_lost_stream(
     services: &Services,
-    publisher: &CorrectedPublisher,
+    publisher: &CorrectedPublisherPort,
     notifier: &iceoryx2::port::notifier::Notifier<super::service::Ipc>,
     check: &StreamCheck,
 ) {
@@ -625,7 +625,7 @@ fn own_output_lines(c: *mut CorrectedBatch, n: usize) {
 
 /// Loan, write and send one copy of the end marker of raw header `h` (header only,
 /// `count` 0); to how many subscribers it went.
-fn forward_end_marker(publisher: &CorrectedPublisher, h: &RawHeader) -> Option<usize> {
+fn forward_end_marker(publisher: &CorrectedPublisherPort, h: &RawHeader) -> Option<usize> {
     let mut out = publisher.loan_uninit().ok()?;
     let c: *mut CorrectedBatch = out.payload_mut().as_mut_ptr();
     // SAFETY: header only, `count` 0; the arrays are initialised bytes (see

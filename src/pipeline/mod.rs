@@ -5,48 +5,90 @@
 //!     └────────────────────raw───────────────────▲ (for the f64 reference)
 //! ```
 //!
-//! Each role is one function that reads like iceoryx2's own examples — open, loop
-//! (loan → fill → send, or receive → account), finish — over a shared skeleton:
-//! [`role`] (pinning, the services, end-of-stream delivery, linger), [`wait`] (how a
-//! receiver idles: spin, yield or event), [`pacing`] (how the publisher keeps its
-//! rate), [`service`] (iceoryx2 set-up), [`clock`] (timestamps, sleeps, pinning),
-//! [`signals`] (Ctrl-C), [`source`] (what is streamed), [`coeffs_source`] (where the
-//! coefficients come from). The roles: [`publisher`], [`compensator`], [`monitor`].
-//! Around them: [`histograms`] (hdrhistogram and interval logs), [`summary`] (each
-//! role's final report), [`run`] (child processes, one chain per method) and
-//! [`report`] (the run report of docs/formats.md §4 and its table). The wire types are in
-//! [`crate::wire`].
+//! Each role is one call that reads like iceoryx2's own examples — open, loop (loan →
+//! fill → send, or receive → account), finish: [`publish`] (the raw stream, from a
+//! [`Source`] at a [`Pacing`]), [`compensate`] (raw → corrected with the coefficients
+//! of a [`CoeffsSource`], reloadable), [`monitor`] (the corrected stream against the
+//! f64 reference) and [`ingest`] (a live UDP sensor as the raw publisher). Each takes
+//! its config, waits as its [`WaitMode`] says, and returns its final report
+//! ([`PublisherSummary`], [`CompensatorSummary`], [`MonitorSummary`],
+//! [`UdpIngestSummary`]) with its typed [`Fault`]s. Around them: [`service`] (the
+//! instance's iceoryx2 services and ports), [`run`] (`mimu run`: child processes, one
+//! chain per method) and [`report`] (the run report of docs/formats.md §4 and its
+//! table). The wire types are in [`crate::wire`]; a user's own process feeds or reads
+//! the pipeline through [`crate::client`].
 //!
 //! Every role's configuration derives serde: `mimu run` starts each child with its
 //! config as JSON on stdin ([`RoleJob`]), the same struct the command line fills.
 
-pub mod clock;
-pub mod coeffs_source;
-pub mod compensator;
-pub mod delivery;
-pub mod fault;
-pub mod histograms;
-pub mod ipc_root;
-pub mod memory;
-pub mod monitor;
-pub mod pacing;
-pub mod paired;
-pub mod publisher;
-pub mod ready;
 pub mod report;
-pub(crate) mod role;
 pub mod run;
 pub mod service;
+
+// The roles' parts, named at this module's root (the re-exports below); public but
+// hidden because the `mimu` binary and the integration tests reach their constants
+// and helpers.
+#[doc(hidden)]
+pub mod clock;
+#[doc(hidden)]
+pub mod coeffs_source;
+#[doc(hidden)]
+pub mod compensator;
+#[doc(hidden)]
+pub mod delivery;
+#[doc(hidden)]
+pub mod fault;
+#[doc(hidden)]
+pub mod histograms;
+#[doc(hidden)]
+pub mod ipc_root;
+#[doc(hidden)]
+pub mod memory;
+#[doc(hidden)]
+pub mod monitor;
+#[doc(hidden)]
+pub mod pacing;
+#[doc(hidden)]
+pub mod paired;
+#[doc(hidden)]
+pub mod publisher;
+#[doc(hidden)]
+pub mod ready;
+pub(crate) mod role;
+#[doc(hidden)]
 pub mod signals;
+#[doc(hidden)]
 pub mod source;
+#[doc(hidden)]
 pub mod stream_check;
+#[doc(hidden)]
 pub mod summary;
+#[doc(hidden)]
 pub mod udp_ingest;
+#[doc(hidden)]
 pub mod wait;
 
-pub use pacing::Pacing;
+pub use coeffs_source::{CoeffsSource, CoeffsSourceError};
+pub use compensator::{compensate, CompensateError, CompensatorConfig};
+pub use delivery::SubscriberDelivery;
+pub use fault::{
+    BridgeFault, DeliveryFault, Fault, Reader, SequenceFault, StreamFault, UdpFault, ValueFault,
+};
+pub use histograms::Percentiles;
+pub use memory::MemoryTrace;
+pub use monitor::{monitor, MonitorConfig, MonitorError};
+pub use pacing::{Pacing, ParsePacingError};
+pub use paired::{GapCounts, PairedTimes};
+pub use publisher::{publish, PublishError, PublisherConfig, Source};
 pub use role::{NoSubscribers, SetupError, LINGER};
-pub use wait::WaitMode;
+pub use source::{RawUnits, SampleTable, SourceError, TemperatureRamp};
+pub use stream_check::{StreamCounts, StreamFaultCounts};
+pub use summary::{
+    CoeffsSpan, CompensatorSummary, MaxAbsError, MonitorSummary, PublisherSummary, StatusCounts,
+    StreamFaults, SummaryError, UnverifiedCounts,
+};
+pub use udp_ingest::{ingest, UdpIngestConfig, UdpIngestError, UdpIngestSummary};
+pub use wait::{ParseWaitModeError, WaitMode};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -4,7 +4,7 @@
 //! until the subscribers have left.
 
 use super::clock::{self, PinError};
-use super::service::{IpcError, LastOut, RawPublisher, Services};
+use super::service::{IpcError, LastOut, RawPublisherPort, Services};
 use crate::wire::{RawBatch, RawHeader, FLAG_END_OF_STREAM};
 use std::ptr::addr_of_mut;
 use std::time::Duration;
@@ -212,7 +212,7 @@ pub(crate) fn new_stream_id() -> u64 {
 /// how many subscribers it went. The one writer of raw end markers (the publisher, the
 /// UDP ingest and the client's `RawPublisher` call it through [`deliver_to_all`]).
 pub(crate) fn send_raw_end_marker(
-    publisher: &RawPublisher,
+    publisher: &RawPublisherPort,
     header: RawHeader,
     total: u64,
 ) -> Option<usize> {

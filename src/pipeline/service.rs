@@ -96,14 +96,16 @@ pub type Ipc = ipc::Service;
 pub type RawService = PubSubFactory<Ipc, RawBatch, ()>;
 /// The corrected publish-subscribe service.
 pub type CorrectedService = PubSubFactory<Ipc, CorrectedBatch, ()>;
-/// Publisher of raw batches.
-pub type RawPublisher = Publisher<Ipc, RawBatch, ()>;
-/// Subscriber of raw batches.
-pub type RawSubscriber = Subscriber<Ipc, RawBatch, ()>;
-/// Publisher of corrected batches.
-pub type CorrectedPublisher = Publisher<Ipc, CorrectedBatch, ()>;
-/// Subscriber of corrected batches.
-pub type CorrectedSubscriber = Subscriber<Ipc, CorrectedBatch, ()>;
+/// The iceoryx2 port publishing raw batches (the roles' own; a user's process publishes
+/// through [`crate::client::RawPublisher`], which adds the numbering and the end marker).
+pub type RawPublisherPort = Publisher<Ipc, RawBatch, ()>;
+/// The iceoryx2 port receiving raw batches.
+pub type RawSubscriberPort = Subscriber<Ipc, RawBatch, ()>;
+/// The iceoryx2 port publishing corrected batches.
+pub type CorrectedPublisherPort = Publisher<Ipc, CorrectedBatch, ()>;
+/// The iceoryx2 port receiving corrected batches (a user's process reads through
+/// [`crate::client::CorrectedSubscriber`], which adds the loss accounting).
+pub type CorrectedSubscriberPort = Subscriber<Ipc, CorrectedBatch, ()>;
 
 /// One process's view of an instance: its node and the four services (publish-subscribe
 /// and event for `mimu/<instance>/raw` and `mimu/<instance>/corrected`). Ports are
@@ -124,7 +126,7 @@ pub struct Services {
 
 /// The iceoryx2 configuration of an instance: the default one with the instance's file
 /// prefix, so instances (and parallel tests) never share a file, and this user's
-/// private root directory ([`ipc_root`]: created 0700 if missing, refused if it is a
+/// private root directory (created 0700 if missing, refused if it is a
 /// symlink or another user's), so no other user can read, plant or redirect its node
 /// and service files. Foreign clients must set both (docs/pipeline.md).
 pub fn config(instance: &str) -> Result<Config, IpcError> {
@@ -441,13 +443,13 @@ impl Services {
     /// A raw publisher that discards a message for a subscriber whose queue is full
     /// (the publisher never blocks on a slow subscriber; it counts the drop).
     /// Its drops are counted per subscriber ([`Services::raw_undelivered_by_subscriber`]).
-    pub fn raw_publisher(&self) -> Result<RawPublisher, IpcError> {
+    pub fn raw_publisher(&self) -> Result<RawPublisherPort, IpcError> {
         check_segment_room(true, self.raw.static_config().max_subscribers())?;
         publisher(&self.raw, &self.raw_misses, "create raw publisher")
     }
 
     /// A corrected publisher, discarding and counting like [`Services::raw_publisher`].
-    pub fn corrected_publisher(&self) -> Result<CorrectedPublisher, IpcError> {
+    pub fn corrected_publisher(&self) -> Result<CorrectedPublisherPort, IpcError> {
         check_segment_room(false, self.corrected.static_config().max_subscribers())?;
         publisher(
             &self.corrected,
@@ -457,13 +459,13 @@ impl Services {
     }
 
     /// A raw subscriber with the full queue, its port named `<role> (pid N)`.
-    pub fn raw_subscriber(&self) -> Result<RawSubscriber, IpcError> {
+    pub fn raw_subscriber(&self) -> Result<RawSubscriberPort, IpcError> {
         subscriber(&self.raw, &self.port_name, "create raw subscriber")
     }
 
     /// A corrected subscriber with the full queue, named like
     /// [`Services::raw_subscriber`].
-    pub fn corrected_subscriber(&self) -> Result<CorrectedSubscriber, IpcError> {
+    pub fn corrected_subscriber(&self) -> Result<CorrectedSubscriberPort, IpcError> {
         subscriber(
             &self.corrected,
             &self.port_name,
@@ -726,7 +728,7 @@ impl Drop for LastOut {
 }
 
 /// Directories where iceoryx2 keeps an instance's files: `/dev/shm` and this user's
-/// iceoryx2 root ([`ipc_root::choose`]; left out if it cannot be chosen).
+/// iceoryx2 root (`ipc_root::choose`; left out if it cannot be chosen).
 pub(crate) fn file_dirs() -> Vec<PathBuf> {
     let mut dirs = vec![PathBuf::from(ipc_root::SHM_DIR)];
     dirs.extend(ipc_root::choose().ok().map(|r| r.path));

@@ -20,7 +20,7 @@
 use super::clock;
 use super::fault::{when, DeliveryFault, Fault, UdpFault};
 use super::role::{self, SetupError};
-use super::service::{RawPublisher, Services};
+use super::service::{RawPublisherPort, Services};
 use super::signals;
 use crate::io::udp::{DatagramCounts, UdpError, UdpReceiver, UdpSample};
 use crate::wire::{RawBatch, RawHeader, BATCH_CAPACITY, FLAG_FILE_TIME};
@@ -225,7 +225,7 @@ pub fn ingest(cfg: &UdpIngestConfig) -> Result<UdpIngestSummary, UdpIngestError>
 
 /// Where the ingest publishes: the raw service, its event, the stream's header.
 struct RawOut<'a> {
-    publisher: &'a RawPublisher,
+    publisher: &'a RawPublisherPort,
     notifier: &'a iceoryx2::port::notifier::Notifier<super::service::Ipc>,
     services: &'a Services,
     header: RawHeader,
@@ -320,7 +320,7 @@ impl SampleOrder {
 }
 
 fn publish_chunk(
-    publisher: &RawPublisher,
+    publisher: &RawPublisherPort,
     services: &Services,
     header: RawHeader,
     first: u64,

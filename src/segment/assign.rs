@@ -96,16 +96,3 @@ impl<'a> Assigner<'a> {
         self.summary
     }
 }
-
-/// The index of the first segment whose window starts before the previous one ends
-/// (or is empty), if any.
-pub fn check_order(segments: &[Segment]) -> Option<usize> {
-    let mut end = 0;
-    for (i, s) in segments.iter().enumerate() {
-        if s.window_ns.0 >= s.window_ns.1 || (i > 0 && s.window_ns.0 < end) {
-            return Some(i);
-        }
-        end = s.window_ns.1;
-    }
-    None
-}

@@ -5,36 +5,40 @@
 //!
 //! 1. [`BlockReducer`] (push-based, O(1) per sample): one [`Block`] summary per
 //!    [`SegmentOptions::block_samples`] samples.
-//! 2. [`detect::plateaus`]: steady intervals — every output's within-block variance
+//! 2. Plateaus ([`Plateau`]): steady intervals — every output's within-block variance
 //!    under a threshold, and every block's mean within that threshold's σ of the
 //!    interval's mean, for at least [`SegmentOptions::min_steady_s`] — with
 //!    [`SegmentOptions::trim_s`] cut off both ends (the table's accelerations and
 //!    the rotations between positions never reach a point).
-//! 3. [`matching::match_procedure`]: the plateaus matched in order to the
+//! 3. [`match_procedure`]: the plateaus matched in order to the
 //!    procedure's points over its repeats; a missing, extra or unfitting plateau is
 //!    refused, naming the log time and the point.
-//! 4. [`turns::whole_turns`]: a rate point's window is cut to a whole number of
+//! 4. Whole turns: a rate point's window is cut to a whole number of
 //!    table revolutions, centred in its plateau (the horizontal Earth rate, which
 //!    turns once per revolution in the body frame, averages out).
-//! 5. [`assign::Assigner`]: a second pass over the log turns the samples inside the
+//! 5. [`Assigner`]: a second pass over the log turns the samples inside the
 //!    windows into record rows (`name@k` labels, `t_ns`, `temp_c`), counting the rest.
 //!
 //! A segments file ([`segments_file`]) replaces steps 1–3 and gives measured
 //! references.
 
-pub mod assign;
-pub mod blocks;
-pub mod detect;
-pub mod matching;
 pub mod segments_file;
+
+// The segmentation's steps: named at this module's root; `still` stays reachable for
+// the binary and the tests.
+mod assign;
+mod blocks;
+mod detect;
+mod matching;
+#[doc(hidden)]
 pub mod still;
-pub mod turns;
+mod turns;
 
 pub use assign::{AssignSummary, Assigner};
 pub use blocks::{Block, BlockReducer, LogBlocks};
-pub use detect::Plateau;
+pub use detect::{Detection, Plateau};
 pub use matching::match_procedure;
-pub use still::{FreeLog, FreeSamples, StillInterval};
+pub use still::{read_free_log, FreeLog, FreeSamples, RawLimits, SaturatedStill, StillInterval};
 
 use crate::procedure::PointKind;
 use crate::raw_log::RawLogError;

@@ -25,9 +25,14 @@
 //! conveniences live here too ([`calibrate_simulated`], [`verify_simulated`]): `estimate`
 //! and `kernel` never import `simulate`.
 
-pub mod plot;
-pub mod table;
 pub mod thermal;
+
+// The figures and Table 3's rows: named at this module's root.
+pub(crate) mod plot;
+pub(crate) mod table;
+
+pub use plot::{draw_over_temperature, draw_sweep};
+pub use table::{ErrorStats, SummaryRow};
 
 use crate::coeffs::Coefficients;
 use crate::estimate::{

@@ -2,7 +2,7 @@
 //! in the log (steady intervals matched in order to a procedure) or placed by a
 //! segments file, their rows accumulated into point means, both models estimated and
 //! the coefficient file written. A free recording (no procedure) goes to
-//! [`super::free_log`].
+//! the free fits (`free_log`).
 
 use super::error::{open, Result, StepContext, WorkflowError};
 use crate::atomic_file::{write_atomic, AtomicFile};

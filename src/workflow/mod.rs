@@ -4,7 +4,7 @@
 //! found and wrote. The binary only parses, calls and prints the error.
 //!
 //! - [`calibrate_log`]: a continuous raw log's test points found or placed, calibrated
-//!   (and [`free_log`]: a free recording);
+//!   (a free recording too: [`calibrate_log::LogPoints::Free`]);
 //! - [`simulate`]: every simulated input the calibration takes, one mode each;
 //! - [`calibrate`]: a turntable record calibrated, its report page written;
 //! - [`verify`]: the paper's Table 3 of coefficients, simulated or recorded, and over
@@ -14,8 +14,8 @@
 
 pub mod calibrate;
 pub mod calibrate_log;
-pub mod error;
-pub mod free_log;
+mod error;
+mod free_log;
 mod run_totals;
 pub mod simulate;
 mod simulate_other;

@@ -335,7 +335,7 @@ pub struct Received {
 /// Receive every corrected sample until the end-of-stream marker (whose `first_seq`
 /// must equal the samples received), or panic after `limit`.
 pub fn receive_until_end(
-    sub: &mimu::pipeline::service::CorrectedSubscriber,
+    sub: &mimu::pipeline::service::CorrectedSubscriberPort,
     limit: Duration,
 ) -> Vec<Received> {
     let mut rows = Vec::new();

@@ -22,6 +22,7 @@ mod pipeline_common;
 #[path = "../common/sigma_common.rs"]
 mod sigma_common;
 
+mod api_map;
 mod calib_conventions;
 mod calib_counts;
 mod calib_free_accel;

@@ -18,8 +18,8 @@
 
 use crate::pipeline_common::serial;
 use mimu::bridge::payload::packed_len;
-use mimu::bridge::summary::{BridgeSummary, StreamSummary};
 use mimu::bridge::StreamKind;
+use mimu::bridge::{BridgeSummary, StreamSummary};
 use mimu::testbed::chain::{self, ChainOutcome, ChainPlan};
 use mimu::testbed::Hosts;
 use std::path::PathBuf;

@@ -6,7 +6,7 @@
 
 use crate::pipeline_common;
 
-use mimu::pipeline::service::{CorrectedPublisher, RawPublisher, Services};
+use mimu::pipeline::service::{CorrectedPublisherPort, RawPublisherPort, Services};
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, StreamFaults};
 use mimu::wire::{CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM};
 use pipeline_common::{assert_no_leftovers, instance, serial, spawn_role, Cleanup, Kid, LOSS};
@@ -136,7 +136,7 @@ fn end(stream_id: u64, total: u64) -> RawHeader {
 
 /// Send one raw batch with header `h` exactly as given (arrays zero), and wake the
 /// compensator as a publisher does.
-fn send(p: &RawPublisher, h: RawHeader) {
+fn send(p: &RawPublisherPort, h: RawHeader) {
     let mut s = p.loan_uninit().unwrap();
     let b: *mut RawBatch = s.payload_mut().as_mut_ptr();
     // SAFETY: `b` is the loaned, exclusively owned batch; all-zero bytes are a valid
@@ -161,7 +161,7 @@ thread_local! {
 }
 
 /// Send one corrected batch with header `h` (arrays zero), as a second compensator.
-fn send_corrected(p: &CorrectedPublisher, h: CorrectedHeader) {
+fn send_corrected(p: &CorrectedPublisherPort, h: CorrectedHeader) {
     let mut s = p.loan_uninit().unwrap();
     let b: *mut CorrectedBatch = s.payload_mut().as_mut_ptr();
     // SAFETY: as in `send`.
@@ -179,7 +179,7 @@ fn stream(
     mut chain: Chain,
     batches: u64,
     n: u32,
-    mut between: impl FnMut(&RawPublisher, u64),
+    mut between: impl FnMut(&RawPublisherPort, u64),
 ) -> (CompensatorSummary, MonitorSummary, u64) {
     let p = chain.services.raw_publisher().unwrap();
     for i in 0..batches {
@@ -398,7 +398,7 @@ fn a_second_compensator_interleaving_is_reported_by_the_monitor() {
 
 /// Send raw sample `seq` of stream [`S`] alone in a batch, with values that vary by
 /// sample (a clean stream, as a foreign publisher written from the docs sends it).
-fn send_sample(p: &RawPublisher, seq: u64) {
+fn send_sample(p: &RawPublisherPort, seq: u64) {
     let mut s = p.loan_uninit().unwrap();
     let b: *mut RawBatch = s.payload_mut().as_mut_ptr();
     let x = seq as f32;

@@ -134,7 +134,7 @@ fn an_unpaced_replay_past_a_held_off_compensator_reaches_the_monitor_whole_and_v
 }
 
 /// Receive on `sub` until a raw end marker (watchdog 60 s).
-fn wait_for_raw_end(sub: &mimu::pipeline::service::RawSubscriber) {
+fn wait_for_raw_end(sub: &mimu::pipeline::service::RawSubscriberPort) {
     let watchdog = Instant::now() + Duration::from_secs(60);
     loop {
         if let Ok(Some(r)) = sub.receive() {

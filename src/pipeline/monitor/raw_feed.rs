@@ -9,7 +9,7 @@
 //! raw end marker, releasing the oldest batches.
 
 use crate::pipeline::clock;
-use crate::pipeline::service::{Ipc, RawSubscriber, MAX_BORROWED};
+use crate::pipeline::service::{Ipc, RawSubscriberPort, MAX_BORROWED};
 use crate::pipeline::stream_check::{StreamCheck, Verdict};
 use crate::wire::{CorrectedHeader, RawBatch};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -36,7 +36,7 @@ pub(crate) enum Missing {
 
 /// The raw stream as the monitor reads it (see the module documentation).
 pub(crate) struct RawFeed {
-    sub: Option<RawSubscriber>,
+    sub: Option<RawSubscriberPort>,
     hold: VecDeque<RawSample>,
     /// (stream id, samples) of the raw end marker, once seen.
     pub end: Option<(u64, u64)>,
@@ -61,7 +61,7 @@ impl RawFeed {
     }
 
     /// A feed of `sub` (`None`: the check is off).
-    pub fn new(sub: Option<RawSubscriber>) -> Self {
+    pub fn new(sub: Option<RawSubscriberPort>) -> Self {
         Self {
             sub,
             hold: VecDeque::with_capacity(RAW_HOLD + 1),
