@@ -105,7 +105,6 @@ pub mod thermal;
 pub mod units;
 pub mod verify;
 pub mod wire;
-/// The command line's workflows (calibrate, calibrate a log, simulate, verify) as calls.
 pub mod workflow;
 
 pub use toml_file::TomlError;

@@ -7,9 +7,9 @@
 //! Traditional: `ΔN = S Δω` with the reference rates as regressors;
 //! `c = mean(N_static − S ω_E)`.
 //!
-//! With g-sensitivity ([`super::gsens`]), the bias and `G` come from every rest point
-//! instead ([`super::gyro_rest`]); a record with `rotation` points is estimated by one
-//! joint fit ([`super::rotation`]).
+//! With g-sensitivity ([`super::GSensitivityMode`]), the bias and `G` come from every
+//! rest point instead (`gyro_rest`); a record with `rotation` points is estimated by
+//! one joint fit (`rotation`).
 //!
 //! Pairs are matched within a relative tolerance ([`EstimateOptions::pair_tolerance`]):
 //! each point's reference is its own measured rate, and `Δω = ω⁺ − ω⁻` uses both.

@@ -341,8 +341,8 @@ pub struct Calibration {
     pub repeats: usize,
     /// Options used.
     pub options: EstimateOptions,
-    /// Residuals of the gyro's direct model per rate point ([`residuals`]).
-    pub rate_residuals: residuals::RateResiduals,
+    /// Residuals of the gyro's direct model per rate point.
+    pub rate_residuals: RateResiduals,
     /// The cubic scale-factor term of each gyro axis and its F-test (a diagnostic,
     /// not applied at run time); `None` with too few rate pairs.
     pub nonlinearity: Option<nonlinearity::NonlinearityTest>,

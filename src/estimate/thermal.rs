@@ -12,7 +12,7 @@
 //! **Two stages, not a joint fit.** Each plateau is calibrated on its own by the
 //! ordinary estimator (rate pairs formed only within the plateau), then every
 //! coefficient of both models is fitted against `ΔT` by weighted least squares over
-//! the plateaus, each plateau weighted by its own 1σ ([`super::poly_fit`]). Why: the
+//! the plateaus, each plateau weighted by its own 1σ ([`super::PolyFit`]). Why: the
 //! per-plateau estimate is the one whose σ is already validated (residual-based, with
 //! the static-point noise and the Earth-rate term), its diagnostics (rank, condition,
 //! saturation, unpaired points) stay per plateau, and the polynomial stage is a small

@@ -20,7 +20,7 @@
 //! wider than ±[`MAX_RELATIVE_INTERVAL`] of it, is not `identified`.
 //!
 //! Confidence: the χ² interval of the read point's Allan deviation with the equivalent
-//! degrees of freedom of the figure's noise type ([`super::edf`]), carried through the
+//! degrees of freedom of the figure's noise type ([`super::NoiseType`]), carried through the
 //! correction; 1σ (68 %).
 
 use super::allan::AllanPoint;

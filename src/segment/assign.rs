@@ -33,8 +33,7 @@ pub struct Assigner<'a> {
 }
 
 impl<'a> Assigner<'a> {
-    /// An assigner over `segments` (in time order, windows not overlapping: see
-    /// [`check_order`]).
+    /// An assigner over `segments` (in time order, windows not overlapping).
     pub fn new(segments: &'a [Segment]) -> Self {
         Self {
             segments,

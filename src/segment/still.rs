@@ -5,7 +5,7 @@
 //! fit (`estimate::free_gyro`, gravity's rotation between consecutive still
 //! intervals) take.
 //!
-//! A still interval is a [`Plateau`] of [`super::detect::plateaus`] (each output's
+//! A still interval is a [`Plateau`] of the plateau detection (each output's
 //! block variance under its threshold, block means within the threshold's σ of the
 //! run's mean), trimmed at both ends by [`SegmentOptions::trim_s`]; its mean and
 //! per-sample variance are then computed exactly from the samples in its trimmed
