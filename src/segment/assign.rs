@@ -33,8 +33,7 @@ pub struct Assigner<'a> {
 }
 
 impl<'a> Assigner<'a> {
-    /// An assigner over `segments` (in time order, windows not overlapping: see
-    /// [`check_order`]).
+    /// An assigner over `segments` (in time order, windows not overlapping).
     pub fn new(segments: &'a [Segment]) -> Self {
         Self {
             segments,
@@ -95,17 +94,4 @@ impl<'a> Assigner<'a> {
     pub fn finish(self) -> AssignSummary {
         self.summary
     }
-}
-
-/// The index of the first segment whose window starts before the previous one ends
-/// (or is empty), if any.
-pub fn check_order(segments: &[Segment]) -> Option<usize> {
-    let mut end = 0;
-    for (i, s) in segments.iter().enumerate() {
-        if s.window_ns.0 >= s.window_ns.1 || (i > 0 && s.window_ns.0 < end) {
-            return Some(i);
-        }
-        end = s.window_ns.1;
-    }
-    None
 }
