@@ -5,7 +5,7 @@
 //! divide to get ns/sample. `mimu bench` reports the same ratios in one table.
 //!
 //! `kernel_thermal_f32` runs the kernels of a thermal unit
-//! (`mimu::kernel::thermal_example`) next to memcpy, the constant direct kernel and the
+//! (`mimu::simulate::thermal_example`) next to memcpy, the constant direct kernel and the
 //! textbook traditional model (`textbook-inverse-f64`: per sample, scalar f64, `S(T)`,
 //! `c(T)` by Horner, nalgebra's `Matrix3::try_inverse`, `S⁻¹ (N − c)`; a reference,
 //! not a kernel of the product), on four temperature inputs per batch of 1024: `fast`
@@ -28,7 +28,8 @@ use mimu::coeffs::{Coefficients, GSensitivity};
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{flag_batch, RawLimits};
 use mimu::kernel::thermal::TextbookInverse;
-use mimu::kernel::{thermal_example, Kernel, Lane, Method};
+use mimu::kernel::{Kernel, Lane, Method};
+use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use nalgebra::Matrix3;
 use std::time::Duration;

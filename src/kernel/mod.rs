@@ -48,7 +48,7 @@ pub use dispatch::{enable_flush_to_zero, Isa};
 pub use g_sensitivity::fold_g;
 pub use method::{Method, ParseMethodError};
 pub use soa::Lane;
-pub use thermal::{example_coefficients as thermal_example, DEFAULT_TEMP_QUANTUM_C};
+pub use thermal::DEFAULT_TEMP_QUANTUM_C;
 
 use crate::coeffs::Coefficients;
 use crate::model::{ModelError, TraditionalModel};

@@ -2,6 +2,7 @@
 
 pub mod chamber;
 pub mod continuous;
+pub mod example_unit;
 pub mod free_handheld;
 pub mod handheld;
 pub mod noise;
@@ -13,5 +14,6 @@ pub mod truth_file;
 pub mod turntable;
 pub mod warm_up;
 
+pub use example_unit::thermal_example;
 pub use thermal::{TemperatureSensor, ThermalTruth};
 pub use truth::{ImuTruth, TriadTruth};

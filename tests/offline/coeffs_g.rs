@@ -3,7 +3,7 @@
 //! with the key and its line when they cannot describe a gyro.
 
 use mimu::coeffs::{Coefficients, CoeffsError, GSensitivity};
-use mimu::kernel::thermal_example;
+use mimu::simulate::thermal_example;
 use mimu::simulate::truth::ImuTruth;
 use nalgebra::Matrix3;
 

@@ -16,10 +16,8 @@ use mimu::kernel::status::{
     RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO,
     TEMPERATURE_OUT_OF_RANGE, TEMPERATURE_UNKNOWN,
 };
-use mimu::kernel::{
-    thermal_example, valid_temperature_range_c, Isa, Kernel, Method, TriadsIn, TriadsOut,
-};
-use mimu::simulate::ImuTruth;
+use mimu::kernel::{valid_temperature_range_c, Isa, Kernel, Method, TriadsIn, TriadsOut};
+use mimu::simulate::{thermal_example, ImuTruth};
 use mimu::thermal::RANGE_MARGIN_C;
 use nalgebra::Matrix3;
 use proptest::prelude::*;

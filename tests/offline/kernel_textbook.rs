@@ -7,7 +7,8 @@
 use crate::kernel_common::{run_with, Batch};
 use mimu::coeffs::{Coefficients, GSensitivity};
 use mimu::kernel::reference::compensate_f64;
-use mimu::kernel::{thermal_example, Kernel, Lane, Method, TriadsIn};
+use mimu::kernel::{Kernel, Lane, Method, TriadsIn};
+use mimu::simulate::thermal_example;
 use nalgebra::Matrix3;
 use rand::{Rng, SeedableRng};
 

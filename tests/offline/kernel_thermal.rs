@@ -15,7 +15,8 @@ use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, TEMPERATURE_UNKNOWN};
 use mimu::kernel::thermal::TextbookInverse;
-use mimu::kernel::{thermal_example, Kernel, Lane, Method, TriadsIn, TriadsOut};
+use mimu::kernel::{Kernel, Lane, Method, TriadsIn, TriadsOut};
+use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use proptest::prelude::*;
 

@@ -11,8 +11,9 @@ use crate::kernel_common::{worst_error, Batch, F32_TOLERANCE, F64_TOLERANCE, ISA
 use crate::pipeline_common;
 
 use mimu::coeffs::{Coefficients, GSensitivity};
-use mimu::kernel::{thermal_example, Kernel, Method, WIRE_SCALE};
+use mimu::kernel::{Kernel, Method, WIRE_SCALE};
 use mimu::model::{Imu, TraditionalModel};
+use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;

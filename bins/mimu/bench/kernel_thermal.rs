@@ -1,5 +1,5 @@
 //! The thermal half of `mimu bench`'s kernels: the cost per sample of every method on
-//! a unit with temperature terms (`mimu::kernel::thermal_example`) at batch 1024, next
+//! a unit with temperature terms (`mimu::simulate::thermal_example`) at batch 1024, next
 //! to memcpy, the constant direct kernel and the textbook traditional model (scalar
 //! f64, nalgebra's inverse per sample: a reference, not a kernel of the product)
 //! measured in the same trials, on four temperature inputs; and each variant's largest
@@ -13,8 +13,9 @@ use crate::progress::Progress;
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::thermal::TextbookInverse;
-use mimu::kernel::{thermal_example, Kernel, Method, TriadsIn, TriadsOut};
+use mimu::kernel::{Kernel, Method, TriadsIn, TriadsOut};
 use mimu::model::ModelError;
+use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -405,7 +405,7 @@ fn thermal_ratios(t: &ThermalSuite) -> BTreeMap<String, f64> {
 fn thermal_table(s: &mut String, t: &ThermalSuite) {
     let _ = writeln!(
         s,
-        "\nthermal unit (kernel::thermal_example), batch {}: ns per sample, median of trials; \
+        "\nthermal unit (simulate::thermal_example), batch {}: ns per sample, median of trials; \
          max |error| vs the exact f64 model over a {:.0} -> {:.0} C ramp of {} samples",
         t.batch, t.error_ramp_c[0], t.error_ramp_c[1], t.error_ramp_samples
     );

@@ -217,7 +217,8 @@ type Triads = ([f64; 3], [f64; 3]);
 mod tests {
     use super::*;
     use crate::kernel::status::{RawLimits, TEMPERATURE_OUT_OF_RANGE};
-    use crate::kernel::{thermal_example, Kernel, TriadsIn, TriadsOut};
+    use crate::kernel::{Kernel, TriadsIn, TriadsOut};
+    use crate::simulate::thermal_example;
     use crate::wire::{CorrectedHeader, RawHeader, BATCH_CAPACITY};
 
     /// A raw batch of `n` samples at 30 °C, with the given hostile temperatures.

@@ -75,7 +75,8 @@ impl InverseAtTemperature {
 mod tests {
     use super::*;
     use crate::kernel::reference::compensate_f64;
-    use crate::kernel::{thermal_example, Method};
+    use crate::kernel::Method;
+    use crate::simulate::thermal_example;
 
     #[test]
     fn the_inverse_per_reading_is_the_exact_traditional_model() {
