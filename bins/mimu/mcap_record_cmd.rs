@@ -1,11 +1,11 @@
 //! `mimu record`: the corrected stream of an instance into an MCAP file
 //! (`sensor_msgs/msg/Imu`, CDR; docs/formats.md §7). Parsing and printing only; the
-//! recording is `mimu::io::mcap_record::record`.
+//! recording is `mimu::pipeline::recorder::record`.
 
 use crate::exit;
 use crate::outputs;
 use clap::Args;
-use mimu::io::mcap_record::{
+use mimu::pipeline::recorder::{
     record, ChunkCompression, RecordConfig, RecordProgress, DEFAULT_FRAME_ID,
 };
 use mimu::pipeline::summary::{self, StreamFaults};

@@ -3,7 +3,8 @@
 
 use crate::values;
 use clap::Args;
-use mimu::io::udp::{send_simulated, SendPlan, MAX_SAMPLES, MTU_SAMPLES};
+use mimu::io::udp::{MAX_SAMPLES, MTU_SAMPLES};
+use mimu::pipeline::udp_send::{send_simulated, SendPlan};
 
 /// `mimu send-udp`.
 #[derive(Args)]

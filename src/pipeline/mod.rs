@@ -11,7 +11,9 @@
 //! receiver idles: spin, yield or event), [`pacing`] (how the publisher keeps its
 //! rate), [`service`] (iceoryx2 set-up), [`clock`] (timestamps, sleeps, pinning),
 //! [`signals`] (Ctrl-C), [`source`] (what is streamed), [`coeffs_source`] (where the
-//! coefficients come from). The roles: [`publisher`], [`compensator`], [`monitor`].
+//! coefficients come from). The roles: [`publisher`], [`compensator`], [`monitor`],
+//! [`recorder`] (`mimu record`: the corrected stream into an MCAP file) and
+//! [`udp_send`] (`mimu send-udp`: a paced stand-in for a sensor board).
 //! Around them: [`histograms`] (hdrhistogram and interval logs), [`summary`] (each
 //! role's final report), [`run`] (child processes, one chain per method) and
 //! [`report`] (the run report of docs/formats.md §4 and its table). The wire types are in
@@ -33,6 +35,7 @@ pub mod pacing;
 pub mod paired;
 pub mod publisher;
 pub mod ready;
+pub mod recorder;
 pub mod report;
 pub(crate) mod role;
 pub mod run;
@@ -42,6 +45,7 @@ pub mod source;
 pub mod stream_check;
 pub mod summary;
 pub mod udp_ingest;
+pub mod udp_send;
 pub mod wait;
 
 pub use pacing::Pacing;

@@ -17,7 +17,7 @@
 //! for any other bit (temperature unknown, and any bit this version does not name):
 //! ROS's "no estimate, disregard". A non-finite value stays non-finite in the message.
 
-use super::cdr::{self, ImuMessage};
+use crate::io::cdr::{self, ImuMessage};
 use crate::kernel::status::{NON_FINITE_ACCEL, NON_FINITE_GYRO, SATURATED_ACCEL, SATURATED_GYRO};
 use crate::pipeline::clock;
 use crate::pipeline::fault::{when, Fault, Reader, SequenceFault, ValueFault};

@@ -2,12 +2,11 @@
 //! stand-in for a sensor board on the other end of the cable, with deliberate
 //! datagram loss to test the receiver's accounting.
 
-use super::socket::{UdpError, UdpSender};
-use super::UdpSample;
-use crate::pipeline::clock;
-use crate::pipeline::pacing::SampleClock;
-use crate::pipeline::signals;
-use crate::pipeline::source::SampleTable;
+use super::clock;
+use super::pacing::SampleClock;
+use super::signals;
+use super::source::SampleTable;
+use crate::io::udp::{UdpError, UdpSample, UdpSender};
 use serde::{Deserialize, Serialize};
 
 /// What to send.
@@ -17,7 +16,7 @@ pub struct SendPlan {
     pub rate_hz: f64,
     /// Samples in all.
     pub samples: u64,
-    /// Samples per datagram, 1 ..= [`super::MAX_SAMPLES`].
+    /// Samples per datagram, 1 ..= [`crate::io::udp::MAX_SAMPLES`].
     pub per_datagram: usize,
     /// Leave out every n-th datagram (numbered, not sent), to test loss accounting.
     pub drop_every: Option<u64>,
@@ -48,7 +47,7 @@ pub fn send_simulated(to: &str, plan: &SendPlan) -> Result<SendSummary, UdpError
     let table = SampleTable::simulated(len, plan.rate_hz, plan.seed);
     let mut tx = UdpSender::connect(to)?;
     let times = SampleClock::new(clock::now_ns() + 1_000_000, plan.rate_hz.max(1.0));
-    let per = plan.per_datagram.clamp(1, super::MAX_SAMPLES) as u64;
+    let per = plan.per_datagram.clamp(1, crate::io::udp::MAX_SAMPLES) as u64;
     let mut s = SendSummary::default();
     let mut batch = Vec::with_capacity(per as usize);
     let mut first = 0u64;

@@ -20,12 +20,10 @@
 //! 45 samples fit an Ethernet MTU of 1500 bytes (1 464 bytes of UDP payload).
 
 mod datagram;
-mod send;
 mod socket;
 
 pub use datagram::{
     decode, encode, DatagramCounts, DatagramError, DatagramHeader, DatagramTrack, UdpSample,
     FLAG_END, HEADER_BYTES, MAGIC, MAX_SAMPLES, MTU_SAMPLES, SAMPLE_BYTES, VERSION,
 };
-pub use send::{send_simulated, SendPlan, SendSummary};
 pub use socket::{UdpError, UdpReceiver, UdpSender};
