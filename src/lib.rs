@@ -85,6 +85,7 @@
 pub mod bridge;
 pub mod client;
 pub mod coeffs;
+pub mod csv_fields;
 pub mod estimate;
 pub mod export;
 pub mod io;

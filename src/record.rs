@@ -28,6 +28,10 @@
 //! The reader does not allocate per row: [`RecordReader::next_row`] lends a [`Row`]
 //! whose label borrows the reader's line buffer.
 
+use crate::csv_fields::{
+    self, field_count, field_or_end, first_mismatch, is_blank, nul_column, read_bare_line,
+    split_fields, utf8, FieldError,
+};
 use crate::procedure::PointKind;
 use nalgebra::Vector3;
 use std::io::{self, BufRead, Write};
@@ -142,6 +146,10 @@ pub struct Row<'a> {
 /// at fault (1-based, with its name).
 #[derive(Debug, Error)]
 pub enum RecordError {
+    /// A field of a line is unreadable: not UTF-8, too few or too many fields, a
+    /// number or a `t_ns` that does not parse, a non-finite number.
+    #[error(transparent)]
+    Field(#[from] FieldError),
     /// Reading failed.
     #[error("line {line}: read error: {source}")]
     Io {
@@ -149,12 +157,6 @@ pub enum RecordError {
         line: u64,
         /// The OS error.
         source: io::Error,
-    },
-    /// The line is not UTF-8 text.
-    #[error("line {line}: not UTF-8 text")]
-    NotUtf8 {
-        /// The line.
-        line: u64,
     },
     /// The file has no bytes at all.
     #[error("the file is empty: a record starts with the header `{HEADER}`")]
@@ -229,16 +231,6 @@ pub enum RecordError {
         /// What is wrong and what to do.
         problem: String,
     },
-    /// A `t_ns` field is not a non-negative integer.
-    #[error("line {line}, column {column} (t_ns): `{}` is not a time in ns (a non-negative integer)", text.escape_debug())]
-    Time {
-        /// The line.
-        line: u64,
-        /// 1-based column.
-        column: usize,
-        /// The field's text.
-        text: String,
-    },
     /// A point's `t_ns` is smaller than on its previous row.
     #[error("line {line}, column {column} (t_ns): point `{point}` goes back in time from {was} ns (line {was_line}) to {now} ns; t_ns must not decrease within a point")]
     TimeBackwards {
@@ -254,40 +246,6 @@ pub enum RecordError {
         was: u64,
         /// Time on this row, ns.
         now: u64,
-    },
-    /// A data line does not have as many fields as the header.
-    #[error("line {line}: expected {expected} fields, found {found}")]
-    FieldCount {
-        /// The line.
-        line: u64,
-        /// 14 and one per optional column of the header.
-        expected: usize,
-        /// Fields found.
-        found: usize,
-    },
-    /// A numeric field does not parse.
-    #[error("line {line}, column {column} ({name}): `{}` is not a number", text.escape_debug())]
-    Number {
-        /// The line.
-        line: u64,
-        /// 1-based column.
-        column: usize,
-        /// Column name.
-        name: &'static str,
-        /// The field's text.
-        text: String,
-    },
-    /// A numeric field is NaN or infinite.
-    #[error("line {line}, column {column} ({name}): `{text}` is not finite")]
-    NonFinite {
-        /// The line.
-        line: u64,
-        /// 1-based column.
-        column: usize,
-        /// Column name.
-        name: &'static str,
-        /// The field's text.
-        text: String,
     },
     /// The `kind` field is not `static`, `rate` or `position`.
     #[error(
@@ -352,14 +310,11 @@ impl RecordError {
     pub fn line(&self) -> u64 {
         match self {
             RecordError::Empty => 0,
+            RecordError::Field(e) => e.line(),
             RecordError::Io { line, .. }
-            | RecordError::NotUtf8 { line }
             | RecordError::MissingHeader { line }
             | RecordError::Nul { line, .. }
             | RecordError::Header { line, .. }
-            | RecordError::FieldCount { line, .. }
-            | RecordError::Number { line, .. }
-            | RecordError::NonFinite { line, .. }
             | RecordError::Kind { line, .. }
             | RecordError::Label { line, .. }
             | RecordError::ReferenceChanged { line, .. }
@@ -368,7 +323,6 @@ impl RecordError {
             | RecordError::DuplicateColumn { line, .. }
             | RecordError::NotSupported { line, .. }
             | RecordError::Rotation { line, .. }
-            | RecordError::Time { line, .. }
             | RecordError::TimeBackwards { line, .. }
             | RecordError::NoSamples { line } => *line,
         }
@@ -378,16 +332,14 @@ impl RecordError {
     pub fn column(&self) -> Option<usize> {
         match self {
             RecordError::Header { column, .. }
-            | RecordError::Number { column, .. }
-            | RecordError::NonFinite { column, .. }
             | RecordError::ReferenceChanged { column, .. }
             | RecordError::UnknownColumn { column, .. }
             | RecordError::DuplicateColumn { column, .. }
             | RecordError::NotSupported { column, .. }
             | RecordError::Rotation { column, .. }
-            | RecordError::Time { column, .. }
             | RecordError::TimeBackwards { column, .. }
             | RecordError::Nul { column, .. } => Some(*column),
+            RecordError::Field(e) => e.column(),
             RecordError::Kind { .. } | RecordError::KindChanged { .. } => Some(2),
             RecordError::Label { .. } => Some(1),
             _ => None,
@@ -399,7 +351,7 @@ impl RecordError {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ReadOptions {
     /// Keep NaN and ±inf in numeric columns instead of refusing them
-    /// ([`RecordError::NonFinite`]), so that a replay can inject the faults the
+    /// ([`FieldError::NonFinite`]), so that a replay can inject the faults the
     /// compensator must flag. Everything else is still checked.
     pub allow_non_finite: bool,
 }
@@ -530,12 +482,10 @@ impl<R: BufRead> RecordReader<R> {
                 column,
             });
         }
-        if self.buf.first() == Some(&b'#') || self.buf.iter().all(|b| b.is_ascii_whitespace()) {
+        if self.buf.first() == Some(&b'#') || is_blank(&self.buf) {
             return Ok(Line::Skip);
         }
-        if std::str::from_utf8(&self.buf).is_err() {
-            return Err(RecordError::NotUtf8 { line: self.line });
-        }
+        utf8(&self.buf, self.line)?;
         Ok(Line::Text)
     }
 
@@ -592,15 +542,14 @@ fn parse_header(text: &str, line: u64) -> Result<Layout, RecordError> {
         return Ok(Layout::default());
     }
     let found: Vec<&str> = text.split(',').collect();
-    if let Some(column) = (0..COLUMNS.len()).find(|&i| COLUMNS.get(i) != found.get(i)) {
+    // The fixed columns first; what follows them is checked below.
+    let fixed = &found[..found.len().min(COLUMNS.len())];
+    if let Some(column) = first_mismatch(fixed, &COLUMNS) {
         return Err(RecordError::Header {
             line,
             column: column + 1,
             expected: COLUMNS[column],
-            found: found
-                .get(column)
-                .map(|s| s.to_string())
-                .unwrap_or_else(|| "<end of line>".into()),
+            found: field_or_end(&found, column),
         });
     }
     let mut layout = Layout::default();
@@ -718,24 +667,16 @@ fn parse_optional(
     layout: Layout,
 ) -> Result<(), RecordError> {
     if let Some(i) = layout.t_ns {
-        let t = trim_blank(fields[i]).parse::<u64>();
-        row.t_ns = Some(t.map_err(|_| RecordError::Time {
-            line,
-            column: i + 1,
-            text: fields[i].to_string(),
-        })?);
+        row.t_ns = Some(csv_fields::time_ns(fields[i], line, i, "t_ns")?);
     }
     if let Some(i) = layout.temp_c {
-        let t = parse_number(fields[i], options.allow_non_finite);
-        row.temp_c =
-            Some(t.map_err(|problem| number_error(problem, line, i, "temp_c", fields[i]))?);
+        let t = csv_fields::number(fields[i], options.allow_non_finite, line, i, "temp_c");
+        row.temp_c = Some(t?);
     }
     if let Some(cols) = layout.ref_rot {
         for (k, &i) in cols.iter().enumerate() {
             // Finite always: an angle is a reference, never an injected fault.
-            let v = parse_number(fields[i], false).map_err(|problem| {
-                number_error(problem, line, i, ROTATION_COLUMNS[k], fields[i])
-            })?;
+            let v = csv_fields::number(fields[i], false, line, i, ROTATION_COLUMNS[k])?;
             if v != 0.0 && row.kind != PointKind::Rotation {
                 return Err(RecordError::Rotation {
                     line,
@@ -763,14 +704,7 @@ fn parse_fixed<'a, const N: usize>(
     line: u64,
     options: ReadOptions,
 ) -> Result<Row<'a>, RecordError> {
-    let found = split_fields(text, fields);
-    if found != expected {
-        return Err(RecordError::FieldCount {
-            line,
-            expected,
-            found,
-        });
-    }
+    field_count(line, expected, split_fields(text, fields))?;
     let point = fields[0];
     if let Some(problem) = record_label_problem(point) {
         return Err(RecordError::Label {
@@ -783,8 +717,13 @@ fn parse_fixed<'a, const N: usize>(
     for (i, slot) in v.iter_mut().enumerate() {
         let column = i + 2;
         let text = fields[column];
-        *slot = parse_number(text, options.allow_non_finite)
-            .map_err(|problem| number_error(problem, line, column, COLUMNS[column], text))?;
+        *slot = csv_fields::number(
+            text,
+            options.allow_non_finite,
+            line,
+            column,
+            COLUMNS[column],
+        )?;
     }
     Ok(Row {
         line,
@@ -809,32 +748,6 @@ fn kind_error(line: u64, text: &str) -> RecordError {
     }
 }
 
-/// The error of the numeric field `index` (0-based) called `name`.
-#[cold]
-fn number_error(
-    problem: NumberProblem,
-    line: u64,
-    index: usize,
-    name: &'static str,
-    text: &str,
-) -> RecordError {
-    let (column, text) = (index + 1, text.to_string());
-    match problem {
-        NumberProblem::NotANumber => RecordError::Number {
-            line,
-            column,
-            name,
-            text,
-        },
-        NumberProblem::NotFinite => RecordError::NonFinite {
-            line,
-            column,
-            name,
-            text,
-        },
-    }
-}
-
 /// Why a record's `point` label is refused, if it is. Unlike a procedure's label
 /// ([`crate::procedure::label_problem`]) it may carry a `@k` repeat suffix; it cannot
 /// hold `,` or start with `#` (the line would split or be a comment).
@@ -848,84 +761,6 @@ fn record_label_problem(label: &str) -> Option<&'static str> {
     } else {
         None
     }
-}
-
-/// The 1-based comma-separated column of the line's first NUL byte, if it has one.
-pub(crate) fn nul_column(buf: &[u8]) -> Option<usize> {
-    let at = buf.iter().position(|&b| b == 0)?;
-    Some(1 + buf[..at].iter().filter(|&&b| b == b',').count())
-}
-
-/// A field without the spaces and tabs around it (the only white space a number may
-/// have around it: a non-breaking space, for one, is refused).
-#[inline]
-pub(crate) fn trim_blank(field: &str) -> &str {
-    let blank = |b: &u8| matches!(b, b' ' | b'\t');
-    // Most fields have no blanks: no trimming work for them.
-    match field.as_bytes() {
-        [first, ..] if blank(first) => field.trim_matches([' ', '\t']),
-        [.., last] if blank(last) => field.trim_matches([' ', '\t']),
-        _ => field,
-    }
-}
-
-/// Read the next line into `buf` without its line break (LF or CRLF) and, on line 1,
-/// without a UTF-8 byte-order mark; `line` counts the lines read. `false` at the end
-/// of the input.
-pub(crate) fn read_bare_line(
-    reader: &mut impl BufRead,
-    buf: &mut Vec<u8>,
-    line: &mut u64,
-) -> io::Result<bool> {
-    buf.clear();
-    if reader.read_until(b'\n', buf)? == 0 {
-        return Ok(false);
-    }
-    *line += 1;
-    while matches!(buf.last(), Some(b'\n' | b'\r')) {
-        buf.pop();
-    }
-    if *line == 1 && buf.starts_with(b"\xEF\xBB\xBF") {
-        buf.drain(..3);
-    }
-    Ok(true)
-}
-
-/// Split a data line at its commas into `fields` (as written, not trimmed); the
-/// number of fields found, which may be more than `fields` holds (the extra ones are
-/// counted, not kept).
-pub(crate) fn split_fields<'a, const N: usize>(text: &'a str, fields: &mut [&'a str; N]) -> usize {
-    let mut found = 0;
-    for f in text.split(',') {
-        if found < N {
-            fields[found] = f;
-        }
-        found += 1;
-    }
-    found
-}
-
-/// Why a numeric field was refused.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum NumberProblem {
-    /// It does not parse as a number.
-    NotANumber,
-    /// It is NaN or infinite (and those were not allowed).
-    NotFinite,
-}
-
-/// A numeric field's value (spaces and tabs around it ignored); NaN and ±inf refused
-/// unless `allow_non_finite`.
-/// Parsed by [`crate::raw_log::number::parse_f64`]: the value `str::parse::<f64>` gives,
-/// faster.
-#[inline]
-pub(crate) fn parse_number(text: &str, allow_non_finite: bool) -> Result<f64, NumberProblem> {
-    let x = crate::raw_log::number::parse_f64(trim_blank(text).as_bytes())
-        .ok_or(NumberProblem::NotANumber)?;
-    if !x.is_finite() && !allow_non_finite {
-        return Err(NumberProblem::NotFinite);
-    }
-    Ok(x)
 }
 
 /// Writes a record: the header on creation, then one line per row. Numbers are written

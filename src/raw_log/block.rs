@@ -5,9 +5,10 @@
 //! is the reader's.
 
 use super::gaps::GapFinder;
-use super::number::{decimal_prefix, integer_prefix};
-use super::{blank, parse_sample, FileKind, RawLogError, RawSample};
-use crate::record::{nul_column, ReadOptions};
+use super::{parse_sample, FileKind, RawLogError, RawSample};
+use crate::csv_fields::number::{decimal_prefix, integer_prefix};
+use crate::csv_fields::{self, is_blank, nul_column};
+use crate::record::ReadOptions;
 
 /// What one block of lines held: its samples in order, the intervals between them, and
 /// the block's first bad line (the samples are those before it).
@@ -60,7 +61,7 @@ pub(super) fn parse_block(
                 return;
             }
         }
-        if !text.first().is_some_and(u8::is_ascii_digit) && (blank(text) || text[0] == b'#') {
+        if !text.first().is_some_and(u8::is_ascii_digit) && (is_blank(text) || text[0] == b'#') {
             continue;
         }
         let sample = match fast_sample(text, line, columns) {
@@ -102,7 +103,7 @@ fn slow_sample(
     let text = match utf8 {
         // The block is UTF-8 and cut at line breaks, so the line is too.
         true => std::str::from_utf8(text).unwrap_or_default(),
-        false => std::str::from_utf8(text).map_err(|_| RawLogError::NotUtf8 { line })?,
+        false => csv_fields::utf8(text, line)?,
     };
     parse_sample(text, line, kind, options)
 }

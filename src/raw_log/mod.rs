@@ -20,15 +20,15 @@
 mod block;
 mod chunks;
 mod gaps;
-pub(crate) mod number;
 
 pub use chunks::{for_each_chunk, for_each_chunk_in_blocks, BLOCK_BYTES};
 pub use gaps::{Gap, GapFinder, GapReport};
 
-use crate::record::{
-    nul_column, parse_number, read_bare_line, split_fields, trim_blank, NumberProblem, ReadOptions,
-    HEADER as RECORD_HEADER,
+use crate::csv_fields::{
+    self, field_or_end, first_mismatch, is_blank, nul_column, read_bare_line, split_fields,
+    trim_blank, utf8, FieldError,
 };
+use crate::record::{ReadOptions, HEADER as RECORD_HEADER};
 use serde::{Deserialize, Serialize};
 use std::io::{self, BufRead};
 use thiserror::Error;
@@ -122,6 +122,10 @@ pub struct RawSample {
 /// at fault (1-based, with its name).
 #[derive(Debug, Error)]
 pub enum RawLogError {
+    /// A field of a line is unreadable: not UTF-8, too few or too many fields, a
+    /// number that does not parse or is not finite.
+    #[error(transparent)]
+    Field(#[from] FieldError),
     /// Reading failed.
     #[error("line {line}: read error")]
     Io {
@@ -130,12 +134,6 @@ pub enum RawLogError {
         /// The OS error.
         #[source]
         source: io::Error,
-    },
-    /// The line is not UTF-8 text.
-    #[error("line {line}: not UTF-8 text")]
-    NotUtf8 {
-        /// The line.
-        line: u64,
     },
     /// The file has no bytes at all.
     #[error("the file is empty: a raw log starts with the header `{HEADER}[,temp_c]` or the EuRoC IMU header")]
@@ -166,45 +164,11 @@ pub enum RawLogError {
         /// What it is called (`<end of line>` if the header is too short).
         found: String,
     },
-    /// A data line does not have as many fields as the header.
-    #[error("line {line}: expected {expected} fields, found {found}")]
-    FieldCount {
-        /// The line.
-        line: u64,
-        /// The header's column count.
-        expected: usize,
-        /// Fields found.
-        found: usize,
-    },
     /// The time field is not a non-negative integer.
     #[error("line {line}, column 1 ({name}): `{}` is not an integer number of ns", text.escape_debug())]
     Time {
         /// The line.
         line: u64,
-        /// Column name.
-        name: &'static str,
-        /// The field's text.
-        text: String,
-    },
-    /// A numeric field does not parse.
-    #[error("line {line}, column {column} ({name}): `{}` is not a number", text.escape_debug())]
-    Number {
-        /// The line.
-        line: u64,
-        /// 1-based column.
-        column: usize,
-        /// Column name.
-        name: &'static str,
-        /// The field's text.
-        text: String,
-    },
-    /// A numeric field is NaN or infinite.
-    #[error("line {line}, column {column} ({name}): `{text}` is not finite")]
-    NonFinite {
-        /// The line.
-        line: u64,
-        /// 1-based column.
-        column: usize,
         /// Column name.
         name: &'static str,
         /// The field's text.
@@ -235,15 +199,12 @@ impl RawLogError {
     pub fn line(&self) -> u64 {
         match self {
             RawLogError::Empty => 0,
+            RawLogError::Field(e) => e.line(),
             RawLogError::Io { line, .. }
-            | RawLogError::NotUtf8 { line }
             | RawLogError::MissingHeader { line }
             | RawLogError::Nul { line, .. }
             | RawLogError::Header { line, .. }
-            | RawLogError::FieldCount { line, .. }
             | RawLogError::Time { line, .. }
-            | RawLogError::Number { line, .. }
-            | RawLogError::NonFinite { line, .. }
             | RawLogError::NotIncreasing { line, .. }
             | RawLogError::NoSamples { line } => *line,
         }
@@ -252,10 +213,8 @@ impl RawLogError {
     /// The 1-based column at fault, if the error is about one column.
     pub fn column(&self) -> Option<usize> {
         match self {
-            RawLogError::Header { column, .. }
-            | RawLogError::Number { column, .. }
-            | RawLogError::NonFinite { column, .. }
-            | RawLogError::Nul { column, .. } => Some(*column),
+            RawLogError::Header { column, .. } | RawLogError::Nul { column, .. } => Some(*column),
+            RawLogError::Field(e) => e.column(),
             RawLogError::Time { .. } | RawLogError::NotIncreasing { .. } => Some(1),
             _ => None,
         }
@@ -293,11 +252,6 @@ fn refuse_nul(buf: &[u8], line: u64) -> Result<(), RawLogError> {
     }
 }
 
-/// Whether a line is blank.
-fn blank(buf: &[u8]) -> bool {
-    buf.iter().all(|b| b.is_ascii_whitespace())
-}
-
 /// Whether a line is the EuRoC header (before the header only): its first field.
 fn euroc_like(buf: &[u8]) -> bool {
     let first = buf.split(|&b| b == b',').next().unwrap_or(&[]);
@@ -322,12 +276,12 @@ fn read_header(
             return Err(RawLogError::MissingHeader { line: *line });
         }
         refuse_nul(buf, *line)?;
-        if blank(buf) || (buf.first() == Some(&b'#') && !euroc_like(buf)) {
+        if is_blank(buf) || (buf.first() == Some(&b'#') && !euroc_like(buf)) {
             continue;
         }
         break;
     }
-    let text = std::str::from_utf8(buf).map_err(|_| RawLogError::NotUtf8 { line: *line })?;
+    let text = utf8(buf, *line)?;
     let mut fields: [&str; 14] = [""; 14];
     let found = split_fields(text, &mut fields);
     let fields = &fields.map(trim_blank)[..found.min(14)];
@@ -356,17 +310,12 @@ fn check_columns(
     if found == expected.len() && fields.iter().zip(expected).all(|(f, e)| f == e) {
         return Ok(());
     }
-    let column = (0..expected.len().max(found))
-        .find(|&i| expected.get(i) != fields.get(i))
-        .unwrap_or(0);
+    let column = first_mismatch(fields, expected).unwrap_or(0);
     Err(RawLogError::Header {
         line,
         column: column + 1,
         expected: expected.get(column).copied().unwrap_or("<end of line>"),
-        found: fields
-            .get(column)
-            .map(|s| s.to_string())
-            .unwrap_or_else(|| "<end of line>".into()),
+        found: field_or_end(fields, column),
     })
 }
 
@@ -438,18 +387,14 @@ impl<R: BufRead> RawLogReader<R> {
                 return Ok(None);
             }
             refuse_nul(&self.buf, self.line)?;
-            if !(blank(&self.buf) || self.buf.first() == Some(&b'#')) {
+            if !(is_blank(&self.buf) || self.buf.first() == Some(&b'#')) {
                 break;
             }
         }
         let line = self.line;
         let sample = match block::fast_sample(&self.buf, line, kind.columns()) {
             Some(sample) => sample,
-            None => {
-                let text =
-                    std::str::from_utf8(&self.buf).map_err(|_| RawLogError::NotUtf8 { line })?;
-                parse_sample(text, line, kind, self.options)?
-            }
+            None => parse_sample(utf8(&self.buf, line)?, line, kind, self.options)?,
         };
         if let Some((previous_ns, previous_line)) = self.previous {
             if sample.t_ns <= previous_ns {
@@ -535,40 +480,33 @@ pub fn parse_sample(
     let mut fields: [&str; 8] = [""; 8];
     let found = split_fields(text, &mut fields);
     let expected = kind.columns();
+    // A turntable record's rows are not samples: refused as a count.
     if found != expected || !kind.is_raw_log() {
-        return Err(RawLogError::FieldCount {
+        return Err(FieldError::FieldCount {
             line,
             expected,
             found,
-        });
+        }
+        .into());
     }
     let t_ns =
-        number::parse_u64(trim_blank(fields[0]).as_bytes()).ok_or_else(|| RawLogError::Time {
-            line,
-            name: kind.column_name(0),
-            text: fields[0].to_string(),
+        csv_fields::number::parse_u64(trim_blank(fields[0]).as_bytes()).ok_or_else(|| {
+            RawLogError::Time {
+                line,
+                name: kind.column_name(0),
+                text: fields[0].to_string(),
+            }
         })?;
     let mut v = [0.0f64; 7];
     for (i, slot) in v.iter_mut().enumerate().take(expected - 1) {
-        let column = i + 1;
-        let text = fields[column];
-        *slot = parse_number(text, options.allow_non_finite).map_err(|problem| {
-            let (column, name, text) = (column + 1, kind.column_name(column), text.to_string());
-            match problem {
-                NumberProblem::NotANumber => RawLogError::Number {
-                    line,
-                    column,
-                    name,
-                    text,
-                },
-                NumberProblem::NotFinite => RawLogError::NonFinite {
-                    line,
-                    column,
-                    name,
-                    text,
-                },
-            }
-        })?;
+        let (column, allow) = (i + 1, options.allow_non_finite);
+        *slot = csv_fields::number(
+            fields[column],
+            allow,
+            line,
+            column,
+            kind.column_name(column),
+        )?;
     }
     Ok(RawSample {
         line,
@@ -752,7 +690,7 @@ mod tests {
         let mut r = RawLogReader::new(&b"t_ns,gx,gy,gz,ax,ay,az\n1,\xff,0,0,0,0,0\n"[..]);
         assert!(matches!(
             r.next_sample(),
-            Err(RawLogError::NotUtf8 { line: 2 })
+            Err(RawLogError::Field(FieldError::NotUtf8 { line: 2 }))
         ));
     }
 
@@ -763,11 +701,11 @@ mod tests {
         assert!(
             matches!(
                 e,
-                RawLogError::FieldCount {
+                RawLogError::Field(FieldError::FieldCount {
                     line: 2,
                     expected: 8,
                     found: 7
-                }
+                })
             ),
             "{e}"
         );
@@ -775,26 +713,32 @@ mod tests {
         assert!(
             matches!(
                 e,
-                RawLogError::Number {
+                RawLogError::Field(FieldError::Number {
                     line: 3,
                     column: 4,
                     name: "gz",
                     ..
-                }
+                })
             ),
             "{e}"
         );
         let e = refused(&format!("{h}1,0,0,0,0,0,inf,20\n"));
-        assert!(matches!(e, RawLogError::NonFinite { column: 7, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                RawLogError::Field(FieldError::NonFinite { column: 7, .. })
+            ),
+            "{e}"
+        );
         let e = refused(&format!("{h}1,0,0,0,0,0,0,NaN\n"));
         assert!(
             matches!(
                 e,
-                RawLogError::NonFinite {
+                RawLogError::Field(FieldError::NonFinite {
                     column: 8,
                     name: "temp_c",
                     ..
-                }
+                })
             ),
             "{e}"
         );

@@ -208,6 +208,10 @@ pub enum SegmentError {
         /// What is wrong.
         problem: String,
     },
+    /// A field of a segments file line is unreadable: not UTF-8, a field count, a time
+    /// or a number that does not parse (line, column and its name named).
+    #[error("segments file {}", segments_file::field_problem(.0))]
+    SegmentsField(#[from] crate::csv_fields::FieldError),
     /// The segments file could not be read.
     #[error("segments file: {0}")]
     Io(#[from] std::io::Error),

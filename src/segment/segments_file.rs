@@ -17,8 +17,11 @@
 
 use super::matching::windowed;
 use super::{Segment, SegmentError};
+use crate::csv_fields::{
+    self, field_count, first_mismatch, is_blank, read_bare_line, split_fields, trim_blank, utf8,
+    FieldError,
+};
 use crate::procedure::PointKind;
-use crate::record::{parse_number, read_bare_line, split_fields, trim_blank, NumberProblem};
 use nalgebra::Vector3;
 use std::collections::HashMap;
 use std::io::{self, BufRead, Write};
@@ -63,6 +66,19 @@ pub struct SegmentLine {
     pub ref_rot_deg: Vector3<f64>,
 }
 
+/// A field error as a segments file says it: `line N, column C: name: cause`.
+pub(super) fn field_problem(e: &FieldError) -> String {
+    let column = e.column().map(|c| format!(", column {c}"));
+    let name = e.name().map(|n| format!("{n}: "));
+    format!(
+        "line {}{}: {}{}",
+        e.line(),
+        column.unwrap_or_default(),
+        name.unwrap_or_default(),
+        e.cause()
+    )
+}
+
 fn bad(line: u64, column: Option<usize>, problem: impl Into<String>) -> SegmentError {
     SegmentError::SegmentsFile {
         line,
@@ -79,23 +95,17 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
     let mut out: Vec<SegmentLine> = Vec::new();
     let mut labels: HashMap<String, (usize, u64)> = HashMap::new();
     while read_bare_line(&mut reader, &mut buf, &mut line)? {
-        if buf.first() == Some(&b'#') || buf.iter().all(u8::is_ascii_whitespace) {
+        if buf.first() == Some(&b'#') || is_blank(&buf) {
             continue;
         }
-        let text = std::str::from_utf8(&buf).map_err(|_| bad(line, None, "not UTF-8 text"))?;
+        let text = utf8(&buf, line)?;
         let mut f: [&str; 13] = [""; 13];
         let found = split_fields(text, &mut f);
         if columns == 0 {
             columns = header(line, &f, found)?;
             continue;
         }
-        if found != columns {
-            return Err(bad(
-                line,
-                None,
-                format!("expected {columns} fields, found {found}"),
-            ));
-        }
+        field_count(line, columns, found)?;
         let s = parse_line(line, &f, columns)?;
         check_order(line, &s, &out, &mut labels)?;
         out.push(s);
@@ -113,9 +123,8 @@ pub fn read(mut reader: impl BufRead) -> Result<Vec<SegmentLine>, SegmentError> 
 /// naming the first wrong column.
 fn header(line: u64, f: &[&str; 13], found: usize) -> Result<usize, SegmentError> {
     let want = &COLUMNS[..if found == 13 { 13 } else { 10 }];
-    if let Some(c) = (0..want.len().max(found.min(13)))
-        .find(|&c| want.get(c).copied() != f.get(c).map(|s| trim_blank(s)))
-    {
+    let fields = f.map(trim_blank);
+    if let Some(c) = first_mismatch(&fields[..found.min(13)], want) {
         return Err(bad(
             line,
             Some(c + 1),
@@ -138,19 +147,7 @@ fn header(line: u64, f: &[&str; 13], found: usize) -> Result<usize, SegmentError
 
 /// One segment line's fields, each checked (the column named on refusal).
 fn parse_line(line: u64, f: &[&str; 13], columns: usize) -> Result<SegmentLine, SegmentError> {
-    let time = |c: usize| -> Result<u64, SegmentError> {
-        trim_blank(f[c]).parse().map_err(|_| {
-            bad(
-                line,
-                Some(c + 1),
-                format!(
-                    "{}: `{}` is not a time in ns (a non-negative integer)",
-                    COLUMNS[c],
-                    f[c].escape_debug()
-                ),
-            )
-        })
-    };
+    let time = |c: usize| csv_fields::time_ns(f[c], line, c, COLUMNS[c]);
     let (start_ns, end_ns) = (time(0)?, time(1)?);
     if end_ns < start_ns {
         return Err(bad(
@@ -195,17 +192,7 @@ fn numbers(line: u64, f: &[&str; 13], columns: usize) -> Result<[f64; 9], Segmen
     let mut v = [0.0; 9];
     for (i, slot) in v.iter_mut().enumerate().take(columns - 4) {
         let c = i + 4;
-        *slot = parse_number(f[c], false).map_err(|p| {
-            let what = match p {
-                NumberProblem::NotANumber => "is not a number",
-                NumberProblem::NotFinite => "is not finite",
-            };
-            bad(
-                line,
-                Some(c + 1),
-                format!("{}: `{}` {what}", COLUMNS[c], f[c].escape_debug()),
-            )
-        })?;
+        *slot = csv_fields::number(f[c], false, line, c, COLUMNS[c])?;
     }
     Ok(v)
 }

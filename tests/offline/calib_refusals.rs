@@ -6,6 +6,7 @@
 use crate::calib_common::estimate_options;
 use crate::pipeline_common::{check_refusals, refusal, ERROR};
 use mimu::coeffs::{Coefficients, CoeffsError};
+use mimu::csv_fields::FieldError;
 use mimu::estimate::{calibrate_record, EstimateError, EstimateOptions};
 use mimu::procedure::{PointKind, Procedure};
 use mimu::record::{RecordError, HEADER};
@@ -69,13 +70,19 @@ fn wrong_number_of_fields_names_the_line() {
         "p1,static,0,0,0,0,0,1,0.5,-0.4,0.6,0.02,-0.01",
     ]));
     assert!(
-        matches!(e, RecordError::FieldCount { found: 13, .. }),
+        matches!(
+            e,
+            RecordError::Field(FieldError::FieldCount { found: 13, .. })
+        ),
         "{e}"
     );
     assert_eq!(e.line(), 4);
     let e = refuse(&record(&[&format!("{GOOD},7")]));
     assert!(
-        matches!(e, RecordError::FieldCount { found: 15, .. }),
+        matches!(
+            e,
+            RecordError::Field(FieldError::FieldCount { found: 15, .. })
+        ),
         "{e}"
     );
 }
@@ -84,7 +91,10 @@ fn wrong_number_of_fields_names_the_line() {
 fn unparsable_number_names_line_and_column() {
     let bad = GOOD.replace("-0.4", "-0.4x");
     let e = refuse(&record(&[GOOD, GOOD, &bad]));
-    assert!(matches!(e, RecordError::Number { name: "gy", .. }), "{e}");
+    assert!(
+        matches!(e, RecordError::Field(FieldError::Number { name: "gy", .. })),
+        "{e}"
+    );
     assert_eq!((e.line(), e.column()), (5, Some(10)));
     assert!(e.to_string().contains("line 5, column 10 (gy)"), "{e}");
 }
@@ -94,7 +104,10 @@ fn nan_is_refused_naming_line_and_column() {
     let bad = GOOD.replace("0.02", "NaN");
     let e = refuse(&record(&[&bad]));
     assert!(
-        matches!(e, RecordError::NonFinite { name: "ax", .. }),
+        matches!(
+            e,
+            RecordError::Field(FieldError::NonFinite { name: "ax", .. })
+        ),
         "{e}"
     );
     assert_eq!((e.line(), e.column()), (3, Some(12)));
@@ -106,7 +119,10 @@ fn infinity_is_refused_naming_line_and_column() {
         let bad = GOOD.replacen("0,0,0,0,0,1", &format!("0,0,{inf},0,0,1"), 1);
         let e = refuse(&record(&[&bad]));
         assert!(
-            matches!(e, RecordError::NonFinite { name: "ref_wz", .. }),
+            matches!(
+                e,
+                RecordError::Field(FieldError::NonFinite { name: "ref_wz", .. })
+            ),
             "{inf}: {e}"
         );
         assert_eq!((e.line(), e.column()), (3, Some(5)));
@@ -619,11 +635,11 @@ fn non_finite_values_pass_only_when_allowed() {
     assert!(
         matches!(
             e,
-            RecordError::NonFinite {
+            RecordError::Field(FieldError::NonFinite {
                 line: 4,
                 column: 11,
                 ..
-            }
+            })
         ),
         "{e}"
     );

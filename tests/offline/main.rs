@@ -48,6 +48,7 @@ mod kernel_range;
 mod kernel_textbook;
 mod kernel_thermal;
 mod kernel_vs_reference;
+mod module_layers;
 mod module_map;
 mod noise;
 mod raw_log_fast;

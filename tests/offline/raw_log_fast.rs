@@ -5,6 +5,7 @@
 //! message: line, column, text) and the report of the line-at-a-time `RawLogReader`;
 //! the gap report is the median-and-threshold of all intervals.
 
+use mimu::csv_fields::FieldError;
 use mimu::raw_log::{
     for_each_chunk, for_each_chunk_in_blocks, parse_sample, FileKind, Gap, GapReport, LogReport,
     RawLogError, RawLogReader, RawSample, EUROC_COLUMNS, GAPS_LISTED, GAP_FACTOR, HEADER,
@@ -48,8 +49,10 @@ fn expected(text: &str, options: ReadOptions) -> Result<u64, bool> {
 fn outcome(r: Result<RawSample, RawLogError>, column: usize) -> Result<u64, bool> {
     match r {
         Ok(s) => Ok(s.gyro_raw[column - 2].to_bits()),
-        Err(RawLogError::Number { column: c, .. }) if c == column => Err(true),
-        Err(RawLogError::NonFinite { column: c, .. }) if c == column => Err(false),
+        Err(RawLogError::Field(FieldError::Number { column: c, .. })) if c == column => Err(true),
+        Err(RawLogError::Field(FieldError::NonFinite { column: c, .. })) if c == column => {
+            Err(false)
+        }
         Err(e) => panic!("unexpected error {e}"),
     }
 }
@@ -201,8 +204,8 @@ proptest! {
         let row = format!("p,static,0,0,0,0,0,1,0,0,0,0,{text},0");
         let got = match parse_row_with(&row, 2, options) {
             Ok(r) => Ok(r.accel_raw.y.to_bits()),
-            Err(mimu::record::RecordError::Number { column: 13, .. }) => Err(true),
-            Err(mimu::record::RecordError::NonFinite { column: 13, .. }) => Err(false),
+            Err(mimu::record::RecordError::Field(FieldError::Number { column: 13, .. })) => Err(true),
+            Err(mimu::record::RecordError::Field(FieldError::NonFinite { column: 13, .. })) => Err(false),
             Err(e) => panic!("unexpected error {e}"),
         };
         prop_assert_eq!(got, want, "parse_row `{}`", text.escape_debug());
@@ -297,11 +300,11 @@ fn the_first_error_in_file_order_wins_and_the_sink_can_stop_the_read() {
         assert!(
             matches!(
                 e,
-                RawLogError::Number {
+                RawLogError::Field(FieldError::Number {
                     line: 1_235,
                     column: 4,
                     ..
-                }
+                })
             ),
             "{e}"
         );

@@ -3,6 +3,7 @@
 //! thermal coefficients.
 
 use mimu::coeffs::Coefficients;
+use mimu::csv_fields::FieldError;
 use mimu::procedure::{PointKind, Procedure};
 use mimu::record::{RecordColumns, RecordError, RecordReader, RecordWriter, Row, HEADER};
 use mimu::simulate::chamber::{
@@ -158,13 +159,19 @@ fn a_non_finite_temperature_names_line_and_column() {
         "{HEADER},t_ns,temp_c\n{GOOD},0,25\n{GOOD},1,inf\n"
     ));
     assert!(
-        matches!(e, RecordError::NonFinite { name: "temp_c", .. }),
+        matches!(
+            e,
+            RecordError::Field(FieldError::NonFinite { name: "temp_c", .. })
+        ),
         "{e}"
     );
     assert_eq!((e.line(), e.column()), (3, Some(16)));
     let e = read_err(&format!("{HEADER},temp_c\n{GOOD},warm\n"));
     assert!(
-        matches!(e, RecordError::Number { name: "temp_c", .. }),
+        matches!(
+            e,
+            RecordError::Field(FieldError::Number { name: "temp_c", .. })
+        ),
         "{e}"
     );
     assert_eq!((e.line(), e.column()), (2, Some(15)));
@@ -174,18 +181,21 @@ fn a_non_finite_temperature_names_line_and_column() {
 fn a_bad_time_names_line_and_column() {
     for bad in ["-1", "1.5", "1e9", "x"] {
         let e = read_err(&format!("{HEADER},temp_c,t_ns\n{GOOD},25,{bad}\n"));
-        assert!(matches!(e, RecordError::Time { .. }), "{bad}: {e}");
+        assert!(
+            matches!(e, RecordError::Field(FieldError::Time { .. })),
+            "{bad}: {e}"
+        );
         assert_eq!((e.line(), e.column()), (2, Some(16)), "{bad}");
     }
     let e = read_err(&format!("{HEADER},t_ns\n{GOOD}\n"));
     assert!(
         matches!(
             e,
-            RecordError::FieldCount {
+            RecordError::Field(FieldError::FieldCount {
                 expected: 15,
                 found: 14,
                 ..
-            }
+            })
         ),
         "{e}"
     );

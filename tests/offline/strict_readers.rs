@@ -3,6 +3,7 @@
 //! targets of fuzz/ found (docs/fuzzing.md). Each test names the defect it reproduces;
 //! each failed on the readers as they were.
 
+use mimu::csv_fields::FieldError;
 use mimu::io::cdr::{decode_imu, encode_imu, CdrError, ImuMessage};
 use mimu::io::udp::{
     decode, encode, DatagramError, DatagramHeader, DatagramTrack, UdpSample, MAX_SAMPLES,
@@ -67,12 +68,12 @@ fn a_number_ending_in_a_non_breaking_space_is_refused_in_a_record() {
     assert!(
         matches!(
             e,
-            RecordError::Number {
+            RecordError::Field(FieldError::Number {
                 line: 3,
                 column: 14,
                 name: "az",
                 ..
-            }
+            })
         ),
         "{e}"
     );
@@ -80,7 +81,10 @@ fn a_number_ending_in_a_non_breaking_space_is_refused_in_a_record() {
     assert!(e.to_string().contains(r"1.01\u{a0}"), "{e}");
     let row = GOOD.replacen(",0.5,", ",0.5\u{2007},", 1);
     let e = refuse_record(&record(&[&row]));
-    assert!(matches!(e, RecordError::Number { column: 9, .. }), "{e}");
+    assert!(
+        matches!(e, RecordError::Field(FieldError::Number { column: 9, .. })),
+        "{e}"
+    );
 }
 
 // Defect: a NUL byte in a label was taken as part of the label.
@@ -142,11 +146,11 @@ fn a_raw_log_number_or_time_ending_in_a_non_breaking_space_is_refused() {
     assert!(
         matches!(
             e,
-            RawLogError::Number {
+            RawLogError::Field(FieldError::Number {
                 line: 2,
                 column: 7,
                 ..
-            }
+            })
         ),
         "{e}"
     );
