@@ -7,7 +7,8 @@
 //! `cargo run --release --example flag_cost`
 
 use mimu::kernel::status::{flag_batch, flag_temperature, RawLimits};
-use mimu::kernel::{thermal_example, Kernel, Method, TriadsIn, TriadsOut};
+use mimu::kernel::{Kernel, Method, TriadsIn, TriadsOut};
+use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use std::hint::black_box;
 use std::time::Instant;

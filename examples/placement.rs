@@ -19,7 +19,8 @@
 //!
 //! `cargo run --release --example placement [offset|pages|fresh|all]`
 
-use mimu::kernel::{thermal_example, Kernel, Method, TriadsIn, TriadsOut};
+use mimu::kernel::{Kernel, Method, TriadsIn, TriadsOut};
+use mimu::simulate::thermal_example;
 use mimu::wire::{CorrectedBatch, RawBatch, BATCH_CAPACITY};
 use std::alloc::{alloc_zeroed, Layout};
 use std::sync::atomic::{AtomicU64, Ordering};

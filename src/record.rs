@@ -26,7 +26,8 @@
 //! (a replay that injects faults).
 //!
 //! The reader does not allocate per row: [`RecordReader::next_row`] lends a [`Row`]
-//! whose label borrows the reader's line buffer.
+//! whose label borrows the reader's line buffer. Its lines, fields and numbers are
+//! read by [`crate::csv_fields`], whose [`FieldError`] [`RecordError::Field`] wraps.
 
 use crate::csv_fields::{
     self, field_count, field_or_end, first_mismatch, is_blank, nul_column, read_bare_line,

@@ -227,11 +227,11 @@ pub(crate) fn field_or_end(fields: &[&str], index: usize) -> String {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Refusal {
     /// Not a number ([`FieldError::Number`]).
-    NotANumber,
+    Number,
     /// NaN or infinite ([`FieldError::NonFinite`]).
-    NotFinite,
+    NonFinite,
     /// Not a non-negative integer ([`FieldError::Time`]).
-    NotATime,
+    Time,
 }
 
 /// The numeric field `text` in column `index` (0-based) called `name` on `line`
@@ -247,8 +247,8 @@ pub(crate) fn number(
 ) -> Result<f64, FieldError> {
     match number::parse_f64(trim_blank(text).as_bytes()) {
         Some(x) if x.is_finite() || allow_non_finite => Ok(x),
-        Some(_) => Err(field_error(Refusal::NotFinite, line, index, name, text)),
-        None => Err(field_error(Refusal::NotANumber, line, index, name, text)),
+        Some(_) => Err(field_error(Refusal::NonFinite, line, index, name, text)),
+        None => Err(field_error(Refusal::Number, line, index, name, text)),
     }
 }
 
@@ -262,7 +262,7 @@ pub(crate) fn time_ns(
     name: &'static str,
 ) -> Result<u64, FieldError> {
     number::parse_u64(trim_blank(text).as_bytes())
-        .ok_or_else(|| field_error(Refusal::NotATime, line, index, name, text))
+        .ok_or_else(|| field_error(Refusal::Time, line, index, name, text))
 }
 
 /// The error of the field at `index` (0-based), out of the readers' hot loops.
@@ -277,19 +277,19 @@ fn field_error(
 ) -> FieldError {
     let (column, text) = (index + 1, text.to_string());
     match why {
-        Refusal::NotANumber => FieldError::Number {
+        Refusal::Number => FieldError::Number {
             line,
             column,
             name,
             text,
         },
-        Refusal::NotFinite => FieldError::NonFinite {
+        Refusal::NonFinite => FieldError::NonFinite {
             line,
             column,
             name,
             text,
         },
-        Refusal::NotATime => FieldError::Time {
+        Refusal::Time => FieldError::Time {
             line,
             column,
             name,

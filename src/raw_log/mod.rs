@@ -15,7 +15,8 @@
 //! comment. White-space-only lines are skipped; a trailing `\r` and spaces and tabs
 //! around a field are ignored (no other white space: a number ending in a non-breaking
 //! space is refused). A NUL byte is refused on any line, comments included; an empty
-//! file is refused as such ([`RawLogError::Empty`]).
+//! file is refused as such ([`RawLogError::Empty`]). Lines, fields and numbers are read
+//! by [`crate::csv_fields`], whose [`FieldError`] [`RawLogError::Field`] wraps.
 
 mod block;
 mod chunks;

@@ -13,7 +13,8 @@
 //! are comments; blank lines are skipped. The optional `ref_rot_*` columns are a
 //! `rotation` point's turn (rotation vector, body frame, °; docs/formats.md §1): its
 //! window should run from rest before the turn to rest after it, since the turn is
-//! integrated over the window's samples; every other kind has them 0.
+//! integrated over the window's samples; every other kind has them 0. Lines, fields
+//! and numbers are read by [`crate::csv_fields`] ([`SegmentError::SegmentsField`]).
 
 use super::matching::windowed;
 use super::{Segment, SegmentError};
