@@ -7,7 +7,8 @@
 //! sensor's description ([`sensor`]), the coefficient file ([`coeffs`]; its errors, as
 //! every TOML file's, are a [`TomlError`]), procedures ([`procedure`]), turntable
 //! records ([`record`]), continuous raw logs ([`raw_log`]) and their test points
-//! found ([`segment`]), the estimators ([`estimate`]), the simulator ([`simulate`]),
+//! found ([`segment`]), the CSV field toolkit and errors their readers share
+//! ([`csv_fields`]), the estimators ([`estimate`]), the simulator ([`simulate`]),
 //! the verification ([`verify`]), the noise analysis ([`noise`]), the exports for
 //! other tools ([`export`]), the command line's workflows as calls ([`workflow`]), the
 //! batch kernels ([`kernel`]), the shared-memory payloads ([`wire`]), the pipeline's
@@ -88,6 +89,7 @@
 pub mod bridge;
 pub mod client;
 pub mod coeffs;
+pub mod csv_fields;
 pub mod estimate;
 pub mod export;
 pub mod io;

@@ -9,7 +9,9 @@
 //! fill → send, or receive → account), finish: [`publish`] (the raw stream, from a
 //! [`Source`] at a [`Pacing`]), [`compensate`] (raw → corrected with the coefficients
 //! of a [`CoeffsSource`], reloadable), [`monitor`] (the corrected stream against the
-//! f64 reference) and [`ingest`] (a live UDP sensor as the raw publisher). Each takes
+//! f64 reference) and [`ingest`] (a live UDP sensor as the raw publisher); beside them
+//! [`recorder`] (`mimu record`: the corrected stream into an MCAP file) and
+//! [`udp_send`] (`mimu send-udp`: a paced stand-in for a sensor board). Each takes
 //! its config, waits as its [`WaitMode`] says, and returns its final report
 //! ([`PublisherSummary`], [`CompensatorSummary`], [`MonitorSummary`],
 //! [`UdpIngestSummary`]) with its typed [`Fault`]s. Around them: [`service`] (the
@@ -54,6 +56,8 @@ pub mod paired;
 pub mod publisher;
 #[doc(hidden)]
 pub mod ready;
+#[doc(hidden)]
+pub mod recorder;
 pub(crate) mod role;
 #[doc(hidden)]
 pub mod signals;
@@ -65,6 +69,8 @@ pub mod stream_check;
 pub mod summary;
 #[doc(hidden)]
 pub mod udp_ingest;
+#[doc(hidden)]
+pub mod udp_send;
 #[doc(hidden)]
 pub mod wait;
 

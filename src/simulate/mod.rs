@@ -10,6 +10,8 @@
 
 pub mod chamber;
 pub mod continuous;
+#[doc(hidden)]
+pub mod example_unit;
 pub mod free_handheld;
 pub mod handheld;
 pub mod noise;
@@ -26,6 +28,7 @@ pub mod trajectory;
 #[doc(hidden)]
 pub mod truth;
 
+pub use example_unit::thermal_example;
 pub use nonlinear::NonlinearTruth;
 pub use thermal::{DirectFitError, TemperatureSensor, ThermalTruth};
 pub use trajectory::ProjectileTrajectory;
