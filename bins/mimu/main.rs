@@ -14,6 +14,7 @@ mod calib_cmds; // simulate, calibrate, verify (the workflows: mimu::workflow)
 mod error_chain;
 mod exit;
 mod export_cmd; // export
+mod flags; // the flag behind a setting a library error names
 mod info_cmd;
 mod log_calib_cmd; // calibrate --log
 mod logging;

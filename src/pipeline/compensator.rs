@@ -79,14 +79,14 @@ pub enum CompensateError {
     Model(#[from] ModelError),
     /// The coefficient file's `[input] units` is not a known value.
     #[error("the coefficient file: {0}")]
-    InputUnits(String),
+    InputUnits(super::source::InputUnitsError),
     /// Pinning or iceoryx2.
     #[error(transparent)]
     Setup(#[from] SetupError),
     /// Another compensator publishes on the instance already.
     #[error(
         "another compensator already publishes on {service}: every sample would reach the \
-         monitor twice; stop it, or use another --instance"
+         monitor twice; stop it, or use another instance name"
     )]
     AlreadyRunning {
         /// The corrected service.

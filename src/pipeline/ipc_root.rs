@@ -55,11 +55,20 @@ pub struct IpcRoot {
 #[derive(Debug, Error)]
 pub enum IpcRootError {
     /// [`IPC_DIR_ENV`] is not an absolute path.
-    #[error("{IPC_DIR_ENV}={0:?} is not an absolute path: give the full path of a directory")]
-    NotAbsolute(String),
+    #[error(
+        "{IPC_DIR_ENV}={:?} is not an absolute path: give the full path of a directory",
+        path.display().to_string()
+    )]
+    NotAbsolute {
+        /// The path the variable gives.
+        path: PathBuf,
+    },
     /// [`SHARE_GROUP_ENV`] names no group of this system.
-    #[error("{SHARE_GROUP_ENV}={0:?} is no group of this system: give a group name or number")]
-    UnknownGroup(String),
+    #[error("{SHARE_GROUP_ENV}={group:?} is no group of this system: give a group name or number")]
+    UnknownGroup {
+        /// The variable's value.
+        group: String,
+    },
     /// The path is a symbolic link (which another user may have planted).
     #[error(
         "{0} is a symbolic link: mimu never follows one for its iceoryx2 files; remove it \
@@ -183,7 +192,9 @@ pub fn describe_user(uid: u32) -> String {
 
 /// The group id named by `spec` (a name, or a number).
 fn group_id(spec: &str) -> Result<u32, IpcRootError> {
-    let unknown = || IpcRootError::UnknownGroup(spec.to_string());
+    let unknown = || IpcRootError::UnknownGroup {
+        group: spec.to_string(),
+    };
     if let Ok(gid) = spec.trim().parse::<u32>() {
         return Ok(gid);
     }
@@ -219,7 +230,7 @@ pub fn choose() -> Result<IpcRoot, IpcRootError> {
         Some(dir) if !dir.is_empty() => {
             let dir = PathBuf::from(dir);
             if !dir.is_absolute() {
-                return Err(IpcRootError::NotAbsolute(dir.display().to_string()));
+                return Err(IpcRootError::NotAbsolute { path: dir });
             }
             dir
         }
@@ -570,7 +581,7 @@ mod tests {
         assert_eq!(group_id("root").unwrap(), 0);
         assert!(matches!(
             group_id("no-such-group-anywhere"),
-            Err(IpcRootError::UnknownGroup(_))
+            Err(IpcRootError::UnknownGroup { group }) if group == "no-such-group-anywhere"
         ));
     }
 }

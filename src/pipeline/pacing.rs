@@ -87,8 +87,11 @@ impl fmt::Display for Pacing {
 
 /// An unknown pacing mode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown pacing `{0}` (expected auto, sleep, spin, yield or burst)")]
-pub struct ParsePacingError(String);
+#[error("unknown pacing `{given}` (expected auto, sleep, spin, yield or burst)")]
+pub struct ParsePacingError {
+    /// The text given.
+    pub given: String,
+}
 
 impl FromStr for Pacing {
     type Err = ParsePacingError;
@@ -99,7 +102,9 @@ impl FromStr for Pacing {
             "spin" => Ok(Pacing::Spin),
             "yield" => Ok(Pacing::Yield),
             "burst" => Ok(Pacing::Burst),
-            _ => Err(ParsePacingError(s.to_string())),
+            _ => Err(ParsePacingError {
+                given: s.to_string(),
+            }),
         }
     }
 }

@@ -145,9 +145,65 @@ fn real_time() -> f64 {
 /// Why a publisher failed.
 #[derive(Debug, Error)]
 pub enum PublishError {
-    /// A setting is out of range.
-    #[error("{0}")]
-    Config(String),
+    /// The instance name is not one iceoryx2 can name services with.
+    #[error(transparent)]
+    Instance(#[from] crate::wire::InstanceNameError),
+    /// The batch size is outside 1 ..= [`BATCH_CAPACITY`].
+    #[error("batch must be 1 ..= {BATCH_CAPACITY}, got {batch}")]
+    Batch {
+        /// The batch size asked for, samples.
+        batch: usize,
+    },
+    /// The rate is negative or not finite.
+    #[error("rate must be a finite number of Hz ≥ 0 (0: unpaced), got {rate_hz}")]
+    Rate {
+        /// The rate asked for, Hz.
+        rate_hz: f64,
+    },
+    /// The rate is above 0 and below 1 Hz.
+    #[error("rate below 1 Hz: {rate_hz}")]
+    RateBelowOneHz {
+        /// The rate asked for, Hz.
+        rate_hz: f64,
+    },
+    /// The replay speed is negative or not finite.
+    #[error("speed must be a finite number ≥ 0 (0: as fast as possible), got {speed}")]
+    Speed {
+        /// The speed asked for (1: the file's own timing).
+        speed: f64,
+    },
+    /// A rate was given for a raw log, which its own sample times pace.
+    #[error(
+        "{} is a raw log: it is paced by its own sample times, so a rate ({rate_hz} Hz) \
+         does not apply: set the replay speed instead",
+        path.display()
+    )]
+    RateOnRawLog {
+        /// The raw log.
+        path: PathBuf,
+        /// The rate asked for, Hz.
+        rate_hz: f64,
+    },
+    /// An MCAP topic was given for a file that is not MCAP.
+    #[error(
+        "{} is not an MCAP file: a topic (`{topic}`) chooses an MCAP file's IMU channel only",
+        path.display()
+    )]
+    TopicNotMcap {
+        /// The replayed file.
+        path: PathBuf,
+        /// The topic asked for.
+        topic: String,
+    },
+    /// A replay speed was given for a simulated stream.
+    #[error("a speed ({speed}) applies to the replay of a raw log only; set the rate instead")]
+    SpeedWithoutLog {
+        /// The speed asked for.
+        speed: f64,
+    },
+    /// The pacing timer could not be made.
+    #[error("cannot create a timer (timerfd): {0}")]
+    Timer(std::io::Error),
     /// The replayed record could not be read.
     #[error(transparent)]
     Source(#[from] SourceError),
@@ -155,7 +211,9 @@ pub enum PublishError {
     #[error(transparent)]
     Setup(#[from] SetupError),
     /// Another publisher streams on the instance already.
-    #[error("another publisher already streams on {service}: stop it, or use another --instance")]
+    #[error(
+        "another publisher already streams on {service}: stop it, or use another instance name"
+    )]
     AlreadyPublishing {
         /// The raw service.
         service: String,
@@ -174,31 +232,19 @@ pub const MAX_TABLE: usize = 1 << 18;
 
 /// Check a configuration without touching shared memory.
 pub fn validate(cfg: &PublisherConfig) -> Result<(), PublishError> {
-    crate::wire::validate_instance(&cfg.instance)
-        .map_err(|e| PublishError::Config(e.to_string()))?;
+    crate::wire::validate_instance(&cfg.instance)?;
     if cfg.batch == 0 || cfg.batch > BATCH_CAPACITY {
-        return Err(PublishError::Config(format!(
-            "batch must be 1 ..= {BATCH_CAPACITY}, got {}",
-            cfg.batch
-        )));
+        return Err(PublishError::Batch { batch: cfg.batch });
     }
-    if !cfg.rate_hz.is_finite() || cfg.rate_hz < 0.0 {
-        return Err(PublishError::Config(format!(
-            "rate must be a finite number of Hz ≥ 0 (0: unpaced), got {}",
-            cfg.rate_hz
-        )));
+    let rate_hz = cfg.rate_hz;
+    if !rate_hz.is_finite() || rate_hz < 0.0 {
+        return Err(PublishError::Rate { rate_hz });
     }
     if !cfg.speed.is_finite() || cfg.speed < 0.0 {
-        return Err(PublishError::Config(format!(
-            "speed must be a finite number ≥ 0 (0: as fast as possible), got {}",
-            cfg.speed
-        )));
+        return Err(PublishError::Speed { speed: cfg.speed });
     }
-    if cfg.rate_hz > 0.0 && cfg.rate_hz < 1.0 {
-        return Err(PublishError::Config(format!(
-            "rate below 1 Hz: {}",
-            cfg.rate_hz
-        )));
+    if rate_hz > 0.0 && rate_hz < 1.0 {
+        return Err(PublishError::RateBelowOneHz { rate_hz });
     }
     Ok(())
 }
@@ -211,21 +257,18 @@ fn build_table(
 ) -> Result<(SampleTable, u64, Option<LogReport>), PublishError> {
     if let Some((path, lenient, topic)) = raw_log_source(&cfg.source) {
         if cfg.rate_hz != 0.0 {
-            return Err(PublishError::Config(format!(
-                "{} is a raw log: it is paced by its own sample times, so a rate \
-                 ({} Hz) does not apply (use --speed)",
-                path.display(),
-                cfg.rate_hz
-            )));
+            return Err(PublishError::RateOnRawLog {
+                path: path.to_path_buf(),
+                rate_hz: cfg.rate_hz,
+            });
         }
         let (table, report) = match (sniff_path(path), topic) {
             (Ok(FileKind::Mcap), topic) => SampleTable::from_mcap(path, topic, lenient)?,
             (_, Some(topic)) => {
-                return Err(PublishError::Config(format!(
-                    "{} is not an MCAP file: a topic (`{topic}`) chooses an MCAP file's \
-                     IMU channel only",
-                    path.display()
-                )))
+                return Err(PublishError::TopicNotMcap {
+                    path: path.to_path_buf(),
+                    topic: topic.to_string(),
+                })
             }
             (_, None) => SampleTable::from_raw_log(path, lenient)?,
         };
@@ -233,10 +276,7 @@ fn build_table(
         return Ok((table, limit, Some(report)));
     }
     if cfg.speed != 1.0 {
-        return Err(PublishError::Config(format!(
-            "a speed ({}) applies to the replay of a raw log only; set the rate instead",
-            cfg.speed
-        )));
+        return Err(PublishError::SpeedWithoutLog { speed: cfg.speed });
     }
     let (table, table_limit) = source_table(cfg)?;
     Ok((
@@ -424,8 +464,7 @@ fn schedule(
             0,
         ),
     };
-    let pacer =
-        pacer.map_err(|e| PublishError::Config(format!("cannot create a timer (timerfd): {e}")))?;
+    let pacer = pacer.map_err(PublishError::Timer)?;
     let header = RawHeader {
         stream_id: role::new_stream_id(),
         rate_hz,
@@ -621,7 +660,7 @@ mod tests {
                 ..PublisherConfig::new("a")
             };
             assert!(
-                matches!(validate(&cfg), Err(PublishError::Config(_))),
+                matches!(validate(&cfg), Err(PublishError::Speed { .. })),
                 "{speed}"
             );
         }

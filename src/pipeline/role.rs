@@ -102,11 +102,11 @@ pub(crate) fn wait_for(timeout: Option<Duration>, mut f: impl FnMut() -> bool) -
 /// How often a role waiting for its subscribers says so.
 pub const WAIT_REPORT_PERIOD: Duration = Duration::from_secs(5);
 
-/// A raw publisher's subscribers did not come before its `--wait-timeout`.
+/// A raw publisher's subscribers did not come before its wait timeout.
 #[derive(Debug, Error)]
 #[error(
     "no stream: waited {waited_s:.1} s for {waiting_for}; start the compensator and \
-     the monitor on this --instance, or lower --wait-subscribers"
+     the monitor on this instance, or wait for fewer subscribers"
 )]
 pub struct NoSubscribers {
     /// What it waited for and how many were present at the timeout.

@@ -46,6 +46,18 @@ pub enum RawUnits {
 /// The key of a coefficient file that says which raw units its coefficients take.
 pub const INPUT_UNITS_KEY: &str = "[input] units";
 
+/// A coefficient file's [`INPUT_UNITS_KEY`] is neither `si` nor `sensor`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{INPUT_UNITS_KEY} must be \"si\" (raw rad/s and m/s²) or \"sensor\" (the sensor's own \
+     units), found {}",
+    found.as_deref().unwrap_or("nothing")
+)]
+pub struct InputUnitsError {
+    /// The value found, as TOML (`None`: the table has no `units`).
+    pub found: Option<String>,
+}
+
 impl RawUnits {
     /// The units a raw header's flags say.
     pub fn of_flags(flags: u32) -> Self {
@@ -66,7 +78,7 @@ impl RawUnits {
 
     /// The raw units a coefficient file's models take (its `[input] units`); any
     /// other value than `si` or `sensor` is refused, naming the key.
-    pub fn of_coefficients(c: &crate::coeffs::Coefficients) -> Result<Self, String> {
+    pub fn of_coefficients(c: &crate::coeffs::Coefficients) -> Result<Self, InputUnitsError> {
         let Some(input) = c.extra.get("input") else {
             return Ok(Self::Sensor);
         };
@@ -74,11 +86,9 @@ impl RawUnits {
         match units.and_then(|u| u.as_str()) {
             Some("si") => Ok(Self::Si),
             Some("sensor") => Ok(Self::Sensor),
-            _ => Err(format!(
-                "{INPUT_UNITS_KEY} must be \"si\" (raw rad/s and m/s²) or \"sensor\" (the \
-                 sensor's own units), found {}",
-                units.map_or("nothing".to_string(), |u| u.to_string())
-            )),
+            _ => Err(InputUnitsError {
+                found: units.map(|u| u.to_string()),
+            }),
         }
     }
 
@@ -502,7 +512,17 @@ mod tests {
         assert_eq!(with("\"si\""), Ok(RawUnits::Si));
         assert_eq!(with("\"sensor\""), Ok(RawUnits::Sensor));
         let e = with("\"SI\"").unwrap_err();
-        assert!(e.contains("[input] units") && e.contains("\"SI\""), "{e}");
-        assert!(with("1").is_err());
+        assert_eq!(e.found.as_deref(), Some("\"SI\""));
+        let text = e.to_string();
+        assert!(
+            text.contains("[input] units") && text.contains("\"SI\""),
+            "{text}"
+        );
+        assert_eq!(
+            with("1"),
+            Err(InputUnitsError {
+                found: Some("1".into())
+            })
+        );
     }
 }

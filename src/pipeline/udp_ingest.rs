@@ -163,7 +163,9 @@ pub enum UdpIngestError {
     #[error(transparent)]
     Setup(#[from] SetupError),
     /// Another publisher streams on the instance already.
-    #[error("another publisher already streams on {service}: stop it, or use another --instance")]
+    #[error(
+        "another publisher already streams on {service}: stop it, or use another instance name"
+    )]
     AlreadyPublishing {
         /// The raw service (`mimu/<instance>/raw`).
         service: String,

@@ -42,8 +42,11 @@ impl fmt::Display for WaitMode {
 
 /// An unknown wait mode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown wait mode `{0}` (expected spin, event or yield)")]
-pub struct ParseWaitModeError(String);
+#[error("unknown wait mode `{given}` (expected spin, event or yield)")]
+pub struct ParseWaitModeError {
+    /// The text given.
+    pub given: String,
+}
 
 impl FromStr for WaitMode {
     type Err = ParseWaitModeError;
@@ -52,7 +55,9 @@ impl FromStr for WaitMode {
             "spin" => Ok(WaitMode::Spin),
             "event" => Ok(WaitMode::Event),
             "yield" => Ok(WaitMode::Yield),
-            _ => Err(ParseWaitModeError(s.to_string())),
+            _ => Err(ParseWaitModeError {
+                given: s.to_string(),
+            }),
         }
     }
 }

@@ -433,3 +433,15 @@ pub fn replay_through_compensator_with(
         serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     (rows, summary, wall)
 }
+
+/// Asserts that `summary` lists a fault `is` accepts (a typed match on the
+/// [`Fault`](mimu::pipeline::fault::Fault), not on its sentence); on failure prints
+/// the faults and `what` was looked for.
+pub fn assert_fault(
+    summary: &impl mimu::pipeline::summary::StreamFaults,
+    what: &str,
+    is: impl Fn(&mimu::pipeline::fault::Fault) -> bool,
+) {
+    let faults = summary.fault_list();
+    assert!(faults.iter().any(is), "no {what} among {faults:#?}");
+}

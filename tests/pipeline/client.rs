@@ -15,7 +15,8 @@ use mimu::kernel::{Method, WIRE_SCALE};
 use mimu::pipeline::clock::now_ns;
 use mimu::pipeline::coeffs_source::CoeffsSource;
 use mimu::pipeline::delivery::SubscriberDelivery;
-use mimu::pipeline::summary::{self, CompensatorSummary, StreamFaults};
+use mimu::pipeline::fault::{DeliveryFault, Fault};
+use mimu::pipeline::summary::{self, CompensatorSummary};
 use pipeline_common::{serial, spawn_role, Cleanup, Kid, ERROR};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
@@ -446,13 +447,13 @@ fn a_slow_clients_losses_are_counted_for_it_by_name_in_the_compensators_summary(
             undelivered_messages: missed,
         }],
     );
-    let faults = c.faults();
-    assert!(
-        faults.iter().any(|f| f.starts_with(&format!(
-            "{missed} corrected message(s) not delivered to {name}"
-        ))),
-        "{faults:?}"
-    );
+    pipeline_common::assert_fault(&c, "the client's missed messages", |f| {
+        f == &Fault::Delivery(DeliveryFault::Undelivered {
+            stream: "corrected".into(),
+            messages: missed,
+            subscriber: name.clone(),
+        })
+    });
     pipeline_common::assert_no_leftovers(&chain.inst);
 }
 

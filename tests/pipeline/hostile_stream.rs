@@ -6,10 +6,13 @@
 
 use crate::pipeline_common;
 
+use mimu::pipeline::fault::{Fault, Reader, StreamFault, ValueFault};
 use mimu::pipeline::service::{CorrectedPublisher, RawPublisher, Services};
-use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, StreamFaults};
+use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary};
 use mimu::wire::{CorrectedBatch, CorrectedHeader, RawBatch, RawHeader, FLAG_END_OF_STREAM};
-use pipeline_common::{assert_no_leftovers, instance, serial, spawn_role, Cleanup, Kid, LOSS};
+use pipeline_common::{
+    assert_fault, assert_no_leftovers, instance, serial, spawn_role, Cleanup, Kid, LOSS,
+};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -195,6 +198,14 @@ fn stream(
     (c, m, total)
 }
 
+/// `fault` as the compensator reports it of the raw stream.
+fn compensator_saw(fault: StreamFault) -> Fault {
+    Fault::Stream {
+        reader: Reader::Compensator,
+        fault,
+    }
+}
+
 /// The legitimate stream arrived whole at both roles.
 fn assert_intact(c: &CompensatorSummary, m: &MonitorSummary, total: u64) {
     assert_eq!(
@@ -233,11 +244,9 @@ fn a_batch_claiming_more_than_its_capacity_is_malformed_not_loss() {
     assert_eq!(c.stream_faults.malformed_messages, 3, "{c:?}");
     assert_eq!(m.raw_stream_faults.malformed_messages, 3, "{m:?}");
     assert_eq!(m.raw_samples_received, total);
-    assert!(
-        c.faults().iter().any(|f| f.contains("malformed")),
-        "{:?}",
-        c.faults()
-    );
+    assert_fault(&c, "3 malformed messages", |f| {
+        f == &compensator_saw(StreamFault::Malformed { messages: 3 })
+    });
 }
 
 // Defect: the loss counters wrapped: two 2^63 gaps gave samples_lost 0 with 2 gaps.
@@ -252,11 +261,9 @@ fn two_enormous_jumps_are_implausible_not_wrapped_loss() {
     });
     assert_intact(&c, &m, total);
     assert_eq!(c.stream_faults.implausible_jumps, 2, "{c:?}");
-    assert!(
-        c.faults().iter().any(|f| f.contains("jumped")),
-        "{:?}",
-        c.faults()
-    );
+    assert_fault(&c, "2 implausible jumps", |f| {
+        f == &compensator_saw(StreamFault::ImplausibleJumps { messages: 2 })
+    });
 }
 
 // Defect: one message with a foreign stream_id made the monitor restart its sequence
@@ -276,15 +283,16 @@ fn a_foreign_message_and_a_garbage_end_marker_leave_the_stream_intact() {
     assert_eq!(c.stream_faults.interleaved_stream_id, Some(F));
     assert_eq!(c.stream_faults.implausible_end_markers, 1, "{c:?}");
     assert_eq!(m.raw_stream_faults.interleaved_messages, 1, "{m:?}");
-    let faults = c.faults();
-    assert!(
-        faults.iter().any(|f| f.contains("second stream")),
-        "{faults:?}"
-    );
-    assert!(
-        faults.iter().any(|f| f.contains("implausible total")),
-        "{faults:?}"
-    );
+    assert_fault(&c, "the foreign message", |f| {
+        f == &compensator_saw(StreamFault::Interleaved {
+            messages: 1,
+            samples: 10,
+            stream_id: F,
+        })
+    });
+    assert_fault(&c, "the garbage end marker", |f| {
+        f == &compensator_saw(StreamFault::ImplausibleEndMarkers { markers: 1 })
+    });
 }
 
 // Defect: two publishers on one instance interleaving made the monitor report absurd
@@ -340,10 +348,9 @@ fn a_second_publisher_interleaving_is_reported_and_the_roles_exit_3() {
     assert_eq!((m.samples_received, m.samples_lost), (4000, 0), "{m:?}");
     assert_eq!(m.stream_samples, Some(4000));
     assert_eq!(m.concurrent_raw_publishers, 2, "{m:?}");
-    assert!(m
-        .faults()
-        .iter()
-        .any(|f| f.contains("raw publishers were alive")));
+    assert_fault(&m, "two raw publishers", |f| {
+        f == &Fault::Value(ValueFault::ConcurrentRawPublishers { alive: 2 })
+    });
 }
 
 // Defect: two compensators on one instance made the monitor double samples_received
@@ -389,11 +396,9 @@ fn a_second_compensator_interleaving_is_reported_by_the_monitor() {
     let interleaved = m.stream_faults.interleaved_messages;
     assert!(interleaved <= 9, "{m:?}");
     assert!(interleaved == 0 || m.stream_faults.interleaved_stream_id == Some(F));
-    let faults = m.faults();
-    assert!(
-        faults.iter().any(|f| f.contains("compensators were alive")),
-        "{faults:?}"
-    );
+    assert_fault(&m, "two compensators", |f| {
+        f == &Fault::Value(ValueFault::ConcurrentCompensators { alive: 2 })
+    });
 }
 
 /// Send raw sample `seq` of stream [`S`] alone in a batch, with values that vary by

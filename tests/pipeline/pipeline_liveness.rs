@@ -6,8 +6,9 @@
 
 use crate::pipeline_common;
 
+use mimu::pipeline::fault::{Fault, Reader, StreamFault};
 use mimu::pipeline::service::Services;
-use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, StreamFaults};
+use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary};
 use pipeline_common::{
     assert_no_leftovers, golden, instance, serial, spawn_role, wait_for_sequence, Cleanup, Kid,
     LOSS,
@@ -102,11 +103,12 @@ fn assert_cut_short(m: &MonitorSummary) {
     assert_eq!(m.stream_faults.publishers_lost, 1, "{m:?}");
     assert!(m.end_of_stream_seen, "{m:?}");
     assert!(m.samples_received >= 1000, "{m:?}");
-    let faults = m.faults();
-    assert!(
-        faults.iter().any(|f| f.contains("publisher died")),
-        "{faults:?}"
-    );
+    pipeline_common::assert_fault(m, "a lost publisher at the monitor", |f| {
+        f == &Fault::Stream {
+            reader: Reader::Monitor,
+            fault: StreamFault::PublishersLost { streams: 1 },
+        }
+    });
 }
 
 /// The compensator did the same, and the monitor accounts up to what the compensator
@@ -114,11 +116,12 @@ fn assert_cut_short(m: &MonitorSummary) {
 fn assert_compensator_cut_short(c: &CompensatorSummary, m: &MonitorSummary) {
     assert_eq!(c.stream_faults.publishers_lost, 1, "{c:?}");
     assert!(c.end_of_stream_seen, "{c:?}");
-    assert!(
-        c.faults().iter().any(|f| f.contains("publisher died")),
-        "{:?}",
-        c.faults()
-    );
+    pipeline_common::assert_fault(c, "a lost publisher at the compensator", |f| {
+        f == &Fault::Stream {
+            reader: Reader::Compensator,
+            fault: StreamFault::PublishersLost { streams: 1 },
+        }
+    });
     let total = c.samples_received + c.raw_samples_lost;
     assert_eq!(m.stream_samples, Some(total), "{m:?}");
     assert_eq!(m.samples_received + m.samples_lost, total, "{m:?}");

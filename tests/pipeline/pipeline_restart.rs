@@ -4,8 +4,8 @@
 
 use crate::pipeline_common;
 
+use mimu::pipeline::fault::{DeliveryFault, Fault};
 use mimu::pipeline::service::Services;
-use mimu::pipeline::summary::StreamFaults;
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
 use mimu::simulate::ImuTruth;
 use pipeline_common::{assert_no_leftovers, instance, wait_for_sequence, Cleanup, Kid};
@@ -173,11 +173,11 @@ fn a_subscriber_that_stops_reading_never_blocks_the_publisher_and_its_drops_are_
     // A subscriber that never read has not taken its side of the connection, so
     // iceoryx2 cannot name it: the total counts it as unattributed.
     assert!(p.undelivered_by_subscriber.is_empty(), "{p:?}");
-    assert!(
-        p.faults().iter().any(|f| f.contains("never read")),
-        "{:?}",
-        p.faults()
-    );
+    let unattributed = p.undelivered_messages;
+    pipeline_common::assert_fault(&p, "unattributed raw messages", |f| {
+        matches!(f, Fault::Delivery(DeliveryFault::UndeliveredUnattributed { stream, messages })
+            if stream == "raw" && *messages == unattributed)
+    });
     assert!(!p.end_of_stream_delivered);
     drop(stalled);
     drop(services);

@@ -6,6 +6,7 @@
 
 use crate::pipeline_common;
 
+use mimu::pipeline::fault::{Fault, ValueFault};
 use mimu::pipeline::service::Services;
 use mimu::pipeline::summary::{self, CompensatorSummary, MonitorSummary, PublisherSummary};
 use mimu::wire::{CorrectedBatch, CorrectedHeader, FLAG_END_OF_STREAM};
@@ -230,13 +231,10 @@ fn samples_asked_for_and_not_verified_are_counted_by_reason_and_exit_3() {
     );
     assert_eq!(m.unverified.raw_twin_not_received, 100, "{m:?}");
     assert_eq!(m.verify_every, 1);
-    let faults = mimu::pipeline::summary::StreamFaults::faults(&m);
-    assert!(
-        faults
-            .iter()
-            .any(|f| f.contains("100 of 100") && f.contains("raw twin not received 100")),
-        "{faults:?}"
-    );
+    pipeline_common::assert_fault(&m, "100 of 100 unverified, no raw twin", |f| {
+        matches!(f, Fault::Value(ValueFault::Unverified { samples: 100, received: 100, reasons, .. })
+            if reasons.raw_twin_not_received == 100)
+    });
 }
 
 #[test]

@@ -1,0 +1,88 @@
+//! The command-line flags behind the settings a library error names. The library
+//! words its errors by the setting ("use another instance name"), since a caller of
+//! the library sets fields, not flags; `main` adds the flag that sets it on this
+//! command line, so the user reads what to type. Only the library's typed errors are
+//! matched: a variant that names a setting maps to the flag of that setting.
+
+use mimu::pipeline::compensator::CompensateError;
+use mimu::pipeline::publisher::PublishError;
+use mimu::pipeline::udp_ingest::UdpIngestError;
+use mimu::pipeline::NoSubscribers;
+use std::error::Error;
+
+/// The flag of the instance name.
+const INSTANCE: &str = "--instance";
+/// The flag of the number of subscribers a publisher waits for.
+const WAIT_SUBSCRIBERS: &str = "--wait-subscribers";
+
+/// The flags that set the settings `e`'s own message names, as ` (--a, --b)` to
+/// follow that message; empty when it names none.
+pub fn hint(e: &(dyn Error + 'static)) -> String {
+    let flags = flags_of(e);
+    if flags.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", flags.join(", "))
+    }
+}
+
+/// The flags of the settings `e` names, in the order its message names them.
+fn flags_of(e: &(dyn Error + 'static)) -> &'static [&'static str] {
+    if let Some(e) = e.downcast_ref::<PublishError>() {
+        return publisher(e);
+    }
+    if let Some(e) = e.downcast_ref::<UdpIngestError>() {
+        return match e {
+            UdpIngestError::AlreadyPublishing { .. } => &[INSTANCE],
+            UdpIngestError::NoSubscribers(_) => &[INSTANCE, WAIT_SUBSCRIBERS],
+            _ => &[],
+        };
+    }
+    if let Some(CompensateError::AlreadyRunning { .. }) = e.downcast_ref() {
+        return &[INSTANCE];
+    }
+    if e.downcast_ref::<NoSubscribers>().is_some() {
+        return &[INSTANCE, WAIT_SUBSCRIBERS];
+    }
+    bridge::flags_of(e)
+}
+
+/// The flags of `mimu publish` behind a [`PublishError`].
+fn publisher(e: &PublishError) -> &'static [&'static str] {
+    match e {
+        PublishError::AlreadyPublishing { .. } => &[INSTANCE],
+        PublishError::NoSubscribers(_) => &[INSTANCE, WAIT_SUBSCRIBERS],
+        PublishError::RateOnRawLog { .. } => &["--speed"],
+        PublishError::SpeedWithoutLog { .. } => &["--rate-hz"],
+        _ => &[],
+    }
+}
+
+/// The flags behind a bridge error (none yet: the bridge's errors name their flags).
+mod bridge {
+    use std::error::Error;
+
+    pub fn flags_of(_e: &(dyn Error + 'static)) -> &'static [&'static str] {
+        &[]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_error_naming_the_instance_gets_its_flag_and_others_none() {
+        let e = PublishError::AlreadyPublishing {
+            service: "mimu/a/raw".into(),
+        };
+        assert_eq!(hint(&e), " (--instance)");
+        let e = NoSubscribers {
+            waiting_for: "1 raw subscriber (0 present)".into(),
+            waited_s: 1.0,
+        };
+        assert_eq!(hint(&e), " (--instance, --wait-subscribers)");
+        assert_eq!(hint(&PublishError::Batch { batch: 0 }), "");
+        assert_eq!(hint(&std::io::Error::other("x")), "");
+    }
+}
