@@ -58,7 +58,45 @@ fn publisher(e: &PublishError) -> &'static [&'static str] {
     }
 }
 
-/// The flags behind a bridge error (none yet: the bridge's errors name their flags).
+/// The flags of `mimu bridge` (and its probe) behind a bridge error.
+#[cfg(feature = "bridge")]
+mod bridge {
+    use super::{INSTANCE, WAIT_SUBSCRIBERS};
+    use mimu::bridge::{BridgeError, Setting};
+    use std::error::Error;
+
+    pub fn flags_of(e: &(dyn Error + 'static)) -> &'static [&'static str] {
+        let Some(e) = e.downcast_ref::<BridgeError>() else {
+            return &[];
+        };
+        match e {
+            BridgeError::InvalidInstance { setting, .. }
+            | BridgeError::NotAnEndpoint { setting, .. }
+            | BridgeError::ProtocolNotBuilt { setting, .. } => setting_flag(*setting),
+            BridgeError::NoStreams { direction } if direction == "import" => &["--import"],
+            BridgeError::NoStreams { .. } => &["--export"],
+            BridgeError::ClientNeedsRouter => &["--connect"],
+            BridgeError::NoSubscribers(_) => &[INSTANCE, WAIT_SUBSCRIBERS],
+            BridgeError::BatchOutOfRange { .. } => &["--batch"],
+            BridgeError::RateOutOfRange { .. } => &["--rate-hz"],
+            BridgeError::AlreadyPublishing { .. } => &[INSTANCE],
+            _ => &[],
+        }
+    }
+
+    /// The flag of a setting of the bridge.
+    fn setting_flag(s: Setting) -> &'static [&'static str] {
+        match s {
+            Setting::Instance => &[INSTANCE],
+            Setting::RemoteInstance => &["--remote-instance"],
+            Setting::Listen => &["--listen"],
+            Setting::Connect => &["--connect"],
+        }
+    }
+}
+
+/// Without the bridge there are no bridge errors.
+#[cfg(not(feature = "bridge"))]
 mod bridge {
     use std::error::Error;
 
@@ -84,5 +122,22 @@ mod tests {
         assert_eq!(hint(&e), " (--instance, --wait-subscribers)");
         assert_eq!(hint(&PublishError::Batch { batch: 0 }), "");
         assert_eq!(hint(&std::io::Error::other("x")), "");
+    }
+
+    #[cfg(feature = "bridge")]
+    #[test]
+    fn a_bridge_error_naming_a_setting_gets_the_flag_of_that_setting() {
+        use mimu::bridge::{BridgeError, Setting};
+        let e = BridgeError::InvalidInstance {
+            setting: Setting::RemoteInstance,
+            name: "a/b".into(),
+            source: mimu::wire::validate_instance("a/b").unwrap_err(),
+        };
+        assert_eq!(hint(&e), " (--remote-instance)");
+        let e = BridgeError::NoStreams {
+            direction: "import".into(),
+        };
+        assert_eq!(hint(&e), " (--import)");
+        assert_eq!(hint(&BridgeError::ClientNeedsRouter), " (--connect)");
     }
 }

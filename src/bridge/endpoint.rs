@@ -7,7 +7,7 @@
 //! `transport/link/tls`, user and password under `transport/auth/usrpwd`, lease,
 //! buffer sizes) comes from the file or Zenoh's defaults.
 
-use super::BridgeError;
+use super::{BridgeError, Setting};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -84,17 +84,17 @@ const FILE_KEYS: [&str; 6] = [
     "transport/auth/usrpwd/dictionary_file",
 ];
 
-/// Check one endpoint as Zenoh parses it; the error names the flag and the value.
-pub fn check_endpoint(flag: &str, s: &str) -> Result<(), BridgeError> {
+/// Check one endpoint as Zenoh parses it; the error names the setting and the value.
+pub fn check_endpoint(setting: Setting, s: &str) -> Result<(), BridgeError> {
     let e = EndPoint::from_str(s).map_err(|e| BridgeError::NotAnEndpoint {
-        flag: flag.to_string(),
+        setting,
         value: s.to_string(),
         detail: e.to_string(),
     })?;
     let proto = e.protocol();
     if !matches!(proto.as_str(), "tcp" | "tls") {
         return Err(BridgeError::ProtocolNotBuilt {
-            flag: flag.to_string(),
+            setting,
             value: s.to_string(),
             protocol: proto.as_str().to_string(),
         });
@@ -129,12 +129,12 @@ impl ZenohOptions {
         {
             set(&mut config, "mode", format!("{:?}", mode.as_str()))?;
         }
-        for (flag, list, key) in [
-            ("--listen", &self.listen, "listen/endpoints"),
-            ("--connect", &self.connect, "connect/endpoints"),
+        for (setting, list, key) in [
+            (Setting::Listen, &self.listen, "listen/endpoints"),
+            (Setting::Connect, &self.connect, "connect/endpoints"),
         ] {
             for e in list {
-                check_endpoint(flag, e)?;
+                check_endpoint(setting, e)?;
             }
             if !list.is_empty() {
                 let json = serde_json::to_string(list)?;
@@ -261,20 +261,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn endpoints_are_checked_naming_the_flag() {
-        assert!(check_endpoint("--listen", "tcp/127.0.0.1:7447").is_ok());
-        assert!(check_endpoint("--connect", "tls/host.lab:7447").is_ok());
-        let e = check_endpoint("--connect", "127.0.0.1:7447")
-            .unwrap_err()
-            .to_string();
+    fn endpoints_are_checked_naming_the_setting() {
+        assert!(check_endpoint(Setting::Listen, "tcp/127.0.0.1:7447").is_ok());
+        assert!(check_endpoint(Setting::Connect, "tls/host.lab:7447").is_ok());
+        let e = check_endpoint(Setting::Connect, "127.0.0.1:7447").unwrap_err();
         assert!(
-            e.contains("--connect") && e.contains("127.0.0.1:7447"),
+            matches!(&e, BridgeError::NotAnEndpoint { setting: Setting::Connect, value, .. }
+                if value == "127.0.0.1:7447"),
             "{e}"
         );
-        let e = check_endpoint("--listen", "quic/127.0.0.1:7447")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("quic"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("the connect endpoint \"127.0.0.1:7447\" is not a Zenoh endpoint"),
+            "{e}"
+        );
+        let e = check_endpoint(Setting::Listen, "quic/127.0.0.1:7447").unwrap_err();
+        assert!(
+            matches!(&e, BridgeError::ProtocolNotBuilt { setting: Setting::Listen, protocol, .. }
+                if protocol == "quic"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -297,11 +303,10 @@ mod tests {
             no_scouting: true,
             ..Default::default()
         };
-        assert!(lonely
-            .config()
-            .unwrap_err()
-            .to_string()
-            .contains("--connect"));
+        assert!(matches!(
+            lonely.config(),
+            Err(BridgeError::ClientNeedsRouter)
+        ));
     }
 
     #[test]

@@ -122,33 +122,58 @@ pub fn key_expr(instance: &str, kind: StreamKind) -> String {
     format!("mimu/{instance}/{}", kind.as_str())
 }
 
+/// A setting of a bridge or a probe that an error names; the command line says
+/// which of its flags sets it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setting {
+    /// The local instance's name (`ExportConfig::instance`, `ImportConfig::instance`).
+    Instance,
+    /// The exporting host's instance name (`ImportConfig::remote_instance`).
+    RemoteInstance,
+    /// An endpoint to listen on (`ZenohOptions::listen`).
+    Listen,
+    /// An endpoint to connect to (`ZenohOptions::connect`).
+    Connect,
+}
+
+impl fmt::Display for Setting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Setting::Instance => "the instance name",
+            Setting::RemoteInstance => "the remote instance name",
+            Setting::Listen => "the listen endpoint",
+            Setting::Connect => "the connect endpoint",
+        })
+    }
+}
+
 /// Why a bridge could not run.
 #[derive(Debug, Error)]
 pub enum BridgeError {
-    /// An instance name that is not valid (`flag`: the option that gave it).
-    #[error("{flag} {name:?}: {source}")]
+    /// An instance name that is not valid.
+    #[error("{setting} {name:?}: {source}")]
     InvalidInstance {
-        /// The option that gave it (`--instance`, `--remote-instance`).
-        flag: &'static str,
+        /// Which name: [`Setting::Instance`] or [`Setting::RemoteInstance`].
+        setting: Setting,
         /// The name.
         name: String,
         /// Why it is not valid.
         source: crate::wire::InstanceNameError,
     },
     /// No stream to bridge.
-    #[error("--{direction} needs a stream: corrected, raw or corrected,raw")]
+    #[error("the {direction} needs a stream: corrected, raw or corrected,raw")]
     NoStreams {
         /// `export` or `import`.
         direction: String,
     },
     /// An endpoint Zenoh does not parse.
     #[error(
-        "{flag} {value:?} is not a Zenoh endpoint ({detail}); give PROTOCOL/ADDRESS:PORT, \
+        "{setting} {value:?} is not a Zenoh endpoint ({detail}); give PROTOCOL/ADDRESS:PORT, \
          e.g. tcp/192.168.1.20:7447 or tls/host.lab:7447"
     )]
     NotAnEndpoint {
-        /// The option that gave it (`--listen`, `--connect`).
-        flag: String,
+        /// Which endpoint: [`Setting::Listen`] or [`Setting::Connect`].
+        setting: Setting,
         /// The endpoint.
         value: String,
         /// Zenoh's message.
@@ -156,11 +181,12 @@ pub enum BridgeError {
     },
     /// An endpoint of a protocol this build has not.
     #[error(
-        "{flag} {value:?}: protocol {protocol:?} is not built into this mimu (tcp and tls are)"
+        "{setting} {value:?}: protocol {protocol:?} is not built into this mimu (tcp and tls \
+         are)"
     )]
     ProtocolNotBuilt {
-        /// The option that gave it.
-        flag: String,
+        /// Which endpoint: [`Setting::Listen`] or [`Setting::Connect`].
+        setting: Setting,
         /// The endpoint.
         value: String,
         /// Its protocol.
@@ -184,21 +210,24 @@ pub enum BridgeError {
     EndpointList(#[from] serde_json::Error),
     /// Client mode with neither an endpoint to connect to nor scouting.
     #[error(
-        "--mode client needs a router: give --connect tcp/ROUTER:7447 (or leave scouting \
-         on to find one)"
+        "client mode needs a router: give a connect endpoint, e.g. tcp/ROUTER:7447, or leave \
+         scouting on to find one"
     )]
     ClientNeedsRouter,
     /// The local subscribers did not come in time.
-    #[error("{0} (or give --wait-subscribers 0)")]
+    #[error("{0}, or for none")]
     NoSubscribers(#[source] crate::pipeline::role::NoSubscribers),
     /// The probe's batch size is outside what a batch holds.
-    #[error("--batch {batch} outside 1 ..= {}", crate::wire::BATCH_CAPACITY)]
+    #[error(
+        "the probe's batch {batch} outside 1 ..= {}",
+        crate::wire::BATCH_CAPACITY
+    )]
     BatchOutOfRange {
         /// The batch size asked for.
         batch: usize,
     },
     /// The probe's rate is neither 0 nor at least 1 Hz.
-    #[error("--rate-hz {rate_hz} must be 0 (unpaced) or at least 1")]
+    #[error("the probe's rate {rate_hz} Hz must be 0 (unpaced) or at least 1")]
     RateOutOfRange {
         /// The rate asked for, Hz.
         rate_hz: f64,
@@ -229,7 +258,7 @@ pub enum BridgeError {
     #[error(
         "another publisher already streams on {service} (a compensator, a publisher or \
          another bridge): the two streams would interleave; stop it, or import into \
-         another --instance"
+         another instance"
     )]
     AlreadyPublishing {
         /// The service.
@@ -310,11 +339,14 @@ mod tests {
     fn configuration_errors_name_the_option_the_value_and_the_cause() {
         let cause = crate::wire::validate_instance("a/b").unwrap_err();
         let e = BridgeError::InvalidInstance {
-            flag: "--remote-instance",
+            setting: Setting::RemoteInstance,
             name: "a/b".into(),
             source: cause.clone(),
         };
-        assert_eq!(e.to_string(), format!("--remote-instance \"a/b\": {cause}"));
+        assert_eq!(
+            e.to_string(),
+            format!("the remote instance name \"a/b\": {cause}")
+        );
         let key = |value: Option<&str>| BridgeError::ZenohKey {
             key: "mode".into(),
             value: value.map(str::to_string),
@@ -327,7 +359,7 @@ mod tests {
         assert_eq!(key(None).to_string(), "Zenoh configuration key mode: no");
         assert_eq!(
             BridgeError::BatchOutOfRange { batch: 0 }.to_string(),
-            "--batch 0 outside 1 ..= 1024"
+            "the probe's batch 0 outside 1 ..= 1024"
         );
         let e = "both".parse::<StreamKind>().unwrap_err();
         assert_eq!(

@@ -13,8 +13,8 @@
 
 use super::endpoint::ZenohOptions;
 use super::payload::{self, corrected_bytes};
-use super::BridgeError;
 use super::StreamKind;
+use super::{BridgeError, Setting};
 use crate::pipeline::clock;
 use crate::pipeline::fault::{when, BridgeFault, Fault, Reader};
 use crate::pipeline::histograms::{Percentiles, MAX_VALUE};
@@ -215,7 +215,7 @@ pub fn send(cfg: &ProbeSendConfig) -> Result<ProbeSummary, BridgeError> {
 /// The sender's flags, checked before anything is opened.
 fn check_send(cfg: &ProbeSendConfig) -> Result<(), BridgeError> {
     wire::validate_instance(&cfg.instance).map_err(|source| BridgeError::InvalidInstance {
-        flag: "--instance",
+        setting: Setting::Instance,
         name: cfg.instance.clone(),
         source,
     })?;
@@ -292,7 +292,7 @@ fn stream(
 /// Receive the probe stream until its end marker or a stop request.
 pub fn receive(cfg: &ProbeReceiveConfig) -> Result<ProbeSummary, BridgeError> {
     wire::validate_instance(&cfg.instance).map_err(|source| BridgeError::InvalidInstance {
-        flag: "--instance",
+        setting: Setting::Instance,
         name: cfg.instance.clone(),
         source,
     })?;

@@ -5,7 +5,7 @@
 
 use super::endpoint::ZenohOptions;
 use super::summary::{BridgeSummary, StreamSummary};
-use super::{normalise_streams, BridgeError, StreamKind};
+use super::{normalise_streams, BridgeError, Setting, StreamKind};
 use crate::pipeline::signals;
 use crate::pipeline::stream_check::StreamCheck;
 use crate::wire;
@@ -28,14 +28,14 @@ pub(crate) fn check(
     direction: &str,
 ) -> Result<Checked, BridgeError> {
     wire::validate_instance(instance).map_err(|source| BridgeError::InvalidInstance {
-        flag: "--instance",
+        setting: Setting::Instance,
         name: instance.to_string(),
         source,
     })?;
     let remote = remote.unwrap_or(instance).to_string();
     if remote != instance {
         wire::validate_instance(&remote).map_err(|source| BridgeError::InvalidInstance {
-            flag: "--remote-instance",
+            setting: Setting::RemoteInstance,
             name: remote.clone(),
             source,
         })?;

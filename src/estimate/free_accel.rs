@@ -106,9 +106,27 @@ pub enum FreeAccelError {
         /// The threshold.
         min: f64,
     },
-    /// The fit did not converge, or its Jacobian is singular at the solution.
-    #[error("accel (free): {0}")]
-    Fit(String),
+    /// Local gravity is not a positive number of g.
+    #[error("accel (free): local gravity must be a positive number of g, not {gravity_g}")]
+    Gravity {
+        /// The value given, g.
+        gravity_g: f64,
+    },
+    /// The still intervals' mean outputs fit no ellipsoid.
+    #[error("accel (free): the still intervals' mean outputs do not lie on an ellipsoid (a dead output, or holds that were not at rest)")]
+    NoEllipsoid,
+    /// Levenberg–Marquardt did not converge.
+    #[error("accel (free): Levenberg–Marquardt did not converge in {iterations} iterations (the holds may not be still, or the outputs not those of one accelerometer triad)")]
+    NotConverged {
+        /// The iterations allowed.
+        iterations: usize,
+    },
+    /// The Jacobian is singular at the solution.
+    #[error("accel (free): the Jacobian at the solution is singular ({cause:?}): the orientations do not determine every unknown")]
+    SingularJacobian {
+        /// The least-squares solver's refusal.
+        cause: lsq::LsqError,
+    },
     /// The estimated `K` is singular or a number is not finite.
     #[error("accel (free): {0}")]
     Estimate(#[from] EstimateError),
@@ -323,9 +341,9 @@ fn solve(pr: &Problem<'_>, max_iterations: usize) -> Result<(P, usize), FreeAcce
             return Ok((p, it));
         }
     }
-    Err(FreeAccelError::Fit(format!(
-        "Levenberg–Marquardt did not converge in {max_iterations} iterations (the holds may not be still, or the outputs not those of one accelerometer triad)"
-    )))
+    Err(FreeAccelError::NotConverged {
+        iterations: max_iterations,
+    })
 }
 
 /// The rotation `C` (unit frame → the convention's frame, module docs) of a unit whose
@@ -362,9 +380,7 @@ pub fn estimate(
 ) -> Result<FreeAccelEstimate, FreeAccelError> {
     let g = options.gravity_g;
     if !(g.is_finite() && g > 0.0) {
-        return Err(FreeAccelError::Fit(format!(
-            "local gravity must be a positive number of g, not {g}"
-        )));
+        return Err(FreeAccelError::Gravity { gravity_g: g });
     }
     let means: Vec<Vector3<f64>> = stills.iter().map(|s| s.accel_mean).collect();
     if means.len() < UNKNOWNS + 1 {
@@ -377,11 +393,7 @@ pub fn estimate(
     // the ellipsoid is fitted; the check is repeated about the ellipsoid's centre.
     let centroid = means.iter().sum::<Vector3<f64>>() / means.len() as f64;
     check_geometry(&means.iter().map(|m| m - centroid).collect::<Vec<_>>())?;
-    let (c0, r0) = ellipsoid(&means).ok_or_else(|| {
-        FreeAccelError::Fit(
-            "the still intervals' mean outputs do not lie on an ellipsoid (a dead output, or holds that were not at rest)".into(),
-        )
-    })?;
+    let (c0, r0) = ellipsoid(&means).ok_or(FreeAccelError::NoEllipsoid)?;
     let x: Vec<Vector3<f64>> = means.iter().map(|m| (m - c0).component_div(&r0)).collect();
     let distinct_orientations = check_geometry(&x)?;
     let var: Vec<Vector3<f64>> = stills
@@ -435,11 +447,7 @@ fn covariance_at(pr: &Problem<'_>, p: &P) -> Result<AtSolution, FreeAccelError> 
     let m = r.len();
     let a = DMatrix::from_fn(m, UNKNOWNS, |i, j| rows[i][j] * w[i].sqrt());
     let y = DMatrix::from_fn(m, 1, |i, _| r[i] * w[i].sqrt());
-    let fit = lsq::solve(&a, &y).map_err(|e| {
-        FreeAccelError::Fit(format!(
-            "the Jacobian at the solution is singular ({e:?}): the orientations do not determine every unknown"
-        ))
-    })?;
+    let fit = lsq::solve(&a, &y).map_err(|cause| FreeAccelError::SingularJacobian { cause })?;
     let variance_factor = y.norm_squared() / (m - UNKNOWNS) as f64;
     // The samples' own noise is a floor: a factor below 1 is the scatter of its
     // estimate from m − 9 residuals, not a unit quieter than its samples.
@@ -655,5 +663,21 @@ mod tests {
             .collect();
         let e = estimate(&stills(&s, &c, &flat), &FreeAccelOptions::default()).unwrap_err();
         assert!(e.to_string().contains("the z axis up and down"), "{e}");
+    }
+
+    #[test]
+    fn a_gravity_that_is_not_positive_is_refused_with_its_value() {
+        let (s, c) = (Matrix3::identity(), Vector3::zeros());
+        for gravity_g in [0.0, -1.0, f64::NAN] {
+            let o = FreeAccelOptions {
+                gravity_g,
+                ..Default::default()
+            };
+            let e = estimate(&stills(&s, &c, &spread_dirs(20)), &o).unwrap_err();
+            assert!(
+                matches!(e, FreeAccelError::Gravity { gravity_g: g } if g.to_bits() == gravity_g.to_bits()),
+                "{e}"
+            );
+        }
     }
 }

@@ -65,9 +65,26 @@ pub enum WarmUpError {
         /// The line.
         line: u64,
     },
-    /// An option is out of range.
-    #[error("warm-up estimate: {0}")]
-    Options(String),
+    /// The polynomial's degree is outside 1 ..= [`MAX_DEGREE`].
+    #[error("warm-up estimate: degree {degree} must be 1 to {MAX_DEGREE}")]
+    Degree {
+        /// The degree asked for.
+        degree: usize,
+    },
+    /// A duration option (`bin_s`, `sensor_lag_s`) is negative, not finite, or a zero bin.
+    #[error("warm-up estimate: {option} = {value} must be finite and positive")]
+    NotPositive {
+        /// The option's field name.
+        option: &'static str,
+        /// Its value, s.
+        value: f64,
+    },
+    /// The reference temperature is not finite.
+    #[error("warm-up estimate: t_ref_c must be finite")]
+    ReferenceNotFinite {
+        /// Its value, °C.
+        t_ref_c: f64,
+    },
     /// A channel's bins do not determine the polynomial (they are degenerate in
     /// temperature or not finite).
     #[error("warm-up estimate: the bins of {channel} cannot determine a degree-{degree} polynomial of temperature (their temperatures are too close together, or a value is not finite); use a lower --thermal-degree or a log over a wider temperature range")]
@@ -288,20 +305,18 @@ pub fn estimate_warm_up(
 ) -> Result<WarmUpEstimate, WarmUpError> {
     let o = options;
     if !(1..=MAX_DEGREE).contains(&o.degree) {
-        return Err(WarmUpError::Options(format!(
-            "degree {} must be 1 to {MAX_DEGREE}",
-            o.degree
-        )));
+        return Err(WarmUpError::Degree { degree: o.degree });
     }
     for (name, v) in [("bin_s", o.bin_s), ("sensor_lag_s", o.sensor_lag_s)] {
         if !(v.is_finite() && v >= 0.0) || (name == "bin_s" && v == 0.0) {
-            return Err(WarmUpError::Options(format!(
-                "{name} = {v} must be finite and positive"
-            )));
+            return Err(WarmUpError::NotPositive {
+                option: name,
+                value: v,
+            });
         }
     }
     if !o.t_ref_c.is_finite() {
-        return Err(WarmUpError::Options("t_ref_c must be finite".into()));
+        return Err(WarmUpError::ReferenceNotFinite { t_ref_c: o.t_ref_c });
     }
     let bin_ns = (o.bin_s * 1e9) as u64;
     let mut bins = Vec::new();
@@ -407,4 +422,52 @@ fn fit_channel(bins: &[BinMean], c: usize, o: &WarmUpOptions) -> Option<ChannelF
         residual_rms: rms.sqrt(),
         chi2_per_dof: chi2,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The refusal of `options`, before any sample is read.
+    fn refused(options: WarmUpOptions) -> WarmUpError {
+        estimate_warm_up(std::iter::empty(), &options).unwrap_err()
+    }
+
+    #[test]
+    fn options_out_of_range_are_refused_naming_the_option_and_its_value() {
+        let o = WarmUpOptions::default;
+        let e = refused(WarmUpOptions {
+            degree: MAX_DEGREE + 1,
+            ..o()
+        });
+        assert!(matches!(e, WarmUpError::Degree { degree } if degree == MAX_DEGREE + 1));
+        let e = refused(WarmUpOptions { bin_s: 0.0, ..o() });
+        assert!(
+            matches!(e, WarmUpError::NotPositive { option: "bin_s", value } if value == 0.0),
+            "{e}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "warm-up estimate: bin_s = 0 must be finite and positive"
+        );
+        let e = refused(WarmUpOptions {
+            sensor_lag_s: f64::NAN,
+            ..o()
+        });
+        assert!(
+            matches!(
+                e,
+                WarmUpError::NotPositive {
+                    option: "sensor_lag_s",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = refused(WarmUpOptions {
+            t_ref_c: f64::INFINITY,
+            ..o()
+        });
+        assert!(matches!(e, WarmUpError::ReferenceNotFinite { .. }), "{e}");
+    }
 }

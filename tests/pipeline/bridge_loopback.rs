@@ -368,7 +368,7 @@ fn bad_command_lines_are_refused_naming_what_is_wrong() {
         refusal(
             &pipeline_common::strs(&e(&["--connect", "127.0.0.1:7447"])),
             ERROR,
-            "--connect \"127.0.0.1:7447\"",
+            "e.g. tcp/192.168.1.20:7447 or tls/host.lab:7447 (--connect)",
         ),
         refusal(
             &pipeline_common::strs(&e(&["--listen", "quic/127.0.0.1:7447"])),
@@ -392,7 +392,7 @@ fn bad_command_lines_are_refused_naming_what_is_wrong() {
                 "--no-scouting",
             ],
             ERROR,
-            "--connect tcp/ROUTER:7447",
+            "e.g. tcp/ROUTER:7447, or leave scouting on to find one (--connect)",
         ),
         refusal(
             &[

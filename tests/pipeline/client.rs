@@ -480,9 +480,13 @@ fn a_second_publisher_on_an_instance_is_refused() {
         &["--samples", "10", "--wait-subscribers", "0"],
     );
     cli.wait_exit(WATCHDOG, ERROR);
-    assert!(cli
-        .stderr_text()
-        .contains("another publisher already streams"));
+    // The library names the setting, the command line adds its flag.
+    let err = cli.stderr_text();
+    assert!(
+        err.contains("another publisher already streams")
+            && err.contains("stop it, or use another instance name (--instance)"),
+        "{err}"
+    );
     assert!(first.finish().end_of_stream_delivered);
 }
 

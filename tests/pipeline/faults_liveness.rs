@@ -132,6 +132,10 @@ fn a_publisher_without_its_subscribers_says_so_and_gives_up_non_zero() {
         err.contains("error: no stream: waited") && err.contains(&waiting),
         "{err}"
     );
+    assert!(
+        err.contains("wait for fewer subscribers (--instance, --wait-subscribers)"),
+        "{err}"
+    );
     drop(subscriber);
     drop(services);
     assert_no_leftovers(&inst);

@@ -214,7 +214,8 @@ fn a_bad_log_or_a_rate_for_a_log_is_refused() {
                 "--no-pin",
             ],
             ERROR,
-            "is a raw log",
+            "is a raw log: it is paced by its own sample times, so a rate (1000 Hz) does not \
+             apply: set the replay speed instead (--speed)",
         ),
         refusal(
             &[
@@ -226,7 +227,7 @@ fn a_bad_log_or_a_rate_for_a_log_is_refused() {
                 "--no-pin",
             ],
             ERROR,
-            "applies to the replay of a raw log only",
+            "applies to the replay of a raw log only; set the rate instead (--rate-hz)",
         ),
         refusal(
             &["publish", "--speed", "2"],
