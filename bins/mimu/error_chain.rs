@@ -96,10 +96,10 @@ mod tests {
         let e = anyhow::Error::new(mimu::pipeline::publisher::PublishError::AlreadyPublishing {
             service: "mimu/a/raw".into(),
         })
-        .context("publish");
+        .context("cannot start");
         assert_eq!(
             render(&e),
-            "publish: another publisher already streams on mimu/a/raw: stop it, or use \
+            "cannot start: another publisher already streams on mimu/a/raw: stop it, or use \
              another instance name (--instance)"
         );
     }
