@@ -4,6 +4,7 @@
 //! command line, so the user reads what to type. Only the library's typed errors are
 //! matched: a variant that names a setting maps to the flag of that setting.
 
+use mimu::estimate::warm_up::WarmUpError;
 use mimu::pipeline::compensator::CompensateError;
 use mimu::pipeline::publisher::PublishError;
 use mimu::pipeline::udp_ingest::UdpIngestError;
@@ -43,6 +44,9 @@ fn flags_of(e: &(dyn Error + 'static)) -> &'static [&'static str] {
     }
     if e.downcast_ref::<NoSubscribers>().is_some() {
         return &[INSTANCE, WAIT_SUBSCRIBERS];
+    }
+    if let Some(WarmUpError::Singular { .. } | WarmUpError::TooFewBins { .. }) = e.downcast_ref() {
+        return &["--thermal-degree"];
     }
     bridge::flags_of(e)
 }
@@ -121,6 +125,11 @@ mod tests {
         };
         assert_eq!(hint(&e), " (--instance, --wait-subscribers)");
         assert_eq!(hint(&PublishError::Batch { batch: 0 }), "");
+        let e = WarmUpError::Singular {
+            channel: "gx",
+            degree: 3,
+        };
+        assert_eq!(hint(&e), " (--thermal-degree)");
         assert_eq!(hint(&std::io::Error::other("x")), "");
     }
 

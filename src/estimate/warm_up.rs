@@ -87,7 +87,7 @@ pub enum WarmUpError {
     },
     /// A channel's bins do not determine the polynomial (they are degenerate in
     /// temperature or not finite).
-    #[error("warm-up estimate: the bins of {channel} cannot determine a degree-{degree} polynomial of temperature (their temperatures are too close together, or a value is not finite); use a lower --thermal-degree or a log over a wider temperature range")]
+    #[error("warm-up estimate: the bins of {channel} cannot determine a degree-{degree} polynomial of temperature (their temperatures are too close together, or a value is not finite); use a lower degree or a log over a wider temperature range")]
     Singular {
         /// The raw column (`gx` … `az`).
         channel: &'static str,
@@ -95,7 +95,7 @@ pub enum WarmUpError {
         degree: usize,
     },
     /// Too few bins (or too narrow a temperature span) for the degree.
-    #[error("warm-up estimate: {bins} bins over {span_c:.2} °C cannot determine a degree-{degree} polynomial (needs at least {need} bins spread over the temperature; log longer, or a shorter --bin, or a lower degree)")]
+    #[error("warm-up estimate: {bins} bins over {span_c:.2} °C cannot determine a degree-{degree} polynomial (needs at least {need} bins spread over the temperature; log longer, or shorter bins (bin_s), or a lower degree)")]
     TooFewBins {
         /// Bins found.
         bins: usize,

@@ -774,4 +774,26 @@ fn mimu_calibrate_warm_up_adds_the_units_bias_terms_to_a_single_temperature_cali
     );
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("already depend on temperature"));
+    // A log too short for the degree: the library names the degree, the command line
+    // adds the flag that sets it.
+    let warm = std::fs::read_to_string(d.join("warm.csv")).unwrap();
+    let short: String = warm.lines().take(200).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("short.csv"), short).unwrap();
+    let args = [
+        "calibrate",
+        "--warm-up",
+        "short.csv",
+        "--base",
+        "base.toml",
+        "-o",
+        "y.toml",
+    ];
+    let out = mimu(&args, d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("cannot determine a degree-2 polynomial")
+            && err.contains("or a lower degree) (--thermal-degree)"),
+        "{err}"
+    );
 }
