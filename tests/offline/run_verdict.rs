@@ -334,8 +334,8 @@ fn a_tail_beyond_the_relays_says_whether_it_waited_for_a_core_or_worked() {
     let v = verdict(&run);
     assert!(
         v.contains(
-            "inverse-per-sample ×3.3 (the machine's: at p99 a message waited 90 µs for a \
-             core, its own work ×1.2 the relay's)"
+            "inverse-per-sample ×3.3 (its own work 2 µs of the 70 µs excess, mostly waiting \
+             for a core: the machine's)"
         ),
         "{v}"
     );
@@ -343,7 +343,9 @@ fn a_tail_beyond_the_relays_says_whether_it_waited_for_a_core_or_worked() {
     run.chains[1] = with_stages(run.chains[1].clone(), 30, 60, 4);
     let v = verdict(&run);
     assert!(
-        v.contains("inverse-per-sample ×3.3 (its own work at p99: ×6.0 the relay's)"),
+        v.contains(
+            "inverse-per-sample ×3.3 (its own work 50 µs of the 70 µs excess, mostly its own work)"
+        ),
         "{v}"
     );
 }

@@ -68,11 +68,6 @@ impl StagesP99 {
             to_monitor_us: p99_us(TO_MONITOR),
         }
     }
-
-    /// The longer of the two waits, µs.
-    pub fn longest_wait_us(&self) -> f64 {
-        self.to_compensator_us.max(self.to_monitor_us)
-    }
 }
 
 impl MethodShare {
@@ -90,14 +85,27 @@ impl MethodShare {
             .map(|p| self.kernel_us_per_batch / p)
     }
 
-    /// Whether a tail beyond [`MACHINE_P99_FACTOR`] × the relay's is the machine's:
-    /// the method's own work at p99 is within the factor of the relay's and a wait
-    /// for a core is longer than that work (the message queued while the compensator
-    /// or the monitor was not running). `None` without a relay.
+    /// How much of the p99's excess over the relay's p99 the compensator's own work
+    /// explains: (its work's p99 − the relay's work's p99, at least 0; the p99 excess),
+    /// µs. The stages' tails fall on different messages, so this is a share, not a
+    /// sum; the rest is waiting for a core (the compensator's or the monitor's).
+    /// `None` without a relay or without an excess.
+    pub fn own_share_of_excess(&self) -> Option<(f64, f64)> {
+        let relay_p99 = self.relay_p99_us?;
+        let p99 = relay_p99 * self.p99_over_relay?;
+        let excess = p99 - relay_p99;
+        let relay_work = self.stages_p99_us.in_compensator_us / self.own_p99_over_relay?;
+        let own = (self.stages_p99_us.in_compensator_us - relay_work).max(0.0);
+        (excess > 0.0).then_some((own.min(excess), excess))
+    }
+
+    /// Whether a tail beyond the relay's is mostly the machine's: the compensator's
+    /// own work explains less than half of the excess ([`Self::own_share_of_excess`]);
+    /// the rest is the message waiting for a core that ran something else. `None`
+    /// without a relay or an excess.
     pub fn tail_is_waiting(&self) -> Option<bool> {
-        let own = self.own_p99_over_relay?;
-        let s = &self.stages_p99_us;
-        Some(own <= MACHINE_P99_FACTOR && s.longest_wait_us() > s.in_compensator_us)
+        self.own_share_of_excess()
+            .map(|(own, excess)| own < excess / 2.0)
     }
 
     /// Whether the kernel explains the median's excess over the relay's: they differ

@@ -565,25 +565,34 @@ fn relay_sentence(outcome: &RunOutcome) -> Option<String> {
 }
 
 /// A method whose p99 is beyond [`MACHINE_P99_FACTOR`] × the relay's, and whose tail
-/// it is: its own kernel when that takes longer per message than the bound allows
-/// (the textbook inverse's 1024-sample message costs it ~80 µs: its tail is its
-/// arithmetic); the machine's when the message waited for a core longer than the
-/// compensator worked on it and that work stayed near the relay's
-/// ([`reading::MethodShare::tail_is_waiting`]); else the method's own work.
+/// it is: how many µs of the excess over the relay's p99 the compensator's own work
+/// explains ([`reading::MethodShare::own_share_of_excess`]) — mostly the machine's
+/// when that is less than half, the rest being the message's wait for a core — and,
+/// when its kernel alone takes longer per message than the bound allows, so (the
+/// textbook inverse's 1024-sample message costs it ~80 µs: its tail is its arithmetic).
 fn beyond_text(s: &reading::MethodShare) -> String {
-    let text = format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0));
-    let stages = &s.stages_p99_us;
-    let own = s.own_p99_over_relay.unwrap_or(0.0);
-    match (s.kernel_over_relay_p99(), s.tail_is_waiting()) {
-        (Some(k), _) if k > MACHINE_P99_FACTOR - 1.0 => format!(
-            "{text} (its own kernel: {:.0} µs a message, ×{k:.1} the relay's p99)",
-            s.kernel_us_per_batch
-        ),
-        (_, Some(true)) => format!(
-            "{text} (the machine's: at p99 a message waited {:.0} µs for a core, its own \
-             work ×{own:.1} the relay's)",
-            stages.longest_wait_us()
-        ),
-        _ => format!("{text} (its own work at p99: ×{own:.1} the relay's)"),
+    let mut text = format!("{} ×{:.1}", s.method, s.p99_over_relay.unwrap_or(0.0));
+    let mut why = Vec::new();
+    if let Some((own, excess)) = s.own_share_of_excess() {
+        let whose = match own < excess / 2.0 {
+            true => "mostly waiting for a core: the machine's",
+            false => "mostly its own work",
+        };
+        why.push(format!(
+            "its own work {own:.0} µs of the {excess:.0} µs excess, {whose}"
+        ));
     }
+    if let Some(k) = s
+        .kernel_over_relay_p99()
+        .filter(|&k| k > MACHINE_P99_FACTOR - 1.0)
+    {
+        why.push(format!(
+            "its kernel alone {:.0} µs a message, ×{k:.1} the relay's p99",
+            s.kernel_us_per_batch
+        ));
+    }
+    if !why.is_empty() {
+        let _ = write!(text, " ({})", why.join("; "));
+    }
+    text
 }
