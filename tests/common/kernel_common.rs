@@ -9,6 +9,8 @@
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::{Isa, Kernel, Lane, Method, TriadsIn, TriadsOut};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 /// Every build of a kernel (the portable one and the two vector ones).
 pub const ISAS: [Isa; 3] = [Isa::Portable, Isa::Avx2Fma, Isa::Avx512];
@@ -101,4 +103,117 @@ pub fn worst_error<T: Lane>(
         }
     }
     worst
+}
+
+/// Coefficients of a unit whose two triads are `gyro` and `accel` (traditional
+/// model), the direct model their exact inverse; no temperature or g terms.
+pub fn coefficients_from(
+    gyro: mimu::model::TraditionalModel,
+    accel: mimu::model::TraditionalModel,
+) -> Coefficients {
+    let traditional = mimu::model::Imu { gyro, accel };
+    Coefficients {
+        direct: traditional.to_direct().unwrap(),
+        traditional,
+        sigma: None,
+        full_scale: None,
+        thermal: Default::default(),
+        g_sensitivity: None,
+        extra: Default::default(),
+    }
+}
+
+/// `coeffs` with the g-sensitivity `g` (°/s per g) as the direct `G` and its
+/// traditional counterpart for the gyro `S_g`: `H = −S_g G`, so both models describe
+/// the same sensor at `t_ref_c`.
+pub fn with_g(mut coeffs: Coefficients, g: nalgebra::Matrix3<f64>) -> Coefficients {
+    coeffs.g_sensitivity = Some(mimu::coeffs::GSensitivity {
+        direct: g,
+        traditional: -(coeffs.traditional.gyro.s * g),
+        direct_sigma: None,
+        traditional_sigma: None,
+    });
+    coeffs
+}
+
+/// A triad's traditional model: identity plus scale errors up to `scale_err`,
+/// misalignments up to `mis` and a bias up to `bias` (raw units).
+pub fn arb_triad(
+    scale_err: f64,
+    mis: f64,
+    bias: f64,
+) -> impl Strategy<Value = mimu::model::TraditionalModel> {
+    (
+        prop::array::uniform9(-1.0f64..1.0),
+        prop::array::uniform3(-1.0f64..1.0),
+    )
+        .prop_map(move |(e, c)| {
+            let mut s = nalgebra::Matrix3::identity();
+            for r in 0..3 {
+                for col in 0..3 {
+                    s[(r, col)] += e[3 * r + col] * if r == col { scale_err } else { mis };
+                }
+            }
+            mimu::model::TraditionalModel {
+                s,
+                c: nalgebra::Vector3::from(c) * bias,
+            }
+        })
+}
+
+/// One raw sample within the unit's ranges: gyro x, y ±300, z ±3600 (°/s), accel
+/// ±50 (g) per axis.
+pub fn arb_sample() -> impl Strategy<Value = [f64; 6]> {
+    (
+        -300.0f64..300.0,
+        -300.0f64..300.0,
+        -3600.0f64..3600.0,
+        prop::array::uniform3(-50.0f64..50.0),
+    )
+        .prop_map(|(gx, gy, gz, a)| [gx, gy, gz, a[0], a[1], a[2]])
+}
+
+/// Temperatures in the calibrated range (0–70 °C) in runs of equal readings of 1 to 40
+/// samples, so that both the per-sample and the per-run evaluation are exercised
+/// (over 64 samples, the traditional methods' scratch chunk, in most batches).
+pub fn arb_temps() -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec((0.0f64..70.0, 1usize..40), 0..12).prop_map(|runs| {
+        runs.into_iter()
+            .flat_map(|(t, n)| std::iter::repeat_n(t, n))
+            .collect()
+    })
+}
+
+/// Samples ([`arb_sample`]) with their temperatures ([`arb_temps`]).
+pub fn arb_batch() -> impl Strategy<Value = (Vec<[f64; 6]>, Vec<f64>)> {
+    arb_temps().prop_flat_map(|temps| {
+        let n = temps.len();
+        (prop::collection::vec(arb_sample(), n), Just(temps))
+    })
+}
+
+/// Whether `kernel` on the whole of `batch` gives, bit for bit, what it gives on each
+/// sample alone (runs of equal temperature evaluated once must change nothing).
+pub fn per_run_matches_per_sample(
+    kernel: &Kernel<f32>,
+    batch: &Batch<f32>,
+) -> Result<(), TestCaseError> {
+    let whole = batch.run(kernel);
+    for i in 0..batch.len() {
+        let one = Batch::<f32> {
+            raw: std::array::from_fn(|c| vec![batch.raw[c][i]]),
+            temp_c: vec![batch.temp_c[i]],
+        };
+        let single = one.run(kernel);
+        for c in 0..6 {
+            prop_assert_eq!(
+                whole[c][i].to_bits(),
+                single[c][0].to_bits(),
+                "sample {} output {}",
+                i,
+                c
+            );
+        }
+    }
+    Ok(())
 }

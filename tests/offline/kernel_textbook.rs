@@ -5,7 +5,7 @@
 //! temperature-unknown flag, and a singular `S(T)` coming out NaN.
 
 use crate::kernel_common::{run_with, Batch};
-use mimu::coeffs::{Coefficients, GSensitivity};
+use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::{Kernel, Lane, Method, TriadsIn};
 use mimu::simulate::thermal_example;
@@ -53,15 +53,10 @@ fn worst<T: Lane>(coeffs: &Coefficients, b: &Batch<T>, out: &[Vec<T>; 6], with_t
     worst
 }
 
-fn with_g(mut coeffs: Coefficients) -> Coefficients {
+/// `coeffs` with a g-sensitivity of a few hundredths of °/s per g per element.
+fn with_g(coeffs: Coefficients) -> Coefficients {
     let g = Matrix3::new(0.02, -0.01, 0.005, 0.003, 0.015, -0.02, -0.004, 0.01, 0.03);
-    coeffs.g_sensitivity = Some(GSensitivity {
-        direct: g,
-        traditional: -(coeffs.traditional.gyro.s * g),
-        direct_sigma: None,
-        traditional_sigma: None,
-    });
-    coeffs
+    crate::kernel_common::with_g(coeffs, g)
 }
 
 #[test]

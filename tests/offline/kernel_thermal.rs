@@ -10,7 +10,10 @@
 // Sample `i` is read from seven columns at once: an index is clearer than zips.
 #![allow(clippy::needless_range_loop)]
 
-use crate::kernel_common::{run_with, worst_error, Batch, F32_TOLERANCE, F64_TOLERANCE, ISAS};
+use crate::kernel_common::{
+    arb_batch, arb_sample, per_run_matches_per_sample, run_with, worst_error, Batch, F32_TOLERANCE,
+    F64_TOLERANCE, ISAS,
+};
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::status::{RawLimits, NON_FINITE_ACCEL, NON_FINITE_GYRO, TEMPERATURE_UNKNOWN};
@@ -58,33 +61,6 @@ fn scaled_example(factors: [f64; 4]) -> Coefficients {
         t.vector.iter_mut().for_each(|v| *v *= f);
     }
     c
-}
-
-fn arb_sample() -> impl Strategy<Value = [f64; 6]> {
-    (
-        -300.0f64..300.0,
-        -300.0f64..300.0,
-        -3600.0f64..3600.0,
-        prop::array::uniform3(-50.0f64..50.0),
-    )
-        .prop_map(|(gx, gy, gz, a)| [gx, gy, gz, a[0], a[1], a[2]])
-}
-
-/// Temperatures in the calibrated range (0–70 °C) in runs of equal readings of 1 to 40
-/// samples, so that both the per-sample and the per-run evaluation are exercised.
-fn arb_temps() -> impl Strategy<Value = Vec<f64>> {
-    prop::collection::vec((0.0f64..70.0, 1usize..40), 0..12).prop_map(|runs| {
-        runs.into_iter()
-            .flat_map(|(t, n)| std::iter::repeat_n(t, n))
-            .collect()
-    })
-}
-
-fn arb_batch() -> impl Strategy<Value = (Vec<[f64; 6]>, Vec<f64>)> {
-    arb_temps().prop_flat_map(|temps| {
-        let n = temps.len();
-        (prop::collection::vec(arb_sample(), n), Just(temps))
-    })
 }
 
 /// A warm-up ramp read as a sensor gives it: `from_c` rising by `rate_c` per sample,
@@ -215,17 +191,7 @@ proptest! {
         let batch = Batch::<f32>::new(&samples, &temps);
         for isa in ISAS {
             let k = Kernel::<f32>::with_isa(Method::Direct, &coeffs, isa).unwrap();
-            let whole = batch.run(&k);
-            for i in 0..batch.len() {
-                let one = Batch::<f32> {
-                    raw: std::array::from_fn(|c| vec![batch.raw[c][i]]),
-                    temp_c: vec![batch.temp_c[i]],
-                };
-                let single = one.run(&k);
-                for c in 0..6 {
-                    prop_assert_eq!(whole[c][i].to_bits(), single[c][0].to_bits());
-                }
-            }
+            per_run_matches_per_sample(&k, &batch)?;
         }
     }
 }

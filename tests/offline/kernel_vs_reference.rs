@@ -1,12 +1,12 @@
 //! Every fast kernel (each method, each instruction-set build, f32 and f64 lanes)
 //! against the plain f64 reference, on random and edge-case inputs.
 
+use crate::kernel_common::{arb_sample, arb_triad, coefficients_from};
 use mimu::coeffs::Coefficients;
 use mimu::kernel::reference::compensate_f64;
 use mimu::kernel::{enable_flush_to_zero, Isa, Kernel, Lane, Method, TriadsIn, TriadsOut};
-use mimu::model::{Imu, TraditionalModel};
 use mimu::simulate::ImuTruth;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use proptest::prelude::*;
 
 const ALL: [Method; 4] = [
@@ -15,19 +15,6 @@ const ALL: [Method; 4] = [
     Method::InverseCached,
     Method::Relay,
 ];
-
-fn coefficients_from(gyro: TraditionalModel, accel: TraditionalModel) -> Coefficients {
-    let traditional = Imu { gyro, accel };
-    Coefficients {
-        direct: traditional.to_direct().unwrap(),
-        traditional,
-        sigma: None,
-        full_scale: None,
-        thermal: Default::default(),
-        g_sensitivity: None,
-        extra: Default::default(),
-    }
-}
 
 /// Run `method` through the kernel on `raw` (six axis columns) and return the outputs.
 fn run_kernel<T: Lane>(kernel: &Kernel<T>, raw: &[Vec<T>; 6]) -> [Vec<T>; 6] {
@@ -86,35 +73,6 @@ fn check_all_builds(coeffs: &Coefficients, samples: &[[f64; 6]]) -> Result<(), T
         }
     }
     Ok(())
-}
-
-fn arb_triad(scale_err: f64, mis: f64, bias: f64) -> impl Strategy<Value = TraditionalModel> {
-    (
-        prop::array::uniform9(-1.0f64..1.0),
-        prop::array::uniform3(-1.0f64..1.0),
-    )
-        .prop_map(move |(e, c)| {
-            let mut s = Matrix3::identity();
-            for r in 0..3 {
-                for col in 0..3 {
-                    s[(r, col)] += e[3 * r + col] * if r == col { scale_err } else { mis };
-                }
-            }
-            TraditionalModel {
-                s,
-                c: Vector3::from(c) * bias,
-            }
-        })
-}
-
-fn arb_sample() -> impl Strategy<Value = [f64; 6]> {
-    (
-        -300.0f64..300.0,
-        -300.0f64..300.0,
-        -3600.0f64..3600.0,
-        prop::array::uniform3(-50.0f64..50.0),
-    )
-        .prop_map(|(gx, gy, gz, a)| [gx, gy, gz, a[0], a[1], a[2]])
 }
 
 proptest! {

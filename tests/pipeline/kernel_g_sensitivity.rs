@@ -7,74 +7,22 @@
 // Sample `i` is read from seven columns at once: an index is clearer than zips.
 #![allow(clippy::needless_range_loop)]
 
-use crate::kernel_common::{worst_error, Batch, F32_TOLERANCE, F64_TOLERANCE, ISAS};
+use crate::kernel_common::{
+    arb_batch, arb_sample, arb_triad, coefficients_from, per_run_matches_per_sample, with_g,
+    worst_error, Batch, F32_TOLERANCE, F64_TOLERANCE, ISAS,
+};
 use crate::pipeline_common;
 
-use mimu::coeffs::{Coefficients, GSensitivity};
+use mimu::coeffs::Coefficients;
 use mimu::kernel::{Kernel, Method, WIRE_SCALE};
-use mimu::model::{Imu, TraditionalModel};
 use mimu::simulate::thermal_example;
 use mimu::simulate::ImuTruth;
 use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 
-/// `g` (°/s per g) as the direct `G` and its traditional counterpart for the gyro
-/// `S_g`: `H = −S_g G`, so both models describe the same sensor at `t_ref_c`.
-fn with_g(mut coeffs: Coefficients, g: Matrix3<f64>) -> Coefficients {
-    coeffs.g_sensitivity = Some(GSensitivity {
-        direct: g,
-        traditional: -(coeffs.traditional.gyro.s * g),
-        direct_sigma: None,
-        traditional_sigma: None,
-    });
-    coeffs
-}
-
-fn coefficients_from(gyro: TraditionalModel, accel: TraditionalModel) -> Coefficients {
-    let traditional = Imu { gyro, accel };
-    Coefficients {
-        direct: traditional.to_direct().unwrap(),
-        traditional,
-        sigma: None,
-        full_scale: None,
-        thermal: Default::default(),
-        g_sensitivity: None,
-        extra: Default::default(),
-    }
-}
-
-fn arb_triad(scale_err: f64, mis: f64, bias: f64) -> impl Strategy<Value = TraditionalModel> {
-    (
-        prop::array::uniform9(-1.0f64..1.0),
-        prop::array::uniform3(-1.0f64..1.0),
-    )
-        .prop_map(move |(e, c)| {
-            let mut s = Matrix3::identity();
-            for r in 0..3 {
-                for col in 0..3 {
-                    s[(r, col)] += e[3 * r + col] * if r == col { scale_err } else { mis };
-                }
-            }
-            TraditionalModel {
-                s,
-                c: Vector3::from(c) * bias,
-            }
-        })
-}
-
 /// A g-sensitivity up to 0.2 °/s per g per element (MEMS datasheets: 0.01–0.1).
 fn arb_g() -> impl Strategy<Value = Matrix3<f64>> {
     prop::array::uniform9(-0.2f64..0.2).prop_map(|e| Matrix3::from_row_slice(&e))
-}
-
-fn arb_sample() -> impl Strategy<Value = [f64; 6]> {
-    (
-        -300.0f64..300.0,
-        -300.0f64..300.0,
-        -3600.0f64..3600.0,
-        prop::array::uniform3(-50.0f64..50.0),
-    )
-        .prop_map(|(gx, gy, gz, a)| [gx, gy, gz, a[0], a[1], a[2]])
 }
 
 /// Every method on every build, f32 and f64 lanes, within tolerance of the reference.
@@ -95,22 +43,6 @@ fn check_all(coeffs: &Coefficients, b32: &Batch<f32>, b64: &Batch<f64>, quantum_
             assert!(e < F64_TOLERANCE, "{method} {isa:?} f64: {e:e}");
         }
     }
-}
-
-/// Temperatures in 0–70 °C in runs of equal readings of 1 to 40 samples (per-sample
-/// and per-run evaluation both exercised), over 64 samples (the scratch chunk of the
-/// traditional methods) in most batches.
-fn arb_batch() -> impl Strategy<Value = (Vec<[f64; 6]>, Vec<f64>)> {
-    prop::collection::vec((0.0f64..70.0, 1usize..40), 0..12)
-        .prop_map(|runs| {
-            runs.into_iter()
-                .flat_map(|(t, n)| std::iter::repeat_n(t, n))
-                .collect::<Vec<f64>>()
-        })
-        .prop_flat_map(|temps| {
-            let n = temps.len();
-            (prop::collection::vec(arb_sample(), n), Just(temps))
-        })
 }
 
 /// The example thermal unit with each of its four sets of terms kept whole (2),
@@ -189,17 +121,7 @@ proptest! {
         let batch = Batch::<f32>::new(&samples, &temps);
         for isa in ISAS {
             let k = Kernel::<f32>::with_isa(Method::Direct, &coeffs, isa).unwrap();
-            let whole = batch.run(&k);
-            for i in 0..batch.len() {
-                let one = Batch::<f32> {
-                    raw: std::array::from_fn(|c| vec![batch.raw[c][i]]),
-                    temp_c: vec![batch.temp_c[i]],
-                };
-                let single = one.run(&k);
-                for c in 0..6 {
-                    prop_assert_eq!(whole[c][i].to_bits(), single[c][0].to_bits(), "{:?} sample {} output {}", isa, i, c);
-                }
-            }
+            per_run_matches_per_sample(&k, &batch)?;
         }
     }
 }
