@@ -174,7 +174,8 @@ pub struct ChainPlan {
     pub placement: Placement,
     /// The exporter's TCP port on host a.
     pub port: u16,
-    /// Roles and bridges exit 0 on loss (it is still reported).
+    /// Roles and bridges exit 0 on loss (it is still reported), and the monitor on
+    /// samples it could not verify (their raw twins lost).
     pub allow_loss: bool,
     /// Watchdog of the whole chain, against hangs.
     pub watchdog: Duration,
@@ -452,6 +453,9 @@ fn start_monitor(host: &Host, plan: &ChainPlan, verify: u64) -> Result<Proc, Cha
     mcfg.wait = p.monitor.wait;
     mcfg.core = p.monitor.core;
     mcfg.verify_every = verify;
+    // A chain allowed to lose samples may lose a corrected sample's raw twin (an outage
+    // drops different samples of the two streams): unverified, not a failure then.
+    mcfg.allow_unverified = plan.allow_loss;
     Proc::start(
         host,
         &plan.exe,
