@@ -57,15 +57,7 @@ fn named_in_using_the_library(lib_rs: &str, modules: &BTreeSet<String>) -> BTree
 /// The README map's top-level entries under `src/` (indentation 2): each name with
 /// whether its description marks it "not API".
 fn readme_top_level(readme: &str) -> Vec<(String, bool)> {
-    let arch = readme
-        .split("## Architecture")
-        .nth(1)
-        .expect("README has an Architecture section");
-    let block = arch
-        .split("```text\n")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("the Architecture section has a ```text block");
+    let block = crate::module_map::architecture_block(readme);
     let mut in_src = false;
     let mut entries = Vec::new();
     for line in block.lines() {

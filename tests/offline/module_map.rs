@@ -3,21 +3,25 @@
 //! everything on the map exists.
 
 use std::collections::BTreeSet;
+
+/// The README's module map: the ```text block of its "Architecture" section.
+pub fn architecture_block(readme: &str) -> &str {
+    let arch = readme
+        .split("## Architecture")
+        .nth(1)
+        .expect("README has an Architecture section");
+    arch.split("```text\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("the Architecture section has a ```text block")
+}
 use std::path::Path;
 
 /// The map's entries: (folder under `src/`, name) with `name` a file `x.rs` or a
 /// folder `x/`. A line is indentation, then names separated by one space, then two or
 /// more spaces and the description.
 fn map_entries(readme: &str) -> Vec<(String, String)> {
-    let arch = readme
-        .split("## Architecture")
-        .nth(1)
-        .expect("README has an Architecture section");
-    let block = arch
-        .split("```text\n")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("the Architecture section has a ```text block");
+    let block = architecture_block(readme);
     let mut entries = Vec::new();
     let mut in_src = false;
     let mut parent = String::new();
