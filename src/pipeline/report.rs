@@ -166,7 +166,7 @@ fn method_json(c: &ChainSummary, relay: Option<&ChainSummary>) -> Value {
             "p50_explained_by_kernel": s.p50_explained_by_kernel(),
             "latency_p99_over_relay_ratio": s.p99_over_relay,
             "p99_within_machine_noise": s.p99_is_machine(),
-            "in_compensator_p99_over_relay_ratio": s.own_p99_over_relay,
+            "in_compensator_p99_over_relay_ratio": s.own_p99_over_relay(),
             "p99_is_waiting_for_a_core": s.tail_is_waiting(),
             "machine_noise_factor": MACHINE_P99_FACTOR,
         });
@@ -379,7 +379,7 @@ fn comparison_rows(rows: &mut RowMaker, outcome: &RunOutcome) {
         rows.row("work p99 ÷ relay's", &|c| match is_baseline(c) {
             true => "-".into(),
             false => reading::share(c, relay)
-                .own_p99_over_relay
+                .own_p99_over_relay()
                 .map_or("-".into(), |r| format!("{r:.2}")),
         });
     }

@@ -42,9 +42,10 @@ pub struct MethodShare {
     /// (raw publish → its receipt), the compensator's own work (receipt → corrected
     /// send: the kernel, the flags, the send) and waiting for the monitor.
     pub stages_p99_us: StagesP99,
-    /// The compensator's own work at p99 ÷ the relay's: the part of the tail that is
-    /// the method's (the waits are the cores being elsewhere).
-    pub own_p99_over_relay: Option<f64>,
+    /// The method's latency p99, µs.
+    pub p99_us: f64,
+    /// The relay's stages' p99s, µs (`None` without a relay).
+    pub relay_stages_p99_us: Option<StagesP99>,
 }
 
 /// The p99 of each stage of a message's path, µs.
@@ -91,12 +92,17 @@ impl MethodShare {
     /// sum; the rest is waiting for a core (the compensator's or the monitor's).
     /// `None` without a relay or without an excess.
     pub fn own_share_of_excess(&self) -> Option<(f64, f64)> {
-        let relay_p99 = self.relay_p99_us?;
-        let p99 = relay_p99 * self.p99_over_relay?;
-        let excess = p99 - relay_p99;
-        let relay_work = self.stages_p99_us.in_compensator_us / self.own_p99_over_relay?;
+        let excess = self.p99_us - self.relay_p99_us?;
+        let relay_work = self.relay_stages_p99_us?.in_compensator_us;
         let own = (self.stages_p99_us.in_compensator_us - relay_work).max(0.0);
         (excess > 0.0).then_some((own.min(excess), excess))
+    }
+
+    /// The compensator's own work at p99 ÷ the relay's: the part of the tail that is
+    /// the method's (the waits are the cores being elsewhere).
+    pub fn own_p99_over_relay(&self) -> Option<f64> {
+        let relay_work = self.relay_stages_p99_us?.in_compensator_us;
+        (relay_work > 0.0).then(|| self.stages_p99_us.in_compensator_us / relay_work)
     }
 
     /// Whether a tail beyond the relay's is mostly the machine's: the compensator's
@@ -134,9 +140,7 @@ pub fn share(c: &ChainSummary, relay: Option<&ChainSummary>) -> MethodShare {
             .map(|b| lat.p99 as f64 / b.p99 as f64),
         relay_p99_us: base.map(|b| b.p99 as f64 / 1e3),
         stages_p99_us: StagesP99::of(c),
-        own_p99_over_relay: relay
-            .map(|r| StagesP99::of(r).in_compensator_us)
-            .filter(|&p| p > 0.0)
-            .map(|p| StagesP99::of(c).in_compensator_us / p),
+        p99_us: lat.p99 as f64 / 1e3,
+        relay_stages_p99_us: relay.map(StagesP99::of),
     }
 }
