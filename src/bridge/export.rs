@@ -164,7 +164,8 @@ fn sized_config(cfg: &ExportConfig, streams: &[StreamKind]) -> Result<zenoh::Con
     let budget_ms = cfg.stall_budget.as_secs_f64() * 1e3;
     if q.covers_budget {
         tracing::info!(
-            "bridge export: Zenoh's queue {} batches, {:.0} ms of the streams at {} Hz × {}              (stall budget {budget_ms:.0} ms)",
+            "bridge export: Zenoh's queue {} batches, {:.0} ms of the streams at {} Hz × {} \
+             (stall budget {budget_ms:.0} ms)",
             q.batches,
             q.holds_ms,
             cfg.rate_hz,
@@ -172,7 +173,9 @@ fn sized_config(cfg: &ExportConfig, streams: &[StreamKind]) -> Result<zenoh::Con
         );
     } else {
         tracing::warn!(
-            "bridge export: a stall budget of {budget_ms:.0} ms at {} Hz × {} needs more than              Zenoh's largest queue ({} batches: {:.0} ms); longer stalls back up into the              local iceoryx2 queue ({SUBSCRIBER_BUFFER} messages), then count as undelivered",
+            "bridge export: a stall budget of {budget_ms:.0} ms at {} Hz × {} needs more than \
+             Zenoh's largest queue ({} batches: {:.0} ms); longer stalls back up into the \
+             local iceoryx2 queue ({SUBSCRIBER_BUFFER} messages), then count as undelivered",
             cfg.rate_hz,
             cfg.batch,
             q.batches,

@@ -4,6 +4,7 @@ use super::accounting::{Accounting, SubscriberStats};
 use super::LastOut;
 use crate::kernel::Method;
 use crate::pipeline::service::{self, Ipc, IpcError, Services};
+use crate::pipeline::wait::EVENT_TIMEOUT;
 use crate::wire::{
     CorrectedBatch, CorrectedHeader, BATCH_CAPACITY, FLAG_END_OF_STREAM, FLAG_FILE_TIME,
     FLAG_RAW_UNITS, FLAG_SOURCE_LOST,
@@ -114,19 +115,32 @@ impl CorrectedSubscriber {
     /// notifies the corrected event after each batch); whether something came.
     /// Returns at once when a batch is already waiting. A process that must not
     /// spin calls this between [`CorrectedSubscriber::receive`]s.
+    ///
+    /// It looks at the queue again at least every 10 ms while it waits: iceoryx2 0.10
+    /// loses a notification now and then (see `pipeline::wait`), and a batch that came
+    /// without one is then seen late by at most that.
     pub fn wait(&self, timeout: Duration) -> Result<bool, ReceiveError> {
-        let waiting = self
-            .subscriber
-            .has_samples()
-            .map_err(|e| ReceiveError::Receive(IpcError::new("look for samples", e)))?;
-        if waiting {
-            return Ok(true);
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let waiting = self
+                .subscriber
+                .has_samples()
+                .map_err(|e| ReceiveError::Receive(IpcError::new("look for samples", e)))?;
+            if waiting {
+                return Ok(true);
+            }
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            let events = self
+                .listener
+                .timed_wait(|_| {}, left.min(EVENT_TIMEOUT))
+                .map_err(|e| ReceiveError::Wait(IpcError::new("timed wait", e)))?;
+            if events > 0 {
+                return Ok(true);
+            }
         }
-        let events = self
-            .listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| ReceiveError::Wait(IpcError::new("timed wait", e)))?;
-        Ok(events > 0)
     }
 
     /// What was received and missed so far.

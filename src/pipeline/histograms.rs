@@ -279,7 +279,10 @@ fn write_loop(
     // meanwhile (and at 10^8 samples/s its queue overflows). At nice 10 it gets ~10 %
     // of what the monitor leaves, still far more than it needs per interval.
     super::clock::set_thread_nice(WRITER_NICE);
-    let mut out = std::io::BufWriter::new(file);
+    // Written out line by line (one histogram a line), so that the log can be read
+    // while the run goes on (`tail -f`, a test waiting for the first interval):
+    // a dozen writes a second, off the hot path.
+    let mut out = std::io::LineWriter::new(file);
     let mut serializer = V2DeflateSerializer::new();
     let now = std::time::SystemTime::now();
     {

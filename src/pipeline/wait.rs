@@ -62,8 +62,14 @@ impl FromStr for WaitMode {
     }
 }
 
-/// Longest block on an event: the loop then checks its stop flag and timeouts.
-const EVENT_TIMEOUT: Duration = Duration::from_millis(100);
+/// Longest block on an event: the loop then looks at its queues again, its stop flag
+/// and its timeouts. Short because iceoryx2 0.10 loses a wake-up now and then (its
+/// notification is a Unix datagram; upstream issue eclipse-iceoryx/iceoryx2#925):
+/// measured in `bridge_hosts`' 10 kHz × 1 chain, a monitor slept the whole 100 ms this
+/// used to be with a notification pending, and 6–22 messages overflowed its queue
+/// (1 024 messages, 102 ms at that rate). 10 ms bounds what a lost wake-up holds up
+/// to a tenth of that queue, for ~100 idle wake-ups a second.
+pub(crate) const EVENT_TIMEOUT: Duration = Duration::from_millis(10);
 
 /// The idle step of a receiving loop in one [`WaitMode`].
 pub(crate) enum Waiter {
