@@ -85,49 +85,38 @@
 //! ```
 #![deny(missing_docs)]
 
-#[cfg(feature = "bridge")]
-pub mod bridge;
-pub mod client;
-pub mod coeffs;
-pub mod csv_fields;
-pub mod estimate;
-pub mod export;
-pub mod io;
-pub mod kernel;
-pub mod model;
-pub mod noise;
-pub mod pipeline;
-pub mod procedure;
-pub mod raw_log;
-pub mod record;
-pub mod segment;
-pub mod sensor;
-pub mod simulate;
-pub mod thermal;
-pub mod units;
-pub mod verify;
-pub mod wire;
+// The folders follow the data flow: the unit and its two models (shared by both
+// halves), calibration (procedure → records and logs → estimates → verification),
+// the run time (kernels → shared memory → roles → other hosts), and support. The
+// groups are folders only: their modules are the crate's, named at its root.
+mod calibration;
+mod runtime;
+mod support;
+mod unit;
+
+pub use calibration::{estimate, export, noise, procedure, raw_log, record, segment};
+pub use calibration::{simulate, verify};
+pub use runtime::{client, io, kernel, pipeline, wire};
+pub use support::csv_fields;
+pub use unit::{coeffs, model, sensor, thermal, units};
 pub mod workflow;
+
+#[cfg(feature = "bridge")]
+pub use runtime::bridge;
 
 pub use toml_file::TomlError;
 
 // The TOML files' reader and writer: the library's own; its one error type is
 // re-exported above (`CoeffsError`, `ProcedureError` and `TruthFileError` name it).
-mod toml_file;
+use support::toml_file;
 // Non-finite figures in the JSON reports: the library's serde helpers.
-mod json_float;
+use support::json_float;
 
-// Support of the `mimu` binary (atomic report files, `mimu info`'s machine facts, the
-// charts, the calibration report page): public so the binary can use them, not part
-// of the API.
+// Support of the `mimu` binary (the calibration report page, atomic report files,
+// `mimu info`'s machine facts, the charts) and the network-namespace hosts of the
+// two-host tests and the bench: public so the binary and the tests can use them, not
+// part of the API.
 #[doc(hidden)]
-pub mod atomic_file;
+pub use calibration::report_page;
 #[doc(hidden)]
-pub mod host;
-#[doc(hidden)]
-pub mod plot;
-#[doc(hidden)]
-pub mod report_page;
-// Network-namespace hosts for the two-host tests and the bench: a test harness.
-#[doc(hidden)]
-pub mod testbed;
+pub use support::{atomic_file, host, plot, testbed};

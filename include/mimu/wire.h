@@ -1,10 +1,11 @@
 /*
  * mimu/wire.h — the shared-memory payloads of a mimu pipeline, for C and C++ clients.
  *
- * The C twin of mimu's src/wire.rs (layouts, flags, type names) and of the settings
- * in src/pipeline/service.rs (iceoryx2 service settings). tests/pipeline/c_header.rs compiles
- * this header as C and as C++ and compares every size, offset, alignment and constant
- * with the Rust definitions, so the two cannot drift apart unnoticed.
+ * The C twin of mimu's src/runtime/wire.rs (layouts, flags, type names) and of the
+ * settings in src/runtime/pipeline/transport/service.rs (iceoryx2 service settings).
+ * tests/pipeline/c_header.rs compiles this header as C and as C++ and compares every
+ * size, offset, alignment and constant with the Rust definitions, so the two cannot
+ * drift apart unnoticed.
  *
  * Two iceoryx2 publish-subscribe services per pipeline instance (service type `ipc`),
  * each with an event service of the same name that is notified after every send

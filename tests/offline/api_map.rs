@@ -1,5 +1,6 @@
 //! The public API against its two maps, as `c_header` guards `wire.h`: the modules
-//! `src/lib.rs` makes public (a `pub mod` not `#[doc(hidden)]`) are exactly those
+//! `src/lib.rs` makes public (a `pub mod`, or a group folder's module named by `pub use`,
+//! not `#[doc(hidden)]`) are exactly those
 //! lib.rs's "Using the library" names and those the README's module map does not
 //! mark "not API".
 
@@ -11,26 +12,48 @@ fn read(file: &str) -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// The modules `lib_rs` declares `pub mod x;` without a `#[doc(hidden)]` among the
-/// attributes right above (a `#[cfg(...)]` one stays public: `bridge`).
+/// The modules `lib_rs` makes public: `pub mod x;`, or a group's `pub use g::x;` /
+/// `pub use g::{x, y};`, without a `#[doc(hidden)]` among the attributes right above
+/// (a `#[cfg(...)]` one stays public: `bridge`).
 fn public_modules(lib_rs: &str) -> BTreeSet<String> {
+    let groups = crate::module_map::groups(lib_rs);
     let mut hidden = false;
     let mut public = BTreeSet::new();
+    let mut statement = String::new();
     for line in lib_rs.lines().map(str::trim) {
-        if line.starts_with("#[") {
+        if line.starts_with("//") || line.is_empty() {
+            continue;
+        }
+        if statement.is_empty() && line.starts_with("#[") {
             hidden |= line == "#[doc(hidden)]";
             continue;
         }
-        if line.starts_with("//") {
+        statement.push_str(line);
+        statement.push(' ');
+        let Some(item) = statement.trim().strip_suffix(';').map(str::to_string) else {
             continue;
-        }
-        if let Some(name) = line
-            .strip_prefix("pub mod ")
-            .and_then(|l| l.strip_suffix(';'))
+        };
+        statement.clear();
+        let named: Vec<String> = if let Some(m) = item.strip_prefix("pub mod ") {
+            vec![m.to_string()]
+        } else if let Some((group, rest)) = item
+            .strip_prefix("pub use ")
+            .and_then(|u| u.split_once("::"))
         {
-            if !hidden {
-                public.insert(name.to_string());
+            match groups.contains(group) {
+                true => rest
+                    .trim_matches(|c| c == '{' || c == '}')
+                    .split(',')
+                    .map(|n| n.trim().to_string())
+                    .filter(|n| !n.is_empty())
+                    .collect(),
+                false => Vec::new(),
             }
+        } else {
+            Vec::new()
+        };
+        if !hidden {
+            public.extend(named);
         }
         hidden = false;
     }
@@ -54,49 +77,64 @@ fn named_in_using_the_library(lib_rs: &str, modules: &BTreeSet<String>) -> BTree
         .collect()
 }
 
-/// The README map's top-level entries under `src/` (indentation 2): each name with
-/// whether its description marks it "not API".
-fn readme_top_level(readme: &str) -> Vec<(String, bool)> {
+/// The README map's entries for the crate's top-level modules (under `src/` or in
+/// one of its `groups`): each name with whether its description marks it "not API".
+fn readme_top_level(readme: &str, groups: &BTreeSet<String>) -> Vec<(String, bool)> {
     let block = crate::module_map::architecture_block(readme);
-    let mut in_src = false;
+    let top = |folder: &str| folder.is_empty() || groups.contains(folder.trim_end_matches('/'));
     let mut entries = Vec::new();
-    for line in block.lines() {
-        let indent = line.len() - line.trim_start().len();
-        if indent == 0 {
-            in_src = line.trim_end() == "src/";
-        }
-        if !in_src || indent != 2 {
+    for (folder, name) in crate::module_map::map_entries(readme) {
+        let module = name.trim_end_matches('/').trim_end_matches(".rs");
+        if !top(&folder) || (folder.is_empty() && groups.contains(module)) {
             continue;
         }
-        let (names, description) = line.trim_start().split_once("  ").unwrap_or((line, ""));
-        let not_api = description.contains("not API");
-        for name in names
-            .split(' ')
-            .filter(|n| n.ends_with(".rs") || n.ends_with('/'))
-        {
-            let module = name.trim_end_matches('/').trim_end_matches(".rs");
-            entries.push((module.to_string(), not_api));
-        }
+        // The description of the line that names it.
+        let line = block
+            .lines()
+            .find(|l| {
+                l.trim_start()
+                    .split("  ")
+                    .next()
+                    .is_some_and(|names| names.split(' ').any(|n| n == name))
+                    && (l.len() - l.trim_start().len()) == 2 * (1 + usize::from(!folder.is_empty()))
+            })
+            .unwrap_or("");
+        let description = line.trim_start().split_once("  ").map_or("", |(_, d)| d);
+        entries.push((module.to_string(), description.contains("not API")));
     }
     entries
 }
 
-/// The modules of `src/`: `x.rs` files (not `lib.rs`) and folders `x/`.
-fn src_modules() -> BTreeSet<String> {
+/// The crate's top-level modules in `src/`: `x.rs` files (not `lib.rs`) and folders
+/// `x/`, those of the `groups` folders in place of the folders.
+fn src_modules(groups: &BTreeSet<String>) -> BTreeSet<String> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    std::fs::read_dir(&src)
-        .unwrap_or_else(|e| panic!("{}: {e}", src.display()))
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "lib.rs")
-        .map(|n| n.trim_end_matches(".rs").to_string())
-        .collect()
+    let names = |dir: &Path| -> Vec<String> {
+        std::fs::read_dir(dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n != "lib.rs" && n != "mod.rs")
+            .map(|n| n.trim_end_matches(".rs").to_string())
+            .collect()
+    };
+    let mut modules = BTreeSet::new();
+    for n in names(&src) {
+        match groups.contains(&n) {
+            true => modules.extend(names(&src.join(&n))),
+            false => {
+                modules.insert(n);
+            }
+        }
+    }
+    modules
 }
 
 /// Every way the two maps differ from lib.rs's public modules, as sentences.
 fn differences(lib_rs: &str, readme: &str) -> Vec<String> {
     let public = public_modules(lib_rs);
-    let named = named_in_using_the_library(lib_rs, &src_modules());
-    let mapped: BTreeSet<String> = readme_top_level(readme)
+    let groups = crate::module_map::groups(lib_rs);
+    let named = named_in_using_the_library(lib_rs, &src_modules(&groups));
+    let mapped: BTreeSet<String> = readme_top_level(readme, &groups)
         .into_iter()
         .filter(|(_, not_api)| !not_api)
         .map(|(m, _)| m)
@@ -152,14 +190,28 @@ fn no_test_harness_or_support_module_is_public() {
 fn a_module_hidden_or_made_public_shows_on_both_maps() {
     // The check must be able to fail: `wire` hidden, and `host` made public.
     let (lib_rs, readme) = (read("src/lib.rs"), read("README.md"));
-    let hidden = lib_rs.replace("\npub mod wire;", "\n#[doc(hidden)]\npub mod wire;");
+    let hidden = lib_rs.replace(
+        "pub use runtime::{client, io, kernel, pipeline, wire};",
+        "pub use runtime::{client, io, kernel, pipeline};\n#[doc(hidden)]\npub use runtime::wire;",
+    );
+    assert_ne!(
+        hidden, lib_rs,
+        "lib.rs no longer names wire as this test expects"
+    );
     let found = differences(&hidden, &readme);
     assert_eq!(found.len(), 2, "{found:?}");
     assert!(
         found.iter().all(|d| d.contains("lists wire as API")),
         "{found:?}"
     );
-    let opened = lib_rs.replace("#[doc(hidden)]\npub mod host;", "pub mod host;");
+    let opened = lib_rs.replace(
+        "pub use support::{atomic_file, host, plot, testbed};",
+        "pub use support::{atomic_file, plot, testbed};\npub use support::host;",
+    );
+    assert_ne!(
+        opened, lib_rs,
+        "lib.rs no longer names host as this test expects"
+    );
     let found = differences(&opened, &readme);
     assert_eq!(found.len(), 2, "{found:?}");
     assert!(

@@ -63,7 +63,7 @@ fn g_and_its_bias_have_sigma_that_cover_the_errors_over_20_seeds() {
     }
     // KNOWN: these σ are pessimistic. Measured: G 180 z rms 0.416, b 60 z rms 0.729,
     // H rms 0.415, c rms 0.730, none beyond 3σ. The rest fit
-    // (src/estimate/gyro_rest.rs `fit`) adds the unknown Earth rate's 1σ per g to
+    // (src/calibration/estimate/gyro_rest.rs `fit`) adds the unknown Earth rate's 1σ per g to
     // every G element as a type-B term and takes the unknown Earth rate as fully
     // correlated across points for b; that is the likely source of the σ being 2.4×
     // (G) and 1.4× (b) the errors' spread here (not checked by a change of the

@@ -6,7 +6,7 @@
 use crate::calib_common::estimate_options;
 use crate::pipeline_common::{check_refusals, refusal, ERROR};
 use mimu::coeffs::{Coefficients, CoeffsError};
-use mimu::csv_fields::FieldError;
+use mimu::csv_fields::{FieldError, TextError};
 use mimu::estimate::{calibrate_record, EstimateError, EstimateOptions};
 use mimu::procedure::{PointKind, Procedure};
 use mimu::record::{RecordError, HEADER};
@@ -39,7 +39,10 @@ fn refuse(text: &str) -> RecordError {
 fn wrong_header_names_line_and_column() {
     let text = format!("# c\n{}\n{GOOD}\n", HEADER.replace("ref_wy", "ref_w_y"));
     let e = refuse(&text);
-    assert!(matches!(e, RecordError::Header { .. }), "{e}");
+    assert!(
+        matches!(e, RecordError::Text(TextError::Header { .. })),
+        "{e}"
+    );
     assert_eq!((e.line(), e.column()), (2, Some(4)));
     assert!(e.to_string().contains("line 2, column 4"), "{e}");
 }
@@ -54,7 +57,10 @@ fn missing_header_column_is_named() {
 #[test]
 fn empty_file_has_no_header() {
     let e = refuse("# only a comment\n");
-    assert!(matches!(e, RecordError::MissingHeader { .. }), "{e}");
+    assert!(
+        matches!(e, RecordError::Text(TextError::MissingHeader { .. })),
+        "{e}"
+    );
 }
 
 #[test]

@@ -50,9 +50,25 @@ fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
 fn graph(src: &Path) -> Graph {
     let mut files = Vec::new();
     rs_files(src, &mut files);
+    // A group folder (`mod calibration;` in lib.rs) only holds modules: a file's
+    // module is then the group's entry it is in.
+    let groups = crate::module_map::groups(&std::fs::read_to_string(src.join("lib.rs")).unwrap());
     let top = |p: &Path| {
-        let first = p.strip_prefix(src).unwrap().components().next().unwrap();
-        let name = first.as_os_str().to_string_lossy().into_owned();
+        let mut parts = p.strip_prefix(src).unwrap().components();
+        let mut name = parts
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy()
+            .into_owned();
+        if groups.contains(&name) {
+            name = parts
+                .next()
+                .unwrap()
+                .as_os_str()
+                .to_string_lossy()
+                .into_owned();
+        }
         name.trim_end_matches(".rs").to_string()
     };
     let tops: BTreeSet<String> = files.iter().map(|p| top(p)).collect();

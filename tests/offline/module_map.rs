@@ -1,6 +1,6 @@
 //! The README's module map ("Architecture") against `src/`, as `tests/c_header.rs`
-//! guards `wire.h`: every module of `src/` and of `src/pipeline/` is on the map, and
-//! everything on the map exists.
+//! guards `wire.h`: every module of `src/` and of every folder the map opens is on
+//! the map, and everything on the map exists.
 
 use std::collections::BTreeSet;
 
@@ -17,18 +17,31 @@ pub fn architecture_block(readme: &str) -> &str {
 }
 use std::path::Path;
 
-/// The map's entries: (folder under `src/`, name) with `name` a file `x.rs` or a
-/// folder `x/`. A line is indentation, then names separated by one space, then two or
-/// more spaces and the description.
-fn map_entries(readme: &str) -> Vec<(String, String)> {
+/// The folders of `src/` that only group modules: those `lib_rs` declares `mod x;`
+/// (private), whose modules it names at the root.
+pub fn groups(lib_rs: &str) -> BTreeSet<String> {
+    lib_rs
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("mod ")?.strip_suffix(';'))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The map's entries: (folder under `src/`, ending in `/` unless empty; name) with
+/// `name` a file `x.rs` or a folder `x/`. A line is indentation (two spaces a level:
+/// a line one level in is inside the folder the last line above it named first),
+/// then names separated by one space, then two or more spaces and the description.
+pub fn map_entries(readme: &str) -> Vec<(String, String)> {
     let block = architecture_block(readme);
     let mut entries = Vec::new();
     let mut in_src = false;
-    let mut parent = String::new();
+    // The folders the current line is inside, one per level.
+    let mut parents: Vec<String> = Vec::new();
     for line in block.lines() {
         let indent = line.len() - line.trim_start().len();
         if indent == 0 {
             in_src = line.trim_end() == "src/";
+            parents.clear();
             continue;
         }
         if !in_src {
@@ -43,15 +56,15 @@ fn map_entries(readme: &str) -> Vec<(String, String)> {
             .filter(|n| n.ends_with(".rs") || n.ends_with('/'))
             .collect();
         assert!(!names.is_empty(), "a map line names no module: {line:?}");
-        let folder = match indent {
-            2 => String::new(),
-            4 => parent.clone(),
-            _ => panic!("unexpected indentation {indent} in {line:?}"),
-        };
-        if indent == 2 {
-            parent = names[0].to_string();
-        }
+        assert!(
+            indent % 2 == 0 && indent / 2 <= parents.len() + 1,
+            "unexpected indentation {indent} in {line:?}"
+        );
+        let level = indent / 2 - 1;
+        parents.truncate(level);
+        let folder = parents.concat();
         entries.extend(names.iter().map(|n| (folder.clone(), n.to_string())));
+        parents.push(names[0].to_string());
     }
     entries
 }
@@ -93,16 +106,25 @@ fn every_entry_on_the_readmes_module_map_exists() {
 }
 
 #[test]
-fn every_module_of_src_and_of_the_pipeline_is_on_the_map() {
+fn every_module_of_src_and_of_every_folder_the_map_opens_is_on_the_map() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let entries = map_entries(&readme());
-    for (folder, dir) in [("", src.clone()), ("pipeline/", src.join("pipeline"))] {
+    // src/ itself and every folder the map lists entries inside.
+    let opened: BTreeSet<String> = entries.iter().map(|(f, _)| f.clone()).collect();
+    assert!(
+        opened.contains("runtime/pipeline/roles/"),
+        "the map opens {opened:?}"
+    );
+    for folder in &opened {
         let mapped: BTreeSet<String> = entries
             .iter()
             .filter(|(f, _)| f == folder)
             .map(|(_, n)| n.clone())
             .collect();
-        let missing: Vec<_> = modules(&dir).difference(&mapped).cloned().collect();
+        let missing: Vec<_> = modules(&src.join(folder))
+            .difference(&mapped)
+            .cloned()
+            .collect();
         assert!(
             missing.is_empty(),
             "src/{folder} has modules the README's map leaves out: {missing:?}"

@@ -5,7 +5,7 @@
 //! message: line, column, text) and the report of the line-at-a-time `RawLogReader`;
 //! the gap report is the median-and-threshold of all intervals.
 
-use mimu::csv_fields::FieldError;
+use mimu::csv_fields::{FieldError, TextError};
 use mimu::raw_log::{
     for_each_chunk, for_each_chunk_in_blocks, parse_sample, FileKind, Gap, GapReport, LogReport,
     RawLogError, RawLogReader, RawSample, EUROC_COLUMNS, GAPS_LISTED, GAP_FACTOR, HEADER,
@@ -331,7 +331,13 @@ fn the_first_error_in_file_order_wins_and_the_sink_can_stop_the_read() {
     });
     assert!(matches!(r, Err(Stop::Enough)), "{r:?}");
     let r = for_each_chunk(&b""[..], ReadOptions::default(), 2, |_| Ok::<(), Stop>(()));
-    assert!(matches!(r, Err(Stop::Log(RawLogError::Empty))), "{r:?}");
+    assert!(
+        matches!(
+            r,
+            Err(Stop::Log(RawLogError::Text(TextError::Empty { .. })))
+        ),
+        "{r:?}"
+    );
 }
 
 #[test]

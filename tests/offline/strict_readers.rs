@@ -3,7 +3,7 @@
 //! targets of fuzz/ found (docs/fuzzing.md). Each test names the defect it reproduces;
 //! each failed on the readers as they were.
 
-use mimu::csv_fields::FieldError;
+use mimu::csv_fields::{FieldError, TextError};
 use mimu::io::cdr::{decode_imu, encode_imu, CdrError, ImuMessage};
 use mimu::io::udp::{
     decode, encode, DatagramError, DatagramHeader, DatagramTrack, UdpSample, MAX_SAMPLES,
@@ -92,11 +92,24 @@ fn a_number_ending_in_a_non_breaking_space_is_refused_in_a_record() {
 fn a_nul_byte_in_a_record_label_is_refused_naming_line_and_column() {
     let row = GOOD.replacen("p1", "p\u{0}1", 1);
     let e = refuse_record(&record(&[GOOD, &row]));
-    assert!(matches!(e, RecordError::Nul { line: 4, column: 1 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            RecordError::Text(TextError::Nul {
+                line: 4,
+                column: 1,
+                ..
+            })
+        ),
+        "{e}"
+    );
     assert!(e.to_string().starts_with("line 4, column 1"), "{e}");
     // On a comment line as well: a file with NUL bytes is not text.
     let e = refuse_record(&record(&["# a\0comment", GOOD]));
-    assert!(matches!(e, RecordError::Nul { line: 3, .. }), "{e}");
+    assert!(
+        matches!(e, RecordError::Text(TextError::Nul { line: 3, .. })),
+        "{e}"
+    );
 }
 
 // Defect: labels with other control characters or surrounding white space were read
@@ -118,13 +131,22 @@ fn a_label_with_a_control_character_or_white_space_around_it_is_refused() {
 #[test]
 fn an_empty_record_says_the_file_is_empty() {
     let e = refuse_record("");
-    assert!(matches!(e, RecordError::Empty), "{e}");
+    assert!(
+        matches!(e, RecordError::Text(TextError::Empty { .. })),
+        "{e}"
+    );
     let message = e.to_string();
     assert!(message.contains("the file is empty"), "{message}");
     assert!(!message.contains("line 0"), "{message}");
     // Only comments: the last line is named and the message says there is no header.
     let e = refuse_record("# only\n\n");
-    assert!(matches!(e, RecordError::MissingHeader { line: 2 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            RecordError::Text(TextError::MissingHeader { line: 2, .. })
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("without a header"), "{e}");
 }
 
@@ -163,11 +185,11 @@ fn a_raw_log_number_or_time_ending_in_a_non_breaking_space_is_refused() {
     assert!(
         matches!(
             e,
-            RawLogError::Header {
+            RawLogError::Text(TextError::Header {
                 line: 1,
                 column: 2,
                 ..
-            }
+            })
         ),
         "{e}"
     );
@@ -177,13 +199,36 @@ fn a_raw_log_number_or_time_ending_in_a_non_breaking_space_is_refused() {
 #[test]
 fn a_nul_byte_in_a_raw_log_is_refused_naming_line_and_column() {
     let e = refuse_log(&format!("# a\0b\n{LOG_HEADER}\n10,0,0,0,0,0,0\n"));
-    assert!(matches!(e, RawLogError::Nul { line: 1, column: 1 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            RawLogError::Text(TextError::Nul {
+                line: 1,
+                column: 1,
+                ..
+            })
+        ),
+        "{e}"
+    );
     let e = refuse_log(&format!(
         "{LOG_HEADER}\n10,0,0,0,0,0,0\n#\0\n20,0,0,0,0,0,0\n"
     ));
-    assert!(matches!(e, RawLogError::Nul { line: 3, .. }), "{e}");
+    assert!(
+        matches!(e, RawLogError::Text(TextError::Nul { line: 3, .. })),
+        "{e}"
+    );
     let e = refuse_log(&format!("{LOG_HEADER}\n10,0,0\0,0,0,0,0\n"));
-    assert!(matches!(e, RawLogError::Nul { line: 2, column: 3 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            RawLogError::Text(TextError::Nul {
+                line: 2,
+                column: 3,
+                ..
+            })
+        ),
+        "{e}"
+    );
     assert!(e.to_string().starts_with("line 2, column 3"), "{e}");
 }
 
@@ -191,7 +236,10 @@ fn a_nul_byte_in_a_raw_log_is_refused_naming_line_and_column() {
 #[test]
 fn an_empty_raw_log_says_the_file_is_empty() {
     let e = refuse_log("");
-    assert!(matches!(e, RawLogError::Empty), "{e}");
+    assert!(
+        matches!(e, RawLogError::Text(TextError::Empty { .. })),
+        "{e}"
+    );
     assert!(e.to_string().contains("the file is empty"), "{e}");
     assert!(!e.to_string().contains("line 0"), "{e}");
 }
