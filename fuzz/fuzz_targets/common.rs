@@ -3,7 +3,7 @@
 // Each target uses only some of these.
 #![allow(dead_code)]
 
-use mimu::toml_file::TomlError;
+use mimu::TomlError;
 use std::fmt::Debug;
 
 /// A refusal of a CSV reader names its line (`line N…`, N ≥ 1) or says the file is
