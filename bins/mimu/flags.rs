@@ -7,6 +7,7 @@
 use mimu::estimate::warm_up::WarmUpError;
 use mimu::pipeline::compensator::CompensateError;
 use mimu::pipeline::publisher::PublishError;
+use mimu::pipeline::run::RunError;
 use mimu::pipeline::udp_ingest::UdpIngestError;
 use mimu::pipeline::NoSubscribers;
 use std::error::Error;
@@ -38,6 +39,15 @@ fn flags_of(e: &(dyn Error + 'static)) -> &'static [&'static str] {
             UdpIngestError::NoSubscribers(_) => &[INSTANCE, WAIT_SUBSCRIBERS],
             _ => &[],
         };
+    }
+    if let Some(mimu::workflow::WorkflowError::TruthDegree { .. }) = e.downcast_ref() {
+        return &["--truth-degree"];
+    }
+    match e.downcast_ref::<RunError>() {
+        Some(RunError::TooShort { .. }) => return &["--duration"],
+        Some(RunError::Instance(_)) => return &[INSTANCE],
+        Some(RunError::Publisher(p)) => return publisher(p),
+        _ => {}
     }
     if let Some(CompensateError::AlreadyRunning { .. }) = e.downcast_ref() {
         return &[INSTANCE];
@@ -131,6 +141,29 @@ mod tests {
         };
         assert_eq!(hint(&e), " (--thermal-degree)");
         assert_eq!(hint(&std::io::Error::other("x")), "");
+    }
+
+    #[test]
+    fn a_run_too_short_names_the_duration_and_a_bad_degree_its_flag() {
+        let e = RunError::TooShort {
+            duration_s: 3.0,
+            chains: 5,
+            methods: 4,
+            baseline: true,
+            least_s: 4.3,
+        };
+        assert_eq!(
+            format!("{e}{}", hint(&e)),
+            "the run's duration 3.0 s is too short for 5 chains (4 methods and the relay \
+             baseline): give at least 4.3 s (--duration)"
+        );
+        let e = RunError::Publisher(Box::new(PublishError::AlreadyPublishing {
+            service: "mimu/a/raw".into(),
+        }));
+        assert_eq!(hint(&e), " (--instance)");
+        let e = mimu::workflow::WorkflowError::TruthDegree { degree: 4 };
+        assert_eq!(hint(&e), " (--truth-degree)");
+        assert_eq!(hint(&RunError::NoMethod), "");
     }
 
     #[cfg(feature = "bridge")]

@@ -38,9 +38,55 @@ pub enum WorkflowError {
         /// The library's error.
         source: BoxError,
     },
-    /// The workflow's own refusal of its input, with what to change.
-    #[error("{0}")]
-    Refused(String),
+    /// A thermal truth's polynomial degree other than 1 to 3.
+    #[error("truth degree {degree}: must be 1 to 3")]
+    TruthDegree {
+        /// The degree asked for.
+        degree: u8,
+    },
+    /// Every still interval of a free log was left out as saturated.
+    #[error(
+        "{saturated} of {stills} still intervals were left out as saturated (the first at \
+         log time {time_s:.3} s, sample {sample}: {output} = {value} at or beyond the full \
+         scale in raw units){}",
+        if *range_missing {
+            ": raw outputs in counts need --raw-range (0:65535 for 16-bit offset-binary \
+             counts) or --gyro-full-scale and --accel-full-scale in counts"
+        } else {
+            ""
+        }
+    )]
+    AllStillsSaturated {
+        /// Still intervals left out.
+        saturated: usize,
+        /// Still intervals found in all.
+        stills: usize,
+        /// Log time of the first left out, s.
+        time_s: f64,
+        /// Its first saturated sample, 1-based.
+        sample: usize,
+        /// The output at full scale (`gx`, …).
+        output: String,
+        /// Its value, raw units.
+        value: f64,
+        /// Whether no raw range was given (then counts are the likely cause).
+        range_missing: bool,
+    },
+    /// The accelerometers read far more than 1 g at rest under the default scale of 1
+    /// raw unit per g: the outputs look like counts.
+    #[error(
+        "the accelerometers read {median:.0} raw units at rest (median over the still \
+         intervals) under the default nominal scale of 1 raw unit per g: the raw outputs \
+         look like counts; give --gyro-raw-per-deg-s and --accel-raw-per-g (e.g. 81.92 and \
+         8192 for ±400 °/s and ±4 g over 16 bits){}",
+        if *range_missing { ", and --raw-range 0:65535 for offset-binary counts" } else { "" }
+    )]
+    LooksLikeCounts {
+        /// The median norm of the still intervals' mean force, raw units.
+        median: f64,
+        /// Whether no raw range was given.
+        range_missing: bool,
+    },
     /// A library step failed on values the caller gave (no file to name).
     #[error(transparent)]
     Step(BoxError),

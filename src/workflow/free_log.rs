@@ -77,20 +77,15 @@ fn check_counts(log: &FreeLog, config: &LogCalibrationConfig, first_ns: u64) -> 
     let no_range = config.raw_range.is_none();
     if let Some(s) = log.saturated.first() {
         if log.stills.len() <= log.saturated.len() {
-            return Err(WorkflowError::Refused(format!(
-                "{} of {} still intervals were left out as saturated (the first at log time {:.3} s, sample {}: {} = {} at or beyond the full scale in raw units){}",
-                log.saturated.len(),
-                log.saturated.len() + log.stills.len(),
-                log_time_s(s.t_ns, first_ns),
-                s.sample + 1,
-                s.output,
-                s.value,
-                if no_range {
-                    ": raw outputs in counts need --raw-range (0:65535 for 16-bit offset-binary counts) or --gyro-full-scale and --accel-full-scale in counts"
-                } else {
-                    ""
-                }
-            )));
+            return Err(WorkflowError::AllStillsSaturated {
+                saturated: log.saturated.len(),
+                stills: log.saturated.len() + log.stills.len(),
+                time_s: log_time_s(s.t_ns, first_ns),
+                sample: s.sample + 1,
+                output: s.output.to_string(),
+                value: s.value,
+                range_missing: no_range,
+            });
         }
     }
     let o = &config.segment;
@@ -105,10 +100,10 @@ fn check_counts(log: &FreeLog, config: &LogCalibrationConfig, first_ns: u64) -> 
         Some(&median)
             if median > 20.0 && o.gyro_raw_per_deg_s == 1.0 && o.accel_raw_per_g == 1.0 =>
         {
-            Err(WorkflowError::Refused(format!(
-                "the accelerometers read {median:.0} raw units at rest (median over the still intervals) under the default nominal scale of 1 raw unit per g: the raw outputs look like counts; give --gyro-raw-per-deg-s and --accel-raw-per-g (e.g. 81.92 and 8192 for ±400 °/s and ±4 g over 16 bits){}",
-                if no_range { ", and --raw-range 0:65535 for offset-binary counts" } else { "" }
-            )))
+            Err(WorkflowError::LooksLikeCounts {
+                median,
+                range_missing: no_range,
+            })
         }
         _ => Ok(()),
     }

@@ -204,9 +204,9 @@ pub(super) fn load_truth(path: Option<&Path>) -> Result<ImuTruth> {
 pub(super) fn load_thermal_truth(path: Option<&Path>, degree: u8) -> Result<ThermalTruth> {
     match path {
         Some(p) => truth_file::load_thermal(p).input(p.display()),
-        None => ThermalTruth::with_degree(degree.into()).ok_or_else(|| {
-            WorkflowError::Refused(format!("--truth-degree {degree}: must be 1 to 3"))
-        }),
+        None => {
+            ThermalTruth::with_degree(degree.into()).ok_or(WorkflowError::TruthDegree { degree })
+        }
     }
 }
 

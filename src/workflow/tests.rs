@@ -6,6 +6,7 @@ use super::calibrate::{self, CalibrateConfig};
 use super::calibrate_log::{self, LogCalibrationConfig, LogPoints};
 use super::simulate::{self, LogMotion, Schedule, SimulateConfig, SimulateMode};
 use super::verify::{self, VerifyConfig};
+use super::WorkflowError;
 use crate::estimate::{EstimateOptions, ThermalOptions};
 use crate::model::{DirectModel, Imu};
 use crate::segment::SegmentOptions;
@@ -156,7 +157,7 @@ fn a_segments_file_with_a_bad_line_is_refused_naming_the_file_and_line() {
 }
 
 #[test]
-fn a_default_thermal_unit_of_degree_four_is_refused_naming_the_flag() {
+fn a_default_thermal_unit_of_degree_four_is_refused_naming_the_setting() {
     let dir = tempfile::tempdir().unwrap();
     let mode = SimulateMode::WarmUp {
         output: dir.path().join("warm.csv"),
@@ -167,7 +168,8 @@ fn a_default_thermal_unit_of_degree_four_is_refused_naming_the_flag() {
         ..sim(mode, false)
     };
     let e = simulate::run(&config, &mut Vec::new()).unwrap_err();
-    assert_eq!(e.to_string(), "--truth-degree 4: must be 1 to 3");
+    assert!(matches!(e, WorkflowError::TruthDegree { degree: 4 }), "{e}");
+    assert_eq!(e.to_string(), "truth degree 4: must be 1 to 3");
     assert!(!dir.path().join("warm.csv").exists());
 }
 

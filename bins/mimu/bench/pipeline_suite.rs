@@ -188,9 +188,7 @@ pub fn latency(plan: &PipelinePlan, progress: &Progress) -> Result<Vec<ChainLate
             kernel_p50s[i].push(s.kernel_ns_per_sample().0);
             if let Some(h) = s.histograms.get("e2e_ns") {
                 match &mut merged[i] {
-                    Some(m) => m
-                        .add(h)
-                        .map_err(|e| RunError::Config(format!("merging histograms: {e}")))?,
+                    Some(m) => m.add(h).map_err(RunError::Histograms)?,
                     slot => *slot = Some(h.clone()),
                 }
             }

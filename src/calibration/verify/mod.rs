@@ -75,7 +75,7 @@ pub enum VerifyError {
     Thermal(#[from] crate::estimate::ThermalError),
     /// The chamber schedule is invalid.
     #[error("chamber: {0}")]
-    Chamber(String),
+    Chamber(#[from] crate::simulate::chamber::ChamberError),
     /// The simulated plateaus form one plateau at the tolerance.
     #[error("the plateaus {plateaus_c:?} °C are one plateau at a tolerance of {tolerance_c} °C: give two or more plateaus further apart")]
     OnePlateau {

@@ -138,10 +138,7 @@ pub fn verify_over_temperature(
         .procedure
         .validate()
         .map_err(|e| ThermalError::from(EstimateError::from(e)))?;
-    config
-        .chamber
-        .validate()
-        .map_err(|e| VerifyError::Chamber(e.to_string()))?;
+    config.chamber.validate()?;
     let calibration = calibrate_in_chamber(truth, config)?;
     let thermal_coeffs = calibration.coefficients();
     let single_coeffs = calibration.reference_calibration().coefficients();

@@ -52,9 +52,43 @@ use thiserror::Error;
 /// Why a chain failed.
 #[derive(Debug, Error)]
 pub enum RunError {
-    /// A setting is out of range.
-    #[error("{0}")]
-    Config(String),
+    /// The instance name.
+    #[error(transparent)]
+    Instance(#[from] crate::wire::InstanceNameError),
+    /// A chain with neither a duration nor a sample count (nor a replay, which ends by
+    /// itself) would stream for ever.
+    #[error("a chain needs a duration or a sample count")]
+    Unbounded,
+    /// The chain's publisher settings.
+    #[error(transparent)]
+    Publisher(Box<super::publisher::PublishError>),
+    /// The instance's dead nodes could not be cleaned up before the start.
+    #[error(transparent)]
+    Ipc(#[from] service::IpcError),
+    /// A run with no method.
+    #[error("no method to run")]
+    NoMethod,
+    /// The run's duration cannot hold a turn of every chain.
+    #[error(
+        "the run's duration {duration_s:.1} s is too short for {chains} chains ({methods} \
+         methods{}): give at least {least_s:.1} s",
+        if *baseline { " and the relay baseline" } else { "" }
+    )]
+    TooShort {
+        /// The duration asked for, s.
+        duration_s: f64,
+        /// Chains of the run.
+        chains: usize,
+        /// Methods among them.
+        methods: usize,
+        /// Whether the relay baseline is one of them.
+        baseline: bool,
+        /// The shortest duration that holds them, s.
+        least_s: f64,
+    },
+    /// Merging the rounds' latency histograms (a value beyond their bounds).
+    #[error("merging the latency histograms: {0:?}")]
+    Histograms(hdrhistogram::errors::AdditionError),
     /// A file of the run could not be written.
     #[error("{path}")]
     Io {
@@ -103,14 +137,12 @@ pub enum RunError {
 /// Check a chain's settings (those of its publisher included) without touching
 /// shared memory or files.
 pub fn validate_chain(cfg: &ChainConfig) -> Result<(), RunError> {
-    crate::wire::validate_instance(&cfg.instance).map_err(|e| RunError::Config(e.to_string()))?;
+    crate::wire::validate_instance(&cfg.instance)?;
     if cfg.duration.is_none() && cfg.samples.is_none() && cfg.replay.is_none() {
-        return Err(RunError::Config(
-            "a chain needs a duration or a sample count".into(),
-        ));
+        return Err(RunError::Unbounded);
     }
     let (_, _, publisher) = chain::chain_jobs(cfg);
-    super::publisher::validate(&publisher.config).map_err(|e| RunError::Config(e.to_string()))
+    super::publisher::validate(&publisher.config).map_err(|e| RunError::Publisher(Box::new(e)))
 }
 
 /// Run one chain to its end and collect the three reports.
@@ -126,7 +158,7 @@ pub fn run_chain(cfg: &ChainConfig) -> Result<ChainSummary, RunError> {
     if let Err(e) = service::cleanup_dead_nodes(&cfg.instance) {
         // Nothing started, but opening the node may have left the instance's counter.
         let _ = service::remove_instance_domain(&cfg.instance);
-        return Err(RunError::Config(e.to_string()));
+        return Err(e.into());
     }
     let started = Instant::now();
     let (monitor_job, compensator_job, publisher_job) = chain::chain_jobs(cfg);
@@ -332,22 +364,16 @@ fn round_fits(cfg: &RunConfig, chains: usize, overhead_s: f64) -> bool {
 /// shared memory.
 pub fn validate_run(cfg: &RunConfig) -> Result<(), RunError> {
     if cfg.methods.is_empty() {
-        return Err(RunError::Config("no method to run".into()));
+        return Err(RunError::NoMethod);
     }
     if round_stream_s(cfg, 1) < MIN_STREAM_S {
-        return Err(RunError::Config(format!(
-            "--duration {:.1} s is too short for {} chains ({} methods{}): give at least \
-             {:.1} s",
-            cfg.duration.as_secs_f64(),
-            chain_count(cfg),
-            cfg.methods.len(),
-            if runs_baseline(cfg) {
-                " and the relay baseline"
-            } else {
-                ""
-            },
-            (MIN_STREAM_S + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64 + FINISH_S
-        )));
+        return Err(RunError::TooShort {
+            duration_s: cfg.duration.as_secs_f64(),
+            chains: chain_count(cfg),
+            methods: cfg.methods.len(),
+            baseline: runs_baseline(cfg),
+            least_s: (MIN_STREAM_S + CHAIN_OVERHEAD_S) * chain_count(cfg) as f64 + FINISH_S,
+        });
     }
     cfg.methods
         .iter()
