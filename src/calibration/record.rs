@@ -49,7 +49,7 @@ pub const HEADER: &str = "point,kind,ref_wx,ref_wy,ref_wz,ref_fx,ref_fy,ref_fz,g
 
 /// A record, as its text errors name it.
 const EXPECTED: Expected = Expected {
-    file: "a record",
+    name: "a record",
     header: HEADER,
     optional: "",
     or: "",
@@ -451,7 +451,7 @@ impl<R: BufRead> RecordReader<R> {
             return Err(TextError::Nul {
                 line: self.line,
                 column,
-                expected: &EXPECTED,
+                file: &EXPECTED,
             }
             .into());
         }
@@ -471,15 +471,12 @@ impl<R: BufRead> RecordReader<R> {
         loop {
             match self.read_line()? {
                 Line::Eof if self.line == 0 => {
-                    return Err(TextError::Empty {
-                        expected: &EXPECTED,
-                    }
-                    .into())
+                    return Err(TextError::Empty { file: &EXPECTED }.into())
                 }
                 Line::Eof => {
                     return Err(TextError::MissingHeader {
                         line: self.line,
-                        expected: &EXPECTED,
+                        file: &EXPECTED,
                     }
                     .into())
                 }

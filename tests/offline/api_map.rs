@@ -80,29 +80,16 @@ fn named_in_using_the_library(lib_rs: &str, modules: &BTreeSet<String>) -> BTree
 /// The README map's entries for the crate's top-level modules (under `src/` or in
 /// one of its `groups`): each name with whether its description marks it "not API".
 fn readme_top_level(readme: &str, groups: &BTreeSet<String>) -> Vec<(String, bool)> {
-    let block = crate::module_map::architecture_block(readme);
     let top = |folder: &str| folder.is_empty() || groups.contains(folder.trim_end_matches('/'));
-    let mut entries = Vec::new();
-    for (folder, name) in crate::module_map::map_entries(readme) {
-        let module = name.trim_end_matches('/').trim_end_matches(".rs");
-        if !top(&folder) || (folder.is_empty() && groups.contains(module)) {
-            continue;
-        }
-        // The description of the line that names it.
-        let line = block
-            .lines()
-            .find(|l| {
-                l.trim_start()
-                    .split("  ")
-                    .next()
-                    .is_some_and(|names| names.split(' ').any(|n| n == name))
-                    && (l.len() - l.trim_start().len()) == 2 * (1 + usize::from(!folder.is_empty()))
-            })
-            .unwrap_or("");
-        let description = line.trim_start().split_once("  ").map_or("", |(_, d)| d);
-        entries.push((module.to_string(), description.contains("not API")));
-    }
-    entries
+    crate::module_map::map_entries(readme)
+        .into_iter()
+        .filter_map(|e| {
+            let module = e.name.trim_end_matches('/').trim_end_matches(".rs");
+            let group = e.folder.is_empty() && groups.contains(module);
+            (top(&e.folder) && !group)
+                .then(|| (module.to_string(), e.description.contains("not API")))
+        })
+        .collect()
 }
 
 /// The crate's top-level modules in `src/`: `x.rs` files (not `lib.rs`) and folders

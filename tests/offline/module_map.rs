@@ -27,11 +27,21 @@ pub fn groups(lib_rs: &str) -> BTreeSet<String> {
         .collect()
 }
 
-/// The map's entries: (folder under `src/`, ending in `/` unless empty; name) with
-/// `name` a file `x.rs` or a folder `x/`. A line is indentation (two spaces a level:
-/// a line one level in is inside the folder the last line above it named first),
-/// then names separated by one space, then two or more spaces and the description.
-pub fn map_entries(readme: &str) -> Vec<(String, String)> {
+/// One name on the map.
+#[derive(Debug, Clone)]
+pub struct MapEntry {
+    /// Folder under `src/`, ending in `/` unless empty.
+    pub folder: String,
+    /// A file `x.rs` or a folder `x/`.
+    pub name: String,
+    /// The description of its line.
+    pub description: String,
+}
+
+/// The map's entries. A line is indentation (two spaces a level: a line one level in
+/// is inside the folder the last line above it named first), then names separated by
+/// one space, then two or more spaces and the description.
+pub fn map_entries(readme: &str) -> Vec<MapEntry> {
     let block = architecture_block(readme);
     let mut entries = Vec::new();
     let mut in_src = false;
@@ -47,11 +57,9 @@ pub fn map_entries(readme: &str) -> Vec<(String, String)> {
         if !in_src {
             continue;
         }
-        let names: Vec<&str> = line
-            .trim_start()
-            .split("  ")
-            .next()
-            .unwrap_or("")
+        let text = line.trim_start();
+        let (names, description) = text.split_once("  ").unwrap_or((text, ""));
+        let names: Vec<&str> = names
             .split(' ')
             .filter(|n| n.ends_with(".rs") || n.ends_with('/'))
             .collect();
@@ -63,7 +71,11 @@ pub fn map_entries(readme: &str) -> Vec<(String, String)> {
         let level = indent / 2 - 1;
         parents.truncate(level);
         let folder = parents.concat();
-        entries.extend(names.iter().map(|n| (folder.clone(), n.to_string())));
+        entries.extend(names.iter().map(|n| MapEntry {
+            folder: folder.clone(),
+            name: n.to_string(),
+            description: description.trim().to_string(),
+        }));
         parents.push(names[0].to_string());
     }
     entries
@@ -96,7 +108,7 @@ fn every_entry_on_the_readmes_module_map_exists() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let entries = map_entries(&readme());
     assert!(entries.len() > 20, "{entries:?}");
-    for (folder, name) in &entries {
+    for MapEntry { folder, name, .. } in &entries {
         let path = src.join(folder).join(name.trim_end_matches('/'));
         assert!(
             path.exists(),
@@ -110,7 +122,7 @@ fn every_module_of_src_and_of_every_folder_the_map_opens_is_on_the_map() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let entries = map_entries(&readme());
     // src/ itself and every folder the map lists entries inside.
-    let opened: BTreeSet<String> = entries.iter().map(|(f, _)| f.clone()).collect();
+    let opened: BTreeSet<String> = entries.iter().map(|e| e.folder.clone()).collect();
     assert!(
         opened.contains("runtime/pipeline/roles/"),
         "the map opens {opened:?}"
@@ -118,8 +130,8 @@ fn every_module_of_src_and_of_every_folder_the_map_opens_is_on_the_map() {
     for folder in &opened {
         let mapped: BTreeSet<String> = entries
             .iter()
-            .filter(|(f, _)| f == folder)
-            .map(|(_, n)| n.clone())
+            .filter(|e| &e.folder == folder)
+            .map(|e| e.name.clone())
             .collect();
         let missing: Vec<_> = modules(&src.join(folder))
             .difference(&mapped)
@@ -136,6 +148,6 @@ fn every_module_of_src_and_of_every_folder_the_map_opens_is_on_the_map() {
 fn the_map_reader_sees_a_module_left_out() {
     // The checks above must be able to fail: a map without `wire.rs`.
     let map = readme().replace("  wire.rs ", "  wyre.rs ");
-    let names: BTreeSet<_> = map_entries(&map).into_iter().map(|(_, n)| n).collect();
+    let names: BTreeSet<_> = map_entries(&map).into_iter().map(|e| e.name).collect();
     assert!(names.contains("wyre.rs") && !names.contains("wire.rs"));
 }

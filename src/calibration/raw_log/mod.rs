@@ -209,7 +209,7 @@ pub fn sniff_path(path: &std::path::Path) -> Result<FileKind, RawLogError> {
 
 /// A raw log, as its text errors name it.
 const EXPECTED: Expected = Expected {
-    file: "a raw log",
+    name: "a raw log",
     header: HEADER,
     optional: "[,temp_c]",
     or: EUROC_OR,
@@ -226,7 +226,7 @@ pub(super) fn nul(line: u64, column: usize) -> RawLogError {
     TextError::Nul {
         line,
         column,
-        expected: &EXPECTED,
+        file: &EXPECTED,
     }
     .into()
 }
@@ -274,15 +274,12 @@ fn read_header(
             source,
         })?;
         if !more && *line == 0 {
-            return Err(TextError::Empty {
-                expected: &EXPECTED,
-            }
-            .into());
+            return Err(TextError::Empty { file: &EXPECTED }.into());
         }
         if !more {
             return Err(TextError::MissingHeader {
                 line: *line,
-                expected: &EXPECTED,
+                file: &EXPECTED,
             }
             .into());
         }

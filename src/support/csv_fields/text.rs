@@ -11,7 +11,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Expected {
     /// The file in a sentence: `a record`, `a raw log`.
-    pub file: &'static str,
+    pub name: &'static str,
     /// Its header line.
     pub header: &'static str,
     /// Optional columns written after the header (`[,temp_c]`), or empty.
@@ -42,21 +42,21 @@ pub enum TextError {
         source: io::Error,
     },
     /// The file has no bytes at all.
-    #[error("the file is empty: {} starts with the header {expected}", expected.file)]
+    #[error("the file is empty: {} starts with the header {file}", file.name)]
     Empty {
         /// The file expected.
-        expected: &'static Expected,
+        file: &'static Expected,
     },
     /// The file ends before a header (it holds only comments and blank lines).
-    #[error("line {line}: the file ends without a header line (only comments and blank lines; expected {expected})")]
+    #[error("line {line}: the file ends without a header line (only comments and blank lines; expected {file})")]
     MissingHeader {
         /// Last line read.
         line: u64,
         /// The file expected.
-        expected: &'static Expected,
+        file: &'static Expected,
     },
     /// The header is not the one expected.
-    #[error("line {line}, column {column}: wrong header: expected `{column_name}`, found `{found}` ({}'s header is {file})", file.file)]
+    #[error("line {line}, column {column}: wrong header: expected `{column_name}`, found `{found}` ({}'s header is {file})", file.name)]
     Header {
         /// Header's line.
         line: u64,
@@ -70,14 +70,14 @@ pub enum TextError {
         file: &'static Expected,
     },
     /// A line holds a NUL byte: the file is not text (binary, or UTF-16).
-    #[error("line {line}, column {column}: a NUL byte ({} is UTF-8 text; is the file binary or UTF-16?)", expected.file)]
+    #[error("line {line}, column {column}: a NUL byte ({} is UTF-8 text; is the file binary or UTF-16?)", file.name)]
     Nul {
         /// The line.
         line: u64,
         /// 1-based column (comma-separated field) of the first NUL byte.
         column: usize,
         /// The file expected.
-        expected: &'static Expected,
+        file: &'static Expected,
     },
 }
 
@@ -107,7 +107,7 @@ mod tests {
     use super::*;
 
     const RAW: Expected = Expected {
-        file: "a raw log",
+        name: "a raw log",
         header: "t_ns,gx",
         optional: "[,temp_c]",
         or: " or the EuRoC IMU header",
@@ -117,14 +117,14 @@ mod tests {
     fn each_error_names_its_line_and_the_file_expected() {
         let e = TextError::MissingHeader {
             line: 3,
-            expected: &RAW,
+            file: &RAW,
         };
         assert_eq!(
             e.to_string(),
             "line 3: the file ends without a header line (only comments and blank lines; \
              expected `t_ns,gx[,temp_c]` or the EuRoC IMU header)"
         );
-        let empty = TextError::Empty { expected: &RAW };
+        let empty = TextError::Empty { file: &RAW };
         assert_eq!(
             empty.to_string(),
             "the file is empty: a raw log starts with the header `t_ns,gx[,temp_c]` or the \
@@ -134,7 +134,7 @@ mod tests {
         let nul = TextError::Nul {
             line: 2,
             column: 4,
-            expected: &RAW,
+            file: &RAW,
         };
         assert_eq!((nul.line(), nul.column()), (2, Some(4)));
         assert!(

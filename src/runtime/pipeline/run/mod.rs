@@ -87,8 +87,8 @@ pub enum RunError {
         least_s: f64,
     },
     /// Merging the rounds' latency histograms (a value beyond their bounds).
-    #[error("merging the latency histograms: {0:?}")]
-    Histograms(hdrhistogram::errors::AdditionError),
+    #[error("merging the latency histograms")]
+    Histograms(#[source] hdrhistogram::errors::AdditionError),
     /// A file of the run could not be written.
     #[error("{path}")]
     Io {
