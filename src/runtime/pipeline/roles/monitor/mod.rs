@@ -113,21 +113,12 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let coeffs = cfg.coeffs.load()?;
     let instance = role::open(&cfg.instance, "monitor", cfg.core)?;
     let services = &instance.services;
-    // Corrected first: when the publisher sees our raw subscription, both exist.
-    let corrected = services.corrected_subscriber().map_err(SetupError::from)?;
-    let raw = match cfg.verify_every {
-        0 => None,
-        _ => Some(services.raw_subscriber().map_err(SetupError::from)?),
-    };
-    let mut feed = RawFeed::new(raw);
-    let waiter =
-        Waiter::new(cfg.wait, || services.corrected_listener()).map_err(SetupError::from)?;
-    if services.corrected_publishers() == 0 {
-        tracing::info!(
-            "waiting for the corrected stream on {}",
-            crate::wire::corrected_service_name(&cfg.instance)
-        );
-    }
+    let Ports {
+        corrected,
+        mut feed,
+        waiter,
+        mut ready,
+    } = Ports::open(cfg, services)?;
     let mut intervals = Intervals::start(cfg)?;
     let mut checker = Checker::new(&coeffs);
     let mut tally = Tally::new(cfg);
@@ -136,7 +127,6 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut next_publisher_count_ns = 0;
     let mut drain = signals::Drain::default();
     let mut gaps = crate::pipeline::paired::GapProbe::default();
-    let mut ready = ReadySignal::new(services, "monitor", true).map_err(SetupError::from)?;
     'outer: while drain.keep_going() {
         if signals::take_reload_request() {
             checker.reload(&cfg.coeffs);
@@ -204,6 +194,44 @@ pub fn monitor(cfg: &MonitorConfig) -> Result<MonitorSummary, MonitorError> {
     let mut summary = intervals.finish(summary)?;
     summary.idle_gaps = (cfg.wait == WaitMode::Spin).then(|| gaps.counts().clone());
     Ok(summary)
+}
+
+/// The monitor's ports on the instance.
+struct Ports {
+    corrected: crate::pipeline::service::CorrectedSubscriberPort,
+    /// The raw subscription (when verifying), held until the twins come.
+    feed: RawFeed,
+    waiter: Waiter,
+    ready: ReadySignal,
+}
+
+impl Ports {
+    /// Subscribe, corrected first: when the publisher sees the raw subscription, both
+    /// exist. Says once when no compensator publishes yet.
+    fn open(
+        cfg: &MonitorConfig,
+        services: &crate::pipeline::service::Services,
+    ) -> Result<Self, SetupError> {
+        let corrected = services.corrected_subscriber()?;
+        let raw = match cfg.verify_every {
+            0 => None,
+            _ => Some(services.raw_subscriber()?),
+        };
+        let waiter = Waiter::new(cfg.wait, || services.corrected_listener())?;
+        let ready = ReadySignal::new(services, "monitor", true)?;
+        if services.corrected_publishers() == 0 {
+            tracing::info!(
+                "waiting for the corrected stream on {}",
+                crate::wire::corrected_service_name(&cfg.instance)
+            );
+        }
+        Ok(Self {
+            corrected,
+            feed: RawFeed::new(raw),
+            waiter,
+            ready,
+        })
+    }
 }
 
 /// Raw and corrected publishers alive: counted cheaply, and when one service has more
